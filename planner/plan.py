@@ -1,0 +1,164 @@
+"""The result: a frozen :class:`Plan` and the pieces it is made of.
+
+A plan is what :func:`planner.solve` returns and what a plan file stores.
+Failure is a plan too (status ``not_found`` with a ``message``), never
+``None``.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from .scenario import Scenario
+from .steps import StepPlan
+
+__all__ = ["Status", "Piece", "Controls", "Stats", "Plan"]
+
+
+class Status(str, enum.Enum):
+    """Outcome of planning."""
+
+    OPTIMAL = "optimal"  #: collision-free, cost equal to the obstacle-free optimum
+    FEASIBLE = "feasible"  #: collision-free but slower (waypoint fallback)
+    NOT_FOUND = "not_found"  #: no collision-free plan; ``message`` says why
+
+    @property
+    def collision_free(self) -> bool:
+        return self is not Status.NOT_FOUND
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One schedule entry: apply optimal step ``step`` (0-based) for ``duration``."""
+
+    step: int
+    duration: float
+
+
+def _ro(a, dtype=float, shape=None) -> np.ndarray:
+    arr = np.array(a, dtype=dtype)
+    if shape is not None:
+        arr = arr.reshape(shape)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True)
+class Controls:
+    """The explicit control table a controller executes, one row per entry.
+
+    ``headings`` (m,) radians, ``durations`` (m,) seconds, ``speeds`` (m, n)
+    signed speeds in [-1, 1], robots in scenario order. During row k every
+    robot i moves with velocity ``speeds[k, i] * (cos h_k, sin h_k)``.
+    """
+
+    headings: np.ndarray
+    durations: np.ndarray
+    speeds: np.ndarray
+
+    def __post_init__(self):
+        h = _ro(self.headings).reshape(-1)
+        object.__setattr__(self, "headings", h)
+        object.__setattr__(self, "durations", _ro(self.durations).reshape(-1))
+        object.__setattr__(self, "speeds", _ro(self.speeds).reshape(len(h), -1))
+
+    def __len__(self) -> int:
+        return len(self.headings)
+
+    @property
+    def total_time(self) -> float:
+        return float(np.sum(self.durations))
+
+    @property
+    def start_times(self) -> np.ndarray:
+        """Start time of each row, shape (m,)."""
+        return _ro(np.concatenate([[0.0], np.cumsum(self.durations)[:-1]]) if len(self) else [])
+
+    def displacement(self) -> np.ndarray:
+        """Total motion of each robot over the table, shape (n, 2)."""
+        d = np.stack([np.cos(self.headings), np.sin(self.headings)], axis=1)  # (m, 2)
+        return (self.speeds * self.durations[:, None]).T @ d
+
+    @classmethod
+    def from_schedule(cls, steps: StepPlan, schedule) -> "Controls":
+        """The table that applies ``schedule`` (pieces of ``steps``) in order."""
+        idx = np.array([p.step for p in schedule], dtype=int)
+        dur = np.array([p.duration for p in schedule], dtype=float)
+        n = steps.n_robots
+        return cls(steps.headings[idx], dur, steps.speeds[:, idx].T.reshape(len(idx), n))
+
+    @classmethod
+    def concatenate(cls, tables) -> "Controls":
+        tables = list(tables)
+        n = max((t.speeds.shape[1] for t in tables), default=0)
+        return cls(
+            np.concatenate([t.headings for t in tables]) if tables else [],
+            np.concatenate([t.durations for t in tables]) if tables else [],
+            np.concatenate([t.speeds for t in tables]) if tables else np.zeros((0, n)),
+        )
+
+
+@dataclass(frozen=True)
+class Stats:
+    """How the plan was found."""
+
+    planner: str = ""
+    time_s: float = 0.0
+    collision_checks: int = 0
+    switches: int = 0
+    seed: int = 0
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planning result.
+
+    ``steps`` is the optimal step plan of the whole displacement, ``schedule``
+    the order in which pieces of those steps are applied (optimal plans), and
+    ``controls`` the table to execute, valid for every status (for
+    ``not_found`` it is the paper's in-order schedule, which collides).
+    ``cost`` is the duration of ``controls``; ``lower_bound`` the free-direction
+    bound max |z_i|; ``optimal_cost`` = ``steps.cost``.
+    """
+
+    status: Status
+    message: str
+    scenario: Scenario
+    steps: StepPlan
+    schedule: tuple[Piece, ...]
+    controls: Controls
+    stats: Stats = field(default_factory=Stats)
+    legs: tuple[Any, ...] = ()
+    waypoints: tuple[np.ndarray, ...] = ()
+
+    @property
+    def cost(self) -> float:
+        return self.controls.total_time
+
+    @property
+    def optimal_cost(self) -> float:
+        return self.steps.cost
+
+    @property
+    def lower_bound(self) -> float:
+        return self.steps.lower_bound
+
+    @property
+    def worst_case_bound(self) -> float:
+        return self.steps.worst_case_bound
+
+    @property
+    def optimality_gap(self) -> float:
+        """cost / optimal cost - 1 (0 for optimal plans)."""
+        if self.steps.cost == 0:
+            return 0.0
+        return self.cost / self.steps.cost - 1.0
+
+    @property
+    def success(self) -> bool:
+        return self.status.collision_free
