@@ -16,7 +16,7 @@ thing is O(n log n), O(n) in practice.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -93,11 +93,13 @@ class StepPlan:
 
     def speeds_for(self, robots) -> np.ndarray:
         """Rows of V for the given robot indices, shape (len(robots), eta)."""
-        robots = np.asarray(robots, dtype=int)
-        j = np.arange(self.eta)
-        k = self.speed_kink[robots, None]
-        return (self.speed_level[robots, None] * np.where(j > k, 1.0, -1.0)
-                + self.speed_bump[robots, None] * (j == k))
+        robots = np.asarray(robots, dtype=int).reshape(-1)
+        k = self.speed_kink[robots]
+        level = self.speed_level[robots, None]
+        out = np.where(np.arange(self.eta) > k[:, None], level, -level)
+        rows = np.flatnonzero(k >= 0)
+        out[rows, k[rows]] += self.speed_bump[robots[rows]]
+        return out
 
     @property
     def n_robots(self) -> int:
@@ -295,13 +297,16 @@ def optimal_steps(displacements) -> StepPlan:
     """
     z = _validate(displacements)
     n = len(z)
+    big = float(np.abs(z).max()) if n else 0.0
+    if big and not 2.0**-480 < big < 2.0**480:
+        return _rescaled(z, big)  # squares would under- or overflow
     r2 = np.einsum("ij,ij->i", z, z)
     scale = float(np.sqrt(r2.max())) if n else 0.0
     if scale == 0.0:
         e2 = np.zeros((0, 2))
         zeros = _ro(np.zeros(n))
         return StepPlan(z, _ro([]), _ro([]), _ro(e2), _ro(e2), _ro_int([]), _ro([]),
-                        zeros, _ro_int(np.zeros(n)), zeros)
+                        zeros, _ro_int(np.full(n, -1)), zeros)
     tol = EDGE_TOL * scale
     far = int(np.argmax(r2))
     # The survivors of the filter are collinear exactly when all points are
@@ -317,7 +322,8 @@ def optimal_steps(displacements) -> StepPlan:
     eta = len(zeta)
 
     edges = np.concatenate([zeta[1:], -zeta[:1]]) - zeta
-    headings = np.arctan2(edges[:, 1], edges[:, 0])
+    # In exact arithmetic every edge points into [0, pi); keep rounding there.
+    headings = np.minimum(np.arctan2(edges[:, 1], edges[:, 0]), np.nextafter(np.pi, 0.0))
     durations = 0.5 * np.hypot(edges[:, 0], edges[:, 1])
     # Decompose every robot on the wedge (0, W_a, W_b) of the 2 eta-gon.
     poly = np.concatenate([zeta, -zeta])
@@ -349,6 +355,14 @@ def optimal_steps(displacements) -> StepPlan:
                     _ro_int(robots), _ro(signs), _ro(level), _ro_int(kink), _ro(bump))
 
 
+def _rescaled(z: np.ndarray, big: float) -> StepPlan:
+    """The plan of z computed at a power-of-two scale (exact), scaled back."""
+    s = 2.0 ** -np.round(np.log2(big))
+    plan = optimal_steps(z * s)
+    return replace(plan, displacements=z, durations=_ro(plan.durations / s),
+                   zeta=_ro(plan.zeta / s))
+
+
 def _lemma6_costate(headings: np.ndarray) -> np.ndarray:
     """p_1 = -(u_eta + u_1)/2, p_k = (u_{k-1} - u_k)/2 (Lemma 6)."""
     u = np.stack([np.cos(headings), np.sin(headings)], axis=1)
@@ -365,6 +379,8 @@ def _collinear_plan(z: np.ndarray, far: int) -> StepPlan:
     if up[1] < 0 or (up[1] == 0 and up[0] < 0):
         zeta, sign = -zeta, -1.0
     heading = float(np.arctan2(-zeta[1], -zeta[0]))
+    if heading >= np.pi:  # -zeta a hair below the negative x axis, rounded up
+        zeta, sign, heading = -zeta, -sign, 0.0
     level = np.clip((z @ zeta) / (zeta @ zeta), -1.0, 1.0)
     level[far] = sign
     costate = _lemma6_costate(np.array([heading]))
