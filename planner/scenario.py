@@ -5,18 +5,50 @@ A :class:`Scenario` is what a scenario YAML file describes. It is the
 one and returns a :class:`planner.Plan`.
 
 Arrays stored here are read-only; every field is validated once at the
-boundary (:func:`load_scenario`, :func:`parse_scenario`,
-:meth:`Scenario.from_arrays`) so the rest of the package works on trusted data.
+boundary (:func:`load_scenario`, :func:`parse_scenario`) so the rest of the
+package works on trusted data. (:meth:`Scenario.from_arrays` trusts its
+caller; :func:`check_configurations` checks a scenario built that way.)
+
+The YAML schema (field names are a contract; unknown keys are errors)::
+
+    name: fig6                  # optional, defaults to the file stem
+    description: free text      # optional
+    robots:                     # required, at least one, order kept everywhere
+      - name: r1                # optional, default r1, r2, ...; unique
+        start: [0.0, 0.0]       # required, two finite numbers
+        goal: [1.0, 2.0]        # required
+        radius: 0.1             # optional, >= 0, default 0
+    obstacles:                  # optional
+      - center: [0.5, 0.5]      # a static disk, radius > 0
+        radius: 0.2
+      - polygon: [[2, 2], [3, 2], [3, 3]]   # simple, >= 3 vertices, any order
+    workspace: [xmin, ymin, xmax, ymax]     # optional arena walls
+    planner:                    # optional
+      time_limit: 5.0           # seconds, > 0
+      seed: 0                   # integer >= 0
+      optimal_only: false       # refuse slower fallback plans
+
+Start and goal configurations must be collision-free (regions are open
+sets, so touching is allowed).
 """
 
 from __future__ import annotations
 
+import math
+import os
 from dataclasses import dataclass, field
-from typing import Union
+from pathlib import Path
+from typing import Any, Mapping, Union
 
 import numpy as np
+import yaml
+
+from .errors import ScenarioError
 
 __all__ = [
+    "load_scenario",
+    "parse_scenario",
+    "check_configurations",
     "Robot",
     "DiskObstacle",
     "PolygonObstacle",
@@ -100,6 +132,8 @@ class PlannerSettings:
 
     time_limit: float = 5.0
     seed: int = 0
+    #: Only an optimal plan is acceptable (no slower waypoint fallback).
+    optimal_only: bool = False
 
 
 @dataclass(frozen=True)
@@ -114,10 +148,20 @@ class Scenario:
     obstacles: tuple[Obstacle, ...] = ()
     workspace: Workspace | None = None
     planner: PlannerSettings = field(default_factory=PlannerSettings)
+    description: str = ""
 
     @property
     def n_robots(self) -> int:
         return len(self.robots)
+
+    @property
+    def scale(self) -> float:
+        """Length scale for tolerances: max |coordinate| of starts and goals, max
+        radius, and at least 1."""
+        values = np.concatenate([np.abs(self.starts).ravel(), np.abs(self.goals).ravel(),
+                                 self.radii, [1.0]])
+        values = values[np.isfinite(values)]
+        return float(values.max())
 
     @property
     def starts(self) -> np.ndarray:
@@ -172,3 +216,401 @@ class Scenario:
         if workspace is not None and not isinstance(workspace, Workspace):
             workspace = Workspace(*map(float, workspace))
         return cls(name, robots, tuple(obstacles), workspace, planner or PlannerSettings())
+
+
+# ---------------------------------------------------------------------------
+# Parsing and validation: YAML text -> mapping -> Scenario.
+
+#: Relative tolerance for touching at start and goal (the certificate's default).
+TOUCH_TOL = 1e-9
+
+_TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "planner")
+_ROBOT_KEYS = ("name", "start", "goal", "radius")
+_DISK_KEYS = ("center", "radius")
+_POLYGON_KEYS = ("polygon",)
+_PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that rejects a key given twice in one mapping."""
+
+
+def _construct_unique_mapping(loader, node, deep=False):
+    seen = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            dup = key in seen
+        except TypeError:  # unhashable key; let the base constructor complain
+            break
+        if dup:
+            line = key_node.start_mark.line + 1
+            raise ScenarioError(str(key), f"key given twice (line {line})")
+        seen.add(key)
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
+                                 _construct_unique_mapping)
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario YAML file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+
+    Returns
+    -------
+    Scenario
+        Named after the file stem unless the file sets ``name``.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file or the offending field: a missing, empty,
+        binary or non-YAML file, an unknown key, a bad value, or robots that
+        overlap at start or goal.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "two.yaml").write_text(
+    ...     "robots:\\n  - {start: [0, 0], goal: [1, 0]}\\n  - {start: [0, 1], goal: [1, 1]}\\n")
+    >>> sc = load_scenario(d / "two.yaml")
+    >>> sc.name, [r.name for r in sc.robots]
+    ('two', ['r1', 'r2'])
+    """
+    path = Path(os.fspath(path))
+    where = str(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError(where, "no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(where, "is a directory, not a scenario file") from None
+    except OSError as exc:
+        raise ScenarioError(where, f"cannot be read ({exc.strerror or exc})") from None
+    if b"\x00" in raw:
+        raise ScenarioError(where, "not a text file (binary data)")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ScenarioError(where, "not a text file (not UTF-8)") from None
+    if not text.strip():
+        raise ScenarioError(where, "file is empty")
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "syntax error"
+        raise ScenarioError(where, f"not valid YAML{at}: {problem}") from None
+    if data is None:
+        raise ScenarioError(where, "file is empty (only comments)")
+    if not isinstance(data, Mapping):
+        raise ScenarioError(where, f"expected a mapping with a 'robots' list at the top level, "
+                                   f"got {_kind(data)}")
+    return parse_scenario(data, name=path.stem)
+
+
+def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario") -> Scenario:
+    """Validate a scenario mapping (the content of a YAML file).
+
+    Parameters
+    ----------
+    mapping : Mapping
+        Keys ``robots`` (required), ``name``, ``description``, ``obstacles``,
+        ``workspace``, ``planner``; see the schema in the module docstring.
+    name : str
+        Used when the mapping has no ``name``.
+
+    Raises
+    ------
+    ScenarioError
+        Naming the field, e.g. ``robots[2].radius: must be >= 0``.
+
+    Examples
+    --------
+    >>> sc = parse_scenario({"robots": [{"start": [0, 0], "goal": [1, 2], "radius": 0.1}],
+    ...                      "obstacles": [{"center": [5, 5], "radius": 1}]})
+    >>> sc.n_robots, sc.robots[0].name, sc.obstacles[0].radius
+    (1, 'r1', 1.0)
+    >>> parse_scenario({"robots": [{"start": [0, 0], "goal": [1, 2], "radius": -1}]})
+    Traceback (most recent call last):
+    ...
+    planner.errors.ScenarioError: robots[0].radius: must be >= 0
+    """
+    if not isinstance(mapping, Mapping):
+        raise ScenarioError("", f"expected a mapping with a 'robots' list at the top level, "
+                                f"got {_kind(mapping)}")
+    _check_keys(mapping, _TOP_KEYS, "")
+    if "name" in mapping:
+        name = _string(mapping["name"], "name")
+    description = _string(mapping["description"], "description", allow_empty=True) \
+        if "description" in mapping else ""
+    if "robots" not in mapping:
+        raise ScenarioError("robots", "required (a list of at least one robot)")
+    robots = _robots(mapping["robots"])
+    obstacles = _obstacles(mapping.get("obstacles", []))
+    workspace = _workspace(mapping["workspace"]) if mapping.get("workspace") is not None else None
+    planner = _planner(mapping.get("planner", {}))
+    scenario = Scenario(name, robots, obstacles, workspace, planner, description)
+    check_configurations(scenario)
+    return scenario
+
+
+def check_configurations(scenario: Scenario, *, tol: float = TOUCH_TOL) -> None:
+    """Raise :class:`ScenarioError` unless the start and the goal configuration
+    are collision-free: robot disks pairwise disjoint, clear of every obstacle
+    and inside the workspace (touching within ``tol`` times the scene scale is
+    allowed; regions are open sets)."""
+    atol = tol * scenario.scale
+    for when, pts in (("start", scenario.starts), ("goal", scenario.goals)):
+        _check_pairs(scenario, pts, when, atol)
+        _check_obstacles(scenario, pts, when, atol)
+        _check_walls(scenario, pts, when, atol)
+
+
+def _overlap(where: str, sentence: str) -> ScenarioError:
+    """An error whose message is a whole sentence naming both things."""
+    err = ScenarioError("", sentence)
+    err.field, err.reason = where, sentence
+    return err
+
+
+def _label(scenario: Scenario, i: int) -> str:
+    return f"robots[{i}] ({scenario.robots[i].name})"
+
+
+def _check_pairs(scenario, pts, when, atol):
+    n = len(pts)
+    if n < 2:
+        return
+    from scipy.spatial import cKDTree  # only needed here
+
+    radii = scenario.radii
+    reach = 2.0 * float(radii.max()) + atol
+    pairs = np.array(sorted(cKDTree(pts).query_pairs(reach)), dtype=int).reshape(-1, 2)
+    if not len(pairs):
+        return
+    i, j = pairs[:, 0], pairs[:, 1]
+    gap = np.hypot(*(pts[i] - pts[j]).T) - radii[i] - radii[j]
+    bad = np.flatnonzero(gap < -atol)
+    if len(bad):
+        a, b = int(i[bad[0]]), int(j[bad[0]])
+        raise _overlap(f"robots[{a}]", f"{_label(scenario, a)} and {_label(scenario, b)} overlap at {when}")
+
+
+def _check_obstacles(scenario, pts, when, atol):
+    import shapely
+    from shapely.geometry import Polygon
+
+    radii = scenario.radii
+    points = shapely.points(pts) if len(pts) else np.zeros(0, dtype=object)
+    for o, obs in enumerate(scenario.obstacles):
+        if isinstance(obs, DiskObstacle):
+            gap = np.hypot(*(pts - obs.center).T) - radii - obs.radius
+            bad = np.flatnonzero(gap < -atol)
+        else:
+            poly = Polygon(obs.vertices)
+            # A point robot on an edge touches; one inside (deeper than atol) overlaps.
+            core = poly.buffer(-atol, join_style="mitre") if atol > 0 else poly
+            bad = np.flatnonzero((shapely.distance(poly, points) < radii - atol)
+                                 | shapely.contains(core, points))
+        if len(bad):
+            i = int(bad[0])
+            raise _overlap(f"robots[{i}]", f"{_label(scenario, i)} and obstacles[{o}] overlap at {when}")
+
+
+def _check_walls(scenario, pts, when, atol):
+    ws = scenario.workspace
+    if ws is None:
+        return
+    r = scenario.radii
+    inside = ((pts[:, 0] - r >= ws.xmin - atol) & (pts[:, 0] + r <= ws.xmax + atol)
+              & (pts[:, 1] - r >= ws.ymin - atol) & (pts[:, 1] + r <= ws.ymax + atol))
+    bad = np.flatnonzero(~inside)
+    if len(bad):
+        i = int(bad[0])
+        raise _overlap(f"robots[{i}]", f"{_label(scenario, i)} is not inside the workspace at {when}")
+
+
+def _kind(value) -> str:
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    if isinstance(value, str):
+        return f"the string {value[:30]!r}"
+    if value is None:
+        return "nothing"
+    return f"{type(value).__name__} {value!r}"[:60]
+
+
+def _check_keys(mapping: Mapping, allowed, where: str) -> None:
+    for key in mapping:
+        if key not in allowed:
+            at = f"{where}.{key}" if where else str(key)
+            raise ScenarioError(at, f"unknown key (allowed: {', '.join(allowed)})")
+
+
+def _string(value, where: str, *, allow_empty: bool = False) -> str:
+    if not isinstance(value, str) or (not allow_empty and not value.strip()):
+        raise ScenarioError(where, f"expected a non-empty string, got {_kind(value)}")
+    return value
+
+
+def _is_finite(value) -> bool:
+    """A real number (not a bool) that converts to a finite float."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:  # an int beyond the float range
+        return False
+
+
+def _number(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(where, f"expected a number, got {_kind(value)}")
+    if not _is_finite(value):
+        raise ScenarioError(where, "must be finite")
+    return float(value)
+
+
+def _point(value, where: str) -> np.ndarray:
+    ok = isinstance(value, (list, tuple)) and len(value) == 2 and all(map(_is_finite, value))
+    if not ok:
+        raise ScenarioError(where, f"expected two finite numbers, got {_kind(value)}")
+    return np.array(value, dtype=float)
+
+
+def _list(value, where: str):
+    if not isinstance(value, (list, tuple)):
+        raise ScenarioError(where, f"expected a list, got {_kind(value)}")
+    return value
+
+
+def _robots(value) -> tuple[Robot, ...]:
+    items = _list(value, "robots")
+    if not items:
+        raise ScenarioError("robots", "at least one robot is required")
+    robots = []
+    used: dict[str, int] = {}
+    for i, item in enumerate(items):
+        where = f"robots[{i}]"
+        if not isinstance(item, Mapping):
+            raise ScenarioError(where, f"expected a mapping with 'start' and 'goal', got {_kind(item)}")
+        _check_keys(item, _ROBOT_KEYS, where)
+        for key in ("start", "goal"):
+            if key not in item:
+                raise ScenarioError(where, f"missing '{key}'")
+        name = _string(item["name"], f"{where}.name") if "name" in item else f"r{i + 1}"
+        if name in used:
+            if "name" in item:
+                raise ScenarioError(f"{where}.name", f"{name!r} is already the name of robots[{used[name]}]")
+            raise ScenarioError(f"{where}.name", f"the default name {name!r} is taken by "
+                                                 f"robots[{used[name]}]; give this robot a name")
+        used[name] = i
+        radius = _number(item["radius"], f"{where}.radius") if "radius" in item else 0.0
+        if radius < 0:
+            raise ScenarioError(f"{where}.radius", "must be >= 0")
+        robots.append(Robot(name, _point(item["start"], f"{where}.start"),
+                            _point(item["goal"], f"{where}.goal"), radius))
+    return tuple(robots)
+
+
+def _obstacles(value) -> tuple[Obstacle, ...]:
+    if value is None:
+        return ()
+    items = _list(value, "obstacles")
+    out: list[Obstacle] = []
+    for o, item in enumerate(items):
+        where = f"obstacles[{o}]"
+        if not isinstance(item, Mapping):
+            raise ScenarioError(where, f"expected a mapping (a disk with 'center' and 'radius', "
+                                       f"or a 'polygon'), got {_kind(item)}")
+        if "polygon" in item:
+            _check_keys(item, _POLYGON_KEYS, where)
+            out.append(_polygon(item["polygon"], f"{where}.polygon"))
+            continue
+        if "center" not in item and "radius" not in item:
+            _check_keys(item, _DISK_KEYS + _POLYGON_KEYS, where)
+            raise ScenarioError(where, "expected 'center' and 'radius' (a disk) or 'polygon'")
+        _check_keys(item, _DISK_KEYS, where)
+        for key in _DISK_KEYS:
+            if key not in item:
+                raise ScenarioError(where, f"missing '{key}'")
+        radius = _number(item["radius"], f"{where}.radius")
+        if radius <= 0:
+            raise ScenarioError(f"{where}.radius", "must be > 0")
+        out.append(DiskObstacle(_point(item["center"], f"{where}.center"), radius))
+    return tuple(out)
+
+
+def _polygon(value, where: str) -> PolygonObstacle:
+    from shapely.geometry import Polygon
+    from shapely.validation import explain_validity
+
+    pts = _list(value, where)
+    if len(pts) < 3:
+        raise ScenarioError(where, f"needs at least 3 vertices, got {len(pts)}")
+    verts = np.array([_point(p, f"{where}[{k}]") for k, p in enumerate(pts)])
+    if len(verts) > 3 and np.array_equal(verts[0], verts[-1]):
+        verts = verts[:-1]  # a closed ring, as shapely writes it
+    poly = Polygon(verts)
+    if not poly.is_valid or len(np.unique(verts, axis=0)) != len(verts):
+        reason = explain_validity(poly) if not poly.is_valid else "repeated vertex"
+        raise ScenarioError(where, f"not a simple polygon ({reason})")
+    if not poly.area > 0:
+        raise ScenarioError(where, "not a simple polygon (zero area)")
+    return PolygonObstacle(verts)
+
+
+def _workspace(value) -> Workspace:
+    where = "workspace"
+    ok = isinstance(value, (list, tuple)) and len(value) == 4 and all(map(_is_finite, value))
+    if not ok:
+        raise ScenarioError(where, f"expected four finite numbers [xmin, ymin, xmax, ymax], "
+                                   f"got {_kind(value)}")
+    xmin, ymin, xmax, ymax = map(float, value)
+    if not xmin < xmax:
+        raise ScenarioError(where, "xmin must be < xmax")
+    if not ymin < ymax:
+        raise ScenarioError(where, "ymin must be < ymax")
+    return Workspace(xmin, ymin, xmax, ymax)
+
+
+def check_time_limit(value, where: str = "planner.time_limit") -> float:
+    """A time limit in seconds: a finite number > 0."""
+    t = _number(value, where)
+    if not t > 0:
+        raise ScenarioError(where, "must be > 0")
+    return t
+
+
+def check_seed(value, where: str = "planner.seed") -> int:
+    """A random seed: an integer >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ScenarioError(where, f"expected an integer, got {_kind(value)}")
+    if value < 0:
+        raise ScenarioError(where, "must be >= 0")
+    return int(value)
+
+
+def _planner(value) -> PlannerSettings:
+    if value is None:
+        return PlannerSettings()
+    if not isinstance(value, Mapping):
+        raise ScenarioError("planner", f"expected a mapping, got {_kind(value)}")
+    _check_keys(value, _PLANNER_KEYS, "planner")
+    defaults = PlannerSettings()
+    time_limit = check_time_limit(value["time_limit"]) if "time_limit" in value else defaults.time_limit
+    seed = check_seed(value["seed"]) if "seed" in value else defaults.seed
+    optimal_only = value.get("optimal_only", defaults.optimal_only)
+    if not isinstance(optimal_only, bool):
+        raise ScenarioError("planner.optimal_only", f"expected true or false, got {_kind(optimal_only)}")
+    return PlannerSettings(time_limit, seed, optimal_only)

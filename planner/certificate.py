@@ -1,0 +1,334 @@
+"""The exact certificate: does a control table really reach the goals without
+a collision?
+
+This module exists to disagree with the search, so it shares no code with
+it: it imports nothing from :mod:`planner.steps`, the coordination space, the
+search or the collision backend. It integrates the control table row by row
+from the scenario's starts. During one row every robot moves on a straight
+segment along the row's heading, so
+
+* the distance of two robots is |d0 + (s_i - s_j) t u|, a quadratic under the
+  root whose minimum over [0, duration] has a closed form;
+* the distance of a robot to a disk obstacle is an exact point-segment
+  distance;
+* the distance of a robot to a polygon is the exact segment-polygon distance
+  computed by shapely;
+* the workspace is convex, so a row keeps a disk inside the walls exactly when
+  both segment endpoints do.
+
+Regions are open sets: touching (clearance 0, up to ``tol``) is allowed,
+overlap by more than ``tol`` is a violation. Tolerances are relative to the
+scene scale (the largest start/goal coordinate or radius, at least 1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point, Polygon
+
+if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
+    from .plan import Controls
+    from .scenario import Scenario
+
+__all__ = ["Certificate", "certify"]
+
+#: At most this many violations are spelled out; the rest are counted.
+MAX_VIOLATIONS = 50
+
+#: Robot pairs processed at once, to bound memory for large teams.
+_PAIR_CHUNK = 200_000
+
+#: Above this many robots, pairs far apart are discarded by a k-d tree first.
+_ALL_PAIRS_UP_TO = 512
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """Verdict on a control table.
+
+    Attributes
+    ----------
+    ok : bool
+        True when no violation was found.
+    violations : tuple of str
+        One short sentence each, naming the robots or obstacle and the control
+        row (0-based).
+    min_clearance : float
+        Smallest gap over the whole motion between two robot disks, a robot
+        and an obstacle, or a robot and the workspace walls (negative when
+        something overlaps; ``inf`` when there is nothing to collide with).
+        For teams of more than 512 robots, pairs a k-d tree proves are out of
+        reach of each other in a row are not measured, so a positive value
+        may then overstate the gap; the verdict is exact either way.
+    goal_error : float
+        Largest distance between a robot's final position and its goal.
+    """
+
+    ok: bool
+    violations: tuple[str, ...]
+    min_clearance: float
+    goal_error: float
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+
+def _robot_label(scenario, i: int) -> str:
+    return f"robots[{i}] ({scenario.robots[i].name})"
+
+
+class _Report:
+    """Collects violations and the running minimum clearance."""
+
+    def __init__(self):
+        self.violations: list[str] = []
+        self.hidden = 0
+        self.min_clearance = np.inf
+
+    def add(self, text: str) -> None:
+        if len(self.violations) < MAX_VIOLATIONS:
+            self.violations.append(text)
+        else:
+            self.hidden += 1
+
+    def clearance(self, value: float) -> None:
+        self.min_clearance = min(self.min_clearance, float(value))
+
+    def result(self, goal_error: float) -> Certificate:
+        v = list(self.violations)
+        if self.hidden:
+            v.append(f"... and {self.hidden} more violations")
+        return Certificate(not v, tuple(v), float(self.min_clearance), float(goal_error))
+
+
+def _pair_min_distance(a: np.ndarray, s: np.ndarray, u: np.ndarray, T: float,
+                       i: np.ndarray, j: np.ndarray):
+    """Exact minimum over t in [0, T] of |(a_i - a_j) + (s_i - s_j) t u| and its argmin."""
+    d0 = a[i] - a[j]  # (p, 2)
+    ds = s[i] - s[j]  # (p,)
+    along = d0 @ u
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # clipped next
+        t = np.where(ds != 0.0, -along / ds, 0.0)
+    t = np.clip(t, 0.0, T)
+    d = d0 + (ds * t)[:, None] * u[None, :]
+    return np.hypot(d[:, 0], d[:, 1]), t
+
+
+def _point_segment_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray):
+    """Distance from point c (2,) to each segment a_k b_k, and the parameter in [0, 1]."""
+    ab = b - a
+    L2 = np.einsum("ij,ij->i", ab, ab)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        lam = np.where(L2 > 0, ((c - a) * ab).sum(axis=1) / L2, 0.0)
+    lam = np.clip(lam, 0.0, 1.0)
+    q = a + lam[:, None] * ab
+    return np.hypot(*(q - c).T), lam
+
+
+def _candidate_pairs(a, s, u, T, radii, tol):
+    """Robot pairs (i < j) that can come within reach during the row, in chunks.
+
+    Small teams: every pair. Large teams: a k-d tree on the segment midpoints
+    keeps only pairs whose midpoints are closer than the two half-lengths plus
+    the two radii (a necessary condition for contact), so memory stays linear.
+    """
+    n = len(a)
+    if n <= _ALL_PAIRS_UP_TO:
+        iu, ju = np.triu_indices(n, 1)
+        for lo in range(0, len(iu), _PAIR_CHUNK):
+            yield iu[lo:lo + _PAIR_CHUNK], ju[lo:lo + _PAIR_CHUNK]
+        return
+    from scipy.spatial import cKDTree
+
+    half = 0.5 * np.abs(s) * T
+    mid = a + (0.5 * s * T)[:, None] * u[None, :]
+    # Two segments are at least |mid_i - mid_j| - half_i - half_j apart.
+    reach = 2.0 * float(half.max()) + 2.0 * float(radii.max()) + tol
+    pairs = np.sort(cKDTree(mid).query_pairs(reach, output_type="ndarray"), axis=1)
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # the all-pairs order
+    for lo in range(0, len(pairs), _PAIR_CHUNK):
+        chunk = pairs[lo:lo + _PAIR_CHUNK]
+        yield chunk[:, 0], chunk[:, 1]
+
+
+def _check_robot_pairs(scenario, report, k, a, s, u, T, tol):
+    n = len(a)
+    if n < 2:
+        return
+    radii = scenario.radii
+    for i, j in _candidate_pairs(a, s, u, T, radii, tol):
+        if not len(i):
+            continue
+        dist, t = _pair_min_distance(a, s, u, T, i, j)
+        gap = dist - radii[i] - radii[j]
+        report.clearance(gap.min())
+        for p in np.flatnonzero(gap < -tol):
+            report.add(f"row {k}: {_robot_label(scenario, int(i[p]))} and "
+                       f"{_robot_label(scenario, int(j[p]))} overlap by {-gap[p]:.3g} "
+                       f"at t={t[p]:.6g} into the row")
+
+
+def _check_disks(scenario, report, k, a, b, tol):
+    radii = scenario.radii
+    for o, obs in enumerate(scenario.obstacles):
+        if not hasattr(obs, "center"):
+            continue
+        dist, lam = _point_segment_distance(obs.center, a, b)
+        gap = dist - radii - obs.radius
+        report.clearance(gap.min())
+        for i in np.flatnonzero(gap < -tol):
+            report.add(f"row {k}: {_robot_label(scenario, int(i))} overlaps obstacles[{o}] "
+                       f"(disk) by {-gap[i]:.3g}")
+
+
+def _polygon_depth(seg, poly: Polygon) -> float:
+    """How deep ``seg`` reaches into ``poly``: a lower bound on the largest distance
+    from a point of the segment inside the polygon to its boundary (sampled at the
+    vertices and midpoints of the intersection). Only used for the reported
+    clearance; the verdict uses an exact predicate."""
+    inside = seg.intersection(poly)
+    pts = []
+    for g in getattr(inside, "geoms", [inside]):
+        c = np.asarray(g.coords) if not g.is_empty and g.geom_type in ("LineString", "Point") else None
+        if c is None or len(c) == 0:
+            continue
+        pts.extend(c)
+        if len(c) >= 2:
+            pts.extend(0.5 * (c[:-1] + c[1:]))
+    if not pts:
+        return 0.0
+    return float(np.max(shapely.distance(poly.exterior, shapely.points(np.asarray(pts)))))
+
+
+def _check_polygons(scenario, report, k, a, b, tol):
+    polys = [(o, Polygon(obs.vertices)) for o, obs in enumerate(scenario.obstacles)
+             if hasattr(obs, "vertices")]
+    if not polys:
+        return
+    radii = scenario.radii
+    # GEOS misjudges segments whose squared length underflows; a segment no
+    # longer than tol is taken as its start point, conservatively widened by
+    # its length.
+    length = np.hypot(*(b - a).T)
+    moved = length > tol
+    slack = np.where(moved, 0.0, length)
+    segs = np.array([LineString([a[i], b[i]]) if moved[i] else Point(a[i]) for i in range(len(a))],
+                    dtype=object)
+    for o, poly in polys:
+        dist = shapely.distance(poly, segs)
+        gap = dist - radii - slack
+        touching = dist <= 0.0
+        if touching.any():
+            # Eroding by tol makes "touching within tol" allowed for point robots,
+            # where a plain distance test could not tell touching from crossing.
+            core = poly.buffer(-tol, join_style="mitre") if tol > 0 else poly
+            crosses = (shapely.intersects(core, segs) if tol > 0
+                       else shapely.relate_pattern(segs, poly, "T********"))
+        bad = gap < -tol
+        for i in np.flatnonzero(touching):
+            gap[i] = -radii[i] - _polygon_depth(segs[i], poly)
+            bad[i] = radii[i] > tol or bool(crosses[i])
+        report.clearance(gap.min())
+        for i in np.flatnonzero(bad):
+            report.add(f"row {k}: {_robot_label(scenario, int(i))} overlaps obstacles[{o}] "
+                       f"(polygon) by {max(-gap[i], 0.0):.3g}")
+
+
+def _check_workspace(scenario, report, k, a, tol, where):
+    ws = scenario.workspace
+    if ws is None:
+        return
+    r = scenario.radii
+    gaps = np.stack([a[:, 0] - r - ws.xmin, ws.xmax - a[:, 0] - r,
+                     a[:, 1] - r - ws.ymin, ws.ymax - a[:, 1] - r], axis=1).min(axis=1)
+    report.clearance(gaps.min())
+    for i in np.flatnonzero(gaps < -tol):
+        report.add(f"row {k}: {_robot_label(scenario, int(i))} leaves the workspace "
+                   f"by {-gaps[i]:.3g} at the {where} of the row")
+
+
+def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) -> Certificate:
+    """Check exactly that ``controls`` drive ``scenario`` from starts to goals
+    without a collision.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    controls : Controls
+        ``headings`` (m,), ``durations`` (m,), ``speeds`` (m, n), robots in
+        scenario order.
+    tol : float
+        Relative tolerance: speeds may exceed 1 by ``tol``, overlaps and goal
+        errors up to ``tol`` times the scene scale are accepted.
+
+    Returns
+    -------
+    Certificate
+
+    Examples
+    --------
+    >>> from planner import Scenario, Controls
+    >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[2, 0], [5, 0]], radii=0.5)
+    >>> certify(sc, Controls([0.0], [2.0], [[1.0, 1.0]])).ok
+    True
+    >>> bad = certify(sc, Controls([0.0], [3.0], [[1.0, 0.0]]))
+    >>> bad.ok, bad.violations[0].startswith("row 0: robots[0] (r1) and robots[1] (r2) overlap")
+    (False, True)
+    """
+    headings = np.asarray(controls.headings, dtype=float).reshape(-1)
+    durations = np.asarray(controls.durations, dtype=float).reshape(-1)
+    m, n = len(headings), scenario.n_robots
+    speeds = np.asarray(controls.speeds, dtype=float).reshape(m, -1) if m else np.zeros((0, n))
+    report = _Report()
+    if len(durations) != m or speeds.shape[1] != n:
+        report.add(f"controls have {m} headings, {len(durations)} durations and speeds of "
+                   f"shape {speeds.shape}; the scenario has {n} robots")
+        return report.result(np.inf)
+    scale = float(scenario.scale)
+    atol = tol * scale
+
+    for k in range(m):
+        if not (np.isfinite(headings[k]) and np.isfinite(durations[k]) and np.isfinite(speeds[k]).all()):
+            report.add(f"row {k}: heading, duration or a speed is not finite")
+        elif durations[k] < 0:
+            report.add(f"row {k}: negative duration {durations[k]:.6g}")
+        fast = np.flatnonzero(~(np.abs(speeds[k]) <= 1.0 + tol))
+        for i in fast:
+            report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
+                       f"|v| must be <= 1")
+    if report.violations:  # positions are meaningless past a non-finite or negative row
+        return report.result(np.inf)
+
+    pos = np.array(scenario.starts, dtype=float).reshape(n, 2)
+    if m == 0:  # nobody moves: the start configuration must already be free
+        _check_static(scenario, report, pos, atol)
+    for k in range(m):
+        u = np.array([np.cos(headings[k]), np.sin(headings[k])])
+        T = float(durations[k])
+        s = speeds[k]
+        end = pos + (s * T)[:, None] * u[None, :]
+        _check_robot_pairs(scenario, report, k, pos, s, u, T, atol)
+        _check_disks(scenario, report, k, pos, end, atol)
+        _check_polygons(scenario, report, k, pos, end, atol)
+        _check_workspace(scenario, report, k, pos, atol, "start")
+        _check_workspace(scenario, report, k, end, atol, "end")
+        pos = end
+
+    err = np.hypot(*(pos - scenario.goals).T) if n else np.zeros(0)
+    goal_error = float(err.max()) if n else 0.0
+    for i in np.flatnonzero(err > atol):
+        report.add(f"{_robot_label(scenario, int(i))} ends {err[i]:.3g} from its goal")
+    return report.result(goal_error)
+
+
+def _check_static(scenario, report, pos, atol):
+    """The checks of one zero-length row, reported as row 0."""
+    zero = np.zeros(len(pos))
+    _check_robot_pairs(scenario, report, 0, pos, zero, np.array([1.0, 0.0]), 0.0, atol)
+    _check_disks(scenario, report, 0, pos, pos, atol)
+    _check_polygons(scenario, report, 0, pos, pos, atol)
+    _check_workspace(scenario, report, 0, pos, atol, "start")

@@ -1,0 +1,392 @@
+"""Plan files: a self-contained JSON record of a :class:`planner.Plan`, and the
+control table as CSV.
+
+The JSON field names are a contract with controllers and other tools::
+
+    format, version, status, message, name, description,
+    cost, optimal_cost, lower_bound, worst_case_bound, optimality_gap,
+    robots [{name, start, goal, radius}], obstacles, workspace, planner,
+    steps [{duration, heading, speeds}], schedule [{step, duration}],
+    controls [{heading, duration, speeds}], stats {planner, time_s,
+    collision_checks, switches, seed, ...}, legs, waypoints
+
+Robots appear in the scenario's order throughout. The file embeds the whole
+scenario, so :func:`read_plan` rebuilds the plan from it alone; it recomputes
+the optimal steps and checks them against the stored ones.
+
+Every write is atomic: the text is produced in full first, written to a
+temporary file in the target directory and moved into place with
+:func:`os.replace`, so a reader never sees half a file and invalid input
+leaves nothing behind.
+"""
+
+from __future__ import annotations
+
+import csv
+import enum
+import io
+import json
+import math
+import os
+import re
+import tempfile
+from dataclasses import asdict, is_dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .certificate import certify
+from .errors import InputError, PlanFileError, ScenarioError
+from .plan import Controls, Piece, Plan, Stats, Status
+from .scenario import DiskObstacle, Scenario, parse_scenario
+from .steps import optimal_steps
+
+__all__ = ["FORMAT", "VERSION", "plan_to_dict", "plan_from_dict", "write_plan", "read_plan",
+           "write_controls_csv", "scenario_to_dict"]
+
+FORMAT = "samedir-plan"
+VERSION = 1
+
+#: Relative tolerance when comparing stored steps with recomputed ones.
+STEPS_TOL = 1e-9
+
+_STATS_FIELDS = ("planner", "time_s", "collision_checks", "switches", "seed")
+
+
+def _floats(a) -> list:
+    return np.asarray(a, dtype=float).tolist()
+
+
+def _jsonable(value):
+    """Plain JSON values for legs / waypoints / stats extras of any later shape;
+    non-finite floats become null."""
+    if is_dataclass(value) and not isinstance(value, type):
+        return _jsonable(asdict(value))
+    if isinstance(value, enum.Enum):
+        return value.value
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None  # JSON has no inf / nan; e.g. the clearance of a lone robot
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def scenario_to_dict(scenario: Scenario) -> dict:
+    """The scenario in the schema of a scenario YAML file (plain lists)."""
+    obstacles = []
+    for obs in scenario.obstacles:
+        if isinstance(obs, DiskObstacle):
+            obstacles.append({"center": _floats(obs.center), "radius": float(obs.radius)})
+        else:
+            obstacles.append({"polygon": _floats(obs.vertices)})
+    ws = scenario.workspace
+    return {
+        "name": scenario.name,
+        "description": scenario.description,
+        "robots": [{"name": r.name, "start": _floats(r.start), "goal": _floats(r.goal),
+                    "radius": float(r.radius)} for r in scenario.robots],
+        "obstacles": obstacles,
+        "workspace": None if ws is None else [float(v) for v in ws.bounds],
+        "planner": {"time_limit": float(scenario.planner.time_limit),
+                    "seed": int(scenario.planner.seed),
+                    "optimal_only": bool(scenario.planner.optimal_only)},
+    }
+
+
+def plan_to_dict(plan: Plan) -> dict:
+    """The plan file content as plain JSON values."""
+    if not isinstance(plan, Plan):
+        raise InputError(f"plan: expected a planner.Plan, got {type(plan).__name__}")
+    steps, ctl = plan.steps, plan.controls
+    sc = scenario_to_dict(plan.scenario)
+    speeds = np.asarray(steps.speeds).reshape(steps.n_robots, steps.eta)
+    stats = {"planner": plan.stats.planner, "time_s": float(plan.stats.time_s),
+             "collision_checks": int(plan.stats.collision_checks),
+             "switches": int(plan.stats.switches), "seed": int(plan.stats.seed)}
+    for key, value in plan.stats.extra.items():
+        if key in stats:
+            raise InputError(f"plan.stats.extra[{key!r}]: clashes with a standard stats field")
+        stats[str(key)] = _jsonable(value)
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "status": plan.status.value,
+        "message": plan.message,
+        "name": sc["name"],
+        "description": sc["description"],
+        "cost": plan.cost,
+        "optimal_cost": plan.optimal_cost,
+        "lower_bound": plan.lower_bound,
+        "worst_case_bound": plan.worst_case_bound,
+        "optimality_gap": plan.optimality_gap,
+        "robots": sc["robots"],
+        "obstacles": sc["obstacles"],
+        "workspace": sc["workspace"],
+        "planner": sc["planner"],
+        "steps": [{"duration": float(steps.durations[j]), "heading": float(steps.headings[j]),
+                   "speeds": _floats(speeds[:, j])} for j in range(steps.eta)],
+        "schedule": [{"step": int(p.step), "duration": float(p.duration)} for p in plan.schedule],
+        "controls": [{"heading": float(h), "duration": float(d), "speeds": _floats(s)}
+                     for h, d, s in zip(ctl.headings, ctl.durations, ctl.speeds)],
+        "stats": stats,
+        "legs": _jsonable(list(plan.legs)),
+        "waypoints": _jsonable(list(plan.waypoints)),
+    }
+
+
+_NUMBER_LIST = re.compile(r"\[\s+([-+0-9.eE]+(?:,\s+[-+0-9.eE]+)*)\s+\]")
+
+
+def _compact_number_lists(text: str) -> str:
+    """Put lists of plain numbers on one line: a point or a speed row per line."""
+    return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]",
+                            text)
+
+
+def _atomic_write_text(path, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file and :func:`os.replace`."""
+    path = Path(os.fspath(path))
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory")
+    if not parent.is_dir():
+        raise InputError(f"{path}: directory {str(parent)!r} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual mode
+        os.replace(tmp, path)
+    except BaseException as exc:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        if isinstance(exc, OSError):
+            raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        raise
+
+
+def _check_leaves_certified(plan: Plan) -> None:
+    if plan.status.collision_free:
+        cert = certify(plan.scenario, plan.controls)
+        if not cert.ok:
+            raise InputError(f"plan: status is {plan.status.value} but the certificate rejects "
+                             f"its controls: {cert.violations[0]}")
+
+
+def write_plan(plan: Plan, path) -> None:
+    """Write ``plan`` as a JSON plan file, atomically.
+
+    A plan whose status claims it is collision-free is re-certified first; if
+    the certificate rejects it nothing is written.
+
+    Raises
+    ------
+    InputError
+        For a non-plan, non-finite numbers, a plan whose status the
+        certificate contradicts, or a path in a missing directory.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from planner import Scenario, solve
+    >>> plan = solve(Scenario.from_arrays([[0, 0]], [[1, 1]]))
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "plan.json"
+    >>> write_plan(plan, path)
+    >>> read_plan(path).status.value
+    'optimal'
+    """
+    data = plan_to_dict(plan)
+    _check_leaves_certified(plan)
+    try:
+        text = json.dumps(data, indent=2, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"plan: cannot be written as JSON ({exc})") from None
+    _atomic_write_text(path, _compact_number_lists(text) + "\n")
+
+
+def write_controls_csv(plan, path) -> None:
+    """Write the control table as CSV ``t_start,t_end,heading,v_1,...,v_n``, atomically.
+
+    ``plan`` is a :class:`Plan` or a :class:`Controls`. Numbers are written
+    with full precision (``repr``), so the file round-trips exactly.
+    """
+    ctl = plan.controls if isinstance(plan, Plan) else plan
+    if not isinstance(ctl, Controls):
+        raise InputError(f"plan: expected a planner.Plan or Controls, got {type(plan).__name__}")
+    n = ctl.speeds.shape[1]
+    starts = ctl.start_times
+    ends = np.cumsum(ctl.durations) if len(ctl) else np.zeros(0)
+    buf = io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")
+    out.writerow(["t_start", "t_end", "heading"] + [f"v_{i + 1}" for i in range(n)])
+    for k in range(len(ctl)):
+        row = [starts[k], ends[k], ctl.headings[k], *ctl.speeds[k]]
+        if not all(math.isfinite(x) for x in row):
+            raise InputError(f"controls[{k}]: not finite")
+        out.writerow([repr(float(x)) for x in row])
+    _atomic_write_text(path, buf.getvalue())
+
+
+# ---------------------------------------------------------------------------
+# Reading.
+
+
+def _get(data: Mapping, key: str, where: str = ""):
+    if key not in data:
+        raise PlanFileError(f"{where}{key}: missing")
+    return data[key]
+
+
+def _num_list(value, where: str, length: int | None = None) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise PlanFileError(f"{where}: expected numbers") from None
+    if arr.ndim != 1 or (length is not None and len(arr) != length):
+        raise PlanFileError(f"{where}: expected a list of {length} numbers")
+    if not np.isfinite(arr).all():
+        raise PlanFileError(f"{where}: not finite")
+    return arr
+
+
+def _num(value, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise PlanFileError(f"{where}: expected a finite number")
+    return float(value)
+
+
+def _rows(data, key: str) -> list:
+    rows = _get(data, key)
+    if not isinstance(rows, list) or not all(isinstance(r, Mapping) for r in rows):
+        raise PlanFileError(f"{key}: expected a list of mappings")
+    return rows
+
+
+def plan_from_dict(data: Mapping) -> Plan:
+    """Rebuild a :class:`Plan` from plan file content (see :func:`read_plan`)."""
+    if not isinstance(data, Mapping):
+        raise PlanFileError("expected a JSON object at the top level")
+    if data.get("format", FORMAT) != FORMAT:
+        raise PlanFileError(f"format: expected {FORMAT!r}, got {data.get('format')!r}")
+    if data.get("version", VERSION) != VERSION:
+        raise PlanFileError(f"version: expected {VERSION}, got {data.get('version')!r}")
+    status_text = _get(data, "status")
+    try:
+        status = Status(status_text)
+    except ValueError:
+        choices = ", ".join(s.value for s in Status)
+        raise PlanFileError(f"status: {status_text!r} is not one of {choices}") from None
+    message = _get(data, "message")
+    if not isinstance(message, str):
+        raise PlanFileError("message: expected a string")
+
+    mapping = {"name": _get(data, "name"), "robots": _get(data, "robots"),
+               "obstacles": data.get("obstacles") or [], "workspace": data.get("workspace")}
+    if data.get("description"):
+        mapping["description"] = data["description"]
+    if data.get("planner") is not None:
+        mapping["planner"] = data["planner"]
+    try:
+        scenario = parse_scenario(mapping)
+    except ScenarioError as exc:
+        raise PlanFileError(f"embedded scenario: {exc}") from None
+    n = scenario.n_robots
+
+    steps = optimal_steps(scenario.displacements)
+    stored = _rows(data, "steps")
+    if len(stored) != steps.eta:
+        raise PlanFileError(f"steps: {len(stored)} stored, but the embedded scenario has "
+                            f"{steps.eta} optimal steps")
+    tol = STEPS_TOL * scenario.scale
+    speeds = np.asarray(steps.speeds).reshape(n, steps.eta)
+    for j, row in enumerate(stored):
+        where = f"steps[{j}]."
+        checks = (("duration", _num(_get(row, "duration", where), where + "duration"), steps.durations[j]),
+                  ("heading", _num(_get(row, "heading", where), where + "heading"), steps.headings[j]))
+        for key, got, want in checks:
+            if abs(got - want) > tol:
+                raise PlanFileError(f"{where}{key}: {got!r} does not match the optimal steps "
+                                    f"of the embedded scenario ({want!r})")
+        v = _num_list(_get(row, "speeds", where), where + "speeds", n)
+        if np.max(np.abs(v - speeds[:, j]), initial=0.0) > 1e-9:
+            raise PlanFileError(f"{where}speeds: do not match the optimal steps of the embedded scenario")
+
+    schedule = []
+    for k, row in enumerate(_rows(data, "schedule")):
+        step = _get(row, "step", f"schedule[{k}].")
+        if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step < steps.eta:
+            raise PlanFileError(f"schedule[{k}].step: expected an integer in [0, {steps.eta})")
+        schedule.append(Piece(step, _num(_get(row, "duration", f"schedule[{k}]."),
+                                         f"schedule[{k}].duration")))
+
+    rows = _rows(data, "controls")
+    headings, durations, table = [], [], []
+    for k, row in enumerate(rows):
+        where = f"controls[{k}]."
+        headings.append(_num(_get(row, "heading", where), where + "heading"))
+        durations.append(_num(_get(row, "duration", where), where + "duration"))
+        table.append(_num_list(_get(row, "speeds", where), where + "speeds", n))
+    controls = Controls(headings, durations, np.array(table).reshape(len(rows), n))
+
+    raw_stats = data.get("stats") or {}
+    if not isinstance(raw_stats, Mapping):
+        raise PlanFileError("stats: expected a mapping")
+    extra = {k: v for k, v in raw_stats.items() if k not in _STATS_FIELDS}
+    stats = Stats(planner=str(raw_stats.get("planner", "")), time_s=float(raw_stats.get("time_s", 0.0)),
+                  collision_checks=int(raw_stats.get("collision_checks", 0)),
+                  switches=int(raw_stats.get("switches", 0)), seed=int(raw_stats.get("seed", 0)),
+                  extra=extra)
+    waypoints = tuple(np.array(w, dtype=float) for w in (data.get("waypoints") or []))
+    plan = Plan(status, message, scenario, steps, tuple(schedule), controls, stats,
+                tuple(data.get("legs") or []), waypoints)
+    if status.collision_free:
+        cert = certify(scenario, controls)
+        if not cert.ok:
+            raise PlanFileError(f"status: {status.value}, but the certificate rejects the controls: "
+                                f"{cert.violations[0]}")
+    return plan
+
+
+def read_plan(path) -> Plan:
+    """Read a plan file written by :func:`write_plan`.
+
+    The scenario is rebuilt from the embedded robots, obstacles and workspace
+    and validated; the optimal steps are recomputed and must match the stored
+    ones; a plan whose status says collision-free must pass the certificate.
+
+    Raises
+    ------
+    PlanFileError
+        Naming the file and the offending field.
+    """
+    path = Path(os.fspath(path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise PlanFileError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise PlanFileError(f"{path}: cannot be read ({exc})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise PlanFileError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno})") from None
+    try:
+        return plan_from_dict(data)
+    except PlanFileError as exc:
+        raise PlanFileError(f"{path}: {exc}") from None

@@ -1,0 +1,35 @@
+"""Shared fixtures: the shipped scenarios and a helper to write scenario files."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+SHIPPED = sorted(SCENARIOS_DIR.glob("*.yaml"))
+
+
+@pytest.fixture
+def write_yaml(tmp_path):
+    """Write dedented YAML text to a file in ``tmp_path``; returns its path."""
+
+    def write(text: str, name: str = "scenario.yaml") -> Path:
+        path = tmp_path / name
+        path.write_text(textwrap.dedent(text))
+        return path
+
+    return write
+
+
+def in_order_plan(path):
+    """The paper's in-order schedule for a scenario file, as a not_found plan,
+    whatever :func:`planner.solve` finds (tests that need a colliding table)."""
+    from planner import Controls, Piece, Plan, Status, load_scenario, optimal_steps
+
+    sc = load_scenario(path)
+    steps = optimal_steps(sc.displacements)
+    schedule = tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
+    return Plan(Status.NOT_FOUND, "the paper's in-order schedule", sc, steps, schedule,
+                Controls.from_schedule(steps, schedule))
