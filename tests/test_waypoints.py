@@ -1,0 +1,121 @@
+"""The waypoint fallback (issue 8): certified feasible plans when no optimal
+collision-free schedule exists, made of legs that are each optimal."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from planner import DiskObstacle, Scenario, Status, certify, optimal_steps, read_plan, solve, write_plan
+from planner.plan import Controls
+from planner.testing import assert_certified
+
+from conftest import SCENARIOS_DIR
+
+
+def blocked_line(radius=0.1, obstacle=0.5):
+    """One robot whose straight line to its goal crosses a disk obstacle."""
+    return Scenario.from_arrays([[-2.0, 0.05]], [[2.0, -0.05]], radius,
+                                [DiskObstacle([0.0, 0.0], obstacle)])
+
+
+def crossing_pair():
+    """Two robots swapping through an obstacle in the middle."""
+    return Scenario.from_arrays([[-2.0, 0.0], [2.0, 0.3]], [[2.0, 0.0], [-2.0, 0.3]], 0.2,
+                                [DiskObstacle([0.0, 0.15], 0.4)])
+
+
+def assert_chain(plan):
+    sc = plan.scenario
+    assert plan.status is Status.FEASIBLE
+    assert_certified(plan)
+    legs = plan.legs
+    assert len(legs) >= 2 and len(plan.waypoints) == len(legs) + 1
+    np.testing.assert_array_equal(legs[0].start, sc.starts)
+    np.testing.assert_allclose(legs[-1].goal, sc.goals)
+    for a, b in zip(legs, legs[1:]):
+        np.testing.assert_array_equal(a.goal, b.start)
+    for q, leg in enumerate(legs):
+        # each leg is optimal for its own displacement: its steps are the hull's
+        ref = optimal_steps(leg.start - leg.goal)
+        np.testing.assert_allclose(leg.steps.durations, ref.durations)
+        per_step = np.zeros(leg.steps.eta)
+        for p in leg.schedule:
+            per_step[p.step] += p.duration
+        np.testing.assert_allclose(per_step, leg.steps.durations, rtol=1e-12)
+    tables = [Controls.from_schedule(leg.steps, leg.schedule) for leg in legs]
+    np.testing.assert_array_equal(plan.controls.headings, np.concatenate([t.headings for t in tables]))
+    assert [p.leg for p in plan.schedule] == sorted(p.leg for p in plan.schedule)
+    assert plan.cost == pytest.approx(sum(leg.cost for leg in legs))
+    assert plan.cost > plan.optimal_cost
+    assert plan.optimality_gap == pytest.approx(plan.cost / plan.optimal_cost - 1)
+    hist = plan.stats.extra["gap_history"]
+    gaps = [g for _, g in hist]
+    assert gaps == sorted(gaps, reverse=True) and gaps[-1] == pytest.approx(plan.optimality_gap)
+    times = [t for t, _ in hist]
+    assert times == sorted(times)
+
+
+@pytest.mark.parametrize("make", [blocked_line, crossing_pair])
+def test_blocked_instances_get_a_certified_feasible_plan(make):
+    sc = make()
+    assert solve(sc, time_limit=0.5, optimal_only=True).status is Status.NOT_FOUND
+    plan = solve(sc, time_limit=2.0, seed=1)
+    assert_chain(plan)
+
+
+def test_optimal_only_turns_the_fallback_off():
+    plan = solve(blocked_line(), time_limit=1.0, optimal_only=True)
+    assert plan.status is Status.NOT_FOUND and not plan.legs
+    assert "proved impossible" in plan.message
+
+
+def test_optimal_plans_do_not_use_the_fallback():
+    sc = Scenario.from_arrays([[0.0, 0.0], [3.0, 0.0]], [[1.0, 1.0], [3.0, 2.0]], 0.1)
+    plan = solve(sc, time_limit=1.0)
+    assert plan.status is Status.OPTIMAL and not plan.legs
+    assert plan.optimality_gap == 0.0
+
+
+def test_feasible_plan_file_round_trips(tmp_path):
+    plan = solve(blocked_line(), time_limit=1.0, seed=3)
+    out = tmp_path / "p.json"
+    write_plan(plan, out)
+    data = json.loads(out.read_text())
+    assert data["status"] == "feasible"
+    assert data["optimality_gap"] == pytest.approx(plan.optimality_gap)
+    assert len(data["legs"]) == len(plan.legs) and len(data["waypoints"]) == len(plan.legs) + 1
+    assert {r["leg"] for r in data["schedule"]} == set(range(len(plan.legs)))
+    back = read_plan(out)
+    assert back.status is Status.FEASIBLE and len(back.legs) == len(plan.legs)
+    np.testing.assert_array_equal(back.controls.speeds, plan.controls.speeds)
+    assert_chain(back)
+    # tampering with a leg's geometry is caught against its recomputed steps
+    data["legs"][0]["steps"][0]["duration"] *= 1.01
+    out.write_text(json.dumps(data))
+    with pytest.raises(Exception, match=r"legs\[0\]\.steps\[0\]\.duration"):
+        read_plan(out)
+
+
+def test_cli_blocked_feasible_then_optimal_only(tmp_path):
+    out = tmp_path / "plan.json"
+    cmd = [sys.executable, "-m", "planner", "plan", str(SCENARIOS_DIR / "blocked.yaml"), "-o", str(out),
+           "--time-limit", "1.5"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(out.read_text())
+    assert data["status"] == "feasible" and data["cost"] > data["optimal_cost"]
+    res = subprocess.run(cmd + ["--optimal-only"], capture_output=True, text=True)
+    assert res.returncode == 1
+    data = json.loads(out.read_text())
+    assert data["status"] == "not_found" and "obstacles[0]" in data["message"]
+
+
+def test_the_certificate_rejects_a_chain_with_a_broken_leg():
+    plan = solve(blocked_line(), time_limit=1.0)
+    # dropping the last leg leaves the robot short of its goal
+    legs = plan.legs[:-1]
+    table = Controls.concatenate(Controls.from_schedule(l.steps, l.schedule) for l in legs)
+    assert not certify(plan.scenario, table).ok
