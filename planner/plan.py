@@ -16,7 +16,7 @@ import numpy as np
 from .scenario import Scenario
 from .steps import StepPlan
 
-__all__ = ["Status", "Piece", "Controls", "Stats", "Plan"]
+__all__ = ["Status", "Piece", "Leg", "Controls", "Stats", "Plan"]
 
 
 class Status(str, enum.Enum):
@@ -33,10 +33,33 @@ class Status(str, enum.Enum):
 
 @dataclass(frozen=True)
 class Piece:
-    """One schedule entry: apply optimal step ``step`` (0-based) for ``duration``."""
+    """One schedule entry: apply optimal step ``step`` (0-based) for ``duration``.
+
+    ``leg`` says whose steps: 0 for an optimal plan (the plan's own steps);
+    in a waypoint plan, the index of the :class:`Leg`.
+    """
 
     step: int
     duration: float
+    leg: int = 0
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One leg of a waypoint plan: optimal for its own displacement.
+
+    All robots move from configuration ``start`` (n, 2) to ``goal`` (n, 2)
+    with the optimal steps of ``start - goal`` in the order ``schedule``.
+    """
+
+    start: np.ndarray
+    goal: np.ndarray
+    steps: "StepPlan"
+    schedule: tuple[Piece, ...]
+
+    @property
+    def cost(self) -> float:
+        return self.steps.cost
 
 
 def _ro(a, dtype=float, shape=None) -> np.ndarray:
@@ -64,7 +87,10 @@ class Controls:
         h = _ro(self.headings).reshape(-1)
         object.__setattr__(self, "headings", h)
         object.__setattr__(self, "durations", _ro(self.durations).reshape(-1))
-        object.__setattr__(self, "speeds", _ro(self.speeds).reshape(len(h), -1))
+        s = np.array(self.speeds, dtype=float)
+        # An empty table keeps its robot count: reshape(0, -1) is ambiguous.
+        cols = s.shape[-1] if len(h) == 0 and s.ndim == 2 else (0 if len(h) == 0 else -1)
+        object.__setattr__(self, "speeds", _ro(s.reshape(len(h), cols)))
 
     def __len__(self) -> int:
         return len(self.headings)

@@ -38,7 +38,7 @@ import numpy as np
 
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
-from .plan import Controls, Piece, Plan, Stats, Status
+from .plan import Controls, Leg, Piece, Plan, Stats, Status
 from .scenario import DiskObstacle, Scenario, parse_scenario
 from .steps import optimal_steps
 
@@ -106,7 +106,6 @@ def plan_to_dict(plan: Plan) -> dict:
         raise InputError(f"plan: expected a planner.Plan, got {type(plan).__name__}")
     steps, ctl = plan.steps, plan.controls
     sc = scenario_to_dict(plan.scenario)
-    speeds = np.asarray(steps.speeds).reshape(steps.n_robots, steps.eta)
     stats = {"planner": plan.stats.planner, "time_s": float(plan.stats.time_s),
              "collision_checks": int(plan.stats.collision_checks),
              "switches": int(plan.stats.switches), "seed": int(plan.stats.seed)}
@@ -130,15 +129,24 @@ def plan_to_dict(plan: Plan) -> dict:
         "obstacles": sc["obstacles"],
         "workspace": sc["workspace"],
         "planner": sc["planner"],
-        "steps": [{"duration": float(steps.durations[j]), "heading": float(steps.headings[j]),
-                   "speeds": _floats(speeds[:, j])} for j in range(steps.eta)],
-        "schedule": [{"step": int(p.step), "duration": float(p.duration)} for p in plan.schedule],
+        "steps": _steps_rows(steps),
+        "schedule": [{"step": int(p.step), "duration": float(p.duration), "leg": int(p.leg)}
+                     for p in plan.schedule],
         "controls": [{"heading": float(h), "duration": float(d), "speeds": _floats(s)}
                      for h, d, s in zip(ctl.headings, ctl.durations, ctl.speeds)],
         "stats": stats,
-        "legs": _jsonable(list(plan.legs)),
+        "legs": [{"start": _floats(leg.start), "goal": _floats(leg.goal), "cost": leg.cost,
+                  "steps": _steps_rows(leg.steps),
+                  "schedule": [{"step": int(p.step), "duration": float(p.duration)}
+                               for p in leg.schedule]} for leg in plan.legs],
         "waypoints": _jsonable(list(plan.waypoints)),
     }
+
+
+def _steps_rows(steps) -> list:
+    speeds = np.asarray(steps.speeds).reshape(steps.n_robots, steps.eta)
+    return [{"duration": float(steps.durations[j]), "heading": float(steps.headings[j]),
+             "speeds": _floats(speeds[:, j])} for j in range(steps.eta)]
 
 
 _NUMBER_LIST = re.compile(r"\[\s+([-+0-9.eE]+(?:,\s+[-+0-9.eE]+)*)\s+\]")
@@ -278,6 +286,42 @@ def _rows(data, key: str) -> list:
     return rows
 
 
+def _check_steps(steps, stored, key: str, tol: float) -> None:
+    """The stored step rows must be the recomputed optimal steps."""
+    if len(stored) != steps.eta:
+        raise PlanFileError(f"{key}: {len(stored)} stored, but the embedded scenario has "
+                            f"{steps.eta} optimal steps")
+    n = steps.n_robots
+    speeds = np.asarray(steps.speeds).reshape(n, steps.eta)
+    for j, row in enumerate(stored):
+        where = f"{key}[{j}]."
+        checks = (("duration", _num(_get(row, "duration", where), where + "duration"), steps.durations[j]),
+                  ("heading", _num(_get(row, "heading", where), where + "heading"), steps.headings[j]))
+        for name, got, want in checks:
+            if abs(got - want) > tol:
+                raise PlanFileError(f"{where}{name}: {got!r} does not match the optimal steps "
+                                    f"of the embedded scenario ({want!r})")
+        v = _num_list(_get(row, "speeds", where), where + "speeds", n)
+        if np.max(np.abs(v - speeds[:, j]), initial=0.0) > 1e-9:
+            raise PlanFileError(f"{where}speeds: do not match the optimal steps of the embedded scenario")
+
+
+def _pieces(rows, key: str, eta_of) -> tuple[Piece, ...]:
+    """Schedule rows -> pieces; ``eta_of(leg)`` is the step count of a leg (None: no such leg)."""
+    out = []
+    for k, row in enumerate(rows):
+        where = f"{key}[{k}]."
+        leg = row.get("leg", 0)
+        if isinstance(leg, bool) or not isinstance(leg, int) or eta_of(leg) is None:
+            raise PlanFileError(f"{where}leg: not a leg of this plan")
+        eta = eta_of(leg)
+        step = _get(row, "step", where)
+        if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step < eta:
+            raise PlanFileError(f"{where}step: expected an integer in [0, {eta})")
+        out.append(Piece(step, _num(_get(row, "duration", where), where + "duration"), leg))
+    return tuple(out)
+
+
 def plan_from_dict(data: Mapping) -> Plan:
     """Rebuild a :class:`Plan` from plan file content (see :func:`read_plan`)."""
     if not isinstance(data, Mapping):
@@ -309,31 +353,29 @@ def plan_from_dict(data: Mapping) -> Plan:
     n = scenario.n_robots
 
     steps = optimal_steps(scenario.displacements)
-    stored = _rows(data, "steps")
-    if len(stored) != steps.eta:
-        raise PlanFileError(f"steps: {len(stored)} stored, but the embedded scenario has "
-                            f"{steps.eta} optimal steps")
-    tol = STEPS_TOL * scenario.scale
-    speeds = np.asarray(steps.speeds).reshape(n, steps.eta)
-    for j, row in enumerate(stored):
-        where = f"steps[{j}]."
-        checks = (("duration", _num(_get(row, "duration", where), where + "duration"), steps.durations[j]),
-                  ("heading", _num(_get(row, "heading", where), where + "heading"), steps.headings[j]))
-        for key, got, want in checks:
-            if abs(got - want) > tol:
-                raise PlanFileError(f"{where}{key}: {got!r} does not match the optimal steps "
-                                    f"of the embedded scenario ({want!r})")
-        v = _num_list(_get(row, "speeds", where), where + "speeds", n)
-        if np.max(np.abs(v - speeds[:, j]), initial=0.0) > 1e-9:
-            raise PlanFileError(f"{where}speeds: do not match the optimal steps of the embedded scenario")
-
-    schedule = []
-    for k, row in enumerate(_rows(data, "schedule")):
-        step = _get(row, "step", f"schedule[{k}].")
-        if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step < steps.eta:
-            raise PlanFileError(f"schedule[{k}].step: expected an integer in [0, {steps.eta})")
-        schedule.append(Piece(step, _num(_get(row, "duration", f"schedule[{k}]."),
-                                         f"schedule[{k}].duration")))
+    _check_steps(steps, _rows(data, "steps"), "steps", STEPS_TOL * scenario.scale)
+    legs = []
+    for q, row in enumerate(_rows(data, "legs") if data.get("legs") else []):
+        where = f"legs[{q}]."
+        a = np.array([_num_list(p, f"{where}start[{i}]", 2)
+                      for i, p in enumerate(_get(row, "start", where))]).reshape(-1, 2)
+        b = np.array([_num_list(p, f"{where}goal[{i}]", 2)
+                      for i, p in enumerate(_get(row, "goal", where))]).reshape(-1, 2)
+        if a.shape != (n, 2) or b.shape != (n, 2):
+            raise PlanFileError(f"{where}start/goal: expected {n} points each")
+        leg_steps = optimal_steps(a - b)
+        _check_steps(leg_steps, _rows(row, "steps"), where + "steps", STEPS_TOL * scenario.scale)
+        leg_pieces = _pieces(_rows(row, "schedule"), where + "schedule", lambda _: leg_steps.eta)
+        legs.append(Leg(a, b, leg_steps, leg_pieces))
+    if legs:
+        def eta_of(leg):
+            if not 0 <= leg < len(legs):
+                return None
+            return legs[leg].steps.eta
+    else:
+        def eta_of(leg):
+            return steps.eta if leg == 0 else None
+    schedule = _pieces(_rows(data, "schedule"), "schedule", eta_of)
 
     rows = _rows(data, "controls")
     headings, durations, table = [], [], []
@@ -354,7 +396,7 @@ def plan_from_dict(data: Mapping) -> Plan:
                   extra=extra)
     waypoints = tuple(np.array(w, dtype=float) for w in (data.get("waypoints") or []))
     plan = Plan(status, message, scenario, steps, tuple(schedule), controls, stats,
-                tuple(data.get("legs") or []), waypoints)
+                tuple(legs), waypoints)
     if status.collision_free:
         cert = certify(scenario, controls)
         if not cert.ok:

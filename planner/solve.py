@@ -8,13 +8,16 @@ certificate (:mod:`planner.certificate`) has not accepted.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
+
+import numpy as np
 
 from .certificate import certify
 from .plan import Controls, Piece, Plan, Stats, Status
 from .scenario import Scenario
 from .steps import StepPlan, optimal_steps
 
-__all__ = ["solve", "in_order_schedule", "count_switches"]
+__all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 
 
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
@@ -27,23 +30,107 @@ def count_switches(schedule) -> int:
     return sum(1 for a, b in zip(schedule, schedule[1:]) if a.step != b.step)
 
 
-def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None) -> Plan:
-    """Plan a minimum-time, collision-free motion for ``scenario``.
+def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,
+          optimal_only: bool | None = None) -> Plan:
+    """Plan the fastest collision-free motion for ``scenario``.
+
+    First :func:`solve_optimal`: a collision-free schedule of the optimal
+    steps, status ``optimal``. If there is none (found or proved), and unless
+    ``optimal_only``, the rest of ``time_limit`` goes to the waypoint
+    fallback (:mod:`planner.waypoints`): a chain of legs, each optimal for
+    its own displacement, status ``feasible`` with ``optimality_gap`` =
+    cost / optimal cost - 1, certified as a whole; anytime, the best chain
+    found by the time limit is kept, and ``stats.extra["gap_history"]``
+    lists (seconds, gap) at each improvement.
 
     Parameters
     ----------
     scenario : Scenario
     time_limit : float, optional
-        Seconds; defaults to ``scenario.planner.time_limit``.
+        Seconds for the whole call; defaults to ``scenario.planner.time_limit``.
     seed : int, optional
         Defaults to ``scenario.planner.seed``.
+    optimal_only : bool, optional
+        Skip the fallback; defaults to ``scenario.planner.optimal_only``.
+
+    Examples
+    --------
+    >>> import planner
+    >>> sc = planner.Scenario.from_arrays([[0.0, 0.0]], [[1.0, 1.0]])
+    >>> plan = planner.solve(sc)
+    >>> plan.status.value, round(plan.cost, 6)
+    ('optimal', 1.414214)
+    """
+    time_limit = scenario.planner.time_limit if time_limit is None else float(time_limit)
+    seed = scenario.planner.seed if seed is None else int(seed)
+    optimal_only = scenario.planner.optimal_only if optimal_only is None else bool(optimal_only)
+    t0 = time.perf_counter()
+    plan = solve_optimal(scenario, time_limit=time_limit, seed=seed)
+    if plan.success or optimal_only:
+        return plan
+    remaining = time_limit - (time.perf_counter() - t0)
+    if remaining <= 0:
+        return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
+    from .waypoints import pieces_across, plan_through_waypoints
+
+    found = plan_through_waypoints(scenario, solve_optimal, time_limit=remaining, seed=seed,
+                                   optimal_cost=plan.steps.cost)
+    searched = f"{found.legs_searched} legs searched, {found.nodes - 1} waypoints kept"
+    failed = replace(plan.stats, time_s=time.perf_counter() - t0,
+                     collision_checks=plan.stats.collision_checks + found.collision_checks)
+    if not found.found:
+        return replace(plan, stats=failed, message=f"{plan.message}; the waypoint fallback "
+                       f"found no collision-free plan in {remaining:.3g} s ({searched})")
+    schedule = pieces_across(found.legs)
+    controls = Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule)
+                                    for leg in found.legs)
+    cert = certify(scenario, controls)
+    if not cert.ok:
+        return replace(plan, stats=failed, message=f"{plan.message}; the waypoint plan was "
+                       f"rejected by the certificate: {cert.violations[0]}")
+    extra = dict(plan.stats.extra)
+    optimal_phase = time_limit - remaining
+    extra.update(optimal_search=plan.message, gap_history=[list(g) for g in found.gap_history],
+                 time_to_first_s=optimal_phase + found.gap_history[0][0],
+                 legs_searched=found.legs_searched, min_clearance=cert.min_clearance)
+    stats = Stats(planner="waypoints", time_s=time.perf_counter() - t0,
+                  collision_checks=plan.stats.collision_checks + found.collision_checks,
+                  switches=int(np.count_nonzero(np.diff(controls.headings))), seed=seed,
+                  extra=extra)
+    gap = found.cost / plan.steps.cost - 1.0
+    message = (f"feasible through {len(found.legs) - 1} waypoint(s), {100 * gap:.1f}% above the "
+               f"optimum ({plan.message})")
+    return Plan(Status.FEASIBLE, message, scenario, plan.steps, schedule, controls, stats,
+                found.legs, found.waypoints)
+
+
+def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
+                  seed: int | None = None) -> Plan:
+    """Plan a minimum-time, collision-free motion for ``scenario``.
+
+    The paper's in-order schedule is tried first (one certificate call); if
+    it collides, the monotone search (:func:`planner.search.search`) looks
+    for another schedule of the same optimal steps within what is left of
+    ``time_limit``. Whatever it returns is re-checked by the independent
+    certificate before being called optimal.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    time_limit : float, optional
+        Seconds for the whole call; defaults to ``scenario.planner.time_limit``.
+    seed : int, optional
+        Defaults to ``scenario.planner.seed``. Same seed, same plan (unless
+        the time limit cuts the search short).
 
     Returns
     -------
     Plan
         Status ``optimal`` when a collision-free schedule of the optimal steps
-        was found and certified, ``not_found`` otherwise (``message`` says
-        why; ``controls`` then hold the in-order schedule).
+        was found and certified, ``not_found`` otherwise; ``message`` says
+        which: found, proved impossible (and why), or timed out. For
+        ``not_found`` the ``controls`` hold the in-order schedule.
+        ``stats.switches`` counts heading switches of the schedule.
     """
     time_limit = scenario.planner.time_limit if time_limit is None else float(time_limit)
     seed = scenario.planner.seed if seed is None else int(seed)
@@ -51,12 +138,52 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     steps = optimal_steps(scenario.displacements)
     schedule = in_order_schedule(steps)
     controls = Controls.from_schedule(steps, schedule)
+    t_cert = time.perf_counter()
     cert = certify(scenario, controls)
-    elapsed = time.perf_counter() - t0
-    stats = Stats(planner="in-order", time_s=elapsed, collision_checks=0,
-                  switches=count_switches(schedule), seed=seed)
+    # Keep room to certify the search's schedule too, so the whole call
+    # stays within time_limit.
+    cert_reserve = 2.0 * (time.perf_counter() - t_cert)
     if cert.ok:
+        stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
+                      switches=count_switches(schedule), seed=seed,
+                      extra={"in_order_collides": False, "min_clearance": cert.min_clearance})
         return Plan(Status.OPTIMAL, "the paper's in-order schedule is collision-free",
                     scenario, steps, schedule, controls, stats)
-    return Plan(Status.NOT_FOUND, f"in-order schedule collides: {cert.violations[0]}",
-                scenario, steps, schedule, controls, stats)
+    in_order_reason = cert.violations[0] if cert.violations else "collides"
+
+    from .coordination import CoordinationSpace
+    from .search import SearchStatus, search
+
+    space = CoordinationSpace.from_plan(scenario, steps)
+    remaining = time_limit - (time.perf_counter() - t0) - cert_reserve
+    extra = {"in_order_collides": True, "in_order_violation": in_order_reason}
+    if remaining <= 0:
+        found = None
+        message = f"timed out after {time_limit:g} s before the search could start"
+    else:
+        found = search(space, time_limit=remaining, seed=seed)
+        extra.update(found.extra)
+        extra["search"] = found.status.value
+        if found.status is SearchStatus.FOUND:
+            table = Controls.from_schedule(steps, found.schedule)
+            cert = certify(scenario, table)
+            extra["min_clearance"] = cert.min_clearance
+            stats = Stats(planner=found.planner, time_s=time.perf_counter() - t0,
+                          collision_checks=found.collision_checks, switches=found.switches,
+                          seed=seed, extra=extra)
+            if cert.ok:
+                return Plan(Status.OPTIMAL, f"found a collision-free schedule of the optimal "
+                            f"steps ({found.switches} heading switches; the in-order schedule "
+                            f"collides: {in_order_reason})",
+                            scenario, steps, found.schedule, table, stats)
+            message = (f"the search's schedule was rejected by the certificate: "
+                       f"{cert.violations[0] if cert.violations else 'rejected'}")
+        elif found.status is SearchStatus.INFEASIBLE:
+            message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
+        else:
+            message = (f"timed out after {time_limit:g} s: no collision-free optimal schedule "
+                       f"found and no proof that none exists (in-order collides: {in_order_reason})")
+    stats = Stats(planner=found.planner if found else "in-order", time_s=time.perf_counter() - t0,
+                  collision_checks=found.collision_checks if found else 0,
+                  switches=count_switches(schedule), seed=seed, extra=extra)
+    return Plan(Status.NOT_FOUND, message, scenario, steps, schedule, controls, stats)

@@ -1,0 +1,297 @@
+"""Scenario families for studies and benchmarks.
+
+Each family draws robots of one radius in a square workspace, then random
+disk obstacles clear of every start and goal:
+
+``disk``
+    Uniform starts; displacements z_i uniform in a disk.
+``circle``
+    The worst case eta = n: starts on a half circle, each goal diametrically
+    opposite, so every z_i has the same length and a different direction and
+    all 2n points +-z_i are hull vertices.
+``clusters``
+    A few groups of robots that start near one point and end near another.
+
+Every scenario is validated by :func:`planner.scenario.parse_scenario`
+before it is written; placements are resampled a bounded number of times,
+then :class:`~planner.errors.InputError` says what to change.
+
+Randomness comes from one :class:`numpy.random.Generator` per scenario,
+spawned from the family's seed, so scenario ``i`` depends only on the seed
+and ``i`` (not on ``count``).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .errors import InputError, ScenarioError
+from .planfile import _atomic_write_text
+from .scenario import check_seed, parse_scenario
+
+__all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name"]
+
+
+class Family(str, enum.Enum):
+    """The scenario families of :func:`generate_scenario`."""
+
+    DISK = "disk"
+    CIRCLE = "circle"
+    CLUSTERS = "clusters"
+
+    @classmethod
+    def parse(cls, value) -> "Family":
+        try:
+            return cls(value)
+        except ValueError:
+            valid = ", ".join(f.value for f in cls)
+            raise InputError(f"family: {value!r} is not one of {valid}") from None
+
+
+#: Attempts to place one robot (or obstacle) before the scenario is redrawn.
+PLACE_TRIES = 500
+#: Redraws of a whole scenario before giving up.
+SCENARIO_TRIES = 20
+#: Decimals kept in the files (validated after rounding).
+DECIMALS = 6
+
+
+def _side(n: int, radius: float) -> float:
+    """Workspace side: 10, growing so robots cover at most ~1/8 of the area."""
+    return max(10.0, 8.0 * radius * math.sqrt(n) + 4.0 * radius)
+
+
+def _clear(p, r, centres, radii, gap) -> bool:
+    if not len(centres):
+        return True
+    d = np.hypot(*(np.asarray(centres) - p).T)
+    return bool(np.all(d >= np.asarray(radii) + r + gap))
+
+
+def _inside(p, r, side, gap) -> bool:
+    return bool(np.all(p >= r + gap) and np.all(p <= side - r - gap))
+
+
+class _PlacementFailed(Exception):
+    pass
+
+
+def _place_robots(sample, n, radius, side, gap, rng):
+    """Draw (start, goal) pairs from ``sample(i, rng)`` until each is clear."""
+    starts, goals = [], []
+    for i in range(n):
+        for _ in range(PLACE_TRIES):
+            s, g = sample(i, rng)
+            if (_inside(s, radius, side, gap) and _inside(g, radius, side, gap)
+                    and _clear(s, radius, starts, [radius] * len(starts), gap)
+                    and _clear(g, radius, goals, [radius] * len(goals), gap)):
+                starts.append(s)
+                goals.append(g)
+                break
+        else:
+            raise _PlacementFailed(f"robot {i + 1}")
+    return np.array(starts), np.array(goals)
+
+
+def _place_obstacles(m, starts, goals, radius, side, gap, rng):
+    robots = np.concatenate([starts, goals])
+    out = []
+    for k in range(m):
+        for _ in range(PLACE_TRIES):
+            r = rng.uniform(0.03, 0.08) * side
+            c = rng.uniform(r, side - r, size=2)
+            if _clear(c, r, robots, [radius] * len(robots), gap):
+                out.append((c, r))
+                break
+        else:
+            raise _PlacementFailed(f"obstacle {k + 1}")
+    return out
+
+
+def _disk_sampler(n, radius, side, gap, rng):
+    reach = 0.3 * side
+
+    def sample(i, rng):
+        s = rng.uniform(radius, side - radius, size=2)
+        rho, phi = reach * math.sqrt(rng.uniform()), rng.uniform(0, 2 * math.pi)
+        return s, s - rho * np.array([math.cos(phi), math.sin(phi)])
+
+    return sample
+
+
+def _circle_radius(n, radius, gap) -> float:
+    # Jittered angles are at least pi / (2n) apart.
+    return max(1.0, (radius + gap) / math.sin(math.pi / (4 * n)) if n > 1 else 1.0)
+
+
+def _circle_sampler(n, radius, side, gap, rng):
+    R = max(0.3 * side, _circle_radius(n, radius, gap))
+    centre = rng.uniform(R + radius + gap, side - R - radius - gap, size=2)
+    alpha = rng.uniform(0, 2 * math.pi)
+
+    def sample(i, rng):
+        theta = alpha + math.pi * (i + 0.5 + rng.uniform(-0.25, 0.25)) / n
+        u = R * np.array([math.cos(theta), math.sin(theta)])
+        return centre + u, centre - u
+
+    return sample
+
+
+def _clusters_sampler(n, radius, side, gap, rng):
+    k = int(min(n, rng.integers(2, 5)))
+    margin = 0.15 * side
+    heads = rng.uniform(margin, side - margin, size=(k, 2))
+    tails = rng.uniform(margin, side - margin, size=(k, 2))
+    spread = max(2.5 * radius, 0.04 * side) * math.sqrt(max(1, n / k))
+
+    def sample(i, rng):
+        j = i % k
+        return heads[j] + rng.normal(0, spread, 2), tails[j] + rng.normal(0, spread, 2)
+
+    return sample
+
+
+_SAMPLERS = {Family.DISK: _disk_sampler, Family.CIRCLE: _circle_sampler,
+             Family.CLUSTERS: _clusters_sampler}
+
+
+def _check_count(value, where, minimum):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise InputError(f"{where}: expected an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+def _check_radius(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) \
+            or not math.isfinite(value) or value < 0:
+        raise InputError(f"radius: expected a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def _side_for(family: Family, n: int, radius: float, gap: float) -> float:
+    side = _side(n, radius)
+    if family is Family.CIRCLE:  # room for the circle, whose radius grows with n
+        side = max(side, 2.2 * (_circle_radius(n, radius, gap) + radius + gap))
+    return side
+
+
+def generate_scenario(family, rng: np.random.Generator, *, robots: int = 5, obstacles: int = 0,
+                      radius: float = 0.2, name: str = "scenario",
+                      description: str = "") -> dict:
+    """One valid scenario of ``family`` as a mapping (the YAML content).
+
+    Parameters
+    ----------
+    family : Family or str
+        ``disk``, ``circle`` or ``clusters``.
+    rng : numpy.random.Generator
+    robots, obstacles : int
+        Robot count (>= 1) and random disk obstacles (>= 0).
+    radius : float
+        Robot radius (>= 0).
+
+    Raises
+    ------
+    InputError
+        If no valid placement was found within the bounded number of tries.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from planner.scenario import parse_scenario
+    >>> from planner.steps import optimal_steps
+    >>> m = generate_scenario("circle", np.random.default_rng(1), robots=6, obstacles=2)
+    >>> sc = parse_scenario(m)
+    >>> sc.n_robots, len(sc.obstacles), optimal_steps(sc.displacements).eta
+    (6, 2, 6)
+    """
+    family = Family.parse(family.value if isinstance(family, Family) else family)
+    n = _check_count(robots, "robots", 1)
+    m = _check_count(obstacles, "obstacles", 0)
+    radius = _check_radius(radius)
+    if not isinstance(rng, np.random.Generator):
+        raise InputError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
+    gap = 0.01 * _side(n, radius)  # clearance kept between placed disks
+    side = _side_for(family, n, radius, gap)
+    failure = ""
+    for _ in range(SCENARIO_TRIES):
+        try:
+            sample = _SAMPLERS[family](n, radius, side, gap, rng)
+            starts, goals = _place_robots(sample, n, radius, side, gap, rng)
+            obs = _place_obstacles(m, starts, goals, radius, side, gap, rng)
+        except _PlacementFailed as exc:
+            failure = str(exc)
+            continue
+        mapping = {
+            "name": name,
+            "description": description or f"generated {family.value} scenario",
+            "workspace": [0.0, 0.0, side, side],
+            "robots": [{"name": f"r{i + 1}", "start": _pt(s), "goal": _pt(g), "radius": radius}
+                       for i, (s, g) in enumerate(zip(starts, goals))],
+            "obstacles": [{"center": _pt(c), "radius": round(float(r), DECIMALS)} for c, r in obs],
+        }
+        try:
+            parse_scenario(mapping)
+        except ScenarioError as exc:  # rounding pushed something into contact
+            failure = str(exc)
+            continue
+        return mapping
+    raise InputError(f"{family.value}: could not place {n} robots of radius {radius} and {m} "
+                     f"obstacles in {SCENARIO_TRIES} tries (last failure: {failure}); "
+                     "use fewer robots or obstacles, or a smaller radius")
+
+
+def _pt(p) -> list[float]:
+    return [round(float(p[0]), DECIMALS), round(float(p[1]), DECIMALS)]
+
+
+def scenario_file_name(family, index: int) -> str:
+    """``<family>-<index, 4 digits>.yaml``."""
+    family = family.value if isinstance(family, Family) else str(family)
+    return f"{family}-{index:04d}.yaml"
+
+
+def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
+                    obstacles: int = 0, radius: float = 0.2) -> list[Path]:
+    """Write ``count`` scenarios of ``family`` into ``outdir`` (created if
+    missing), each file atomically; return their paths.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from planner.scenario import load_scenario
+    >>> paths = generate_family("disk", 3, seed=7, outdir=tempfile.mkdtemp(), obstacles=4)
+    >>> [p.name for p in paths]
+    ['disk-0000.yaml', 'disk-0001.yaml', 'disk-0002.yaml']
+    >>> load_scenario(paths[0]).n_robots
+    5
+    """
+    family = Family.parse(family.value if isinstance(family, Family) else family)
+    count = _check_count(count, "count", 1)
+    seed = check_seed(seed, "seed")
+    outdir = Path(os.fspath(outdir))
+    if outdir.exists() and not outdir.is_dir():
+        raise InputError(f"{outdir}: exists and is not a folder")
+    rngs = np.random.default_rng(seed).spawn(count)
+    mappings = []
+    for i, rng in enumerate(rngs):
+        fname = scenario_file_name(family, i)
+        desc = (f"planner generate {family.value} --seed {seed} --robots {robots} "
+                f"--obstacles {obstacles} --radius {radius}: scenario {i}")
+        mappings.append((fname, generate_scenario(family, rng, robots=robots, obstacles=obstacles,
+                                                  radius=radius, name=Path(fname).stem,
+                                                  description=desc)))
+    outdir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fname, mapping in mappings:
+        text = yaml.safe_dump(mapping, sort_keys=False, default_flow_style=None, width=100)
+        _atomic_write_text(outdir / fname, text)
+        paths.append(outdir / fname)
+    return paths
+
