@@ -231,8 +231,10 @@ def _drop_edge_points(zeta: np.ndarray, keep_idx: np.ndarray, tol: float) -> np.
         flat = dist <= tol
         if not flat.any():
             break
-        flat &= ~np.roll(flat, 1)  # never drop two neighbours in one pass
-        keep_idx = keep_idx[~flat]
+        drop = flat & ~np.roll(flat, 1)  # never drop two neighbours in one pass
+        if not drop.any():  # every vertex flat (near-duplicates): drop one per pass
+            drop[int(np.argmax(flat))] = True
+        keep_idx = keep_idx[~drop]
     return keep_idx
 
 

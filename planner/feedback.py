@@ -1,0 +1,695 @@
+"""Closed loop: the optimal law as state feedback, and an honest simulator.
+
+The paper (Sec. V-1) turns its optimal control into a state-feedback policy:
+at each sample take the symmetric hull of {+-x_i} (x_i = position - goal),
+steer along its longest edge, and give every robot the speed that the step
+of that edge prescribes. The hull and the speeds come from
+:func:`planner.optimal_steps` of the *current* offsets, so the open-loop plan
+and the feedback law share one piece of code: steering along step j with
+speeds ``V[:, j]`` is the law.
+
+Why it is optimal: every step j makes the Hamiltonian vanish (Lemma 6), so
+along it Q(x) = perim(conv{+-x_i}) / 4 falls at unit rate: hull robots before
+the edge (on the side of a, cut by the line through the origin and the
+edge's midpoint p) move with +1, the others with -1, and the two ends of the
+edge close at rate 2. Robots inside the hull keep their Lemma-5 coordinates
+on their wedge of hull vertices, so they stay inside and arrive with the
+rest. Any hull edge would do; the longest one is the paper's choice.
+
+Sampling: the control is held over each sample of length ``dt``. When the
+chosen edge needs less than ``dt`` to close (T_j < dt), the speeds are scaled
+by T_j / dt so the sample ends exactly where the step ends instead of
+overshooting; that is still |v_i| <= 1.
+
+Chattering: once the longest edges have equal length, the longest one flips
+every sample. ``hysteresis`` (keep the current edge until another is longer
+by the factor 1 + h) and ``min_dwell`` (keep it at least that long) stop it.
+Because every edge gives dQ/dt = -1, neither costs time without disturbances.
+
+The simulator integrates each sample exactly (piecewise-constant velocity),
+applies the :class:`Disturbance` model, and checks robot-robot, robot-obstacle
+and workspace contacts along every straight sample segment, though the policy
+itself ignores obstacles.
+"""
+
+from __future__ import annotations
+
+import csv
+import enum
+import io
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+import shapely
+
+from .errors import InputError
+from .plan import Controls
+from .scenario import Scenario
+from .steps import StepPlan, hull_perimeter_value, optimal_steps
+
+__all__ = [
+    "Policy",
+    "Disturbance",
+    "Contact",
+    "SimulationResult",
+    "feedback_control",
+    "simulate",
+    "write_simulation",
+]
+
+#: Overlap (relative to the scene scale, at least 1) below which disks only
+#: touch: touching is allowed, as in :mod:`planner.certificate`.
+CONTACT_TOL = 1e-9
+
+
+class Policy(str, enum.Enum):
+    """How the simulated controller picks its inputs."""
+
+    FEEDBACK = "feedback"  #: state feedback on the hull of the current offsets
+    OPEN_LOOP = "open-loop"  #: replay of the plan's control table
+
+    @classmethod
+    def parse(cls, value) -> "Policy":
+        try:
+            return cls(value)
+        except ValueError:
+            choices = ", ".join(p.value for p in cls)
+            raise InputError(f"policy: {value!r} is not one of {choices}") from None
+
+
+def _check_nonneg(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: not a number ({value!r})") from None
+    if not math.isfinite(v) or v < 0:
+        raise InputError(f"{name}: must be a finite number >= 0, got {value!r}")
+    return v
+
+
+def _check_positive(name: str, value) -> float:
+    v = _check_nonneg(name, value)
+    if v == 0:
+        raise InputError(f"{name}: must be > 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """What the simulated robots do differently from the model.
+
+    Attributes
+    ----------
+    gain_sigma : float
+        Standard deviation of each robot's speed gain around 1, drawn once per
+        run: actual speed = gain_i x commanded speed (gains are clipped at 0;
+        a robot never runs backwards).
+    jitter : float
+        Standard deviation of an additive velocity error, drawn per robot,
+        per axis and per sample (length / time).
+    heading_sigma : float
+        Standard deviation (radians) of the error of the common heading,
+        drawn per sample.
+
+    Examples
+    --------
+    >>> Disturbance(gain_sigma=0.05).is_zero
+    False
+    >>> Disturbance().is_zero
+    True
+    """
+
+    gain_sigma: float = 0.0
+    jitter: float = 0.0
+    heading_sigma: float = 0.0
+
+    def __post_init__(self):
+        for name in ("gain_sigma", "jitter", "heading_sigma"):
+            object.__setattr__(self, name, _check_nonneg(f"disturbance.{name}", getattr(self, name)))
+
+    @property
+    def is_zero(self) -> bool:
+        return self.gain_sigma == 0 and self.jitter == 0 and self.heading_sigma == 0
+
+
+@dataclass(frozen=True)
+class Contact:
+    """The first contact met along a simulated trajectory.
+
+    ``kind`` is ``"robot-robot"``, ``"robot-obstacle"`` or ``"robot-workspace"``;
+    ``first`` is a robot name and ``second`` a robot name, ``obstacles[k]`` or
+    ``workspace``.
+    """
+
+    time: float
+    kind: str
+    first: str
+    second: str
+
+    def __str__(self) -> str:
+        return f"{self.kind} contact {self.first} / {self.second} at t = {self.time:.6g}"
+
+
+def _ro(a, dtype=float) -> np.ndarray:
+    arr = np.array(a, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """One simulated run.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The problem that was simulated.
+    policy : Policy
+    times : (k + 1,) array
+        Sample times, from 0.
+    positions : (k + 1, n, 2) array
+        Robot centres at the sample times (world frame).
+    headings : (k,) array
+        Commanded heading in [0, pi) during each sample (the first row's
+        heading during an open-loop sample that spans several rows).
+    speeds : (k, n) array
+        Commanded speeds in [-1, 1] during each sample (open loop: the
+        time-average over the sample).
+    time_to_goal : float or None
+        First sample time at which every robot is within ``tolerance`` of its
+        goal; None if that did not happen within 3 x ``value_at_start``.
+    final_error : float
+        Largest distance to goal at the last sample.
+    value_at_start : float
+        Q(x(0)) = perim(conv{+-x_i(0)}) / 4, the minimum time.
+    switches : int
+        Heading switches: changes of the selected hull edge (feedback) or of
+        the table row's heading (open loop).
+    first_collision : Contact or None
+    parameters : mapping
+        The settings of the run (policy, dt, tolerance, seed, disturbance, ...).
+    """
+
+    scenario: Scenario
+    policy: Policy
+    times: np.ndarray
+    positions: np.ndarray
+    headings: np.ndarray
+    speeds: np.ndarray
+    time_to_goal: float | None
+    final_error: float
+    value_at_start: float
+    switches: int
+    first_collision: Contact | None
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def reached(self) -> bool:
+        return self.time_to_goal is not None
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """x_i(t) = position - goal at the sample times, (k + 1, n, 2)."""
+        return _ro(self.positions - self.scenario.goals[None])
+
+    def values(self) -> np.ndarray:
+        """Q(x(t)) at every sample time, (k + 1,): one hull per sample."""
+        return _ro([hull_perimeter_value(x) for x in self.offsets])
+
+    def to_dict(self, trajectory: bool = True) -> dict:
+        """Plain JSON-ready mapping (lists, floats, None)."""
+        out = {
+            "scenario": self.scenario.name,
+            "policy": self.policy.value,
+            "parameters": dict(self.parameters),
+            "time_to_goal": self.time_to_goal,
+            "final_error": self.final_error,
+            "value_at_start": self.value_at_start,
+            "switches": self.switches,
+            "first_collision": None if self.first_collision is None else asdict(self.first_collision),
+            "robots": [r.name for r in self.scenario.robots],
+        }
+        if trajectory:
+            out["trajectory"] = {
+                "times": self.times.tolist(),
+                "positions": self.positions.tolist(),
+                "headings": self.headings.tolist(),
+                "speeds": self.speeds.tolist(),
+            }
+        return out
+
+
+# --- the policy ----------------------------------------------------------
+
+def _edge_key(steps: StepPlan, j: int) -> tuple[int, int, int, int]:
+    """The hull edge of step j by its end robots, the same for its mirror."""
+    eta = steps.eta
+    ia, sa = int(steps.hull_robots[j]), int(steps.hull_signs[j])
+    if j + 1 < eta:
+        ib, sb = int(steps.hull_robots[j + 1]), int(steps.hull_signs[j + 1])
+    else:
+        ib, sb = int(steps.hull_robots[0]), -int(steps.hull_signs[0])
+    if sa < 0:  # the mirror edge (-a, -b) is the same step
+        sa, sb = -sa, -sb
+    return (ia, sa, ib, sb)
+
+
+@dataclass
+class _EdgeMemory:
+    """What the sampled controller remembers between samples (mutable, private)."""
+
+    key: tuple | None = None
+    since: float = 0.0
+
+
+def _select_step(steps: StepPlan, memory: _EdgeMemory | None, now: float,
+                 hysteresis: float, min_dwell: float, dt: float = 0.0) -> int:
+    """Index of the step to apply: the longest edge, unless the current edge
+    still exists and hysteresis or dwell says keep it. An edge that closes
+    within one sample (T_j < dt) is not held: holding it would spend whole
+    samples on a sliver that disturbances keep from closing exactly."""
+    longest = int(np.argmax(steps.durations))
+    if memory is None or memory.key is None:
+        return longest
+    keys = [_edge_key(steps, j) for j in range(steps.eta)]
+    if memory.key not in keys:
+        return longest
+    current = keys.index(memory.key)
+    if steps.durations[current] < dt:
+        return longest
+    if now - memory.since < min_dwell:
+        return current
+    if steps.durations[current] * (1.0 + hysteresis) >= steps.durations[longest]:
+        return current
+    return longest
+
+
+def _step_speeds(steps: StepPlan, j: int) -> np.ndarray:
+    return steps.speeds_for(np.arange(steps.n_robots))[:, j]
+
+
+def feedback_control(x) -> tuple[float, np.ndarray]:
+    """The paper's state-feedback law for offsets x (position minus goal).
+
+    Parameters
+    ----------
+    x : array_like, shape (n, 2)
+        Current positions relative to the goals.
+
+    Returns
+    -------
+    heading : float
+        u in [0, pi): the direction of the longest edge of conv{+-x_i}
+        (0 when every robot is at its goal).
+    speeds : (n,) array
+        v_i in [-1, 1]; robot i moves with velocity v_i (cos u, sin u). Hull
+        robots get +-1 by their side of the line through the origin and the
+        edge's midpoint; robots inside the hull get their Lemma-5 speeds.
+        Along the law, Q(x) falls at unit rate.
+
+    Notes
+    -----
+    Sign convention, checked by dQ/dt = -1 in the tests: with (a, b) the
+    longest edge counter-clockwise, p = (a + b)/|a + b| and x^T R p =
+    p_x y - p_y x, a hull robot has v_i = -sign(x_i^T R p) * s, where s = +1
+    when b - a already points into [0, pi) and s = -1 when u is the folded
+    heading angle(b - a) - pi (folding the heading flips every speed). So
+    the robots on a's side move towards b and those on b's side towards a.
+
+    Raises
+    ------
+    InputError
+        If x is not (n, 2) or not finite.
+
+    Examples
+    --------
+    >>> u, v = feedback_control([[1.0, 0.0], [0.0, 1.0]])
+    >>> round(u, 6), v.tolist()
+    (0.785398, [-1.0, -1.0])
+    """
+    steps = optimal_steps(x)
+    if steps.eta == 0:
+        return 0.0, _ro(np.zeros(steps.n_robots))
+    j = _select_step(steps, None, 0.0, 0.0, 0.0)
+    return float(steps.headings[j]), _ro(_step_speeds(steps, j))
+
+
+# --- the simulator -------------------------------------------------------
+
+def _direction(h: float) -> np.ndarray:
+    return np.array([math.cos(h), math.sin(h)])
+
+
+class _ContactChecker:
+    """Exact first-contact test along straight per-robot segments.
+
+    Robot-robot and robot-disk distances along a sample are quadratics in
+    time, so their first root is exact; polygon contacts use shapely on the
+    swept segment and bisect the (monotone) prefix test; walls are linear.
+    """
+
+    def __init__(self, scenario: Scenario):
+        self.names = [r.name for r in scenario.robots]
+        self.radii = np.asarray(scenario.radii, dtype=float)
+        self.workspace = scenario.workspace
+        self.disks = [(k, o) for k, o in enumerate(scenario.obstacles) if hasattr(o, "center")]
+        self.polygons = [(k, shapely.Polygon(o.vertices)) for k, o in enumerate(scenario.obstacles)
+                         if hasattr(o, "vertices")]
+        for _, poly in self.polygons:
+            shapely.prepare(poly)
+        pts = np.concatenate([scenario.starts, scenario.goals]).ravel()
+        scale = max(1.0, float(np.max(np.abs(pts), initial=0.0)), float(np.max(self.radii, initial=0.0)))
+        self.tol = CONTACT_TOL * scale
+
+    def first(self, t0: float, dt: float, p0: np.ndarray, p1: np.ndarray) -> Contact | None:
+        """Earliest contact for motion p0 -> p1 (n, 2) over [t0, t0 + dt]."""
+        hits: list[tuple[float, str, str, str]] = []
+        d0, dv = p0, p1 - p0
+        n = len(p0)
+        # Robot-robot: |D + s E|^2 = R^2 for s in [0, 1].
+        if n > 1:
+            i, j = np.triu_indices(n, 1)
+            s = _first_root(d0[i] - d0[j], dv[i] - dv[j], self.radii[i] + self.radii[j], self.tol)
+            if np.isfinite(s).any():
+                k = int(np.nanargmin(s))
+                hits.append((s[k], "robot-robot", self.names[i[k]], self.names[j[k]]))
+        for k, obs in self.disks:
+            s = _first_root(d0 - obs.center, dv, self.radii + obs.radius, self.tol)
+            if np.isfinite(s).any():
+                r = int(np.nanargmin(s))
+                hits.append((s[r], "robot-obstacle", self.names[r], f"obstacles[{k}]"))
+        for k, poly in self.polygons:
+            seg = shapely.linestrings(np.stack([p0, p1], axis=1))
+            for r in np.flatnonzero(_touches_polygon(seg, poly, self.radii, self.tol)):
+                hits.append((_bisect_polygon(p0[r], p1[r], self.radii[r], poly, self.tol),
+                             "robot-obstacle", self.names[r], f"obstacles[{k}]"))
+        if self.workspace is not None:
+            s = _first_wall(p0, p1, self.radii, self.workspace.bounds, self.tol)
+            if np.isfinite(s).any():
+                r = int(np.nanargmin(s))
+                hits.append((s[r], "robot-workspace", self.names[r], "workspace"))
+        if not hits:
+            return None
+        s, kind, a, b = min(hits, key=lambda h: h[0])
+        return Contact(float(t0 + s * dt), kind, a, b)
+
+
+def _first_root(d: np.ndarray, e: np.ndarray, reach: np.ndarray, tol: float) -> np.ndarray:
+    """Smallest s in [0, 1] with |d + s e| < reach - tol, NaN if none. (m,)"""
+    reach = np.broadcast_to(reach, (len(d),)) - tol
+    a = np.einsum("ij,ij->i", e, e)
+    b = 2.0 * np.einsum("ij,ij->i", d, e)
+    c = np.einsum("ij,ij->i", d, d) - np.where(reach > 0, reach, 0.0) ** 2
+    out = np.full(len(d), np.nan)
+    inside = (c < 0) & (reach > 0)
+    out[inside] = 0.0
+    disc = b * b - 4 * a * c
+    ok = ~inside & (reach > 0) & (a > 0) & (disc > 0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = (-b - np.sqrt(np.where(ok, disc, 0.0))) / np.where(ok, 2 * a, 1.0)
+    hit = ok & (s >= 0) & (s <= 1)
+    out[hit] = s[hit]
+    return out
+
+
+def _first_wall(p0, p1, radii, bounds, tol) -> np.ndarray:
+    """Smallest s in [0, 1] at which a disk leaves the box, NaN if none. (n,)"""
+    xmin, ymin, xmax, ymax = bounds
+    lo = np.array([xmin, ymin]) + radii[:, None] - tol
+    hi = np.array([xmax, ymax]) - radii[:, None] + tol
+    out = np.full(len(p0), np.nan)
+    dv = p1 - p0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s_lo = np.where(p1 < lo, (lo - p0) / dv, np.inf)
+        s_hi = np.where(p1 > hi, (hi - p0) / dv, np.inf)
+    s_lo = np.where(p0 < lo, 0.0, s_lo)
+    s_hi = np.where(p0 > hi, 0.0, s_hi)
+    s = np.minimum(s_lo, s_hi).min(axis=1)
+    hit = np.isfinite(s)
+    out[hit] = np.clip(s[hit], 0.0, 1.0)
+    return out
+
+
+def _touches_polygon(geom, poly, radius, tol):
+    """Disk of ``radius`` swept along ``geom`` overlaps ``poly`` by more than
+    ``tol`` (a point robot overlaps when it enters the interior)."""
+    return (shapely.distance(geom, poly) < radius - tol) | (
+        shapely.intersects(geom, poly) & ~shapely.touches(geom, poly))
+
+
+def _bisect_polygon(a, b, radius, poly, tol, iters: int = 40) -> float:
+    """First s in [0, 1] at which the prefix a -> a + s (b - a) overlaps
+    ``poly`` (the prefix test is monotone in s)."""
+    def touches(s):
+        end = a + s * (b - a)
+        geom = shapely.Point(a) if s == 0 else shapely.LineString([a, end])
+        return bool(_touches_polygon(geom, poly, radius, tol))
+
+    if touches(0.0):
+        return 0.0
+    lo, hi = 0.0, 1.0
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if touches(mid) else (mid, hi)
+    return hi
+
+
+class _Noise:
+    """Disturbance draws, from one Generator, in a fixed order so that two
+    policies run with the same seed meet the same gains and step noise."""
+
+    def __init__(self, disturbance: Disturbance, n: int, rng: np.random.Generator):
+        gain_rng, step_rng = rng.spawn(2)
+        self.d = disturbance
+        self.gains = np.maximum(0.0, 1.0 + disturbance.gain_sigma * gain_rng.standard_normal(n))
+        self.rng = step_rng
+        self.n = n
+
+    def step(self) -> tuple[float, np.ndarray]:
+        """(heading error, velocity jitter (n, 2)) for one sample."""
+        e = self.rng.standard_normal(1 + 2 * self.n)
+        return self.d.heading_sigma * float(e[0]), self.d.jitter * e[1:].reshape(self.n, 2)
+
+
+def _resolve_rng(seed, scenario: Scenario) -> tuple[np.random.Generator, Any]:
+    if seed is None:
+        seed = scenario.planner.seed
+    if isinstance(seed, np.random.Generator):
+        return seed, None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed: must be an integer >= 0 or a numpy Generator, got {seed!r}")
+    return np.random.default_rng(int(seed)), int(seed)
+
+
+def simulate(
+    scenario: Scenario,
+    policy: Policy | str = Policy.FEEDBACK,
+    *,
+    dt: float = 0.01,
+    disturbance: Disturbance | None = None,
+    tolerance: float = 1e-2,
+    seed: int | np.random.Generator | None = None,
+    min_dwell: float = 0.0,
+    hysteresis: float = 0.0,
+    controls: Controls | None = None,
+) -> SimulationResult:
+    """Simulate ``scenario`` under a sampled policy and a disturbance model.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    policy : Policy or {"feedback", "open-loop"}
+        ``feedback``: :func:`feedback_control` re-evaluated every ``dt``, with
+        chattering control. ``open-loop``: replay ``controls`` (by default
+        ``planner.solve(scenario).controls``), integrated exactly across row
+        changes inside a sample.
+    dt : float
+        Sample time (> 0).
+    disturbance : Disturbance, optional
+        Default: none.
+    tolerance : float
+        Distance to goal (> 0) at which a robot counts as arrived. The
+        feedback controller stops once every robot has arrived.
+    seed : int or numpy.random.Generator, optional
+        Source of all disturbance draws; default ``scenario.planner.seed``.
+    min_dwell : float
+        Feedback only: keep a selected hull edge at least this long (s).
+    hysteresis : float
+        Feedback only: keep the current edge unless another is longer by the
+        factor ``1 + hysteresis``.
+    controls : Controls, optional
+        Open loop only: the table to replay instead of solving.
+
+    Returns
+    -------
+    SimulationResult
+        The run stops when the feedback controller has arrived, when the
+        open-loop table is exhausted, or at 3 x Q(x(0)).
+
+    Raises
+    ------
+    InputError
+        For a bad setting (the message names it).
+
+    Examples
+    --------
+    >>> sc = Scenario.from_arrays([[1.0, 0.0], [0.0, 1.0]], [[0.0, 0.0], [0.0, 0.0]])
+    >>> res = simulate(sc, "feedback", dt=0.01, tolerance=1e-6)
+    >>> round(res.value_at_start, 4), round(res.time_to_goal, 2), res.final_error < 1e-6
+    (1.4142, 1.42, True)
+    """
+    policy = Policy.parse(policy)
+    dt = _check_positive("dt", dt)
+    tolerance = _check_positive("tolerance", tolerance)
+    min_dwell = _check_nonneg("min_dwell", min_dwell)
+    hysteresis = _check_nonneg("hysteresis", hysteresis)
+    disturbance = Disturbance() if disturbance is None else disturbance
+    if not isinstance(disturbance, Disturbance):
+        raise InputError(f"disturbance: expected a Disturbance, got {type(disturbance).__name__}")
+    rng, seed_value = _resolve_rng(seed, scenario)
+    if policy is Policy.OPEN_LOOP and controls is None:
+        from .solve import solve  # solving is the caller's cost only for open loop
+        controls = solve(scenario).controls
+    if controls is not None and policy is Policy.OPEN_LOOP and controls.speeds.shape[1] != scenario.n_robots \
+            and len(controls):
+        raise InputError(f"controls: speeds have {controls.speeds.shape[1]} columns, "
+                         f"scenario has {scenario.n_robots} robots")
+
+    params = {"policy": policy.value, "dt": dt, "tolerance": tolerance, "seed": seed_value,
+              "min_dwell": min_dwell, "hysteresis": hysteresis,
+              "disturbance": asdict(disturbance)}
+    goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
+    x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
+    q0 = hull_perimeter_value(x0)
+    noise = _Noise(disturbance, scenario.n_robots, rng)
+    checker = _ContactChecker(scenario)
+    run = _run_feedback if policy is Policy.FEEDBACK else _run_open_loop
+    times, xs, headings, speeds, switches, contact = run(
+        x0, q0, dt, tolerance, noise, checker, goals,
+        controls=controls, min_dwell=min_dwell, hysteresis=hysteresis)
+
+    errors = np.hypot(xs[..., 0], xs[..., 1]).max(axis=1) if scenario.n_robots else np.zeros(len(xs))
+    arrived = np.flatnonzero(errors <= tolerance)
+    return SimulationResult(
+        scenario=scenario, policy=policy,
+        times=_ro(times), positions=_ro(xs + goals[None]),
+        headings=_ro(headings), speeds=_ro(np.asarray(speeds).reshape(len(headings), scenario.n_robots)),
+        time_to_goal=float(times[arrived[0]]) if len(arrived) else None,
+        final_error=float(errors[-1]), value_at_start=float(q0),
+        switches=int(switches), first_collision=contact, parameters=params)
+
+
+def _horizon_samples(q0: float, dt: float) -> int:
+    return int(math.ceil(3.0 * q0 / dt - 1e-9))
+
+
+def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis):
+    x = x0.copy()
+    times, xs, headings, speeds = [0.0], [x.copy()], [], []
+    contact = checker.first(0.0, 0.0, x + goals, x + goals)
+    memory = _EdgeMemory()
+    switches = 0
+    for k in range(_horizon_samples(q0, dt)):
+        t = k * dt
+        if np.max(np.hypot(x[:, 0], x[:, 1]), initial=0.0) <= tol:
+            break
+        steps = optimal_steps(x)
+        if steps.eta == 0:
+            break
+        j = _select_step(steps, memory, t, hysteresis, min_dwell, dt)
+        key = _edge_key(steps, j)
+        if key != memory.key:
+            switches += memory.key is not None
+            memory.key, memory.since = key, t
+        u = float(steps.headings[j])
+        v = _step_speeds(steps, j) * min(1.0, float(steps.durations[j]) / dt)
+        e_heading, jitter = noise.step()
+        velocity = noise.gains[:, None] * v[:, None] * _direction(u + e_heading) + jitter
+        x_next = x + dt * velocity
+        if contact is None:
+            contact = checker.first(t, dt, x + goals, x_next + goals)
+        x = x_next
+        times.append((k + 1) * dt)
+        xs.append(x.copy())
+        headings.append(u)
+        speeds.append(v)
+    return np.array(times), np.array(xs), np.array(headings), speeds, switches, contact
+
+
+def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis):
+    x = x0.copy()
+    n = len(x0)
+    times, xs, headings, speeds = [0.0], [x.copy()], [], []
+    contact = checker.first(0.0, 0.0, x + goals, x + goals)
+    keep = controls.durations > 0
+    rows_h = np.asarray(controls.headings)[keep]
+    rows_t = np.asarray(controls.durations)[keep]
+    rows_v = np.asarray(controls.speeds).reshape(len(controls), n)[keep]
+    ends = np.cumsum(rows_t)
+    total = float(ends[-1]) if len(ends) else 0.0
+    switches = int(np.count_nonzero(np.diff(rows_h) != 0))
+    starts = ends - rows_t
+    t, k = 0.0, 0
+    while t < total - 1e-12:
+        t1 = min((k + 1) * dt, total)
+        e_heading, jitter = noise.step()
+        # Overlap of each row with [t, t1]: the commanded motion is exact.
+        overlap = np.clip(np.minimum(ends, t1) - np.maximum(starts, t), 0.0, None)
+        dirs = np.stack([np.cos(rows_h + e_heading), np.sin(rows_h + e_heading)], axis=1)
+        commanded = (rows_v * overlap[:, None]).T @ dirs  # (n, 2)
+        x_next = x + noise.gains[:, None] * commanded + (t1 - t) * jitter
+        if contact is None:
+            contact = checker.first(t, t1 - t, x + goals, x_next + goals)
+        row = int(np.searchsorted(ends, t, side="right"))
+        headings.append(float(rows_h[min(row, len(rows_h) - 1)]))
+        speeds.append((rows_v * overlap[:, None]).sum(axis=0) / (t1 - t))
+        x = x_next
+        t = t1
+        k += 1
+        times.append(t)
+        xs.append(x.copy())
+    return np.array(times), np.array(xs).reshape(-1, n, 2), np.array(headings), speeds, switches, contact
+
+
+def _trajectory_csv(result: SimulationResult) -> str:
+    """``t, heading, <robot>_x, <robot>_y, ...``: one row per sample; the
+    heading is the one applied from that sample on (empty on the last row)."""
+    buf = io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")
+    names = [r.name for r in result.scenario.robots]
+    out.writerow(["t", "heading"] + [f"{nm}_{axis}" for nm in names for axis in ("x", "y")])
+    for k, t in enumerate(result.times):
+        heading = repr(float(result.headings[k])) if k < len(result.headings) else ""
+        out.writerow([repr(float(t)), heading, *(repr(float(c)) for c in result.positions[k].ravel())])
+    return buf.getvalue()
+
+
+def write_simulation(result: SimulationResult, path, *, csv_path=None) -> None:
+    """Write ``result`` as JSON (and the trajectory as CSV), atomically.
+
+    Without ``csv_path`` the JSON holds the sampled trajectory; with it the
+    trajectory goes to the CSV and the JSON names that file (relative to the
+    JSON's directory) under ``trajectory_csv``. Both texts are built before
+    either file is written.
+    """
+    from .planfile import _atomic_write_text, _compact_number_lists
+
+    if not isinstance(result, SimulationResult):
+        raise InputError(f"result: expected a SimulationResult, got {type(result).__name__}")
+    data = result.to_dict(trajectory=csv_path is None)
+    csv_text = None
+    if csv_path is not None:
+        base = os.path.dirname(os.path.abspath(os.fspath(path)))
+        data["trajectory_csv"] = os.path.relpath(os.path.abspath(os.fspath(csv_path)), base)
+        csv_text = _trajectory_csv(result)
+    try:
+        text = json.dumps(data, indent=2, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"result: cannot be written as JSON ({exc})") from None
+    if csv_text is not None:
+        _atomic_write_text(csv_path, csv_text)
+    _atomic_write_text(path, _compact_number_lists(text) + "\n")
