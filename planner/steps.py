@@ -359,10 +359,10 @@ def optimal_steps(displacements) -> StepPlan:
 
 def _rescaled(z: np.ndarray, big: float) -> StepPlan:
     """The plan of z computed at a power-of-two scale (exact), scaled back."""
-    s = 2.0 ** -np.round(np.log2(big))
-    plan = optimal_steps(z * s)
-    return replace(plan, displacements=z, durations=_ro(plan.durations / s),
-                   zeta=_ro(plan.zeta / s))
+    k = -int(np.frexp(big)[1])  # ldexp, not 2.0**k: that overflows for subnormal inputs
+    plan = optimal_steps(np.ldexp(z, k))
+    return replace(plan, displacements=z, durations=_ro(np.ldexp(plan.durations, -k)),
+                   zeta=_ro(np.ldexp(plan.zeta, -k)))
 
 
 def _lemma6_costate(headings: np.ndarray) -> np.ndarray:

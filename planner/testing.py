@@ -64,30 +64,37 @@ def assert_valid_schedule(plan, *, tol: float = 1e-9) -> None:
     """The schedule is made of pieces of the optimal steps: valid 0-based step
     indices, durations >= 0, the pieces of each step summing to its duration;
     and, when the control table has one row per piece, each row applies its
-    piece (heading, duration and speeds of that step)."""
+    piece (heading, duration and speeds of that step). For a waypoint plan
+    the same holds leg by leg, each piece naming its leg."""
     plan = _plan(plan)
-    steps = plan.steps
+    legs = [leg.steps for leg in plan.legs] or [plan.steps]
     problems = []
-    used = np.zeros(steps.eta)
+    used = [np.zeros(steps.eta) for steps in legs]
     for k, piece in enumerate(plan.schedule):
-        if not (isinstance(piece.step, (int, np.integer)) and 0 <= piece.step < steps.eta):
-            problems.append(f"schedule[{k}].step = {piece.step!r} is not in [0, {steps.eta})")
+        if not 0 <= piece.leg < len(legs):
+            problems.append(f"schedule[{k}].leg = {piece.leg!r} is not a leg of the plan")
+            continue
+        eta = legs[piece.leg].eta
+        if not (isinstance(piece.step, (int, np.integer)) and 0 <= piece.step < eta):
+            problems.append(f"schedule[{k}].step = {piece.step!r} is not in [0, {eta})")
             continue
         if not piece.duration >= 0:
             problems.append(f"schedule[{k}].duration = {piece.duration!r} is negative")
-        used[piece.step] += piece.duration
-    scale = max(steps.cost, 1.0)
-    for j in np.flatnonzero(np.abs(used - steps.durations) > tol * scale):
-        problems.append(f"step {j}: pieces sum to {used[j]:.12g}, its duration is "
-                        f"{steps.durations[j]:.12g}")
+        used[piece.leg][piece.step] += piece.duration
+    for q, steps in enumerate(legs):
+        scale = max(steps.cost, 1.0)
+        where = f"leg {q}, " if plan.legs else ""
+        for j in np.flatnonzero(np.abs(used[q] - steps.durations) > tol * scale):
+            problems.append(f"{where}step {j}: pieces sum to {used[q][j]:.12g}, its duration is "
+                            f"{steps.durations[j]:.12g}")
     ctl = plan.controls
     if len(ctl) == len(plan.schedule) and not problems:
-        speeds = np.asarray(steps.speeds).reshape(steps.n_robots, steps.eta)
         for k, piece in enumerate(plan.schedule):
-            j = piece.step
+            steps, j = legs[piece.leg], piece.step
+            scale = max(steps.cost, 1.0)
             if (abs(ctl.headings[k] - steps.headings[j]) > tol
                     or abs(ctl.durations[k] - piece.duration) > tol * scale
-                    or np.max(np.abs(ctl.speeds[k] - speeds[:, j]), initial=0.0) > tol):
+                    or np.max(np.abs(ctl.speeds[k] - steps.speeds[:, j]), initial=0.0) > tol):
                 problems.append(f"controls[{k}] does not apply schedule[{k}] (step {j})")
     if problems:
         raise AssertionError("invalid schedule:\n  " + "\n  ".join(problems))

@@ -203,3 +203,13 @@ def test_bad_input_names_the_robot(bad, match):
         optimal_steps(bad)
     with pytest.raises(ValueError):  # InputError refines ValueError
         optimal_steps(bad)
+
+
+@pytest.mark.parametrize("z", [[[0.0, 2.2e-309]], [[1e-300, 3e-300], [-2e-300, 1e-300]],
+                               [[1e300, 1e300], [1e307, -1e307]]])
+def test_extreme_magnitudes_are_rescaled_exactly(z):
+    plan = optimal_steps(z)
+    z = np.asarray(z)
+    big = np.abs(z).max()
+    assert plan.cost == pytest.approx(independent_perimeter(z / big) / 4 * big, rel=1e-12)
+    np.testing.assert_allclose(plan.final_offsets() / big, 0.0, atol=1e-12)

@@ -119,3 +119,15 @@ def test_the_certificate_rejects_a_chain_with_a_broken_leg():
     legs = plan.legs[:-1]
     table = Controls.concatenate(Controls.from_schedule(l.steps, l.schedule) for l in legs)
     assert not certify(plan.scenario, table).ok
+
+
+def test_assert_valid_schedule_checks_leg_by_leg():
+    import dataclasses
+
+    from planner.testing import assert_valid_schedule
+
+    plan = solve(blocked_line(), time_limit=1.0)
+    assert_valid_schedule(plan)
+    bad = dataclasses.replace(plan, schedule=plan.schedule[:-1])
+    with pytest.raises(AssertionError, match="leg"):
+        assert_valid_schedule(bad)
