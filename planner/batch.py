@@ -76,7 +76,8 @@ from typing import Any, Iterable, Mapping, Sequence, TextIO
 import numpy as np
 
 from .errors import BackendError, InputError, ScenarioError
-from .planfile import _atomic_write_text, write_plan
+from ._atomic import write_text_atomically
+from .planfile import write_plan
 from .scenario import PlannerSettings, check_seed, check_time_limit, load_scenario
 from .solve import solve
 
@@ -465,7 +466,7 @@ def write_results_csv(records: Mapping[str, Mapping], path) -> None:
     writer.writerow(RESULT_FIELDS)
     for key in sorted(records):
         writer.writerow([_csv_value(records[key].get(f)) for f in RESULT_FIELDS])
-    _atomic_write_text(path, buf.getvalue())
+    write_text_atomically(path, buf.getvalue())
 
 
 def _remove_stale_temporaries(outdir: Path) -> None:
@@ -572,7 +573,7 @@ def write_ompl_logs(records: Mapping[str, Mapping], folder, *, setup: str = "") 
     for family, rows in sorted(families.items()):
         name = "".join(c if c.isalnum() or c in "-_." else "_" for c in family)
         path = folder / f"{name}.log"
-        _atomic_write_text(path, _ompl_log_text(family, rows, setup or f"family {family}"))
+        write_text_atomically(path, _ompl_log_text(family, rows, setup or f"family {family}"))
         out.append(path)
     return out
 
@@ -668,7 +669,7 @@ class _Recorder:
 
     def __call__(self, row: dict) -> None:
         row = _json_safe(row)
-        _atomic_write_text(_record_path(self.outdir, row["scenario"]),
+        write_text_atomically(_record_path(self.outdir, row["scenario"]),
                            json.dumps(row, indent=1, allow_nan=False) + "\n")
         self.records[row["scenario"]] = row
         self.progress.update(row)

@@ -676,7 +676,7 @@ def write_simulation(result: SimulationResult, path, *, csv_path=None) -> None:
     JSON's directory) under ``trajectory_csv``. Both texts are built before
     either file is written.
     """
-    from .planfile import _atomic_write_text, _compact_number_lists
+    from ._atomic import compact_number_lists, write_text_atomically
 
     if not isinstance(result, SimulationResult):
         raise InputError(f"result: expected a SimulationResult, got {type(result).__name__}")
@@ -691,5 +691,5 @@ def write_simulation(result: SimulationResult, path, *, csv_path=None) -> None:
     except (TypeError, ValueError) as exc:
         raise InputError(f"result: cannot be written as JSON ({exc})") from None
     if csv_text is not None:
-        _atomic_write_text(csv_path, csv_text)
-    _atomic_write_text(path, _compact_number_lists(text) + "\n")
+        write_text_atomically(csv_path, csv_text)
+    write_text_atomically(path, compact_number_lists(text) + "\n")

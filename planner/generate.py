@@ -32,7 +32,7 @@ import numpy as np
 import yaml
 
 from .errors import InputError, ScenarioError
-from .planfile import _atomic_write_text
+from ._atomic import write_text_atomically
 from .scenario import check_seed, parse_scenario
 
 __all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name"]
@@ -291,7 +291,7 @@ def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
     paths = []
     for fname, mapping in mappings:
         text = yaml.safe_dump(mapping, sort_keys=False, default_flow_style=None, width=100)
-        _atomic_write_text(outdir / fname, text)
+        write_text_atomically(outdir / fname, text)
         paths.append(outdir / fname)
     return paths
 

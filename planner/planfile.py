@@ -28,14 +28,13 @@ import io
 import json
 import math
 import os
-import re
-import tempfile
 from dataclasses import asdict, is_dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 
+from ._atomic import compact_number_lists, write_text_atomically
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
 from .plan import Controls, Leg, Piece, Plan, Stats, Status
@@ -149,46 +148,6 @@ def _steps_rows(steps) -> list:
              "speeds": _floats(speeds[:, j])} for j in range(steps.eta)]
 
 
-_NUMBER_LIST = re.compile(r"\[\s+([-+0-9.eE]+(?:,\s+[-+0-9.eE]+)*)\s+\]")
-
-
-def _compact_number_lists(text: str) -> str:
-    """Put lists of plain numbers on one line: a point or a speed row per line."""
-    return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]",
-                            text)
-
-
-def _atomic_write_text(path, text: str) -> None:
-    """Write ``text`` to ``path`` via a temporary file and :func:`os.replace`."""
-    path = Path(os.fspath(path))
-    parent = path.parent if str(path.parent) else Path(".")
-    if path.is_dir():
-        raise InputError(f"{path}: is a directory")
-    if not parent.is_dir():
-        raise InputError(f"{path}: directory {str(parent)!r} does not exist")
-    try:
-        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
-    except OSError as exc:
-        raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual mode
-        os.replace(tmp, path)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        if isinstance(exc, OSError):
-            raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
-        raise
-
-
 def _check_leaves_certified(plan: Plan) -> None:
     if plan.status.collision_free:
         cert = certify(plan.scenario, plan.controls)
@@ -225,7 +184,7 @@ def write_plan(plan: Plan, path) -> None:
         text = json.dumps(data, indent=2, allow_nan=False)
     except (TypeError, ValueError) as exc:
         raise InputError(f"plan: cannot be written as JSON ({exc})") from None
-    _atomic_write_text(path, _compact_number_lists(text) + "\n")
+    write_text_atomically(path, compact_number_lists(text) + "\n")
 
 
 def write_controls_csv(plan, path) -> None:
@@ -248,7 +207,7 @@ def write_controls_csv(plan, path) -> None:
         if not all(math.isfinite(x) for x in row):
             raise InputError(f"controls[{k}]: not finite")
         out.writerow([repr(float(x)) for x in row])
-    _atomic_write_text(path, buf.getvalue())
+    write_text_atomically(path, buf.getvalue())
 
 
 # ---------------------------------------------------------------------------

@@ -30,13 +30,13 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from ._atomic import write_atomically
 from .errors import InputError
 
 __all__ = [
@@ -247,25 +247,6 @@ def check_output(path, formats: Sequence[str] = FIGURE_FORMATS, *,
 
 def _ffmpeg_available() -> bool:
     return shutil.which("ffmpeg") is not None
-
-
-def _atomic_write(path: Path, write) -> None:
-    """Call ``write(tmp)`` on a temp file beside ``path``, then move it in place."""
-    parent = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a figure is an ordinary file
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 # ---------------------------------------------------------------- helpers
@@ -881,7 +862,7 @@ def save_figure(plan, path, *, dt: float | None = None, dpi: int = 120, coordina
     """
     path, fmt = check_output(path, FIGURE_FORMATS)
     fig = figure(plan, dt=dt, coordination=coordination, leg=leg)
-    _atomic_write(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
+    write_atomically(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
     return path
 
 
@@ -960,7 +941,7 @@ def animate(plan, path, *, fps: float = 20.0, frames: int = 80, dpi: int = 90) -
         writer = PillowWriter(fps=fps)
     else:
         writer = FFMpegWriter(fps=fps)
-    _atomic_write(path, lambda tmp: anim.save(tmp, writer=writer, dpi=dpi))
+    write_atomically(path, lambda tmp: anim.save(tmp, writer=writer, dpi=dpi))
     return MovieInfo(path, len(times), float(fps), times)
 
 

@@ -61,7 +61,7 @@ def _check_consistent(outdir: Path, n_runs: int) -> list[dict]:
         assert set(RESULT_FIELDS) <= set(row)
         if row["status"] in PLAN_STATUSES:
             assert read_plan(outdir / row["plan_file"]).status.value == row["status"]
-    assert not list(outdir.rglob("*.tmp"))
+    assert not [p for p in outdir.rglob("*") if ".tmp" in p.name]  # no temporary left
     return rows
 
 

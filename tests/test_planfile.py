@@ -38,7 +38,11 @@ def test_round_trip_of_every_shipped_scenario(tmp_path, plans, path):
     assert len(data["controls"]) == len(data["schedule"])
     assert all(len(row["speeds"]) == plan.scenario.n_robots for row in data["controls"] + data["steps"])
     assert set(data["stats"]) >= {"planner", "time_s", "collision_checks", "switches", "seed"}
-    assert data["legs"] == [] and data["waypoints"] == []
+    if data["status"] == "feasible":  # the waypoint fallback: legs from start to goal
+        assert len(data["legs"]) >= 1 and len(data["waypoints"]) == len(data["legs"]) + 1
+        assert data["legs"][0]["start"] == data["waypoints"][0]
+    else:
+        assert data["legs"] == [] and data["waypoints"] == []
 
     back = read_plan(out)
     assert back.status is plan.status and back.message == plan.message

@@ -1,0 +1,77 @@
+"""Atomic file output, shared by every writer in the package.
+
+A file is written to a temporary file beside its destination, flushed to
+disk and moved in place with :func:`os.replace`, so a reader (or a rerun
+after ``kill -9``) never sees half a file, and a failed write leaves the old
+file untouched and no temporary behind.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import tempfile
+from pathlib import Path
+from typing import Callable
+
+from .errors import InputError
+
+__all__ = ["write_atomically", "write_text_atomically", "compact_number_lists"]
+
+
+def write_atomically(path, write: Callable[[str], None]) -> None:
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then move it in place.
+
+    Raises
+    ------
+    InputError
+        If ``path`` is a directory, its folder does not exist, or the write
+        fails with an OS error (naming the path).
+    """
+    path = Path(os.fspath(path))
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory")
+    if not parent.is_dir():
+        raise InputError(f"{path}: directory {str(parent)!r} does not exist")
+    try:
+        # the real suffix last: some writers (Pillow) pick the format from it
+        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.tmp.", suffix=path.suffix)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    os.close(fd)
+    try:
+        write(tmp)
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual mode
+        os.replace(tmp, path)
+    except BaseException as exc:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        if isinstance(exc, OSError):
+            raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        raise
+
+
+def write_text_atomically(path, text: str) -> None:
+    """Write ``text`` (UTF-8, newlines as given) to ``path`` atomically."""
+
+    def write(tmp: str) -> None:
+        with open(tmp, "w", encoding="utf-8", newline="") as fh:
+            fh.write(text)
+
+    write_atomically(path, write)
+
+
+_NUMBER_LIST = re.compile(r"\[\s+([-+0-9.eE]+(?:,\s+[-+0-9.eE]+)*)\s+\]")
+
+
+def compact_number_lists(text: str) -> str:
+    """Put JSON lists of plain numbers on one line: a point or a speed row per line."""
+    return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]",
+                            text)
