@@ -9,6 +9,7 @@ Each subcommand is a pair ``_add_NAME(subparsers)`` / ``_cmd_NAME(args)``.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .errors import InputError, PlannerError
@@ -33,6 +34,294 @@ def build_parser() -> argparse.ArgumentParser:
 
 # Subcommands register here, in the order data flows.
 _SUBCOMMANDS: list = []
+
+
+def _add_plan(sub) -> None:
+    p = sub.add_parser("plan", help="plan a scenario and write a plan file",
+                       description="Plan a minimum-time, collision-free motion for a scenario.")
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("-o", "--output", required=True, metavar="PLAN.json", help="plan file to write")
+    p.add_argument("--csv", metavar="CONTROLS.csv", help="also write the control table as CSV")
+    p.add_argument("--time-limit", type=float, metavar="S", help="seconds (> 0); overrides the scenario")
+    p.add_argument("--seed", type=int, metavar="N", help="random seed (>= 0); overrides the scenario")
+    p.add_argument("--plot", metavar="FIG.png|svg|pdf", help="also draw the plan (see 'planner render')")
+    p.add_argument("--optimal-only", action="store_true",
+                   help="no waypoint fallback: exit 1 unless an optimal plan is found")
+    p.set_defaults(func=_cmd_plan)
+
+
+def _check_output(path: str, flag: str) -> None:
+    from pathlib import Path
+
+    out = Path(path)
+    if out.is_dir():
+        raise InputError(f"{flag}: {path} is a directory")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise InputError(f"{flag}: directory {str(parent)!r} does not exist")
+
+
+def _cmd_plan(args) -> int:
+    from .planfile import write_controls_csv, write_plan
+    from .scenario import check_seed, check_time_limit, load_scenario
+    from .solve import solve
+
+    time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
+    seed = None if args.seed is None else check_seed(args.seed, "--seed")
+    _check_output(args.output, "-o")
+    if args.csv is not None:
+        _check_output(args.csv, "--csv")
+        if os.path.abspath(args.csv) == os.path.abspath(args.output):
+            raise InputError("--csv: must differ from the plan file -o")
+    if args.plot is not None:
+        from .render import FIGURE_FORMATS, check_output
+
+        check_output(args.plot, FIGURE_FORMATS, option="--plot")
+    scenario = load_scenario(args.scenario)
+    plan = solve(scenario, time_limit=time_limit, seed=seed,
+                 optimal_only=True if args.optimal_only else None)
+    write_plan(plan, args.output)
+    if args.csv is not None:
+        write_controls_csv(plan, args.csv)
+    if args.plot is not None:
+        from .render import save_figure
+
+        save_figure(plan, args.plot)
+    print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
+          f"eta {plan.steps.eta}), {scenario.n_robots} robots, {plan.stats.time_s:.3g} s"
+          f" -> {args.output}" + ("" if plan.success else f"; {plan.message}"))
+    return EXIT_OK if plan.success else EXIT_NOT_FOUND
+
+
+_SUBCOMMANDS.append(_add_plan)
+
+
+def _simulate_number(minimum: str):
+    """argparse type: a finite float that is >= 0 or > 0 (bad values exit 2)."""
+    def parse(text: str) -> float:
+        import math
+
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not math.isfinite(value) or value < 0 or (minimum == "> 0" and value == 0):
+            raise argparse.ArgumentTypeError(f"must be a finite number {minimum}, got {text!r}")
+        return value
+    return parse
+
+
+def _add_simulate(sub) -> None:
+    p = sub.add_parser("simulate", help="simulate a policy under disturbances",
+                       description="Simulate the feedback law or open-loop replay of a scenario "
+                                   "under a speed-gain error, velocity jitter and heading error.")
+    p.add_argument("scenario", help="scenario YAML file")
+    p.add_argument("--policy", choices=["feedback", "open-loop"], default="feedback",
+                   help="state feedback on the hull, or replay of the plan (default feedback)")
+    p.add_argument("--noise", type=_simulate_number(">= 0"), default=0.0, metavar="SIGMA",
+                   help="std of each robot's speed gain around 1, drawn once per run")
+    p.add_argument("--jitter", type=_simulate_number(">= 0"), default=0.0, metavar="S",
+                   help="std of the additive velocity error per robot, axis and sample")
+    p.add_argument("--heading-noise", type=_simulate_number(">= 0"), default=0.0, metavar="S",
+                   help="std (radians) of the heading error per sample")
+    p.add_argument("--dt", type=_simulate_number("> 0"), default=0.01, metavar="DT",
+                   help="sample time (default 0.01)")
+    p.add_argument("--tolerance", type=_simulate_number("> 0"), default=0.01, metavar="TOL",
+                   help="distance to goal counted as arrived (default 0.01)")
+    p.add_argument("--seed", type=int, metavar="N", help="random seed (>= 0); default the scenario's")
+    p.add_argument("--min-dwell", type=_simulate_number(">= 0"), default=0.0, metavar="S",
+                   help="feedback: keep a hull edge at least S seconds (anti-chattering)")
+    p.add_argument("--hysteresis", type=_simulate_number(">= 0"), default=0.0, metavar="H",
+                   help="feedback: switch edge only when another is longer by the factor 1 + H")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.json", help="result file to write")
+    p.add_argument("--csv", metavar="TRAJ.csv", help="write the sampled trajectory here instead")
+    p.set_defaults(func=_cmd_simulate)
+
+
+def _cmd_simulate(args) -> int:
+    from .feedback import Disturbance, simulate, write_simulation
+    from .scenario import check_seed, load_scenario
+
+    seed = None if args.seed is None else check_seed(args.seed, "--seed")
+    _check_output(args.output, "-o")
+    if args.csv is not None:
+        _check_output(args.csv, "--csv")
+        if os.path.abspath(args.csv) == os.path.abspath(args.output):
+            raise InputError("--csv: must differ from the result file -o")
+    scenario = load_scenario(args.scenario)
+    disturbance = Disturbance(gain_sigma=args.noise, jitter=args.jitter,
+                              heading_sigma=args.heading_noise)
+    result = simulate(scenario, args.policy, dt=args.dt, disturbance=disturbance,
+                      tolerance=args.tolerance, seed=seed, min_dwell=args.min_dwell,
+                      hysteresis=args.hysteresis)
+    write_simulation(result, args.output, csv_path=args.csv)
+    reached = "not reached" if result.time_to_goal is None else f"reached at t = {result.time_to_goal:.6g}"
+    collision = "" if result.first_collision is None else f"; first collision: {result.first_collision}"
+    print(f"{args.policy}: {reached} (Q(x0) = {result.value_at_start:.6g}), final error "
+          f"{result.final_error:.3g}, {result.switches} switches -> {args.output}{collision}")
+    return EXIT_OK
+
+
+_SUBCOMMANDS.append(_add_simulate)
+
+
+def _positive_int(minimum: int):
+    """argparse type: an integer >= ``minimum`` (bad values exit 2)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
+        return value
+    return parse
+
+
+def _add_render(sub) -> None:
+    p = sub.add_parser("render", help="draw a plan file: workspace, hull, coordination space",
+                       description="Draw a plan: the workspace with every robot's path, the hull "
+                                   "conv{+-z_i} with headings and costates, and the coordination "
+                                   "space with its collision regions and the monotone path.")
+    p.add_argument("plan", help="plan file (JSON, from 'planner plan')")
+    p.add_argument("-o", "--output", required=True, metavar="FIG.png|svg|pdf",
+                   help="figure to write; the suffix picks the format")
+    p.add_argument("--dt", type=_simulate_number("> 0"), metavar="DT",
+                   help="replay sample time for the paths (default cost / 400)")
+    p.add_argument("--no-coordination", action="store_true", help="leave out the coordination view")
+    p.add_argument("--leg", type=_positive_int(1), metavar="K",
+                   help="waypoint plans: show leg K's coordination space (default 1)")
+    p.set_defaults(func=_cmd_render)
+
+
+def _cmd_render(args) -> int:
+    from .planfile import read_plan
+    from .render import FIGURE_FORMATS, check_output, save_figure
+
+    check_output(args.output, FIGURE_FORMATS, option="-o")
+    plan = read_plan(args.plan)
+    if args.leg is not None and args.leg > max(len(plan.legs), 1):
+        raise InputError(f"--leg: the plan has {len(plan.legs) or 'no'} legs, got {args.leg}")
+    path = save_figure(plan, args.output, dt=args.dt, coordination=not args.no_coordination,
+                       leg=None if args.leg is None else args.leg - 1)
+    print(f"{plan.scenario.name}: {plan.status.value}, eta {plan.steps.eta} -> {path}")
+    return EXIT_OK
+
+
+_SUBCOMMANDS.append(_add_render)
+
+
+def _add_animate(sub) -> None:
+    p = sub.add_parser("animate", help="write a movie of a plan file",
+                       description="Animate a plan: robots moving in time, with the current heading.")
+    p.add_argument("plan", help="plan file (JSON, from 'planner plan')")
+    p.add_argument("-o", "--output", required=True, metavar="MOVIE.gif|mp4",
+                   help="movie to write; .gif needs nothing extra, .mp4 needs ffmpeg")
+    p.add_argument("--fps", type=_simulate_number("> 0"), default=20.0, metavar="N",
+                   help="frames per second (default 20)")
+    p.add_argument("--frames", type=_positive_int(2), default=80, metavar="N",
+                   help="number of frames, at least 2 (default 80)")
+    p.set_defaults(func=_cmd_animate)
+
+
+def _cmd_animate(args) -> int:
+    from .planfile import read_plan
+    from .render import MOVIE_FORMATS, animate, check_output
+
+    check_output(args.output, MOVIE_FORMATS, option="-o")
+    plan = read_plan(args.plan)
+    info = animate(plan, args.output, fps=args.fps, frames=args.frames)
+    print(f"{plan.scenario.name}: {info.frames} frames at {info.fps:g} fps -> {info.path}")
+    return EXIT_OK
+
+
+_SUBCOMMANDS.append(_add_animate)
+
+
+def _add_generate(sub) -> None:
+    p = sub.add_parser("generate", help="write a family of random, valid scenarios",
+                       description="Write COUNT scenarios of a family into DIR as "
+                                   "FAMILY-NNNN.yaml: disk (displacements uniform in a disk), "
+                                   "circle (worst case, eta = n) or clusters.")
+    p.add_argument("family", choices=["disk", "circle", "clusters"])
+    p.add_argument("--count", type=_positive_int(1), required=True, metavar="K")
+    p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (>= 0)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder (created if missing)")
+    p.add_argument("--robots", type=_positive_int(1), default=5, metavar="N", help="default 5")
+    p.add_argument("--obstacles", type=_positive_int(0), default=0, metavar="M",
+                   help="random disk obstacles (default 0)")
+    p.add_argument("--radius", type=_simulate_number(">= 0"), default=0.2, metavar="R",
+                   help="robot radius (default 0.2)")
+    p.set_defaults(func=_cmd_generate)
+
+
+def _cmd_generate(args) -> int:
+    from .generate import generate_family
+
+    paths = generate_family(args.family, args.count, args.seed, args.output, robots=args.robots,
+                            obstacles=args.obstacles, radius=args.radius)
+    print(f"{args.family}: {len(paths)} scenarios -> {args.output}")
+    return EXIT_OK
+
+
+_SUBCOMMANDS.append(_add_generate)
+
+
+def _add_batch(sub) -> None:
+    p = sub.add_parser("batch", help="plan many scenarios into a results table",
+                       description="Plan every scenario (files, folders, globs) into OUTDIR: one "
+                                   "plan file per run, OUTDIR/results.csv, OMPL benchmark logs in "
+                                   "OUTDIR/ompl. Rerunning skips finished runs. Run r of a "
+                                   "scenario uses seed SEED + r (SEED defaults to the scenario's).")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="scenario file, folder or glob")
+    p.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument("--workers", type=_positive_int(1), metavar="N",
+                        help="local processes (default: number of cores)")
+    engine.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on a Dask distributed cluster, e.g. tcp://host:8786")
+    p.add_argument("--time-limit", type=float, metavar="S", help="seconds per run; overrides scenarios")
+    p.add_argument("--repeat", type=_positive_int(1), default=1, metavar="K", help="runs per scenario")
+    p.add_argument("--seed", type=int, metavar="N", help="base seed (>= 0); overrides scenarios")
+    p.add_argument("--optimal-only", action="store_true",
+                   help="no waypoint fallback: a run is solved only by an optimal plan")
+    p.set_defaults(func=_cmd_batch)
+
+
+def _cmd_batch(args) -> int:
+    from .batch import run_batch
+    from .scenario import check_seed, check_time_limit
+
+    time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
+    seed = None if args.seed is None else check_seed(args.seed, "--seed")
+    result = run_batch(args.inputs, args.output, workers=args.workers, scheduler=args.scheduler,
+                       time_limit=time_limit, repeat=args.repeat, seed=seed,
+                       optimal_only=True if args.optimal_only else None, progress=sys.stderr)
+    counts = ", ".join(f"{n} {s}" for s, n in sorted(result.counts.items()))
+    print(f"{result.total} runs ({result.ran} run now, {result.skipped} skipped): {counts} "
+          f"-> {result.results_csv}")
+    return EXIT_OK
+
+
+_SUBCOMMANDS.append(_add_batch)
+
+
+def _add_summarize(sub) -> None:
+    p = sub.add_parser("summarize", help="per-family table of a batch folder",
+                       description="Print, per family (the scenario's folder), the success rate, "
+                                   "median and p95 planning time and median cost / lower bound.")
+    p.add_argument("outdir", metavar="OUTDIR", help="folder written by 'planner batch'")
+    p.set_defaults(func=_cmd_summarize)
+
+
+def _cmd_summarize(args) -> int:
+    from .batch import format_summary, summarize
+
+    print(format_summary(summarize(args.outdir)))
+    return EXIT_OK
+
+
+_SUBCOMMANDS.append(_add_summarize)
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,762 @@
+"""The coordination space: the box of step parameters tau and what blocks it.
+
+An optimal step plan (T, U, V) leaves one freedom: the order in which pieces
+of the steps are applied (the paper's Sec. IV-C). Write tau_j for how much of
+step j has been applied so far; then every robot centre is linear in tau,
+
+    x_i(tau) = s_i + A_i tau,    A_i[:, j] = V_ij (cos U_j, sin U_j),
+
+and every monotone, axis-aligned path from tau = 0 to tau = T (one tau_j
+advancing at unit rate at a time) is an optimal trajectory of the same total
+time. A collision is an open set in tau:
+
+* robot i vs robot k and robot i vs disk obstacle k: {tau : |c + M tau| < r},
+  an elliptic cylinder (:class:`EllipticRegion`);
+* robot i vs polygon k: {tau : dist(x_i(tau), P_k) < r_i or x_i in P_k}
+  (:class:`PolygonRegion`);
+* robot i vs a workspace wall: {tau : n . x_i(tau) > h - r_i}, a half-space
+  (:class:`HalfSpaceRegion`).
+
+Touching is allowed everywhere. Along an axis-aligned leg every robot moves
+on a straight line, so the first contact along a leg is closed form: the
+smaller root of a quadratic for disks, linear crossings for walls, and the
+first entry into each edge's capsule for polygons (plus containment at the
+leg start). :meth:`CoordinationSpace.first_contact` and
+:meth:`CoordinationSpace.leg_is_free` are exact up to floating-point
+rounding; they share no code with :mod:`planner.certificate`.
+
+Pairs that cannot collide anywhere in the box are pruned once, at
+construction (:mod:`planner.collision` finds the candidates).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Union
+
+import numpy as np
+
+from .errors import InputError
+from .scenario import Scenario
+from .steps import StepPlan, optimal_steps
+
+__all__ = [
+    "CoordinationSpace",
+    "EllipticRegion",
+    "PolygonRegion",
+    "HalfSpaceRegion",
+    "Region",
+    "LegContact",
+]
+
+#: Robots of radius 0 are given this radius (relative to the scene size) for
+#: polygon tests only, so that "enters the interior" is caught by the edge
+#: capsules. It only ever adds collisions, never removes one.
+POINT_ROBOT_RADIUS = 1e-9
+
+
+def _ro(a, dtype=float) -> np.ndarray:
+    arr = np.array(a, dtype=dtype)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class EllipticRegion:
+    """{tau : |c + M tau| < r}: robot ``i`` meets robot / disk obstacle ``k``.
+
+    ``kind`` is ``"robot"`` (``k`` a robot index) or ``"disk"`` (``k`` an
+    index into ``scenario.obstacles``). ``c`` (2,), ``M`` (2, eta).
+    """
+
+    kind: str
+    i: int
+    k: int
+    c: np.ndarray
+    M: np.ndarray
+    r: float
+
+    def contains(self, tau) -> np.ndarray:
+        """Whether tau (..., eta) lies in the open region."""
+        d = self.c + np.asarray(tau, dtype=float) @ self.M.T
+        return np.einsum("...k,...k->...", d, d) < self.r * self.r
+
+
+@dataclass(frozen=True, eq=False)
+class PolygonRegion:
+    """Robot ``i`` (centre ``b + A tau``, radius ``r``) meets polygon ``k``
+    (index into ``scenario.obstacles``; ``vertices`` (m, 2) counter-clockwise)."""
+
+    i: int
+    k: int
+    vertices: np.ndarray
+    b: np.ndarray
+    A: np.ndarray
+    r: float
+
+    kind = "polygon"
+
+    def contains(self, tau) -> np.ndarray:
+        x = self.b + np.asarray(tau, dtype=float) @ self.A.T
+        flat = x.reshape(-1, 1, 2)
+        a, e = self.vertices, np.roll(self.vertices, -1, axis=0)
+        inside = _crossing_parity(flat, a[None], e[None]).sum(axis=1) % 2 == 1
+        dist = _point_segment_distance(flat, a[None], e[None]).min(axis=1)
+        return (inside | (dist < self.r)).reshape(x.shape[:-1])
+
+
+@dataclass(frozen=True, eq=False)
+class HalfSpaceRegion:
+    """{tau : g + a . tau > 0}: robot ``i`` crosses workspace wall ``wall``
+    (``"xmin"``, ``"ymin"``, ``"xmax"`` or ``"ymax"``). ``a`` (eta,)."""
+
+    i: int
+    wall: str
+    g: float
+    a: np.ndarray
+
+    kind = "wall"
+
+    def contains(self, tau) -> np.ndarray:
+        return self.g + np.asarray(tau, dtype=float) @ self.a > 0
+
+
+Region = Union[EllipticRegion, PolygonRegion, HalfSpaceRegion]
+
+
+@dataclass(frozen=True)
+class LegContact:
+    """Where a leg first enters a collision region.
+
+    ``distance`` along the leg (``inf`` when it never does), and the region
+    (``None`` when it never does).
+    """
+
+    distance: float
+    region: Region | None
+
+
+def _cross2(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _crossing_parity(p, a, e):
+    """1 where the ray from p in +x crosses edge a->e (half-open rule)."""
+    ya, ye = a[..., 1], e[..., 1]
+    straddle = (ya > p[..., 1]) != (ye > p[..., 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xc = a[..., 0] + (p[..., 1] - ya) * (e[..., 0] - a[..., 0]) / (ye - ya)
+    return (straddle & (xc > p[..., 0])).astype(int)
+
+
+def _point_segment_distance(p, a, e):
+    d = e - a
+    L2 = np.einsum("...k,...k->...", d, d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(L2 > 0, np.einsum("...k,...k->...", p - a, d) / L2, 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    q = a + t[..., None] * d
+    return np.sqrt(np.einsum("...k,...k->...", p - q, p - q))
+
+
+def _disk_entry(p, m, r2):
+    """First s >= 0 with |p + s m|^2 < r2 (open disk), inf if none.
+
+    Vectorized over leading axes; p, m (..., 2), r2 (...). Stable roots
+    (no cancellation): for an approaching motion the entry is c / q.
+    """
+    a = np.einsum("...k,...k->...", m, m)
+    b = 2.0 * np.einsum("...k,...k->...", p, m)
+    c = np.einsum("...k,...k->...", p, p) - r2
+    disc = b * b - 4.0 * a * c
+    out = np.full(np.shape(c), np.inf)
+    hit = (b < 0) & (disc > 0)
+    q = 0.5 * (-b[hit] + np.sqrt(disc[hit]))  # > 0
+    out[hit] = np.maximum(c[hit] / q, 0.0)
+    out[c < 0] = 0.0
+    return out
+
+
+def _is_convex(vertices) -> bool:
+    v = np.asarray(vertices, float)
+    e = np.roll(v, -1, axis=0) - v
+    return bool((_cross2(e, np.roll(e, -1, axis=0)) >= 0).all())
+
+
+def _slab_interval(alpha, beta, lo, hi):
+    """Open interval of s with lo < alpha + beta s < hi, as (s_lo, s_hi)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s1 = (lo - alpha) / beta
+        s2 = (hi - alpha) / beta
+    s_lo = np.where(beta > 0, s1, s2)
+    s_hi = np.where(beta > 0, s2, s1)
+    still = beta == 0
+    inside = (lo < alpha) & (alpha < hi)
+    s_lo = np.where(still, np.where(inside, -np.inf, np.inf), s_lo)
+    s_hi = np.where(still, np.where(inside, np.inf, -np.inf), s_hi)
+    return s_lo, s_hi
+
+
+def _capsule_entry(p, m, a, e, r):
+    """First s >= 0 at which p + s m is within distance < r of segment a-e."""
+    d = e - a
+    length = np.hypot(d[..., 0], d[..., 1])
+    t = d / length[..., None]
+    nrm = np.stack([-t[..., 1], t[..., 0]], axis=-1)
+    pa = p - a
+    u_lo, u_hi = _slab_interval(np.einsum("...k,...k->...", pa, t),
+                                np.einsum("...k,...k->...", m, t), 0.0, length)
+    w_lo, w_hi = _slab_interval(np.einsum("...k,...k->...", pa, nrm),
+                                np.einsum("...k,...k->...", m, nrm), -r, r)
+    s_lo = np.maximum(np.maximum(u_lo, w_lo), 0.0)
+    s_hi = np.minimum(u_hi, w_hi)
+    rect = np.where(s_lo < s_hi, s_lo, np.inf)
+    r2 = r * r
+    return np.minimum(rect, np.minimum(_disk_entry(pa, m, r2), _disk_entry(p - e, m, r2)))
+
+
+class CoordinationSpace:
+    """The box [0, T_1] x ... x [0, T_eta] and the collision regions in it.
+
+    Build it with :meth:`from_plan`. Robot-robot and robot-obstacle pairs
+    that cannot meet anywhere in the box are left out (see ``prune``).
+
+    Attributes
+    ----------
+    scenario : Scenario
+    steps : StepPlan
+    bounds : (eta,) array
+        T, the upper corner of the box.
+    offsets : (n, 2) array
+        s_i, the start centres.
+    maps : (n, 2, eta) array
+        A_i, so that x_i(tau) = offsets[i] + maps[i] @ tau.
+
+    Examples
+    --------
+    >>> from planner.scenario import Scenario
+    >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[2, 1], [3, 3]], radii=0.4)
+    >>> space = CoordinationSpace.from_plan(sc)
+    >>> space.eta, bool(space.is_free(space.bounds)), space.is_free([0.0, 0.0])
+    (2, True, True)
+    """
+
+    def __init__(self, scenario: Scenario, steps: StepPlan, robot_pairs, disk_pairs,
+                 polygon_pairs, prune: str):
+        self.scenario = scenario
+        self.steps = steps
+        self.prune = prune
+        n, eta = steps.n_robots, steps.eta
+        self.bounds = _ro(steps.durations)
+        self.offsets = _ro(scenario.starts.reshape(n, 2))
+        A = steps.speeds[:, None, :] * steps.directions.T[None, :, :] if eta else np.zeros((n, 2, 0))
+        self.maps = _ro(A)
+        radii = scenario.radii
+        obstacles = scenario.obstacles
+        # Elliptic regions: robot pairs first, then robot-disk pairs.
+        rp = np.asarray(robot_pairs, dtype=int).reshape(-1, 2)
+        dp = np.asarray(disk_pairs, dtype=int).reshape(-1, 2)
+        centres = np.array([obstacles[k].center for k in dp[:, 1]]).reshape(-1, 2)
+        orad = np.array([obstacles[k].radius for k in dp[:, 1]])
+        C = np.concatenate([self.offsets[rp[:, 0]] - self.offsets[rp[:, 1]],
+                            self.offsets[dp[:, 0]] - centres])
+        M = np.concatenate([A[rp[:, 0]] - A[rp[:, 1]], A[dp[:, 0]]])
+        R = np.concatenate([radii[rp[:, 0]] + radii[rp[:, 1]], radii[dp[:, 0]] + orad])
+        keep = R > 0  # two point robots never collide (open sets)
+        self._ell_kind = np.concatenate([np.zeros(len(rp), int), np.ones(len(dp), int)])[keep]
+        self._ell_pair = np.concatenate([rp, dp])[keep]
+        self._C, self._M, self._R2 = C[keep], M[keep], (R * R)[keep]
+        self._R = R[keep]
+        # Split by coordinate for the hot loop: |m|^2 per (region, axis) is fixed.
+        self._Cx, self._Cy = self._C[:, 0].copy(), self._C[:, 1].copy()
+        self._Mx, self._My = self._M[:, 0, :].copy(), self._M[:, 1, :].copy()
+        self._M2 = self._Mx ** 2 + self._My ** 2
+        # Polygon regions, flattened to (robot, edge) capsules.
+        pp = np.asarray(polygon_pairs, dtype=int).reshape(-1, 2)
+        scale = max(1.0, float(np.abs(self.offsets).max(initial=0.0)))
+        rob, ea, ee, er, owner = [], [], [], [], []
+        for q, (i, k) in enumerate(pp):
+            v = obstacles[k].vertices
+            rob.append(np.full(len(v), i))
+            ea.append(v)
+            ee.append(np.roll(v, -1, axis=0))
+            er.append(np.full(len(v), max(radii[i], POINT_ROBOT_RADIUS * scale)))
+            owner.append(np.full(len(v), q))
+        cat = (lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape))
+        self._poly_pair = pp
+        self._cap_robot = cat(rob, (0,)).astype(int)
+        self._cap_a, self._cap_e = cat(ea, (0, 2)), cat(ee, (0, 2))
+        self._cap_r, self._cap_owner = cat(er, (0,)), cat(owner, (0,)).astype(int)
+        # Walls: g_i + a_i . tau > 0 means robot i is outside.
+        walls = []
+        ws = scenario.workspace
+        if ws is not None:
+            for name, nrm, h in (("xmin", (-1, 0), -ws.xmin), ("ymin", (0, -1), -ws.ymin),
+                                 ("xmax", (1, 0), ws.xmax), ("ymax", (0, 1), ws.ymax)):
+                nrm = np.array(nrm, float)
+                g = self.offsets @ nrm - h + radii
+                a = np.einsum("k,ikj->ij", nrm, A)
+                # A wall the robot cannot reach anywhere in the box is dropped.
+                reach = g + np.clip(a * self.bounds, 0, None).sum(axis=1)
+                for i in np.flatnonzero(reach > 0):
+                    walls.append((i, name, g[i], a[i]))
+        self._wall_robot = np.array([w[0] for w in walls], dtype=int)
+        self._wall_name = [w[1] for w in walls]
+        self._wall_g = np.array([w[2] for w in walls], dtype=float)
+        self._wall_a = np.array([w[3] for w in walls], dtype=float).reshape(len(walls), eta)
+        for arr in (self._C, self._M, self._R2, self._cap_a, self._cap_e, self._cap_r,
+                    self._wall_g, self._wall_a):
+            arr.setflags(write=False)
+
+    # ------------------------------------------------------------------ build
+    @classmethod
+    def from_plan(cls, scenario: Scenario, steps: StepPlan | None = None, *,
+                  prune: str = "numpy") -> "CoordinationSpace":
+        """The coordination space of ``steps`` (default: the optimal steps of
+        ``scenario``).
+
+        ``prune`` picks how candidate pairs are found: ``"numpy"`` (bounding
+        boxes of each robot's reachable set, vectorized), ``"fcl"`` (FCL's
+        DynamicAABBTree broad phase on the same sets) or ``"none"`` (keep
+        every pair). All three give the same answers to every query.
+        """
+        from .collision import PRUNE_CHOICES, candidate_pairs
+
+        if not isinstance(scenario, Scenario):
+            raise InputError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
+        if prune not in PRUNE_CHOICES:
+            raise InputError(f"prune: {prune!r} is not one of {', '.join(PRUNE_CHOICES)}")
+        if steps is None:
+            steps = optimal_steps(scenario.displacements)
+        if steps.n_robots != scenario.n_robots:
+            raise InputError(f"steps: plan for {steps.n_robots} robots, scenario has "
+                             f"{scenario.n_robots}")
+        if steps.eta:
+            A = steps.speeds[:, None, :] * steps.directions.T[None, :, :]
+        else:
+            A = np.zeros((steps.n_robots, 2, 0))
+        pairs = candidate_pairs(scenario, scenario.starts.reshape(-1, 2), A,
+                                np.asarray(steps.durations), method=prune)
+        return cls(scenario, steps, pairs.robot_pairs, pairs.disk_pairs, pairs.polygon_pairs,
+                   prune)
+
+    # ------------------------------------------------------------ properties
+    @property
+    def eta(self) -> int:
+        return len(self.bounds)
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.offsets)
+
+    @property
+    def n_regions(self) -> int:
+        return len(self._R2) + len(self._poly_pair) + len(self._wall_g)
+
+    @cached_property
+    def regions(self) -> tuple[Region, ...]:
+        """Every collision region kept after pruning, as data (for figures)."""
+        out: list[Region] = []
+        for q in range(len(self._R2)):
+            i, k = map(int, self._ell_pair[q])
+            kind = "robot" if self._ell_kind[q] == 0 else "disk"
+            out.append(EllipticRegion(kind, i, k, _ro(self._C[q]), _ro(self._M[q]),
+                                      float(self._R[q])))
+        radii = self.scenario.radii
+        for i, k in self._poly_pair:
+            out.append(PolygonRegion(int(i), int(k), self.scenario.obstacles[k].vertices,
+                                     self.offsets[i], self.maps[i], float(radii[i])))
+        for w in range(len(self._wall_g)):
+            out.append(HalfSpaceRegion(int(self._wall_robot[w]), self._wall_name[w],
+                                       float(self._wall_g[w]), _ro(self._wall_a[w])))
+        return tuple(out)
+
+    def _region(self, flat: int) -> Region:
+        return self.regions[flat]
+
+    # --------------------------------------------------------------- queries
+    def _check_tau(self, tau) -> np.ndarray:
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape[-1:] != (self.eta,):
+            raise InputError(f"tau: expected shape (..., {self.eta}), got {tau.shape}")
+        return tau
+
+    def positions(self, tau) -> np.ndarray:
+        """Robot centres at tau (..., eta), shape (..., n, 2)."""
+        tau = self._check_tau(tau)
+        return self.offsets + np.einsum("ikj,...j->...ik", self.maps, tau)
+
+    def is_free(self, tau) -> bool:
+        """Whether tau (eta,) is collision-free (touching allowed)."""
+        tau = self._check_tau(tau).reshape(self.eta)
+        return self._contact_at(tau) is None
+
+    def _contact_at(self, tau: np.ndarray):
+        """Flat index of a region containing tau, or None."""
+        if len(self._R2):
+            d = self._C + self._M @ tau
+            bad = np.flatnonzero(np.einsum("pk,pk->p", d, d) < self._R2)
+            if len(bad):
+                return int(bad[0])
+        base = len(self._R2)
+        if len(self._cap_robot):
+            s = self._capsule_entries(tau, None, 0.0)
+            bad = np.flatnonzero(s == 0.0)
+            if len(bad):
+                return base + int(self._cap_owner[bad[0]])
+        base += len(self._poly_pair)
+        if len(self._wall_g):
+            bad = np.flatnonzero(self._wall_g + self._wall_a @ tau > 0)
+            if len(bad):
+                return base + int(bad[0])
+        return None
+
+    def first_contact(self, tau, axis: int, direction: int = 1) -> LegContact:
+        """The first contact of the leg leaving tau along ``direction * e_axis``.
+
+        The leg is followed without bound (past the box, too); ``distance``
+        is 0 when tau itself is in a region or the leg enters one at once.
+        """
+        tau = self._check_tau(tau).reshape(self.eta)
+        axis = self._check_axis(axis)
+        if direction not in (1, -1):
+            raise InputError(f"direction: expected +1 or -1, got {direction!r}")
+        s, flat = self._first_contact(tau, axis, float(direction))
+        return LegContact(s, None if flat is None else self._region(flat))
+
+    def leg_is_free(self, tau, axis: int, length: float) -> bool:
+        """Whether the leg from tau advancing tau[axis] by ``length`` is
+        collision-free over its whole closed extent (negative ``length``
+        walks back). Exact: closed-form first contact, no sampling."""
+        tau = self._check_tau(tau).reshape(self.eta)
+        axis = self._check_axis(axis)
+        length = float(length)
+        s, _ = self._first_contact(tau, axis, 1.0 if length >= 0 else -1.0)
+        return s >= abs(length)
+
+    def path_is_free(self, corners) -> bool:
+        """Whether the staircase through ``corners`` (m, eta) is monotone,
+        axis-aligned and collision-free on every leg."""
+        corners = self._check_tau(corners).reshape(-1, self.eta)
+        for a, b in zip(corners[:-1], corners[1:]):
+            d = b - a
+            moved = np.flatnonzero(d != 0)
+            if len(moved) > 1 or (d < 0).any():
+                return False
+            if len(moved) == 1 and not self.leg_is_free(a, int(moved[0]), d[moved[0]]):
+                return False
+        return len(corners) == 0 or self.is_free(corners[0])
+
+    def _check_axis(self, axis) -> int:
+        if not (isinstance(axis, (int, np.integer)) and 0 <= axis < self.eta):
+            raise InputError(f"axis: expected an integer in [0, {self.eta}), got {axis!r}")
+        return int(axis)
+
+    # ------------------------------------------------------- trusted core
+    def _first_contact(self, tau: np.ndarray, axis: int, sign: float):
+        """(distance, flat region index) of the first entry along sign*e_axis."""
+        best, where = np.inf, None
+        if len(self._R2):
+            s = self._elliptic_entries(tau, axis, sign)
+            q = int(np.argmin(s))
+            if s[q] < best:
+                best, where = float(s[q]), q
+        base = len(self._R2)
+        if len(self._cap_robot):
+            s = self._capsule_entries(tau, axis, sign)
+            q = int(np.argmin(s))
+            if s[q] < best:
+                best, where = float(s[q]), base + int(self._cap_owner[q])
+        base += len(self._poly_pair)
+        if len(self._wall_g):
+            s = self._wall_entries(tau, axis, sign)
+            q = int(np.argmin(s))
+            if s[q] < best:
+                best, where = float(s[q]), base + q
+        return best, where
+
+    def _elliptic_entries(self, tau, axis, sign):
+        """_disk_entry for every elliptic region, written out per coordinate
+        (this is the inner loop of the search)."""
+        px = self._Cx + self._Mx @ tau
+        py = self._Cy + self._My @ tau
+        b = 2.0 * sign * (px * self._Mx[:, axis] + py * self._My[:, axis])
+        c = px * px + py * py - self._R2
+        a = self._M2[:, axis]
+        out = np.full(len(c), np.inf)
+        hit = np.flatnonzero((b < 0) & (b * b > 4.0 * a * c))
+        if len(hit):
+            bh, ch = b[hit], c[hit]
+            q = 0.5 * (np.sqrt(bh * bh - 4.0 * a[hit] * ch) - bh)
+            out[hit] = np.maximum(ch / q, 0.0)
+        out[c < 0] = 0.0
+        return out
+
+    def _wall_entries(self, tau, axis, sign):
+        g = self._wall_g + self._wall_a @ tau
+        beta = sign * self._wall_a[:, axis]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(g > 0, 0.0, np.where(beta > 0, -g / beta, np.inf))
+
+    def _entries(self, tau, axis, sign):
+        """First entry along the leg into every region, (n_regions,), flat order."""
+        out = [np.zeros(0)]
+        if len(self._R2):
+            out.append(self._elliptic_entries(tau, axis, sign))
+        if len(self._poly_pair):
+            per = np.full(len(self._poly_pair), np.inf)
+            np.minimum.at(per, self._cap_owner, self._capsule_entries(tau, axis, sign))
+            out.append(per)
+        if len(self._wall_g):
+            out.append(self._wall_entries(tau, axis, sign))
+        return np.concatenate(out)
+
+    def region_axes(self) -> list[tuple[int, ...]]:
+        """For each region (flat order), the axes of tau it depends on."""
+        scale = max(1.0, float(np.abs(self.maps).max(initial=0.0)))
+        tol = 1e-12 * scale
+        out = [tuple(int(j) for j in np.flatnonzero(np.abs(m).max(axis=0) > tol)) for m in self._M]
+        out += [tuple(int(j) for j in np.flatnonzero(np.abs(self.maps[i]).max(axis=0) > tol))
+                for i, _ in self._poly_pair]
+        out += [tuple(int(j) for j in np.flatnonzero(np.abs(a) > tol)) for a in self._wall_a]
+        return out
+
+    def blocking_region(self) -> Region | None:
+        """A region that alone meets every monotone path from 0 to T, if one
+        is found (a proof that no free optimal schedule exists), else None.
+
+        Sound, not complete: it looks at convex regions that depend on one or
+        two axes. Such a region is a cylinder over a convex set in the
+        [0, T_j] x [0, T_k] face; every monotone path projects onto a
+        monotone path of that face, and a convex set that avoids both
+        corners but meets both boundary chains of the face separates them.
+        Call it only when tau = 0 and tau = T are free.
+        """
+        if self.eta == 0:
+            return None
+        axes = self.region_axes()
+        convex = self._convex_mask()
+        convex[len(self._R2) + len(self._poly_pair):] = False  # a wall alone never blocks
+        T = np.asarray(self.bounds)
+        zero = np.zeros(self.eta)
+        cache: dict = {}
+
+        def entries(j, along):
+            # legs from 0 along j, and from T_j e_j along ``along``
+            key = (j, along)
+            if key not in cache:
+                start = zero.copy()
+                if along != j:
+                    start[j] = T[j]
+                cache[key] = self._entries(start, along, 1.0)
+            return cache[key]
+
+        for q, S in enumerate(axes):
+            if not convex[q] or not 1 <= len(S) <= 2:
+                continue
+            if len(S) == 1:
+                (j,) = S
+                if entries(j, j)[q] < T[j]:
+                    return self._region(q)
+                continue
+            j, k = S
+            meets_a = entries(j, j)[q] < T[j] or entries(j, k)[q] < T[k]
+            meets_b = entries(k, k)[q] < T[k] or entries(k, j)[q] < T[j]
+            if meets_a and meets_b:
+                return self._region(q)
+        return None
+
+    def trapping_regions(self, corner: str = "start"):
+        """Regions that trap the start (or goal) corner, if found: a proof
+        that no free monotone path exists. Else None.
+
+        Sound, not complete. Let s_j be the first contact from tau = 0 along
+        e_j and b_j a hair beyond it (b_j = T_j when the axis is open). A
+        monotone path leaves the box [0, b] only through a face tau_j = b_j
+        (b_j < T_j) by then moving along +e_j. If one convex region contains
+        every vertex of that face strictly, it contains the whole face and
+        a little beyond it, so every such exit collides. The goal corner is
+        the mirror image. Call it only when tau = 0 and tau = T are free.
+        """
+        eta = self.eta
+        if eta == 0 or corner not in ("start", "goal"):
+            return None
+        T = np.asarray(self.bounds)
+        sign = 1.0 if corner == "start" else -1.0
+        origin = np.zeros(eta) if corner == "start" else T.copy()
+        hair = 1e-7 * float(T.max())
+        depth = np.empty(eta)
+        hits = []
+        for j in range(eta):
+            s, flat = self._first_contact(origin, j, sign)
+            depth[j] = min(s + hair, T[j])
+            hits.append(flat)
+        faces = [j for j in range(eta) if depth[j] < T[j]]
+        if not faces:
+            return None
+        convex = self._convex_mask()
+        out = []
+        for j in faces:
+            flat = hits[j]
+            if flat is None or not convex[flat]:
+                return None
+            others = [k for k in range(eta) if k != j]
+            if len(others) > 16:
+                return None
+            bits = (np.arange(2 ** len(others))[:, None] >> np.arange(len(others))) & 1
+            verts = np.zeros((len(bits), eta))
+            verts[:, j] = depth[j]
+            verts[:, others] = bits * depth[others]
+            pts = origin + sign * verts
+            if not self._strictly_inside(flat, pts).all():
+                return None
+            out.append(self._region(flat))
+        return tuple(out)
+
+    def cells_prove_blocked(self, resolution: int, deadline: float | None = None) -> bool | None:
+        """Whether a grid of cells proves that no free monotone path exists.
+
+        Split the box into ``resolution`` cells per axis. A closed cell that
+        lies inside one convex region is *blocked*. Along any monotone
+        axis-aligned path the cell index floor(tau / h) only ever grows by
+        one along one axis, and the path point lies in that closed cell; so
+        if no such chain of unblocked cells joins the first cell to the last,
+        every path collides. Cells are explored lazily from both ends (only
+        cells reachable by such chains are ever looked at), so a trapped
+        start or goal is proved quickly even at eta = 12.
+
+        A cell is inside a convex region exactly when the image of the cell
+        (a 2-D zonotope with at most 2 eta vertices) is, so the test costs
+        O(eta) per region, not 2^eta.
+
+        Returns True (proof), False (a chain of unblocked cells joins the
+        corners: nothing proved at this resolution) or None (``deadline``, a
+        ``time.perf_counter()`` value, passed first). Sound, not complete.
+        """
+        import time as _time
+
+        eta, N = self.eta, int(resolution)
+        if eta == 0 or N < 1:
+            return False
+        h = np.asarray(self.bounds) / N
+        tests = self._cell_tests()
+        last = (N - 1,) * eta
+        fronts = [[(0,) * eta], [last]]
+        seen = [{(0,) * eta}, {last}]
+        k = 0
+        while True:
+            side = k % 2
+            k += 1
+            if not fronts[side]:
+                return True
+            if deadline is not None and _time.perf_counter() > deadline:
+                return None
+            cell = fronts[side].pop()
+            step = 1 if side == 0 else -1
+            for j in range(eta):
+                nxt = list(cell)
+                nxt[j] += step
+                if not 0 <= nxt[j] < N:
+                    continue
+                nxt = tuple(nxt)
+                if nxt in seen[side]:
+                    continue
+                seen[side].add(nxt)
+                lo = np.array(nxt) * h
+                if tests(lo, lo + h):
+                    continue
+                if nxt in seen[1 - side] or nxt == (last if side == 0 else (0,) * eta):
+                    return False  # the two explorations meet: a free chain exists
+                fronts[side].append(nxt)
+
+    def _cell_tests(self):
+        """A function (lo, hi) -> whether the closed box [lo, hi] lies inside
+        one convex region (strictly, with a small margin)."""
+        convex = self._convex_mask()
+        ne = len(self._R2)
+        ell = np.flatnonzero(convex[:ne])
+        C, M, R2 = self._C[ell], self._M[ell], self._R2[ell] * (1 - 1e-9)
+        polys = [q for q in range(len(self._poly_pair)) if convex[ne + q]]
+        scale = max(1.0, float(np.abs(self.offsets).max(initial=0.0)))
+
+        def zonotope_vertices(w0, G):
+            """Vertices (P, 2m, 2) of w0 + sum_j [-1, 1] G[:, :, j]; w0 (P, 2)."""
+            flip = (G[:, 1, :] < 0) | ((G[:, 1, :] == 0) & (G[:, 0, :] < 0))
+            G = np.where(flip[:, None, :], -G, G)
+            order = np.argsort(np.arctan2(G[:, 1, :], G[:, 0, :]), axis=1)
+            Gs = np.take_along_axis(G, order[:, None, :], axis=2)  # (P, 2, m)
+            start = w0 - Gs.sum(axis=2)
+            chain = start[:, None, :] + 2 * np.cumsum(Gs, axis=2).transpose(0, 2, 1)
+            chain = np.concatenate([start[:, None, :], chain], axis=1)  # (P, m+1, 2)
+            return np.concatenate([chain, 2 * w0[:, None, :] - chain], axis=1)
+
+        def test(lo, hi):
+            centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+            if len(ell):
+                v = zonotope_vertices(C + M @ centre, M * half)
+                if (np.einsum("pvk,pvk->pv", v, v).max(axis=1) < R2).any():
+                    return True
+            if len(self._wall_g):
+                low = self._wall_g + self._wall_a @ centre - np.abs(self._wall_a) @ half
+                if (low > 1e-12 * scale).any():
+                    return True
+            for q in polys:
+                i, k = self._poly_pair[q]
+                A = self.maps[i]
+                v = zonotope_vertices((self.offsets[i] + A @ centre)[None], (A * half)[None])[0]
+                vert = self.scenario.obstacles[k].vertices
+                e = np.roll(vert, -1, axis=0)
+                x = v[:, None, :]
+                inside = _crossing_parity(x, vert[None], e[None]).sum(axis=1) % 2 == 1
+                dist = _point_segment_distance(x, vert[None], e[None]).min(axis=1)
+                if (inside | (dist < self.scenario.radii[i] * (1 - 1e-9))).all():
+                    return True
+            return False
+
+        return test
+
+    def _convex_mask(self) -> np.ndarray:
+        convex = np.ones(self.n_regions, bool)
+        base = len(self._R2)
+        radii = self.scenario.radii
+        for q, (i, k) in enumerate(self._poly_pair):
+            # A point robot's region is the open interior: leave it out of proofs.
+            convex[base + q] = radii[i] > 0 and _is_convex(self.scenario.obstacles[k].vertices)
+        return convex
+
+    def _strictly_inside(self, flat: int, pts: np.ndarray) -> np.ndarray:
+        """Whether points (m, eta) lie inside region ``flat`` with a margin."""
+        if flat < len(self._R2):
+            d = self._C[flat] + pts @ self._M[flat].T
+            return np.einsum("mk,mk->m", d, d) < self._R2[flat] * (1 - 1e-9)
+        flat -= len(self._R2)
+        if flat < len(self._poly_pair):
+            i, k = self._poly_pair[flat]
+            reg = PolygonRegion(int(i), int(k), self.scenario.obstacles[k].vertices,
+                                self.offsets[i], self.maps[i], float(self.scenario.radii[i]))
+            x = (self.offsets[i] + pts @ self.maps[i].T).reshape(-1, 1, 2)
+            v = reg.vertices
+            e = np.roll(v, -1, axis=0)
+            inside = _crossing_parity(x, v[None], e[None]).sum(axis=1) % 2 == 1
+            dist = _point_segment_distance(x, v[None], e[None]).min(axis=1)
+            return inside | (dist < reg.r * (1 - 1e-9))
+        flat -= len(self._poly_pair)
+        g = self._wall_g[flat] + pts @ self._wall_a[flat]
+        scale = max(1.0, float(np.abs(self.offsets).max(initial=0.0)))
+        return g > 1e-12 * scale
+
+    def _capsule_entries(self, tau, axis, sign):
+        i = self._cap_robot
+        p = self.offsets[i] + self.maps[i] @ tau
+        if axis is None:
+            m = np.zeros_like(p)
+        else:
+            m = sign * self.maps[i, :, axis]
+        s = _capsule_entry(p, m, self._cap_a, self._cap_e, self._cap_r)
+        # A leg that starts inside a polygon (centre strictly inside) is in contact at 0.
+        if len(self._poly_pair):
+            par = _crossing_parity(p, self._cap_a, self._cap_e)
+            inside = np.bincount(self._cap_owner, weights=par, minlength=len(self._poly_pair)) % 2 == 1
+            s = np.where(inside[self._cap_owner], 0.0, s)
+        return s

@@ -1,0 +1,729 @@
+"""Monotone search through the coordination space, on OMPL.
+
+The only module that imports :mod:`ompl`.
+
+A schedule of the optimal steps is a monotone, axis-aligned staircase from
+tau = 0 to tau = T in the box of :class:`~planner.coordination.CoordinationSpace`.
+The search runs on an OMPL ``RealVectorStateSpace(eta)`` bounded by T, with
+
+* a one-way motion validator: s1 -> s2 is valid only if s1 <= s2
+  componentwise and the staircase between them (axis by axis, in index order
+  when several coordinates change) is free, by the exact leg check;
+* :class:`MonotoneRRT`, an ``ob.Planner`` subclass written here: two trees,
+  from 0 and from T, each extended only toward samples its nodes dominate
+  (start tree: node <= sample; goal tree: node >= sample), so no motion is
+  ever rejected for going backward, which is what starves RRTConnect at
+  eta >= 4. Each extension is a greedy staircase from the nearest such node
+  (axes in random order, every leg as long as the closed-form first contact
+  allows, stopping a hair short; two passes). After each extension the
+  newest node walks the same way toward the nearest node of the other tree
+  on its far side; arriving joins the trees. The first attempt of all is a
+  staircase 0 -> T using each axis once, searched depth-first over orders.
+
+Proved without sampling, and reported as ``infeasible`` with the reason:
+eta = 0 and eta = 1 (one path, decided exactly), a start or goal in
+collision, a start (goal) *boxed in* (every first / last leg blocked at
+once) or *trapped* (:meth:`~planner.coordination.CoordinationSpace.trapping_regions`),
+one convex region that every path meets
+(:meth:`~planner.coordination.CoordinationSpace.blocking_region`), and,
+after a short search, a cell grid with no free monotone chain of cells
+(:meth:`~planner.coordination.CoordinationSpace.cells_prove_blocked`).
+All are sound, none is complete: anything neither found nor proved within
+``time_limit`` is a ``timeout``.
+
+Among free schedules fewer heading switches are better: the found staircase
+is shortened by replacing sub-staircases with ones of fewer legs (each
+re-checked exactly) within the time left. The staircase returned is exactly
+the one checked last, leg by leg, through OMPL's motion validator.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from .coordination import CoordinationSpace
+from .errors import BackendError, InputError
+from .plan import Piece
+
+__all__ = [
+    "SearchStatus",
+    "SearchPlanner",
+    "SearchResult",
+    "search",
+    "schedule_from_corners",
+    "corners_from_schedule",
+]
+
+
+class SearchStatus(str, enum.Enum):
+    FOUND = "found"  #: a free monotone staircase, checked exactly
+    INFEASIBLE = "infeasible"  #: proved: no free monotone staircase exists
+    TIMEOUT = "timeout"  #: none found within the time limit (nothing proved)
+
+
+class SearchPlanner(str, enum.Enum):
+    """Which planner runs in the box."""
+
+    MONOTONE = "monotone"  #: :class:`MonotoneRRT` (exact legs)
+    RRTCONNECT = "rrtconnect"  #: stock OMPL RRTConnect, sampled state checks (baseline)
+
+    @classmethod
+    def parse(cls, value) -> "SearchPlanner":
+        try:
+            return cls(value)
+        except ValueError:
+            raise InputError(f"planner: {value!r} is not one of "
+                             f"{', '.join(p.value for p in cls)}") from None
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of :func:`search`.
+
+    ``corners`` (m + 1, eta): the staircase from 0 to T (empty unless found);
+    ``schedule`` its legs as pieces; ``collision_checks`` the number of exact
+    leg checks (or sampled state checks for the baseline); ``switches`` the
+    heading switches of the schedule.
+    """
+
+    status: SearchStatus
+    message: str
+    corners: np.ndarray
+    schedule: tuple[Piece, ...]
+    collision_checks: int
+    switches: int
+    time_s: float
+    planner: str
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def found(self) -> bool:
+        return self.status is SearchStatus.FOUND
+
+
+def schedule_from_corners(corners) -> tuple[Piece, ...]:
+    """Pieces of a staircase (m + 1, eta): one per leg, same-axis legs merged."""
+    corners = np.asarray(corners, dtype=float)
+    pieces: list[Piece] = []
+    for a, b in zip(corners[:-1], corners[1:]):
+        d = b - a
+        moved = np.flatnonzero(d)
+        if len(moved) == 0:
+            continue
+        if len(moved) > 1 or d[moved[0]] < 0:
+            raise InputError("corners: not a monotone axis-aligned staircase")
+        j = int(moved[0])
+        if pieces and pieces[-1].step == j:
+            pieces[-1] = Piece(j, pieces[-1].duration + float(d[j]))
+        else:
+            pieces.append(Piece(j, float(d[j])))
+    return tuple(pieces)
+
+
+def corners_from_schedule(schedule, eta: int) -> np.ndarray:
+    """The staircase (m + 1, eta) that applies ``schedule`` from tau = 0."""
+    out = np.zeros((len(schedule) + 1, eta))
+    for q, p in enumerate(schedule):
+        out[q + 1] = out[q]
+        out[q + 1, p.step] += p.duration
+    return out
+
+
+def _count_switches(schedule) -> int:
+    return sum(1 for a, b in zip(schedule, schedule[1:]) if a.step != b.step)
+
+
+def _ro(a) -> np.ndarray:
+    arr = np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+# ----------------------------------------------------------------- exact core
+class _Legs:
+    """Exact leg checks on one coordination space, counted."""
+
+    def __init__(self, space: CoordinationSpace):
+        self.space = space
+        self.n = 0
+
+    def contact(self, p: np.ndarray, axis: int, sign: float) -> float:
+        self.n += 1
+        return self.space._first_contact(p, axis, sign)[0]
+
+    def free(self, p: np.ndarray, axis: int, length: float) -> bool:
+        return self.contact(p, axis, 1.0) >= length
+
+
+def _staircase(legs: _Legs, a: np.ndarray, b: np.ndarray, budget: int, first=None):
+    """A free staircase a -> b (a <= b) using each moving axis once.
+
+    Depth-first over axis orders; the point after a set of axes is fixed by
+    the set, so dead sets are remembered. ``first`` is tried first (it
+    merges with the leg before). Returns corners (without ``a``) or None.
+    """
+    d = b - a
+    axes = [int(j) for j in np.flatnonzero(d > 0)]
+    if not axes:
+        return []
+    if first in axes:
+        axes.remove(first)
+        axes.insert(0, first)
+    dead: set[frozenset] = set()
+    spent = 0
+    path: list[np.ndarray] = []
+
+    def dfs(p, done: frozenset, prev):
+        nonlocal spent
+        if len(done) == len(axes):
+            return True
+        order = [j for j in axes if j not in done]
+        if prev in order:  # keep going along the same axis if it is still open
+            order.remove(prev)
+            order.insert(0, prev)
+        for j in order:
+            nxt = done | {j}
+            if nxt in dead or spent >= budget:
+                continue
+            spent += 1
+            if legs.free(p, j, d[j]):
+                q = p.copy()
+                q[j] = b[j]
+                path.append(q)
+                if dfs(q, nxt, j):
+                    return True
+                path.pop()
+            dead.add(nxt)
+        return False
+
+    if dfs(a.copy(), frozenset(), first):
+        path[-1] = b.copy()
+        return path
+    return None
+
+
+def _shortcut(legs: _Legs, corners: np.ndarray, deadline: float, budget: int,
+              patience: int = 3) -> np.ndarray:
+    """Fewer legs: replace sub-staircases by free ones using each axis once.
+
+    From each corner i, scan k = i + 2, i + 3, ... and keep the farthest k
+    whose sub-staircase i -> k can be replaced by fewer legs (each new leg
+    checked exactly); stop scanning after ``patience`` failed attempts in a
+    row. Such passes repeat while they improve; then one pass tries every k
+    from the far end down (slower, finds long shortcuts), time permitting.
+    """
+    pts = [c.copy() for c in corners]
+
+    def legs_between(i, k):
+        return len(schedule_from_corners(np.array(pts[i:k + 1])))
+
+    def one_pass(farthest_first: bool) -> bool:
+        nonlocal pts
+        improved = False
+        i = 0
+        while i < len(pts) - 2 and time.perf_counter() < deadline:
+            prev = None
+            if i > 0:
+                dd = pts[i] - pts[i - 1]
+                prev = int(np.argmax(dd)) if dd.max() > 0 else None
+            best, fails = None, 0
+            ks = range(len(pts) - 1, i + 1, -1) if farthest_first else range(i + 2, len(pts))
+            for k in ks:
+                if time.perf_counter() >= deadline:
+                    break
+                if np.count_nonzero(pts[k] - pts[i] > 0) >= legs_between(i, k):
+                    continue
+                sub = _staircase(legs, pts[i], pts[k], budget, first=prev)
+                if sub is not None:
+                    best, fails = (k, sub), 0
+                    if farthest_first:
+                        break
+                elif not farthest_first:
+                    fails += 1
+                    if fails >= patience:
+                        break
+            if best is not None:
+                k, sub = best
+                pts = pts[: i + 1] + sub + pts[k + 1:]
+                improved = True
+            i += 1
+        return improved
+
+    # Cheap forward passes first, then one thorough farthest-first pass.
+    while time.perf_counter() < deadline and one_pass(False):
+        pass
+    one_pass(True)
+    return np.array(pts)
+
+
+# ------------------------------------------------------------------ the planner
+def _make_monotone_rrt(ob, og):
+    """Define the OMPL planner class (the module imports ompl lazily)."""
+
+    class MonotoneRRT(ob.Planner):
+        """Bidirectional RRT that only grows toward dominated samples (see
+        the module docstring). ``solve`` may be called again: it resumes the
+        same trees.
+
+        Holds plain data only (no SpaceInformation reference), so OMPL
+        objects die with the function that made them (no nanobind leaks).
+        """
+
+        def __init__(self, si, legs: _Legs, rng: np.random.Generator, deadline: float):
+            super().__init__(si, "MonotoneRRT")
+            self.legs = legs
+            self.rng = rng
+            self.deadline = deadline
+            self.corners = None
+            self.iterations = 0
+            self.trees = None
+
+        def solve(self, ptc):
+            corners = self._run(ptc)
+            if corners is None:
+                return ob.PlannerStatus(ob.PlannerStatus.TIMEOUT)
+            self.corners = corners
+            si = self.getSpaceInformation()
+            path = og.PathGeometric(si)
+            eta = corners.shape[1]
+            for c in corners:
+                s = si.allocState()
+                for j in range(eta):
+                    s[j] = float(c[j])
+                path.append(s)
+            self.getProblemDefinition().addSolutionPath(path)
+            return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
+
+        def _run(self, ptc):
+            legs, rng = self.legs, self.rng
+            T = np.array(legs.space.bounds)
+            eta = len(T)
+            back_max = 0.01 * float(T.max())
+            budget = 4 * eta
+            fresh = self.trees is None
+            if fresh:  # a second solve() call resumes the same trees
+                self.trees = []
+                for root in (np.zeros(eta), T.copy()):
+                    nodes = np.empty((256, eta))
+                    nodes[0] = root
+                    self.trees.append({"nodes": nodes, "n": 1, "parent": [-1]})
+            start_tree, goal_tree = self.trees
+
+            def add(tree, p, parent):
+                if tree["n"] == len(tree["nodes"]):
+                    tree["nodes"] = np.concatenate([tree["nodes"], np.empty_like(tree["nodes"])])
+                tree["nodes"][tree["n"]] = p
+                tree["parent"].append(parent)
+                tree["n"] += 1
+                return tree["n"] - 1
+
+            def branch(tree, idx):
+                out = []
+                while idx >= 0:
+                    out.append(tree["nodes"][idx])
+                    idx = tree["parent"][idx]
+                return out
+
+            min_move = 1e-3 * float(T.max())
+
+            def walk(tree, up: bool, parent: int, q, passes: int):
+                """Greedy staircase from node ``parent`` toward q: axes in random
+                order, each leg as far as the first contact allows (stopping a
+                hair short), several passes. Returns the new node indices and
+                whether q itself was reached."""
+                p = tree["nodes"][parent].copy()
+                sign = 1.0 if up else -1.0
+                new = []
+                for _ in range(passes):
+                    if time.perf_counter() >= self.deadline:
+                        break
+                    delta = sign * (q - p)
+                    axes = [int(j) for j in np.flatnonzero(delta > 0)]
+                    if not axes:
+                        return new, True
+                    rng.shuffle(axes)
+                    moved = False
+                    for j in axes:
+                        s = legs.contact(p, j, sign)
+                        if s >= delta[j]:
+                            step = delta[j]
+                        else:
+                            step = s - min(0.5 * s, back_max)
+                            if step < min_move:
+                                continue
+                        p = p.copy()
+                        p[j] = q[j] if step == delta[j] else p[j] + sign * step
+                        parent = add(tree, p, parent)
+                        new.append(parent)
+                        moved = True
+                    if not moved:
+                        break
+                return new, bool(((q - p) * sign <= 0).all())
+
+            def nearest(nodes, q, up: bool):
+                ok = (nodes <= q).all(axis=1) if up else (nodes >= q).all(axis=1)
+                cand = np.flatnonzero(ok)
+                if len(cand) == 0:
+                    return None
+                return int(cand[np.argmin(np.abs(nodes[cand] - q).sum(axis=1))])
+
+            def extend(tree, up: bool, q):
+                near = nearest(tree["nodes"][: tree["n"]], q, up)
+                if near is None:
+                    return []
+                return walk(tree, up, near, q, passes=2)[0]
+
+            def try_connect(tree, up: bool, new, other):
+                """Walk from the newest node of ``tree`` to the nearest node of
+                ``other`` on its far side; a walk that arrives joins the trees."""
+                if not new:
+                    return None
+                idx = new[-1]
+                p = tree["nodes"][idx]
+                onodes = other["nodes"][: other["n"]]
+                o = nearest(onodes, p, not up)
+                if o is None:
+                    return None
+                target = onodes[o].copy()
+                steps, arrived = walk(tree, up, idx, target, passes=eta + 1)
+                if not arrived:
+                    return None
+                end = steps[-1] if steps else idx
+                mine = branch(tree, end)  # from the joint back to this tree's root
+                theirs = branch(other, o)  # from the joint back to the other root
+                if up:
+                    return np.array(mine[::-1] + theirs[1:])
+                return np.array(theirs[::-1] + mine[1:])
+
+            if fresh:
+                direct = _staircase(legs, np.zeros(eta), T, budget)
+                if direct is not None:
+                    return np.array([np.zeros(eta)] + direct)
+            while not ptc.eval() and time.perf_counter() < self.deadline:
+                self.iterations += 1
+                up = self.iterations % 2 == 1
+                tree, other = (start_tree, goal_tree) if up else (goal_tree, start_tree)
+                if rng.random() < 0.05:
+                    q = T.copy() if up else np.zeros(eta)
+                else:
+                    q = rng.random(eta) * T
+                new = extend(tree, up, q)
+                if new:
+                    found = try_connect(tree, up, new, other)
+                    if found is not None:
+                        return found
+            return None
+
+    return MonotoneRRT
+
+
+def _setup(space: CoordinationSpace, ob, sampled: bool, counter: list):
+    """OMPL state space, SpaceInformation and one-way validator for ``space``."""
+    eta = space.eta
+    T = np.array(space.bounds)
+    ss = ob.RealVectorStateSpace(eta)
+    bounds = ob.RealVectorBounds(eta)
+    for j in range(eta):
+        bounds.setLow(j, 0.0)
+        bounds.setHigh(j, float(T[j]))
+    ss.setBounds(bounds)
+    si = ob.SpaceInformation(ss)
+
+    def valid(state):
+        counter[0] += 1
+        return space._contact_at(np.array([state[j] for j in range(eta)])) is None
+
+    step = 0.01 * float(np.linalg.norm(T))
+
+    class OneWay(ob.MotionValidator):
+        """s1 -> s2 only if s1 <= s2; then the canonical staircase, leg by leg."""
+
+        def __init__(self, si_):
+            super().__init__(si_)
+
+        def checkMotion(self, s1, s2):
+            a = np.array([s1[j] for j in range(eta)])
+            b = np.array([s2[j] for j in range(eta)])
+            counter[1] += 1
+            if (b < a).any():
+                counter[2] += 1
+                return False
+            p = a
+            for j in np.flatnonzero(b > a):
+                q = p.copy()
+                q[j] = b[j]
+                if sampled:
+                    k = max(1, int(np.ceil((b[j] - a[j]) / step)))
+                    for t in np.linspace(0.0, 1.0, k + 1)[1:]:
+                        counter[0] += 1
+                        if space._contact_at(p + t * (q - p)) is not None:
+                            return False
+                else:
+                    counter[0] += 1
+                    if space._first_contact(p, int(j), 1.0)[0] < b[j] - a[j]:
+                        return False
+                p = q
+            return True
+
+    si.setStateValidityChecker(valid)
+    mv = OneWay(si)
+    si.setMotionValidator(mv)
+    si.setup()
+    return ss, si, mv
+
+
+def _states(si, eta, points):
+    out = []
+    for pt in points:
+        s = si.allocState()
+        for j in range(eta):
+            s[j] = float(pt[j])
+        out.append(s)
+    return out
+
+
+def _verify_with_ompl(si, eta, corners) -> bool:
+    states = _states(si, eta, corners)
+    return all(si.checkMotion(a, b) for a, b in zip(states[:-1], states[1:]))
+
+
+def _seed_ompl_once(seed: int):
+    from ompl import util as ou
+
+    global _OMPL_SEEDED
+    if not _OMPL_SEEDED:
+        ou.RNG.setSeed(int(seed) % (2**31 - 1) or 1)
+        _OMPL_SEEDED = True
+
+
+_OMPL_SEEDED = False
+
+
+def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
+           planner="monotone", simplify: bool = True) -> SearchResult:
+    """A free monotone staircase through ``space``, or why there is none.
+
+    Parameters
+    ----------
+    space : CoordinationSpace
+    time_limit : float
+        Seconds of wall time for the whole call, simplification included.
+    seed : int
+        The search is deterministic for a given seed (when it is not cut
+        short by the time limit).
+    planner : {"monotone", "rrtconnect"}
+        ``"rrtconnect"`` is the baseline: OMPL's stock RRTConnect with a
+        one-way validator that samples states along each motion (it may
+        return staircases that collide; the result then says so in
+        ``extra["exact_ok"]`` and the status is ``timeout``).
+    simplify : bool
+        Shorten the staircase to fewer heading switches (time permitting).
+
+    Examples
+    --------
+    >>> from planner.scenario import Scenario
+    >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[2, 1], [3, 3]], radii=0.4)
+    >>> res = search(CoordinationSpace.from_plan(sc), time_limit=1.0)
+    >>> res.status.value, len(res.schedule)
+    ('found', 2)
+    """
+    t0 = time.perf_counter()
+    if not isinstance(space, CoordinationSpace):
+        raise InputError(f"space: expected a CoordinationSpace, got {type(space).__name__}")
+    time_limit = float(time_limit)
+    if not time_limit > 0:
+        raise InputError(f"time_limit: must be > 0, got {time_limit!r}")
+    kind = SearchPlanner.parse(planner)
+    # Searching and simplifying stop a little early: the final exact
+    # re-check of the staircase must fit in the time limit too.
+    deadline = t0 + time_limit - min(0.05 * time_limit, VERIFY_RESERVE_S)
+    legs = _Legs(space)
+    eta = space.eta
+    T = np.array(space.bounds)
+    name = "monotone-rrt" if kind is SearchPlanner.MONOTONE else "rrtconnect-sampled"
+
+    def result(status, message, corners=None, extra=None, checks=None):
+        corners = np.zeros((0, eta)) if corners is None else np.asarray(corners, float)
+        sched = schedule_from_corners(corners) if len(corners) else ()
+        return SearchResult(status, message, _ro(corners), sched,
+                            legs.n if checks is None else checks, _count_switches(sched),
+                            time.perf_counter() - t0, name, dict(extra or {}))
+
+    # Decided without sampling.
+    zero = np.zeros(eta)
+    hit = space._contact_at(zero)
+    if hit is not None:
+        return result(SearchStatus.INFEASIBLE, f"the start is in collision ({_describe(space, hit)})")
+    hit = space._contact_at(T)
+    if hit is not None:
+        return result(SearchStatus.INFEASIBLE, f"the goal is in collision ({_describe(space, hit)})")
+    if eta == 0:
+        return result(SearchStatus.FOUND, "nothing moves", np.zeros((1, 0)))
+    if eta == 1:
+        s, flat = space._first_contact(zero, 0, 1.0)
+        legs.n += 1
+        if s >= T[0]:
+            return result(SearchStatus.FOUND, "the one optimal path (eta = 1) is free",
+                          np.array([zero, T]))
+        return result(SearchStatus.INFEASIBLE,
+                      f"eta = 1 has one optimal path and it collides at tau = {s:.6g} "
+                      f"({_describe(space, flat)})")
+    if all(legs.contact(zero, j, 1.0) == 0.0 for j in range(eta)):
+        return result(SearchStatus.INFEASIBLE, "the start is boxed in: every first leg "
+                      "enters a collision at once")
+    if all(legs.contact(T, j, -1.0) == 0.0 for j in range(eta)):
+        return result(SearchStatus.INFEASIBLE, "the goal is boxed in: every last leg "
+                      "enters a collision at once")
+    for corner in ("start", "goal"):
+        trap = space.trapping_regions(corner)
+        if trap is not None:
+            return result(SearchStatus.INFEASIBLE, f"the {corner} is trapped: every way out of "
+                          f"the box around it enters a collision ("
+                          + "; ".join(_describe_region(space, r) for r in trap) + ")")
+    block = space.blocking_region()
+    if block is not None:
+        return result(SearchStatus.INFEASIBLE, f"every optimal schedule meets one collision "
+                      f"region ({_describe_region(space, block)})")
+
+    from ompl import base as ob, geometric as og, util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    # OMPL's RNG is process-wide and takes a seed only before its first use
+    # (only the baseline draws from it; MonotoneRRT uses its own Generator).
+    _seed_ompl_once(seed)
+    counter = [0, 0, 0]  # state/leg checks, checkMotion calls, rejected as backward
+    sampled = kind is SearchPlanner.RRTCONNECT
+    ss, si, mv = _setup(space, ob, sampled, counter)
+    pdef = ob.ProblemDefinition(si)
+    start, goal = _states(si, eta, [zero, T])
+    pdef.setStartAndGoalStates(start, goal)
+    rng = np.random.default_rng(seed)
+    if kind is SearchPlanner.MONOTONE:
+        p = _make_monotone_rrt(ob, og)(si, legs, rng, deadline)
+    else:
+        p = og.RRTConnect(si)
+    p.setProblemDefinition(pdef)
+    p.setup()
+    extra: dict = {}
+    # Alternate: search a slice, try to prove there is nothing to find for a
+    # slice, double the slice. The planner resumes its trees and the proof
+    # its grid resolution, so nothing is lost by stopping.
+    slice_s = min(PROOF_AFTER_S, PROOF_AFTER * time_limit)
+    proof = _CellProof(space)
+    while not pdef.hasExactSolution():
+        remaining = deadline - time.perf_counter()
+        if remaining <= 0:
+            break
+        if sampled:
+            p.solve(ob.timedPlannerTerminationCondition(remaining))
+            break
+        p.solve(ob.timedPlannerTerminationCondition(min(remaining, slice_s)))
+        if pdef.hasExactSolution() or proof.exhausted:
+            continue
+        N = proof.run(min(deadline, time.perf_counter() + slice_s))
+        if N:
+            extra["proof_resolution"] = N
+            return result(SearchStatus.INFEASIBLE, f"no chain of collision-free cells "
+                          f"({N} per axis) joins the start to the goal", extra=extra,
+                          checks=legs.n + counter[0])
+        slice_s *= 2
+    extra["iterations"] = getattr(p, "iterations", 0)
+    extra["motion_checks"], extra["backward_rejections"] = counter[1], counter[2]
+    if not pdef.hasExactSolution():
+        return result(SearchStatus.TIMEOUT, f"no free staircase found in {time_limit:g} s "
+                      f"and none proved impossible", extra=extra, checks=legs.n + counter[0])
+    path = pdef.getSolutionPath()
+    pts = np.array([[path.getState(i)[j] for j in range(eta)]
+                    for i in range(path.getStateCount())])
+    del path
+    if sampled:
+        corners = _canonical_staircase(pts)
+        ok = space.path_is_free(corners)
+        extra["exact_ok"] = bool(ok)
+        if not ok:
+            return result(SearchStatus.TIMEOUT, "RRTConnect's staircase collides when "
+                          "checked exactly", corners, extra, checks=counter[0])
+        return result(SearchStatus.FOUND, "found by RRTConnect (sampled checks), exact check "
+                      "passed", corners, extra, checks=counter[0])
+    corners = np.array(p.corners)
+    corners[0], corners[-1] = zero, T
+    if simplify:
+        found_at = time.perf_counter()
+        # Simplifying gets as long as the search took (at least 0.1 s), at most
+        # a quarter of the time limit; it stops early once nothing shortens.
+        # The final re-check walks every leg twice: keep time for it, at the
+        # per-check cost seen so far (an upper bound: it includes overhead).
+        per_check = (found_at - t0) / max(legs.n, 1)
+        budget_end = min(deadline - 2 * len(corners) * per_check,
+                         found_at + min(0.25 * time_limit, max(0.1, found_at - t0)))
+        before = len(schedule_from_corners(corners))
+        corners = _shortcut(legs, corners, budget_end, 4 * eta)
+        extra["legs_before_simplify"] = before
+    if not (_verify_with_ompl(si, eta, corners) and space.path_is_free(corners)):
+        raise BackendError("the staircase failed its own exact re-check (a planner bug)")
+    return result(SearchStatus.FOUND, "found a free monotone staircase", corners, extra,
+                  checks=legs.n + counter[0])
+
+
+#: The search runs alone for PROOF_AFTER_S seconds (at most PROOF_AFTER of
+#: the time limit; most feasible instances are solved by then), then search
+#: and cell proof alternate in slices that double each round.
+PROOF_AFTER_S = 0.05
+PROOF_AFTER = 0.25
+#: Time kept back at the end for re-checking the returned staircase (s).
+VERIFY_RESERVE_S = 0.005
+
+
+class _CellProof:
+    """Finer and finer cell grids (2, 3, 4, 6, 9, ... per axis), resumable."""
+
+    MAX_RESOLUTION = 1 << 12
+
+    def __init__(self, space: CoordinationSpace):
+        self.space = space
+        self.N = 2
+        self.exhausted = space.eta == 0
+
+    def run(self, end: float) -> int:
+        """Try grids until ``end``; the resolution that proves infeasibility, or 0."""
+        while time.perf_counter() < end and not self.exhausted:
+            verdict = self.space.cells_prove_blocked(self.N, deadline=end)
+            if verdict:
+                return self.N
+            if verdict is None:
+                return 0  # cut short: this resolution is tried again next time
+            self.N += max(1, self.N // 2)
+            self.exhausted = self.N > self.MAX_RESOLUTION
+        return 0
+
+
+def _canonical_staircase(points: np.ndarray) -> np.ndarray:
+    """Turn a monotone polyline into a staircase (axes in index order per segment)."""
+    out = [points[0]]
+    for a, b in zip(points[:-1], points[1:]):
+        p = a.copy()
+        for j in np.flatnonzero(b != a):
+            p = p.copy()
+            p[j] = b[j]
+            out.append(p)
+    return np.array(out)
+
+
+def _describe(space: CoordinationSpace, flat) -> str:
+    if flat is None:
+        return "no contact"
+    return _describe_region(space, space.regions[flat])
+
+
+def _describe_region(space: CoordinationSpace, reg) -> str:
+    names = [r.name for r in space.scenario.robots]
+    if reg.kind == "robot":
+        return f"{names[reg.i]} meets {names[reg.k]}"
+    if reg.kind == "wall":
+        return f"{names[reg.i]} meets wall {reg.wall}"
+    return f"{names[reg.i]} meets obstacles[{reg.k}]"
