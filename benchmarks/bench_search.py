@@ -27,13 +27,14 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib.util
 import time
 from pathlib import Path
 
 import numpy as np
 
-from planner import DiskObstacle, Scenario, Status
+from planner import Status
 from planner.certificate import certify
 from planner.collision import candidate_pairs
 from planner.coordination import CoordinationSpace
@@ -47,60 +48,25 @@ PAIRED: list = []  # (eta, baseline time / our search time, baseline found)
 
 
 def _load_oracle():
-    spec = importlib.util.spec_from_file_location("oracle", ROOT / "tests" / "oracle.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.LatticeOracle
+    return _load_tests_module("oracle").LatticeOracle
 
 
 # ------------------------------------------------------------------ instances
-def displacements(rng, n, eta, reach=3.0):
-    """eta hull robots at spread-out angles (exactly eta steps); the rest inside."""
-    ang = (np.arange(eta) + rng.uniform(0.15, 0.85, eta)) * np.pi / eta
-    sign = rng.choice([-1.0, 1.0], eta)
-    z = [reach * s * np.array([np.cos(a), np.sin(a)]) for a, s in zip(ang, sign)]
-    full = np.sort(np.mod(np.concatenate([ang, ang + np.pi]), 2 * np.pi))
-    widest = np.max(np.diff(np.append(full, full[0] + 2 * np.pi)))
-    inner = reach * np.cos(widest / 2) * 0.9
-    for _ in range(n - eta):
-        r, a = inner * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
-        z.append(np.array([r * np.cos(a), r * np.sin(a)]))
-    return np.array(z)[rng.permutation(n)]
+@functools.lru_cache(maxsize=None)
+def _load_tests_module(name):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "tests" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def instance(rng, n, eta, obstacles, radius=0.25, reach=3.0):
-    # Sparse enough that most instances have a collision-free optimal schedule,
-    # dense enough that the in-order one often collides.
-    side = max(7.0, 3.5 * np.sqrt(n))
-    gap = 2 * radius + 0.05
-    for _ in range(100):
-        z = displacements(rng, n, eta, reach)
-        starts, goals = [], []
-        for i in range(n):
-            for _ in range(500):
-                s0 = rng.uniform(-side / 2, side / 2, 2)
-                g0 = s0 - z[i]
-                if all(np.hypot(*(s0 - p)) > gap for p in starts) and \
-                        all(np.hypot(*(g0 - p)) > gap for p in goals):
-                    starts.append(s0)
-                    goals.append(g0)
-                    break
-            else:
-                break
-        if len(starts) < n:
-            continue
-        every = np.concatenate([starts, goals])
-        obs = []
-        for _ in range(100 * max(obstacles, 1)):
-            if len(obs) == obstacles:
-                break
-            c = rng.uniform(-side / 2, side / 2, 2)
-            r = rng.uniform(0.3, 0.7)
-            if np.min(np.hypot(*(every - c).T)) > r + radius + 0.05:
-                obs.append(DiskObstacle(c, r))
-        if len(obs) == obstacles:
-            return Scenario.from_arrays(starts, goals, radius, obs)
-    return None
+    """The tests' seeded generator (tests/instances.py), in a larger arena:
+    sparse enough that most instances have a collision-free optimal schedule,
+    dense enough that the in-order one often collides."""
+    return _load_tests_module("instances").instance(
+        rng, n, eta, obstacles, radius=radius, reach=reach, side=max(7.0, 3.5 * np.sqrt(n)),
+        tries=100)
 
 
 def in_order_free(sc) -> bool:

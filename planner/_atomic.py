@@ -19,8 +19,13 @@ from .errors import InputError
 __all__ = ["write_atomically", "write_text_atomically", "compact_number_lists"]
 
 
-def write_atomically(path, write: Callable[[str], None]) -> None:
+def write_atomically(path, write: Callable[[str], None], *, keep_suffix: bool = False) -> None:
     """Call ``write(tmp_path)`` on a temporary file beside ``path``, then move it in place.
+
+    The temporary file is hidden and ends in ``.tmp`` (what readers of a
+    folder skip, and what a rerun after ``kill -9`` sweeps up); with
+    ``keep_suffix`` it ends in ``.tmp`` plus the real suffix instead, for
+    writers that pick the format from the name (Pillow).
 
     Raises
     ------
@@ -35,8 +40,8 @@ def write_atomically(path, write: Callable[[str], None]) -> None:
     if not parent.is_dir():
         raise InputError(f"{path}: directory {str(parent)!r} does not exist")
     try:
-        # the real suffix last: some writers (Pillow) pick the format from it
-        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.tmp.", suffix=path.suffix)
+        fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.",
+                                   suffix=".tmp" + (path.suffix if keep_suffix else ""))
     except OSError as exc:
         raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     os.close(fd)

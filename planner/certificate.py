@@ -190,7 +190,10 @@ def _polygon_depth(seg, poly: Polygon) -> float:
     from a point of the segment inside the polygon to its boundary (sampled at the
     vertices and midpoints of the intersection). Only used for the reported
     clearance; the verdict uses an exact predicate."""
-    inside = seg.intersection(poly)
+    try:
+        inside = seg.intersection(poly)
+    except shapely.errors.GEOSException:  # an overlay can fail on nearly degenerate input
+        return 0.0
     pts = []
     for g in getattr(inside, "geoms", [inside]):
         c = np.asarray(g.coords) if not g.is_empty and g.geom_type in ("LineString", "Point") else None

@@ -35,7 +35,6 @@ itself ignores obstacles.
 from __future__ import annotations
 
 import csv
-import enum
 import io
 import json
 import math
@@ -46,6 +45,7 @@ from typing import Any, Mapping
 import numpy as np
 import shapely
 
+from ._enum import Choice
 from .errors import InputError
 from .plan import Controls
 from .scenario import Scenario
@@ -66,19 +66,11 @@ __all__ = [
 CONTACT_TOL = 1e-9
 
 
-class Policy(str, enum.Enum):
+class Policy(Choice):
     """How the simulated controller picks its inputs."""
 
     FEEDBACK = "feedback"  #: state feedback on the hull of the current offsets
     OPEN_LOOP = "open-loop"  #: replay of the plan's control table
-
-    @classmethod
-    def parse(cls, value) -> "Policy":
-        try:
-            return cls(value)
-        except ValueError:
-            choices = ", ".join(p.value for p in cls)
-            raise InputError(f"policy: {value!r} is not one of {choices}") from None
 
 
 def _check_nonneg(name: str, value) -> float:
@@ -542,7 +534,7 @@ def simulate(
     >>> round(res.value_at_start, 4), round(res.time_to_goal, 2), res.final_error < 1e-6
     (1.4142, 1.42, True)
     """
-    policy = Policy.parse(policy)
+    policy = Policy.parse(policy, "policy")
     dt = _check_positive("dt", dt)
     tolerance = _check_positive("tolerance", tolerance)
     min_dwell = _check_nonneg("min_dwell", min_dwell)

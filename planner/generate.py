@@ -23,7 +23,6 @@ and ``i`` (not on ``count``).
 
 from __future__ import annotations
 
-import enum
 import math
 import os
 from pathlib import Path
@@ -31,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from ._enum import Choice
 from .errors import InputError, ScenarioError
 from ._atomic import write_text_atomically
 from .scenario import check_seed, parse_scenario
@@ -38,20 +38,12 @@ from .scenario import check_seed, parse_scenario
 __all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name"]
 
 
-class Family(str, enum.Enum):
+class Family(Choice):
     """The scenario families of :func:`generate_scenario`."""
 
     DISK = "disk"
     CIRCLE = "circle"
     CLUSTERS = "clusters"
-
-    @classmethod
-    def parse(cls, value) -> "Family":
-        try:
-            return cls(value)
-        except ValueError:
-            valid = ", ".join(f.value for f in cls)
-            raise InputError(f"family: {value!r} is not one of {valid}") from None
 
 
 #: Attempts to place one robot (or obstacle) before the scenario is redrawn.
@@ -211,7 +203,7 @@ def generate_scenario(family, rng: np.random.Generator, *, robots: int = 5, obst
     >>> sc.n_robots, len(sc.obstacles), optimal_steps(sc.displacements).eta
     (6, 2, 6)
     """
-    family = Family.parse(family.value if isinstance(family, Family) else family)
+    family = Family.parse(family, "family")
     n = _check_count(robots, "robots", 1)
     m = _check_count(obstacles, "obstacles", 0)
     radius = _check_radius(radius)
@@ -272,7 +264,7 @@ def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
     >>> load_scenario(paths[0]).n_robots
     5
     """
-    family = Family.parse(family.value if isinstance(family, Family) else family)
+    family = Family.parse(family, "family")
     count = _check_count(count, "count", 1)
     seed = check_seed(seed, "seed")
     outdir = Path(os.fspath(outdir))

@@ -862,7 +862,7 @@ def save_figure(plan, path, *, dt: float | None = None, dpi: int = 120, coordina
     """
     path, fmt = check_output(path, FIGURE_FORMATS)
     fig = figure(plan, dt=dt, coordination=coordination, leg=leg)
-    write_atomically(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi))
+    write_atomically(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=dpi), keep_suffix=True)
     return path
 
 
@@ -941,7 +941,8 @@ def animate(plan, path, *, fps: float = 20.0, frames: int = 80, dpi: int = 90) -
         writer = PillowWriter(fps=fps)
     else:
         writer = FFMpegWriter(fps=fps)
-    write_atomically(path, lambda tmp: anim.save(tmp, writer=writer, dpi=dpi))
+    write_atomically(path, lambda tmp: anim.save(tmp, writer=writer, dpi=dpi),
+                     keep_suffix=True)
     return MovieInfo(path, len(times), float(fps), times)
 
 

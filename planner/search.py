@@ -47,6 +47,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .coordination import CoordinationSpace
+from ._enum import Choice
 from .errors import BackendError, InputError
 from .plan import Piece
 
@@ -66,19 +67,11 @@ class SearchStatus(str, enum.Enum):
     TIMEOUT = "timeout"  #: none found within the time limit (nothing proved)
 
 
-class SearchPlanner(str, enum.Enum):
+class SearchPlanner(Choice):
     """Which planner runs in the box."""
 
     MONOTONE = "monotone"  #: :class:`MonotoneRRT` (exact legs)
     RRTCONNECT = "rrtconnect"  #: stock OMPL RRTConnect, sampled state checks (baseline)
-
-    @classmethod
-    def parse(cls, value) -> "SearchPlanner":
-        try:
-            return cls(value)
-        except ValueError:
-            raise InputError(f"planner: {value!r} is not one of "
-                             f"{', '.join(p.value for p in cls)}") from None
 
 
 @dataclass(frozen=True)
@@ -538,7 +531,7 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
     time_limit = float(time_limit)
     if not time_limit > 0:
         raise InputError(f"time_limit: must be > 0, got {time_limit!r}")
-    kind = SearchPlanner.parse(planner)
+    kind = SearchPlanner.parse(planner, "planner")
     # Searching and simplifying stop a little early: the final exact
     # re-check of the staircase must fit in the time limit too.
     deadline = t0 + time_limit - min(0.05 * time_limit, VERIFY_RESERVE_S)

@@ -248,7 +248,7 @@ def test_simulate_rejects_bad_settings(kwargs, field):
     kwargs = {"policy": "feedback", **kwargs}
     with pytest.raises(InputError, match=field):
         simulate(sc, **kwargs)
-    assert Policy.parse("open-loop") is Policy.OPEN_LOOP
+    assert Policy.parse("open-loop", "policy") is Policy.OPEN_LOOP
 
 
 # --- collisions along the way -------------------------------------------------
