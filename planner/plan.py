@@ -16,7 +16,7 @@ import numpy as np
 from .scenario import Scenario
 from .steps import StepPlan
 
-__all__ = ["Status", "Piece", "Leg", "Controls", "Stats", "Plan"]
+__all__ = ["Status", "Piece", "Leg", "Controls", "Stats", "Plan", "count_switches"]
 
 
 class Status(str, enum.Enum):
@@ -42,6 +42,12 @@ class Piece:
     step: int
     duration: float
     leg: int = 0
+
+
+def count_switches(schedule) -> int:
+    """Heading switches of a schedule: consecutive pieces of different steps
+    (or legs); each is a field rotation on the real system."""
+    return sum(1 for a, b in zip(schedule, schedule[1:]) if (a.leg, a.step) != (b.leg, b.step))
 
 
 @dataclass(frozen=True)

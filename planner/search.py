@@ -49,7 +49,7 @@ import numpy as np
 from .coordination import CoordinationSpace
 from ._enum import Choice
 from .errors import BackendError, InputError
-from .plan import Piece
+from .plan import Piece, count_switches
 
 __all__ = [
     "SearchStatus",
@@ -125,10 +125,6 @@ def corners_from_schedule(schedule, eta: int) -> np.ndarray:
         out[q + 1] = out[q]
         out[q + 1, p.step] += p.duration
     return out
-
-
-def _count_switches(schedule) -> int:
-    return sum(1 for a, b in zip(schedule, schedule[1:]) if a.step != b.step)
 
 
 def _ro(a) -> np.ndarray:
@@ -544,7 +540,7 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
         corners = np.zeros((0, eta)) if corners is None else np.asarray(corners, float)
         sched = schedule_from_corners(corners) if len(corners) else ()
         return SearchResult(status, message, _ro(corners), sched,
-                            legs.n if checks is None else checks, _count_switches(sched),
+                            legs.n if checks is None else checks, count_switches(sched),
                             time.perf_counter() - t0, name, dict(extra or {}))
 
     # Decided without sampling.

@@ -10,10 +10,9 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
-import numpy as np
 
 from .certificate import certify
-from .plan import Controls, Piece, Plan, Stats, Status
+from .plan import Controls, Piece, Plan, Stats, Status, count_switches
 from .scenario import Scenario
 from .steps import StepPlan, optimal_steps
 
@@ -23,11 +22,6 @@ __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
     """The paper's schedule: each step once, in order of heading."""
     return tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
-
-
-def count_switches(schedule) -> int:
-    """Heading switches: changes of step between consecutive pieces."""
-    return sum(1 for a, b in zip(schedule, schedule[1:]) if a.step != b.step)
 
 
 def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,
@@ -95,7 +89,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
                  legs_searched=found.legs_searched, min_clearance=cert.min_clearance)
     stats = Stats(planner="waypoints", time_s=time.perf_counter() - t0,
                   collision_checks=plan.stats.collision_checks + found.collision_checks,
-                  switches=int(np.count_nonzero(np.diff(controls.headings))), seed=seed,
+                  switches=count_switches(schedule), seed=seed,
                   extra=extra)
     gap = found.cost / plan.steps.cost - 1.0
     message = (f"feasible through {len(found.legs) - 1} waypoint(s), {100 * gap:.1f}% above the "
