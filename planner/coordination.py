@@ -433,7 +433,14 @@ class CoordinationSpace:
         axis = self._check_axis(axis)
         length = float(length)
         s, _ = self._first_contact(tau, axis, 1.0 if length >= 0 else -1.0)
-        return s >= abs(length)
+        return s >= abs(length) - self.leg_slack
+
+    @property
+    def leg_slack(self) -> float:
+        """Rounding allowed at the end of a leg: a contact this close to the
+        leg's end (say, a goal that touches a wall) does not block it. Touching
+        is allowed anyway; the certificate re-checks with its own tolerance."""
+        return 1e-12 * max(1.0, float(np.max(self.bounds, initial=0.0)))
 
     def path_is_free(self, corners) -> bool:
         """Whether the staircase through ``corners`` (m, eta) is monotone,

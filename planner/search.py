@@ -146,7 +146,7 @@ class _Legs:
         return self.space._first_contact(p, axis, sign)[0]
 
     def free(self, p: np.ndarray, axis: int, length: float) -> bool:
-        return self.contact(p, axis, 1.0) >= length
+        return self.contact(p, axis, 1.0) >= length - self.space.leg_slack
 
 
 def _staircase(legs: _Legs, a: np.ndarray, b: np.ndarray, budget: int, first=None):
@@ -454,7 +454,7 @@ def _setup(space: CoordinationSpace, ob, sampled: bool, counter: list):
                             return False
                 else:
                     counter[0] += 1
-                    if space._first_contact(p, int(j), 1.0)[0] < b[j] - a[j]:
+                    if space._first_contact(p, int(j), 1.0)[0] < b[j] - a[j] - space.leg_slack:
                         return False
                 p = q
             return True

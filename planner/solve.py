@@ -12,6 +12,7 @@ from dataclasses import replace
 
 
 from .certificate import certify
+from .errors import BackendError
 from .plan import Controls, Piece, Plan, Stats, Status, count_switches
 from .scenario import Scenario
 from .steps import StepPlan, optimal_steps
@@ -155,28 +156,34 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
         found = None
         message = f"timed out after {time_limit:g} s before the search could start"
     else:
-        found = search(space, time_limit=remaining, seed=seed)
-        extra.update(found.extra)
-        extra["search"] = found.status.value
-        if found.status is SearchStatus.FOUND:
-            table = Controls.from_schedule(steps, found.schedule)
-            cert = certify(scenario, table)
-            extra["min_clearance"] = cert.min_clearance
-            stats = Stats(planner=found.planner, time_s=time.perf_counter() - t0,
-                          collision_checks=found.collision_checks, switches=found.switches,
-                          seed=seed, extra=extra)
-            if cert.ok:
-                return Plan(Status.OPTIMAL, f"found a collision-free schedule of the optimal "
-                            f"steps ({found.switches} heading switches; the in-order schedule "
-                            f"collides: {in_order_reason})",
-                            scenario, steps, found.schedule, table, stats)
-            message = (f"the search's schedule was rejected by the certificate: "
-                       f"{cert.violations[0] if cert.violations else 'rejected'}")
-        elif found.status is SearchStatus.INFEASIBLE:
-            message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
-        else:
-            message = (f"timed out after {time_limit:g} s: no collision-free optimal schedule "
-                       f"found and no proof that none exists (in-order collides: {in_order_reason})")
+        try:
+            found = search(space, time_limit=remaining, seed=seed)
+        except BackendError as exc:  # a planner bug must not take the user's run down
+            found = None
+            message = f"the search failed ({exc}); please report this scenario"
+            extra["search_error"] = str(exc)
+        if found is not None:
+            extra.update(found.extra)
+            extra["search"] = found.status.value
+            if found.status is SearchStatus.FOUND:
+                table = Controls.from_schedule(steps, found.schedule)
+                cert = certify(scenario, table)
+                extra["min_clearance"] = cert.min_clearance
+                stats = Stats(planner=found.planner, time_s=time.perf_counter() - t0,
+                              collision_checks=found.collision_checks, switches=found.switches,
+                              seed=seed, extra=extra)
+                if cert.ok:
+                    return Plan(Status.OPTIMAL, f"found a collision-free schedule of the optimal "
+                                f"steps ({found.switches} heading switches; the in-order schedule "
+                                f"collides: {in_order_reason})",
+                                scenario, steps, found.schedule, table, stats)
+                message = (f"the search's schedule was rejected by the certificate: "
+                           f"{cert.violations[0] if cert.violations else 'rejected'}")
+            elif found.status is SearchStatus.INFEASIBLE:
+                message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
+            else:
+                message = (f"timed out after {time_limit:g} s: no collision-free optimal schedule "
+                           f"found and no proof that none exists (in-order collides: {in_order_reason})")
     stats = Stats(planner=found.planner if found else "in-order", time_s=time.perf_counter() - t0,
                   collision_checks=found.collision_checks if found else 0,
                   switches=count_switches(schedule), seed=seed, extra=extra)

@@ -57,9 +57,15 @@ def _leg_scenario(scenario: Scenario, a: np.ndarray, b: np.ndarray) -> Scenario:
     return replace(scenario, robots=robots)
 
 
+#: Clearance a waypoint keeps from everything, relative to the scene scale: a
+#: waypoint merely touching a wall or an obstacle is valid for the scenario
+#: (open sets) but leaves the leg search no room for rounding.
+WAYPOINT_CLEARANCE = 1e-6
+
+
 def _valid(scenario: Scenario, config: np.ndarray) -> bool:
     try:
-        check_configurations(_leg_scenario(scenario, config, config))
+        check_configurations(_leg_scenario(scenario, config, config), tol=-WAYPOINT_CLEARANCE)
     except ScenarioError:
         return False
     return True
@@ -131,8 +137,8 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float, 
     start, goal = scenario.starts.copy(), scenario.goals.copy()
     n = len(start)
     lo, hi = _sampling_box(scenario)
-    radii = scenario.radii
     span = float(np.max(hi - lo))
+    radii = scenario.radii + 2 * WAYPOINT_CLEARANCE * scenario.scale  # clip inside the walls
     step = 0.35 * span
 
     nodes = [start]

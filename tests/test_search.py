@@ -254,3 +254,46 @@ def test_one_convex_region_across_the_box_is_proved_impossible():
     assert space.blocking_region() is not None
     res = search(space, time_limit=1.0)
     assert res.status is SearchStatus.INFEASIBLE
+
+
+def test_goal_touching_a_wall_is_reached():
+    """Regression: r3's goal touches the workspace wall exactly (x = radius),
+    so the last leg's exact first contact lies one rounding step before its
+    end; the search must still return its staircase, and the certificate
+    accept it (touching is allowed)."""
+    from planner import parse_scenario
+
+    robots = [([2.680447, 6.224246], [2.1325244838064585, 5.036548646109342]),
+              ([4.579382, 0.70955], [2.7244174477102083, 3.108690922643726]),
+              ([0.527498, 7.009937], [0.25, 9.687175393251719]),
+              ([0.912279, 7.918025], [1.8712928656901782, 6.931666008301044]),
+              ([6.383361, 1.166095], [6.784145765732093, 3.2999927762884798])]
+    obstacles = [([0.918456, 4.824333], 0.66795), ([3.904791, 5.523472], 0.415419),
+                 ([5.729629, 2.148147], 0.662966), ([5.633867, 2.822103], 0.389113),
+                 ([2.154791, 7.99013], 0.614743)]
+    sc = parse_scenario({
+        "robots": [{"start": s, "goal": g, "radius": 0.25} for s, g in robots],
+        "obstacles": [{"center": c, "radius": r} for c, r in obstacles],
+        "workspace": [0.0, 0.0, 10.0, 10.0]})
+    space = CoordinationSpace.from_plan(sc)
+    found = search(space, time_limit=2.0, seed=12)
+    assert found.status is SearchStatus.FOUND
+    assert space.path_is_free(found.corners)
+    plan = solve(sc, time_limit=2.0, seed=12)
+    assert plan.status is Status.OPTIMAL
+    assert certify(sc, plan.controls).ok
+
+
+def test_a_search_failure_becomes_a_not_found_plan(monkeypatch):
+    """A planner bug (BackendError) is reported as data, never a traceback."""
+    import planner.search as search_module
+    from planner.errors import BackendError
+
+    def broken(space, **kwargs):
+        raise BackendError("the staircase failed its own exact re-check (a planner bug)")
+
+    monkeypatch.setattr(search_module, "search", broken)
+    sc = Scenario.from_arrays([[0.0, 0.0], [1.0, 0.0]], [[1.0, 0.0], [0.0, 0.0]], 0.2)
+    plan = solve(sc, time_limit=1.0)
+    assert plan.status is Status.NOT_FOUND
+    assert "search failed" in plan.message and "search_error" in plan.stats.extra
