@@ -138,6 +138,8 @@ CSV_EVERY_S = 2.0
 #: Pool breaks before any run has returned after which the pool is deemed
 #: unable to start (rather than recording every run as crashed).
 START_FAILURES = 5
+#: Runs in flight per local worker (the running one and one queued behind it).
+PREFETCH = 2
 #: Environment variable read by workers for test-only fault injection.
 FAULT_ENV = "PLANNER_BATCH_FAULT"
 
@@ -750,7 +752,9 @@ def _run_local(specs: Sequence[RunSpec], outdir: Path, workers: int, record) -> 
         while pending or suspects or inflight or ready:
             pool_broken = False
             source = suspects if suspects else pending
-            room = (0 if inflight else 1) if suspects else workers - len(inflight)
+            # One run queued behind each busy worker, so a worker never idles
+            # while the driver hands it the next run (short runs lost ~30%).
+            room = (0 if inflight else 1) if suspects else PREFETCH * workers - len(inflight)
             while source and room > 0:
                 spec = source.popleft()
                 limit = _run_limit(spec)
@@ -760,7 +764,10 @@ def _run_local(specs: Sequence[RunSpec], outdir: Path, workers: int, record) -> 
                     source.appendleft(spec)
                     pool_broken = True
                     break
-                inflight[fut] = (spec, time.monotonic(), limit)
+                start = time.monotonic()
+                if len(inflight) >= workers:  # queued: it starts once a run ahead ends
+                    start += max(hard_guard(lim) for _, _, lim in inflight.values())
+                inflight[fut] = (spec, start, limit)
                 room -= 1
             while ready:
                 record(ready.pop(0))
