@@ -37,6 +37,7 @@ from typing import Union
 
 import numpy as np
 
+from ._arrays import read_only as _ro
 from .errors import InputError
 from .scenario import Scenario
 from .steps import StepPlan, optimal_steps
@@ -56,10 +57,6 @@ __all__ = [
 POINT_ROBOT_RADIUS = 1e-9
 
 
-def _ro(a, dtype=float) -> np.ndarray:
-    arr = np.array(a, dtype=dtype)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)

@@ -45,6 +45,7 @@ from typing import Any, Mapping
 import numpy as np
 import shapely
 
+from ._arrays import read_only as _ro
 from ._enum import Choice
 from .errors import InputError
 from .plan import Controls
@@ -146,10 +147,6 @@ class Contact:
         return f"{self.kind} contact {self.first} / {self.second} at t = {self.time:.6g}"
 
 
-def _ro(a, dtype=float) -> np.ndarray:
-    arr = np.array(a, dtype=dtype)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True, eq=False)

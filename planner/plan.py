@@ -13,6 +13,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ._arrays import read_only as _ro
 from .scenario import Scenario
 from .steps import StepPlan
 
@@ -68,12 +69,6 @@ class Leg:
         return self.steps.cost
 
 
-def _ro(a, dtype=float, shape=None) -> np.ndarray:
-    arr = np.array(a, dtype=dtype)
-    if shape is not None:
-        arr = arr.reshape(shape)
-    arr.setflags(write=False)
-    return arr
 
 
 @dataclass(frozen=True)

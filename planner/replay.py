@@ -11,16 +11,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._arrays import read_only as _ro
 from .errors import InputError
 from .plan import Controls, Plan
 
 __all__ = ["Trajectory", "replay"]
 
 
-def _ro(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ._arrays import read_only as _ro
 from .coordination import CoordinationSpace
 from ._enum import Choice
 from .errors import BackendError, InputError
@@ -127,10 +128,6 @@ def corners_from_schedule(schedule, eta: int) -> np.ndarray:
     return out
 
 
-def _ro(a) -> np.ndarray:
-    arr = np.array(a, dtype=float)
-    arr.setflags(write=False)
-    return arr
 
 
 # ----------------------------------------------------------------- exact core

@@ -22,6 +22,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from ._arrays import read_only as _ro
 from .errors import InputError
 
 __all__ = ["StepPlan", "optimal_steps", "hull_perimeter_value"]
@@ -31,16 +32,8 @@ __all__ = ["StepPlan", "optimal_steps", "hull_perimeter_value"]
 EDGE_TOL = 1e-12
 
 
-def _ro(a) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
-def _ro_int(a) -> np.ndarray:
-    a = np.array(a, dtype=int)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -307,8 +300,8 @@ def optimal_steps(displacements) -> StepPlan:
     if scale == 0.0:
         e2 = np.zeros((0, 2))
         zeros = _ro(np.zeros(n))
-        return StepPlan(z, _ro([]), _ro([]), _ro(e2), _ro(e2), _ro_int([]), _ro([]),
-                        zeros, _ro_int(np.full(n, -1)), zeros)
+        return StepPlan(z, _ro([]), _ro([]), _ro(e2), _ro(e2), _ro([], dtype=int), _ro([]),
+                        zeros, _ro(np.full(n, -1), dtype=int), zeros)
     tol = EDGE_TOL * scale
     far = int(np.argmax(r2))
     # The survivors of the filter are collinear exactly when all points are
@@ -354,7 +347,7 @@ def optimal_steps(displacements) -> StepPlan:
 
     costate = _lemma6_costate(headings)
     return StepPlan(z, _ro(durations), _ro(headings), _ro(zeta), _ro(costate),
-                    _ro_int(robots), _ro(signs), _ro(level), _ro_int(kink), _ro(bump))
+                    _ro(robots, dtype=int), _ro(signs), _ro(level), _ro(kink, dtype=int), _ro(bump))
 
 
 def _rescaled(z: np.ndarray, big: float) -> StepPlan:
@@ -389,4 +382,5 @@ def _collinear_plan(z: np.ndarray, far: int) -> StepPlan:
     n = len(z)
     # eta = 1: V_i0 = level_i (kink -1 puts the single step after the kink).
     return StepPlan(z, _ro([np.hypot(*zeta)]), _ro([heading]), _ro(zeta[None]), _ro(costate),
-                    _ro_int([far]), _ro([sign]), _ro(level), _ro_int(np.full(n, -1)), _ro(np.zeros(n)))
+                    _ro([far], dtype=int), _ro([sign]), _ro(level), _ro(np.full(n, -1), dtype=int),
+                    _ro(np.zeros(n)))
