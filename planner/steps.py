@@ -231,18 +231,21 @@ def _drop_edge_points(zeta: np.ndarray, keep_idx: np.ndarray, tol: float) -> np.
     return keep_idx
 
 
-def _inscribed_filter(z: np.ndarray, r2: np.ndarray, idx: np.ndarray, ext: np.ndarray) -> np.ndarray:
-    """Keep the points of ``idx`` on or outside the inscribed circle of
-    conv{+-z[ext]}, a polygon inside the hull: points strictly inside it are
-    interior to the hull and can be no vertex."""
+def _inscribed_filter(z: np.ndarray, r2: np.ndarray, idx, ext: np.ndarray) -> np.ndarray:
+    """Keep the points of ``idx`` (None: all) on or outside the inscribed
+    circle of conv{+-z[ext]}, a polygon inside the hull: points strictly
+    inside it are interior to the hull and can be no vertex."""
     e = np.concatenate([z[ext], -z[ext]])
     chain = _right_chain_monotone(e)
     if len(chain) < 2:
-        return idx
+        return np.arange(len(z)) if idx is None else idx
     poly = np.concatenate([e[chain], -e[chain]])
     edge = np.roll(poly, -1, axis=0) - poly
     inr = np.min(np.abs(_cross(edge, poly)) / np.hypot(edge[:, 0], edge[:, 1]))
-    return idx[r2[idx] >= (inr * (1 - 1e-9)) ** 2]
+    limit = (inr * (1 - 1e-9)) ** 2
+    if idx is None:
+        return np.flatnonzero(r2 >= limit)
+    return idx[r2[idx] >= limit]
 
 
 def _candidates(z: np.ndarray, r2: np.ndarray) -> np.ndarray:
@@ -252,9 +255,10 @@ def _candidates(z: np.ndarray, r2: np.ndarray) -> np.ndarray:
     4, 16 and 64 directions, each on the survivors of the last.
     """
     x, y = z[:, 0], z[:, 1]
-    ext = np.unique([np.argmax(np.abs(x)), np.argmax(np.abs(y)),
-                     np.argmax(np.abs(x + y)), np.argmax(np.abs(x - y))])
-    idx = _inscribed_filter(z, r2, np.arange(len(z)), ext)
+    s, d = x + y, x - y
+    # extremes of +-z in 4 directions: argmax and argmin, no abs() temporaries
+    ext = np.unique([f(v) for v in (x, y, s, d) for f in (np.argmax, np.argmin)])
+    idx = _inscribed_filter(z, r2, None, ext)
     for k in (16, 64):
         if len(idx) <= 4 * k:
             break
@@ -292,7 +296,7 @@ def optimal_steps(displacements) -> StepPlan:
     """
     z = _validate(displacements)
     n = len(z)
-    big = float(np.abs(z).max()) if n else 0.0
+    big = max(float(z.max()), -float(z.min())) if n else 0.0
     if big and not 2.0**-480 < big < 2.0**480:
         return _rescaled(z, big)  # squares would under- or overflow
     r2 = np.einsum("ij,ij->i", z, z)
@@ -327,9 +331,10 @@ def optimal_steps(displacements) -> StepPlan:
     phi[0] = 0.0
     theta = np.mod(np.arctan2(z[:, 1], z[:, 0]) - np.arctan2(poly[0, 1], poly[0, 0]), 2 * np.pi)
     a = np.clip(np.searchsorted(phi, theta, side="right") - 1, 0, 2 * eta - 1)
-    b = (a + 1) % (2 * eta)
-    wa, wb = poly[a], poly[b]
-    det = _cross(wa, wb)
+    # z = alpha W_a + beta W_b by Cramer's rule; the cross products keep it
+    # exact for a copy of a hull vertex (alpha = 1, beta = 0 to the bit)
+    det = _cross(poly, np.roll(poly, -1, axis=0))[a]
+    wa, wb = poly[a], poly[(a + 1) % (2 * eta)]
     alpha = np.clip(_cross(z, wb) / det, 0.0, None)
     beta = np.clip(_cross(wa, z) / det, 0.0, None)
     total = alpha + beta
@@ -346,8 +351,10 @@ def optimal_steps(displacements) -> StepPlan:
     level[robots], kink[robots], bump[robots] = signs, np.arange(eta), 2.0 * signs
 
     costate = _lemma6_costate(headings)
+    for big_array in (level, kink, bump):  # fresh arrays of n: freeze them, no copy
+        big_array.setflags(write=False)
     return StepPlan(z, _ro(durations), _ro(headings), _ro(zeta), _ro(costate),
-                    _ro(robots, dtype=int), _ro(signs), _ro(level), _ro(kink, dtype=int), _ro(bump))
+                    _ro(robots, dtype=int), _ro(signs), level, kink, bump)
 
 
 def _rescaled(z: np.ndarray, big: float) -> StepPlan:

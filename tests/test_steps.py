@@ -213,3 +213,13 @@ def test_extreme_magnitudes_are_rescaled_exactly(z):
     big = np.abs(z).max()
     assert plan.cost == pytest.approx(independent_perimeter(z / big) / 4 * big, rel=1e-12)
     np.testing.assert_allclose(plan.final_offsets() / big, 0.0, atol=1e-12)
+
+
+def test_copies_of_hull_vertices_get_exact_unit_speeds():
+    # the second and third robots copy the hull robot at (1.78, 3): speeds exactly -+1
+    z = np.array([(0.0, 1.0), (1.7787686586380005, 3.0), (1.7787686586380005, 3.0),
+                  (-1.7787686586380005, -3.0)])
+    plan = optimal_steps(z)
+    assert np.all(np.abs(plan.speeds) == 1.0)
+    np.testing.assert_array_equal(plan.speeds[1], plan.speeds[2])
+    np.testing.assert_array_equal(plan.speeds[3], -plan.speeds[1])
