@@ -96,19 +96,33 @@ def _cmd_plan(args) -> int:
 _SUBCOMMANDS.append(_add_plan)
 
 
-def _simulate_number(minimum: str):
-    """argparse type: a finite float that is >= 0 or > 0 (bad values exit 2)."""
-    def parse(text: str) -> float:
+def _bounded(kind, minimum, *, strict: bool = False):
+    """argparse type: a finite number of ``kind`` (float or int) that is
+    >= ``minimum`` (> with ``strict``); a bad value exits 2 with one line."""
+    word = "an integer" if kind is int else "a finite number"
+    bound = f"{'>' if strict else '>='} {minimum:g}"
+
+    def parse(text: str):
         import math
 
         try:
-            value = float(text)
+            value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not math.isfinite(value) or value < 0 or (minimum == "> 0" and value == 0):
-            raise argparse.ArgumentTypeError(f"must be a finite number {minimum}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"not {word}: {text!r}") from None
+        if not math.isfinite(value) or value < minimum or (strict and value == minimum):
+            raise argparse.ArgumentTypeError(f"must be {word} {bound}, got {text!r}")
         return value
     return parse
+
+
+def _real(minimum: str):
+    """A finite float ``">= 0"`` or ``"> 0"``."""
+    return _bounded(float, 0.0, strict=minimum == "> 0")
+
+
+def _integer(minimum: int):
+    """An integer >= ``minimum``."""
+    return _bounded(int, minimum)
 
 
 def _add_simulate(sub) -> None:
@@ -118,20 +132,20 @@ def _add_simulate(sub) -> None:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("--policy", choices=["feedback", "open-loop"], default="feedback",
                    help="state feedback on the hull, or replay of the plan (default feedback)")
-    p.add_argument("--noise", type=_simulate_number(">= 0"), default=0.0, metavar="SIGMA",
+    p.add_argument("--noise", type=_real(">= 0"), default=0.0, metavar="SIGMA",
                    help="std of each robot's speed gain around 1, drawn once per run")
-    p.add_argument("--jitter", type=_simulate_number(">= 0"), default=0.0, metavar="S",
+    p.add_argument("--jitter", type=_real(">= 0"), default=0.0, metavar="S",
                    help="std of the additive velocity error per robot, axis and sample")
-    p.add_argument("--heading-noise", type=_simulate_number(">= 0"), default=0.0, metavar="S",
+    p.add_argument("--heading-noise", type=_real(">= 0"), default=0.0, metavar="S",
                    help="std (radians) of the heading error per sample")
-    p.add_argument("--dt", type=_simulate_number("> 0"), default=0.01, metavar="DT",
+    p.add_argument("--dt", type=_real("> 0"), default=0.01, metavar="DT",
                    help="sample time (default 0.01)")
-    p.add_argument("--tolerance", type=_simulate_number("> 0"), default=0.01, metavar="TOL",
+    p.add_argument("--tolerance", type=_real("> 0"), default=0.01, metavar="TOL",
                    help="distance to goal counted as arrived (default 0.01)")
     p.add_argument("--seed", type=int, metavar="N", help="random seed (>= 0); default the scenario's")
-    p.add_argument("--min-dwell", type=_simulate_number(">= 0"), default=0.0, metavar="S",
+    p.add_argument("--min-dwell", type=_real(">= 0"), default=0.0, metavar="S",
                    help="feedback: keep a hull edge at least S seconds (anti-chattering)")
-    p.add_argument("--hysteresis", type=_simulate_number(">= 0"), default=0.0, metavar="H",
+    p.add_argument("--hysteresis", type=_real(">= 0"), default=0.0, metavar="H",
                    help="feedback: switch edge only when another is longer by the factor 1 + H")
     p.add_argument("-o", "--output", required=True, metavar="OUT.json", help="result file to write")
     p.add_argument("--csv", metavar="TRAJ.csv", help="write the sampled trajectory here instead")
@@ -165,17 +179,6 @@ def _cmd_simulate(args) -> int:
 _SUBCOMMANDS.append(_add_simulate)
 
 
-def _positive_int(minimum: int):
-    """argparse type: an integer >= ``minimum`` (bad values exit 2)."""
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
-        return value
-    return parse
 
 
 def _add_render(sub) -> None:
@@ -186,10 +189,10 @@ def _add_render(sub) -> None:
     p.add_argument("plan", help="plan file (JSON, from 'planner plan')")
     p.add_argument("-o", "--output", required=True, metavar="FIG.png|svg|pdf",
                    help="figure to write; the suffix picks the format")
-    p.add_argument("--dt", type=_simulate_number("> 0"), metavar="DT",
+    p.add_argument("--dt", type=_real("> 0"), metavar="DT",
                    help="replay sample time for the paths (default cost / 400)")
     p.add_argument("--no-coordination", action="store_true", help="leave out the coordination view")
-    p.add_argument("--leg", type=_positive_int(1), metavar="K",
+    p.add_argument("--leg", type=_integer(1), metavar="K",
                    help="waypoint plans: show leg K's coordination space (default 1)")
     p.set_defaults(func=_cmd_render)
 
@@ -217,9 +220,9 @@ def _add_animate(sub) -> None:
     p.add_argument("plan", help="plan file (JSON, from 'planner plan')")
     p.add_argument("-o", "--output", required=True, metavar="MOVIE.gif|mp4",
                    help="movie to write; .gif needs nothing extra, .mp4 needs ffmpeg")
-    p.add_argument("--fps", type=_simulate_number("> 0"), default=20.0, metavar="N",
+    p.add_argument("--fps", type=_real("> 0"), default=20.0, metavar="N",
                    help="frames per second (default 20)")
-    p.add_argument("--frames", type=_positive_int(2), default=80, metavar="N",
+    p.add_argument("--frames", type=_integer(2), default=80, metavar="N",
                    help="number of frames, at least 2 (default 80)")
     p.set_defaults(func=_cmd_animate)
 
@@ -244,13 +247,13 @@ def _add_generate(sub) -> None:
                                    "FAMILY-NNNN.yaml: disk (displacements uniform in a disk), "
                                    "circle (worst case, eta = n) or clusters.")
     p.add_argument("family", choices=["disk", "circle", "clusters"])
-    p.add_argument("--count", type=_positive_int(1), required=True, metavar="K")
+    p.add_argument("--count", type=_integer(1), required=True, metavar="K")
     p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (>= 0)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder (created if missing)")
-    p.add_argument("--robots", type=_positive_int(1), default=5, metavar="N", help="default 5")
-    p.add_argument("--obstacles", type=_positive_int(0), default=0, metavar="M",
+    p.add_argument("--robots", type=_integer(1), default=5, metavar="N", help="default 5")
+    p.add_argument("--obstacles", type=_integer(0), default=0, metavar="M",
                    help="random disk obstacles (default 0)")
-    p.add_argument("--radius", type=_simulate_number(">= 0"), default=0.2, metavar="R",
+    p.add_argument("--radius", type=_real(">= 0"), default=0.2, metavar="R",
                    help="robot radius (default 0.2)")
     p.set_defaults(func=_cmd_generate)
 
@@ -276,12 +279,12 @@ def _add_batch(sub) -> None:
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="scenario file, folder or glob")
     p.add_argument("-o", "--output", required=True, metavar="OUTDIR")
     engine = p.add_mutually_exclusive_group()
-    engine.add_argument("--workers", type=_positive_int(1), metavar="N",
+    engine.add_argument("--workers", type=_integer(1), metavar="N",
                         help="local processes (default: number of cores)")
     engine.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on a Dask distributed cluster, e.g. tcp://host:8786")
     p.add_argument("--time-limit", type=float, metavar="S", help="seconds per run; overrides scenarios")
-    p.add_argument("--repeat", type=_positive_int(1), default=1, metavar="K", help="runs per scenario")
+    p.add_argument("--repeat", type=_integer(1), default=1, metavar="K", help="runs per scenario")
     p.add_argument("--seed", type=int, metavar="N", help="base seed (>= 0); overrides scenarios")
     p.add_argument("--optimal-only", action="store_true",
                    help="no waypoint fallback: a run is solved only by an optimal plan")
