@@ -33,9 +33,10 @@ n, obst.    numpy prune   FCL prune   one exact leg check, all -> kept
 Pruning runs once per coordination space, leg checks thousands of times,
 so the kept-pair count is what matters; FCL is 2-7x slower than the
 vectorized boxes here because every object and every candidate pair crosses
-into Python. ``"numpy"`` is the default; ``"fcl"`` keeps the same pairs
-(or fewer robot-polygon pairs: it tests the convex prism, not its box)
-and every query answers the same.
+into Python, but that is well under a millisecond once per plan, so
+``"fcl"`` is the default, as the design asks. ``"numpy"`` keeps the same
+pairs (FCL may keep fewer robot-polygon pairs: it tests the convex prism,
+not its box) and every query answers the same.
 """
 
 from __future__ import annotations

@@ -309,14 +309,15 @@ class CoordinationSpace:
     # ------------------------------------------------------------------ build
     @classmethod
     def from_plan(cls, scenario: Scenario, steps: StepPlan | None = None, *,
-                  prune: str = "numpy") -> "CoordinationSpace":
+                  prune: str = "fcl") -> "CoordinationSpace":
         """The coordination space of ``steps`` (default: the optimal steps of
         ``scenario``).
 
-        ``prune`` picks how candidate pairs are found: ``"numpy"`` (bounding
-        boxes of each robot's reachable set, vectorized), ``"fcl"`` (FCL's
-        DynamicAABBTree broad phase on the same sets) or ``"none"`` (keep
-        every pair). All three give the same answers to every query.
+        ``prune`` picks how candidate pairs are found: ``"fcl"`` (the
+        default, as the design asks: FCL's DynamicAABBTree broad phase on each
+        robot's reachable set), ``"numpy"`` (the same boxes, vectorized;
+        0.2-2.7 ms faster per space) or ``"none"`` (keep every pair). All
+        three give the same answers to every query.
         """
         from .collision import PRUNE_CHOICES, candidate_pairs
 
