@@ -179,8 +179,6 @@ def _cmd_simulate(args) -> int:
 _SUBCOMMANDS.append(_add_simulate)
 
 
-
-
 def _add_render(sub) -> None:
     p = sub.add_parser("render", help="draw a plan file: workspace, hull, coordination space",
                        description="Draw a plan: the workspace with every robot's path, the hull "
