@@ -567,7 +567,8 @@ def region_boundary(c, M, r, *, points: int = BOUNDARY_POINTS, extent=None):
     if abs(b) >= r:
         return "empty", np.zeros((0, 2)), ()
     h = np.sqrt(r * r - b * b)
-    s_lo, s_hi = (-a - h) / big, (-a + h) / big  # strip s_lo < v . t < s_hi
+    with np.errstate(over="ignore"):  # a nearly zero map: the strip spans the box (inf)
+        s_lo, s_hi = (-a - h) / big, (-a + h) / big  # strip s_lo < v . t < s_hi
     outline = _clip_halfplane(box, v, s_lo, lower=True)
     outline = _clip_halfplane(outline, v, s_hi, lower=False)
     lines = tuple(line for line in (_line_in(box, v, s_lo), _line_in(box, v, s_hi)) if len(line))
