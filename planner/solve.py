@@ -20,6 +20,11 @@ from .steps import StepPlan, optimal_steps
 __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 
 
+#: Share of the time limit the optimal search may use before the waypoint
+#: fallback takes over (it stops earlier when it finds a plan or a proof).
+OPTIMAL_SHARE = 0.5
+
+
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
     """The paper's schedule: each step once, in order of heading."""
     return tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
@@ -30,8 +35,9 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     """Plan the fastest collision-free motion for ``scenario``.
 
     First :func:`solve_optimal`: a collision-free schedule of the optimal
-    steps, status ``optimal``. If there is none (found or proved), and unless
-    ``optimal_only``, the rest of ``time_limit`` goes to the waypoint
+    steps, status ``optimal``, searched for at most ``OPTIMAL_SHARE`` of
+    ``time_limit`` (all of it with ``optimal_only``). If it finds none, or
+    proves none exists, the rest of ``time_limit`` goes to the waypoint
     fallback (:mod:`planner.waypoints`): a chain of legs, each optimal for
     its own displacement, status ``feasible`` with ``optimality_gap`` =
     cost / optimal cost - 1, certified as a whole; anytime, the best chain
@@ -60,7 +66,10 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     seed = scenario.planner.seed if seed is None else int(seed)
     optimal_only = scenario.planner.optimal_only if optimal_only is None else bool(optimal_only)
     t0 = time.perf_counter()
-    plan = solve_optimal(scenario, time_limit=time_limit, seed=seed)
+    # With the fallback on, an optimal search that finds nothing and proves
+    # nothing must leave it time: it gets at most OPTIMAL_SHARE of the limit.
+    share = 1.0 if optimal_only else OPTIMAL_SHARE
+    plan = solve_optimal(scenario, time_limit=share * time_limit, seed=seed)
     if plan.success or optimal_only:
         return plan
     remaining = time_limit - (time.perf_counter() - t0)

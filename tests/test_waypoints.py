@@ -131,3 +131,33 @@ def test_assert_valid_schedule_checks_leg_by_leg():
     bad = dataclasses.replace(plan, schedule=plan.schedule[:-1])
     with pytest.raises(AssertionError, match="leg"):
         assert_valid_schedule(bad)
+
+
+def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypatch):
+    """The first search (the direct problem) finds and proves nothing until its
+    time is up; the fallback must still get the rest of the time limit."""
+    import dataclasses
+    import time
+
+    import planner.search as search_module
+    from planner.solve import OPTIMAL_SHARE
+
+    real, calls = search_module.search, []
+
+    def as_timeout(result):
+        return dataclasses.replace(result, status=search_module.SearchStatus.TIMEOUT,
+                                   corners=np.zeros((0, result.corners.shape[1])), schedule=())
+
+    def first_times_out(space, *, time_limit, seed, **kw):
+        calls.append(time_limit)
+        if len(calls) == 1:
+            time.sleep(time_limit)
+            return as_timeout(real(space, time_limit=1e-3, seed=seed, **kw))
+        return real(space, time_limit=time_limit, seed=seed, **kw)
+
+    monkeypatch.setattr(search_module, "search", first_times_out)
+    plan = solve(crossing_pair(), time_limit=2.0, seed=1)
+    assert calls[0] <= OPTIMAL_SHARE * 2.0 + 1e-9
+    assert plan.status is Status.FEASIBLE, plan.message
+    assert "timed out" in plan.stats.extra["optimal_search"]
+    assert_chain(plan)
