@@ -12,6 +12,7 @@ import argparse
 import os
 import sys
 
+from . import __version__
 from .errors import InputError, PlannerError
 
 __all__ = ["main", "build_parser"]
@@ -26,6 +27,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="planner", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"planner {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in _SUBCOMMANDS:
         add(sub)

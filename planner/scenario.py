@@ -385,15 +385,22 @@ def _label(scenario: Scenario, i: int) -> str:
     return f"robots[{i}] ({scenario.robots[i].name})"
 
 
+#: Up to this many robots the start/goal overlap check tries every pair.
+_ALL_PAIRS_UP_TO = 64
+
+
 def _check_pairs(scenario, pts, when, atol):
     n = len(pts)
     if n < 2:
         return
-    from scipy.spatial import cKDTree  # only needed here
-
     radii = scenario.radii
-    reach = 2.0 * float(radii.max()) + atol
-    pairs = np.array(sorted(cKDTree(pts).query_pairs(reach)), dtype=int).reshape(-1, 2)
+    if n <= _ALL_PAIRS_UP_TO:  # every pair, in the k-d tree's order, without the 0.2 s scipy import
+        pairs = np.stack(np.triu_indices(n, 1), axis=1)
+    else:
+        from scipy.spatial import cKDTree
+
+        reach = 2.0 * float(radii.max()) + atol
+        pairs = np.array(sorted(cKDTree(pts).query_pairs(reach)), dtype=int).reshape(-1, 2)
     if not len(pairs):
         return
     i, j = pairs[:, 0], pairs[:, 1]

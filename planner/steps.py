@@ -20,7 +20,6 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ._arrays import read_only as _ro
 from .errors import InputError
@@ -200,6 +199,8 @@ def _right_chain_monotone(points: np.ndarray) -> np.ndarray:
 def _right_chain(points: np.ndarray) -> np.ndarray:
     """The same chain, via Qhull when it accepts the input."""
     if len(points) > 64:
+        from scipy.spatial import ConvexHull, QhullError  # 0.2 s to import: only for big inputs
+
         try:
             ccw = ConvexHull(points).vertices  # counter-clockwise in 2-D
         except QhullError:

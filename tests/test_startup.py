@@ -1,0 +1,130 @@
+"""Start-up stays light: ``import planner`` and ``planner --help`` import none
+of the heavy libraries, every public name still resolves lazily, and the
+version has one source."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from importlib.metadata import version
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import planner
+from planner import scenario as scenario_module
+
+from conftest import SCENARIOS_DIR
+
+#: Libraries that cost tens to hundreds of milliseconds to import.
+HEAVY = ("scipy.spatial", "matplotlib", "dask", "distributed", "ompl", "fcl", "shapely")
+
+
+def _modules_after(code: str) -> set:
+    """The modules loaded by ``code`` run in a fresh interpreter."""
+    probe = f"{code}\nimport json, sys\nprint(json.dumps(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return set(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def _heavy(modules: set) -> list:
+    return sorted(m for m in modules if m.split(".")[0] in HEAVY or m in HEAVY)
+
+
+@pytest.mark.parametrize("code", [
+    "import planner",
+    "import planner.cli",
+    "from planner.cli import main\n"
+    "try:\n    main(['--help'])\nexcept SystemExit:\n    pass",
+    "from planner.cli import main\n"
+    "try:\n    main(['plan', '--help'])\nexcept SystemExit:\n    pass",
+    "from planner.cli import main\n"
+    "try:\n    main(['--version'])\nexcept SystemExit:\n    pass",
+])
+def test_start_up_imports_no_heavy_library(code):
+    loaded = _modules_after(code)
+    assert _heavy(loaded) == []
+    assert "numpy" not in loaded
+
+
+def test_planning_a_small_scenario_does_not_import_scipy_spatial(tmp_path):
+    out = tmp_path / "p.json"
+    loaded = _modules_after(f"from planner.cli import main\n"
+                            f"assert main(['plan', {str(SCENARIOS_DIR / 'fig1.yaml')!r}, '-o', {str(out)!r}]) == 0")
+    assert json.loads(out.read_text())["status"] == "optimal"
+    assert "scipy.spatial" not in loaded and "matplotlib" not in loaded and "dask" not in loaded
+
+
+def test_every_public_name_resolves_lazily():
+    loaded = _modules_after("import planner\nfor name in planner.__all__:\n    getattr(planner, name)")
+    assert "planner.solve" in loaded and "matplotlib" not in loaded
+    for name in planner.__all__:
+        obj = getattr(planner, name)
+        assert getattr(obj, "__name__", name) == name  # the object itself, not a module
+    assert set(planner.__all__) <= set(dir(planner))
+    # Every lazily exported name is public, and every public name has a source.
+    assert set(planner._LAZY) <= set(planner.__all__)
+    namespace: dict = {}
+    exec("from planner import *", namespace)
+    assert set(planner.__all__) <= set(namespace)
+
+
+def test_submodules_stay_attributes_and_unknown_names_fail():
+    assert planner.search.search.__module__ == "planner.search"  # planner.search is the module
+    assert planner.render.animate.__module__ == "planner.render"
+    with pytest.raises(AttributeError, match="no attribute 'no_such_thing'"):
+        planner.no_such_thing
+
+
+def test_version_has_one_source(capsys):
+    from planner.cli import main
+
+    assert planner.__version__ == version("samedir-planner")
+    with pytest.raises(SystemExit) as info:
+        main(["--version"])
+    assert info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"planner {planner.__version__}"
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(2, 12).flatmap(lambda n: st.tuples(
+    st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)), min_size=n, max_size=n),
+    st.lists(st.floats(0, 0.6), min_size=n, max_size=n))))
+def test_small_team_overlap_check_agrees_with_the_kd_tree(case):
+    """The all-pairs path for small teams reports what the k-d tree path does."""
+    pts, radii = case
+    data = {"robots": [{"start": list(p), "goal": [10.0 + 2 * k, 10.0], "radius": r}
+                       for k, (p, r) in enumerate(zip(pts, radii))]}
+
+    def outcome():
+        try:
+            scenario_module.parse_scenario(data)
+        except scenario_module.ScenarioError as exc:
+            return str(exc)
+        return None
+
+    small = outcome()
+    saved = scenario_module._ALL_PAIRS_UP_TO
+    scenario_module._ALL_PAIRS_UP_TO = 0
+    try:
+        tree = outcome()
+    finally:
+        scenario_module._ALL_PAIRS_UP_TO = saved
+    assert small == tree
+    gaps = [np.hypot(*np.subtract(a, b)) - ra - rb for k, (a, ra) in enumerate(zip(pts, radii))
+            for (b, rb) in zip(pts[k + 1:], radii[k + 1:])]
+    if min(gaps) > 1e-6:
+        assert small is None
+
+
+@pytest.mark.parametrize("name", ["solve", "replay"])
+def test_a_function_named_like_its_module_stays_the_function(name):
+    code = (f"import planner.{name}, planner.testing, planner.batch\n"
+            f"import planner\n"
+            f"assert callable(planner.{name}) and planner.{name}.__name__ == {name!r}, planner.{name}\n"
+            f"from planner import {name} as f\n"
+            f"assert f is planner.{name}.__globals__[{name!r}]")
+    _modules_after(code)
