@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import os
 import shutil
-from dataclasses import dataclass
+import textwrap
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -100,6 +101,7 @@ class WorkspaceDrawing:
     obstacles: tuple
     walls: Any
     waypoints: tuple = ()
+    legend: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,6 +123,7 @@ class HullDrawing:
     costates: Any
     costate_scale: float
     paths: tuple = ()
+    legend: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,7 +166,8 @@ class CoordinationPanel:
         others = [m for m in range(len(self.origin)) if m not in self.axes]
         values = ", ".join(f"{self.origin[m]:.3g}" for m in others)
         names = ",".join(f"{m + 1}" for m in others)
-        return f"slice (tau{j + 1}, tau{k + 1}) through the path\ntau[{names}] = ({values})"
+        held = textwrap.fill(f"tau[{names}] = ({values})", 40)  # long for large eta: wrap
+        return f"slice (tau{j + 1}, tau{k + 1}) through the path\n{held}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,6 +179,7 @@ class CoordinationDrawing:
     boxes: tuple
     regions: tuple  # tuple (per panel) of tuples of RegionDrawing
     paths: tuple  # Line2D per panel
+    legend: Any = None
 
 
 @dataclass(frozen=True)
@@ -278,9 +283,112 @@ def _hull_polygon(steps) -> np.ndarray:
     return np.concatenate([zeta, -zeta])
 
 
+# ------------------------------------------------------------------ keys
+# Each view explains its own marks in a legend ("key") below it; the entries
+# are proxies styled like what was drawn, and only what the view shows.
+KEY_GREY = "#555555"
+
+
+def _disk_handle(**style):
+    """A legend proxy that the key draws as a small disk, styled like ``style``."""
+    from matplotlib.patches import Circle
+
+    return Circle((0, 0), 1.0, **style)
+
+
+def _add_key(ax, entries, *, where=True, ncols: int = 2, title: str | None = None):
+    """A legend of ``entries`` [(handle, label)]: below ``ax`` (``where=True``),
+    or at the top of the Axes ``where``, which then holds nothing else."""
+    from matplotlib.legend_handler import HandlerPatch
+    from matplotlib.patches import Circle
+
+    def disk(legend, orig_handle, xdescent, ydescent, width, height, fontsize):
+        r = 0.5 * min(width, height) + 1.0
+        return Circle((0.5 * width - xdescent, 0.5 * height - ydescent), r)
+
+    handles, labels = zip(*entries)
+    place = dict(loc="upper center", bbox_to_anchor=(0.5, -0.12))
+    if where is not True:
+        ax, place = where, dict(loc="upper center")
+        ax.set_axis_off()
+    legend = ax.legend(handles, labels, ncols=ncols, fontsize=7 if ncols > 1 else 8, title=title, title_fontsize=8,
+                       frameon=title is not None, handler_map={Circle: HandlerPatch(patch_func=disk)}, **place)
+    legend.set_gid("key")
+    return legend
+
+
+def workspace_key(plan) -> list:
+    """(handle, label) of every kind of mark :func:`draw_workspace` draws for ``plan``."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    sc = plan.scenario
+    radii = np.asarray(sc.radii, dtype=float)
+    on_hull = _hull_robot_mask(plan.steps)
+    entries = []
+    if np.any(radii > 0):
+        entries += [(_disk_handle(facecolor=KEY_GREY, alpha=0.55, edgecolor=KEY_GREY), "start (filled disk)"),
+                    (_disk_handle(facecolor=(0.35, 0.55, 0.95, 0.25), edgecolor=KEY_GREY, linestyle="--"),
+                     "goal (dashed disk)")]
+    if np.any(radii == 0):
+        entries += [(Line2D([], [], marker="o", color=KEY_GREY, linestyle="none", markersize=5),
+                     "start (point robot)"),
+                    (Line2D([], [], marker="x", color=KEY_GREY, linestyle="none", markersize=5),
+                     "goal (point robot)")]
+    if np.any(on_hull):
+        entries.append((Line2D([], [], color=KEY_GREY, linewidth=1.3), "path: robot on the hull (solid)"))
+    if not np.all(on_hull):
+        entries.append((Line2D([], [], color=KEY_GREY, linewidth=1.0, linestyle=":"),
+                        "path: robot off the hull (dotted)"))
+    if sc.obstacles:
+        entries.append((Patch(facecolor=OBSTACLE_COLOUR, edgecolor="black", linewidth=0.6), "obstacle"))
+    if sc.workspace is not None:
+        entries.append((Patch(fill=False, edgecolor="black", linewidth=1.2), "workspace walls"))
+    if plan.waypoints:
+        entries.append((Line2D([], [], marker="D", color="black", linestyle="none", markersize=3.5),
+                        "waypoint (between legs)"))
+    return entries
+
+
+def hull_key(steps, *, relative_paths: bool = False) -> list:
+    """(handle, label) of every kind of mark :func:`draw_hull` draws."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    entries = [(Patch(facecolor=(0.6, 0.75, 0.95, 0.25), edgecolor="#1f4e9c"), "conv{±z_i}, z_i = start - goal"),
+               (Line2D([], [], marker="o", color="black", linestyle="none", markersize=3.5), "z_i"),
+               (Line2D([], [], marker=".", color="black", linestyle="none", markersize=3), "-z_i")]
+    if steps.eta:
+        entries += [(Line2D([], [], marker=r"$\rightarrow$", color=HEADING_COLOUR, linestyle="none",
+                            markersize=11), "U_j: heading of step j, length T_j"),
+                    (Line2D([], [], marker=r"$\rightarrow$", color=COSTATE_COLOUR, linestyle="none",
+                            markersize=11), "p_k: costate of hull robot k")]
+    if relative_paths:
+        entries.append((Line2D([], [], color=KEY_GREY, linewidth=0.8), "x_i(t) - goal_i (ends at 0)"))
+    return entries
+
+
+def coordination_key(space) -> list:
+    """(handle, label) of every kind of mark :func:`draw_coordination` draws for ``space``."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    kinds = {region.kind for region in space.regions}
+    entries = [(Patch(fill=False, edgecolor="black"), "box: tau_j in [0, T_j]"),
+               (Line2D([], [], color=PATH_COLOUR, linewidth=2.0, marker="o", markersize=3, markevery=[0]),
+                "monotone path (the schedule) from tau = 0"),
+               (Patch(facecolor=ROBOT_REGION, edgecolor="black", linewidth=0.4), "robot-robot collision")]
+    if kinds & {"disk", "polygon"}:
+        entries.append((Patch(facecolor=OBSTACLE_REGION, edgecolor="black", linewidth=0.4),
+                        "robot-obstacle collision"))
+    if "wall" in kinds:
+        entries.append((Patch(facecolor=WALL_REGION, edgecolor="black", linewidth=0.4), "robot-wall collision"))
+    return entries
+
+
 # ------------------------------------------------------------- workspace
 def draw_workspace(ax, plan, *, trajectory=None, dt: float | None = None,
-                   labels: bool = True) -> WorkspaceDrawing:
+                   labels: bool = True, legend=True) -> WorkspaceDrawing:
     """Draw the arena, obstacles, start and goal disks and each robot's path.
 
     Parameters
@@ -293,11 +401,15 @@ def draw_workspace(ax, plan, *, trajectory=None, dt: float | None = None,
         Replay sample time; default cost / 400.
     labels : bool
         Name the robots at their starts when there are at most 12.
+    legend : bool or Axes
+        The key (:func:`workspace_key`): below ``ax`` (True), in the Axes
+        given (which holds nothing else), or none (False).
 
     Returns
     -------
     WorkspaceDrawing
-        ``paths[i].get_xydata()`` equals ``trajectory.positions[:, i]``.
+        ``paths[i].get_xydata()`` equals ``trajectory.positions[:, i]``;
+        ``legend`` is the key (None without one).
     """
     from matplotlib.patches import Circle, Polygon, Rectangle
 
@@ -356,8 +468,9 @@ def draw_workspace(ax, plan, *, trajectory=None, dt: float | None = None,
     ax.set_aspect("equal")
     _fit_limits(ax, plan, pos)
     ax.set_title(f"workspace: {n} robots, t_f = {plan.cost:.4g} ({plan.status.value})", fontsize=9)
+    key = _add_key(ax, workspace_key(plan), where=legend) if legend is not False else None
     return WorkspaceDrawing(ax, traj, tuple(paths), tuple(starts), tuple(goals), tuple(obstacles), walls,
-                            tuple(marks))
+                            tuple(marks), key)
 
 
 def _fit_limits(ax, plan, pos):
@@ -380,7 +493,7 @@ def _fit_limits(ax, plan, pos):
 
 
 # ------------------------------------------------------------------- hull
-def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True) -> HullDrawing:
+def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True, legend=True) -> HullDrawing:
     """Draw the hull view of the paper's Fig. 1(b), 3(b) and 4(b).
 
     Parameters
@@ -392,6 +505,9 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True) -> HullDra
         is at the origin); drawn thin, one colour per robot.
     labels : bool
         Label U_j and p_k when eta <= 8.
+    legend : bool or Axes
+        The key (:func:`hull_key`): below ``ax`` (True), in the Axes given,
+        or none (False).
 
     Returns
     -------
@@ -456,7 +572,8 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True) -> HullDra
     ax.axvline(0, color="0.8", linewidth=0.5, zorder=0)
     ax.set_title(f"hull conv{{±z_i}}: {2 * eta} vertices, eta = {eta}\nperimeter / 4 = {steps.cost:.4g}",
                  fontsize=9)
-    return HullDrawing(ax, hull, vertices, points, headings, costates, scale, tuple(paths))
+    key = _add_key(ax, hull_key(steps, relative_paths=bool(paths)), where=legend) if legend is not False else None
+    return HullDrawing(ax, hull, vertices, points, headings, costates, scale, tuple(paths), key)
 
 
 # ---------------------------------------------------- coordination space
@@ -709,7 +826,7 @@ def _panel_regions(ax, space, panel: CoordinationPanel, box_patch):
     return tuple(out)
 
 
-def draw_coordination(ax_or_axes, space, schedule, *, panels=None) -> CoordinationDrawing:
+def draw_coordination(ax_or_axes, space, schedule, *, panels=None, legend=True) -> CoordinationDrawing:
     """Draw the coordination space with its collision regions and the path.
 
     Parameters
@@ -723,6 +840,9 @@ def draw_coordination(ax_or_axes, space, schedule, *, panels=None) -> Coordinati
         The path: pieces of the steps applied in order.
     panels : sequence of CoordinationPanel, optional
         Default ``coordination_panels(space.eta, schedule)``.
+    legend : bool or Axes
+        The key (:func:`coordination_key`): below the first panel (True), in
+        the Axes given, or none (False).
 
     Returns
     -------
@@ -765,7 +885,11 @@ def draw_coordination(ax_or_axes, space, schedule, *, panels=None) -> Coordinati
         ax.set_xlabel(f"tau{j + 1}  (T{j + 1} = {T[j]:.3g})", fontsize=8)
         ax.set_ylabel(f"tau{k + 1}  (T{k + 1} = {T[k]:.3g})", fontsize=8)
         ax.set_title(panel.title(), fontsize=9)
-    return CoordinationDrawing(panels, tuple(axes[: len(panels)]), tuple(boxes), tuple(regions), tuple(paths))
+    key = None
+    if legend is not False and panels:
+        key = _add_key(axes[0], coordination_key(space), where=legend)
+    return CoordinationDrawing(panels, tuple(axes[: len(panels)]), tuple(boxes), tuple(regions), tuple(paths),
+                               key)
 
 
 def coordination_view(plan, leg: int | None = None):
@@ -776,7 +900,6 @@ def coordination_view(plan, leg: int | None = None):
     waypoint plan (``plan.legs``): the box of leg ``leg`` (default 0), from
     its own start and goal configuration, with that leg's schedule.
     """
-    from dataclasses import replace
 
     from .coordination import CoordinationSpace
     from .solve import in_order_schedule
@@ -828,30 +951,58 @@ def figure(plan, *, dt: float | None = None, coordination: bool = True, max_slic
         space, schedule, label = coordination_view(plan, leg)
         panels = coordination_panels(space.eta, schedule, max_slices=max_slices)
     p = len(panels)
-    if p <= 1:
-        fig = _new_figure((5.0 * (2 + p), 4.8))
-        axes = fig.subplots(1, 2 + p)
-        ws_ax, hull_ax, c_axes = axes[0], axes[1], list(axes[2:])
-    else:
-        cols = max(p, 2)
-        fig = _new_figure((3.6 * cols, 9.0))
-        grid = fig.add_gridspec(2, 2 * cols, height_ratios=(1.5, 1.0))
-        ws_ax = fig.add_subplot(grid[0, :cols])
-        hull_ax = fig.add_subplot(grid[0, cols:])
-        c_axes = [fig.add_subplot(grid[1, 2 * q: 2 * q + 2]) for q in range(p)]
-    drawn = {"workspace": draw_workspace(ws_ax, plan, trajectory=traj)}
+    if p <= 1:  # one row of views, each with its key below
+        fig = _new_figure((5.0 * (2 + p), 6.0))
+        grid = fig.add_gridspec(2, 2 + p, height_ratios=(1.0, 0.2))
+        views = [fig.add_subplot(grid[0, q]) for q in range(2 + p)]
+        keys = [fig.add_subplot(grid[1, q]) for q in range(2 + p)]
+        ws_ax, hull_ax, c_axes, c_key = views[0], views[1], views[2:], keys[2:] or [False]
+    else:  # the workspace, the hull and the slices' key panel on top; the slices below
+        fig = _new_figure((max(3.6 * p, 15.0), 10.5))
+        outer = fig.add_gridspec(2, 1, height_ratios=(1.6, 1.0))
+        top = outer[0].subgridspec(2, 3, height_ratios=(1.0, 0.2), width_ratios=(1.0, 1.0, 0.72))
+        bottom = outer[1].subgridspec(1, p)
+        ws_ax, hull_ax = fig.add_subplot(top[0, 0]), fig.add_subplot(top[0, 1])
+        keys = [fig.add_subplot(top[1, 0]), fig.add_subplot(top[1, 1])]
+        c_key = [fig.add_subplot(top[:, 2])]
+        c_axes = [fig.add_subplot(bottom[q]) for q in range(p)]
+    drawn = {"workspace": draw_workspace(ws_ax, plan, trajectory=traj, legend=keys[0])}
     rel = np.asarray(traj.positions, dtype=float) - np.asarray(plan.scenario.goals)[None]
-    drawn["hull"] = draw_hull(hull_ax, steps, relative_paths=rel)
+    drawn["hull"] = draw_hull(hull_ax, steps, relative_paths=rel, legend=keys[1])
     if p:
-        drawn["coordination"] = draw_coordination(c_axes, space, schedule, panels=panels)
+        drawing = draw_coordination(c_axes, space, schedule, panels=panels, legend=c_key[0] if p == 1 else False)
+        if p > 1:
+            drawing = replace(drawing, legend=_slices_key(c_key[0], space, drawing))
+        drawn["coordination"] = drawing
         if label:
             for ax in c_axes:
                 ax.set_title(label + ax.get_title(), fontsize=9)
+    elif len(keys) > 2:
+        keys[2].set_axis_off()
     name = plan.scenario.name
     fig.suptitle(f"{name}: {plan.status.value}, cost {plan.cost:.4g}, lower bound {plan.lower_bound:.4g}",
                  fontsize=10)
     fig.drawn = drawn
     return fig
+
+
+def _slices_key(ax, space, drawing: CoordinationDrawing):
+    """Fill ``ax`` with the key of the slices below it and what a slice is (and
+    say so when no slice shows a region); returns the legend."""
+    eta, slices = int(space.eta), len(drawing.panels)
+    legend = _add_key(ax, coordination_key(space), where=ax, ncols=1, title=f"coordination space, eta = {eta}")
+    ax.set_gid("key-panel")
+    empty = not any(drawing.regions)
+    ax.text(0.5, 0.62, f"The box [0,T1] x ... x [0,T{eta}] has {eta} dimensions.\n"
+                      f"Each of the {slices} panels below is the exact\n"
+                      "2-D slice through a corner where the path\n"
+                      "turns, spanned by the two axes it turns\n"
+                      "between; the other tau_j stay at the corner.\n"
+                      "A monotone path that avoids every region\n"
+                      "is a minimum-time, collision-free schedule."
+                      + ("\n\nNo collision region meets these slices." if empty else ""),
+            transform=ax.transAxes, ha="center", va="top", fontsize=8, linespacing=1.4, gid="key-text")
+    return legend
 
 
 def save_figure(plan, path, *, dt: float | None = None, dpi: int = 120, coordination: bool = True,
