@@ -287,14 +287,13 @@ def test_figure_rejects_non_plan():
         render.figure({"steps": []})
 
 
-def test_gif_has_the_replay_frames(tmp_path, fig6_plan):
+def test_gif_has_the_frames_asked_for(tmp_path, fig6_plan):
     from PIL import Image
 
     info = render.animate(fig6_plan, tmp_path / "m.gif", fps=10, frames=6, dpi=40)
-    expected = replay(fig6_plan, fig6_plan.cost / 5).times
-    np.testing.assert_array_equal(info.times, expected)
+    np.testing.assert_allclose(info.times, np.linspace(0, fig6_plan.cost, 6), rtol=0, atol=1e-15)
     with Image.open(info.path) as im:
-        assert im.n_frames == info.frames == len(expected)
+        assert im.n_frames == info.frames == 6
     assert [p.name for p in tmp_path.iterdir()] == ["m.gif"]
 
 
@@ -433,4 +432,4 @@ def test_a_plan_with_nothing_to_do_still_draws(tmp_path):
     fig = render.figure(plan)
     assert "coordination" not in fig.drawn and len(fig.drawn["hull"].headings.U) == 0
     assert render.save_figure(plan, tmp_path / "still.png").stat().st_size > 0
-    assert render.animate(plan, tmp_path / "still.gif", frames=3).frames == 1
+    assert render.animate(plan, tmp_path / "still.gif", frames=3).frames == 3
