@@ -17,8 +17,14 @@ segment along the row's heading, so
   both segment endpoints do.
 
 Regions are open sets: touching (clearance 0, up to ``tol``) is allowed,
-overlap by more than ``tol`` is a violation. Tolerances are relative to the
-scene scale (the largest start/goal coordinate or radius, at least 1).
+overlap by more than ``tol`` is a violation.
+
+Nothing depends on where the scene sits: the certificate moves the scene so
+that its own reference point (the mean of the start and goal centres) is at
+the origin before integrating, and its tolerances are relative to the
+scene's extent (the spread of the starts and goals and the robot diameters),
+never to the size of the coordinates. (It computes this frame itself rather
+than use :attr:`Scenario.frame`, so that it shares nothing with the search.)
 """
 
 from __future__ import annotations
@@ -75,6 +81,27 @@ class Certificate:
 
     def __bool__(self) -> bool:
         return self.ok
+
+
+class _Local:
+    """The scene relative to the certificate's reference point, as plain arrays."""
+
+    def __init__(self, scenario):
+        starts = np.array(scenario.starts, dtype=float).reshape(-1, 2)
+        goals = np.array(scenario.goals, dtype=float).reshape(-1, 2)
+        self.radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
+        both = np.concatenate([starts, goals])
+        origin = both.mean(axis=0) if len(both) else np.zeros(2)
+        self.starts, self.goals = starts - origin, goals - origin
+        spread = float(np.hypot(*np.ptp(both, axis=0))) if len(both) else 0.0
+        self.extent = max(spread, 2.0 * float(self.radii.max(initial=0.0))) or 1.0
+        self.disks = [(o, obs.center - origin, float(obs.radius))
+                      for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
+        self.polygons = [(o, Polygon(obs.vertices - origin))
+                         for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "vertices")]
+        ws = scenario.workspace
+        self.walls = None if ws is None else (ws.xmin - origin[0], ws.ymin - origin[1],
+                                              ws.xmax - origin[0], ws.ymax - origin[1])
 
 
 def _robot_label(scenario, i: int) -> str:
@@ -155,11 +182,11 @@ def _candidate_pairs(a, s, u, T, radii, tol):
         yield chunk[:, 0], chunk[:, 1]
 
 
-def _check_robot_pairs(scenario, report, k, a, s, u, T, tol):
+def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol):
     n = len(a)
     if n < 2:
         return
-    radii = scenario.radii
+    radii = local.radii
     for i, j in _candidate_pairs(a, s, u, T, radii, tol):
         if not len(i):
             continue
@@ -172,13 +199,11 @@ def _check_robot_pairs(scenario, report, k, a, s, u, T, tol):
                        f"at t={t[p]:.6g} into the row")
 
 
-def _check_disks(scenario, report, k, a, b, tol):
-    radii = scenario.radii
-    for o, obs in enumerate(scenario.obstacles):
-        if not hasattr(obs, "center"):
-            continue
-        dist, lam = _point_segment_distance(obs.center, a, b)
-        gap = dist - radii - obs.radius
+def _check_disks(scenario, local, report, k, a, b, tol):
+    radii = local.radii
+    for o, centre, radius in local.disks:
+        dist, lam = _point_segment_distance(centre, a, b)
+        gap = dist - radii - radius
         report.clearance(gap.min())
         for i in np.flatnonzero(gap < -tol):
             report.add(f"row {k}: {_robot_label(scenario, int(i))} overlaps obstacles[{o}] "
@@ -207,12 +232,11 @@ def _polygon_depth(seg, poly: Polygon) -> float:
     return float(np.max(shapely.distance(poly.exterior, shapely.points(np.asarray(pts)))))
 
 
-def _check_polygons(scenario, report, k, a, b, tol):
-    polys = [(o, Polygon(obs.vertices)) for o, obs in enumerate(scenario.obstacles)
-             if hasattr(obs, "vertices")]
+def _check_polygons(scenario, local, report, k, a, b, tol):
+    polys = local.polygons
     if not polys:
         return
-    radii = scenario.radii
+    radii = local.radii
     # GEOS misjudges segments whose squared length underflows; a segment no
     # longer than tol is taken as its start point, conservatively widened by
     # its length.
@@ -241,13 +265,13 @@ def _check_polygons(scenario, report, k, a, b, tol):
                        f"(polygon) by {max(-gap[i], 0.0):.3g}")
 
 
-def _check_workspace(scenario, report, k, a, tol, where):
-    ws = scenario.workspace
-    if ws is None:
+def _check_workspace(scenario, local, report, k, a, tol, where):
+    if local.walls is None:
         return
-    r = scenario.radii
-    gaps = np.stack([a[:, 0] - r - ws.xmin, ws.xmax - a[:, 0] - r,
-                     a[:, 1] - r - ws.ymin, ws.ymax - a[:, 1] - r], axis=1).min(axis=1)
+    xmin, ymin, xmax, ymax = local.walls
+    r = local.radii
+    gaps = np.stack([a[:, 0] - r - xmin, xmax - a[:, 0] - r,
+                     a[:, 1] - r - ymin, ymax - a[:, 1] - r], axis=1).min(axis=1)
     report.clearance(gaps.min())
     for i in np.flatnonzero(gaps < -tol):
         report.add(f"row {k}: {_robot_label(scenario, int(i))} leaves the workspace "
@@ -266,7 +290,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
         scenario order.
     tol : float
         Relative tolerance: speeds may exceed 1 by ``tol``, overlaps and goal
-        errors up to ``tol`` times the scene scale are accepted.
+        errors up to ``tol`` times the scene's extent are accepted.
 
     Returns
     -------
@@ -291,8 +315,8 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
         report.add(f"controls have {m} headings, {len(durations)} durations and speeds of "
                    f"shape {speeds.shape}; the scenario has {n} robots")
         return report.result(np.inf)
-    scale = float(scenario.scale)
-    atol = tol * scale
+    local = _Local(scenario)
+    atol = tol * local.extent
 
     for k in range(m):
         if not (np.isfinite(headings[k]) and np.isfinite(durations[k]) and np.isfinite(speeds[k]).all()):
@@ -306,32 +330,32 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
 
-    pos = np.array(scenario.starts, dtype=float).reshape(n, 2)
+    pos = local.starts.copy()
     if m == 0:  # nobody moves: the start configuration must already be free
-        _check_static(scenario, report, pos, atol)
+        _check_static(scenario, local, report, pos, atol)
     for k in range(m):
         u = np.array([np.cos(headings[k]), np.sin(headings[k])])
         T = float(durations[k])
         s = speeds[k]
         end = pos + (s * T)[:, None] * u[None, :]
-        _check_robot_pairs(scenario, report, k, pos, s, u, T, atol)
-        _check_disks(scenario, report, k, pos, end, atol)
-        _check_polygons(scenario, report, k, pos, end, atol)
-        _check_workspace(scenario, report, k, pos, atol, "start")
-        _check_workspace(scenario, report, k, end, atol, "end")
+        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol)
+        _check_disks(scenario, local, report, k, pos, end, atol)
+        _check_polygons(scenario, local, report, k, pos, end, atol)
+        _check_workspace(scenario, local, report, k, pos, atol, "start")
+        _check_workspace(scenario, local, report, k, end, atol, "end")
         pos = end
 
-    err = np.hypot(*(pos - scenario.goals).T) if n else np.zeros(0)
+    err = np.hypot(*(pos - local.goals).T) if n else np.zeros(0)
     goal_error = float(err.max()) if n else 0.0
     for i in np.flatnonzero(err > atol):
         report.add(f"{_robot_label(scenario, int(i))} ends {err[i]:.3g} from its goal")
     return report.result(goal_error)
 
 
-def _check_static(scenario, report, pos, atol):
+def _check_static(scenario, local, report, pos, atol):
     """The checks of one zero-length row, reported as row 0."""
     zero = np.zeros(len(pos))
-    _check_robot_pairs(scenario, report, 0, pos, zero, np.array([1.0, 0.0]), 0.0, atol)
-    _check_disks(scenario, report, 0, pos, pos, atol)
-    _check_polygons(scenario, report, 0, pos, pos, atol)
-    _check_workspace(scenario, report, 0, pos, atol, "start")
+    _check_robot_pairs(scenario, local, report, 0, pos, zero, np.array([1.0, 0.0]), 0.0, atol)
+    _check_disks(scenario, local, report, 0, pos, pos, atol)
+    _check_polygons(scenario, local, report, 0, pos, pos, atol)
+    _check_workspace(scenario, local, report, 0, pos, atol, "start")

@@ -129,7 +129,7 @@ def _fcl_candidates(scenario, offsets, maps, bounds, radii):
     lo, hi = lo - radii[:, None], hi + radii[:, None]
     robots = []
     for q in range(len(offsets)):
-        size = np.maximum(hi[q] - lo[q], 1e-12)
+        size = np.maximum(hi[q] - lo[q], 1e-12 * scenario.frame.length)
         centre = np.append(0.5 * (lo[q] + hi[q]), 0.0)
         centre[2] = 2 * q  # python-fcl hands the callback fresh wrappers: z names the object
         robots.append(fcl.CollisionObject(fcl.Box(size[0], size[1], _TALL),

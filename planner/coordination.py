@@ -27,6 +27,13 @@ rounding; they share no code with :mod:`planner.certificate`.
 
 Pairs that cannot collide anywhere in the box are pruned once, at
 construction (:mod:`planner.collision` finds the candidates).
+
+Every test runs on the scene moved to its reference point
+(:meth:`Scenario.centered`), and every tolerance is relative to the scene's
+extent (``scenario.frame.length``) or to the box, so nothing depends on
+where the scene sits; only :meth:`CoordinationSpace.positions` and the
+:attr:`CoordinationSpace.regions` (for figures) speak the scene's own
+coordinates.
 """
 
 from __future__ import annotations
@@ -51,12 +58,14 @@ __all__ = [
     "LegContact",
 ]
 
-#: Robots of radius 0 are given this radius (relative to the scene size) for
-#: polygon tests only, so that "enters the interior" is caught by the edge
+#: Robots of radius 0 are given this radius (relative to the scene's extent)
+#: for polygon tests only, so that "enters the interior" is caught by the edge
 #: capsules. It only ever adds collisions, never removes one.
 POINT_ROBOT_RADIUS = 1e-9
 
-
+#: A wall region counts as strictly entered beyond this depth (relative to
+#: the scene's extent).
+WALL_MARGIN = 1e-12
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,7 +235,8 @@ class CoordinationSpace:
     bounds : (eta,) array
         T, the upper corner of the box.
     offsets : (n, 2) array
-        s_i, the start centres.
+        s_i, the start centres (the scene's coordinates; the tests use them
+        relative to ``scenario.frame.origin``).
     maps : (n, 2, eta) array
         A_i, so that x_i(tau) = offsets[i] + maps[i] @ tau.
 
@@ -249,15 +259,18 @@ class CoordinationSpace:
         self.offsets = _ro(scenario.starts.reshape(n, 2))
         A = steps.speeds[:, None, :] * steps.directions.T[None, :, :] if eta else np.zeros((n, 2, 0))
         self.maps = _ro(A)
+        self._local = local = scenario.centered()
+        self._length = local.frame.length
+        self._s = _ro(local.starts.reshape(n, 2))  # start centres relative to the frame origin
         radii = scenario.radii
-        obstacles = scenario.obstacles
+        obstacles = local.obstacles
         # Elliptic regions: robot pairs first, then robot-disk pairs.
         rp = np.asarray(robot_pairs, dtype=int).reshape(-1, 2)
         dp = np.asarray(disk_pairs, dtype=int).reshape(-1, 2)
         centres = np.array([obstacles[k].center for k in dp[:, 1]]).reshape(-1, 2)
         orad = np.array([obstacles[k].radius for k in dp[:, 1]])
-        C = np.concatenate([self.offsets[rp[:, 0]] - self.offsets[rp[:, 1]],
-                            self.offsets[dp[:, 0]] - centres])
+        C = np.concatenate([self._s[rp[:, 0]] - self._s[rp[:, 1]],
+                            self._s[dp[:, 0]] - centres])
         M = np.concatenate([A[rp[:, 0]] - A[rp[:, 1]], A[dp[:, 0]]])
         R = np.concatenate([radii[rp[:, 0]] + radii[rp[:, 1]], radii[dp[:, 0]] + orad])
         keep = R > 0  # two point robots never collide (open sets)
@@ -271,14 +284,13 @@ class CoordinationSpace:
         self._M2 = self._Mx ** 2 + self._My ** 2
         # Polygon regions, flattened to (robot, edge) capsules.
         pp = np.asarray(polygon_pairs, dtype=int).reshape(-1, 2)
-        scale = max(1.0, float(np.abs(self.offsets).max(initial=0.0)))
         rob, ea, ee, er, owner = [], [], [], [], []
         for q, (i, k) in enumerate(pp):
             v = obstacles[k].vertices
             rob.append(np.full(len(v), i))
             ea.append(v)
             ee.append(np.roll(v, -1, axis=0))
-            er.append(np.full(len(v), max(radii[i], POINT_ROBOT_RADIUS * scale)))
+            er.append(np.full(len(v), max(radii[i], POINT_ROBOT_RADIUS * self._length)))
             owner.append(np.full(len(v), q))
         cat = (lambda xs, shape: np.concatenate(xs) if xs else np.zeros(shape))
         self._poly_pair = pp
@@ -287,12 +299,12 @@ class CoordinationSpace:
         self._cap_r, self._cap_owner = cat(er, (0,)), cat(owner, (0,)).astype(int)
         # Walls: g_i + a_i . tau > 0 means robot i is outside.
         walls = []
-        ws = scenario.workspace
+        ws = local.workspace
         if ws is not None:
             for name, nrm, h in (("xmin", (-1, 0), -ws.xmin), ("ymin", (0, -1), -ws.ymin),
                                  ("xmax", (1, 0), ws.xmax), ("ymax", (0, 1), ws.ymax)):
                 nrm = np.array(nrm, float)
-                g = self.offsets @ nrm - h + radii
+                g = self._s @ nrm - h + radii
                 a = np.einsum("k,ikj->ij", nrm, A)
                 # A wall the robot cannot reach anywhere in the box is dropped.
                 reach = g + np.clip(a * self.bounds, 0, None).sum(axis=1)
@@ -334,7 +346,8 @@ class CoordinationSpace:
             A = steps.speeds[:, None, :] * steps.directions.T[None, :, :]
         else:
             A = np.zeros((steps.n_robots, 2, 0))
-        pairs = candidate_pairs(scenario, scenario.starts.reshape(-1, 2), A,
+        local = scenario.centered()  # the broad phase, too, runs relative to the frame origin
+        pairs = candidate_pairs(local, local.starts.reshape(-1, 2), A,
                                 np.asarray(steps.durations), method=prune)
         return cls(scenario, steps, pairs.robot_pairs, pairs.disk_pairs, pairs.polygon_pairs,
                    prune)
@@ -683,7 +696,7 @@ class CoordinationSpace:
         ell = np.flatnonzero(convex[:ne])
         C, M, R2 = self._C[ell], self._M[ell], self._R2[ell] * (1 - 1e-9)
         polys = [q for q in range(len(self._poly_pair)) if convex[ne + q]]
-        scale = max(1.0, float(np.abs(self.offsets).max(initial=0.0)))
+        margin = WALL_MARGIN * self._length
 
         def zonotope_vertices(w0, G):
             """Vertices (P, 2m, 2) of w0 + sum_j [-1, 1] G[:, :, j]; w0 (P, 2)."""
@@ -704,13 +717,13 @@ class CoordinationSpace:
                     return True
             if len(self._wall_g):
                 low = self._wall_g + self._wall_a @ centre - np.abs(self._wall_a) @ half
-                if (low > 1e-12 * scale).any():
+                if (low > margin).any():
                     return True
             for q in polys:
                 i, k = self._poly_pair[q]
                 A = self.maps[i]
-                v = zonotope_vertices((self.offsets[i] + A @ centre)[None], (A * half)[None])[0]
-                vert = self.scenario.obstacles[k].vertices
+                v = zonotope_vertices((self._s[i] + A @ centre)[None], (A * half)[None])[0]
+                vert = self._local.obstacles[k].vertices
                 e = np.roll(vert, -1, axis=0)
                 x = v[:, None, :]
                 inside = _crossing_parity(x, vert[None], e[None]).sum(axis=1) % 2 == 1
@@ -738,22 +751,19 @@ class CoordinationSpace:
         flat -= len(self._R2)
         if flat < len(self._poly_pair):
             i, k = self._poly_pair[flat]
-            reg = PolygonRegion(int(i), int(k), self.scenario.obstacles[k].vertices,
-                                self.offsets[i], self.maps[i], float(self.scenario.radii[i]))
-            x = (self.offsets[i] + pts @ self.maps[i].T).reshape(-1, 1, 2)
-            v = reg.vertices
+            x = (self._s[i] + pts @ self.maps[i].T).reshape(-1, 1, 2)
+            v = self._local.obstacles[k].vertices
             e = np.roll(v, -1, axis=0)
             inside = _crossing_parity(x, v[None], e[None]).sum(axis=1) % 2 == 1
             dist = _point_segment_distance(x, v[None], e[None]).min(axis=1)
-            return inside | (dist < reg.r * (1 - 1e-9))
+            return inside | (dist < float(self.scenario.radii[i]) * (1 - 1e-9))
         flat -= len(self._poly_pair)
         g = self._wall_g[flat] + pts @ self._wall_a[flat]
-        scale = max(1.0, float(np.abs(self.offsets).max(initial=0.0)))
-        return g > 1e-12 * scale
+        return g > WALL_MARGIN * self._length
 
     def _capsule_entries(self, tau, axis, sign):
         i = self._cap_robot
-        p = self.offsets[i] + self.maps[i] @ tau
+        p = self._s[i] + self.maps[i] @ tau
         if axis is None:
             m = np.zeros_like(p)
         else:

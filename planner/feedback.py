@@ -62,7 +62,7 @@ __all__ = [
     "write_simulation",
 ]
 
-#: Overlap (relative to the scene scale, at least 1) below which disks only
+#: Overlap (relative to the scene's extent, ``Scenario.frame``) below which disks only
 #: touch: touching is allowed, as in :mod:`planner.certificate`.
 CONTACT_TOL = 1e-9
 
@@ -350,9 +350,7 @@ class _ContactChecker:
                          if hasattr(o, "vertices")]
         for _, poly in self.polygons:
             shapely.prepare(poly)
-        pts = np.concatenate([scenario.starts, scenario.goals]).ravel()
-        scale = max(1.0, float(np.max(np.abs(pts), initial=0.0)), float(np.max(self.radii, initial=0.0)))
-        self.tol = CONTACT_TOL * scale
+        self.tol = scenario.frame.tolerance(CONTACT_TOL)
 
     def first(self, t0: float, dt: float, p0: np.ndarray, p1: np.ndarray) -> Contact | None:
         """Earliest contact for motion p0 -> p1 (n, 2) over [t0, t0 + dt]."""
@@ -555,10 +553,13 @@ def simulate(
     x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
     q0 = hull_perimeter_value(x0)
     noise = _Noise(disturbance, scenario.n_robots, rng)
-    checker = _ContactChecker(scenario)
+    # Contacts are found relative to the scene's reference point: where the
+    # scene sits must not change what touches.
+    local = scenario.centered()
+    checker = _ContactChecker(local)
     run = _run_feedback if policy is Policy.FEEDBACK else _run_open_loop
     times, xs, headings, speeds, switches, contact = run(
-        x0, q0, dt, tolerance, noise, checker, goals,
+        x0, q0, dt, tolerance, noise, checker, local.goals.reshape(-1, 2),
         controls=controls, min_dwell=min_dwell, hysteresis=hysteresis)
 
     errors = np.hypot(xs[..., 0], xs[..., 1]).max(axis=1) if scenario.n_robots else np.zeros(len(xs))

@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping, Union
 
@@ -56,7 +57,13 @@ __all__ = [
     "Workspace",
     "PlannerSettings",
     "Scenario",
+    "Frame",
+    "TOUCH_TOL",
 ]
+
+#: Relative tolerance for touching at start and goal (the certificate's
+#: default): overlaps up to this times the scene's extent count as touching.
+TOUCH_TOL = 1e-9
 
 
 def _frozen_array(values, shape_tail=None) -> np.ndarray:
@@ -137,6 +144,85 @@ class PlannerSettings:
 
 
 @dataclass(frozen=True)
+class Frame:
+    """Where a scene sits and how big it is.
+
+    Every check of the package works in coordinates relative to ``origin``
+    (the centre of the box around all starts and goals), with tolerances
+    relative to ``length`` (the diagonal of the box around the robot disks at
+    start and goal: displacements, spread and radii), so no verdict depends
+    on where the scene sits. ``magnitude`` is the largest coordinate float64
+    must resolve: the absolute start and goal coordinates (what the file
+    gives) and the obstacles' reach from ``origin``; ``magnitude_of`` names
+    what attains it.
+
+    Examples
+    --------
+    >>> sc = Scenario.from_arrays([[1e6, 0.0]], [[1e6 + 3.0, 4.0]])
+    >>> f = sc.frame
+    >>> f.origin.tolist(), f.length, f.local(sc.goals).tolist()
+    ([1000001.5, 2.0], 5.0, [[1.5, 2.0]])
+    """
+
+    origin: np.ndarray
+    length: float
+    magnitude: float
+    magnitude_of: str = "robots"
+
+    def local(self, points) -> np.ndarray:
+        """``points`` (..., 2) relative to ``origin``."""
+        return np.asarray(points, dtype=float) - self.origin
+
+    def tolerance(self, rel: float = TOUCH_TOL) -> float:
+        """An absolute tolerance: ``rel`` times the scene's extent."""
+        return float(rel) * self.length
+
+    @property
+    def resolution(self) -> float:
+        """Spacing of float64 numbers at ``magnitude``: the finest detail the
+        scene's coordinates can carry."""
+        return float(np.spacing(self.magnitude))
+
+    def check_resolution(self, rel: float = TOUCH_TOL) -> None:
+        """Raise :class:`ScenarioError` when float64 cannot resolve the scene
+        to ``rel`` times its extent (say, a scene of extent 6 placed at 1e9,
+        where neighbouring numbers are 1.2e-7 apart)."""
+        if not math.isfinite(self.length):
+            raise ScenarioError("", "the scene's extent overflows float64; "
+                                    "use smaller coordinates")
+        if self.resolution > self.tolerance(rel):
+            raise ScenarioError(self.magnitude_of, (
+                f"coordinates near {self.magnitude:.3g} are resolved by float64 only to "
+                f"{self.resolution:.2g}, coarser than the touching tolerance "
+                f"{self.tolerance(rel):.2g} ({rel:g} x the scene's extent {self.length:.4g}); "
+                f"move the scene nearer the origin (subtract a reference point)"))
+
+
+def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obstacles) -> Frame:
+    pts = np.concatenate([starts, goals]).reshape(-1, 2)
+    if not len(pts):
+        return Frame(_frozen_array([0.0, 0.0]), 1.0, 0.0)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    origin = 0.5 * lo + 0.5 * hi  # no overflow near the float range
+    r = float(radii.max(initial=0.0))
+    with np.errstate(over="ignore"):
+        length = float(np.hypot(*(hi - lo + 2.0 * r)))
+        magnitude, where = float(np.abs(pts).max()), "robots"
+        reach = []
+        for obs in obstacles:
+            if isinstance(obs, DiskObstacle):
+                reach.append(float(np.hypot(*(obs.center - origin))) + obs.radius)
+            else:
+                reach.append(float(np.hypot(*(obs.vertices - origin).T).max()))
+    if reach and max(reach) > magnitude:
+        k = int(np.argmax(reach))
+        magnitude, where = max(reach), f"obstacles[{k}]"
+    if length == 0.0:  # one point robot that does not move: nothing to compare with
+        length = 1.0
+    return Frame(_frozen_array(origin), length, magnitude, where)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole planning problem.
 
@@ -154,14 +240,37 @@ class Scenario:
     def n_robots(self) -> int:
         return len(self.robots)
 
+    @cached_property
+    def frame(self) -> Frame:
+        """The scene's reference point and extent (see :class:`Frame`)."""
+        return _scene_frame(self.starts, self.goals, self.radii, self.obstacles)
+
     @property
     def scale(self) -> float:
-        """Length scale for tolerances: max |coordinate| of starts and goals, max
-        radius, and at least 1."""
-        values = np.concatenate([np.abs(self.starts).ravel(), np.abs(self.goals).ravel(),
-                                 self.radii, [1.0]])
-        values = values[np.isfinite(values)]
-        return float(values.max())
+        """Length scale for tolerances: the scene's extent, ``frame.length``
+        (independent of where the scene sits)."""
+        return self.frame.length
+
+    def translated(self, offset) -> "Scenario":
+        """The same scene moved by ``offset`` (2,): robots, obstacles and walls."""
+        d = np.asarray(offset, dtype=float).reshape(2)
+        robots = tuple(Robot(r.name, r.start + d, r.goal + d, r.radius) for r in self.robots)
+        obstacles = tuple(DiskObstacle(o.center + d, o.radius) if isinstance(o, DiskObstacle)
+                          else PolygonObstacle(o.vertices + d) for o in self.obstacles)
+        ws = self.workspace
+        if ws is not None:
+            ws = Workspace(ws.xmin + d[0], ws.ymin + d[1], ws.xmax + d[0], ws.ymax + d[1])
+        return Scenario(self.name, robots, obstacles, ws, self.planner, self.description)
+
+    def centered(self) -> "Scenario":
+        """The scene moved so that ``frame.origin`` is at (0, 0): the
+        coordinates every check works in. Its frame keeps this scene's extent
+        and magnitude."""
+        frame = self.frame
+        local = self.translated(-frame.origin)
+        local.__dict__["frame"] = Frame(_frozen_array([0.0, 0.0]), frame.length,
+                                        frame.magnitude, frame.magnitude_of)
+        return local
 
     @property
     def starts(self) -> np.ndarray:
@@ -220,9 +329,6 @@ class Scenario:
 
 # ---------------------------------------------------------------------------
 # Parsing and validation: YAML text -> mapping -> Scenario.
-
-#: Relative tolerance for touching at start and goal (the certificate's default).
-TOUCH_TOL = 1e-9
 
 _TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "planner")
 _ROBOT_KEYS = ("name", "start", "goal", "radius")
@@ -359,19 +465,22 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario") -> Sce
     planner = _planner(mapping.get("planner", {}))
     scenario = Scenario(name, robots, obstacles, workspace, planner, description)
     check_configurations(scenario)
+    scenario.frame.check_resolution()
     return scenario
 
 
 def check_configurations(scenario: Scenario, *, tol: float = TOUCH_TOL) -> None:
     """Raise :class:`ScenarioError` unless the start and the goal configuration
     are collision-free: robot disks pairwise disjoint, clear of every obstacle
-    and inside the workspace (touching within ``tol`` times the scene scale is
-    allowed; regions are open sets)."""
-    atol = tol * scenario.scale
-    for when, pts in (("start", scenario.starts), ("goal", scenario.goals)):
-        _check_pairs(scenario, pts, when, atol)
-        _check_obstacles(scenario, pts, when, atol)
-        _check_walls(scenario, pts, when, atol)
+    and inside the workspace (touching within ``tol`` times the scene's extent
+    is allowed; regions are open sets). The checks run in coordinates
+    relative to the scene's reference point (:attr:`Scenario.frame`)."""
+    local = scenario.centered()
+    atol = local.frame.tolerance(tol)
+    for when, pts in (("start", local.starts), ("goal", local.goals)):
+        _check_pairs(local, pts, when, atol)
+        _check_obstacles(local, pts, when, atol)
+        _check_walls(local, pts, when, atol)
 
 
 def _overlap(where: str, sentence: str) -> ScenarioError:

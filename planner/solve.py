@@ -65,6 +65,9 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     time_limit = scenario.planner.time_limit if time_limit is None else float(time_limit)
     seed = scenario.planner.seed if seed is None else int(seed)
     optimal_only = scenario.planner.optimal_only if optimal_only is None else bool(optimal_only)
+    # Every check works relative to the scene's reference point; a scene that
+    # float64 cannot resolve to its touching tolerance is refused, not guessed.
+    scenario.frame.check_resolution()
     t0 = time.perf_counter()
     # With the fallback on, an optimal search that finds nothing and proves
     # nothing must leave it time: it gets at most OPTIMAL_SHARE of the limit.

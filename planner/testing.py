@@ -47,12 +47,12 @@ def assert_certified(plan, *, tol: float = 1e-9) -> Certificate:
 
 def assert_reaches_goals(plan, tol: float | None = None) -> None:
     """Every robot ends within ``tol`` of its goal (default 1e-9 times the
-    scene scale)."""
+    scene's extent, ``scenario.frame.length``)."""
     plan = _plan(plan)
     sc = plan.scenario
-    tol = 1e-9 * sc.scale if tol is None else float(tol)
-    final = sc.starts + plan.controls.displacement()
-    err = np.hypot(*(final - sc.goals).T)
+    tol = 1e-9 * sc.frame.length if tol is None else float(tol)
+    final = sc.frame.local(sc.starts) + plan.controls.displacement()
+    err = np.hypot(*(final - sc.frame.local(sc.goals)).T)
     bad = np.flatnonzero(err > tol)
     if len(bad):
         lines = [f"robots[{i}] ({sc.robots[i].name}) ends {err[i]:.3g} from its goal" for i in bad[:10]]

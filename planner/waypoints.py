@@ -57,7 +57,7 @@ def _leg_scenario(scenario: Scenario, a: np.ndarray, b: np.ndarray) -> Scenario:
     return replace(scenario, robots=robots)
 
 
-#: Clearance a waypoint keeps from everything, relative to the scene scale: a
+#: Clearance a waypoint keeps from everything, relative to the scene's extent: a
 #: waypoint merely touching a wall or an obstacle is valid for the scenario
 #: (open sets) but leaves the leg search no room for rounding.
 WAYPOINT_CLEARANCE = 1e-6
