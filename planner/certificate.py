@@ -92,6 +92,9 @@ class _Local:
         self.radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
         both = np.concatenate([starts, goals])
         origin = both.mean(axis=0) if len(both) else np.zeros(2)
+        # Subtracting the origin rounds each start and goal by up to half a
+        # float64 spacing of its absolute size: the goal check allows that.
+        self.rounding = 4.0 * float(np.spacing(np.abs(both).max(initial=0.0)))
         self.starts, self.goals = starts - origin, goals - origin
         spread = float(np.hypot(*np.ptp(both, axis=0))) if len(both) else 0.0
         self.extent = max(spread, 2.0 * float(self.radii.max(initial=0.0))) or 1.0
@@ -347,7 +350,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
 
     err = np.hypot(*(pos - local.goals).T) if n else np.zeros(0)
     goal_error = float(err.max()) if n else 0.0
-    for i in np.flatnonzero(err > atol):
+    for i in np.flatnonzero(err > atol + local.rounding):
         report.add(f"{_robot_label(scenario, int(i))} ends {err[i]:.3g} from its goal")
     return report.result(goal_error)
 
