@@ -30,6 +30,8 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
+from .deadline import Stage, check_deadline  # a clock, no planning code
+
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
     from .plan import Controls
     from .scenario import Scenario
@@ -254,7 +256,8 @@ def _check_workspace(scenario, report, k, a, tol, where):
                    f"by {-gaps[i]:.3g} at the {where} of the row")
 
 
-def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) -> Certificate:
+def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
+            deadline: float | None = None) -> Certificate:
     """Check exactly that ``controls`` drive ``scenario`` from starts to goals
     without a collision.
 
@@ -267,6 +270,10 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
     tol : float
         Relative tolerance: speeds may exceed 1 by ``tol``, overlaps and goal
         errors up to ``tol`` times the scene scale are accepted.
+    deadline : float, optional
+        A :func:`time.perf_counter` value; past it
+        :class:`~planner.errors.DeadlineExceeded` (stage ``certificate``) is
+        raised: no verdict.
 
     Returns
     -------
@@ -310,6 +317,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
     if m == 0:  # nobody moves: the start configuration must already be free
         _check_static(scenario, report, pos, atol)
     for k in range(m):
+        check_deadline(deadline, Stage.CERTIFICATE)
         u = np.array([np.cos(headings[k]), np.sin(headings[k])])
         T = float(durations[k])
         s = speeds[k]

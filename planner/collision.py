@@ -45,11 +45,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .deadline import Stage, check_deadline, past
+from .errors import DeadlineExceeded
 from .scenario import DiskObstacle, Scenario
 
-__all__ = ["CandidatePairs", "candidate_pairs", "PRUNE_CHOICES", "swept_boxes"]
+__all__ = ["CandidatePairs", "candidate_pairs", "choose_method", "PRUNE_CHOICES", "swept_boxes"]
 
-PRUNE_CHOICES = ("numpy", "fcl", "none")
+PRUNE_CHOICES = ("auto", "numpy", "fcl", "none")
+
+#: Box pairs handled per vectorized chunk (bounds memory and the time
+#: between deadline checks).
+_SWEEP_CHUNK = 1 << 18
+
+#: ``"auto"`` uses FCL while its manager would call back into Python for at
+#: most this many box pairs (about 2 us each, measured by
+#: benchmarks/bench_scale.py --broad-phase), the vectorized sweep beyond.
+FCL_MAX_CALLBACKS = 20_000
 
 #: Height of every prism: all objects overlap in z, whatever their z offset.
 _TALL = 1e7
@@ -63,6 +74,8 @@ class CandidatePairs:
     robot_pairs: np.ndarray
     disk_pairs: np.ndarray
     polygon_pairs: np.ndarray
+    #: the broad phase that found them (``"auto"`` resolved)
+    method: str = "numpy"
 
 
 def _pairs(rows) -> np.ndarray:
@@ -88,13 +101,18 @@ def _box_origin_gap2(lo, hi):
     return np.einsum("...k,...k->...", gap, gap)
 
 
-def _difference_filter(pairs, offsets, maps, bounds, reach):
+def _difference_filter(pairs, offsets, maps, bounds, radii, deadline):
     """Keep the pairs whose difference zonotope's box comes within reach."""
-    if len(pairs) == 0:
-        return pairs
-    i, k = pairs[:, 0], pairs[:, 1]
-    lo, hi = _zonotope_box(offsets[i] - offsets[k], maps[i] - maps[k], bounds)
-    return pairs[_box_origin_gap2(lo, hi) < reach * reach]
+    out = [pairs[:0]]
+    step = max(1, _SWEEP_CHUNK // max(1, maps.shape[2]))
+    for a in range(0, len(pairs), step):
+        check_deadline(deadline, Stage.BROAD_PHASE)
+        p = pairs[a:a + step]
+        i, k = p[:, 0], p[:, 1]
+        lo, hi = _zonotope_box(offsets[i] - offsets[k], maps[i] - maps[k], bounds)
+        reach = radii[i] + radii[k]
+        out.append(p[_box_origin_gap2(lo, hi) < reach * reach])
+    return np.concatenate(out)
 
 
 def _obstacle_boxes(scenario: Scenario):
@@ -109,26 +127,73 @@ def _obstacle_boxes(scenario: Scenario):
     return np.array(los).reshape(-1, 2), np.array(his).reshape(-1, 2)
 
 
-def _numpy_candidates(scenario, offsets, maps, bounds, radii):
-    n = len(offsets)
-    lo, hi = swept_boxes(offsets, maps, bounds)
-    lo, hi = lo - radii[:, None], hi + radii[:, None]
-    iu, ku = np.triu_indices(n, 1)
-    overlap = ((lo[iu] < hi[ku]) & (lo[ku] < hi[iu])).all(axis=1)
-    robot = np.stack([iu[overlap], ku[overlap]], axis=1)
+def _sorted_x_overlaps(lo, hi):
+    """Sort-and-sweep along x: the order of the boxes by lo_x, and for each
+    box in that order the end of the run of later boxes whose lo_x < its hi_x
+    (those are the only ones it can overlap)."""
+    order = np.argsort(lo[:, 0], kind="stable")
+    los = lo[order, 0]
+    end = np.searchsorted(los, hi[order, 0], side="left")
+    return order, np.maximum(end, np.arange(len(order)) + 1)
+
+
+def _x_overlap_count(lo, hi) -> int:
+    """How many robot box pairs overlap in x (what the FCL manager would hand
+    its Python callback, at most)."""
+    _, end = _sorted_x_overlaps(lo, hi)
+    return int((end - np.arange(len(end)) - 1).sum())
+
+
+def _sweep_robot_pairs(lo, hi, deadline):
+    """Robot pairs (i < k) whose boxes overlap (strictly), vectorized in chunks."""
+    n = len(lo)
+    order, end = _sorted_x_overlaps(lo, hi)
+    count = end - np.arange(n) - 1
+    out = [np.zeros((0, 2), int)]
+    cum = np.cumsum(count)
+    a = 0
+    while a < n:
+        check_deadline(deadline, Stage.BROAD_PHASE)
+        base = cum[a - 1] if a else 0
+        b = int(np.searchsorted(cum, base + _SWEEP_CHUNK, side="right"))
+        b = min(max(b, a + 1), n)
+        rows = np.arange(a, b)
+        c = count[a:b]
+        first = np.repeat(rows, c)
+        offset = np.arange(len(first)) - np.repeat(np.cumsum(c) - c, c)
+        i, k = order[first], order[first + 1 + offset]
+        keep = ((lo[i] < hi[k]) & (lo[k] < hi[i])).all(axis=1)
+        i, k = i[keep], k[keep]
+        out.append(np.stack([np.minimum(i, k), np.maximum(i, k)], axis=1))
+        a = b
+    return np.concatenate(out)
+
+
+def _box_obstacle_pairs(lo, hi, olo, ohi, deadline):
+    """(robot, obstacle) pairs whose boxes overlap, in chunks of robots."""
+    out = [np.zeros((0, 2), int)]
+    step = max(1, _SWEEP_CHUNK // max(len(olo), 1))
+    for a in range(0, len(lo) if len(olo) else 0, step):
+        check_deadline(deadline, Stage.BROAD_PHASE)
+        l, h = lo[a:a + step], hi[a:a + step]
+        hit = ((l[:, None] < ohi[None]) & (olo[None] < h[:, None])).all(axis=2)
+        found = np.argwhere(hit)
+        found[:, 0] += a
+        out.append(found)
+    return np.concatenate(out)
+
+
+def _numpy_candidates(scenario, lo, hi, deadline):
+    robot = _sweep_robot_pairs(lo, hi, deadline)
     olo, ohi = _obstacle_boxes(scenario)
-    hit = ((lo[:, None] < ohi[None]) & (olo[None] < hi[:, None])).all(axis=2)
-    ob = np.argwhere(hit)
-    return robot, ob
+    return robot, _box_obstacle_pairs(lo, hi, olo, ohi, deadline)
 
 
-def _fcl_candidates(scenario, offsets, maps, bounds, radii):
+def _fcl_candidates(scenario, lo, hi, deadline):
     import fcl
 
-    lo, hi = swept_boxes(offsets, maps, bounds)
-    lo, hi = lo - radii[:, None], hi + radii[:, None]
     robots = []
-    for q in range(len(offsets)):
+    for q in range(len(lo)):
         size = np.maximum(hi[q] - lo[q], 1e-12)
         centre = np.append(0.5 * (lo[q] + hi[q]), 0.0)
         centre[2] = 2 * q  # python-fcl hands the callback fresh wrappers: z names the object
@@ -143,46 +208,57 @@ def _fcl_candidates(scenario, offsets, maps, bounds, radii):
             geom = _convex_prism(ob.vertices)
             tf = fcl.Transform(np.array([0.0, 0.0, 2.0 * len(obstacles) + 1]))
         obstacles.append(fcl.CollisionObject(geom, tf))
+    check_deadline(deadline, Stage.BROAD_PHASE)
 
-    def owner(o):
-        z = int(round(o.getTranslation()[2]))
-        return z // 2, z % 2 == 0
+    found: list[tuple[float, float]] = []
+    calls = [0, False]  # callbacks so far, deadline passed
+    request, result = fcl.CollisionRequest(), fcl.CollisionResult()
 
-    found: list[tuple[int, int]] = []
+    def stop() -> bool:
+        calls[0] += 1
+        if calls[0] % 2048 == 0 and past(deadline):
+            calls[1] = True
+        return calls[1]
 
-    def collect(o1, o2, _data):
-        # Every overlap is wanted, so never stop early.
-        (a, a_robot), (b, _) = owner(o1), owner(o2)
-        found.append((a, b) if a_robot else (b, a))
-        return False
+    def robots_meet(o1, o2, _data):
+        # Both are axis-aligned boxes: the manager's AABB test is the narrow
+        # phase, so only the pair is recorded (every overlap is wanted).
+        found.append((o1.getTranslation()[2], o2.getTranslation()[2]))
+        return stop()
+
+    def robot_meets_obstacle(o1, o2, _data):
+        if fcl.collide(o1, o2, request, result):
+            found.append((o1.getTranslation()[2], o2.getTranslation()[2]))
+        return stop()
 
     rm = fcl.DynamicAABBTreeCollisionManager()
     rm.registerObjects(robots)
     rm.setup()
-    robot, ob = [], []
+    robot = np.zeros((0, 2), int)
     if len(robots) > 1:
-        rm.collide(None, _narrow(collect))
-        robot = [(min(a, b), max(a, b)) for a, b in found]
+        rm.collide(None, robots_meet)
+        robot = np.rint(np.array(found, float).reshape(-1, 2)).astype(int) // 2
+        robot = np.unique(np.sort(robot, axis=1), axis=0)
+    if calls[1]:
+        raise DeadlineExceeded(Stage.BROAD_PHASE)
     found.clear()
+    ob = np.zeros((0, 2), int)
     if obstacles and robots:
         om = fcl.DynamicAABBTreeCollisionManager()
         om.registerObjects(obstacles)
         om.setup()
-        rm.collide(om, None, _narrow(collect))
-        ob = found[:]
-    return np.array(sorted(set(robot)), int).reshape(-1, 2), np.array(sorted(set(ob)), int).reshape(-1, 2)
-
-
-def _narrow(collect):
-    """An FCL manager callback running the narrow phase and collecting overlaps."""
-    import fcl
-
-    def callback(o1, o2, data):
-        if fcl.collide(o1, o2, fcl.CollisionRequest(), fcl.CollisionResult()):
-            return collect(o1, o2, data)
-        return False
-
-    return callback
+        rm.collide(om, None, robot_meets_obstacle)
+        z = np.rint(np.array(found, float).reshape(-1, 2)).astype(int)
+        z = np.where((z[:, :1] % 2) == 0, z, z[:, ::-1])  # robot first
+        ob = np.unique(z // 2, axis=0)
+    if calls[1]:
+        raise DeadlineExceeded(Stage.BROAD_PHASE)
+    # The manager's AABB test counts touching boxes; keep the strict overlaps
+    # the vectorized path keeps.
+    if len(robot):
+        i, k = robot[:, 0], robot[:, 1]
+        robot = robot[((lo[i] < hi[k]) & (lo[k] < hi[i])).all(axis=1)]
+    return robot, ob
 
 
 def _convex_prism(vertices):
@@ -202,29 +278,58 @@ def _convex_prism(vertices):
     return fcl.Convex(verts, m + 2, np.array(faces, dtype=np.int64))
 
 
-def candidate_pairs(scenario: Scenario, offsets, maps, bounds, *, method: str = "numpy") -> CandidatePairs:
+def choose_method(scenario: Scenario, lo, hi) -> str:
+    """``"fcl"`` when FCL's manager would hand its Python callback at most
+    :data:`FCL_MAX_CALLBACKS` box pairs, else ``"numpy"`` (see the module
+    docstring for the measurement behind it)."""
+    est = _x_overlap_count(lo, hi) if len(lo) > 1 else 0
+    if len(scenario.obstacles):
+        olo, ohi = _obstacle_boxes(scenario)
+        xs_lo, xs_hi = np.sort(lo[:, 0]), np.sort(hi[:, 0])
+        # robots with lo_x < ohi_x, minus those wholly left of the obstacle
+        est += int((np.searchsorted(xs_lo, ohi[:, 0], side="left")
+                    - np.searchsorted(xs_hi, olo[:, 0], side="right")).clip(0).sum())
+    return "fcl" if est <= FCL_MAX_CALLBACKS else "numpy"
+
+
+def candidate_pairs(scenario: Scenario, offsets, maps, bounds, *, method: str = "auto",
+                    deadline: float | None = None) -> CandidatePairs:
     """The pairs that may collide somewhere in the box [0, ``bounds``].
 
     ``offsets`` (n, 2) and ``maps`` (n, 2, eta) give x_i(tau) = offsets[i] +
-    maps[i] @ tau. ``method`` is one of :data:`PRUNE_CHOICES`. The result
-    never misses a pair that collides; it may keep pairs that do not.
+    maps[i] @ tau. ``method`` is one of :data:`PRUNE_CHOICES` (``"auto"``:
+    :func:`choose_method`). The result never misses a pair that collides; it
+    may keep pairs that do not. ``deadline`` (a :func:`time.perf_counter`
+    value): past it, :class:`~planner.errors.DeadlineExceeded` is raised.
+
+    Examples
+    --------
+    >>> from planner.scenario import Scenario
+    >>> sc = Scenario.from_arrays([[0, 0], [3, 0], [9, 9]], [[3, 0], [0, 0], [9, 8]], radii=0.4)
+    >>> A = np.array([[[3.0], [0.0]], [[-3.0], [0.0]], [[0.0], [-1.0]]])  # one step of length 1
+    >>> candidate_pairs(sc, sc.starts, A, [1.0]).robot_pairs.tolist()
+    [[0, 1]]
     """
     offsets = np.asarray(offsets, float).reshape(-1, 2)
     maps = np.asarray(maps, float).reshape(len(offsets), 2, -1)
     bounds = np.asarray(bounds, float)
     radii = np.asarray(scenario.radii, float).reshape(len(offsets))
     n = len(offsets)
+    check_deadline(deadline, Stage.BROAD_PHASE)
+    lo, hi = swept_boxes(offsets, maps, bounds)
+    lo, hi = lo - radii[:, None], hi + radii[:, None]
+    if method == "auto":
+        method = choose_method(scenario, lo, hi)
     if method == "none":
         robot = np.stack(np.triu_indices(n, 1), axis=1)
         ob = np.array([(i, k) for i in range(n) for k in range(len(scenario.obstacles))],
                       int).reshape(-1, 2)
     elif method == "fcl":
-        robot, ob = _fcl_candidates(scenario, offsets, maps, bounds, radii)
+        robot, ob = _fcl_candidates(scenario, lo, hi, deadline)
     else:
-        robot, ob = _numpy_candidates(scenario, offsets, maps, bounds, radii)
-        robot = _difference_filter(robot, offsets, maps, bounds, radii[robot[:, 0]] + radii[robot[:, 1]])
-    if method == "fcl":
-        robot = _difference_filter(robot, offsets, maps, bounds, radii[robot[:, 0]] + radii[robot[:, 1]])
+        robot, ob = _numpy_candidates(scenario, lo, hi, deadline)
+    if method != "none":
+        robot = _difference_filter(robot, offsets, maps, bounds, radii, deadline)
     is_disk = np.array([isinstance(scenario.obstacles[k], DiskObstacle) for k in ob[:, 1]], bool)
     disks = ob[is_disk] if len(ob) else ob
     if method != "none" and len(disks):
@@ -234,4 +339,6 @@ def candidate_pairs(scenario: Scenario, offsets, maps, bounds, *, method: str = 
         reach = radii[disks[:, 0]] + orad
         disks = disks[_box_origin_gap2(lo, hi) < reach * reach]
     polys = ob[~is_disk] if len(ob) else ob
-    return CandidatePairs(_pairs(robot), _pairs(disks), _pairs(polys))
+    # Pairs in one order whatever the method: sorted by (i, k).
+    robot = robot[np.lexsort((robot[:, 1], robot[:, 0]))] if len(robot) else robot
+    return CandidatePairs(_pairs(robot), _pairs(disks), _pairs(polys), method)

@@ -38,6 +38,7 @@ from typing import Union
 import numpy as np
 
 from ._arrays import read_only as _ro
+from .deadline import Stage, check_deadline
 from .errors import InputError
 from .scenario import Scenario
 from .steps import StepPlan, optimal_steps
@@ -55,6 +56,8 @@ __all__ = [
 #: polygon tests only, so that "enters the interior" is caught by the edge
 #: capsules. It only ever adds collisions, never removes one.
 POINT_ROBOT_RADIUS = 1e-9
+
+_WALL_NAMES = ("xmin", "ymin", "xmax", "ymax")
 
 
 
@@ -240,7 +243,7 @@ class CoordinationSpace:
     """
 
     def __init__(self, scenario: Scenario, steps: StepPlan, robot_pairs, disk_pairs,
-                 polygon_pairs, prune: str):
+                 polygon_pairs, prune: str, *, deadline: float | None = None):
         self.scenario = scenario
         self.steps = steps
         self.prune = prune
@@ -269,6 +272,7 @@ class CoordinationSpace:
         self._Cx, self._Cy = self._C[:, 0].copy(), self._C[:, 1].copy()
         self._Mx, self._My = self._M[:, 0, :].copy(), self._M[:, 1, :].copy()
         self._M2 = self._Mx ** 2 + self._My ** 2
+        check_deadline(deadline, Stage.COORDINATION_SPACE)
         # Polygon regions, flattened to (robot, edge) capsules.
         pp = np.asarray(polygon_pairs, dtype=int).reshape(-1, 2)
         scale = max(1.0, float(np.abs(self.offsets).max(initial=0.0)))
@@ -286,22 +290,27 @@ class CoordinationSpace:
         self._cap_a, self._cap_e = cat(ea, (0, 2)), cat(ee, (0, 2))
         self._cap_r, self._cap_owner = cat(er, (0,)), cat(owner, (0,)).astype(int)
         # Walls: g_i + a_i . tau > 0 means robot i is outside.
-        walls = []
+        check_deadline(deadline, Stage.COORDINATION_SPACE)
+        wall_robot, wall_side, wall_g, wall_a = [np.zeros(0, int)], [np.zeros(0, int)], \
+            [np.zeros(0)], [np.zeros((0, eta))]
         ws = scenario.workspace
         if ws is not None:
-            for name, nrm, h in (("xmin", (-1, 0), -ws.xmin), ("ymin", (0, -1), -ws.ymin),
-                                 ("xmax", (1, 0), ws.xmax), ("ymax", (0, 1), ws.ymax)):
+            for side, (nrm, h) in enumerate((((-1, 0), -ws.xmin), ((0, -1), -ws.ymin),
+                                             ((1, 0), ws.xmax), ((0, 1), ws.ymax))):
                 nrm = np.array(nrm, float)
                 g = self.offsets @ nrm - h + radii
                 a = np.einsum("k,ikj->ij", nrm, A)
                 # A wall the robot cannot reach anywhere in the box is dropped.
                 reach = g + np.clip(a * self.bounds, 0, None).sum(axis=1)
-                for i in np.flatnonzero(reach > 0):
-                    walls.append((i, name, g[i], a[i]))
-        self._wall_robot = np.array([w[0] for w in walls], dtype=int)
-        self._wall_name = [w[1] for w in walls]
-        self._wall_g = np.array([w[2] for w in walls], dtype=float)
-        self._wall_a = np.array([w[3] for w in walls], dtype=float).reshape(len(walls), eta)
+                near = np.flatnonzero(reach > 0)
+                wall_robot.append(near)
+                wall_side.append(np.full(len(near), side))
+                wall_g.append(g[near])
+                wall_a.append(a[near])
+        self._wall_robot = np.concatenate(wall_robot)
+        self._wall_side = np.concatenate(wall_side)
+        self._wall_g = np.concatenate(wall_g)
+        self._wall_a = np.concatenate(wall_a).reshape(len(self._wall_g), eta)
         for arr in (self._C, self._M, self._R2, self._cap_a, self._cap_e, self._cap_r,
                     self._wall_g, self._wall_a):
             arr.setflags(write=False)
@@ -309,15 +318,18 @@ class CoordinationSpace:
     # ------------------------------------------------------------------ build
     @classmethod
     def from_plan(cls, scenario: Scenario, steps: StepPlan | None = None, *,
-                  prune: str = "fcl") -> "CoordinationSpace":
+                  prune: str = "auto", deadline: float | None = None) -> "CoordinationSpace":
         """The coordination space of ``steps`` (default: the optimal steps of
         ``scenario``).
 
-        ``prune`` picks how candidate pairs are found: ``"fcl"`` (the
-        default, as the design asks: FCL's DynamicAABBTree broad phase on each
-        robot's reachable set), ``"numpy"`` (the same boxes, vectorized;
-        0.2-2.7 ms faster per space) or ``"none"`` (keep every pair). All
-        three give the same answers to every query.
+        ``prune`` picks how candidate pairs are found: ``"fcl"`` (FCL's
+        DynamicAABBTree broad phase on each robot's reachable set, as the
+        design asks), ``"numpy"`` (the same boxes, a vectorized
+        sort-and-sweep), ``"auto"`` (the default: FCL while it is cheap, the
+        sweep beyond; :func:`planner.collision.choose_method`) or ``"none"``
+        (keep every pair). All give the same answers to every query.
+        ``deadline`` (a :func:`time.perf_counter` value): past it,
+        :class:`~planner.errors.DeadlineExceeded` names the stage that ran out.
         """
         from .collision import PRUNE_CHOICES, candidate_pairs
 
@@ -335,9 +347,9 @@ class CoordinationSpace:
         else:
             A = np.zeros((steps.n_robots, 2, 0))
         pairs = candidate_pairs(scenario, scenario.starts.reshape(-1, 2), A,
-                                np.asarray(steps.durations), method=prune)
+                                np.asarray(steps.durations), method=prune, deadline=deadline)
         return cls(scenario, steps, pairs.robot_pairs, pairs.disk_pairs, pairs.polygon_pairs,
-                   prune)
+                   pairs.method, deadline=deadline)
 
     # ------------------------------------------------------------ properties
     @property
@@ -355,23 +367,24 @@ class CoordinationSpace:
     @cached_property
     def regions(self) -> tuple[Region, ...]:
         """Every collision region kept after pruning, as data (for figures)."""
-        out: list[Region] = []
-        for q in range(len(self._R2)):
-            i, k = map(int, self._ell_pair[q])
-            kind = "robot" if self._ell_kind[q] == 0 else "disk"
-            out.append(EllipticRegion(kind, i, k, _ro(self._C[q]), _ro(self._M[q]),
-                                      float(self._R[q])))
-        radii = self.scenario.radii
-        for i, k in self._poly_pair:
-            out.append(PolygonRegion(int(i), int(k), self.scenario.obstacles[k].vertices,
-                                     self.offsets[i], self.maps[i], float(radii[i])))
-        for w in range(len(self._wall_g)):
-            out.append(HalfSpaceRegion(int(self._wall_robot[w]), self._wall_name[w],
-                                       float(self._wall_g[w]), _ro(self._wall_a[w])))
-        return tuple(out)
+        return tuple(self._region(q) for q in range(self.n_regions))
 
     def _region(self, flat: int) -> Region:
-        return self.regions[flat]
+        """Region ``flat`` (flat order), built on its own."""
+        flat = int(flat)
+        if flat < len(self._R2):
+            i, k = map(int, self._ell_pair[flat])
+            kind = "robot" if self._ell_kind[flat] == 0 else "disk"
+            return EllipticRegion(kind, i, k, _ro(self._C[flat]), _ro(self._M[flat]),
+                                  float(self._R[flat]))
+        flat -= len(self._R2)
+        if flat < len(self._poly_pair):
+            i, k = map(int, self._poly_pair[flat])
+            return PolygonRegion(i, k, self.scenario.obstacles[k].vertices,
+                                 self.offsets[i], self.maps[i], float(self.scenario.radii[i]))
+        flat -= len(self._poly_pair)
+        return HalfSpaceRegion(int(self._wall_robot[flat]), _WALL_NAMES[self._wall_side[flat]],
+                               float(self._wall_g[flat]), _ro(self._wall_a[flat]))
 
     # --------------------------------------------------------------- queries
     def _check_tau(self, tau) -> np.ndarray:
@@ -519,15 +532,18 @@ class CoordinationSpace:
 
     def region_axes(self) -> list[tuple[int, ...]]:
         """For each region (flat order), the axes of tau it depends on."""
+        return [tuple(int(j) for j in np.flatnonzero(row)) for row in self._axis_mask()]
+
+    def _axis_mask(self) -> np.ndarray:
+        """(n_regions, eta) bool: whether each region depends on each axis."""
         scale = max(1.0, float(np.abs(self.maps).max(initial=0.0)))
         tol = 1e-12 * scale
-        out = [tuple(int(j) for j in np.flatnonzero(np.abs(m).max(axis=0) > tol)) for m in self._M]
-        out += [tuple(int(j) for j in np.flatnonzero(np.abs(self.maps[i]).max(axis=0) > tol))
-                for i, _ in self._poly_pair]
-        out += [tuple(int(j) for j in np.flatnonzero(np.abs(a) > tol)) for a in self._wall_a]
-        return out
+        robots = self._poly_pair[:, 0] if len(self._poly_pair) else np.zeros(0, int)
+        return np.concatenate([np.abs(self._M).max(axis=1) > tol,
+                               np.abs(self.maps[robots]).max(axis=1) > tol,
+                               np.abs(self._wall_a) > tol]).reshape(-1, self.eta)
 
-    def blocking_region(self) -> Region | None:
+    def blocking_region(self, deadline: float | None = None) -> Region | None:
         """A region that alone meets every monotone path from 0 to T, if one
         is found (a proof that no free optimal schedule exists), else None.
 
@@ -536,13 +552,19 @@ class CoordinationSpace:
         [0, T_j] x [0, T_k] face; every monotone path projects onto a
         monotone path of that face, and a convex set that avoids both
         corners but meets both boundary chains of the face separates them.
-        Call it only when tau = 0 and tau = T are free.
+        Call it only when tau = 0 and tau = T are free. Past ``deadline``,
+        :class:`~planner.errors.DeadlineExceeded` is raised.
         """
+        check_deadline(deadline, Stage.BLOCKING_REGION)
         if self.eta == 0:
             return None
-        axes = self.region_axes()
+        mask = self._axis_mask()
+        count = mask.sum(axis=1)
         convex = self._convex_mask()
         convex[len(self._R2) + len(self._poly_pair):] = False  # a wall alone never blocks
+        cand = np.flatnonzero(convex & (count >= 1) & (count <= 2))
+        if not len(cand):
+            return None
         T = np.asarray(self.bounds)
         zero = np.zeros(self.eta)
         cache: dict = {}
@@ -551,28 +573,30 @@ class CoordinationSpace:
             # legs from 0 along j, and from T_j e_j along ``along``
             key = (j, along)
             if key not in cache:
+                check_deadline(deadline, Stage.BLOCKING_REGION)
                 start = zero.copy()
                 if along != j:
                     start[j] = T[j]
                 cache[key] = self._entries(start, along, 1.0)
             return cache[key]
 
-        for q, S in enumerate(axes):
-            if not convex[q] or not 1 <= len(S) <= 2:
+        m = mask[cand]
+        first = np.argmax(m, axis=1)
+        last = self.eta - 1 - np.argmax(m[:, ::-1], axis=1)
+        blocks = np.zeros(len(cand), bool)
+        for j, k in {(int(a), int(b)) for a, b in zip(first, last)}:
+            rows = np.flatnonzero((first == j) & (last == k))
+            q = cand[rows]
+            if j == k:
+                blocks[rows] = entries(j, j)[q] < T[j]
                 continue
-            if len(S) == 1:
-                (j,) = S
-                if entries(j, j)[q] < T[j]:
-                    return self._region(q)
-                continue
-            j, k = S
-            meets_a = entries(j, j)[q] < T[j] or entries(j, k)[q] < T[k]
-            meets_b = entries(k, k)[q] < T[k] or entries(k, j)[q] < T[j]
-            if meets_a and meets_b:
-                return self._region(q)
-        return None
+            meets_a = (entries(j, j)[q] < T[j]) | (entries(j, k)[q] < T[k])
+            meets_b = (entries(k, k)[q] < T[k]) | (entries(k, j)[q] < T[j])
+            blocks[rows] = meets_a & meets_b
+        hit = np.flatnonzero(blocks)
+        return self._region(cand[hit[0]]) if len(hit) else None
 
-    def trapping_regions(self, corner: str = "start"):
+    def trapping_regions(self, corner: str = "start", deadline: float | None = None):
         """Regions that trap the start (or goal) corner, if found: a proof
         that no free monotone path exists. Else None.
 
@@ -583,7 +607,9 @@ class CoordinationSpace:
         every vertex of that face strictly, it contains the whole face and
         a little beyond it, so every such exit collides. The goal corner is
         the mirror image. Call it only when tau = 0 and tau = T are free.
+        Past ``deadline``, :class:`~planner.errors.DeadlineExceeded` is raised.
         """
+        check_deadline(deadline, Stage.TRAPPING_REGIONS)
         eta = self.eta
         if eta == 0 or corner not in ("start", "goal"):
             return None
@@ -594,6 +620,7 @@ class CoordinationSpace:
         depth = np.empty(eta)
         hits = []
         for j in range(eta):
+            check_deadline(deadline, Stage.TRAPPING_REGIONS)
             s, flat = self._first_contact(origin, j, sign)
             depth[j] = min(s + hair, T[j])
             hits.append(flat)
@@ -603,6 +630,7 @@ class CoordinationSpace:
         convex = self._convex_mask()
         out = []
         for j in faces:
+            check_deadline(deadline, Stage.TRAPPING_REGIONS)
             flat = hits[j]
             if flat is None or not convex[flat]:
                 return None
@@ -724,10 +752,12 @@ class CoordinationSpace:
     def _convex_mask(self) -> np.ndarray:
         convex = np.ones(self.n_regions, bool)
         base = len(self._R2)
-        radii = self.scenario.radii
-        for q, (i, k) in enumerate(self._poly_pair):
+        if len(self._poly_pair):
+            i, k = self._poly_pair[:, 0], self._poly_pair[:, 1]
+            obstacle_convex = np.array([hasattr(ob, "vertices") and _is_convex(ob.vertices)
+                                        for ob in self.scenario.obstacles], bool)
             # A point robot's region is the open interior: leave it out of proofs.
-            convex[base + q] = radii[i] > 0 and _is_convex(self.scenario.obstacles[k].vertices)
+            convex[base:base + len(i)] = (self.scenario.radii[i] > 0) & obstacle_convex[k]
         return convex
 
     def _strictly_inside(self, flat: int, pts: np.ndarray) -> np.ndarray:

@@ -13,6 +13,7 @@ __all__ = [
     "ScenarioError",
     "PlanFileError",
     "BackendError",
+    "DeadlineExceeded",
 ]
 
 
@@ -48,3 +49,14 @@ class PlanFileError(InputError):
 
 class BackendError(PlannerError, RuntimeError):
     """OMPL or FCL misbehaved in a way the planner could not recover from."""
+
+
+class DeadlineExceeded(PlannerError, TimeoutError):
+    """A stage ran out of time (see :mod:`planner.deadline`).
+
+    ``stage`` names it (a :class:`planner.deadline.Stage`).
+    """
+
+    def __init__(self, stage):
+        self.stage = stage
+        super().__init__(f"the {getattr(stage, 'value', stage)} ran out of time")

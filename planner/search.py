@@ -49,7 +49,8 @@ import numpy as np
 from ._arrays import read_only as _ro
 from .coordination import CoordinationSpace
 from ._enum import Choice
-from .errors import BackendError, InputError
+from .deadline import Stage, check_deadline
+from .errors import BackendError, DeadlineExceeded, InputError
 from .plan import Piece, count_switches
 
 __all__ = [
@@ -530,7 +531,6 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
     deadline = t0 + time_limit - min(0.05 * time_limit, VERIFY_RESERVE_S)
     legs = _Legs(space)
     eta = space.eta
-    T = np.array(space.bounds)
     name = "monotone-rrt" if kind is SearchPlanner.MONOTONE else "rrtconnect-sampled"
 
     def result(status, message, corners=None, extra=None, checks=None):
@@ -540,6 +540,17 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
                             legs.n if checks is None else checks, count_switches(sched),
                             time.perf_counter() - t0, name, dict(extra or {}))
 
+    try:
+        return _search(space, kind, seed, time_limit, simplify, t0, deadline, legs, result)
+    except DeadlineExceeded as exc:
+        return result(SearchStatus.TIMEOUT, f"timed out after {time_limit:g} s in the "
+                      f"{exc.stage.value}", extra={"out_of_time": exc.stage.value})
+
+
+def _search(space, kind, seed, time_limit, simplify, t0, deadline, legs, result):
+    """The body of :func:`search` (raises DeadlineExceeded when a proof runs out)."""
+    eta = space.eta
+    T = np.array(space.bounds)
     # Decided without sampling.
     zero = np.zeros(eta)
     hit = space._contact_at(zero)
@@ -559,6 +570,7 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
         return result(SearchStatus.INFEASIBLE,
                       f"eta = 1 has one optimal path and it collides at tau = {s:.6g} "
                       f"({_describe(space, flat)})")
+    check_deadline(deadline, Stage.SEARCH)
     if all(legs.contact(zero, j, 1.0) == 0.0 for j in range(eta)):
         return result(SearchStatus.INFEASIBLE, "the start is boxed in: every first leg "
                       "enters a collision at once")
@@ -566,12 +578,12 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
         return result(SearchStatus.INFEASIBLE, "the goal is boxed in: every last leg "
                       "enters a collision at once")
     for corner in ("start", "goal"):
-        trap = space.trapping_regions(corner)
+        trap = space.trapping_regions(corner, deadline=deadline)
         if trap is not None:
             return result(SearchStatus.INFEASIBLE, f"the {corner} is trapped: every way out of "
                           f"the box around it enters a collision ("
                           + "; ".join(_describe_region(space, r) for r in trap) + ")")
-    block = space.blocking_region()
+    block = space.blocking_region(deadline=deadline)
     if block is not None:
         return result(SearchStatus.INFEASIBLE, f"every optimal schedule meets one collision "
                       f"region ({_describe_region(space, block)})")

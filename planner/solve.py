@@ -12,7 +12,8 @@ from dataclasses import replace
 
 
 from .certificate import certify
-from .errors import BackendError
+from .deadline import Stage
+from .errors import BackendError, DeadlineExceeded
 from .plan import Controls, Piece, Plan, Stats, Status, count_switches
 from .scenario import Scenario
 from .steps import StepPlan, optimal_steps
@@ -23,6 +24,11 @@ __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 #: Share of the time limit the optimal search may use before the waypoint
 #: fallback takes over (it stops earlier when it finds a plan or a proof).
 OPTIMAL_SHARE = 0.5
+#: Time kept back from the waypoint fallback for certifying its chain:
+#: CHAIN_CERT_LEGS times the in-order certificate's time (plus 20 ms), at
+#: most CHAIN_CERT_SHARE of the fallback's time.
+CHAIN_CERT_LEGS = 8
+CHAIN_CERT_SHARE = 0.2
 
 
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
@@ -77,8 +83,12 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
         return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
     from .waypoints import pieces_across, plan_through_waypoints
 
-    found = plan_through_waypoints(scenario, solve_optimal, time_limit=remaining, seed=seed,
-                                   optimal_cost=plan.steps.cost)
+    # Keep room to certify the chain as a whole: a few legs' worth of the
+    # in-order certificate's time, at most CHAIN_CERT_SHARE of what is left.
+    reserve = min(CHAIN_CERT_SHARE * remaining,
+                  0.02 + CHAIN_CERT_LEGS * plan.stats.extra.get("certificate_s", 0.0))
+    found = plan_through_waypoints(scenario, solve_optimal, time_limit=remaining - reserve,
+                                   seed=seed, optimal_cost=plan.steps.cost)
     searched = f"{found.legs_searched} legs searched, {found.nodes - 1} waypoints kept"
     failed = replace(plan.stats, time_s=time.perf_counter() - t0,
                      collision_checks=plan.stats.collision_checks + found.collision_checks)
@@ -88,7 +98,11 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     schedule = pieces_across(found.legs)
     controls = Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule)
                                     for leg in found.legs)
-    cert = certify(scenario, controls)
+    try:
+        cert = certify(scenario, controls, deadline=t0 + time_limit)
+    except DeadlineExceeded as exc:
+        return replace(plan, stats=failed, message=f"{plan.message}; the waypoint plan was found "
+                       f"but timed out after {time_limit:g} s in the {exc.stage.value}")
     if not cert.ok:
         return replace(plan, stats=failed, message=f"{plan.message}; the waypoint plan was "
                        f"rejected by the certificate: {cert.violations[0]}")
@@ -139,18 +153,32 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     time_limit = scenario.planner.time_limit if time_limit is None else float(time_limit)
     seed = scenario.planner.seed if seed is None else int(seed)
     t0 = time.perf_counter()
+    deadline = t0 + time_limit
     steps = optimal_steps(scenario.displacements)
     schedule = in_order_schedule(steps)
     controls = Controls.from_schedule(steps, schedule)
+
+    def out_of_time(exc: DeadlineExceeded, extra: dict) -> Plan:
+        extra = dict(extra, out_of_time=exc.stage.value)
+        stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
+                      switches=count_switches(schedule), seed=seed, extra=extra)
+        return Plan(Status.NOT_FOUND, f"timed out after {time_limit:g} s in the "
+                    f"{exc.stage.value}", scenario, steps, schedule, controls, stats)
+
     t_cert = time.perf_counter()
-    cert = certify(scenario, controls)
+    try:
+        cert = certify(scenario, controls, deadline=deadline)
+    except DeadlineExceeded as exc:
+        return out_of_time(exc, {})
     # Keep room to certify the search's schedule too, so the whole call
     # stays within time_limit.
-    cert_reserve = 2.0 * (time.perf_counter() - t_cert)
+    cert_s = time.perf_counter() - t_cert
+    cert_reserve = 2.0 * cert_s
     if cert.ok:
         stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
                       switches=count_switches(schedule), seed=seed,
-                      extra={"in_order_collides": False, "min_clearance": cert.min_clearance})
+                      extra={"in_order_collides": False, "min_clearance": cert.min_clearance,
+                             "certificate_s": cert_s})
         return Plan(Status.OPTIMAL, "the paper's in-order schedule is collision-free",
                     scenario, steps, schedule, controls, stats)
     in_order_reason = cert.violations[0] if cert.violations else "collides"
@@ -158,12 +186,17 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     from .coordination import CoordinationSpace
     from .search import SearchStatus, search
 
-    space = CoordinationSpace.from_plan(scenario, steps)
+    extra = {"in_order_collides": True, "in_order_violation": in_order_reason,
+             "certificate_s": cert_s}
+    try:
+        space = CoordinationSpace.from_plan(scenario, steps, deadline=deadline - cert_reserve)
+    except DeadlineExceeded as exc:
+        return out_of_time(exc, extra)
     remaining = time_limit - (time.perf_counter() - t0) - cert_reserve
-    extra = {"in_order_collides": True, "in_order_violation": in_order_reason}
     if remaining <= 0:
         found = None
-        message = f"timed out after {time_limit:g} s before the search could start"
+        message = (f"timed out after {time_limit:g} s in the {Stage.SEARCH.value}: no time "
+                   f"left to start it")
     else:
         try:
             found = search(space, time_limit=remaining, seed=seed)
@@ -176,7 +209,10 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
             extra["search"] = found.status.value
             if found.status is SearchStatus.FOUND:
                 table = Controls.from_schedule(steps, found.schedule)
-                cert = certify(scenario, table)
+                try:
+                    cert = certify(scenario, table, deadline=deadline)
+                except DeadlineExceeded as exc:
+                    return out_of_time(exc, extra)
                 extra["min_clearance"] = cert.min_clearance
                 stats = Stats(planner=found.planner, time_s=time.perf_counter() - t0,
                               collision_checks=found.collision_checks, switches=found.switches,
@@ -190,6 +226,8 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
                            f"{cert.violations[0] if cert.violations else 'rejected'}")
             elif found.status is SearchStatus.INFEASIBLE:
                 message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
+            elif "out_of_time" in found.extra:
+                message = found.message
             else:
                 message = (f"timed out after {time_limit:g} s: no collision-free optimal schedule "
                            f"found and no proof that none exists (in-order collides: {in_order_reason})")

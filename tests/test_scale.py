@@ -1,0 +1,154 @@
+"""Large swarms (issue 13): every stage honours a deadline, the broad phases
+agree with each other and with brute force, the certificate's pair sweep
+misses nothing. Nothing here is timed: a deadline already past must make
+each stage stop and name itself."""
+
+import time
+
+import numpy as np
+import pytest
+
+from planner import Status
+from planner.certificate import certify
+from planner.collision import _x_overlap_count, candidate_pairs, choose_method, swept_boxes
+from planner.coordination import CoordinationSpace
+from planner.deadline import Stage
+from planner.errors import DeadlineExceeded
+from planner.plan import Controls
+from planner.scenario import DiskObstacle, PolygonObstacle, Scenario
+from planner.search import SearchStatus, search
+from planner.solve import in_order_schedule, solve_optimal
+from planner.steps import optimal_steps
+
+from instances import instance
+
+
+def crowded(seed=0, n=40, eta=4, obstacles=5):
+    """An instance whose in-order schedule collides (so every stage runs)."""
+    rng = np.random.default_rng(seed)
+    while True:
+        sc = instance(rng, n=n, eta=eta, obstacles=obstacles, radius=0.3, side=8.0)
+        if sc is None:
+            continue
+        steps = optimal_steps(sc.displacements)
+        if not certify(sc, Controls.from_schedule(steps, in_order_schedule(steps))).ok:
+            return sc, steps
+
+
+PAST = -1.0  # added to time.perf_counter(): a deadline a second ago
+
+
+def past():
+    return time.perf_counter() + PAST
+
+
+def brute_force_pairs(sc, steps):
+    """Every robot pair whose inflated swept boxes overlap strictly and whose
+    difference box comes within reach (the broad phase's definition), by
+    looking at all n^2 pairs."""
+    A = steps.speeds[:, None, :] * steps.directions.T[None, :, :]
+    lo, hi = swept_boxes(sc.starts, A, steps.durations)
+    r = sc.radii
+    lo, hi = lo - r[:, None], hi + r[:, None]
+    i, k = np.triu_indices(sc.n_robots, 1)
+    box = ((lo[i] < hi[k]) & (lo[k] < hi[i])).all(axis=1)
+    dlo, dhi = swept_boxes(sc.starts[i] - sc.starts[k], A[i] - A[k], steps.durations)
+    gap = np.maximum(np.maximum(dlo, -dhi), 0.0)
+    near = (gap * gap).sum(axis=1) < (r[i] + r[k]) ** 2
+    keep = box & near
+    return np.stack([i[keep], k[keep]], axis=1)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_broad_phases_agree_with_brute_force(seed):
+    sc, steps = crowded(seed, n=60, obstacles=6)
+    A = steps.speeds[:, None, :] * steps.directions.T[None, :, :]
+    ref = brute_force_pairs(sc, steps)
+    assert len(ref) > 0
+    got = {m: candidate_pairs(sc, sc.starts, A, steps.durations, method=m)
+           for m in ("numpy", "fcl", "auto")}
+    for m, pairs in got.items():
+        np.testing.assert_array_equal(pairs.robot_pairs, ref, err_msg=m)
+        np.testing.assert_array_equal(pairs.disk_pairs, got["numpy"].disk_pairs, err_msg=m)
+    assert got["auto"].method == choose_method(sc, *swept_boxes(sc.starts, A, steps.durations))
+
+
+def test_broad_phases_agree_on_polygons():
+    rng = np.random.default_rng(7)
+    sc, _ = crowded(3, n=30, obstacles=0)
+    polys = [PolygonObstacle(c + np.array([[0, 0], [0.6, 0.1], [0.2, 0.7]])) for c in
+             rng.uniform(-4, 4, (4, 2))]
+    sc = Scenario.from_arrays(sc.starts, sc.goals, sc.radii, polys)
+    steps = optimal_steps(sc.displacements)
+    A = steps.speeds[:, None, :] * steps.directions.T[None, :, :]
+    fast = candidate_pairs(sc, sc.starts, A, steps.durations, method="numpy")
+    exact = candidate_pairs(sc, sc.starts, A, steps.durations, method="fcl")
+    # FCL tests the convex prism, the sweep its box: FCL may keep fewer.
+    assert {tuple(p) for p in exact.polygon_pairs} <= {tuple(p) for p in fast.polygon_pairs}
+
+
+def test_x_overlap_count_is_what_a_brute_force_counts():
+    rng = np.random.default_rng(3)
+    lo = rng.uniform(0, 10, (300, 2))
+    hi = lo + rng.uniform(0, 1.5, (300, 2))
+    i, k = np.triu_indices(300, 1)
+    brute = int(((lo[i, 0] < hi[k, 0]) & (lo[k, 0] < hi[i, 0])).sum())
+    assert _x_overlap_count(lo, hi) >= brute
+    # ties aside (none here), exactly the x-overlaps
+    assert _x_overlap_count(lo, hi) == brute
+
+
+@pytest.mark.parametrize("method", ["numpy", "fcl"])
+def test_broad_phase_stops_at_a_past_deadline(method):
+    sc, steps = crowded(1)
+    A = steps.speeds[:, None, :] * steps.directions.T[None, :, :]
+    with pytest.raises(DeadlineExceeded) as err:
+        candidate_pairs(sc, sc.starts, A, steps.durations, method=method, deadline=past())
+    assert err.value.stage is Stage.BROAD_PHASE
+    assert "broad phase" in str(err.value)
+
+
+def test_every_proof_stops_at_a_past_deadline():
+    sc, steps = crowded(2)
+    with pytest.raises(DeadlineExceeded) as err:
+        CoordinationSpace.from_plan(sc, steps, deadline=past())
+    assert err.value.stage is Stage.BROAD_PHASE
+    space = CoordinationSpace.from_plan(sc, steps)
+    with pytest.raises(DeadlineExceeded) as err:
+        space.blocking_region(deadline=past())
+    assert err.value.stage is Stage.BLOCKING_REGION
+    with pytest.raises(DeadlineExceeded) as err:
+        space.trapping_regions("goal", deadline=past())
+    assert err.value.stage is Stage.TRAPPING_REGIONS
+    assert space.cells_prove_blocked(4, deadline=past()) is None
+    # ... and with no deadline they answer (the same space, so the stop was the deadline)
+    space.blocking_region()
+    space.trapping_regions("goal")
+    assert space.cells_prove_blocked(4) in (True, False)
+
+
+def test_certificate_stops_at_a_past_deadline():
+    sc, steps = crowded(4)
+    table = Controls.from_schedule(steps, in_order_schedule(steps))
+    with pytest.raises(DeadlineExceeded) as err:
+        certify(sc, table, deadline=past())
+    assert err.value.stage is Stage.CERTIFICATE
+    assert not certify(sc, table, deadline=time.perf_counter() + 60).ok
+
+
+def test_search_names_the_stage_that_ran_out():
+    sc, steps = crowded(5)
+    space = CoordinationSpace.from_plan(sc, steps)
+    res = search(space, time_limit=1e-9)
+    assert res.status is SearchStatus.TIMEOUT
+    assert res.extra["out_of_time"] in {s.value for s in Stage}
+    assert res.extra["out_of_time"] in res.message
+
+
+def test_solve_optimal_out_of_time_is_a_not_found_plan_naming_the_stage():
+    sc, _ = crowded(6)
+    plan = solve_optimal(sc, time_limit=1e-9)
+    assert plan.status is Status.NOT_FOUND
+    stage = plan.stats.extra["out_of_time"]
+    assert stage in {s.value for s in Stage} and stage in plan.message
+    assert plan.cost == pytest.approx(optimal_steps(sc.displacements).cost)
