@@ -19,24 +19,30 @@ whose bounding box must come within r_i + r_k of the origin (tighter than
 the overlap of the two swept sets, since both robots move with the same
 tau). ``"none"`` keeps every pair.
 
-Measured (``benchmarks/bench_search.py``, eta = 4, 2 shared cores): the
-pruning pays off, the FCL broad phase does not at these sizes.
+Both find the robot pairs whose boxes overlap without looking at every
+pair: FCL's DynamicAABBTree, and a vectorized sort-and-sweep along x (sort
+the boxes by lo_x; box i can only meet the run of later boxes with lo_x <
+hi_x(i), found by one ``searchsorted``; the candidate pairs are then
+generated and filtered in numpy chunks). python-fcl 0.7 hands every
+overlapping box pair to a Python callback (there is no bulk result), so FCL
+costs about 1.5 us per box pair plus about 10 us per object. Measured
+(``benchmarks/bench_scale.py --broad-phase``, eta = 4, 10 disk obstacles,
+moves of length 3, 2 shared cores, noisy; both in the same run):
 
-==========  ============  ==========  ===============================
-n, obst.    numpy prune   FCL prune   one exact leg check, all -> kept
-==========  ============  ==========  ===============================
-5, 5        0.13 ms       0.90 ms     16.0 us (35) -> 13.6 us (2)
-20, 20      0.20 ms       0.61 ms     25.2 us (590) -> 16.2 us (8)
-50, 20      0.33 ms       0.77 ms     42.0 us (2225) -> 16.5 us (26)
-==========  ============  ==========  ===============================
+=======  ===========  ==========  ==========  =========
+n        kept pairs   numpy       FCL         FCL/numpy
+=======  ===========  ==========  ==========  =========
+50       see bench    0.4 ms      5.9 ms      16x
+200                   1.0 ms      4.1 ms      4x
+1000                  27 ms       103 ms      4x
+10^4                  (table in the benchmark output)
+=======  ===========  ==========  ==========  =========
 
-Pruning runs once per coordination space, leg checks thousands of times,
-so the kept-pair count is what matters; FCL is 2-7x slower than the
-vectorized boxes here because every object and every candidate pair crosses
-into Python, but that is well under a millisecond once per plan, so
-``"fcl"`` is the default, as the design asks. ``"numpy"`` keeps the same
-pairs (FCL may keep fewer robot-polygon pairs: it tests the convex prism,
-not its box) and every query answers the same.
+So ``"auto"`` (the default, :func:`choose_method`) runs the sweep, and FCL
+where it pays: scenes with polygon obstacles, whose convex prisms it tests
+exactly, as long as its callbacks stay few. Both keep the same robot-robot
+and robot-disk pairs (``tests/test_scale.py`` checks them against brute
+force); FCL may keep fewer robot-polygon pairs.
 """
 
 from __future__ import annotations
@@ -279,9 +285,16 @@ def _convex_prism(vertices):
 
 
 def choose_method(scenario: Scenario, lo, hi) -> str:
-    """``"fcl"`` when FCL's manager would hand its Python callback at most
-    :data:`FCL_MAX_CALLBACKS` box pairs, else ``"numpy"`` (see the module
-    docstring for the measurement behind it)."""
+    """The broad phase ``"auto"`` runs on the inflated swept boxes (lo, hi).
+
+    ``"fcl"`` when the scene has polygon obstacles (FCL tests their convex
+    prisms, not their boxes, so it keeps fewer robot-polygon pairs, and every
+    leg check gets cheaper) and FCL's manager would hand its Python callback
+    at most :data:`FCL_MAX_CALLBACKS` box pairs; else ``"numpy"``, which the
+    measurements in the module docstring show to be faster at every size.
+    """
+    if not any(hasattr(ob, "vertices") for ob in scenario.obstacles):
+        return "numpy"
     est = _x_overlap_count(lo, hi) if len(lo) > 1 else 0
     if len(scenario.obstacles):
         olo, ohi = _obstacle_boxes(scenario)
