@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import Polygon
 
 from .deadline import Stage, check_deadline  # a clock, no planning code
 
@@ -69,9 +69,11 @@ class Certificate:
         Smallest gap over the whole motion between two robot disks, a robot
         and an obstacle, or a robot and the workspace walls (negative when
         something overlaps; ``inf`` when there is nothing to collide with).
-        For teams of more than 512 robots, pairs a k-d tree proves are out of
-        reach of each other in a row are not measured, so a positive value
-        may then overstate the gap; the verdict is exact either way.
+        For teams of more than 512 robots, pairs that cannot touch in a row
+        (farther apart across the heading than their radii, or never
+        overlapping along it) and pairs of point robots (never closer than
+        0) are not measured, so a positive value may then overstate the gap;
+        the verdict is exact either way.
     goal_error : float
         Largest distance between a robot's final position and its goal.
     """
@@ -158,12 +160,14 @@ def _point_segment_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray):
     return np.hypot(*(q - c).T), lam
 
 
-def _candidate_pairs(a, s, u, T, radii, tol):
+def _candidate_pairs(a, s, u, T, radii, tol, deadline):
     """Robot pairs (i < j) that can come within reach during the row, in chunks.
 
-    Small teams: every pair. Large teams: a k-d tree on the segment midpoints
-    keeps only pairs whose midpoints are closer than the two half-lengths plus
-    the two radii (a necessary condition for contact), so memory stays linear.
+    Small teams: every pair (so ``min_clearance`` is exact). Large teams: in a
+    row every robot moves along the heading u, so its coordinate across u,
+    w_i = a_i . u_perp, is fixed; two robots can touch only if |w_i - w_j| <
+    r_i + r_j + tol, and only if their intervals along u (inflated by the
+    radii) overlap. Sorting by w finds those pairs in O(n log n + pairs).
     """
     n = len(a)
     if n <= _ALL_PAIRS_UP_TO:
@@ -171,25 +175,42 @@ def _candidate_pairs(a, s, u, T, radii, tol):
         for lo in range(0, len(iu), _PAIR_CHUNK):
             yield iu[lo:lo + _PAIR_CHUNK], ju[lo:lo + _PAIR_CHUNK]
         return
-    from scipy.spatial import cKDTree
+    w = a @ np.array([-u[1], u[0]])
+    along = a @ u
+    ends = along + s * T
+    lo_u, hi_u = np.minimum(along, ends) - radii, np.maximum(along, ends) + radii
+    by_w = np.argsort(w, kind="stable")
+    ws = w[by_w]
+    # Partners of the robot at sorted position p lie in (p, stop[p]).
+    stop = np.searchsorted(ws, ws + radii[by_w] + float(radii.max()) + tol, side="left")
+    stop = np.maximum(stop, np.arange(n) + 1)
+    count = stop - np.arange(n) - 1
+    total = np.cumsum(count)
+    p = 0
+    while p < n:
+        check_deadline(deadline, Stage.CERTIFICATE)
+        q = int(np.searchsorted(total, (total[p - 1] if p else 0) + _PAIR_CHUNK, side="right"))
+        q = min(max(q, p + 1), n)
+        c = count[p:q]
+        left = np.repeat(np.arange(p, q), c)
+        right = left + 1 + np.arange(len(left)) - np.repeat(np.cumsum(c) - c, c)
+        i, j = by_w[left], by_w[right]
+        near = ((np.abs(w[i] - w[j]) < radii[i] + radii[j] + tol)
+                & (lo_u[i] < hi_u[j] + tol) & (lo_u[j] < hi_u[i] + tol))
+        i, j = i[near], j[near]
+        swap = i > j
+        i, j = np.where(swap, j, i), np.where(swap, i, j)
+        order = np.lexsort((j, i))  # the all-pairs order within a chunk
+        yield i[order], j[order]
+        p = q
 
-    half = 0.5 * np.abs(s) * T
-    mid = a + (0.5 * s * T)[:, None] * u[None, :]
-    # Two segments are at least |mid_i - mid_j| - half_i - half_j apart.
-    reach = 2.0 * float(half.max()) + 2.0 * float(radii.max()) + tol
-    pairs = np.sort(cKDTree(mid).query_pairs(reach, output_type="ndarray"), axis=1)
-    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # the all-pairs order
-    for lo in range(0, len(pairs), _PAIR_CHUNK):
-        chunk = pairs[lo:lo + _PAIR_CHUNK]
-        yield chunk[:, 0], chunk[:, 1]
 
-
-def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol):
+def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None):
     n = len(a)
-    if n < 2:
-        return
     radii = local.radii
-    for i, j in _candidate_pairs(a, s, u, T, radii, tol):
+    if n < 2 or (n > _ALL_PAIRS_UP_TO and not radii.max() > 0):
+        return  # point robots are never closer than 0: no pair can overlap
+    for i, j in _candidate_pairs(a, s, u, T, radii, tol, deadline):
         if not len(i):
             continue
         dist, t = _pair_min_distance(a, s, u, T, i, j)
@@ -245,8 +266,9 @@ def _check_polygons(scenario, local, report, k, a, b, tol):
     length = np.hypot(*(b - a).T)
     moved = length > tol
     slack = np.where(moved, 0.0, length)
-    segs = np.array([LineString([a[i], b[i]]) if moved[i] else Point(a[i]) for i in range(len(a))],
-                    dtype=object)
+    segs = np.empty(len(a), dtype=object)
+    segs[moved] = shapely.linestrings(np.stack([a[moved], b[moved]], axis=1))
+    segs[~moved] = shapely.points(a[~moved])
     for o, poly in polys:
         dist = shapely.distance(poly, segs)
         gap = dist - radii - slack
@@ -346,7 +368,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
         T = float(durations[k])
         s = speeds[k]
         end = pos + (s * T)[:, None] * u[None, :]
-        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol)
+        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
         _check_disks(scenario, local, report, k, pos, end, atol)
         _check_polygons(scenario, local, report, k, pos, end, atol)
         _check_workspace(scenario, local, report, k, pos, atol, "start")

@@ -88,7 +88,7 @@ class Controls:
         h = _ro(self.headings).reshape(-1)
         object.__setattr__(self, "headings", h)
         object.__setattr__(self, "durations", _ro(self.durations).reshape(-1))
-        s = np.array(self.speeds, dtype=float)
+        s = np.asarray(self.speeds, dtype=float)  # _ro copies it (once)
         # An empty table keeps its robot count: reshape(0, -1) is ambiguous.
         cols = s.shape[-1] if len(h) == 0 and s.ndim == 2 else (0 if len(h) == 0 else -1)
         object.__setattr__(self, "speeds", _ro(s.reshape(len(h), cols)))
@@ -116,7 +116,8 @@ class Controls:
         idx = np.array([p.step for p in schedule], dtype=int)
         dur = np.array([p.duration for p in schedule], dtype=float)
         n = steps.n_robots
-        return cls(steps.headings[idx], dur, steps.speeds[:, idx].T.reshape(len(idx), n))
+        # Straight from the compact speed profile: n may be 1e5.
+        return cls(steps.headings[idx], dur, steps.step_speeds(idx).reshape(len(idx), n))
 
     @classmethod
     def concatenate(cls, tables) -> "Controls":

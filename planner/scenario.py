@@ -272,22 +272,22 @@ class Scenario:
                                         frame.magnitude, frame.magnitude_of)
         return local
 
-    @property
+    @cached_property
     def starts(self) -> np.ndarray:
         """Start centres, shape (n, 2)."""
         return _frozen_array([r.start for r in self.robots]).reshape(-1, 2)
 
-    @property
+    @cached_property
     def goals(self) -> np.ndarray:
         """Goal centres, shape (n, 2)."""
         return _frozen_array([r.goal for r in self.robots]).reshape(-1, 2)
 
-    @property
+    @cached_property
     def radii(self) -> np.ndarray:
         """Robot radii, shape (n,)."""
         return _frozen_array([r.radius for r in self.robots])
 
-    @property
+    @cached_property
     def displacements(self) -> np.ndarray:
         """z_i = start_i - goal_i, shape (n, 2): the input of the optimal control."""
         return _frozen_array(self.starts - self.goals)
@@ -324,7 +324,11 @@ class Scenario:
         )
         if workspace is not None and not isinstance(workspace, Workspace):
             workspace = Workspace(*map(float, workspace))
-        return cls(name, robots, tuple(obstacles), workspace, planner or PlannerSettings())
+        out = cls(name, robots, tuple(obstacles), workspace, planner or PlannerSettings())
+        # The arrays are at hand: seed the cached properties (same values as the robots').
+        out.__dict__.update(starts=_frozen_array(starts), goals=_frozen_array(goals),
+                            radii=_frozen_array(radii))
+        return out
 
 
 # ---------------------------------------------------------------------------

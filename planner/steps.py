@@ -86,13 +86,26 @@ class StepPlan:
 
     def speeds_for(self, robots) -> np.ndarray:
         """Rows of V for the given robot indices, shape (len(robots), eta)."""
-        robots = np.asarray(robots, dtype=int).reshape(-1)
-        k = self.speed_kink[robots]
-        level = self.speed_level[robots, None]
-        out = np.where(np.arange(self.eta) > k[:, None], level, -level)
-        rows = np.flatnonzero(k >= 0)
-        out[rows, k[rows]] += self.speed_bump[robots[rows]]
-        return out
+        return self.step_speeds(np.arange(self.eta), robots).T
+
+    def step_speeds(self, steps, robots=None) -> np.ndarray:
+        """Columns of V as rows: V[robots, j] for each j in ``steps``, shape
+        (len(steps), len(robots)) (all robots by default), built straight from
+        the compact profile (a control table's rows, without materializing V).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> p = optimal_steps(np.array([[1.0, 0.0], [0.0, 1.0], [0.5, 0.2]]))
+        >>> bool(np.array_equal(p.step_speeds([1, 0]), p.speeds[:, [1, 0]].T))
+        True
+        """
+        j = np.asarray(steps, dtype=int).reshape(-1, 1)
+        robots = slice(None) if robots is None else np.asarray(robots, dtype=int).reshape(-1)
+        k = self.speed_kink[robots][None, :]
+        level = self.speed_level[robots][None, :]
+        out = np.where(j > k, level, -level)
+        return np.where(j == k, out + self.speed_bump[robots][None, :], out)
 
     @property
     def n_robots(self) -> int:

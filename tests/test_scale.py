@@ -152,3 +152,37 @@ def test_solve_optimal_out_of_time_is_a_not_found_plan_naming_the_stage():
     stage = plan.stats.extra["out_of_time"]
     assert stage in {s.value for s in Stage} and stage in plan.message
     assert plan.cost == pytest.approx(optimal_steps(sc.displacements).cost)
+
+
+@pytest.mark.parametrize("layout", ["scatter", "lines"])
+def test_certificate_sweep_finds_every_overlap_all_pairs_finds(layout, monkeypatch):
+    import planner.certificate as cm
+
+    rng = np.random.default_rng(11)
+    n = 400
+    if layout == "scatter":
+        starts = rng.uniform(0, 60, (n, 2))
+    else:  # rows of robots sharing a coordinate across the heading
+        starts = np.stack([rng.uniform(0, 60, n), np.round(rng.uniform(0, 8, n))], axis=1)
+    radii = np.where(rng.random(n) < 0.3, 0.0, rng.uniform(0.1, 0.8, n))
+    speeds = rng.uniform(-1, 1, (3, n))
+    ctl = Controls([0.0, np.pi / 2, 2.2], [2.0, 1.5, 3.0], speeds)
+    sc = Scenario.from_arrays(starts, starts + ctl.displacement(), radii=radii)
+    monkeypatch.setattr(cm, "_ALL_PAIRS_UP_TO", 10 ** 6)
+    full = certify(sc, ctl)
+    monkeypatch.setattr(cm, "_ALL_PAIRS_UP_TO", 10)
+    swept = certify(sc, ctl)
+    assert not full.ok and full.min_clearance < 0
+    assert sorted(swept.violations) == sorted(full.violations)
+    assert swept.min_clearance == full.min_clearance
+
+
+def test_certificate_skips_nothing_for_point_robots_that_meet_a_disk():
+    # 600 point robots (the sweep's size), one of them through a disk obstacle
+    n = 600
+    starts = np.stack([np.arange(n) * 1.0, np.zeros(n)], axis=1)
+    goals = starts + [0.0, 4.0]
+    sc = Scenario.from_arrays(starts, goals, radii=0.0, obstacles=[DiskObstacle([7.0, 2.0], 0.5)])
+    cert = certify(sc, Controls([np.pi / 2], [4.0], np.ones((1, n))))
+    assert not cert.ok and "robots[7]" in cert.violations[0]
+    assert certify(sc, Controls([np.pi / 2], [4.0], np.ones((1, n))), tol=1e-9).min_clearance < 0
