@@ -72,6 +72,7 @@ class Policy(Choice):
 
     FEEDBACK = "feedback"  #: state feedback on the hull of the current offsets
     OPEN_LOOP = "open-loop"  #: replay of the plan's control table
+    REPLAN = "replan"  #: periodic re-planning around obstacles (:mod:`planner.replan`)
 
 
 def _check_nonneg(name: str, value) -> float:
@@ -181,6 +182,18 @@ class SimulationResult:
     first_collision : Contact or None
     parameters : mapping
         The settings of the run (policy, dt, tolerance, seed, disturbance, ...).
+    contacts : int
+        Contact events: a pair (robot-robot, robot-obstacle, robot-workspace)
+        that overlaps during a sample and did not during the sample before.
+    min_clearance : float
+        Smallest gap over the run between two robots, a robot and an
+        obstacle, or a robot and the walls (true geometry, exact along each
+        straight sample; negative on contact, ``inf`` with nothing to meet).
+    plan_cost : float
+        The time the run is planned to take: the table's duration (open
+        loop), the first plan's cost (replan), Q(x(0)) (feedback).
+    replans : tuple of planner.replan.Replan
+        Replan policy only: one record per replanning period.
     """
 
     scenario: Scenario
@@ -195,10 +208,21 @@ class SimulationResult:
     switches: int
     first_collision: Contact | None
     parameters: Mapping[str, Any] = field(default_factory=dict)
+    contacts: int = 0
+    min_clearance: float = math.inf
+    plan_cost: float = math.nan
+    replans: tuple = ()
 
     @property
     def reached(self) -> bool:
         return self.time_to_goal is not None
+
+    @property
+    def time_to_goal_ratio(self) -> float | None:
+        """time_to_goal / plan_cost (None if the goal was not reached)."""
+        if self.time_to_goal is None or not self.plan_cost > 0:
+            return None
+        return self.time_to_goal / self.plan_cost
 
     @property
     def offsets(self) -> np.ndarray:
@@ -220,8 +244,17 @@ class SimulationResult:
             "value_at_start": self.value_at_start,
             "switches": self.switches,
             "first_collision": None if self.first_collision is None else asdict(self.first_collision),
+            "contacts": {"count": self.contacts,
+                         "first": None if self.first_collision is None else asdict(self.first_collision)},
+            "min_clearance": _finite_or_none(self.min_clearance),
+            "plan_cost": _finite_or_none(self.plan_cost),
+            "time_to_goal_ratio": self.time_to_goal_ratio,
             "robots": [r.name for r in self.scenario.robots],
         }
+        if self.policy is Policy.REPLAN:
+            from .replan import replanning_summary
+
+            out["replanning"] = replanning_summary(self.replans)
         if trajectory:
             out["trajectory"] = {
                 "times": self.times.tolist(),
@@ -230,6 +263,10 @@ class SimulationResult:
                 "speeds": self.speeds.tolist(),
             }
         return out
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
 
 
 # --- the policy ----------------------------------------------------------
@@ -356,35 +393,83 @@ class _ContactChecker:
 
     def first(self, t0: float, dt: float, p0: np.ndarray, p1: np.ndarray) -> Contact | None:
         """Earliest contact for motion p0 -> p1 (n, 2) over [t0, t0 + dt]."""
+        contacts, _ = self.sweep(t0, dt, p0, p1)
+        return min(contacts, key=lambda c: c.time) if contacts else None
+
+    def sweep(self, t0: float, dt: float, p0: np.ndarray, p1: np.ndarray) -> tuple[list[Contact], float]:
+        """Every pair in contact during motion p0 -> p1 over [t0, t0 + dt]
+        (each at its first contact time), and the smallest gap of the motion."""
         hits: list[tuple[float, str, str, str]] = []
+        gaps = [math.inf]
         d0, dv = p0, p1 - p0
         n = len(p0)
         # Robot-robot: |D + s E|^2 = R^2 for s in [0, 1].
         if n > 1:
             i, j = np.triu_indices(n, 1)
-            s = _first_root(d0[i] - d0[j], dv[i] - dv[j], self.radii[i] + self.radii[j], self.tol)
-            if np.isfinite(s).any():
-                k = int(np.nanargmin(s))
-                hits.append((s[k], "robot-robot", self.names[i[k]], self.names[j[k]]))
+            reach = self.radii[i] + self.radii[j]
+            s = _first_root(d0[i] - d0[j], dv[i] - dv[j], reach, self.tol)
+            hits += [(s[k], "robot-robot", self.names[i[k]], self.names[j[k]])
+                     for k in np.flatnonzero(np.isfinite(s))]
+            gaps.append(float(np.min(_min_distance(d0[i] - d0[j], dv[i] - dv[j]) - reach)))
         for k, obs in self.disks:
             s = _first_root(d0 - obs.center, dv, self.radii + obs.radius, self.tol)
-            if np.isfinite(s).any():
-                r = int(np.nanargmin(s))
-                hits.append((s[r], "robot-obstacle", self.names[r], f"obstacles[{k}]"))
+            hits += [(s[r], "robot-obstacle", self.names[r], f"obstacles[{k}]")
+                     for r in np.flatnonzero(np.isfinite(s))]
+            gaps.append(float(np.min(_min_distance(d0 - obs.center, dv) - self.radii - obs.radius)))
         for k, poly in self.polygons:
-            seg = shapely.linestrings(np.stack([p0, p1], axis=1))
+            seg = _segments(p0, p1)
             for r in np.flatnonzero(_touches_polygon(seg, poly, self.radii, self.tol)):
                 hits.append((_bisect_polygon(p0[r], p1[r], self.radii[r], poly, self.tol),
                              "robot-obstacle", self.names[r], f"obstacles[{k}]"))
+            gaps.append(float(np.min(shapely.distance(seg, poly) - self.radii)))
         if self.workspace is not None:
             s = _first_wall(p0, p1, self.radii, self.workspace.bounds, self.tol)
-            if np.isfinite(s).any():
-                r = int(np.nanargmin(s))
-                hits.append((s[r], "robot-workspace", self.names[r], "workspace"))
-        if not hits:
-            return None
-        s, kind, a, b = min(hits, key=lambda h: h[0])
-        return Contact(float(t0 + s * dt), kind, a, b)
+            hits += [(s[r], "robot-workspace", self.names[r], "workspace")
+                     for r in np.flatnonzero(np.isfinite(s))]
+            xmin, ymin, xmax, ymax = self.workspace.bounds
+            for p in (p0, p1):  # the box is convex: the ends of a segment are its worst points
+                gaps.append(float(np.min(np.stack([p[:, 0] - xmin, xmax - p[:, 0], p[:, 1] - ymin,
+                                                   ymax - p[:, 1]], axis=1) - self.radii[:, None])))
+        return [Contact(float(t0 + s * dt), kind, a, b) for s, kind, a, b in hits], min(gaps)
+
+
+class _Safety:
+    """What the simulator records about contacts along a run: the first
+    contact, the number of contact events, the smallest clearance."""
+
+    def __init__(self, checker: _ContactChecker):
+        self.checker = checker
+        self.first: Contact | None = None
+        self.count = 0
+        self.min_clearance = math.inf
+        self._touching: set[tuple[str, str, str]] = set()
+
+    def add(self, t0: float, dt: float, p0: np.ndarray, p1: np.ndarray) -> None:
+        contacts, gap = self.checker.sweep(t0, dt, p0, p1)
+        self.min_clearance = min(self.min_clearance, gap)
+        now = {(c.kind, c.first, c.second) for c in contacts}
+        self.count += len(now - self._touching)
+        self._touching = now
+        if contacts and self.first is None:
+            self.first = min(contacts, key=lambda c: c.time)
+
+
+def _segments(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """Shapely segments p0_i -> p1_i, points where a robot did not move."""
+    moved = np.any(p0 != p1, axis=1)
+    geoms = shapely.points(p0)
+    if moved.any():
+        geoms[moved] = shapely.linestrings(np.stack([p0[moved], p1[moved]], axis=1))
+    return geoms
+
+
+def _min_distance(d: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """min over s in [0, 1] of |d + s e| (rows of (m, 2) arrays), exact."""
+    a = np.einsum("ij,ij->i", e, e)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(a > 0, -np.einsum("ij,ij->i", d, e) / np.where(a > 0, a, 1.0), 0.0)
+    q = d + np.clip(s, 0.0, 1.0)[:, None] * e
+    return np.hypot(q[:, 0], q[:, 1])
 
 
 def _first_root(d: np.ndarray, e: np.ndarray, reach: np.ndarray, tol: float) -> np.ndarray:
@@ -485,17 +570,20 @@ def simulate(
     min_dwell: float = 0.0,
     hysteresis: float = 0.0,
     controls: Controls | None = None,
+    replan=None,
 ) -> SimulationResult:
     """Simulate ``scenario`` under a sampled policy and a disturbance model.
 
     Parameters
     ----------
     scenario : Scenario
-    policy : Policy or {"feedback", "open-loop"}
+    policy : Policy or {"feedback", "open-loop", "replan"}
         ``feedback``: :func:`feedback_control` re-evaluated every ``dt``, with
         chattering control. ``open-loop``: replay ``controls`` (by default
         ``planner.solve(scenario).controls``), integrated exactly across row
-        changes inside a sample.
+        changes inside a sample. ``replan``: measure, re-plan around the
+        obstacles with a safety margin and apply the new plan, every
+        ``replan.period`` (:mod:`planner.replan`).
     dt : float
         Sample time (> 0).
     disturbance : Disturbance, optional
@@ -512,12 +600,16 @@ def simulate(
         factor ``1 + hysteresis``.
     controls : Controls, optional
         Open loop only: the table to replay instead of solving.
+    replan : planner.replan.ReplanSettings, optional
+        Replan only: period, margin, measurement noise, time limits
+        (default ``ReplanSettings()``).
 
     Returns
     -------
     SimulationResult
         The run stops when the feedback controller has arrived, when the
-        open-loop table is exhausted, or at 3 x Q(x(0)).
+        open-loop table is exhausted, or at 3 x Q(x(0)) (replan: 3 x the
+        larger of Q(x(0)) and the first plan's cost).
 
     Raises
     ------
@@ -540,6 +632,8 @@ def simulate(
     if not isinstance(disturbance, Disturbance):
         raise InputError(f"disturbance: expected a Disturbance, got {type(disturbance).__name__}")
     rng, seed_value = _resolve_rng(seed, scenario)
+    if replan is not None and policy is not Policy.REPLAN:
+        raise InputError(f"replan: settings are for the replan policy only, not {policy.value}")
     if policy is Policy.OPEN_LOOP and controls is None:
         from .solve import solve  # solving is the caller's cost only for open loop
         controls = solve(scenario).controls
@@ -555,11 +649,20 @@ def simulate(
     x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
     q0 = hull_perimeter_value(x0)
     noise = _Noise(disturbance, scenario.n_robots, rng)
-    checker = _ContactChecker(scenario)
-    run = _run_feedback if policy is Policy.FEEDBACK else _run_open_loop
-    times, xs, headings, speeds, switches, contact = run(
-        x0, q0, dt, tolerance, noise, checker, goals,
-        controls=controls, min_dwell=min_dwell, hysteresis=hysteresis)
+    safety = _Safety(_ContactChecker(scenario))
+    if policy is Policy.REPLAN:
+        from .replan import run_replan
+
+        (times, xs, headings, speeds, switches, contact), extra = run_replan(
+            scenario, replan, x0=x0, q0=q0, dt=dt, tol=tolerance, noise=noise, safety=safety,
+            rng=rng, seed=scenario.planner.seed if seed_value is None else seed_value)
+        params["replan"] = extra.pop("settings")
+    else:
+        run = _run_feedback if policy is Policy.FEEDBACK else _run_open_loop
+        times, xs, headings, speeds, switches, contact = run(
+            x0, q0, dt, tolerance, noise, safety, goals,
+            controls=controls, min_dwell=min_dwell, hysteresis=hysteresis)
+        extra = {"plan_cost": float(q0) if policy is Policy.FEEDBACK else controls.total_time}
 
     errors = np.hypot(xs[..., 0], xs[..., 1]).max(axis=1) if scenario.n_robots else np.zeros(len(xs))
     arrived = np.flatnonzero(errors <= tolerance)
@@ -569,17 +672,18 @@ def simulate(
         headings=_ro(headings), speeds=_ro(np.asarray(speeds).reshape(len(headings), scenario.n_robots)),
         time_to_goal=float(times[arrived[0]]) if len(arrived) else None,
         final_error=float(errors[-1]), value_at_start=float(q0),
-        switches=int(switches), first_collision=contact, parameters=params)
+        switches=int(switches), first_collision=contact, parameters=params,
+        contacts=safety.count, min_clearance=float(safety.min_clearance), **extra)
 
 
 def _horizon_samples(q0: float, dt: float) -> int:
     return int(math.ceil(3.0 * q0 / dt - 1e-9))
 
 
-def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis):
+def _run_feedback(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell, hysteresis):
     x = x0.copy()
     times, xs, headings, speeds = [0.0], [x.copy()], [], []
-    contact = checker.first(0.0, 0.0, x + goals, x + goals)
+    safety.add(0.0, 0.0, x + goals, x + goals)
     memory = _EdgeMemory()
     switches = 0
     for k in range(_horizon_samples(q0, dt)):
@@ -599,21 +703,20 @@ def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell
         e_heading, jitter = noise.step()
         velocity = noise.gains[:, None] * v[:, None] * _direction(u + e_heading) + jitter
         x_next = x + dt * velocity
-        if contact is None:
-            contact = checker.first(t, dt, x + goals, x_next + goals)
+        safety.add(t, dt, x + goals, x_next + goals)
         x = x_next
         times.append((k + 1) * dt)
         xs.append(x.copy())
         headings.append(u)
         speeds.append(v)
-    return np.array(times), np.array(xs), np.array(headings), speeds, switches, contact
+    return np.array(times), np.array(xs), np.array(headings), speeds, switches, safety.first
 
 
-def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis):
+def _run_open_loop(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell, hysteresis):
     x = x0.copy()
     n = len(x0)
     times, xs, headings, speeds = [0.0], [x.copy()], [], []
-    contact = checker.first(0.0, 0.0, x + goals, x + goals)
+    safety.add(0.0, 0.0, x + goals, x + goals)
     keep = controls.durations > 0
     rows_h = np.asarray(controls.headings)[keep]
     rows_t = np.asarray(controls.durations)[keep]
@@ -631,8 +734,7 @@ def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwel
         dirs = np.stack([np.cos(rows_h + e_heading), np.sin(rows_h + e_heading)], axis=1)
         commanded = (rows_v * overlap[:, None]).T @ dirs  # (n, 2)
         x_next = x + noise.gains[:, None] * commanded + (t1 - t) * jitter
-        if contact is None:
-            contact = checker.first(t, t1 - t, x + goals, x_next + goals)
+        safety.add(t, t1 - t, x + goals, x_next + goals)
         row = int(np.searchsorted(ends, t, side="right"))
         headings.append(float(rows_h[min(row, len(rows_h) - 1)]))
         speeds.append((rows_v * overlap[:, None]).sum(axis=0) / (t1 - t))
@@ -641,7 +743,7 @@ def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwel
         k += 1
         times.append(t)
         xs.append(x.copy())
-    return np.array(times), np.array(xs).reshape(-1, n, 2), np.array(headings), speeds, switches, contact
+    return np.array(times), np.array(xs).reshape(-1, n, 2), np.array(headings), speeds, switches, safety.first
 
 
 def _trajectory_csv(result: SimulationResult) -> str:

@@ -1,0 +1,416 @@
+"""Closed loop around obstacles: measure, re-plan with a safety margin, apply.
+
+The feedback law (:mod:`planner.feedback`) rejects disturbances but ignores
+obstacles; open-loop replay respects them but drifts. The replan policy does
+both. Every ``period`` seconds it
+
+1. measures every robot's position (the true position plus Gaussian noise of
+   std ``measurement_noise`` per coordinate);
+2. builds the *planning scene*: every robot radius and every obstacle grow by
+   margin / 2 and the walls move in by margin / 2, so a plan the certificate
+   accepts there keeps at least ``margin`` of true clearance between any two
+   things for as long as the robots follow the model. The simulator's contact
+   checks always use the true geometry;
+3. warm-starts: the rest of the current plan, shifted to the measurement.
+   The current leg's optimal steps are recomputed for the measured offsets
+   (so the shifted plan ends exactly on the goals) and the remaining schedule
+   keeps its order, each piece scaled to its step's new duration; new steps
+   no old one matches (residuals of steps the model had finished) go first.
+   If the independent certificate accepts it, it is applied with no search;
+4. otherwise solves the planning scene from the measurement
+   (:func:`planner.solve`, at most ``time_limit`` seconds);
+5. if that finds nothing in time: continues the current plan unchanged when
+   the certificate still finds it collision-free from the measurement
+   (``continue``), else stops every robot for one period (``stop``: obstacles
+   are static, so standing still is safe). Either is recorded as a fallback.
+
+Near the goal, and wherever robots are close, the inflated robots may
+overlap already in the measured (or the goal) configuration, which no plan
+can start from. The margin is then shrunk to ``SHRINK`` times the smallest
+clearance of the measured and the goal configurations, for that replan
+only; each :class:`Replan` record says which margin was used. Between
+replans the disturbance only acts for one period, so the shrunken margin
+still covers the drift of a short remaining motion.
+
+The first plan (t = 0) is made before the robots move, with the scenario's
+time limit; only later replans must fit in the period. Planning is modelled
+without latency: a new plan applies from the instant of its measurement,
+and ``planning_time_s`` (wall clock) says whether a real loop would keep up.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import shapely
+
+from ._enum import Choice
+from .certificate import certify
+from .errors import InputError
+from .feedback import _check_nonneg, _check_positive
+from .plan import Controls, Piece, Plan
+from .scenario import DiskObstacle, PolygonObstacle, Scenario, Workspace
+from .steps import StepPlan, optimal_steps
+
+__all__ = ["ReplanSettings", "Outcome", "Replan", "replanning_summary", "run_replan"]
+
+#: Share of the smaller of the measured and the goal configuration's
+#: clearance that a shrunken margin may use (the rest keeps the inflated
+#: start strictly free).
+SHRINK = 0.9
+
+#: Default margin per second of period: two robots whose speed gains are off
+#: by 3 sigma = 0.15 in opposite directions drift 0.3 x period apart.
+MARGIN_PER_PERIOD = 0.5
+
+#: Default share of the period a replan may spend planning.
+TIME_SHARE = 0.5
+
+
+@dataclass(frozen=True)
+class ReplanSettings:
+    """How the replan policy plans.
+
+    Attributes
+    ----------
+    period : float
+        Seconds between measurements (> 0). Default 0.2.
+    margin : float, optional
+        Clearance (>= 0, length) that plans keep between robots, obstacles
+        and walls: each grows by margin / 2 for planning. Default
+        ``MARGIN_PER_PERIOD * period`` (0.1 at the default period).
+    measurement_noise : float
+        Std (>= 0, length) of the Gaussian error of each measured coordinate.
+    time_limit : float, optional
+        Seconds (> 0, at most ``period``) one replan may take. Default
+        ``TIME_SHARE * period``.
+    initial_time_limit : float, optional
+        Seconds for the first plan, made before the robots move. Default the
+        scenario's ``planner.time_limit``.
+
+    Examples
+    --------
+    >>> s = ReplanSettings(period=0.1)
+    >>> s.margin, s.time_limit
+    (0.05, 0.05)
+    >>> ReplanSettings(period=0)
+    Traceback (most recent call last):
+    ...
+    planner.errors.InputError: period: must be > 0, got 0
+    """
+
+    period: float = 0.2
+    margin: float | None = None
+    measurement_noise: float = 0.0
+    time_limit: float | None = None
+    initial_time_limit: float | None = None
+
+    def __post_init__(self):
+        period = _check_positive("period", self.period)
+        object.__setattr__(self, "period", period)
+        margin = MARGIN_PER_PERIOD * period if self.margin is None else self.margin
+        object.__setattr__(self, "margin", _check_nonneg("margin", margin))
+        object.__setattr__(self, "measurement_noise",
+                           _check_nonneg("measurement_noise", self.measurement_noise))
+        limit = (TIME_SHARE * period if self.time_limit is None
+                 else _check_positive("time_limit", self.time_limit))
+        if limit > period:
+            raise InputError(f"time_limit: a replan must fit in the period ({period:g} s), "
+                             f"got {self.time_limit!r}")
+        object.__setattr__(self, "time_limit", limit)
+        if self.initial_time_limit is not None:
+            object.__setattr__(self, "initial_time_limit",
+                               _check_positive("initial_time_limit", self.initial_time_limit))
+
+
+class Outcome(Choice):
+    """What one replan applied."""
+
+    PLANNED = "planned"  #: the first plan, solved before the robots move
+    WARM = "warm"  #: the current plan shifted to the measurement, certified
+    SOLVED = "solved"  #: a new plan from planner.solve
+    CONTINUE = "continue"  #: fallback: the current plan, unchanged, still collision-free
+    STOP = "stop"  #: fallback: every robot stopped for one period
+
+    @property
+    def fallback(self) -> bool:
+        return self in (Outcome.CONTINUE, Outcome.STOP)
+
+
+@dataclass(frozen=True)
+class Replan:
+    """One replanning period.
+
+    ``time`` of the measurement (s), ``outcome``, wall-clock
+    ``planning_time_s`` (warm start check, search and fallback checks),
+    ``margin`` used (shrunk when the configuration is tighter), ``cost``: the
+    duration of the plan applied from here (0 for a stop), ``message``: why.
+    """
+
+    time: float
+    outcome: Outcome
+    planning_time_s: float
+    margin: float
+    cost: float
+    message: str
+
+    def to_dict(self) -> dict:
+        out = asdict(self)
+        out["outcome"] = self.outcome.value
+        return out
+
+
+def replanning_summary(replans) -> dict:
+    """The ``replanning`` block of a result file: counts, planning times of
+    the replans after the first (median, max), fallbacks and every event.
+
+    Examples
+    --------
+    >>> r = [Replan(0.0, Outcome.PLANNED, 0.03, 0.1, 3.0, "optimal"),
+    ...      Replan(0.2, Outcome.WARM, 0.001, 0.1, 2.8, "shifted"),
+    ...      Replan(0.4, Outcome.STOP, 0.002, 0.1, 0.0, "no plan")]
+    >>> s = replanning_summary(r)
+    >>> s["replans"], s["planning_time_max_s"], s["fallbacks"], s["outcomes"]["warm"]
+    (2, 0.002, 1, 1)
+    """
+    later = [r.planning_time_s for r in replans[1:]]
+    return {
+        "replans": len(later),
+        "initial_planning_time_s": replans[0].planning_time_s if replans else None,
+        "planning_time_median_s": statistics.median(later) if later else None,
+        "planning_time_max_s": max(later) if later else None,
+        "outcomes": {o.value: sum(r.outcome is o for r in replans) for o in Outcome},
+        "fallbacks": sum(r.outcome.fallback for r in replans),
+        "fallback_events": [r.to_dict() for r in replans if r.outcome.fallback],
+        "min_margin": min((r.margin for r in replans), default=None),
+        "events": [r.to_dict() for r in replans],
+    }
+
+
+# --- the plan being executed ---------------------------------------------
+
+@dataclass
+class _Leg:
+    """A leg still to run (mutable, private): ``pieces`` of ``steps`` take the
+    robots to ``goal`` (n, 2)."""
+
+    goal: np.ndarray
+    steps: StepPlan
+    pieces: list
+
+
+def _chain_of(plan: Plan) -> list[_Leg]:
+    if plan.legs:
+        return [_Leg(np.asarray(leg.goal, dtype=float), leg.steps, list(leg.schedule))
+                for leg in plan.legs]
+    return [_Leg(np.asarray(plan.scenario.goals, dtype=float), plan.steps, list(plan.schedule))]
+
+
+def _controls(chain: list[_Leg], n: int) -> Controls:
+    tables = [Controls.from_schedule(leg.steps, leg.pieces) for leg in chain if leg.pieces]
+    return Controls.concatenate(tables) if tables else Controls([], [], np.zeros((0, n)))
+
+
+def _advance(chain: list[_Leg], span: float) -> list[_Leg]:
+    """The chain after ``span`` seconds of it have run (in the model)."""
+    out = []
+    for leg in chain:
+        pieces = []
+        for p in leg.pieces:
+            if span >= p.duration:
+                span -= p.duration
+            else:
+                pieces.append(Piece(p.step, p.duration - span, p.leg))
+                span = 0.0
+        if pieces:
+            out.append(_Leg(leg.goal, leg.steps, pieces))
+    return out
+
+
+def _heading_gap(a: float, b: float) -> float:
+    """Angle between two headings as lines (mod pi)."""
+    d = abs(a - b) % math.pi
+    return min(d, math.pi - d)
+
+
+def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray) -> list[_Leg]:
+    """The rest of ``chain`` run from ``measured``: the current leg re-solved
+    for the measured offsets, its schedule order kept (see the module notes)."""
+    leg = chain[0] if chain else _Leg(goals, optimal_steps(measured - goals), [])
+    new = optimal_steps(measured - leg.goal)
+    remaining = np.zeros(leg.steps.eta)
+    for p in leg.pieces:
+        remaining[p.step] += p.duration
+    pairs = sorted((_heading_gap(float(leg.steps.headings[j]), float(new.headings[k])), j, k)
+                   for j in np.flatnonzero(remaining > 0) for k in range(new.eta))
+    match: dict[int, int] = {}
+    used: set[int] = set()
+    for _, j, k in pairs:
+        if j not in match and k not in used:
+            match[int(j)] = int(k)
+            used.add(k)
+    pieces = [Piece(k, float(new.durations[k])) for k in range(new.eta) if k not in used]
+    for p in leg.pieces:
+        k = match.get(p.step)
+        if k is not None:
+            pieces.append(Piece(k, p.duration * float(new.durations[k]) / remaining[p.step]))
+    pieces = [p for p in pieces if p.duration > 0]
+    return [_Leg(leg.goal, new, pieces)] + chain[1:]
+
+
+# --- the planning scene ---------------------------------------------------
+
+def _inflated(scenario: Scenario, starts: np.ndarray, goals: np.ndarray, margin: float) -> Scenario:
+    """``scenario`` from ``starts`` to ``goals`` with robots and obstacles grown
+    by margin / 2 and walls moved in by margin / 2 (polygons: a mitred
+    buffer, which contains the exact Minkowski sum)."""
+    h = 0.5 * margin
+    obstacles = []
+    for obs in scenario.obstacles:
+        if isinstance(obs, DiskObstacle):
+            obstacles.append(DiskObstacle(obs.center, obs.radius + h))
+        elif h > 0:
+            grown = shapely.Polygon(obs.vertices).buffer(h, join_style="mitre")
+            obstacles.append(PolygonObstacle(np.asarray(grown.exterior.coords)[:-1]))
+        else:
+            obstacles.append(obs)
+    ws = scenario.workspace
+    if ws is not None:
+        ws = Workspace(ws.xmin + h, ws.ymin + h, ws.xmax - h, ws.ymax - h)
+    return Scenario.from_arrays(starts, goals, np.asarray(scenario.radii) + h, obstacles, ws,
+                                name=scenario.name, planner=scenario.planner)
+
+
+# --- one replan -----------------------------------------------------------
+
+class _Replanner:
+    """Keeps the current chain and decides, at each measurement, what to apply."""
+
+    def __init__(self, scenario: Scenario, settings: ReplanSettings, checker, seed: int):
+        self.scenario = scenario
+        self.settings = settings
+        self.goals = np.asarray(scenario.goals, dtype=float)
+        self.n = scenario.n_robots
+        self.checker = checker
+        self.goal_clearance = checker.sweep(0.0, 0.0, self.goals, self.goals)[1]
+        self.seed = seed
+        self.chain: list[_Leg] = []
+        self.count = 0
+
+    def margin_for(self, measured: np.ndarray) -> float:
+        here = self.checker.sweep(0.0, 0.0, measured, measured)[1]
+        return max(0.0, min(self.settings.margin, SHRINK * here, SHRINK * self.goal_clearance))
+
+    def __call__(self, now: float, measured: np.ndarray) -> Replan:
+        t0 = time.perf_counter()
+        first = self.count == 0
+        self.count += 1
+        limit = self.settings.time_limit
+        if first:
+            limit = self.settings.initial_time_limit or self.scenario.planner.time_limit
+        margin = self.margin_for(measured)
+        scene = _inflated(self.scenario, measured, self.goals, margin)
+        why = ""
+        if not first:
+            shifted = _shifted(self.chain, measured, self.goals)
+            cert = certify(scene, _controls(shifted, self.n))
+            if cert.ok:
+                return self._apply(now, t0, Outcome.WARM, margin, shifted,
+                                   "the current plan, shifted to the measurement, is certified")
+            why = f"shifted plan rejected: {cert.violations[0]}"
+        budget = limit - (time.perf_counter() - t0)
+        if budget > 0:
+            from .solve import solve  # solve imports the search stack; keep this module light
+
+            plan = solve(scene, time_limit=budget, seed=self.seed + self.count - 1)
+            if plan.success:
+                return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, margin,
+                                   _chain_of(plan), f"{plan.status.value}: {plan.message}")
+            why = f"{why}; " * bool(why) + f"no plan in {budget:.3g} s: {plan.message}"
+        else:
+            why = f"{why}; " * bool(why) + "no time left to search"
+        if self.chain:
+            current = _controls(self.chain, self.n)
+            ends = measured + current.displacement()
+            cert = certify(_inflated(self.scenario, measured, ends, margin), current)
+            if cert.ok:
+                return self._apply(now, t0, Outcome.CONTINUE, margin, self.chain,
+                                   f"{why}; the current plan is still collision-free, continued")
+        return self._apply(now, t0, Outcome.STOP, margin, [], f"{why}; stopped for one period")
+
+    def _apply(self, now, t0, outcome, margin, chain, message) -> Replan:
+        self.chain = chain
+        cost = _controls(chain, self.n).total_time
+        return Replan(float(now), outcome, time.perf_counter() - t0, float(margin), float(cost), message)
+
+
+# --- the run --------------------------------------------------------------
+
+def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, dt, tol, noise,
+               safety, rng: np.random.Generator, seed: int):
+    """The replan policy's run for :func:`planner.feedback.simulate` (which
+    validates the common settings and owns the disturbance and the contact
+    records). Returns the runner tuple of the other policies (times, offsets,
+    headings, speeds, switches, first contact) and the extra result fields."""
+    settings = ReplanSettings() if settings is None else settings
+    if not isinstance(settings, ReplanSettings):
+        raise InputError(f"replan: expected a ReplanSettings, got {type(settings).__name__}")
+    goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
+    n = len(goals)
+    measure_rng = rng.spawn(1)[0]  # after the disturbance's streams: same gains as other policies
+    replanner = _Replanner(scenario, settings, safety.checker, seed)
+    x = np.asarray(x0, dtype=float) + goals  # true positions
+    times, xs, headings, speeds = [0.0], [x - goals], [], []
+    safety.add(0.0, 0.0, x, x)
+    replans: list[Replan] = []
+    switches, last_heading = 0, None
+    t, horizon = 0.0, math.inf
+
+    def arrived(p):
+        return np.max(np.hypot(*(p - goals).T), initial=0.0) <= tol
+
+    while not arrived(x) and t < horizon - 1e-12:
+        measured = x + settings.measurement_noise * measure_rng.standard_normal((n, 2))
+        record = replanner(t, measured)
+        replans.append(record)
+        if len(replans) == 1:
+            horizon = 3.0 * max(q0, record.cost)
+        table = _controls(replanner.chain, n)
+        keep = table.durations > 0
+        rows_h, rows_v = table.headings[keep], table.speeds[keep]
+        ends = np.cumsum(table.durations[keep])
+        total = float(ends[-1]) if len(ends) else 0.0
+        span = settings.period if not len(ends) else min(settings.period, max(total, dt))
+        span = min(span, horizon - t)
+        tau = 0.0
+        while tau < span - 1e-12 and not arrived(x):
+            row = int(np.searchsorted(ends, tau, side="right"))
+            moving = row < len(ends)
+            tau1 = min(span, tau + dt, float(ends[row]) if moving else math.inf)
+            e_heading, jitter = noise.step()
+            if moving:
+                h, v = float(rows_h[row]), rows_v[row]
+                velocity = noise.gains[:, None] * v[:, None] * np.array(
+                    [math.cos(h + e_heading), math.sin(h + e_heading)]) + jitter
+                switches += last_heading is not None and h != last_heading
+                last_heading = h
+            else:  # stopped (field off): nothing moves
+                h, v = (last_heading or 0.0), np.zeros(n)
+                velocity = np.zeros((n, 2))
+            x_next = x + (tau1 - tau) * velocity
+            safety.add(t + tau, tau1 - tau, x, x_next)
+            x, tau = x_next, tau1
+            times.append(t + tau)
+            xs.append(x - goals)
+            headings.append(h)
+            speeds.append(v)
+        replanner.chain = _advance(replanner.chain, tau)
+        t += tau
+    extra = {"plan_cost": replans[0].cost if replans else 0.0, "replans": tuple(replans),
+             "settings": asdict(settings)}
+    return (np.array(times), np.array(xs).reshape(-1, n, 2), np.array(headings), speeds,
+            switches, safety.first), extra
