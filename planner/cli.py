@@ -130,8 +130,9 @@ def _add_simulate(sub) -> None:
                        description="Simulate the feedback law or open-loop replay of a scenario "
                                    "under a speed-gain error, velocity jitter and heading error.")
     p.add_argument("scenario", help="scenario YAML file")
-    p.add_argument("--policy", choices=["feedback", "open-loop"], default="feedback",
-                   help="state feedback on the hull, or replay of the plan (default feedback)")
+    p.add_argument("--policy", choices=["feedback", "open-loop", "replan"], default="feedback",
+                   help="state feedback on the hull, replay of the plan, or periodic replanning "
+                        "around obstacles (default feedback)")
     p.add_argument("--noise", type=_real(">= 0"), default=0.0, metavar="SIGMA",
                    help="std of each robot's speed gain around 1, drawn once per run")
     p.add_argument("--jitter", type=_real(">= 0"), default=0.0, metavar="S",
@@ -147,9 +148,43 @@ def _add_simulate(sub) -> None:
                    help="feedback: keep a hull edge at least S seconds (anti-chattering)")
     p.add_argument("--hysteresis", type=_real(">= 0"), default=0.0, metavar="H",
                    help="feedback: switch edge only when another is longer by the factor 1 + H")
+    p.add_argument("--period", type=_real("> 0"), metavar="S",
+                   help="replan: seconds between measurements (default 0.2)")
+    p.add_argument("--margin", type=_real(">= 0"), metavar="M",
+                   help="replan: clearance plans keep between robots, obstacles and walls "
+                        "(default period / 2)")
+    p.add_argument("--measurement-noise", type=_real(">= 0"), metavar="S",
+                   help="replan: std of the error of each measured coordinate (default 0)")
+    p.add_argument("--replan-time-limit", type=_real("> 0"), metavar="S",
+                   help="replan: seconds one replan may take, at most the period (default period / 2)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.json", help="result file to write")
     p.add_argument("--csv", metavar="TRAJ.csv", help="write the sampled trajectory here instead")
     p.set_defaults(func=_cmd_simulate)
+
+
+_REPLAN_FLAGS = (("period", "--period"), ("margin", "--margin"),
+                 ("measurement_noise", "--measurement-noise"), ("replan_time_limit", "--replan-time-limit"))
+
+
+def _replan_settings(args):
+    """ReplanSettings from the replan flags; None for other policies, which
+    must not be given them."""
+    given = {key: getattr(args, key) for key, _ in _REPLAN_FLAGS if getattr(args, key) is not None}
+    if args.policy != "replan":
+        if given:
+            flag = dict(_REPLAN_FLAGS)[next(iter(given))]
+            raise InputError(f"{flag}: only with --policy replan")
+        return None
+    from .replan import ReplanSettings
+
+    if "replan_time_limit" in given:
+        given["time_limit"] = given.pop("replan_time_limit")
+    try:
+        return ReplanSettings(**given)
+    except InputError as exc:  # name the flag, not the field
+        flags = {key.replace("replan_", ""): flag for key, flag in _REPLAN_FLAGS}
+        field, _, reason = str(exc).partition(": ")
+        raise InputError(f"{flags.get(field, field)}: {reason}") from None
 
 
 def _cmd_simulate(args) -> int:
@@ -162,17 +197,26 @@ def _cmd_simulate(args) -> int:
         _check_output(args.csv, "--csv")
         if os.path.abspath(args.csv) == os.path.abspath(args.output):
             raise InputError("--csv: must differ from the result file -o")
+    replan = _replan_settings(args)
     scenario = load_scenario(args.scenario)
     disturbance = Disturbance(gain_sigma=args.noise, jitter=args.jitter,
                               heading_sigma=args.heading_noise)
     result = simulate(scenario, args.policy, dt=args.dt, disturbance=disturbance,
                       tolerance=args.tolerance, seed=seed, min_dwell=args.min_dwell,
-                      hysteresis=args.hysteresis)
+                      hysteresis=args.hysteresis, replan=replan)
     write_simulation(result, args.output, csv_path=args.csv)
     reached = "not reached" if result.time_to_goal is None else f"reached at t = {result.time_to_goal:.6g}"
-    collision = "" if result.first_collision is None else f"; first collision: {result.first_collision}"
+    collision = "" if result.first_collision is None else \
+        f"; {result.contacts} contact(s), first: {result.first_collision}"
+    replans = ""
+    if result.replans:
+        from .replan import replanning_summary
+
+        rs = replanning_summary(result.replans)
+        replans = (f", {rs['replans']} replans (max {rs['planning_time_max_s'] or 0:.3g} s), "
+                   f"{rs['fallbacks']} fallbacks")
     print(f"{args.policy}: {reached} (Q(x0) = {result.value_at_start:.6g}), final error "
-          f"{result.final_error:.3g}, {result.switches} switches -> {args.output}{collision}")
+          f"{result.final_error:.3g}, {result.switches} switches{replans} -> {args.output}{collision}")
     return EXIT_OK
 
 

@@ -70,6 +70,11 @@ MARGIN_PER_PERIOD = 0.5
 #: Default share of the period a replan may spend planning.
 TIME_SHARE = 0.5
 
+#: A heading change (radians) above which the run counts a switch: a replan
+#: re-solves the steps for the measurement, which nudges every heading a
+#: little; those nudges are not switches.
+SWITCH_ANGLE = 1e-2
+
 
 @dataclass(frozen=True)
 class ReplanSettings:
@@ -396,7 +401,7 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
                 h, v = float(rows_h[row]), rows_v[row]
                 velocity = noise.gains[:, None] * v[:, None] * np.array(
                     [math.cos(h + e_heading), math.sin(h + e_heading)]) + jitter
-                switches += last_heading is not None and h != last_heading
+                switches += last_heading is not None and _heading_gap(h, last_heading) > SWITCH_ANGLE
                 last_heading = h
             else:  # stopped (field off): nothing moves
                 h, v = (last_heading or 0.0), np.zeros(n)
