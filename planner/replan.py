@@ -16,7 +16,8 @@ both. Every ``period`` seconds it
    (so the shifted plan ends exactly on the goals) and the remaining schedule
    keeps its order, each piece scaled to its step's new duration; new steps
    no old one matches (residuals of steps the model had finished) go first.
-   If the independent certificate accepts it, it is applied with no search;
+   If the independent certificate accepts it with the margin, or else with
+   half of it (``WARM_MARGINS``), it is applied with no search;
 4. otherwise solves the planning scene from the measurement
    (:func:`planner.solve`, at most ``time_limit`` seconds);
 5. if that finds nothing in time: continues the current plan unchanged when
@@ -66,6 +67,18 @@ SHRINK = 0.9
 #: Default margin per second of period: two robots whose speed gains are off
 #: by 3 sigma = 0.15 in opposite directions drift 0.3 x period apart.
 MARGIN_PER_PERIOD = 0.5
+
+#: Shares of the margin at which the shifted plan is certified, in turn,
+#: before a search is tried: keeping half the margin costs no time, while a
+#: new search in a tight scene may only find a slower waypoint detour.
+WARM_MARGINS = (1.0, 0.5)
+
+#: Relative tolerance of the certificate here (its default is 1e-9): steps
+#: re-solved for a small remaining displacement end a few 1e-9 (relative)
+#: from the goals, which matters nothing against the arrival tolerance;
+#: overlaps are still judged within 1e-7 of the scene scale, far below any
+#: margin.
+CERT_TOL = 1e-7
 
 #: Default share of the period a replan may spend planning.
 TIME_SHARE = 0.5
@@ -318,15 +331,18 @@ class _Replanner:
         if first:
             limit = self.settings.initial_time_limit or self.scenario.planner.time_limit
         margin = self.margin_for(measured)
-        scene = _inflated(self.scenario, measured, self.goals, margin)
         why = ""
         if not first:
             shifted = _shifted(self.chain, measured, self.goals)
-            cert = certify(scene, _controls(shifted, self.n))
-            if cert.ok:
-                return self._apply(now, t0, Outcome.WARM, margin, shifted,
-                                   "the current plan, shifted to the measurement, is certified")
+            table = _controls(shifted, self.n)
+            for share in WARM_MARGINS:
+                scene = _inflated(self.scenario, measured, self.goals, share * margin)
+                cert = certify(scene, table, tol=CERT_TOL)
+                if cert.ok:
+                    return self._apply(now, t0, Outcome.WARM, share * margin, shifted,
+                                       "the current plan, shifted to the measurement, is certified")
             why = f"shifted plan rejected: {cert.violations[0]}"
+        scene = _inflated(self.scenario, measured, self.goals, margin)
         budget = limit - (time.perf_counter() - t0)
         if budget > 0:
             from .solve import solve  # solve imports the search stack; keep this module light
@@ -334,14 +350,15 @@ class _Replanner:
             plan = solve(scene, time_limit=budget, seed=self.seed + self.count - 1)
             if plan.success:
                 return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, margin,
-                                   _chain_of(plan), f"{plan.status.value}: {plan.message}")
+                                   _chain_of(plan), f"{why}; " * bool(why)
+                                   + f"{plan.status.value}: {plan.message}")
             why = f"{why}; " * bool(why) + f"no plan in {budget:.3g} s: {plan.message}"
         else:
             why = f"{why}; " * bool(why) + "no time left to search"
         if self.chain:
             current = _controls(self.chain, self.n)
             ends = measured + current.displacement()
-            cert = certify(_inflated(self.scenario, measured, ends, margin), current)
+            cert = certify(_inflated(self.scenario, measured, ends, margin), current, tol=CERT_TOL)
             if cert.ok:
                 return self._apply(now, t0, Outcome.CONTINUE, margin, self.chain,
                                    f"{why}; the current plan is still collision-free, continued")

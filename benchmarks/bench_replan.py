@@ -1,0 +1,159 @@
+"""Replanning around obstacles against the feedback law and open-loop replay.
+
+Run::
+
+    .venv/bin/python benchmarks/bench_replan.py             # 20 seeds
+    .venv/bin/python benchmarks/bench_replan.py --seeds 5   # quicker
+
+Scenes: the shipped fig6, walled, polygons and gap_swap, and a generated
+``disk`` family with obstacles (one scenario per seed, from
+:func:`planner.generate_scenario`). For every speed-gain error SIGMA (std of
+gain_i around 1, drawn once per run) plus per-sample heading noise, the
+three policies run side by side on the same seeds (so the same gains and the
+same noise draws):
+
+* contact rate: share of runs with at least one contact (true geometry);
+* arrival rate: share of runs in which every robot ends within the
+  tolerance of its goal;
+* time to goal / plan cost, mean and worst over the runs that arrived, with
+  the cost of the certified plan of the true scene (what open loop replays)
+  as the one baseline of all three policies;
+* replan only: fallbacks per run and the worst single replan's wall-clock
+  time against the period (the first plan, made before the robots move, is
+  not a replan).
+
+Targets (issue 15): replan has no contact at SIGMA <= 0.05, arrives in >=
+95% of runs, its time to goal stays within 15% of the plan's cost at SIGMA =
+0.05, and every replan fits in the period. Timings are wall clock on a
+shared machine: the worst replan time is noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import pathlib
+import time
+
+import numpy as np
+
+from planner import load_scenario, parse_scenario, solve
+from planner.feedback import Disturbance, simulate
+from planner.generate import generate_scenario
+from planner.replan import ReplanSettings
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SIGMAS = (0.0, 0.02, 0.05, 0.1)
+POLICIES = ("open-loop", "feedback", "replan")
+SHIPPED = ("fig6", "walled", "polygons", "gap_swap")
+
+
+def scenes(seeds):
+    """(family, [(scenario, seed), ...]): shipped scenes run on every seed; the
+    generated family has one scenario per seed."""
+    out = [(name, [(load_scenario(ROOT / "scenarios" / f"{name}.yaml"), s) for s in seeds])
+           for name in SHIPPED]
+    generated = []
+    for s in seeds:
+        mapping = generate_scenario("disk", np.random.default_rng(1000 + s), robots=5, obstacles=4,
+                                    name=f"disk-{s:04d}")
+        generated.append((parse_scenario(mapping), s))
+    out.append(("disk+obstacles", generated))
+    return out
+
+
+def run(families, settings, heading, tol, initial_limit):
+    rows, worst = [], {"time": 0.0, "where": ""}
+    for family, runs in families:
+        plans = {}
+        for sc, _ in runs:
+            if sc.name not in plans:
+                plans[sc.name] = solve(sc, time_limit=initial_limit)
+        usable = [(sc, s) for sc, s in runs if plans[sc.name].success]
+        for sigma in SIGMAS:
+            dist = Disturbance(gain_sigma=sigma, heading_sigma=heading)
+            for policy in POLICIES:
+                contact, arrived, ratio, fallbacks = [], [], [], []
+                t0 = time.perf_counter()
+                for sc, seed in usable:
+                    plan = plans[sc.name]
+                    r = simulate(sc, policy, disturbance=dist, tolerance=tol, seed=seed,
+                                 controls=plan.controls if policy == "open-loop" else None,
+                                 replan=settings if policy == "replan" else None)
+                    contact.append(r.contacts > 0)
+                    arrived.append(r.final_error <= tol)
+                    if r.reached:
+                        ratio.append(r.time_to_goal / plan.cost)
+                    if policy == "replan":
+                        fallbacks.append(sum(e.outcome.fallback for e in r.replans))
+                        for e in r.replans[1:]:
+                            if e.planning_time_s > worst["time"]:
+                                worst.update(time=e.planning_time_s,
+                                             where=f"{sc.name} sigma {sigma} seed {seed} t={e.time:.2f} "
+                                                   f"({e.outcome.value})")
+                rows.append(dict(family=family, sigma=sigma, policy=policy, runs=len(usable),
+                                 skipped=len(runs) - len(usable),
+                                 contact=np.mean(contact) if contact else math.nan,
+                                 arrived=np.mean(arrived) if arrived else math.nan,
+                                 ratio_mean=np.mean(ratio) if ratio else math.nan,
+                                 ratio_max=np.max(ratio) if ratio else math.nan,
+                                 fallbacks=np.mean(fallbacks) if fallbacks else math.nan,
+                                 seconds=time.perf_counter() - t0))
+    return rows, worst
+
+
+def targets(rows, settings, worst):
+    rep = [r for r in rows if r["policy"] == "replan"]
+    low = [r for r in rep if r["sigma"] <= 0.05]
+    mid = [r for r in rep if r["sigma"] == 0.05]
+    checks = [
+        ("no contact at SIGMA <= 0.05", all(r["contact"] == 0 for r in low),
+         f"worst contact rate {max(r['contact'] for r in low):.2f}"),
+        ("arrives >= 95% at SIGMA <= 0.05", all(r["arrived"] >= 0.95 for r in low),
+         f"lowest arrival {min(r['arrived'] for r in low):.2f}"),
+        ("time to goal within 15% of plan cost at SIGMA = 0.05",
+         all(r["ratio_max"] <= 1.15 for r in mid),
+         "worst " + ", ".join(f"{r['family']} {r['ratio_max']:.3f}" for r in mid)),
+        ("every replan within the period", worst["time"] <= settings.period,
+         f"worst {worst['time'] * 1e3:.1f} ms of {settings.period * 1e3:.0f} ms "
+         f"({worst['time'] / settings.period:.2f} x period) at {worst['where']}"),
+    ]
+    return checks
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--period", type=float, default=0.2)
+    ap.add_argument("--margin", type=float, default=None)
+    ap.add_argument("--heading-noise", type=float, default=0.05, help="radians per sample")
+    ap.add_argument("--tolerance", type=float, default=0.01)
+    ap.add_argument("--initial-time-limit", type=float, default=2.0,
+                    help="seconds for the plan of the true scene and replan's first plan")
+    args = ap.parse_args()
+    seeds = list(range(args.seeds))
+    settings = ReplanSettings(period=args.period, margin=args.margin,
+                              initial_time_limit=args.initial_time_limit)
+    print(f"{args.seeds} seeds, period {settings.period:g} s, margin {settings.margin:g}, replan "
+          f"time limit {settings.time_limit:g} s, heading noise {args.heading_noise:g} rad/sample, "
+          f"tolerance {args.tolerance:g}")
+    t0 = time.perf_counter()
+    rows, worst = run(scenes(seeds), settings, args.heading_noise, args.tolerance,
+                      args.initial_time_limit)
+    print(f"\n{'family':<15} {'SIGMA':>5} {'policy':<9} {'runs':>4} {'contact':>7} {'arrive':>6} "
+          f"{'ttg/plan':>8} {'worst':>6} {'fallb':>5} {'s':>6}")
+    for r in rows:
+        print(f"{r['family']:<15} {r['sigma']:>5.2f} {r['policy']:<9} {r['runs']:>4} "
+              f"{r['contact']:>7.2f} {r['arrived']:>6.2f} {r['ratio_mean']:>8.3f} "
+              f"{r['ratio_max']:>6.3f} {r['fallbacks']:>5.2f} {r['seconds']:>6.1f}")
+    skipped = {r["family"]: r["skipped"] for r in rows if r["skipped"]}
+    if skipped:
+        print(f"\nscenarios without a certified plan of the true scene (left out): {skipped}")
+    print("\ntargets (replan):")
+    for name, ok, detail in targets(rows, settings, worst):
+        print(f"  [{'met' if ok else 'NOT met'}] {name}: {detail}")
+    print(f"\ntotal {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,183 @@
+"""The replan policy: safe around obstacles under disturbances, honest about
+fallbacks, strict about its settings."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from planner import DiskObstacle, InputError, Scenario, certify, load_scenario, solve
+from planner.cli import main
+from planner.feedback import Disturbance, simulate
+from planner.replan import Outcome, ReplanSettings, _inflated
+
+from conftest import SCENARIOS_DIR
+
+NOISY = Disturbance(gain_sigma=0.05, heading_sigma=0.05)
+
+
+@pytest.fixture(scope="module")
+def fig6():
+    return load_scenario(SCENARIOS_DIR / "fig6.yaml")
+
+
+@pytest.fixture(scope="module")
+def gap_swap():
+    return load_scenario(SCENARIOS_DIR / "gap_swap.yaml")
+
+
+def _cli(argv) -> int:
+    """Exit status of the real CLI, whether argparse or the command refuses."""
+    try:
+        return main(argv)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
+def _walled_in() -> Scenario:
+    """One robot in a corridor that a disk closes from wall to wall: no plan exists."""
+    return Scenario.from_arrays([[0.5, 0.5]], [[3.5, 0.5]], radii=0.2,
+                                obstacles=[DiskObstacle([2.0, 0.5], 0.5)], workspace=[0, 0, 4, 1])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fig6_under_gain_and_heading_noise_arrives_without_contact(fig6, seed):
+    feedback = simulate(fig6, "feedback", disturbance=NOISY, seed=seed)
+    assert feedback.contacts > 0  # the law ignores the obstacle: the scene is a real test
+    res = simulate(fig6, "replan", disturbance=NOISY, seed=seed)
+    assert res.contacts == 0 and res.first_collision is None and res.min_clearance > 0
+    assert res.reached and res.final_error <= res.parameters["tolerance"]
+    assert res.replans[0].outcome is Outcome.PLANNED
+    assert res.plan_cost == pytest.approx(res.replans[0].cost)
+    assert all(r.planning_time_s >= 0 for r in res.replans)
+
+
+def test_margin_is_kept_in_the_true_geometry(gap_swap):
+    # The optimal plan of the true scene passes the gap with 0.015 to spare; the
+    # margin keeps the run's true clearance near it despite the noise.
+    settings = ReplanSettings()
+    res = simulate(gap_swap, "replan", disturbance=NOISY, seed=0, replan=settings)
+    assert res.contacts == 0 and res.reached
+    assert res.min_clearance >= 0.5 * settings.margin
+    assert solve(gap_swap).stats.extra["min_clearance"] < 0.5 * settings.margin
+
+
+@pytest.mark.parametrize("margin", [0.05, 0.1])
+def test_a_plan_of_the_inflated_scene_keeps_the_margin(gap_swap, margin):
+    scene = _inflated(gap_swap, gap_swap.starts, gap_swap.goals, margin)
+    assert np.allclose(scene.radii, gap_swap.radii + margin / 2)
+    assert [o.radius for o in scene.obstacles] == [o.radius + margin / 2 for o in gap_swap.obstacles]
+    plan = solve(scene, time_limit=2.0)
+    assert plan.success
+    assert certify(gap_swap, plan.controls).min_clearance >= margin - 1e-9
+
+
+def test_inflated_walls_and_polygons_grow_inward_and_outward():
+    sc = load_scenario(SCENARIOS_DIR / "polygons.yaml")
+    scene = _inflated(sc, sc.starts, sc.goals, 0.1)
+    import shapely
+
+    for true, grown in zip(sc.obstacles, scene.obstacles):
+        a, b = shapely.Polygon(true.vertices), shapely.Polygon(grown.vertices)
+        assert b.contains(a.buffer(0.05 - 1e-9))  # contains the exact Minkowski sum
+    walled = load_scenario(SCENARIOS_DIR / "walled.yaml")
+    ws = _inflated(walled, walled.starts, walled.goals, 0.2).workspace
+    assert ws.bounds == pytest.approx((0.1, 0.1, 5.9, 3.9))
+
+
+def test_without_disturbance_every_replan_is_a_warm_start_and_on_time(fig6):
+    res = simulate(fig6, "replan", seed=0)
+    assert [r.outcome for r in res.replans[1:]] == [Outcome.WARM] * (len(res.replans) - 1)
+    assert len(res.replans) > 5
+    dt = res.parameters["dt"]
+    assert abs(res.time_to_goal - res.plan_cost) <= dt + res.parameters["tolerance"]
+    assert res.contacts == 0
+
+
+def test_a_replan_that_finds_no_plan_stops_and_says_so(tmp_path, capsys):
+    sc = _walled_in()
+    settings = ReplanSettings(period=0.5, time_limit=0.05, initial_time_limit=0.2)
+    res = simulate(sc, "replan", disturbance=NOISY, seed=0, replan=settings)
+    assert not res.reached and res.contacts == 0
+    assert all(r.outcome is Outcome.STOP for r in res.replans)
+    assert all("stopped" in r.message and "no plan" in r.message for r in res.replans)
+    assert np.all(res.positions == res.positions[0])  # standing still is the safe fallback
+    assert np.all(res.speeds == 0)
+    summary = res.to_dict(trajectory=False)["replanning"]
+    assert summary["fallbacks"] == len(res.replans) == summary["outcomes"]["stop"]
+    assert summary["fallback_events"][0]["outcome"] == "stop"
+
+
+def test_replan_result_file_through_the_cli(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    code = main(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--policy", "replan", "--noise", "0.05",
+                 "--heading-noise", "0.05", "--seed", "1", "--period", "0.25", "--margin", "0.08",
+                 "-o", str(out)])
+    assert code == 0
+    data = json.loads(out.read_text())
+    assert data["policy"] == "replan"
+    assert data["contacts"] == {"count": 0, "first": None}
+    assert data["min_clearance"] > 0
+    rp = data["replanning"]
+    assert rp["replans"] == len(rp["events"]) - 1 > 0
+    assert rp["planning_time_median_s"] <= rp["planning_time_max_s"]
+    assert data["parameters"]["replan"]["period"] == 0.25 and data["parameters"]["replan"]["margin"] == 0.08
+    assert data["time_to_goal_ratio"] == pytest.approx(data["time_to_goal"] / data["plan_cost"])
+    assert "replans" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args, flag", [
+    (["--period", "0"], "--period"),
+    (["--period", "-0.1"], "--period"),
+    (["--period", "inf"], "--period"),
+    (["--margin", "-0.01"], "--margin"),
+    (["--margin", "abc"], "--margin"),
+    (["--measurement-noise", "-1"], "--measurement-noise"),
+    (["--measurement-noise", "nan"], "--measurement-noise"),
+    (["--replan-time-limit", "0"], "--replan-time-limit"),
+    (["--period", "0.1", "--replan-time-limit", "0.2"], "--replan-time-limit"),
+])
+def test_cli_bad_replan_flags_exit_2_naming_the_flag(tmp_path, capsys, args, flag):
+    out = tmp_path / "r.json"
+    code = _cli(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--policy", "replan", *args,
+                 "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert flag in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("policy", ["feedback", "open-loop"])
+def test_cli_replan_flags_are_refused_for_other_policies(tmp_path, capsys, policy):
+    out = tmp_path / "r.json"
+    code = _cli(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--policy", policy, "--margin", "0.1",
+                 "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "--margin" in err and not out.exists()
+
+
+@pytest.mark.parametrize("kwargs, field", [
+    ({"period": 0}, "period"), ({"margin": -1}, "margin"), ({"measurement_noise": float("nan")},
+                                                            "measurement_noise"),
+    ({"time_limit": 0}, "time_limit"), ({"period": 0.1, "time_limit": 0.2}, "time_limit"),
+    ({"initial_time_limit": -1}, "initial_time_limit"),
+])
+def test_settings_validation_names_the_field(kwargs, field):
+    with pytest.raises(InputError, match=f"^{field}:"):
+        ReplanSettings(**kwargs)
+
+
+def test_replan_settings_only_go_with_the_replan_policy(fig6):
+    with pytest.raises(InputError, match="^replan:"):
+        simulate(fig6, "feedback", replan=ReplanSettings())
+    with pytest.raises(InputError, match="^replan:"):
+        simulate(fig6, "replan", replan={"period": 0.1})
+
+
+def test_contact_records_agree_with_each_other(fig6):
+    for seed in range(3):
+        res = simulate(fig6, "feedback", disturbance=NOISY, seed=seed)
+        assert (res.contacts > 0) == (res.first_collision is not None) == (res.min_clearance < 0)
+        assert res.first_collision.time > 0
