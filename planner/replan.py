@@ -17,9 +17,11 @@ both. Every ``period`` seconds it
    keeps its order, each piece scaled to its step's new duration; new steps
    no old one matches (residuals of steps the model had finished) go first.
    If the independent certificate accepts it with the margin, or else with
-   half of it (``WARM_MARGINS``), it is applied with no search;
-4. otherwise solves the planning scene from the measurement
-   (:func:`planner.solve`, at most ``time_limit`` seconds);
+   half of it (``MARGIN_SHARES``), it is applied with no search;
+4. otherwise solves the planning scene from the measurement within
+   ``time_limit`` seconds: an optimal plan (:func:`planner.solve_optimal`)
+   with the margin, then with half of it, then :func:`planner.solve` with
+   the waypoint fallback and the whole margin;
 5. if that finds nothing in time: continues the current plan unchanged when
    the certificate still finds it collision-free from the measurement
    (``continue``), else stops every robot for one period (``stop``: obstacles
@@ -68,10 +70,10 @@ SHRINK = 0.9
 #: by 3 sigma = 0.15 in opposite directions drift 0.3 x period apart.
 MARGIN_PER_PERIOD = 0.5
 
-#: Shares of the margin at which the shifted plan is certified, in turn,
-#: before a search is tried: keeping half the margin costs no time, while a
-#: new search in a tight scene may only find a slower waypoint detour.
-WARM_MARGINS = (1.0, 0.5)
+#: Shares of the margin at which the shifted plan is certified, and then an
+#: optimal plan searched for, in turn, before the waypoint fallback: keeping
+#: half the margin costs no time, a detour in a tight scene costs a lot.
+MARGIN_SHARES = (1.0, 0.5)
 
 #: Relative tolerance of the certificate here (its default is 1e-9): steps
 #: re-solved for a small remaining displacement end a few 1e-9 (relative)
@@ -305,6 +307,10 @@ def _inflated(scenario: Scenario, starts: np.ndarray, goals: np.ndarray, margin:
 
 # --- one replan -----------------------------------------------------------
 
+def _join(*reasons: str) -> str:
+    return "; ".join(r for r in reasons if r)
+
+
 class _Replanner:
     """Keeps the current chain and decides, at each measurement, what to apply."""
 
@@ -335,34 +341,46 @@ class _Replanner:
         if not first:
             shifted = _shifted(self.chain, measured, self.goals)
             table = _controls(shifted, self.n)
-            for share in WARM_MARGINS:
+            for share in MARGIN_SHARES:
                 scene = _inflated(self.scenario, measured, self.goals, share * margin)
                 cert = certify(scene, table, tol=CERT_TOL)
                 if cert.ok:
                     return self._apply(now, t0, Outcome.WARM, share * margin, shifted,
                                        "the current plan, shifted to the measurement, is certified")
             why = f"shifted plan rejected: {cert.violations[0]}"
-        scene = _inflated(self.scenario, measured, self.goals, margin)
-        budget = limit - (time.perf_counter() - t0)
-        if budget > 0:
-            from .solve import solve  # solve imports the search stack; keep this module light
-
-            plan = solve(scene, time_limit=budget, seed=self.seed + self.count - 1)
-            if plan.success:
-                return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, margin,
-                                   _chain_of(plan), f"{why}; " * bool(why)
-                                   + f"{plan.status.value}: {plan.message}")
-            why = f"{why}; " * bool(why) + f"no plan in {budget:.3g} s: {plan.message}"
-        else:
-            why = f"{why}; " * bool(why) + "no time left to search"
+        plan, why = self._search(measured, margin, limit - (time.perf_counter() - t0), why)
+        if plan is not None:
+            return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, plan[0],
+                               _chain_of(plan[1]),
+                               _join(why, f"{plan[1].status.value}: {plan[1].message}"))
         if self.chain:
             current = _controls(self.chain, self.n)
             ends = measured + current.displacement()
             cert = certify(_inflated(self.scenario, measured, ends, margin), current, tol=CERT_TOL)
             if cert.ok:
                 return self._apply(now, t0, Outcome.CONTINUE, margin, self.chain,
-                                   f"{why}; the current plan is still collision-free, continued")
-        return self._apply(now, t0, Outcome.STOP, margin, [], f"{why}; stopped for one period")
+                                   _join(why, "the current plan is still collision-free, continued"))
+        return self._apply(now, t0, Outcome.STOP, margin, [], _join(why, "stopped for one period"))
+
+    def _search(self, measured, margin, budget, why):
+        """((margin used, plan), why) from planner.solve within ``budget``: an
+        optimal plan with each share of the margin in turn (a third of the
+        budget each), then the waypoint fallback with the whole margin;
+        (None, why) if nothing is found."""
+        from .solve import solve  # solve imports the search stack; keep this module light
+
+        deadline = time.perf_counter() + budget
+        tries = [(share * margin, True) for share in MARGIN_SHARES] + [(margin, False)]
+        for k, (m, optimal_only) in enumerate(tries):
+            left = deadline - time.perf_counter()
+            if left <= 0:
+                return None, _join(why, f"no time left to search ({budget:.3g} s)")
+            share = left / (len(tries) - k) if optimal_only else left
+            plan = solve(_inflated(self.scenario, measured, self.goals, m), time_limit=share,
+                         seed=self.seed + self.count - 1, optimal_only=optimal_only)
+            if plan.success:
+                return (m, plan), why
+        return None, _join(why, f"no plan in {budget:.3g} s: {plan.message}")
 
     def _apply(self, now, t0, outcome, margin, chain, message) -> Replan:
         self.chain = chain
