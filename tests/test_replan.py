@@ -181,3 +181,34 @@ def test_contact_records_agree_with_each_other(fig6):
         res = simulate(fig6, "feedback", disturbance=NOISY, seed=seed)
         assert (res.contacts > 0) == (res.first_collision is not None) == (res.min_clearance < 0)
         assert res.first_collision.time > 0
+
+
+@pytest.mark.parametrize("span", [0.3, 1.1, 2.0])
+def test_shifting_a_plan_to_its_own_prediction_keeps_its_time_and_order(fig6, span):
+    from planner.replan import _advance, _chain_of, _controls, _shifted
+
+    plan = solve(fig6)
+    chain = _chain_of(plan)
+    rest = _advance(chain, span)
+    before = _controls(rest, fig6.n_robots)
+    assert before.total_time == pytest.approx(plan.cost - span)
+    predicted = fig6.starts + _controls(chain, fig6.n_robots).displacement() - before.displacement()
+    after = _controls(_shifted(rest, predicted, fig6.goals), fig6.n_robots)
+    assert after.total_time == pytest.approx(before.total_time, abs=1e-9)
+    assert np.allclose(predicted + after.displacement(), fig6.goals, atol=1e-9)
+    # the same order of headings, each row as long as before
+    assert np.allclose(after.durations, before.durations, atol=1e-9)
+    assert np.allclose(np.cos(2 * after.headings), np.cos(2 * before.headings), atol=1e-9)
+
+
+def test_shifting_corrects_a_measured_error_onto_the_goals(fig6):
+    from planner.replan import _advance, _chain_of, _controls, _shifted
+
+    chain = _advance(_chain_of(solve(fig6)), 1.0)
+    rest = _controls(chain, fig6.n_robots)
+    measured = fig6.goals - rest.displacement() + np.random.default_rng(0).normal(0, 0.05, (5, 2))
+    after = _controls(_shifted(chain, measured, fig6.goals), fig6.n_robots)
+    assert np.allclose(measured + after.displacement(), fig6.goals, atol=1e-8)
+    assert np.all(np.abs(after.speeds) <= 1 + 1e-12)
+    from planner import optimal_steps
+    assert after.total_time == pytest.approx(optimal_steps(measured - fig6.goals).cost)
