@@ -212,3 +212,12 @@ def test_shifting_corrects_a_measured_error_onto_the_goals(fig6):
     assert np.all(np.abs(after.speeds) <= 1 + 1e-12)
     from planner import optimal_steps
     assert after.total_time == pytest.approx(optimal_steps(measured - fig6.goals).cost)
+
+
+def test_where_the_scene_sits_does_not_change_the_run(fig6):
+    here = simulate(fig6, "replan", disturbance=NOISY, seed=2)
+    far = simulate(fig6.translated([1e4, -3e3]), "replan", disturbance=NOISY, seed=2)
+    assert [r.outcome for r in far.replans] == [r.outcome for r in here.replans]
+    assert far.time_to_goal == pytest.approx(here.time_to_goal, abs=1e-6)
+    assert far.min_clearance == pytest.approx(here.min_clearance, abs=1e-6)
+    assert far.contacts == here.contacts == 0
