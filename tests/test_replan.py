@@ -218,6 +218,8 @@ def test_where_the_scene_sits_does_not_change_the_run(fig6):
     here = simulate(fig6, "replan", disturbance=NOISY, seed=2)
     far = simulate(fig6.translated([1e4, -3e3]), "replan", disturbance=NOISY, seed=2)
     assert [r.outcome for r in far.replans] == [r.outcome for r in here.replans]
-    assert far.time_to_goal == pytest.approx(here.time_to_goal, abs=1e-6)
+    # the last, tiny plan's hull can be degenerate, so rounding may pick another
+    # of its equal edges: arrival may move by up to one sample
+    assert far.time_to_goal == pytest.approx(here.time_to_goal, abs=here.parameters["dt"])
     assert far.min_clearance == pytest.approx(here.min_clearance, abs=1e-6)
     assert far.contacts == here.contacts == 0
