@@ -223,3 +223,37 @@ def test_where_the_scene_sits_does_not_change_the_run(fig6):
     assert far.time_to_goal == pytest.approx(here.time_to_goal, abs=here.parameters["dt"])
     assert far.min_clearance == pytest.approx(here.min_clearance, abs=1e-6)
     assert far.contacts == here.contacts == 0
+
+
+def _corridor_replanner():
+    """A point robot going (0, 0) -> (4, 0) past a small disk at (3, 0.2), with
+    no time to search: what the fallbacks do is all that is left."""
+    from planner.feedback import _ContactChecker
+    from planner.replan import _advance, _chain_of, _Replanner
+
+    sc = Scenario.from_arrays([[0.0, 0.0]], [[4.0, 0.0]], radii=0.0,
+                              obstacles=[DiskObstacle([3.0, 0.2], 0.05)])
+    replanner = _Replanner(sc, ReplanSettings(period=0.2, margin=0.1, time_limit=1e-9),
+                           _ContactChecker(sc), seed=0)
+    replanner.chain = _advance(_chain_of(solve(sc)), 2.0)
+    replanner.count = 1  # past the first plan
+    return replanner
+
+
+def test_when_the_shifted_plan_collides_and_no_search_fits_the_current_plan_continues():
+    replanner = _corridor_replanner()
+    before = replanner.chain
+    # Drifted up: the straight line back to the goal clips the disk, the
+    # current plan (parallel to the old path) passes above it.
+    record = replanner(2.0, np.array([[2.0, 0.4]]))
+    assert record.outcome is Outcome.CONTINUE and record.outcome.fallback
+    assert "shifted plan rejected" in record.message and "continued" in record.message
+    assert replanner.chain is before and record.cost == pytest.approx(2.0)
+
+
+def test_when_nothing_is_collision_free_every_robot_stops():
+    replanner = _corridor_replanner()
+    # Drifted onto the disk's line: both the shifted and the current plan hit it.
+    record = replanner(2.0, np.array([[2.0, 0.2]]))
+    assert record.outcome is Outcome.STOP and record.cost == 0 and replanner.chain == []
+    assert "no time left to search" in record.message and "stopped" in record.message
