@@ -19,9 +19,9 @@ both. Every ``period`` seconds it
    If the independent certificate accepts it with the margin, or else with
    half of it (``MARGIN_SHARES``), it is applied with no search;
 4. otherwise solves the planning scene from the measurement within
-   ``time_limit`` seconds: an optimal plan (:func:`planner.solve_optimal`)
-   with the margin, then with half of it, then :func:`planner.solve` with
-   the waypoint fallback and the whole margin;
+   ``time_limit`` seconds: an optimal plan (:func:`planner.solve` with
+   ``optimal_only``) with the margin, then with half of it, then with the
+   waypoint fallback and the whole margin;
 5. if that finds nothing in time: continues the current plan unchanged when
    the certificate still finds it collision-free from the measurement
    (``continue``), else stops every robot for one period (``stop``: obstacles
@@ -390,6 +390,54 @@ class _Replanner:
 
 # --- the run --------------------------------------------------------------
 
+class _Log:
+    """The sampled trajectory of a run, as the simulator reports it."""
+
+    def __init__(self, x: np.ndarray, goals: np.ndarray):
+        self.goals = goals
+        self.times, self.xs, self.headings, self.speeds = [0.0], [x - goals], [], []
+        self.switches, self.last_heading = 0, None
+
+    def sample(self, t: float, x: np.ndarray, heading: float | None, speeds: np.ndarray) -> None:
+        if heading is not None:  # moving: a new heading beyond a replan's nudge is a switch
+            self.switches += (self.last_heading is not None
+                              and _heading_gap(heading, self.last_heading) > SWITCH_ANGLE)
+            self.last_heading = heading
+        self.times.append(t)
+        self.xs.append(x - self.goals)
+        self.headings.append((self.last_heading or 0.0) if heading is None else heading)
+        self.speeds.append(speeds)
+
+
+def _run_period(table: Controls, span: float, t: float, x: np.ndarray, *, dt, noise, safety,
+                log: _Log, arrived) -> tuple[np.ndarray, float]:
+    """Apply ``table`` from time ``t`` for ``span`` seconds (standing still
+    after its end), in samples of at most ``dt`` cut at its row ends so that
+    every sample is one straight, exactly checked segment. Stops early on
+    arrival; returns the true positions and the time applied."""
+    keep = table.durations > 0
+    rows_h, rows_v = table.headings[keep], table.speeds[keep]
+    ends = np.cumsum(table.durations[keep])
+    n = len(x)
+    tau = 0.0
+    while tau < span - 1e-12 and not arrived(x):
+        row = int(np.searchsorted(ends, tau, side="right"))
+        moving = row < len(ends)
+        tau1 = min(span, tau + dt, float(ends[row]) if moving else math.inf)
+        e_heading, jitter = noise.step()
+        if moving:
+            h, v = float(rows_h[row]), rows_v[row]
+            velocity = noise.gains[:, None] * v[:, None] * np.array(
+                [math.cos(h + e_heading), math.sin(h + e_heading)]) + jitter
+        else:  # stopped (field off): nothing moves
+            h, v, velocity = None, np.zeros(n), np.zeros((n, 2))
+        x_next = x + (tau1 - tau) * velocity
+        safety.add(t + tau, tau1 - tau, x, x_next)
+        x, tau = x_next, tau1
+        log.sample(t + tau, x, h, v)
+    return x, tau
+
+
 def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, dt, tol, noise,
                safety, rng: np.random.Generator, seed: int):
     """The replan policy's run for :func:`planner.feedback.simulate` (which
@@ -404,10 +452,9 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
     measure_rng = rng.spawn(1)[0]  # after the disturbance's streams: same gains as other policies
     replanner = _Replanner(scenario, settings, safety.checker, seed)
     x = np.asarray(x0, dtype=float) + goals  # true positions
-    times, xs, headings, speeds = [0.0], [x - goals], [], []
+    log = _Log(x, goals)
     safety.add(0.0, 0.0, x, x)
     replans: list[Replan] = []
-    switches, last_heading = 0, None
     t, horizon = 0.0, math.inf
 
     def arrived(p):
@@ -415,42 +462,17 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
 
     while not arrived(x) and t < horizon - 1e-12:
         measured = x + settings.measurement_noise * measure_rng.standard_normal((n, 2))
-        record = replanner(t, measured)
-        replans.append(record)
+        replans.append(replanner(t, measured))
         if len(replans) == 1:
-            horizon = 3.0 * max(q0, record.cost)
+            horizon = 3.0 * max(q0, replans[0].cost)
         table = _controls(replanner.chain, n)
-        keep = table.durations > 0
-        rows_h, rows_v = table.headings[keep], table.speeds[keep]
-        ends = np.cumsum(table.durations[keep])
-        total = float(ends[-1]) if len(ends) else 0.0
-        span = settings.period if not len(ends) else min(settings.period, max(total, dt))
-        span = min(span, horizon - t)
-        tau = 0.0
-        while tau < span - 1e-12 and not arrived(x):
-            row = int(np.searchsorted(ends, tau, side="right"))
-            moving = row < len(ends)
-            tau1 = min(span, tau + dt, float(ends[row]) if moving else math.inf)
-            e_heading, jitter = noise.step()
-            if moving:
-                h, v = float(rows_h[row]), rows_v[row]
-                velocity = noise.gains[:, None] * v[:, None] * np.array(
-                    [math.cos(h + e_heading), math.sin(h + e_heading)]) + jitter
-                switches += last_heading is not None and _heading_gap(h, last_heading) > SWITCH_ANGLE
-                last_heading = h
-            else:  # stopped (field off): nothing moves
-                h, v = (last_heading or 0.0), np.zeros(n)
-                velocity = np.zeros((n, 2))
-            x_next = x + (tau1 - tau) * velocity
-            safety.add(t + tau, tau1 - tau, x, x_next)
-            x, tau = x_next, tau1
-            times.append(t + tau)
-            xs.append(x - goals)
-            headings.append(h)
-            speeds.append(v)
-        replanner.chain = _advance(replanner.chain, tau)
-        t += tau
+        # Until the next period, or the plan's end if sooner (at least a sample).
+        span = settings.period if not len(table) else min(settings.period, max(table.total_time, dt))
+        x, applied = _run_period(table, min(span, horizon - t), t, x, dt=dt, noise=noise,
+                                 safety=safety, log=log, arrived=arrived)
+        replanner.chain = _advance(replanner.chain, applied)
+        t += applied
     extra = {"plan_cost": replans[0].cost if replans else 0.0, "replans": tuple(replans),
              "settings": asdict(settings)}
-    return (np.array(times), np.array(xs).reshape(-1, n, 2), np.array(headings), speeds,
-            switches, safety.first), extra
+    return (np.array(log.times), np.array(log.xs).reshape(-1, n, 2), np.array(log.headings),
+            log.speeds, log.switches, safety.first), extra
