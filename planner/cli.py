@@ -243,22 +243,40 @@ def _add_generate(sub) -> None:
     p = sub.add_parser("generate", help="write a family of random, valid scenarios",
                        description="Write COUNT scenarios of a family into DIR as "
                                    "FAMILY-NNNN.yaml: disk (displacements uniform in a disk), "
-                                   "circle (worst case, eta = n) or clusters.")
-    p.add_argument("family", choices=["disk", "circle", "clusters"])
+                                   "circle (worst case, eta = n) or clusters; or instances on a "
+                                   "grid map: 'map FILE.map' (robots at free cell centres).")
+    p.add_argument("family", choices=["disk", "circle", "clusters", "map"])
+    p.add_argument("map_file", nargs="?", metavar="FILE.map",
+                   help="map family: the MovingAI map or occupancy image")
     p.add_argument("--count", type=_integer(1), required=True, metavar="K")
     p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (>= 0)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder (created if missing)")
     p.add_argument("--robots", type=_integer(1), default=5, metavar="N", help="default 5")
     p.add_argument("--obstacles", type=_integer(0), default=0, metavar="M",
                    help="random disk obstacles (default 0)")
-    p.add_argument("--radius", type=_real(">= 0"), default=0.2, metavar="R",
-                   help="robot radius (default 0.2)")
+    p.add_argument("--radius", type=_real(">= 0"), metavar="R",
+                   help="robot radius (default 0.2; map: 0.3)")
+    p.add_argument("--local", type=_integer(1), metavar="R",
+                   help="map family: each goal within R cells of its start")
     p.set_defaults(func=_cmd_generate)
 
 
 def _cmd_generate(args) -> int:
-    from .generate import generate_family
+    from .generate import MAP_RADIUS, generate_family, generate_map_family
 
+    if args.family == "map":
+        if args.map_file is None:
+            raise InputError("map: give the map file, e.g. 'planner generate map FILE.map'")
+        if args.obstacles:
+            raise InputError("--obstacles: not used by the map family")
+        paths = generate_map_family(args.map_file, args.count, args.seed, args.output,
+                                    robots=args.robots, local=args.local,
+                                    radius=MAP_RADIUS if args.radius is None else args.radius)
+        print(f"map {args.map_file}: {len(paths)} scenarios -> {args.output}")
+        return EXIT_OK
+    if args.map_file is not None or args.local is not None:
+        raise InputError(f"{args.family}: FILE.map and --local are for the map family only")
+    args.radius = 0.2 if args.radius is None else args.radius
     paths = generate_family(args.family, args.count, args.seed, args.output, robots=args.robots,
                             obstacles=args.obstacles, radius=args.radius)
     print(f"{args.family}: {len(paths)} scenarios -> {args.output}")

@@ -35,7 +35,8 @@ from .errors import InputError, ScenarioError
 from ._atomic import write_text_atomically
 from .scenario import check_seed, parse_scenario
 
-__all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name"]
+__all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name",
+           "generate_map_scenario", "generate_map_family"]
 
 
 class Family(Choice):
@@ -279,6 +280,104 @@ def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
         mappings.append((fname, generate_scenario(family, rng, robots=robots, obstacles=obstacles,
                                                   radius=radius, name=Path(fname).stem,
                                                   description=desc)))
+    return _write_scenarios(outdir, mappings)
+
+
+
+# ---------------------------------------------------------------------------
+# Instances on a grid map (the multi-agent path-finding benchmark's setting).
+
+#: Robot radius of map instances, in cells: robots on neighbouring cell
+#: centres are then clear of each other and of blocked cells.
+MAP_RADIUS = 0.3
+
+
+def generate_map_scenario(grid, rng: np.random.Generator, *, robots: int = 5,
+                          radius: float = MAP_RADIUS, local: int | None = None) -> dict:
+    """Robots at distinct free cell centres of ``grid`` (a
+    :class:`planner.maps.GridMap`), each goal in its start's 4-connected
+    free region (so a path exists), within ``local`` cells (Chebyshev) when
+    given. Returns the ``robots`` list of a scenario mapping.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from planner.maps import GridMap
+    >>> g = GridMap(np.zeros((4, 4), bool))
+    >>> rs = generate_map_scenario(g, np.random.default_rng(0), robots=3, local=1)
+    >>> len(rs), all(max(abs(a - b) for a, b in zip(r["start"], r["goal"])) <= 1 for r in rs)
+    (3, True)
+    """
+    from scipy import ndimage
+
+    n = _check_count(robots, "robots", 1)
+    radius = _check_radius(radius)
+    if local is not None:
+        local = _check_count(local, "local", 1)
+    free = grid.free_cells()
+    if len(free) < n:
+        raise InputError(f"robots: the map has {len(free)} free cells, fewer than {n} robots")
+    if 2 * radius > grid.cell:
+        raise InputError(f"radius: robots of radius {radius} do not fit on neighbouring cells "
+                         f"of side {grid.cell}")
+    labels, _ = ndimage.label(~grid.blocked)
+    comp = labels[free[:, 0], free[:, 1]]
+    for _ in range(SCENARIO_TRIES):
+        starts = rng.choice(len(free), size=n, replace=False)
+        taken = np.zeros(len(free), bool)
+        goals = []
+        for s in starts:
+            ok = (comp == comp[s]) & ~taken
+            ok[s] = False
+            if local is not None:
+                ok &= np.abs(free - free[s]).max(axis=1) <= local
+            choices = np.flatnonzero(ok)
+            if not len(choices):
+                break
+            g = int(rng.choice(choices))
+            taken[g] = True
+            goals.append(g)
+        else:
+            S, G = grid.centre(*free[starts].T), grid.centre(*free[np.array(goals)].T)
+            return [{"name": f"r{i + 1}", "start": _pt(a), "goal": _pt(b), "radius": radius}
+                    for i, (a, b) in enumerate(zip(S, G))]
+    raise InputError(f"robots: could not give {n} robots distinct goals in their regions of the "
+                     f"map in {SCENARIO_TRIES} tries; use fewer robots or a larger --local")
+
+
+def generate_map_family(map_file, count: int, seed: int, outdir, *, robots: int = 5,
+                        radius: float = MAP_RADIUS, local: int | None = None) -> list[Path]:
+    """Write ``count`` instances on the map ``map_file`` into ``outdir`` as
+    ``<map stem>-NNNN.yaml``, each naming the map by a path relative to
+    ``outdir`` (see :func:`generate_map_scenario`)."""
+    from .maps import load_map
+
+    count = _check_count(count, "count", 1)
+    seed = check_seed(seed, "seed")
+    map_file = Path(os.fspath(map_file))
+    grid = load_map(map_file)
+    outdir = Path(os.fspath(outdir))
+    if outdir.exists() and not outdir.is_dir():
+        raise InputError(f"{outdir}: exists and is not a folder")
+    rel = os.path.relpath(map_file.resolve(), outdir.resolve())
+    rngs = np.random.default_rng(seed).spawn(count)
+    mappings = []
+    for i, rng in enumerate(rngs):
+        stem = f"{map_file.stem}-{i:04d}"
+        mapping = {"name": stem,
+                   "description": (f"planner generate map {map_file.name} --seed {seed} --robots "
+                                   f"{robots} --radius {radius}"
+                                   + (f" --local {local}" if local else "") + f": scenario {i}"),
+                   "map": rel,
+                   "robots": generate_map_scenario(grid, rng, robots=robots, radius=radius,
+                                                   local=local)}
+        parse_scenario({**mapping, "map": str(map_file.resolve())})  # outdir may not exist yet
+        mappings.append((stem + ".yaml", mapping))
+    return _write_scenarios(outdir, mappings)
+
+
+def _write_scenarios(outdir: Path, mappings) -> list[Path]:
+    """Write (file name, mapping) pairs as YAML into ``outdir``, each atomically."""
     outdir.mkdir(parents=True, exist_ok=True)
     paths = []
     for fname, mapping in mappings:
@@ -286,4 +385,3 @@ def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
         write_text_atomically(outdir / fname, text)
         paths.append(outdir / fname)
     return paths
-

@@ -23,6 +23,9 @@ The YAML schema (field names are a contract; unknown keys are errors)::
         radius: 0.2
       - polygon: [[2, 2], [3, 2], [3, 3]]   # simple, >= 3 vertices, any order
     workspace: [xmin, ymin, xmax, ymax]     # optional arena walls
+    map: maps/room.map          # optional grid map or occupancy image (planner.maps),
+    cell: 1.0                   #   relative to the scenario file; its blocked cells
+    origin: [0, 0]              #   become polygons, its border the workspace
     planner:                    # optional
       time_limit: 5.0           # seconds, > 0
       seed: 0                   # integer >= 0
@@ -224,7 +227,8 @@ class Scenario:
 #: Relative tolerance for touching at start and goal (the certificate's default).
 TOUCH_TOL = 1e-9
 
-_TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "planner")
+_TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "map", "cell", "origin",
+             "planner")
 _ROBOT_KEYS = ("name", "start", "goal", "radius")
 _DISK_KEYS = ("center", "radius")
 _POLYGON_KEYS = ("polygon",)
@@ -252,6 +256,19 @@ def _construct_unique_mapping(loader, node, deep=False):
 
 _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
                                  _construct_unique_mapping)
+
+
+def read_input_file(path: Path, error, kind: str) -> bytes:
+    """The bytes of an input file; ``error(reason)`` makes the exception
+    raised when it is missing, a directory or unreadable."""
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise error("no such file") from None
+    except IsADirectoryError:
+        raise error(f"is a directory, not {kind}") from None
+    except OSError as exc:
+        raise error(f"cannot be read ({exc.strerror or exc})") from None
 
 
 def load_scenario(path) -> Scenario:
@@ -285,14 +302,7 @@ def load_scenario(path) -> Scenario:
     """
     path = Path(os.fspath(path))
     where = str(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError(where, "no such file") from None
-    except IsADirectoryError:
-        raise ScenarioError(where, "is a directory, not a scenario file") from None
-    except OSError as exc:
-        raise ScenarioError(where, f"cannot be read ({exc.strerror or exc})") from None
+    raw = read_input_file(path, lambda reason: ScenarioError(where, reason), "a scenario file")
     if b"\x00" in raw:
         raise ScenarioError(where, "not a text file (binary data)")
     try:
@@ -313,10 +323,11 @@ def load_scenario(path) -> Scenario:
     if not isinstance(data, Mapping):
         raise ScenarioError(where, f"expected a mapping with a 'robots' list at the top level, "
                                    f"got {_kind(data)}")
-    return parse_scenario(data, name=path.stem)
+    return parse_scenario(data, name=path.stem, base_dir=path.parent)
 
 
-def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario") -> Scenario:
+def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
+                   base_dir=None) -> Scenario:
     """Validate a scenario mapping (the content of a YAML file).
 
     Parameters
@@ -326,6 +337,8 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario") -> Sce
         ``workspace``, ``planner``; see the schema in the module docstring.
     name : str
         Used when the mapping has no ``name``.
+    base_dir : str or os.PathLike, optional
+        Folder a relative ``map`` path is read from (default: the current one).
 
     Raises
     ------
@@ -356,6 +369,10 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario") -> Sce
     robots = _robots(mapping["robots"])
     obstacles = _obstacles(mapping.get("obstacles", []))
     workspace = _workspace(mapping["workspace"]) if mapping.get("workspace") is not None else None
+    if any(key in mapping for key in ("map", "cell", "origin")):
+        from .maps import scenario_map
+
+        obstacles, workspace = scenario_map(mapping, base_dir, obstacles, workspace)
     planner = _planner(mapping.get("planner", {}))
     scenario = Scenario(name, robots, obstacles, workspace, planner, description)
     check_configurations(scenario)
