@@ -159,9 +159,36 @@ def _add_simulate(sub) -> None:
                    help="replan: std of the error of each measured coordinate (default 0)")
     p.add_argument("--replan-time-limit", type=_real("> 0"), metavar="S",
                    help="replan: seconds one replan may take, at most the period (default period / 2)")
+    p.add_argument("--plan", metavar="PLAN.json",
+                   help="open-loop: replay this plan file's controls (made for SCENARIO); "
+                        "without it open-loop solves the scenario first")
     p.add_argument("-o", "--output", required=True, metavar="OUT.json", help="result file to write")
     p.add_argument("--csv", metavar="TRAJ.csv", help="write the sampled trajectory here instead")
     p.set_defaults(func=_cmd_simulate)
+
+
+def _replayed_controls(args, scenario):
+    """The controls of ``--plan`` (open loop only), checked to be a plan for
+    ``scenario``: same robots, starts and goals. None without ``--plan``."""
+    if args.plan is None:
+        return None
+    import numpy as np
+
+    from .planfile import read_plan
+
+    plan = read_plan(args.plan)
+    mine = plan.scenario
+    if mine.n_robots != scenario.n_robots:
+        raise InputError(f"--plan: {args.plan} plans {mine.n_robots} robots, the scenario has "
+                         f"{scenario.n_robots}")
+    tol = 1e-9 * max(scenario.scale, mine.scale)
+    for what, a, b in (("start", mine.starts, scenario.starts), ("goal", mine.goals, scenario.goals)):
+        off = np.flatnonzero(np.abs(np.asarray(a) - np.asarray(b)).max(axis=1) > tol)
+        if len(off):
+            i = int(off[0])
+            raise InputError(f"--plan: {args.plan} is a plan for another scenario: robots[{i}] "
+                             f"{what} {tuple(map(float, a[i]))}, the scenario's {tuple(map(float, b[i]))}")
+    return plan.controls
 
 
 _REPLAN_FLAGS = (("period", "--period"), ("margin", "--margin"),
@@ -200,12 +227,15 @@ def _cmd_simulate(args) -> int:
         if os.path.abspath(args.csv) == os.path.abspath(args.output):
             raise InputError("--csv: must differ from the result file -o")
     replan = _replan_settings(args)
+    if args.plan is not None and args.policy != "open-loop":
+        raise InputError("--plan: only with --policy open-loop")
     scenario = load_scenario(args.scenario)
+    controls = _replayed_controls(args, scenario)
     disturbance = Disturbance(gain_sigma=args.noise, jitter=args.jitter,
                               heading_sigma=args.heading_noise)
     result = simulate(scenario, args.policy, dt=args.dt, disturbance=disturbance,
                       tolerance=args.tolerance, seed=seed, min_dwell=args.min_dwell,
-                      hysteresis=args.hysteresis, replan=replan)
+                      hysteresis=args.hysteresis, replan=replan, controls=controls)
     write_simulation(result, args.output, csv_path=args.csv)
     reached = "not reached" if result.time_to_goal is None else f"reached at t = {result.time_to_goal:.6g}"
     collision = "" if result.first_collision is None else \

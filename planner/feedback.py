@@ -632,6 +632,7 @@ def simulate(
     rng, seed_value = _resolve_rng(seed, scenario)
     if replan is not None and policy is not Policy.REPLAN:
         raise InputError(f"replan: settings are for the replan policy only, not {policy.value}")
+    given = controls is not None
     if policy is Policy.OPEN_LOOP and controls is None:
         from .solve import solve  # solving is the caller's cost only for open loop
         controls = solve(scenario).controls
@@ -643,6 +644,8 @@ def simulate(
     params = {"policy": policy.value, "dt": dt, "tolerance": tolerance, "seed": seed_value,
               "min_dwell": min_dwell, "hysteresis": hysteresis,
               "disturbance": asdict(disturbance)}
+    if policy is Policy.OPEN_LOOP:
+        params["controls"] = "given" if given else "solved"  # replayed as given, or solve(scenario)
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
     q0 = hull_perimeter_value(x0)
