@@ -135,7 +135,12 @@ def test_local_batch_rows_rerun_logs_and_summary(scenarios, tmp_path):
     changed = run_batch([scenarios], out, workers=2, time_limit=0.3, repeat=2, seed=8)
     assert changed.ran == 12 and changed.skipped == 0
     assert {r["seed"] for r in _check_consistent(out, 12) if r["scenario"].endswith(".0")} == {"8"}
-    run_batch([scenarios], out, workers=2, time_limit=0.3, repeat=2, seed=7)  # back to rows
+    run_batch([scenarios], out, workers=2, time_limit=0.3, repeat=2, seed=7)  # back to seed 7
+    # The logs and the summary must agree with the table as it is now. Runs
+    # cut by a 0.3 s clock are reproducible only up to where the clock cuts
+    # them, so the table is read again rather than assumed equal to the first.
+    rows = _check_consistent(out, 12)
+    assert {r["seed"] for r in rows if r["scenario"].endswith(".0")} == {"7"}
 
     # OMPL benchmark logs, parsed back with the grammar of ompl_benchmark_statistics.py.
     logs = {p.stem: _read_ompl_log(p) for p in (out / "ompl").glob("*.log")}
