@@ -309,8 +309,12 @@ def _add_key(ax, entries, *, where=True, ncols: int = 2, title: str | None = Non
         r = 0.5 * min(width, height) + 1.0
         return Circle((0.5 * width - xdescent, 0.5 * height - ydescent), r)
 
+    from matplotlib.transforms import ScaledTranslation
+
     handles, labels = zip(*entries)
-    place = dict(loc="upper center", bbox_to_anchor=(0.5, -0.12))
+    # Below the tick labels and the x label: a fixed 38 pt under the axes, whatever its size.
+    below = ax.transAxes + ScaledTranslation(0, -38 / 72, ax.figure.dpi_scale_trans)
+    place = dict(loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=below)
     if where is not True:
         ax, place = where, dict(loc="upper center")
         ax.set_axis_off()
