@@ -92,3 +92,17 @@ def test_cli_animate_writes_exactly_n_frames(tmp_path, capsys):
     assert "9 frames at 5 fps" in capsys.readouterr().out
     with Image.open(movie) as im:
         assert im.n_frames == 9 and im.info["duration"] == 200
+
+
+def test_the_redrawing_writer_records_the_same_frames(tmp_path, fig6_plan):
+    """The path MP4 takes (matplotlib's writer, whole figure per frame), run
+    with the Pillow writer: N frames, the same robot positions as the blitted GIF."""
+    from matplotlib.animation import PillowWriter
+
+    scene = render._movie_scene(fig6_plan, 4, 30)
+    drawn = render._write_redrawing(scene, tmp_path / "slow.gif", PillowWriter(fps=5), 30)
+    np.testing.assert_allclose(drawn, scene.positions)
+    with Image.open(tmp_path / "slow.gif") as im:
+        assert im.n_frames == 4
+    fast = render.animate(fig6_plan, tmp_path / "fast.gif", frames=4, dpi=30)
+    np.testing.assert_allclose(fast.positions, drawn)
