@@ -16,7 +16,7 @@ from typing import Callable
 
 from .errors import InputError
 
-__all__ = ["write_atomically", "write_text_atomically", "compact_number_lists"]
+__all__ = ["write_atomically", "write_text_atomically", "write_all_or_none", "compact_number_lists"]
 
 
 def write_atomically(path, write: Callable[[str], None], *, keep_suffix: bool = False) -> None:
@@ -61,6 +61,63 @@ def write_atomically(path, write: Callable[[str], None], *, keep_suffix: bool = 
         if isinstance(exc, OSError):
             raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
         raise
+
+
+def _check_destination(path: Path) -> Path:
+    parent = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise InputError(f"{path}: is a directory")
+    if not parent.is_dir():
+        raise InputError(f"{path}: directory {str(parent)!r} does not exist")
+    return parent
+
+
+def write_all_or_none(outputs) -> None:
+    """Write several files so that either all of them appear or none does.
+
+    ``outputs`` is a sequence of ``(path, write)``: ``write(tmp_path)``
+    writes one output to a temporary file beside its destination (with the
+    destination's suffix, for writers that pick the format from the name).
+    Every temporary is created first (an unwritable folder fails before
+    anything is written), then every writer runs, and only when all have
+    succeeded are the files moved in place. On any failure the temporaries
+    are removed and no destination is touched.
+
+    Raises
+    ------
+    InputError
+        A destination that is a directory, a missing or unwritable folder, or
+        an OS error while writing (naming the path).
+    """
+    outputs = [(Path(os.fspath(p)), w) for p, w in outputs]
+    temps: list[str] = []
+    try:
+        for path, _ in outputs:
+            parent = _check_destination(path)
+            try:
+                fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.",
+                                           suffix=".tmp" + path.suffix)
+            except OSError as exc:
+                raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+            os.close(fd)
+            temps.append(tmp)
+        for (path, write), tmp in zip(outputs, temps):
+            try:
+                write(tmp)
+            except OSError as exc:
+                raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        umask = os.umask(0)
+        os.umask(umask)
+        for tmp in temps:
+            os.chmod(tmp, 0o666 & ~umask)
+        for (path, _), tmp in zip(outputs, temps):
+            os.replace(tmp, path)
+    finally:
+        for tmp in temps:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
 
 
 def write_text_atomically(path, text: str) -> None:

@@ -723,12 +723,35 @@ def _new_pool(workers: int) -> ProcessPoolExecutor:
         ctx.set_forkserver_preload(["planner.batch", "planner.search", "planner.coordination"])
     except ValueError:  # platforms without forkserver
         ctx = multiprocessing.get_context("spawn")
-    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,
+                               initargs=(os.getpid(),))
 
 
-def _worker_init() -> None:
+#: How often a worker checks that the batch driver is still alive (seconds).
+_WATCH_PERIOD = 0.5
+
+
+def _worker_init(driver: int) -> None:
     # Ctrl-C goes to the whole process group; the driver alone handles it.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A driver killed with kill -9 cannot stop its workers: each watches the
+    # driver and exits when it is gone (a worker's parent is the forkserver,
+    # so the driver's pid is passed in).
+    threading.Thread(target=_exit_when_gone, args=(driver,), daemon=True,
+                     name="planner-batch-watchdog").start()
+
+
+def _exit_when_gone(pid: int) -> None:
+    while True:
+        time.sleep(_WATCH_PERIOD)
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            os._exit(1)  # nothing to report to: the driver is dead
+        except PermissionError:  # the pid was reused by another user's process
+            os._exit(1)
+        if os.getppid() == 1:  # the forkserver died too: reparented to init
+            os._exit(1)
 
 
 def _kill_pool(pool: ProcessPoolExecutor) -> None:
@@ -842,10 +865,28 @@ def _connect(address: str):
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - a declared dependency
         raise InputError(f"--scheduler needs dask.distributed ({exc})") from None
+    _check_address(address)
     try:
         return Client(address, timeout="10s", set_as_default=False)
     except (OSError, TimeoutError, ValueError) as exc:
         raise InputError(f"scheduler {address}: cannot connect ({_one_line(exc)})") from None
+
+
+def _check_address(address: str) -> None:
+    """Refuse a malformed scheduler address before a Client exists (a Client
+    that failed to start hangs 20 s in its destructor)."""
+    from distributed.comm import parse_address
+    from distributed.comm.addressing import parse_host_port
+
+    try:
+        scheme, location = parse_address(address, strict=True)
+        if scheme in ("tcp", "tls", "ws", "wss", "ucx"):
+            host, port = parse_host_port(location)
+            if not host or not 0 < int(port) < 65536:
+                raise ValueError("expected host:port")
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"--scheduler: {address!r} is not a scheduler address like "
+                         f"tcp://host:8786 ({_one_line(exc)})") from None
 
 
 def _run_dask(specs: Sequence[RunSpec], outdir: Path, client, record) -> None:
@@ -955,7 +996,10 @@ def run_batch(inputs: Iterable[str | os.PathLike], outdir, *, workers: int | Non
 
 def _run_batch(specs, outdir, workers, client, scheduler, time_limit, repeat, seed, progress,
                t0) -> BatchResult:
-    (outdir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+    try:
+        (outdir / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{outdir}: cannot create the folder ({exc.strerror or exc})") from None
     _remove_stale_temporaries(outdir)
     records = load_records(outdir)
     todo = [s for s in specs if not _is_done(s, records.get(s.key))]

@@ -36,6 +36,8 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
 
+from .errors import InputError
+
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
     from .plan import Controls
     from .scenario import Scenario
@@ -306,6 +308,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
     >>> bad.ok, bad.violations[0].startswith("row 0: robots[0] (r1) and robots[1] (r2) overlap")
     (False, True)
     """
+    _check_arguments(scenario, controls, tol)
     headings = np.asarray(controls.headings, dtype=float).reshape(-1)
     durations = np.asarray(controls.durations, dtype=float).reshape(-1)
     m, n = len(headings), scenario.n_robots
@@ -350,6 +353,21 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
     for i in np.flatnonzero(err > atol):
         report.add(f"{_robot_label(scenario, int(i))} ends {err[i]:.3g} from its goal")
     return report.result(goal_error)
+
+
+def _check_arguments(scenario, controls, tol) -> None:
+    """The certificate's own argument checks (it imports no planning code)."""
+    for name in ("starts", "goals", "radii", "obstacles", "workspace", "robots"):
+        if not hasattr(scenario, name):
+            raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
+    for name in ("headings", "durations", "speeds"):
+        if not hasattr(controls, name):
+            raise InputError(f"controls: expected planner.Controls (headings, durations, speeds), "
+                             f"got {type(controls).__name__}")
+    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (int, float, np.integer, np.floating)):
+        raise InputError(f"tol: expected a number, got {type(tol).__name__}")
+    if not (np.isfinite(tol) and 0 <= tol < 1):
+        raise InputError(f"tol: must be a finite number in [0, 1), got {float(tol)!r}")
 
 
 def _check_static(scenario, local, report, pos, atol):

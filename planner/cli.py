@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from contextlib import contextmanager
 
 from .errors import InputError, PlannerError
 
@@ -59,9 +60,46 @@ def _check_output(path: str, flag: str) -> None:
     parent = out.parent if str(out.parent) else Path(".")
     if not parent.is_dir():
         raise InputError(f"{flag}: directory {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{flag}: directory {str(parent)!r} is not writable")
+
+
+def _same_file(a: str, b: str) -> bool:
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)  # hard links, bind mounts
+    except OSError:
+        return False
+
+
+def _check_distinct(inputs: dict, outputs: dict) -> None:
+    """Every output path differs from every input and from every other output
+    (``plan s.yaml -o s.yaml`` would destroy the scenario)."""
+    outs = [(flag, path) for flag, path in outputs.items() if path is not None]
+    for q, (flag, path) in enumerate(outs):
+        for what, src in inputs.items():
+            if _same_file(path, src):
+                raise InputError(f"{flag}: {path} is the {what} (an input); choose another path")
+        for other, prev in outs[:q]:
+            if _same_file(path, prev):
+                raise InputError(f"{flag}: {path} is also the output {other}; give each output its own path")
+
+
+@contextmanager
+def _as_flags(flags: dict):
+    """Library errors naming an argument (``dt: ...``) name the flag instead (``--dt: ...``)."""
+    try:
+        yield
+    except InputError as exc:
+        field, sep, rest = str(exc).partition(": ")
+        if sep and field in flags:
+            raise InputError(f"{flags[field]}: {rest}") from None
+        raise
 
 
 def _cmd_plan(args) -> int:
+    from ._atomic import write_all_or_none
     from .planfile import write_controls_csv, write_plan
     from .scenario import check_seed, check_time_limit, load_scenario
     from .solve import solve
@@ -69,38 +107,47 @@ def _cmd_plan(args) -> int:
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
     _check_output(args.output, "-o")
+    _check_distinct({"scenario file": args.scenario},
+                    {"-o": args.output, "--csv": args.csv, "--plot": args.plot})
     if args.csv is not None:
         _check_output(args.csv, "--csv")
-        if os.path.abspath(args.csv) == os.path.abspath(args.output):
-            raise InputError("--csv: must differ from the plan file -o")
     if args.plot is not None:
         from .render import FIGURE_FORMATS, check_output
 
         check_output(args.plot, FIGURE_FORMATS, option="--plot")
+        _check_output(args.plot, "--plot")
     scenario = load_scenario(args.scenario)
     plan = solve(scenario, time_limit=time_limit, seed=seed,
                  optimal_only=True if args.optimal_only else None)
-    write_plan(plan, args.output)
-    if args.csv is not None:
-        write_controls_csv(plan, args.csv)
+    # Every output is rendered to a temporary first: all appear, or none does.
+    outputs = [(args.output, lambda tmp: write_plan(plan, tmp))]
+    note = ""
+    if args.csv is not None and plan.success:
+        outputs.append((args.csv, lambda tmp: write_controls_csv(plan, tmp)))
+    elif args.csv is not None:  # the only table collides: no controller may execute it
+        note = f"; {args.csv} not written (no collision-free control table)"
     if args.plot is not None:
         from .render import save_figure
 
-        save_figure(plan, args.plot)
+        outputs.append((args.plot, lambda tmp: save_figure(plan, tmp)))
+    write_all_or_none(outputs)
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
           f"eta {plan.steps.eta}), {scenario.n_robots} robots, {plan.stats.time_s:.3g} s"
-          f" -> {args.output}" + ("" if plan.success else f"; {plan.message}"))
+          f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
     return EXIT_OK if plan.success else EXIT_NOT_FOUND
 
 
 _SUBCOMMANDS.append(_add_plan)
 
 
-def _bounded(kind, minimum, *, strict: bool = False):
+def _bounded(kind, minimum, *, strict: bool = False, maximum=None):
     """argparse type: a finite number of ``kind`` (float or int) that is
-    >= ``minimum`` (> with ``strict``); a bad value exits 2 with one line."""
+    >= ``minimum`` (> with ``strict``) and at most ``maximum``; a bad value
+    exits 2 with one line."""
     word = "an integer" if kind is int else "a finite number"
     bound = f"{'>' if strict else '>='} {minimum:g}"
+    if maximum is not None:
+        bound += f" and <= {maximum:g}"
 
     def parse(text: str):
         import math
@@ -109,20 +156,29 @@ def _bounded(kind, minimum, *, strict: bool = False):
             value = kind(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"not {word}: {text!r}") from None
-        if not math.isfinite(value) or value < minimum or (strict and value == minimum):
+        if (not math.isfinite(value) or value < minimum or (strict and value == minimum)
+                or (maximum is not None and value > maximum)):
             raise argparse.ArgumentTypeError(f"must be {word} {bound}, got {text!r}")
         return value
     return parse
 
 
-def _real(minimum: str):
-    """A finite float ``">= 0"`` or ``"> 0"``."""
-    return _bounded(float, 0.0, strict=minimum == "> 0")
+def _real(minimum: str, maximum=None):
+    """A finite float ``">= 0"`` or ``"> 0"`` (at most ``maximum``)."""
+    return _bounded(float, 0.0, strict=minimum == "> 0", maximum=maximum)
 
 
-def _integer(minimum: int):
-    """An integer >= ``minimum``."""
-    return _bounded(int, minimum)
+def _integer(minimum: int, maximum=None):
+    """An integer >= ``minimum`` (at most ``maximum``)."""
+    return _bounded(int, minimum, maximum=maximum)
+
+
+#: Most replay samples ``render --dt`` may ask for (the figure needs far fewer).
+MAX_RENDER_SAMPLES = 100_000
+#: Most frames ``animate --frames`` writes.
+MAX_FRAMES = 10_000
+#: ``animate --fps`` range (a GIF frame lasts at most 655 s and at least 10 ms).
+FPS_RANGE = (0.01, 100.0)
 
 
 def _add_simulate(sub) -> None:
@@ -158,16 +214,16 @@ def _cmd_simulate(args) -> int:
 
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
     _check_output(args.output, "-o")
+    _check_distinct({"scenario file": args.scenario}, {"-o": args.output, "--csv": args.csv})
     if args.csv is not None:
         _check_output(args.csv, "--csv")
-        if os.path.abspath(args.csv) == os.path.abspath(args.output):
-            raise InputError("--csv: must differ from the result file -o")
     scenario = load_scenario(args.scenario)
-    disturbance = Disturbance(gain_sigma=args.noise, jitter=args.jitter,
-                              heading_sigma=args.heading_noise)
-    result = simulate(scenario, args.policy, dt=args.dt, disturbance=disturbance,
-                      tolerance=args.tolerance, seed=seed, min_dwell=args.min_dwell,
-                      hysteresis=args.hysteresis)
+    with _as_flags(_SIMULATE_FLAGS):
+        disturbance = Disturbance(gain_sigma=args.noise, jitter=args.jitter,
+                                  heading_sigma=args.heading_noise)
+        result = simulate(scenario, args.policy, dt=args.dt, disturbance=disturbance,
+                          tolerance=args.tolerance, seed=seed, min_dwell=args.min_dwell,
+                          hysteresis=args.hysteresis)
     write_simulation(result, args.output, csv_path=args.csv)
     reached = "not reached" if result.time_to_goal is None else f"reached at t = {result.time_to_goal:.6g}"
     collision = "" if result.first_collision is None else f"; first collision: {result.first_collision}"
@@ -175,6 +231,10 @@ def _cmd_simulate(args) -> int:
           f"{result.final_error:.3g}, {result.switches} switches -> {args.output}{collision}")
     return EXIT_OK
 
+
+_SIMULATE_FLAGS = {"dt": "--dt", "tolerance": "--tolerance", "min_dwell": "--min-dwell",
+                   "hysteresis": "--hysteresis", "disturbance.gain_sigma": "--noise",
+                   "disturbance.jitter": "--jitter", "disturbance.heading_sigma": "--heading-noise"}
 
 _SUBCOMMANDS.append(_add_simulate)
 
@@ -200,9 +260,14 @@ def _cmd_render(args) -> int:
     from .render import FIGURE_FORMATS, check_output, save_figure
 
     check_output(args.output, FIGURE_FORMATS, option="-o")
+    _check_distinct({"plan file": args.plan}, {"-o": args.output})
     plan = read_plan(args.plan)
     if args.leg is not None and args.leg > max(len(plan.legs), 1):
         raise InputError(f"--leg: the plan has {len(plan.legs) or 'no'} legs, got {args.leg}")
+    if args.dt is not None and plan.cost / args.dt > MAX_RENDER_SAMPLES:
+        raise InputError(f"--dt: {args.dt:g} gives {plan.cost / args.dt:.3g} samples over the plan's "
+                         f"{plan.cost:.6g} s (at most {MAX_RENDER_SAMPLES}); use --dt >= "
+                         f"{plan.cost / MAX_RENDER_SAMPLES:.3g}")
     path = save_figure(plan, args.output, dt=args.dt, coordination=not args.no_coordination,
                        leg=None if args.leg is None else args.leg - 1)
     print(f"{plan.scenario.name}: {plan.status.value}, eta {plan.steps.eta} -> {path}")
@@ -218,9 +283,9 @@ def _add_animate(sub) -> None:
     p.add_argument("plan", help="plan file (JSON, from 'planner plan')")
     p.add_argument("-o", "--output", required=True, metavar="MOVIE.gif|mp4",
                    help="movie to write; .gif needs nothing extra, .mp4 needs ffmpeg")
-    p.add_argument("--fps", type=_real("> 0"), default=20.0, metavar="N",
-                   help="frames per second (default 20)")
-    p.add_argument("--frames", type=_integer(2), default=80, metavar="N",
+    p.add_argument("--fps", type=_bounded(float, FPS_RANGE[0], maximum=FPS_RANGE[1]), default=20.0,
+                   metavar="N", help="frames per second (default 20)")
+    p.add_argument("--frames", type=_integer(2, MAX_FRAMES), default=80, metavar="N",
                    help="number of frames, at least 2 (default 80)")
     p.set_defaults(func=_cmd_animate)
 
@@ -230,6 +295,7 @@ def _cmd_animate(args) -> int:
     from .render import MOVIE_FORMATS, animate, check_output
 
     check_output(args.output, MOVIE_FORMATS, option="-o")
+    _check_distinct({"plan file": args.plan}, {"-o": args.output})
     plan = read_plan(args.plan)
     info = animate(plan, args.output, fps=args.fps, frames=args.frames)
     print(f"{plan.scenario.name}: {info.frames} frames at {info.fps:g} fps -> {info.path}")

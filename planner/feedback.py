@@ -74,20 +74,32 @@ class Policy(Choice):
     OPEN_LOOP = "open-loop"  #: replay of the plan's control table
 
 
-def _check_nonneg(name: str, value) -> float:
+#: Largest speed-gain spread and velocity jitter simulated (length / time):
+#: beyond it the disturbed motion says nothing and can leave the float range.
+MAX_DISTURBANCE = 1e6
+
+#: Most samples one simulation takes (dt is refused when it would need more).
+MAX_SAMPLES = 1_000_000
+
+
+def _check_nonneg(name: str, value, maximum: float = math.inf) -> float:
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise InputError(f"{name}: not a number ({value!r})")
     try:
         v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: not a number ({value!r})") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name}: not a number ({type(value).__name__})") from None
     if not math.isfinite(v) or v < 0:
-        raise InputError(f"{name}: must be a finite number >= 0, got {value!r}")
+        raise InputError(f"{name}: must be a finite number >= 0, got {v!r}")
+    if v > maximum:
+        raise InputError(f"{name}: must be at most {maximum:g}, got {v:g}")
     return v
 
 
 def _check_positive(name: str, value) -> float:
     v = _check_nonneg(name, value)
     if v == 0:
-        raise InputError(f"{name}: must be > 0, got {value!r}")
+        raise InputError(f"{name}: must be > 0, got {v!r}")
     return v
 
 
@@ -122,7 +134,8 @@ class Disturbance:
 
     def __post_init__(self):
         for name in ("gain_sigma", "jitter", "heading_sigma"):
-            object.__setattr__(self, name, _check_nonneg(f"disturbance.{name}", getattr(self, name)))
+            limit = math.inf if name == "heading_sigma" else MAX_DISTURBANCE
+            object.__setattr__(self, name, _check_nonneg(f"disturbance.{name}", getattr(self, name), limit))
 
     @property
     def is_zero(self) -> bool:
@@ -552,6 +565,10 @@ def simulate(
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
     q0 = hull_perimeter_value(x0)
+    horizon = 3.0 * q0 if policy is Policy.FEEDBACK or controls is None else controls.total_time
+    if horizon / dt > MAX_SAMPLES:
+        raise InputError(f"dt: {dt:g} would take {horizon / dt:.3g} samples over {horizon:.6g} s "
+                         f"(at most {MAX_SAMPLES:g}); use dt >= {horizon / MAX_SAMPLES:.3g}")
     noise = _Noise(disturbance, scenario.n_robots, rng)
     # Contacts are found relative to the scene's reference point: where the
     # scene sits must not change what touches.
@@ -664,9 +681,9 @@ def write_simulation(result: SimulationResult, path, *, csv_path=None) -> None:
     Without ``csv_path`` the JSON holds the sampled trajectory; with it the
     trajectory goes to the CSV and the JSON names that file (relative to the
     JSON's directory) under ``trajectory_csv``. Both texts are built before
-    either file is written.
+    either file is written, and either both files appear or neither does.
     """
-    from ._atomic import compact_number_lists, write_text_atomically
+    from ._atomic import compact_number_lists, write_all_or_none, write_text_atomically
 
     if not isinstance(result, SimulationResult):
         raise InputError(f"result: expected a SimulationResult, got {type(result).__name__}")
@@ -680,6 +697,8 @@ def write_simulation(result: SimulationResult, path, *, csv_path=None) -> None:
         text = json.dumps(data, indent=2, allow_nan=False)
     except (TypeError, ValueError) as exc:
         raise InputError(f"result: cannot be written as JSON ({exc})") from None
+    json_text = compact_number_lists(text) + "\n"
+    outputs = [(path, lambda tmp: write_text_atomically(tmp, json_text))]
     if csv_text is not None:
-        write_text_atomically(csv_path, csv_text)
-    write_text_atomically(path, compact_number_lists(text) + "\n")
+        outputs.append((csv_path, lambda tmp: write_text_atomically(tmp, csv_text)))
+    write_all_or_none(outputs)  # both files or neither

@@ -279,7 +279,10 @@ def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
         mappings.append((fname, generate_scenario(family, rng, robots=robots, obstacles=obstacles,
                                                   radius=radius, name=Path(fname).stem,
                                                   description=desc)))
-    outdir.mkdir(parents=True, exist_ok=True)
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file where a folder on the way should be, no permission, ...
+        raise InputError(f"{outdir}: cannot create the folder ({exc.strerror or exc})") from None
     paths = []
     for fname, mapping in mappings:
         text = yaml.safe_dump(mapping, sort_keys=False, default_flow_style=None, width=100)

@@ -13,7 +13,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._arrays import read_only as _ro
+from ._arrays import read_only as _ro, real_array
 from .scenario import Scenario
 from .steps import StepPlan
 
@@ -85,10 +85,10 @@ class Controls:
     speeds: np.ndarray
 
     def __post_init__(self):
-        h = _ro(self.headings).reshape(-1)
+        h = _ro(real_array(self.headings, "headings")).reshape(-1)
         object.__setattr__(self, "headings", h)
-        object.__setattr__(self, "durations", _ro(self.durations).reshape(-1))
-        s = np.array(self.speeds, dtype=float)
+        object.__setattr__(self, "durations", _ro(real_array(self.durations, "durations")).reshape(-1))
+        s = real_array(self.speeds, "speeds")
         # An empty table keeps its robot count: reshape(0, -1) is ambiguous.
         cols = s.shape[-1] if len(h) == 0 and s.ndim == 2 else (0 if len(h) == 0 else -1)
         object.__setattr__(self, "speeds", _ro(s.reshape(len(h), cols)))
@@ -180,11 +180,14 @@ class Plan:
         return self.steps.worst_case_bound
 
     @property
-    def optimality_gap(self) -> float:
-        """cost / optimal cost - 1 (0 for optimal plans)."""
-        if self.steps.cost == 0:
+    def optimality_gap(self) -> float | None:
+        """cost / optimal cost - 1: exactly 0 for optimal plans, >= 0 for
+        feasible ones, None for ``not_found`` (there is no plan to compare)."""
+        if self.status is Status.NOT_FOUND:
+            return None
+        if self.status is Status.OPTIMAL or self.steps.cost == 0:
             return 0.0
-        return self.cost / self.steps.cost - 1.0
+        return max(self.cost / self.steps.cost - 1.0, 0.0)
 
     @property
     def success(self) -> bool:

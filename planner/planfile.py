@@ -34,7 +34,9 @@ from typing import Mapping
 
 import numpy as np
 
+from ._arrays import real_array
 from ._atomic import compact_number_lists, write_text_atomically
+from ._files import MAX_PLAN_BYTES, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
 from .plan import Controls, Leg, Piece, Plan, Stats, Status
@@ -191,8 +193,14 @@ def write_controls_csv(plan, path) -> None:
     """Write the control table as CSV ``t_start,t_end,heading,v_1,...,v_n``, atomically.
 
     ``plan`` is a :class:`Plan` or a :class:`Controls`. Numbers are written
-    with full precision (``repr``), so the file round-trips exactly.
+    with full precision (``repr``), so the file round-trips exactly. A
+    ``not_found`` plan has no table a controller may execute (its controls
+    are the colliding in-order schedule) and is refused; pass
+    ``plan.controls`` to write that table anyway.
     """
+    if isinstance(plan, Plan) and not plan.status.collision_free:
+        raise InputError(f"plan: status {plan.status.value}: its controls collide, so no control "
+                         f"table is written")
     ctl = plan.controls if isinstance(plan, Plan) else plan
     if not isinstance(ctl, Controls):
         raise InputError(f"plan: expected a planner.Plan or Controls, got {type(plan).__name__}")
@@ -220,11 +228,14 @@ def _get(data: Mapping, key: str, where: str = ""):
     return data[key]
 
 
+def _fail(where: str, reason: str) -> PlanFileError:
+    return PlanFileError(f"{where}: {reason}")
+
+
 def _num_list(value, where: str, length: int | None = None) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise PlanFileError(f"{where}: expected numbers") from None
+    if not isinstance(value, list):
+        raise PlanFileError(f"{where}: expected a list of numbers")
+    arr = real_array(value, where, _fail)
     if arr.ndim != 1 or (length is not None and len(arr) != length):
         raise PlanFileError(f"{where}: expected a list of {length} numbers")
     if not np.isfinite(arr).all():
@@ -232,10 +243,28 @@ def _num_list(value, where: str, length: int | None = None) -> np.ndarray:
     return arr
 
 
+def _points(value, where: str, n: int) -> np.ndarray:
+    """An (n, 2) list of finite points."""
+    if not isinstance(value, list) or len(value) != n:
+        raise PlanFileError(f"{where}: expected {n} points [x, y]")
+    return np.array([_num_list(p, f"{where}[{i}]", 2) for i, p in enumerate(value)]).reshape(n, 2)
+
+
 def _num(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    try:
+        ok = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+    except OverflowError:  # an integer beyond the float range
+        ok = False
+    if not ok:
         raise PlanFileError(f"{where}: expected a finite number")
     return float(value)
+
+
+def _count(value, where: str) -> int:
+    """A non-negative integer that fits in 63 bits."""
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2 ** 63:
+        raise PlanFileError(f"{where}: expected an integer >= 0")
+    return value
 
 
 def _rows(data, key: str) -> list:
@@ -316,12 +345,8 @@ def plan_from_dict(data: Mapping) -> Plan:
     legs = []
     for q, row in enumerate(_rows(data, "legs") if data.get("legs") else []):
         where = f"legs[{q}]."
-        a = np.array([_num_list(p, f"{where}start[{i}]", 2)
-                      for i, p in enumerate(_get(row, "start", where))]).reshape(-1, 2)
-        b = np.array([_num_list(p, f"{where}goal[{i}]", 2)
-                      for i, p in enumerate(_get(row, "goal", where))]).reshape(-1, 2)
-        if a.shape != (n, 2) or b.shape != (n, 2):
-            raise PlanFileError(f"{where}start/goal: expected {n} points each")
+        a = _points(_get(row, "start", where), f"{where}start", n)
+        b = _points(_get(row, "goal", where), f"{where}goal", n)
         leg_steps = optimal_steps(a - b)
         _check_steps(leg_steps, _rows(row, "steps"), where + "steps", STEPS_TOL * scenario.scale)
         leg_pieces = _pieces(_rows(row, "schedule"), where + "schedule", lambda _: leg_steps.eta)
@@ -349,11 +374,21 @@ def plan_from_dict(data: Mapping) -> Plan:
     if not isinstance(raw_stats, Mapping):
         raise PlanFileError("stats: expected a mapping")
     extra = {k: v for k, v in raw_stats.items() if k not in _STATS_FIELDS}
-    stats = Stats(planner=str(raw_stats.get("planner", "")), time_s=float(raw_stats.get("time_s", 0.0)),
-                  collision_checks=int(raw_stats.get("collision_checks", 0)),
-                  switches=int(raw_stats.get("switches", 0)), seed=int(raw_stats.get("seed", 0)),
-                  extra=extra)
-    waypoints = tuple(np.array(w, dtype=float) for w in (data.get("waypoints") or []))
+    planner_name = raw_stats.get("planner", "")
+    if not isinstance(planner_name, str):
+        raise PlanFileError("stats.planner: expected a string")
+    time_s = _num(raw_stats.get("time_s", 0.0), "stats.time_s")
+    if time_s < 0:
+        raise PlanFileError("stats.time_s: must be >= 0")
+    stats = Stats(planner=planner_name, time_s=time_s,
+                  collision_checks=_count(raw_stats.get("collision_checks", 0), "stats.collision_checks"),
+                  switches=_count(raw_stats.get("switches", 0), "stats.switches"),
+                  seed=_count(raw_stats.get("seed", 0), "stats.seed"), extra=extra)
+    raw_waypoints = data.get("waypoints") or []
+    if not isinstance(raw_waypoints, list):
+        raise PlanFileError("waypoints: expected a list of configurations")
+    waypoints = tuple(_points(w, f"waypoints[{k}]", n) for k, w in enumerate(raw_waypoints))
+    _check_consistent(data, status, scenario, steps, tuple(legs), schedule, controls, waypoints)
     plan = Plan(status, message, scenario, steps, tuple(schedule), controls, stats,
                 tuple(legs), waypoints)
     if status.collision_free:
@@ -362,6 +397,76 @@ def plan_from_dict(data: Mapping) -> Plan:
             raise PlanFileError(f"status: {status.value}, but the certificate rejects the controls: "
                                 f"{cert.violations[0]}")
     return plan
+
+
+def _check_consistent(data, status, scenario, steps, legs, schedule, controls, waypoints) -> None:
+    """A plan file must not contradict itself: the controls are the schedule's
+    rows, the schedule applies every step in full, the legs join the starts
+    to the goals through the waypoints, and the stored costs are the derived
+    ones. Each failure names the field."""
+    scale = scenario.frame.length
+    tol = STEPS_TOL * scale
+    if status is Status.FEASIBLE and not legs:
+        raise PlanFileError("legs: a feasible plan is a chain of legs, and none is listed")
+    if status is Status.OPTIMAL and legs:
+        raise PlanFileError("legs: an optimal plan applies the optimal steps alone, but legs are listed")
+    if len(controls) != len(schedule):
+        raise PlanFileError(f"controls: {len(controls)} rows, but the schedule has {len(schedule)} "
+                            f"pieces (one row per piece)")
+    owners = [leg.steps for leg in legs] if legs else [steps]
+    if any(b.leg < a.leg for a, b in zip(schedule, schedule[1:])):
+        raise PlanFileError("schedule: legs must be applied in order")
+    n = scenario.n_robots
+    for k, piece in enumerate(schedule):
+        own = owners[piece.leg]
+        heading, speeds = own.headings[piece.step], np.asarray(own.speeds).reshape(n, own.eta)[:, piece.step]
+        if (abs(controls.headings[k] - heading) > 1e-9 or abs(controls.durations[k] - piece.duration) > tol
+                or np.max(np.abs(controls.speeds[k] - speeds), initial=0.0) > 1e-9):
+            raise PlanFileError(f"controls[{k}]: does not match schedule[{k}] (step {piece.step}"
+                                + (f" of leg {piece.leg}" if legs else "") + ")")
+        if piece.duration < 0:
+            raise PlanFileError(f"schedule[{k}].duration: must be >= 0")
+    for q, own in enumerate(owners):
+        used = np.zeros(own.eta)
+        for piece in schedule:
+            if piece.leg == q:
+                used[piece.step] += piece.duration
+        where = f"legs[{q}] " if legs else ""
+        for j in np.flatnonzero(np.abs(used - own.durations) > tol * max(1.0, own.cost)):
+            raise PlanFileError(f"schedule: applies step {j} {where}for {used[j]:.6g} s, but the step "
+                                f"lasts {float(own.durations[j]):.6g} s")
+    for q, leg in enumerate(legs):
+        mine = [(p.step, p.duration) for p in schedule if p.leg == q]
+        if mine != [(p.step, p.duration) for p in leg.schedule]:
+            raise PlanFileError(f"legs[{q}].schedule: does not match the plan's schedule for leg {q}")
+    if legs:
+        chain = [scenario.starts] + [leg.goal for leg in legs]
+        for q, leg in enumerate(legs):
+            if np.max(np.abs(leg.start - chain[q]), initial=0.0) > tol:
+                raise PlanFileError(f"legs[{q}].start: " + ("is not the scenario's starts" if q == 0
+                                                             else f"is not where legs[{q - 1}] ends"))
+        if np.max(np.abs(legs[-1].goal - scenario.goals), initial=0.0) > tol:
+            raise PlanFileError(f"legs[{len(legs) - 1}].goal: is not the scenario's goals")
+        if waypoints:
+            if len(waypoints) != len(legs) + 1:
+                raise PlanFileError(f"waypoints: {len(waypoints)} configurations for {len(legs)} legs "
+                                    f"(expected {len(legs) + 1})")
+            for k, (w, c) in enumerate(zip(waypoints, chain)):
+                if np.max(np.abs(w - c), initial=0.0) > tol:
+                    raise PlanFileError(f"waypoints[{k}]: is not where the legs meet")
+    elif waypoints:
+        raise PlanFileError("waypoints: listed, but the plan has no legs")
+    derived = {"cost": controls.total_time, "optimal_cost": steps.cost,
+               "lower_bound": steps.lower_bound, "worst_case_bound": steps.worst_case_bound}
+    if status.collision_free and steps.cost > 0:
+        derived["optimality_gap"] = max(controls.total_time / steps.cost - 1.0, 0.0)
+    for key, want in derived.items():
+        got = data.get(key)
+        if got is None:
+            continue
+        got = _num(got, key)
+        if abs(got - want) > 1e-9 * max(1.0, abs(want)):
+            raise PlanFileError(f"{key}: {got:.6g} stored, but the plan gives {want:.6g}")
 
 
 def read_plan(path) -> Plan:
@@ -376,18 +481,23 @@ def read_plan(path) -> Plan:
     PlanFileError
         Naming the file and the offending field.
     """
-    path = Path(os.fspath(path))
+    path = input_path(path, _fail)
+    raw = read_input_file(path, MAX_PLAN_BYTES, _fail, "plan file")
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise PlanFileError(f"{path}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise PlanFileError(f"{path}: cannot be read ({exc})") from None
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise PlanFileError(f"{path}: not a text file (not UTF-8)") from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: not valid JSON (line {exc.lineno}, column {exc.colno})") from None
+    except ValueError as exc:  # e.g. an integer of more than 4300 digits
+        raise PlanFileError(f"{path}: not a plan file ({exc})") from None
+    except RecursionError:
+        raise PlanFileError(f"{path}: nested too deeply to be a plan file") from None
     try:
         return plan_from_dict(data)
     except PlanFileError as exc:
         raise PlanFileError(f"{path}: {exc}") from None
+    except RecursionError:
+        raise PlanFileError(f"{path}: nested too deeply to be a plan file") from None

@@ -885,8 +885,8 @@ def animate(plan, path, *, fps: float = 20.0, frames: int = 80, dpi: int = 90) -
     Returns
     -------
     MovieInfo
-        ``frames`` equals ``len(times)``, the replay times shown (a plan of
-        zero duration has a single frame).
+        ``frames`` equals the ``frames`` asked for and ``len(times)``, the
+        evenly spaced times shown (a plan of zero duration has one frame).
     """
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
     from matplotlib.patches import Circle
@@ -899,8 +899,13 @@ def animate(plan, path, *, fps: float = 20.0, frames: int = 80, dpi: int = 90) -
         raise InputError(f"frames: must be an integer >= 2, got {frames!r}")
     cost = plan.cost
     traj = _replay(plan, cost / (frames - 1) if cost > 0 else 1.0)
-    times = np.asarray(traj.times, dtype=float)
-    pos = np.asarray(traj.positions, dtype=float)
+    # Exactly ``frames`` frames, evenly spaced: the replay also samples every
+    # row boundary, and motion is linear between its samples.
+    times = np.linspace(0.0, cost, frames) if cost > 0 else np.zeros(1)  # a still plan: one frame
+    t_rep = np.asarray(traj.times, dtype=float)
+    p_rep = np.asarray(traj.positions, dtype=float).reshape(len(t_rep), -1)
+    pos = np.stack([np.interp(times, t_rep, p_rep[:, c]) for c in range(p_rep.shape[1])], axis=1)
+    pos = pos.reshape(len(times), -1, 2)
     sc = plan.scenario
     ctl = plan.controls
 

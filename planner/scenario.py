@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -44,6 +45,8 @@ from typing import Any, Mapping, Union
 import numpy as np
 import yaml
 
+from ._arrays import real_array
+from ._files import MAX_SCENARIO_BYTES, input_path, read_input_file
 from .errors import ScenarioError
 
 __all__ = [
@@ -315,16 +318,64 @@ class Scenario:
 
         ``obstacles`` holds :class:`DiskObstacle` / :class:`PolygonObstacle`
         values; ``workspace`` is a :class:`Workspace` or a 4-sequence.
+
+        The arguments are checked (numbers, shapes, radii >= 0, a valid
+        workspace); the configurations are not (see
+        :func:`check_configurations`).
+
+        Raises
+        ------
+        ScenarioError
+            Naming the argument, e.g. ``radii: must be >= 0``.
         """
-        starts = np.asarray(starts, dtype=float).reshape(-1, 2)
-        goals = np.asarray(goals, dtype=float).reshape(-1, 2)
-        radii = np.broadcast_to(np.asarray(radii, dtype=float), (len(starts),))
+        starts = _points_arg(starts, "starts")
+        goals = _points_arg(goals, "goals")
+        if len(goals) != len(starts):
+            raise ScenarioError("goals", f"{len(goals)} goals for {len(starts)} starts")
+        r = real_array(radii, "radii", ScenarioError)
+        try:
+            r = np.broadcast_to(r, (len(starts),))
+        except ValueError:
+            raise ScenarioError("radii", f"expected one radius or {len(starts)}, got shape "
+                                         f"{r.shape}") from None
+        bad = np.flatnonzero(~(np.isfinite(r) & (r >= 0)))
+        if len(bad):
+            raise ScenarioError("radii" if r.ndim == 0 or np.ndim(radii) == 0 else f"radii[{bad[0]}]",
+                                "must be finite and >= 0")
         robots = tuple(
-            Robot(f"r{i + 1}", s, g, float(r)) for i, (s, g, r) in enumerate(zip(starts, goals, radii))
+            Robot(f"r{i + 1}", s, g, float(q)) for i, (s, g, q) in enumerate(zip(starts, goals, r))
         )
+        if isinstance(obstacles, (str, bytes, Mapping)) or not hasattr(obstacles, "__iter__"):
+            raise ScenarioError("obstacles", f"expected a sequence of obstacles, got {_kind(obstacles)}")
+        obstacles = tuple(obstacles)
+        for k, o in enumerate(obstacles):
+            if not isinstance(o, (DiskObstacle, PolygonObstacle)):
+                raise ScenarioError(f"obstacles[{k}]", f"expected a DiskObstacle or PolygonObstacle, "
+                                                       f"got {type(o).__name__}")
         if workspace is not None and not isinstance(workspace, Workspace):
-            workspace = Workspace(*map(float, workspace))
-        return cls(name, robots, tuple(obstacles), workspace, planner or PlannerSettings())
+            if isinstance(workspace, (str, bytes)) or not hasattr(workspace, "__len__"):
+                raise ScenarioError("workspace", f"expected [xmin, ymin, xmax, ymax], got {_kind(workspace)}")
+            workspace = _workspace(list(workspace))
+        if not isinstance(name, str):
+            raise ScenarioError("name", f"expected a string, got {_kind(name)}")
+        if planner is not None and not isinstance(planner, PlannerSettings):
+            raise ScenarioError("planner", f"expected PlannerSettings, got {type(planner).__name__}")
+        return cls(name, robots, obstacles, workspace, planner or PlannerSettings())
+
+
+def _points_arg(value, where: str) -> np.ndarray:
+    """An (n, 2) array of finite numbers (a library argument)."""
+    arr = real_array(value, where, ScenarioError)
+    if arr.size == 0:
+        return arr.reshape(0, 2)
+    if arr.ndim == 1 and arr.shape == (2,):
+        arr = arr.reshape(1, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ScenarioError(where, f"expected shape (n, 2), got {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+    if len(bad):
+        raise ScenarioError(f"{where}[{bad[0]}]", "not finite")
+    return arr
 
 
 # ---------------------------------------------------------------------------
@@ -338,12 +389,23 @@ _PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that rejects a key given twice in one mapping."""
+    """``yaml.SafeLoader`` that rejects a key given twice in one mapping, and
+    reads ``1e3`` as the number people mean (YAML 1.2; YAML 1.1 wants ``1.0e3``)."""
+
+
+_UniqueKeyLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
 
 
 def _construct_unique_mapping(loader, node, deep=False):
     seen = set()
     for key_node, _ in node.value:
+        if key_node.tag == _MERGE_TAG:  # ``<<: *base``: merged keys may be overridden
+            continue
         key = loader.construct_object(key_node, deep=deep)
         try:
             dup = key in seen
@@ -389,16 +451,9 @@ def load_scenario(path) -> Scenario:
     >>> sc.name, [r.name for r in sc.robots]
     ('two', ['r1', 'r2'])
     """
-    path = Path(os.fspath(path))
-    where = str(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError(where, "no such file") from None
-    except IsADirectoryError:
-        raise ScenarioError(where, "is a directory, not a scenario file") from None
-    except OSError as exc:
-        raise ScenarioError(where, f"cannot be read ({exc.strerror or exc})") from None
+    where = input_path(path, ScenarioError)
+    path = Path(where)
+    raw = read_input_file(where, MAX_SCENARIO_BYTES, ScenarioError, "scenario file")
     if b"\x00" in raw:
         raise ScenarioError(where, "not a text file (binary data)")
     try:
@@ -414,6 +469,8 @@ def load_scenario(path) -> Scenario:
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or "syntax error"
         raise ScenarioError(where, f"not valid YAML{at}: {problem}") from None
+    except RecursionError:
+        raise ScenarioError(where, "nested too deeply to be a scenario") from None
     if data is None:
         raise ScenarioError(where, "file is empty (only comments)")
     if not isinstance(data, Mapping):
@@ -548,6 +605,8 @@ def _check_walls(scenario, pts, when, atol):
 
 
 def _kind(value) -> str:
+    if isinstance(value, np.generic):  # plain numbers in messages, never np.float64(...)
+        value = value.item()
     if isinstance(value, Mapping):
         return "a mapping"
     if isinstance(value, (list, tuple)):
@@ -572,9 +631,15 @@ def _string(value, where: str, *, allow_empty: bool = False) -> str:
     return value
 
 
+def _is_real(value) -> bool:
+    """An int or float (numpy's too), not a bool."""
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_)))
+
+
 def _is_finite(value) -> bool:
     """A real number (not a bool) that converts to a finite float."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not _is_real(value):
         return False
     try:
         return math.isfinite(float(value))
@@ -583,7 +648,7 @@ def _is_finite(value) -> bool:
 
 
 def _number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not _is_real(value):
         raise ScenarioError(where, f"expected a number, got {_kind(value)}")
     if not _is_finite(value):
         raise ScenarioError(where, "must be finite")
@@ -591,10 +656,9 @@ def _number(value, where: str) -> float:
 
 
 def _point(value, where: str) -> np.ndarray:
-    ok = isinstance(value, (list, tuple)) and len(value) == 2 and all(map(_is_finite, value))
-    if not ok:
+    if not (isinstance(value, (list, tuple)) and len(value) == 2):
         raise ScenarioError(where, f"expected two finite numbers, got {_kind(value)}")
-    return np.array(value, dtype=float)
+    return np.array([_number(v, f"{where}[{k}]") for k, v in enumerate(value)], dtype=float)
 
 
 def _list(value, where: str):
@@ -681,11 +745,10 @@ def _polygon(value, where: str) -> PolygonObstacle:
 
 def _workspace(value) -> Workspace:
     where = "workspace"
-    ok = isinstance(value, (list, tuple)) and len(value) == 4 and all(map(_is_finite, value))
-    if not ok:
+    if not (isinstance(value, (list, tuple)) and len(value) == 4):
         raise ScenarioError(where, f"expected four finite numbers [xmin, ymin, xmax, ymax], "
                                    f"got {_kind(value)}")
-    xmin, ymin, xmax, ymax = map(float, value)
+    xmin, ymin, xmax, ymax = (_number(v, f"{where}[{k}]") for k, v in enumerate(value))
     if not xmin < xmax:
         raise ScenarioError(where, "xmin must be < xmax")
     if not ymin < ymax:
@@ -693,21 +756,38 @@ def _workspace(value) -> Workspace:
     return Workspace(xmin, ymin, xmax, ymax)
 
 
+#: Longest time limit honoured (seconds, about 11.6 days); larger ones are
+#: capped to it, so every timer and deadline stays in range.
+MAX_TIME_LIMIT = 1e6
+
+#: Seeds are integers in [0, SEED_BOUND).
+SEED_BOUND = 2 ** 64
+
+
 def check_time_limit(value, where: str = "planner.time_limit") -> float:
-    """A time limit in seconds: a finite number > 0."""
+    """A time limit in seconds: a finite number > 0, capped at :data:`MAX_TIME_LIMIT`."""
     t = _number(value, where)
     if not t > 0:
         raise ScenarioError(where, "must be > 0")
-    return t
+    return min(t, MAX_TIME_LIMIT)
 
 
 def check_seed(value, where: str = "planner.seed") -> int:
-    """A random seed: an integer >= 0."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+    """A random seed: an integer in [0, 2**64)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise ScenarioError(where, f"expected an integer, got {_kind(value)}")
     if value < 0:
         raise ScenarioError(where, "must be >= 0")
+    if value >= SEED_BOUND:
+        raise ScenarioError(where, "must be < 2**64")
     return int(value)
+
+
+def check_flag(value, where: str) -> bool:
+    """A true / false option (a bool, not a string or a number)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ScenarioError(where, f"expected true or false, got {_kind(value)}")
+    return bool(value)
 
 
 def _planner(value) -> PlannerSettings:
@@ -719,7 +799,5 @@ def _planner(value) -> PlannerSettings:
     defaults = PlannerSettings()
     time_limit = check_time_limit(value["time_limit"]) if "time_limit" in value else defaults.time_limit
     seed = check_seed(value["seed"]) if "seed" in value else defaults.seed
-    optimal_only = value.get("optimal_only", defaults.optimal_only)
-    if not isinstance(optimal_only, bool):
-        raise ScenarioError("planner.optimal_only", f"expected true or false, got {_kind(optimal_only)}")
+    optimal_only = check_flag(value.get("optimal_only", defaults.optimal_only), "planner.optimal_only")
     return PlannerSettings(time_limit, seed, optimal_only)

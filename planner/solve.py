@@ -12,9 +12,9 @@ from dataclasses import replace
 
 
 from .certificate import certify
-from .errors import BackendError
+from .errors import BackendError, InputError
 from .plan import Controls, Piece, Plan, Stats, Status, count_switches
-from .scenario import Scenario
+from .scenario import PlannerSettings, Scenario, check_flag, check_seed, check_time_limit
 from .steps import StepPlan, optimal_steps
 
 __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
@@ -28,6 +28,16 @@ OPTIMAL_SHARE = 0.5
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
     """The paper's schedule: each step once, in order of heading."""
     return tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
+
+
+def _settings(scenario, time_limit, seed, optimal_only=None) -> tuple[float, int, bool]:
+    """The arguments of :func:`solve`, checked, with the scenario's defaults filled in."""
+    if not isinstance(scenario, Scenario):
+        raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
+    settings = scenario.planner
+    return (settings.time_limit if time_limit is None else check_time_limit(time_limit, "time_limit"),
+            settings.seed if seed is None else check_seed(seed, "seed"),
+            settings.optimal_only if optimal_only is None else check_flag(optimal_only, "optimal_only"))
 
 
 def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,
@@ -48,11 +58,20 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     ----------
     scenario : Scenario
     time_limit : float, optional
-        Seconds for the whole call; defaults to ``scenario.planner.time_limit``.
+        Seconds for the whole call (> 0; above ``MAX_TIME_LIMIT``, 1e6 s, it
+        is capped); defaults to ``scenario.planner.time_limit``.
     seed : int, optional
-        Defaults to ``scenario.planner.seed``.
+        In [0, 2**64); defaults to ``scenario.planner.seed``.
     optimal_only : bool, optional
         Skip the fallback; defaults to ``scenario.planner.optimal_only``.
+
+    Raises
+    ------
+    InputError
+        Naming the argument: not a Scenario, a time limit <= 0 or not a
+        number, a seed that is not an integer >= 0, ``optimal_only`` not a
+        bool. :class:`ScenarioError` when float64 cannot resolve the scene
+        (see :class:`planner.scenario.Frame`).
 
     Examples
     --------
@@ -62,17 +81,24 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     >>> plan.status.value, round(plan.cost, 6)
     ('optimal', 1.414214)
     """
-    time_limit = scenario.planner.time_limit if time_limit is None else float(time_limit)
-    seed = scenario.planner.seed if seed is None else int(seed)
-    optimal_only = scenario.planner.optimal_only if optimal_only is None else bool(optimal_only)
+    time_limit, seed, optimal_only = _settings(scenario, time_limit, seed, optimal_only)
     # Every check works relative to the scene's reference point; a scene that
     # float64 cannot resolve to its touching tolerance is refused, not guessed.
     scenario.frame.check_resolution()
+    plan = _solve(scenario, time_limit, seed, optimal_only)
+    # The plan records the settings actually used, not the scenario's defaults.
+    used = replace(scenario, planner=PlannerSettings(time_limit, seed, optimal_only))
+    return replace(plan, scenario=used)
+
+
+def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool) -> Plan:
     t0 = time.perf_counter()
     # With the fallback on, an optimal search that finds nothing and proves
     # nothing must leave it time: it gets at most OPTIMAL_SHARE of the limit.
     share = 1.0 if optimal_only else OPTIMAL_SHARE
-    plan = solve_optimal(scenario, time_limit=share * time_limit, seed=seed)
+    limit_text = (f"{time_limit:g} s" if optimal_only else
+                  f"{share * time_limit:g} s (its share of the {time_limit:g} s time limit)")
+    plan = _solve_optimal(scenario, share * time_limit, seed, limit_text)
     if plan.success or optimal_only:
         return plan
     remaining = time_limit - (time.perf_counter() - t0)
@@ -139,8 +165,13 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
         ``not_found`` the ``controls`` hold the in-order schedule.
         ``stats.switches`` counts heading switches of the schedule.
     """
-    time_limit = scenario.planner.time_limit if time_limit is None else float(time_limit)
-    seed = scenario.planner.seed if seed is None else int(seed)
+    time_limit, seed, _ = _settings(scenario, time_limit, seed)
+    return _solve_optimal(scenario, time_limit, seed, f"{time_limit:g} s")
+
+
+def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text: str) -> Plan:
+    """:func:`solve_optimal` on checked arguments; ``limit_text`` is how its
+    messages name the time limit."""
     t0 = time.perf_counter()
     steps = optimal_steps(scenario.displacements)
     schedule = in_order_schedule(steps)
@@ -166,7 +197,7 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     extra = {"in_order_collides": True, "in_order_violation": in_order_reason}
     if remaining <= 0:
         found = None
-        message = f"timed out after {time_limit:g} s before the search could start"
+        message = f"timed out after {limit_text} before the search could start"
     else:
         try:
             found = search(space, time_limit=remaining, seed=seed)
@@ -194,7 +225,7 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
             elif found.status is SearchStatus.INFEASIBLE:
                 message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
             else:
-                message = (f"timed out after {time_limit:g} s: no collision-free optimal schedule "
+                message = (f"timed out after {limit_text}: no collision-free optimal schedule "
                            f"found and no proof that none exists (in-order collides: {in_order_reason})")
     stats = Stats(planner=found.planner if found else "in-order", time_s=time.perf_counter() - t0,
                   collision_checks=found.collision_checks if found else 0,

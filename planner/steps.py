@@ -22,7 +22,7 @@ from functools import cached_property
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from ._arrays import read_only as _ro
+from ._arrays import read_only as _ro, real_array
 from .errors import InputError
 
 __all__ = ["StepPlan", "optimal_steps", "hull_perimeter_value"]
@@ -160,17 +160,14 @@ def hull_perimeter_value(x) -> float:
 
 
 def _validate(displacements) -> np.ndarray:
-    try:
-        z = np.array(displacements, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"displacements: not an array of numbers ({exc})") from None
+    z = real_array(displacements, "displacements")
     if z.ndim == 1 and z.size == 0:
         z = z.reshape(0, 2)
     if z.ndim != 2 or z.shape[1] != 2:
         raise InputError(f"displacements: expected shape (n, 2), got {z.shape}")
     if not np.isfinite(z).all():
         i = int(np.flatnonzero(~np.isfinite(z).all(axis=1))[0])
-        raise InputError(f"displacements[{i}]: not finite ({z[i, 0]!r}, {z[i, 1]!r})")
+        raise InputError(f"displacements[{i}]: not finite ({float(z[i, 0])!r}, {float(z[i, 1])!r})")
     z.setflags(write=False)
     return z
 
@@ -322,7 +319,8 @@ def optimal_steps(displacements) -> StepPlan:
 
     edges = np.concatenate([zeta[1:], -zeta[:1]]) - zeta
     # In exact arithmetic every edge points into [0, pi); keep rounding there.
-    headings = np.minimum(np.arctan2(edges[:, 1], edges[:, 0]), np.nextafter(np.pi, 0.0))
+    # + 0.0: a heading is never -0.0 (arctan2 of a -0.0 edge component)
+    headings = np.minimum(np.arctan2(edges[:, 1], edges[:, 0]), np.nextafter(np.pi, 0.0)) + 0.0
     durations = 0.5 * np.hypot(edges[:, 0], edges[:, 1])
     # Decompose every robot on the wedge (0, W_a, W_b) of the 2 eta-gon.
     poly = np.concatenate([zeta, -zeta])
@@ -380,7 +378,7 @@ def _collinear_plan(z: np.ndarray, far: int) -> StepPlan:
     up = -zeta
     if up[1] < 0 or (up[1] == 0 and up[0] < 0):
         zeta, sign = -zeta, -1.0
-    heading = float(np.arctan2(-zeta[1], -zeta[0]))
+    heading = float(np.arctan2(-zeta[1], -zeta[0])) + 0.0  # never -0.0
     if heading >= np.pi:  # -zeta a hair below the negative x axis, rounded up
         zeta, sign, heading = -zeta, -sign, 0.0
     level = np.clip((z @ zeta) / (zeta @ zeta), -1.0, 1.0)

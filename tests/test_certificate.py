@@ -26,6 +26,13 @@ def _sampled_positions(starts, controls, samples_per_row=2001):
     return np.concatenate(out), pos
 
 
+def _extent(starts, goals, radius=0.0):
+    """The documented extent of a scene: the diagonal of the box around the
+    robot disks at start and goal (1 for one point robot that does not move)."""
+    pts = np.concatenate([np.reshape(starts, (-1, 2)), np.reshape(goals, (-1, 2))])
+    return float(np.hypot(*(np.ptp(pts, axis=0) + 2 * radius))) or 1.0
+
+
 @settings(max_examples=60, deadline=None)
 @given(a=st.tuples(coord, coord), b=st.tuples(coord, coord),
        s=st.tuples(speed, speed), h=st.floats(0, np.pi), T=st.floats(0, 4))
@@ -53,7 +60,9 @@ def test_disk_obstacle_distance_matches_dense_sampling(a, c, sp, h, T, R):
     sampled = np.min(np.hypot(*(samples[:, 0] - np.array(c)).T)) - R
     assert cert.min_clearance <= sampled + 1e-9
     assert cert.min_clearance >= sampled - abs(sp) * T / 2000 - 1e-9
-    assert cert.ok == (cert.min_clearance >= -1e-9 * max(1, *np.abs(a), *np.abs(end).ravel()))
+    # Tolerances are relative to the scene's extent, not to its coordinates.
+    tol = 1e-9 * _extent([a], end)
+    assert cert.ok == (cert.min_clearance >= -tol and cert.goal_error <= tol)
 
 
 def test_collision_strictly_inside_a_row_is_caught():

@@ -287,14 +287,14 @@ def test_figure_rejects_non_plan():
         render.figure({"steps": []})
 
 
-def test_gif_has_the_replay_frames(tmp_path, fig6_plan):
+def test_gif_has_exactly_the_frames_asked_for(tmp_path, fig6_plan):
     from PIL import Image
 
     info = render.animate(fig6_plan, tmp_path / "m.gif", fps=10, frames=6, dpi=40)
-    expected = replay(fig6_plan, fig6_plan.cost / 5).times
+    expected = np.linspace(0.0, fig6_plan.cost, 6)  # evenly spaced, row boundaries or not
     np.testing.assert_array_equal(info.times, expected)
     with Image.open(info.path) as im:
-        assert im.n_frames == info.frames == len(expected)
+        assert im.n_frames == info.frames == len(expected) == 6
     assert [p.name for p in tmp_path.iterdir()] == ["m.gif"]
 
 

@@ -96,14 +96,14 @@ BAD = [
     # (mapping, exact message)
     (_robot(1, radius=-1), "robots[1].radius: must be >= 0"),
     (_robot(0, start=[0]), "robots[0].start: expected two finite numbers, got a list"),
-    (_robot(1, start=[0, float("nan")]), "robots[1].start: expected two finite numbers, got a list"),
+    (_robot(1, start=[0, float("nan")]), "robots[1].start[1]: must be finite"),
     (_robot(1, goal="here"), "robots[1].goal: expected two finite numbers, got the string 'here'"),
     (_robot(1, radius="big"), "robots[1].radius: expected a number, got the string 'big'"),
     (_robot(1, radius=True), "robots[1].radius: expected a number, got bool True"),
     (_robot(0, speed=1), "robots[0].speed: unknown key (allowed: name, start, goal, radius)"),
     (_robot(1, name="r1"), "robots[1].name: 'r1' is already the name of robots[0]"),
     (_robot(0, name="r2"), "robots[1].name: the default name 'r2' is taken by robots[0]; give this robot a name"),
-    (_robot(1, start=[10**400, 0]), "robots[1].start: expected two finite numbers, got a list"),
+    (_robot(1, start=[10**400, 0]), "robots[1].start[0]: must be finite"),
     (_robot(1, radius=10**400), "robots[1].radius: must be finite"),
     (_robot(1, name=""), "robots[1].name: expected a non-empty string, got the string ''"),
     ({"robots": [{"start": [0, 0]}]}, "robots[0]: missing 'goal'"),
@@ -123,7 +123,7 @@ BAD = [
     (_with(obstacles=[{}]), "obstacles[0]: expected 'center' and 'radius' (a disk) or 'polygon'"),
     (_with(obstacles=[{"polygon": [[5, 5], [6, 5]]}]), "obstacles[0].polygon: needs at least 3 vertices, got 2"),
     (_with(obstacles=[{"polygon": [[5, 5], [6, 5], [6, "x"]]}]),
-     "obstacles[0].polygon[2]: expected two finite numbers, got a list"),
+     "obstacles[0].polygon[2][1]: expected a number, got the string 'x'"),
     (_with(obstacles=[{"polygon": [[5, 5], [6, 6], [6, 5], [5, 6]]}]), None),  # bow tie
     (_with(obstacles=[{"polygon": [[5, 5], [6, 5], [7, 5]]}]), None),  # flat
     (_with(obstacles="rock"), "obstacles: expected a list, got the string 'rock'"),
