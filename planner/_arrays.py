@@ -8,7 +8,13 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["read_only", "real_array"]
+__all__ = ["read_only", "real_array", "plain"]
+
+
+def plain(value):
+    """``value`` with numpy scalars turned into Python ones, so that messages
+    show ``1.5``, never ``np.float64(1.5)``."""
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def read_only(a, dtype=float) -> np.ndarray:

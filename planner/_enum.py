@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import enum
 
+from ._arrays import plain as _plain
 from .errors import InputError
 
 __all__ = ["Choice"]
@@ -21,4 +22,4 @@ class Choice(str, enum.Enum):
             return cls(value)
         except ValueError:
             choices = ", ".join(c.value for c in cls)
-            raise InputError(f"{field}: {value!r} is not one of {choices}") from None
+            raise InputError(f"{field}: {_plain(value)!r} is not one of {choices}") from None

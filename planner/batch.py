@@ -75,6 +75,7 @@ from typing import Any, Iterable, Mapping, Sequence, TextIO
 
 import numpy as np
 
+from ._arrays import plain as _plain
 from .errors import BackendError, InputError, ScenarioError
 from ._atomic import write_text_atomically
 from .planfile import write_plan
@@ -271,7 +272,7 @@ def plan_runs(paths: Sequence[Path], *, repeat: int = 1, seed: int | None = None
      ('sparse__s1.0', 'sparse', 10), ('sparse__s1.1', 'sparse', 11)]
     """
     if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
-        raise InputError(f"repeat: expected an integer >= 1, got {repeat!r}")
+        raise InputError(f"repeat: expected an integer >= 1, got {_plain(repeat)!r}")
     if seed is not None:
         seed = check_seed(seed, "seed")
     if time_limit is not None:
@@ -979,7 +980,7 @@ def run_batch(inputs: Iterable[str | os.PathLike], outdir, *, workers: int | Non
     if workers is None:
         workers = os.cpu_count() or 1
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"workers: expected an integer >= 1, got {workers!r}")
+        raise InputError(f"workers: expected an integer >= 1, got {_plain(workers)!r}")
     specs = plan_runs(collect_scenarios(inputs), repeat=repeat, seed=seed, time_limit=time_limit,
                       optimal_only=optimal_only)
     outdir = Path(os.fspath(outdir)).resolve()

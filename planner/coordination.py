@@ -44,7 +44,7 @@ from typing import Union
 
 import numpy as np
 
-from ._arrays import read_only as _ro
+from ._arrays import plain as _plain, read_only as _ro
 from .errors import InputError
 from .scenario import Scenario
 from .steps import StepPlan, optimal_steps
@@ -432,7 +432,7 @@ class CoordinationSpace:
         tau = self._check_tau(tau).reshape(self.eta)
         axis = self._check_axis(axis)
         if direction not in (1, -1):
-            raise InputError(f"direction: expected +1 or -1, got {direction!r}")
+            raise InputError(f"direction: expected +1 or -1, got {_plain(direction)!r}")
         s, flat = self._first_contact(tau, axis, float(direction))
         return LegContact(s, None if flat is None else self._region(flat))
 
@@ -468,7 +468,7 @@ class CoordinationSpace:
 
     def _check_axis(self, axis) -> int:
         if not (isinstance(axis, (int, np.integer)) and 0 <= axis < self.eta):
-            raise InputError(f"axis: expected an integer in [0, {self.eta}), got {axis!r}")
+            raise InputError(f"axis: expected an integer in [0, {self.eta}), got {_plain(axis)!r}")
         return int(axis)
 
     # ------------------------------------------------------- trusted core

@@ -45,7 +45,7 @@ from typing import Any, Mapping
 import numpy as np
 import shapely
 
-from ._arrays import read_only as _ro
+from ._arrays import plain as _plain, read_only as _ro
 from ._enum import Choice
 from .errors import InputError
 from .plan import Controls
@@ -481,7 +481,7 @@ def _resolve_rng(seed, scenario: Scenario) -> tuple[np.random.Generator, Any]:
     if isinstance(seed, np.random.Generator):
         return seed, None
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"seed: must be an integer >= 0 or a numpy Generator, got {seed!r}")
+        raise InputError(f"seed: must be an integer >= 0 or a numpy Generator, got {_plain(seed)!r}")
     return np.random.default_rng(int(seed)), int(seed)
 
 

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from ._arrays import plain as _plain
 from ._enum import Choice
 from .errors import InputError, ScenarioError
 from ._atomic import write_text_atomically
@@ -155,14 +156,14 @@ _SAMPLERS = {Family.DISK: _disk_sampler, Family.CIRCLE: _circle_sampler,
 
 def _check_count(value, where, minimum):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError(f"{where}: expected an integer >= {minimum}, got {value!r}")
+        raise InputError(f"{where}: expected an integer >= {minimum}, got {_plain(value)!r}")
     return int(value)
 
 
 def _check_radius(value):
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or value < 0:
-        raise InputError(f"radius: expected a finite number >= 0, got {value!r}")
+        raise InputError(f"radius: expected a finite number >= 0, got {_plain(value)!r}")
     return float(value)
 
 

@@ -36,6 +36,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ._arrays import plain as _plain
 from ._atomic import write_atomically
 from .errors import InputError
 
@@ -784,12 +785,12 @@ def coordination_view(plan, leg: int | None = None):
     plan = _check_plan(plan)
     if not plan.legs:
         if leg not in (None, 0):
-            raise InputError(f"leg: the plan has no legs (got {leg!r})")
+            raise InputError(f"leg: the plan has no legs (got {_plain(leg)!r})")
         schedule = plan.schedule or in_order_schedule(plan.steps)
         return CoordinationSpace.from_plan(plan.scenario, plan.steps), tuple(schedule), ""
     leg = 0 if leg is None else leg
     if isinstance(leg, bool) or not isinstance(leg, (int, np.integer)) or not 0 <= leg < len(plan.legs):
-        raise InputError(f"leg: expected an integer in [0, {len(plan.legs)}), got {leg!r}")
+        raise InputError(f"leg: expected an integer in [0, {len(plan.legs)}), got {_plain(leg)!r}")
     part = plan.legs[leg]
     sc = plan.scenario
     robots = tuple(replace(r, start=a, goal=b) for r, a, b in zip(sc.robots, part.start, part.goal))
@@ -894,9 +895,9 @@ def animate(plan, path, *, fps: float = 20.0, frames: int = 80, dpi: int = 90) -
     plan = _check_plan(plan)
     path, fmt = check_output(path, MOVIE_FORMATS)
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
-        raise InputError(f"fps: must be a number > 0, got {fps!r}")
+        raise InputError(f"fps: must be a number > 0, got {_plain(fps)!r}")
     if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 2:
-        raise InputError(f"frames: must be an integer >= 2, got {frames!r}")
+        raise InputError(f"frames: must be an integer >= 2, got {_plain(frames)!r}")
     cost = plan.cost
     traj = _replay(plan, cost / (frames - 1) if cost > 0 else 1.0)
     # Exactly ``frames`` frames, evenly spaced: the replay also samples every

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._arrays import read_only as _ro
+from ._arrays import plain as _plain, read_only as _ro
 from .errors import InputError
 from .plan import Controls, Plan
 
@@ -85,7 +85,7 @@ def replay(plan, dt: float, *, starts=None) -> Trajectory:
     else:
         raise InputError(f"plan: expected a planner.Plan or Controls, got {type(plan).__name__}")
     if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not (math.isfinite(dt) and dt > 0):
-        raise InputError(f"dt: must be a finite number > 0, got {dt!r}")
+        raise InputError(f"dt: must be a finite number > 0, got {_plain(dt)!r}")
     n = controls.speeds.shape[1]
     try:
         starts = np.array(starts, dtype=float).reshape(-1, 2)
@@ -102,7 +102,7 @@ def replay(plan, dt: float, *, starts=None) -> Trajectory:
     t0, at, vel = _row_geometry(controls, starts)
     bounds = np.concatenate([t0, [total]])
     if total / dt > 1e8:
-        raise InputError(f"dt: {dt!r} would give more than 1e8 samples over {total:.6g} s")
+        raise InputError(f"dt: {_plain(dt)!r} would give more than 1e8 samples over {total:.6g} s")
     grid = np.arange(0.0, total, dt)
     # Drop grid points within rounding of a boundary, which is kept exactly.
     eps = 1e-12 * max(total, 1.0)

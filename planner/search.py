@@ -46,7 +46,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._arrays import read_only as _ro
+from ._arrays import plain as _plain, read_only as _ro
 from .coordination import CoordinationSpace
 from ._enum import Choice
 from .errors import BackendError, InputError
@@ -523,7 +523,7 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
         raise InputError(f"space: expected a CoordinationSpace, got {type(space).__name__}")
     time_limit = float(time_limit)
     if not time_limit > 0:
-        raise InputError(f"time_limit: must be > 0, got {time_limit!r}")
+        raise InputError(f"time_limit: must be > 0, got {_plain(time_limit)!r}")
     kind = SearchPlanner.parse(planner, "planner")
     # Searching and simplifying stop a little early: the final exact
     # re-check of the staircase must fit in the time limit too.

@@ -1,0 +1,451 @@
+"""Hostile input through the real command line: every case ends with exit 2,
+one line on stderr naming the problem, no traceback, no numpy repr, and
+nothing written or overwritten. Then the library's argument checks, the
+honest records, and a batch driver killed with kill -9.
+
+The CLI cases run concurrently (each is its own ``planner`` process), once
+per session, and each parametrized test asserts its own case.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import planner
+from planner import Controls, Scenario, certify, load_scenario, optimal_steps, parse_scenario, solve
+from planner._atomic import write_all_or_none
+from planner.errors import InputError, ScenarioError
+from planner.feedback import Disturbance
+from planner.planfile import plan_to_dict
+from planner.scenario import MAX_TIME_LIMIT
+from planner.solve import solve_optimal
+
+PLANNER = [sys.executable, "-m", "planner"]
+
+GOOD = ("robots:\n"
+        "  - {start: [0, 0], goal: [1, 0], radius: 0.1}\n"
+        "  - {start: [0, 1], goal: [1, 1.5], radius: 0.1}\n")
+
+
+def _plan_data() -> dict:
+    import yaml
+
+    return plan_to_dict(solve(parse_scenario(yaml.safe_load(GOOD)), time_limit=1))
+
+
+PLAN = _plan_data()
+
+
+def _edited(edit) -> str:
+    data = copy.deepcopy(PLAN)
+    edit(data)
+    return json.dumps(data)
+
+
+def _set(path, value):
+    def edit(data):
+        node = data
+        for key in path[:-1]:
+            node = node[key]
+        node[path[-1]] = value
+    return edit
+
+
+def _swap_schedule(data):
+    data["schedule"] = data["schedule"][::-1]
+
+
+def _idle_control_row(data):
+    data["controls"].append({"heading": 0.0, "duration": 100.0, "speeds": [0.0, 0.0]})
+
+
+def _idle_schedule_and_row(data):
+    _idle_control_row(data)
+    data["schedule"].append({"step": 0, "duration": 100.0, "leg": 0})
+    c = data["controls"][-1]
+    c["heading"], c["speeds"] = data["steps"][0]["heading"], data["steps"][0]["speeds"]
+
+
+# An integer of 5001 digits (json.dumps of a plan never writes one).
+GIANT = json.dumps(PLAN).replace('"time_s": ', '"time_s": 1' + "0" * 5000 + ', "_": ', 1)
+
+
+def _fifo(tmp: Path, name: str) -> str:
+    path = tmp / name
+    os.mkfifo(path)
+    return str(path)
+
+
+def _sparse(tmp: Path, name: str, size: int) -> str:
+    path = tmp / name
+    with open(path, "wb") as fh:
+        fh.truncate(size)
+    return str(path)
+
+
+def _file(tmp: Path, name: str, text: str) -> str:
+    path = tmp / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return str(path)
+
+
+# (id, setup(tmp) -> argv, needle in the one stderr line). Paths are relative
+# to the case's own folder, which is the working directory.
+CASES = [
+    # outputs that are inputs or each other
+    ("plan-o-is-input", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "s.yaml"], "is the scenario file"),
+    ("plan-csv-is-input", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--csv", "s.yaml"],
+     "is the scenario file"),
+    ("plan-plot-is-o", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "out.png", "--plot", "out.png"],
+     "is also the output -o"),
+    ("plan-csv-is-o", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--csv", "./p.json"],
+     "is also the output -o"),
+    ("plan-o-via-symlink", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o",
+                                      (os.symlink("s.yaml", t / "link.yaml"), "link.yaml")[1]],
+     "is the scenario file"),
+    ("simulate-o-is-input", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "s.yaml"],
+     "is the scenario file"),
+    ("simulate-csv-is-o", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--csv", "r.json"],
+     "is also the output -o"),
+    ("render-o-is-input", lambda t: ["render", _file(t, "p.png", json.dumps(PLAN)), "-o", "p.png"],
+     "is the plan file"),
+    # a later output that cannot be written: nothing at all is written
+    ("plan-csv-missing-dir", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--csv", "no/c.csv"],
+     "does not exist"),
+    ("plan-plot-missing-dir", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--plot", "no/f.png"],
+     "does not exist"),
+    ("plan-plot-under-a-file", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json",
+                                          "--plot", _file(t, "f", "x") + "/f.png"], "does not exist"),
+    # files that are not scenario files
+    ("deep-yaml", lambda t: ["plan", _file(t, "s.yaml", "robots: " + "[" * 3000 + "]" * 3000 + "\n"),
+                             "-o", "p.json"], "nested too deeply"),
+    ("deep-yaml-mapping", lambda t: ["plan", _file(t, "s.yaml", "a: " * 3000 + "1\n"), "-o", "p.json"],
+     "s.yaml"),
+    ("dev-zero", lambda t: ["plan", "/dev/zero", "-o", "p.json"], "not a regular file"),
+    ("fifo", lambda t: ["plan", _fifo(t, "s.yaml"), "-o", "p.json"], "not a regular file"),
+    ("huge-scenario", lambda t: ["plan", _sparse(t, "s.yaml", 33 * 2 ** 20), "-o", "p.json"], "MiB limit"),
+    ("scenario-is-dir", lambda t: ["plan", (os.mkdir(t / "d"), "d")[1], "-o", "p.json"], "is a directory"),
+    ("yaml-anchor-block-is-unknown", lambda t: ["plan", _file(t, "s.yaml", "base: &b {radius: 0.1}\n"),
+                                                "-o", "p.json"], "base: unknown key"),
+    ("point-element", lambda t: ["plan", _file(t, "s.yaml", GOOD.replace("[0, 1]", "[0, one]")), "-o", "p.json"],
+     "robots[1].start[1]: expected a number, got the string 'one'"),
+    ("point-element-inf", lambda t: ["plan", _file(t, "s.yaml", GOOD.replace("[0, 1]", "[0, .inf]")), "-o", "p.json"],
+     "robots[1].start[1]: must be finite"),
+    ("giant-radius", lambda t: ["plan", _file(t, "s.yaml", GOOD.replace("0.1}", "1" + "0" * 400 + "}", 1)),
+                                "-o", "p.json"], "robots[0].radius: must be finite"),
+    ("far-away", lambda t: ["plan", _file(t, "s.yaml", GOOD.replace("[0, ", "[1e12, ").replace("[1, ", "[1000000000001, ")),
+                            "-o", "p.json"], "resolved by float64 only"),
+    ("seed-too-big", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--seed", str(2 ** 64)],
+     "--seed: must be < 2**64"),
+    ("time-limit-nan", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--time-limit", "nan"],
+     "--time-limit: must be finite"),
+    # simulate flags
+    ("simulate-dt-tiny", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--dt", "1e-9"],
+     "--dt: 1e-09 would take"),
+    ("simulate-jitter-huge", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--jitter", "1e308"],
+     "--jitter: must be at most"),
+    ("simulate-noise-huge", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--noise", "1e308"],
+     "--noise: must be at most"),
+    ("simulate-fifo", lambda t: ["simulate", _fifo(t, "s.yaml"), "-o", "r.json"], "not a regular file"),
+    # generate and batch
+    ("generate-under-a-file", lambda t: ["generate", "disk", "--count", "1", "--seed", "0", "-o",
+                                         _file(t, "f", "x") + "/sub"], "cannot create the folder"),
+    ("batch-scheduler-not-a-url", lambda t: ["batch", _file(t, "s.yaml", GOOD), "-o", "out",
+                                             "--scheduler", "not a url"], "--scheduler: 'not a url'"),
+    ("batch-out-is-a-file", lambda t: ["batch", _file(t, "s.yaml", GOOD), "-o", "s.yaml"],
+     "exists and is not a folder"),
+    # hand-edited plan files
+    ("plan-time-s-string", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "time_s"], "fast"))),
+                                      "-o", "f.png"], "stats.time_s: expected a finite number"),
+    ("plan-waypoints-strings", lambda t: ["render", _file(t, "p.json", _edited(_set(["waypoints"], [["a", "b"]]))),
+                                          "-o", "f.png"], "waypoints[0]"),
+    ("plan-giant-int", lambda t: ["render", _file(t, "p.json", GIANT), "-o", "f.png"], "digits"),
+    ("plan-seed-giant", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "seed"], 10 ** 30))),
+                                   "-o", "f.png"], "stats.seed"),
+    ("plan-switches-bool", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "switches"], True))),
+                                      "-o", "f.png"], "stats.switches"),
+    ("plan-schedule-vs-controls", lambda t: ["render", _file(t, "p.json", _edited(_swap_schedule)), "-o", "f.png"],
+     "controls[0]: does not match schedule[0]"),
+    ("plan-idle-row", lambda t: ["render", _file(t, "p.json", _edited(_idle_control_row)), "-o", "f.png"],
+     "controls: 3 rows, but the schedule has 2"),
+    ("plan-idle-piece", lambda t: ["animate", _file(t, "p.json", _edited(_idle_schedule_and_row)), "-o", "m.gif"],
+     "schedule: applies step 0"),
+    ("plan-cost-wrong", lambda t: ["render", _file(t, "p.json", _edited(_set(["cost"], 0.5))), "-o", "f.png"],
+     "cost: 0.5 stored"),
+    ("plan-gap-wrong", lambda t: ["render", _file(t, "p.json", _edited(_set(["optimality_gap"], 0.5))), "-o", "f.png"],
+     "optimality_gap: 0.5 stored"),
+    ("plan-speeds-strings", lambda t: ["render", _file(t, "p.json", _edited(_set(["controls", 0, "speeds"], ["1", "1"]))),
+                                       "-o", "f.png"], "controls[0].speeds"),
+    ("plan-deep-json", lambda t: ["render", _file(t, "p.json", "[" * 100000 + "]" * 100000), "-o", "f.png"],
+     "nested too deeply"),
+    ("plan-dev-zero", lambda t: ["render", "/dev/zero", "-o", "f.png"], "not a regular file"),
+    ("plan-fifo", lambda t: ["animate", _fifo(t, "p.json"), "-o", "m.gif"], "not a regular file"),
+    ("plan-huge", lambda t: ["render", _sparse(t, "p.json", 257 * 2 ** 20), "-o", "f.png"], "MiB limit"),
+    # render / animate bounds
+    ("render-dt-tiny", lambda t: ["render", _file(t, "p.json", json.dumps(PLAN)), "-o", "f.png", "--dt", "1e-7"],
+     "--dt: 1e-07 gives"),
+    ("animate-frames-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+                                       "--frames", "100000000"], "--frames: must be an integer"),
+    ("animate-fps-tiny", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+                                    "--fps", "1e-9"], "--fps: must be a finite number"),
+    ("animate-fps-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+                                    "--fps", "1e9"], "--fps: must be a finite number"),
+]
+if os.geteuid() != 0:  # root writes anywhere
+    CASES.append(("plan-csv-unwritable-dir",
+                  lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--csv",
+                             ((t / "ro").mkdir(mode=0o555), "ro/c.csv")[1]], "not writable"))
+
+
+def _snapshot(root: Path) -> dict:
+    """Every entry below ``root``: its kind and (for small files) its bytes."""
+    out = {}
+    for p in sorted(root.rglob("*")):
+        info = p.lstat()
+        if stat.S_ISREG(info.st_mode):
+            out[str(p.relative_to(root))] = p.read_bytes() if info.st_size < 2 ** 20 else info.st_size
+        else:
+            out[str(p.relative_to(root))] = stat.S_IFMT(info.st_mode)
+    return out
+
+
+def _run_case(base: Path, case):
+    name, setup, _ = case
+    folder = base / name
+    folder.mkdir()
+    argv = setup(folder)
+    before = _snapshot(folder)
+    t0 = time.monotonic()
+    res = subprocess.run(PLANNER + argv, capture_output=True, text=True, timeout=120, cwd=folder)
+    return res, time.monotonic() - t0, before, _snapshot(folder)
+
+
+@pytest.fixture(scope="module")
+def outcomes(tmp_path_factory):
+    base = tmp_path_factory.mktemp("hostile")
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(lambda c: _run_case(base, c), CASES))
+    return {case[0]: r for case, r in zip(CASES, results)}
+
+
+@pytest.mark.parametrize("name, needle", [(c[0], c[2]) for c in CASES], ids=[c[0] for c in CASES])
+def test_hostile_input_ends_cleanly(outcomes, name, needle):
+    res, seconds, before, after = outcomes[name]
+    assert res.returncode == 2, (res.returncode, res.stdout, res.stderr)
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert needle in lines[0]
+    assert "Traceback" not in res.stderr and "np.float64" not in res.stderr and "Warning" not in res.stderr
+    assert res.stdout == ""
+    assert after == before  # nothing written, nothing overwritten, no temporaries
+    assert seconds < 60  # no hang (a scheduler that is not a URL used to stall 20 s)
+
+
+def test_hostile_case_count():
+    """The closing note of issue 11 quotes this number."""
+    assert len(CASES) >= 45
+
+
+# --------------------------------------------------------------- accepted input
+def test_yaml_reads_1e3_as_a_number_and_accepts_merge_keys(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text("robots:\n"
+                    "  - &first {start: [1e3, 0], goal: [1001.0, 0], radius: 0.1}\n"
+                    "  - <<: *first\n"
+                    "    start: [1e3, 2E+0]\n"
+                    "    goal: [1.001e3, 2]\n")
+    sc = load_scenario(path)
+    assert sc.starts.tolist() == [[1000.0, 0.0], [1000.0, 2.0]]
+    assert sc.radii.tolist() == [0.1, 0.1]
+    path.write_text("robots:\n  - {start: [0, 0], goal: [1, 0], start: [1, 1]}\n")
+    with pytest.raises(ScenarioError, match="start: key given twice"):
+        load_scenario(path)
+
+
+def test_time_limit_1e300_is_capped_and_recorded(tmp_path):
+    scen = tmp_path / "s.yaml"
+    scen.write_text(GOOD)
+    out = tmp_path / "p.json"
+    res = subprocess.run(PLANNER + ["plan", str(scen), "-o", str(out), "--time-limit", "1e300",
+                                    "--seed", "7", "--optimal-only"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(out.read_text())
+    # The planner block records what was used, not the scenario's defaults.
+    assert data["planner"] == {"time_limit": MAX_TIME_LIMIT, "seed": 7,
+                               "optimal_only": True}
+    runs = tmp_path / "runs"
+    res = subprocess.run(PLANNER + ["batch", str(scen), "-o", str(runs), "--time-limit", "1e300",
+                                    "--workers", "1"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    text = (runs / "results.csv").read_text()
+    assert "OverflowError" not in text and ",optimal," in text
+
+
+# -------------------------------------------------------------- library checks
+def _sc():
+    return Scenario.from_arrays([[0, 0], [0, 1]], [[1, 0], [1, 1]], radii=0.1)
+
+
+LIBRARY = [
+    (lambda: optimal_steps([["1", "0"], ["0", "1"]]), InputError, "displacements: not an array of numbers"),
+    (lambda: optimal_steps([[True, False]]), InputError, "booleans"),
+    (lambda: optimal_steps(np.ma.masked_array([[1.0, 0.0]], mask=[[0, 1]])), InputError, "masked"),
+    (lambda: optimal_steps([[10 ** 400, 0]]), InputError, "too large for float64"),
+    (lambda: optimal_steps([[np.float64("nan"), 0.0]]), InputError, r"displacements\[0\]: not finite \(nan, 0.0\)"),
+    (lambda: solve(_sc(), time_limit=-1), ScenarioError, "time_limit: must be > 0"),
+    (lambda: solve(_sc(), time_limit="5"), ScenarioError, "time_limit: expected a number"),
+    (lambda: solve(_sc(), seed=-1), ScenarioError, "seed: must be >= 0"),
+    (lambda: solve(_sc(), seed=1.5), ScenarioError, "seed: expected an integer, got float 1.5"),
+    (lambda: solve(_sc(), optimal_only="no"), ScenarioError, "optimal_only: expected true or false"),
+    (lambda: solve({}), InputError, "scenario: expected a planner.Scenario, got dict"),
+    (lambda: solve_optimal(_sc(), time_limit=0), ScenarioError, "time_limit: must be > 0"),
+    (lambda: certify(_sc(), None), InputError, "controls: expected planner.Controls"),
+    (lambda: certify(None, Controls([0.0], [1.0], [[1.0, 1.0]])), InputError, "scenario: expected"),
+    (lambda: certify(_sc(), Controls([0.0], [1.0], [[1.0, 1.0]]), tol=float("nan")), InputError, "tol: must be"),
+    (lambda: certify(_sc(), Controls([0.0], [1.0], [[1.0, 1.0]]), tol="1e-9"), InputError, "tol: expected a number"),
+    (lambda: Controls(["0"], [1.0], [[1.0, 1.0]]), InputError, "headings: not an array of numbers"),
+    (lambda: load_scenario(None), ScenarioError, "path: expected a file path, got NoneType"),
+    (lambda: planner.read_plan(None), InputError, "path: expected a file path"),
+    (lambda: Scenario.from_arrays([[0, 0]], [[1, 1]], radii=-3), ScenarioError, "radii: must be finite and >= 0"),
+    (lambda: Scenario.from_arrays([[0, 0], [2, 2]], [[1, 1], [3, 3]], radii=[0.1, np.nan]), ScenarioError,
+     r"radii\[1\]"),
+    (lambda: Scenario.from_arrays([[0, "a"]], [[1, 1]]), ScenarioError, "starts: not an array of numbers"),
+    (lambda: Scenario.from_arrays([[0, 0]], [[1, 1], [2, 2]]), ScenarioError, "goals: 2 goals for 1 starts"),
+    (lambda: Scenario.from_arrays([[0, 0]], [[1, np.inf]]), ScenarioError, r"goals\[0\]: not finite"),
+    (lambda: Scenario.from_arrays([[0, 0]], [[1, 1]], workspace=[0, 0, -1, 1]), ScenarioError, "xmin must be"),
+    (lambda: Scenario.from_arrays([[0, 0]], [[1, 1]], obstacles=[3]), ScenarioError, r"obstacles\[0\]"),
+    (lambda: parse_scenario({"robots": [{"start": [np.float64(1.0), "x"], "goal": [1, 1]}]}), ScenarioError,
+     r"robots\[0\]\.start\[1\]: expected a number, got the string 'x'"),
+    (lambda: planner.simulate(_sc(), "feedback", dt=1e-9), InputError, "dt: 1e-09 would take"),
+    (lambda: Disturbance(jitter=1e308), InputError, "disturbance.jitter: must be at most"),
+]
+
+
+@pytest.mark.parametrize("call, error, match", LIBRARY, ids=[str(i) for i in range(len(LIBRARY))])
+def test_library_arguments_are_checked(call, error, match):
+    with pytest.raises(error, match=match) as info:
+        call()
+    assert "np.float64" not in str(info.value) and "\n" not in str(info.value)
+
+
+def test_far_away_numpy_scenario_is_refused_by_solve():
+    sc = _sc().translated([1e12, 0.0])
+    with pytest.raises(ScenarioError, match="resolved by float64 only"):
+        solve(sc)
+
+
+def test_write_all_or_none_leaves_nothing_when_a_later_writer_fails(tmp_path):
+    (tmp_path / "a.json").write_text("old a")
+
+    def fail(tmp):
+        raise InputError("f.png: cannot draw")
+
+    with pytest.raises(InputError, match="cannot draw"):
+        write_all_or_none([(tmp_path / "a.json", lambda tmp: Path(tmp).write_text("new a")),
+                           (tmp_path / "b.csv", lambda tmp: Path(tmp).write_text("new b")),
+                           (tmp_path / "f.png", fail)])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json"]
+    assert (tmp_path / "a.json").read_text() == "old a"
+    write_all_or_none([(tmp_path / "a.json", lambda tmp: Path(tmp).write_text("new a")),
+                       (tmp_path / "b.csv", lambda tmp: Path(tmp).write_text("new b"))])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "b.csv"]
+    assert (tmp_path / "a.json").read_text() == "new a"
+
+
+# -------------------------------------------------------------- honest records
+def test_not_found_plan_has_no_gap_and_no_csv(tmp_path):
+    scenarios = Path(__file__).resolve().parent.parent / "scenarios"
+    out, table = tmp_path / "p.json", tmp_path / "c.csv"
+    res = subprocess.run(PLANNER + ["plan", str(scenarios / "blocked.yaml"), "-o", str(out), "--csv", str(table),
+                                    "--optimal-only", "--time-limit", "1.5"], capture_output=True, text=True)
+    assert res.returncode == 1, res.stderr
+    data = json.loads(out.read_text())
+    assert data["status"] == "not_found" and data["optimality_gap"] is None
+    assert not table.exists() and "c.csv not written" in res.stdout
+    assert planner.read_plan(out).optimality_gap is None
+    with pytest.raises(InputError, match="controls collide"):
+        planner.write_controls_csv(planner.read_plan(out), table)
+
+
+def test_timeout_messages_quote_the_time_limit_given(monkeypatch):
+    search_module = importlib.import_module("planner.search")
+
+    def no_luck(space, *, time_limit, seed):  # a search that finds and proves nothing
+        return search_module.SearchResult(search_module.SearchStatus.TIMEOUT, "timeout", np.zeros((0, 2)), (),
+                                          0, 0, time_limit, "monotone")
+
+    monkeypatch.setattr(search_module, "search", no_luck)
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "fig6.yaml")
+    plan = solve(sc, time_limit=0.8, optimal_only=False)
+    assert "0.4 s (its share of the 0.8 s time limit)" in plan.message
+    plan = solve(sc, time_limit=0.8, optimal_only=True)
+    assert "timed out after 0.8 s" in plan.message
+
+
+def test_headings_are_never_negative_zero_and_optimal_gaps_never_negative():
+    z = np.array([[1.0, -0.0], [-0.0, 1.0], [2.0, -0.0]])
+    steps = optimal_steps(z)
+    assert not any(np.signbit(steps.headings)), steps.headings
+    assert not np.signbit(optimal_steps([[-1.0, -0.0]]).headings[0])
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        sc = Scenario.from_arrays(rng.uniform(-5, 5, (3, 2)) * [1, 0], rng.uniform(-5, 5, (3, 2)) * [1, 0])
+        plan = solve(sc, time_limit=0.5)
+        if plan.status.value == "optimal":
+            assert plan.optimality_gap == 0.0 and not np.signbit(plan.controls.headings).any()
+
+
+# --------------------------------------------------------- kill -9 of the driver
+def _group(pgid: int) -> list[int]:
+    out = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = Path(f"/proc/{d}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                out.append(int(d))
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_batch_helpers_exit_when_the_driver_is_killed(tmp_path):
+    folder = tmp_path / "sc"
+    folder.mkdir()
+    for k in range(3):
+        (folder / f"s{k}.yaml").write_text(GOOD)
+    env = dict(os.environ, PLANNER_BATCH_FAULT="slow:*")
+    proc = subprocess.Popen(PLANNER + ["batch", str(folder), "-o", str(tmp_path / "out"), "--workers", "2",
+                                       "--repeat", "4", "--time-limit", "0.3"],
+                            env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        t_end = time.monotonic() + 60
+        while len(_group(proc.pid)) < 4 and time.monotonic() < t_end:  # driver, tracker, server, workers
+            time.sleep(0.1)
+        helpers = set(_group(proc.pid)) - {proc.pid}
+        assert len(helpers) >= 3, helpers
+        os.kill(proc.pid, signal.SIGKILL)  # the driver alone
+        proc.wait()
+        t_end = time.monotonic() + 20
+        while _group(proc.pid) and time.monotonic() < t_end:
+            time.sleep(0.2)
+        assert _group(proc.pid) == []
+    finally:
+        for pid in _group(proc.pid):
+            os.kill(pid, signal.SIGKILL)
