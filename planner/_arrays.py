@@ -28,13 +28,15 @@ def _input_error(where: str, reason: str) -> Exception:
     return InputError(f"{where}: {reason}")
 
 
-def real_array(value, where: str, fail: Callable[[str, str], Exception] = _input_error) -> np.ndarray:
+def real_array(value, where: str, fail: Callable[[str, str], Exception] = _input_error, *,
+               copy: bool = True) -> np.ndarray:
     """``value`` as a float array, refusing what only looks like numbers.
 
     Strings (``"1"``), booleans, complex numbers, masked arrays (the mask would
     be dropped silently), ragged lists and integers beyond the float range
     (``10**400``) raise ``fail(where, reason)`` (an :class:`InputError` by
-    default). Finiteness is the caller's to check, naming the row.
+    default). Finiteness is the caller's to check, naming the row. With
+    ``copy=False`` a float array is returned as it is.
 
     Examples
     --------
@@ -67,7 +69,7 @@ def real_array(value, where: str, fail: Callable[[str, str], Exception] = _input
     elif kind not in "iuf":
         raise fail(where, f"not an array of numbers ({arr.dtype})")
     try:
-        return np.array(arr, dtype=float)
+        return np.array(arr, dtype=float) if copy else np.asarray(arr, dtype=float)
     except OverflowError:
         raise fail(where, "not an array of numbers (a number too large for float64)") from None
     except (TypeError, ValueError):

@@ -85,10 +85,11 @@ class Controls:
     speeds: np.ndarray
 
     def __post_init__(self):
-        h = _ro(real_array(self.headings, "headings")).reshape(-1)
+        h = _ro(real_array(self.headings, "headings", copy=False)).reshape(-1)
         object.__setattr__(self, "headings", h)
-        object.__setattr__(self, "durations", _ro(real_array(self.durations, "durations")).reshape(-1))
-        s = real_array(self.speeds, "speeds")
+        object.__setattr__(self, "durations",
+                           _ro(real_array(self.durations, "durations", copy=False)).reshape(-1))
+        s = real_array(self.speeds, "speeds", copy=False)  # _ro copies it (once)
         # An empty table keeps its robot count: reshape(0, -1) is ambiguous.
         cols = s.shape[-1] if len(h) == 0 and s.ndim == 2 else (0 if len(h) == 0 else -1)
         object.__setattr__(self, "speeds", _ro(s.reshape(len(h), cols)))
@@ -116,7 +117,8 @@ class Controls:
         idx = np.array([p.step for p in schedule], dtype=int)
         dur = np.array([p.duration for p in schedule], dtype=float)
         n = steps.n_robots
-        return cls(steps.headings[idx], dur, steps.speeds[:, idx].T.reshape(len(idx), n))
+        # Straight from the compact speed profile: n may be 1e5.
+        return cls(steps.headings[idx], dur, steps.step_speeds(idx).reshape(len(idx), n))
 
     @classmethod
     def concatenate(cls, tables) -> "Controls":

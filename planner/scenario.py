@@ -23,6 +23,9 @@ The YAML schema (field names are a contract; unknown keys are errors)::
         radius: 0.2
       - polygon: [[2, 2], [3, 2], [3, 3]]   # simple, >= 3 vertices, any order
     workspace: [xmin, ymin, xmax, ymax]     # optional arena walls
+    map: maps/room.map          # optional grid map or occupancy image (planner.maps),
+    cell: 1.0                   #   relative to the scenario file; its blocked cells
+    origin: [0, 0]              #   become polygons, its border the workspace
     planner:                    # optional
       time_limit: 5.0           # seconds, > 0
       seed: 0                   # integer >= 0
@@ -46,7 +49,7 @@ import numpy as np
 import yaml
 
 from ._arrays import real_array
-from ._files import MAX_SCENARIO_BYTES, input_path, read_input_file
+from ._files import MAX_SCENARIO_BYTES, input_path, read_input_file as _read_regular
 from .errors import ScenarioError
 
 __all__ = [
@@ -275,22 +278,22 @@ class Scenario:
                                         frame.magnitude, frame.magnitude_of)
         return local
 
-    @property
+    @cached_property
     def starts(self) -> np.ndarray:
         """Start centres, shape (n, 2)."""
         return _frozen_array([r.start for r in self.robots]).reshape(-1, 2)
 
-    @property
+    @cached_property
     def goals(self) -> np.ndarray:
         """Goal centres, shape (n, 2)."""
         return _frozen_array([r.goal for r in self.robots]).reshape(-1, 2)
 
-    @property
+    @cached_property
     def radii(self) -> np.ndarray:
         """Robot radii, shape (n,)."""
         return _frozen_array([r.radius for r in self.robots])
 
-    @property
+    @cached_property
     def displacements(self) -> np.ndarray:
         """z_i = start_i - goal_i, shape (n, 2): the input of the optimal control."""
         return _frozen_array(self.starts - self.goals)
@@ -360,7 +363,11 @@ class Scenario:
             raise ScenarioError("name", f"expected a string, got {_kind(name)}")
         if planner is not None and not isinstance(planner, PlannerSettings):
             raise ScenarioError("planner", f"expected PlannerSettings, got {type(planner).__name__}")
-        return cls(name, robots, obstacles, workspace, planner or PlannerSettings())
+        out = cls(name, robots, obstacles, workspace, planner or PlannerSettings())
+        # The arrays are at hand: seed the cached properties (same values as the robots').
+        out.__dict__.update(starts=_frozen_array(starts), goals=_frozen_array(goals),
+                            radii=_frozen_array(r))
+        return out
 
 
 def _points_arg(value, where: str) -> np.ndarray:
@@ -381,7 +388,8 @@ def _points_arg(value, where: str) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # Parsing and validation: YAML text -> mapping -> Scenario.
 
-_TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "planner")
+_TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "map", "cell", "origin",
+             "planner")
 _ROBOT_KEYS = ("name", "start", "goal", "radius")
 _DISK_KEYS = ("center", "radius")
 _POLYGON_KEYS = ("polygon",)
@@ -422,6 +430,14 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
                                  _construct_unique_mapping)
 
 
+def read_input_file(path: Path, error, kind: str, limit: int = MAX_SCENARIO_BYTES) -> bytes:
+    """The bytes of an input file; ``error(reason)`` makes the exception
+    raised when it is missing, a directory, not a regular file (a device,
+    FIFO or socket), larger than ``limit`` bytes or unreadable."""
+    kind = kind.removeprefix("an ").removeprefix("a ")
+    return _read_regular(os.fspath(path), limit, lambda _where, reason: error(reason), kind)
+
+
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario YAML file.
 
@@ -453,7 +469,7 @@ def load_scenario(path) -> Scenario:
     """
     where = input_path(path, ScenarioError)
     path = Path(where)
-    raw = read_input_file(where, MAX_SCENARIO_BYTES, ScenarioError, "scenario file")
+    raw = read_input_file(path, lambda reason: ScenarioError(where, reason), "a scenario file")
     if b"\x00" in raw:
         raise ScenarioError(where, "not a text file (binary data)")
     try:
@@ -476,10 +492,11 @@ def load_scenario(path) -> Scenario:
     if not isinstance(data, Mapping):
         raise ScenarioError(where, f"expected a mapping with a 'robots' list at the top level, "
                                    f"got {_kind(data)}")
-    return parse_scenario(data, name=path.stem)
+    return parse_scenario(data, name=path.stem, base_dir=path.parent)
 
 
-def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario") -> Scenario:
+def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
+                   base_dir=None) -> Scenario:
     """Validate a scenario mapping (the content of a YAML file).
 
     Parameters
@@ -489,6 +506,8 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario") -> Sce
         ``workspace``, ``planner``; see the schema in the module docstring.
     name : str
         Used when the mapping has no ``name``.
+    base_dir : str or os.PathLike, optional
+        Folder a relative ``map`` path is read from (default: the current one).
 
     Raises
     ------
@@ -519,6 +538,10 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario") -> Sce
     robots = _robots(mapping["robots"])
     obstacles = _obstacles(mapping.get("obstacles", []))
     workspace = _workspace(mapping["workspace"]) if mapping.get("workspace") is not None else None
+    if any(key in mapping for key in ("map", "cell", "origin")):
+        from .maps import scenario_map
+
+        obstacles, workspace = scenario_map(mapping, base_dir, obstacles, workspace)
     planner = _planner(mapping.get("planner", {}))
     scenario = Scenario(name, robots, obstacles, workspace, planner, description)
     check_configurations(scenario)
@@ -551,15 +574,22 @@ def _label(scenario: Scenario, i: int) -> str:
     return f"robots[{i}] ({scenario.robots[i].name})"
 
 
+#: Up to this many robots the start/goal overlap check tries every pair.
+_ALL_PAIRS_UP_TO = 64
+
+
 def _check_pairs(scenario, pts, when, atol):
     n = len(pts)
     if n < 2:
         return
-    from scipy.spatial import cKDTree  # only needed here
-
     radii = scenario.radii
-    reach = 2.0 * float(radii.max()) + atol
-    pairs = np.array(sorted(cKDTree(pts).query_pairs(reach)), dtype=int).reshape(-1, 2)
+    if n <= _ALL_PAIRS_UP_TO:  # every pair, in the k-d tree's order, without the 0.2 s scipy import
+        pairs = np.stack(np.triu_indices(n, 1), axis=1)
+    else:
+        from scipy.spatial import cKDTree
+
+        reach = 2.0 * float(radii.max()) + atol
+        pairs = np.array(sorted(cKDTree(pts).query_pairs(reach)), dtype=int).reshape(-1, 2)
     if not len(pairs):
         return
     i, j = pairs[:, 0], pairs[:, 1]
