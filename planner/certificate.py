@@ -275,7 +275,8 @@ def _check_polygons(scenario, local, report, k, a, b, tol):
     segs[moved] = shapely.linestrings(np.stack([a[moved], b[moved]], axis=1))
     segs[~moved] = shapely.points(a[~moved])
     for o, poly in polys:
-        dist = shapely.distance(poly, segs)
+        with np.errstate(divide="ignore", invalid="ignore"):  # GEOS's benign flags on short segments
+            dist = shapely.distance(poly, segs)
         gap = dist - radii - slack
         touching = dist <= 0.0
         if touching.any():

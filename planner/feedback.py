@@ -91,7 +91,7 @@ def _check_nonneg(name: str, value, maximum: float = math.inf) -> float:
     except (TypeError, ValueError, OverflowError):
         raise InputError(f"{name}: not a number ({type(value).__name__})") from None
     if not math.isfinite(v) or v < 0:
-        raise InputError(f"{name}: must be a finite number >= 0, got {v!r}")
+        raise InputError(f"{name}: must be a finite number >= 0, got {_plain(value)!r}")
     if v > maximum:
         raise InputError(f"{name}: must be at most {maximum:g}, got {v:g}")
     return v
@@ -100,7 +100,7 @@ def _check_nonneg(name: str, value, maximum: float = math.inf) -> float:
 def _check_positive(name: str, value) -> float:
     v = _check_nonneg(name, value)
     if v == 0:
-        raise InputError(f"{name}: must be > 0, got {v!r}")
+        raise InputError(f"{name}: must be > 0, got {_plain(value)!r}")
     return v
 
 

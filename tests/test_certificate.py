@@ -60,9 +60,12 @@ def test_disk_obstacle_distance_matches_dense_sampling(a, c, sp, h, T, R):
     sampled = np.min(np.hypot(*(samples[:, 0] - np.array(c)).T)) - R
     assert cert.min_clearance <= sampled + 1e-9
     assert cert.min_clearance >= sampled - abs(sp) * T / 2000 - 1e-9
-    # Tolerances are relative to the scene's extent, not to its coordinates.
+    # Tolerances are relative to the scene's extent, not to its coordinates;
+    # the goal check also allows the float64 rounding of the goal itself
+    # (a few spacings at its absolute size).
     tol = 1e-9 * _extent([a], end)
-    assert cert.ok == (cert.min_clearance >= -tol and cert.goal_error <= tol)
+    rounding = 4.0 * float(np.spacing(np.abs(np.concatenate([[a], end])).max()))
+    assert cert.ok == (cert.min_clearance >= -tol and cert.goal_error <= tol + rounding)
 
 
 def test_collision_strictly_inside_a_row_is_caught():
