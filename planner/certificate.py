@@ -126,6 +126,13 @@ class _Report:
         else:
             self.hidden += 1
 
+    def room(self, count: int) -> int:
+        """How many of ``count`` new violations get spelled out; the rest are
+        counted as hidden at once (so a crowd costs no string formatting)."""
+        keep = max(0, min(count, MAX_VIOLATIONS - len(self.violations)))
+        self.hidden += count - keep
+        return keep
+
     def clearance(self, value: float) -> None:
         self.min_clearance = min(self.min_clearance, float(value))
 
@@ -165,9 +172,13 @@ def _candidate_pairs(a, s, u, T, radii, tol, deadline):
 
     Small teams: every pair (so ``min_clearance`` is exact). Large teams: in a
     row every robot moves along the heading u, so its coordinate across u,
-    w_i = a_i . u_perp, is fixed; two robots can touch only if |w_i - w_j| <
-    r_i + r_j + tol, and only if their intervals along u (inflated by the
-    radii) overlap. Sorting by w finds those pairs in O(n log n + pairs).
+    w_i = a_i . u_perp, is fixed: two robots can touch only if |w_i - w_j| <
+    r_i + r_j + tol, and only if their intervals along u, inflated by the
+    radii, overlap. Robots are put in bands across u as wide as the largest
+    such reach (partners are in the same or a neighbouring band) and ranked
+    by where their interval starts; for each robot, the later-ranked robots
+    of the three bands whose interval starts before its own ends are two
+    ``searchsorted`` bounds. O(n log n + candidate pairs), memory linear.
     """
     n = len(a)
     if n <= _ALL_PAIRS_UP_TO:
@@ -178,31 +189,44 @@ def _candidate_pairs(a, s, u, T, radii, tol, deadline):
     w = a @ np.array([-u[1], u[0]])
     along = a @ u
     ends = along + s * T
-    lo_u, hi_u = np.minimum(along, ends) - radii, np.maximum(along, ends) + radii
-    by_w = np.argsort(w, kind="stable")
-    ws = w[by_w]
-    # Partners of the robot at sorted position p lie in (p, stop[p]).
-    stop = np.searchsorted(ws, ws + radii[by_w] + float(radii.max()) + tol, side="left")
-    stop = np.maximum(stop, np.arange(n) + 1)
-    count = stop - np.arange(n) - 1
-    total = np.cumsum(count)
-    p = 0
-    while p < n:
-        check_deadline(deadline, Stage.CERTIFICATE)
-        q = int(np.searchsorted(total, (total[p - 1] if p else 0) + _PAIR_CHUNK, side="right"))
-        q = min(max(q, p + 1), n)
-        c = count[p:q]
-        left = np.repeat(np.arange(p, q), c)
-        right = left + 1 + np.arange(len(left)) - np.repeat(np.cumsum(c) - c, c)
-        i, j = by_w[left], by_w[right]
-        near = ((np.abs(w[i] - w[j]) < radii[i] + radii[j] + tol)
-                & (lo_u[i] < hi_u[j] + tol) & (lo_u[j] < hi_u[i] + tol))
-        i, j = i[near], j[near]
-        swap = i > j
-        i, j = np.where(swap, j, i), np.where(swap, i, j)
-        order = np.lexsort((j, i))  # the all-pairs order within a chunk
-        yield i[order], j[order]
-        p = q
+    lo_u = np.minimum(along, ends) - radii - tol
+    hi_u = np.maximum(along, ends) + radii + tol
+    width = (2.0 * float(radii.max()) + tol) * (1.0 + 1e-6)  # rounding never skips a band
+    band = np.floor((w - w.min()) / width).astype(np.int64)
+    by_start = np.argsort(lo_u, kind="stable")
+    rank = np.empty(n, np.int64)
+    rank[by_start] = np.arange(n)
+    # robots ranked below `reach` start before robot i's interval ends
+    reach = np.searchsorted(lo_u[by_start], hi_u, side="left")
+    key = band * n + rank
+    by_key = np.argsort(key)
+    keys = key[by_key]
+    # queries in key order (searchsorted is much faster on sorted queries)
+    band, rank, reach = band[by_key], rank[by_key], reach[by_key]
+    found_i, found_j = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for shift in (-1, 0, 1):
+        first = np.searchsorted(keys, (band + shift) * n + rank + 1, side="left")
+        last = np.searchsorted(keys, (band + shift) * n + reach, side="left")
+        count = np.maximum(last - first, 0)
+        total = np.cumsum(count)
+        p = 0
+        while p < n:
+            check_deadline(deadline, Stage.CERTIFICATE)
+            q = int(np.searchsorted(total, (total[p - 1] if p else 0) + _PAIR_CHUNK, side="right"))
+            q = min(max(q, p + 1), n)
+            c = count[p:q]
+            i = by_key[np.repeat(np.arange(p, q), c)]
+            j = by_key[np.repeat(first[p:q], c) + np.arange(len(i)) - np.repeat(np.cumsum(c) - c, c)]
+            near = ((np.abs(w[i] - w[j]) < radii[i] + radii[j] + tol)
+                    & (lo_u[i] < hi_u[j]) & (lo_u[j] < hi_u[i]))
+            i, j = i[near], j[near]
+            found_i.append(np.minimum(i, j))
+            found_j.append(np.maximum(i, j))
+            p = q
+    i, j = np.concatenate(found_i), np.concatenate(found_j)
+    order = np.lexsort((j, i))  # the all-pairs order, so reports do not depend on n
+    for lo in range(0, len(order), _PAIR_CHUNK):
+        yield i[order[lo:lo + _PAIR_CHUNK]], j[order[lo:lo + _PAIR_CHUNK]]
 
 
 def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None):
@@ -216,7 +240,8 @@ def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=Non
         dist, t = _pair_min_distance(a, s, u, T, i, j)
         gap = dist - radii[i] - radii[j]
         report.clearance(gap.min())
-        for p in np.flatnonzero(gap < -tol):
+        bad = np.flatnonzero(gap < -tol)
+        for p in bad[:report.room(len(bad))]:
             report.add(f"row {k}: {_robot_label(scenario, int(i[p]))} and "
                        f"{_robot_label(scenario, int(j[p]))} overlap by {-gap[p]:.3g} "
                        f"at t={t[p]:.6g} into the row")
@@ -228,7 +253,8 @@ def _check_disks(scenario, local, report, k, a, b, tol):
         dist, lam = _point_segment_distance(centre, a, b)
         gap = dist - radii - radius
         report.clearance(gap.min())
-        for i in np.flatnonzero(gap < -tol):
+        bad_i = np.flatnonzero(gap < -tol)
+        for i in bad_i[:report.room(len(bad_i))]:
             report.add(f"row {k}: {_robot_label(scenario, int(i))} overlaps obstacles[{o}] "
                        f"(disk) by {-gap[i]:.3g}")
 
@@ -284,7 +310,8 @@ def _check_polygons(scenario, local, report, k, a, b, tol):
             gap[i] = -radii[i] - _polygon_depth(segs[i], poly)
             bad[i] = radii[i] > tol or bool(crosses[i])
         report.clearance(gap.min())
-        for i in np.flatnonzero(bad):
+        bad_i = np.flatnonzero(bad)
+        for i in bad_i[:report.room(len(bad_i))]:
             report.add(f"row {k}: {_robot_label(scenario, int(i))} overlaps obstacles[{o}] "
                        f"(polygon) by {max(-gap[i], 0.0):.3g}")
 
@@ -297,7 +324,8 @@ def _check_workspace(scenario, local, report, k, a, tol, where):
     gaps = np.stack([a[:, 0] - r - xmin, xmax - a[:, 0] - r,
                      a[:, 1] - r - ymin, ymax - a[:, 1] - r], axis=1).min(axis=1)
     report.clearance(gaps.min())
-    for i in np.flatnonzero(gaps < -tol):
+    bad_i = np.flatnonzero(gaps < -tol)
+    for i in bad_i[:report.room(len(bad_i))]:
         report.add(f"row {k}: {_robot_label(scenario, int(i))} leaves the workspace "
                    f"by {-gaps[i]:.3g} at the {where} of the row")
 
@@ -377,7 +405,8 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
 
     err = np.hypot(*(pos - local.goals).T) if n else np.zeros(0)
     goal_error = float(err.max()) if n else 0.0
-    for i in np.flatnonzero(err > atol):
+    bad_i = np.flatnonzero(err > atol)
+    for i in bad_i[:report.room(len(bad_i))]:
         report.add(f"{_robot_label(scenario, int(i))} ends {err[i]:.3g} from its goal")
     return report.result(goal_error)
 

@@ -63,6 +63,10 @@ PRUNE_CHOICES = ("auto", "numpy", "fcl", "none")
 #: between deadline checks).
 _SWEEP_CHUNK = 1 << 18
 
+#: The grid grows its cells until boxes cover at most this many cells each
+#: on average.
+_MAX_CELLS_PER_BOX = 16
+
 #: ``"auto"`` uses FCL while its manager would call back into Python for at
 #: most this many box pairs (about 2 us each, measured by
 #: benchmarks/bench_scale.py --broad-phase), the vectorized sweep beyond.
@@ -150,28 +154,65 @@ def _x_overlap_count(lo, hi) -> int:
     return int((end - np.arange(len(end)) - 1).sum())
 
 
-def _sweep_robot_pairs(lo, hi, deadline):
-    """Robot pairs (i < k) whose boxes overlap (strictly), vectorized in chunks."""
-    n = len(lo)
-    order, end = _sorted_x_overlaps(lo, hi)
-    count = end - np.arange(n) - 1
-    out = [np.zeros((0, 2), int)]
-    cum = np.cumsum(count)
-    a = 0
-    while a < n:
+def _runs(count, deadline):
+    """Chunks (first, offset) of the pairs (p, p + 1 + offset), offset <
+    count[p], at most about _SWEEP_CHUNK at a time (deadline checked per chunk)."""
+    total = np.cumsum(count)
+    p, n = 0, len(count)
+    while p < n:
         check_deadline(deadline, Stage.BROAD_PHASE)
-        base = cum[a - 1] if a else 0
-        b = int(np.searchsorted(cum, base + _SWEEP_CHUNK, side="right"))
-        b = min(max(b, a + 1), n)
-        rows = np.arange(a, b)
-        c = count[a:b]
-        first = np.repeat(rows, c)
-        offset = np.arange(len(first)) - np.repeat(np.cumsum(c) - c, c)
-        i, k = order[first], order[first + 1 + offset]
-        keep = ((lo[i] < hi[k]) & (lo[k] < hi[i])).all(axis=1)
+        q = int(np.searchsorted(total, (total[p - 1] if p else 0) + _SWEEP_CHUNK, side="right"))
+        q = min(max(q, p + 1), n)
+        c = count[p:q]
+        first = np.repeat(np.arange(p, q), c)
+        yield first, np.arange(len(first)) - np.repeat(np.cumsum(c) - c, c)
+        p = q
+
+
+def _grid_robot_pairs(lo, hi, deadline):
+    """Robot pairs (i < k) whose boxes overlap (strictly), by a uniform grid.
+
+    Cells are about as large as a typical box; each box is entered in every
+    cell it covers; two boxes are paired in the one cell that holds the
+    corner max(lo_i, lo_k) of their intersection, so each pair is made once.
+    Cost O(n log n + pairs sharing a cell), vectorized in chunks.
+    """
+    n = len(lo)
+    if n < 2:
+        return np.zeros((0, 2), int)
+    base = lo.min(axis=0)
+    extent = float((hi.max(axis=0) - base).max())
+    cell = float(np.median((hi - lo).max(axis=1)))
+    if not cell > 0:
+        cell = extent / np.sqrt(n) if extent > 0 else 1.0
+    while True:  # boxes much larger than a cell would fill too many cells
+        c0 = np.floor((lo - base) / cell).astype(np.int64)
+        c1 = np.floor((hi - base) / cell).astype(np.int64)
+        nx, ny = c1[:, 0] - c0[:, 0] + 1, c1[:, 1] - c0[:, 1] + 1
+        cover = nx * ny
+        if cover.sum() <= _MAX_CELLS_PER_BOX * n:
+            break
+        cell *= 2.0
+    check_deadline(deadline, Stage.BROAD_PHASE)
+    box = np.repeat(np.arange(n), cover)
+    local = np.arange(len(box)) - np.repeat(np.cumsum(cover) - cover, cover)
+    cx = c0[box, 0] + local % nx[box]
+    cy = c0[box, 1] + local // nx[box]
+    key = cy * (int(c1[:, 0].max()) + 1) + cx
+    order = np.argsort(key, kind="stable")
+    key, box, cx, cy = key[order], box[order], cx[order], cy[order]
+    new = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    size = np.diff(np.r_[new, len(key)])
+    count = np.repeat(new + size, size) - np.arange(len(key)) - 1
+    out = [np.zeros((0, 2), int)]
+    for first, offset in _runs(count, deadline):
+        second = first + 1 + offset
+        i, k = box[first], box[second]
+        ref = np.floor((np.maximum(lo[i], lo[k]) - base) / cell).astype(np.int64)
+        keep = ((lo[i] < hi[k]) & (lo[k] < hi[i])).all(axis=1) \
+            & (ref[:, 0] == cx[first]) & (ref[:, 1] == cy[first])
         i, k = i[keep], k[keep]
         out.append(np.stack([np.minimum(i, k), np.maximum(i, k)], axis=1))
-        a = b
     return np.concatenate(out)
 
 
@@ -190,7 +231,7 @@ def _box_obstacle_pairs(lo, hi, olo, ohi, deadline):
 
 
 def _numpy_candidates(scenario, lo, hi, deadline):
-    robot = _sweep_robot_pairs(lo, hi, deadline)
+    robot = _grid_robot_pairs(lo, hi, deadline)
     olo, ohi = _obstacle_boxes(scenario)
     return robot, _box_obstacle_pairs(lo, hi, olo, ohi, deadline)
 

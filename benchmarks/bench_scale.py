@@ -1,0 +1,226 @@
+"""Scaling study for large swarms (issue 13).
+
+Instances: ``benchmarks/swarm.py`` (n robots on a jittered grid in a square
+of side ~ sqrt(n + 2 m), eta set by design, moves of length ``--reach``, m
+disk obstacles). For each cell of the grid n x eta x obstacles x radius,
+``solve()`` with the time limit, and per cell:
+
+* share answered: ``optimal``, ``proved`` (not_found with a proof that no
+  collision-free optimal schedule exists) or ``feasible`` (waypoint plan,
+  certified, with its gap); the rest ``unanswered``;
+* median and p95 wall time, peak traced memory (tracemalloc), worst overrun
+  past the limit and the target 10% of the limit + 50 ms;
+* the top of a cProfile of the slowest run of the whole grid.
+
+Also (same process, so the ratios compare like with like):
+
+* ``--ratio``: solve() on 1e5 robots of radius 0 without obstacles against
+  optimal_steps() on the same displacements (median of 3; target <= 5x);
+* ``--broad-phase``: the vectorized sweep against FCL at several n;
+* ``--deadlines``: solve() at n = 1000 and 1e4 under short time limits,
+  overrun against the target.
+
+Usage::
+
+    python benchmarks/bench_scale.py --quick          # about 2 min here
+    python benchmarks/bench_scale.py                  # the full grid (about 25 min on 2 cores)
+    python benchmarks/bench_scale.py --only ratio     # one part: grid, ratio, broad-phase, deadlines
+
+Timings on 2 shared cores are noisy: read the ratios, not the absolute times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import pstats
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from swarm import swarm  # noqa: E402
+
+from planner import Status, solve  # noqa: E402
+from planner.collision import candidate_pairs, swept_boxes, _x_overlap_count  # noqa: E402
+from planner.steps import optimal_steps  # noqa: E402
+
+RADII = {"small": 0.05, "large": 0.3}
+
+
+def overrun_target(limit: float) -> float:
+    return 0.1 * limit + 0.05
+
+
+def category(plan) -> str:
+    if plan.status is Status.OPTIMAL:
+        return "optimal"
+    if plan.status is Status.FEASIBLE:
+        return "feasible"
+    if "proved impossible" in plan.message and not plan.success:
+        # a proof, and the fallback (if any) found nothing: still an answer
+        return "proved"
+    return "unanswered"
+
+
+def run(sc, limit, seed, trace=True):
+    if trace:
+        tracemalloc.start()
+    t0 = time.perf_counter()
+    plan = solve(sc, time_limit=limit, seed=seed)
+    dt = time.perf_counter() - t0
+    peak = tracemalloc.get_traced_memory()[1] if trace else 0
+    if trace:
+        tracemalloc.stop()
+    return plan, dt, peak
+
+
+def grid(args):
+    ns = [10, 200, 1000] if args.quick else [10, 50, 200, 1000, 10000]
+    etas = [2, 8] if args.quick else [2, 4, 8, 16]
+    obstacles = [0, 10] if args.quick else [0, 10, 50]
+    count = 1 if args.quick else args.instances
+    print(f"grid: time limit {args.time_limit} s, {count} instance(s) per cell, moves of "
+          f"length {args.reach}; answered = optimal + proved + feasible")
+    print(f"{'n':>6} {'eta':>3} {'obs':>3} {'radius':>6} | {'opt':>3} {'prf':>3} {'fea':>3} "
+          f"{'una':>3} | {'median s':>8} {'p95 s':>7} {'peak MB':>8} {'overrun s':>9} | gap "
+          f"| messages")
+    slowest = (0.0, None)
+    worst_overrun = -np.inf
+    summary = {}
+    for n in ns:
+        for eta in etas:
+            for m in obstacles:
+                for rname, radius in RADII.items():
+                    rng = np.random.default_rng(1000 * n + 10 * eta + m)
+                    cats, times, peaks, gaps, msgs = [], [], [], [], set()
+                    for k in range(count):
+                        sc = swarm(rng, n, eta, obstacles=m, radius=radius, reach=args.reach)
+                        if sc is None:
+                            msgs.add("no instance")
+                            continue
+                        plan, dt, peak = run(sc, args.time_limit, k, trace=not args.no_trace)
+                        c = category(plan)
+                        cats.append(c)
+                        times.append(dt)
+                        peaks.append(peak)
+                        if c == "feasible":
+                            gaps.append(plan.optimality_gap)
+                        if c == "unanswered":
+                            msgs.add(plan.message.split(";")[0][:60])
+                        if dt > slowest[0]:
+                            slowest = (dt, (n, eta, m, radius, sc, k))
+                    if not times:
+                        continue
+                    over = max(times) - args.time_limit
+                    worst_overrun = max(worst_overrun, over)
+                    key = (n, eta)
+                    s = summary.setdefault(key, [0, 0, 0])
+                    s[0] += sum(c != "unanswered" for c in cats)
+                    s[1] += len(cats)
+                    s[2] += sum(c != "unanswered" and t <= 5.0 for c, t in zip(cats, times))
+                    print(f"{n:>6} {eta:>3} {m:>3} {rname:>6} | {cats.count('optimal'):>3} "
+                          f"{cats.count('proved'):>3} {cats.count('feasible'):>3} "
+                          f"{cats.count('unanswered'):>3} | {np.median(times):8.3f} "
+                          f"{np.percentile(times, 95):7.3f} {max(peaks) / 2**20:8.1f} "
+                          f"{over:+9.3f} | "
+                          f"{(f'{100 * np.median(gaps):.1f}%' if gaps else '-'):>5} | "
+                          f"{'; '.join(sorted(msgs))}", flush=True)
+    print(f"\nworst overrun {worst_overrun:+.3f} s (target {overrun_target(args.time_limit):.3f} s)")
+    print("answered within 5 s by (n, eta):")
+    for (n, eta), (ans, tot, in5) in sorted(summary.items()):
+        print(f"  n={n:<6} eta={eta:<2}: {ans}/{tot} answered, {in5}/{tot} within 5 s")
+    if slowest[1] is not None:
+        n, eta, m, radius, sc, k = slowest[1]
+        print(f"\nprofile of the slowest run: n={n} eta={eta} obstacles={m} radius={radius} "
+              f"({slowest[0]:.2f} s)")
+        pr = cProfile.Profile()
+        pr.enable()
+        solve(sc, time_limit=args.time_limit, seed=k)
+        pr.disable()
+        out = io.StringIO()
+        pstats.Stats(pr, stream=out).sort_stats("cumulative").print_stats(14)
+        print("\n".join(out.getvalue().splitlines()[4:30]))
+
+
+def ratio(args):
+    n = 100_000
+    rows = []
+    for rep in range(3):
+        sc = swarm(np.random.default_rng(rep), n, 16, radius=0.0, reach=args.reach)
+        z = np.array(sc.displacements)
+        t0 = time.perf_counter()
+        optimal_steps(z)
+        t_steps = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        plan = solve(sc, time_limit=10.0)
+        t_solve = time.perf_counter() - t0
+        rows.append((t_steps, t_solve, plan.status.value))
+    ts, tv = np.median([r[0] for r in rows]), np.median([r[1] for r in rows])
+    print(f"ratio: n = 1e5, radius 0, no obstacles, eta 16: optimal_steps {ts:.3f} s, "
+          f"solve {tv:.3f} s ({rows[0][2]}): {tv / ts:.1f}x (target <= 5x; per run: "
+          + ", ".join(f"{b / a:.1f}x" for a, b, _ in rows) + ")")
+
+
+def broad_phase(args):
+    print("broad phase: vectorized sweep vs FCL (same instances, same run), eta 4, 10 obstacles")
+    for n in [50, 200, 1000, 3000, 10000]:
+        sc = swarm(np.random.default_rng(n), n, 4, obstacles=10, radius=0.2, reach=args.reach)
+        st = optimal_steps(sc.displacements)
+        A = st.speeds[:, None, :] * st.directions.T[None, :, :]
+        lo, hi = swept_boxes(sc.starts, A, st.durations)
+        t = {}
+        for method in ("numpy", "fcl"):
+            reps = 3 if n <= 1000 else 1
+            best = np.inf
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                pairs = candidate_pairs(sc, sc.starts, A, st.durations, method=method)
+                best = min(best, time.perf_counter() - t0)
+            t[method] = (best, len(pairs.robot_pairs))
+        assert t["numpy"][1] == t["fcl"][1]
+        print(f"  n={n:<6} x-overlaps {_x_overlap_count(lo, hi):>9} kept {t['numpy'][1]:>8}: "
+              f"numpy {1e3 * t['numpy'][0]:8.1f} ms, fcl {1e3 * t['fcl'][0]:8.1f} ms, "
+              f"fcl/numpy {t['fcl'][0] / t['numpy'][0]:5.1f}x", flush=True)
+
+
+def deadlines(args):
+    print("deadlines: solve() under short limits (worst of 2 instances per row)")
+    for n in [1000, 10000]:
+        for limit in [0.5, 1.0, 3.0]:
+            worst, msgs = -np.inf, set()
+            for k in range(2):
+                sc = swarm(np.random.default_rng(7 * n + k), n, 8, obstacles=10, radius=0.3,
+                           reach=args.reach)
+                plan, dt, _ = run(sc, limit, k, trace=False)
+                worst = max(worst, dt - limit)
+                msgs.add(f"{plan.status.value}: {plan.message.split(';')[0][:70]}")
+            ok = "ok" if worst <= overrun_target(limit) else "OVER"
+            print(f"  n={n:<6} limit {limit:<4}: overrun {worst:+.3f} s (target "
+                  f"{overrun_target(limit):.3f}) {ok} | {' / '.join(sorted(msgs))}", flush=True)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", choices=["grid", "ratio", "broad-phase", "deadlines"])
+    ap.add_argument("--time-limit", type=float, default=5.0)
+    ap.add_argument("--instances", type=int, default=2)
+    ap.add_argument("--reach", type=float, default=3.0)
+    ap.add_argument("--no-trace", action="store_true", help="skip tracemalloc (it slows numpy)")
+    args = ap.parse_args()
+    if args.quick and args.time_limit == 5.0:
+        args.time_limit = 2.0
+    parts = {"ratio": ratio, "broad-phase": broad_phase, "deadlines": deadlines, "grid": grid}
+    for name, fn in parts.items():
+        if args.only in (None, name):
+            fn(args)
+            print()
+
+
+if __name__ == "__main__":
+    main()
