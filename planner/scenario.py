@@ -254,18 +254,44 @@ class Scenario:
     def translated(self, offset) -> "Scenario":
         """The same scene moved by ``offset`` (2,): robots, obstacles and walls."""
         d = np.asarray(offset, dtype=float).reshape(2)
-        robots = tuple(Robot(r.name, r.start + d, r.goal + d, r.radius) for r in self.robots)
         obstacles = tuple(DiskObstacle(o.center + d, o.radius) if isinstance(o, DiskObstacle)
                           else PolygonObstacle(o.vertices + d) for o in self.obstacles)
         ws = self.workspace
         if ws is not None:
             ws = Workspace(ws.xmin + d[0], ws.ymin + d[1], ws.xmax + d[0], ws.ymax + d[1])
-        return Scenario(self.name, robots, obstacles, ws, self.planner, self.description)
+        moved = self.with_positions(self.starts + d, self.goals + d)
+        return Scenario(self.name, moved.robots, obstacles, ws, self.planner, self.description)
+
+    def with_positions(self, starts, goals) -> "Scenario":
+        """The same robots (names, radii) and obstacles with other start and
+        goal centres, each (n, 2). Fast for large teams (no per-robot copies).
+
+        Examples
+        --------
+        >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[1, 0], [4, 0]], radii=0.5)
+        >>> sc.with_positions(sc.goals, sc.starts).robots[1].start.tolist()
+        [4.0, 0.0]
+        """
+        starts = _frozen_array(starts).reshape(self.n_robots, 2)
+        goals = _frozen_array(goals).reshape(self.n_robots, 2)
+        robots = []
+        for r, a, b in zip(self.robots, starts, goals):  # rows of read-only arrays stay read-only
+            robot = object.__new__(Robot)
+            robot.__dict__.update(name=r.name, start=a, goal=b, radius=r.radius)
+            robots.append(robot)
+        out = Scenario(self.name, tuple(robots), self.obstacles, self.workspace, self.planner,
+                       self.description)
+        out.__dict__.update(starts=starts, goals=goals, radii=self.radii)
+        return out
 
     def centered(self) -> "Scenario":
         """The scene moved so that ``frame.origin`` is at (0, 0): the
         coordinates every check works in. Its frame keeps this scene's extent
-        and magnitude."""
+        and magnitude. Made once per scenario."""
+        return self._centered
+
+    @cached_property
+    def _centered(self) -> "Scenario":
         frame = self.frame
         local = self.translated(-frame.origin)
         local.__dict__["frame"] = Frame(_frozen_array([0.0, 0.0]), frame.length,
@@ -479,12 +505,20 @@ def check_configurations(scenario: Scenario, *, tol: float = TOUCH_TOL) -> None:
     and inside the workspace (touching within ``tol`` times the scene's extent
     is allowed; regions are open sets). The checks run in coordinates
     relative to the scene's reference point (:attr:`Scenario.frame`)."""
+    check_configuration(scenario, scenario.starts, "start", tol=tol)
+    check_configuration(scenario, scenario.goals, "goal", tol=tol)
+
+
+def check_configuration(scenario: Scenario, points, when: str, *, tol: float = TOUCH_TOL) -> None:
+    """:func:`check_configurations` for one configuration of the robots,
+    ``points`` (n, 2) in the scene's coordinates; ``when`` names it in the
+    error (``start``, ``goal``, ``waypoint``)."""
     local = scenario.centered()
+    pts = scenario.frame.local(np.asarray(points, dtype=float).reshape(-1, 2))
     atol = local.frame.tolerance(tol)
-    for when, pts in (("start", local.starts), ("goal", local.goals)):
-        _check_pairs(local, pts, when, atol)
-        _check_obstacles(local, pts, when, atol)
-        _check_walls(local, pts, when, atol)
+    _check_pairs(local, pts, when, atol)
+    _check_obstacles(local, pts, when, atol)
+    _check_walls(local, pts, when, atol)
 
 
 def _overlap(where: str, sentence: str) -> ScenarioError:

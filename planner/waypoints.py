@@ -23,13 +23,13 @@ legs that cannot improve the best plan are never searched.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import ScenarioError
 from .plan import Leg, Piece
-from .scenario import Scenario, check_configurations
+from .scenario import Scenario, check_configuration
 from .steps import optimal_steps
 
 __all__ = ["WaypointResult", "plan_through_waypoints"]
@@ -53,8 +53,7 @@ class WaypointResult:
 
 
 def _leg_scenario(scenario: Scenario, a: np.ndarray, b: np.ndarray) -> Scenario:
-    robots = tuple(replace(r, start=a[i], goal=b[i]) for i, r in enumerate(scenario.robots))
-    return replace(scenario, robots=robots)
+    return scenario.with_positions(a, b)
 
 
 #: Clearance a waypoint keeps from everything, relative to the scene's extent: a
@@ -65,7 +64,7 @@ WAYPOINT_CLEARANCE = 1e-6
 
 def _valid(scenario: Scenario, config: np.ndarray) -> bool:
     try:
-        check_configurations(_leg_scenario(scenario, config, config), tol=-WAYPOINT_CLEARANCE)
+        check_configuration(scenario, config, "waypoint", tol=-WAYPOINT_CLEARANCE)
     except ScenarioError:
         return False
     return True
