@@ -230,7 +230,7 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
             elif found.status is SearchStatus.INFEASIBLE:
                 message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
             elif "out_of_time" in found.extra:
-                message = found.message
+                message = f"timed out after {time_limit:g} s in the {found.extra['out_of_time']}"
             else:
                 message = (f"timed out after {time_limit:g} s: no collision-free optimal schedule "
                            f"found and no proof that none exists (in-order collides: {in_order_reason})")
