@@ -12,6 +12,7 @@ import argparse
 import os
 import sys
 
+from . import __version__
 from .errors import InputError, PlannerError
 
 __all__ = ["main", "build_parser"]
@@ -26,6 +27,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="planner", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"planner {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in _SUBCOMMANDS:
         add(sub)
@@ -130,8 +132,9 @@ def _add_simulate(sub) -> None:
                        description="Simulate the feedback law or open-loop replay of a scenario "
                                    "under a speed-gain error, velocity jitter and heading error.")
     p.add_argument("scenario", help="scenario YAML file")
-    p.add_argument("--policy", choices=["feedback", "open-loop"], default="feedback",
-                   help="state feedback on the hull, or replay of the plan (default feedback)")
+    p.add_argument("--policy", choices=["feedback", "open-loop", "replan"], default="feedback",
+                   help="state feedback on the hull, replay of the plan, or periodic replanning "
+                        "around obstacles (default feedback)")
     p.add_argument("--noise", type=_real(">= 0"), default=0.0, metavar="SIGMA",
                    help="std of each robot's speed gain around 1, drawn once per run")
     p.add_argument("--jitter", type=_real(">= 0"), default=0.0, metavar="S",
@@ -147,9 +150,43 @@ def _add_simulate(sub) -> None:
                    help="feedback: keep a hull edge at least S seconds (anti-chattering)")
     p.add_argument("--hysteresis", type=_real(">= 0"), default=0.0, metavar="H",
                    help="feedback: switch edge only when another is longer by the factor 1 + H")
+    p.add_argument("--period", type=_real("> 0"), metavar="S",
+                   help="replan: seconds between measurements (default 0.2)")
+    p.add_argument("--margin", type=_real(">= 0"), metavar="M",
+                   help="replan: clearance plans keep between robots, obstacles and walls "
+                        "(default period / 2)")
+    p.add_argument("--measurement-noise", type=_real(">= 0"), metavar="S",
+                   help="replan: std of the error of each measured coordinate (default 0)")
+    p.add_argument("--replan-time-limit", type=_real("> 0"), metavar="S",
+                   help="replan: seconds one replan may take, at most the period (default period / 2)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.json", help="result file to write")
     p.add_argument("--csv", metavar="TRAJ.csv", help="write the sampled trajectory here instead")
     p.set_defaults(func=_cmd_simulate)
+
+
+_REPLAN_FLAGS = (("period", "--period"), ("margin", "--margin"),
+                 ("measurement_noise", "--measurement-noise"), ("replan_time_limit", "--replan-time-limit"))
+
+
+def _replan_settings(args):
+    """ReplanSettings from the replan flags; None for other policies, which
+    must not be given them."""
+    given = {key: getattr(args, key) for key, _ in _REPLAN_FLAGS if getattr(args, key) is not None}
+    if args.policy != "replan":
+        if given:
+            flag = dict(_REPLAN_FLAGS)[next(iter(given))]
+            raise InputError(f"{flag}: only with --policy replan")
+        return None
+    from .replan import ReplanSettings
+
+    if "replan_time_limit" in given:
+        given["time_limit"] = given.pop("replan_time_limit")
+    try:
+        return ReplanSettings(**given)
+    except InputError as exc:  # name the flag, not the field
+        flags = {key.replace("replan_", ""): flag for key, flag in _REPLAN_FLAGS}
+        field, _, reason = str(exc).partition(": ")
+        raise InputError(f"{flags.get(field, field)}: {reason}") from None
 
 
 def _cmd_simulate(args) -> int:
@@ -162,17 +199,26 @@ def _cmd_simulate(args) -> int:
         _check_output(args.csv, "--csv")
         if os.path.abspath(args.csv) == os.path.abspath(args.output):
             raise InputError("--csv: must differ from the result file -o")
+    replan = _replan_settings(args)
     scenario = load_scenario(args.scenario)
     disturbance = Disturbance(gain_sigma=args.noise, jitter=args.jitter,
                               heading_sigma=args.heading_noise)
     result = simulate(scenario, args.policy, dt=args.dt, disturbance=disturbance,
                       tolerance=args.tolerance, seed=seed, min_dwell=args.min_dwell,
-                      hysteresis=args.hysteresis)
+                      hysteresis=args.hysteresis, replan=replan)
     write_simulation(result, args.output, csv_path=args.csv)
     reached = "not reached" if result.time_to_goal is None else f"reached at t = {result.time_to_goal:.6g}"
-    collision = "" if result.first_collision is None else f"; first collision: {result.first_collision}"
+    collision = "" if result.first_collision is None else \
+        f"; {result.contacts} contact(s), first: {result.first_collision}"
+    replans = ""
+    if result.replans:
+        from .replan import replanning_summary
+
+        rs = replanning_summary(result.replans)
+        replans = (f", {rs['replans']} replans (max {rs['planning_time_max_s'] or 0:.3g} s), "
+                   f"{rs['fallbacks']} fallbacks")
     print(f"{args.policy}: {reached} (Q(x0) = {result.value_at_start:.6g}), final error "
-          f"{result.final_error:.3g}, {result.switches} switches -> {args.output}{collision}")
+          f"{result.final_error:.3g}, {result.switches} switches{replans} -> {args.output}{collision}")
     return EXIT_OK
 
 
@@ -243,22 +289,40 @@ def _add_generate(sub) -> None:
     p = sub.add_parser("generate", help="write a family of random, valid scenarios",
                        description="Write COUNT scenarios of a family into DIR as "
                                    "FAMILY-NNNN.yaml: disk (displacements uniform in a disk), "
-                                   "circle (worst case, eta = n) or clusters.")
-    p.add_argument("family", choices=["disk", "circle", "clusters"])
+                                   "circle (worst case, eta = n) or clusters; or instances on a "
+                                   "grid map: 'map FILE.map' (robots at free cell centres).")
+    p.add_argument("family", choices=["disk", "circle", "clusters", "map"])
+    p.add_argument("map_file", nargs="?", metavar="FILE.map",
+                   help="map family: the MovingAI map or occupancy image")
     p.add_argument("--count", type=_integer(1), required=True, metavar="K")
     p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (>= 0)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder (created if missing)")
     p.add_argument("--robots", type=_integer(1), default=5, metavar="N", help="default 5")
     p.add_argument("--obstacles", type=_integer(0), default=0, metavar="M",
                    help="random disk obstacles (default 0)")
-    p.add_argument("--radius", type=_real(">= 0"), default=0.2, metavar="R",
-                   help="robot radius (default 0.2)")
+    p.add_argument("--radius", type=_real(">= 0"), metavar="R",
+                   help="robot radius (default 0.2; map: 0.3)")
+    p.add_argument("--local", type=_integer(1), metavar="R",
+                   help="map family: each goal within R cells of its start")
     p.set_defaults(func=_cmd_generate)
 
 
 def _cmd_generate(args) -> int:
-    from .generate import generate_family
+    from .generate import MAP_RADIUS, generate_family, generate_map_family
 
+    if args.family == "map":
+        if args.map_file is None:
+            raise InputError("map: give the map file, e.g. 'planner generate map FILE.map'")
+        if args.obstacles:
+            raise InputError("--obstacles: not used by the map family")
+        paths = generate_map_family(args.map_file, args.count, args.seed, args.output,
+                                    robots=args.robots, local=args.local,
+                                    radius=MAP_RADIUS if args.radius is None else args.radius)
+        print(f"map {args.map_file}: {len(paths)} scenarios -> {args.output}")
+        return EXIT_OK
+    if args.map_file is not None or args.local is not None:
+        raise InputError(f"{args.family}: FILE.map and --local are for the map family only")
+    args.radius = 0.2 if args.radius is None else args.radius
     paths = generate_family(args.family, args.count, args.seed, args.output, robots=args.robots,
                             obstacles=args.obstacles, radius=args.radius)
     print(f"{args.family}: {len(paths)} scenarios -> {args.output}")
