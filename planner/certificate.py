@@ -402,7 +402,8 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
         _check_disks(scenario, local, report, k, pos, end, atol)
         _check_polygons(scenario, local, report, k, pos, end, atol)
-        _check_workspace(scenario, local, report, k, pos, atol, "start")
+        if k == 0:  # every later row starts where the one before ended
+            _check_workspace(scenario, local, report, k, pos, atol, "start")
         _check_workspace(scenario, local, report, k, end, atol, "end")
         pos = end
 

@@ -99,12 +99,22 @@ class StepPlan:
         >>> bool(np.array_equal(p.step_speeds([1, 0]), p.speeds[:, [1, 0]].T))
         True
         """
-        j = np.asarray(steps, dtype=int).reshape(-1, 1)
+        j = np.asarray(steps, dtype=int).reshape(-1)
         robots = slice(None) if robots is None else np.asarray(robots, dtype=int).reshape(-1)
-        k = self.speed_kink[robots][None, :]
-        level = self.speed_level[robots][None, :]
-        out = np.where(j > k, level, -level)
-        return np.where(j == k, out + self.speed_bump[robots][None, :], out)
+        k, level = self.speed_kink[robots], self.speed_level[robots]
+        # One (m, n) array written in place: n may be 1e5 and temporaries that
+        # large cost more than the arithmetic.
+        out = np.empty((len(j), len(k)))
+        out[...] = level
+        np.negative(out, out=out, where=j[:, None] <= k[None, :])
+        row_of = np.full(max(self.eta, 1), -1)
+        row_of[j] = np.arange(len(j))  # a step asked twice gets its bump in its last row
+        rows = np.where(k >= 0, row_of[np.maximum(k, 0)], -1)
+        hit = np.flatnonzero(rows >= 0)
+        out[rows[hit], hit] += self.speed_bump[robots][hit]
+        if len(np.unique(j)) < len(j):  # repeated steps: copy the finished rows
+            out = out[row_of[j]]
+        return out
 
     @property
     def n_robots(self) -> int:

@@ -186,3 +186,21 @@ def test_certificate_skips_nothing_for_point_robots_that_meet_a_disk():
     cert = certify(sc, Controls([np.pi / 2], [4.0], np.ones((1, n))))
     assert not cert.ok and "robots[7]" in cert.violations[0]
     assert certify(sc, Controls([np.pi / 2], [4.0], np.ones((1, n))), tol=1e-9).min_clearance < 0
+
+
+def test_control_rows_from_the_compact_profile_match_the_dense_speeds():
+    rng = np.random.default_rng(5)
+    for _ in range(30):
+        p = optimal_steps(rng.normal(size=(40, 2)))
+        # V written out from the compact profile, the plain way
+        V = np.where(np.arange(p.eta)[None, :] > p.speed_kink[:, None],
+                     p.speed_level[:, None], -p.speed_level[:, None])
+        kink = np.flatnonzero(p.speed_kink >= 0)
+        V[kink, p.speed_kink[kink]] += p.speed_bump[kink]
+        steps = rng.integers(0, p.eta, size=9)  # repeats allowed, as in a schedule
+        np.testing.assert_array_equal(p.step_speeds(steps), V[:, steps].T)
+        robots = rng.integers(0, 40, size=6)
+        np.testing.assert_array_equal(p.step_speeds(steps, robots), V[robots][:, steps].T)
+        # a whole table reaches the goals
+        table = Controls.from_schedule(p, in_order_schedule(p))
+        np.testing.assert_allclose(table.displacement(), -p.displacements, atol=1e-9)
