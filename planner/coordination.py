@@ -742,8 +742,11 @@ class CoordinationSpace:
         def test(lo, hi):
             centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
             if len(ell):
-                v = zonotope_vertices(C + M @ centre, M * half)
-                if (np.einsum("pvk,pvk->pv", v, v).max(axis=1) < R2).any():
+                w0 = C + M @ centre
+                # only a region holding the cell's centre can hold the cell
+                near = np.flatnonzero(np.einsum("pk,pk->p", w0, w0) < R2)
+                v = zonotope_vertices(w0[near], M[near] * half)
+                if (np.einsum("pvk,pvk->pv", v, v).max(axis=1) < R2[near]).any():
                     return True
             if len(self._wall_g):
                 low = self._wall_g + self._wall_a @ centre - np.abs(self._wall_a) @ half
