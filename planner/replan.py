@@ -24,8 +24,10 @@ both. Every ``period`` seconds it
    waypoint fallback and the whole margin;
 5. if that finds nothing in time: continues the current plan unchanged when
    the certificate still finds it collision-free from the measurement
-   (``continue``), else stops every robot for one period (``stop``: obstacles
-   are static, so standing still is safe). Either is recorded as a fallback.
+   (``continue``; with the margin or half of it), else stops every robot for
+   one period (``stop``: obstacles are static, so standing still is safe)
+   and keeps the plan, to be shifted again at the next measurement. Either
+   is recorded as a fallback.
 
 Near the goal, and wherever robots are close, the inflated robots may
 overlap already in the measured (or the goal) configuration, which no plan
@@ -324,6 +326,7 @@ class _Replanner:
         self.seed = seed
         self.chain: list[_Leg] = []
         self.count = 0
+        self.stopped = False
 
     def margin_for(self, measured: np.ndarray) -> float:
         here = self.checker.sweep(0.0, 0.0, measured, measured)[1]
@@ -331,6 +334,7 @@ class _Replanner:
 
     def __call__(self, now: float, measured: np.ndarray) -> Replan:
         t0 = time.perf_counter()
+        self.stopped = False
         first = self.count == 0
         self.count += 1
         limit = self.settings.time_limit
@@ -356,11 +360,16 @@ class _Replanner:
         if self.chain:
             current = _controls(self.chain, self.n)
             ends = measured + current.displacement()
-            cert = certify(_inflated(self.scenario, measured, ends, margin), current, tol=CERT_TOL)
-            if cert.ok:
-                return self._apply(now, t0, Outcome.CONTINUE, margin, self.chain,
-                                   _join(why, "the current plan is still collision-free, continued"))
-        return self._apply(now, t0, Outcome.STOP, margin, [], _join(why, "stopped for one period"))
+            for share in MARGIN_SHARES:
+                scene = _inflated(self.scenario, measured, ends, share * margin)
+                if certify(scene, current, tol=CERT_TOL).ok:
+                    return self._apply(now, t0, Outcome.CONTINUE, share * margin, self.chain,
+                                       _join(why, "the current plan is still collision-free, "
+                                                  "continued"))
+        # Nothing runs this period; the plan stays, to be shifted again next time.
+        self.stopped = True
+        return self._apply(now, t0, Outcome.STOP, margin, self.chain,
+                           _join(why, "stopped for one period"))
 
     def _search(self, measured, margin, budget, why):
         """((margin used, plan), why) from planner.solve within ``budget``: an
@@ -382,9 +391,13 @@ class _Replanner:
                 return (m, plan), why
         return None, _join(why, f"no plan in {budget:.3g} s: {plan.message}")
 
+    def applied(self) -> Controls:
+        """The table to run until the next replan (empty after a stop)."""
+        return Controls([], [], np.zeros((0, self.n))) if self.stopped else _controls(self.chain, self.n)
+
     def _apply(self, now, t0, outcome, margin, chain, message) -> Replan:
         self.chain = chain
-        cost = _controls(chain, self.n).total_time
+        cost = self.applied().total_time
         return Replan(float(now), outcome, time.perf_counter() - t0, float(margin), float(cost), message)
 
 
@@ -465,12 +478,13 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
         replans.append(replanner(t, measured))
         if len(replans) == 1:
             horizon = 3.0 * max(q0, replans[0].cost)
-        table = _controls(replanner.chain, n)
+        table = replanner.applied()
         # Until the next period, or the plan's end if sooner (at least a sample).
         span = settings.period if not len(table) else min(settings.period, max(table.total_time, dt))
         x, applied = _run_period(table, min(span, horizon - t), t, x, dt=dt, noise=noise,
                                  safety=safety, log=log, arrived=arrived)
-        replanner.chain = _advance(replanner.chain, applied)
+        if not replanner.stopped:
+            replanner.chain = _advance(replanner.chain, applied)
         t += applied
     extra = {"plan_cost": replans[0].cost if replans else 0.0, "replans": tuple(replans),
              "settings": asdict(settings)}

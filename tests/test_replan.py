@@ -253,7 +253,9 @@ def test_when_the_shifted_plan_collides_and_no_search_fits_the_current_plan_cont
 
 def test_when_nothing_is_collision_free_every_robot_stops():
     replanner = _corridor_replanner()
+    before = replanner.chain
     # Drifted onto the disk's line: both the shifted and the current plan hit it.
     record = replanner(2.0, np.array([[2.0, 0.2]]))
-    assert record.outcome is Outcome.STOP and record.cost == 0 and replanner.chain == []
+    assert record.outcome is Outcome.STOP and record.cost == 0 and len(replanner.applied()) == 0
+    assert replanner.chain is before  # kept, to be shifted again at the next measurement
     assert "no time left to search" in record.message and "stopped" in record.message
