@@ -20,7 +20,9 @@ same noise draws):
   as the one baseline of all three policies;
 * replan only: fallbacks per run and the worst single replan's wall-clock
   time against the period (the first plan, made before the robots move, is
-  not a replan).
+  not a replan). ``replan-fixed`` is replan without the gain estimate
+  (robots drift at their own gains between replans), for comparison; the
+  targets are checked on ``replan``.
 
 Targets (issue 15): replan has no contact at SIGMA <= 0.05, arrives in >=
 95% of runs, its time to goal stays within 15% of the plan's cost at SIGMA =
@@ -31,6 +33,7 @@ shared machine: the worst replan time is noisy.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import pathlib
 import time
@@ -44,7 +47,10 @@ from planner.replan import ReplanSettings
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SIGMAS = (0.0, 0.02, 0.05, 0.1)
-POLICIES = ("open-loop", "feedback", "replan")
+#: (label, policy, replan settings change): "replan-fixed" is replan without
+#: the gain estimate, robots drifting at their own gains between replans.
+POLICIES = (("open-loop", "open-loop", None), ("feedback", "feedback", None),
+            ("replan", "replan", {}), ("replan-fixed", "replan", {"estimate_gains": False}))
 SHIPPED = ("fig6", "walled", "polygons", "gap_swap")
 
 
@@ -72,26 +78,27 @@ def run(families, settings, heading, tol, initial_limit):
         usable = [(sc, s) for sc, s in runs if plans[sc.name].success]
         for sigma in SIGMAS:
             dist = Disturbance(gain_sigma=sigma, heading_sigma=heading)
-            for policy in POLICIES:
+            for label, policy, change in POLICIES:
                 contact, arrived, ratio, fallbacks = [], [], [], []
+                replan = None if change is None else dataclasses.replace(settings, **change)
                 t0 = time.perf_counter()
                 for sc, seed in usable:
                     plan = plans[sc.name]
                     r = simulate(sc, policy, disturbance=dist, tolerance=tol, seed=seed,
                                  controls=plan.controls if policy == "open-loop" else None,
-                                 replan=settings if policy == "replan" else None)
+                                 replan=replan)
                     contact.append(r.contacts > 0)
                     arrived.append(r.final_error <= tol)
                     if r.reached:
                         ratio.append(r.time_to_goal / plan.cost)
                     if policy == "replan":
                         fallbacks.append(sum(e.outcome.fallback for e in r.replans))
-                        for e in r.replans[1:]:
+                        for e in r.replans[1:] if label == "replan" else ():
                             if e.planning_time_s > worst["time"]:
                                 worst.update(time=e.planning_time_s,
                                              where=f"{sc.name} sigma {sigma} seed {seed} t={e.time:.2f} "
                                                    f"({e.outcome.value})")
-                rows.append(dict(family=family, sigma=sigma, policy=policy, runs=len(usable),
+                rows.append(dict(family=family, sigma=sigma, policy=label, runs=len(usable),
                                  skipped=len(runs) - len(usable),
                                  contact=np.mean(contact) if contact else math.nan,
                                  arrived=np.mean(arrived) if arrived else math.nan,
@@ -140,10 +147,10 @@ def main():
     t0 = time.perf_counter()
     rows, worst = run(scenes(seeds), settings, args.heading_noise, args.tolerance,
                       args.initial_time_limit)
-    print(f"\n{'family':<15} {'SIGMA':>5} {'policy':<9} {'runs':>4} {'contact':>7} {'arrive':>6} "
+    print(f"\n{'family':<15} {'SIGMA':>5} {'policy':<12} {'runs':>4} {'contact':>7} {'arrive':>6} "
           f"{'ttg/plan':>8} {'worst':>6} {'fallb':>5} {'s':>6}")
     for r in rows:
-        print(f"{r['family']:<15} {r['sigma']:>5.2f} {r['policy']:<9} {r['runs']:>4} "
+        print(f"{r['family']:<15} {r['sigma']:>5.2f} {r['policy']:<12} {r['runs']:>4} "
               f"{r['contact']:>7.2f} {r['arrived']:>6.2f} {r['ratio_mean']:>8.3f} "
               f"{r['ratio_max']:>6.3f} {r['fallbacks']:>5.2f} {r['seconds']:>6.1f}")
     skipped = {r["family"]: r["skipped"] for r in rows if r["skipped"]}

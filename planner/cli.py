@@ -159,24 +159,30 @@ def _add_simulate(sub) -> None:
                    help="replan: std of the error of each measured coordinate (default 0)")
     p.add_argument("--replan-time-limit", type=_real("> 0"), metavar="S",
                    help="replan: seconds one replan may take, at most the period (default period / 2)")
+    p.add_argument("--no-gain-estimate", action="store_true",
+                   help="replan: do not estimate the robots' speed gains (plans then run at the "
+                        "model's pace and robots drift at their own gains between replans)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.json", help="result file to write")
     p.add_argument("--csv", metavar="TRAJ.csv", help="write the sampled trajectory here instead")
     p.set_defaults(func=_cmd_simulate)
 
 
 _REPLAN_FLAGS = (("period", "--period"), ("margin", "--margin"),
-                 ("measurement_noise", "--measurement-noise"), ("replan_time_limit", "--replan-time-limit"))
+                 ("measurement_noise", "--measurement-noise"), ("replan_time_limit", "--replan-time-limit"),
+                 ("no_gain_estimate", "--no-gain-estimate"))
 
 
 def _replan_settings(args):
     """ReplanSettings from the replan flags; None for other policies, which
     must not be given them."""
-    given = {key: getattr(args, key) for key, _ in _REPLAN_FLAGS if getattr(args, key) is not None}
+    given = {key: getattr(args, key) for key, _ in _REPLAN_FLAGS if getattr(args, key) not in (None, False)}
     if args.policy != "replan":
         if given:
             flag = dict(_REPLAN_FLAGS)[next(iter(given))]
             raise InputError(f"{flag}: only with --policy replan")
         return None
+    if given.pop("no_gain_estimate", False):
+        given["estimate_gains"] = False
     from .replan import ReplanSettings
 
     if "replan_time_limit" in given:

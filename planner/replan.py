@@ -77,12 +77,20 @@ MARGIN_PER_PERIOD = 0.5
 #: half the margin costs no time, a detour in a tight scene costs a lot.
 MARGIN_SHARES = (1.0, 0.5)
 
-#: Relative tolerance of the certificate here (its default is 1e-9): steps
-#: re-solved for a small remaining displacement end a few 1e-9 (relative)
-#: from the goals, which matters nothing against the arrival tolerance;
-#: overlaps are still judged within 1e-7 of the scene scale, far below any
-#: margin.
+#: Relative tolerance of the certificate here (its default is 1e-9): overlaps
+#: are judged within 1e-7 of the scene scale, far below any margin.
 CERT_TOL = 1e-7
+
+#: A shifted plan may end this share of the arrival tolerance from the goals
+#: (it is certified collision-free up to where it really ends): the optimal
+#: steps of a nearly degenerate hull (one edge 1e-3 of the others) end up to
+#: ~1e-5 from the goals, and the next measurement corrects that anyway.
+GOAL_SLACK = 0.1
+
+#: Weight of the gain estimate's prior (gain 1), in periods of full-speed
+#: travel, and the range an estimate is clipped to.
+GAIN_PRIOR = 0.5
+GAIN_RANGE = (0.5, 2.0)
 
 #: Default share of the period a replan may spend planning.
 TIME_SHARE = 0.5
@@ -113,6 +121,10 @@ class ReplanSettings:
     initial_time_limit : float, optional
         Seconds for the first plan, made before the robots move. Default the
         scenario's ``planner.time_limit``.
+    estimate_gains : bool
+        Estimate each robot's speed gain from the measurements and run plans
+        at the pace of the slowest robot, so that every robot keeps to the
+        certified paths (default True).
 
     Examples
     --------
@@ -130,6 +142,7 @@ class ReplanSettings:
     measurement_noise: float = 0.0
     time_limit: float | None = None
     initial_time_limit: float | None = None
+    estimate_gains: bool = True
 
     def __post_init__(self):
         period = _check_positive("period", self.period)
@@ -316,8 +329,10 @@ def _join(*reasons: str) -> str:
 class _Replanner:
     """Keeps the current chain and decides, at each measurement, what to apply."""
 
-    def __init__(self, scenario: Scenario, settings: ReplanSettings, checker, seed: int):
+    def __init__(self, scenario: Scenario, settings: ReplanSettings, checker, seed: int,
+                 tolerance: float):
         self.scenario = scenario
+        self.tolerance = tolerance
         self.settings = settings
         self.goals = np.asarray(scenario.goals, dtype=float)
         self.n = scenario.n_robots
@@ -345,13 +360,16 @@ class _Replanner:
         if not first:
             shifted = _shifted(self.chain, measured, self.goals)
             table = _controls(shifted, self.n)
+            ends = measured + table.displacement()
+            miss = float(np.max(np.hypot(*(ends - self.goals).T), initial=0.0))
             for share in MARGIN_SHARES:
-                scene = _inflated(self.scenario, measured, self.goals, share * margin)
+                scene = _inflated(self.scenario, measured, ends, share * margin)
                 cert = certify(scene, table, tol=CERT_TOL)
-                if cert.ok:
+                if cert.ok and miss <= GOAL_SLACK * self.tolerance:
                     return self._apply(now, t0, Outcome.WARM, share * margin, shifted,
                                        "the current plan, shifted to the measurement, is certified")
-            why = f"shifted plan rejected: {cert.violations[0]}"
+            why = (f"shifted plan rejected: {cert.violations[0]}" if not cert.ok else
+                   f"shifted plan rejected: it ends {miss:.3g} from the goals")
         plan, why = self._search(measured, margin, limit - (time.perf_counter() - t0), why)
         if plan is not None:
             return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, plan[0],
@@ -402,6 +420,55 @@ class _Replanner:
 
 
 # --- the run --------------------------------------------------------------
+
+class _GainEstimate:
+    """Each robot's speed gain, estimated from what it was told and what it
+    did: the least-squares ratio of measured to commanded displacement over
+    all periods so far, pulled towards 1 by a prior worth ``GAIN_PRIOR``
+    periods of full-speed travel (so robots that barely moved keep gain 1).
+
+    :meth:`compensated` runs a plan at the pace of the slowest estimated
+    robot: robot i is commanded ``v_i * pace / g_i`` (never above 1 in
+    magnitude) and every row lasts ``duration / pace``. Robots then follow
+    the planned paths, whose clearance the certificate has checked, instead
+    of drifting off them at their own gains.
+    """
+
+    def __init__(self, n: int, period: float):
+        self.prior = (GAIN_PRIOR * period) ** 2
+        self.s_md = np.zeros(n)
+        self.s_dd = np.zeros(n)
+        self.last: np.ndarray | None = None
+        self.sent = np.zeros((n, 2))
+
+    @property
+    def gains(self) -> np.ndarray:
+        g = (self.s_md + self.prior) / (self.s_dd + self.prior)
+        return np.clip(g, GAIN_RANGE[0], GAIN_RANGE[1])
+
+    def update(self, measured: np.ndarray) -> None:
+        if self.last is not None:
+            moved = measured - self.last
+            self.s_md += np.einsum("ij,ij->i", moved, self.sent)
+            self.s_dd += np.einsum("ij,ij->i", self.sent, self.sent)
+        self.last = measured.copy()
+
+    def compensated(self, table: Controls) -> tuple[Controls, float]:
+        if not len(table):
+            return table, 1.0
+        g = self.gains
+        peak = np.abs(table.speeds).max(axis=0)  # each robot's largest commanded speed
+        moving = peak > 0
+        pace = float(np.min(g[moving] / peak[moving])) if moving.any() else 1.0
+        return Controls(table.headings, table.durations / pace, table.speeds * (pace / g)), pace
+
+    def commanded(self, table: Controls, applied: float) -> None:
+        """Record the displacement ``table`` commands over its first ``applied`` seconds."""
+        ends = np.cumsum(table.durations)
+        used = np.clip(np.minimum(ends, applied) - (ends - table.durations), 0.0, None)
+        dirs = np.stack([np.cos(table.headings), np.sin(table.headings)], axis=1)
+        self.sent = (table.speeds * used[:, None]).T @ dirs if len(table) else np.zeros_like(self.sent)
+
 
 class _Log:
     """The sampled trajectory of a run, as the simulator reports it."""
@@ -463,7 +530,7 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     n = len(goals)
     measure_rng = rng.spawn(1)[0]  # after the disturbance's streams: same gains as other policies
-    replanner = _Replanner(scenario, settings, safety.checker, seed)
+    replanner = _Replanner(scenario, settings, safety.checker, seed, tol)
     x = np.asarray(x0, dtype=float) + goals  # true positions
     log = _Log(x, goals)
     safety.add(0.0, 0.0, x, x)
@@ -473,18 +540,25 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
     def arrived(p):
         return np.max(np.hypot(*(p - goals).T), initial=0.0) <= tol
 
+    gains = _GainEstimate(n, settings.period) if settings.estimate_gains else None
     while not arrived(x) and t < horizon - 1e-12:
         measured = x + settings.measurement_noise * measure_rng.standard_normal((n, 2))
+        if gains is not None:
+            gains.update(measured)
         replans.append(replanner(t, measured))
         if len(replans) == 1:
             horizon = 3.0 * max(q0, replans[0].cost)
-        table = replanner.applied()
+        table, pace = replanner.applied(), 1.0
+        if gains is not None:
+            table, pace = gains.compensated(table)
         # Until the next period, or the plan's end if sooner (at least a sample).
         span = settings.period if not len(table) else min(settings.period, max(table.total_time, dt))
         x, applied = _run_period(table, min(span, horizon - t), t, x, dt=dt, noise=noise,
                                  safety=safety, log=log, arrived=arrived)
+        if gains is not None:
+            gains.commanded(table, applied)
         if not replanner.stopped:
-            replanner.chain = _advance(replanner.chain, applied)
+            replanner.chain = _advance(replanner.chain, applied * pace)
         t += applied
     extra = {"plan_cost": replans[0].cost if replans else 0.0, "replans": tuple(replans),
              "settings": asdict(settings)}

@@ -234,7 +234,7 @@ def _corridor_replanner():
     sc = Scenario.from_arrays([[0.0, 0.0]], [[4.0, 0.0]], radii=0.0,
                               obstacles=[DiskObstacle([3.0, 0.2], 0.05)])
     replanner = _Replanner(sc, ReplanSettings(period=0.2, margin=0.1, time_limit=1e-9),
-                           _ContactChecker(sc), seed=0)
+                           _ContactChecker(sc), seed=0, tolerance=0.01)
     replanner.chain = _advance(_chain_of(solve(sc)), 2.0)
     replanner.count = 1  # past the first plan
     return replanner
