@@ -29,6 +29,14 @@ both. Every ``period`` seconds it
    and keeps the plan, to be shifted again at the next measurement. Either
    is recorded as a fallback.
 
+Between measurements the robots follow the applied plan open loop, at their
+own speed gains. With ``estimate_gains`` (the default) the policy estimates
+each gain from the measurements (:class:`_GainEstimate`) and runs the plan at
+the pace of the slowest robot, each robot commanded in proportion, so the
+robots keep to the certified paths instead of drifting off them by the gain
+differences; without it, a margin spent period after period by two robots
+drifting together can shrink to nothing (see below).
+
 Near the goal, and wherever robots are close, the inflated robots may
 overlap already in the measured (or the goal) configuration, which no plan
 can start from. The margin is then shrunk to ``SHRINK`` times the smallest

@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from planner import DiskObstacle, InputError, Scenario, certify, load_scenario, solve
+from planner import Controls, DiskObstacle, InputError, Scenario, certify, load_scenario, solve
 from planner.cli import main
 from planner.feedback import Disturbance, simulate
 from planner.replan import Outcome, ReplanSettings, _inflated
@@ -259,3 +259,32 @@ def test_when_nothing_is_collision_free_every_robot_stops():
     assert record.outcome is Outcome.STOP and record.cost == 0 and len(replanner.applied()) == 0
     assert replanner.chain is before  # kept, to be shifted again at the next measurement
     assert "no time left to search" in record.message and "stopped" in record.message
+
+
+def test_gain_estimate_learns_the_gains_and_keeps_commands_within_one():
+    from planner.replan import _GainEstimate
+
+    true = np.array([0.8, 1.0, 1.15])
+    est = _GainEstimate(3, period=0.2)
+    table = Controls([0.3, 1.2], [0.1, 0.1], [[1.0, -0.5, 0.8], [-1.0, 1.0, 0.6]])
+    x = np.zeros((3, 2))
+    for _ in range(20):
+        est.update(x)
+        run, pace = est.compensated(table)
+        assert np.all(np.abs(run.speeds) <= 1 + 1e-12)
+        assert run.total_time == pytest.approx(table.total_time / pace)
+        est.commanded(run, run.total_time)
+        x = x + true[:, None] * run.displacement()  # what the robots really do
+    est.update(x)
+    assert np.allclose(est.gains, true, atol=0.02)
+    run, pace = est.compensated(table)
+    # every robot then moves as the plan says, only slower or faster as a whole
+    assert np.allclose(true[:, None] * run.displacement(), table.displacement(), atol=0.02)
+    assert pace == pytest.approx(0.8, abs=0.02)
+
+
+def test_cli_no_gain_estimate_reaches_the_settings(tmp_path):
+    out = tmp_path / "r.json"
+    assert main(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--policy", "replan", "--noise", "0.05",
+                 "--no-gain-estimate", "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["parameters"]["replan"]["estimate_gains"] is False
