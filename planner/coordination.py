@@ -44,7 +44,7 @@ from typing import Union
 
 import numpy as np
 
-from ._arrays import read_only as _ro
+from ._arrays import plain as _plain, read_only as _ro
 from .deadline import Stage, check_deadline
 from .errors import InputError
 from .scenario import Scenario
@@ -447,7 +447,7 @@ class CoordinationSpace:
         tau = self._check_tau(tau).reshape(self.eta)
         axis = self._check_axis(axis)
         if direction not in (1, -1):
-            raise InputError(f"direction: expected +1 or -1, got {direction!r}")
+            raise InputError(f"direction: expected +1 or -1, got {_plain(direction)!r}")
         s, flat = self._first_contact(tau, axis, float(direction))
         return LegContact(s, None if flat is None else self._region(flat))
 
@@ -483,7 +483,7 @@ class CoordinationSpace:
 
     def _check_axis(self, axis) -> int:
         if not (isinstance(axis, (int, np.integer)) and 0 <= axis < self.eta):
-            raise InputError(f"axis: expected an integer in [0, {self.eta}), got {axis!r}")
+            raise InputError(f"axis: expected an integer in [0, {self.eta}), got {_plain(axis)!r}")
         return int(axis)
 
     # ------------------------------------------------------- trusted core
@@ -742,8 +742,11 @@ class CoordinationSpace:
         def test(lo, hi):
             centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
             if len(ell):
-                v = zonotope_vertices(C + M @ centre, M * half)
-                if (np.einsum("pvk,pvk->pv", v, v).max(axis=1) < R2).any():
+                w0 = C + M @ centre
+                # only a region holding the cell's centre can hold the cell
+                near = np.flatnonzero(np.einsum("pk,pk->p", w0, w0) < R2)
+                v = zonotope_vertices(w0[near], M[near] * half)
+                if (np.einsum("pvk,pvk->pv", v, v).max(axis=1) < R2[near]).any():
                     return True
             if len(self._wall_g):
                 low = self._wall_g + self._wall_a @ centre - np.abs(self._wall_a) @ half

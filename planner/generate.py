@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from ._arrays import plain as _plain
 from ._enum import Choice
 from .errors import InputError, ScenarioError
 from ._atomic import write_text_atomically
@@ -156,14 +157,14 @@ _SAMPLERS = {Family.DISK: _disk_sampler, Family.CIRCLE: _circle_sampler,
 
 def _check_count(value, where, minimum):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError(f"{where}: expected an integer >= {minimum}, got {value!r}")
+        raise InputError(f"{where}: expected an integer >= {minimum}, got {_plain(value)!r}")
     return int(value)
 
 
 def _check_radius(value):
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or value < 0:
-        raise InputError(f"radius: expected a finite number >= 0, got {value!r}")
+        raise InputError(f"radius: expected a finite number >= 0, got {_plain(value)!r}")
     return float(value)
 
 
@@ -378,7 +379,10 @@ def generate_map_family(map_file, count: int, seed: int, outdir, *, robots: int 
 
 def _write_scenarios(outdir: Path, mappings) -> list[Path]:
     """Write (file name, mapping) pairs as YAML into ``outdir``, each atomically."""
-    outdir.mkdir(parents=True, exist_ok=True)
+    try:
+        outdir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a file where a folder on the way should be, no permission, ...
+        raise InputError(f"{outdir}: cannot create the folder ({exc.strerror or exc})") from None
     paths = []
     for fname, mapping in mappings:
         text = yaml.safe_dump(mapping, sort_keys=False, default_flow_style=None, width=100)

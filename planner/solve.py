@@ -13,9 +13,9 @@ from dataclasses import replace
 
 from .certificate import certify
 from .deadline import Stage
-from .errors import BackendError, DeadlineExceeded
+from .errors import BackendError, DeadlineExceeded, InputError
 from .plan import Controls, Piece, Plan, Stats, Status, count_switches
-from .scenario import Scenario
+from .scenario import PlannerSettings, Scenario, check_flag, check_seed, check_time_limit
 from .steps import StepPlan, optimal_steps
 
 __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
@@ -36,6 +36,16 @@ def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
     return tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
 
 
+def _settings(scenario, time_limit, seed, optimal_only=None) -> tuple[float, int, bool]:
+    """The arguments of :func:`solve`, checked, with the scenario's defaults filled in."""
+    if not isinstance(scenario, Scenario):
+        raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
+    settings = scenario.planner
+    return (settings.time_limit if time_limit is None else check_time_limit(time_limit, "time_limit"),
+            settings.seed if seed is None else check_seed(seed, "seed"),
+            settings.optimal_only if optimal_only is None else check_flag(optimal_only, "optimal_only"))
+
+
 def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,
           optimal_only: bool | None = None) -> Plan:
     """Plan the fastest collision-free motion for ``scenario``.
@@ -54,11 +64,20 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     ----------
     scenario : Scenario
     time_limit : float, optional
-        Seconds for the whole call; defaults to ``scenario.planner.time_limit``.
+        Seconds for the whole call (> 0; above ``MAX_TIME_LIMIT``, 1e6 s, it
+        is capped); defaults to ``scenario.planner.time_limit``.
     seed : int, optional
-        Defaults to ``scenario.planner.seed``.
+        In [0, 2**64); defaults to ``scenario.planner.seed``.
     optimal_only : bool, optional
         Skip the fallback; defaults to ``scenario.planner.optimal_only``.
+
+    Raises
+    ------
+    InputError
+        Naming the argument: not a Scenario, a time limit <= 0 or not a
+        number, a seed that is not an integer >= 0, ``optimal_only`` not a
+        bool. :class:`ScenarioError` when float64 cannot resolve the scene
+        (see :class:`planner.scenario.Frame`).
 
     Examples
     --------
@@ -68,17 +87,24 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     >>> plan.status.value, round(plan.cost, 6)
     ('optimal', 1.414214)
     """
-    time_limit = scenario.planner.time_limit if time_limit is None else float(time_limit)
-    seed = scenario.planner.seed if seed is None else int(seed)
-    optimal_only = scenario.planner.optimal_only if optimal_only is None else bool(optimal_only)
+    time_limit, seed, optimal_only = _settings(scenario, time_limit, seed, optimal_only)
     # Every check works relative to the scene's reference point; a scene that
     # float64 cannot resolve to its touching tolerance is refused, not guessed.
     scenario.frame.check_resolution()
+    plan = _solve(scenario, time_limit, seed, optimal_only)
+    # The plan records the settings actually used, not the scenario's defaults.
+    used = replace(scenario, planner=PlannerSettings(time_limit, seed, optimal_only))
+    return replace(plan, scenario=used)
+
+
+def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool) -> Plan:
     t0 = time.perf_counter()
     # With the fallback on, an optimal search that finds nothing and proves
     # nothing must leave it time: it gets at most OPTIMAL_SHARE of the limit.
     share = 1.0 if optimal_only else OPTIMAL_SHARE
-    plan = solve_optimal(scenario, time_limit=share * time_limit, seed=seed)
+    limit_text = (f"{time_limit:g} s" if optimal_only else
+                  f"{share * time_limit:g} s (its share of the {time_limit:g} s time limit)")
+    plan = _solve_optimal(scenario, share * time_limit, seed, limit_text)
     if plan.success or optimal_only:
         return plan
     remaining = time_limit - (time.perf_counter() - t0)
@@ -153,8 +179,13 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
         ``not_found`` the ``controls`` hold the in-order schedule.
         ``stats.switches`` counts heading switches of the schedule.
     """
-    time_limit = scenario.planner.time_limit if time_limit is None else float(time_limit)
-    seed = scenario.planner.seed if seed is None else int(seed)
+    time_limit, seed, _ = _settings(scenario, time_limit, seed)
+    return _solve_optimal(scenario, time_limit, seed, f"{time_limit:g} s")
+
+
+def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text: str) -> Plan:
+    """:func:`solve_optimal` on checked arguments; ``limit_text`` is how its
+    messages name the time limit."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
     steps = optimal_steps(scenario.displacements)
@@ -165,7 +196,7 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
         extra = dict(extra, out_of_time=exc.stage.value)
         stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
                       switches=count_switches(schedule), seed=seed, extra=extra)
-        return Plan(Status.NOT_FOUND, f"timed out after {time_limit:g} s in the "
+        return Plan(Status.NOT_FOUND, f"timed out after {limit_text} in the "
                     f"{exc.stage.value}", scenario, steps, schedule, controls, stats)
 
     t_cert = time.perf_counter()
@@ -198,7 +229,7 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     remaining = time_limit - (time.perf_counter() - t0) - cert_reserve
     if remaining <= 0:
         found = None
-        message = (f"timed out after {time_limit:g} s in the {Stage.SEARCH.value}: no time "
+        message = (f"timed out after {limit_text} in the {Stage.SEARCH.value}: no time "
                    f"left to start it")
     else:
         try:
@@ -230,9 +261,9 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
             elif found.status is SearchStatus.INFEASIBLE:
                 message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
             elif "out_of_time" in found.extra:
-                message = found.message
+                message = f"timed out after {time_limit:g} s in the {found.extra['out_of_time']}"
             else:
-                message = (f"timed out after {time_limit:g} s: no collision-free optimal schedule "
+                message = (f"timed out after {limit_text}: no collision-free optimal schedule "
                            f"found and no proof that none exists (in-order collides: {in_order_reason})")
     stats = Stats(planner=found.planner if found else "in-order", time_s=time.perf_counter() - t0,
                   collision_checks=found.collision_checks if found else 0,

@@ -21,7 +21,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ._arrays import read_only as _ro
+from ._arrays import read_only as _ro, real_array
 from .errors import InputError
 
 __all__ = ["StepPlan", "optimal_steps", "hull_perimeter_value"]
@@ -99,12 +99,22 @@ class StepPlan:
         >>> bool(np.array_equal(p.step_speeds([1, 0]), p.speeds[:, [1, 0]].T))
         True
         """
-        j = np.asarray(steps, dtype=int).reshape(-1, 1)
+        j = np.asarray(steps, dtype=int).reshape(-1)
         robots = slice(None) if robots is None else np.asarray(robots, dtype=int).reshape(-1)
-        k = self.speed_kink[robots][None, :]
-        level = self.speed_level[robots][None, :]
-        out = np.where(j > k, level, -level)
-        return np.where(j == k, out + self.speed_bump[robots][None, :], out)
+        k, level = self.speed_kink[robots], self.speed_level[robots]
+        # One (m, n) array written in place: n may be 1e5 and temporaries that
+        # large cost more than the arithmetic.
+        out = np.empty((len(j), len(k)))
+        out[...] = level
+        np.negative(out, out=out, where=j[:, None] <= k[None, :])
+        row_of = np.full(max(self.eta, 1), -1)
+        row_of[j] = np.arange(len(j))  # a step asked twice gets its bump in its last row
+        rows = np.where(k >= 0, row_of[np.maximum(k, 0)], -1)
+        hit = np.flatnonzero(rows >= 0)
+        out[rows[hit], hit] += self.speed_bump[robots][hit]
+        if len(np.unique(j)) < len(j):  # repeated steps: copy the finished rows
+            out = out[row_of[j]]
+        return out
 
     @property
     def n_robots(self) -> int:
@@ -172,17 +182,14 @@ def hull_perimeter_value(x) -> float:
 
 
 def _validate(displacements) -> np.ndarray:
-    try:
-        z = np.array(displacements, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"displacements: not an array of numbers ({exc})") from None
+    z = real_array(displacements, "displacements")
     if z.ndim == 1 and z.size == 0:
         z = z.reshape(0, 2)
     if z.ndim != 2 or z.shape[1] != 2:
         raise InputError(f"displacements: expected shape (n, 2), got {z.shape}")
     if not np.isfinite(z).all():
         i = int(np.flatnonzero(~np.isfinite(z).all(axis=1))[0])
-        raise InputError(f"displacements[{i}]: not finite ({z[i, 0]!r}, {z[i, 1]!r})")
+        raise InputError(f"displacements[{i}]: not finite ({float(z[i, 0])!r}, {float(z[i, 1])!r})")
     z.setflags(write=False)
     return z
 
@@ -336,7 +343,8 @@ def optimal_steps(displacements) -> StepPlan:
 
     edges = np.concatenate([zeta[1:], -zeta[:1]]) - zeta
     # In exact arithmetic every edge points into [0, pi); keep rounding there.
-    headings = np.minimum(np.arctan2(edges[:, 1], edges[:, 0]), np.nextafter(np.pi, 0.0))
+    # + 0.0: a heading is never -0.0 (arctan2 of a -0.0 edge component)
+    headings = np.minimum(np.arctan2(edges[:, 1], edges[:, 0]), np.nextafter(np.pi, 0.0)) + 0.0
     durations = 0.5 * np.hypot(edges[:, 0], edges[:, 1])
     # Decompose every robot on the wedge (0, W_a, W_b) of the 2 eta-gon.
     poly = np.concatenate([zeta, -zeta])
@@ -394,7 +402,7 @@ def _collinear_plan(z: np.ndarray, far: int) -> StepPlan:
     up = -zeta
     if up[1] < 0 or (up[1] == 0 and up[0] < 0):
         zeta, sign = -zeta, -1.0
-    heading = float(np.arctan2(-zeta[1], -zeta[0]))
+    heading = float(np.arctan2(-zeta[1], -zeta[0])) + 0.0  # never -0.0
     if heading >= np.pi:  # -zeta a hair below the negative x axis, rounded up
         zeta, sign, heading = -zeta, -sign, 0.0
     level = np.clip((z @ zeta) / (zeta @ zeta), -1.0, 1.0)

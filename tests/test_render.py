@@ -287,13 +287,14 @@ def test_figure_rejects_non_plan():
         render.figure({"steps": []})
 
 
-def test_gif_has_the_frames_asked_for(tmp_path, fig6_plan):
+def test_gif_has_exactly_the_frames_asked_for(tmp_path, fig6_plan):
     from PIL import Image
 
     info = render.animate(fig6_plan, tmp_path / "m.gif", fps=10, frames=6, dpi=40)
-    np.testing.assert_allclose(info.times, np.linspace(0, fig6_plan.cost, 6), rtol=0, atol=1e-15)
+    expected = np.linspace(0.0, fig6_plan.cost, 6)  # evenly spaced, row boundaries or not
+    np.testing.assert_array_equal(info.times, expected)
     with Image.open(info.path) as im:
-        assert im.n_frames == info.frames == 6
+        assert im.n_frames == info.frames == len(expected) == 6
     assert [p.name for p in tmp_path.iterdir()] == ["m.gif"]
 
 
