@@ -83,3 +83,12 @@ def test_a_plan_for_other_starts_is_refused(tmp_path, capsys, write_yaml):
     err = capsys.readouterr().err
     assert "--plan:" in err and "robots[1] start" in err
     assert not (tmp_path / "sim.json").exists()
+
+
+def test_the_plan_file_is_not_overwritten_by_the_result(tmp_path, capsys, in_order_file):
+    before = in_order_file.read_bytes()
+    rc = main(["simulate", str(FIG6), "--policy", "open-loop", "--plan", str(in_order_file),
+               "-o", str(in_order_file)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and err[0].startswith("planner: error: -o:") and "--plan file" in err[0]
+    assert in_order_file.read_bytes() == before
