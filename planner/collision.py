@@ -11,7 +11,8 @@ on these candidates only. Two interchangeable broad phases find them:
   as cylinders and polygons as convex prisms (of their convex hull), in
   FCL ``DynamicAABBTreeCollisionManager`` s, robot vs robot and robots vs
   obstacles;
-* ``"numpy"``: the same boxes, all pairs at once, vectorized.
+* ``"numpy"``: the same boxes, paired on a uniform grid, vectorized;
+* ``"auto"`` (the default): :func:`choose_method` picks one of the two.
 
 Both are followed by one exact-for-boxes filter: for robots i, k the
 *difference* x_i - x_k sweeps the zonotope (s_i - s_k) + (A_i - A_k)[0, T],
@@ -20,25 +21,27 @@ the overlap of the two swept sets, since both robots move with the same
 tau). ``"none"`` keeps every pair.
 
 Both find the robot pairs whose boxes overlap without looking at every
-pair: FCL's DynamicAABBTree, and a vectorized sort-and-sweep along x (sort
-the boxes by lo_x; box i can only meet the run of later boxes with lo_x <
-hi_x(i), found by one ``searchsorted``; the candidate pairs are then
-generated and filtered in numpy chunks). python-fcl 0.7 hands every
-overlapping box pair to a Python callback (there is no bulk result), so FCL
-costs about 1.5 us per box pair plus about 10 us per object. Measured
-(``benchmarks/bench_scale.py --broad-phase``, eta = 4, 10 disk obstacles,
-moves of length 3, 2 shared cores, noisy; both in the same run):
+pair: FCL's DynamicAABBTree, and a vectorized uniform grid (cells about as
+large as a typical box, each box entered in every cell it covers, a pair
+made only in the cell holding the corner max(lo_i, lo_k) of the two boxes'
+intersection; generated and filtered in numpy chunks). python-fcl 0.7
+hands every overlapping box pair to a Python callback (there is no bulk
+result), so FCL costs about 1.5 us per box pair plus about 10 us per
+object. Measured (``benchmarks/bench_scale.py --only broad-phase``, eta =
+4, 10 disk obstacles, moves of length 3, 2 shared cores, noisy; both on the
+same instances in the same run):
 
-=======  ===========  ==========  ==========  =========
-n        kept pairs   numpy       FCL         FCL/numpy
-=======  ===========  ==========  ==========  =========
-50       see bench    0.4 ms      5.9 ms      16x
-200                   1.0 ms      4.1 ms      4x
-1000                  27 ms       103 ms      4x
-10^4                  (table in the benchmark output)
-=======  ===========  ==========  ==========  =========
+=======  ==============  ===========  ========  =========
+n        kept pairs      grid         FCL       FCL/grid
+=======  ==============  ===========  ========  =========
+50       85              0.6 ms       1.0 ms    1.7x
+200      439             1.3 ms       12 ms     9x
+1000     2545            9.7 ms       74 ms     8x
+3000     8172            63 ms        371 ms    6x
+10^4     26584           255 ms       2452 ms   10x
+=======  ==============  ===========  ========  =========
 
-So ``"auto"`` (the default, :func:`choose_method`) runs the sweep, and FCL
+So ``"auto"`` (the default, :func:`choose_method`) runs the grid, and FCL
 where it pays: scenes with polygon obstacles, whose convex prisms it tests
 exactly, as long as its callbacks stay few. Both keep the same robot-robot
 and robot-disk pairs (``tests/test_scale.py`` checks them against brute
@@ -69,7 +72,7 @@ _MAX_CELLS_PER_BOX = 16
 
 #: ``"auto"`` uses FCL while its manager would call back into Python for at
 #: most this many box pairs (about 2 us each, measured by
-#: benchmarks/bench_scale.py --broad-phase), the vectorized sweep beyond.
+#: benchmarks/bench_scale.py --only broad-phase), the vectorized grid beyond.
 FCL_MAX_CALLBACKS = 20_000
 
 #: Height of every prism: all objects overlap in z, whatever their z offset.
@@ -137,21 +140,14 @@ def _obstacle_boxes(scenario: Scenario):
     return np.array(los).reshape(-1, 2), np.array(his).reshape(-1, 2)
 
 
-def _sorted_x_overlaps(lo, hi):
-    """Sort-and-sweep along x: the order of the boxes by lo_x, and for each
-    box in that order the end of the run of later boxes whose lo_x < its hi_x
-    (those are the only ones it can overlap)."""
-    order = np.argsort(lo[:, 0], kind="stable")
-    los = lo[order, 0]
-    end = np.searchsorted(los, hi[order, 0], side="left")
-    return order, np.maximum(end, np.arange(len(order)) + 1)
-
-
 def _x_overlap_count(lo, hi) -> int:
     """How many robot box pairs overlap in x (what the FCL manager would hand
-    its Python callback, at most)."""
-    _, end = _sorted_x_overlaps(lo, hi)
-    return int((end - np.arange(len(end)) - 1).sum())
+    its Python callback, at most): sorted by lo_x, box i can only meet the
+    run of later boxes with lo_x < hi_x(i)."""
+    order = np.argsort(lo[:, 0], kind="stable")
+    end = np.searchsorted(lo[order, 0], hi[order, 0], side="left")
+    pos = np.arange(len(order))
+    return int((np.maximum(end, pos + 1) - pos - 1).sum())
 
 
 def _runs(count, deadline):

@@ -338,9 +338,9 @@ class CoordinationSpace:
 
         ``prune`` picks how candidate pairs are found: ``"fcl"`` (FCL's
         DynamicAABBTree broad phase on each robot's reachable set, as the
-        design asks), ``"numpy"`` (the same boxes, a vectorized
-        sort-and-sweep), ``"auto"`` (the default: FCL while it is cheap, the
-        sweep beyond; :func:`planner.collision.choose_method`) or ``"none"``
+        design asks), ``"numpy"`` (the same boxes paired on a vectorized
+        uniform grid), ``"auto"`` (the default: the grid, FCL for polygon
+        scenes while it is cheap; :func:`planner.collision.choose_method`) or ``"none"``
         (keep every pair). All give the same answers to every query.
         ``deadline`` (a :func:`time.perf_counter` value): past it,
         :class:`~planner.errors.DeadlineExceeded` names the stage that ran out.

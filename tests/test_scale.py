@@ -204,3 +204,19 @@ def test_control_rows_from_the_compact_profile_match_the_dense_speeds():
         # a whole table reaches the goals
         table = Controls.from_schedule(p, in_order_schedule(p))
         np.testing.assert_allclose(table.displacement(), -p.displacements, atol=1e-9)
+
+
+def test_building_the_space_and_the_fallback_stop_at_a_past_deadline():
+    from planner.collision import candidate_pairs as pairs_of
+    from planner.waypoints import plan_through_waypoints
+
+    sc, steps = crowded(8)
+    A = steps.speeds[:, None, :] * steps.directions.T[None, :, :]
+    pairs = pairs_of(sc, sc.starts, A, steps.durations)
+    with pytest.raises(DeadlineExceeded) as err:
+        CoordinationSpace(sc, steps, pairs.robot_pairs, pairs.disk_pairs, pairs.polygon_pairs,
+                          pairs.method, deadline=past())
+    assert err.value.stage is Stage.COORDINATION_SPACE
+    found = plan_through_waypoints(sc, solve_optimal, time_limit=-1.0, seed=0,
+                                   optimal_cost=steps.cost)
+    assert not found.found and found.legs_searched == 0
