@@ -80,7 +80,7 @@ def run(sc, limit, seed, trace=True):
 
 
 def grid(args):
-    ns = [10, 200, 1000] if args.quick else [10, 50, 200, 1000, 10000]
+    ns = args.n or ([10, 200, 1000] if args.quick else [10, 50, 200, 1000, 10000])
     etas = [2, 8] if args.quick else [2, 4, 8, 16]
     obstacles = [0, 10] if args.quick else [0, 10, 50]
     count = 1 if args.quick else args.instances
@@ -112,7 +112,8 @@ def grid(args):
                             gaps.append(plan.optimality_gap)
                         if c == "unanswered":
                             msgs.add(plan.message.split(";")[0][:60])
-                        if dt > slowest[0]:
+                        # the slowest run at the largest n: where scale shows
+                        if (n, dt) > (slowest[1][0] if slowest[1] else -1, slowest[0]):
                             slowest = (dt, (n, eta, m, radius, sc, k))
                     if not times:
                         continue
@@ -211,6 +212,7 @@ def main():
     ap.add_argument("--time-limit", type=float, default=5.0)
     ap.add_argument("--instances", type=int, default=2)
     ap.add_argument("--reach", type=float, default=3.0)
+    ap.add_argument("--n", type=int, nargs="+", help="robot counts of the grid (default: all)")
     ap.add_argument("--no-trace", action="store_true", help="skip tracemalloc (it slows numpy)")
     args = ap.parse_args()
     if args.quick and args.time_limit == 5.0:

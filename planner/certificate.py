@@ -250,16 +250,34 @@ def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=Non
                        f"at t={t[p]:.6g} into the row")
 
 
-def _check_disks(scenario, local, report, k, a, b, tol):
+def _check_disks(scenario, local, report, k, a, b, tol, u=None):
     radii = local.radii
+    every = np.arange(len(a))
+    banded = u is not None and len(a) > _ALL_PAIRS_UP_TO and bool(local.disks)
+    if banded:
+        # Large teams: during the row each robot keeps its coordinate across
+        # the heading u, so only robots within r_i + R of a disk's coordinate
+        # can reach it: one run of the robots sorted by that coordinate.
+        across = np.array([-u[1], u[0]])
+        w = a @ across
+        by_w = np.argsort(w, kind="stable")
+        ws = w[by_w]
+        reach = float(radii.max()) + tol
     for o, centre, radius in local.disks:
-        dist, lam = _point_segment_distance(centre, a, b)
-        gap = dist - radii - radius
+        who = every
+        if banded:
+            wc = float(centre @ across)
+            lo, hi = np.searchsorted(ws, [wc - radius - reach, wc + radius + reach])
+            who = np.sort(by_w[lo:hi])
+            if not len(who):
+                continue
+        dist, _ = _point_segment_distance(centre, a[who], b[who])
+        gap = dist - radii[who] - radius
         report.clearance(gap.min())
         bad_i = np.flatnonzero(gap < -tol)
         for i in bad_i[:report.room(len(bad_i))]:
-            report.add(f"row {k}: {_robot_label(scenario, int(i))} overlaps obstacles[{o}] "
-                       f"(disk) by {-gap[i]:.3g}")
+            report.add(f"row {k}: {_robot_label(scenario, int(who[i]))} overlaps "
+                       f"obstacles[{o}] (disk) by {-gap[i]:.3g}")
 
 
 def _polygon_depth(seg, poly: Polygon) -> float:
@@ -400,7 +418,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
         s = speeds[k]
         end = pos + (s * T)[:, None] * u[None, :]
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
-        _check_disks(scenario, local, report, k, pos, end, atol)
+        _check_disks(scenario, local, report, k, pos, end, atol, u)
         _check_polygons(scenario, local, report, k, pos, end, atol)
         if k == 0:  # every later row starts where the one before ended
             _check_workspace(scenario, local, report, k, pos, atol, "start")

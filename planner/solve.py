@@ -29,6 +29,13 @@ OPTIMAL_SHARE = 0.5
 #: most CHAIN_CERT_SHARE of the fallback's time.
 CHAIN_CERT_LEGS = 8
 CHAIN_CERT_SHARE = 0.2
+#: Time kept back from the optimal search for certifying the schedule it
+#: finds: CERT_RESERVE_S plus CERT_RESERVE_ROWS times the in-order
+#: certificate's time; that certificate may run CERT_GRACE_S (at most 10% of
+#: the limit) past the deadline rather than lose a found schedule.
+CERT_RESERVE_S = 0.005
+CERT_RESERVE_ROWS = 2.0
+CERT_GRACE_S = 0.025
 
 
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
@@ -176,7 +183,9 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     # Keep room to certify the search's schedule too, so the whole call
     # stays within time_limit.
     cert_s = time.perf_counter() - t_cert
-    cert_reserve = 2.0 * cert_s
+    # The search's schedule has more rows than the in-order one (one per
+    # heading switch): keep CERT_RESERVE_ROWS times the in-order certificate.
+    cert_reserve = CERT_RESERVE_S + CERT_RESERVE_ROWS * cert_s
     if cert.ok:
         stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
                       switches=count_switches(schedule), seed=seed,
@@ -213,7 +222,10 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
             if found.status is SearchStatus.FOUND:
                 table = Controls.from_schedule(steps, found.schedule)
                 try:
-                    cert = certify(scenario, table, deadline=deadline)
+                    # A schedule in hand is not thrown away for a few ms: its
+                    # certificate may use part of the allowed overrun.
+                    cert = certify(scenario, table,
+                                   deadline=deadline + min(CERT_GRACE_S, 0.1 * time_limit))
                 except DeadlineExceeded as exc:
                     return out_of_time(exc, extra)
                 extra["min_clearance"] = cert.min_clearance

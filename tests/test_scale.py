@@ -220,3 +220,22 @@ def test_building_the_space_and_the_fallback_stop_at_a_past_deadline():
     found = plan_through_waypoints(sc, solve_optimal, time_limit=-1.0, seed=0,
                                    optimal_cost=steps.cost)
     assert not found.found and found.legs_searched == 0
+
+
+def test_certificate_disk_band_finds_what_all_robots_find(monkeypatch):
+    import planner.certificate as cm
+
+    rng = np.random.default_rng(12)
+    n = 300
+    starts = rng.uniform(0, 40, (n, 2))
+    speeds = rng.uniform(-1, 1, (3, n))
+    ctl = Controls([0.4, 2.0, 4.0], [2.0, 1.5, 3.0], speeds)
+    disks = [DiskObstacle(c, r) for c, r in zip(rng.uniform(0, 40, (12, 2)), rng.uniform(0.3, 2, 12))]
+    sc = Scenario.from_arrays(starts, starts + ctl.displacement(), radii=rng.uniform(0, 0.4, n),
+                              obstacles=disks)
+    full = certify(sc, ctl)
+    monkeypatch.setattr(cm, "_ALL_PAIRS_UP_TO", 10)
+    banded = certify(sc, ctl)
+    disk_lines = sorted(v for v in full.violations if "(disk)" in v)
+    assert disk_lines and disk_lines == sorted(v for v in banded.violations if "(disk)" in v)
+    assert banded.min_clearance == full.min_clearance
