@@ -254,6 +254,15 @@ def _check_workspace(scenario, report, k, a, tol, where):
                    f"by {-gaps[i]:.3g} at the {where} of the row")
 
 
+def _check_speed_limits(scenario, report, speeds, tol):
+    """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative ``tol``."""
+    bounds = np.array([float(getattr(r, "max_speed", 1.0)) for r in scenario.robots])
+    fast = np.argwhere(~(np.abs(speeds) <= bounds[None, :] * (1.0 + tol)))
+    for k, i in fast:
+        report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
+                   f"|v| must be <= {bounds[i]:.6g}")
+
+
 def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) -> Certificate:
     """Check exactly that ``controls`` drive ``scenario`` from starts to goals
     without a collision.
@@ -265,7 +274,8 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
         ``headings`` (m,), ``durations`` (m,), ``speeds`` (m, n), robots in
         scenario order.
     tol : float
-        Relative tolerance: speeds may exceed 1 by ``tol``, overlaps and goal
+        Relative tolerance: speeds may exceed each robot's ``max_speed`` by
+        that fraction, overlaps and goal
         errors up to ``tol`` times the scene scale are accepted.
 
     Returns
@@ -299,10 +309,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
             report.add(f"row {k}: heading, duration or a speed is not finite")
         elif durations[k] < 0:
             report.add(f"row {k}: negative duration {durations[k]:.6g}")
-        fast = np.flatnonzero(~(np.abs(speeds[k]) <= 1.0 + tol))
-        for i in fast:
-            report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
-                       f"|v| must be <= 1")
+    _check_speed_limits(scenario, report, speeds, tol)
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
 

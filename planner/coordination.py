@@ -326,7 +326,7 @@ class CoordinationSpace:
         if prune not in PRUNE_CHOICES:
             raise InputError(f"prune: {prune!r} is not one of {', '.join(PRUNE_CHOICES)}")
         if steps is None:
-            steps = optimal_steps(scenario.displacements)
+            steps = optimal_steps(scenario.displacements, scenario.max_speeds)
         if steps.n_robots != scenario.n_robots:
             raise InputError(f"steps: plan for {steps.n_robots} robots, scenario has "
                              f"{scenario.n_robots}")

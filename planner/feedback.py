@@ -207,7 +207,7 @@ class SimulationResult:
 
     def values(self) -> np.ndarray:
         """Q(x(t)) at every sample time, (k + 1,): one hull per sample."""
-        return _ro([hull_perimeter_value(x) for x in self.offsets])
+        return _ro([hull_perimeter_value(x, self.scenario.max_speeds) for x in self.offsets])
 
     def to_dict(self, trajectory: bool = True) -> dict:
         """Plain JSON-ready mapping (lists, floats, None)."""
@@ -281,13 +281,16 @@ def _step_speeds(steps: StepPlan, j: int) -> np.ndarray:
     return steps.speeds_for(np.arange(steps.n_robots))[:, j]
 
 
-def feedback_control(x) -> tuple[float, np.ndarray]:
+def feedback_control(x, max_speeds=None) -> tuple[float, np.ndarray]:
     """The paper's state-feedback law for offsets x (position minus goal).
 
     Parameters
     ----------
     x : array_like, shape (n, 2)
         Current positions relative to the goals.
+    max_speeds : array_like, shape (n,), optional
+        Per-robot speed bounds b_i (default 1): the law of the scaled offsets
+        x_i / b_i, speeds scaled back by b_i.
 
     Returns
     -------
@@ -320,7 +323,7 @@ def feedback_control(x) -> tuple[float, np.ndarray]:
     >>> round(u, 6), v.tolist()
     (0.785398, [-1.0, -1.0])
     """
-    steps = optimal_steps(x)
+    steps = optimal_steps(x, max_speeds)
     if steps.eta == 0:
         return 0.0, _ro(np.zeros(steps.n_robots))
     j = _select_step(steps, None, 0.0, 0.0, 0.0)
@@ -553,13 +556,14 @@ def simulate(
               "disturbance": asdict(disturbance)}
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
-    q0 = hull_perimeter_value(x0)
+    q0 = hull_perimeter_value(x0, scenario.max_speeds)
     noise = _Noise(disturbance, scenario.n_robots, rng)
     checker = _ContactChecker(scenario)
     run = _run_feedback if policy is Policy.FEEDBACK else _run_open_loop
     times, xs, headings, speeds, switches, contact = run(
         x0, q0, dt, tolerance, noise, checker, goals,
-        controls=controls, min_dwell=min_dwell, hysteresis=hysteresis)
+        controls=controls, min_dwell=min_dwell, hysteresis=hysteresis,
+        bounds=scenario.max_speeds)
 
     errors = np.hypot(xs[..., 0], xs[..., 1]).max(axis=1) if scenario.n_robots else np.zeros(len(xs))
     arrived = np.flatnonzero(errors <= tolerance)
@@ -576,7 +580,7 @@ def _horizon_samples(q0: float, dt: float) -> int:
     return int(math.ceil(3.0 * q0 / dt - 1e-9))
 
 
-def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis):
+def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis, bounds):
     x = x0.copy()
     times, xs, headings, speeds = [0.0], [x.copy()], [], []
     contact = checker.first(0.0, 0.0, x + goals, x + goals)
@@ -586,7 +590,7 @@ def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell
         t = k * dt
         if np.max(np.hypot(x[:, 0], x[:, 1]), initial=0.0) <= tol:
             break
-        steps = optimal_steps(x)
+        steps = optimal_steps(x, bounds)
         if steps.eta == 0:
             break
         j = _select_step(steps, memory, t, hysteresis, min_dwell, dt)
@@ -609,7 +613,7 @@ def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell
     return np.array(times), np.array(xs), np.array(headings), speeds, switches, contact
 
 
-def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis):
+def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis, bounds):
     x = x0.copy()
     n = len(x0)
     times, xs, headings, speeds = [0.0], [x.copy()], [], []

@@ -5,7 +5,7 @@ The JSON field names are a contract with controllers and other tools::
 
     format, version, status, message, name, description,
     cost, optimal_cost, lower_bound, worst_case_bound, optimality_gap,
-    robots [{name, start, goal, radius}], obstacles, workspace, planner,
+    robots [{name, start, goal, radius, max_speed}], obstacles, workspace, planner, field,
     steps [{duration, heading, speeds}], schedule [{step, duration}],
     controls [{heading, duration, speeds}], stats {planner, time_s,
     collision_checks, switches, seed, ...}, legs, waypoints
@@ -90,13 +90,23 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "name": scenario.name,
         "description": scenario.description,
         "robots": [{"name": r.name, "start": _floats(r.start), "goal": _floats(r.goal),
-                    "radius": float(r.radius)} for r in scenario.robots],
+                    "radius": float(r.radius), "max_speed": float(r.max_speed)}
+                   for r in scenario.robots],
         "obstacles": obstacles,
         "workspace": None if ws is None else [float(v) for v in ws.bounds],
         "planner": {"time_limit": float(scenario.planner.time_limit),
                     "seed": int(scenario.planner.seed),
                     "optimal_only": bool(scenario.planner.optimal_only)},
+        "field": _field_to_dict(scenario.field),
     }
+
+
+def _field_to_dict(settings):
+    if settings is None:
+        return None
+    return {"max_turn_rate": float(settings.max_turn_rate),
+            "initial_heading": None if settings.initial_heading is None
+            else float(settings.initial_heading)}
 
 
 def plan_to_dict(plan: Plan) -> dict:
@@ -128,6 +138,7 @@ def plan_to_dict(plan: Plan) -> dict:
         "obstacles": sc["obstacles"],
         "workspace": sc["workspace"],
         "planner": sc["planner"],
+        "field": sc["field"],
         "steps": _steps_rows(steps),
         "schedule": [{"step": int(p.step), "duration": float(p.duration), "leg": int(p.leg)}
                      for p in plan.schedule],
@@ -305,13 +316,15 @@ def plan_from_dict(data: Mapping) -> Plan:
         mapping["description"] = data["description"]
     if data.get("planner") is not None:
         mapping["planner"] = data["planner"]
+    if data.get("field") is not None:
+        mapping["field"] = data["field"]
     try:
         scenario = parse_scenario(mapping)
     except ScenarioError as exc:
         raise PlanFileError(f"embedded scenario: {exc}") from None
     n = scenario.n_robots
 
-    steps = optimal_steps(scenario.displacements)
+    steps = optimal_steps(scenario.displacements, scenario.max_speeds)
     _check_steps(steps, _rows(data, "steps"), "steps", STEPS_TOL * scenario.scale)
     legs = []
     for q, row in enumerate(_rows(data, "legs") if data.get("legs") else []):
@@ -322,7 +335,7 @@ def plan_from_dict(data: Mapping) -> Plan:
                       for i, p in enumerate(_get(row, "goal", where))]).reshape(-1, 2)
         if a.shape != (n, 2) or b.shape != (n, 2):
             raise PlanFileError(f"{where}start/goal: expected {n} points each")
-        leg_steps = optimal_steps(a - b)
+        leg_steps = optimal_steps(a - b, scenario.max_speeds)
         _check_steps(leg_steps, _rows(row, "steps"), where + "steps", STEPS_TOL * scenario.scale)
         leg_pieces = _pieces(_rows(row, "schedule"), where + "schedule", lambda _: leg_steps.eta)
         legs.append(Leg(a, b, leg_steps, leg_pieces))

@@ -18,6 +18,7 @@ The YAML schema (field names are a contract; unknown keys are errors)::
         start: [0.0, 0.0]       # required, two finite numbers
         goal: [1.0, 2.0]        # required
         radius: 0.1             # optional, >= 0, default 0
+        max_speed: 1.0          # optional, > 0, default 1: |v_i| <= max_speed
     obstacles:                  # optional
       - center: [0.5, 0.5]      # a static disk, radius > 0
         radius: 0.2
@@ -27,6 +28,9 @@ The YAML schema (field names are a contract; unknown keys are errors)::
       time_limit: 5.0           # seconds, > 0
       seed: 0                   # integer >= 0
       optimal_only: false       # refuse slower fallback plans
+    field:                      # optional: the hardware's field rotation
+      max_turn_rate: 2.0        # rad/s, > 0 (absent field: headings jump)
+      initial_heading: 0.0      # radians (absent: the first heading is free)
 
 Start and goal configurations must be collision-free (regions are open
 sets, so touching is allowed).
@@ -55,6 +59,7 @@ __all__ = [
     "Obstacle",
     "Workspace",
     "PlannerSettings",
+    "FieldSettings",
     "Scenario",
 ]
 
@@ -69,17 +74,20 @@ def _frozen_array(values, shape_tail=None) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Robot:
-    """A disk robot: ``start`` and ``goal`` centres (2,), ``radius`` >= 0."""
+    """A disk robot: ``start`` and ``goal`` centres (2,), ``radius`` >= 0,
+    speed bound ``max_speed`` > 0."""
 
     name: str
     start: np.ndarray
     goal: np.ndarray
     radius: float = 0.0
+    max_speed: float = 1.0
 
     def __post_init__(self):
         object.__setattr__(self, "start", _frozen_array(self.start, (2,)))
         object.__setattr__(self, "goal", _frozen_array(self.goal, (2,)))
         object.__setattr__(self, "radius", float(self.radius))
+        object.__setattr__(self, "max_speed", float(self.max_speed))
 
 
 @dataclass(frozen=True)
@@ -137,6 +145,18 @@ class PlannerSettings:
 
 
 @dataclass(frozen=True)
+class FieldSettings:
+    """The driving field's rotation limit (Sec. V-2 of the paper).
+
+    ``max_turn_rate`` W > 0 rad/s bounds |u'|; ``initial_heading`` is the
+    field's heading at t = 0 (None: free, the first row needs no rotation).
+    """
+
+    max_turn_rate: float
+    initial_heading: float | None = None
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole planning problem.
 
@@ -149,10 +169,18 @@ class Scenario:
     workspace: Workspace | None = None
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     description: str = ""
+    #: None: the heading jumps instantly (the paper's model).
+    field: FieldSettings | None = None
 
     @property
     def n_robots(self) -> int:
         return len(self.robots)
+
+    @property
+    def max_speeds(self) -> np.ndarray:
+        """Per-robot speed bounds b_i, shape (n,); pass them to
+        :func:`planner.optimal_steps` with :attr:`displacements`."""
+        return _frozen_array([r.max_speed for r in self.robots])
 
     @property
     def scale(self) -> float:
@@ -201,21 +229,27 @@ class Scenario:
         workspace=None,
         name: str = "scenario",
         planner: PlannerSettings | None = None,
+        max_speeds=1.0,
+        field: FieldSettings | None = None,
     ) -> "Scenario":
         """Build a scenario from arrays (robots named r1, r2, ...).
 
         ``obstacles`` holds :class:`DiskObstacle` / :class:`PolygonObstacle`
-        values; ``workspace`` is a :class:`Workspace` or a 4-sequence.
+        values; ``workspace`` is a :class:`Workspace` or a 4-sequence;
+        ``max_speeds`` a bound for all robots or one per robot.
         """
         starts = np.asarray(starts, dtype=float).reshape(-1, 2)
         goals = np.asarray(goals, dtype=float).reshape(-1, 2)
         radii = np.broadcast_to(np.asarray(radii, dtype=float), (len(starts),))
+        bounds = np.broadcast_to(np.asarray(max_speeds, dtype=float), (len(starts),))
         robots = tuple(
-            Robot(f"r{i + 1}", s, g, float(r)) for i, (s, g, r) in enumerate(zip(starts, goals, radii))
+            Robot(f"r{i + 1}", s, g, float(r), float(b))
+            for i, (s, g, r, b) in enumerate(zip(starts, goals, radii, bounds))
         )
         if workspace is not None and not isinstance(workspace, Workspace):
             workspace = Workspace(*map(float, workspace))
-        return cls(name, robots, tuple(obstacles), workspace, planner or PlannerSettings())
+        return cls(name, robots, tuple(obstacles), workspace, planner or PlannerSettings(),
+                   field=field)
 
 
 # ---------------------------------------------------------------------------
@@ -224,8 +258,9 @@ class Scenario:
 #: Relative tolerance for touching at start and goal (the certificate's default).
 TOUCH_TOL = 1e-9
 
-_TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "planner")
-_ROBOT_KEYS = ("name", "start", "goal", "radius")
+_TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "planner", "field")
+_ROBOT_KEYS = ("name", "start", "goal", "radius", "max_speed")
+_FIELD_KEYS = ("max_turn_rate", "initial_heading")
 _DISK_KEYS = ("center", "radius")
 _POLYGON_KEYS = ("polygon",)
 _PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
@@ -357,7 +392,8 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario") -> Sce
     obstacles = _obstacles(mapping.get("obstacles", []))
     workspace = _workspace(mapping["workspace"]) if mapping.get("workspace") is not None else None
     planner = _planner(mapping.get("planner", {}))
-    scenario = Scenario(name, robots, obstacles, workspace, planner, description)
+    field_settings = _field(mapping["field"]) if mapping.get("field") is not None else None
+    scenario = Scenario(name, robots, obstacles, workspace, planner, description, field_settings)
     check_configurations(scenario)
     return scenario
 
@@ -518,8 +554,15 @@ def _robots(value) -> tuple[Robot, ...]:
         radius = _number(item["radius"], f"{where}.radius") if "radius" in item else 0.0
         if radius < 0:
             raise ScenarioError(f"{where}.radius", "must be >= 0")
+        max_speed = _number(item["max_speed"], f"{where}.max_speed") if "max_speed" in item else 1.0
+        if not max_speed > 0:
+            raise ScenarioError(f"{where}.max_speed", "must be > 0")
+        reach = np.abs(_point(item["start"], f"{where}.start") - _point(item["goal"], f"{where}.goal"))
+        with np.errstate(over="ignore"):
+            if not np.isfinite(reach / max_speed).all():
+                raise ScenarioError(f"{where}.max_speed", "too small: the travel time overflows")
         robots.append(Robot(name, _point(item["start"], f"{where}.start"),
-                            _point(item["goal"], f"{where}.goal"), radius))
+                            _point(item["goal"], f"{where}.goal"), radius, max_speed))
     return tuple(robots)
 
 
@@ -614,3 +657,18 @@ def _planner(value) -> PlannerSettings:
     if not isinstance(optimal_only, bool):
         raise ScenarioError("planner.optimal_only", f"expected true or false, got {_kind(optimal_only)}")
     return PlannerSettings(time_limit, seed, optimal_only)
+
+
+def _field(value) -> FieldSettings:
+    if not isinstance(value, Mapping):
+        raise ScenarioError("field", f"expected a mapping, got {_kind(value)}")
+    _check_keys(value, _FIELD_KEYS, "field")
+    if "max_turn_rate" not in value:
+        raise ScenarioError("field", "missing 'max_turn_rate' (rad/s)")
+    rate = _number(value["max_turn_rate"], "field.max_turn_rate")
+    if not rate > 0:
+        raise ScenarioError("field.max_turn_rate", "must be > 0")
+    heading = value.get("initial_heading")
+    if heading is not None:
+        heading = _number(heading, "field.initial_heading")
+    return FieldSettings(rate, heading)

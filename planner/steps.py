@@ -57,8 +57,12 @@ class StepPlan:
     hull_signs : (eta,) array of +-1.
     speed_level, speed_kink, speed_bump : (n,) arrays
         Compact form of the speeds; see :attr:`speeds`.
+    max_speeds : (n,) array or None
+        Per-robot speed bounds b_i (None: all 1). With bounds, the hull,
+        durations, headings and costates are those of the scaled problem
+        conv{+-z_i / b_i}, and the speeds are scaled back by b_i.
     speeds : (n, eta) array (derived)
-        V_ij in [-1, 1]: robot i moves with velocity V_ij (cos U_j, sin U_j)
+        V_ij in [-b_i, b_i]: robot i moves with velocity V_ij (cos U_j, sin U_j)
         during step j.
     """
 
@@ -72,6 +76,7 @@ class StepPlan:
     speed_level: np.ndarray
     speed_kink: np.ndarray
     speed_bump: np.ndarray
+    max_speeds: np.ndarray | None = None
 
     @cached_property
     def speeds(self) -> np.ndarray:
@@ -110,14 +115,17 @@ class StepPlan:
 
     @property
     def lower_bound(self) -> float:
-        """max |z_i|: the minimum time if robots could move in any direction."""
+        """max |z_i| / b_i: the minimum time if robots could move in any direction."""
         if self.n_robots == 0:
             return 0.0
-        return float(np.max(np.hypot(*self.displacements.T)))
+        reach = np.hypot(*self.displacements.T)
+        if self.max_speeds is not None:
+            reach = reach / self.max_speeds
+        return float(np.max(reach))
 
     @property
     def worst_case_bound(self) -> float:
-        """(pi/2) max |z_i|: the cost never exceeds it (Sec. IV-B)."""
+        """(pi/2) max |z_i| / b_i: the cost never exceeds it (Sec. IV-B)."""
         return float(np.pi / 2 * self.lower_bound)
 
     @property
@@ -154,9 +162,9 @@ class StepPlan:
         return _ro(self.displacements + moved.reshape(n, 2))
 
 
-def hull_perimeter_value(x) -> float:
-    """Q(x) = perim(conv{+-x_i}) / 4, the value function (cost-to-go)."""
-    return optimal_steps(x).cost
+def hull_perimeter_value(x, max_speeds=None) -> float:
+    """Q(x) = perim(conv{+-x_i / b_i}) / 4, the value function (cost-to-go)."""
+    return optimal_steps(x, max_speeds).cost
 
 
 def _validate(displacements) -> np.ndarray:
@@ -268,23 +276,31 @@ def _candidates(z: np.ndarray, r2: np.ndarray) -> np.ndarray:
     return idx
 
 
-def optimal_steps(displacements) -> StepPlan:
+def optimal_steps(displacements, max_speeds=None) -> StepPlan:
     """The minimum-time step plan for displacements z (start minus goal).
 
     Parameters
     ----------
     displacements : array_like, shape (n, 2)
         z_i = start_i - goal_i for each robot.
+    max_speeds : array_like, shape (n,), optional
+        Per-robot speed bounds b_i > 0 (default: all 1). Robot i with
+        |v_i| <= b_i and displacement z_i moves like a unit-speed robot with
+        displacement z_i / b_i, so the plan is the unit plan of the scaled
+        displacements with speeds multiplied by b_i. This is the one place
+        where per-robot bounds enter: every caller with a scenario passes
+        ``scenario.max_speeds``.
 
     Returns
     -------
     StepPlan
-        Frozen; ``cost`` = perim(conv{+-z_i}) / 4.
+        Frozen; ``cost`` = perim(conv{+-z_i / b_i}) / 4.
 
     Raises
     ------
     InputError
-        If the input is not (n, 2) or a row is not finite (names the row).
+        If the input is not (n, 2) or a row is not finite (names the row),
+        a bound is not finite and > 0, or a scaled displacement overflows.
 
     Examples
     --------
@@ -293,7 +309,12 @@ def optimal_steps(displacements) -> StepPlan:
     (2, 1.414214)
     >>> bool(abs(plan.final_offsets()).max() < 1e-12)
     True
+    >>> slow = optimal_steps([[1.0, 0.0], [0.0, 1.0]], max_speeds=[1.0, 0.5])
+    >>> round(slow.cost, 6), float(abs(slow.speeds[1]).max())
+    (2.236068, 0.5)
     """
+    if max_speeds is not None:
+        return _speed_limited(_validate(displacements), max_speeds)
     z = _validate(displacements)
     n = len(z)
     big = max(float(z.max()), -float(z.min())) if n else 0.0
@@ -355,6 +376,30 @@ def optimal_steps(displacements) -> StepPlan:
         big_array.setflags(write=False)
     return StepPlan(z, _ro(durations), _ro(headings), _ro(zeta), _ro(costate),
                     _ro(robots, dtype=int), _ro(signs), level, kink, bump)
+
+
+def _speed_limited(z: np.ndarray, max_speeds) -> StepPlan:
+    """The unit plan of z_i / b_i with speeds scaled back by b_i."""
+    try:
+        b = np.array(max_speeds, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"max_speeds: not an array of numbers ({exc})") from None
+    if len(b) != len(z):
+        raise InputError(f"max_speeds: expected {len(z)} bounds, got {len(b)}")
+    bad = np.flatnonzero(~(np.isfinite(b) & (b > 0)))
+    if len(bad):
+        raise InputError(f"max_speeds[{int(bad[0])}]: must be finite and > 0, got {b[bad[0]]!r}")
+    if np.all(b == 1.0):
+        return optimal_steps(z)
+    with np.errstate(over="ignore"):
+        scaled = z / b[:, None]
+    big = np.flatnonzero(~np.isfinite(scaled).all(axis=1))
+    if len(big):
+        raise InputError(f"max_speeds[{int(big[0])}]: displacement / max_speed overflows")
+    plan = optimal_steps(scaled)
+    b.setflags(write=False)
+    return replace(plan, displacements=z, speed_level=_ro(plan.speed_level * b),
+                   speed_bump=_ro(plan.speed_bump * b), max_speeds=b)
 
 
 def _rescaled(z: np.ndarray, big: float) -> StepPlan:

@@ -96,7 +96,7 @@ class _Steering:
         self.memo: dict[tuple[bytes, bytes], Leg | None] = {}
 
     def cost(self, a: np.ndarray, b: np.ndarray) -> float:
-        return optimal_steps(a - b).cost
+        return optimal_steps(a - b, self.scenario.max_speeds).cost
 
     def leg(self, a: np.ndarray, b: np.ndarray, budget: float) -> Leg | None:
         key = (a.tobytes(), b.tobytes())
