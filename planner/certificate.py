@@ -16,6 +16,11 @@ segment along the row's heading, so
 * the workspace is convex, so a row keeps a disk inside the walls exactly when
   both segment endpoints do.
 
+A row that turns the field (``turn_rates[k] != 0``) moves every robot on a
+circular arc; :mod:`planner._arcs` checks it with closed-form arc distances.
+With a ``field`` in the scenario, turn rates are bounded by its
+``max_turn_rate`` and headings are continuous between rows modulo pi.
+
 Regions are open sets: touching (clearance 0, up to ``tol``) is allowed,
 overlap by more than ``tol`` is a violation. Tolerances are relative to the
 scene scale (the largest start/goal coordinate or radius, at least 1).
@@ -29,6 +34,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
+
+from . import _arcs
 
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
     from .plan import Controls
@@ -263,6 +270,33 @@ def _check_speed_limits(scenario, report, speeds, tol):
                    f"|v| must be <= {bounds[i]:.6g}")
 
 
+def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
+    """Turn rates finite and, with a ``field``, within its max_turn_rate;
+    headings continuous between rows modulo pi (u and -u with negated speeds
+    are the same motion) and starting at its initial_heading when given."""
+    bad = np.flatnonzero(~np.isfinite(turn_rates))
+    for k in bad:
+        report.add(f"row {k}: turn rate is not finite")
+    if len(turn_rates) != len(headings):
+        report.add(f"controls have {len(headings)} headings and {len(turn_rates)} turn rates")
+        return
+    settings = getattr(scenario, "field", None)
+    if settings is None or len(bad):
+        return
+    limit = float(settings.max_turn_rate)
+    for k in np.flatnonzero(~(np.abs(turn_rates) <= limit * (1.0 + tol))):
+        report.add(f"row {k}: turn rate {turn_rates[k]:.6g} rad/s, |w| must be <= {limit:.6g}")
+    ends = headings + turn_rates * durations
+    before = np.concatenate([[np.nan if settings.initial_heading is None
+                              else float(settings.initial_heading)], ends[:-1]])
+    jump = np.abs(np.mod(headings - before + 0.5 * np.pi, np.pi) - 0.5 * np.pi)
+    atol = tol * max(1.0, float(np.max(np.abs(headings), initial=0.0)))
+    for k in np.flatnonzero(jump > atol):
+        where = "the initial heading" if k == 0 else f"the end of row {k - 1}"
+        report.add(f"row {k}: heading jumps by {jump[k]:.6g} rad from {where} "
+                   f"(max_turn_rate {limit:.6g} allows no jumps)")
+
+
 def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) -> Certificate:
     """Check exactly that ``controls`` drive ``scenario`` from starts to goals
     without a collision.
@@ -296,6 +330,8 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
     durations = np.asarray(controls.durations, dtype=float).reshape(-1)
     m, n = len(headings), scenario.n_robots
     speeds = np.asarray(controls.speeds, dtype=float).reshape(m, -1) if m else np.zeros((0, n))
+    turn_rates = np.asarray(getattr(controls, "turn_rates", None) if getattr(controls, "turn_rates", None)
+                            is not None else np.zeros(m), dtype=float).reshape(-1)
     report = _Report()
     if len(durations) != m or speeds.shape[1] != n:
         report.add(f"controls have {m} headings, {len(durations)} durations and speeds of "
@@ -310,6 +346,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
         elif durations[k] < 0:
             report.add(f"row {k}: negative duration {durations[k]:.6g}")
     _check_speed_limits(scenario, report, speeds, tol)
+    _check_field_limits(scenario, report, headings, durations, turn_rates, tol)
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
 
@@ -317,9 +354,14 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
     if m == 0:  # nobody moves: the start configuration must already be free
         _check_static(scenario, report, pos, atol)
     for k in range(m):
-        u = np.array([np.cos(headings[k]), np.sin(headings[k])])
         T = float(durations[k])
         s = speeds[k]
+        if turn_rates[k] != 0.0:
+            pos = _arcs.check_turning_row(scenario, report, k, pos, s, float(headings[k]),
+                                          float(turn_rates[k]), T, atol,
+                                          lambda i: _robot_label(scenario, i))
+            continue
+        u = np.array([np.cos(headings[k]), np.sin(headings[k])])
         end = pos + (s * T)[:, None] * u[None, :]
         _check_robot_pairs(scenario, report, k, pos, s, u, T, atol)
         _check_disks(scenario, report, k, pos, end, atol)

@@ -17,7 +17,8 @@ from ._arrays import read_only as _ro
 from .scenario import Scenario
 from .steps import StepPlan
 
-__all__ = ["Status", "Piece", "Leg", "Controls", "Stats", "Plan", "count_switches"]
+__all__ = ["Status", "Piece", "Leg", "Controls", "Stats", "Plan", "count_switches",
+           "heading_integral"]
 
 
 class Status(str, enum.Enum):
@@ -71,18 +72,46 @@ class Leg:
 
 
 
+def heading_integral(headings, turn_rates, t) -> np.ndarray:
+    """The integral of u(h + w tau) over tau in [0, t], shape (..., 2).
+
+    A robot with constant signed speed s in a row of heading h and turn rate
+    w moves by s times this vector after t seconds: a straight segment for
+    w = 0, a circular arc of radius |s / w| otherwise. Written as
+    t sinc(w t / 2) u(h + w t / 2), which is exact at w = 0 and loses no
+    digits for small w t.
+
+    Examples
+    --------
+    >>> heading_integral(0.0, 0.0, 2.0).tolist()
+    [2.0, 0.0]
+    >>> [round(float(c), 5) for c in heading_integral(0.0, np.pi, 1.0)]  # a half turn
+    [0.0, 0.63662]
+    """
+    h, w, t = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (headings, turn_rates, t)))
+    half = 0.5 * w * t
+    length = t * np.sinc(half / np.pi)
+    mid = h + half
+    return np.stack([length * np.cos(mid), length * np.sin(mid)], axis=-1)
+
+
 @dataclass(frozen=True)
 class Controls:
     """The explicit control table a controller executes, one row per entry.
 
     ``headings`` (m,) radians, ``durations`` (m,) seconds, ``speeds`` (m, n)
-    signed speeds in [-1, 1], robots in scenario order. During row k every
-    robot i moves with velocity ``speeds[k, i] * (cos h_k, sin h_k)``.
+    signed speeds (|speeds[k, i]| <= the robot's max_speed), robots in
+    scenario order, ``turn_rates`` (m,) rad/s (default all 0). During row k
+    the heading is ``headings[k] + turn_rates[k] * t`` (t from the row's
+    start) and every robot i moves with velocity ``speeds[k, i]`` times the
+    unit vector of that heading: straight when the turn rate is 0, a circular
+    arc otherwise.
     """
 
     headings: np.ndarray
     durations: np.ndarray
     speeds: np.ndarray
+    turn_rates: np.ndarray | None = None
 
     def __post_init__(self):
         h = _ro(self.headings).reshape(-1)
@@ -92,6 +121,18 @@ class Controls:
         # An empty table keeps its robot count: reshape(0, -1) is ambiguous.
         cols = s.shape[-1] if len(h) == 0 and s.ndim == 2 else (0 if len(h) == 0 else -1)
         object.__setattr__(self, "speeds", _ro(s.reshape(len(h), cols)))
+        w = np.zeros(len(h)) if self.turn_rates is None else self.turn_rates
+        object.__setattr__(self, "turn_rates", _ro(w).reshape(-1))
+
+    @property
+    def turning(self) -> bool:
+        """True when some row rotates the heading."""
+        return bool(np.any(self.turn_rates != 0))
+
+    @property
+    def end_headings(self) -> np.ndarray:
+        """Heading at the end of each row, shape (m,)."""
+        return _ro(self.headings + self.turn_rates * self.durations)
 
     def __len__(self) -> int:
         return len(self.headings)
@@ -105,10 +146,15 @@ class Controls:
         """Start time of each row, shape (m,)."""
         return _ro(np.concatenate([[0.0], np.cumsum(self.durations)[:-1]]) if len(self) else [])
 
+    def row_moves(self) -> np.ndarray:
+        """Motion of each robot in each row, shape (m, n, 2)."""
+        chord = heading_integral(self.headings, self.turn_rates, self.durations).reshape(-1, 2)
+        return self.speeds[:, :, None] * chord[:, None, :]
+
     def displacement(self) -> np.ndarray:
         """Total motion of each robot over the table, shape (n, 2)."""
-        d = np.stack([np.cos(self.headings), np.sin(self.headings)], axis=1)  # (m, 2)
-        return (self.speeds * self.durations[:, None]).T @ d
+        chord = heading_integral(self.headings, self.turn_rates, self.durations).reshape(-1, 2)
+        return self.speeds.T @ chord
 
     @classmethod
     def from_schedule(cls, steps: StepPlan, schedule) -> "Controls":
@@ -126,6 +172,7 @@ class Controls:
             np.concatenate([t.headings for t in tables]) if tables else [],
             np.concatenate([t.durations for t in tables]) if tables else [],
             np.concatenate([t.speeds for t in tables]) if tables else np.zeros((0, n)),
+            np.concatenate([t.turn_rates for t in tables]) if tables else [],
         )
 
 

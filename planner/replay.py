@@ -1,7 +1,8 @@
 """Replay: time-stamped positions of every robot under a control table.
 
-Each control row moves every robot on a straight segment, so sampling is
-exact: positions at any time are the start plus the integrated rows.
+Each control row moves every robot on a straight segment (or, in a row that
+turns the field, a circular arc), so sampling is exact: positions at any time
+are the start plus the integrated rows.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 
 from ._arrays import read_only as _ro
 from .errors import InputError
-from .plan import Controls, Plan
+from .plan import Controls, Plan, heading_integral
 
 __all__ = ["Trajectory", "replay"]
 
@@ -40,12 +41,10 @@ class Trajectory:
 
 
 def _row_geometry(controls: Controls, starts: np.ndarray):
-    """Row start times (m,), row start positions (m, n, 2) and velocities (m, n, 2)."""
-    u = np.stack([np.cos(controls.headings), np.sin(controls.headings)], axis=1)  # (m, 2)
-    vel = controls.speeds[:, :, None] * u[:, None, :]  # (m, n, 2)
-    moves = vel * controls.durations[:, None, None]
+    """Row start times (m,) and row start positions (m, n, 2)."""
+    moves = controls.row_moves()
     at = starts[None] + np.concatenate([np.zeros((1,) + starts.shape), np.cumsum(moves, axis=0)[:-1]])
-    return controls.start_times, at, vel
+    return controls.start_times, at
 
 
 def replay(plan, dt: float, *, starts=None) -> Trajectory:
@@ -99,7 +98,7 @@ def replay(plan, dt: float, *, starts=None) -> Trajectory:
     total = controls.total_time
     if len(controls) == 0:
         return Trajectory(np.zeros(1), starts[None])
-    t0, at, vel = _row_geometry(controls, starts)
+    t0, at = _row_geometry(controls, starts)
     bounds = np.concatenate([t0, [total]])
     if total / dt > 1e8:
         raise InputError(f"dt: {dt!r} would give more than 1e8 samples over {total:.6g} s")
@@ -111,5 +110,6 @@ def replay(plan, dt: float, *, starts=None) -> Trajectory:
     # Row of each sample: the last row starting at or before it (a boundary
     # belongs to the row it starts; the final time to the last row).
     k = np.clip(np.searchsorted(t0, times, side="right") - 1, 0, len(controls) - 1)
-    pos = at[k] + (times - t0[k])[:, None, None] * vel[k]
+    chord = heading_integral(controls.headings[k], controls.turn_rates[k], times - t0[k])
+    pos = at[k] + controls.speeds[k][:, :, None] * chord.reshape(-1, 1, 2)
     return Trajectory(times, pos)
