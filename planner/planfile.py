@@ -7,7 +7,7 @@ The JSON field names are a contract with controllers and other tools::
     cost, optimal_cost, lower_bound, worst_case_bound, optimality_gap,
     robots [{name, start, goal, radius, max_speed}], obstacles, workspace, planner, field,
     steps [{duration, heading, speeds}], schedule [{step, duration}],
-    controls [{heading, duration, speeds}], stats {planner, time_s,
+    controls [{heading, duration, speeds, turn_rate}], stats {planner, time_s,
     collision_checks, switches, seed, ...}, legs, waypoints
 
 Robots appear in the scenario's order throughout. The file embeds the whole
@@ -142,8 +142,9 @@ def plan_to_dict(plan: Plan) -> dict:
         "steps": _steps_rows(steps),
         "schedule": [{"step": int(p.step), "duration": float(p.duration), "leg": int(p.leg)}
                      for p in plan.schedule],
-        "controls": [{"heading": float(h), "duration": float(d), "speeds": _floats(s)}
-                     for h, d, s in zip(ctl.headings, ctl.durations, ctl.speeds)],
+        "controls": [{"heading": float(h), "duration": float(d), "speeds": _floats(s),
+                      "turn_rate": float(w)}
+                     for h, d, s, w in zip(ctl.headings, ctl.durations, ctl.speeds, ctl.turn_rates)],
         "stats": stats,
         "legs": [{"start": _floats(leg.start), "goal": _floats(leg.goal), "cost": leg.cost,
                   "steps": _steps_rows(leg.steps),
@@ -199,7 +200,8 @@ def write_plan(plan: Plan, path) -> None:
 
 
 def write_controls_csv(plan, path) -> None:
-    """Write the control table as CSV ``t_start,t_end,heading,v_1,...,v_n``, atomically.
+    """Write the control table as CSV ``t_start,t_end,heading,turn_rate,v_1,...,v_n``,
+    atomically (the heading during a row is heading + turn_rate * (t - t_start)).
 
     ``plan`` is a :class:`Plan` or a :class:`Controls`. Numbers are written
     with full precision (``repr``), so the file round-trips exactly.
@@ -212,9 +214,9 @@ def write_controls_csv(plan, path) -> None:
     ends = np.cumsum(ctl.durations) if len(ctl) else np.zeros(0)
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
-    out.writerow(["t_start", "t_end", "heading"] + [f"v_{i + 1}" for i in range(n)])
+    out.writerow(["t_start", "t_end", "heading", "turn_rate"] + [f"v_{i + 1}" for i in range(n)])
     for k in range(len(ctl)):
-        row = [starts[k], ends[k], ctl.headings[k], *ctl.speeds[k]]
+        row = [starts[k], ends[k], ctl.headings[k], ctl.turn_rates[k], *ctl.speeds[k]]
         if not all(math.isfinite(x) for x in row):
             raise InputError(f"controls[{k}]: not finite")
         out.writerow([repr(float(x)) for x in row])
@@ -350,13 +352,14 @@ def plan_from_dict(data: Mapping) -> Plan:
     schedule = _pieces(_rows(data, "schedule"), "schedule", eta_of)
 
     rows = _rows(data, "controls")
-    headings, durations, table = [], [], []
+    headings, durations, table, rates = [], [], [], []
     for k, row in enumerate(rows):
         where = f"controls[{k}]."
         headings.append(_num(_get(row, "heading", where), where + "heading"))
         durations.append(_num(_get(row, "duration", where), where + "duration"))
         table.append(_num_list(_get(row, "speeds", where), where + "speeds", n))
-    controls = Controls(headings, durations, np.array(table).reshape(len(rows), n))
+        rates.append(_num(row.get("turn_rate", 0.0), where + "turn_rate"))
+    controls = Controls(headings, durations, np.array(table).reshape(len(rows), n), rates)
 
     raw_stats = data.get("stats") or {}
     if not isinstance(raw_stats, Mapping):

@@ -44,6 +44,10 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     found by the time limit is kept, and ``stats.extra["gap_history"]``
     lists (seconds, gap) at each improvement.
 
+    With a ``field`` (bounded turn rate) the plan is made with instant jumps
+    in ``1 - TURNING_SHARE`` of the time limit, then
+    :func:`planner.turning.plan_for_field` adds the rotations.
+
     Parameters
     ----------
     scenario : Scenario
@@ -66,6 +70,13 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     seed = scenario.planner.seed if seed is None else int(seed)
     optimal_only = scenario.planner.optimal_only if optimal_only is None else bool(optimal_only)
     t0 = time.perf_counter()
+    if scenario.field is not None:  # plan with instant jumps, then add the rotations
+        from .turning import TURNING_SHARE, plan_for_field
+
+        instant = solve(replace(scenario, field=None), time_limit=(1 - TURNING_SHARE) * time_limit,
+                        seed=seed, optimal_only=optimal_only)
+        left = time_limit - (time.perf_counter() - t0)
+        return plan_for_field(replace(instant, scenario=scenario), time_limit=left)
     # With the fallback on, an optimal search that finds nothing and proves
     # nothing must leave it time: it gets at most OPTIMAL_SHARE of the limit.
     share = 1.0 if optimal_only else OPTIMAL_SHARE

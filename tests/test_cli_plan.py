@@ -26,7 +26,8 @@ def controls_from_json(data) -> Controls:
     rows = data["controls"]
     n = len(data["robots"])
     return Controls([r["heading"] for r in rows], [r["duration"] for r in rows],
-                    np.array([r["speeds"] for r in rows], dtype=float).reshape(len(rows), n))
+                    np.array([r["speeds"] for r in rows], dtype=float).reshape(len(rows), n),
+                    [r["turn_rate"] for r in rows])
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -47,7 +48,7 @@ def test_every_shipped_scenario_through_the_cli(tmp_path, path):
         assert data["cost"] == pytest.approx(data["optimal_cost"], rel=1e-12)
     if data["status"] == "not_found":
         assert data["message"]
-    assert out_csv.read_text().splitlines()[0].startswith("t_start,t_end,heading,v_1")
+    assert out_csv.read_text().splitlines()[0].startswith("t_start,t_end,heading,turn_rate,v_1")
 
 
 def test_blocked_is_never_optimal(tmp_path):

@@ -18,7 +18,7 @@ from conftest import SCENARIOS_DIR, SHIPPED, in_order_plan
 
 CONTRACT = {"status", "message", "name", "cost", "optimal_cost", "lower_bound", "worst_case_bound",
             "optimality_gap", "robots", "obstacles", "workspace", "steps", "schedule", "controls",
-            "stats", "legs", "waypoints"}
+            "stats", "legs", "waypoints", "field"}
 
 
 @pytest.fixture(scope="module")
@@ -35,10 +35,16 @@ def test_round_trip_of_every_shipped_scenario(tmp_path, plans, path):
     assert CONTRACT <= set(data)
     assert data["status"] == plan.status.value
     assert [r["name"] for r in data["robots"]] == [r.name for r in plan.scenario.robots]
-    assert len(data["controls"]) == len(data["schedule"])
+    if data["field"] is None:
+        assert len(data["controls"]) == len(data["schedule"])
+    else:  # a turning field: the schedule's rows with rotation rows in between
+        turning = [row["turn_rate"] != 0 for row in data["controls"]]
+        assert len(turning) - sum(turning) <= len(data["schedule"])
+        assert sum(turning) <= len(data["schedule"])  # one rotation before each row at most
+        assert data["stats"]["field"]["lower_bound"] == data["optimal_cost"]
     assert all(len(row["speeds"]) == plan.scenario.n_robots for row in data["controls"] + data["steps"])
     assert set(data["stats"]) >= {"planner", "time_s", "collision_checks", "switches", "seed"}
-    if data["status"] == "feasible":  # the waypoint fallback: legs from start to goal
+    if data["status"] == "feasible" and not plan.scenario.field:  # waypoint fallback: legs
         assert len(data["legs"]) >= 1 and len(data["waypoints"]) == len(data["legs"]) + 1
         assert data["legs"][0]["start"] == data["waypoints"][0]
     else:
@@ -144,27 +150,30 @@ def test_non_finite_numbers_are_not_written(tmp_path, plans):
     assert list(tmp_path.iterdir()) == []
 
 
-@pytest.mark.parametrize("name", ["fig1", "fig4", "blocked"])
+@pytest.mark.parametrize("name", ["fig1", "fig4", "blocked", "hardware"])
 def test_controls_csv(tmp_path, plans, name):
     plan = plans[name]
     out = tmp_path / "c.csv"
     write_controls_csv(plan, out)
     rows = list(csv.reader(out.open()))
     n = plan.scenario.n_robots
-    assert rows[0] == ["t_start", "t_end", "heading"] + [f"v_{i}" for i in range(1, n + 1)]
+    assert rows[0] == ["t_start", "t_end", "heading", "turn_rate"] + [f"v_{i}" for i in range(1, n + 1)]
     table = np.array(rows[1:], dtype=float)
-    assert table.shape == (len(plan.controls), 3 + n)
+    assert table.shape == (len(plan.controls), 4 + n)
     np.testing.assert_array_equal(table[:, 1] - table[:, 0], np.diff(np.concatenate([[0], table[:, 1]])))
     assert table[0, 0] == 0.0 and table[-1, 1] == pytest.approx(plan.cost, rel=1e-15)
     np.testing.assert_array_equal(table[:, 2], plan.controls.headings)  # exact: repr round trip
-    np.testing.assert_array_equal(table[:, 3:], plan.controls.speeds)
+    np.testing.assert_array_equal(table[:, 3], plan.controls.turn_rates)
+    assert (name == "hardware") == bool(np.any(table[:, 3] != 0))
+    np.testing.assert_array_equal(table[:, 4:], plan.controls.speeds)
     assert np.all(table[1:, 0] == table[:-1, 1])
 
 
 def test_csv_of_a_bare_controls_table(tmp_path):
     out = tmp_path / "c.csv"
     write_controls_csv(Controls([0.5], [2.0], [[1.0, -0.5]]), out)
-    assert out.read_text().splitlines() == ["t_start,t_end,heading,v_1,v_2", "0.0,2.0,0.5,1.0,-0.5"]
+    assert out.read_text().splitlines() == ["t_start,t_end,heading,turn_rate,v_1,v_2",
+                                            "0.0,2.0,0.5,0.0,1.0,-0.5"]
 
 
 def test_extra_stats_round_trip(tmp_path):

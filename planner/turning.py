@@ -1,0 +1,337 @@
+"""A field that turns at a bounded rate (the paper's Sec. V-2: u' = w, |w| <= W).
+
+The paper's plans switch the heading instantly. On hardware the field turns
+at most W rad/s, so between two rows of headings h_a and h_b the table needs
+a rotation row. Because u and -u with negated speeds are the same motion,
+the next heading is taken as h_a + delta with delta = h_b - h_a folded into
+[-pi/2, pi/2): no switch needs more than pi/2 of rotation, and the heading
+stays continuous.
+
+Two ways to spend the rotation time:
+
+* **stop and turn** (:func:`stop_and_turn`): speeds 0 while rotating. Always
+  available, and as collision-free as the instant-jump table (nobody moves
+  while the field turns).
+* **move while turning** (:func:`move_while_turning`): during a rotation row
+  robot i moves with a constant speed e_i along the rotating heading, a
+  circular arc whose chord is e_i c_k (c_k = integral of u over the
+  rotation). The headings and the rotations stay; a linear program picks
+  e_ik in [-b_i, b_i], the straight rows' durations T_j and per-robot
+  displacements d_ij (|d_ij| <= b_i T_j) that reach every goal in the least
+  total time. Blends lam * LP + (1 - lam) * stop-and-turn (the feasible set
+  is convex) move the paths continuously back towards the certified table;
+  :func:`plan_for_field` keeps the fastest blend the certificate accepts.
+
+:func:`plan_for_field` also chooses among schedules by their total time with
+rotations (cyclic shifts and the reverse of the paper's in-order schedule,
+and the search's schedule), since rotation time, not the number of
+switches, is what the hardware pays. The instant-jump optimum stays the
+lower bound; the gap to it is reported.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ._enum import Choice
+from .certificate import certify
+from .errors import InputError
+from .plan import Controls, Piece, Plan, Stats, Status, heading_integral
+from .scenario import Scenario
+
+__all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field",
+           "rotation_time"]
+
+#: Share of a solve's time limit kept for the turning stage when the scenario
+#: has a ``field``.
+TURNING_SHARE = 0.1
+
+#: Blends of the move-while-turning LP with stop-and-turn, tried in order.
+BLENDS = (1.0, 0.5, 0.25)
+
+
+class TurnMode(Choice):
+    """How a turning table spends its rotation rows."""
+
+    STOP_AND_TURN = "stop-and-turn"
+    MOVE_WHILE_TURNING = "move-while-turning"
+
+
+def _fold(delta):
+    """delta folded into [-pi/2, pi/2) (heading equivalence mod pi)."""
+    return np.mod(np.asarray(delta, dtype=float) + 0.5 * np.pi, np.pi) - 0.5 * np.pi
+
+
+def _check_rate(max_turn_rate) -> float:
+    if isinstance(max_turn_rate, bool) or not isinstance(max_turn_rate, (int, float, np.floating)) \
+            or not (np.isfinite(max_turn_rate) and max_turn_rate > 0):
+        raise InputError(f"max_turn_rate: must be a finite number > 0, got {max_turn_rate!r}")
+    return float(max_turn_rate)
+
+
+def rotation_time(controls: Controls, max_turn_rate: float, initial_heading: float | None = None) -> float:
+    """Seconds of rotation :func:`stop_and_turn` adds to ``controls``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ctl = Controls([0.0, 3 * np.pi / 4], [1.0, 1.0], [[1.0], [1.0]])
+    >>> round(rotation_time(ctl, 2.0), 6)  # pi/4 (the other way round), at 2 rad/s
+    0.392699
+    """
+    rate = _check_rate(max_turn_rate)
+    h = controls.headings[controls.durations > 0]
+    if len(h) == 0:
+        return 0.0
+    steps = np.abs(_fold(np.diff(h)))
+    first = abs(float(_fold(h[0] - initial_heading))) if initial_heading is not None else 0.0
+    return float((first + steps.sum()) / rate)
+
+
+def stop_and_turn(controls: Controls, max_turn_rate: float,
+                  initial_heading: float | None = None) -> Controls:
+    """The instant-jump table ``controls`` with a rotation row (speeds 0, rate
+    +-W) before each change of heading, each rotation at most pi/2.
+
+    Straight rows whose heading is reached as h + pi get negated speeds (the
+    same motion). Zero-duration rows are dropped.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ctl = Controls([0.0, 3 * np.pi / 4], [1.0, 1.0], [[1.0], [1.0]])
+    >>> out = stop_and_turn(ctl, 2.0)
+    >>> out.turn_rates.tolist(), out.speeds[:, 0].tolist()
+    ([0.0, -2.0, 0.0], [1.0, 0.0, -1.0])
+    >>> bool(np.allclose(out.displacement(), ctl.displacement()))
+    True
+    """
+    rate = _check_rate(max_turn_rate)
+    keep = controls.durations > 0
+    n = controls.speeds.shape[1]
+    heads, durs, speeds, rates = [], [], [], []
+    prev = None if initial_heading is None else float(initial_heading)
+    for h, T, v in zip(controls.headings[keep], controls.durations[keep], controls.speeds[keep]):
+        h = float(h)
+        if prev is None:
+            at = h
+        else:
+            delta = float(_fold(h - prev))
+            if delta != 0.0:
+                w = rate if delta > 0 else -rate
+                heads.append(prev), durs.append(abs(delta) / rate), speeds.append(np.zeros(n))
+                rates.append(w)
+            at = prev + (w * (abs(delta) / rate) if delta != 0.0 else 0.0)
+        flip = -1.0 if np.cos(at - h) < 0 else 1.0
+        heads.append(at), durs.append(float(T)), speeds.append(flip * v), rates.append(0.0)
+        prev = at
+    return Controls(heads, durs, np.array(speeds).reshape(len(heads), n), rates)
+
+
+def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: float):
+    """Solve the LP of :func:`move_while_turning` on a stop-and-turn table.
+
+    Returns (T, d, e) for the straight rows (T (m,), d (n, m)) and the
+    rotation rows (e (n, r)), or None when the solver fails or times out.
+    """
+    from scipy.optimize import linprog
+    from scipy.sparse import coo_matrix, hstack, identity, kron, vstack
+
+    turning = table.turn_rates != 0
+    S, R = np.flatnonzero(~turning), np.flatnonzero(turning)
+    n, m, r = table.speeds.shape[1], len(S), len(R)
+    if r == 0 or m == 0:
+        return None
+    u = np.stack([np.cos(table.headings[S]), np.sin(table.headings[S])], axis=1)  # (m, 2)
+    c = heading_integral(table.headings[R], table.turn_rates[R], table.durations[R]).reshape(r, 2)
+    target = table.displacement()  # (n, 2): the motion the stop-and-turn table makes
+    # Variables: T (m), d (n*m, robot-major), e (n*r, robot-major).
+    eye_n = identity(n, format="csr")
+    A_eq = vstack([hstack([coo_matrix((n, m)), kron(eye_n, coo_matrix(u[:, a][None, :])),
+                           kron(eye_n, coo_matrix(c[:, a][None, :]))]) for a in (0, 1)]).tocsr()
+    b_eq = np.concatenate([target[:, 0], target[:, 1]])
+    # |d_ij| <= b_i T_j  <=>  +-d_ij - b_i T_j <= 0
+    bT = kron(coo_matrix(max_speeds[:, None]), identity(m))  # (n*m, m)
+    zeros_e = coo_matrix((n * m, n * r))
+    A_ub = vstack([hstack([-bT, identity(n * m), zeros_e]),
+                   hstack([-bT, -identity(n * m), zeros_e])]).tocsr()
+    b_ub = np.zeros(2 * n * m)
+    bounds = ([(0, None)] * m + [(None, None)] * (n * m)
+              + [(-b, b) for b in np.repeat(max_speeds, r)])
+    cost = np.concatenate([np.ones(m), np.zeros(n * m + n * r)])
+    res = linprog(cost, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method="highs",
+                  options={"time_limit": max(time_limit, 1e-3), "primal_feasibility_tolerance": 1e-10,
+                           "dual_feasibility_tolerance": 1e-10})
+    if res.status != 0 or res.x is None:
+        return None
+    x = res.x
+    return x[:m], x[m:m + n * m].reshape(n, m), x[m + n * m:].reshape(n, r)
+
+
+def move_while_turning(table: Controls, max_speeds, *, blend: float = 1.0,
+                       time_limit: float = 5.0) -> Controls | None:
+    """A stop-and-turn ``table`` whose robots move during the rotation rows.
+
+    Parameters
+    ----------
+    table : Controls
+        A table from :func:`stop_and_turn` (its rotations and headings are kept).
+    max_speeds : array_like (n,)
+        Speed bounds b_i.
+    blend : float in (0, 1]
+        lam: the result is lam * (LP optimum) + (1 - lam) * ``table``.
+    time_limit : float
+        Seconds for the LP.
+
+    Returns
+    -------
+    Controls or None
+        Same total displacement as ``table`` (up to rounding) and no longer;
+        None if there is nothing to gain (no rotation) or the LP failed.
+    """
+    b = np.asarray(max_speeds, dtype=float).reshape(-1)
+    found = _lp_move_while_turning(table, b, time_limit)
+    if found is None:
+        return None
+    T_lp, d_lp, e_lp = found
+    turning = table.turn_rates != 0
+    S, R = np.flatnonzero(~turning), np.flatnonzero(turning)
+    T0 = table.durations[S]
+    d0 = (table.speeds[S] * T0[:, None]).T  # (n, m)
+    T = blend * T_lp + (1 - blend) * T0
+    d = blend * d_lp + (1 - blend) * d0
+    e = np.clip(blend * e_lp, -b[:, None], b[:, None])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.where(T[None, :] > 0, d / T[None, :], 0.0)
+    v = np.clip(v, -b[:, None], b[:, None])
+    speeds = np.array(table.speeds, dtype=float)
+    durations = np.array(table.durations, dtype=float)
+    speeds[S] = v.T
+    durations[S] = T
+    speeds[R] = e.T
+    out = Controls(table.headings, durations, speeds, table.turn_rates)
+    out = _close_goal_gap(out, table.displacement(), b)
+    keep = (out.durations > 0) | turning
+    return Controls(out.headings[keep], out.durations[keep], out.speeds[keep], out.turn_rates[keep])
+
+
+def _close_goal_gap(ctl: Controls, target: np.ndarray, b: np.ndarray) -> Controls:
+    """Remove the LP's rounding residual: each robot's minimum-norm correction
+    over the rows where it has speed to spare (rows of positive duration)."""
+    chord = heading_integral(ctl.headings, ctl.turn_rates, ctl.durations).reshape(-1, 2)  # (K, 2)
+    residual = target - ctl.speeds.T @ chord  # (n, 2)
+    speeds = np.array(ctl.speeds)
+    live = ctl.durations > 0
+    for i in np.flatnonzero(np.abs(residual).max(axis=1) > 0):
+        room = live & (np.abs(speeds[:, i]) < b[i])
+        M = chord[room].T  # (2, k)
+        if M.shape[1] == 0 or np.linalg.matrix_rank(M) < 2:
+            continue
+        dv = M.T @ np.linalg.solve(M @ M.T, residual[i])
+        speeds[room, i] = np.clip(speeds[room, i] + dv, -b[i], b[i])
+    return Controls(ctl.headings, ctl.durations, speeds, ctl.turn_rates)
+
+
+@dataclass(frozen=True)
+class TurningResult:
+    """What :func:`plan_for_field` compared (seconds)."""
+
+    instant_cost: float  #: the chosen schedule with instant jumps
+    rotation_time: float
+    stop_and_turn_cost: float
+    move_while_turning_cost: float | None  #: best certified blend; None if none
+    mode: TurnMode
+    blend: float
+    candidates: int  #: schedules compared
+
+
+def _candidate_tables(plan: Plan) -> list[tuple[tuple[Piece, ...], Controls]]:
+    """(schedule, table) pairs: the plan's own, and for a plan of one set of
+    optimal steps the cyclic shifts of the in-order schedule and their
+    reverses."""
+    tables = [(plan.schedule, plan.controls)]
+    steps = plan.steps
+    if plan.legs or steps.eta < 2:
+        return tables
+    for first in range(steps.eta):
+        order = list(range(first, steps.eta)) + list(range(first))
+        for seq in (order, order[::-1]):
+            if seq == list(range(steps.eta)):
+                continue
+            sched = tuple(Piece(j, float(steps.durations[j])) for j in seq)
+            tables.append((sched, Controls.from_schedule(steps, sched)))
+    return tables
+
+
+def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
+    """The certified plan ``plan`` made executable by a field that turns at
+    most ``scenario.field.max_turn_rate`` rad/s.
+
+    Candidates (the plan's table; for optimal plans also the cyclic shifts and
+    reverses of the in-order schedule that the certificate accepts) are
+    ranked by their stop-and-turn time, rotations included. The best one is
+    then tried moving while turning (blends of the LP optimum, each
+    certified); the fastest certified table wins. The result's status is
+    ``feasible`` when rotations add time (``optimality_gap`` is the gap to
+    the instant-jump optimum, the lower bound), ``stats.extra["field"]``
+    holds a :class:`TurningResult` as a mapping.
+
+    Stop-and-turn is always computed, past ``time_limit`` too (it costs one
+    certificate call); the other candidates and the LP only within it.
+    """
+    scenario = plan.scenario
+    settings = scenario.field
+    if settings is None or not plan.success:
+        return plan
+    t0 = time.perf_counter()
+    deadline = t0 + float(time_limit)
+    W, H = settings.max_turn_rate, settings.initial_heading
+    b = scenario.max_speeds
+    instant = replace(scenario, field=None)  # candidates are instant-jump tables
+    ranked = []
+    for k, (schedule, table) in enumerate(_candidate_tables(plan)):
+        if k and time.perf_counter() > deadline:
+            break
+        if k and not certify(instant, table).ok:
+            continue
+        ranked.append((table.total_time + rotation_time(table, W, H), k, schedule, table))
+    ranked.sort(key=lambda item: (item[0], item[1]))
+    _, _, schedule, chosen = ranked[0]
+    st_table = stop_and_turn(chosen, W, H)
+    cert = certify(scenario, st_table)
+    if not cert.ok:  # cannot happen for a certified instant table; never claim it
+        return replace(plan, status=Status.NOT_FOUND, message=f"stop-and-turn table rejected by "
+                       f"the certificate: {cert.violations[0]}")
+    final, mode, used_blend, mwt_cost = st_table, TurnMode.STOP_AND_TURN, 0.0, None
+    for lam in BLENDS:
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            break
+        cand = move_while_turning(st_table, b, blend=lam, time_limit=left)
+        if cand is None or not cand.total_time < final.total_time:
+            break
+        if certify(scenario, cand).ok:
+            final, mode, used_blend, mwt_cost = cand, TurnMode.MOVE_WHILE_TURNING, lam, cand.total_time
+            break
+    rot = rotation_time(chosen, W, H)
+    result = TurningResult(float(chosen.total_time), rot, float(st_table.total_time),
+                           mwt_cost, mode, used_blend, len(ranked))
+    extra = dict(plan.stats.extra)
+    extra["field"] = {"max_turn_rate": W, "initial_heading": H, "instant_cost": result.instant_cost,
+                      "lower_bound": plan.steps.cost, "rotation_time": rot,
+                      "stop_and_turn_cost": result.stop_and_turn_cost,
+                      "move_while_turning_cost": mwt_cost, "mode": mode.value, "blend": used_blend,
+                      "candidates": result.candidates, "time_s": time.perf_counter() - t0}
+    switches = int(np.count_nonzero(final.turn_rates))
+    stats = replace(plan.stats, time_s=plan.stats.time_s + time.perf_counter() - t0,
+                    switches=switches, extra=extra)
+    gap = final.total_time / plan.steps.cost - 1.0 if plan.steps.cost else 0.0
+    status = plan.status if final.total_time <= plan.steps.cost * (1 + 1e-12) else Status.FEASIBLE
+    message = (f"{mode.value} at max_turn_rate {W:g} rad/s: {final.total_time:.6g} s with "
+               f"{rot:.3g} s of rotation, {100 * gap:.1f}% above the instant-jump optimum "
+               f"{plan.steps.cost:.6g} s (stop-and-turn {st_table.total_time:.6g} s; {plan.message})")
+    return replace(plan, status=status, message=message, schedule=tuple(schedule), controls=final,
+                   stats=stats)

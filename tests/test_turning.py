@@ -1,0 +1,154 @@
+"""A field with a bounded turn rate: stop-and-turn, move-while-turning,
+schedule choice by rotation time, plan files and the CLI."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from planner import Controls, Piece, Scenario, optimal_steps, parse_scenario, solve
+from planner.certificate import certify
+from planner.planfile import read_plan, write_controls_csv, write_plan
+from planner.scenario import FieldSettings
+from planner.turning import move_while_turning, rotation_time, stop_and_turn
+
+import instances
+
+
+def free_scenario(seed, n=5, eta=3, W=1.0, heading=None, bounds=1.0):
+    rng = np.random.default_rng(seed)
+    sc = instances.instance(rng, n=n, eta=eta, obstacles=0, radius=0.0)
+    return Scenario.from_arrays(sc.starts, sc.goals, max_speeds=bounds,
+                                field=FieldSettings(W, heading))
+
+
+def assert_turning_plan(sc, plan):
+    W = sc.field.max_turn_rate
+    ctl = plan.controls
+    assert plan.success
+    assert certify(sc, ctl).ok  # headings continuous mod pi, |w| <= W, goals, no collision
+    assert np.all(np.abs(ctl.turn_rates) <= W * (1 + 1e-12))
+    # no rotation row turns more than pi/2
+    turning = ctl.turn_rates != 0
+    assert np.all(np.abs(ctl.turn_rates[turning] * ctl.durations[turning]) <= np.pi / 2 + 1e-12)
+    info = plan.stats.extra["field"]
+    lower = optimal_steps(sc.displacements, sc.max_speeds).cost
+    assert info["lower_bound"] == pytest.approx(lower)
+    assert plan.cost >= lower * (1 - 1e-9)  # nothing beats the instant-jump optimum
+    assert info["stop_and_turn_cost"] == pytest.approx(info["instant_cost"] + info["rotation_time"])
+    assert plan.cost <= info["stop_and_turn_cost"] * (1 + 1e-12)
+    assert plan.optimality_gap == pytest.approx(plan.cost / lower - 1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("W", [0.5, 2.0, 100.0])
+def test_turning_plans_are_certified_and_between_the_bounds(seed, W):
+    sc = free_scenario(seed, W=W, heading=None if seed % 2 else 0.25,
+                       bounds=np.random.default_rng(seed).uniform(0.3, 1.5, 5))
+    assert_turning_plan(sc, solve(sc, time_limit=3))
+
+
+def test_cost_approaches_the_paper_optimum_as_W_grows():
+    costs = []
+    for W in (0.5, 5.0, 50.0, 1e6):
+        sc = free_scenario(3, W=W, heading=1.0)
+        plan = solve(sc, time_limit=3)
+        assert_turning_plan(sc, plan)
+        costs.append(plan.cost)
+    lower = optimal_steps(sc.displacements).cost
+    assert np.all(np.diff(costs) <= 1e-9)
+    assert costs[-1] - lower <= 1e-3
+
+
+def test_move_while_turning_beats_stop_and_turn_when_rotations_dominate():
+    sc = free_scenario(1, n=4, eta=3, W=0.3)
+    plan = solve(sc, time_limit=3)
+    info = plan.stats.extra["field"]
+    assert info["mode"] == "move-while-turning"
+    assert plan.cost <= 0.9 * info["stop_and_turn_cost"]
+    moving = (plan.controls.turn_rates != 0) & (np.abs(plan.controls.speeds).max(axis=1) > 0)
+    assert moving.any()
+
+
+def test_schedule_choice_minimises_rotation_over_all_orders():
+    sc = free_scenario(4, n=3, eta=3, W=1.0)
+    steps = optimal_steps(sc.displacements)
+    plan = solve(sc, time_limit=3)
+    chosen = Controls.from_schedule(steps, plan.schedule)
+    best = min(rotation_time(Controls.from_schedule(steps, tuple(Piece(j, float(steps.durations[j]))
+                                                                 for j in perm)), 1.0)
+               for perm in itertools.permutations(range(steps.eta)))
+    assert rotation_time(chosen, 1.0) == pytest.approx(best)
+
+
+def test_stop_and_turn_takes_the_short_way_and_keeps_the_motion():
+    ctl = Controls([0.1, 0.1 + 2.8, 0.5], [1.0, 2.0, 0.5], [[1.0, -0.5], [0.3, 1.0], [-1.0, 0.2]])
+    out = stop_and_turn(ctl, 2.0, initial_heading=-1.0)
+    np.testing.assert_allclose(out.displacement(), ctl.displacement(), atol=1e-12)
+    turn = out.turn_rates != 0
+    assert np.all(out.speeds[turn] == 0)
+    angles = np.abs(out.turn_rates * out.durations)[turn]
+    # -1.0 -> 0.1; 0.1 -> 2.9 the short way (to 2.9 - pi, speeds negated); then -> 0.5
+    np.testing.assert_allclose(angles, [1.1, np.pi - 2.8, 0.5 - (2.9 - np.pi)], atol=1e-12)
+    np.testing.assert_allclose(out.speeds[~turn][1], [-0.3, -1.0])
+    assert out.total_time == pytest.approx(ctl.total_time + rotation_time(ctl, 2.0, -1.0))
+
+
+def test_move_while_turning_keeps_displacement_and_bounds():
+    ctl = Controls([0.0, np.pi / 2], [2.0, 1.0], [[1.0, 0.5], [-1.0, 0.2]])
+    b = np.array([1.0, 0.6])
+    st = stop_and_turn(ctl, 0.5)
+    out = move_while_turning(st, b)
+    np.testing.assert_allclose(out.displacement(), ctl.displacement(), atol=1e-9)
+    assert np.all(np.abs(out.speeds) <= b * (1 + 1e-12))
+    assert out.total_time < st.total_time
+
+
+def test_plan_file_and_csv_carry_turn_rates(tmp_path):
+    sc = free_scenario(2, W=1.0, heading=0.0)
+    plan = solve(sc, time_limit=3)
+    write_plan(plan, tmp_path / "p.json")
+    data = json.loads((tmp_path / "p.json").read_text())
+    assert data["field"] == {"max_turn_rate": 1.0, "initial_heading": 0.0}
+    assert any(row["turn_rate"] != 0 for row in data["controls"])
+    back = read_plan(tmp_path / "p.json")
+    np.testing.assert_array_equal(back.controls.turn_rates, plan.controls.turn_rates)
+    write_controls_csv(plan, tmp_path / "c.csv")
+    head = (tmp_path / "c.csv").read_text().splitlines()[0]
+    assert head.startswith("t_start,t_end,heading,turn_rate,v_1")
+    # the same rows read against a faster-jumping claim: a tampered rate is rejected
+    data["field"]["max_turn_rate"] = 0.5
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    from planner.errors import PlanFileError
+    with pytest.raises(PlanFileError, match="turn rate"):
+        read_plan(tmp_path / "bad.json")
+
+
+@pytest.mark.parametrize("field,reason", [
+    ({"max_turn_rate": 0}, r"field\.max_turn_rate: must be > 0"),
+    ({"max_turn_rate": "fast"}, r"field\.max_turn_rate: expected a number"),
+    ({"initial_heading": 0.0}, r"field: missing 'max_turn_rate'"),
+    ({"max_turn_rate": 1, "spin": 2}, r"field\.spin: unknown key"),
+    ([1, 2], r"field: expected a mapping")])
+def test_bad_field_is_named(field, reason):
+    from planner import ScenarioError
+    with pytest.raises(ScenarioError, match=reason):
+        parse_scenario({"robots": [{"start": [0, 0], "goal": [1, 0]}], "field": field})
+
+
+def test_obstacle_scenes_stay_certified(tmp_path):
+    rng = np.random.default_rng(7)
+    for _ in range(4):
+        base = instances.instance(rng, n=4, eta=3, obstacles=2, radius=0.3)
+        if base is None:
+            continue
+        sc = Scenario.from_arrays(base.starts, base.goals, radii=base.radii, obstacles=base.obstacles,
+                                  field=FieldSettings(0.5, 0.0))
+        plan = solve(sc, time_limit=2)
+        if plan.success:
+            assert_turning_plan(sc, plan)
