@@ -48,7 +48,8 @@ import shapely
 from ._arrays import read_only as _ro
 from ._enum import Choice
 from .errors import InputError
-from .plan import Controls
+from .plan import Controls, heading_integral
+from .turning import fold_angle as _fold
 from .scenario import Scenario
 from .steps import StepPlan, hull_perimeter_value, optimal_steps
 
@@ -563,7 +564,7 @@ def simulate(
     times, xs, headings, speeds, switches, contact = run(
         x0, q0, dt, tolerance, noise, checker, goals,
         controls=controls, min_dwell=min_dwell, hysteresis=hysteresis,
-        bounds=scenario.max_speeds)
+        bounds=scenario.max_speeds, field_settings=scenario.field)
 
     errors = np.hypot(xs[..., 0], xs[..., 1]).max(axis=1) if scenario.n_robots else np.zeros(len(xs))
     arrived = np.flatnonzero(errors <= tolerance)
@@ -580,20 +581,58 @@ def _horizon_samples(q0: float, dt: float) -> int:
     return int(math.ceil(3.0 * q0 / dt - 1e-9))
 
 
-def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis, bounds):
+def _nearest_step(steps: StepPlan, heading: float | None, dt: float) -> int:
+    """The step whose heading is nearest (mod pi) to the field's, among the
+    steps not yet used up (duration >= dt); the longest while the field's
+    heading is free. With a rate-limited field this keeps the field on a
+    step until it is done instead of chattering between edges."""
+    longest = int(np.argmax(steps.durations))
+    if heading is None:
+        return longest
+    live = np.flatnonzero(steps.durations >= dt)
+    if not len(live):
+        return longest
+    return int(live[np.argmin(np.abs(_fold(steps.headings[live] - heading)))])
+
+
+def _rate_limited(heading: float, target: float, v: np.ndarray, rate: float, dt: float):
+    """One sample of a field at ``heading`` turning towards ``target`` (mod pi,
+    the short way) at most ``rate`` rad/s. Returns the sample's start heading,
+    the speeds along the rotating heading and the turn rate.
+
+    Robots stop while the field is more than one sample away from the target
+    (moving off the step's direction would turn the residual hull's edges
+    with the field, a chase that need not end); in the sample that reaches
+    it they get the law's speeds ``v`` projected on the mid-sample heading
+    (u + pi negates them)."""
+    delta = float(_fold(target - heading))
+    turn = float(np.clip(delta, -rate * dt, rate * dt))
+    if abs(delta) > rate * dt:
+        return heading, np.zeros_like(v), turn / dt
+    return heading, v * np.cos(heading + 0.5 * turn - target), turn / dt
+
+
+def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis, bounds,
+                  field_settings):
     x = x0.copy()
     times, xs, headings, speeds = [0.0], [x.copy()], [], []
     contact = checker.first(0.0, 0.0, x + goals, x + goals)
     memory = _EdgeMemory()
     switches = 0
-    for k in range(_horizon_samples(q0, dt)):
+    heading = None if field_settings is None else field_settings.initial_heading
+    # A rate-limited field may spend up to pi / (2 W) on each turn: allow a few.
+    slack = 0.0 if field_settings is None else 2.0 * np.pi / field_settings.max_turn_rate
+    for k in range(_horizon_samples(q0 + slack, dt)):
         t = k * dt
         if np.max(np.hypot(x[:, 0], x[:, 1]), initial=0.0) <= tol:
             break
         steps = optimal_steps(x, bounds)
         if steps.eta == 0:
             break
-        j = _select_step(steps, memory, t, hysteresis, min_dwell, dt)
+        if field_settings is None:
+            j = _select_step(steps, memory, t, hysteresis, min_dwell, dt)
+        else:  # every step order is optimal: take the one the field is closest to
+            j = _nearest_step(steps, heading, dt)
         key = _edge_key(steps, j)
         if key != memory.key:
             switches += memory.key is not None
@@ -601,8 +640,15 @@ def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell
         u = float(steps.headings[j])
         v = _step_speeds(steps, j) * min(1.0, float(steps.durations[j]) / dt)
         e_heading, jitter = noise.step()
-        velocity = noise.gains[:, None] * v[:, None] * _direction(u + e_heading) + jitter
-        x_next = x + dt * velocity
+        if field_settings is None:
+            velocity = noise.gains[:, None] * v[:, None] * _direction(u + e_heading) + jitter
+            x_next = x + dt * velocity
+        else:  # the field turns towards u at most W dt per sample
+            heading = u if heading is None else heading
+            u, v, rate = _rate_limited(heading, u, v, field_settings.max_turn_rate, dt)
+            chord = heading_integral(u + e_heading, rate, dt)
+            x_next = x + noise.gains[:, None] * v[:, None] * chord + dt * jitter
+            heading = u + rate * dt
         if contact is None:
             contact = checker.first(t, dt, x + goals, x_next + goals)
         x = x_next
@@ -613,7 +659,8 @@ def _run_feedback(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell
     return np.array(times), np.array(xs), np.array(headings), speeds, switches, contact
 
 
-def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis, bounds):
+def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwell, hysteresis, bounds,
+                   field_settings):
     x = x0.copy()
     n = len(x0)
     times, xs, headings, speeds = [0.0], [x.copy()], [], []
@@ -622,9 +669,11 @@ def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwel
     rows_h = np.asarray(controls.headings)[keep]
     rows_t = np.asarray(controls.durations)[keep]
     rows_v = np.asarray(controls.speeds).reshape(len(controls), n)[keep]
+    rows_w = np.asarray(controls.turn_rates)[keep]
     ends = np.cumsum(rows_t)
     total = float(ends[-1]) if len(ends) else 0.0
-    switches = int(np.count_nonzero(np.diff(rows_h) != 0))
+    switches = (int(np.count_nonzero(rows_w)) if np.any(rows_w)
+                else int(np.count_nonzero(np.diff(rows_h) != 0)))
     starts = ends - rows_t
     t, k = 0.0, 0
     while t < total - 1e-12:
@@ -632,13 +681,16 @@ def _run_open_loop(x0, q0, dt, tol, noise, checker, goals, *, controls, min_dwel
         e_heading, jitter = noise.step()
         # Overlap of each row with [t, t1]: the commanded motion is exact.
         overlap = np.clip(np.minimum(ends, t1) - np.maximum(starts, t), 0.0, None)
-        dirs = np.stack([np.cos(rows_h + e_heading), np.sin(rows_h + e_heading)], axis=1)
-        commanded = (rows_v * overlap[:, None]).T @ dirs  # (n, 2)
+        into = np.clip(t - starts, 0.0, rows_t)  # how far into each row the sample starts
+        chords = (heading_integral(rows_h + e_heading, rows_w, into + overlap)
+                  - heading_integral(rows_h + e_heading, rows_w, into)).reshape(-1, 2)
+        commanded = rows_v.T @ chords  # (n, 2); arcs in turning rows
         x_next = x + noise.gains[:, None] * commanded + (t1 - t) * jitter
         if contact is None:
             contact = checker.first(t, t1 - t, x + goals, x_next + goals)
         row = int(np.searchsorted(ends, t, side="right"))
-        headings.append(float(rows_h[min(row, len(rows_h) - 1)]))
+        row = min(row, len(rows_h) - 1)
+        headings.append(float(rows_h[row] + rows_w[row] * max(t - starts[row], 0.0)))
         speeds.append((rows_v * overlap[:, None]).sum(axis=0) / (t1 - t))
         x = x_next
         t = t1

@@ -60,8 +60,8 @@ class TurnMode(Choice):
     MOVE_WHILE_TURNING = "move-while-turning"
 
 
-def _fold(delta):
-    """delta folded into [-pi/2, pi/2) (heading equivalence mod pi)."""
+def fold_angle(delta):
+    """An angle difference folded into [-pi/2, pi/2) (headings are equal mod pi)."""
     return np.mod(np.asarray(delta, dtype=float) + 0.5 * np.pi, np.pi) - 0.5 * np.pi
 
 
@@ -86,8 +86,8 @@ def rotation_time(controls: Controls, max_turn_rate: float, initial_heading: flo
     h = controls.headings[controls.durations > 0]
     if len(h) == 0:
         return 0.0
-    steps = np.abs(_fold(np.diff(h)))
-    first = abs(float(_fold(h[0] - initial_heading))) if initial_heading is not None else 0.0
+    steps = np.abs(fold_angle(np.diff(h)))
+    first = abs(float(fold_angle(h[0] - initial_heading))) if initial_heading is not None else 0.0
     return float((first + steps.sum()) / rate)
 
 
@@ -119,7 +119,7 @@ def stop_and_turn(controls: Controls, max_turn_rate: float,
         if prev is None:
             at = h
         else:
-            delta = float(_fold(h - prev))
+            delta = float(fold_angle(h - prev))
             if delta != 0.0:
                 w = rate if delta > 0 else -rate
                 heads.append(prev), durs.append(abs(delta) / rate), speeds.append(np.zeros(n))

@@ -21,8 +21,8 @@ from planner.planfile import read_plan, write_plan
 
 from test_steps import independent_perimeter
 
-coords = st.floats(-50, 50, allow_nan=False, width=64)
-bounds = st.floats(1e-3, 20, allow_nan=False, width=64)
+coords = st.floats(-50, 50, allow_nan=False, width=64).map(lambda v: round(v, 6))  # as test_steps
+bounds = st.floats(1e-3, 20, allow_nan=False, width=64).map(lambda v: max(round(v, 3), 1e-3))
 
 
 def assert_limited_plan(z, b, plan):

@@ -152,3 +152,31 @@ def test_obstacle_scenes_stay_certified(tmp_path):
         plan = solve(sc, time_limit=2)
         if plan.success:
             assert_turning_plan(sc, plan)
+
+
+@pytest.mark.parametrize("W", [0.5, 5.0])
+def test_feedback_heading_is_rate_limited_and_still_arrives(W):
+    from planner.feedback import simulate
+
+    sc = free_scenario(5, n=4, eta=3, W=W, heading=2.0, bounds=[1.0, 0.5, 0.8, 1.0])
+    res = simulate(sc, "feedback", dt=0.01, tolerance=1e-2)
+    assert res.reached
+    assert res.headings[0] == pytest.approx(2.0)
+    assert np.all(np.abs(np.diff(res.headings)) <= W * 0.01 * (1 + 1e-9))
+    assert np.all(np.abs(res.speeds) <= sc.max_speeds * (1 + 1e-12))
+    q0 = optimal_steps(sc.displacements, sc.max_speeds).cost
+    assert res.time_to_goal >= q0 - 0.05
+    fast = simulate(Scenario.from_arrays(sc.starts, sc.goals, max_speeds=sc.max_speeds),
+                    "feedback", dt=0.01, tolerance=1e-2)
+    assert res.time_to_goal >= fast.time_to_goal - 0.05  # turning slowly never helps
+
+
+def test_open_loop_replays_a_turning_plan_exactly():
+    from planner.feedback import simulate
+
+    sc = free_scenario(6, n=4, eta=3, W=0.5, heading=0.0)
+    plan = solve(sc, time_limit=3)
+    assert plan.controls.turning
+    res = simulate(sc, "open-loop", dt=0.05, controls=plan.controls, tolerance=1e-6)
+    assert res.final_error <= 1e-9 * sc.scale
+    assert res.times[-1] == pytest.approx(plan.cost)
