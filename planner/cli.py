@@ -239,6 +239,35 @@ def _cmd_animate(args) -> int:
 _SUBCOMMANDS.append(_add_animate)
 
 
+def _add_export(sub) -> None:
+    p = sub.add_parser("export", help="write the command stream of a plan file for a controller",
+                       description="Sample a plan's controls at a fixed rate: t, field_angle "
+                                   "(continuous, rotations included), speed_1..speed_n.")
+    p.add_argument("plan", help="plan file (JSON, from 'planner plan')")
+    p.add_argument("--rate", type=_real("> 0"), required=True, metavar="HZ",
+                   help="samples per second")
+    p.add_argument("-o", "--output", required=True, metavar="COMMANDS.csv", help="CSV to write")
+    p.set_defaults(func=_cmd_export)
+
+
+def _cmd_export(args) -> int:
+    from .export import command_stream, write_commands_csv
+    from .planfile import read_plan
+
+    plan = read_plan(args.plan)
+    try:
+        stream = command_stream(plan, args.rate)
+    except InputError as exc:
+        raise InputError(f"--rate: {str(exc).split(': ', 1)[-1]}") from None
+    write_commands_csv(stream, args.output)
+    print(f"{plan.scenario.name}: {len(stream)} samples at {args.rate:g} Hz over "
+          f"{plan.cost:.6g} s -> {args.output}")
+    return EXIT_OK
+
+
+_SUBCOMMANDS.append(_add_export)
+
+
 def _add_generate(sub) -> None:
     p = sub.add_parser("generate", help="write a family of random, valid scenarios",
                        description="Write COUNT scenarios of a family into DIR as "
