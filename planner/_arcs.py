@@ -152,17 +152,19 @@ def arc_min_along(centre, r, theta0, sweep, direction):
     return np.where(_in_sweep(back, theta0, sweep), np.minimum(lo, base - r), lo)
 
 
-def check_turning_row(scenario, report, k, a, s, h, w, T, tol, label):
+def check_turning_row(local, report, k, a, s, h, w, T, tol, label):
     """All checks of one turning row: robot pairs, disks, polygons, walls.
 
-    ``report`` collects violations and clearances (``add``, ``clearance``);
-    ``label(i)`` names robot i. Returns the end positions (n, 2).
+    ``local`` is the certificate's scene in its own frame (``radii``,
+    ``disks`` [(index, centre, radius)], ``polygons`` [(index, Polygon)],
+    ``walls`` (xmin, ymin, xmax, ymax) or None); ``report`` collects
+    violations and clearances (``add``, ``clearance``); ``label(i)`` names
+    robot i. Returns the end positions (n, 2).
     """
     import shapely
-    from shapely.geometry import Polygon
 
     n = len(a)
-    radii = scenario.radii
+    radii = local.radii
     end = a + s[:, None] * row_chord(h, w, T)[None, :]
     if n >= 2:
         iu, ju = np.triu_indices(n, 1)
@@ -176,18 +178,16 @@ def check_turning_row(scenario, report, k, a, s, h, w, T, tol, label):
                 report.add(f"row {k}: {label(int(i[p]))} and {label(int(j[p]))} overlap by "
                            f"{-gap[p]:.3g} at t={lam[p] * T:.6g} into the row (turning)")
     arcs = motion_arcs(a, s, h, w, T)
-    for o, obs in enumerate(scenario.obstacles):
-        if hasattr(obs, "center"):
-            gap = arc_point_distance(*arcs, np.asarray(obs.center, float))[0] - radii - obs.radius
-            report.clearance(gap.min())
-            for i in np.flatnonzero(gap < -tol):
-                report.add(f"row {k}: {label(int(i))} overlaps obstacles[{o}] (disk) by "
-                           f"{-gap[i]:.3g} (turning)")
-            continue
-        verts = np.asarray(obs.vertices, dtype=float)
+    for o, centre, radius in local.disks:
+        gap = arc_point_distance(*arcs, np.asarray(centre, float))[0] - radii - radius
+        report.clearance(gap.min())
+        for i in np.flatnonzero(gap < -tol):
+            report.add(f"row {k}: {label(int(i))} overlaps obstacles[{o}] (disk) by "
+                       f"{-gap[i]:.3g} (turning)")
+    for o, poly in local.polygons:
+        verts = np.asarray(poly.exterior.coords, dtype=float)[:-1]
         edges = list(zip(verts, np.roll(verts, -1, axis=0)))
         dist = np.min([arc_segment_distance(*arcs, A, B) for A, B in edges], axis=0)
-        poly = Polygon(verts)
         core = poly.buffer(-tol, join_style="mitre") if tol > 0 else poly
         # The arc is split by its meetings with the boundary into pieces each
         # wholly inside or outside: test the start and each piece's midpoint.
@@ -202,11 +202,10 @@ def check_turning_row(scenario, report, k, a, s, h, w, T, tol, label):
         for i in np.flatnonzero(inside | (gap < -tol)):
             report.add(f"row {k}: {label(int(i))} overlaps obstacles[{o}] (polygon) by "
                        f"{max(-gap[i], 0.0):.3g} (turning)")
-    ws = scenario.workspace
-    if ws is not None:
+    if local.walls is not None:
+        xmin, ymin, xmax, ymax = local.walls
         lows = [arc_min_along(*arcs, e) - off for e, off in
-                (((1.0, 0.0), ws.xmin), ((-1.0, 0.0), -ws.xmax), ((0.0, 1.0), ws.ymin),
-                 ((0.0, -1.0), -ws.ymax))]
+                (((1.0, 0.0), xmin), ((-1.0, 0.0), -xmax), ((0.0, 1.0), ymin), ((0.0, -1.0), -ymax))]
         gaps = np.min(lows, axis=0) - radii
         report.clearance(gaps.min())
         for i in np.flatnonzero(gaps < -tol):
