@@ -20,7 +20,10 @@ Two ways to spend the rotation time:
   displacements d_ij (|d_ij| <= b_i T_j) that reach every goal in the least
   total time. Blends lam * LP + (1 - lam) * stop-and-turn (the feasible set
   is convex) move the paths continuously back towards the certified table;
-  :func:`plan_for_field` keeps the fastest blend the certificate accepts.
+  :func:`plan_for_field` keeps the fastest blend the certificate accepts
+  (lam = 1, else a bisection). The walls are linear constraints of the LP
+  (row ends, and the exact extent of each rotation's arcs); obstacles and
+  other robots are left to the certificate.
 
 :func:`plan_for_field` also chooses among schedules by their total time with
 rotations (cyclic shifts and the reverse of the paper's in-order schedule,
@@ -49,8 +52,9 @@ __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "
 #: has a ``field``.
 TURNING_SHARE = 0.1
 
-#: Blends of the move-while-turning LP with stop-and-turn, tried in order.
-BLENDS = (1.0, 0.5, 0.25)
+#: Certificate calls spent on blends of the move-while-turning LP with
+#: stop-and-turn: lam = 1, then bisection towards the certified lam = 0.
+BISECTIONS = 6
 
 
 class TurnMode(Choice):
@@ -131,23 +135,33 @@ def stop_and_turn(controls: Controls, max_turn_rate: float,
     return Controls(heads, durs, np.array(speeds).reshape(len(heads), n), rates)
 
 
-def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: float):
+#: Arc extremes are measured on this many points per rotation row; the
+#: sampling error (at most r (1 - cos(sweep / 2 / ARC_SAMPLES))) is added as
+#: a margin, so walls respected in the LP are respected by the exact arcs.
+ARC_SAMPLES = 256
+
+
+def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: float, box=None):
     """Solve the LP of :func:`move_while_turning` on a stop-and-turn table.
 
-    Returns (T, d, e) for the straight rows (T (m,), d (n, m)) and the
-    rotation rows (e (n, r)), or None when the solver fails or times out.
+    ``box`` (lo, hi), each (n, 2): the offsets from its start each robot's
+    centre must stay within (the walls); kept at every row boundary and, in
+    rotation rows, over the whole arc. Returns (T, d, e) for the straight
+    rows (T (m,), d (n, m)) and the rotation rows (e (n, r)), or None when
+    the solver fails or times out.
     """
     from scipy.optimize import linprog
-    from scipy.sparse import coo_matrix, hstack, identity, kron, vstack
+    from scipy.sparse import coo_matrix, csr_matrix, hstack, identity, kron, vstack
 
     turning = table.turn_rates != 0
     S, R = np.flatnonzero(~turning), np.flatnonzero(turning)
-    n, m, r = table.speeds.shape[1], len(S), len(R)
+    n, m, r, K = table.speeds.shape[1], len(S), len(R), len(table)
     if r == 0 or m == 0:
         return None
     u = np.stack([np.cos(table.headings[S]), np.sin(table.headings[S])], axis=1)  # (m, 2)
     c = heading_integral(table.headings[R], table.turn_rates[R], table.durations[R]).reshape(r, 2)
     target = table.displacement()  # (n, 2): the motion the stop-and-turn table makes
+    nv = m + n * m + n * r
     # Variables: T (m), d (n*m, robot-major), e (n*r, robot-major).
     eye_n = identity(n, format="csr")
     A_eq = vstack([hstack([coo_matrix((n, m)), kron(eye_n, coo_matrix(u[:, a][None, :])),
@@ -156,9 +170,37 @@ def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: 
     # |d_ij| <= b_i T_j  <=>  +-d_ij - b_i T_j <= 0
     bT = kron(coo_matrix(max_speeds[:, None]), identity(m))  # (n*m, m)
     zeros_e = coo_matrix((n * m, n * r))
-    A_ub = vstack([hstack([-bT, identity(n * m), zeros_e]),
-                   hstack([-bT, -identity(n * m), zeros_e])]).tocsr()
-    b_ub = np.zeros(2 * n * m)
+    blocks = [hstack([-bT, identity(n * m), zeros_e]), hstack([-bT, -identity(n * m), zeros_e])]
+    rhs = [np.zeros(2 * n * m)]
+    if box is not None:
+        lo, hi = (np.asarray(x, dtype=float).reshape(n, 2) for x in box)
+        # Column of each (robot, table row) among the variables.
+        slot = np.empty(K, dtype=int)
+        slot[S], slot[R] = np.arange(m), np.arange(r)
+        base = np.where(turning, m + n * m, m)[None, :] + np.arange(n)[:, None] * np.where(turning, r, m)[None, :]
+        cols = (base + slot[None, :]).ravel()
+        select = csr_matrix((np.ones(n * K), (np.arange(n * K), cols)), shape=(n * K, nv))
+        direction = np.zeros((K, 2))
+        direction[S], direction[R] = u, c
+        after, before = np.tril(np.ones((K, K))), np.tril(np.ones((K, K)), -1)
+        # Extremes of each rotation's unit arc C(t), t in [0, tau], per axis.
+        t = np.linspace(0.0, 1.0, ARC_SAMPLES + 1)[None, :] * table.durations[R][:, None]
+        arc = heading_integral(table.headings[R][:, None], table.turn_rates[R][:, None], t)
+        sweep = np.abs(table.turn_rates[R] * table.durations[R])
+        pad = (1.0 - np.cos(0.5 * sweep / ARC_SAMPLES)) / np.abs(table.turn_rates[R])
+        lo_arc, hi_arc = arc.min(axis=1) - pad[:, None], arc.max(axis=1) + pad[:, None]  # (r, 2)
+        e_col = (m + n * m + np.arange(n)[:, None] * r + np.arange(r)[None, :]).ravel()
+        for a in (0, 1):
+            pos_after = kron(eye_n, csr_matrix(after * direction[:, a][None, :])) @ select
+            blocks += [pos_after, -pos_after]
+            rhs += [np.repeat(hi[:, a], K), -np.repeat(lo[:, a], K)]
+            start_of = kron(eye_n, csr_matrix((before * direction[:, a][None, :])[R])) @ select
+            for ext in (lo_arc[:, a], hi_arc[:, a]):
+                bulge = csr_matrix((np.tile(ext, n), (np.arange(n * r), e_col)), shape=(n * r, nv))
+                blocks += [start_of + bulge, -(start_of + bulge)]
+                rhs += [np.repeat(hi[:, a], r), -np.repeat(lo[:, a], r)]
+    A_ub = vstack(blocks).tocsr()
+    b_ub = np.concatenate(rhs)
     bounds = ([(0, None)] * m + [(None, None)] * (n * m)
               + [(-b, b) for b in np.repeat(max_speeds, r)])
     cost = np.concatenate([np.ones(m), np.zeros(n * m + n * r)])
@@ -172,7 +214,7 @@ def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: 
 
 
 def move_while_turning(table: Controls, max_speeds, *, blend: float = 1.0,
-                       time_limit: float = 5.0) -> Controls | None:
+                       time_limit: float = 5.0, box=None) -> Controls | None:
     """A stop-and-turn ``table`` whose robots move during the rotation rows.
 
     Parameters
@@ -185,6 +227,9 @@ def move_while_turning(table: Controls, max_speeds, *, blend: float = 1.0,
         lam: the result is lam * (LP optimum) + (1 - lam) * ``table``.
     time_limit : float
         Seconds for the LP.
+    box : (lo, hi), optional
+        Each (n, 2): the offsets from its start that robot i's centre must
+        stay within (walls shrunk by the radius), along the arcs too.
 
     Returns
     -------
@@ -193,9 +238,12 @@ def move_while_turning(table: Controls, max_speeds, *, blend: float = 1.0,
         None if there is nothing to gain (no rotation) or the LP failed.
     """
     b = np.asarray(max_speeds, dtype=float).reshape(-1)
-    found = _lp_move_while_turning(table, b, time_limit)
-    if found is None:
-        return None
+    found = _lp_move_while_turning(table, b, time_limit, box)
+    return None if found is None else _blend(table, found, b, blend)
+
+
+def _blend(table: Controls, found, b: np.ndarray, blend: float) -> Controls:
+    """lam * (LP optimum ``found``) + (1 - lam) * ``table`` as a control table."""
     T_lp, d_lp, e_lp = found
     turning = table.turn_rates != 0
     S, R = np.flatnonzero(~turning), np.flatnonzero(turning)
@@ -228,9 +276,9 @@ def _close_goal_gap(ctl: Controls, target: np.ndarray, b: np.ndarray) -> Control
     for i in np.flatnonzero(np.abs(residual).max(axis=1) > 0):
         room = live & (np.abs(speeds[:, i]) < b[i])
         M = chord[room].T  # (2, k)
-        if M.shape[1] == 0 or np.linalg.matrix_rank(M) < 2:
+        if M.shape[1] == 0:
             continue
-        dv = M.T @ np.linalg.solve(M @ M.T, residual[i])
+        dv = np.linalg.lstsq(M, residual[i], rcond=None)[0]  # the minimum-norm correction
         speeds[room, i] = np.clip(speeds[room, i] + dv, -b[i], b[i])
     return Controls(ctl.headings, ctl.durations, speeds, ctl.turn_rates)
 
@@ -246,6 +294,17 @@ class TurningResult:
     mode: TurnMode
     blend: float
     candidates: int  #: schedules compared
+
+
+def _wall_box(scenario: Scenario):
+    """Per-robot offsets from its start that keep its disk inside the walls."""
+    ws = scenario.workspace
+    if ws is None:
+        return None
+    r = scenario.radii[:, None]
+    lo = np.array([ws.xmin, ws.ymin])[None, :] + r - scenario.starts
+    hi = np.array([ws.xmax, ws.ymax])[None, :] - r - scenario.starts
+    return lo, hi
 
 
 def _candidate_tables(plan: Plan) -> list[tuple[tuple[Piece, ...], Controls]]:
@@ -306,16 +365,26 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
         return replace(plan, status=Status.NOT_FOUND, message=f"stop-and-turn table rejected by "
                        f"the certificate: {cert.violations[0]}")
     final, mode, used_blend, mwt_cost = st_table, TurnMode.STOP_AND_TURN, 0.0, None
-    for lam in BLENDS:
-        left = deadline - time.perf_counter()
-        if left <= 0:
-            break
-        cand = move_while_turning(st_table, b, blend=lam, time_limit=left)
-        if cand is None or not cand.total_time < final.total_time:
-            break
-        if certify(scenario, cand).ok:
-            final, mode, used_blend, mwt_cost = cand, TurnMode.MOVE_WHILE_TURNING, lam, cand.total_time
-            break
+    left = deadline - time.perf_counter()
+    found = _lp_move_while_turning(st_table, b, left, _wall_box(scenario)) if left > 0 else None
+    if found is not None:
+        # The fastest blend the certificate accepts: lam = 1 first, then
+        # bisection between the largest accepted and the smallest rejected.
+        lam, good, bad = 1.0, 0.0, None
+        for _ in range(BISECTIONS):
+            if time.perf_counter() > deadline:
+                break
+            cand = _blend(st_table, found, b, lam)
+            if not cand.total_time < final.total_time * (1 - 1e-9):
+                break
+            if certify(scenario, cand).ok:
+                final, mode, used_blend, mwt_cost = cand, TurnMode.MOVE_WHILE_TURNING, lam, cand.total_time
+                good = lam
+                if bad is None:
+                    break
+            else:
+                bad = lam
+            lam = 0.5 * (good + bad)
     rot = rotation_time(chosen, W, H)
     result = TurningResult(float(chosen.total_time), rot, float(st_table.total_time),
                            mwt_cost, mode, used_blend, len(ranked))

@@ -180,3 +180,23 @@ def test_open_loop_replays_a_turning_plan_exactly():
     res = simulate(sc, "open-loop", dt=0.05, controls=plan.controls, tolerance=1e-6)
     assert res.final_error <= 1e-9 * sc.scale
     assert res.times[-1] == pytest.approx(plan.cost)
+
+
+def test_move_while_turning_keeps_arcs_inside_the_walls():
+    from planner.replay import replay
+    from planner.turning import _wall_box
+
+    # robots start and end near the walls; the LP's arcs must not cross them
+    sc = Scenario.from_arrays([[0.3, 0.3], [2.7, 0.3], [1.5, 2.7]], [[2.6, 0.4], [0.4, 2.6], [0.3, 0.5]],
+                              radii=0.25, workspace=[0, 0, 3, 3], field=FieldSettings(0.4, None))
+    steps = optimal_steps(sc.displacements)
+    st = stop_and_turn(Controls.from_schedule(steps, tuple(Piece(j, float(t)) for j, t in
+                                                            enumerate(steps.durations))), 0.4)
+    out = move_while_turning(st, sc.max_speeds, box=_wall_box(sc))
+    assert out is not None and out.total_time < st.total_time
+    pos = replay(out, out.total_time / 4000, starts=sc.starts).positions
+    r = 0.25
+    assert pos.min() >= r - 1e-9 and pos.max() <= 3 - r + 1e-9
+    free = move_while_turning(st, sc.max_speeds)  # without walls the LP leaves the box
+    assert free.total_time <= out.total_time + 1e-9
+    assert replay(free, free.total_time / 4000, starts=sc.starts).positions.min() < r - 0.1
