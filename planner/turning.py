@@ -34,6 +34,7 @@ lower bound; the gap to it is reported.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass, replace
 
@@ -41,7 +42,7 @@ import numpy as np
 
 from ._enum import Choice
 from .certificate import certify
-from .errors import InputError
+from .errors import DeadlineExceeded, InputError
 from .plan import Controls, Piece, Plan, Stats, Status, heading_integral
 from .scenario import Scenario
 
@@ -50,7 +51,10 @@ __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "
 
 #: Share of a solve's time limit kept for the turning stage when the scenario
 #: has a ``field``.
-TURNING_SHARE = 0.1
+TURNING_SHARE = 0.2
+
+#: Seconds to budget for loading scipy's LP solver on first use.
+SOLVER_LOAD_S = 0.5
 
 #: Certificate calls spent on blends of the move-while-turning LP with
 #: stop-and-turn: lam = 1, then bisection towards the certified lam = 0.
@@ -296,6 +300,14 @@ class TurningResult:
     candidates: int  #: schedules compared
 
 
+def _certified(scenario: Scenario, table: Controls, deadline: float) -> bool:
+    """The certificate's verdict, False when it runs out of time."""
+    try:
+        return certify(scenario, table, deadline=deadline).ok
+    except DeadlineExceeded:
+        return False
+
+
 def _wall_box(scenario: Scenario):
     """Per-robot offsets from its start that keep its disk inside the walls."""
     ws = scenario.workspace
@@ -354,7 +366,7 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
     for k, (schedule, table) in enumerate(_candidate_tables(plan)):
         if k and time.perf_counter() > deadline:
             break
-        if k and not certify(instant, table).ok:
+        if k and not _certified(instant, table, deadline):
             continue
         ranked.append((table.total_time + rotation_time(table, W, H), k, schedule, table))
     ranked.sort(key=lambda item: (item[0], item[1]))
@@ -366,6 +378,10 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
                        f"the certificate: {cert.violations[0]}")
     final, mode, used_blend, mwt_cost = st_table, TurnMode.STOP_AND_TURN, 0.0, None
     left = deadline - time.perf_counter()
+    # Loading the LP solver takes about half a second the first time: with
+    # less time left than that, keep stop-and-turn rather than overrun.
+    if "scipy.optimize" not in sys.modules and left < SOLVER_LOAD_S:
+        left = 0.0
     found = _lp_move_while_turning(st_table, b, left, _wall_box(scenario)) if left > 0 else None
     if found is not None:
         # The fastest blend the certificate accepts: lam = 1 first, then
@@ -377,7 +393,7 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
             cand = _blend(st_table, found, b, lam)
             if not cand.total_time < final.total_time * (1 - 1e-9):
                 break
-            if certify(scenario, cand).ok:
+            if _certified(scenario, cand, deadline):
                 final, mode, used_blend, mwt_cost = cand, TurnMode.MOVE_WHILE_TURNING, lam, cand.total_time
                 good = lam
                 if bad is None:

@@ -52,8 +52,10 @@ def test_arc_point_distance_matches_dense_sampling(arc, px, py):
 def test_arc_segment_distance_matches_dense_sampling(arc, ax, ay, bx, by):
     cx, cy, r, th0, sw = arc
     pts = dense(np.array([cx, cy]), r, th0, sw)
-    seg = shapely.LineString([(ax, ay), (bx, by)]) if (ax, ay) != (bx, by) else shapely.Point(ax, ay)
-    want = shapely.distance(seg, shapely.points(pts)).min()
+    A, B = np.array([ax, ay]), np.array([bx, by])
+    ab = B - A
+    lam = np.clip((pts - A) @ ab / (ab @ ab), 0, 1) if ab @ ab > 0 else np.zeros(len(pts))
+    want = np.hypot(*(pts - A - lam[:, None] * ab).T).min()  # dense arc to the exact segment
     got = arc_segment_distance(np.array([[cx, cy]]), np.array([r]), np.array([th0]), sw,
                                [ax, ay], [bx, by])[0]
     assert want - slack(r, sw) - 1e-9 <= got <= want + 1e-9

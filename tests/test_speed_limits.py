@@ -117,7 +117,7 @@ def test_waypoint_fallback_respects_bounds():
     sc = parse_scenario({"robots": [
         {"start": [0, 0], "goal": [4, 0], "radius": 0.2, "max_speed": 0.5}],
         "obstacles": [{"polygon": [[1.8, -3], [2.2, -3], [2.2, 0.6], [1.8, 0.6]]}]})
-    plan = solve(sc, time_limit=4)
+    plan = solve(sc, time_limit=2)
     assert plan.status.value == "feasible"
     assert np.all(np.abs(plan.controls.speeds) <= 0.5 * (1 + 1e-12))
     assert certify(sc, plan.controls).ok
