@@ -113,15 +113,19 @@ def test_bad_max_speed_names_the_field(value, reason):
 
 
 def test_waypoint_fallback_respects_bounds():
-    # a wall with a gap blocks the straight optimal motion of the slow robot
-    sc = parse_scenario({"robots": [
-        {"start": [0, 0], "goal": [4, 0], "radius": 0.2, "max_speed": 0.5}],
-        "obstacles": [{"polygon": [[1.8, -3], [2.2, -3], [2.2, 0.6], [1.8, 0.6]]}]})
-    plan = solve(sc, time_limit=2)
+    # a disk blocks the straight line of the slow robot (as test_waypoints' blocked_line)
+    from planner import DiskObstacle, Scenario
+
+    sc = Scenario.from_arrays([[-2.0, 0.05]], [[2.0, -0.05]], 0.1, [DiskObstacle([0.0, 0.0], 0.5)],
+                              max_speeds=0.5)
+    plan = solve(sc, time_limit=1.5, seed=3)
     assert plan.status.value == "feasible"
     assert np.all(np.abs(plan.controls.speeds) <= 0.5 * (1 + 1e-12))
     assert certify(sc, plan.controls).ok
-    assert plan.cost >= 8.0 - 1e-9  # at least |z| / b
+    assert plan.cost >= np.hypot(4.0, 0.1) / 0.5 - 1e-9  # at least |z| / b
+    for leg in plan.legs:  # each leg optimal for its own displacement at the robot's bound
+        ref = optimal_steps(leg.start - leg.goal, sc.max_speeds)
+        np.testing.assert_allclose(leg.steps.durations, ref.durations)
 
 
 def test_feedback_reaches_goals_within_bounds():
