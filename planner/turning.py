@@ -53,6 +53,9 @@ __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "
 #: has a ``field``.
 TURNING_SHARE = 0.2
 
+#: Best-ranked schedules (by stop-and-turn time) also tried moving while turning.
+MWT_CANDIDATES = 3
+
 #: Seconds to budget for loading scipy's LP solver on first use.
 SOLVER_LOAD_S = 0.5
 
@@ -300,6 +303,37 @@ class TurningResult:
     candidates: int  #: schedules compared
 
 
+def _move_while_turning_certified(scenario: Scenario, st_table: Controls, b: np.ndarray,
+                                  deadline: float):
+    """(table, mode, blend): the fastest certified blend of the LP optimum
+    with ``st_table`` (lam = 1 first, then bisection between the largest
+    accepted and the smallest rejected lam), or ``st_table`` itself."""
+    final, mode, used = st_table, TurnMode.STOP_AND_TURN, 0.0
+    left = deadline - time.perf_counter()
+    # Loading the LP solver takes about half a second the first time: with
+    # less time left than that, keep stop-and-turn rather than overrun.
+    if "scipy.optimize" not in sys.modules and left < SOLVER_LOAD_S:
+        return final, mode, used
+    found = _lp_move_while_turning(st_table, b, left, _wall_box(scenario)) if left > 0 else None
+    if found is None:
+        return final, mode, used
+    lam, good, bad = 1.0, 0.0, None
+    for _ in range(BISECTIONS):
+        if time.perf_counter() > deadline:
+            break
+        cand = _blend(st_table, found, b, lam)
+        if not cand.total_time < final.total_time * (1 - 1e-9):
+            break
+        if _certified(scenario, cand, deadline):
+            final, mode, used, good = cand, TurnMode.MOVE_WHILE_TURNING, lam, lam
+            if bad is None:
+                break
+        else:
+            bad = lam
+        lam = 0.5 * (good + bad)
+    return final, mode, used
+
+
 def _certified(scenario: Scenario, table: Controls, deadline: float) -> bool:
     """The certificate's verdict, False when it runs out of time."""
     try:
@@ -343,9 +377,10 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
 
     Candidates (the plan's table; for optimal plans also the cyclic shifts and
     reverses of the in-order schedule that the certificate accepts) are
-    ranked by their stop-and-turn time, rotations included. The best one is
-    then tried moving while turning (blends of the LP optimum, each
-    certified); the fastest certified table wins. The result's status is
+    ranked by their stop-and-turn time, rotations included. The best
+    ``MWT_CANDIDATES`` are then tried moving while turning (blends of the LP
+    optimum, each certified); the fastest certified table wins. The reported
+    stop-and-turn time is that of the schedule finally used. The result's status is
     ``feasible`` when rotations add time (``optimality_gap`` is the gap to
     the instant-jump optimum, the lower bound), ``stats.extra["field"]``
     holds a :class:`TurningResult` as a mapping.
@@ -370,37 +405,23 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
             continue
         ranked.append((table.total_time + rotation_time(table, W, H), k, schedule, table))
     ranked.sort(key=lambda item: (item[0], item[1]))
-    _, _, schedule, chosen = ranked[0]
-    st_table = stop_and_turn(chosen, W, H)
-    cert = certify(scenario, st_table)
-    if not cert.ok:  # cannot happen for a certified instant table; never claim it
-        return replace(plan, status=Status.NOT_FOUND, message=f"stop-and-turn table rejected by "
-                       f"the certificate: {cert.violations[0]}")
-    final, mode, used_blend, mwt_cost = st_table, TurnMode.STOP_AND_TURN, 0.0, None
-    left = deadline - time.perf_counter()
-    # Loading the LP solver takes about half a second the first time: with
-    # less time left than that, keep stop-and-turn rather than overrun.
-    if "scipy.optimize" not in sys.modules and left < SOLVER_LOAD_S:
-        left = 0.0
-    found = _lp_move_while_turning(st_table, b, left, _wall_box(scenario)) if left > 0 else None
-    if found is not None:
-        # The fastest blend the certificate accepts: lam = 1 first, then
-        # bisection between the largest accepted and the smallest rejected.
-        lam, good, bad = 1.0, 0.0, None
-        for _ in range(BISECTIONS):
-            if time.perf_counter() > deadline:
-                break
-            cand = _blend(st_table, found, b, lam)
-            if not cand.total_time < final.total_time * (1 - 1e-9):
-                break
-            if _certified(scenario, cand, deadline):
-                final, mode, used_blend, mwt_cost = cand, TurnMode.MOVE_WHILE_TURNING, lam, cand.total_time
-                good = lam
-                if bad is None:
-                    break
-            else:
-                bad = lam
-            lam = 0.5 * (good + bad)
+    best = None  # (total time, rank, schedule, instant table, stop-and-turn, final, mode, blend)
+    for rank, (_, _, schedule, table) in enumerate(ranked[:MWT_CANDIDATES]):
+        if rank and time.perf_counter() > deadline:
+            break
+        st_table = stop_and_turn(table, W, H)
+        if not rank:
+            cert = certify(scenario, st_table)
+            if not cert.ok:  # cannot happen for a certified instant table; never claim it
+                return replace(plan, status=Status.NOT_FOUND, message=f"stop-and-turn table "
+                               f"rejected by the certificate: {cert.violations[0]}")
+        elif not _certified(scenario, st_table, deadline):
+            continue
+        final, mode, lam = _move_while_turning_certified(scenario, st_table, b, deadline)
+        if best is None or final.total_time < best[0] * (1 - 1e-12):
+            best = (final.total_time, rank, schedule, table, st_table, final, mode, lam)
+    _, _, schedule, chosen, st_table, final, mode, used_blend = best
+    mwt_cost = final.total_time if mode is TurnMode.MOVE_WHILE_TURNING else None
     rot = rotation_time(chosen, W, H)
     result = TurningResult(float(chosen.total_time), rot, float(st_table.total_time),
                            mwt_cost, mode, used_blend, len(ranked))

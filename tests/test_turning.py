@@ -75,15 +75,18 @@ def test_move_while_turning_beats_stop_and_turn_when_rotations_dominate():
     assert moving.any()
 
 
-def test_schedule_choice_minimises_rotation_over_all_orders():
+def test_schedule_choice_beats_stop_and_turn_in_every_order():
     sc = free_scenario(4, n=3, eta=3, W=1.0)
     steps = optimal_steps(sc.displacements)
     plan = solve(sc, time_limit=3)
-    chosen = Controls.from_schedule(steps, plan.schedule)
-    best = min(rotation_time(Controls.from_schedule(steps, tuple(Piece(j, float(steps.durations[j]))
-                                                                 for j in perm)), 1.0)
-               for perm in itertools.permutations(range(steps.eta)))
-    assert rotation_time(chosen, 1.0) == pytest.approx(best)
+    orders = [Controls.from_schedule(steps, tuple(Piece(j, float(steps.durations[j])) for j in perm))
+              for perm in itertools.permutations(range(steps.eta))]
+    best = min(t.total_time + rotation_time(t, 1.0) for t in orders)
+    worst = max(t.total_time + rotation_time(t, 1.0) for t in orders)
+    assert best < worst - 1e-3  # the order matters here
+    # never slower than stop-and-turn in the best order (which is always a candidate)
+    assert plan.cost <= best * (1 + 1e-12)
+    assert plan.stats.extra["field"]["candidates"] == 6
 
 
 def test_stop_and_turn_takes_the_short_way_and_keeps_the_motion():
