@@ -700,19 +700,23 @@ def _nearest_step(steps: StepPlan, heading: float | None, dt: float) -> int:
     return int(live[np.argmin(np.abs(_fold(steps.headings[live] - heading)))])
 
 
+#: A rate-limited field moves the robots only once it is within this angle of
+#: the law's heading (projected speeds); farther off they wait. Moving far off
+#: the step's direction turns the residual hull's edges along with the field,
+#: a chase that need not end; pi/8 measured best of pi/8, pi/4, pi/3 and
+#: "only on arrival" on the hardware scenario and five random ones at W = 0.5.
+MOVE_WITHIN = np.pi / 8
+
+
 def _rate_limited(heading: float, target: float, v: np.ndarray, rate: float, dt: float):
     """One sample of a field at ``heading`` turning towards ``target`` (mod pi,
     the short way) at most ``rate`` rad/s. Returns the sample's start heading,
-    the speeds along the rotating heading and the turn rate.
-
-    Robots stop while the field is more than one sample away from the target
-    (moving off the step's direction would turn the residual hull's edges
-    with the field, a chase that need not end); in the sample that reaches
-    it they get the law's speeds ``v`` projected on the mid-sample heading
-    (u + pi negates them)."""
+    the speeds along the rotating heading and the turn rate: the law's speeds
+    ``v`` projected on the mid-sample heading (u + pi negates them) when the
+    field is within ``MOVE_WITHIN`` of the target, else 0."""
     delta = float(_fold(target - heading))
     turn = float(np.clip(delta, -rate * dt, rate * dt))
-    if abs(delta) > rate * dt:
+    if abs(delta) > MOVE_WITHIN:
         return heading, np.zeros_like(v), turn / dt
     return heading, v * np.cos(heading + 0.5 * turn - target), turn / dt
 

@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from planner import Controls, Piece, Scenario, optimal_steps, parse_scenario, solve
+from planner import Controls, Piece, Scenario, load_scenario, optimal_steps, parse_scenario, solve
 from planner.certificate import certify
 from planner.planfile import read_plan, write_controls_csv, write_plan
 from planner.scenario import FieldSettings
@@ -203,3 +203,24 @@ def test_move_while_turning_keeps_arcs_inside_the_walls():
     free = move_while_turning(st, sc.max_speeds)  # without walls the LP leaves the box
     assert free.total_time <= out.total_time + 1e-9
     assert replay(free, free.total_time / 4000, starts=sc.starts).positions.min() < r - 0.1
+
+
+@pytest.mark.parametrize("policy", ["feedback", "open-loop"])
+def test_cli_simulate_honours_the_field_and_speed_limits(tmp_path, policy):
+    from conftest import SCENARIOS_DIR
+
+    path = SCENARIOS_DIR / "hardware.yaml"
+    sc = load_scenario(path)
+    out = tmp_path / "sim.json"
+    res = subprocess.run([sys.executable, "-m", "planner", "simulate", str(path), "--policy", policy,
+                          "--dt", "0.02", "-o", str(out)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(out.read_text())
+    assert data["time_to_goal"] is not None
+    traj = data["trajectory"]
+    h, v = np.array(traj["headings"]), np.array(traj["speeds"])
+    W = sc.field.max_turn_rate
+    assert h[0] == pytest.approx(sc.field.initial_heading)
+    assert np.all(np.abs(np.diff(h)) <= W * 0.02 * (1 + 1e-9) + 1e-12)
+    assert np.all(np.abs(v) <= sc.max_speeds * (1 + 1e-9))
+    assert data["time_to_goal"] >= optimal_steps(sc.displacements, sc.max_speeds).cost - 0.05
