@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -51,6 +52,8 @@ from typing import Any, Mapping, Union
 import numpy as np
 import yaml
 
+from ._arrays import real_array
+from ._files import MAX_SCENARIO_BYTES, input_path, read_input_file as _read_regular
 from .errors import ScenarioError
 
 __all__ = [
@@ -285,19 +288,46 @@ class Scenario:
     def translated(self, offset) -> "Scenario":
         """The same scene moved by ``offset`` (2,): robots, obstacles and walls."""
         d = np.asarray(offset, dtype=float).reshape(2)
-        robots = tuple(Robot(r.name, r.start + d, r.goal + d, r.radius, r.max_speed)
-                       for r in self.robots)
         obstacles = tuple(DiskObstacle(o.center + d, o.radius) if isinstance(o, DiskObstacle)
                           else PolygonObstacle(o.vertices + d) for o in self.obstacles)
         ws = self.workspace
         if ws is not None:
             ws = Workspace(ws.xmin + d[0], ws.ymin + d[1], ws.xmax + d[0], ws.ymax + d[1])
-        return Scenario(self.name, robots, obstacles, ws, self.planner, self.description, self.field)
+        moved = self.with_positions(self.starts + d, self.goals + d)
+        return Scenario(self.name, moved.robots, obstacles, ws, self.planner, self.description,
+                        self.field)
+
+    def with_positions(self, starts, goals) -> "Scenario":
+        """The same robots (names, radii) and obstacles with other start and
+        goal centres, each (n, 2). Fast for large teams (no per-robot copies).
+
+        Examples
+        --------
+        >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[1, 0], [4, 0]], radii=0.5)
+        >>> sc.with_positions(sc.goals, sc.starts).robots[1].start.tolist()
+        [4.0, 0.0]
+        """
+        starts = _frozen_array(starts).reshape(self.n_robots, 2)
+        goals = _frozen_array(goals).reshape(self.n_robots, 2)
+        robots = []
+        for r, a, b in zip(self.robots, starts, goals):  # rows of read-only arrays stay read-only
+            robot = object.__new__(Robot)
+            robot.__dict__.update(name=r.name, start=a, goal=b, radius=r.radius,
+                                  max_speed=r.max_speed)
+            robots.append(robot)
+        out = Scenario(self.name, tuple(robots), self.obstacles, self.workspace, self.planner,
+                       self.description, self.field)
+        out.__dict__.update(starts=starts, goals=goals, radii=self.radii)
+        return out
 
     def centered(self) -> "Scenario":
         """The scene moved so that ``frame.origin`` is at (0, 0): the
         coordinates every check works in. Its frame keeps this scene's extent
-        and magnitude."""
+        and magnitude. Made once per scenario."""
+        return self._centered
+
+    @cached_property
+    def _centered(self) -> "Scenario":
         frame = self.frame
         local = self.translated(-frame.origin)
         local.__dict__["frame"] = Frame(_frozen_array([0.0, 0.0]), frame.length,
@@ -349,23 +379,82 @@ class Scenario:
 
         ``obstacles`` holds :class:`DiskObstacle` / :class:`PolygonObstacle`
         values; ``workspace`` is a :class:`Workspace` or a 4-sequence;
-        ``max_speeds`` a bound for all robots or one per robot.
+        ``max_speeds`` a bound for all robots or one per robot (> 0).
+
+        The arguments are checked (numbers, shapes, radii >= 0, a valid
+        workspace); the configurations are not (see
+        :func:`check_configurations`).
+
+        Raises
+        ------
+        ScenarioError
+            Naming the argument, e.g. ``radii: must be >= 0``.
         """
-        starts = np.asarray(starts, dtype=float).reshape(-1, 2)
-        goals = np.asarray(goals, dtype=float).reshape(-1, 2)
-        radii = np.broadcast_to(np.asarray(radii, dtype=float), (len(starts),))
-        bounds = np.broadcast_to(np.asarray(max_speeds, dtype=float), (len(starts),))
+        starts = _points_arg(starts, "starts")
+        goals = _points_arg(goals, "goals")
+        if len(goals) != len(starts):
+            raise ScenarioError("goals", f"{len(goals)} goals for {len(starts)} starts")
+        r = real_array(radii, "radii", ScenarioError)
+        try:
+            r = np.broadcast_to(r, (len(starts),))
+        except ValueError:
+            raise ScenarioError("radii", f"expected one radius or {len(starts)}, got shape "
+                                         f"{r.shape}") from None
+        bad = np.flatnonzero(~(np.isfinite(r) & (r >= 0)))
+        if len(bad):
+            raise ScenarioError("radii" if r.ndim == 0 or np.ndim(radii) == 0 else f"radii[{bad[0]}]",
+                                "must be finite and >= 0")
+        b = real_array(max_speeds, "max_speeds", ScenarioError)
+        try:
+            b = np.broadcast_to(b, (len(starts),))
+        except ValueError:
+            raise ScenarioError("max_speeds", f"expected one bound or {len(starts)}, got shape "
+                                              f"{b.shape}") from None
+        slow = np.flatnonzero(~(np.isfinite(b) & (b > 0)))
+        if len(slow):
+            raise ScenarioError("max_speeds" if b.ndim == 0 or np.ndim(max_speeds) == 0
+                                else f"max_speeds[{slow[0]}]", "must be finite and > 0")
         robots = tuple(
-            Robot(f"r{i + 1}", s, g, float(r), float(b))
-            for i, (s, g, r, b) in enumerate(zip(starts, goals, radii, bounds))
+            Robot(f"r{i + 1}", s, g, float(q), float(v))
+            for i, (s, g, q, v) in enumerate(zip(starts, goals, r, b))
         )
+        if isinstance(obstacles, (str, bytes, Mapping)) or not hasattr(obstacles, "__iter__"):
+            raise ScenarioError("obstacles", f"expected a sequence of obstacles, got {_kind(obstacles)}")
+        obstacles = tuple(obstacles)
+        for k, o in enumerate(obstacles):
+            if not isinstance(o, (DiskObstacle, PolygonObstacle)):
+                raise ScenarioError(f"obstacles[{k}]", f"expected a DiskObstacle or PolygonObstacle, "
+                                                       f"got {type(o).__name__}")
         if workspace is not None and not isinstance(workspace, Workspace):
-            workspace = Workspace(*map(float, workspace))
-        out = cls(name, robots, tuple(obstacles), workspace, planner or PlannerSettings(), field=field)
+            if isinstance(workspace, (str, bytes)) or not hasattr(workspace, "__len__"):
+                raise ScenarioError("workspace", f"expected [xmin, ymin, xmax, ymax], got {_kind(workspace)}")
+            workspace = _workspace(list(workspace))
+        if not isinstance(name, str):
+            raise ScenarioError("name", f"expected a string, got {_kind(name)}")
+        if planner is not None and not isinstance(planner, PlannerSettings):
+            raise ScenarioError("planner", f"expected PlannerSettings, got {type(planner).__name__}")
+        if field is not None and not isinstance(field, FieldSettings):
+            raise ScenarioError("field", f"expected FieldSettings, got {type(field).__name__}")
+        out = cls(name, robots, obstacles, workspace, planner or PlannerSettings(), field=field)
         # The arrays are at hand: seed the cached properties (same values as the robots').
         out.__dict__.update(starts=_frozen_array(starts), goals=_frozen_array(goals),
-                            radii=_frozen_array(radii))
+                            radii=_frozen_array(r))
         return out
+
+
+def _points_arg(value, where: str) -> np.ndarray:
+    """An (n, 2) array of finite numbers (a library argument)."""
+    arr = real_array(value, where, ScenarioError)
+    if arr.size == 0:
+        return arr.reshape(0, 2)
+    if arr.ndim == 1 and arr.shape == (2,):
+        arr = arr.reshape(1, 2)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ScenarioError(where, f"expected shape (n, 2), got {arr.shape}")
+    bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+    if len(bad):
+        raise ScenarioError(f"{where}[{bad[0]}]", "not finite")
+    return arr
 
 
 # ---------------------------------------------------------------------------
@@ -381,12 +470,23 @@ _PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that rejects a key given twice in one mapping."""
+    """``yaml.SafeLoader`` that rejects a key given twice in one mapping, and
+    reads ``1e3`` as the number people mean (YAML 1.2; YAML 1.1 wants ``1.0e3``)."""
+
+
+_UniqueKeyLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
 
 
 def _construct_unique_mapping(loader, node, deep=False):
     seen = set()
     for key_node, _ in node.value:
+        if key_node.tag == _MERGE_TAG:  # ``<<: *base``: merged keys may be overridden
+            continue
         key = loader.construct_object(key_node, deep=deep)
         try:
             dup = key in seen
@@ -403,17 +503,12 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
                                  _construct_unique_mapping)
 
 
-def read_input_file(path: Path, error, kind: str) -> bytes:
+def read_input_file(path: Path, error, kind: str, limit: int = MAX_SCENARIO_BYTES) -> bytes:
     """The bytes of an input file; ``error(reason)`` makes the exception
-    raised when it is missing, a directory or unreadable."""
-    try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise error("no such file") from None
-    except IsADirectoryError:
-        raise error(f"is a directory, not {kind}") from None
-    except OSError as exc:
-        raise error(f"cannot be read ({exc.strerror or exc})") from None
+    raised when it is missing, a directory, not a regular file (a device,
+    FIFO or socket), larger than ``limit`` bytes or unreadable."""
+    kind = kind.removeprefix("an ").removeprefix("a ")
+    return _read_regular(os.fspath(path), limit, lambda _where, reason: error(reason), kind)
 
 
 def load_scenario(path) -> Scenario:
@@ -445,8 +540,8 @@ def load_scenario(path) -> Scenario:
     >>> sc.name, [r.name for r in sc.robots]
     ('two', ['r1', 'r2'])
     """
-    path = Path(os.fspath(path))
-    where = str(path)
+    where = input_path(path, ScenarioError)
+    path = Path(where)
     raw = read_input_file(path, lambda reason: ScenarioError(where, reason), "a scenario file")
     if b"\x00" in raw:
         raise ScenarioError(where, "not a text file (binary data)")
@@ -463,6 +558,8 @@ def load_scenario(path) -> Scenario:
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or "syntax error"
         raise ScenarioError(where, f"not valid YAML{at}: {problem}") from None
+    except RecursionError:
+        raise ScenarioError(where, "nested too deeply to be a scenario") from None
     if data is None:
         raise ScenarioError(where, "file is empty (only comments)")
     if not isinstance(data, Mapping):
@@ -532,12 +629,20 @@ def check_configurations(scenario: Scenario, *, tol: float = TOUCH_TOL) -> None:
     and inside the workspace (touching within ``tol`` times the scene's extent
     is allowed; regions are open sets). The checks run in coordinates
     relative to the scene's reference point (:attr:`Scenario.frame`)."""
+    check_configuration(scenario, scenario.starts, "start", tol=tol)
+    check_configuration(scenario, scenario.goals, "goal", tol=tol)
+
+
+def check_configuration(scenario: Scenario, points, when: str, *, tol: float = TOUCH_TOL) -> None:
+    """:func:`check_configurations` for one configuration of the robots,
+    ``points`` (n, 2) in the scene's coordinates; ``when`` names it in the
+    error (``start``, ``goal``, ``waypoint``)."""
     local = scenario.centered()
+    pts = scenario.frame.local(np.asarray(points, dtype=float).reshape(-1, 2))
     atol = local.frame.tolerance(tol)
-    for when, pts in (("start", local.starts), ("goal", local.goals)):
-        _check_pairs(local, pts, when, atol)
-        _check_obstacles(local, pts, when, atol)
-        _check_walls(local, pts, when, atol)
+    _check_pairs(local, pts, when, atol)
+    _check_obstacles(local, pts, when, atol)
+    _check_walls(local, pts, when, atol)
 
 
 def _overlap(where: str, sentence: str) -> ScenarioError:
@@ -612,6 +717,8 @@ def _check_walls(scenario, pts, when, atol):
 
 
 def _kind(value) -> str:
+    if isinstance(value, np.generic):  # plain numbers in messages, never np.float64(...)
+        value = value.item()
     if isinstance(value, Mapping):
         return "a mapping"
     if isinstance(value, (list, tuple)):
@@ -636,9 +743,15 @@ def _string(value, where: str, *, allow_empty: bool = False) -> str:
     return value
 
 
+def _is_real(value) -> bool:
+    """An int or float (numpy's too), not a bool."""
+    return (isinstance(value, (int, float, np.integer, np.floating))
+            and not isinstance(value, (bool, np.bool_)))
+
+
 def _is_finite(value) -> bool:
     """A real number (not a bool) that converts to a finite float."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not _is_real(value):
         return False
     try:
         return math.isfinite(float(value))
@@ -647,7 +760,7 @@ def _is_finite(value) -> bool:
 
 
 def _number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if not _is_real(value):
         raise ScenarioError(where, f"expected a number, got {_kind(value)}")
     if not _is_finite(value):
         raise ScenarioError(where, "must be finite")
@@ -655,10 +768,9 @@ def _number(value, where: str) -> float:
 
 
 def _point(value, where: str) -> np.ndarray:
-    ok = isinstance(value, (list, tuple)) and len(value) == 2 and all(map(_is_finite, value))
-    if not ok:
+    if not (isinstance(value, (list, tuple)) and len(value) == 2):
         raise ScenarioError(where, f"expected two finite numbers, got {_kind(value)}")
-    return np.array(value, dtype=float)
+    return np.array([_number(v, f"{where}[{k}]") for k, v in enumerate(value)], dtype=float)
 
 
 def _list(value, where: str):
@@ -752,11 +864,10 @@ def _polygon(value, where: str) -> PolygonObstacle:
 
 def _workspace(value) -> Workspace:
     where = "workspace"
-    ok = isinstance(value, (list, tuple)) and len(value) == 4 and all(map(_is_finite, value))
-    if not ok:
+    if not (isinstance(value, (list, tuple)) and len(value) == 4):
         raise ScenarioError(where, f"expected four finite numbers [xmin, ymin, xmax, ymax], "
                                    f"got {_kind(value)}")
-    xmin, ymin, xmax, ymax = map(float, value)
+    xmin, ymin, xmax, ymax = (_number(v, f"{where}[{k}]") for k, v in enumerate(value))
     if not xmin < xmax:
         raise ScenarioError(where, "xmin must be < xmax")
     if not ymin < ymax:
@@ -764,21 +875,38 @@ def _workspace(value) -> Workspace:
     return Workspace(xmin, ymin, xmax, ymax)
 
 
+#: Longest time limit honoured (seconds, about 11.6 days); larger ones are
+#: capped to it, so every timer and deadline stays in range.
+MAX_TIME_LIMIT = 1e6
+
+#: Seeds are integers in [0, SEED_BOUND).
+SEED_BOUND = 2 ** 64
+
+
 def check_time_limit(value, where: str = "planner.time_limit") -> float:
-    """A time limit in seconds: a finite number > 0."""
+    """A time limit in seconds: a finite number > 0, capped at :data:`MAX_TIME_LIMIT`."""
     t = _number(value, where)
     if not t > 0:
         raise ScenarioError(where, "must be > 0")
-    return t
+    return min(t, MAX_TIME_LIMIT)
 
 
 def check_seed(value, where: str = "planner.seed") -> int:
-    """A random seed: an integer >= 0."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+    """A random seed: an integer in [0, 2**64)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise ScenarioError(where, f"expected an integer, got {_kind(value)}")
     if value < 0:
         raise ScenarioError(where, "must be >= 0")
+    if value >= SEED_BOUND:
+        raise ScenarioError(where, "must be < 2**64")
     return int(value)
+
+
+def check_flag(value, where: str) -> bool:
+    """A true / false option (a bool, not a string or a number)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ScenarioError(where, f"expected true or false, got {_kind(value)}")
+    return bool(value)
 
 
 def _planner(value) -> PlannerSettings:
@@ -790,9 +918,7 @@ def _planner(value) -> PlannerSettings:
     defaults = PlannerSettings()
     time_limit = check_time_limit(value["time_limit"]) if "time_limit" in value else defaults.time_limit
     seed = check_seed(value["seed"]) if "seed" in value else defaults.seed
-    optimal_only = value.get("optimal_only", defaults.optimal_only)
-    if not isinstance(optimal_only, bool):
-        raise ScenarioError("planner.optimal_only", f"expected true or false, got {_kind(optimal_only)}")
+    optimal_only = check_flag(value.get("optimal_only", defaults.optimal_only), "planner.optimal_only")
     return PlannerSettings(time_limit, seed, optimal_only)
 
 
