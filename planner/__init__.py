@@ -21,8 +21,8 @@ __version__ = "0.1.0"
 
 # Public name -> the module that defines it, imported on first access.
 _LAZY = {
-    **dict.fromkeys(("DiskObstacle", "PlannerSettings", "PolygonObstacle", "Robot", "Scenario",
-                     "Workspace", "load_scenario", "parse_scenario"), "scenario"),
+    **dict.fromkeys(("DiskObstacle", "FieldSettings", "PlannerSettings", "PolygonObstacle", "Robot",
+                     "Scenario", "Workspace", "load_scenario", "parse_scenario"), "scenario"),
     **dict.fromkeys(("StepPlan", "hull_perimeter_value", "optimal_steps"), "steps"),
     **dict.fromkeys(("Controls", "Piece", "Plan", "Stats", "Status"), "plan"),
     **dict.fromkeys(("CoordinationSpace",), "coordination"),
@@ -38,7 +38,8 @@ _LAZY = {
 
 __all__ = [
     "PlannerError", "InputError", "ScenarioError", "PlanFileError", "BackendError",
-    "Robot", "DiskObstacle", "PolygonObstacle", "Workspace", "PlannerSettings", "Scenario",
+    "Robot", "DiskObstacle", "PolygonObstacle", "Workspace", "PlannerSettings", "FieldSettings",
+    "Scenario",
     "StepPlan", "optimal_steps", "hull_perimeter_value",
     "Controls", "Piece", "Plan", "Stats", "Status",
     "CoordinationSpace", "SearchResult", "SearchStatus",
