@@ -16,6 +16,11 @@ segment along the row's heading, so
 * the workspace is convex, so a row keeps a disk inside the walls exactly when
   both segment endpoints do.
 
+A row that turns the field (``turn_rates[k] != 0``) moves every robot on a
+circular arc; :mod:`planner._arcs` checks it with closed-form arc distances.
+With a ``field`` in the scenario, turn rates are bounded by its
+``max_turn_rate`` and headings are continuous between rows modulo pi.
+
 Regions are open sets: touching (clearance 0, up to ``tol``) is allowed,
 overlap by more than ``tol`` is a violation.
 
@@ -38,6 +43,7 @@ from shapely.geometry import Polygon
 
 from .deadline import Stage, check_deadline  # a clock, no planning code
 
+from . import _arcs
 from .errors import InputError
 
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
@@ -354,6 +360,42 @@ def _check_workspace(scenario, local, report, k, a, tol, where):
                    f"by {-gaps[i]:.3g} at the {where} of the row")
 
 
+def _check_speed_limits(scenario, report, speeds, tol):
+    """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative ``tol``."""
+    bounds = np.array([float(getattr(r, "max_speed", 1.0)) for r in scenario.robots])
+    fast = np.argwhere(~(np.abs(speeds) <= bounds[None, :] * (1.0 + tol)))
+    for k, i in fast:
+        report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
+                   f"|v| must be <= {bounds[i]:.6g}")
+
+
+def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
+    """Turn rates finite and, with a ``field``, within its max_turn_rate;
+    headings continuous between rows modulo pi (u and -u with negated speeds
+    are the same motion) and starting at its initial_heading when given."""
+    bad = np.flatnonzero(~np.isfinite(turn_rates))
+    for k in bad:
+        report.add(f"row {k}: turn rate is not finite")
+    if len(turn_rates) != len(headings):
+        report.add(f"controls have {len(headings)} headings and {len(turn_rates)} turn rates")
+        return
+    settings = getattr(scenario, "field", None)
+    if settings is None or len(bad):
+        return
+    limit = float(settings.max_turn_rate)
+    for k in np.flatnonzero(~(np.abs(turn_rates) <= limit * (1.0 + tol))):
+        report.add(f"row {k}: turn rate {turn_rates[k]:.6g} rad/s, |w| must be <= {limit:.6g}")
+    ends = headings + turn_rates * durations
+    before = np.concatenate([[np.nan if settings.initial_heading is None
+                              else float(settings.initial_heading)], ends[:-1]])
+    jump = np.abs(np.mod(headings - before + 0.5 * np.pi, np.pi) - 0.5 * np.pi)
+    atol = tol * max(1.0, float(np.max(np.abs(headings), initial=0.0)))
+    for k in np.flatnonzero(jump > atol):
+        where = "the initial heading" if k == 0 else f"the end of row {k - 1}"
+        report.add(f"row {k}: heading jumps by {jump[k]:.6g} rad from {where} "
+                   f"(max_turn_rate {limit:.6g} allows no jumps)")
+
+
 def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
             deadline: float | None = None) -> Certificate:
     """Check exactly that ``controls`` drive ``scenario`` from starts to goals
@@ -366,8 +408,9 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
         ``headings`` (m,), ``durations`` (m,), ``speeds`` (m, n), robots in
         scenario order.
     tol : float
-        Relative tolerance: speeds may exceed 1 by ``tol``, overlaps and goal
-        errors up to ``tol`` times the scene's extent are accepted.
+        Relative tolerance: speeds may exceed each robot's ``max_speed`` by
+        that fraction, overlaps and goal errors up to ``tol`` times the
+        scene's extent are accepted.
     deadline : float, optional
         A :func:`time.perf_counter` value; past it
         :class:`~planner.errors.DeadlineExceeded` (stage ``certificate``) is
@@ -392,6 +435,8 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     durations = np.asarray(controls.durations, dtype=float).reshape(-1)
     m, n = len(headings), scenario.n_robots
     speeds = np.asarray(controls.speeds, dtype=float).reshape(m, -1) if m else np.zeros((0, n))
+    turn_rates = np.asarray(getattr(controls, "turn_rates", None) if getattr(controls, "turn_rates", None)
+                            is not None else np.zeros(m), dtype=float).reshape(-1)
     report = _Report()
     if len(durations) != m or speeds.shape[1] != n:
         report.add(f"controls have {m} headings, {len(durations)} durations and speeds of "
@@ -405,10 +450,8 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
             report.add(f"row {k}: heading, duration or a speed is not finite")
         elif durations[k] < 0:
             report.add(f"row {k}: negative duration {durations[k]:.6g}")
-        fast = np.flatnonzero(~(np.abs(speeds[k]) <= 1.0 + tol))
-        for i in fast:
-            report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
-                       f"|v| must be <= 1")
+    _check_speed_limits(scenario, report, speeds, tol)
+    _check_field_limits(scenario, report, headings, durations, turn_rates, tol)
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
 
@@ -417,9 +460,14 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
         _check_static(scenario, local, report, pos, atol)
     for k in range(m):
         check_deadline(deadline, Stage.CERTIFICATE)
-        u = np.array([np.cos(headings[k]), np.sin(headings[k])])
         T = float(durations[k])
         s = speeds[k]
+        if turn_rates[k] != 0.0:
+            pos = _arcs.check_turning_row(local, report, k, pos, s, float(headings[k]),
+                                          float(turn_rates[k]), T, atol,
+                                          lambda i: _robot_label(scenario, i))
+            continue
+        u = np.array([np.cos(headings[k]), np.sin(headings[k])])
         end = pos + (s * T)[:, None] * u[None, :]
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
         _check_disks(scenario, local, report, k, pos, end, atol, u)

@@ -5,9 +5,9 @@ The JSON field names are a contract with controllers and other tools::
 
     format, version, status, message, name, description,
     cost, optimal_cost, lower_bound, worst_case_bound, optimality_gap,
-    robots [{name, start, goal, radius}], obstacles, workspace, planner,
+    robots [{name, start, goal, radius, max_speed}], obstacles, workspace, planner, field,
     steps [{duration, heading, speeds}], schedule [{step, duration}],
-    controls [{heading, duration, speeds}], stats {planner, time_s,
+    controls [{heading, duration, speeds, turn_rate}], stats {planner, time_s,
     collision_checks, switches, seed, ...}, legs, waypoints
 
 Robots appear in the scenario's order throughout. The file embeds the whole
@@ -92,13 +92,23 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "name": scenario.name,
         "description": scenario.description,
         "robots": [{"name": r.name, "start": _floats(r.start), "goal": _floats(r.goal),
-                    "radius": float(r.radius)} for r in scenario.robots],
+                    "radius": float(r.radius), "max_speed": float(r.max_speed)}
+                   for r in scenario.robots],
         "obstacles": obstacles,
         "workspace": None if ws is None else [float(v) for v in ws.bounds],
         "planner": {"time_limit": float(scenario.planner.time_limit),
                     "seed": int(scenario.planner.seed),
                     "optimal_only": bool(scenario.planner.optimal_only)},
+        "field": _field_to_dict(scenario.field),
     }
+
+
+def _field_to_dict(settings):
+    if settings is None:
+        return None
+    return {"max_turn_rate": float(settings.max_turn_rate),
+            "initial_heading": None if settings.initial_heading is None
+            else float(settings.initial_heading)}
 
 
 def plan_to_dict(plan: Plan) -> dict:
@@ -130,11 +140,13 @@ def plan_to_dict(plan: Plan) -> dict:
         "obstacles": sc["obstacles"],
         "workspace": sc["workspace"],
         "planner": sc["planner"],
+        "field": sc["field"],
         "steps": _steps_rows(steps),
         "schedule": [{"step": int(p.step), "duration": float(p.duration), "leg": int(p.leg)}
                      for p in plan.schedule],
-        "controls": [{"heading": float(h), "duration": float(d), "speeds": _floats(s)}
-                     for h, d, s in zip(ctl.headings, ctl.durations, ctl.speeds)],
+        "controls": [{"heading": float(h), "duration": float(d), "speeds": _floats(s),
+                      "turn_rate": float(w)}
+                     for h, d, s, w in zip(ctl.headings, ctl.durations, ctl.speeds, ctl.turn_rates)],
         "stats": stats,
         "legs": [{"start": _floats(leg.start), "goal": _floats(leg.goal), "cost": leg.cost,
                   "steps": _steps_rows(leg.steps),
@@ -190,7 +202,8 @@ def write_plan(plan: Plan, path) -> None:
 
 
 def write_controls_csv(plan, path) -> None:
-    """Write the control table as CSV ``t_start,t_end,heading,v_1,...,v_n``, atomically.
+    """Write the control table as CSV ``t_start,t_end,heading,turn_rate,v_1,...,v_n``,
+    atomically (the heading during a row is heading + turn_rate * (t - t_start)).
 
     ``plan`` is a :class:`Plan` or a :class:`Controls`. Numbers are written
     with full precision (``repr``), so the file round-trips exactly. A
@@ -209,9 +222,9 @@ def write_controls_csv(plan, path) -> None:
     ends = np.cumsum(ctl.durations) if len(ctl) else np.zeros(0)
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
-    out.writerow(["t_start", "t_end", "heading"] + [f"v_{i + 1}" for i in range(n)])
+    out.writerow(["t_start", "t_end", "heading", "turn_rate"] + [f"v_{i + 1}" for i in range(n)])
     for k in range(len(ctl)):
-        row = [starts[k], ends[k], ctl.headings[k], *ctl.speeds[k]]
+        row = [starts[k], ends[k], ctl.headings[k], ctl.turn_rates[k], *ctl.speeds[k]]
         if not all(math.isfinite(x) for x in row):
             raise InputError(f"controls[{k}]: not finite")
         out.writerow([repr(float(x)) for x in row])
@@ -334,20 +347,22 @@ def plan_from_dict(data: Mapping) -> Plan:
         mapping["description"] = data["description"]
     if data.get("planner") is not None:
         mapping["planner"] = data["planner"]
+    if data.get("field") is not None:
+        mapping["field"] = data["field"]
     try:
         scenario = parse_scenario(mapping)
     except ScenarioError as exc:
         raise PlanFileError(f"embedded scenario: {exc}") from None
     n = scenario.n_robots
 
-    steps = optimal_steps(scenario.displacements)
+    steps = optimal_steps(scenario.displacements, scenario.max_speeds)
     _check_steps(steps, _rows(data, "steps"), "steps", STEPS_TOL * scenario.scale)
     legs = []
     for q, row in enumerate(_rows(data, "legs") if data.get("legs") else []):
         where = f"legs[{q}]."
         a = _points(_get(row, "start", where), f"{where}start", n)
         b = _points(_get(row, "goal", where), f"{where}goal", n)
-        leg_steps = optimal_steps(a - b)
+        leg_steps = optimal_steps(a - b, scenario.max_speeds)
         _check_steps(leg_steps, _rows(row, "steps"), where + "steps", STEPS_TOL * scenario.scale)
         leg_pieces = _pieces(_rows(row, "schedule"), where + "schedule", lambda _: leg_steps.eta)
         legs.append(Leg(a, b, leg_steps, leg_pieces))
@@ -362,13 +377,14 @@ def plan_from_dict(data: Mapping) -> Plan:
     schedule = _pieces(_rows(data, "schedule"), "schedule", eta_of)
 
     rows = _rows(data, "controls")
-    headings, durations, table = [], [], []
+    headings, durations, table, rates = [], [], [], []
     for k, row in enumerate(rows):
         where = f"controls[{k}]."
         headings.append(_num(_get(row, "heading", where), where + "heading"))
         durations.append(_num(_get(row, "duration", where), where + "duration"))
         table.append(_num_list(_get(row, "speeds", where), where + "speeds", n))
-    controls = Controls(headings, durations, np.array(table).reshape(len(rows), n))
+        rates.append(_num(row.get("turn_rate", 0.0), where + "turn_rate"))
+    controls = Controls(headings, durations, np.array(table).reshape(len(rows), n), rates)
 
     raw_stats = data.get("stats") or {}
     if not isinstance(raw_stats, Mapping):
@@ -406,11 +422,15 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     ones. Each failure names the field."""
     scale = scenario.frame.length
     tol = STEPS_TOL * scale
-    if status is Status.FEASIBLE and not legs:
+    # With a turning field the controls are the schedule's rows with rotation
+    # rows in between and re-timed (planner.turning): only the certificate
+    # can judge them, and rotations alone make a plan feasible.
+    turning = scenario.field is not None
+    if status is Status.FEASIBLE and not legs and not turning:
         raise PlanFileError("legs: a feasible plan is a chain of legs, and none is listed")
     if status is Status.OPTIMAL and legs:
         raise PlanFileError("legs: an optimal plan applies the optimal steps alone, but legs are listed")
-    if len(controls) != len(schedule):
+    if not turning and len(controls) != len(schedule):
         raise PlanFileError(f"controls: {len(controls)} rows, but the schedule has {len(schedule)} "
                             f"pieces (one row per piece)")
     owners = [leg.steps for leg in legs] if legs else [steps]
@@ -420,8 +440,9 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     for k, piece in enumerate(schedule):
         own = owners[piece.leg]
         heading, speeds = own.headings[piece.step], np.asarray(own.speeds).reshape(n, own.eta)[:, piece.step]
-        if (abs(controls.headings[k] - heading) > 1e-9 or abs(controls.durations[k] - piece.duration) > tol
-                or np.max(np.abs(controls.speeds[k] - speeds), initial=0.0) > 1e-9):
+        if not turning and (abs(controls.headings[k] - heading) > 1e-9
+                            or abs(controls.durations[k] - piece.duration) > tol
+                            or np.max(np.abs(controls.speeds[k] - speeds), initial=0.0) > 1e-9):
             raise PlanFileError(f"controls[{k}]: does not match schedule[{k}] (step {piece.step}"
                                 + (f" of leg {piece.leg}" if legs else "") + ")")
         if piece.duration < 0:
