@@ -47,7 +47,10 @@ def test_every_shipped_scenario_through_the_cli(tmp_path, path):
         assert data["cost"] == pytest.approx(data["optimal_cost"], rel=1e-12)
     if data["status"] == "not_found":
         assert data["message"]
-    assert out_csv.read_text().splitlines()[0].startswith("t_start,t_end,heading,v_1")
+        # Its only table is the colliding in-order schedule: no CSV a controller could run.
+        assert not out_csv.exists() and "not written" in res.stdout
+    else:
+        assert out_csv.read_text().splitlines()[0].startswith("t_start,t_end,heading,v_1")
 
 
 def test_blocked_is_never_optimal(tmp_path):

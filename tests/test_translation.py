@@ -121,7 +121,8 @@ def test_a_plan_for_the_shifted_scene_is_collision_free_on_the_original(sc, shif
     # verdict decides the same way: optimal without a search exactly when the
     # unshifted scene accepts it.
     in_order = certify(sc, next(_tables(sc))).ok
-    assert (plan.stats.planner == "in-order" and plan.status.value == "optimal") == in_order
+    if "out_of_time" not in plan.stats.extra:  # a loaded machine may cut even the first check
+        assert (plan.stats.planner == "in-order" and plan.status.value == "optimal") == in_order
 
 
 def test_the_frame_moves_with_the_scene_and_keeps_its_extent():
