@@ -271,11 +271,18 @@ class Scenario:
     def centered(self) -> "Scenario":
         """The scene moved so that ``frame.origin`` is at (0, 0): the
         coordinates every check works in. Its frame keeps this scene's extent
-        and magnitude."""
+        and magnitude (computed once per scenario: it is immutable)."""
+        return self._centered
+
+    @cached_property
+    def _centered(self) -> "Scenario":
         frame = self.frame
+        if not frame.origin.any():
+            return self
         local = self.translated(-frame.origin)
         local.__dict__["frame"] = Frame(_frozen_array([0.0, 0.0]), frame.length,
                                         frame.magnitude, frame.magnitude_of)
+        local.__dict__["_centered"] = local
         return local
 
     @cached_property
