@@ -71,6 +71,10 @@ __all__ = [
 #: default): overlaps up to this times the scene's extent count as touching.
 TOUCH_TOL = 1e-9
 
+#: Largest coordinate (and obstacle reach) planned with: the checks square
+#: distances, and beyond this the squares overflow float64.
+MAX_COORDINATE = 1e150
+
 
 def _frozen_array(values, shape_tail=None) -> np.ndarray:
     arr = np.array(values, dtype=float)
@@ -115,8 +119,11 @@ class PolygonObstacle:
 
     def __post_init__(self):
         v = np.array(self.vertices, dtype=float)
-        x, y = v[:, 0], v[:, 1]
-        signed_area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+        # Relative to the first vertex: the orientation must not depend on
+        # where the polygon sits (and far-out coordinates are refused later).
+        with np.errstate(over="ignore", invalid="ignore"):
+            x, y = (v - v[0]).T if len(v) else (v[:, 0], v[:, 1])
+            signed_area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
         if signed_area < 0:
             v = v[::-1]
         object.__setattr__(self, "vertices", _frozen_array(v, (2,)))
@@ -196,6 +203,10 @@ class Frame:
         if not math.isfinite(self.length):
             raise ScenarioError("", "the scene's extent overflows float64; "
                                     "use smaller coordinates")
+        if not self.magnitude <= MAX_COORDINATE:  # also NaN: an overflowing distance
+            raise ScenarioError(self.magnitude_of, f"coordinates beyond {MAX_COORDINATE:g} (here "
+                                                   f"{self.magnitude:.3g}): the squared distances "
+                                                   f"of the checks would overflow float64")
         if self.resolution > self.tolerance(rel):
             raise ScenarioError(self.magnitude_of, (
                 f"coordinates near {self.magnitude:.3g} are resolved by float64 only to "
@@ -551,8 +562,8 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
         obstacles, workspace = scenario_map(mapping, base_dir, obstacles, workspace)
     planner = _planner(mapping.get("planner", {}))
     scenario = Scenario(name, robots, obstacles, workspace, planner, description)
+    scenario.frame.check_resolution()  # first: the checks need resolvable coordinates
     check_configurations(scenario)
-    scenario.frame.check_resolution()
     return scenario
 
 

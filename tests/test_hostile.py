@@ -149,6 +149,9 @@ CASES = [
                                 "-o", "p.json"], "robots[0].radius: must be finite"),
     ("far-away", lambda t: ["plan", _file(t, "s.yaml", GOOD.replace("[0, ", "[1e12, ").replace("[1, ", "[1000000000001, ")),
                             "-o", "p.json"], "resolved by float64 only"),
+    ("polygon-at-1e308", lambda t: ["plan", _file(t, "s.yaml", GOOD + "obstacles: [{polygon: [[1e308, 1e308], "
+                                                          "[-1e308, 1e308], [0, -1e308]]}]\n"), "-o", "p.json"],
+     "coordinates beyond 1e+150"),
     ("seed-too-big", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--seed", str(2 ** 64)],
      "--seed: must be < 2**64"),
     ("time-limit-nan", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--time-limit", "nan"],
