@@ -34,7 +34,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ._arrays import real_array
+from ._arrays import plain as _plain, real_array
 from ._atomic import compact_number_lists, write_text_atomically
 from ._files import MAX_PLAN_BYTES, input_path, read_input_file
 from .certificate import certify
@@ -288,7 +288,7 @@ def _check_steps(steps, stored, key: str, tol: float) -> None:
         for name, got, want in checks:
             if abs(got - want) > tol:
                 raise PlanFileError(f"{where}{name}: {got!r} does not match the optimal steps "
-                                    f"of the embedded scenario ({want!r})")
+                                    f"of the embedded scenario ({float(want)!r})")
         v = _num_list(_get(row, "speeds", where), where + "speeds", n)
         if np.max(np.abs(v - speeds[:, j]), initial=0.0) > 1e-9:
             raise PlanFileError(f"{where}speeds: do not match the optimal steps of the embedded scenario")
@@ -315,15 +315,15 @@ def plan_from_dict(data: Mapping) -> Plan:
     if not isinstance(data, Mapping):
         raise PlanFileError("expected a JSON object at the top level")
     if data.get("format", FORMAT) != FORMAT:
-        raise PlanFileError(f"format: expected {FORMAT!r}, got {data.get('format')!r}")
+        raise PlanFileError(f"format: expected {FORMAT!r}, got {_plain(data.get('format'))!r}")
     if data.get("version", VERSION) != VERSION:
-        raise PlanFileError(f"version: expected {VERSION}, got {data.get('version')!r}")
+        raise PlanFileError(f"version: expected {VERSION}, got {_plain(data.get('version'))!r}")
     status_text = _get(data, "status")
     try:
         status = Status(status_text)
     except ValueError:
         choices = ", ".join(s.value for s in Status)
-        raise PlanFileError(f"status: {status_text!r} is not one of {choices}") from None
+        raise PlanFileError(f"status: {_plain(status_text)!r} is not one of {choices}") from None
     message = _get(data, "message")
     if not isinstance(message, str):
         raise PlanFileError("message: expected a string")

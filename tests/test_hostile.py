@@ -452,3 +452,62 @@ def test_batch_helpers_exit_when_the_driver_is_killed(tmp_path):
     finally:
         for pid in _group(proc.pid):
             os.kill(pid, signal.SIGKILL)
+
+
+# ------------------------------------------ every field replaced by junk, in-process
+JUNK = [None, "x", [], {}, -1, 0, 1e308, -1e308, True, [["a"]], [1], {"a": 1}, 10 ** 400,
+        float("nan"), float("inf"), [1, 2, 3], 1e-320, np.float64(2.5), np.int64(3)]
+RICH = GOOD + ("obstacles: [{center: [5, 5], radius: 1}, {polygon: [[7, 7], [8, 7], [8, 8]]}]\n"
+               "workspace: [-2, -2, 10, 10]\nplanner: {time_limit: 1, seed: 2, optimal_only: true}\n")
+
+
+def _leaf_paths(node, prefix=()):
+    if prefix:
+        yield prefix
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for key, value in items:
+        yield from _leaf_paths(value, prefix + (key,))
+
+
+def _replaced(data, path, value):
+    data = copy.deepcopy(data)
+    node = data
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    return data
+
+
+def _clean_refusals(data, parse, error) -> int:
+    """Replace every field of ``data`` by every junk value; ``parse`` must
+    accept the result or raise ``error`` with one line and plain numbers."""
+    tried = 0
+    for path in list(_leaf_paths(data)):
+        for junk in JUNK:
+            tried += 1
+            try:
+                parse(_replaced(data, path, junk))
+            except error as exc:
+                text = str(exc)
+                assert "\n" not in text and "np." not in text, (path, junk, text)
+    return tried
+
+
+def test_every_scenario_field_replaced_by_junk_is_refused_cleanly():
+    import warnings
+
+    import yaml
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a numpy warning would reach the user's stderr
+        assert _clean_refusals(yaml.safe_load(RICH), parse_scenario, ScenarioError) > 500
+
+
+def test_every_plan_file_field_replaced_by_junk_is_refused_cleanly():
+    import yaml
+
+    from planner.errors import PlanFileError
+    from planner.planfile import plan_from_dict
+
+    data = json.loads(json.dumps(plan_to_dict(solve(parse_scenario(yaml.safe_load(RICH)), time_limit=1))))
+    assert _clean_refusals(data, plan_from_dict, PlanFileError) > 800
