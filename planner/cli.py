@@ -215,24 +215,57 @@ def _add_simulate(sub) -> None:
                    help="replan: std of the error of each measured coordinate (default 0)")
     p.add_argument("--replan-time-limit", type=_real("> 0"), metavar="S",
                    help="replan: seconds one replan may take, at most the period (default period / 2)")
+    p.add_argument("--no-gain-estimate", action="store_true",
+                   help="replan: do not estimate the robots' speed gains (plans then run at the "
+                        "model's pace and robots drift at their own gains between replans)")
+    p.add_argument("--plan", metavar="PLAN.json",
+                   help="open-loop: replay this plan file's controls (made for SCENARIO); "
+                        "without it open-loop solves the scenario first")
     p.add_argument("-o", "--output", required=True, metavar="OUT.json", help="result file to write")
     p.add_argument("--csv", metavar="TRAJ.csv", help="write the sampled trajectory here instead")
     p.set_defaults(func=_cmd_simulate)
 
 
+def _replayed_controls(args, scenario):
+    """The controls of ``--plan`` (open loop only), checked to be a plan for
+    ``scenario``: same robots, starts and goals. None without ``--plan``."""
+    if args.plan is None:
+        return None
+    import numpy as np
+
+    from .planfile import read_plan
+
+    plan = read_plan(args.plan)
+    mine = plan.scenario
+    if mine.n_robots != scenario.n_robots:
+        raise InputError(f"--plan: {args.plan} plans {mine.n_robots} robots, the scenario has "
+                         f"{scenario.n_robots}")
+    tol = 1e-9 * max(scenario.scale, mine.scale)
+    for what, a, b in (("start", mine.starts, scenario.starts), ("goal", mine.goals, scenario.goals)):
+        off = np.flatnonzero(np.abs(np.asarray(a) - np.asarray(b)).max(axis=1) > tol)
+        if len(off):
+            i = int(off[0])
+            raise InputError(f"--plan: {args.plan} is a plan for another scenario: robots[{i}] "
+                             f"{what} {tuple(map(float, a[i]))}, the scenario's {tuple(map(float, b[i]))}")
+    return plan.controls
+
+
 _REPLAN_FLAGS = (("period", "--period"), ("margin", "--margin"),
-                 ("measurement_noise", "--measurement-noise"), ("replan_time_limit", "--replan-time-limit"))
+                 ("measurement_noise", "--measurement-noise"), ("replan_time_limit", "--replan-time-limit"),
+                 ("no_gain_estimate", "--no-gain-estimate"))
 
 
 def _replan_settings(args):
     """ReplanSettings from the replan flags; None for other policies, which
     must not be given them."""
-    given = {key: getattr(args, key) for key, _ in _REPLAN_FLAGS if getattr(args, key) is not None}
+    given = {key: getattr(args, key) for key, _ in _REPLAN_FLAGS if getattr(args, key) not in (None, False)}
     if args.policy != "replan":
         if given:
             flag = dict(_REPLAN_FLAGS)[next(iter(given))]
             raise InputError(f"{flag}: only with --policy replan")
         return None
+    if given.pop("no_gain_estimate", False):
+        given["estimate_gains"] = False
     from .replan import ReplanSettings
 
     if "replan_time_limit" in given:
@@ -251,17 +284,21 @@ def _cmd_simulate(args) -> int:
 
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
     _check_output(args.output, "-o")
-    _check_distinct({"scenario file": args.scenario}, {"-o": args.output, "--csv": args.csv})
+    inputs = {"scenario file": args.scenario, **({"--plan file": args.plan} if args.plan else {})}
+    _check_distinct(inputs, {"-o": args.output, "--csv": args.csv})
     if args.csv is not None:
         _check_output(args.csv, "--csv")
     replan = _replan_settings(args)
+    if args.plan is not None and args.policy != "open-loop":
+        raise InputError("--plan: only with --policy open-loop")
     scenario = load_scenario(args.scenario)
+    controls = _replayed_controls(args, scenario)
     with _as_flags(_SIMULATE_FLAGS):
         disturbance = Disturbance(gain_sigma=args.noise, jitter=args.jitter,
                                   heading_sigma=args.heading_noise)
         result = simulate(scenario, args.policy, dt=args.dt, disturbance=disturbance,
                           tolerance=args.tolerance, seed=seed, min_dwell=args.min_dwell,
-                          hysteresis=args.hysteresis, replan=replan)
+                          hysteresis=args.hysteresis, replan=replan, controls=controls)
     write_simulation(result, args.output, csv_path=args.csv)
     reached = "not reached" if result.time_to_goal is None else f"reached at t = {result.time_to_goal:.6g}"
     collision = "" if result.first_collision is None else \

@@ -433,4 +433,4 @@ def test_a_plan_with_nothing_to_do_still_draws(tmp_path):
     fig = render.figure(plan)
     assert "coordination" not in fig.drawn and len(fig.drawn["hull"].headings.U) == 0
     assert render.save_figure(plan, tmp_path / "still.png").stat().st_size > 0
-    assert render.animate(plan, tmp_path / "still.gif", frames=3).frames == 1
+    assert render.animate(plan, tmp_path / "still.gif", frames=3).frames == 3
