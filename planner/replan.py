@@ -20,14 +20,15 @@ both. Every ``period`` seconds it
    half of it (``MARGIN_SHARES``), it is applied with no search;
 4. otherwise solves the planning scene from the measurement within
    ``time_limit`` seconds: an optimal plan (:func:`planner.solve` with
-   ``optimal_only``) with the margin, then with half of it, then with the
-   waypoint fallback and the whole margin;
-5. if that finds nothing in time: continues the current plan unchanged when
-   the certificate still finds it collision-free from the measurement
-   (``continue``; with the margin or half of it), else stops every robot for
-   one period (``stop``: obstacles are static, so standing still is safe)
-   and keeps the plan, to be shifted again at the next measurement. Either
-   is recorded as a fallback.
+   ``optimal_only``) with the margin, then with half of it;
+5. if there is none: continues the current plan unchanged when the
+   certificate still finds it collision-free from the measurement
+   (``continue``; with the margin or half of it: the next replan corrects
+   the goal error), else searches a waypoint detour with the rest of the
+   time (``solved``), else stops every robot for one period (``stop``:
+   obstacles are static, so standing still is safe) and keeps the plan, to
+   be shifted again at the next measurement. ``continue`` and ``stop`` are
+   recorded as fallbacks.
 
 Between measurements the robots follow the applied plan open loop, at their
 own speed gains. With ``estimate_gains`` (the default) the policy estimates
@@ -365,6 +366,8 @@ class _Replanner:
             limit = self.settings.initial_time_limit or self.scenario.planner.time_limit
         margin = self.margin_for(measured)
         why = ""
+        from .solve import solve  # solve imports the search stack; keep this module light
+
         if not first:
             shifted = _shifted(self.chain, measured, self.goals)
             table = _controls(shifted, self.n)
@@ -378,44 +381,47 @@ class _Replanner:
                                        "the current plan, shifted to the measurement, is certified")
             why = (f"shifted plan rejected: {cert.violations[0]}" if not cert.ok else
                    f"shifted plan rejected: it ends {miss:.3g} from the goals")
-        plan, why = self._search(measured, margin, limit - (time.perf_counter() - t0), why)
-        if plan is not None:
-            return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, plan[0],
-                               _chain_of(plan[1]),
-                               _join(why, f"{plan[1].status.value}: {plan[1].message}"))
-        if self.chain:
-            current = _controls(self.chain, self.n)
-            ends = measured + current.displacement()
-            for share in MARGIN_SHARES:
-                scene = _inflated(self.scenario, measured, ends, share * margin)
-                if certify(scene, current, tol=CERT_TOL).ok:
-                    return self._apply(now, t0, Outcome.CONTINUE, share * margin, self.chain,
-                                       _join(why, "the current plan is still collision-free, "
-                                                  "continued"))
+        deadline = t0 + limit
+        # An optimal plan with the margin, then half of it; failing that, the
+        # current plan if it can go on; only then a (slower) waypoint detour.
+        tries = [(share * margin, True) for share in MARGIN_SHARES] + [(margin, False)]
+        for k, (m, optimal_only) in enumerate(tries):
+            left = deadline - time.perf_counter()
+            if not optimal_only or left <= 0:  # tried once: the loop ends after it either way
+                resumed = self._resume(now, t0, measured, margin, why)
+                if resumed is not None:
+                    return resumed
+            if left <= 0:
+                why = _join(why, f"no time left to search ({limit:.3g} s)")
+                break
+            plan = solve(_inflated(self.scenario, measured, self.goals, m),
+                         time_limit=left / (len(tries) - k) if optimal_only else left,
+                         seed=self.seed + self.count - 1, optimal_only=optimal_only)
+            if plan.success:
+                return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, m,
+                                   _chain_of(plan), _join(why, f"{plan.status.value}: {plan.message}"))
+        else:
+            why = _join(why, f"no plan in {limit:.3g} s: {plan.message}")
         # Nothing runs this period; the plan stays, to be shifted again next time.
         self.stopped = True
         return self._apply(now, t0, Outcome.STOP, margin, self.chain,
                            _join(why, "stopped for one period"))
 
-    def _search(self, measured, margin, budget, why):
-        """((margin used, plan), why) from planner.solve within ``budget``: an
-        optimal plan with each share of the margin in turn (a third of the
-        budget each), then the waypoint fallback with the whole margin;
-        (None, why) if nothing is found."""
-        from .solve import solve  # solve imports the search stack; keep this module light
-
-        deadline = time.perf_counter() + budget
-        tries = [(share * margin, True) for share in MARGIN_SHARES] + [(margin, False)]
-        for k, (m, optimal_only) in enumerate(tries):
-            left = deadline - time.perf_counter()
-            if left <= 0:
-                return None, _join(why, f"no time left to search ({budget:.3g} s)")
-            share = left / (len(tries) - k) if optimal_only else left
-            plan = solve(_inflated(self.scenario, measured, self.goals, m), time_limit=share,
-                         seed=self.seed + self.count - 1, optimal_only=optimal_only)
-            if plan.success:
-                return (m, plan), why
-        return None, _join(why, f"no plan in {budget:.3g} s: {plan.message}")
+    def _resume(self, now, t0, measured, margin, why) -> Replan | None:
+        """The current plan, unchanged, if it is still collision-free from the
+        measurement with the margin or half of it (it then ends off the goals
+        by the drift, which the next replan corrects)."""
+        if not self.chain:
+            return None
+        current = _controls(self.chain, self.n)
+        ends = measured + current.displacement()
+        for share in MARGIN_SHARES:
+            if certify(_inflated(self.scenario, measured, ends, share * margin), current,
+                       tol=CERT_TOL).ok:
+                return self._apply(now, t0, Outcome.CONTINUE, share * margin, self.chain,
+                                   _join(why, "no optimal plan; the current plan is still "
+                                              "collision-free, continued"))
+        return None
 
     def applied(self) -> Controls:
         """The table to run until the next replan (empty after a stop)."""
