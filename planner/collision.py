@@ -304,13 +304,41 @@ def _fcl_candidates(scenario, lo, hi, deadline):
     return robot, ob
 
 
+def convex_hull(points) -> np.ndarray:
+    """The corners of the convex hull of 2-D ``points``, counter-clockwise.
+
+    Andrew's monotone chain in numpy and Python: no scipy, whose 0.5-1 s
+    import would otherwise fall inside the broad phase's deadline. Points on
+    an edge and duplicates are dropped.
+
+    Examples
+    --------
+    >>> convex_hull([[0, 0], [2, 0], [1, 1], [2, 2], [0, 2], [1, 0]]).tolist()
+    [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]]
+    """
+    p = np.unique(np.asarray(points, float), axis=0)  # sorted by x, then y
+    if len(p) < 3:
+        return p
+
+    def chain(seq):
+        out: list = []
+        for q in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (q[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (q[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(q)
+        return out[:-1]
+
+    rows = p.tolist()
+    return np.array(chain(rows) + chain(rows[::-1]), dtype=float)
+
+
 def _convex_prism(vertices):
     """A convex prism over the convex hull of a polygon (a conservative superset)."""
     import fcl
-    from scipy.spatial import ConvexHull
 
     v = np.asarray(vertices, float)
-    v = v[ConvexHull(v).vertices] if len(v) > 3 else v
+    v = convex_hull(v) if len(v) > 3 else v
     m = len(v)
     h = np.full(m, 0.5 * _TALL)
     verts = np.concatenate([np.c_[v, -h], np.c_[v, h]])

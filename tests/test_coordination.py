@@ -157,3 +157,22 @@ def test_leg_split_is_consistent(seed):
     elif halves:
         # Only possible when the contact is a touch exactly at the split point.
         assert abs(space.first_contact(tau, axis).distance - length / 2) < 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1), st.integers(3, 40))
+def test_polygon_hull_matches_qhull(seed, m):
+    from scipy.spatial import ConvexHull
+
+    from planner.collision import convex_hull
+
+    rng = np.random.default_rng(seed)
+    pts = np.round(rng.normal(size=(m, 2)) * 4) / 2  # duplicates and collinear points
+    try:
+        ref = pts[ConvexHull(pts).vertices]
+    except Exception:  # degenerate (all collinear): nothing to compare
+        return
+    got = convex_hull(pts)
+    assert len(got) == len(ref)
+    start = int(np.flatnonzero((got == ref[0]).all(axis=1))[0])
+    np.testing.assert_array_equal(np.roll(got, -start, axis=0), ref)  # same corners, same ccw order

@@ -128,3 +128,14 @@ def test_a_function_named_like_its_module_stays_the_function(name):
             f"from planner import {name} as f\n"
             f"assert f is planner.{name}.__globals__[{name!r}]")
     _modules_after(code)
+
+
+def test_planning_a_polygon_scenario_does_not_import_scipy_spatial(tmp_path):
+    # The polygon broad phase took the convex hull of each polygon with
+    # scipy's Qhull: 0.5-1 s of import inside the broad phase's deadline, so
+    # `plan polygons.yaml --time-limit 2` timed out on a loaded machine.
+    out = tmp_path / "p.json"
+    loaded = _modules_after(f"from planner.cli import main\n"
+                            f"main(['plan', {str(SCENARIOS_DIR / 'polygons.yaml')!r}, '-o', {str(out)!r}])")
+    assert "scipy.spatial" not in loaded
+    assert json.loads(out.read_text())["status"] == "optimal"
