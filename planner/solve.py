@@ -127,8 +127,12 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool)
     schedule = pieces_across(found.legs)
     controls = Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule)
                                     for leg in found.legs)
+    # The chain was found: the certificate keeps its reserve even when the
+    # anytime fallback handed the chain back late (a loaded machine), rather
+    # than throwing a found plan away for want of a millisecond's check.
+    cert_deadline = max(t0 + time_limit, time.perf_counter() + reserve)
     try:
-        cert = certify(scenario, controls, deadline=t0 + time_limit)
+        cert = certify(scenario, controls, deadline=cert_deadline)
     except DeadlineExceeded as exc:
         return replace(plan, stats=failed, message=f"{plan.message}; the waypoint plan was found "
                        f"but timed out after {time_limit:g} s in the {exc.stage.value}")

@@ -161,3 +161,27 @@ def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypat
     assert plan.status is Status.FEASIBLE, plan.message
     assert "timed out" in plan.stats.extra["optimal_search"]
     assert_chain(plan)
+
+
+def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch):
+    """On a loaded machine the anytime fallback can hand back its chain a few
+    tens of milliseconds after its own limit, eating the certificate's
+    reserve: `plan blocked.yaml --time-limit 2` (shifted by 1e3) then said
+    "the waypoint plan was found but timed out ... in the certificate" and
+    threw the found chain away. The chain must still be certified."""
+    import time
+
+    import planner.waypoints as waypoints_module
+
+    real = waypoints_module.plan_through_waypoints
+
+    def late(*args, time_limit, **kw):
+        t = time.perf_counter()
+        found = real(*args, time_limit=time_limit, **kw)
+        time.sleep(max(0.0, time_limit + 0.1 - (time.perf_counter() - t)))  # past the whole limit
+        return found
+
+    monkeypatch.setattr(waypoints_module, "plan_through_waypoints", late)
+    plan = solve(blocked_line(), time_limit=0.5, seed=1)
+    assert plan.status is Status.FEASIBLE, plan.message
+    assert_chain(plan)
