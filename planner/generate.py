@@ -50,6 +50,8 @@ class Family(Choice):
 
 #: Attempts to place one robot (or obstacle) before the scenario is redrawn.
 PLACE_TRIES = 500
+#: Failed tries after which an obstacle's drawn size halves (dense teams).
+OBSTACLE_SHRINK_TRIES = 50
 #: Redraws of a whole scenario before giving up.
 SCENARIO_TRIES = 20
 #: Decimals kept in the files (validated after rounding).
@@ -97,8 +99,10 @@ def _place_obstacles(m, starts, goals, radius, side, gap, rng):
     robots = np.concatenate([starts, goals])
     out = []
     for k in range(m):
-        for _ in range(PLACE_TRIES):
-            r = rng.uniform(0.03, 0.08) * side
+        for t in range(PLACE_TRIES):
+            # 3-8 % of the side; among many robots no such disk is clear, so
+            # the size halves every OBSTACLE_SHRINK_TRIES failed tries.
+            r = rng.uniform(0.03, 0.08) * side * 0.5 ** (t // OBSTACLE_SHRINK_TRIES)
             c = rng.uniform(r, side - r, size=2)
             if _clear(c, r, robots, [radius] * len(robots), gap):
                 out.append((c, r))

@@ -64,3 +64,13 @@ def test_cli_generate(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["generate", "circle", "--count", "0", "--seed", "5", "-o", str(out)])
     assert exc.value.code == 2
+
+
+@pytest.mark.parametrize("family", ["disk", "circle", "clusters"])
+def test_large_teams_get_their_obstacles(family):
+    # Obstacles were sized 3-8 % of the arena whatever the team: among 400+
+    # robots no such disk is ever clear, so `generate disk --robots 1000
+    # --obstacles 50` always failed ("could not place ... obstacle 1").
+    mapping = generate_scenario(family, np.random.default_rng(2), robots=400, obstacles=10)
+    sc = parse_scenario(mapping)  # obstacles clear of every start and goal
+    assert sc.n_robots == 400 and len(sc.obstacles) == 10
