@@ -47,6 +47,9 @@ def _add_plan(sub) -> None:
     p.add_argument("--plot", metavar="FIG.png|svg|pdf", help="also draw the plan (see 'planner render')")
     p.add_argument("--optimal-only", action="store_true",
                    help="no waypoint fallback: exit 1 unless an optimal plan is found")
+    p.add_argument("--gap", type=float, metavar="G",
+                   help="stop improving a fallback plan once within G (relative, >= 0) of the "
+                        "lower bound (default 0.05)")
     p.set_defaults(func=_cmd_plan)
 
 
@@ -64,9 +67,10 @@ def _check_output(path: str, flag: str) -> None:
 def _cmd_plan(args) -> int:
     from .planfile import write_controls_csv, write_plan
     from .scenario import check_seed, check_time_limit, load_scenario
-    from .solve import solve
+    from .solve import check_gap, solve
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
+    gap = None if args.gap is None else check_gap(args.gap, "--gap")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
     _check_output(args.output, "-o")
     if args.csv is not None:
@@ -79,7 +83,7 @@ def _cmd_plan(args) -> int:
         check_output(args.plot, FIGURE_FORMATS, option="--plot")
     scenario = load_scenario(args.scenario)
     plan = solve(scenario, time_limit=time_limit, seed=seed,
-                 optimal_only=True if args.optimal_only else None)
+                 optimal_only=True if args.optimal_only else None, gap=gap)
     write_plan(plan, args.output)
     if args.csv is not None:
         write_controls_csv(plan, args.csv)

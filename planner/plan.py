@@ -149,8 +149,11 @@ class Plan:
     the order in which pieces of those steps are applied (optimal plans), and
     ``controls`` the table to execute, valid for every status (for
     ``not_found`` it is the paper's in-order schedule, which collides).
-    ``cost`` is the duration of ``controls``; ``lower_bound`` the free-direction
-    bound max |z_i|; ``optimal_cost`` = ``steps.cost``.
+    ``cost`` is the duration of ``controls``; ``optimal_cost`` = ``steps.cost``,
+    the obstacle-free optimum perim(conv{+-z_i}) / 4; ``path_bound`` the
+    largest shortest collision-free path length of one robot alone
+    (:mod:`planner.bounds`; 0 when not computed); ``lower_bound`` =
+    max(``optimal_cost``, ``path_bound``): no plan can be faster.
     """
 
     status: Status
@@ -162,6 +165,7 @@ class Plan:
     stats: Stats = field(default_factory=Stats)
     legs: tuple[Any, ...] = ()
     waypoints: tuple[np.ndarray, ...] = ()
+    path_bound: float = 0.0
 
     @property
     def cost(self) -> float:
@@ -173,7 +177,15 @@ class Plan:
 
     @property
     def lower_bound(self) -> float:
-        return self.steps.lower_bound
+        """max(perim(conv{+-z_i}) / 4, max_i L_i): obstacles only slow robots down,
+        and no robot beats its own shortest path at speed 1."""
+        return max(self.steps.cost, float(self.path_bound))
+
+    @property
+    def lower_bound_gap(self) -> float:
+        """cost / lower_bound - 1."""
+        lb = self.lower_bound
+        return self.cost / lb - 1.0 if lb > 0 else 0.0
 
     @property
     def worst_case_bound(self) -> float:

@@ -5,6 +5,7 @@ The JSON field names are a contract with controllers and other tools::
 
     format, version, status, message, name, description,
     cost, optimal_cost, lower_bound, worst_case_bound, optimality_gap,
+    path_lower_bound, lower_bound_gap,
     robots [{name, start, goal, radius}], obstacles, workspace, planner,
     steps [{duration, heading, speeds}], schedule [{step, duration}],
     controls [{heading, duration, speeds}], stats {planner, time_s,
@@ -124,6 +125,8 @@ def plan_to_dict(plan: Plan) -> dict:
         "lower_bound": plan.lower_bound,
         "worst_case_bound": plan.worst_case_bound,
         "optimality_gap": plan.optimality_gap,
+        "path_lower_bound": float(plan.path_bound),
+        "lower_bound_gap": plan.lower_bound_gap,
         "robots": sc["robots"],
         "obstacles": sc["obstacles"],
         "workspace": sc["workspace"],
@@ -354,8 +357,9 @@ def plan_from_dict(data: Mapping) -> Plan:
                   switches=int(raw_stats.get("switches", 0)), seed=int(raw_stats.get("seed", 0)),
                   extra=extra)
     waypoints = tuple(np.array(w, dtype=float) for w in (data.get("waypoints") or []))
+    path_bound = _num(data.get("path_lower_bound", 0.0), "path_lower_bound")
     plan = Plan(status, message, scenario, steps, tuple(schedule), controls, stats,
-                tuple(legs), waypoints)
+                tuple(legs), waypoints, path_bound)
     if status.collision_free:
         cert = certify(scenario, controls)
         if not cert.ok:

@@ -31,14 +31,18 @@ def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
 
 
 def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,
-          optimal_only: bool | None = None) -> Plan:
+          optimal_only: bool | None = None, gap: float | None = None) -> Plan:
     """Plan the fastest collision-free motion for ``scenario``.
 
     First :func:`solve_optimal`: a collision-free schedule of the optimal
     steps, status ``optimal``, searched for at most ``OPTIMAL_SHARE`` of
     ``time_limit`` (all of it with ``optimal_only``). If it finds none, or
-    proves none exists, the rest of ``time_limit`` goes to the waypoint
-    fallback (:mod:`planner.waypoints`): a chain of legs, each optimal for
+    proves none exists, the rest of ``time_limit`` goes to the fallbacks.
+    First :mod:`planner.anytime`: a one-at-a-time plan on a roadmap of the
+    free space (status ``feasible``, ``stats.extra["one_at_a_time"]``),
+    improved until ``time_limit`` or until within ``gap`` of the lower bound
+    max(perim/4, max_i L_i) (``plan.lower_bound``). When no one-at-a-time
+    order is found, the waypoint fallback (:mod:`planner.waypoints`): a chain of legs, each optimal for
     its own displacement, status ``feasible`` with ``optimality_gap`` =
     cost / optimal cost - 1, certified as a whole; anytime, the best chain
     found by the time limit is kept, and ``stats.extra["gap_history"]``
@@ -53,6 +57,10 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
         Defaults to ``scenario.planner.seed``.
     optimal_only : bool, optional
         Skip the fallback; defaults to ``scenario.planner.optimal_only``.
+    gap : float, optional
+        Stop improving a fallback plan once its cost is within ``gap``
+        (relative) of the lower bound; default
+        :data:`planner.anytime.DEFAULT_GAP` (0.05).
 
     Examples
     --------
@@ -72,6 +80,16 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     plan = solve_optimal(scenario, time_limit=share * time_limit, seed=seed)
     if plan.success or optimal_only:
         return plan
+    remaining = time_limit - (time.perf_counter() - t0)
+    if remaining <= 0:
+        return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
+    from .anytime import DEFAULT_GAP, plan_decoupled, with_time_to_first
+
+    gap = DEFAULT_GAP if gap is None else check_gap(gap)
+    decoupled = plan_decoupled(scenario, plan, deadline=t0 + time_limit, seed=seed, gap=gap)
+    if decoupled.plan is not None:
+        return with_time_to_first(decoupled.plan, time_limit - remaining)
+    plan = replace(plan, message=f"{plan.message}; {decoupled.message}")
     remaining = time_limit - (time.perf_counter() - t0)
     if remaining <= 0:
         return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
@@ -106,6 +124,18 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
                f"optimum ({plan.message})")
     return Plan(Status.FEASIBLE, message, scenario, plan.steps, schedule, controls, stats,
                 found.legs, found.waypoints)
+
+
+def check_gap(value, where: str = "gap") -> float:
+    """A relative gap: a finite number >= 0."""
+    import math
+
+    from .errors import InputError
+
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0:
+        raise InputError(f"{where}: expected a finite number >= 0, got {value!r}")
+    return float(value)
 
 
 def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,

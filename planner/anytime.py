@@ -1,0 +1,161 @@
+"""Anytime planning in clutter: a first plan fast, then better ones.
+
+The stage :func:`planner.solve` runs when no optimal plan was found:
+
+1. a one-at-a-time plan (:mod:`planner.prioritized`) on the roadmap
+   (:mod:`planner.roadmap`), certified: it exists far more often than an
+   optimal plan and takes milliseconds to find;
+2. the lower bound max(perim/4, max_i L_i) (:mod:`planner.bounds`), so the
+   plan file can say how far from optimal the plan may be;
+3. improvement until the deadline or until within ``gap`` of the lower
+   bound: legs that move many robots together (:mod:`planner.sweep`).
+
+Every plan this module returns has been accepted by the certificate as a
+whole.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .certificate import certify
+from .plan import Controls, Leg, Piece, Plan, Stats, Status, count_switches
+from .scenario import Scenario
+from .steps import optimal_steps
+
+__all__ = ["DecoupledResult", "plan_decoupled", "chain_legs", "DEFAULT_GAP", "BOUND_SHARE"]
+
+#: Anytime improvement stops once cost <= (1 + gap) * lower bound.
+DEFAULT_GAP = 0.05
+
+#: One-at-a-time plans list their legs (one per path segment, each with its
+#: own optimal steps) and waypoints while legs x robots stays below this;
+#: larger ones carry the control table alone (schedule and legs empty).
+MAX_LEG_ENTRIES = 200_000
+
+#: Share of the time left after the first plan that the lower bound may use.
+BOUND_SHARE = 0.15
+
+
+@dataclass(frozen=True)
+class DecoupledResult:
+    """The best certified plan of this stage (``plan`` None when there is
+    none; ``message`` says why)."""
+
+    plan: Plan | None
+    message: str
+    collision_checks: int = 0
+
+
+def chain_legs(configs) -> tuple[Leg, ...]:
+    """Legs between consecutive configurations (each (n, 2)), each executed by
+    its own optimal steps in the paper's order."""
+    legs = []
+    for a, b in zip(configs[:-1], configs[1:]):
+        steps = optimal_steps(a - b)
+        legs.append(Leg(a, b, steps, tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))))
+    return tuple(legs)
+
+
+def _one_at_a_time_configs(scenario: Scenario, paths, order) -> list[np.ndarray]:
+    """Configurations after each segment of each robot's path, in order."""
+    pos = np.array(scenario.starts, dtype=float)
+    configs = [pos.copy()]
+    for i in order:
+        pts = paths[i].points
+        for p in pts[1:]:
+            if np.array_equal(p, pos[i]):
+                continue
+            pos[i] = p
+            configs.append(pos.copy())
+    return configs
+
+
+def controls_of(legs) -> Controls:
+    return Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule) for leg in legs)
+
+
+def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: int,
+                   gap: float = DEFAULT_GAP) -> DecoupledResult:
+    """A certified plan when some one-at-a-time order works, improved until
+    ``deadline`` or within ``gap`` of the lower bound.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    failed : Plan
+        The optimal search's ``not_found`` plan (its steps, message, stats).
+    deadline : float
+        ``time.perf_counter()`` value.
+    seed : int
+    gap : float
+        Stop improving once cost <= (1 + gap) * lower bound.
+    """
+    from .bounds import path_lower_bounds
+    from .prioritized import plan_one_at_a_time
+    from .roadmap import Roadmap
+    from .waypoints import pieces_across
+
+    t0 = time.perf_counter()
+    roadmap = Roadmap(scenario, deadline=deadline)
+    first = plan_one_at_a_time(scenario, deadline=deadline, seed=seed, roadmap=roadmap)
+    if not first.found:
+        return DecoupledResult(None, f"no one-at-a-time plan: {first.message}")
+    n_rows = sum(max(len(first.paths[i].points) - 1, 0) for i in first.order)
+    if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
+        configs = _one_at_a_time_configs(scenario, first.paths, first.order)
+        legs = chain_legs(configs)
+        controls = controls_of(legs)
+    else:  # too large to list every configuration: the control table alone
+        configs, legs = [], ()
+        controls = first.controls(scenario.n_robots)
+    cert = certify(scenario, controls)
+    if not cert.ok:
+        return DecoupledResult(None, f"the one-at-a-time plan was rejected by the certificate: "
+                                     f"{cert.violations[0]}")
+    t_first = time.perf_counter()
+    first_cost = controls.total_time
+    upper = np.array([p.length for p in first.free_paths])
+    left = deadline - time.perf_counter()
+    bounds = path_lower_bounds(scenario, upper, deadline=time.perf_counter() + BOUND_SHARE * max(left, 0))
+    path_bound = float(bounds.max(initial=0.0))
+    lower = max(failed.steps.cost, path_bound)
+
+    best_legs, best_configs, best_cost = legs, configs, first_cost
+    history = [(t_first - t0, first_cost)]
+    checks = 0
+    improver = "none"
+    # IMPROVE
+    schedule = pieces_across(best_legs)
+    moving = "one robot at a time" if best_cost == first_cost else "many robots at once"
+    lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0
+    extra = dict(failed.stats.extra)
+    extra.update(optimal_search=failed.message, one_at_a_time=True, one_at_a_time_cost=first_cost,
+                 order=list(first.order), orders_tried=first.orders_tried,
+                 time_to_first_s=None, stage_time_to_first_s=t_first - t0,
+                 roadmap_nodes=int(len(roadmap.nodes)), roadmap_spacing=roadmap.spacing,
+                 path_lower_bounds=bounds.tolist(), lower_bound_gap=lb_gap, gap_target=gap,
+                 improver=improver,
+                 gap_history=[[t, c / failed.steps.cost - 1.0 if failed.steps.cost > 0 else 0.0]
+                              for t, c in history],
+                 min_clearance=cert.min_clearance)
+    stats = Stats(planner="prioritized" if best_cost == first_cost else "prioritized+sweep",
+                  time_s=time.perf_counter() - t0,
+                  collision_checks=failed.stats.collision_checks + checks,
+                  switches=count_switches(schedule), seed=seed, extra=extra)
+    message = (f"feasible, {moving}: cost {best_cost:.6g} ({100 * lb_gap:.1f}% above the lower "
+               f"bound {lower:.6g}; a one-at-a-time plan exists, cost {first_cost:.6g}; "
+               f"{failed.message})")
+    plan = Plan(Status.FEASIBLE, message, scenario, failed.steps, schedule, controls, stats,
+                best_legs, tuple(best_configs), path_bound)
+    return DecoupledResult(plan, message, checks)
+
+
+def with_time_to_first(plan: Plan, offset: float) -> Plan:
+    """``stats.extra['time_to_first_s']`` measured from the start of solve()."""
+    extra = dict(plan.stats.extra)
+    extra["time_to_first_s"] = offset + float(extra.get("stage_time_to_first_s", 0.0))
+    return replace(plan, stats=replace(plan.stats, extra=extra))

@@ -1,0 +1,226 @@
+"""One robot at a time: a decoupled, prioritized plan that exists far more
+often than an optimal one.
+
+The model allows speed 0, so a plan may move one robot while the others are
+parked: a control row with heading along the moving robot's path segment,
+its speed 1 and every other speed 0. Robot i then only has to avoid the
+static obstacles and the parked disks (robots not yet moved at their
+starts, robots already moved at their goals), a single-robot shortest path
+problem (:mod:`planner.roadmap`).
+
+Which robot goes first matters: a robot parked at its goal may wall off
+another's only way, a robot waiting at its start may block a third. The
+order is built greedily (move any robot whose way is open, in a priority
+order, until none is left or none can move); the first priority order
+moves early the robots whose starts lie on the others' free paths and late
+those whose goals do; if that gets stuck, the stuck robots are put first
+and the rest shuffled, for a few orders or until the deadline.
+
+Everything here is vectorized per robot; one robot costs a straight-line
+test and, when that fails, one Dijkstra search on the roadmap (its blocked
+edges one vectorized update) and one string pulling, so n robots cost O(n)
+searches when the first order works.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .plan import Controls
+from .roadmap import Path, Roadmap
+from .scenario import Scenario
+
+__all__ = ["PrioritizedResult", "plan_one_at_a_time", "one_at_a_time_controls"]
+
+#: Orders tried before giving up (each after the first reshuffles the rest).
+MAX_ORDERS = 8
+
+#: A parked-aware search first looks only this far (times the free path
+#: length, plus a few lattice steps), then, when nobody can move, everywhere.
+DETOUR_LIMIT = 4.0
+
+
+@dataclass(frozen=True)
+class PrioritizedResult:
+    """A one-at-a-time plan, or why there is none.
+
+    ``paths[i]`` is robot i's polyline (scenario order) and ``order`` the
+    order in which robots move; ``free_paths[i]`` is robot i's path with
+    nobody else present (its length bounds from above what robot i needs
+    alone). ``found`` is False when no order worked (``message`` says why);
+    ``orders_tried`` counts the priority orders tried.
+    """
+
+    found: bool
+    message: str
+    paths: tuple[Path | None, ...]
+    order: tuple[int, ...]
+    free_paths: tuple[Path | None, ...]
+    orders_tried: int
+    time_s: float
+
+    @property
+    def cost(self) -> float:
+        """Total duration: the moving robot always goes at speed 1."""
+        if not self.found:
+            return float("inf")
+        return float(sum(p.length for p in self.paths))
+
+    def controls(self, n_robots: int) -> Controls:
+        return one_at_a_time_controls([self.paths[i] for i in self.order], list(self.order), n_robots)
+
+
+def one_at_a_time_controls(paths, robots, n_robots: int) -> Controls:
+    """The control table moving ``robots[k]`` along ``paths[k]`` in turn, the
+    others at speed 0; collinear consecutive segments of one robot share a row.
+
+    Examples
+    --------
+    >>> from planner.roadmap import Path
+    >>> ctl = one_at_a_time_controls([Path([[0, 0], [1, 0], [2, 0], [2, 1]], 3.0)], [1], 2)
+    >>> ctl.durations.tolist(), ctl.speeds.tolist()
+    ([2.0, 1.0], [[0.0, 1.0], [0.0, 1.0]])
+    """
+    heads, durs, who = [], [], []
+    for path, i in zip(paths, robots):
+        d = np.diff(path.points, axis=0)
+        length = np.hypot(d[:, 0], d[:, 1])
+        d, length = d[length > 0], length[length > 0]
+        if not len(d):
+            continue
+        h = np.arctan2(d[:, 1], d[:, 0])
+        # merge runs of the same heading (string pulling leaves few)
+        new = np.concatenate([[True], np.abs(np.diff(h)) > 1e-12])
+        run = np.cumsum(new) - 1
+        heads.append(h[new])
+        durs.append(np.bincount(run, weights=length))
+        who.append(np.full(int(new.sum()), i))
+    if not heads:
+        return Controls(np.zeros(0), np.zeros(0), np.zeros((0, n_robots)))
+    heads, durs, who = np.concatenate(heads), np.concatenate(durs), np.concatenate(who)
+    speeds = np.zeros((len(heads), n_robots))
+    speeds[np.arange(len(heads)), who] = 1.0
+    return Controls(heads, durs, speeds)
+
+
+def _first_order(roadmap: Roadmap, free: list[Path], scenario: Scenario) -> np.ndarray:
+    """Robots whose starts block others' free paths first, whose goals do last."""
+    import shapely
+
+    n = scenario.n_robots
+    lines = np.array([shapely.LineString(p.points if len(p.points) > 1 else np.repeat(p.points, 2, axis=0))
+                      for p in free], dtype=object)
+    pts = shapely.points(roadmap.terminals)
+    tree = shapely.STRtree(pts)
+    reach = 2.0 * float(scenario.radii.max(initial=0.0)) + roadmap.margin
+    li, pi = tree.query(lines, predicate="dwithin", distance=reach)
+    other = (pi // 2) != li
+    li, pi = li[other], pi[other]
+    blocks_as_start = np.bincount(pi[pi % 2 == 0] // 2, minlength=n)
+    blocks_as_goal = np.bincount(pi[pi % 2 == 1] // 2, minlength=n)
+    key = blocks_as_goal - blocks_as_start
+    return np.lexsort((np.arange(n), key))
+
+
+def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
+                       roadmap: Roadmap | None = None, max_orders: int = MAX_ORDERS
+                       ) -> PrioritizedResult:
+    """Find an order and paths that move the robots one at a time.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    deadline : float
+        ``time.perf_counter()`` value by which to return.
+    seed : int
+        For the reshuffled orders.
+    roadmap : Roadmap, optional
+        Reused when given.
+
+    Returns
+    -------
+    PrioritizedResult
+
+    Examples
+    --------
+    >>> import time
+    >>> from planner import Scenario, Workspace, certify
+    >>> sc = Scenario.from_arrays([[0.5, 0.5], [0.5, 1.5]], [[2.5, 1.5], [2.5, 0.5]], 0.4,
+    ...                           workspace=Workspace(0, 0, 3, 2))      # crossing paths
+    >>> res = plan_one_at_a_time(sc, deadline=time.perf_counter() + 5)
+    >>> res.found, certify(sc, res.controls(2)).ok
+    (True, True)
+    >>> swap = Scenario.from_arrays([[0.5, 0.5], [2.5, 0.5]], [[2.5, 0.5], [0.5, 0.5]], 0.4,
+    ...                             workspace=Workspace(0, 0, 3, 2))    # each goal is the other's start
+    >>> plan_one_at_a_time(swap, deadline=time.perf_counter() + 5).found
+    False
+    """
+    t0 = time.perf_counter()
+    n = scenario.n_robots
+    rng = np.random.default_rng(seed)
+    roadmap = Roadmap(scenario, deadline=deadline) if roadmap is None else roadmap
+
+    def fail(message, tried=0, free=()):
+        return PrioritizedResult(False, message, (None,) * n, (), tuple(free) or (None,) * n, tried,
+                                 time.perf_counter() - t0)
+
+    free: list[Path | None] = []
+    for i in range(n):
+        if time.perf_counter() > deadline:
+            return fail(f"timed out after the free paths of {i} of {n} robots")
+        free.append(roadmap.shortest_path(i))
+    stuck = [i for i in range(n) if free[i] is None]
+    if stuck:
+        return fail(f"robots[{stuck[0]}] ({scenario.robots[stuck[0]].name}) cannot reach its goal "
+                    f"even alone (no roadmap path)", 0, free)
+    order = _first_order(roadmap, free, scenario)
+    h = roadmap.spacing
+    tried = 0
+    last = ""
+    while tried < max_orders and time.perf_counter() < deadline:
+        tried += 1
+        ok, paths, moved, left = _greedy(roadmap, order, free, h, deadline)
+        if ok:
+            return PrioritizedResult(True, f"one robot at a time, order found in {tried} "
+                                     f"attempt(s)", tuple(paths), tuple(moved), tuple(free), tried,
+                                     time.perf_counter() - t0)
+        last = (f"{len(left)} robot(s) could not move after {len(moved)} others "
+                f"(first: robots[{left[0]}] ({scenario.robots[left[0]].name}))") if left else "timed out"
+        rest = np.array([i for i in order if i not in set(left)], dtype=int)
+        order = np.concatenate([np.array(left, dtype=int), rng.permutation(rest)])
+    return fail(f"no one-at-a-time order found in {tried} order(s): {last}", tried, free)
+
+
+def _greedy(roadmap: Roadmap, order, free, h, deadline):
+    """Move, pass after pass, every robot whose way is open, in ``order``."""
+    n = len(free)
+    parked = np.zeros(2 * n, bool)
+    parked[0::2] = True  # everybody waits at the start
+    paths: list[Path | None] = [None] * n
+    moved: list[int] = []
+    pending = [int(i) for i in order]
+    unlimited = False
+    while pending:
+        progress = False
+        for i in list(pending):
+            if time.perf_counter() > deadline:
+                return False, paths, moved, pending
+            limit = None if unlimited else DETOUR_LIMIT * free[i].length + 8 * h
+            path = roadmap.shortest_path(i, parked=np.flatnonzero(parked), limit=limit)
+            if path is None:
+                continue
+            parked[2 * i], parked[2 * i + 1] = False, True
+            paths[i] = path
+            moved.append(i)
+            pending.remove(i)
+            progress = True
+        if not progress:
+            if unlimited:
+                return False, paths, moved, pending
+            unlimited = True
+        else:
+            unlimited = False
+    return True, paths, moved, []

@@ -1,0 +1,142 @@
+"""Roadmap paths, one-at-a-time plans, the path lower bound and the anytime
+fallback stage of solve(): invariants, not numbers."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given, settings, strategies as st
+
+from planner import Scenario, Workspace, certify, read_plan, solve, write_plan
+from planner.anytime import plan_decoupled
+from planner.bounds import path_lower_bounds
+from planner.generate import generate_map_scenario
+from planner.maps import GridMap
+from planner.prioritized import plan_one_at_a_time
+from planner.roadmap import Roadmap
+from planner.solve import solve_optimal
+
+
+def map_scenario(blocked, robots, seed, local=None, radius=0.3):
+    grid = GridMap(np.asarray(blocked, bool))
+    rs = generate_map_scenario(grid, np.random.default_rng(seed), robots=robots, local=local,
+                               radius=radius)
+    return Scenario.from_arrays([r["start"] for r in rs], [r["goal"] for r in rs], radius,
+                                obstacles=grid.obstacles, workspace=grid.workspace)
+
+
+def random_map(seed, h=10, w=10, density=0.2):
+    blocked = np.random.default_rng(seed).random((h, w)) < density
+    return blocked
+
+
+def assert_path_clear(sc, i, points, others=()):
+    r = sc.radii[i]
+    line = shapely.LineString(points) if len(points) > 1 else shapely.Point(points[0])
+    for o in sc.polygon_obstacles:
+        assert shapely.distance(line, shapely.Polygon(o.vertices)) >= r * (1 - 1e-9)
+    ws = sc.workspace
+    assert points[:, 0].min() - r >= ws.xmin - 1e-9 and points[:, 0].max() + r <= ws.xmax + 1e-9
+    assert points[:, 1].min() - r >= ws.ymin - 1e-9 and points[:, 1].max() + r <= ws.ymax + 1e-9
+    for c, rc in others:
+        assert shapely.distance(line, shapely.Point(c)) >= (r + rc) * (1 - 1e-9)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.integers(0, 2**31))
+def test_roadmap_paths_avoid_the_inflated_obstacles_and_bound_the_lower_bound(seed):
+    sc = map_scenario(random_map(seed), robots=3, seed=seed)
+    rm = Roadmap(sc)
+    lengths = []
+    for i in range(sc.n_robots):
+        path = rm.shortest_path(i)
+        if path is None:
+            lengths.append(np.inf)
+            continue
+        pts = path.points
+        assert np.allclose(pts[0], sc.starts[i]) and np.allclose(pts[-1], sc.goals[i])
+        assert path.length == pytest.approx(np.hypot(*np.diff(pts, axis=0).T).sum())
+        assert_path_clear(sc, i, pts)
+        lengths.append(path.length)
+    lb = path_lower_bounds(sc, lengths, deadline=time.perf_counter() + 10, robots=range(3))
+    z = np.hypot(*sc.displacements.T)
+    assert np.all(lb >= z - 1e-12)
+    assert np.all(lb <= np.array(lengths) * (1 + 1e-9))
+
+
+def test_lower_bound_is_the_exact_shortest_path_around_a_wall():
+    # A point robot around a wall: two segments over the corners and one along the top.
+    wall = [[1.0, -1.0], [2.0, -1.0], [2.0, 1.0], [1.0, 1.0]]
+    from planner import PolygonObstacle
+
+    sc = Scenario.from_arrays([[0.0, 0.0]], [[3.0, 0.0]], 0.0, obstacles=[PolygonObstacle(wall)])
+    lb = path_lower_bounds(sc, [np.inf], deadline=time.perf_counter() + 5)
+    assert lb[0] == pytest.approx(2 * np.sqrt(2) + 1)
+    # With a radius the relaxed (inscribed) inflation still gives a bound below
+    # the roadmap path and above the point-robot distance.
+    sc2 = Scenario.from_arrays([[-1.0, 0.0]], [[4.0, 0.0]], 0.3, obstacles=[PolygonObstacle(wall)],
+                               workspace=Workspace(-2, -3, 5, 3))
+    path = Roadmap(sc2).shortest_path(0)
+    lb2 = path_lower_bounds(sc2, [path.length], deadline=time.perf_counter() + 5)
+    assert 2 * np.hypot(2, 1) + 1 < lb2[0] <= path.length
+
+
+def swap_in_tunnel():
+    """A corridor with a side pocket: no optimal plan, a one-at-a-time one."""
+    blocked = np.array([[0, 1, 1, 1], [0, 0, 0, 0], [0, 1, 1, 1], [0, 1, 1, 1]], bool)
+    grid = GridMap(blocked)
+    return Scenario.from_arrays([[0.5, 0.5], [2.5, 2.5]], [[3.5, 2.5], [0.5, 3.5]], 0.3,
+                                obstacles=grid.obstacles, workspace=grid.workspace)
+
+
+def test_one_at_a_time_plans_are_certified_and_move_one_robot_per_row():
+    cases = [swap_in_tunnel()] + [map_scenario(random_map(s, 8, 8, 0.15), 5, s) for s in range(4)]
+    found = 0
+    for sc in cases:
+        res = plan_one_at_a_time(sc, deadline=time.perf_counter() + 10, seed=1)
+        if not res.found:
+            continue
+        found += 1
+        ctl = res.controls(sc.n_robots)
+        cert = certify(sc, ctl)
+        assert cert.ok, cert.violations
+        assert np.all((ctl.speeds != 0).sum(axis=1) == 1)
+        assert sorted(res.order) == list(range(sc.n_robots))
+        assert ctl.total_time == pytest.approx(res.cost)
+        # each robot moves only during its own turn, start to goal in one go
+        who = np.argmax(ctl.speeds != 0, axis=1)
+        turns = [int(w) for k, w in enumerate(who) if k == 0 or who[k - 1] != w]
+        assert turns == [i for i in res.order if res.paths[i].length > 0]
+    assert found >= 3
+
+
+def test_solve_falls_back_to_a_certified_plan_that_reports_its_bounds(tmp_path):
+    sc = swap_in_tunnel()
+    assert not solve_optimal(sc, time_limit=1.0).success
+    plan = solve(sc, time_limit=3.0, seed=0)
+    assert plan.status.value == "feasible"
+    assert plan.stats.extra["one_at_a_time"] is True
+    assert certify(sc, plan.controls).ok
+    assert plan.lower_bound >= plan.optimal_cost
+    assert plan.lower_bound >= plan.path_bound > 0
+    assert plan.cost >= plan.lower_bound
+    assert plan.cost <= plan.stats.extra["one_at_a_time_cost"] + 1e-9
+    out = tmp_path / "plan.json"
+    write_plan(plan, out)
+    back = read_plan(out)
+    assert back.path_bound == plan.path_bound and back.lower_bound == plan.lower_bound
+    assert back.lower_bound_gap == pytest.approx(plan.cost / plan.lower_bound - 1)
+
+
+def test_no_one_at_a_time_plan_is_reported_not_invented():
+    # Two robots swapping ends of a one-cell corridor with no pocket.
+    blocked = np.array([[1, 1, 1, 1], [0, 0, 0, 0], [1, 1, 1, 1]], bool)
+    grid = GridMap(blocked)
+    sc = Scenario.from_arrays([[0.5, 1.5], [3.5, 1.5]], [[3.5, 1.5], [0.5, 1.5]], 0.3,
+                              obstacles=grid.obstacles, workspace=grid.workspace)
+    failed = solve_optimal(sc, time_limit=0.5)
+    res = plan_decoupled(sc, failed, deadline=time.perf_counter() + 2, seed=0)
+    assert res.plan is None and "one-at-a-time" in res.message
