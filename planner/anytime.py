@@ -112,7 +112,11 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     else:  # too large to list every configuration: the control table alone
         configs, legs = [], ()
         controls = first.controls(scenario.n_robots)
+    t_cert = time.perf_counter()
     cert = certify(scenario, controls)
+    # Keep time to certify an improved plan (about as many rows) by the deadline.
+    cert_per_row = (time.perf_counter() - t_cert) / max(len(controls), 1)
+    reserve = 0.02
     if not cert.ok:
         return DecoupledResult(None, f"the one-at-a-time plan was rejected by the certificate: "
                                      f"{cert.violations[0]}")
@@ -128,7 +132,23 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     history = [(t_first - t0, first_cost)]
     checks = 0
     improver = "none"
-    # IMPROVE
+    if legs and best_cost > (1 + gap) * lower and time.perf_counter() < deadline - reserve:
+        from .sweep import improve
+
+        better = improve(scenario, first, roadmap, deadline=deadline - reserve, seed=seed,
+                         target=(1 + gap) * lower, incumbent=best_cost,
+                         finish_time=2.0 * first.time_s + 0.02, cert_per_row=cert_per_row)
+        checks += better.collision_checks
+        improver = better.summary
+        if better.configs is not None:
+            ctl2 = controls_of(better.legs)
+            cert2 = certify(scenario, ctl2)
+            if cert2.ok and ctl2.total_time < best_cost:
+                best_legs, best_configs, best_cost, controls, cert = \
+                    better.legs, better.configs, ctl2.total_time, ctl2, cert2
+                history.append((time.perf_counter() - t0, best_cost))
+            elif not cert2.ok:
+                improver += f"; rejected by the certificate: {cert2.violations[0]}"
     schedule = pieces_across(best_legs)
     moving = "one robot at a time" if best_cost == first_cost else "many robots at once"
     lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0

@@ -134,10 +134,12 @@ class _Obstacles:
         self.tree = shapely.STRtree(self.geoms) if geoms else None
         self.workspace = scenario.workspace
 
-    def clear(self, a: np.ndarray, b: np.ndarray, r: float, margin: float) -> np.ndarray:
-        """Bool (k,): segment a_k b_k keeps a disk of radius r clear by ``margin``."""
+    def clear(self, a: np.ndarray, b: np.ndarray, r, margin: float) -> np.ndarray:
+        """Bool (k,): segment a_k b_k keeps a disk of radius r (scalar or (k,))
+        clear by ``margin``."""
         a = np.asarray(a, float).reshape(-1, 2)
         b = np.asarray(b, float).reshape(-1, 2)
+        r = np.broadcast_to(np.asarray(r, float), (len(a),))
         ok = np.ones(len(a), bool)
         ws = self.workspace
         if ws is not None:
@@ -148,11 +150,11 @@ class _Obstacles:
             return ok
         idx = np.flatnonzero(ok)
         segs = shapely.linestrings(np.stack([a[idx], b[idx]], axis=1))
-        reach = r + margin + float(self.ext.max())
+        reach = float(r.max(initial=0.0)) + margin + float(self.ext.max())
         si, gi = self.tree.query(segs, predicate="dwithin", distance=reach)
         if len(si):
             d = shapely.distance(segs[si], self.geoms[gi]) - self.ext[gi]
-            hit = si[d < r + margin]
+            hit = si[d < r[idx[si]] + margin]
             ok[idx[hit]] = False
         return ok
 

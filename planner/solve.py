@@ -22,7 +22,7 @@ __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 
 #: Share of the time limit the optimal search may use before the waypoint
 #: fallback takes over (it stops earlier when it finds a plan or a proof).
-OPTIMAL_SHARE = 0.5
+OPTIMAL_SHARE = 0.3
 
 
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:

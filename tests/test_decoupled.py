@@ -140,3 +140,25 @@ def test_no_one_at_a_time_plan_is_reported_not_invented():
     failed = solve_optimal(sc, time_limit=0.5)
     res = plan_decoupled(sc, failed, deadline=time.perf_counter() + 2, seed=0)
     assert res.plan is None and "one-at-a-time" in res.message
+
+
+def test_sweep_moves_many_robots_at_once_and_never_costs_more():
+    from planner.anytime import controls_of
+    from planner.sweep import improve
+
+    blocked = np.zeros((8, 8), bool)
+    blocked[3:5, 2:6] = True  # a block in the middle
+    sc = map_scenario(blocked, robots=4, seed=3)
+    rm = Roadmap(sc)
+    first = plan_one_at_a_time(sc, deadline=time.perf_counter() + 10, seed=0, roadmap=rm)
+    assert first.found
+    res = improve(sc, first, rm, deadline=time.perf_counter() + 20, seed=0, target=0.0,
+                  incumbent=first.cost)
+    assert res.configs is not None, res.summary
+    assert res.cost < first.cost
+    np.testing.assert_array_equal(res.configs[0], sc.starts)
+    np.testing.assert_allclose(res.configs[-1], sc.goals)
+    assert max(int(np.sum(np.any(leg.start != leg.goal, axis=1))) for leg in res.legs) >= 2
+    ctl = controls_of(res.legs)
+    assert certify(sc, ctl).ok
+    assert ctl.total_time == pytest.approx(res.cost)

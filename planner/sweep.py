@@ -1,0 +1,263 @@
+"""Sweep: many robots moving at once, along the paths of a one-at-a-time plan.
+
+Coordination along fixed paths (Simeon, Leroy and Laumond 2002) with the
+shared heading: every robot keeps its path from the one-at-a-time plan and
+the question is only when it moves along it. The plan becomes a chain of
+legs; in each leg every robot still on its way (a prefix of the priority
+order) advances by up to ``delta`` along its path, never past the path's
+next corner, so its displacement lies on its path. The leg is executed by
+the paper's optimal controller for those displacements: the optimal steps
+of the leg, scheduled by the monotone search (:func:`planner.solve.
+solve_optimal`) on a sub-scenario holding the moving robots, the robots
+standing still (as disk obstacles) and the obstacles within reach. The
+staircase of the optimal steps strays from the straight displacement by at
+most about ``delta``, so short legs are free when legs are short compared
+with the clearance, and long ones are tried first:
+
+* a leg the search certifies doubles ``delta`` for the next leg (up to
+  ``MAX_DELTA`` lattice spacings);
+* a leg it refuses is tried shorter (down to half the starting length),
+  then with fewer robots (the first half of the movers in priority order;
+  doubled again after a success), then, with the first robot alone,
+  shorter again (down to ``MIN_DELTA``);
+* when the first robot alone cannot advance, the rest is planned one at a
+  time from where the robots stand (:mod:`planner.prioritized`).
+
+Then consecutive legs are merged while the search still certifies the
+merged leg (the cost Q(z) = perim(conv{+-z_i}) / 4 is subadditive, so a
+merge never costs more). The caller certifies the whole chain.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .plan import Leg, Piece
+from .scenario import DiskObstacle, Scenario
+from .steps import optimal_steps
+
+__all__ = ["SweepResult", "improve"]
+
+#: Leg length limits, in lattice spacings of the roadmap.
+MIN_DELTA, START_DELTA, MAX_DELTA = 0.25, 2.0, 16.0
+
+#: Search budget of one leg, seconds.
+LEG_TIME = 0.05
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """A chain of legs (``configs`` None when the sweep found nothing better)."""
+
+    configs: tuple[np.ndarray, ...] | None
+    legs: tuple[Leg, ...]
+    cost: float
+    collision_checks: int
+    summary: str
+
+
+class _Paths:
+    """Robots' polylines by arc length."""
+
+    def __init__(self, paths):
+        self.points = [p.points for p in paths]
+        self.cum = [np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
+                    for p in self.points]
+        self.length = np.array([c[-1] for c in self.cum])
+
+    def at(self, i: int, s: float) -> np.ndarray:
+        c, p = self.cum[i], self.points[i]
+        if s >= c[-1]:
+            return p[-1].copy()
+        k = int(np.searchsorted(c, s, side="right") - 1)
+        seg = c[k + 1] - c[k]
+        lam = (s - c[k]) / seg if seg > 0 else 0.0
+        return p[k] + lam * (p[k + 1] - p[k])
+
+    def next_corner(self, i: int, s: float) -> float:
+        c = self.cum[i]
+        k = int(np.searchsorted(c, s, side="right"))
+        return float(c[min(k, len(c) - 1)])
+
+
+def _sub_scenario(scenario: Scenario, a: np.ndarray, b: np.ndarray, movers, reach: float) -> Scenario:
+    """The moving robots; the others and the obstacles within ``reach`` of
+    their swept box as obstacles (standing robots become disks)."""
+    movers = np.asarray(movers, int)
+    lo = np.minimum(a[movers], b[movers]).min(axis=0) - reach
+    hi = np.maximum(a[movers], b[movers]).max(axis=0) + reach
+    still = np.setdiff1d(np.arange(scenario.n_robots), movers)
+    near = still[np.all((a[still] >= lo) & (a[still] <= hi), axis=1)] if len(still) else still
+    obstacles = [DiskObstacle(a[j], scenario.radii[j]) for j in near if scenario.radii[j] > 0]
+    for o in scenario.obstacles:
+        if isinstance(o, DiskObstacle):
+            olo, ohi = o.center - o.radius, o.center + o.radius
+        else:
+            olo, ohi = o.vertices.min(axis=0), o.vertices.max(axis=0)
+        if np.all(olo <= hi) and np.all(ohi >= lo):
+            obstacles.append(o)
+    robots = tuple(replace(scenario.robots[i], start=a[i], goal=b[i]) for i in movers)
+    return replace(scenario, robots=robots, obstacles=tuple(obstacles))
+
+
+class _Legs:
+    """Leg searches on sub-scenarios, counted."""
+
+    def __init__(self, scenario: Scenario, seed: int, reach: float, deadline: float):
+        self.scenario = scenario
+        self.seed = seed
+        self.reach = reach
+        self.deadline = deadline
+        self.searched = 0
+        self.checks = 0
+        self.finish_time = 0.0
+        self.rows = lambda chain: 0.0  # projected certification time of a chain
+
+    def leg(self, a: np.ndarray, b: np.ndarray) -> Leg | None:
+        """The leg a -> b if the monotone search finds a collision-free
+        schedule of its optimal steps within LEG_TIME, else None."""
+        from .solve import solve_optimal
+
+        moving = np.flatnonzero(np.any(a != b, axis=1))
+        budget = min(LEG_TIME, self.deadline - time.perf_counter())
+        if not len(moving) or budget <= 0:
+            return None
+        sub = _sub_scenario(self.scenario, a, b, moving, self.reach)
+        self.searched += 1
+        plan = solve_optimal(sub, time_limit=budget, seed=self.seed)
+        self.checks += plan.stats.collision_checks
+        if not plan.success:
+            return None
+        steps = optimal_steps(a - b)
+        # Robots standing still add no hull vertex: the full leg has the sub-leg's steps.
+        if steps.eta != plan.steps.eta or not np.allclose(steps.headings, plan.steps.headings, atol=1e-12) \
+                or not np.allclose(steps.durations, plan.steps.durations, rtol=1e-12, atol=0):
+            return None
+        schedule = tuple(Piece(p.step, p.duration) for p in plan.schedule)
+        return Leg(a.copy(), b.copy(), steps, schedule)
+
+
+def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, target: float,
+            incumbent: float, finish_time: float = 0.0, cert_per_row: float = 0.0) -> SweepResult:
+    """Move many robots at once along the paths of ``first`` (a found
+    :class:`planner.prioritized.PrioritizedResult`), until ``deadline``;
+    merging stops early once the cost is at most ``target``. Returns the
+    chain only when it is cheaper than ``incumbent``. The sweep stops
+    ``finish_time`` seconds before the deadline, leaving that long to
+    finish the rest one at a time from where the robots stand, so a sweep
+    cut short still gains what it swept. ``cert_per_row`` (seconds) is what
+    certifying one control row costs: the sweep and the merging stop while
+    the chain can still be certified by ``deadline``."""
+    paths = _Paths([first.paths[i] for i in range(scenario.n_robots)])
+    order = list(first.order)
+    h = roadmap.spacing
+    reach = MAX_DELTA * h + 2.0 * float(scenario.radii.max(initial=0.0))
+    legs_search = _Legs(scenario, seed, reach, deadline - finish_time)
+    legs_search.finish_time = finish_time
+    first_rows = sum(max(len(p.points) - 1, 0) for p in first.paths)
+    legs_search.rows = lambda chain: 1.5 * cert_per_row * (sum(len(x.schedule) for x in chain)
+                                                          + first_rows)
+    prog = np.zeros(scenario.n_robots)
+    pos = np.array(scenario.starts, dtype=float)
+    configs = [pos.copy()]
+    legs: list[Leg] = []
+    delta = START_DELTA * h
+    count = scenario.n_robots  # movers per leg: halved on a refusal, doubled on success
+    note = ""
+    while True:
+        movers = [i for i in order if prog[i] < paths.length[i]]
+        if not movers:
+            break
+        count = min(max(count, 1), len(movers))
+        leg = None
+        while time.perf_counter() < legs_search.deadline - legs_search.rows(legs):
+            new = prog.copy()
+            goal = pos.copy()
+            for i in movers[:count]:
+                new[i] = min(prog[i] + delta, paths.next_corner(i, prog[i]), paths.length[i])
+                goal[i] = paths.at(i, new[i])
+            leg = legs_search.leg(pos, goal)
+            if leg is not None:
+                break
+            if delta > 0.5 * START_DELTA * h:  # a shorter leg strays less from the paths
+                delta *= 0.5
+            elif count > 1:  # then fewer robots
+                count = (count + 1) // 2
+            elif delta > MIN_DELTA * h:
+                delta *= 0.5
+            else:
+                break
+        if leg is None:  # stuck or out of sweep time: the rest one at a time
+            rest = _finish_one_at_a_time(scenario, pos, deadline, seed)
+            if rest is None:
+                return _none(legs_search, f"sweep: stuck after {len(legs)} legs and no "
+                                          f"one-at-a-time plan from there")
+            note = f", the rest one at a time from leg {len(legs)}"
+            legs.extend(rest[1])
+            configs.extend(rest[0][1:])
+            break
+        legs.append(leg)
+        pos, prog = goal, new
+        configs.append(pos.copy())
+        delta = min(2.0 * delta, MAX_DELTA * h)
+        count *= 2
+    swept = len(legs)
+    legs, configs = _merge(legs, configs, legs_search, target)
+    cost = float(sum(leg.cost for leg in legs))
+    summary = (f"sweep: {swept} legs{note}, merged into {len(legs)}, {legs_search.searched} leg "
+               f"searches")
+    if cost >= incumbent:
+        return SweepResult(None, (), cost, legs_search.checks, summary + " (no gain)")
+    return SweepResult(tuple(configs), tuple(legs), cost, legs_search.checks, summary)
+
+
+def finish_time_of(legs_search: _Legs) -> float:
+    """Merging runs after the sweep: it may use the time kept for finishing."""
+    return legs_search.finish_time
+
+
+def _none(legs_search: _Legs, why: str) -> SweepResult:
+    return SweepResult(None, (), float("inf"), legs_search.checks, why)
+
+
+def _merge(legs, configs, legs_search: _Legs, target: float):
+    """Merge runs of consecutive legs into one while the search certifies
+    it, longest runs first from each leg, until nothing merges, the cost is
+    at most ``target`` or the deadline."""
+    legs, configs = list(legs), list(configs)
+    span = 8
+    while span >= 2:
+        i = 0
+        merged_any = False
+        while i < len(legs) - 1:
+            if time.perf_counter() > legs_search.deadline + finish_time_of(legs_search) \
+                    - legs_search.rows(legs) or sum(leg.cost for leg in legs) <= target:
+                return legs, configs
+            k = min(len(legs), i + span)
+            leg = legs_search.leg(configs[i], configs[k]) if k - i >= 2 else None
+            if leg is not None and leg.cost < sum(x.cost for x in legs[i:k]) - 1e-12:
+                legs[i:k] = [leg]
+                configs[i + 1:k] = []
+                merged_any = True
+            i += 1
+        if not merged_any:
+            span //= 2
+    return legs, configs
+
+
+def _finish_one_at_a_time(scenario: Scenario, pos: np.ndarray, deadline: float, seed: int):
+    """Configurations and legs that take the robots from ``pos`` to their
+    goals one at a time, or None."""
+    from .anytime import _one_at_a_time_configs, chain_legs
+    from .prioritized import plan_one_at_a_time
+
+    robots = tuple(replace(r, start=pos[i]) for i, r in enumerate(scenario.robots))
+    sub = replace(scenario, robots=robots)
+    res = plan_one_at_a_time(sub, deadline=deadline, seed=seed)
+    if not res.found:
+        return None
+    configs = _one_at_a_time_configs(sub, res.paths, res.order)
+    return configs, list(chain_legs(configs))
