@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .certificate import certify
+from .errors import DeadlineExceeded
 from .plan import Controls, Leg, Piece, Plan, Stats, Status, count_switches
 from .scenario import Scenario
 from .steps import optimal_steps
@@ -113,7 +114,11 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
         configs, legs = [], ()
         controls = first.controls(scenario.n_robots)
     t_cert = time.perf_counter()
-    cert = certify(scenario, controls)
+    try:
+        cert = certify(scenario, controls, deadline=deadline)
+    except DeadlineExceeded as exc:
+        return DecoupledResult(None, f"a one-at-a-time plan was found but timed out in the "
+                                     f"{exc.stage.value}")
     # Keep time to certify an improved plan (about as many rows) by the deadline.
     cert_per_row = (time.perf_counter() - t_cert) / max(len(controls), 1)
     reserve = 0.02
@@ -142,12 +147,18 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
         improver = better.summary
         if better.configs is not None:
             ctl2 = controls_of(better.legs)
-            cert2 = certify(scenario, ctl2)
-            if cert2.ok and ctl2.total_time < best_cost:
+            try:
+                cert2 = certify(scenario, ctl2, deadline=deadline)
+            except DeadlineExceeded:  # keep the certified first plan
+                cert2 = None
+                improver += "; no time left to certify it"
+            if cert2 is None:
+                pass
+            elif cert2.ok and ctl2.total_time < best_cost:
                 best_legs, best_configs, best_cost, controls, cert = \
                     better.legs, better.configs, ctl2.total_time, ctl2, cert2
                 history.append((time.perf_counter() - t0, best_cost))
-            elif not cert2.ok:
+            else:
                 improver += f"; rejected by the certificate: {cert2.violations[0]}"
     schedule = pieces_across(best_legs)
     moving = "one robot at a time" if best_cost == first_cost else "many robots at once"

@@ -17,8 +17,14 @@ segment along the row's heading, so
   both segment endpoints do.
 
 Regions are open sets: touching (clearance 0, up to ``tol``) is allowed,
-overlap by more than ``tol`` is a violation. Tolerances are relative to the
-scene scale (the largest start/goal coordinate or radius, at least 1).
+overlap by more than ``tol`` is a violation.
+
+Nothing depends on where the scene sits: the certificate moves the scene so
+that its own reference point (the mean of the start and goal centres) is at
+the origin before integrating, and its tolerances are relative to the
+scene's extent (the spread of the starts and goals and the robot diameters),
+never to the size of the coordinates. (It computes this frame itself rather
+than use :attr:`Scenario.frame`, so that it shares nothing with the search.)
 """
 
 from __future__ import annotations
@@ -28,7 +34,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, Polygon
+from shapely.geometry import Polygon
+
+from .deadline import Stage, check_deadline  # a clock, no planning code
 
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
     from .plan import Controls
@@ -61,9 +69,11 @@ class Certificate:
         Smallest gap over the whole motion between two robot disks, a robot
         and an obstacle, or a robot and the workspace walls (negative when
         something overlaps; ``inf`` when there is nothing to collide with).
-        For teams of more than 512 robots, pairs a k-d tree proves are out of
-        reach of each other in a row are not measured, so a positive value
-        may then overstate the gap; the verdict is exact either way.
+        For teams of more than 512 robots, pairs that cannot touch in a row
+        (farther apart across the heading than their radii, or never
+        overlapping along it) and pairs of point robots (never closer than
+        0) are not measured, so a positive value may then overstate the gap;
+        the verdict is exact either way.
     goal_error : float
         Largest distance between a robot's final position and its goal.
     """
@@ -75,6 +85,30 @@ class Certificate:
 
     def __bool__(self) -> bool:
         return self.ok
+
+
+class _Local:
+    """The scene relative to the certificate's reference point, as plain arrays."""
+
+    def __init__(self, scenario):
+        starts = np.array(scenario.starts, dtype=float).reshape(-1, 2)
+        goals = np.array(scenario.goals, dtype=float).reshape(-1, 2)
+        self.radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
+        both = np.concatenate([starts, goals])
+        origin = both.mean(axis=0) if len(both) else np.zeros(2)
+        # Subtracting the origin rounds each start and goal by up to half a
+        # float64 spacing of its absolute size: the goal check allows that.
+        self.rounding = 4.0 * float(np.spacing(np.abs(both).max(initial=0.0)))
+        self.starts, self.goals = starts - origin, goals - origin
+        spread = float(np.hypot(*np.ptp(both, axis=0))) if len(both) else 0.0
+        self.extent = max(spread, 2.0 * float(self.radii.max(initial=0.0))) or 1.0
+        self.disks = [(o, obs.center - origin, float(obs.radius))
+                      for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
+        self.polygons = [(o, Polygon(obs.vertices - origin))
+                         for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "vertices")]
+        ws = scenario.workspace
+        self.walls = None if ws is None else (ws.xmin - origin[0], ws.ymin - origin[1],
+                                              ws.xmax - origin[0], ws.ymax - origin[1])
 
 
 def _robot_label(scenario, i: int) -> str:
@@ -129,12 +163,14 @@ def _point_segment_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray):
     return np.hypot(*(q - c).T), lam
 
 
-def _candidate_pairs(a, s, u, T, radii, tol):
+def _candidate_pairs(a, s, u, T, radii, tol, deadline):
     """Robot pairs (i < j) that can come within reach during the row, in chunks.
 
-    Small teams: every pair. Large teams: a k-d tree on the segment midpoints
-    keeps only pairs whose midpoints are closer than the two half-lengths plus
-    the two radii (a necessary condition for contact), so memory stays linear.
+    Small teams: every pair (so ``min_clearance`` is exact). Large teams: in a
+    row every robot moves along the heading u, so its coordinate across u,
+    w_i = a_i . u_perp, is fixed; two robots can touch only if |w_i - w_j| <
+    r_i + r_j + tol, and only if their intervals along u (inflated by the
+    radii) overlap. Sorting by w finds those pairs in O(n log n + pairs).
     """
     n = len(a)
     if n <= _ALL_PAIRS_UP_TO:
@@ -142,25 +178,42 @@ def _candidate_pairs(a, s, u, T, radii, tol):
         for lo in range(0, len(iu), _PAIR_CHUNK):
             yield iu[lo:lo + _PAIR_CHUNK], ju[lo:lo + _PAIR_CHUNK]
         return
-    from scipy.spatial import cKDTree
+    w = a @ np.array([-u[1], u[0]])
+    along = a @ u
+    ends = along + s * T
+    lo_u, hi_u = np.minimum(along, ends) - radii, np.maximum(along, ends) + radii
+    by_w = np.argsort(w, kind="stable")
+    ws = w[by_w]
+    # Partners of the robot at sorted position p lie in (p, stop[p]).
+    stop = np.searchsorted(ws, ws + radii[by_w] + float(radii.max()) + tol, side="left")
+    stop = np.maximum(stop, np.arange(n) + 1)
+    count = stop - np.arange(n) - 1
+    total = np.cumsum(count)
+    p = 0
+    while p < n:
+        check_deadline(deadline, Stage.CERTIFICATE)
+        q = int(np.searchsorted(total, (total[p - 1] if p else 0) + _PAIR_CHUNK, side="right"))
+        q = min(max(q, p + 1), n)
+        c = count[p:q]
+        left = np.repeat(np.arange(p, q), c)
+        right = left + 1 + np.arange(len(left)) - np.repeat(np.cumsum(c) - c, c)
+        i, j = by_w[left], by_w[right]
+        near = ((np.abs(w[i] - w[j]) < radii[i] + radii[j] + tol)
+                & (lo_u[i] < hi_u[j] + tol) & (lo_u[j] < hi_u[i] + tol))
+        i, j = i[near], j[near]
+        swap = i > j
+        i, j = np.where(swap, j, i), np.where(swap, i, j)
+        order = np.lexsort((j, i))  # the all-pairs order within a chunk
+        yield i[order], j[order]
+        p = q
 
-    half = 0.5 * np.abs(s) * T
-    mid = a + (0.5 * s * T)[:, None] * u[None, :]
-    # Two segments are at least |mid_i - mid_j| - half_i - half_j apart.
-    reach = 2.0 * float(half.max()) + 2.0 * float(radii.max()) + tol
-    pairs = np.sort(cKDTree(mid).query_pairs(reach, output_type="ndarray"), axis=1)
-    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # the all-pairs order
-    for lo in range(0, len(pairs), _PAIR_CHUNK):
-        chunk = pairs[lo:lo + _PAIR_CHUNK]
-        yield chunk[:, 0], chunk[:, 1]
 
-
-def _check_robot_pairs(scenario, report, k, a, s, u, T, tol):
+def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None):
     n = len(a)
-    if n < 2:
-        return
-    radii = scenario.radii
-    for i, j in _candidate_pairs(a, s, u, T, radii, tol):
+    radii = local.radii
+    if n < 2 or (n > _ALL_PAIRS_UP_TO and not radii.max() > 0):
+        return  # point robots are never closer than 0: no pair can overlap
+    for i, j in _candidate_pairs(a, s, u, T, radii, tol, deadline):
         if not len(i):
             continue
         dist, t = _pair_min_distance(a, s, u, T, i, j)
@@ -172,13 +225,11 @@ def _check_robot_pairs(scenario, report, k, a, s, u, T, tol):
                        f"at t={t[p]:.6g} into the row")
 
 
-def _check_disks(scenario, report, k, a, b, tol):
-    radii = scenario.radii
-    for o, obs in enumerate(scenario.obstacles):
-        if not hasattr(obs, "center"):
-            continue
-        dist, lam = _point_segment_distance(obs.center, a, b)
-        gap = dist - radii - obs.radius
+def _check_disks(scenario, local, report, k, a, b, tol):
+    radii = local.radii
+    for o, centre, radius in local.disks:
+        dist, lam = _point_segment_distance(centre, a, b)
+        gap = dist - radii - radius
         report.clearance(gap.min())
         for i in np.flatnonzero(gap < -tol):
             report.add(f"row {k}: {_robot_label(scenario, int(i))} overlaps obstacles[{o}] "
@@ -207,20 +258,20 @@ def _polygon_depth(seg, poly: Polygon) -> float:
     return float(np.max(shapely.distance(poly.exterior, shapely.points(np.asarray(pts)))))
 
 
-def _check_polygons(scenario, report, k, a, b, tol):
-    polys = [(o, Polygon(obs.vertices)) for o, obs in enumerate(scenario.obstacles)
-             if hasattr(obs, "vertices")]
+def _check_polygons(scenario, local, report, k, a, b, tol):
+    polys = local.polygons
     if not polys:
         return
-    radii = scenario.radii
+    radii = local.radii
     # GEOS misjudges segments whose squared length underflows; a segment no
     # longer than tol is taken as its start point, conservatively widened by
     # its length.
     length = np.hypot(*(b - a).T)
     moved = length > tol
     slack = np.where(moved, 0.0, length)
-    segs = np.array([LineString([a[i], b[i]]) if moved[i] else Point(a[i]) for i in range(len(a))],
-                    dtype=object)
+    segs = np.empty(len(a), dtype=object)
+    segs[moved] = shapely.linestrings(np.stack([a[moved], b[moved]], axis=1))
+    segs[~moved] = shapely.points(a[~moved])
     for o, poly in polys:
         dist = shapely.distance(poly, segs)
         gap = dist - radii - slack
@@ -241,20 +292,21 @@ def _check_polygons(scenario, report, k, a, b, tol):
                        f"(polygon) by {max(-gap[i], 0.0):.3g}")
 
 
-def _check_workspace(scenario, report, k, a, tol, where):
-    ws = scenario.workspace
-    if ws is None:
+def _check_workspace(scenario, local, report, k, a, tol, where):
+    if local.walls is None:
         return
-    r = scenario.radii
-    gaps = np.stack([a[:, 0] - r - ws.xmin, ws.xmax - a[:, 0] - r,
-                     a[:, 1] - r - ws.ymin, ws.ymax - a[:, 1] - r], axis=1).min(axis=1)
+    xmin, ymin, xmax, ymax = local.walls
+    r = local.radii
+    gaps = np.stack([a[:, 0] - r - xmin, xmax - a[:, 0] - r,
+                     a[:, 1] - r - ymin, ymax - a[:, 1] - r], axis=1).min(axis=1)
     report.clearance(gaps.min())
     for i in np.flatnonzero(gaps < -tol):
         report.add(f"row {k}: {_robot_label(scenario, int(i))} leaves the workspace "
                    f"by {-gaps[i]:.3g} at the {where} of the row")
 
 
-def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) -> Certificate:
+def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
+            deadline: float | None = None) -> Certificate:
     """Check exactly that ``controls`` drive ``scenario`` from starts to goals
     without a collision.
 
@@ -266,7 +318,11 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
         scenario order.
     tol : float
         Relative tolerance: speeds may exceed 1 by ``tol``, overlaps and goal
-        errors up to ``tol`` times the scene scale are accepted.
+        errors up to ``tol`` times the scene's extent are accepted.
+    deadline : float, optional
+        A :func:`time.perf_counter` value; past it
+        :class:`~planner.errors.DeadlineExceeded` (stage ``certificate``) is
+        raised: no verdict.
 
     Returns
     -------
@@ -291,8 +347,8 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
         report.add(f"controls have {m} headings, {len(durations)} durations and speeds of "
                    f"shape {speeds.shape}; the scenario has {n} robots")
         return report.result(np.inf)
-    scale = float(scenario.scale)
-    atol = tol * scale
+    local = _Local(scenario)
+    atol = tol * local.extent
 
     for k in range(m):
         if not (np.isfinite(headings[k]) and np.isfinite(durations[k]) and np.isfinite(speeds[k]).all()):
@@ -306,32 +362,33 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9) ->
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
 
-    pos = np.array(scenario.starts, dtype=float).reshape(n, 2)
+    pos = local.starts.copy()
     if m == 0:  # nobody moves: the start configuration must already be free
-        _check_static(scenario, report, pos, atol)
+        _check_static(scenario, local, report, pos, atol)
     for k in range(m):
+        check_deadline(deadline, Stage.CERTIFICATE)
         u = np.array([np.cos(headings[k]), np.sin(headings[k])])
         T = float(durations[k])
         s = speeds[k]
         end = pos + (s * T)[:, None] * u[None, :]
-        _check_robot_pairs(scenario, report, k, pos, s, u, T, atol)
-        _check_disks(scenario, report, k, pos, end, atol)
-        _check_polygons(scenario, report, k, pos, end, atol)
-        _check_workspace(scenario, report, k, pos, atol, "start")
-        _check_workspace(scenario, report, k, end, atol, "end")
+        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
+        _check_disks(scenario, local, report, k, pos, end, atol)
+        _check_polygons(scenario, local, report, k, pos, end, atol)
+        _check_workspace(scenario, local, report, k, pos, atol, "start")
+        _check_workspace(scenario, local, report, k, end, atol, "end")
         pos = end
 
-    err = np.hypot(*(pos - scenario.goals).T) if n else np.zeros(0)
+    err = np.hypot(*(pos - local.goals).T) if n else np.zeros(0)
     goal_error = float(err.max()) if n else 0.0
-    for i in np.flatnonzero(err > atol):
+    for i in np.flatnonzero(err > atol + local.rounding):
         report.add(f"{_robot_label(scenario, int(i))} ends {err[i]:.3g} from its goal")
     return report.result(goal_error)
 
 
-def _check_static(scenario, report, pos, atol):
+def _check_static(scenario, local, report, pos, atol):
     """The checks of one zero-length row, reported as row 0."""
     zero = np.zeros(len(pos))
-    _check_robot_pairs(scenario, report, 0, pos, zero, np.array([1.0, 0.0]), 0.0, atol)
-    _check_disks(scenario, report, 0, pos, pos, atol)
-    _check_polygons(scenario, report, 0, pos, pos, atol)
-    _check_workspace(scenario, report, 0, pos, atol, "start")
+    _check_robot_pairs(scenario, local, report, 0, pos, zero, np.array([1.0, 0.0]), 0.0, atol)
+    _check_disks(scenario, local, report, 0, pos, pos, atol)
+    _check_polygons(scenario, local, report, 0, pos, pos, atol)
+    _check_workspace(scenario, local, report, 0, pos, atol, "start")

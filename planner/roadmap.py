@@ -215,6 +215,7 @@ class Roadmap:
         # starts only leave, goals are only entered, so no path passes through them.
         self.terminals = np.empty((2 * n, 2))
         self.terminals[0::2], self.terminals[1::2] = scenario.starts, scenario.goals
+        self._grid = (np.array([xs[0], ys[0]]), gx.shape, index)
         tu, tv = self._attach(m, deadline)
         src = np.concatenate([u, v, tu])
         dst = np.concatenate([v, u, tv])
@@ -233,18 +234,23 @@ class Roadmap:
 
     # ------------------------------------------------------------------ build
     def _attach(self, m: int, deadline):
-        """Edges from each start terminal to the lattice points around it, and
-        from those around each goal to the goal terminal."""
-        from scipy.spatial import cKDTree
-
-        if not len(self.nodes):
-            return np.zeros(0, int), np.zeros(0, int)
-        tree = cKDTree(self.nodes)
-        k = min(len(self.nodes), 12)
-        dist, near = tree.query(self.terminals, k=k, distance_upper_bound=2.0 * self.spacing)
-        dist, near = np.atleast_2d(dist), np.atleast_2d(near)
-        t, col = np.nonzero(np.isfinite(dist))
-        lat = near[t, col]
+        """Edges from each start terminal to the lattice points around it
+        (within two spacings), and from those around each goal to the goal
+        terminal."""
+        first, shape, index = self._grid
+        h = self.spacing
+        cell = np.round((self.terminals - first) / h).astype(int)  # nearest lattice point
+        d = np.arange(-2, 3)
+        di, dj = np.meshgrid(d, d, indexing="ij")
+        ci = cell[:, None, 0] + di.ravel()[None, :]
+        cj = cell[:, None, 1] + dj.ravel()[None, :]
+        inside = (ci >= 0) & (ci < shape[0]) & (cj >= 0) & (cj < shape[1])
+        flat = np.where(inside, np.clip(ci, 0, shape[0] - 1) * shape[1] + np.clip(cj, 0, shape[1] - 1), 0)
+        lat = np.where(inside, index[flat], -1)
+        t, col = np.nonzero(lat >= 0)
+        lat = lat[t, col]
+        near = np.hypot(*(self.terminals[t] - self.nodes[lat]).T) <= 2.0 * h * (1 + 1e-9)
+        t, lat = t[near], lat[near]
         ok = self.obstacles.clear(self.terminals[t], self.nodes[lat], self.radius_of(t // 2),
                                   self.margin)
         t, lat = t[ok], lat[ok]
@@ -273,6 +279,9 @@ class Roadmap:
 
     def _block(self, parked) -> None:
         """Edge weights with the edges near the ``parked`` points removed (inf)."""
+        if not len(parked):
+            self.graph.data[:] = self._w
+            return
         if self._blockers is None:
             self._build_blockers()
         pi, ei = self._blockers
