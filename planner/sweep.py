@@ -20,8 +20,12 @@ with the clearance, and long ones are tried first:
   then with fewer robots (the first half of the movers in priority order;
   doubled again after a success), then, with the first robot alone,
   shorter again (down to ``MIN_DELTA``);
-* when the first robot alone cannot advance, the rest is planned one at a
-  time from where the robots stand (:mod:`planner.prioritized`).
+* a robot yields (stands still in this leg) when its step would come
+  within reach of the rest of the path of a robot earlier in the priority
+  order, so the others always stand where the first unfinished robot's
+  one-at-a-time path was planned around (see :func:`_yielding`); when the
+  sweep runs out of time, the rest is therefore travelled one robot at a
+  time along the same paths, without a search.
 
 Then consecutive legs are merged while the search still certifies the
 merged leg (the cost Q(z) = perim(conv{+-z_i}) / 4 is subadditive, so a
@@ -38,6 +42,7 @@ import numpy as np
 from .plan import Leg, Piece
 from .scenario import DiskObstacle, Scenario
 from .steps import optimal_steps
+from .anytime import chain_legs
 
 __all__ = ["SweepResult", "improve"]
 
@@ -76,6 +81,14 @@ class _Paths:
         seg = c[k + 1] - c[k]
         lam = (s - c[k]) / seg if seg > 0 else 0.0
         return p[k] + lam * (p[k + 1] - p[k])
+
+    def remaining(self, i: int, s: float):
+        """The rest of robot i's path from arc length s, as a shapely geometry."""
+        import shapely
+
+        c, p = self.cum[i], self.points[i]
+        rest = np.concatenate([[self.at(i, s)], p[c > s]])
+        return shapely.LineString(rest) if len(rest) > 1 else shapely.Point(rest[0])
 
     def next_corner(self, i: int, s: float) -> float:
         c = self.cum[i]
@@ -125,7 +138,10 @@ class _Legs:
         budget = min(LEG_TIME, self.deadline - time.perf_counter())
         if not len(moving) or budget <= 0:
             return None
-        sub = _sub_scenario(self.scenario, a, b, moving, self.reach)
+        # Along the optimal steps no robot strays farther from its start than
+        # the leg's cost, at most (pi / 2) max |z_i|.
+        piece = float(np.max(np.hypot(*(b[moving] - a[moving]).T)))
+        sub = _sub_scenario(self.scenario, a, b, moving, 1.6 * piece + self.reach)
         self.searched += 1
         plan = solve_optimal(sub, time_limit=budget, seed=self.seed)
         self.checks += plan.stats.collision_checks
@@ -154,7 +170,7 @@ def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, t
     paths = _Paths([first.paths[i] for i in range(scenario.n_robots)])
     order = list(first.order)
     h = roadmap.spacing
-    reach = MAX_DELTA * h + 2.0 * float(scenario.radii.max(initial=0.0))
+    reach = 2.0 * float(scenario.radii.max(initial=0.0)) + 1e-6 * scenario.scale
     legs_search = _Legs(scenario, seed, reach, deadline - finish_time)
     legs_search.finish_time = finish_time
     first_rows = sum(max(len(p.points) - 1, 0) for p in first.paths)
@@ -173,12 +189,15 @@ def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, t
             break
         count = min(max(count, 1), len(movers))
         leg = None
+        remaining = [paths.remaining(i, prog[i]) for i in movers]
         while time.perf_counter() < legs_search.deadline - legs_search.rows(legs):
             new = prog.copy()
             goal = pos.copy()
             for i in movers[:count]:
                 new[i] = min(prog[i] + delta, paths.next_corner(i, prog[i]), paths.length[i])
                 goal[i] = paths.at(i, new[i])
+            for i in _yielding(scenario, movers[:count], remaining, pos, goal):
+                new[i], goal[i] = prog[i], pos[i]  # waits: an earlier robot still needs the way
             leg = legs_search.leg(pos, goal)
             if leg is not None:
                 break
@@ -190,14 +209,11 @@ def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, t
                 delta *= 0.5
             else:
                 break
-        if leg is None:  # stuck or out of sweep time: the rest one at a time
-            rest = _finish_one_at_a_time(scenario, pos, deadline, seed)
-            if rest is None:
-                return _none(legs_search, f"sweep: stuck after {len(legs)} legs and no "
-                                          f"one-at-a-time plan from there")
+        if leg is None:  # out of sweep time: the rest one at a time along the same paths
             note = f", the rest one at a time from leg {len(legs)}"
-            legs.extend(rest[1])
-            configs.extend(rest[0][1:])
+            for cfg in _one_at_a_time_rest(paths, prog, order, pos):
+                legs.extend(chain_legs([configs[-1], cfg]))
+                configs.append(cfg)
             break
         legs.append(leg)
         pos, prog = goal, new
@@ -212,6 +228,31 @@ def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, t
     if cost >= incumbent:
         return SweepResult(None, (), cost, legs_search.checks, summary + " (no gain)")
     return SweepResult(tuple(configs), tuple(legs), cost, legs_search.checks, summary)
+
+
+def _yielding(scenario: Scenario, movers, remaining, pos, goal) -> list[int]:
+    """Movers whose step would come within reach of the rest of the path of a
+    robot earlier in the priority order (which still has to pass there).
+
+    With them held back, the first robot never finds its way blocked by a
+    robot that moved early: the others stand at their starts, their goals
+    or off its remaining path, which is what its one-at-a-time path was
+    planned around; so the sweep always makes progress."""
+    import shapely
+
+    if len(movers) < 2:
+        return []
+    k = len(movers)
+    pieces = np.array([shapely.LineString([pos[i], goal[i]]) if np.any(pos[i] != goal[i])
+                       else shapely.Point(pos[i]) for i in movers], dtype=object)
+    rest = np.array(remaining[:k], dtype=object)
+    later, earlier = np.nonzero(np.tri(k, k, -1, dtype=bool))  # pairs (later, earlier) in order
+    radii = scenario.radii[np.asarray(movers)]
+    reach = radii[later] + radii[earlier]
+    near = shapely.dwithin(pieces[later], rest[earlier], reach)
+    moving = np.array([np.any(pos[i] != goal[i]) for i in movers])
+    bad = np.unique(later[near & moving[later]])
+    return [movers[j] for j in bad]
 
 
 def finish_time_of(legs_search: _Legs) -> float:
@@ -248,16 +289,13 @@ def _merge(legs, configs, legs_search: _Legs, target: float):
     return legs, configs
 
 
-def _finish_one_at_a_time(scenario: Scenario, pos: np.ndarray, deadline: float, seed: int):
-    """Configurations and legs that take the robots from ``pos`` to their
-    goals one at a time, or None."""
-    from .anytime import _one_at_a_time_configs, chain_legs
-    from .prioritized import plan_one_at_a_time
-
-    robots = tuple(replace(r, start=pos[i]) for i, r in enumerate(scenario.robots))
-    sub = replace(scenario, robots=robots)
-    res = plan_one_at_a_time(sub, deadline=deadline, seed=seed)
-    if not res.found:
-        return None
-    configs = _one_at_a_time_configs(sub, res.paths, res.order)
-    return configs, list(chain_legs(configs))
+def _one_at_a_time_rest(paths: _Paths, prog, order, pos):
+    """Configurations moving each unfinished robot in turn along the rest of
+    its path (the others standing): free by the yielding rule, see
+    :func:`_yielding`."""
+    pos = pos.copy()
+    for i in order:
+        c, p = paths.cum[i], paths.points[i]
+        for q in p[c > prog[i]]:
+            pos[i] = q
+            yield pos.copy()

@@ -162,3 +162,30 @@ def test_sweep_moves_many_robots_at_once_and_never_costs_more():
     ctl = controls_of(res.legs)
     assert certify(sc, ctl).ok
     assert ctl.total_time == pytest.approx(res.cost)
+
+
+@pytest.mark.parametrize("cut", [1, 3, 6])
+def test_a_sweep_cut_short_finishes_one_at_a_time_and_stays_certified(monkeypatch, cut):
+    """The yielding rule: wherever the sweep stops, moving the rest one robot
+    at a time along the same paths (no search) is collision-free."""
+    import planner.sweep as sweep
+    from planner.anytime import controls_of
+
+    sc = map_scenario(random_map(5, 10, 10, 0.15), robots=6, seed=5)
+    rm = Roadmap(sc)
+    first = plan_one_at_a_time(sc, deadline=time.perf_counter() + 10, seed=0, roadmap=rm)
+    assert first.found
+    real, calls = sweep._Legs.leg, []
+
+    def leg(self, a, b):
+        found = real(self, a, b) if len([c for c in calls if c]) < cut else None
+        calls.append(found is not None)
+        return found
+
+    monkeypatch.setattr(sweep._Legs, "leg", leg)
+    monkeypatch.setattr(sweep, "MIN_DELTA", sweep.START_DELTA)  # give up at the first refusal
+    res = sweep.improve(sc, first, rm, deadline=time.perf_counter() + 20, seed=0, target=0.0,
+                        incumbent=np.inf)
+    assert res.configs is not None and "the rest one at a time" in res.summary
+    assert certify(sc, controls_of(res.legs)).ok
+    np.testing.assert_allclose(res.configs[-1], sc.goals)
