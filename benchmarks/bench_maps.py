@@ -114,6 +114,7 @@ def main(argv=None):
     totals = {"runs": 0, "certified": 0, "exists": 0, "exists_certified": 0, "over_limit": 0,
               "above_1aat": 0}
     ratios_n4, gaps_wide = [], []
+    by_planner: dict[str, int] = {}
     for fam, grids in families(args.families).items():
         for local, goals in ((3, "local"), (None, "wide")):
             for n in args.robots:
@@ -135,6 +136,8 @@ def main(argv=None):
                         base = plan_one_at_a_time(sc, deadline=time.perf_counter() + args.time_limit)
                         oaat = base.cost if base.found and certify(sc, base.controls(n)).ok else None
                         old = old_pipeline(sc, args.time_limit, k) if args.baseline else None
+                        by_planner[plan.stats.planner if ok else "none"] = \
+                            by_planner.get(plan.stats.planner if ok else "none", 0) + 1
                         rows.append(dict(ok=ok, first=first, oaat=oaat, cost=plan.cost,
                                          gap=plan.lower_bound_gap if ok else None, wall=wall,
                                          optimal=plan.status.value == "optimal", old=old))
@@ -168,6 +171,7 @@ def main(argv=None):
           f"{t['exists_certified']}/{t['exists']} certified; runs over 1.05 x the limit: "
           f"{t['over_limit']}; certified plans costlier than their one-at-a-time plan: "
           f"{t['above_1aat']}")
+    print("plans by planner: " + ", ".join(f"{k} {v}" for k, v in sorted(by_planner.items())))
     if ratios_n4:
         print(f"median cost / one-at-a-time for n >= 4: {np.median(ratios_n4):.2f} "
               f"(over {len(ratios_n4)} plans); median gap to the lower bound on "
