@@ -391,7 +391,9 @@ def test_timeout_messages_quote_the_time_limit_given(monkeypatch):
     monkeypatch.setattr(search_module, "search", no_luck)
     sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "fig6.yaml")
     plan = solve(sc, time_limit=0.8, optimal_only=False)
-    assert "0.4 s (its share of the 0.8 s time limit)" in plan.message
+    from planner.solve import OPTIMAL_SHARE
+
+    assert f"{OPTIMAL_SHARE * 0.8:g} s (its share of the 0.8 s time limit)" in plan.message
     plan = solve(sc, time_limit=0.8, optimal_only=True)
     assert "timed out after 0.8 s" in plan.message
 
