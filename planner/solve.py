@@ -23,7 +23,7 @@ __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 
 #: Share of the time limit the optimal search may use before the waypoint
 #: fallback takes over (it stops earlier when it finds a plan or a proof).
-OPTIMAL_SHARE = 0.5
+OPTIMAL_SHARE = 0.3
 #: Time kept back from the waypoint fallback for certifying its chain:
 #: CHAIN_CERT_LEGS times the in-order certificate's time (plus 20 ms), at
 #: most CHAIN_CERT_SHARE of the fallback's time.
@@ -54,14 +54,18 @@ def _settings(scenario, time_limit, seed, optimal_only=None) -> tuple[float, int
 
 
 def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,
-          optimal_only: bool | None = None) -> Plan:
+          optimal_only: bool | None = None, gap: float | None = None) -> Plan:
     """Plan the fastest collision-free motion for ``scenario``.
 
     First :func:`solve_optimal`: a collision-free schedule of the optimal
     steps, status ``optimal``, searched for at most ``OPTIMAL_SHARE`` of
     ``time_limit`` (all of it with ``optimal_only``). If it finds none, or
-    proves none exists, the rest of ``time_limit`` goes to the waypoint
-    fallback (:mod:`planner.waypoints`): a chain of legs, each optimal for
+    proves none exists, the rest of ``time_limit`` goes to the fallbacks.
+    First :mod:`planner.anytime`: a one-at-a-time plan on a roadmap of the
+    free space (status ``feasible``, ``stats.extra["one_at_a_time"]``),
+    improved until ``time_limit`` or until within ``gap`` of the lower bound
+    max(perim/4, max_i L_i) (``plan.lower_bound``). When no one-at-a-time
+    order is found, the waypoint fallback (:mod:`planner.waypoints`): a chain of legs, each optimal for
     its own displacement, status ``feasible`` with ``optimality_gap`` =
     cost / optimal cost - 1, certified as a whole; anytime, the best chain
     found by the time limit is kept, and ``stats.extra["gap_history"]``
@@ -81,6 +85,10 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
         In [0, 2**64); defaults to ``scenario.planner.seed``.
     optimal_only : bool, optional
         Skip the fallback; defaults to ``scenario.planner.optimal_only``.
+    gap : float, optional
+        Stop improving a fallback plan once its cost is within ``gap``
+        (relative) of the lower bound; default
+        :data:`planner.anytime.DEFAULT_GAP` (0.05).
 
     Raises
     ------
@@ -99,16 +107,19 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     ('optimal', 1.414214)
     """
     time_limit, seed, optimal_only = _settings(scenario, time_limit, seed, optimal_only)
+    from .anytime import DEFAULT_GAP
+
+    gap = DEFAULT_GAP if gap is None else check_gap(gap)
     # Every check works relative to the scene's reference point; a scene that
     # float64 cannot resolve to its touching tolerance is refused, not guessed.
     scenario.frame.check_resolution()
-    plan = _solve(scenario, time_limit, seed, optimal_only)
+    plan = _solve(scenario, time_limit, seed, optimal_only, gap)
     # The plan records the settings actually used, not the scenario's defaults.
     used = replace(scenario, planner=PlannerSettings(time_limit, seed, optimal_only))
     return replace(plan, scenario=used)
 
 
-def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool) -> Plan:
+def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool, gap: float) -> Plan:
     t0 = time.perf_counter()
     if scenario.field is not None:  # plan with instant jumps, then add the rotations
         from .turning import TURNING_SHARE, plan_for_field
@@ -125,6 +136,15 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool)
     plan = _solve_optimal(scenario, share * time_limit, seed, limit_text)
     if plan.success or optimal_only:
         return plan
+    remaining = time_limit - (time.perf_counter() - t0)
+    if remaining <= 0:
+        return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
+    from .anytime import plan_decoupled, with_time_to_first
+
+    decoupled = plan_decoupled(scenario, plan, deadline=t0 + time_limit, seed=seed, gap=gap)
+    if decoupled.plan is not None:
+        return with_time_to_first(decoupled.plan, time_limit - remaining)
+    plan = replace(plan, message=f"{plan.message}; {decoupled.message}")
     remaining = time_limit - (time.perf_counter() - t0)
     if remaining <= 0:
         return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
@@ -171,6 +191,18 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool)
                f"optimum ({plan.message})")
     return Plan(Status.FEASIBLE, message, scenario, plan.steps, schedule, controls, stats,
                 found.legs, found.waypoints)
+
+
+def check_gap(value, where: str = "gap") -> float:
+    """A relative gap: a finite number >= 0."""
+    import math
+
+    from .errors import InputError
+
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0:
+        raise InputError(f"{where}: expected a finite number >= 0, got {value!r}")
+    return float(value)
 
 
 def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
