@@ -27,7 +27,7 @@ def row_chord(h: float, w: float, T: float) -> np.ndarray:
     if w == 0.0:
         return T * np.array([np.cos(h), np.sin(h)])
     half = 0.5 * w * T
-    length = 2.0 * np.sin(half) / w
+    length = T * np.sinc(half / np.pi)  # 2 sin(wT/2) / w, without 0/0 for tiny w
     return length * np.array([np.cos(h + half), np.sin(h + half)])
 
 
@@ -152,6 +152,27 @@ def arc_min_along(centre, r, theta0, sweep, direction):
     return np.where(_in_sweep(back, theta0, sweep), np.minimum(lo, base - r), lo)
 
 
+def rounding_bound(centre, r, reach=0.0) -> np.ndarray:
+    """A bound on the float64 error of a distance computed from an arc's
+    centre and radius, (p,): the closed forms subtract numbers as large as
+    |centre| + r (+ ``reach``, the size of what the arc is compared with), so
+    a slowly turning row (radius |s / w| huge) loses digits. Gaps are reduced
+    by it, so such a row is judged conservatively, never leniently."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        size = np.hypot(centre[..., 0], centre[..., 1]) + r + reach
+        return 16.0 * np.spacing(np.where(np.isfinite(size), size, np.inf))
+
+
+def _by(gap) -> str:
+    """How deep an overlap is, in words a reader can trust."""
+    return f"{-gap:.3g}" if np.isfinite(gap) else "an amount float64 cannot resolve"
+
+
+def _bad(gap, tol) -> np.ndarray:
+    """Violations: gaps below -tol, and any gap that is not a number."""
+    return ~(gap >= -tol)
+
+
 def check_turning_row(local, report, k, a, s, h, w, T, tol, label):
     """All checks of one turning row: robot pairs, disks, polygons, walls.
 
@@ -160,7 +181,16 @@ def check_turning_row(local, report, k, a, s, h, w, T, tol, label):
     ``walls`` (xmin, ymin, xmax, ymax) or None); ``report`` collects
     violations and clearances (``add``, ``clearance``); ``label(i)`` names
     robot i. Returns the end positions (n, 2).
+
+    A row turning so slowly that its arcs' centres overflow gives non-finite
+    gaps, which count as violations (never as clear), so numpy's overflow
+    flags are silenced here.
     """
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _check_turning_row(local, report, k, a, s, h, w, T, tol, label)
+
+
+def _check_turning_row(local, report, k, a, s, h, w, T, tol, label):
     import shapely
 
     n = len(a)
@@ -172,22 +202,25 @@ def check_turning_row(local, report, k, a, s, h, w, T, tol, label):
             i, j = iu[lo:lo + 200_000], ju[lo:lo + 200_000]
             arcs = motion_arcs(a[i] - a[j], s[i] - s[j], h, w, T)
             dist, lam = arc_point_distance(*arcs, np.zeros(2))
-            gap = dist - radii[i] - radii[j]
+            gap = dist - radii[i] - radii[j] - rounding_bound(arcs[0], arcs[1])
             report.clearance(gap.min())
-            for p in np.flatnonzero(gap < -tol):
+            for p in np.flatnonzero(_bad(gap, tol)):
                 report.add(f"row {k}: {label(int(i[p]))} and {label(int(j[p]))} overlap by "
-                           f"{-gap[p]:.3g} at t={lam[p] * T:.6g} into the row (turning)")
+                           f"{_by(gap[p])} at t={lam[p] * T:.6g} into the row (turning)")
     arcs = motion_arcs(a, s, h, w, T)
     for o, centre, radius in local.disks:
-        gap = arc_point_distance(*arcs, np.asarray(centre, float))[0] - radii - radius
+        centre = np.asarray(centre, float)
+        gap = (arc_point_distance(*arcs, centre)[0] - radii - radius
+               - rounding_bound(arcs[0], arcs[1], float(np.hypot(*centre))))
         report.clearance(gap.min())
-        for i in np.flatnonzero(gap < -tol):
+        for i in np.flatnonzero(_bad(gap, tol)):
             report.add(f"row {k}: {label(int(i))} overlaps obstacles[{o}] (disk) by "
-                       f"{-gap[i]:.3g} (turning)")
+                       f"{_by(gap[i])} (turning)")
     for o, poly in local.polygons:
         verts = np.asarray(poly.exterior.coords, dtype=float)[:-1]
         edges = list(zip(verts, np.roll(verts, -1, axis=0)))
         dist = np.min([arc_segment_distance(*arcs, A, B) for A, B in edges], axis=0)
+        dist = dist - rounding_bound(arcs[0], arcs[1], float(np.hypot(*verts.T).max()))
         core = poly.buffer(-tol, join_style="mitre") if tol > 0 else poly
         # The arc is split by its meetings with the boundary into pieces each
         # wholly inside or outside: test the start and each piece's midpoint.
@@ -199,16 +232,17 @@ def check_turning_row(local, report, k, a, s, h, w, T, tol, label):
             inside[i] |= bool(np.any(shapely.contains(core, shapely.points(mids.reshape(-1, 2)))))
         gap = np.where(inside, -radii - np.maximum(dist, tol), dist - radii)
         report.clearance(gap.min())
-        for i in np.flatnonzero(inside | (gap < -tol)):
+        for i in np.flatnonzero(inside | _bad(gap, tol)):
             report.add(f"row {k}: {label(int(i))} overlaps obstacles[{o}] (polygon) by "
-                       f"{max(-gap[i], 0.0):.3g} (turning)")
+                       f"{_by(min(gap[i], 0.0))} (turning)")
     if local.walls is not None:
         xmin, ymin, xmax, ymax = local.walls
         lows = [arc_min_along(*arcs, e) - off for e, off in
                 (((1.0, 0.0), xmin), ((-1.0, 0.0), -xmax), ((0.0, 1.0), ymin), ((0.0, -1.0), -ymax))]
-        gaps = np.min(lows, axis=0) - radii
+        reach = float(np.abs(local.walls).max())
+        gaps = np.min(lows, axis=0) - radii - rounding_bound(arcs[0], arcs[1], reach)
         report.clearance(gaps.min())
-        for i in np.flatnonzero(gaps < -tol):
-            report.add(f"row {k}: {label(int(i))} leaves the workspace by {-gaps[i]:.3g} "
+        for i in np.flatnonzero(_bad(gaps, tol)):
+            report.add(f"row {k}: {label(int(i))} leaves the workspace by {_by(gaps[i])} "
                        f"during the row (turning)")
     return end

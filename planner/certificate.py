@@ -145,7 +145,9 @@ class _Report:
         return keep
 
     def clearance(self, value: float) -> None:
-        self.min_clearance = min(self.min_clearance, float(value))
+        value = float(value)
+        # a gap float64 could not compute is no evidence of clearance
+        self.min_clearance = min(self.min_clearance, value if value == value else -np.inf)
 
     def result(self, goal_error: float) -> Certificate:
         v = list(self.violations)
@@ -466,9 +468,16 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
             pos = _arcs.check_turning_row(local, report, k, pos, s, float(headings[k]),
                                           float(turn_rates[k]), T, atol,
                                           lambda i: _robot_label(scenario, i))
+            if not np.isfinite(pos).all():
+                report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
+                return report.result(np.inf)
             continue
         u = np.array([np.cos(headings[k]), np.sin(headings[k])])
-        end = pos + (s * T)[:, None] * u[None, :]
+        with np.errstate(over="ignore", invalid="ignore"):
+            end = pos + (s * T)[:, None] * u[None, :]
+        if not np.isfinite(end).all():  # the checks below cannot judge overflowed positions
+            report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
+            return report.result(np.inf)
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
         _check_disks(scenario, local, report, k, pos, end, atol, u)
         _check_polygons(scenario, local, report, k, pos, end, atol)

@@ -224,3 +224,22 @@ def test_cli_simulate_honours_the_field_and_speed_limits(tmp_path, policy):
     assert np.all(np.abs(np.diff(h)) <= W * 0.02 * (1 + 1e-9) + 1e-12)
     assert np.all(np.abs(v) <= sc.max_speeds * (1 + 1e-9))
     assert data["time_to_goal"] >= optimal_steps(sc.displacements, sc.max_speeds).cost - 0.05
+
+
+@pytest.mark.parametrize("w", [1e-300, 5e-324, 1e-12])
+def test_a_barely_turning_row_is_never_passed_by_lost_digits(w):
+    # A robot driven straight through a disk obstacle, in a row whose turn
+    # rate is so small that the arc's centre is at 1/w: the closed forms lose
+    # every digit (or overflow), and the certificate must still refuse.
+    import warnings
+
+    from planner import Controls, DiskObstacle, FieldSettings
+
+    sc = Scenario.from_arrays([[0.0, 0.0]], [[4.0, 0.0]], 0.1,
+                              obstacles=[DiskObstacle([2.0, 0.0], 0.5)],
+                              field=FieldSettings(max_turn_rate=1.0))
+    ctl = Controls([0.0], [4.0], [[1.0]], turn_rates=[w])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cert = certify(sc, ctl)
+    assert not cert.ok and cert.min_clearance < 0
