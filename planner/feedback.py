@@ -181,7 +181,7 @@ class SimulationResult:
         Commanded heading in [0, pi) during each sample (the first row's
         heading during an open-loop sample that spans several rows).
     speeds : (k, n) array
-        Commanded speeds in [-1, 1] during each sample (open loop: the
+        Commanded speeds, |v_i| <= b_i, during each sample (open loop: the
         time-average over the sample).
     time_to_goal : float or None
         First sample time at which every robot is within ``tolerance`` of its

@@ -288,3 +288,16 @@ def test_cli_no_gain_estimate_reaches_the_settings(tmp_path):
     assert main(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--policy", "replan", "--noise", "0.05",
                  "--no-gain-estimate", "-o", str(out)]) == 0
     assert json.loads(out.read_text())["parameters"]["replan"]["estimate_gains"] is False
+
+
+def test_replanning_respects_per_robot_speed_limits(fig6):
+    # fig6 with two slow robots: every commanded speed stays within b_i, the
+    # plan's cost is the scaled optimum, and the run is still contact-free.
+    b = np.array([0.5, 1.0, 1.0, 1.0, 0.7])[:fig6.n_robots]
+    sc = Scenario.from_arrays(fig6.starts, fig6.goals, fig6.radii, fig6.obstacles, fig6.workspace,
+                              max_speeds=b)
+    res = simulate(sc, "replan", disturbance=NOISY, seed=1)
+    assert res.contacts == 0 and res.reached
+    assert res.plan_cost >= solve(fig6).cost - 1e-9
+    speeds = np.asarray(res.speeds)
+    assert np.all(np.abs(speeds) <= b[None, :] * (1 + 1e-9))
