@@ -281,11 +281,12 @@ def _heading_gap(a: float, b: float) -> float:
     return min(d, math.pi - d)
 
 
-def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray) -> list[_Leg]:
+def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
+             max_speeds=None) -> list[_Leg]:
     """The rest of ``chain`` run from ``measured``: the current leg re-solved
     for the measured offsets, its schedule order kept (see the module notes)."""
-    leg = chain[0] if chain else _Leg(goals, optimal_steps(measured - goals), [])
-    new = optimal_steps(measured - leg.goal)
+    leg = chain[0] if chain else _Leg(goals, optimal_steps(measured - goals, max_speeds), [])
+    new = optimal_steps(measured - leg.goal, max_speeds)
     remaining = np.zeros(leg.steps.eta)
     for p in leg.pieces:
         remaining[p.step] += p.duration
@@ -326,6 +327,7 @@ def _inflated(scenario: Scenario, starts: np.ndarray, goals: np.ndarray, margin:
     if ws is not None:
         ws = Workspace(ws.xmin + h, ws.ymin + h, ws.xmax - h, ws.ymax - h)
     return Scenario.from_arrays(starts, goals, np.asarray(scenario.radii) + h, obstacles, ws,
+                                max_speeds=scenario.max_speeds,
                                 name=scenario.name, planner=scenario.planner)
 
 
@@ -369,7 +371,7 @@ class _Replanner:
         from .solve import solve  # solve imports the search stack; keep this module light
 
         if not first:
-            shifted = _shifted(self.chain, measured, self.goals)
+            shifted = _shifted(self.chain, measured, self.goals, self.scenario.max_speeds)
             table = _controls(shifted, self.n)
             ends = measured + table.displacement()
             miss = float(np.max(np.hypot(*(ends - self.goals).T), initial=0.0))
@@ -442,13 +444,14 @@ class _GainEstimate:
     periods of full-speed travel (so robots that barely moved keep gain 1).
 
     :meth:`compensated` runs a plan at the pace of the slowest estimated
-    robot: robot i is commanded ``v_i * pace / g_i`` (never above 1 in
-    magnitude) and every row lasts ``duration / pace``. Robots then follow
+    robot: robot i is commanded ``v_i * pace / g_i`` (never above its speed
+    bound in magnitude) and every row lasts ``duration / pace``. Robots then follow
     the planned paths, whose clearance the certificate has checked, instead
     of drifting off them at their own gains.
     """
 
-    def __init__(self, n: int, period: float):
+    def __init__(self, n: int, period: float, max_speeds=1.0):
+        self.bounds = np.broadcast_to(np.asarray(max_speeds, dtype=float), (n,))
         self.prior = (GAIN_PRIOR * period) ** 2
         self.s_md = np.zeros(n)
         self.s_dd = np.zeros(n)
@@ -473,7 +476,7 @@ class _GainEstimate:
         g = self.gains
         peak = np.abs(table.speeds).max(axis=0)  # each robot's largest commanded speed
         moving = peak > 0
-        pace = float(np.min(g[moving] / peak[moving])) if moving.any() else 1.0
+        pace = float(np.min(g[moving] * self.bounds[moving] / peak[moving])) if moving.any() else 1.0
         return Controls(table.headings, table.durations / pace, table.speeds * (pace / g)), pace
 
     def commanded(self, table: Controls, applied: float) -> None:
@@ -541,6 +544,10 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
     settings = ReplanSettings() if settings is None else settings
     if not isinstance(settings, ReplanSettings):
         raise InputError(f"replan: expected a ReplanSettings, got {type(settings).__name__}")
+    if scenario.field is not None:
+        # Its plans carry rotation rows that the shifted schedules do not model.
+        raise InputError("field: the replan policy does not support a bounded field turn rate "
+                         "yet; use --policy feedback or open-loop")
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     n = len(goals)
     measure_rng = rng.spawn(1)[0]  # after the disturbance's streams: same gains as other policies
@@ -554,7 +561,7 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
     def arrived(p):
         return np.max(np.hypot(*(p - goals).T), initial=0.0) <= tol
 
-    gains = _GainEstimate(n, settings.period) if settings.estimate_gains else None
+    gains = _GainEstimate(n, settings.period, scenario.max_speeds) if settings.estimate_gains else None
     while not arrived(x) and t < horizon - 1e-12:
         measured = x + settings.measurement_noise * measure_rng.standard_normal((n, 2))
         if gains is not None:

@@ -288,3 +288,18 @@ def test_cli_no_gain_estimate_reaches_the_settings(tmp_path):
     assert main(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--policy", "replan", "--noise", "0.05",
                  "--no-gain-estimate", "-o", str(out)]) == 0
     assert json.loads(out.read_text())["parameters"]["replan"]["estimate_gains"] is False
+
+
+def test_per_robot_speed_bounds_are_kept_by_every_command(fig6):
+    slow = Scenario.from_arrays(fig6.starts, fig6.goals, fig6.radii, fig6.obstacles,
+                                max_speeds=[1.0, 0.6, 1.0, 1.0, 0.8])
+    res = simulate(slow, "replan", disturbance=NOISY, seed=0)
+    assert res.reached and res.contacts == 0
+    assert np.all(np.abs(res.speeds) <= slow.max_speeds[None, :] + 1e-9)
+
+
+def test_cli_replan_refuses_a_field_turn_rate_naming_it(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    code = _cli(["simulate", str(SCENARIOS_DIR / "hardware.yaml"), "--policy", "replan", "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "field" in err and len(err.strip().splitlines()) == 1 and not out.exists()
