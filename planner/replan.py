@@ -545,6 +545,10 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
     settings = ReplanSettings() if settings is None else settings
     if not isinstance(settings, ReplanSettings):
         raise InputError(f"replan: expected a ReplanSettings, got {type(settings).__name__}")
+    if scenario.field is not None:
+        # Its plans carry rotation rows that the shifted schedules do not model.
+        raise InputError("field: the replan policy does not support a bounded field turn rate "
+                         "yet; use --policy feedback or open-loop")
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     n = len(goals)
     measure_rng = rng.spawn(1)[0]  # after the disturbance's streams: same gains as other policies

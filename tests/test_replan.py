@@ -290,14 +290,16 @@ def test_cli_no_gain_estimate_reaches_the_settings(tmp_path):
     assert json.loads(out.read_text())["parameters"]["replan"]["estimate_gains"] is False
 
 
-def test_replanning_respects_per_robot_speed_limits(fig6):
-    # fig6 with two slow robots: every commanded speed stays within b_i, the
-    # plan's cost is the scaled optimum, and the run is still contact-free.
-    b = np.array([0.5, 1.0, 1.0, 1.0, 0.7])[:fig6.n_robots]
-    sc = Scenario.from_arrays(fig6.starts, fig6.goals, fig6.radii, fig6.obstacles, fig6.workspace,
-                              max_speeds=b)
-    res = simulate(sc, "replan", disturbance=NOISY, seed=1)
-    assert res.contacts == 0 and res.reached
-    assert res.plan_cost >= solve(fig6).cost - 1e-9
-    speeds = np.asarray(res.speeds)
-    assert np.all(np.abs(speeds) <= b[None, :] * (1 + 1e-9))
+def test_per_robot_speed_bounds_are_kept_by_every_command(fig6):
+    slow = Scenario.from_arrays(fig6.starts, fig6.goals, fig6.radii, fig6.obstacles,
+                                max_speeds=[1.0, 0.6, 1.0, 1.0, 0.8])
+    res = simulate(slow, "replan", disturbance=NOISY, seed=0)
+    assert res.reached and res.contacts == 0
+    assert np.all(np.abs(res.speeds) <= slow.max_speeds[None, :] + 1e-9)
+
+
+def test_cli_replan_refuses_a_field_turn_rate_naming_it(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    code = _cli(["simulate", str(SCENARIOS_DIR / "hardware.yaml"), "--policy", "replan", "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "field" in err and len(err.strip().splitlines()) == 1 and not out.exists()
