@@ -363,9 +363,12 @@ def optimal_steps(displacements, max_speeds=None) -> StepPlan:
     eta = len(zeta)
 
     edges = np.concatenate([zeta[1:], -zeta[:1]]) - zeta
-    # In exact arithmetic every edge points into [0, pi); keep rounding there.
-    # + 0.0: a heading is never -0.0 (arctan2 of a -0.0 edge component)
-    headings = np.minimum(np.arctan2(edges[:, 1], edges[:, 0]), np.nextafter(np.pi, 0.0)) + 0.0
+    # In exact arithmetic every edge points into [0, pi); keep rounding there:
+    # a horizontal edge whose y rounds below zero gives -tiny (really 0) or
+    # -pi + tiny (really just below pi). + 0.0: a heading is never -0.0.
+    headings = np.arctan2(edges[:, 1], edges[:, 0])
+    headings = np.where(headings < -0.5 * np.pi, np.pi, np.maximum(headings, 0.0))
+    headings = np.minimum(headings, np.nextafter(np.pi, 0.0)) + 0.0
     durations = 0.5 * np.hypot(edges[:, 0], edges[:, 1])
     # Decompose every robot on the wedge (0, W_a, W_b) of the 2 eta-gon.
     poly = np.concatenate([zeta, -zeta])

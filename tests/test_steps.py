@@ -223,3 +223,16 @@ def test_copies_of_hull_vertices_get_exact_unit_speeds():
     assert np.all(np.abs(plan.speeds) == 1.0)
     np.testing.assert_array_equal(plan.speeds[1], plan.speeds[2])
     np.testing.assert_array_equal(plan.speeds[3], -plan.speeds[1])
+
+
+def test_a_horizontal_hull_edge_rounded_below_zero_keeps_headings_in_range():
+    # A state the closed loop reached: robots on one horizontal line up to
+    # rounding. The hull of +-z has two near-horizontal edges, and rounding
+    # tipped one just below the x axis, where arctan2 gives -pi.
+    z = np.array([[-0.18033008588991079, 0.4696699141100892],
+                  [0.4696699141100891, 0.4696699141100897],
+                  [1.11966991411009, 0.4696699141100893]])
+    for flip in (1.0, -1.0):
+        plan = optimal_steps(flip * z)
+        assert_plan_invariants(flip * z, plan)
+        assert_hamiltonian(plan)
