@@ -38,6 +38,8 @@ from shapely.geometry import Polygon
 
 from .deadline import Stage, check_deadline  # a clock, no planning code
 
+from .errors import InputError
+
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
     from .plan import Controls
     from .scenario import Scenario
@@ -317,7 +319,8 @@ def _check_polygons(scenario, local, report, k, a, b, tol):
     segs[moved] = shapely.linestrings(np.stack([a[moved], b[moved]], axis=1))
     segs[~moved] = shapely.points(a[~moved])
     for o, poly in polys:
-        dist = shapely.distance(poly, segs)
+        with np.errstate(divide="ignore", invalid="ignore"):  # GEOS's benign flags on short segments
+            dist = shapely.distance(poly, segs)
         gap = dist - radii - slack
         touching = dist <= 0.0
         if touching.any():
@@ -384,6 +387,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     >>> bad.ok, bad.violations[0].startswith("row 0: robots[0] (r1) and robots[1] (r2) overlap")
     (False, True)
     """
+    _check_arguments(scenario, controls, tol)
     headings = np.asarray(controls.headings, dtype=float).reshape(-1)
     durations = np.asarray(controls.durations, dtype=float).reshape(-1)
     m, n = len(headings), scenario.n_robots
@@ -431,6 +435,21 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     for i in bad_i[:report.room(len(bad_i))]:
         report.add(f"{_robot_label(scenario, int(i))} ends {err[i]:.3g} from its goal")
     return report.result(goal_error)
+
+
+def _check_arguments(scenario, controls, tol) -> None:
+    """The certificate's own argument checks (it imports no planning code)."""
+    for name in ("starts", "goals", "radii", "obstacles", "workspace", "robots"):
+        if not hasattr(scenario, name):
+            raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
+    for name in ("headings", "durations", "speeds"):
+        if not hasattr(controls, name):
+            raise InputError(f"controls: expected planner.Controls (headings, durations, speeds), "
+                             f"got {type(controls).__name__}")
+    if isinstance(tol, (bool, np.bool_)) or not isinstance(tol, (int, float, np.integer, np.floating)):
+        raise InputError(f"tol: expected a number, got {type(tol).__name__}")
+    if not (np.isfinite(tol) and 0 <= tol < 1):
+        raise InputError(f"tol: must be a finite number in [0, 1), got {float(tol)!r}")
 
 
 def _check_static(scenario, local, report, pos, atol):

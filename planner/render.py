@@ -30,12 +30,15 @@ from __future__ import annotations
 
 import os
 import shutil
-from dataclasses import dataclass
+import textwrap
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from ._arrays import plain as _plain
+from ._arrays import read_only as _ro
 from ._atomic import write_atomically
 from .errors import InputError
 
@@ -100,6 +103,7 @@ class WorkspaceDrawing:
     obstacles: tuple
     walls: Any
     waypoints: tuple = ()
+    legend: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,6 +125,7 @@ class HullDrawing:
     costates: Any
     costate_scale: float
     paths: tuple = ()
+    legend: Any = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -163,7 +168,8 @@ class CoordinationPanel:
         others = [m for m in range(len(self.origin)) if m not in self.axes]
         values = ", ".join(f"{self.origin[m]:.3g}" for m in others)
         names = ",".join(f"{m + 1}" for m in others)
-        return f"slice (tau{j + 1}, tau{k + 1}) through the path\ntau[{names}] = ({values})"
+        held = textwrap.fill(f"tau[{names}] = ({values})", 40)  # long for large eta: wrap
+        return f"slice (tau{j + 1}, tau{k + 1}) through the path\n{held}"
 
 
 @dataclass(frozen=True, eq=False)
@@ -175,16 +181,19 @@ class CoordinationDrawing:
     boxes: tuple
     regions: tuple  # tuple (per panel) of tuples of RegionDrawing
     paths: tuple  # Line2D per panel
+    legend: Any = None
 
 
 @dataclass(frozen=True)
 class MovieInfo:
-    """A written animation: ``frames`` images at ``fps``, times ``times``."""
+    """A written animation: ``frames`` images at ``fps``, showing ``times``;
+    ``positions`` (frames, n, 2) are the robot centres drawn in each frame."""
 
     path: Path
     frames: int
     fps: float
     times: np.ndarray
+    positions: np.ndarray
 
 
 # ------------------------------------------------------------ matplotlib
@@ -278,9 +287,116 @@ def _hull_polygon(steps) -> np.ndarray:
     return np.concatenate([zeta, -zeta])
 
 
+# ------------------------------------------------------------------ keys
+# Each view explains its own marks in a legend ("key") below it; the entries
+# are proxies styled like what was drawn, and only what the view shows.
+KEY_GREY = "#555555"
+
+
+def _disk_handle(**style):
+    """A legend proxy that the key draws as a small disk, styled like ``style``."""
+    from matplotlib.patches import Circle
+
+    return Circle((0, 0), 1.0, **style)
+
+
+def _add_key(ax, entries, *, where=True, ncols: int = 2, title: str | None = None):
+    """A legend of ``entries`` [(handle, label)]: below ``ax`` (``where=True``),
+    or at the top of the Axes ``where``, which then holds nothing else."""
+    from matplotlib.legend_handler import HandlerPatch
+    from matplotlib.patches import Circle
+
+    def disk(legend, orig_handle, xdescent, ydescent, width, height, fontsize):
+        r = 0.5 * min(width, height) + 1.0
+        return Circle((0.5 * width - xdescent, 0.5 * height - ydescent), r)
+
+    from matplotlib.transforms import ScaledTranslation
+
+    handles, labels = zip(*entries)
+    # Below the tick labels and the x label: a fixed 38 pt under the axes, whatever its size.
+    below = ax.transAxes + ScaledTranslation(0, -38 / 72, ax.figure.dpi_scale_trans)
+    place = dict(loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=below)
+    if where is not True:
+        ax, place = where, dict(loc="upper center")
+        ax.set_axis_off()
+    legend = ax.legend(handles, labels, ncols=ncols, fontsize=7 if ncols > 1 else 8, title=title, title_fontsize=8,
+                       frameon=title is not None, handler_map={Circle: HandlerPatch(patch_func=disk)}, **place)
+    legend.set_gid("key")
+    return legend
+
+
+def workspace_key(plan) -> list:
+    """(handle, label) of every kind of mark :func:`draw_workspace` draws for ``plan``."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    sc = plan.scenario
+    radii = np.asarray(sc.radii, dtype=float)
+    on_hull = _hull_robot_mask(plan.steps)
+    entries = []
+    if np.any(radii > 0):
+        entries += [(_disk_handle(facecolor=KEY_GREY, alpha=0.55, edgecolor=KEY_GREY), "start (filled disk)"),
+                    (_disk_handle(facecolor=(0.35, 0.55, 0.95, 0.25), edgecolor=KEY_GREY, linestyle="--"),
+                     "goal (dashed disk)")]
+    if np.any(radii == 0):
+        entries += [(Line2D([], [], marker="o", color=KEY_GREY, linestyle="none", markersize=5),
+                     "start (point robot)"),
+                    (Line2D([], [], marker="x", color=KEY_GREY, linestyle="none", markersize=5),
+                     "goal (point robot)")]
+    if np.any(on_hull):
+        entries.append((Line2D([], [], color=KEY_GREY, linewidth=1.3), "path: robot on the hull (solid)"))
+    if not np.all(on_hull):
+        entries.append((Line2D([], [], color=KEY_GREY, linewidth=1.0, linestyle=":"),
+                        "path: robot off the hull (dotted)"))
+    if sc.obstacles:
+        entries.append((Patch(facecolor=OBSTACLE_COLOUR, edgecolor="black", linewidth=0.6), "obstacle"))
+    if sc.workspace is not None:
+        entries.append((Patch(fill=False, edgecolor="black", linewidth=1.2), "workspace walls"))
+    if plan.waypoints:
+        entries.append((Line2D([], [], marker="D", color="black", linestyle="none", markersize=3.5),
+                        "waypoint (between legs)"))
+    return entries
+
+
+def hull_key(steps, *, relative_paths: bool = False) -> list:
+    """(handle, label) of every kind of mark :func:`draw_hull` draws."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    entries = [(Patch(facecolor=(0.6, 0.75, 0.95, 0.25), edgecolor="#1f4e9c"), "conv{±z_i}, z_i = start - goal"),
+               (Line2D([], [], marker="o", color="black", linestyle="none", markersize=3.5), "z_i"),
+               (Line2D([], [], marker=".", color="black", linestyle="none", markersize=3), "-z_i")]
+    if steps.eta:
+        entries += [(Line2D([], [], marker=r"$\rightarrow$", color=HEADING_COLOUR, linestyle="none",
+                            markersize=11), "U_j: heading of step j, length T_j"),
+                    (Line2D([], [], marker=r"$\rightarrow$", color=COSTATE_COLOUR, linestyle="none",
+                            markersize=11), "p_k: costate of hull robot k")]
+    if relative_paths:
+        entries.append((Line2D([], [], color=KEY_GREY, linewidth=0.8), "x_i(t) - goal_i (ends at 0)"))
+    return entries
+
+
+def coordination_key(space) -> list:
+    """(handle, label) of every kind of mark :func:`draw_coordination` draws for ``space``."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    kinds = {region.kind for region in space.regions}
+    entries = [(Patch(fill=False, edgecolor="black"), "box: tau_j in [0, T_j]"),
+               (Line2D([], [], color=PATH_COLOUR, linewidth=2.0, marker="o", markersize=3, markevery=[0]),
+                "monotone path (the schedule) from tau = 0"),
+               (Patch(facecolor=ROBOT_REGION, edgecolor="black", linewidth=0.4), "robot-robot collision")]
+    if kinds & {"disk", "polygon"}:
+        entries.append((Patch(facecolor=OBSTACLE_REGION, edgecolor="black", linewidth=0.4),
+                        "robot-obstacle collision"))
+    if "wall" in kinds:
+        entries.append((Patch(facecolor=WALL_REGION, edgecolor="black", linewidth=0.4), "robot-wall collision"))
+    return entries
+
+
 # ------------------------------------------------------------- workspace
 def draw_workspace(ax, plan, *, trajectory=None, dt: float | None = None,
-                   labels: bool = True) -> WorkspaceDrawing:
+                   labels: bool = True, legend=True) -> WorkspaceDrawing:
     """Draw the arena, obstacles, start and goal disks and each robot's path.
 
     Parameters
@@ -293,11 +409,15 @@ def draw_workspace(ax, plan, *, trajectory=None, dt: float | None = None,
         Replay sample time; default cost / 400.
     labels : bool
         Name the robots at their starts when there are at most 12.
+    legend : bool or Axes
+        The key (:func:`workspace_key`): below ``ax`` (True), in the Axes
+        given (which holds nothing else), or none (False).
 
     Returns
     -------
     WorkspaceDrawing
-        ``paths[i].get_xydata()`` equals ``trajectory.positions[:, i]``.
+        ``paths[i].get_xydata()`` equals ``trajectory.positions[:, i]``;
+        ``legend`` is the key (None without one).
     """
     from matplotlib.patches import Circle, Polygon, Rectangle
 
@@ -356,8 +476,9 @@ def draw_workspace(ax, plan, *, trajectory=None, dt: float | None = None,
     ax.set_aspect("equal")
     _fit_limits(ax, plan, pos)
     ax.set_title(f"workspace: {n} robots, t_f = {plan.cost:.4g} ({plan.status.value})", fontsize=9)
+    key = _add_key(ax, workspace_key(plan), where=legend) if legend is not False else None
     return WorkspaceDrawing(ax, traj, tuple(paths), tuple(starts), tuple(goals), tuple(obstacles), walls,
-                            tuple(marks))
+                            tuple(marks), key)
 
 
 def _fit_limits(ax, plan, pos):
@@ -380,7 +501,7 @@ def _fit_limits(ax, plan, pos):
 
 
 # ------------------------------------------------------------------- hull
-def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True) -> HullDrawing:
+def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True, legend=True) -> HullDrawing:
     """Draw the hull view of the paper's Fig. 1(b), 3(b) and 4(b).
 
     Parameters
@@ -392,6 +513,9 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True) -> HullDra
         is at the origin); drawn thin, one colour per robot.
     labels : bool
         Label U_j and p_k when eta <= 8.
+    legend : bool or Axes
+        The key (:func:`hull_key`): below ``ax`` (True), in the Axes given,
+        or none (False).
 
     Returns
     -------
@@ -456,7 +580,8 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True) -> HullDra
     ax.axvline(0, color="0.8", linewidth=0.5, zorder=0)
     ax.set_title(f"hull conv{{±z_i}}: {2 * eta} vertices, eta = {eta}\nperimeter / 4 = {steps.cost:.4g}",
                  fontsize=9)
-    return HullDrawing(ax, hull, vertices, points, headings, costates, scale, tuple(paths))
+    key = _add_key(ax, hull_key(steps, relative_paths=bool(paths)), where=legend) if legend is not False else None
+    return HullDrawing(ax, hull, vertices, points, headings, costates, scale, tuple(paths), key)
 
 
 # ---------------------------------------------------- coordination space
@@ -709,7 +834,7 @@ def _panel_regions(ax, space, panel: CoordinationPanel, box_patch):
     return tuple(out)
 
 
-def draw_coordination(ax_or_axes, space, schedule, *, panels=None) -> CoordinationDrawing:
+def draw_coordination(ax_or_axes, space, schedule, *, panels=None, legend=True) -> CoordinationDrawing:
     """Draw the coordination space with its collision regions and the path.
 
     Parameters
@@ -723,6 +848,9 @@ def draw_coordination(ax_or_axes, space, schedule, *, panels=None) -> Coordinati
         The path: pieces of the steps applied in order.
     panels : sequence of CoordinationPanel, optional
         Default ``coordination_panels(space.eta, schedule)``.
+    legend : bool or Axes
+        The key (:func:`coordination_key`): below the first panel (True), in
+        the Axes given, or none (False).
 
     Returns
     -------
@@ -765,7 +893,11 @@ def draw_coordination(ax_or_axes, space, schedule, *, panels=None) -> Coordinati
         ax.set_xlabel(f"tau{j + 1}  (T{j + 1} = {T[j]:.3g})", fontsize=8)
         ax.set_ylabel(f"tau{k + 1}  (T{k + 1} = {T[k]:.3g})", fontsize=8)
         ax.set_title(panel.title(), fontsize=9)
-    return CoordinationDrawing(panels, tuple(axes[: len(panels)]), tuple(boxes), tuple(regions), tuple(paths))
+    key = None
+    if legend is not False and panels:
+        key = _add_key(axes[0], coordination_key(space), where=legend)
+    return CoordinationDrawing(panels, tuple(axes[: len(panels)]), tuple(boxes), tuple(regions), tuple(paths),
+                               key)
 
 
 def coordination_view(plan, leg: int | None = None):
@@ -776,7 +908,6 @@ def coordination_view(plan, leg: int | None = None):
     waypoint plan (``plan.legs``): the box of leg ``leg`` (default 0), from
     its own start and goal configuration, with that leg's schedule.
     """
-    from dataclasses import replace
 
     from .coordination import CoordinationSpace
     from .solve import in_order_schedule
@@ -784,12 +915,12 @@ def coordination_view(plan, leg: int | None = None):
     plan = _check_plan(plan)
     if not plan.legs:
         if leg not in (None, 0):
-            raise InputError(f"leg: the plan has no legs (got {leg!r})")
+            raise InputError(f"leg: the plan has no legs (got {_plain(leg)!r})")
         schedule = plan.schedule or in_order_schedule(plan.steps)
         return CoordinationSpace.from_plan(plan.scenario, plan.steps), tuple(schedule), ""
     leg = 0 if leg is None else leg
     if isinstance(leg, bool) or not isinstance(leg, (int, np.integer)) or not 0 <= leg < len(plan.legs):
-        raise InputError(f"leg: expected an integer in [0, {len(plan.legs)}), got {leg!r}")
+        raise InputError(f"leg: expected an integer in [0, {len(plan.legs)}), got {_plain(leg)!r}")
     part = plan.legs[leg]
     sc = plan.scenario
     robots = tuple(replace(r, start=a, goal=b) for r, a, b in zip(sc.robots, part.start, part.goal))
@@ -828,30 +959,58 @@ def figure(plan, *, dt: float | None = None, coordination: bool = True, max_slic
         space, schedule, label = coordination_view(plan, leg)
         panels = coordination_panels(space.eta, schedule, max_slices=max_slices)
     p = len(panels)
-    if p <= 1:
-        fig = _new_figure((5.0 * (2 + p), 4.8))
-        axes = fig.subplots(1, 2 + p)
-        ws_ax, hull_ax, c_axes = axes[0], axes[1], list(axes[2:])
-    else:
-        cols = max(p, 2)
-        fig = _new_figure((3.6 * cols, 9.0))
-        grid = fig.add_gridspec(2, 2 * cols, height_ratios=(1.5, 1.0))
-        ws_ax = fig.add_subplot(grid[0, :cols])
-        hull_ax = fig.add_subplot(grid[0, cols:])
-        c_axes = [fig.add_subplot(grid[1, 2 * q: 2 * q + 2]) for q in range(p)]
-    drawn = {"workspace": draw_workspace(ws_ax, plan, trajectory=traj)}
+    if p <= 1:  # one row of views, each with its key below
+        fig = _new_figure((5.0 * (2 + p), 6.0))
+        grid = fig.add_gridspec(2, 2 + p, height_ratios=(1.0, 0.2))
+        views = [fig.add_subplot(grid[0, q]) for q in range(2 + p)]
+        keys = [fig.add_subplot(grid[1, q]) for q in range(2 + p)]
+        ws_ax, hull_ax, c_axes, c_key = views[0], views[1], views[2:], keys[2:] or [False]
+    else:  # the workspace, the hull and the slices' key panel on top; the slices below
+        fig = _new_figure((max(3.6 * p, 15.0), 10.5))
+        outer = fig.add_gridspec(2, 1, height_ratios=(1.6, 1.0))
+        top = outer[0].subgridspec(2, 3, height_ratios=(1.0, 0.2), width_ratios=(1.0, 1.0, 0.72))
+        bottom = outer[1].subgridspec(1, p)
+        ws_ax, hull_ax = fig.add_subplot(top[0, 0]), fig.add_subplot(top[0, 1])
+        keys = [fig.add_subplot(top[1, 0]), fig.add_subplot(top[1, 1])]
+        c_key = [fig.add_subplot(top[:, 2])]
+        c_axes = [fig.add_subplot(bottom[q]) for q in range(p)]
+    drawn = {"workspace": draw_workspace(ws_ax, plan, trajectory=traj, legend=keys[0])}
     rel = np.asarray(traj.positions, dtype=float) - np.asarray(plan.scenario.goals)[None]
-    drawn["hull"] = draw_hull(hull_ax, steps, relative_paths=rel)
+    drawn["hull"] = draw_hull(hull_ax, steps, relative_paths=rel, legend=keys[1])
     if p:
-        drawn["coordination"] = draw_coordination(c_axes, space, schedule, panels=panels)
+        drawing = draw_coordination(c_axes, space, schedule, panels=panels, legend=c_key[0] if p == 1 else False)
+        if p > 1:
+            drawing = replace(drawing, legend=_slices_key(c_key[0], space, drawing))
+        drawn["coordination"] = drawing
         if label:
             for ax in c_axes:
                 ax.set_title(label + ax.get_title(), fontsize=9)
+    elif len(keys) > 2:
+        keys[2].set_axis_off()
     name = plan.scenario.name
     fig.suptitle(f"{name}: {plan.status.value}, cost {plan.cost:.4g}, lower bound {plan.lower_bound:.4g}",
                  fontsize=10)
     fig.drawn = drawn
     return fig
+
+
+def _slices_key(ax, space, drawing: CoordinationDrawing):
+    """Fill ``ax`` with the key of the slices below it and what a slice is (and
+    say so when no slice shows a region); returns the legend."""
+    eta, slices = int(space.eta), len(drawing.panels)
+    legend = _add_key(ax, coordination_key(space), where=ax, ncols=1, title=f"coordination space, eta = {eta}")
+    ax.set_gid("key-panel")
+    empty = not any(drawing.regions)
+    ax.text(0.5, 0.62, f"The box [0,T1] x ... x [0,T{eta}] has {eta} dimensions.\n"
+                      f"Each of the {slices} panels below is the exact\n"
+                      "2-D slice through a corner where the path\n"
+                      "turns, spanned by the two axes it turns\n"
+                      "between; the other tau_j stay at the corner.\n"
+                      "A monotone path that avoids every region\n"
+                      "is a minimum-time, collision-free schedule."
+                      + ("\n\nNo collision region meets these slices." if empty else ""),
+            transform=ax.transAxes, ha="center", va="top", fontsize=8, linespacing=1.4, gid="key-text")
+    return legend
 
 
 def save_figure(plan, path, *, dt: float | None = None, dpi: int = 120, coordination: bool = True,
@@ -868,83 +1027,200 @@ def save_figure(plan, path, *, dt: float | None = None, dpi: int = 120, coordina
 
 
 # -------------------------------------------------------------- animation
+def movie_times(cost: float, frames: int) -> np.ndarray:
+    """The ``frames`` times a movie of a plan of duration ``cost`` shows: evenly
+    spaced from 0 to ``cost`` (all 0 for a plan with nothing to do).
+
+    Examples
+    --------
+    >>> movie_times(2.0, 5).tolist()
+    [0.0, 0.5, 1.0, 1.5, 2.0]
+    """
+    return np.linspace(0.0, float(cost), int(frames))
+
+
+def _positions_at(traj, times: np.ndarray) -> np.ndarray:
+    """Positions (k, n, 2) at ``times``, interpolated between the samples of
+    ``traj``: exact, since every robot moves on a straight line between the
+    control-row boundaries, which the replay always samples."""
+    t = np.asarray(traj.times, dtype=float)
+    pos = np.asarray(traj.positions, dtype=float)
+    if len(t) == 1:
+        return np.repeat(pos[:1], len(times), axis=0)
+    k = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 2)
+    w = ((times - t[k]) / (t[k + 1] - t[k]))[:, None, None]
+    return pos[k] + w * (pos[k + 1] - pos[k])
+
+
+@dataclass(frozen=True, eq=False)
+class _MovieScene:
+    """One figure of a movie: the static workspace, and the artists a frame moves."""
+
+    fig: Any
+    bodies: Any  # one EllipseCollection: a disk per robot, drawn in one call
+    arrow: Any  # the current heading
+    text: Any  # time, heading, control row and frame number
+    times: np.ndarray
+    positions: np.ndarray  # (frames, n, 2), where the bodies go
+    headings: np.ndarray  # (frames,) current heading (nan with no controls)
+    rows: np.ndarray  # (frames,) current control row
+
+    @property
+    def moving(self) -> tuple:
+        return (self.bodies, self.arrow, self.text)
+
+    def centres(self) -> np.ndarray:
+        """(n, 2): where the robot artists are now."""
+        return np.array(self.bodies.get_offsets(), dtype=float).reshape(-1, 2)
+
+    def update(self, f: int) -> tuple:
+        """Move the artists to frame ``f``; returns them."""
+        self.bodies.set_offsets(self.positions[f])
+        head = f"frame {f + 1}/{len(self.times)}   t = {self.times[f]:.4g}"
+        if np.isfinite(self.headings[f]):
+            h, span = float(self.headings[f]), _span(self.arrow.axes)
+            self.arrow.set_UVC([0.08 * span * np.cos(h)], [0.08 * span * np.sin(h)])
+            head += f"\nheading U = {np.degrees(h):.1f} deg, control row {self.rows[f] + 1}"
+        self.text.set_text(head)
+        return self.moving
+
+
+def _movie_scene(plan, frames: int, dpi: int) -> _MovieScene:
+    """Build the one figure every frame of a movie of ``plan`` reuses."""
+    from matplotlib.collections import EllipseCollection
+    from matplotlib.lines import Line2D
+
+    traj = _replay(plan, None)
+    times = movie_times(plan.cost, frames)
+    pos = _positions_at(traj, times)
+    sc, ctl = plan.scenario, plan.controls
+    fig = _new_figure((5.5, 6.2))
+    fig.set_dpi(dpi)
+    view, key = fig.subplots(2, 1, height_ratios=(1.0, 0.13))
+    draw_workspace(view, plan, trajectory=traj, labels=False, legend=False)
+    for line in view.get_lines():
+        if (line.get_gid() or "").startswith("path:"):
+            line.set_alpha(0.35)
+    colours = _robot_colours(sc.n_robots)
+    span = _span(view)
+    r_vis = np.where(sc.radii > 0, sc.radii, 0.012 * span)
+    bodies = EllipseCollection(2 * r_vis, 2 * r_vis, np.zeros(sc.n_robots), units="xy", offsets=pos[0],
+                               offset_transform=view.transData, facecolors=colours, edgecolors="black",
+                               linewidths=0.5, zorder=6, gid="robots")
+    view.add_collection(bodies, autolim=False)
+    x0, x1 = view.get_xlim()
+    y0, y1 = view.get_ylim()
+    arrow = view.quiver([x1 - 0.1 * span], [y1 - 0.1 * span], [0.0], [0.0], angles="xy", scale_units="xy",
+                        scale=1, color=HEADING_COLOUR, width=0.012, zorder=7, gid="heading")
+    text = view.text(x0 + 0.02 * span, y1 - 0.02 * span, "", fontsize=8, zorder=7, va="top", gid="clock")
+    _add_key(key, [(_disk_handle(facecolor=KEY_GREY, edgecolor="black", linewidth=0.5), "robot, now"),
+                   (Line2D([], [], color=KEY_GREY, alpha=0.6), "its path (dotted: off the hull)"),
+                   (Line2D([], [], marker=r"$\rightarrow$", color=HEADING_COLOUR, linestyle="none",
+                           markersize=11), "current heading U (top right)")], where=key, ncols=3)
+    if len(ctl):
+        starts = np.asarray(ctl.start_times, dtype=float)
+        rows = np.clip(np.searchsorted(starts, times, side="right") - 1, 0, len(ctl) - 1)
+        headings = np.asarray(ctl.headings, dtype=float)[rows]
+    else:
+        rows, headings = np.zeros(len(times), dtype=int), np.full(len(times), np.nan)
+    return _MovieScene(fig, bodies, arrow, text, times, pos, headings, rows)
+
+
+def _gif_frames(scene: _MovieScene):
+    """Every frame as a palette image, and the robot centres drawn in each: the
+    static part is drawn once and restored for each frame, and only the moving
+    artists are drawn again."""
+    from PIL import Image
+
+    canvas = scene.fig.canvas
+    for artist in scene.moving:
+        artist.set_animated(True)  # left out of the full draw: the background
+    canvas.draw()
+    background = canvas.copy_from_bbox(scene.fig.bbox)
+    size = canvas.get_width_height()
+    frames, palette, drawn = [], None, np.zeros_like(scene.positions)
+    for f in range(len(scene.times)):
+        canvas.restore_region(background)
+        for artist in scene.update(f):
+            scene.fig.draw_artist(artist)
+        drawn[f] = scene.centres()
+        rgb = Image.frombuffer("RGBA", size, canvas.buffer_rgba(), "raw", "RGBA", 0, 1).convert("RGB")
+        if palette is None:  # one palette, from the first frame, which shows every colour
+            palette = rgb.quantize(colors=255, method=Image.Quantize.MEDIANCUT)
+        frames.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
+    for artist in scene.moving:
+        artist.set_animated(False)
+    return frames, drawn
+
+
+def _save_gif(frames: list, path, fps: float) -> None:
+    frames[0].save(path, format="GIF", save_all=True, append_images=frames[1:],
+                   duration=max(int(round(1000.0 / fps)), 1), loop=0)
+
+
 def animate(plan, path, *, fps: float = 20.0, frames: int = 80, dpi: int = 90) -> MovieInfo:
     """Write a movie of the robots moving, with the current heading shown.
+
+    The figure is drawn once; each frame moves only the robots, the heading
+    arrow and the clock (blitting), so a GIF costs milliseconds a frame.
 
     Parameters
     ----------
     plan : Plan
     path : str or os.PathLike
-        ``.gif`` (Pillow, always available) or ``.mp4`` (needs ffmpeg).
+        ``.gif`` (Pillow, always available) or ``.mp4`` (needs ffmpeg; its
+        writer redraws every frame).
     fps : float
         Frames per second of the movie (> 0).
     frames : int
-        Number of frames (>= 2): the replay at dt = cost / (frames - 1).
+        Number of frames (>= 2), at the times :func:`movie_times` (evenly
+        spaced from 0 to the plan's cost).
     dpi : int
 
     Returns
     -------
     MovieInfo
-        ``frames`` equals ``len(times)``, the replay times shown (a plan of
-        zero duration has a single frame).
+        ``frames`` images (exactly the number asked for, also for a plan
+        of zero duration), at ``times``; ``positions[f]`` (n, 2) are the
+        robot centres drawn in frame f, read back from the artists.
     """
-    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
-    from matplotlib.patches import Circle
-
     plan = _check_plan(plan)
     path, fmt = check_output(path, MOVIE_FORMATS)
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not np.isfinite(fps) or fps <= 0:
-        raise InputError(f"fps: must be a number > 0, got {fps!r}")
+        raise InputError(f"fps: must be a number > 0, got {_plain(fps)!r}")
     if isinstance(frames, bool) or not isinstance(frames, (int, np.integer)) or frames < 2:
-        raise InputError(f"frames: must be an integer >= 2, got {frames!r}")
-    cost = plan.cost
-    traj = _replay(plan, cost / (frames - 1) if cost > 0 else 1.0)
-    times = np.asarray(traj.times, dtype=float)
-    pos = np.asarray(traj.positions, dtype=float)
-    sc = plan.scenario
-    ctl = plan.controls
-
-    fig = _new_figure((5.5, 5.5))
-    ax = fig.subplots()
-    drawn = draw_workspace(ax, plan, trajectory=traj, labels=False)
-    for line in drawn.paths:
-        line.set_alpha(0.35)
-    colours = _robot_colours(sc.n_robots)
-    r_vis = np.where(sc.radii > 0, sc.radii, 0.012 * _span(ax))
-    bodies = [Circle(tuple(pos[0, i]), r_vis[i], facecolor=colours[i], edgecolor="black", linewidth=0.5,
-                     zorder=6, gid=f"robot:{robot.name}") for i, robot in enumerate(sc.robots)]
-    for b in bodies:
-        ax.add_patch(b)
-    x0, x1 = ax.get_xlim()
-    y0, y1 = ax.get_ylim()
-    span = _span(ax)
-    hub = np.array([x1 - 0.1 * span, y1 - 0.1 * span])
-    arrow = ax.quiver([hub[0]], [hub[1]], [0.0], [0.0], angles="xy", scale_units="xy", scale=1,
-                      color=HEADING_COLOUR, width=0.012, zorder=7, gid="heading")
-    text = ax.text(x0 + 0.02 * span, y1 - 0.05 * span, "", fontsize=8, zorder=7)
-    starts = np.concatenate([[0.0], np.cumsum(ctl.durations)]) if len(ctl) else np.zeros(1)
-
-    def update(f):
-        for i, b in enumerate(bodies):
-            b.center = tuple(pos[f, i])
-        t = times[f]
-        row = int(np.clip(np.searchsorted(starts, t, side="right") - 1, 0, max(len(ctl) - 1, 0)))
-        if len(ctl):
-            h = float(ctl.headings[row])
-            arrow.set_UVC([0.08 * span * np.cos(h)], [0.08 * span * np.sin(h)])
-            text.set_text(f"t = {t:.3f}   heading U = {np.degrees(h):.1f} deg   row {row + 1}/{len(ctl)}")
-        else:
-            text.set_text(f"t = {t:.3f}")
-        return bodies + [arrow, text]
-
-    anim = FuncAnimation(fig, update, frames=len(times), blit=False, repeat=False)
+        raise InputError(f"frames: must be an integer >= 2, got {_plain(frames)!r}")
+    scene = _movie_scene(plan, int(frames), dpi)
     if fmt == "gif":
-        writer = PillowWriter(fps=fps)
+        images, drawn = _gif_frames(scene)
+        write_atomically(path, lambda tmp: _save_gif(images, tmp, fps), keep_suffix=True)
     else:
-        writer = FFMpegWriter(fps=fps)
-    write_atomically(path, lambda tmp: anim.save(tmp, writer=writer, dpi=dpi),
-                     keep_suffix=True)
-    return MovieInfo(path, len(times), float(fps), times)
+        drawn = _write_redrawing(scene, path, _ffmpeg_writer(fps), dpi)
+    return MovieInfo(path, len(scene.times), float(fps), _ro(scene.times), _ro(drawn))
+
+
+def _ffmpeg_writer(fps: float):
+    from matplotlib.animation import FFMpegWriter
+
+    return FFMpegWriter(fps=fps)
+
+
+def _write_redrawing(scene: _MovieScene, path, writer, dpi: int) -> np.ndarray:
+    """Write the movie through matplotlib's ``writer``, which redraws the whole
+    figure for every frame (what MP4 needs; GIFs are blitted instead).
+    Returns the robot centres drawn in each frame."""
+    from matplotlib.animation import FuncAnimation
+
+    drawn = np.zeros_like(scene.positions)
+
+    def frame(f):
+        moved = scene.update(f)
+        drawn[f] = scene.centres()
+        return moved
+
+    anim = FuncAnimation(scene.fig, frame, frames=len(scene.times), blit=False, repeat=False)
+    write_atomically(path, lambda tmp: anim.save(tmp, writer=writer, dpi=dpi), keep_suffix=True)
+    return drawn
 
 
 def _span(ax) -> float:
