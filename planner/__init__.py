@@ -15,7 +15,8 @@ import sys as _sys
 import types as _types
 from importlib import import_module as _import_module
 
-from .errors import BackendError, InputError, PlanFileError, PlannerError, ScenarioError
+from .errors import (BackendError, DeadlineExceeded, InputError, PlanFileError, PlannerError,
+                     ScenarioError)
 
 __version__ = "0.1.0"
 
@@ -38,6 +39,7 @@ _LAZY = {
 
 __all__ = [
     "PlannerError", "InputError", "ScenarioError", "PlanFileError", "BackendError",
+    "DeadlineExceeded",
     "Robot", "DiskObstacle", "PolygonObstacle", "Workspace", "PlannerSettings", "Scenario",
     "StepPlan", "optimal_steps", "hull_perimeter_value",
     "Controls", "Piece", "Plan", "Stats", "Status",

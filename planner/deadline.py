@@ -26,9 +26,7 @@ class Stage(str, enum.Enum):
     COORDINATION_SPACE = "coordination space"
     BLOCKING_REGION = "blocking-region proof"
     TRAPPING_REGIONS = "trapping-region proof"
-    CELLS = "cell proof"
     SEARCH = "search"
-    WAYPOINTS = "waypoint fallback"
 
 
 def deadline_after(seconds: float | None, start: float | None = None) -> float | None:

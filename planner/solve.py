@@ -135,7 +135,9 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool)
     controls = Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule)
                                     for leg in found.legs)
     try:
-        cert = certify(scenario, controls, deadline=t0 + time_limit)
+        # like the optimal search's schedule, a chain in hand may use the grace
+        cert = certify(scenario, controls,
+                       deadline=t0 + time_limit + min(CERT_GRACE_S, 0.1 * time_limit))
     except DeadlineExceeded as exc:
         return replace(plan, stats=failed, message=f"{plan.message}; the waypoint plan was found "
                        f"but timed out after {time_limit:g} s in the {exc.stage.value}")
