@@ -97,12 +97,14 @@ class _Local:
         goals = np.array(scenario.goals, dtype=float).reshape(-1, 2)
         self.radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
         both = np.concatenate([starts, goals])
-        origin = both.mean(axis=0) if len(both) else np.zeros(2)
+        # column by column: numpy reduces an (N, 2) array along axis 0 slowly
+        x, y = both[:, 0], both[:, 1]
+        origin = np.array([x.mean(), y.mean()]) if len(both) else np.zeros(2)
         # Subtracting the origin rounds each start and goal by up to half a
         # float64 spacing of its absolute size: the goal check allows that.
         self.rounding = 4.0 * float(np.spacing(np.abs(both).max(initial=0.0)))
         self.starts, self.goals = starts - origin, goals - origin
-        spread = float(np.hypot(*np.ptp(both, axis=0))) if len(both) else 0.0
+        spread = float(np.hypot(np.ptp(x), np.ptp(y))) if len(both) else 0.0
         self.extent = max(spread, 2.0 * float(self.radii.max(initial=0.0))) or 1.0
         self.disks = [(o, obs.center - origin, float(obs.radius))
                       for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
@@ -253,6 +255,8 @@ def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=Non
 
 
 def _check_disks(scenario, local, report, k, a, b, tol, u=None):
+    if not local.disks:
+        return
     radii = local.radii
     every = np.arange(len(a))
     banded = u is not None and len(a) > _ALL_PAIRS_UP_TO and bool(local.disks)
@@ -400,12 +404,15 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     local = _Local(scenario)
     atol = tol * local.extent
 
-    for k in range(m):
-        if not (np.isfinite(headings[k]) and np.isfinite(durations[k]) and np.isfinite(speeds[k]).all()):
+    # the whole table at once; rows are spelled out only where something is wrong
+    finite = np.isfinite(headings) & np.isfinite(durations) & np.isfinite(speeds).all(axis=1)
+    too_fast = ~(np.abs(speeds) <= 1.0 + tol)
+    for k in np.flatnonzero(~finite | (durations < 0) | too_fast.any(axis=1)):
+        if not finite[k]:
             report.add(f"row {k}: heading, duration or a speed is not finite")
         elif durations[k] < 0:
             report.add(f"row {k}: negative duration {durations[k]:.6g}")
-        fast = np.flatnonzero(~(np.abs(speeds[k]) <= 1.0 + tol))
+        fast = np.flatnonzero(too_fast[k])
         for i in fast:
             report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
                        f"|v| must be <= 1")
@@ -420,7 +427,10 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
         u = np.array([np.cos(headings[k]), np.sin(headings[k])])
         T = float(durations[k])
         s = speeds[k]
-        end = pos + (s * T)[:, None] * u[None, :]
+        end = np.empty_like(pos)
+        np.multiply(s, T * u[0], out=end[:, 0])
+        np.multiply(s, T * u[1], out=end[:, 1])
+        end += pos
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
         _check_disks(scenario, local, report, k, pos, end, atol, u)
         _check_polygons(scenario, local, report, k, pos, end, atol)

@@ -176,8 +176,8 @@ def _grid_robot_pairs(lo, hi, deadline):
     n = len(lo)
     if n < 2:
         return np.zeros((0, 2), int)
-    base = lo.min(axis=0)
-    extent = float((hi.max(axis=0) - base).max())
+    base = np.array([lo[:, 0].min(), lo[:, 1].min()])
+    extent = float(max(hi[:, 0].max() - base[0], hi[:, 1].max() - base[1]))
     cell = float(np.median((hi - lo).max(axis=1)))
     if not cell > 0:
         cell = extent / np.sqrt(n) if extent > 0 else 1.0

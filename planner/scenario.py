@@ -208,7 +208,8 @@ def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obsta
     pts = np.concatenate([starts, goals]).reshape(-1, 2)
     if not len(pts):
         return Frame(_frozen_array([0.0, 0.0]), 1.0, 0.0)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    x, y = pts[:, 0], pts[:, 1]  # column by column: an (N, 2) axis-0 reduction is slow
+    lo, hi = np.array([x.min(), y.min()]), np.array([x.max(), y.max()])
     origin = 0.5 * lo + 0.5 * hi  # no overflow near the float range
     r = float(radii.max(initial=0.0))
     with np.errstate(over="ignore"):
