@@ -14,10 +14,10 @@ disk obstacles). For each cell of the grid n x eta x obstacles x radius,
 
 Also (same process, so the ratios compare like with like):
 
-* ``--ratio``: solve() on 1e5 robots of radius 0 without obstacles against
+* ``--only ratio``: solve() on 1e5 robots of radius 0 without obstacles against
   optimal_steps() on the same displacements (median of 3; target <= 5x);
-* ``--broad-phase``: the vectorized sweep against FCL at several n;
-* ``--deadlines``: solve() at n = 1000 and 1e4 under short time limits,
+* ``--only broad-phase``: the vectorized grid against FCL at several n;
+* ``--only deadlines``: solve() at n = 1000 and 1e4 under short time limits,
   overrun against the target.
 
 Usage::
@@ -168,7 +168,7 @@ def ratio(args):
 
 
 def broad_phase(args):
-    print("broad phase: vectorized sweep vs FCL (same instances, same run), eta 4, 10 obstacles")
+    print("broad phase: vectorized grid vs FCL (same instances, same run), eta 4, 10 obstacles")
     for n in [50, 200, 1000, 3000, 10000]:
         sc = swarm(np.random.default_rng(n), n, 4, obstacles=10, radius=0.2, reach=args.reach)
         st = optimal_steps(sc.displacements)
@@ -185,8 +185,8 @@ def broad_phase(args):
             t[method] = (best, len(pairs.robot_pairs))
         assert t["numpy"][1] == t["fcl"][1]
         print(f"  n={n:<6} x-overlaps {_x_overlap_count(lo, hi):>9} kept {t['numpy'][1]:>8}: "
-              f"numpy {1e3 * t['numpy'][0]:8.1f} ms, fcl {1e3 * t['fcl'][0]:8.1f} ms, "
-              f"fcl/numpy {t['fcl'][0] / t['numpy'][0]:5.1f}x", flush=True)
+              f"grid {1e3 * t['numpy'][0]:8.1f} ms, fcl {1e3 * t['fcl'][0]:8.1f} ms, "
+              f"fcl/grid {t['fcl'][0] / t['numpy'][0]:5.1f}x", flush=True)
 
 
 def deadlines(args):

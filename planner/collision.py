@@ -329,6 +329,17 @@ def choose_method(scenario: Scenario, lo, hi) -> str:
     leg check gets cheaper) and FCL's manager would hand its Python callback
     at most :data:`FCL_MAX_CALLBACKS` box pairs; else ``"numpy"``, which the
     measurements in the module docstring show to be faster at every size.
+
+    Examples
+    --------
+    >>> from planner.scenario import PolygonObstacle
+    >>> sc = Scenario.from_arrays([[0, 0]], [[1, 0]])
+    >>> lo, hi = np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]])
+    >>> choose_method(sc, lo, hi)
+    'numpy'
+    >>> choose_method(Scenario.from_arrays([[0, 0]], [[1, 0]], obstacles=[
+    ...     PolygonObstacle([[3, 3], [4, 3], [4, 4]])]), lo, hi)
+    'fcl'
     """
     if not any(hasattr(ob, "vertices") for ob in scenario.obstacles):
         return "numpy"

@@ -30,14 +30,28 @@ class Stage(str, enum.Enum):
 
 
 def deadline_after(seconds: float | None, start: float | None = None) -> float | None:
-    """The deadline ``seconds`` after ``start`` (default: now); None stays None."""
+    """The deadline ``seconds`` after ``start`` (default: now); None stays None.
+
+    Examples
+    --------
+    >>> deadline_after(None) is None
+    True
+    >>> deadline_after(2.0, start=10.0)
+    12.0
+    """
     if seconds is None:
         return None
     return (time.perf_counter() if start is None else start) + float(seconds)
 
 
 def past(deadline: float | None) -> bool:
-    """Whether ``deadline`` has passed."""
+    """Whether ``deadline`` has passed.
+
+    Examples
+    --------
+    >>> past(None), past(deadline_after(-1.0)), past(deadline_after(60.0))
+    (False, True, False)
+    """
     return deadline is not None and time.perf_counter() > deadline
 
 

@@ -589,7 +589,18 @@ def check_configurations(scenario: Scenario, *, tol: float = TOUCH_TOL) -> None:
 def check_configuration(scenario: Scenario, points, when: str, *, tol: float = TOUCH_TOL) -> None:
     """:func:`check_configurations` for one configuration of the robots,
     ``points`` (n, 2) in the scene's coordinates; ``when`` names it in the
-    error (``start``, ``goal``, ``waypoint``)."""
+    error (``start``, ``goal``, ``waypoint``).
+
+    Examples
+    --------
+    >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[1, 0], [4, 0]], radii=0.5)
+    >>> check_configuration(sc, [[0, 0], [2, 0]], "waypoint")  # clear: no error
+    >>> try:
+    ...     check_configuration(sc, [[0, 0], [0.5, 0]], "waypoint")
+    ... except ScenarioError as exc:
+    ...     print(exc.field)
+    robots[0]
+    """
     local = scenario.centered()
     pts = scenario.frame.local(np.asarray(points, dtype=float).reshape(-1, 2))
     atol = local.frame.tolerance(tol)
