@@ -18,6 +18,7 @@ The YAML schema (field names are a contract; unknown keys are errors)::
         start: [0.0, 0.0]       # required, two finite numbers
         goal: [1.0, 2.0]        # required
         radius: 0.1             # optional, >= 0, default 0
+        max_speed: 1.0          # optional, > 0, default 1: |v_i| <= max_speed
     obstacles:                  # optional
       - center: [0.5, 0.5]      # a static disk, radius > 0
         radius: 0.2
@@ -30,6 +31,9 @@ The YAML schema (field names are a contract; unknown keys are errors)::
       time_limit: 5.0           # seconds, > 0
       seed: 0                   # integer >= 0
       optimal_only: false       # refuse slower fallback plans
+    field:                      # optional: the hardware's field rotation
+      max_turn_rate: 2.0        # rad/s, > 0 (absent field: headings jump)
+      initial_heading: 0.0      # radians (absent: the first heading is free)
 
 Start and goal configurations must be collision-free (regions are open
 sets, so touching is allowed).
@@ -62,6 +66,7 @@ __all__ = [
     "Obstacle",
     "Workspace",
     "PlannerSettings",
+    "FieldSettings",
     "Scenario",
     "Frame",
     "TOUCH_TOL",
@@ -70,6 +75,10 @@ __all__ = [
 #: Relative tolerance for touching at start and goal (the certificate's
 #: default): overlaps up to this times the scene's extent count as touching.
 TOUCH_TOL = 1e-9
+
+#: Largest coordinate (and obstacle reach) planned with: the checks square
+#: distances, and beyond this the squares overflow float64.
+MAX_COORDINATE = 1e150
 
 
 def _frozen_array(values, shape_tail=None) -> np.ndarray:
@@ -82,17 +91,20 @@ def _frozen_array(values, shape_tail=None) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Robot:
-    """A disk robot: ``start`` and ``goal`` centres (2,), ``radius`` >= 0."""
+    """A disk robot: ``start`` and ``goal`` centres (2,), ``radius`` >= 0,
+    speed bound ``max_speed`` > 0."""
 
     name: str
     start: np.ndarray
     goal: np.ndarray
     radius: float = 0.0
+    max_speed: float = 1.0
 
     def __post_init__(self):
         object.__setattr__(self, "start", _frozen_array(self.start, (2,)))
         object.__setattr__(self, "goal", _frozen_array(self.goal, (2,)))
         object.__setattr__(self, "radius", float(self.radius))
+        object.__setattr__(self, "max_speed", float(self.max_speed))
 
 
 @dataclass(frozen=True)
@@ -115,8 +127,11 @@ class PolygonObstacle:
 
     def __post_init__(self):
         v = np.array(self.vertices, dtype=float)
-        x, y = v[:, 0], v[:, 1]
-        signed_area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+        # Relative to the first vertex: the orientation must not depend on
+        # where the polygon sits (and far-out coordinates are refused later).
+        with np.errstate(over="ignore", invalid="ignore"):
+            x, y = (v - v[0]).T if len(v) else (v[:, 0], v[:, 1])
+            signed_area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
         if signed_area < 0:
             v = v[::-1]
         object.__setattr__(self, "vertices", _frozen_array(v, (2,)))
@@ -147,6 +162,18 @@ class PlannerSettings:
     seed: int = 0
     #: Only an optimal plan is acceptable (no slower waypoint fallback).
     optimal_only: bool = False
+
+
+@dataclass(frozen=True)
+class FieldSettings:
+    """The driving field's rotation limit (Sec. V-2 of the paper).
+
+    ``max_turn_rate`` W > 0 rad/s bounds |u'|; ``initial_heading`` is the
+    field's heading at t = 0 (None: free, the first row needs no rotation).
+    """
+
+    max_turn_rate: float
+    initial_heading: float | None = None
 
 
 @dataclass(frozen=True)
@@ -196,6 +223,10 @@ class Frame:
         if not math.isfinite(self.length):
             raise ScenarioError("", "the scene's extent overflows float64; "
                                     "use smaller coordinates")
+        if not self.magnitude <= MAX_COORDINATE:  # also NaN: an overflowing distance
+            raise ScenarioError(self.magnitude_of, f"coordinates beyond {MAX_COORDINATE:g} (here "
+                                                   f"{self.magnitude:.3g}): the squared distances "
+                                                   f"of the checks would overflow float64")
         if self.resolution > self.tolerance(rel):
             raise ScenarioError(self.magnitude_of, (
                 f"coordinates near {self.magnitude:.3g} are resolved by float64 only to "
@@ -242,10 +273,18 @@ class Scenario:
     workspace: Workspace | None = None
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     description: str = ""
+    #: None: the heading jumps instantly (the paper's model).
+    field: FieldSettings | None = None
 
     @property
     def n_robots(self) -> int:
         return len(self.robots)
+
+    @property
+    def max_speeds(self) -> np.ndarray:
+        """Per-robot speed bounds b_i, shape (n,); pass them to
+        :func:`planner.optimal_steps` with :attr:`displacements`."""
+        return _frozen_array([r.max_speed for r in self.robots])
 
     @cached_property
     def frame(self) -> Frame:
@@ -267,7 +306,8 @@ class Scenario:
         if ws is not None:
             ws = Workspace(ws.xmin + d[0], ws.ymin + d[1], ws.xmax + d[0], ws.ymax + d[1])
         moved = self.with_positions(self.starts + d, self.goals + d)
-        return Scenario(self.name, moved.robots, obstacles, ws, self.planner, self.description)
+        return Scenario(self.name, moved.robots, obstacles, ws, self.planner, self.description,
+                        self.field)
 
     def with_positions(self, starts, goals) -> "Scenario":
         """The same robots (names, radii) and obstacles with other start and
@@ -284,25 +324,29 @@ class Scenario:
         robots = []
         for r, a, b in zip(self.robots, starts, goals):  # rows of read-only arrays stay read-only
             robot = object.__new__(Robot)
-            robot.__dict__.update(name=r.name, start=a, goal=b, radius=r.radius)
+            robot.__dict__.update(name=r.name, start=a, goal=b, radius=r.radius,
+                                  max_speed=r.max_speed)
             robots.append(robot)
         out = Scenario(self.name, tuple(robots), self.obstacles, self.workspace, self.planner,
-                       self.description)
+                       self.description, self.field)
         out.__dict__.update(starts=starts, goals=goals, radii=self.radii)
         return out
 
     def centered(self) -> "Scenario":
         """The scene moved so that ``frame.origin`` is at (0, 0): the
         coordinates every check works in. Its frame keeps this scene's extent
-        and magnitude. Made once per scenario."""
+        and magnitude. Made once per scenario (it is immutable)."""
         return self._centered
 
     @cached_property
     def _centered(self) -> "Scenario":
         frame = self.frame
+        if not frame.origin.any():
+            return self
         local = self.translated(-frame.origin)
         local.__dict__["frame"] = Frame(_frozen_array([0.0, 0.0]), frame.length,
                                         frame.magnitude, frame.magnitude_of)
+        local.__dict__["_centered"] = local
         return local
 
     @cached_property
@@ -343,11 +387,14 @@ class Scenario:
         workspace=None,
         name: str = "scenario",
         planner: PlannerSettings | None = None,
+        max_speeds=1.0,
+        field: FieldSettings | None = None,
     ) -> "Scenario":
         """Build a scenario from arrays (robots named r1, r2, ...).
 
         ``obstacles`` holds :class:`DiskObstacle` / :class:`PolygonObstacle`
-        values; ``workspace`` is a :class:`Workspace` or a 4-sequence.
+        values; ``workspace`` is a :class:`Workspace` or a 4-sequence;
+        ``max_speeds`` a bound for all robots or one per robot (> 0).
 
         The arguments are checked (numbers, shapes, radii >= 0, a valid
         workspace); the configurations are not (see
@@ -372,8 +419,19 @@ class Scenario:
         if len(bad):
             raise ScenarioError("radii" if r.ndim == 0 or np.ndim(radii) == 0 else f"radii[{bad[0]}]",
                                 "must be finite and >= 0")
+        b = real_array(max_speeds, "max_speeds", ScenarioError)
+        try:
+            b = np.broadcast_to(b, (len(starts),))
+        except ValueError:
+            raise ScenarioError("max_speeds", f"expected one bound or {len(starts)}, got shape "
+                                              f"{b.shape}") from None
+        slow = np.flatnonzero(~(np.isfinite(b) & (b > 0)))
+        if len(slow):
+            raise ScenarioError("max_speeds" if b.ndim == 0 or np.ndim(max_speeds) == 0
+                                else f"max_speeds[{slow[0]}]", "must be finite and > 0")
         robots = tuple(
-            Robot(f"r{i + 1}", s, g, float(q)) for i, (s, g, q) in enumerate(zip(starts, goals, r))
+            Robot(f"r{i + 1}", s, g, float(q), float(v))
+            for i, (s, g, q, v) in enumerate(zip(starts, goals, r, b))
         )
         if isinstance(obstacles, (str, bytes, Mapping)) or not hasattr(obstacles, "__iter__"):
             raise ScenarioError("obstacles", f"expected a sequence of obstacles, got {_kind(obstacles)}")
@@ -390,7 +448,9 @@ class Scenario:
             raise ScenarioError("name", f"expected a string, got {_kind(name)}")
         if planner is not None and not isinstance(planner, PlannerSettings):
             raise ScenarioError("planner", f"expected PlannerSettings, got {type(planner).__name__}")
-        out = cls(name, robots, obstacles, workspace, planner or PlannerSettings())
+        if field is not None and not isinstance(field, FieldSettings):
+            raise ScenarioError("field", f"expected FieldSettings, got {type(field).__name__}")
+        out = cls(name, robots, obstacles, workspace, planner or PlannerSettings(), field=field)
         # The arrays are at hand: seed the cached properties (same values as the robots').
         out.__dict__.update(starts=_frozen_array(starts), goals=_frozen_array(goals),
                             radii=_frozen_array(r))
@@ -416,8 +476,9 @@ def _points_arg(value, where: str) -> np.ndarray:
 # Parsing and validation: YAML text -> mapping -> Scenario.
 
 _TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "map", "cell", "origin",
-             "planner")
-_ROBOT_KEYS = ("name", "start", "goal", "radius")
+             "planner", "field")
+_ROBOT_KEYS = ("name", "start", "goal", "radius", "max_speed")
+_FIELD_KEYS = ("max_turn_rate", "initial_heading")
 _DISK_KEYS = ("center", "radius")
 _POLYGON_KEYS = ("polygon",)
 _PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
@@ -570,9 +631,10 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
 
         obstacles, workspace = scenario_map(mapping, base_dir, obstacles, workspace)
     planner = _planner(mapping.get("planner", {}))
-    scenario = Scenario(name, robots, obstacles, workspace, planner, description)
+    field_settings = _field(mapping["field"]) if mapping.get("field") is not None else None
+    scenario = Scenario(name, robots, obstacles, workspace, planner, description, field_settings)
+    scenario.frame.check_resolution()  # first: the checks need resolvable coordinates
     check_configurations(scenario)
-    scenario.frame.check_resolution()
     return scenario
 
 
@@ -767,8 +829,15 @@ def _robots(value) -> tuple[Robot, ...]:
         radius = _number(item["radius"], f"{where}.radius") if "radius" in item else 0.0
         if radius < 0:
             raise ScenarioError(f"{where}.radius", "must be >= 0")
+        max_speed = _number(item["max_speed"], f"{where}.max_speed") if "max_speed" in item else 1.0
+        if not max_speed > 0:
+            raise ScenarioError(f"{where}.max_speed", "must be > 0")
+        reach = np.abs(_point(item["start"], f"{where}.start") - _point(item["goal"], f"{where}.goal"))
+        with np.errstate(over="ignore"):
+            if not np.isfinite(reach / max_speed).all():
+                raise ScenarioError(f"{where}.max_speed", "too small: the travel time overflows")
         robots.append(Robot(name, _point(item["start"], f"{where}.start"),
-                            _point(item["goal"], f"{where}.goal"), radius))
+                            _point(item["goal"], f"{where}.goal"), radius, max_speed))
     return tuple(robots)
 
 
@@ -877,3 +946,18 @@ def _planner(value) -> PlannerSettings:
     seed = check_seed(value["seed"]) if "seed" in value else defaults.seed
     optimal_only = check_flag(value.get("optimal_only", defaults.optimal_only), "planner.optimal_only")
     return PlannerSettings(time_limit, seed, optimal_only)
+
+
+def _field(value) -> FieldSettings:
+    if not isinstance(value, Mapping):
+        raise ScenarioError("field", f"expected a mapping, got {_kind(value)}")
+    _check_keys(value, _FIELD_KEYS, "field")
+    if "max_turn_rate" not in value:
+        raise ScenarioError("field", "missing 'max_turn_rate' (rad/s)")
+    rate = _number(value["max_turn_rate"], "field.max_turn_rate")
+    if not rate > 0:
+        raise ScenarioError("field.max_turn_rate", "must be > 0")
+    heading = value.get("initial_heading")
+    if heading is not None:
+        heading = _number(heading, "field.initial_heading")
+    return FieldSettings(rate, heading)

@@ -67,6 +67,10 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     found by the time limit is kept, and ``stats.extra["gap_history"]``
     lists (seconds, gap) at each improvement.
 
+    With a ``field`` (bounded turn rate) the plan is made with instant jumps
+    in ``1 - TURNING_SHARE`` of the time limit, then
+    :func:`planner.turning.plan_for_field` adds the rotations.
+
     Parameters
     ----------
     scenario : Scenario
@@ -106,6 +110,13 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
 
 def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool) -> Plan:
     t0 = time.perf_counter()
+    if scenario.field is not None:  # plan with instant jumps, then add the rotations
+        from .turning import TURNING_SHARE, plan_for_field
+
+        instant = solve(replace(scenario, field=None), time_limit=(1 - TURNING_SHARE) * time_limit,
+                        seed=seed, optimal_only=optimal_only)
+        left = time_limit - (time.perf_counter() - t0)
+        return plan_for_field(replace(instant, scenario=scenario), time_limit=left)
     # With the fallback on, an optimal search that finds nothing and proves
     # nothing must leave it time: it gets at most OPTIMAL_SHARE of the limit.
     share = 1.0 if optimal_only else OPTIMAL_SHARE
@@ -134,10 +145,12 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool)
     schedule = pieces_across(found.legs)
     controls = Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule)
                                     for leg in found.legs)
+    # The chain was found: the certificate keeps its reserve even when the
+    # anytime fallback handed the chain back late (a loaded machine), rather
+    # than throwing a found plan away for want of a millisecond's check.
+    cert_deadline = max(t0 + time_limit, time.perf_counter() + reserve)
     try:
-        # like the optimal search's schedule, a chain in hand may use the grace
-        cert = certify(scenario, controls,
-                       deadline=t0 + time_limit + min(CERT_GRACE_S, 0.1 * time_limit))
+        cert = certify(scenario, controls, deadline=cert_deadline)
     except DeadlineExceeded as exc:
         return replace(plan, stats=failed, message=f"{plan.message}; the waypoint plan was found "
                        f"but timed out after {time_limit:g} s in the {exc.stage.value}")
@@ -197,7 +210,7 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
     messages name the time limit."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
-    steps = optimal_steps(scenario.displacements)
+    steps = optimal_steps(scenario.displacements, scenario.max_speeds)
     schedule = in_order_schedule(steps)
     controls = Controls.from_schedule(steps, schedule)
 

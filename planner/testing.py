@@ -63,7 +63,7 @@ def assert_reaches_goals(plan, tol: float | None = None) -> None:
 def assert_valid_schedule(plan, *, tol: float = 1e-9) -> None:
     """The schedule is made of pieces of the optimal steps: valid 0-based step
     indices, durations >= 0, the pieces of each step summing to its duration;
-    and, when the control table has one row per piece, each row applies its
+    and, when the control table has one row per piece (and no rotation rows), each row applies its
     piece (heading, duration and speeds of that step). For a waypoint plan
     the same holds leg by leg, each piece naming its leg."""
     plan = _plan(plan)
@@ -88,7 +88,7 @@ def assert_valid_schedule(plan, *, tol: float = 1e-9) -> None:
             problems.append(f"{where}step {j}: pieces sum to {used[q][j]:.12g}, its duration is "
                             f"{steps.durations[j]:.12g}")
     ctl = plan.controls
-    if len(ctl) == len(plan.schedule) and not problems:
+    if len(ctl) == len(plan.schedule) and not ctl.turning and not problems:
         for k, piece in enumerate(plan.schedule):
             steps, j = legs[piece.leg], piece.step
             scale = max(steps.cost, 1.0)
