@@ -18,7 +18,11 @@ def plain(value):
 
 
 def read_only(a, dtype=float) -> np.ndarray:
-    """A read-only copy of ``a`` as an array of ``dtype``."""
+    """A read-only copy of ``a`` as an array of ``dtype`` (``a`` itself when it
+    is already a read-only array of ``dtype`` owning its memory: no one can
+    change it, and a control table of 1e5 robots is not copied again)."""
+    if isinstance(a, np.ndarray) and a.dtype == dtype and a.flags.owndata and not a.flags.writeable:
+        return a
     arr = np.array(a, dtype=dtype)
     arr.setflags(write=False)
     return arr

@@ -366,7 +366,10 @@ def _check_workspace(scenario, local, report, k, a, tol, where):
 
 def _check_speed_limits(scenario, report, speeds, tol):
     """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative ``tol``."""
-    bounds = np.array([float(getattr(r, "max_speed", 1.0)) for r in scenario.robots])
+    bounds = getattr(scenario, "max_speeds", None)  # an array, made once per scenario
+    if bounds is None:
+        bounds = [float(getattr(r, "max_speed", 1.0)) for r in scenario.robots]
+    bounds = np.asarray(bounds, dtype=float).reshape(len(scenario.robots))
     fast = np.argwhere(~(np.abs(speeds) <= bounds[None, :] * (1.0 + tol)))
     for k, i in fast[:report.room(len(fast))]:
         report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "

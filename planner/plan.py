@@ -121,7 +121,9 @@ class Controls:
         s = real_array(self.speeds, "speeds", copy=False)  # _ro copies it (once)
         # An empty table keeps its robot count: reshape(0, -1) is ambiguous.
         cols = s.shape[-1] if len(h) == 0 and s.ndim == 2 else (0 if len(h) == 0 else -1)
-        object.__setattr__(self, "speeds", _ro(s.reshape(len(h), cols)))
+        if not (s.ndim == 2 and len(h) and s.shape[0] == len(h)):  # a reshape is a view: a copy
+            s = s.reshape(len(h), cols)
+        object.__setattr__(self, "speeds", _ro(s))
         w = np.zeros(len(h)) if self.turn_rates is None else self.turn_rates
         object.__setattr__(self, "turn_rates", _ro(w).reshape(-1))
 
@@ -164,7 +166,10 @@ class Controls:
         dur = np.array([p.duration for p in schedule], dtype=float)
         n = steps.n_robots
         # Straight from the compact speed profile: n may be 1e5.
-        return cls(steps.headings[idx], dur, steps.step_speeds(idx).reshape(len(idx), n))
+        speeds = steps.step_speeds(idx).reshape(len(idx), n)
+        if speeds.flags.owndata:
+            speeds.setflags(write=False)  # fresh and ours: stored without a copy
+        return cls(steps.headings[idx], dur, speeds)
 
     @classmethod
     def concatenate(cls, tables) -> "Controls":

@@ -280,7 +280,7 @@ class Scenario:
     def n_robots(self) -> int:
         return len(self.robots)
 
-    @property
+    @cached_property
     def max_speeds(self) -> np.ndarray:
         """Per-robot speed bounds b_i, shape (n,); pass them to
         :func:`planner.optimal_steps` with :attr:`displacements`."""
@@ -329,7 +329,8 @@ class Scenario:
             robots.append(robot)
         out = Scenario(self.name, tuple(robots), self.obstacles, self.workspace, self.planner,
                        self.description, self.field)
-        out.__dict__.update(starts=starts, goals=goals, radii=self.radii)
+        out.__dict__.update(starts=starts, goals=goals, radii=self.radii,
+                            max_speeds=self.max_speeds)
         return out
 
     def centered(self) -> "Scenario":
@@ -453,7 +454,7 @@ class Scenario:
         out = cls(name, robots, obstacles, workspace, planner or PlannerSettings(), field=field)
         # The arrays are at hand: seed the cached properties (same values as the robots').
         out.__dict__.update(starts=_frozen_array(starts), goals=_frozen_array(goals),
-                            radii=_frozen_array(r))
+                            radii=_frozen_array(r), max_speeds=_frozen_array(b))
         return out
 
 
