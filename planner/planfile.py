@@ -5,6 +5,7 @@ The JSON field names are a contract with controllers and other tools::
 
     format, version, status, message, name, description,
     cost, optimal_cost, lower_bound, worst_case_bound, optimality_gap,
+    path_lower_bound, lower_bound_gap,
     robots [{name, start, goal, radius, max_speed}], obstacles, workspace, planner, field,
     steps [{duration, heading, speeds}], schedule [{step, duration}],
     controls [{heading, duration, speeds, turn_rate}], stats {planner, time_s,
@@ -136,6 +137,8 @@ def plan_to_dict(plan: Plan) -> dict:
         "lower_bound": plan.lower_bound,
         "worst_case_bound": plan.worst_case_bound,
         "optimality_gap": plan.optimality_gap,
+        "path_lower_bound": float(plan.path_bound),
+        "lower_bound_gap": plan.lower_bound_gap,
         "robots": sc["robots"],
         "obstacles": sc["obstacles"],
         "workspace": sc["workspace"],
@@ -404,9 +407,11 @@ def plan_from_dict(data: Mapping) -> Plan:
     if not isinstance(raw_waypoints, list):
         raise PlanFileError("waypoints: expected a list of configurations")
     waypoints = tuple(_points(w, f"waypoints[{k}]", n) for k, w in enumerate(raw_waypoints))
-    _check_consistent(data, status, scenario, steps, tuple(legs), schedule, controls, waypoints)
+    path_bound = _num(data.get("path_lower_bound", 0.0), "path_lower_bound")
+    _check_consistent(data, status, scenario, steps, tuple(legs), schedule, controls, waypoints,
+                      path_bound)
     plan = Plan(status, message, scenario, steps, tuple(schedule), controls, stats,
-                tuple(legs), waypoints)
+                tuple(legs), waypoints, path_bound)
     if status.collision_free:
         cert = certify(scenario, controls)
         if not cert.ok:
@@ -415,7 +420,8 @@ def plan_from_dict(data: Mapping) -> Plan:
     return plan
 
 
-def _check_consistent(data, status, scenario, steps, legs, schedule, controls, waypoints) -> None:
+def _check_consistent(data, status, scenario, steps, legs, schedule, controls, waypoints,
+                      path_bound: float = 0.0) -> None:
     """A plan file must not contradict itself: the controls are the schedule's
     rows, the schedule applies every step in full, the legs join the starts
     to the goals through the waypoints, and the stored costs are the derived
@@ -478,7 +484,7 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     elif waypoints:
         raise PlanFileError("waypoints: listed, but the plan has no legs")
     derived = {"cost": controls.total_time, "optimal_cost": steps.cost,
-               "lower_bound": steps.lower_bound, "worst_case_bound": steps.worst_case_bound}
+               "lower_bound": max(steps.cost, path_bound), "worst_case_bound": steps.worst_case_bound}
     if status.collision_free and steps.cost > 0:
         derived["optimality_gap"] = max(controls.total_time / steps.cost - 1.0, 0.0)
     for key, want in derived.items():
