@@ -103,12 +103,14 @@ class _Local:
         goals = np.array(scenario.goals, dtype=float).reshape(-1, 2)
         self.radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
         both = np.concatenate([starts, goals])
-        origin = both.mean(axis=0) if len(both) else np.zeros(2)
+        # column by column: numpy reduces an (N, 2) array along axis 0 slowly
+        x, y = both[:, 0], both[:, 1]
+        origin = np.array([x.mean(), y.mean()]) if len(both) else np.zeros(2)
         # Subtracting the origin rounds each start and goal by up to half a
         # float64 spacing of its absolute size: the goal check allows that.
         self.rounding = 4.0 * float(np.spacing(np.abs(both).max(initial=0.0)))
         self.starts, self.goals = starts - origin, goals - origin
-        spread = float(np.hypot(*np.ptp(both, axis=0))) if len(both) else 0.0
+        spread = float(np.hypot(np.ptp(x), np.ptp(y))) if len(both) else 0.0
         self.extent = max(spread, 2.0 * float(self.radii.max(initial=0.0))) or 1.0
         self.disks = [(o, obs.center - origin, float(obs.radius))
                       for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
@@ -261,6 +263,8 @@ def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=Non
 
 
 def _check_disks(scenario, local, report, k, a, b, tol, u=None):
+    if not local.disks:
+        return
     radii = local.radii
     every = np.arange(len(a))
     banded = u is not None and len(a) > _ALL_PAIRS_UP_TO and bool(local.disks)
@@ -364,9 +368,12 @@ def _check_workspace(scenario, local, report, k, a, tol, where):
 
 def _check_speed_limits(scenario, report, speeds, tol):
     """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative ``tol``."""
-    bounds = np.array([float(getattr(r, "max_speed", 1.0)) for r in scenario.robots])
+    bounds = getattr(scenario, "max_speeds", None)  # an array, made once per scenario
+    if bounds is None:
+        bounds = [float(getattr(r, "max_speed", 1.0)) for r in scenario.robots]
+    bounds = np.asarray(bounds, dtype=float).reshape(len(scenario.robots))
     fast = np.argwhere(~(np.abs(speeds) <= bounds[None, :] * (1.0 + tol)))
-    for k, i in fast:
+    for k, i in fast[:report.room(len(fast))]:
         report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
                    f"|v| must be <= {bounds[i]:.6g}")
 
@@ -447,8 +454,10 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     local = _Local(scenario)
     atol = tol * local.extent
 
-    for k in range(m):
-        if not (np.isfinite(headings[k]) and np.isfinite(durations[k]) and np.isfinite(speeds[k]).all()):
+    # the whole table at once; rows are spelled out only where something is wrong
+    finite = np.isfinite(headings) & np.isfinite(durations) & np.isfinite(speeds).all(axis=1)
+    for k in np.flatnonzero(~finite | (durations < 0)):
+        if not finite[k]:
             report.add(f"row {k}: heading, duration or a speed is not finite")
         elif durations[k] < 0:
             report.add(f"row {k}: negative duration {durations[k]:.6g}")
@@ -473,15 +482,18 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
                 return report.result(np.inf)
             continue
         u = np.array([np.cos(headings[k]), np.sin(headings[k])])
+        end = np.empty_like(pos)
         with np.errstate(over="ignore", invalid="ignore"):
-            end = pos + (s * T)[:, None] * u[None, :]
+            np.multiply(s, T * u[0], out=end[:, 0])
+            np.multiply(s, T * u[1], out=end[:, 1])
+            end += pos
         if not np.isfinite(end).all():  # the checks below cannot judge overflowed positions
             report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
             return report.result(np.inf)
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
         _check_disks(scenario, local, report, k, pos, end, atol, u)
         _check_polygons(scenario, local, report, k, pos, end, atol)
-        if k == 0:  # every later row starts where the one before ended
+        if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
             _check_workspace(scenario, local, report, k, pos, atol, "start")
         _check_workspace(scenario, local, report, k, end, atol, "end")
         pos = end

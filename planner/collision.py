@@ -176,8 +176,8 @@ def _grid_robot_pairs(lo, hi, deadline):
     n = len(lo)
     if n < 2:
         return np.zeros((0, 2), int)
-    base = lo.min(axis=0)
-    extent = float((hi.max(axis=0) - base).max())
+    base = np.array([lo[:, 0].min(), lo[:, 1].min()])
+    extent = float(max(hi[:, 0].max() - base[0], hi[:, 1].max() - base[1]))
     cell = float(np.median((hi - lo).max(axis=1)))
     if not cell > 0:
         cell = extent / np.sqrt(n) if extent > 0 else 1.0
@@ -357,6 +357,17 @@ def choose_method(scenario: Scenario, lo, hi) -> str:
     leg check gets cheaper) and FCL's manager would hand its Python callback
     at most :data:`FCL_MAX_CALLBACKS` box pairs; else ``"numpy"``, which the
     measurements in the module docstring show to be faster at every size.
+
+    Examples
+    --------
+    >>> from planner.scenario import PolygonObstacle
+    >>> sc = Scenario.from_arrays([[0, 0]], [[1, 0]])
+    >>> lo, hi = np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]])
+    >>> choose_method(sc, lo, hi)
+    'numpy'
+    >>> choose_method(Scenario.from_arrays([[0, 0]], [[1, 0]], obstacles=[
+    ...     PolygonObstacle([[3, 3], [4, 3], [4, 4]])]), lo, hi)
+    'fcl'
     """
     if not any(hasattr(ob, "vertices") for ob in scenario.obstacles):
         return "numpy"

@@ -239,7 +239,8 @@ def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obsta
     pts = np.concatenate([starts, goals]).reshape(-1, 2)
     if not len(pts):
         return Frame(_frozen_array([0.0, 0.0]), 1.0, 0.0)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    x, y = pts[:, 0], pts[:, 1]  # column by column: an (N, 2) axis-0 reduction is slow
+    lo, hi = np.array([x.min(), y.min()]), np.array([x.max(), y.max()])
     origin = 0.5 * lo + 0.5 * hi  # no overflow near the float range
     r = float(radii.max(initial=0.0))
     with np.errstate(over="ignore"):
@@ -279,7 +280,7 @@ class Scenario:
     def n_robots(self) -> int:
         return len(self.robots)
 
-    @property
+    @cached_property
     def max_speeds(self) -> np.ndarray:
         """Per-robot speed bounds b_i, shape (n,); pass them to
         :func:`planner.optimal_steps` with :attr:`displacements`."""
@@ -328,7 +329,8 @@ class Scenario:
             robots.append(robot)
         out = Scenario(self.name, tuple(robots), self.obstacles, self.workspace, self.planner,
                        self.description, self.field)
-        out.__dict__.update(starts=starts, goals=goals, radii=self.radii)
+        out.__dict__.update(starts=starts, goals=goals, radii=self.radii,
+                            max_speeds=self.max_speeds)
         return out
 
     def centered(self) -> "Scenario":
@@ -452,7 +454,7 @@ class Scenario:
         out = cls(name, robots, obstacles, workspace, planner or PlannerSettings(), field=field)
         # The arrays are at hand: seed the cached properties (same values as the robots').
         out.__dict__.update(starts=_frozen_array(starts), goals=_frozen_array(goals),
-                            radii=_frozen_array(r))
+                            radii=_frozen_array(r), max_speeds=_frozen_array(b))
         return out
 
 
@@ -650,7 +652,18 @@ def check_configurations(scenario: Scenario, *, tol: float = TOUCH_TOL) -> None:
 def check_configuration(scenario: Scenario, points, when: str, *, tol: float = TOUCH_TOL) -> None:
     """:func:`check_configurations` for one configuration of the robots,
     ``points`` (n, 2) in the scene's coordinates; ``when`` names it in the
-    error (``start``, ``goal``, ``waypoint``)."""
+    error (``start``, ``goal``, ``waypoint``).
+
+    Examples
+    --------
+    >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[1, 0], [4, 0]], radii=0.5)
+    >>> check_configuration(sc, [[0, 0], [2, 0]], "waypoint")  # clear: no error
+    >>> try:
+    ...     check_configuration(sc, [[0, 0], [0.5, 0]], "waypoint")
+    ... except ScenarioError as exc:
+    ...     print(exc.field)
+    robots[0]
+    """
     local = scenario.centered()
     pts = scenario.frame.local(np.asarray(points, dtype=float).reshape(-1, 2))
     atol = local.frame.tolerance(tol)
