@@ -160,8 +160,10 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
                 best_legs, best_configs, best_cost, controls, cert = \
                     better.legs, better.configs, ctl2.total_time, ctl2, cert2
                 history.append((time.perf_counter() - t0, best_cost))
-            else:
+            elif not cert2.ok:
                 improver += f"; rejected by the certificate: {cert2.violations[0]}"
+            else:  # certified, but no faster than the plan in hand
+                improver += "; not faster than the one-at-a-time plan"
     schedule = pieces_across(best_legs)
     moving = "one robot at a time" if best_cost == first_cost else "many robots at once"
     lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0

@@ -208,3 +208,22 @@ def test_the_clutter_stage_honours_per_robot_speed_limits():
     bounds = path_lower_bounds(sc, [np.inf, np.inf], deadline=time.perf_counter() + 5)
     assert plan.path_bound == pytest.approx(max(bounds[0], bounds[1] / 0.25))
     assert plan.cost >= plan.lower_bound >= plan.path_bound
+
+
+def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monkeypatch):
+    # The sweep's own cost can round below the incumbent while the certified
+    # table is not faster: the stage keeps the first plan and says why (it
+    # used to read the empty violation list and raise IndexError).
+    import planner.sweep as sweep
+    from planner.anytime import _one_at_a_time_configs, chain_legs
+
+    def same_plan(scenario, first, roadmap, **kw):
+        configs = _one_at_a_time_configs(scenario, first.paths, first.order)
+        legs = chain_legs(configs, scenario.max_speeds)
+        return sweep.SweepResult(tuple(configs), legs, kw["incumbent"] * (1 - 1e-15), 0, "same")
+
+    sc = swap_in_tunnel()
+    monkeypatch.setattr(sweep, "improve", same_plan)
+    plan = solve(sc, time_limit=3.0, seed=0)
+    assert plan.status.value == "feasible" and certify(sc, plan.controls).ok
+    assert plan.stats.extra["improver"].startswith("same")
