@@ -260,6 +260,21 @@ def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obsta
     return Frame(_frozen_array(origin), length, magnitude, where)
 
 
+def _per_robot(values, name: str, what: str, n: int, *, strict: bool) -> np.ndarray:
+    """One finite value >= 0 (> 0 when ``strict``) for all n robots or one
+    each, as an (n,) array; errors name ``name`` or ``name[i]``."""
+    v = real_array(values, name, ScenarioError)
+    try:
+        v = np.broadcast_to(v, (n,))
+    except ValueError:
+        raise ScenarioError(name, f"expected one {what} or {n}, got shape {v.shape}") from None
+    bad = np.flatnonzero(~(np.isfinite(v) & ((v > 0) if strict else (v >= 0))))
+    if len(bad):
+        raise ScenarioError(name if np.ndim(values) == 0 else f"{name}[{bad[0]}]",
+                            "must be finite and " + ("> 0" if strict else ">= 0"))
+    return v
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A whole planning problem.
@@ -410,26 +425,8 @@ class Scenario:
         goals = _points_arg(goals, "goals")
         if len(goals) != len(starts):
             raise ScenarioError("goals", f"{len(goals)} goals for {len(starts)} starts")
-        r = real_array(radii, "radii", ScenarioError)
-        try:
-            r = np.broadcast_to(r, (len(starts),))
-        except ValueError:
-            raise ScenarioError("radii", f"expected one radius or {len(starts)}, got shape "
-                                         f"{r.shape}") from None
-        bad = np.flatnonzero(~(np.isfinite(r) & (r >= 0)))
-        if len(bad):
-            raise ScenarioError("radii" if r.ndim == 0 or np.ndim(radii) == 0 else f"radii[{bad[0]}]",
-                                "must be finite and >= 0")
-        b = real_array(max_speeds, "max_speeds", ScenarioError)
-        try:
-            b = np.broadcast_to(b, (len(starts),))
-        except ValueError:
-            raise ScenarioError("max_speeds", f"expected one bound or {len(starts)}, got shape "
-                                              f"{b.shape}") from None
-        slow = np.flatnonzero(~(np.isfinite(b) & (b > 0)))
-        if len(slow):
-            raise ScenarioError("max_speeds" if b.ndim == 0 or np.ndim(max_speeds) == 0
-                                else f"max_speeds[{slow[0]}]", "must be finite and > 0")
+        r = _per_robot(radii, "radii", "radius", len(starts), strict=False)
+        b = _per_robot(max_speeds, "max_speeds", "bound", len(starts), strict=True)
         robots = tuple(
             Robot(f"r{i + 1}", s, g, float(q), float(v))
             for i, (s, g, q, v) in enumerate(zip(starts, goals, r, b))
