@@ -27,7 +27,7 @@ from pathlib import Path
 from PIL import Image
 
 from planner import render
-from planner.scenario import load_scenario
+from planner.problem.scenario import load_scenario
 from planner.solve import solve
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -27,7 +27,7 @@ import tempfile
 from pathlib import Path
 
 from planner.batch import load_records, run_batch
-from planner.generate import generate_family
+from planner.problem.generate import generate_family
 
 
 def _measure(inputs, outdir: Path, workers: int, time_limit: float) -> dict:

@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from planner import Scenario, load_scenario, solve
-from planner.feedback import Disturbance, simulate
+from planner.closedloop.feedback import Disturbance, simulate
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SIGMAS = (0.0, 0.02, 0.05, 0.1, 0.2)

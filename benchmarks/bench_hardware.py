@@ -4,7 +4,7 @@ For every shipped scenario and seeded instances of the generated families
 (disk, circle, clusters; half of them with per-robot max_speed drawn from
 [0.3, 1.5]), the instant-jump plan is solved once (``planner.solve`` with
 the field removed), then made executable for each W in {0.5, 2, 10, 100}
-by ``planner.turning.plan_for_field``. Printed per W, against the
+by ``planner.control.turning.plan_for_field``. Printed per W, against the
 baseline stop-and-turn table made in the same process:
 
 * ``opt``: the instant-jump optimum (the lower bound), ``st``: stop-and-turn
@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 
 from planner import load_scenario, parse_scenario, solve
-from planner.generate import generate_scenario
-from planner.scenario import FieldSettings
-from planner.turning import plan_for_field
+from planner.problem.generate import generate_scenario
+from planner.problem.scenario import FieldSettings
+from planner.control.turning import plan_for_field
 
 ROOT = Path(__file__).resolve().parent.parent
 RATES = (0.5, 2.0, 10.0, 100.0)

@@ -41,9 +41,9 @@ import time
 import numpy as np
 
 from planner import load_scenario, parse_scenario, solve
-from planner.feedback import Disturbance, simulate
-from planner.generate import generate_scenario
-from planner.replan import ReplanSettings
+from planner.closedloop.feedback import Disturbance, simulate
+from planner.problem.generate import generate_scenario
+from planner.closedloop.replan import ReplanSettings
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SIGMAS = (0.0, 0.02, 0.05, 0.1)

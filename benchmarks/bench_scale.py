@@ -46,8 +46,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from swarm import swarm  # noqa: E402
 
 from planner import Status, solve  # noqa: E402
-from planner.collision import candidate_pairs, swept_boxes, _x_overlap_count  # noqa: E402
-from planner.steps import optimal_steps  # noqa: E402
+from planner.coordination.collision import candidate_pairs, swept_boxes, _x_overlap_count  # noqa: E402
+from planner.control.steps import optimal_steps  # noqa: E402
 
 RADII = {"small": 0.05, "large": 0.3}
 

@@ -36,11 +36,11 @@ import numpy as np
 
 from planner import Status
 from planner.certificate import certify
-from planner.collision import candidate_pairs
-from planner.coordination import CoordinationSpace
-from planner.plan import Controls
-from planner.scenario import load_scenario
-from planner.search import search
+from planner.coordination.collision import candidate_pairs
+from planner.coordination.space import CoordinationSpace
+from planner.control.plan import Controls
+from planner.problem.scenario import load_scenario
+from planner.coordination.search import search
 from planner.solve import in_order_schedule, solve_optimal
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from planner import DiskObstacle, Scenario, Status, certify, optimal_steps, parse_scenario, solve
-from planner.generate import generate_scenario
+from planner.problem.generate import generate_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 

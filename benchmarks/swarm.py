@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from planner.scenario import DiskObstacle, Scenario
+from planner.problem.scenario import DiskObstacle, Scenario
 
 
 def _displacements(rng, n, eta, reach):

@@ -1,10 +1,15 @@
 """Minimum-time, collision-free motion planning for robots that all move in
 the same direction at different speeds.
 
-The pipeline, one module per idea in the order data flows::
+The pipeline, one module per idea, subpackages in the order data flows::
 
-    scenario -> steps (hull) -> coordination -> search (OMPL) + collision (FCL)
-      -> solve -> certificate / replay -> planfile -> render / batch
+    problem/       scenario (YAML schema), maps (grid maps), generate
+    control/       steps (hull) -> plan, turning, replay, export
+    coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
+    clutter/       roadmap -> prioritized, bounds, sweep -> anytime; waypoints
+    solve          the driver: steps -> coordination -> search or clutter
+    certificate    the independent exact check (with _arcs; no planning code)
+    planfile -> render / batch;  closedloop/ feedback, replan;  cli
 
 ``import planner`` is light: the names below are imported from their module
 on first use (PEP 562), so ``planner --help`` does not pay for numpy, scipy,
@@ -23,17 +28,18 @@ __version__ = "0.1.0"
 # Public name -> the module that defines it, imported on first access.
 _LAZY = {
     **dict.fromkeys(("DiskObstacle", "FieldSettings", "PlannerSettings", "PolygonObstacle", "Robot",
-                     "Scenario", "Workspace", "load_scenario", "parse_scenario"), "scenario"),
-    **dict.fromkeys(("StepPlan", "hull_perimeter_value", "optimal_steps"), "steps"),
-    **dict.fromkeys(("Controls", "Piece", "Plan", "Stats", "Status"), "plan"),
-    **dict.fromkeys(("CoordinationSpace",), "coordination"),
-    **dict.fromkeys(("SearchResult", "SearchStatus"), "search"),  # the function stays planner.search.search
+                     "Scenario", "Workspace", "load_scenario", "parse_scenario"), "problem.scenario"),
+    **dict.fromkeys(("StepPlan", "hull_perimeter_value", "optimal_steps"), "control.steps"),
+    **dict.fromkeys(("Controls", "Piece", "Plan", "Stats", "Status"), "control.plan"),
+    **dict.fromkeys(("CoordinationSpace",), "coordination.space"),
+    **dict.fromkeys(("SearchResult", "SearchStatus"), "coordination.search"),  # search() stays in its module
     **dict.fromkeys(("Certificate", "certify"), "certificate"),
-    **dict.fromkeys(("Trajectory", "replay"), "replay"),
+    **dict.fromkeys(("Trajectory", "replay"), "control.replay"),
     **dict.fromkeys(("read_plan", "write_controls_csv", "write_plan"), "planfile"),
     **dict.fromkeys(("solve",), "solve"),
-    **dict.fromkeys(("Disturbance", "SimulationResult", "feedback_control", "simulate"), "feedback"),
-    **dict.fromkeys(("generate_family", "generate_scenario"), "generate"),
+    **dict.fromkeys(("Disturbance", "SimulationResult", "feedback_control", "simulate"),
+                    "closedloop.feedback"),
+    **dict.fromkeys(("generate_family", "generate_scenario"), "problem.generate"),
     **dict.fromkeys(("run_batch", "summarize"), "batch"),
 }
 
@@ -74,7 +80,8 @@ def __dir__():
 class _Package(_types.ModuleType):
     def __setattr__(self, name, value):
         # Importing the submodule planner.solve binds it here as ``solve``;
-        # keep planner.solve (and planner.replay) the function, as it always was.
+        # keep planner.solve the function, as it always was. (planner.replay's
+        # module now lives at planner.control.replay, so it is never bound here.)
         if isinstance(value, _types.ModuleType) and _LAZY.get(name) == name:
             value = getattr(value, name)
         super().__setattr__(name, value)

@@ -79,7 +79,7 @@ from ._arrays import plain as _plain
 from .errors import BackendError, InputError, ScenarioError
 from ._atomic import write_text_atomically
 from .planfile import write_plan
-from .scenario import PlannerSettings, check_seed, check_time_limit, load_scenario
+from .problem.scenario import PlannerSettings, check_seed, check_time_limit, load_scenario
 from .solve import solve
 
 __all__ = [
@@ -721,7 +721,8 @@ def _new_pool(workers: int) -> ProcessPoolExecutor:
     # and no driver thread is ever forked.
     try:
         ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["planner.batch", "planner.search", "planner.coordination"])
+        ctx.set_forkserver_preload(["planner.batch", "planner.coordination.search",
+                                    "planner.coordination.space"])
     except ValueError:  # platforms without forkserver
         ctx = multiprocessing.get_context("spawn")
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init,

@@ -2,8 +2,8 @@
 a collision?
 
 This module exists to disagree with the search, so it shares no code with
-it: it imports nothing from :mod:`planner.steps`, the coordination space, the
-search or the collision backend. It integrates the control table row by row
+it: it imports nothing from :mod:`planner.control.steps`, the coordination
+space, the search or the collision backend. It integrates the control table row by row
 from the scenario's starts. During one row every robot moves on a straight
 segment along the row's heading, so
 
@@ -47,8 +47,8 @@ from . import _arcs
 from .errors import InputError
 
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
-    from .plan import Controls
-    from .scenario import Scenario
+    from .control.plan import Controls
+    from .problem.scenario import Scenario
 
 __all__ = ["Certificate", "certify"]
 

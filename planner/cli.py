@@ -106,7 +106,7 @@ def _as_flags(flags: dict):
 def _cmd_plan(args) -> int:
     from ._atomic import write_all_or_none
     from .planfile import write_controls_csv, write_plan
-    from .scenario import check_seed, check_time_limit, load_scenario
+    from .problem.scenario import check_seed, check_time_limit, load_scenario
     from .solve import check_gap, solve
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
@@ -270,7 +270,7 @@ def _replan_settings(args):
         return None
     if given.pop("no_gain_estimate", False):
         given["estimate_gains"] = False
-    from .replan import ReplanSettings
+    from .closedloop.replan import ReplanSettings
 
     if "replan_time_limit" in given:
         given["time_limit"] = given.pop("replan_time_limit")
@@ -283,8 +283,8 @@ def _replan_settings(args):
 
 
 def _cmd_simulate(args) -> int:
-    from .feedback import Disturbance, simulate, write_simulation
-    from .scenario import check_seed, load_scenario
+    from .closedloop.feedback import Disturbance, simulate, write_simulation
+    from .problem.scenario import check_seed, load_scenario
 
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
     _check_output(args.output, "-o")
@@ -309,7 +309,7 @@ def _cmd_simulate(args) -> int:
         f"; {result.contacts} contact(s), first: {result.first_collision}"
     replans = ""
     if result.replans:
-        from .replan import replanning_summary
+        from .closedloop.replan import replanning_summary
 
         rs = replanning_summary(result.replans)
         replans = (f", {rs['replans']} replans (max {rs['planning_time_max_s'] or 0:.3g} s), "
@@ -404,7 +404,7 @@ def _add_export(sub) -> None:
 
 
 def _cmd_export(args) -> int:
-    from .export import command_stream, write_commands_csv
+    from .control.export import command_stream, write_commands_csv
     from .planfile import read_plan
 
     plan = read_plan(args.plan)
@@ -444,7 +444,7 @@ def _add_generate(sub) -> None:
 
 
 def _cmd_generate(args) -> int:
-    from .generate import MAP_RADIUS, generate_family, generate_map_family
+    from .problem.generate import MAP_RADIUS, generate_family, generate_map_family
 
     if args.family == "map":
         if args.map_file is None:
@@ -491,7 +491,7 @@ def _add_batch(sub) -> None:
 
 def _cmd_batch(args) -> int:
     from .batch import run_batch
-    from .scenario import check_seed, check_time_limit
+    from .problem.scenario import check_seed, check_time_limit
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")

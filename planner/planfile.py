@@ -40,9 +40,9 @@ from ._atomic import compact_number_lists, write_text_atomically
 from ._files import MAX_PLAN_BYTES, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
-from .plan import Controls, Leg, Piece, Plan, Stats, Status
-from .scenario import DiskObstacle, Scenario, parse_scenario
-from .steps import optimal_steps
+from .control.plan import Controls, Leg, Piece, Plan, Stats, Status
+from .problem.scenario import DiskObstacle, Scenario, parse_scenario
+from .control.steps import optimal_steps
 
 __all__ = ["FORMAT", "VERSION", "plan_to_dict", "plan_from_dict", "write_plan", "read_plan",
            "write_controls_csv", "scenario_to_dict"]
@@ -429,7 +429,7 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     scale = scenario.frame.length
     tol = STEPS_TOL * scale
     # With a turning field the controls are the schedule's rows with rotation
-    # rows in between and re-timed (planner.turning): only the certificate
+    # rows in between and re-timed (planner.control.turning): only the certificate
     # can judge them, and rotations alone make a plan feasible.
     turning = scenario.field is not None
     if status is Status.FEASIBLE and not legs and not turning:

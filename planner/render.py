@@ -260,7 +260,7 @@ def _ffmpeg_available() -> bool:
 
 # ---------------------------------------------------------------- helpers
 def _check_plan(plan):
-    from .plan import Plan
+    from .control.plan import Plan
 
     if not isinstance(plan, Plan):
         raise InputError(f"plan: expected a Plan, got {type(plan).__name__}")
@@ -268,7 +268,7 @@ def _check_plan(plan):
 
 
 def _replay(plan, dt):
-    from .replay import replay
+    from .control.replay import replay
 
     if dt is None:
         dt = plan.cost / 400.0 if plan.cost > 0 else 1.0
@@ -404,7 +404,7 @@ def draw_workspace(ax, plan, *, trajectory=None, dt: float | None = None,
     ax : matplotlib Axes
     plan : Plan
     trajectory : Trajectory, optional
-        A :func:`planner.replay.replay` of ``plan``; made with ``dt`` if absent.
+        A :func:`planner.control.replay.replay` of ``plan``; made with ``dt`` if absent.
     dt : float, optional
         Replay sample time; default cost / 400.
     labels : bool
@@ -526,7 +526,7 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True, legend=Tru
     """
     from matplotlib.patches import Polygon
 
-    from .steps import StepPlan
+    from .control.steps import StepPlan
 
     if not isinstance(steps, StepPlan):
         raise InputError(f"steps: expected a StepPlan, got {type(steps).__name__}")
@@ -590,7 +590,7 @@ def schedule_corners(schedule, eta: int) -> np.ndarray:
 
     Examples
     --------
-    >>> from planner.plan import Piece
+    >>> from planner.control.plan import Piece
     >>> schedule_corners([Piece(0, 1.0), Piece(1, 2.0), Piece(0, 0.5)], 2).tolist()
     [[0.0, 0.0], [1.0, 0.0], [1.0, 2.0], [1.5, 2.0]]
     """
@@ -843,7 +843,7 @@ def draw_coordination(ax_or_axes, space, schedule, *, panels=None, legend=True) 
         One per panel (see :func:`coordination_panels`); a single Axes
         draws the first panel only.
     space : CoordinationSpace
-        From :meth:`planner.coordination.CoordinationSpace.from_plan`.
+        From :meth:`planner.coordination.space.CoordinationSpace.from_plan`.
     schedule : sequence of Piece
         The path: pieces of the steps applied in order.
     panels : sequence of CoordinationPanel, optional
@@ -909,7 +909,7 @@ def coordination_view(plan, leg: int | None = None):
     its own start and goal configuration, with that leg's schedule.
     """
 
-    from .coordination import CoordinationSpace
+    from .coordination.space import CoordinationSpace
     from .solve import in_order_schedule
 
     plan = _check_plan(plan)

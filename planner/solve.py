@@ -14,9 +14,9 @@ from dataclasses import replace
 from .certificate import certify
 from .deadline import Stage
 from .errors import BackendError, DeadlineExceeded, InputError
-from .plan import Controls, Piece, Plan, Stats, Status, count_switches
-from .scenario import PlannerSettings, Scenario, check_flag, check_seed, check_time_limit
-from .steps import StepPlan, optimal_steps
+from .control.plan import Controls, Piece, Plan, Stats, Status, count_switches
+from .problem.scenario import PlannerSettings, Scenario, check_flag, check_seed, check_time_limit
+from .control.steps import StepPlan, optimal_steps
 
 __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 
@@ -61,19 +61,20 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     steps, status ``optimal``, searched for at most ``OPTIMAL_SHARE`` of
     ``time_limit`` (all of it with ``optimal_only``). If it finds none, or
     proves none exists, the rest of ``time_limit`` goes to the fallbacks.
-    First :mod:`planner.anytime`: a one-at-a-time plan on a roadmap of the
-    free space (status ``feasible``, ``stats.extra["one_at_a_time"]``),
+    First :mod:`planner.clutter.anytime`: a one-at-a-time plan on a roadmap
+    of the free space (status ``feasible``, ``stats.extra["one_at_a_time"]``),
     improved until ``time_limit`` or until within ``gap`` of the lower bound
     max(perim/4, max_i L_i) (``plan.lower_bound``). When no one-at-a-time
-    order is found, the waypoint fallback (:mod:`planner.waypoints`): a chain of legs, each optimal for
-    its own displacement, status ``feasible`` with ``optimality_gap`` =
-    cost / optimal cost - 1, certified as a whole; anytime, the best chain
+    order is found, the waypoint fallback (:mod:`planner.clutter.waypoints`):
+    a chain of legs, each optimal for its own displacement, status
+    ``feasible`` with ``optimality_gap`` = cost / optimal cost - 1,
+    certified as a whole; anytime, the best chain
     found by the time limit is kept, and ``stats.extra["gap_history"]``
     lists (seconds, gap) at each improvement.
 
     With a ``field`` (bounded turn rate) the plan is made with instant jumps
     in ``1 - TURNING_SHARE`` of the time limit, then
-    :func:`planner.turning.plan_for_field` adds the rotations.
+    :func:`planner.control.turning.plan_for_field` adds the rotations.
 
     Parameters
     ----------
@@ -88,7 +89,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     gap : float, optional
         Stop improving a fallback plan once its cost is within ``gap``
         (relative) of the lower bound; default
-        :data:`planner.anytime.DEFAULT_GAP` (0.05).
+        :data:`planner.clutter.anytime.DEFAULT_GAP` (0.05).
 
     Raises
     ------
@@ -96,7 +97,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
         Naming the argument: not a Scenario, a time limit <= 0 or not a
         number, a seed that is not an integer >= 0, ``optimal_only`` not a
         bool. :class:`ScenarioError` when float64 cannot resolve the scene
-        (see :class:`planner.scenario.Frame`).
+        (see :class:`planner.problem.scenario.Frame`).
 
     Examples
     --------
@@ -107,7 +108,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     ('optimal', 1.414214)
     """
     time_limit, seed, optimal_only = _settings(scenario, time_limit, seed, optimal_only)
-    from .anytime import DEFAULT_GAP
+    from .clutter.anytime import DEFAULT_GAP
 
     gap = DEFAULT_GAP if gap is None else check_gap(gap)
     # Every check works relative to the scene's reference point; a scene that
@@ -122,7 +123,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
 def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool, gap: float) -> Plan:
     t0 = time.perf_counter()
     if scenario.field is not None:  # plan with instant jumps, then add the rotations
-        from .turning import TURNING_SHARE, plan_for_field
+        from .control.turning import TURNING_SHARE, plan_for_field
 
         instant = solve(replace(scenario, field=None), time_limit=(1 - TURNING_SHARE) * time_limit,
                         seed=seed, optimal_only=optimal_only)
@@ -139,7 +140,7 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
     remaining = time_limit - (time.perf_counter() - t0)
     if remaining <= 0:
         return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
-    from .anytime import plan_decoupled, with_time_to_first
+    from .clutter.anytime import plan_decoupled, with_time_to_first
 
     decoupled = plan_decoupled(scenario, plan, deadline=t0 + time_limit, seed=seed, gap=gap)
     if decoupled.plan is not None:
@@ -148,7 +149,7 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
     remaining = time_limit - (time.perf_counter() - t0)
     if remaining <= 0:
         return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
-    from .waypoints import pieces_across, plan_through_waypoints
+    from .clutter.waypoints import pieces_across, plan_through_waypoints
 
     # Keep room to certify the chain as a whole: a few legs' worth of the
     # in-order certificate's time, at most CHAIN_CERT_SHARE of what is left.
@@ -210,7 +211,7 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     """Plan a minimum-time, collision-free motion for ``scenario``.
 
     The paper's in-order schedule is tried first (one certificate call); if
-    it collides, the monotone search (:func:`planner.search.search`) looks
+    it collides, the monotone search (:func:`planner.coordination.search.search`) looks
     for another schedule of the same optimal steps within what is left of
     ``time_limit``. Whatever it returns is re-checked by the independent
     certificate before being called optimal.
@@ -273,8 +274,8 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
                     scenario, steps, schedule, controls, stats)
     in_order_reason = cert.violations[0] if cert.violations else "collides"
 
-    from .coordination import CoordinationSpace
-    from .search import SearchStatus, search
+    from .coordination.space import CoordinationSpace
+    from .coordination.search import SearchStatus, search
 
     extra = {"in_order_collides": True, "in_order_violation": in_order_reason,
              "certificate_s": cert_s}

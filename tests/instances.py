@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner.scenario import DiskObstacle, Scenario
+from planner.problem.scenario import DiskObstacle, Scenario
 
 
 def displacements(rng, n, eta, reach=3.0):

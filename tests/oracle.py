@@ -5,8 +5,8 @@ for eta <= 3: a lattice point is reachable when it is free and one of its
 lower neighbours is reachable through a free lattice edge. Every edge is
 checked exactly by this module's own small leg check (closed-form closest
 approach for disks, shapely distances for polygons, endpoints for the walls);
-nothing here comes from planner.coordination, planner.collision or
-planner.search, so the two can disagree.
+nothing here comes from planner.coordination.space, planner.coordination.collision or
+planner.coordination.search, so the two can disagree.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import itertools
 import numpy as np
 from shapely.geometry import LineString, Point, Polygon
 
-from planner.scenario import DiskObstacle
-from planner.steps import optimal_steps
+from planner.problem.scenario import DiskObstacle
+from planner.control.steps import optimal_steps
 
 
 def _segment_min_dist(p0, d):

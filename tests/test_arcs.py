@@ -13,9 +13,9 @@ from planner import Controls, Scenario
 from planner._arcs import (arc_min_along, arc_point_distance, arc_points,
                            arc_segment_distance, motion_arcs, row_chord)
 from planner.certificate import certify
-from planner.plan import heading_integral
-from planner.replay import replay
-from planner.scenario import DiskObstacle, PolygonObstacle
+from planner.control.plan import heading_integral
+from planner.control.replay import replay
+from planner.problem.scenario import DiskObstacle, PolygonObstacle
 
 num = st.floats(-5, 5, allow_nan=False, width=64)
 SAMPLES = 20001
@@ -144,7 +144,7 @@ def test_certificate_on_turning_rows_agrees_with_dense_replay(seed):
 
 
 def test_turning_rows_obey_the_field_limits():
-    from planner.scenario import FieldSettings
+    from planner.problem.scenario import FieldSettings
 
     sc = Scenario.from_arrays([[0, 0]], [[0, 0]], field=FieldSettings(1.0, 0.0))
     # rotate by 0.5 rad and back at the limit, robots still

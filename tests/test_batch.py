@@ -28,7 +28,7 @@ from planner.batch import (
     summarize,
 )
 from planner.errors import InputError
-from planner.generate import generate_family
+from planner.problem.generate import generate_family
 from planner.planfile import read_plan
 
 PLANNER = [sys.executable, "-m", "planner"]

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from planner.coordination import CoordinationSpace, EllipticRegion
+from planner.coordination.space import CoordinationSpace, EllipticRegion
 from planner.errors import InputError
-from planner.scenario import DiskObstacle, PolygonObstacle, Scenario
+from planner.problem.scenario import DiskObstacle, PolygonObstacle, Scenario
 
 
 def random_scenario(rng, n=4, n_disks=2, n_polys=2, workspace=True):
@@ -164,7 +164,7 @@ def test_leg_split_is_consistent(seed):
 def test_polygon_hull_matches_qhull(seed, m):
     from scipy.spatial import ConvexHull
 
-    from planner.collision import convex_hull
+    from planner.coordination.collision import convex_hull
 
     rng = np.random.default_rng(seed)
     pts = np.round(rng.normal(size=(m, 2)) * 4) / 2  # duplicates and collinear points

@@ -11,12 +11,12 @@ import shapely
 from hypothesis import given, settings, strategies as st
 
 from planner import Scenario, Workspace, certify, read_plan, solve, write_plan
-from planner.anytime import plan_decoupled
-from planner.bounds import path_lower_bounds
-from planner.generate import generate_map_scenario
-from planner.maps import GridMap
-from planner.prioritized import plan_one_at_a_time
-from planner.roadmap import Roadmap
+from planner.clutter.anytime import plan_decoupled
+from planner.clutter.bounds import path_lower_bounds
+from planner.problem.generate import generate_map_scenario
+from planner.problem.maps import GridMap
+from planner.clutter.prioritized import plan_one_at_a_time
+from planner.clutter.roadmap import Roadmap
 from planner.solve import solve_optimal
 
 
@@ -143,8 +143,8 @@ def test_no_one_at_a_time_plan_is_reported_not_invented():
 
 
 def test_sweep_moves_many_robots_at_once_and_never_costs_more():
-    from planner.anytime import controls_of
-    from planner.sweep import improve
+    from planner.clutter.anytime import controls_of
+    from planner.clutter.sweep import improve
 
     blocked = np.zeros((8, 8), bool)
     blocked[3:5, 2:6] = True  # a block in the middle
@@ -168,8 +168,8 @@ def test_sweep_moves_many_robots_at_once_and_never_costs_more():
 def test_a_sweep_cut_short_finishes_one_at_a_time_and_stays_certified(monkeypatch, cut):
     """The yielding rule: wherever the sweep stops, moving the rest one robot
     at a time along the same paths (no search) is collision-free."""
-    import planner.sweep as sweep
-    from planner.anytime import controls_of
+    import planner.clutter.sweep as sweep
+    from planner.clutter.anytime import controls_of
 
     sc = map_scenario(random_map(5, 10, 10, 0.15), robots=6, seed=5)
     rm = Roadmap(sc)
@@ -214,8 +214,8 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
     # The sweep's own cost can round below the incumbent while the certified
     # table is not faster: the stage keeps the first plan and says why (it
     # used to read the empty violation list and raise IndexError).
-    import planner.sweep as sweep
-    from planner.anytime import _one_at_a_time_configs, chain_legs
+    import planner.clutter.sweep as sweep
+    from planner.clutter.anytime import _one_at_a_time_configs, chain_legs
 
     def same_plan(scenario, first, roadmap, **kw):
         configs = _one_at_a_time_configs(scenario, first.paths, first.order)

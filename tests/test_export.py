@@ -11,7 +11,7 @@ import pytest
 
 from planner import solve
 from planner.planfile import read_plan, write_plan
-from planner.scenario import load_scenario
+from planner.problem.scenario import load_scenario
 
 from conftest import SCENARIOS_DIR
 

@@ -17,7 +17,7 @@ from scipy.spatial import ConvexHull
 
 from planner import Controls, DiskObstacle, InputError, PolygonObstacle, Scenario, optimal_steps
 from planner.cli import main
-from planner.feedback import (
+from planner.closedloop.feedback import (
     Contact,
     Disturbance,
     Policy,
@@ -26,7 +26,7 @@ from planner.feedback import (
     simulate,
 )
 from planner.solve import in_order_schedule
-from planner.steps import hull_perimeter_value as Q
+from planner.control.steps import hull_perimeter_value as Q
 
 coord = st.floats(-5, 5, allow_nan=False, width=32)
 offsets = st.lists(st.tuples(coord, coord), min_size=1, max_size=7).map(

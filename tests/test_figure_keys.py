@@ -10,8 +10,8 @@ import pytest
 from matplotlib.colors import to_rgb
 
 from planner import render
-from planner.coordination import CoordinationSpace
-from planner.scenario import load_scenario
+from planner.coordination.space import CoordinationSpace
+from planner.problem.scenario import load_scenario
 from planner.solve import solve
 
 from conftest import SCENARIOS_DIR

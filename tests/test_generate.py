@@ -10,9 +10,9 @@ from hypothesis import strategies as st
 
 from planner.cli import main
 from planner.errors import InputError
-from planner.generate import Family, generate_family, generate_scenario
-from planner.scenario import load_scenario, parse_scenario
-from planner.steps import optimal_steps
+from planner.problem.generate import Family, generate_family, generate_scenario
+from planner.problem.scenario import load_scenario, parse_scenario
+from planner.control.steps import optimal_steps
 
 
 @settings(max_examples=40, deadline=None)

@@ -28,9 +28,9 @@ import planner
 from planner import Controls, Scenario, certify, load_scenario, optimal_steps, parse_scenario, solve
 from planner._atomic import write_all_or_none
 from planner.errors import InputError, ScenarioError
-from planner.feedback import Disturbance
+from planner.closedloop.feedback import Disturbance
 from planner.planfile import plan_to_dict
-from planner.scenario import MAX_TIME_LIMIT
+from planner.problem.scenario import MAX_TIME_LIMIT
 from planner.solve import solve_optimal
 
 PLANNER = [sys.executable, "-m", "planner"]
@@ -385,7 +385,7 @@ def test_not_found_plan_has_no_gap_and_no_csv(tmp_path):
 
 
 def test_timeout_messages_quote_the_time_limit_given(monkeypatch):
-    search_module = importlib.import_module("planner.search")
+    search_module = importlib.import_module("planner.coordination.search")
 
     def no_luck(space, *, time_limit, seed):  # a search that finds and proves nothing
         return search_module.SearchResult(search_module.SearchStatus.TIMEOUT, "timeout", np.zeros((0, 2)), (),

@@ -15,7 +15,7 @@ from hypothesis import given, settings, strategies as st
 from shapely.geometry import Polygon, box
 
 from planner import ScenarioError, load_scenario
-from planner.maps import GridMap, grid_polygons, load_map, read_grid
+from planner.problem.maps import GridMap, grid_polygons, load_map, read_grid
 
 MAPS = Path("/work/shared/maps")
 SHIPPED_MAPS = Path(__file__).resolve().parent.parent / "scenarios" / "maps"

@@ -15,10 +15,10 @@ from hypothesis import strategies as st
 
 from planner import DiskObstacle, InputError, PolygonObstacle, Scenario, optimal_steps
 from planner.cli import main
-from planner.coordination import CoordinationSpace
-from planner.plan import Piece
-from planner.replay import replay
-from planner.scenario import load_scenario
+from planner.coordination.space import CoordinationSpace
+from planner.control.plan import Piece
+from planner.control.replay import replay
+from planner.problem.scenario import load_scenario
 from planner.solve import in_order_schedule, solve
 from planner import render
 
@@ -354,7 +354,7 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, match)
 
 
 def test_waypoint_plan_shows_each_legs_box():
-    from planner.plan import Controls, Leg, Plan, Status
+    from planner.control.plan import Controls, Leg, Plan, Status
 
     sc = Scenario.from_arrays([[0, 0], [3, 0]], [[3, 2], [0, 2]], radii=0.3)
     mid = np.array([[0.5, 1.5], [2.5, 0.5]])

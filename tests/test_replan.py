@@ -10,8 +10,8 @@ import pytest
 
 from planner import Controls, DiskObstacle, InputError, Scenario, certify, load_scenario, solve
 from planner.cli import main
-from planner.feedback import Disturbance, simulate
-from planner.replan import Outcome, ReplanSettings, _inflated
+from planner.closedloop.feedback import Disturbance, simulate
+from planner.closedloop.replan import Outcome, ReplanSettings, _inflated
 
 from conftest import SCENARIOS_DIR
 
@@ -185,7 +185,7 @@ def test_contact_records_agree_with_each_other(fig6):
 
 @pytest.mark.parametrize("span", [0.3, 1.1, 2.0])
 def test_shifting_a_plan_to_its_own_prediction_keeps_its_time_and_order(fig6, span):
-    from planner.replan import _advance, _chain_of, _controls, _shifted
+    from planner.closedloop.replan import _advance, _chain_of, _controls, _shifted
 
     plan = solve(fig6)
     chain = _chain_of(plan)
@@ -202,7 +202,7 @@ def test_shifting_a_plan_to_its_own_prediction_keeps_its_time_and_order(fig6, sp
 
 
 def test_shifting_corrects_a_measured_error_onto_the_goals(fig6):
-    from planner.replan import _advance, _chain_of, _controls, _shifted
+    from planner.closedloop.replan import _advance, _chain_of, _controls, _shifted
 
     chain = _advance(_chain_of(solve(fig6)), 1.0)
     rest = _controls(chain, fig6.n_robots)
@@ -228,8 +228,8 @@ def test_where_the_scene_sits_does_not_change_the_run(fig6):
 def _corridor_replanner():
     """A point robot going (0, 0) -> (4, 0) past a small disk at (3, 0.2), with
     no time to search: what the fallbacks do is all that is left."""
-    from planner.feedback import _ContactChecker
-    from planner.replan import _advance, _chain_of, _Replanner
+    from planner.closedloop.feedback import _ContactChecker
+    from planner.closedloop.replan import _advance, _chain_of, _Replanner
 
     sc = Scenario.from_arrays([[0.0, 0.0]], [[4.0, 0.0]], radii=0.0,
                               obstacles=[DiskObstacle([3.0, 0.2], 0.05)])
@@ -262,7 +262,7 @@ def test_when_nothing_is_collision_free_every_robot_stops():
 
 
 def test_gain_estimate_learns_the_gains_and_keeps_commands_within_one():
-    from planner.replan import _GainEstimate
+    from planner.closedloop.replan import _GainEstimate
 
     true = np.array([0.8, 1.0, 1.15])
     est = _GainEstimate(3, period=0.2)

@@ -10,15 +10,15 @@ import pytest
 
 from planner import Status
 from planner.certificate import certify
-from planner.collision import _x_overlap_count, candidate_pairs, choose_method, swept_boxes
-from planner.coordination import CoordinationSpace
+from planner.coordination.collision import _x_overlap_count, candidate_pairs, choose_method, swept_boxes
+from planner.coordination.space import CoordinationSpace
 from planner.deadline import Stage
 from planner.errors import DeadlineExceeded
-from planner.plan import Controls
-from planner.scenario import DiskObstacle, PolygonObstacle, Scenario
-from planner.search import SearchStatus, search
+from planner.control.plan import Controls
+from planner.problem.scenario import DiskObstacle, PolygonObstacle, Scenario
+from planner.coordination.search import SearchStatus, search
 from planner.solve import in_order_schedule, solve_optimal
-from planner.steps import optimal_steps
+from planner.control.steps import optimal_steps
 
 from instances import instance
 
@@ -207,8 +207,8 @@ def test_control_rows_from_the_compact_profile_match_the_dense_speeds():
 
 
 def test_building_the_space_and_the_fallback_stop_at_a_past_deadline():
-    from planner.collision import candidate_pairs as pairs_of
-    from planner.waypoints import plan_through_waypoints
+    from planner.coordination.collision import candidate_pairs as pairs_of
+    from planner.clutter.waypoints import plan_through_waypoints
 
     sc, steps = crowded(8)
     A = steps.speeds[:, None, :] * steps.directions.T[None, :, :]

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from planner import ScenarioError, load_scenario, parse_scenario
 from planner.errors import InputError
 from planner.planfile import scenario_to_dict
-from planner.scenario import DiskObstacle, PolygonObstacle
+from planner.problem.scenario import DiskObstacle, PolygonObstacle
 
 from conftest import SHIPPED
 

@@ -9,10 +9,10 @@ from instances import instance
 from oracle import LatticeOracle
 from planner import DiskObstacle, PolygonObstacle, Scenario, Status
 from planner.certificate import certify
-from planner.coordination import CoordinationSpace
+from planner.coordination.space import CoordinationSpace
 from planner.errors import InputError
-from planner.plan import Controls
-from planner.search import SearchStatus, corners_from_schedule, schedule_from_corners, search
+from planner.control.plan import Controls
+from planner.coordination.search import SearchStatus, corners_from_schedule, schedule_from_corners, search
 from planner.solve import in_order_schedule, solve_optimal as solve
 
 
@@ -286,7 +286,7 @@ def test_goal_touching_a_wall_is_reached():
 
 def test_a_search_failure_becomes_a_not_found_plan(monkeypatch):
     """A planner bug (BackendError) is reported as data, never a traceback."""
-    import planner.search as search_module
+    import planner.coordination.search as search_module
     from planner.errors import BackendError
 
     def broken(space, **kwargs):

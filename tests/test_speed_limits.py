@@ -16,7 +16,7 @@ from hypothesis.extra import numpy as hnp
 
 from planner import Controls, InputError, ScenarioError, optimal_steps, parse_scenario, solve
 from planner.certificate import certify
-from planner.feedback import simulate
+from planner.closedloop.feedback import simulate
 from planner.planfile import read_plan, write_plan
 
 from test_steps import independent_perimeter

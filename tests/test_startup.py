@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import planner
-from planner import scenario as scenario_module
+from planner.problem import scenario as scenario_module
 
 from conftest import SCENARIOS_DIR
 
@@ -73,7 +73,10 @@ def test_every_public_name_resolves_lazily():
 
 
 def test_submodules_stay_attributes_and_unknown_names_fail():
-    assert planner.search.search.__module__ == "planner.search"  # planner.search is the module
+    import planner.coordination.search
+
+    assert planner.coordination.__name__ == "planner.coordination"  # a subpackage, by attribute
+    assert planner.coordination.search.search.__module__ == "planner.coordination.search"  # the module
     assert planner.render.animate.__module__ == "planner.render"
     with pytest.raises(AttributeError, match="no attribute 'no_such_thing'"):
         planner.no_such_thing
@@ -120,9 +123,9 @@ def test_small_team_overlap_check_agrees_with_the_kd_tree(case):
         assert small is None
 
 
-@pytest.mark.parametrize("name", ["solve", "replay"])
-def test_a_function_named_like_its_module_stays_the_function(name):
-    code = (f"import planner.{name}, planner.testing, planner.batch\n"
+@pytest.mark.parametrize("name, module", [("solve", "planner.solve"), ("replay", "planner.control.replay")])
+def test_a_function_named_like_its_module_stays_the_function(name, module):
+    code = (f"import {module}, planner.testing, planner.batch\n"
             f"import planner\n"
             f"assert callable(planner.{name}) and planner.{name}.__name__ == {name!r}, planner.{name}\n"
             f"from planner import {name} as f\n"

@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 import planner
 from planner import Controls, certify, optimal_steps
 from planner.errors import ScenarioError
-from planner.scenario import (DiskObstacle, PolygonObstacle, Scenario, TOUCH_TOL, Workspace,
+from planner.problem.scenario import (DiskObstacle, PolygonObstacle, Scenario, TOUCH_TOL, Workspace,
                               check_configurations, parse_scenario)
 from planner.solve import in_order_schedule
 

@@ -14,8 +14,8 @@ import pytest
 from planner import Controls, Piece, Scenario, load_scenario, optimal_steps, parse_scenario, solve
 from planner.certificate import certify
 from planner.planfile import read_plan, write_controls_csv, write_plan
-from planner.scenario import FieldSettings
-from planner.turning import move_while_turning, rotation_time, stop_and_turn
+from planner.problem.scenario import FieldSettings
+from planner.control.turning import move_while_turning, rotation_time, stop_and_turn
 
 import instances
 
@@ -159,7 +159,7 @@ def test_obstacle_scenes_stay_certified(tmp_path):
 
 @pytest.mark.parametrize("W", [0.5, 5.0])
 def test_feedback_heading_is_rate_limited_and_still_arrives(W):
-    from planner.feedback import simulate
+    from planner.closedloop.feedback import simulate
 
     sc = free_scenario(5, n=4, eta=3, W=W, heading=2.0, bounds=[1.0, 0.5, 0.8, 1.0])
     res = simulate(sc, "feedback", dt=0.01, tolerance=1e-2)
@@ -175,7 +175,7 @@ def test_feedback_heading_is_rate_limited_and_still_arrives(W):
 
 
 def test_open_loop_replays_a_turning_plan_exactly():
-    from planner.feedback import simulate
+    from planner.closedloop.feedback import simulate
 
     sc = free_scenario(6, n=4, eta=3, W=0.5, heading=0.0)
     plan = solve(sc, time_limit=3)
@@ -186,8 +186,8 @@ def test_open_loop_replays_a_turning_plan_exactly():
 
 
 def test_move_while_turning_keeps_arcs_inside_the_walls():
-    from planner.replay import replay
-    from planner.turning import _wall_box
+    from planner.control.replay import replay
+    from planner.control.turning import _wall_box
 
     # robots start and end near the walls; the LP's arcs must not cross them
     sc = Scenario.from_arrays([[0.3, 0.3], [2.7, 0.3], [1.5, 2.7]], [[2.6, 0.4], [0.4, 2.6], [0.3, 0.5]],

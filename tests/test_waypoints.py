@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planner import DiskObstacle, Scenario, Status, certify, optimal_steps, read_plan, solve, write_plan
-from planner.plan import Controls
+from planner.control.plan import Controls
 from planner.testing import assert_certified
 
 from conftest import SCENARIOS_DIR
@@ -139,7 +139,7 @@ def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypat
     import dataclasses
     import time
 
-    import planner.search as search_module
+    import planner.coordination.search as search_module
     from planner.solve import OPTIMAL_SHARE
 
     real, calls = search_module.search, []
@@ -171,7 +171,7 @@ def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch
     threw the found chain away. The chain must still be certified."""
     import time
 
-    import planner.waypoints as waypoints_module
+    import planner.clutter.waypoints as waypoints_module
 
     real = waypoints_module.plan_through_waypoints
 

@@ -2,13 +2,13 @@
 
 The stage :func:`planner.solve` runs when no optimal plan was found:
 
-1. a one-at-a-time plan (:mod:`planner.prioritized`) on the roadmap
-   (:mod:`planner.roadmap`), certified: it exists far more often than an
+1. a one-at-a-time plan (:mod:`planner.clutter.prioritized`) on the roadmap
+   (:mod:`planner.clutter.roadmap`), certified: it exists far more often than an
    optimal plan and takes milliseconds to find;
-2. the lower bound max(perim/4, max_i L_i) (:mod:`planner.bounds`), so the
+2. the lower bound max(perim/4, max_i L_i) (:mod:`planner.clutter.bounds`), so the
    plan file can say how far from optimal the plan may be;
 3. improvement until the deadline or until within ``gap`` of the lower
-   bound: legs that move many robots together (:mod:`planner.sweep`).
+   bound: legs that move many robots together (:mod:`planner.clutter.sweep`).
 
 Every plan this module returns has been accepted by the certificate as a
 whole.
@@ -21,11 +21,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .certificate import certify
-from .errors import DeadlineExceeded
-from .plan import Controls, Leg, Piece, Plan, Stats, Status, count_switches
-from .scenario import Scenario
-from .steps import optimal_steps
+from ..certificate import certify
+from ..errors import DeadlineExceeded
+from ..control.plan import Controls, Leg, Piece, Plan, Stats, Status, count_switches
+from ..problem.scenario import Scenario
+from ..control.steps import optimal_steps
 
 __all__ = ["DecoupledResult", "plan_decoupled", "chain_legs", "DEFAULT_GAP", "BOUND_SHARE"]
 

@@ -26,7 +26,7 @@ import time
 import numpy as np
 import shapely
 
-from .scenario import DiskObstacle, Scenario
+from ..problem.scenario import DiskObstacle, Scenario
 
 __all__ = ["path_lower_bounds", "RelaxedSpace"]
 

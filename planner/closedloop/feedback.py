@@ -45,13 +45,13 @@ from typing import Any, Mapping
 import numpy as np
 import shapely
 
-from ._arrays import plain as _plain, read_only as _ro
-from ._enum import Choice
-from .errors import InputError
-from .plan import Controls, heading_integral
-from .turning import fold_angle as _fold
-from .scenario import Scenario
-from .steps import StepPlan, hull_perimeter_value, optimal_steps
+from .._arrays import plain as _plain, read_only as _ro
+from .._enum import Choice
+from ..errors import InputError
+from ..control.plan import Controls, heading_integral
+from ..control.turning import fold_angle as _fold
+from ..problem.scenario import Scenario
+from ..control.steps import StepPlan, hull_perimeter_value, optimal_steps
 
 __all__ = [
     "Policy",
@@ -73,7 +73,7 @@ class Policy(Choice):
 
     FEEDBACK = "feedback"  #: state feedback on the hull of the current offsets
     OPEN_LOOP = "open-loop"  #: replay of the plan's control table
-    REPLAN = "replan"  #: periodic re-planning around obstacles (:mod:`planner.replan`)
+    REPLAN = "replan"  #: periodic re-planning around obstacles (:mod:`planner.closedloop.replan`)
 
 
 #: Largest speed-gain spread and velocity jitter simulated (length / time):
@@ -206,7 +206,7 @@ class SimulationResult:
     plan_cost : float
         The time the run is planned to take: the table's duration (open
         loop), the first plan's cost (replan), Q(x(0)) (feedback).
-    replans : tuple of planner.replan.Replan
+    replans : tuple of planner.closedloop.replan.Replan
         Replan policy only: one record per replanning period.
     """
 
@@ -598,7 +598,7 @@ def simulate(
         ``planner.solve(scenario).controls``), integrated exactly across row
         changes inside a sample. ``replan``: measure, re-plan around the
         obstacles with a safety margin and apply the new plan, every
-        ``replan.period`` (:mod:`planner.replan`).
+        ``replan.period`` (:mod:`planner.closedloop.replan`).
     dt : float
         Sample time (> 0).
     disturbance : Disturbance, optional
@@ -615,7 +615,7 @@ def simulate(
         factor ``1 + hysteresis``.
     controls : Controls, optional
         Open loop only: the table to replay instead of solving.
-    replan : planner.replan.ReplanSettings, optional
+    replan : planner.closedloop.replan.ReplanSettings, optional
         Replan only: period, margin, measurement noise, time limits
         (default ``ReplanSettings()``).
 
@@ -651,7 +651,7 @@ def simulate(
         raise InputError(f"replan: settings are for the replan policy only, not {policy.value}")
     given = controls is not None
     if policy is Policy.OPEN_LOOP and controls is None:
-        from .solve import solve  # solving is the caller's cost only for open loop
+        from ..solve import solve  # solving is the caller's cost only for open loop
         controls = solve(scenario).controls
     if controls is not None and policy is Policy.OPEN_LOOP and controls.speeds.shape[1] != scenario.n_robots \
             and len(controls):
@@ -848,7 +848,7 @@ def write_simulation(result: SimulationResult, path, *, csv_path=None) -> None:
     JSON's directory) under ``trajectory_csv``. Both texts are built before
     either file is written, and either both files appear or neither does.
     """
-    from ._atomic import compact_number_lists, write_all_or_none, write_text_atomically
+    from .._atomic import compact_number_lists, write_all_or_none, write_text_atomically
 
     if not isinstance(result, SimulationResult):
         raise InputError(f"result: expected a SimulationResult, got {type(result).__name__}")

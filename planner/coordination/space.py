@@ -26,7 +26,7 @@ leg start). :meth:`CoordinationSpace.first_contact` and
 rounding; they share no code with :mod:`planner.certificate`.
 
 Pairs that cannot collide anywhere in the box are pruned once, at
-construction (:mod:`planner.collision` finds the candidates).
+construction (:mod:`planner.coordination.collision` finds the candidates).
 
 Every test runs on the scene moved to its reference point
 (:meth:`Scenario.centered`), and every tolerance is relative to the scene's
@@ -44,11 +44,11 @@ from typing import Union
 
 import numpy as np
 
-from ._arrays import plain as _plain, read_only as _ro
-from .deadline import Stage, check_deadline
-from .errors import InputError
-from .scenario import Scenario
-from .steps import StepPlan, optimal_steps
+from .._arrays import plain as _plain, read_only as _ro
+from ..deadline import Stage, check_deadline
+from ..errors import InputError
+from ..problem.scenario import Scenario
+from ..control.steps import StepPlan, optimal_steps
 
 __all__ = [
     "CoordinationSpace",
@@ -247,7 +247,7 @@ class CoordinationSpace:
 
     Examples
     --------
-    >>> from planner.scenario import Scenario
+    >>> from planner.problem.scenario import Scenario
     >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[2, 1], [3, 3]], radii=0.4)
     >>> space = CoordinationSpace.from_plan(sc)
     >>> space.eta, bool(space.is_free(space.bounds)), space.is_free([0.0, 0.0])
@@ -340,7 +340,7 @@ class CoordinationSpace:
         DynamicAABBTree broad phase on each robot's reachable set, as the
         design asks), ``"numpy"`` (the same boxes paired on a vectorized
         uniform grid), ``"auto"`` (the default: the grid, FCL for polygon
-        scenes while it is cheap; :func:`planner.collision.choose_method`) or ``"none"``
+        scenes while it is cheap; :func:`planner.coordination.collision.choose_method`) or ``"none"``
         (keep every pair). All give the same answers to every query.
         ``deadline`` (a :func:`time.perf_counter` value): past it,
         :class:`~planner.errors.DeadlineExceeded` names the stage that ran out.

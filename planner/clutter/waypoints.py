@@ -5,7 +5,7 @@ it suggests its controller as "a strategy for local connection between
 nearby waypoints ... by a higher-level planner". This module is that
 planner. A plan becomes a sequence of legs between configurations (all
 robots' positions); each leg is optimal for its own displacement (its steps
-scheduled by the monotone search of :mod:`planner.search`), and the whole
+scheduled by the monotone search of :mod:`planner.coordination.search`), and the whole
 table is certified against the original scenario.
 
 Why not an OMPL planner over the 2n-dimensional joint space: OMPL's local
@@ -27,10 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ScenarioError
-from .plan import Leg, Piece
-from .scenario import Scenario, check_configuration
-from .steps import optimal_steps
+from ..errors import ScenarioError
+from ..control.plan import Leg, Piece
+from ..problem.scenario import Scenario, check_configuration
+from ..control.steps import optimal_steps
 
 __all__ = ["WaypointResult", "plan_through_waypoints"]
 

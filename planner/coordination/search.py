@@ -3,7 +3,7 @@
 The only module that imports :mod:`ompl`.
 
 A schedule of the optimal steps is a monotone, axis-aligned staircase from
-tau = 0 to tau = T in the box of :class:`~planner.coordination.CoordinationSpace`.
+tau = 0 to tau = T in the box of :class:`~planner.coordination.space.CoordinationSpace`.
 The search runs on an OMPL ``RealVectorStateSpace(eta)`` bounded by T, with
 
 * a one-way motion validator: s1 -> s2 is valid only if s1 <= s2
@@ -23,11 +23,11 @@ The search runs on an OMPL ``RealVectorStateSpace(eta)`` bounded by T, with
 Proved without sampling, and reported as ``infeasible`` with the reason:
 eta = 0 and eta = 1 (one path, decided exactly), a start or goal in
 collision, a start (goal) *boxed in* (every first / last leg blocked at
-once) or *trapped* (:meth:`~planner.coordination.CoordinationSpace.trapping_regions`),
+once) or *trapped* (:meth:`~planner.coordination.space.CoordinationSpace.trapping_regions`),
 one convex region that every path meets
-(:meth:`~planner.coordination.CoordinationSpace.blocking_region`), and,
+(:meth:`~planner.coordination.space.CoordinationSpace.blocking_region`), and,
 after a short search, a cell grid with no free monotone chain of cells
-(:meth:`~planner.coordination.CoordinationSpace.cells_prove_blocked`).
+(:meth:`~planner.coordination.space.CoordinationSpace.cells_prove_blocked`).
 All are sound, none is complete: anything neither found nor proved within
 ``time_limit`` is a ``timeout``.
 
@@ -46,12 +46,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._arrays import plain as _plain, read_only as _ro
-from .coordination import CoordinationSpace
-from ._enum import Choice
-from .deadline import Stage, check_deadline
-from .errors import BackendError, DeadlineExceeded, InputError
-from .plan import Piece, count_switches
+from .._arrays import plain as _plain, read_only as _ro
+from .space import CoordinationSpace
+from .._enum import Choice
+from ..deadline import Stage, check_deadline
+from ..errors import BackendError, DeadlineExceeded, InputError
+from ..control.plan import Piece, count_switches
 
 __all__ = [
     "SearchStatus",
@@ -513,7 +513,7 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
 
     Examples
     --------
-    >>> from planner.scenario import Scenario
+    >>> from planner.problem.scenario import Scenario
     >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[2, 1], [3, 3]], radii=0.4)
     >>> res = search(CoordinationSpace.from_plan(sc), time_limit=1.0)
     >>> res.status.value, len(res.schedule)

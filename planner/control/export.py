@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._arrays import read_only as _ro
-from ._atomic import write_text_atomically
-from .errors import InputError
+from .._arrays import read_only as _ro
+from .._atomic import write_text_atomically
+from ..errors import InputError
 from .plan import Controls, Plan
 from .turning import fold_angle
 

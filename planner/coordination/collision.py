@@ -4,7 +4,7 @@ The only module that imports :mod:`fcl`.
 
 Over the whole box tau in [0, T], robot i's centre sweeps the zonotope
 s_i + A_i [0, T]. A pair can collide only if their swept sets, inflated by
-the radii, overlap; the exact tests in :mod:`planner.coordination` then run
+the radii, overlap; the exact tests in :mod:`planner.coordination.space` then run
 on these candidates only. Two interchangeable broad phases find them:
 
 * ``"fcl"``: every robot's swept set as an axis-aligned box, disk obstacles
@@ -54,9 +54,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .deadline import Stage, check_deadline, past
-from .errors import DeadlineExceeded
-from .scenario import DiskObstacle, Scenario
+from ..deadline import Stage, check_deadline, past
+from ..errors import DeadlineExceeded
+from ..problem.scenario import DiskObstacle, Scenario
 
 __all__ = ["CandidatePairs", "candidate_pairs", "choose_method", "PRUNE_CHOICES", "swept_boxes"]
 
@@ -360,7 +360,7 @@ def choose_method(scenario: Scenario, lo, hi) -> str:
 
     Examples
     --------
-    >>> from planner.scenario import PolygonObstacle
+    >>> from planner.problem.scenario import PolygonObstacle
     >>> sc = Scenario.from_arrays([[0, 0]], [[1, 0]])
     >>> lo, hi = np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]])
     >>> choose_method(sc, lo, hi)
@@ -393,7 +393,7 @@ def candidate_pairs(scenario: Scenario, offsets, maps, bounds, *, method: str = 
 
     Examples
     --------
-    >>> from planner.scenario import Scenario
+    >>> from planner.problem.scenario import Scenario
     >>> sc = Scenario.from_arrays([[0, 0], [3, 0], [9, 9]], [[3, 0], [0, 0], [9, 8]], radii=0.4)
     >>> A = np.array([[[3.0], [0.0]], [[-3.0], [0.0]], [[0.0], [-1.0]]])  # one step of length 1
     >>> candidate_pairs(sc, sc.starts, A, [1.0]).robot_pairs.tolist()

@@ -24,7 +24,7 @@ The YAML schema (field names are a contract; unknown keys are errors)::
         radius: 0.2
       - polygon: [[2, 2], [3, 2], [3, 3]]   # simple, >= 3 vertices, any order
     workspace: [xmin, ymin, xmax, ymax]     # optional arena walls
-    map: maps/room.map          # optional grid map or occupancy image (planner.maps),
+    map: maps/room.map          # optional grid map or occupancy image (planner.problem.maps),
     cell: 1.0                   #   relative to the scenario file; its blocked cells
     origin: [0, 0]              #   become polygons, its border the workspace
     planner:                    # optional
@@ -52,9 +52,9 @@ from typing import Any, Mapping, Union
 import numpy as np
 import yaml
 
-from ._arrays import real_array
-from ._files import MAX_SCENARIO_BYTES, input_path, read_input_file as _read_regular
-from .errors import ScenarioError
+from .._arrays import real_array
+from .._files import MAX_SCENARIO_BYTES, input_path, read_input_file as _read_regular
+from ..errors import ScenarioError
 
 __all__ = [
     "load_scenario",

@@ -20,7 +20,7 @@ y in origin_y + cell * [H - 1 - r, H - r]. The map border is the
 workspace. Blocked cells are merged (runs of a row, then a union) into
 few simple polygons; a merged region enclosing free cells (a polygon
 with holes) is cut through each hole until every piece is simple, since
-:class:`~planner.scenario.PolygonObstacle` holds one ring. All geometry is
+:class:`~planner.problem.scenario.PolygonObstacle` holds one ring. All geometry is
 built in integer grid units, so the merge and the cuts are exact.
 """
 
@@ -32,8 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._arrays import read_only
-from .errors import ScenarioError
+from .._arrays import read_only
+from ..errors import ScenarioError
 from .scenario import PolygonObstacle, Workspace
 
 __all__ = ["GridMap", "load_map", "read_grid", "grid_polygons", "FREE_CHARS", "BLOCKED_CHARS"]
@@ -329,7 +329,7 @@ def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[Polygo
 def scenario_map(mapping, base_dir, obstacles, workspace):
     """The ``map``, ``cell`` and ``origin`` keys of a scenario mapping: the
     scenario's obstacles with the map's polygons appended, and the map
-    border as the workspace. Used by :func:`planner.scenario.parse_scenario`."""
+    border as the workspace. Used by :func:`planner.problem.scenario.parse_scenario`."""
     from .scenario import _number, _point
 
     if "map" not in mapping:

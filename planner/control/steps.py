@@ -21,8 +21,8 @@ from functools import cached_property
 
 import numpy as np
 
-from ._arrays import read_only as _ro, real_array
-from .errors import InputError
+from .._arrays import read_only as _ro, real_array
+from ..errors import InputError
 
 __all__ = ["StepPlan", "optimal_steps", "hull_perimeter_value"]
 

@@ -40,11 +40,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._enum import Choice
-from .certificate import certify
-from .errors import DeadlineExceeded, InputError
+from .._enum import Choice
+from ..certificate import certify
+from ..errors import DeadlineExceeded, InputError
 from .plan import Controls, Piece, Plan, Stats, Status, heading_integral
-from .scenario import Scenario
+from ..problem.scenario import Scenario
 
 __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field",
            "rotation_time"]

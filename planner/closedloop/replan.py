@@ -1,6 +1,6 @@
 """Closed loop around obstacles: measure, re-plan with a safety margin, apply.
 
-The feedback law (:mod:`planner.feedback`) rejects disturbances but ignores
+The feedback law (:mod:`planner.closedloop.feedback`) rejects disturbances but ignores
 obstacles; open-loop replay respects them but drifts. The replan policy does
 both. Every ``period`` seconds it
 
@@ -62,13 +62,13 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import shapely
 
-from ._enum import Choice
-from .certificate import certify
-from .errors import InputError
+from .._enum import Choice
+from ..certificate import certify
+from ..errors import InputError
 from .feedback import _check_nonneg, _check_positive
-from .plan import Controls, Piece, Plan
-from .scenario import DiskObstacle, PolygonObstacle, Scenario, Workspace
-from .steps import StepPlan, optimal_steps
+from ..control.plan import Controls, Piece, Plan
+from ..problem.scenario import DiskObstacle, PolygonObstacle, Scenario, Workspace
+from ..control.steps import StepPlan, optimal_steps
 
 __all__ = ["ReplanSettings", "Outcome", "Replan", "replanning_summary", "run_replan"]
 
@@ -369,7 +369,7 @@ class _Replanner:
             limit = self.settings.initial_time_limit or self.scenario.planner.time_limit
         margin = self.margin_for(measured)
         why = ""
-        from .solve import solve  # solve imports the search stack; keep this module light
+        from ..solve import solve  # solve imports the search stack; keep this module light
 
         if not first:
             shifted = _shifted(self.chain, measured, self.goals, self.scenario.max_speeds)
@@ -538,7 +538,7 @@ def _run_period(table: Controls, span: float, t: float, x: np.ndarray, *, dt, no
 
 def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, dt, tol, noise,
                safety, rng: np.random.Generator, seed: int):
-    """The replan policy's run for :func:`planner.feedback.simulate` (which
+    """The replan policy's run for :func:`planner.closedloop.feedback.simulate` (which
     validates the common settings and owns the disturbance and the contact
     records). Returns the runner tuple of the other policies (times, offsets,
     headings, speeds, switches, first contact) and the extra result fields."""

@@ -39,9 +39,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .plan import Leg, Piece
-from .scenario import DiskObstacle, Scenario
-from .steps import optimal_steps
+from ..control.plan import Leg, Piece
+from ..problem.scenario import DiskObstacle, Scenario
+from ..control.steps import optimal_steps
 from .anytime import chain_legs
 
 __all__ = ["SweepResult", "improve"]
@@ -132,7 +132,7 @@ class _Legs:
     def leg(self, a: np.ndarray, b: np.ndarray) -> Leg | None:
         """The leg a -> b if the monotone search finds a collision-free
         schedule of its optimal steps within LEG_TIME, else None."""
-        from .solve import solve_optimal
+        from ..solve import solve_optimal
 
         moving = np.flatnonzero(np.any(a != b, axis=1))
         budget = min(LEG_TIME, self.deadline - time.perf_counter())
@@ -159,7 +159,7 @@ class _Legs:
 def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, target: float,
             incumbent: float, finish_time: float = 0.0, cert_per_row: float = 0.0) -> SweepResult:
     """Move many robots at once along the paths of ``first`` (a found
-    :class:`planner.prioritized.PrioritizedResult`), until ``deadline``;
+    :class:`planner.clutter.prioritized.PrioritizedResult`), until ``deadline``;
     merging stops early once the cost is at most ``target``. Returns the
     chain only when it is cheaper than ``incumbent``. The sweep stops
     ``finish_time`` seconds before the deadline, leaving that long to

@@ -33,8 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from ._arrays import read_only
-from .scenario import DiskObstacle, Scenario
+from .._arrays import read_only
+from ..problem.scenario import DiskObstacle, Scenario
 from .waypoints import _sampling_box as _scene_box  # the same box the waypoint fallback samples
 
 __all__ = ["Roadmap", "Path", "lattice_spacing"]

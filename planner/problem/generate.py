@@ -12,7 +12,7 @@ disk obstacles clear of every start and goal:
 ``clusters``
     A few groups of robots that start near one point and end near another.
 
-Every scenario is validated by :func:`planner.scenario.parse_scenario`
+Every scenario is validated by :func:`planner.problem.scenario.parse_scenario`
 before it is written; placements are resampled a bounded number of times,
 then :class:`~planner.errors.InputError` says what to change.
 
@@ -30,10 +30,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ._arrays import plain as _plain
-from ._enum import Choice
-from .errors import InputError, ScenarioError
-from ._atomic import write_text_atomically
+from .._arrays import plain as _plain
+from .._enum import Choice
+from ..errors import InputError, ScenarioError
+from .._atomic import write_text_atomically
 from .scenario import check_seed, parse_scenario
 
 __all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name",
@@ -202,8 +202,8 @@ def generate_scenario(family, rng: np.random.Generator, *, robots: int = 5, obst
     Examples
     --------
     >>> import numpy as np
-    >>> from planner.scenario import parse_scenario
-    >>> from planner.steps import optimal_steps
+    >>> from planner.problem.scenario import parse_scenario
+    >>> from planner.control.steps import optimal_steps
     >>> m = generate_scenario("circle", np.random.default_rng(1), robots=6, obstacles=2)
     >>> sc = parse_scenario(m)
     >>> sc.n_robots, len(sc.obstacles), optimal_steps(sc.displacements).eta
@@ -263,7 +263,7 @@ def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
     Examples
     --------
     >>> import tempfile
-    >>> from planner.scenario import load_scenario
+    >>> from planner.problem.scenario import load_scenario
     >>> paths = generate_family("disk", 3, seed=7, outdir=tempfile.mkdtemp(), obstacles=4)
     >>> [p.name for p in paths]
     ['disk-0000.yaml', 'disk-0001.yaml', 'disk-0002.yaml']
@@ -300,14 +300,14 @@ MAP_RADIUS = 0.3
 def generate_map_scenario(grid, rng: np.random.Generator, *, robots: int = 5,
                           radius: float = MAP_RADIUS, local: int | None = None) -> dict:
     """Robots at distinct free cell centres of ``grid`` (a
-    :class:`planner.maps.GridMap`), each goal in its start's 4-connected
+    :class:`planner.problem.maps.GridMap`), each goal in its start's 4-connected
     free region (so a path exists), within ``local`` cells (Chebyshev) when
     given. Returns the ``robots`` list of a scenario mapping.
 
     Examples
     --------
     >>> import numpy as np
-    >>> from planner.maps import GridMap
+    >>> from planner.problem.maps import GridMap
     >>> g = GridMap(np.zeros((4, 4), bool))
     >>> rs = generate_map_scenario(g, np.random.default_rng(0), robots=3, local=1)
     >>> len(rs), all(max(abs(a - b) for a, b in zip(r["start"], r["goal"])) <= 1 for r in rs)

@@ -13,8 +13,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ._arrays import read_only as _ro, real_array
-from .scenario import Scenario
+from .._arrays import read_only as _ro, real_array
+from ..problem.scenario import Scenario
 from .steps import StepPlan
 
 __all__ = ["Status", "Piece", "Leg", "Controls", "Stats", "Plan", "count_switches",
@@ -207,7 +207,7 @@ class Plan:
     the obstacle-free optimum perim(conv{+-z_i}) / 4; ``path_bound`` the
     largest time a robot alone needs along its shortest collision-free path
     at its top speed, L_i / b_i
-    (:mod:`planner.bounds`; 0 when not computed); ``lower_bound`` =
+    (:mod:`planner.clutter.bounds`; 0 when not computed); ``lower_bound`` =
     max(``optimal_cost``, ``path_bound``): no plan can be faster.
     """
 

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._arrays import plain as _plain, read_only as _ro
-from .errors import InputError
+from .._arrays import plain as _plain, read_only as _ro
+from ..errors import InputError
 from .plan import Controls, Plan, heading_integral
 
 __all__ = ["Trajectory", "replay"]
