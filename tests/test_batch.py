@@ -271,8 +271,11 @@ def _wait_for_records(out: Path, n: int, proc, timeout=60.0) -> None:
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
 def test_interrupt_then_rerun_gives_one_row_per_run(scenarios, tmp_path, sig):
+    # 6 scenarios x 3 repeats: enough runs left after the third record that a
+    # loaded machine cannot finish them all before the signal arrives.
+    runs = 18
     out = tmp_path / "out"
-    args = ["batch", str(scenarios), "-o", str(out), "--workers", "2", "--repeat", "2",
+    args = ["batch", str(scenarios), "-o", str(out), "--workers", "2", "--repeat", "3",
             "--time-limit", "0.3"]
     env = dict(os.environ, **{FAULT_ENV: "slow:*"})
     proc = subprocess.Popen(PLANNER + args, env=env, stdout=subprocess.PIPE,
@@ -290,12 +293,12 @@ def test_interrupt_then_rerun_gives_one_row_per_run(scenarios, tmp_path, sig):
         rows = _csv_rows(out)  # a clean stop leaves the table of the finished runs
         assert sorted(r["scenario"] for r in rows) == sorted(load_records(out))
     done = set(load_records(out))
-    assert 3 <= len(done) < 12
+    assert 3 <= len(done) < runs
     rerun = _run_cli(args)
     assert rerun.returncode == 0, rerun.stderr
-    rows = _check_consistent(out, 12)
-    assert f"{len(done)} of 12 runs already done" in rerun.stderr
-    assert len(rows) == 12
+    rows = _check_consistent(out, runs)
+    assert f"{len(done)} of {runs} runs already done" in rerun.stderr
+    assert len(rows) == runs
 
 
 # ---------------------------------------------------------------------------
