@@ -287,8 +287,8 @@ def _check_steps(steps, stored, key: str, tol: float) -> None:
                   ("heading", _num(_get(row, "heading", where), where + "heading"), steps.headings[j]))
         for name, got, want in checks:
             if abs(got - want) > tol:
-                raise PlanFileError(f"{where}{name}: {got!r} does not match the optimal steps "
-                                    f"of the embedded scenario ({want!r})")
+                raise PlanFileError(f"{where}{name}: {float(got)!r} does not match the optimal steps "
+                                    f"of the embedded scenario ({float(want)!r})")
         v = _num_list(_get(row, "speeds", where), where + "speeds", n)
         if np.max(np.abs(v - speeds[:, j]), initial=0.0) > 1e-9:
             raise PlanFileError(f"{where}speeds: do not match the optimal steps of the embedded scenario")

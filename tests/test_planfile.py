@@ -71,6 +71,17 @@ def test_tampered_steps_are_detected(tmp_path, plans):
         read_plan(out)
 
 
+
+def test_tampered_steps_message_reads_as_numbers(tmp_path, plans):
+    # The message said "(np.float64(2.1505...))": numpy's repr, not a number.
+    out, data = _plan_file(tmp_path, plans)
+    data["steps"][0]["duration"] += 0.5
+    out.write_text(json.dumps(data))
+    with pytest.raises(PlanFileError) as exc:
+        read_plan(out)
+    assert "np." not in str(exc.value) and "does not match" in str(exc.value)
+
+
 def test_collision_free_status_must_pass_the_certificate(tmp_path):
     out = tmp_path / "plan.json"
     write_plan(in_order_plan(SCENARIOS_DIR / "fig6.yaml"), out)  # in-order: collides
