@@ -422,7 +422,7 @@ _POLYGON_KEYS = ("polygon",)
 _PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
+class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml: 6x faster
     """``yaml.SafeLoader`` that rejects a key given twice in one mapping, and
     reads ``1e3`` as the number people mean (YAML 1.2; YAML 1.1 wants ``1.0e3``)."""
 
@@ -510,6 +510,8 @@ def load_scenario(path) -> Scenario:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or "syntax error"
+        if "maximum nesting depth" in problem:  # libyaml's own depth limit
+            raise ScenarioError(where, "nested too deeply to be a scenario") from None
         raise ScenarioError(where, f"not valid YAML{at}: {problem}") from None
     except RecursionError:
         raise ScenarioError(where, "nested too deeply to be a scenario") from None

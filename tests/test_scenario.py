@@ -321,3 +321,24 @@ def test_fig6_has_the_displacements_of_fig3():
     fig6, _ = _steps("fig6")
     np.testing.assert_allclose(fig6.displacements, fig3.displacements, atol=1e-12)
     assert len(fig6.obstacles) == 1 and isinstance(fig6.obstacles[0], DiskObstacle)
+
+
+def test_scenarios_are_read_with_libyaml_and_read_the_same():
+    # The pure-Python loader took 0.9 s for a 1000-robot file (libyaml 0.15 s),
+    # several times a 2 s time limit before the search could start.
+    import yaml
+
+    from planner import scenario as scenario_module
+
+    loader = scenario_module._UniqueKeyLoader
+    if yaml.__with_libyaml__:
+        assert issubclass(loader, yaml.CSafeLoader)
+
+    class Pure(yaml.SafeLoader):
+        pass
+
+    Pure.yaml_implicit_resolvers = loader.yaml_implicit_resolvers
+    Pure.yaml_constructors = loader.yaml_constructors
+    text = "base: &b {start: [1e3, -2.5e-1], goal: [0x10, 1_000]}\nrobots:\n  - <<: *b\n    name: r\n"
+    for src in [text] + [p.read_text() for p in sorted(SCENARIOS_DIR.glob("*.yaml"))]:
+        assert yaml.load(src, Loader=loader) == yaml.load(src, Loader=Pure)
