@@ -50,6 +50,9 @@ def _add_plan(sub) -> None:
     p.add_argument("--plot", metavar="FIG.png|svg|pdf", help="also draw the plan (see 'planner render')")
     p.add_argument("--optimal-only", action="store_true",
                    help="no waypoint fallback: exit 1 unless an optimal plan is found")
+    p.add_argument("--gap", type=float, metavar="G",
+                   help="stop improving a fallback plan once within G (relative, >= 0) of the "
+                        "lower bound (default 0.05)")
     p.set_defaults(func=_cmd_plan)
 
 
@@ -104,9 +107,10 @@ def _cmd_plan(args) -> int:
     from ._atomic import write_all_or_none
     from .planfile import write_controls_csv, write_plan
     from .scenario import check_seed, check_time_limit, load_scenario
-    from .solve import solve
+    from .solve import check_gap, solve
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
+    gap = None if args.gap is None else check_gap(args.gap, "--gap")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
     _check_output(args.output, "-o")
     _check_distinct({"scenario file": args.scenario},
@@ -120,7 +124,7 @@ def _cmd_plan(args) -> int:
         _check_output(args.plot, "--plot")
     scenario = load_scenario(args.scenario)
     plan = solve(scenario, time_limit=time_limit, seed=seed,
-                 optimal_only=True if args.optimal_only else None)
+                 optimal_only=True if args.optimal_only else None, gap=gap)
     # Every output is rendered to a temporary first: all appear, or none does.
     outputs = [(args.output, lambda tmp: write_plan(plan, tmp))]
     note = ""
@@ -386,6 +390,35 @@ def _cmd_animate(args) -> int:
 
 
 _SUBCOMMANDS.append(_add_animate)
+
+
+def _add_export(sub) -> None:
+    p = sub.add_parser("export", help="write the command stream of a plan file for a controller",
+                       description="Sample a plan's controls at a fixed rate: t, field_angle "
+                                   "(continuous, rotations included), speed_1..speed_n.")
+    p.add_argument("plan", help="plan file (JSON, from 'planner plan')")
+    p.add_argument("--rate", type=_real("> 0"), required=True, metavar="HZ",
+                   help="samples per second")
+    p.add_argument("-o", "--output", required=True, metavar="COMMANDS.csv", help="CSV to write")
+    p.set_defaults(func=_cmd_export)
+
+
+def _cmd_export(args) -> int:
+    from .export import command_stream, write_commands_csv
+    from .planfile import read_plan
+
+    plan = read_plan(args.plan)
+    try:
+        stream = command_stream(plan, args.rate)
+    except InputError as exc:
+        raise InputError(f"--rate: {str(exc).split(': ', 1)[-1]}") from None
+    write_commands_csv(stream, args.output)
+    print(f"{plan.scenario.name}: {len(stream)} samples at {args.rate:g} Hz over "
+          f"{plan.cost:.6g} s -> {args.output}")
+    return EXIT_OK
+
+
+_SUBCOMMANDS.append(_add_export)
 
 
 def _add_generate(sub) -> None:

@@ -48,7 +48,8 @@ import shapely
 from ._arrays import plain as _plain, read_only as _ro
 from ._enum import Choice
 from .errors import InputError
-from .plan import Controls
+from .plan import Controls, heading_integral
+from .turning import fold_angle as _fold
 from .scenario import Scenario
 from .steps import StepPlan, hull_perimeter_value, optimal_steps
 
@@ -180,7 +181,7 @@ class SimulationResult:
         Commanded heading in [0, pi) during each sample (the first row's
         heading during an open-loop sample that spans several rows).
     speeds : (k, n) array
-        Commanded speeds in [-1, 1] during each sample (open loop: the
+        Commanded speeds, |v_i| <= b_i, during each sample (open loop: the
         time-average over the sample).
     time_to_goal : float or None
         First sample time at which every robot is within ``tolerance`` of its
@@ -244,7 +245,7 @@ class SimulationResult:
 
     def values(self) -> np.ndarray:
         """Q(x(t)) at every sample time, (k + 1,): one hull per sample."""
-        return _ro([hull_perimeter_value(x) for x in self.offsets])
+        return _ro([hull_perimeter_value(x, self.scenario.max_speeds) for x in self.offsets])
 
     def to_dict(self, trajectory: bool = True) -> dict:
         """Plain JSON-ready mapping (lists, floats, None)."""
@@ -331,13 +332,16 @@ def _step_speeds(steps: StepPlan, j: int) -> np.ndarray:
     return steps.speeds_for(np.arange(steps.n_robots))[:, j]
 
 
-def feedback_control(x) -> tuple[float, np.ndarray]:
+def feedback_control(x, max_speeds=None) -> tuple[float, np.ndarray]:
     """The paper's state-feedback law for offsets x (position minus goal).
 
     Parameters
     ----------
     x : array_like, shape (n, 2)
         Current positions relative to the goals.
+    max_speeds : array_like, shape (n,), optional
+        Per-robot speed bounds b_i (default 1): the law of the scaled offsets
+        x_i / b_i, speeds scaled back by b_i.
 
     Returns
     -------
@@ -370,7 +374,7 @@ def feedback_control(x) -> tuple[float, np.ndarray]:
     >>> round(u, 6), v.tolist()
     (0.785398, [-1.0, -1.0])
     """
-    steps = optimal_steps(x)
+    steps = optimal_steps(x, max_speeds)
     if steps.eta == 0:
         return 0.0, _ro(np.zeros(steps.n_robots))
     j = _select_step(steps, None, 0.0, 0.0, 0.0)
@@ -661,7 +665,7 @@ def simulate(
         params["controls"] = "given" if given else "solved"  # replayed as given, or solve(scenario)
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
-    q0 = hull_perimeter_value(x0)
+    q0 = hull_perimeter_value(x0, scenario.max_speeds)
     horizon = 3.0 * q0 if policy is Policy.FEEDBACK or controls is None else controls.total_time
     if horizon / dt > MAX_SAMPLES:
         raise InputError(f"dt: {dt:g} would take {horizon / dt:.3g} samples over {horizon:.6g} s "
@@ -682,7 +686,8 @@ def simulate(
         run = _run_feedback if policy is Policy.FEEDBACK else _run_open_loop
         times, xs, headings, speeds, switches, contact = run(
             x0, q0, dt, tolerance, noise, safety, local.goals.reshape(-1, 2),
-            controls=controls, min_dwell=min_dwell, hysteresis=hysteresis)
+            controls=controls, min_dwell=min_dwell, hysteresis=hysteresis,
+            bounds=scenario.max_speeds, field_settings=scenario.field)
         extra = {"plan_cost": float(q0) if policy is Policy.FEEDBACK else controls.total_time}
 
     errors = np.hypot(xs[..., 0], xs[..., 1]).max(axis=1) if scenario.n_robots else np.zeros(len(xs))
@@ -701,20 +706,62 @@ def _horizon_samples(q0: float, dt: float) -> int:
     return int(math.ceil(3.0 * q0 / dt - 1e-9))
 
 
-def _run_feedback(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell, hysteresis):
+def _nearest_step(steps: StepPlan, heading: float | None, dt: float) -> int:
+    """The step whose heading is nearest (mod pi) to the field's, among the
+    steps not yet used up (duration >= dt); the longest while the field's
+    heading is free. With a rate-limited field this keeps the field on a
+    step until it is done instead of chattering between edges."""
+    longest = int(np.argmax(steps.durations))
+    if heading is None:
+        return longest
+    live = np.flatnonzero(steps.durations >= dt)
+    if not len(live):
+        return longest
+    return int(live[np.argmin(np.abs(_fold(steps.headings[live] - heading)))])
+
+
+#: A rate-limited field moves the robots only once it is within this angle of
+#: the law's heading (projected speeds); farther off they wait. Moving far off
+#: the step's direction turns the residual hull's edges along with the field,
+#: a chase that need not end; pi/8 measured best of pi/8, pi/4, pi/3 and
+#: "only on arrival" on the hardware scenario and five random ones at W = 0.5.
+MOVE_WITHIN = np.pi / 8
+
+
+def _rate_limited(heading: float, target: float, v: np.ndarray, rate: float, dt: float):
+    """One sample of a field at ``heading`` turning towards ``target`` (mod pi,
+    the short way) at most ``rate`` rad/s. Returns the sample's start heading,
+    the speeds along the rotating heading and the turn rate: the law's speeds
+    ``v`` projected on the mid-sample heading (u + pi negates them) when the
+    field is within ``MOVE_WITHIN`` of the target, else 0."""
+    delta = float(_fold(target - heading))
+    turn = float(np.clip(delta, -rate * dt, rate * dt))
+    if abs(delta) > MOVE_WITHIN:
+        return heading, np.zeros_like(v), turn / dt
+    return heading, v * np.cos(heading + 0.5 * turn - target), turn / dt
+
+
+def _run_feedback(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell, hysteresis, bounds,
+                  field_settings):
     x = x0.copy()
     times, xs, headings, speeds = [0.0], [x.copy()], [], []
     safety.add(0.0, 0.0, x + goals, x + goals)
     memory = _EdgeMemory()
     switches = 0
-    for k in range(_horizon_samples(q0, dt)):
+    heading = None if field_settings is None else field_settings.initial_heading
+    # A rate-limited field may spend up to pi / (2 W) on each turn: allow a few.
+    slack = 0.0 if field_settings is None else 2.0 * np.pi / field_settings.max_turn_rate
+    for k in range(_horizon_samples(q0 + slack, dt)):
         t = k * dt
         if np.max(np.hypot(x[:, 0], x[:, 1]), initial=0.0) <= tol:
             break
-        steps = optimal_steps(x)
+        steps = optimal_steps(x, bounds)
         if steps.eta == 0:
             break
-        j = _select_step(steps, memory, t, hysteresis, min_dwell, dt)
+        if field_settings is None:
+            j = _select_step(steps, memory, t, hysteresis, min_dwell, dt)
+        else:  # every step order is optimal: take the one the field is closest to
+            j = _nearest_step(steps, heading, dt)
         key = _edge_key(steps, j)
         if key != memory.key:
             switches += memory.key is not None
@@ -722,8 +769,15 @@ def _run_feedback(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell,
         u = float(steps.headings[j])
         v = _step_speeds(steps, j) * min(1.0, float(steps.durations[j]) / dt)
         e_heading, jitter = noise.step()
-        velocity = noise.gains[:, None] * v[:, None] * _direction(u + e_heading) + jitter
-        x_next = x + dt * velocity
+        if field_settings is None:
+            velocity = noise.gains[:, None] * v[:, None] * _direction(u + e_heading) + jitter
+            x_next = x + dt * velocity
+        else:  # the field turns towards u at most W dt per sample
+            heading = u if heading is None else heading
+            u, v, rate = _rate_limited(heading, u, v, field_settings.max_turn_rate, dt)
+            chord = heading_integral(u + e_heading, rate, dt)
+            x_next = x + noise.gains[:, None] * v[:, None] * chord + dt * jitter
+            heading = u + rate * dt
         safety.add(t, dt, x + goals, x_next + goals)
         x = x_next
         times.append((k + 1) * dt)
@@ -733,7 +787,8 @@ def _run_feedback(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell,
     return np.array(times), np.array(xs), np.array(headings), speeds, switches, safety.first
 
 
-def _run_open_loop(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell, hysteresis):
+def _run_open_loop(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell, hysteresis, bounds,
+                   field_settings):
     x = x0.copy()
     n = len(x0)
     times, xs, headings, speeds = [0.0], [x.copy()], [], []
@@ -742,9 +797,11 @@ def _run_open_loop(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell
     rows_h = np.asarray(controls.headings)[keep]
     rows_t = np.asarray(controls.durations)[keep]
     rows_v = np.asarray(controls.speeds).reshape(len(controls), n)[keep]
+    rows_w = np.asarray(controls.turn_rates)[keep]
     ends = np.cumsum(rows_t)
     total = float(ends[-1]) if len(ends) else 0.0
-    switches = int(np.count_nonzero(np.diff(rows_h) != 0))
+    switches = (int(np.count_nonzero(rows_w)) if np.any(rows_w)
+                else int(np.count_nonzero(np.diff(rows_h) != 0)))
     starts = ends - rows_t
     t, k = 0.0, 0
     while t < total - 1e-12:
@@ -752,12 +809,15 @@ def _run_open_loop(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell
         e_heading, jitter = noise.step()
         # Overlap of each row with [t, t1]: the commanded motion is exact.
         overlap = np.clip(np.minimum(ends, t1) - np.maximum(starts, t), 0.0, None)
-        dirs = np.stack([np.cos(rows_h + e_heading), np.sin(rows_h + e_heading)], axis=1)
-        commanded = (rows_v * overlap[:, None]).T @ dirs  # (n, 2)
+        into = np.clip(t - starts, 0.0, rows_t)  # how far into each row the sample starts
+        chords = (heading_integral(rows_h + e_heading, rows_w, into + overlap)
+                  - heading_integral(rows_h + e_heading, rows_w, into)).reshape(-1, 2)
+        commanded = rows_v.T @ chords  # (n, 2); arcs in turning rows
         x_next = x + noise.gains[:, None] * commanded + (t1 - t) * jitter
         safety.add(t, t1 - t, x + goals, x_next + goals)
         row = int(np.searchsorted(ends, t, side="right"))
-        headings.append(float(rows_h[min(row, len(rows_h) - 1)]))
+        row = min(row, len(rows_h) - 1)
+        headings.append(float(rows_h[row] + rows_w[row] * max(t - starts[row], 0.0)))
         speeds.append((rows_v * overlap[:, None]).sum(axis=0) / (t1 - t))
         x = x_next
         t = t1

@@ -20,14 +20,15 @@ both. Every ``period`` seconds it
    half of it (``MARGIN_SHARES``), it is applied with no search;
 4. otherwise solves the planning scene from the measurement within
    ``time_limit`` seconds: an optimal plan (:func:`planner.solve` with
-   ``optimal_only``) with the margin, then with half of it, then with the
-   waypoint fallback and the whole margin;
-5. if that finds nothing in time: continues the current plan unchanged when
-   the certificate still finds it collision-free from the measurement
-   (``continue``; with the margin or half of it), else stops every robot for
-   one period (``stop``: obstacles are static, so standing still is safe)
-   and keeps the plan, to be shifted again at the next measurement. Either
-   is recorded as a fallback.
+   ``optimal_only``) with the margin, then with half of it;
+5. if there is none: continues the current plan unchanged when the
+   certificate still finds it collision-free from the measurement
+   (``continue``; with the margin or half of it: the next replan corrects
+   the goal error), else searches a waypoint detour with the rest of the
+   time (``solved``), else stops every robot for one period (``stop``:
+   obstacles are static, so standing still is safe) and keeps the plan, to
+   be shifted again at the next measurement. ``continue`` and ``stop`` are
+   recorded as fallbacks.
 
 Between measurements the robots follow the applied plan open loop, at their
 own speed gains. With ``estimate_gains`` (the default) the policy estimates
@@ -280,11 +281,13 @@ def _heading_gap(a: float, b: float) -> float:
     return min(d, math.pi - d)
 
 
-def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray) -> list[_Leg]:
+def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
+             max_speeds=None) -> list[_Leg]:
     """The rest of ``chain`` run from ``measured``: the current leg re-solved
-    for the measured offsets, its schedule order kept (see the module notes)."""
-    leg = chain[0] if chain else _Leg(goals, optimal_steps(measured - goals), [])
-    new = optimal_steps(measured - leg.goal)
+    for the measured offsets (robots' top speeds ``max_speeds``, default 1), its schedule
+    order kept (see the module notes)."""
+    leg = chain[0] if chain else _Leg(goals, optimal_steps(measured - goals, max_speeds), [])
+    new = optimal_steps(measured - leg.goal, max_speeds)
     remaining = np.zeros(leg.steps.eta)
     for p in leg.pieces:
         remaining[p.step] += p.duration
@@ -325,7 +328,8 @@ def _inflated(scenario: Scenario, starts: np.ndarray, goals: np.ndarray, margin:
     if ws is not None:
         ws = Workspace(ws.xmin + h, ws.ymin + h, ws.xmax - h, ws.ymax - h)
     return Scenario.from_arrays(starts, goals, np.asarray(scenario.radii) + h, obstacles, ws,
-                                name=scenario.name, planner=scenario.planner)
+                                name=scenario.name, planner=scenario.planner,
+                                max_speeds=scenario.max_speeds)
 
 
 # --- one replan -----------------------------------------------------------
@@ -365,8 +369,10 @@ class _Replanner:
             limit = self.settings.initial_time_limit or self.scenario.planner.time_limit
         margin = self.margin_for(measured)
         why = ""
+        from .solve import solve  # solve imports the search stack; keep this module light
+
         if not first:
-            shifted = _shifted(self.chain, measured, self.goals)
+            shifted = _shifted(self.chain, measured, self.goals, self.scenario.max_speeds)
             table = _controls(shifted, self.n)
             ends = measured + table.displacement()
             miss = float(np.max(np.hypot(*(ends - self.goals).T), initial=0.0))
@@ -378,44 +384,47 @@ class _Replanner:
                                        "the current plan, shifted to the measurement, is certified")
             why = (f"shifted plan rejected: {cert.violations[0]}" if not cert.ok else
                    f"shifted plan rejected: it ends {miss:.3g} from the goals")
-        plan, why = self._search(measured, margin, limit - (time.perf_counter() - t0), why)
-        if plan is not None:
-            return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, plan[0],
-                               _chain_of(plan[1]),
-                               _join(why, f"{plan[1].status.value}: {plan[1].message}"))
-        if self.chain:
-            current = _controls(self.chain, self.n)
-            ends = measured + current.displacement()
-            for share in MARGIN_SHARES:
-                scene = _inflated(self.scenario, measured, ends, share * margin)
-                if certify(scene, current, tol=CERT_TOL).ok:
-                    return self._apply(now, t0, Outcome.CONTINUE, share * margin, self.chain,
-                                       _join(why, "the current plan is still collision-free, "
-                                                  "continued"))
+        deadline = t0 + limit
+        # An optimal plan with the margin, then half of it; failing that, the
+        # current plan if it can go on; only then a (slower) waypoint detour.
+        tries = [(share * margin, True) for share in MARGIN_SHARES] + [(margin, False)]
+        for k, (m, optimal_only) in enumerate(tries):
+            left = deadline - time.perf_counter()
+            if not optimal_only or left <= 0:  # tried once: the loop ends after it either way
+                resumed = self._resume(now, t0, measured, margin, why)
+                if resumed is not None:
+                    return resumed
+            if left <= 0:
+                why = _join(why, f"no time left to search ({limit:.3g} s)")
+                break
+            plan = solve(_inflated(self.scenario, measured, self.goals, m),
+                         time_limit=left / (len(tries) - k) if optimal_only else left,
+                         seed=self.seed + self.count - 1, optimal_only=optimal_only)
+            if plan.success:
+                return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, m,
+                                   _chain_of(plan), _join(why, f"{plan.status.value}: {plan.message}"))
+        else:
+            why = _join(why, f"no plan in {limit:.3g} s: {plan.message}")
         # Nothing runs this period; the plan stays, to be shifted again next time.
         self.stopped = True
         return self._apply(now, t0, Outcome.STOP, margin, self.chain,
                            _join(why, "stopped for one period"))
 
-    def _search(self, measured, margin, budget, why):
-        """((margin used, plan), why) from planner.solve within ``budget``: an
-        optimal plan with each share of the margin in turn (a third of the
-        budget each), then the waypoint fallback with the whole margin;
-        (None, why) if nothing is found."""
-        from .solve import solve  # solve imports the search stack; keep this module light
-
-        deadline = time.perf_counter() + budget
-        tries = [(share * margin, True) for share in MARGIN_SHARES] + [(margin, False)]
-        for k, (m, optimal_only) in enumerate(tries):
-            left = deadline - time.perf_counter()
-            if left <= 0:
-                return None, _join(why, f"no time left to search ({budget:.3g} s)")
-            share = left / (len(tries) - k) if optimal_only else left
-            plan = solve(_inflated(self.scenario, measured, self.goals, m), time_limit=share,
-                         seed=self.seed + self.count - 1, optimal_only=optimal_only)
-            if plan.success:
-                return (m, plan), why
-        return None, _join(why, f"no plan in {budget:.3g} s: {plan.message}")
+    def _resume(self, now, t0, measured, margin, why) -> Replan | None:
+        """The current plan, unchanged, if it is still collision-free from the
+        measurement with the margin or half of it (it then ends off the goals
+        by the drift, which the next replan corrects)."""
+        if not self.chain:
+            return None
+        current = _controls(self.chain, self.n)
+        ends = measured + current.displacement()
+        for share in MARGIN_SHARES:
+            if certify(_inflated(self.scenario, measured, ends, share * margin), current,
+                       tol=CERT_TOL).ok:
+                return self._apply(now, t0, Outcome.CONTINUE, share * margin, self.chain,
+                                   _join(why, "no optimal plan; the current plan is still "
+                                              "collision-free, continued"))
+        return None
 
     def applied(self) -> Controls:
         """The table to run until the next replan (empty after a stop)."""
@@ -436,13 +445,14 @@ class _GainEstimate:
     periods of full-speed travel (so robots that barely moved keep gain 1).
 
     :meth:`compensated` runs a plan at the pace of the slowest estimated
-    robot: robot i is commanded ``v_i * pace / g_i`` (never above 1 in
-    magnitude) and every row lasts ``duration / pace``. Robots then follow
+    robot: robot i is commanded ``v_i * pace / g_i`` (never above its top
+    speed b_i in magnitude) and every row lasts ``duration / pace``. Robots then follow
     the planned paths, whose clearance the certificate has checked, instead
     of drifting off them at their own gains.
     """
 
-    def __init__(self, n: int, period: float):
+    def __init__(self, n: int, period: float, max_speeds=1.0):
+        self.top = np.broadcast_to(np.asarray(max_speeds, dtype=float), (n,))
         self.prior = (GAIN_PRIOR * period) ** 2
         self.s_md = np.zeros(n)
         self.s_dd = np.zeros(n)
@@ -467,7 +477,7 @@ class _GainEstimate:
         g = self.gains
         peak = np.abs(table.speeds).max(axis=0)  # each robot's largest commanded speed
         moving = peak > 0
-        pace = float(np.min(g[moving] / peak[moving])) if moving.any() else 1.0
+        pace = float(np.min(g[moving] * self.top[moving] / peak[moving])) if moving.any() else 1.0
         return Controls(table.headings, table.durations / pace, table.speeds * (pace / g)), pace
 
     def commanded(self, table: Controls, applied: float) -> None:
@@ -535,6 +545,10 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
     settings = ReplanSettings() if settings is None else settings
     if not isinstance(settings, ReplanSettings):
         raise InputError(f"replan: expected a ReplanSettings, got {type(settings).__name__}")
+    if scenario.field is not None:
+        # Its plans carry rotation rows that the shifted schedules do not model.
+        raise InputError("field: the replan policy does not support a bounded field turn rate "
+                         "yet; use --policy feedback or open-loop")
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     n = len(goals)
     measure_rng = rng.spawn(1)[0]  # after the disturbance's streams: same gains as other policies
@@ -548,7 +562,7 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
     def arrived(p):
         return np.max(np.hypot(*(p - goals).T), initial=0.0) <= tol
 
-    gains = _GainEstimate(n, settings.period) if settings.estimate_gains else None
+    gains = _GainEstimate(n, settings.period, scenario.max_speeds) if settings.estimate_gains else None
     while not arrived(x) and t < horizon - 1e-12:
         measured = x + settings.measurement_noise * measure_rng.standard_normal((n, 2))
         if gains is not None:

@@ -23,12 +23,19 @@ __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 
 #: Share of the time limit the optimal search may use before the waypoint
 #: fallback takes over (it stops earlier when it finds a plan or a proof).
-OPTIMAL_SHARE = 0.5
+OPTIMAL_SHARE = 0.3
 #: Time kept back from the waypoint fallback for certifying its chain:
 #: CHAIN_CERT_LEGS times the in-order certificate's time (plus 20 ms), at
 #: most CHAIN_CERT_SHARE of the fallback's time.
 CHAIN_CERT_LEGS = 8
 CHAIN_CERT_SHARE = 0.2
+#: Time kept back from the optimal search for certifying the schedule it
+#: finds: CERT_RESERVE_S plus CERT_RESERVE_ROWS times the in-order
+#: certificate's time; that certificate may run CERT_GRACE_S (at most 10% of
+#: the limit) past the deadline rather than lose a found schedule.
+CERT_RESERVE_S = 0.005
+CERT_RESERVE_ROWS = 2.0
+CERT_GRACE_S = 0.025
 
 
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
@@ -47,18 +54,26 @@ def _settings(scenario, time_limit, seed, optimal_only=None) -> tuple[float, int
 
 
 def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,
-          optimal_only: bool | None = None) -> Plan:
+          optimal_only: bool | None = None, gap: float | None = None) -> Plan:
     """Plan the fastest collision-free motion for ``scenario``.
 
     First :func:`solve_optimal`: a collision-free schedule of the optimal
     steps, status ``optimal``, searched for at most ``OPTIMAL_SHARE`` of
     ``time_limit`` (all of it with ``optimal_only``). If it finds none, or
-    proves none exists, the rest of ``time_limit`` goes to the waypoint
-    fallback (:mod:`planner.waypoints`): a chain of legs, each optimal for
+    proves none exists, the rest of ``time_limit`` goes to the fallbacks.
+    First :mod:`planner.anytime`: a one-at-a-time plan on a roadmap of the
+    free space (status ``feasible``, ``stats.extra["one_at_a_time"]``),
+    improved until ``time_limit`` or until within ``gap`` of the lower bound
+    max(perim/4, max_i L_i) (``plan.lower_bound``). When no one-at-a-time
+    order is found, the waypoint fallback (:mod:`planner.waypoints`): a chain of legs, each optimal for
     its own displacement, status ``feasible`` with ``optimality_gap`` =
     cost / optimal cost - 1, certified as a whole; anytime, the best chain
     found by the time limit is kept, and ``stats.extra["gap_history"]``
     lists (seconds, gap) at each improvement.
+
+    With a ``field`` (bounded turn rate) the plan is made with instant jumps
+    in ``1 - TURNING_SHARE`` of the time limit, then
+    :func:`planner.turning.plan_for_field` adds the rotations.
 
     Parameters
     ----------
@@ -70,6 +85,10 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
         In [0, 2**64); defaults to ``scenario.planner.seed``.
     optimal_only : bool, optional
         Skip the fallback; defaults to ``scenario.planner.optimal_only``.
+    gap : float, optional
+        Stop improving a fallback plan once its cost is within ``gap``
+        (relative) of the lower bound; default
+        :data:`planner.anytime.DEFAULT_GAP` (0.05).
 
     Raises
     ------
@@ -88,17 +107,27 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     ('optimal', 1.414214)
     """
     time_limit, seed, optimal_only = _settings(scenario, time_limit, seed, optimal_only)
+    from .anytime import DEFAULT_GAP
+
+    gap = DEFAULT_GAP if gap is None else check_gap(gap)
     # Every check works relative to the scene's reference point; a scene that
     # float64 cannot resolve to its touching tolerance is refused, not guessed.
     scenario.frame.check_resolution()
-    plan = _solve(scenario, time_limit, seed, optimal_only)
+    plan = _solve(scenario, time_limit, seed, optimal_only, gap)
     # The plan records the settings actually used, not the scenario's defaults.
     used = replace(scenario, planner=PlannerSettings(time_limit, seed, optimal_only))
     return replace(plan, scenario=used)
 
 
-def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool) -> Plan:
+def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool, gap: float) -> Plan:
     t0 = time.perf_counter()
+    if scenario.field is not None:  # plan with instant jumps, then add the rotations
+        from .turning import TURNING_SHARE, plan_for_field
+
+        instant = solve(replace(scenario, field=None), time_limit=(1 - TURNING_SHARE) * time_limit,
+                        seed=seed, optimal_only=optimal_only)
+        left = time_limit - (time.perf_counter() - t0)
+        return plan_for_field(replace(instant, scenario=scenario), time_limit=left)
     # With the fallback on, an optimal search that finds nothing and proves
     # nothing must leave it time: it gets at most OPTIMAL_SHARE of the limit.
     share = 1.0 if optimal_only else OPTIMAL_SHARE
@@ -107,6 +136,15 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool)
     plan = _solve_optimal(scenario, share * time_limit, seed, limit_text)
     if plan.success or optimal_only:
         return plan
+    remaining = time_limit - (time.perf_counter() - t0)
+    if remaining <= 0:
+        return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
+    from .anytime import plan_decoupled, with_time_to_first
+
+    decoupled = plan_decoupled(scenario, plan, deadline=t0 + time_limit, seed=seed, gap=gap)
+    if decoupled.plan is not None:
+        return with_time_to_first(decoupled.plan, time_limit - remaining)
+    plan = replace(plan, message=f"{plan.message}; {decoupled.message}")
     remaining = time_limit - (time.perf_counter() - t0)
     if remaining <= 0:
         return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
@@ -155,6 +193,18 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool)
                 found.legs, found.waypoints)
 
 
+def check_gap(value, where: str = "gap") -> float:
+    """A relative gap: a finite number >= 0."""
+    import math
+
+    from .errors import InputError
+
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0:
+        raise InputError(f"{where}: expected a finite number >= 0, got {value!r}")
+    return float(value)
+
+
 def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
                   seed: int | None = None) -> Plan:
     """Plan a minimum-time, collision-free motion for ``scenario``.
@@ -192,7 +242,7 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
     messages name the time limit."""
     t0 = time.perf_counter()
     deadline = t0 + time_limit
-    steps = optimal_steps(scenario.displacements)
+    steps = optimal_steps(scenario.displacements, scenario.max_speeds)
     schedule = in_order_schedule(steps)
     controls = Controls.from_schedule(steps, schedule)
 
@@ -211,7 +261,9 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
     # Keep room to certify the search's schedule too, so the whole call
     # stays within time_limit.
     cert_s = time.perf_counter() - t_cert
-    cert_reserve = 2.0 * cert_s
+    # The search's schedule has more rows than the in-order one (one per
+    # heading switch): keep CERT_RESERVE_ROWS times the in-order certificate.
+    cert_reserve = CERT_RESERVE_S + CERT_RESERVE_ROWS * cert_s
     if cert.ok:
         stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
                       switches=count_switches(schedule), seed=seed,
@@ -248,7 +300,10 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
             if found.status is SearchStatus.FOUND:
                 table = Controls.from_schedule(steps, found.schedule)
                 try:
-                    cert = certify(scenario, table, deadline=deadline)
+                    # A schedule in hand is not thrown away for a few ms: its
+                    # certificate may use part of the allowed overrun.
+                    cert = certify(scenario, table,
+                                   deadline=deadline + min(CERT_GRACE_S, 0.1 * time_limit))
                 except DeadlineExceeded as exc:
                     return out_of_time(exc, extra)
                 extra["min_clearance"] = cert.min_clearance

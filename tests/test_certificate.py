@@ -250,7 +250,7 @@ def test_solve_of_every_shipped_scenario_is_consistent():
         pt.assert_reaches_goals(plan)
         cert = certify(plan.scenario, plan.controls)
         assert cert.ok == plan.success, (path.stem, cert.violations)
-        assert np.all(np.abs(plan.controls.speeds) <= 1 + 1e-12)
+        assert np.all(np.abs(plan.controls.speeds) <= plan.scenario.max_speeds * (1 + 1e-12))
 
 
 def test_large_team_broad_phase_agrees_with_all_pairs(monkeypatch):
