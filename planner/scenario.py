@@ -44,7 +44,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Mapping, Union
@@ -201,6 +201,7 @@ class Frame:
     length: float
     magnitude: float
     magnitude_of: str = "robots"
+    length_of: str = "robots"  #: what sets ``length``: the robots' spread, or a radius
 
     def local(self, points) -> np.ndarray:
         """``points`` (..., 2) relative to ``origin``."""
@@ -220,9 +221,10 @@ class Frame:
         """Raise :class:`ScenarioError` when float64 cannot resolve the scene
         to ``rel`` times its extent (say, a scene of extent 6 placed at 1e9,
         where neighbouring numbers are 1.2e-7 apart)."""
-        if not math.isfinite(self.length):
-            raise ScenarioError("", "the scene's extent overflows float64; "
-                                    "use smaller coordinates")
+        if not self.length <= MAX_COORDINATE:
+            raise ScenarioError(self.length_of, f"the scene's extent ({self.length:.3g}) is beyond "
+                                                f"{MAX_COORDINATE:g}: the squared distances of the "
+                                                f"checks would overflow float64")
         if not self.magnitude <= MAX_COORDINATE:  # also NaN: an overflowing distance
             raise ScenarioError(self.magnitude_of, f"coordinates beyond {MAX_COORDINATE:g} (here "
                                                    f"{self.magnitude:.3g}): the squared distances "
@@ -244,7 +246,10 @@ def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obsta
     origin = 0.5 * lo + 0.5 * hi  # no overflow near the float range
     r = float(radii.max(initial=0.0))
     with np.errstate(over="ignore"):
-        length = float(np.hypot(*(hi - lo + 2.0 * r)))
+        spread = hi - lo
+        length = float(np.hypot(*(spread + 2.0 * r)))
+        length_of = (f"robots[{int(np.argmax(radii))}].radius"
+                     if not 2.0 * r <= float(np.hypot(*spread)) else "robots")
         magnitude, where = float(np.abs(pts).max()), "robots"
         reach = []
         for obs in obstacles:
@@ -257,7 +262,7 @@ def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obsta
         magnitude, where = max(reach), f"obstacles[{k}]"
     if length == 0.0:  # one point robot that does not move: nothing to compare with
         length = 1.0
-    return Frame(_frozen_array(origin), length, magnitude, where)
+    return Frame(_frozen_array(origin), length, magnitude, where, length_of)
 
 
 def _per_robot(values, name: str, what: str, n: int, *, strict: bool) -> np.ndarray:
@@ -360,8 +365,7 @@ class Scenario:
         if not frame.origin.any():
             return self
         local = self.translated(-frame.origin)
-        local.__dict__["frame"] = Frame(_frozen_array([0.0, 0.0]), frame.length,
-                                        frame.magnitude, frame.magnitude_of)
+        local.__dict__["frame"] = replace(frame, origin=_frozen_array([0.0, 0.0]))
         local.__dict__["_centered"] = local
         return local
 

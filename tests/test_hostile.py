@@ -147,6 +147,10 @@ CASES = [
      "robots[1].start[1]: must be finite"),
     ("giant-radius", lambda t: ["plan", _file(t, "s.yaml", GOOD.replace("0.1}", "1" + "0" * 400 + "}", 1)),
                                 "-o", "p.json"], "robots[0].radius: must be finite"),
+    ("radius-beyond-float-squares", lambda t: ["plan", _file(t, "s.yaml", GOOD.replace("0.1}", "1e200}", 1)),
+                                               "-o", "p.json"], "robots[0].radius: the scene's extent"),
+    ("radius-1e308", lambda t: ["plan", _file(t, "s.yaml", GOOD.replace("0.1}", "1e308}", 1)),
+                                "-o", "p.json"], "robots[0].radius: the scene's extent"),
     ("far-away", lambda t: ["plan", _file(t, "s.yaml", GOOD.replace("[0, ", "[1e12, ").replace("[1, ", "[1000000000001, ")),
                             "-o", "p.json"], "resolved by float64 only"),
     ("polygon-at-1e308", lambda t: ["plan", _file(t, "s.yaml", GOOD + "obstacles: [{polygon: [[1e308, 1e308], "
