@@ -101,8 +101,11 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     from .waypoints import pieces_across
 
     t0 = time.perf_counter()
-    roadmap = Roadmap(scenario, deadline=deadline)
-    first = plan_one_at_a_time(scenario, deadline=deadline, seed=seed, roadmap=roadmap)
+    try:
+        roadmap = Roadmap(scenario, deadline=deadline)
+        first = plan_one_at_a_time(scenario, deadline=deadline, seed=seed, roadmap=roadmap)
+    except DeadlineExceeded as exc:
+        return DecoupledResult(None, f"no one-at-a-time plan: timed out in the {exc.stage.value}")
     if not first.found:
         return DecoupledResult(None, f"no one-at-a-time plan: {first.message}")
     n_rows = sum(max(len(first.paths[i].points) - 1, 0) for i in first.order)

@@ -27,6 +27,7 @@ class Stage(str, enum.Enum):
     BLOCKING_REGION = "blocking-region proof"
     TRAPPING_REGIONS = "trapping-region proof"
     SEARCH = "search"
+    ROADMAP = "roadmap"
 
 
 def deadline_after(seconds: float | None, start: float | None = None) -> float | None:

@@ -196,7 +196,8 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
                                      time.perf_counter() - t0, scenario.max_speeds)
         last = (f"{len(left)} robot(s) could not move after {len(moved)} others "
                 f"(first: robots[{left[0]}] ({scenario.robots[left[0]].name}))") if left else "timed out"
-        rest = np.array([i for i in order if i not in set(left)], dtype=int)
+        stuck = set(left)
+        rest = np.array([i for i in order if i not in stuck], dtype=int)
         order = np.concatenate([np.array(left, dtype=int), rng.permutation(rest)])
     return fail(f"no one-at-a-time order found in {tried} order(s): {last}", tried, free)
 

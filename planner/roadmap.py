@@ -34,6 +34,7 @@ import numpy as np
 import shapely
 
 from ._arrays import read_only
+from .deadline import Stage, check_deadline
 from .scenario import DiskObstacle, Scenario
 from .waypoints import _sampling_box as _scene_box  # the same box the waypoint fallback samples
 
@@ -54,6 +55,9 @@ TIGHTEN_PASSES = 0
 
 #: Weight of a zero-length edge (csgraph drops explicit zeros).
 _TINY = 1e-12
+
+#: Parked points per STRtree query between deadline checks.
+_BLOCKER_CHUNK = 1024
 
 
 @dataclass(frozen=True)
@@ -181,6 +185,7 @@ class Roadmap:
 
     def __init__(self, scenario: Scenario, *, deadline: float | None = None):
         self.scenario = scenario
+        self.deadline = deadline
         n = scenario.n_robots
         self.radius = float(scenario.radii.max(initial=0.0))
         self.margin = MARGIN * scenario.scale
@@ -208,6 +213,7 @@ class Roadmap:
             us.append(index[a[keep]])
             vs.append(index[b[keep]])
         u, v = np.concatenate(us), np.concatenate(vs)
+        check_deadline(deadline, Stage.ROADMAP)
         ok = self.obstacles.clear(self.nodes[u], self.nodes[v], r, self.margin)
         u, v = u[ok], v[ok]
         m = len(self.nodes)
@@ -216,6 +222,7 @@ class Roadmap:
         self.terminals = np.empty((2 * n, 2))
         self.terminals[0::2], self.terminals[1::2] = scenario.starts, scenario.goals
         self._grid = (np.array([xs[0], ys[0]]), gx.shape, index)
+        check_deadline(deadline, Stage.ROADMAP)
         tu, tv = self._attach(m, deadline)
         src = np.concatenate([u, v, tu])
         dst = np.concatenate([v, u, tv])
@@ -266,16 +273,24 @@ class Roadmap:
     def _build_blockers(self):
         """For every start / goal point p (index 2i / 2i + 1), the edges a
         robot of the largest radius cannot use while a robot is parked at p.
-        Built on the first search that needs it (straight paths need none)."""
+        Built on the first search that needs it (straight paths need none),
+        in chunks of points between deadline checks (DeadlineExceeded)."""
         pts = shapely.points(self.terminals)
         segs = shapely.linestrings(np.stack([self._pos[self._src], self._pos[self._dst]], axis=1))
         tree = shapely.STRtree(segs)
         radii = np.repeat(self.scenario.radii, 2)
         reach = self.radius + float(radii.max(initial=0.0)) + self.margin
-        pi, ei = tree.query(pts, predicate="dwithin", distance=reach)
-        d = shapely.distance(pts[pi], segs[ei])
-        keep = d < self.radius + radii[pi] + self.margin
-        self._blockers = (pi[keep], ei[keep])
+        found_p, found_e = [], []
+        for lo in range(0, len(pts), _BLOCKER_CHUNK):
+            check_deadline(self.deadline, Stage.ROADMAP)
+            pi, ei = tree.query(pts[lo:lo + _BLOCKER_CHUNK], predicate="dwithin", distance=reach)
+            pi = pi + lo
+            d = shapely.distance(pts[pi], segs[ei])
+            keep = d < self.radius + radii[pi] + self.margin
+            found_p.append(pi[keep])
+            found_e.append(ei[keep])
+        none = np.zeros(0, dtype=int)
+        self._blockers = (np.concatenate([none, *found_p]), np.concatenate([none, *found_e]))
 
     def _block(self, parked) -> None:
         """Edge weights with the edges near the ``parked`` points removed (inf)."""

@@ -239,3 +239,24 @@ def test_certificate_disk_band_finds_what_all_robots_find(monkeypatch):
     disk_lines = sorted(v for v in full.violations if "(disk)" in v)
     assert disk_lines and disk_lines == sorted(v for v in banded.violations if "(disk)" in v)
     assert banded.min_clearance == full.min_clearance
+
+
+def test_the_clutter_stage_stops_at_a_past_deadline():
+    # The roadmap (and the blockers it builds for parked robots) is the
+    # clutter stage's construction: a past deadline stops it, naming it, and
+    # the stage reports that instead of overrunning (n = 1e4 took 8 s on 3).
+    from planner.anytime import plan_decoupled
+    from planner.roadmap import Roadmap
+
+    sc, _ = crowded(8)
+    with pytest.raises(DeadlineExceeded) as err:
+        Roadmap(sc, deadline=past())
+    assert err.value.stage is Stage.ROADMAP
+    roadmap = Roadmap(sc)
+    roadmap.deadline = past()
+    with pytest.raises(DeadlineExceeded) as err:
+        roadmap._build_blockers()
+    assert err.value.stage is Stage.ROADMAP
+    failed = solve_optimal(sc, time_limit=0.5)
+    res = plan_decoupled(sc, failed, deadline=past(), seed=0)
+    assert res.plan is None and "timed out in the roadmap" in res.message
