@@ -278,8 +278,11 @@ def test_interrupt_then_rerun_gives_one_row_per_run(scenarios, tmp_path, sig):
     args = ["batch", str(scenarios), "-o", str(out), "--workers", "2", "--repeat", "3",
             "--time-limit", "0.3"]
     env = dict(os.environ, **{FAULT_ENV: "slow:*"})
+    # A suite started in the background (`make test &`) inherits SIGINT
+    # ignored, and so would the batch: give it the default disposition.
     proc = subprocess.Popen(PLANNER + args, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, start_new_session=True)
+                            stderr=subprocess.PIPE, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         _wait_for_records(out, 3, proc)
         os.killpg(proc.pid, sig)
