@@ -7,6 +7,7 @@ certificate (:mod:`planner.certificate`) has not accepted.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 
@@ -64,7 +65,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     First :mod:`planner.clutter.anytime`: a one-at-a-time plan on a roadmap
     of the free space (status ``feasible``, ``stats.extra["one_at_a_time"]``),
     improved until ``time_limit`` or until within ``gap`` of the lower bound
-    max(perim/4, max_i L_i) (``plan.lower_bound``). When no one-at-a-time
+    max(perim/4, max_i L_i / b_i) (``plan.lower_bound``). When no one-at-a-time
     order is found, the waypoint fallback (:mod:`planner.clutter.waypoints`):
     a chain of legs, each optimal for its own displacement, status
     ``feasible`` with ``optimality_gap`` = cost / optimal cost - 1,
@@ -139,7 +140,7 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
         return plan
     remaining = time_limit - (time.perf_counter() - t0)
     if remaining <= 0:
-        return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
+        return _no_time_left(plan, "fallbacks")
     from .clutter.anytime import plan_decoupled, with_time_to_first
 
     decoupled = plan_decoupled(scenario, plan, deadline=t0 + time_limit, seed=seed, gap=gap)
@@ -148,7 +149,7 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
     plan = replace(plan, message=f"{plan.message}; {decoupled.message}")
     remaining = time_limit - (time.perf_counter() - t0)
     if remaining <= 0:
-        return replace(plan, message=plan.message + "; no time left for the waypoint fallback")
+        return _no_time_left(plan, "waypoint fallback")
     from .clutter.waypoints import pieces_across, plan_through_waypoints
 
     # Keep room to certify the chain as a whole: a few legs' worth of the
@@ -194,12 +195,12 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
                 found.legs, found.waypoints)
 
 
+def _no_time_left(plan: Plan, stage: str) -> Plan:
+    return replace(plan, message=f"{plan.message}; no time left for the {stage}")
+
+
 def check_gap(value, where: str = "gap") -> float:
     """A relative gap: a finite number >= 0."""
-    import math
-
-    from .errors import InputError
-
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
             or value < 0:
         raise InputError(f"{where}: expected a finite number >= 0, got {value!r}")
