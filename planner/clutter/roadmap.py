@@ -34,6 +34,7 @@ import numpy as np
 import shapely
 
 from .._arrays import read_only
+from .._geometry import point_segment_distance as _point_segment_distance
 from ..deadline import Stage, check_deadline
 from ..problem.scenario import DiskObstacle, Scenario
 from .waypoints import _sampling_box as _scene_box  # the same box the waypoint fallback samples
@@ -420,13 +421,3 @@ def _subdivide(pts: np.ndarray, longest: float) -> np.ndarray:
         out.append(a + (b - a) * (np.arange(1, k + 1) / k)[:, None])
     return np.concatenate(out)
 
-
-def _point_segment_distance(c, a, b):
-    """Distance from points c to segments a b, broadcasting over leading axes."""
-    ab = b - a
-    L2 = np.sum(ab * ab, axis=-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = np.where(L2 > 0, np.sum((c - a) * ab, axis=-1) / L2, 0.0)
-    lam = np.clip(lam, 0.0, 1.0)
-    q = a + lam[..., None] * ab
-    return np.hypot(q[..., 0] - c[..., 0], q[..., 1] - c[..., 1])

@@ -45,6 +45,7 @@ from typing import Union
 import numpy as np
 
 from .._arrays import plain as _plain, read_only as _ro
+from .._geometry import point_segment_distance as _point_segment_distance
 from ..deadline import Stage, check_deadline
 from ..errors import InputError
 from ..problem.scenario import Scenario
@@ -159,16 +160,6 @@ def _crossing_parity(p, a, e):
     with np.errstate(divide="ignore", invalid="ignore"):
         xc = a[..., 0] + (p[..., 1] - ya) * (e[..., 0] - a[..., 0]) / (ye - ya)
     return (straddle & (xc > p[..., 0])).astype(int)
-
-
-def _point_segment_distance(p, a, e):
-    d = e - a
-    L2 = np.einsum("...k,...k->...", d, d)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(L2 > 0, np.einsum("...k,...k->...", p - a, d) / L2, 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    q = a + t[..., None] * d
-    return np.sqrt(np.einsum("...k,...k->...", p - q, p - q))
 
 
 def _disk_entry(p, m, r2):
