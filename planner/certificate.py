@@ -58,6 +58,15 @@ MAX_VIOLATIONS = 50
 #: Robot pairs processed at once, to bound memory for large teams.
 _PAIR_CHUNK = 200_000
 
+#: Above this many robot-disk pairs in a row, only the disks within a
+#: segment's reach are checked (found with a k-d tree of their centres); up
+#: to it, all pairs.
+_DISK_PAIRS_DENSE = 4096
+
+#: Above this many polygons, those out of every segment's reach are skipped
+#: (found with a shapely STRtree).
+_POLYGONS_UNINDEXED = 8
+
 #: Above this many robots, pairs far apart are discarded by a k-d tree first.
 _ALL_PAIRS_UP_TO = 512
 
@@ -114,8 +123,17 @@ class _Local:
         self.extent = max(spread, 2.0 * float(self.radii.max(initial=0.0))) or 1.0
         self.disks = [(o, obs.center - origin, float(obs.radius))
                       for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
+        self.disk_centres = np.array([c for _, c, _ in self.disks], float).reshape(-1, 2)
+        self.disk_radii = np.array([r for _, _, r in self.disks], float)
+        self.disk_tree = None
+        if len(self.disks) * len(starts) > _DISK_PAIRS_DENSE:
+            from scipy.spatial import cKDTree
+
+            self.disk_tree = cKDTree(self.disk_centres)
         self.polygons = [(o, Polygon(obs.vertices - origin))
                          for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "vertices")]
+        self.polygon_tree = (shapely.STRtree([p for _, p in self.polygons])
+                             if len(self.polygons) > _POLYGONS_UNINDEXED else None)
         ws = scenario.workspace
         self.walls = None if ws is None else (ws.xmin - origin[0], ws.ymin - origin[1],
                                               ws.xmax - origin[0], ws.ymax - origin[1])
@@ -262,36 +280,60 @@ def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=Non
                        f"at t={t[p]:.6g} into the row")
 
 
-def _check_disks(scenario, local, report, k, a, b, tol, u=None):
+def _moving(speeds, k: int):
+    """Robots to check against the static obstacles in row k: all of them in
+    the first row, then only those that move (a robot standing still stays
+    where the row before checked it, at that row's end)."""
+    return None if k == 0 else np.flatnonzero(speeds)
+
+
+def _check_disks(scenario, local, report, k, a, b, tol, who=None):
+    """Robot segments a_i b_i against every disk obstacle, all pairs at once
+    (robots in chunks); with many pairs, only those a k-d tree of the disk
+    centres finds within reach of a segment."""
     if not local.disks:
         return
     radii = local.radii
-    every = np.arange(len(a))
-    banded = u is not None and len(a) > _ALL_PAIRS_UP_TO and bool(local.disks)
-    if banded:
-        # Large teams: during the row each robot keeps its coordinate across
-        # the heading u, so only robots within r_i + R of a disk's coordinate
-        # can reach it: one run of the robots sorted by that coordinate.
-        across = np.array([-u[1], u[0]])
-        w = a @ across
-        by_w = np.argsort(w, kind="stable")
-        ws = w[by_w]
-        reach = float(radii.max()) + tol
-    for o, centre, radius in local.disks:
-        who = every
-        if banded:
-            wc = float(centre @ across)
-            lo, hi = np.searchsorted(ws, [wc - radius - reach, wc + radius + reach])
-            who = np.sort(by_w[lo:hi])
-            if not len(who):
-                continue
-        dist, _ = _point_segment_distance(centre, a[who], b[who])
-        gap = dist - radii[who] - radius
-        report.clearance(gap.min())
-        bad_i = np.flatnonzero(gap < -tol)
-        for i in bad_i[:report.room(len(bad_i))]:
-            report.add(f"row {k}: {_robot_label(scenario, int(who[i]))} overlaps "
-                       f"obstacles[{o}] (disk) by {-gap[i]:.3g}")
+    label = np.arange(len(a)) if who is None else who
+    if who is not None:  # only these robots: the others stand where they were checked
+        a, b, radii = a[who], b[who], radii[who]
+    centres, R = local.disk_centres, local.disk_radii
+    m, n = len(R), len(a)
+    if not n:
+        return
+    found = []
+    if local.disk_tree is None or n * m <= _DISK_PAIRS_DENSE:
+        step = max(1, _PAIR_CHUNK // m)
+        for lo in range(0, n, step):
+            i = np.repeat(np.arange(lo, min(n, lo + step)), m)
+            o = np.tile(np.arange(m), len(i) // m)
+            found.append(_disk_gaps(i, o, a, b, radii, centres, R, report))
+    else:
+        mid, half = 0.5 * (a + b), 0.5 * np.hypot(*(b - a).T)
+        lists = local.disk_tree.query_ball_point(mid, half + radii + float(R.max()) + 2 * tol)
+        counts = np.fromiter((len(x) for x in lists), int, n)
+        i = np.repeat(np.arange(n), counts)
+        o = np.fromiter((v for x in lists for v in x), int, int(counts.sum()))
+        if len(i):
+            found.append(_disk_gaps(i, o, a, b, radii, centres, R, report))
+    if not found:
+        return
+    i = np.concatenate([f[0] for f in found])
+    o = np.concatenate([f[1] for f in found])
+    gap = np.concatenate([f[2] for f in found])
+    bad = np.flatnonzero(gap < -tol)
+    bad = bad[np.lexsort((i[bad], o[bad]))]  # by obstacle, then robot
+    for q in bad[:report.room(len(bad))]:
+        report.add(f"row {k}: {_robot_label(scenario, int(label[i[q]]))} overlaps "
+                   f"obstacles[{local.disks[o[q]][0]}] (disk) by {-gap[q]:.3g}")
+
+
+def _disk_gaps(i, o, a, b, radii, centres, R, report):
+    """Gaps of robot segments i to disks o (index arrays of equal length)."""
+    dist, _ = _point_segment_distance(centres[o], a[i], b[i])
+    gap = dist - radii[i] - R[o]
+    report.clearance(gap.min(initial=np.inf))
+    return i, o, gap
 
 
 def _polygon_depth(seg, poly: Polygon) -> float:
@@ -316,11 +358,18 @@ def _polygon_depth(seg, poly: Polygon) -> float:
     return float(np.max(shapely.distance(poly.exterior, shapely.points(np.asarray(pts)))))
 
 
-def _check_polygons(scenario, local, report, k, a, b, tol):
+def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
     polys = local.polygons
     if not polys:
         return
     radii = local.radii
+    if who is not None:  # only these robots: the others stand where they were checked
+        if not len(who):
+            return
+        a, b, radii = a[who], b[who], radii[who]
+        label = who
+    else:
+        label = np.arange(len(a))
     # GEOS misjudges segments whose squared length underflows; a segment no
     # longer than tol is taken as its start point, conservatively widened by
     # its length.
@@ -330,7 +379,16 @@ def _check_polygons(scenario, local, report, k, a, b, tol):
     segs = np.empty(len(a), dtype=object)
     segs[moved] = shapely.linestrings(np.stack([a[moved], b[moved]], axis=1))
     segs[~moved] = shapely.points(a[~moved])
-    for o, poly in polys:
+    near = None
+    if len(polys) > _POLYGONS_UNINDEXED:
+        # Many polygons (a map): only those within reach of some segment can
+        # be met; a polygon farther than the largest radius is clear of all.
+        seg_i, poly_i = local.polygon_tree.query(
+            segs, predicate="dwithin", distance=float(radii.max(initial=0.0)) + 2 * tol)
+        near = set(poly_i.tolist())
+    for q, (o, poly) in enumerate(polys):
+        if near is not None and q not in near:
+            continue
         with np.errstate(divide="ignore", invalid="ignore"):  # GEOS's benign flags on short segments
             dist = shapely.distance(poly, segs)
         gap = dist - radii - slack
@@ -348,7 +406,7 @@ def _check_polygons(scenario, local, report, k, a, b, tol):
         report.clearance(gap.min())
         bad_i = np.flatnonzero(bad)
         for i in bad_i[:report.room(len(bad_i))]:
-            report.add(f"row {k}: {_robot_label(scenario, int(i))} overlaps obstacles[{o}] "
+            report.add(f"row {k}: {_robot_label(scenario, int(label[i]))} overlaps obstacles[{o}] "
                        f"(polygon) by {max(-gap[i], 0.0):.3g}")
 
 
@@ -491,8 +549,9 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
             report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
             return report.result(np.inf)
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
-        _check_disks(scenario, local, report, k, pos, end, atol, u)
-        _check_polygons(scenario, local, report, k, pos, end, atol)
+        who = _moving(s, k)
+        _check_disks(scenario, local, report, k, pos, end, atol, who)
+        _check_polygons(scenario, local, report, k, pos, end, atol, who)
         if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
             _check_workspace(scenario, local, report, k, pos, atol, "start")
         _check_workspace(scenario, local, report, k, end, atol, "end")

@@ -28,6 +28,7 @@ class Stage(str, enum.Enum):
     TRAPPING_REGIONS = "trapping-region proof"
     SEARCH = "search"
     ROADMAP = "roadmap"
+    WAVES = "waves"
 
 
 def deadline_after(seconds: float | None, start: float | None = None) -> float | None:

@@ -2,12 +2,15 @@
 
 The stage :func:`planner.solve` runs when no optimal plan was found:
 
-1. a one-at-a-time plan (:mod:`planner.clutter.prioritized`) on the roadmap
+1. waves (:mod:`planner.clutter.waves`), in at most ``WAVES_SHARE`` of the
+   stage's time: many robots at once, each close to its straight line, built
+   without a search; for swarms far cheaper than one at a time;
+2. a one-at-a-time plan (:mod:`planner.clutter.prioritized`) on the roadmap
    (:mod:`planner.clutter.roadmap`), certified: it exists far more often than an
-   optimal plan and takes milliseconds to find;
-2. the lower bound max(perim/4, max_i L_i) (:mod:`planner.clutter.bounds`), so the
+   optimal plan and takes milliseconds to find; the cheaper of the two is kept;
+3. the lower bound max(perim/4, max_i L_i) (:mod:`planner.clutter.bounds`), so the
    plan file can say how far from optimal the plan may be;
-3. improvement until the deadline or until within ``gap`` of the lower
+4. improvement until the deadline or until within ``gap`` of the lower
    bound: legs that move many robots together (:mod:`planner.clutter.sweep`).
 
 Every plan this module returns has been accepted by the certificate as a
@@ -27,7 +30,8 @@ from ..control.plan import Controls, Leg, Piece, Plan, Stats, Status, count_swit
 from ..problem.scenario import Scenario
 from ..control.steps import optimal_steps
 
-__all__ = ["DecoupledResult", "plan_decoupled", "chain_legs", "DEFAULT_GAP", "BOUND_SHARE"]
+__all__ = ["DecoupledResult", "plan_decoupled", "chain_legs", "DEFAULT_GAP", "BOUND_SHARE",
+           "WAVES_SHARE"]
 
 #: Anytime improvement stops once cost <= (1 + gap) * lower bound.
 DEFAULT_GAP = 0.05
@@ -75,6 +79,81 @@ def _one_at_a_time_configs(scenario: Scenario, paths, order) -> list[np.ndarray]
     return configs
 
 
+#: Share of the stage's time the waves (:mod:`planner.clutter.waves`) may use.
+WAVES_SHARE = 0.4
+
+
+@dataclass(frozen=True)
+class _Waves:
+    """A certified plan of waves (``legs`` None when there is none)."""
+
+    legs: tuple[Leg, ...] | None
+    configs: tuple
+    controls: Controls | None
+    cert: object
+    cost: float
+    found_at: float
+    summary: str
+
+    @property
+    def found(self) -> bool:
+        return self.legs is not None
+
+
+def _waves_candidate(scenario: Scenario, deadline: float, seed: int, cert_per_row: float) -> _Waves:
+    """Plan waves by ``deadline`` and certify them, with at most as many
+    rows as the certificate (``cert_per_row`` seconds a row) checks in as
+    long again (a found plan is not thrown away for want of its check)."""
+    from .waves import MAX_ROWS, plan_waves
+
+    def none(why):
+        return _Waves(None, (), None, None, float("inf"), time.perf_counter(), why)
+
+    left = deadline - time.perf_counter()
+    rows = MAX_ROWS if cert_per_row <= 0 else int(min(MAX_ROWS, 0.8 * left / cert_per_row))
+    try:
+        res = plan_waves(scenario, deadline=deadline, seed=seed, max_rows=max(rows, 1))
+    except DeadlineExceeded as exc:
+        return none(f"waves: timed out in the {exc.stage.value}")
+    if not res.found:
+        return none(f"waves: {res.message}")
+    controls = controls_of(res.legs)
+    try:
+        cert = certify(scenario, controls, deadline=deadline + max(0.0, deadline - time.perf_counter()))
+    except DeadlineExceeded as exc:
+        return none(f"waves: {res.message}, but timed out in the {exc.stage.value}")
+    if not cert.ok:  # every test of the waves is a bound: a bug if it happens
+        return none(f"waves: {res.message}, rejected by the certificate: {cert.violations[0]}")
+    return _Waves(res.legs, res.configs, controls, cert, controls.total_time, time.perf_counter(),
+                  f"waves: {res.message}")
+
+
+def _waves_or(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: float,
+              why: str) -> DecoupledResult:
+    """The plan of waves when there is one (one at a time failed: ``why``)."""
+    if not waves.found:
+        return DecoupledResult(None, f"{why}; {waves.summary}")
+    lower = failed.steps.cost
+    lb_gap = waves.cost / lower - 1.0 if lower > 0 else 0.0
+    extra = dict(failed.stats.extra)
+    extra.update(optimal_search=failed.message, one_at_a_time=False, one_at_a_time_cost=None,
+                 time_to_first_s=None, stage_time_to_first_s=waves.found_at - t0,
+                 lower_bound_gap=lb_gap, waves=waves.summary, improver="none",
+                 gap_history=[[waves.found_at - t0, waves.cost / lower - 1.0 if lower > 0 else 0.0]],
+                 min_clearance=waves.cert.min_clearance)
+    from .waypoints import pieces_across
+
+    schedule = pieces_across(waves.legs)
+    stats = Stats(planner="waves", time_s=time.perf_counter() - t0,
+                  collision_checks=failed.stats.collision_checks,
+                  switches=count_switches(schedule), seed=seed, extra=extra)
+    message = (f"feasible, many robots at once: cost {waves.cost:.6g} ({100 * lb_gap:.1f}% above "
+               f"the lower bound {lower:.6g}; {waves.summary}; {why}; {failed.message})")
+    plan = Plan(Status.FEASIBLE, message, scenario, failed.steps, schedule, waves.controls, stats,
+                waves.legs, tuple(waves.configs), 0.0)
+    return DecoupledResult(plan, message)
+
+
 def controls_of(legs) -> Controls:
     return Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule) for leg in legs)
 
@@ -101,13 +180,19 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     from .waypoints import pieces_across
 
     t0 = time.perf_counter()
+    # Waves first (fast, and far cheaper than one at a time for swarms), in
+    # part of the time; then one at a time, which finds a plan more often.
+    # the in-order certificate's time per row estimates the waves' certificate
+    per_row = failed.stats.extra.get("certificate_s", 0.0) / max(failed.steps.eta, 1)
+    waves = _waves_candidate(scenario, t0 + WAVES_SHARE * (deadline - t0), seed, per_row)
     try:
         roadmap = Roadmap(scenario, deadline=deadline)
         first = plan_one_at_a_time(scenario, deadline=deadline, seed=seed, roadmap=roadmap)
     except DeadlineExceeded as exc:
-        return DecoupledResult(None, f"no one-at-a-time plan: timed out in the {exc.stage.value}")
+        return _waves_or(waves, scenario, failed, seed, t0,
+                         f"no one-at-a-time plan: timed out in the {exc.stage.value}")
     if not first.found:
-        return DecoupledResult(None, f"no one-at-a-time plan: {first.message}")
+        return _waves_or(waves, scenario, failed, seed, t0, f"no one-at-a-time plan: {first.message}")
     n_rows = sum(max(len(first.paths[i].points) - 1, 0) for i in first.order)
     if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
         configs = _one_at_a_time_configs(scenario, first.paths, first.order)
@@ -120,14 +205,14 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     try:
         cert = certify(scenario, controls, deadline=deadline)
     except DeadlineExceeded as exc:
-        return DecoupledResult(None, f"a one-at-a-time plan was found but timed out in the "
-                                     f"{exc.stage.value}")
+        return _waves_or(waves, scenario, failed, seed, t0, f"a one-at-a-time plan was found but "
+                         f"timed out in the {exc.stage.value}")
     # Keep time to certify an improved plan (about as many rows) by the deadline.
     cert_per_row = (time.perf_counter() - t_cert) / max(len(controls), 1)
     reserve = 0.02
     if not cert.ok:
-        return DecoupledResult(None, f"the one-at-a-time plan was rejected by the certificate: "
-                                     f"{cert.violations[0]}")
+        return _waves_or(waves, scenario, failed, seed, t0, f"the one-at-a-time plan was rejected "
+                         f"by the certificate: {cert.violations[0]}")
     t_first = time.perf_counter()
     first_cost = controls.total_time
     upper = np.array([p.length for p in first.free_paths])
@@ -142,6 +227,12 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     history = [(t_first - t0, first_cost)]
     checks = 0
     improver = "none"
+    planner = "prioritized"
+    if waves.found and waves.cost < best_cost:
+        best_legs, best_configs, best_cost = waves.legs, waves.configs, waves.cost
+        controls, cert = waves.controls, waves.cert
+        history.append((waves.found_at - t0, best_cost))
+        planner = "waves"
     if legs and best_cost > (1 + gap) * lower and time.perf_counter() < deadline - reserve:
         from .sweep import improve
 
@@ -169,6 +260,10 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
                 improver += "; not faster than the one-at-a-time plan"
     schedule = pieces_across(best_legs)
     moving = "one robot at a time" if best_cost == first_cost else "many robots at once"
+    if planner == "waves" and best_legs is not waves.legs:
+        planner = "waves+sweep"
+    elif planner != "waves" and best_cost != first_cost:
+        planner = "prioritized+sweep"
     lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0
     extra = dict(failed.stats.extra)
     extra.update(optimal_search=failed.message, one_at_a_time=True, one_at_a_time_cost=first_cost,
@@ -176,11 +271,11 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
                  time_to_first_s=None, stage_time_to_first_s=t_first - t0,
                  roadmap_nodes=int(len(roadmap.nodes)), roadmap_spacing=roadmap.spacing,
                  path_lower_bounds=bounds.tolist(), lower_bound_gap=lb_gap, gap_target=gap,
-                 improver=improver,
+                 improver=improver, waves=waves.summary,
                  gap_history=[[t, c / failed.steps.cost - 1.0 if failed.steps.cost > 0 else 0.0]
                               for t, c in history],
                  min_clearance=cert.min_clearance)
-    stats = Stats(planner="prioritized" if best_cost == first_cost else "prioritized+sweep",
+    stats = Stats(planner=planner,
                   time_s=time.perf_counter() - t0,
                   collision_checks=failed.stats.collision_checks + checks,
                   switches=count_switches(schedule), seed=seed, extra=extra)

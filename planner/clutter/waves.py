@@ -1,0 +1,513 @@
+"""Waves: many robots at once, each close to its straight line.
+
+A plan for swarms, between the optimal search (which, at hundreds of
+robots, mostly proves that no optimal schedule exists) and one robot at a
+time (whose cost grows with n). The robots move in *waves*: during wave w
+the robots of W_w move from where they stand to their goals, the others
+stand still, and the wave is one leg executed by the paper's controller:
+the optimal steps of the wave's displacements, applied ``k`` times in a row
+with durations T_j / k (k repetitions of the in-order schedule, a staircase
+along the diagonal of the leg's box, so the leg is still time-optimal for its
+own displacements).
+
+Why that makes waves plannable without a search: after each repetition every
+moving robot stands exactly on its straight segment s_i -> g_i, at the same
+fraction of it, and within one repetition a robot travels at most
+b_i T / k (T the wave's cost, at most the whole plan's optimum T*), so it
+never strays farther than delta_i = b_i T* / (2 k) from that segment (a
+point on a path of length L lies within L / 2 of one of its end points).
+Hence, with x_i(s) = s_i + s (g_i - s_i):
+
+* robot i may pass robot j standing at its start (its goal) when
+  dist(s_j, segment_i) >= r_i + r_j + delta_i (dist(g_j, ...));
+* robots i and j may move in the same wave when
+  min_s |x_i(s) - x_j(s)| >= r_i + r_j + delta_i + delta_j;
+* robot i may move at all when its segment keeps a disk of radius
+  r_i + delta_i clear of the obstacles and walls.
+
+These tests fix everything: "i passes j's start" means j moves no later than
+i, "i passes j's goal" means i moves no later than j, and a conflicting pair
+moves in different waves. The strongly connected components of that
+precedence graph move together (a component holding a conflicting pair
+cannot: its robots are *left over*); the components are given waves in
+topological order, each the first wave not before its predecessors' that
+holds none of its conflicting partners. A robot left over stays at its start
+during the waves, and so does every robot that must pass it; after the waves
+the left-over robots move one at a time along roadmap paths around the
+others (:mod:`planner.clutter.prioritized`), or, when no such order is found,
+the waves give no plan.
+
+The repetition count trades waves for control rows: a larger k lets robots
+pass closer, so fewer waves (lower cost), but each wave has k eta_w rows.
+Several k are tried and the cheapest plan is kept. Every test above is a
+bound, so the plan is collision-free by construction; the caller still
+certifies it as a whole.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..control.plan import Leg, Piece
+from ..deadline import Stage, check_deadline
+from ..errors import DeadlineExceeded
+from ..problem.scenario import DiskObstacle, Scenario
+from ..control.steps import optimal_steps
+
+__all__ = ["WavesResult", "plan_waves", "REPETITIONS"]
+
+#: Repetition counts tried (each wave uses at most this many; fewer when its
+#: own optimum is below the whole plan's).
+REPETITIONS = (4, 8, 16, 32, 64, 128)
+
+#: At most this many control rows in a plan of waves (more rows cost the
+#: certificate, the plan file and the hardware more than they gain).
+MAX_ROWS = 4000
+
+#: Extra clearance of every test, relative to the scene's extent (so that
+#: float rounding of the controls never turns a touch into an overlap).
+MARGIN = 1e-7
+
+
+@dataclass(frozen=True)
+class WavesResult:
+    """A plan of waves, or why there is none.
+
+    ``waves`` lists the robots of each wave (scenario order); ``left_over``
+    the robots moved one at a time after them; ``legs`` and ``configs`` the
+    chain (``configs[0]`` the starts, ``configs[-1]`` the goals);
+    ``repetitions`` the k of the plan kept; ``cost`` its duration.
+    """
+
+    found: bool
+    message: str
+    legs: tuple[Leg, ...] = ()
+    configs: tuple[np.ndarray, ...] = ()
+    waves: tuple[tuple[int, ...], ...] = ()
+    left_over: tuple[int, ...] = ()
+    repetitions: int = 0
+    cost: float = float("inf")
+    tried: tuple[tuple[int, int, int, float, int], ...] = ()  #: (k, waves, left over, cost, rows)
+
+
+# ------------------------------------------------------------------ geometry
+def _point_segment(p, a, b):
+    """Distances from points p to segments a-b (all (m, 2))."""
+    d = b - a
+    dd = np.einsum("ij,ij->i", d, d)
+    t = np.where(dd > 0, np.einsum("ij,ij->i", p - a, d) / np.where(dd > 0, dd, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    q = a + t[:, None] * d
+    return np.hypot(*(p - q).T)
+
+
+class _Relations:
+    """Distances between the robots' straight motions, for every pair close
+    enough to matter at the largest delta (computed once, thresholded per k)."""
+
+    def __init__(self, s, g, r, reach, deadline):
+        from scipy.spatial import cKDTree
+
+        n = len(s)
+        mid = 0.5 * (s + g)
+        half = 0.5 * np.hypot(*(g - s).T)
+        rmax = float(r.max(initial=0.0))
+        # robot i vs robots standing at starts / goals: within half_i + r_i + r_max + reach_i
+        self.static = []
+        for pts in (s, g):
+            tree = cKDTree(pts)
+            lists = tree.query_ball_point(mid, half + r + rmax + reach)
+            check_deadline(deadline, Stage.WAVES)
+            counts = np.fromiter((len(x) for x in lists), int, n)
+            i = np.repeat(np.arange(n), counts)
+            j = np.fromiter((v for x in lists for v in x), int, int(counts.sum()))
+            keep = i != j
+            i, j = i[keep], j[keep]
+            dist = _point_segment(pts[j], s[i], g[i]) - r[i] - r[j]
+            self.static.append((i, j, dist))
+        # pairs moving together: both segments' midpoints within the sum of reaches
+        tree = cKDTree(mid)
+        pairs = tree.query_pairs(2 * float((half + r + reach).max(initial=0.0)),
+                                 output_type="ndarray")
+        check_deadline(deadline, Stage.WAVES)
+        i, j = pairs[:, 0], pairs[:, 1]
+        d0 = s[i] - s[j]
+        w = (g[i] - g[j]) - d0
+        dist = _point_segment(np.zeros_like(d0), d0, d0 + w) - r[i] - r[j]
+        self.pairs = (i, j, dist)
+
+
+def _components(n, src, dst):
+    """Strongly connected components of the digraph src -> dst on n nodes:
+    (label per node, component count)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    g = coo_matrix((np.ones(len(src)), (src, dst)), shape=(n, n)).tocsr()
+    count, labels = connected_components(g, directed=True, connection="strong")
+    return labels, count
+
+
+def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, conflict_j,
+                    bad, deadline):
+    """Waves for precedence edges ``before`` (src moves no later than dst),
+    of which ``pass`` (dst passes src's start) keep a left-over src's
+    dependants left over, and conflicting pairs. Returns (wave per robot, -1
+    for left over; left-over mask)."""
+    bad = bad.copy()
+    # A left-over robot stays at its start: whoever passes it is left over too.
+    order_pass = np.argsort(pass_src, kind="stable")
+    ps, pd = pass_src[order_pass], pass_dst[order_pass]
+    starts_at = np.searchsorted(ps, np.arange(n + 1))
+
+    def spread(seed_mask):
+        stack = list(np.flatnonzero(seed_mask))
+        while stack:
+            b = stack.pop()
+            for d in pd[starts_at[b]:starts_at[b + 1]]:
+                if not bad[d]:
+                    bad[d] = True
+                    stack.append(int(d))
+
+    spread(bad)
+    for _ in range(n + 1):
+        check_deadline(deadline, Stage.WAVES)
+        keep = ~bad[before_src] & ~bad[before_dst]
+        labels, count = _components(n, before_src[keep], before_dst[keep])
+        # a component with a conflicting pair inside cannot move together
+        ck = ~bad[conflict_i] & ~bad[conflict_j]
+        inside = ck & (labels[conflict_i] == labels[conflict_j])
+        if not inside.any():
+            break
+        # leave over, in each such component, the robot in most of its conflicts
+        ends = np.concatenate([conflict_i[inside], conflict_j[inside]])
+        deg = np.bincount(ends, minlength=n)
+        cand = np.flatnonzero(deg)
+        cand = cand[np.lexsort((cand, -deg[cand], labels[cand]))]
+        first = np.concatenate([[True], labels[cand][1:] != labels[cand][:-1]])
+        newly = np.zeros(n, bool)
+        newly[cand[first]] = True
+        bad |= newly
+        spread(newly)
+    good = ~bad
+    keep = good[before_src] & good[before_dst]
+    cs, cd = labels[before_src[keep]], labels[before_dst[keep]]
+    cross = cs != cd
+    cs, cd = cs[cross], cd[cross]
+    # Kahn's algorithm on the condensation, waves assigned on the way
+    indeg = np.bincount(cd, minlength=count)
+    out_order = np.argsort(cs, kind="stable")
+    out_dst = cd[out_order]
+    out_at = np.searchsorted(cs[out_order], np.arange(count + 1))
+    members_order = np.argsort(labels, kind="stable")
+    members_at = np.searchsorted(labels[members_order], np.arange(count + 1))
+    ck = good[conflict_i] & good[conflict_j]
+    ci = np.concatenate([conflict_i[ck], conflict_j[ck]])
+    cj = np.concatenate([conflict_j[ck], conflict_i[ck]])
+    nb_order = np.argsort(ci, kind="stable")
+    nb = cj[nb_order]
+    nb_at = np.searchsorted(ci[nb_order], np.arange(n + 1))
+    wave = np.full(n, -1)
+    earliest = np.zeros(count, int)
+    comp_has_good = np.zeros(count, bool)
+    comp_has_good[labels[good]] = True
+    ready = [c for c in np.flatnonzero((indeg == 0) & comp_has_good)]
+    done = 0
+    while ready:
+        if done % 512 == 0:
+            check_deadline(deadline, Stage.WAVES)
+        c = ready.pop()
+        done += 1
+        members = members_order[members_at[c]:members_at[c + 1]]
+        members = members[good[members]]
+        taken = set()
+        for m in members:
+            ws = wave[nb[nb_at[m]:nb_at[m + 1]]]
+            taken.update(ws[ws >= 0].tolist())
+        w = int(earliest[c])
+        while w in taken:
+            w += 1
+        wave[members] = w
+        for d in out_dst[out_at[c]:out_at[c + 1]]:
+            earliest[d] = max(earliest[d], w)
+            indeg[d] -= 1
+            if indeg[d] == 0:
+                ready.append(int(d))
+    return wave, bad
+
+
+# ------------------------------------------------------------------ the plan
+def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
+    """The leg a -> b: its optimal steps applied k times (k at most k_max,
+    fewer when the wave's own optimum is below ``full_cost``: a robot's
+    drift bound b_i cost / (2 k) only has to stay below b_i full_cost / (2 k_max))."""
+    steps = optimal_steps(a - b, max_speeds)
+    k = max(1, int(np.ceil(k_max * steps.cost / full_cost - 1e-12))) if full_cost > 0 else 1
+    if steps.eta <= 1:
+        k = 1  # one heading: every robot moves on its straight segment
+    one = [Piece(j, float(t) / k) for j, t in enumerate(steps.durations)]
+    return Leg(a.copy(), b.copy(), steps, tuple(one * k))
+
+
+def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
+               repetitions=REPETITIONS, max_rows: int = MAX_ROWS) -> WavesResult:
+    """A chain of waves for ``scenario``, the cheapest over ``repetitions``.
+
+    Rounds: the robots left over by one round's waves (standing at their
+    starts, everyone else at their goals) get waves of their own in the next
+    round, around the others as standing disks, while a round still moves
+    somebody; the last ones left move one at a time.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    deadline : float
+        ``time.perf_counter()`` value; raises :class:`DeadlineExceeded`
+        (stage ``waves``) past it.
+    seed : int
+        For the one-at-a-time part.
+    repetitions : sequence of int
+        Repetition counts k to try, largest first; the first plan found with
+        at most ``max_rows`` control rows is kept.
+    max_rows : int
+        Plans with more control rows are not kept (their certificate, plan
+        file and execution cost more).
+
+    Examples
+    --------
+    >>> import time
+    >>> from planner import Scenario
+    >>> sc = Scenario.from_arrays([[0, 0], [1, 0], [5, 0]], [[0, 2], [1, 2], [5, -2]], radii=0.3)
+    >>> res = plan_waves(sc, deadline=time.perf_counter() + 5)
+    >>> res.found, [list(w) for w in res.waves], res.left_over
+    (True, [[0, 1, 2]], ())
+    """
+    t0 = time.perf_counter()
+    if scenario.n_robots == 0:
+        return WavesResult(False, "no robots")
+    best: WavesResult | None = None
+    tried = []
+    # Larger k: less drift, fewer waves, more rows; the first plan within
+    # max_rows from the top is kept.
+    for k in sorted({int(k) for k in repetitions if int(k) >= 1}, reverse=True):
+        try:
+            res = _rounds(scenario, k, deadline, seed)
+        except DeadlineExceeded:
+            if tried:
+                break
+            raise
+        rows = sum(len(leg.schedule) for leg in res.legs)
+        tried.append((k, len(res.waves), len(res.left_over), res.cost, rows))
+        if res.found and rows <= max_rows:
+            best = res
+            break
+    tried = tuple(tried)
+    if best is None:
+        why = "; ".join(f"k={k}: {w} waves, {lo} left over, {rows} rows"
+                        for k, w, lo, _, rows in tried)
+        return WavesResult(False, f"no plan of waves within {max_rows} rows ({why})", tried=tried)
+    return replace(best, tried=tried,
+                   message=best.message + f" (found in {time.perf_counter() - t0:.3g} s)")
+
+
+#: Rounds of waves before the rest move one at a time.
+MAX_ROUNDS = 8
+
+
+def _rounds(scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResult:
+    """Rounds of waves at repetition count k, then one at a time."""
+    from .anytime import chain_legs
+    from .roadmap import _Obstacles
+
+    local = scenario.centered()
+    S, G = np.array(scenario.starts, float), np.array(scenario.goals, float)
+    s_loc, g_loc = np.array(local.starts, float), np.array(local.goals, float)
+    r, b = np.array(local.radii, float), np.array(local.max_speeds, float)
+    margin = MARGIN * local.scale
+    pos = S.copy()  # scene coordinates: the last configuration is the goals exactly
+    configs, legs, waves, alone = [pos], [], [], []
+    active = np.arange(scenario.n_robots)
+    rounds = 0
+    while len(active) and rounds < MAX_ROUNDS:
+        rounds += 1
+        check_deadline(deadline, Stage.WAVES)
+        parked = np.setdiff1d(np.arange(scenario.n_robots), active)
+        # the active robots stand at their starts, the others at their goals
+        disks = tuple(DiskObstacle(g_loc[j], r[j]) for j in parked if r[j] > 0)
+        obstacles = _Obstacles(replace(local, obstacles=tuple(local.obstacles) + disks))
+        s, g = s_loc[active], g_loc[active]
+        cost = optimal_steps(s - g, b[active]).cost
+        delta = b[active] * cost / (2.0 * k) + margin  # drift bound of each robot
+        groups, left = _one_round(s, g, r[active], delta, obstacles, margin, deadline)
+        if not groups:
+            break
+        for members, is_wave in groups:
+            members = active[members]
+            nxt = pos.copy()
+            nxt[members] = G[members]
+            legs.append(_wave_leg(pos, nxt, scenario.max_speeds, k if is_wave else 1, cost))
+            pos = nxt
+            configs.append(pos)
+            (waves if is_wave else alone).append(tuple(int(i) for i in members))
+        active = active[left]
+    if len(active):
+        tail = _left_over(scenario, pos, active, deadline, seed)
+        if tail is None:
+            return WavesResult(False, f"{len(active)} robots left over after {rounds} rounds and "
+                                      f"no one-at-a-time order for them", waves=tuple(waves),
+                               left_over=tuple(active.tolist()), repetitions=k)
+        legs.extend(chain_legs([configs[-1]] + tail, scenario.max_speeds))
+        configs.extend(tail)
+    cost = float(sum(leg.cost for leg in legs))
+    sizes = ", ".join(str(len(x)) for x in waves[:8]) + (", ..." if len(waves) > 8 else "")
+    message = (f"{len(waves)} waves" + (f" ({sizes} robots)" if waves else "")
+               + f" in {rounds} round(s) at {k} repetitions"
+               + (f", {len(alone)} robots alone between them" if alone else "")
+               + (f", then {len(active)} robots one at a time" if len(active) else ""))
+    return WavesResult(True, message, tuple(legs), tuple(configs), tuple(waves),
+                       tuple(int(i) for i in active), k, cost)
+
+
+def _one_round(s, g, r, delta, obstacles, margin, deadline):
+    """One round: waves, then the robots they leave over inserted one by one
+    between them where they can go alone (straight, so with no drift).
+
+    Returns the groups in order, each (members, whether a wave), indices
+    into this round's robots, and the mask of robots still left over."""
+    n = len(s)
+    rel = _Relations(s, g, r, delta, deadline)
+    (si, sj, sd), (gi, gj, gd) = rel.static
+    hit_s, hit_g = sd < delta[si], gd < delta[gi]
+    pi, pj, pdist = rel.pairs
+    conflict = pdist < delta[pi] + delta[pj]
+    blocked = ~obstacles.clear(s, g, r + delta, 0.0)
+    # "i passes j's start": j no later than i; "i passes j's goal": i no later than j
+    before_src = np.concatenate([sj[hit_s], gi[hit_g]])
+    before_dst = np.concatenate([si[hit_s], gj[hit_g]])
+    wave, left = _schedule_waves(n, before_src, before_dst, sj[hit_s], si[hit_s], pi[conflict],
+                                 pj[conflict], blocked, deadline)
+    alone_ok = obstacles.clear(s, g, r + margin, 0.0)
+    pos, singleton = _place_alone(n, rel, delta, margin, wave, (pi[conflict], pj[conflict]),
+                                  left & ~blocked, left & alone_ok, deadline)
+    # Somebody left at its start for good blocks whoever passes it there.
+    drift = np.where(singleton, margin, delta)
+    while True:
+        stuck = np.isnan(pos)
+        passes = stuck[sj] & ~stuck[si] & (sd < drift[si])
+        if not passes.any():
+            break
+        pos[si[passes]] = np.nan
+    groups = []
+    for x in np.unique(pos[~np.isnan(pos)]):
+        members = np.flatnonzero(pos == x)
+        if singleton[members[0]]:  # unrelated robots may share a place: still one at a time
+            groups.extend(([m], False) for m in members)
+        else:
+            groups.append((members, True))
+    return groups, np.isnan(pos)
+
+
+def _place_alone(n, rel, delta, margin, wave, conflict, may_join, may_go_alone, deadline):
+    """Places on the time line for the robots the waves left over: wave w
+    sits at w; a robot joins a wave when it keeps its order with everybody it
+    passes or is passed by (at its drift) and conflicts with nobody in it,
+    else it moves alone (straight: no drift) at a fraction between two waves
+    where it keeps that order; NaN where neither works. Passes repeat while
+    they place somebody (a placed robot frees those that pass its start).
+    Returns the places and the mask of robots moving alone."""
+    pos = np.where(wave >= 0, wave.astype(float), np.nan)
+    singleton = np.zeros(n, bool)
+    last_wave = float(wave.max(initial=-1))
+    by = {}
+    for name, (i, j, d) in (("s", rel.static[0]), ("g", rel.static[1])):
+        o = np.argsort(i, kind="stable")
+        by[name, "mover"] = (j[o], d[o], np.searchsorted(i[o], np.arange(n + 1)))
+        o = np.argsort(j, kind="stable")
+        by[name, "point"] = (i[o], d[o], np.searchsorted(j[o], np.arange(n + 1)))
+    ci, cj = conflict
+    both_i, both_j = np.concatenate([ci, cj]), np.concatenate([cj, ci])
+    o = np.argsort(both_i, kind="stable")
+    partners, partners_at = both_j[o], np.searchsorted(both_i[o], np.arange(n + 1))
+
+    def bounds(i, own):
+        """(lo, lo is a wave's place, hi, hi is a wave's place) over placed
+        robots, i drifting by ``own``; a bound set by a wave may be met."""
+        lo, hi = [-1.0], [np.inf]
+        for name in ("s", "g"):
+            pts, d, at = by[name, "mover"]
+            sl = slice(at[i], at[i + 1])
+            j = pts[sl][d[sl] < own]  # i passes their start (they first) / goal (they after)
+            (lo if name == "s" else hi).append(j)
+            movers, d, at = by[name, "point"]
+            sl = slice(at[i], at[i + 1])
+            j = movers[sl]
+            j = j[d[sl] < np.where(singleton[j], margin, delta[j])]  # they pass i's start / goal
+            (hi if name == "s" else lo).append(j)
+        out = []
+        for side, pick in ((lo, np.max), (hi, np.min)):
+            idx = np.concatenate([np.asarray(x, int) for x in side[1:]]) if len(side) > 1 else []
+            x = pos[idx] if len(idx) else np.zeros(0)
+            x = x[~np.isnan(x)]
+            out.append(float(pick(x)) if len(x) else side[0])
+        return out
+
+    todo = list(np.flatnonzero((may_join | may_go_alone) & np.isnan(pos)))
+    while todo:
+        placed_any = False
+        rest = []
+        for count, i in enumerate(todo):
+            if count % 256 == 0:
+                check_deadline(deadline, Stage.WAVES)
+            lo, hi = bounds(i, delta[i]) if may_join[i] else (0.0, -1.0)
+            taken = pos[partners[partners_at[i]:partners_at[i + 1]]]
+            w = max(np.ceil(lo), 0.0)
+            while w <= min(hi, last_wave) and (w in taken or (w == lo and not _is_wave_place(lo, pos, singleton))
+                                              or (w == hi and not _is_wave_place(hi, pos, singleton))):
+                w += 1.0
+            if w <= min(hi, last_wave):
+                pos[i] = w
+                placed_any = True
+                continue
+            lo, hi = bounds(i, margin) if may_go_alone[i] else (0.0, -1.0)
+            top = min(hi, np.floor(lo) + 1.0)  # between two waves
+            if top > lo:
+                pos[i] = 0.5 * (lo + top)
+                singleton[i] = True
+                placed_any = True
+                continue
+            rest.append(i)
+        if not placed_any:
+            break
+        todo = rest
+    return pos, singleton
+
+
+def _is_wave_place(x: float, pos, singleton) -> bool:
+    """Whether place x is held by a wave (robots moving together may meet
+    their order bounds with equality) rather than a robot alone."""
+    return bool(np.any((pos == x) & ~singleton))
+
+
+def _left_over(scenario: Scenario, pos, rest, deadline, seed):
+    """Configurations moving the robots ``rest`` one at a time from ``pos``
+    to their goals (the others standing as disks), or None."""
+    from .anytime import _one_at_a_time_configs
+    from .prioritized import plan_one_at_a_time
+
+    others = np.setdiff1d(np.arange(scenario.n_robots), rest)
+    obstacles = tuple(scenario.obstacles) + tuple(
+        DiskObstacle(pos[j], scenario.radii[j]) for j in others if scenario.radii[j] > 0)
+    robots = tuple(replace(scenario.robots[i], start=pos[i], goal=scenario.goals[i]) for i in rest)
+    sub = replace(scenario, robots=robots, obstacles=obstacles)
+    found = plan_one_at_a_time(sub, deadline=deadline, seed=seed)
+    if not found.found:
+        return None
+    out = []
+    for cfg in _one_at_a_time_configs(sub, found.paths, found.order)[1:]:
+        full = pos.copy()
+        full[rest] = cfg
+        out.append(full)
+    return out
