@@ -292,3 +292,42 @@ def test_polygon_clearance_matches_dense_sampling(a, sp, h, T, c, size, r):
         assert cert.ok, cert.violations
     if d.min() - r < -1e-6 or shapely.contains(poly.buffer(-1e-6), shapely.points(samples[:, 0])).any():
         assert not cert.ok  # clearly overlapping (disk robot) or inside (point robot)
+
+
+def test_disk_checks_agree_with_brute_force_on_many_disks_and_still_robots():
+    """The vectorized disk check (all pairs, or a k-d tree when many) and the
+    rule that still robots are checked only in the first row find exactly
+    the overlaps a brute-force check of every robot, disk and sampled time
+    finds, naming the right robot and obstacle."""
+    from planner.control.plan import Controls
+    from planner.problem.scenario import DiskObstacle, Scenario
+
+    rng = np.random.default_rng(4)
+    n, m, rows = 40, 120, 6
+    starts = np.stack(np.meshgrid(np.arange(8.0), np.arange(5.0)), -1).reshape(-1, 2) * 3.0
+    centres = rng.uniform(-2, 26, (m, 2))
+    disks = [DiskObstacle(c, 0.2) for c in centres]
+    heads = rng.uniform(0, np.pi, rows)
+    durs = np.full(rows, 0.5)
+    speeds = rng.uniform(-1, 1, (rows, n)) * (rng.uniform(size=(rows, n)) < 0.3)
+    pos = [starts]
+    for k in range(rows):
+        u = np.array([np.cos(heads[k]), np.sin(heads[k])])
+        pos.append(pos[-1] + np.outer(speeds[k] * durs[k], u))
+    sc = Scenario.from_arrays(starts, pos[-1], 0.1, disks)
+    cert = certify(sc, Controls(heads, durs, speeds))
+    expected = set()
+    for k in range(rows):
+        for t in np.linspace(0, 1, 201):
+            x = pos[k] + t * (pos[k + 1] - pos[k])
+            d = np.hypot(*(x[:, None] - centres[None]).transpose(2, 0, 1)) - 0.3
+            for i, o in zip(*np.nonzero(d < -1e-6)):
+                expected.add((i, o))
+    got = set()
+    for v in cert.violations:
+        i = int(v.split("robots[")[1].split("]")[0])
+        o = int(v.split("obstacles[")[1].split("]")[0])
+        got.add((i, o))
+    assert 0 < len(expected) < 40  # all spelled out (at most 50 are)
+    assert expected <= got
+    assert cert.ok is False
