@@ -102,10 +102,15 @@ def test_every_plan_of_waves_is_certified(seed):
             assert np.allclose(applied, leg.steps.durations)
             still = ~np.any(a != b, axis=1)
             assert not np.any(leg.steps.speeds[still])
-        # every robot moves in exactly one wave (or alone / one at a time later)
-        in_waves = [i for w in res.waves for i in w]
-        assert len(in_waves) == len(set(in_waves))
-        assert not set(in_waves) & set(res.left_over)
+        # a robot not left over moves once, straight to its goal, in a wave or
+        # alone; a left-over robot moves corner by corner after them
+        moves = np.zeros(sc.n_robots, int)
+        for a, b in zip(res.configs[:-1], res.configs[1:]):
+            moves += np.any(a != b, axis=1)
+        rest = np.zeros(sc.n_robots, bool)
+        rest[list(res.left_over)] = True
+        assert np.all(moves[~rest & np.any(sc.starts != sc.goals, axis=1)] == 1)
+        assert np.all(moves[rest] >= 1)
     assert found >= 1
 
 

@@ -31,11 +31,17 @@ moves in different waves. The strongly connected components of that
 precedence graph move together (a component holding a conflicting pair
 cannot: its robots are *left over*); the components are given waves in
 topological order, each the first wave not before its predecessors' that
-holds none of its conflicting partners. A robot left over stays at its start
-during the waves, and so does every robot that must pass it; after the waves
-the left-over robots move one at a time along roadmap paths around the
-others (:mod:`planner.clutter.prioritized`), or, when no such order is found,
-the waves give no plan.
+holds none of its conflicting partners (a component with a conflict inside
+leaves over its robot in most conflicts, until none is left). A robot left
+over then joins a wave where it keeps its order with everybody it passes or
+is passed by and conflicts with nobody, or moves alone (straight, so with no
+drift) between two waves where it keeps that order; one that cannot stays at
+its start, and so does everybody who must pass it there. The robots still
+left over get waves of their own in a next round, around the others standing
+at their goals, while rounds move somebody. The last ones get one-at-a-time
+paths around everybody else (:mod:`planner.clutter.prioritized`) and follow
+them corner to corner in rounds of waves, or one at a time when that stalls
+or costs more; when no such paths are found, the waves give no plan.
 
 The repetition count trades waves for control rows: a larger k lets robots
 pass closer, so fewer waves (lower cost), but each wave has k eta_w rows.
@@ -318,57 +324,142 @@ MAX_ROUNDS = 8
 
 
 def _rounds(scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResult:
-    """Rounds of waves at repetition count k, then one at a time."""
-    from .anytime import chain_legs
-    from .roadmap import _Obstacles
-
-    local = scenario.centered()
-    S, G = np.array(scenario.starts, float), np.array(scenario.goals, float)
-    s_loc, g_loc = np.array(local.starts, float), np.array(local.goals, float)
-    r, b = np.array(local.radii, float), np.array(local.max_speeds, float)
-    margin = MARGIN * local.scale
-    pos = S.copy()  # scene coordinates: the last configuration is the goals exactly
-    configs, legs, waves, alone = [pos], [], [], []
+    """Rounds of waves at repetition count k, then the rest along
+    one-at-a-time paths (many at a time where they can)."""
+    chain = _Chain(scenario, k)
+    G = np.array(scenario.goals, float)
     active = np.arange(scenario.n_robots)
     rounds = 0
     while len(active) and rounds < MAX_ROUNDS:
         rounds += 1
         check_deadline(deadline, Stage.WAVES)
-        parked = np.setdiff1d(np.arange(scenario.n_robots), active)
-        # the active robots stand at their starts, the others at their goals
-        disks = tuple(DiskObstacle(g_loc[j], r[j]) for j in parked if r[j] > 0)
-        obstacles = _Obstacles(replace(local, obstacles=tuple(local.obstacles) + disks))
-        s, g = s_loc[active], g_loc[active]
-        cost = optimal_steps(s - g, b[active]).cost
-        delta = b[active] * cost / (2.0 * k) + margin  # drift bound of each robot
-        groups, left = _one_round(s, g, r[active], delta, obstacles, margin, deadline)
-        if not groups:
+        moved = chain.round(active, G, deadline)
+        if not moved.any():
             break
-        for members, is_wave in groups:
-            members = active[members]
-            nxt = pos.copy()
-            nxt[members] = G[members]
-            legs.append(_wave_leg(pos, nxt, scenario.max_speeds, k if is_wave else 1, cost))
-            pos = nxt
-            configs.append(pos)
-            (waves if is_wave else alone).append(tuple(int(i) for i in members))
-        active = active[left]
+        active = active[~moved]
+    how = ""
     if len(active):
-        tail = _left_over(scenario, pos, active, deadline, seed)
-        if tail is None:
+        how = _tail(chain, active, deadline, seed)
+        if how is None:
             return WavesResult(False, f"{len(active)} robots left over after {rounds} rounds and "
-                                      f"no one-at-a-time order for them", waves=tuple(waves),
+                                      f"no one-at-a-time order for them", waves=tuple(chain.waves),
                                left_over=tuple(active.tolist()), repetitions=k)
-        legs.extend(chain_legs([configs[-1]] + tail, scenario.max_speeds))
-        configs.extend(tail)
-    cost = float(sum(leg.cost for leg in legs))
+    waves = chain.waves
     sizes = ", ".join(str(len(x)) for x in waves[:8]) + (", ..." if len(waves) > 8 else "")
     message = (f"{len(waves)} waves" + (f" ({sizes} robots)" if waves else "")
                + f" in {rounds} round(s) at {k} repetitions"
-               + (f", {len(alone)} robots alone between them" if alone else "")
-               + (f", then {len(active)} robots one at a time" if len(active) else ""))
-    return WavesResult(True, message, tuple(legs), tuple(configs), tuple(waves),
-                       tuple(int(i) for i in active), k, cost)
+               + (f", {len(chain.alone)} robots alone between them" if chain.alone else "")
+               + (f", then {len(active)} robots {how}" if len(active) else ""))
+    return WavesResult(True, message, tuple(chain.legs), tuple(chain.configs), tuple(waves),
+                       tuple(int(i) for i in active), k, chain.cost)
+
+
+class _Chain:
+    """The chain being built: configurations in the scene's coordinates (so
+    the last one is the goals exactly) and the legs between them."""
+
+    def __init__(self, scenario: Scenario, k: int):
+        self.scenario = scenario
+        self.k = k
+        self.local = scenario.centered()
+        self.origin = np.asarray(scenario.frame.origin, float)
+        self.r = np.array(self.local.radii, float)
+        self.b = np.array(self.local.max_speeds, float)
+        self.margin = MARGIN * self.local.scale
+        self.pos = np.array(scenario.starts, float)
+        self.configs, self.legs, self.waves, self.alone = [self.pos], [], [], []
+
+    def copy(self) -> "_Chain":
+        out = object.__new__(_Chain)
+        out.__dict__.update(self.__dict__)
+        for name in ("configs", "legs", "waves", "alone"):
+            setattr(out, name, list(getattr(self, name)))
+        return out
+
+    @property
+    def cost(self) -> float:
+        return float(sum(leg.cost for leg in self.legs))
+
+    def append(self, nxt: np.ndarray, k: int, full_cost: float, members=None, is_wave=False):
+        self.legs.append(_wave_leg(self.pos, nxt, self.scenario.max_speeds, k, full_cost))
+        self.pos = nxt
+        self.configs.append(nxt)
+        if members is not None:
+            (self.waves if is_wave else self.alone).append(tuple(int(i) for i in members))
+
+    def round(self, active, target, deadline) -> np.ndarray:
+        """One round of waves moving robots ``active`` from where they stand to
+        ``target`` (n, 2), the others standing as disks; which of them moved."""
+        from .roadmap import _Obstacles
+
+        parked = np.setdiff1d(np.arange(len(self.pos)), active)
+        here = self.pos - self.origin  # the scene's own reference point, as everywhere
+        there = target - self.origin
+        r, b = self.r, self.b
+        disks = tuple(DiskObstacle(here[j], r[j]) for j in parked if r[j] > 0)
+        obstacles = _Obstacles(replace(self.local, obstacles=tuple(self.local.obstacles) + disks))
+        s, g = here[active], there[active]
+        cost = optimal_steps(s - g, b[active]).cost
+        delta = b[active] * cost / (2.0 * self.k) + self.margin  # drift bound of each robot
+        groups, left = _one_round(s, g, r[active], delta, obstacles, self.margin, deadline)
+        for members, is_wave in groups:
+            members = active[members]
+            nxt = self.pos.copy()
+            nxt[members] = target[members]
+            self.append(nxt, self.k if is_wave else 1, cost, members, is_wave)
+        return ~left
+
+
+#: Rounds along the left-over robots' paths, per corner of the longest path.
+TAIL_ROUNDS_PER_CORNER = 3
+
+
+def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
+    """Move the robots ``rest`` to their goals along one-at-a-time paths
+    (planned around everybody else standing): in rounds of waves from
+    corner to corner where that works and is cheaper, else one at a time.
+    Extends ``chain``; says how, or None when there are no such paths."""
+    from .anytime import _one_at_a_time_configs
+    from .prioritized import plan_one_at_a_time
+
+    scenario, pos = chain.scenario, chain.pos
+    others = np.setdiff1d(np.arange(scenario.n_robots), rest)
+    obstacles = tuple(scenario.obstacles) + tuple(
+        DiskObstacle(pos[j], scenario.radii[j]) for j in others if scenario.radii[j] > 0)
+    robots = tuple(replace(scenario.robots[i], start=pos[i], goal=scenario.goals[i]) for i in rest)
+    sub = replace(scenario, robots=robots, obstacles=obstacles)
+    found = plan_one_at_a_time(sub, deadline=deadline, seed=seed)
+    if not found.found:
+        return None
+    plain = chain.copy()
+    for cfg in _one_at_a_time_configs(sub, found.paths, found.order)[1:]:
+        full = plain.pos.copy()
+        full[rest] = cfg
+        plain.append(full, 1, 0.0)
+    # the same paths, many robots at a time: each round moves whoever can to its next corner
+    pts = []
+    for q in range(len(rest)):
+        p = np.asarray(found.paths[q].points, float)
+        keep = np.concatenate([[True], np.any(p[1:] != p[:-1], axis=1)])
+        pts.append(p[keep])
+    hop = np.zeros(len(rest), int)
+    last = np.array([len(p) - 1 for p in pts])
+    attempt = chain.copy()
+    for _ in range(TAIL_ROUNDS_PER_CORNER * int(last.max(initial=0)) + 2):
+        todo = np.flatnonzero(hop < last)
+        if not len(todo):
+            break
+        target = attempt.pos.copy()
+        target[rest[todo]] = [pts[q][hop[q] + 1] for q in todo]
+        moved = attempt.round(rest[todo], target, deadline)
+        if not moved.any():
+            break
+        hop[todo[moved]] += 1
+    if np.all(hop == last) and attempt.cost < plain.cost:
+        chain.__dict__.update(attempt.__dict__)
+        return "along detours, many at a time"
+    chain.__dict__.update(plain.__dict__)
+    return "one at a time"
 
 
 def _one_round(s, g, r, delta, obstacles, margin, deadline):
@@ -489,25 +580,3 @@ def _is_wave_place(x: float, pos, singleton) -> bool:
     """Whether place x is held by a wave (robots moving together may meet
     their order bounds with equality) rather than a robot alone."""
     return bool(np.any((pos == x) & ~singleton))
-
-
-def _left_over(scenario: Scenario, pos, rest, deadline, seed):
-    """Configurations moving the robots ``rest`` one at a time from ``pos``
-    to their goals (the others standing as disks), or None."""
-    from .anytime import _one_at_a_time_configs
-    from .prioritized import plan_one_at_a_time
-
-    others = np.setdiff1d(np.arange(scenario.n_robots), rest)
-    obstacles = tuple(scenario.obstacles) + tuple(
-        DiskObstacle(pos[j], scenario.radii[j]) for j in others if scenario.radii[j] > 0)
-    robots = tuple(replace(scenario.robots[i], start=pos[i], goal=scenario.goals[i]) for i in rest)
-    sub = replace(scenario, robots=robots, obstacles=obstacles)
-    found = plan_one_at_a_time(sub, deadline=deadline, seed=seed)
-    if not found.found:
-        return None
-    out = []
-    for cfg in _one_at_a_time_configs(sub, found.paths, found.order)[1:]:
-        full = pos.copy()
-        full[rest] = cfg
-        out.append(full)
-    return out
