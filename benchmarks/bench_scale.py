@@ -18,13 +18,15 @@ Also (same process, so the ratios compare like with like):
   optimal_steps() on the same displacements (median of 3; target <= 5x);
 * ``--only broad-phase``: the vectorized grid against FCL at several n;
 * ``--only deadlines``: solve() at n = 1000 and 1e4 under short time limits,
-  overrun against the target.
+  overrun against the target;
+* ``--only fallback``: the plan of waves against one robot at a time on the
+  same swarms (n = 200, 1000, 1e4; cost in units of the optimum T*).
 
 Usage::
 
     python benchmarks/bench_scale.py --quick          # about 2 min here
     python benchmarks/bench_scale.py                  # the full grid (about 25 min on 2 cores)
-    python benchmarks/bench_scale.py --only ratio     # one part: grid, ratio, broad-phase, deadlines
+    python benchmarks/bench_scale.py --only ratio     # one part: grid, ratio, broad-phase, deadlines, fallback
 
 Timings on 2 shared cores are noisy: read the ratios, not the absolute times.
 """
@@ -98,6 +100,7 @@ def grid(args):
                 for rname, radius in RADII.items():
                     rng = np.random.default_rng(1000 * n + 10 * eta + m)
                     cats, times, peaks, gaps, msgs = [], [], [], [], set()
+                    answer_at = []
                     for k in range(count):
                         sc = swarm(rng, n, eta, obstacles=m, radius=radius, reach=args.reach)
                         if sc is None:
@@ -107,6 +110,11 @@ def grid(args):
                         c = category(plan)
                         cats.append(c)
                         times.append(dt)
+                        # when the answer was in hand: a feasible plan's first
+                        # certified plan (the anytime stage then improves it
+                        # until the limit), else the end of the call
+                        first = plan.stats.extra.get("time_to_first_s") if c == "feasible" else None
+                        answer_at.append(dt if first is None else min(dt, float(first)))
                         peaks.append(peak)
                         if c == "feasible":
                             gaps.append(plan.optimality_gap)
@@ -123,7 +131,7 @@ def grid(args):
                     s = summary.setdefault(key, [0, 0, 0])
                     s[0] += sum(c != "unanswered" for c in cats)
                     s[1] += len(cats)
-                    s[2] += sum(c != "unanswered" and t <= 5.0 for c, t in zip(cats, times))
+                    s[2] += sum(c != "unanswered" and t <= 5.0 for c, t in zip(cats, answer_at))
                     print(f"{n:>6} {eta:>3} {m:>3} {rname:>6} | {cats.count('optimal'):>3} "
                           f"{cats.count('proved'):>3} {cats.count('feasible'):>3} "
                           f"{cats.count('unanswered'):>3} | {np.median(times):8.3f} "
@@ -132,7 +140,8 @@ def grid(args):
                           f"{(f'{100 * np.median(gaps):.1f}%' if gaps else '-'):>5} | "
                           f"{'; '.join(sorted(msgs))}", flush=True)
     print(f"\nworst overrun {worst_overrun:+.3f} s (target {overrun_target(args.time_limit):.3f} s)")
-    print("answered within 5 s by (n, eta):")
+    print("answered within 5 s by (n, eta) (a feasible plan counts from its first certified "
+          "plan, stats.extra['time_to_first_s']; the anytime stage improves it until the limit):")
     for (n, eta), (ans, tot, in5) in sorted(summary.items()):
         print(f"  n={n:<6} eta={eta:<2}: {ans}/{tot} answered, {in5}/{tot} within 5 s")
     if slowest[1] is not None:
@@ -189,6 +198,39 @@ def broad_phase(args):
               f"fcl/grid {t['fcl'][0] / t['numpy'][0]:5.1f}x", flush=True)
 
 
+def fallback(args):
+    """Many robots at once (waves) against one robot at a time, same instances."""
+    from planner.certificate import certify
+    from planner.clutter.anytime import controls_of
+    from planner.clutter.prioritized import plan_one_at_a_time
+    from planner.clutter.waves import plan_waves
+
+    print("fallback: waves vs one at a time (eta 8, small radius, cost in units of the optimum T*)")
+    for n in args.n or [200, 1000, 10000]:
+        for m in [0, 50]:
+            sc = swarm(np.random.default_rng(3 * n + m), n, 8, obstacles=m, radius=RADII["small"],
+                       reach=args.reach)
+            T = optimal_steps(sc.displacements).cost
+            t0 = time.perf_counter()
+            w = plan_waves(sc, deadline=time.perf_counter() + 60)
+            tw = time.perf_counter() - t0
+            rows, ok, tc = 0, False, 0.0
+            if w.found:
+                ctl = controls_of(w.legs)
+                rows = len(ctl)
+                t0 = time.perf_counter()
+                ok = certify(sc, ctl).ok
+                tc = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            one = plan_one_at_a_time(sc, deadline=time.perf_counter() + 60)
+            to = time.perf_counter() - t0
+            wc = w.cost / T if w.found else float("inf")
+            oc = one.cost / T if one.found else float("inf")
+            print(f"  n={n:<6} obstacles {m:<3}: waves {wc:7.2f} T* ({tw:.2f} s, {rows} rows, "
+                  f"certified {ok} in {tc:.2f} s) | one at a time {oc:8.2f} T* ({to:.2f} s) | "
+                  f"one-at-a-time / waves {oc / wc:6.1f}x | {w.message[:90]}", flush=True)
+
+
 def deadlines(args):
     print("deadlines: solve() under short limits (worst of 2 instances per row)")
     for n in [1000, 10000]:
@@ -208,7 +250,7 @@ def deadlines(args):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--only", choices=["grid", "ratio", "broad-phase", "deadlines"])
+    ap.add_argument("--only", choices=["grid", "ratio", "broad-phase", "deadlines", "fallback"])
     ap.add_argument("--time-limit", type=float, default=5.0)
     ap.add_argument("--instances", type=int, default=2)
     ap.add_argument("--reach", type=float, default=3.0)
@@ -217,7 +259,8 @@ def main():
     args = ap.parse_args()
     if args.quick and args.time_limit == 5.0:
         args.time_limit = 2.0
-    parts = {"ratio": ratio, "broad-phase": broad_phase, "deadlines": deadlines, "grid": grid}
+    parts = {"ratio": ratio, "broad-phase": broad_phase, "deadlines": deadlines, "fallback": fallback,
+             "grid": grid}
     for name, fn in parts.items():
         if args.only in (None, name):
             fn(args)

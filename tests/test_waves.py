@@ -18,7 +18,7 @@ import pytest
 from planner import Status, solve
 from planner.certificate import certify
 from planner.clutter.anytime import controls_of
-from planner.clutter.waves import _wave_leg, plan_waves
+from planner.clutter.waves import _leg_steps, _wave_leg, plan_waves
 from planner.control.steps import optimal_steps
 from planner.deadline import Stage
 from planner.errors import DeadlineExceeded
@@ -191,3 +191,18 @@ def test_row_budget_is_respected():
         assert sum(len(leg.schedule) for leg in res.legs) <= 40
     else:
         assert "within 40 rows" in res.message
+
+
+@pytest.mark.parametrize("limits", [False, True])
+def test_leg_steps_on_the_movers_equal_the_full_optimal_steps(limits):
+    rng = np.random.default_rng(7)
+    a = rng.uniform(-4, 4, (30, 2))
+    b = a - displacements(rng, 30, 6)
+    still = rng.uniform(size=30) < 0.6  # most stand still
+    b[still] = a[still]
+    b[3] = a[3]
+    speeds = rng.uniform(0.5, 2, 30) if limits else None
+    got, want = _leg_steps(a, b, speeds), optimal_steps(a - b, speeds)
+    for name in ("durations", "headings", "speeds", "displacements"):
+        assert np.allclose(getattr(got, name), getattr(want, name), atol=1e-12), name
+    assert np.array_equal(got.speeds[3], np.zeros(got.eta))

@@ -2,8 +2,8 @@
 
 The stage :func:`planner.solve` runs when no optimal plan was found:
 
-1. waves (:mod:`planner.clutter.waves`), in at most ``WAVES_SHARE`` of the
-   stage's time: many robots at once, each close to its straight line, built
+1. waves (:mod:`planner.clutter.waves`), planned and certified in at most
+   ``WAVES_SHARE`` of the stage's time: many robots at once, each close to its straight line, built
    without a search; for swarms far cheaper than one at a time;
 2. a one-at-a-time plan (:mod:`planner.clutter.prioritized`) on the roadmap
    (:mod:`planner.clutter.roadmap`), certified: it exists far more often than an
@@ -79,7 +79,8 @@ def _one_at_a_time_configs(scenario: Scenario, paths, order) -> list[np.ndarray]
     return configs
 
 
-#: Share of the stage's time the waves (:mod:`planner.clutter.waves`) may use.
+#: Share of the stage's time the waves (:mod:`planner.clutter.waves`) may
+#: use, their certificate included; one at a time gets the rest.
 WAVES_SHARE = 0.4
 
 
@@ -101,25 +102,28 @@ class _Waves:
 
 
 def _waves_candidate(scenario: Scenario, deadline: float, seed: int, cert_per_row: float) -> _Waves:
-    """Plan waves by ``deadline`` and certify them, with at most as many
-    rows as the certificate (``cert_per_row`` seconds a row) checks in as
-    long again (a found plan is not thrown away for want of its check)."""
+    """Plan waves and certify them by ``deadline``: the planning gets half
+    the time, the certificate the rest, and the plan at most as many rows as
+    the certificate (``cert_per_row`` seconds a row, measured on the
+    in-order table) checks in that half."""
     from .waves import MAX_ROWS, plan_waves
 
     def none(why):
         return _Waves(None, (), None, None, float("inf"), time.perf_counter(), why)
 
-    left = deadline - time.perf_counter()
-    rows = MAX_ROWS if cert_per_row <= 0 else int(min(MAX_ROWS, 0.8 * left / cert_per_row))
+    half = 0.5 * (deadline - time.perf_counter())
+    rows = MAX_ROWS if cert_per_row <= 0 else int(min(MAX_ROWS, 0.8 * half / cert_per_row))
+    if rows < 1:
+        return none("waves: no time to certify even one row")
     try:
-        res = plan_waves(scenario, deadline=deadline, seed=seed, max_rows=max(rows, 1))
+        res = plan_waves(scenario, deadline=time.perf_counter() + half, seed=seed, max_rows=rows)
     except DeadlineExceeded as exc:
         return none(f"waves: timed out in the {exc.stage.value}")
     if not res.found:
         return none(f"waves: {res.message}")
     controls = controls_of(res.legs)
     try:
-        cert = certify(scenario, controls, deadline=deadline + max(0.0, deadline - time.perf_counter()))
+        cert = certify(scenario, controls, deadline=deadline)
     except DeadlineExceeded as exc:
         return none(f"waves: {res.message}, but timed out in the {exc.stage.value}")
     if not cert.ok:  # every test of the waves is a bound: a bug if it happens
@@ -225,13 +229,15 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
 
     best_legs, best_configs, best_cost = legs, configs, first_cost
     history = [(t_first - t0, first_cost)]
+    if waves.found:  # certified plans in the order they were found, improvements only
+        both = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
+        history = [h for q, h in enumerate(both) if q == 0 or h[1] < both[0][1]]
     checks = 0
     improver = "none"
     planner = "prioritized"
     if waves.found and waves.cost < best_cost:
         best_legs, best_configs, best_cost = waves.legs, waves.configs, waves.cost
         controls, cert = waves.controls, waves.cert
-        history.append((waves.found_at - t0, best_cost))
         planner = "waves"
     if legs and best_cost > (1 + gap) * lower and time.perf_counter() < deadline - reserve:
         from .sweep import improve
@@ -268,7 +274,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     extra = dict(failed.stats.extra)
     extra.update(optimal_search=failed.message, one_at_a_time=True, one_at_a_time_cost=first_cost,
                  order=list(first.order), orders_tried=first.orders_tried,
-                 time_to_first_s=None, stage_time_to_first_s=t_first - t0,
+                 time_to_first_s=None, stage_time_to_first_s=history[0][0],
                  roadmap_nodes=int(len(roadmap.nodes)), roadmap_spacing=roadmap.spacing,
                  path_lower_bounds=bounds.tolist(), lower_bound_gap=lb_gap, gap_target=gap,
                  improver=improver, waves=waves.summary,

@@ -57,6 +57,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .._arrays import read_only as _ro
 from ..control.plan import Leg, Piece
 from ..deadline import Stage, check_deadline
 from ..errors import DeadlineExceeded
@@ -250,12 +251,36 @@ def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
     """The leg a -> b: its optimal steps applied k times (k at most k_max,
     fewer when the wave's own optimum is below ``full_cost``: a robot's
     drift bound b_i cost / (2 k) only has to stay below b_i full_cost / (2 k_max))."""
-    steps = optimal_steps(a - b, max_speeds)
+    steps = _leg_steps(a, b, max_speeds)
     k = max(1, int(np.ceil(k_max * steps.cost / full_cost - 1e-12))) if full_cost > 0 else 1
     if steps.eta <= 1:
         k = 1  # one heading: every robot moves on its straight segment
     one = [Piece(j, float(t) / k) for j, t in enumerate(steps.durations)]
-    return Leg(a.copy(), b.copy(), steps, tuple(one * k))
+    return Leg(a, b, steps, tuple(one * k))  # configurations are never changed in place
+
+
+def _leg_steps(a, b, max_speeds):
+    """optimal_steps(a - b, max_speeds), computed on the moving robots only
+    (robots standing still add no hull vertex and get speed 0 throughout:
+    level, kink and bump 0); ``max_speeds`` None means all 1."""
+    z = a - b
+    moving = np.flatnonzero(np.any(z != 0, axis=1))
+    if len(moving) == len(z):
+        return optimal_steps(z, max_speeds)
+    sub = optimal_steps(z[moving], None if max_speeds is None else max_speeds[moving])
+
+    def spread(values, dtype):
+        out = np.zeros(len(z), dtype)
+        out[moving] = values
+        out.setflags(write=False)
+        return out
+
+    z.setflags(write=False)
+    return replace(sub, displacements=z, hull_robots=_ro(moving[sub.hull_robots]),
+                   speed_level=spread(sub.speed_level, float),
+                   speed_kink=spread(sub.speed_kink, sub.speed_kink.dtype),
+                   speed_bump=spread(sub.speed_bump, float),
+                   max_speeds=None if max_speeds is None else _ro(np.asarray(max_speeds, float)))
 
 
 def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
@@ -327,8 +352,15 @@ def _rounds(scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResu
     """Rounds of waves at repetition count k, then the rest along
     one-at-a-time paths (many at a time where they can)."""
     chain = _Chain(scenario, k)
+    try:
+        return _rounds_of(chain, scenario, k, deadline, seed)
+    except _TooManyLegs:
+        return WavesResult(False, f"more than {chain.max_legs} legs", repetitions=k)
+
+
+def _rounds_of(chain, scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResult:
     G = np.array(scenario.goals, float)
-    active = np.arange(scenario.n_robots)
+    active = np.flatnonzero(np.any(np.array(scenario.starts, float) != G, axis=1))
     rounds = 0
     while len(active) and rounds < MAX_ROUNDS:
         rounds += 1
@@ -354,6 +386,16 @@ def _rounds(scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResu
                        tuple(int(i) for i in active), k, chain.cost)
 
 
+#: A chain holds at most max(MIN_LEGS, LEG_ENTRIES / n) legs (each stores
+#: two configurations of n robots; the plan file lists them).
+LEG_ENTRIES = 4_000_000
+MIN_LEGS = 64
+
+
+class _TooManyLegs(Exception):
+    """The chain outgrew its leg budget (internal: the attempt is dropped)."""
+
+
 class _Chain:
     """The chain being built: configurations in the scene's coordinates (so
     the last one is the goals exactly) and the legs between them."""
@@ -365,9 +407,13 @@ class _Chain:
         self.origin = np.asarray(scenario.frame.origin, float)
         self.r = np.array(self.local.radii, float)
         self.b = np.array(self.local.max_speeds, float)
+        self.speeds = None if np.all(self.b == 1.0) else self.b
         self.margin = MARGIN * self.local.scale
         self.pos = np.array(scenario.starts, float)
+        self.pos.setflags(write=False)
         self.configs, self.legs, self.waves, self.alone = [self.pos], [], [], []
+        # every leg stores two configurations: bound the memory for big teams
+        self.max_legs = max(MIN_LEGS, LEG_ENTRIES // max(scenario.n_robots, 1))
 
     def copy(self) -> "_Chain":
         out = object.__new__(_Chain)
@@ -381,7 +427,10 @@ class _Chain:
         return float(sum(leg.cost for leg in self.legs))
 
     def append(self, nxt: np.ndarray, k: int, full_cost: float, members=None, is_wave=False):
-        self.legs.append(_wave_leg(self.pos, nxt, self.scenario.max_speeds, k, full_cost))
+        if len(self.legs) >= self.max_legs:
+            raise _TooManyLegs
+        nxt.setflags(write=False)
+        self.legs.append(_wave_leg(self.pos, nxt, self.speeds, k, full_cost))
         self.pos = nxt
         self.configs.append(nxt)
         if members is not None:
@@ -445,16 +494,19 @@ def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
     hop = np.zeros(len(rest), int)
     last = np.array([len(p) - 1 for p in pts])
     attempt = chain.copy()
-    for _ in range(TAIL_ROUNDS_PER_CORNER * int(last.max(initial=0)) + 2):
-        todo = np.flatnonzero(hop < last)
-        if not len(todo):
-            break
-        target = attempt.pos.copy()
-        target[rest[todo]] = [pts[q][hop[q] + 1] for q in todo]
-        moved = attempt.round(rest[todo], target, deadline)
-        if not moved.any():
-            break
-        hop[todo[moved]] += 1
+    try:
+        for _ in range(TAIL_ROUNDS_PER_CORNER * int(last.max(initial=0)) + 2):
+            todo = np.flatnonzero(hop < last)
+            if not len(todo):
+                break
+            target = attempt.pos.copy()
+            target[rest[todo]] = [pts[q][hop[q] + 1] for q in todo]
+            moved = attempt.round(rest[todo], target, deadline)
+            if not moved.any():
+                break
+            hop[todo[moved]] += 1
+    except _TooManyLegs:
+        hop[:] = -1  # dropped: one at a time
     if np.all(hop == last) and attempt.cost < plain.cost:
         chain.__dict__.update(attempt.__dict__)
         return "along detours, many at a time"
