@@ -34,6 +34,7 @@ than use :attr:`Scenario.frame`, so that it shares nothing with the search.)
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -200,8 +201,20 @@ def _point_segment_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray):
     return np.hypot(*(q - c).T), lam
 
 
-def _candidate_pairs(a, s, u, T, radii, tol, deadline):
+@functools.lru_cache(maxsize=4)
+def _all_pairs(n: int):
+    iu, ju = np.triu_indices(n, 1)
+    iu.setflags(write=False)
+    ju.setflags(write=False)
+    return iu, ju
+
+
+def _candidate_pairs(a, s, u, T, radii, tol, deadline, moving_apart=False):
     """Robot pairs (i < j) that can come within reach during the row, in chunks.
+
+    With ``moving_apart`` only pairs with different speeds: two robots at the
+    same speed (both standing still, say) keep their distance through the
+    row, which the row before measured at its end.
 
     Small teams: every pair (so ``min_clearance`` is exact). Large teams: in a
     row every robot moves along the heading u, so its coordinate across u,
@@ -215,7 +228,10 @@ def _candidate_pairs(a, s, u, T, radii, tol, deadline):
     """
     n = len(a)
     if n <= _ALL_PAIRS_UP_TO:
-        iu, ju = np.triu_indices(n, 1)
+        iu, ju = _all_pairs(n)
+        if moving_apart:
+            keep = s[iu] != s[ju]
+            iu, ju = iu[keep], ju[keep]
         for lo in range(0, len(iu), _PAIR_CHUNK):
             yield iu[lo:lo + _PAIR_CHUNK], ju[lo:lo + _PAIR_CHUNK]
         return
@@ -257,6 +273,9 @@ def _candidate_pairs(a, s, u, T, radii, tol, deadline):
             found_j.append(np.maximum(i, j))
             p = q
     i, j = np.concatenate(found_i), np.concatenate(found_j)
+    if moving_apart:
+        keep = s[i] != s[j]
+        i, j = i[keep], j[keep]
     order = np.lexsort((j, i))  # the all-pairs order, so reports do not depend on n
     for lo in range(0, len(order), _PAIR_CHUNK):
         yield i[order[lo:lo + _PAIR_CHUNK]], j[order[lo:lo + _PAIR_CHUNK]]
@@ -267,7 +286,9 @@ def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=Non
     radii = local.radii
     if n < 2 or (n > _ALL_PAIRS_UP_TO and not radii.max() > 0):
         return  # point robots are never closer than 0: no pair can overlap
-    for i, j in _candidate_pairs(a, s, u, T, radii, tol, deadline):
+    # after the first row, a pair at equal speeds keeps the distance the row
+    # before ended with (and measured)
+    for i, j in _candidate_pairs(a, s, u, T, radii, tol, deadline, moving_apart=k > 0):
         if not len(i):
             continue
         dist, t = _pair_min_distance(a, s, u, T, i, j)

@@ -432,8 +432,13 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     # rows in between and re-timed (planner.control.turning): only the certificate
     # can judge them, and rotations alone make a plan feasible.
     turning = scenario.field is not None
-    if status is Status.FEASIBLE and not legs and not turning:
+    # A feasible plan too large to list its legs (planner.clutter.anytime's
+    # MAX_LEG_ENTRIES) carries the control table alone, with no schedule:
+    # then, as with turning, only the certificate judges it.
+    table_only = status is Status.FEASIBLE and not legs and not schedule and len(controls) > 0
+    if status is Status.FEASIBLE and not legs and not (turning or table_only):
         raise PlanFileError("legs: a feasible plan is a chain of legs, and none is listed")
+    turning = turning or table_only
     if status is Status.OPTIMAL and legs:
         raise PlanFileError("legs: an optimal plan applies the optimal steps alone, but legs are listed")
     if not turning and len(controls) != len(schedule):
@@ -453,7 +458,7 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
                                 + (f" of leg {piece.leg}" if legs else "") + ")")
         if piece.duration < 0:
             raise PlanFileError(f"schedule[{k}].duration: must be >= 0")
-    for q, own in enumerate(owners):
+    for q, own in enumerate(owners if not table_only else ()):
         used = np.zeros(own.eta)
         for piece in schedule:
             if piece.leg == q:

@@ -206,3 +206,31 @@ def test_leg_steps_on_the_movers_equal_the_full_optimal_steps(limits):
     for name in ("durations", "headings", "speeds", "displacements"):
         assert np.allclose(getattr(got, name), getattr(want, name), atol=1e-12), name
     assert np.array_equal(got.speeds[3], np.zeros(got.eta))
+
+
+def test_a_plan_too_large_to_list_its_legs_survives_a_plan_file(tmp_path, monkeypatch):
+    """One at a time past MAX_LEG_ENTRIES carries the control table alone:
+    its plan file must read back (judged by the certificate alone), and a
+    tampered table must still be refused."""
+    import json
+
+    from planner.clutter import anytime
+    from planner.errors import PlanFileError
+
+    monkeypatch.setattr(anytime, "MAX_LEG_ENTRIES", 1)
+    monkeypatch.setattr(anytime, "_waves_candidate",
+                        lambda *a, **k: anytime._Waves(None, (), None, None, float("inf"), 0.0, "off"))
+    sc = swarm(11, n=40, eta=8, radius=0.2, obstacles=3)
+    plan = solve(sc, time_limit=4.0, seed=0)
+    assert plan.status is Status.FEASIBLE and not plan.legs and len(plan.controls)
+    out = tmp_path / "big.plan.json"
+    write_plan(plan, out)
+    back = read_plan(out)
+    assert back.status is Status.FEASIBLE and np.isclose(back.cost, plan.cost)
+    data = json.loads(out.read_text())
+    data["controls"][0]["duration"] *= 3.0  # the robot now overshoots: the certificate objects
+    for key in ("cost", "optimality_gap", "lower_bound_gap"):  # a consistent forgery
+        data.pop(key, None)
+    out.write_text(json.dumps(data))
+    with pytest.raises(PlanFileError, match="certificate|goal"):
+        read_plan(out)
