@@ -1,0 +1,165 @@
+# A swarm of 150 robots (radius 0.15) on a jittered grid, each moving up to 3 m, six disk
+# obstacles among them. No optimal schedule exists (the search proves it); the waves
+# fallback moves them many at once (planner/clutter/waves.py), far faster than one at a time.
+name: swarm
+robots:
+  - {name: r1, start: [8.6593, 9.7532], goal: [10.6261, 8.4639], radius: 0.15}
+  - {name: r2, start: [5.3153, 2.5976], goal: [6.7478, 4.2118], radius: 0.15}
+  - {name: r3, start: [0.6413, 8.7224], goal: [-0.6012, 8.2021], radius: 0.15}
+  - {name: r4, start: [12.3985, 3.6227], goal: [12.2557, 3.7170], radius: 0.15}
+  - {name: r5, start: [5.5679, 6.4411], goal: [6.9322, 5.4432], radius: 0.15}
+  - {name: r6, start: [5.2411, 4.4045], goal: [4.6467, 5.5073], radius: 0.15}
+  - {name: r7, start: [5.8013, 5.3157], goal: [7.8131, 5.2443], radius: 0.15}
+  - {name: r8, start: [11.2489, 3.4140], goal: [13.1829, 2.7771], radius: 0.15}
+  - {name: r9, start: [5.2406, 9.3487], goal: [4.2726, 11.6798], radius: 0.15}
+  - {name: r10, start: [8.7694, 3.3822], goal: [8.7843, 1.8330], radius: 0.15}
+  - {name: r11, start: [11.5558, 10.3302], goal: [11.8673, 11.5225], radius: 0.15}
+  - {name: r12, start: [3.6092, 4.2580], goal: [5.0810, 4.0927], radius: 0.15}
+  - {name: r13, start: [10.6884, 0.4499], goal: [12.9024, 1.0327], radius: 0.15}
+  - {name: r14, start: [5.2944, 3.6679], goal: [6.0463, 2.9139], radius: 0.15}
+  - {name: r15, start: [3.5353, 1.4598], goal: [1.1068, -0.3016], radius: 0.15}
+  - {name: r16, start: [2.3314, 4.6829], goal: [1.9251, 7.0995], radius: 0.15}
+  - {name: r17, start: [7.4124, 2.2030], goal: [9.0529, 1.1121], radius: 0.15}
+  - {name: r18, start: [10.8025, 11.1948], goal: [9.6695, 9.3285], radius: 0.15}
+  - {name: r19, start: [10.2533, 10.4778], goal: [9.2823, 9.4605], radius: 0.15}
+  - {name: r20, start: [8.3101, 4.3928], goal: [9.1509, 3.7345], radius: 0.15}
+  - {name: r21, start: [9.5439, 6.7976], goal: [8.8061, 7.6826], radius: 0.15}
+  - {name: r22, start: [9.7836, 0.2230], goal: [12.4478, -1.1561], radius: 0.15}
+  - {name: r23, start: [3.7297, 6.2841], goal: [5.3347, 7.5572], radius: 0.15}
+  - {name: r24, start: [3.7024, 10.3676], goal: [2.4178, 12.3909], radius: 0.15}
+  - {name: r25, start: [6.6416, 12.6422], goal: [8.2025, 12.1099], radius: 0.15}
+  - {name: r26, start: [3.7279, 7.8118], goal: [3.6596, 6.8605], radius: 0.15}
+  - {name: r27, start: [4.3541, 12.5834], goal: [6.1387, 11.8748], radius: 0.15}
+  - {name: r28, start: [8.6555, 10.2268], goal: [7.3136, 8.4140], radius: 0.15}
+  - {name: r29, start: [11.6059, 5.3840], goal: [11.2712, 2.9715], radius: 0.15}
+  - {name: r30, start: [7.2800, 4.5322], goal: [5.8292, 5.9326], radius: 0.15}
+  - {name: r31, start: [12.4752, 6.5501], goal: [13.2713, 4.1886], radius: 0.15}
+  - {name: r32, start: [2.5922, 11.4991], goal: [3.4786, 12.2062], radius: 0.15}
+  - {name: r33, start: [10.7633, 8.2906], goal: [9.8352, 7.9295], radius: 0.15}
+  - {name: r34, start: [9.3627, 5.4065], goal: [8.4849, 6.9252], radius: 0.15}
+  - {name: r35, start: [10.6783, 12.5989], goal: [9.0805, 12.1867], radius: 0.15}
+  - {name: r36, start: [12.3092, 5.6589], goal: [13.2701, 6.3440], radius: 0.15}
+  - {name: r37, start: [7.6765, 11.6757], goal: [8.3684, 11.0457], radius: 0.15}
+  - {name: r38, start: [5.2259, 1.3129], goal: [4.4293, 0.8317], radius: 0.15}
+  - {name: r39, start: [9.7570, 3.7466], goal: [11.2352, 4.9430], radius: 0.15}
+  - {name: r40, start: [4.3086, 0.5334], goal: [3.7031, 0.6441], radius: 0.15}
+  - {name: r41, start: [11.3457, 9.4456], goal: [12.2503, 9.6270], radius: 0.15}
+  - {name: r42, start: [12.1886, 2.3581], goal: [12.5998, 4.1266], radius: 0.15}
+  - {name: r43, start: [2.3509, 7.7724], goal: [2.4782, 5.5086], radius: 0.15}
+  - {name: r44, start: [7.5572, 6.2904], goal: [8.1790, 8.5298], radius: 0.15}
+  - {name: r45, start: [9.4529, 8.4954], goal: [10.3204, 10.4490], radius: 0.15}
+  - {name: r46, start: [1.5893, 10.5211], goal: [2.0540, 7.9825], radius: 0.15}
+  - {name: r47, start: [2.4486, 9.3770], goal: [5.0113, 9.6641], radius: 0.15}
+  - {name: r48, start: [1.5487, 12.8093], goal: [3.9414, 12.9159], radius: 0.15}
+  - {name: r49, start: [3.5344, 12.7516], goal: [2.9796, 13.0380], radius: 0.15}
+  - {name: r50, start: [12.1849, 11.3070], goal: [9.9872, 11.0893], radius: 0.15}
+  - {name: r51, start: [12.7371, 7.5452], goal: [10.1632, 7.3955], radius: 0.15}
+  - {name: r52, start: [0.4919, 9.4147], goal: [1.3276, 8.1168], radius: 0.15}
+  - {name: r53, start: [4.3669, 1.6162], goal: [5.1880, 2.0939], radius: 0.15}
+  - {name: r54, start: [10.4127, 4.4579], goal: [10.9964, 4.1834], radius: 0.15}
+  - {name: r55, start: [4.6800, 6.7900], goal: [5.4500, 4.5106], radius: 0.15}
+  - {name: r56, start: [1.8209, 1.4902], goal: [0.8725, 3.8205], radius: 0.15}
+  - {name: r57, start: [11.2648, 6.1912], goal: [9.2907, 5.8789], radius: 0.15}
+  - {name: r58, start: [4.4965, 11.2246], goal: [4.2477, 13.7650], radius: 0.15}
+  - {name: r59, start: [4.2515, 7.3276], goal: [2.3629, 6.3236], radius: 0.15}
+  - {name: r60, start: [12.8198, 0.2804], goal: [13.6810, -0.5873], radius: 0.15}
+  - {name: r61, start: [1.2466, 6.7704], goal: [1.7526, 4.4510], radius: 0.15}
+  - {name: r62, start: [10.5793, 3.6559], goal: [10.5427, 4.4603], radius: 0.15}
+  - {name: r63, start: [6.4056, 1.7820], goal: [5.8368, 3.3396], radius: 0.15}
+  - {name: r64, start: [1.8095, 0.5380], goal: [1.4116, 2.1067], radius: 0.15}
+  - {name: r65, start: [3.8164, 11.5038], goal: [2.0442, 11.9881], radius: 0.15}
+  - {name: r66, start: [3.4608, 5.6855], goal: [4.8351, 6.6638], radius: 0.15}
+  - {name: r67, start: [9.5938, 9.3053], goal: [11.7547, 9.7599], radius: 0.15}
+  - {name: r68, start: [0.5097, 12.1857], goal: [1.8851, 10.9478], radius: 0.15}
+  - {name: r69, start: [5.7442, 12.5276], goal: [6.9511, 12.7701], radius: 0.15}
+  - {name: r70, start: [7.2050, 8.7845], goal: [7.0227, 10.8016], radius: 0.15}
+  - {name: r71, start: [2.8246, 6.6542], goal: [2.1437, 8.9272], radius: 0.15}
+  - {name: r72, start: [10.4554, 1.5594], goal: [10.6106, 1.3991], radius: 0.15}
+  - {name: r73, start: [5.1817, 7.2455], goal: [3.2534, 8.2647], radius: 0.15}
+  - {name: r74, start: [5.3901, 0.4423], goal: [6.7141, 1.6520], radius: 0.15}
+  - {name: r75, start: [0.6664, 6.2860], goal: [1.0460, 5.0793], radius: 0.15}
+  - {name: r76, start: [6.2505, 6.6284], goal: [5.4956, 8.1635], radius: 0.15}
+  - {name: r77, start: [8.7522, 6.7468], goal: [8.0048, 7.6221], radius: 0.15}
+  - {name: r78, start: [1.6572, 8.8143], goal: [3.5318, 9.7632], radius: 0.15}
+  - {name: r79, start: [7.5144, 10.6784], goal: [10.3933, 9.8348], radius: 0.15}
+  - {name: r80, start: [7.4462, 0.4046], goal: [6.0791, -0.5027], radius: 0.15}
+  - {name: r81, start: [12.7670, 10.4550], goal: [14.8040, 11.7276], radius: 0.15}
+  - {name: r82, start: [1.6602, 3.4981], goal: [0.1597, 4.8764], radius: 0.15}
+  - {name: r83, start: [12.2479, 1.2575], goal: [12.5079, 3.2402], radius: 0.15}
+  - {name: r84, start: [3.5066, 0.6350], goal: [1.4712, 0.2230], radius: 0.15}
+  - {name: r85, start: [9.6576, 2.3932], goal: [11.8501, 3.4561], radius: 0.15}
+  - {name: r86, start: [6.1810, 5.5217], goal: [5.1372, 6.2164], radius: 0.15}
+  - {name: r87, start: [11.2982, 12.3831], goal: [9.9102, 12.3850], radius: 0.15}
+  - {name: r88, start: [8.5432, 2.4297], goal: [9.5144, 0.9505], radius: 0.15}
+  - {name: r89, start: [3.4734, 2.2078], goal: [4.3296, 1.5895], radius: 0.15}
+  - {name: r90, start: [12.2940, 12.7222], goal: [11.9944, 14.6839], radius: 0.15}
+  - {name: r91, start: [8.5077, 0.7503], goal: [8.8584, -1.6127], radius: 0.15}
+  - {name: r92, start: [10.7322, 7.3006], goal: [11.2205, 6.8568], radius: 0.15}
+  - {name: r93, start: [9.4347, 11.5168], goal: [7.8795, 12.7849], radius: 0.15}
+  - {name: r94, start: [9.2384, 4.2305], goal: [6.9310, 3.3929], radius: 0.15}
+  - {name: r95, start: [7.7220, 9.7124], goal: [8.4116, 12.6320], radius: 0.15}
+  - {name: r96, start: [1.4241, 7.6343], goal: [1.5958, 6.9396], radius: 0.15}
+  - {name: r97, start: [2.5117, 2.6610], goal: [1.2144, 0.9812], radius: 0.15}
+  - {name: r98, start: [6.3799, 4.4831], goal: [4.7354, 4.1871], radius: 0.15}
+  - {name: r99, start: [7.7554, 12.7058], goal: [9.3584, 13.5594], radius: 0.15}
+  - {name: r100, start: [0.3765, 11.7482], goal: [-1.8561, 12.9798], radius: 0.15}
+  - {name: r101, start: [6.4342, 10.6185], goal: [3.4517, 10.2949], radius: 0.15}
+  - {name: r102, start: [2.6375, 5.4361], goal: [3.3859, 5.0685], radius: 0.15}
+  - {name: r103, start: [4.7126, 9.4775], goal: [6.7114, 9.5457], radius: 0.15}
+  - {name: r104, start: [4.7994, 2.7839], goal: [2.5684, 3.2088], radius: 0.15}
+  - {name: r105, start: [4.7602, 10.7654], goal: [5.5170, 11.6242], radius: 0.15}
+  - {name: r106, start: [8.2706, 8.5964], goal: [10.1441, 8.7037], radius: 0.15}
+  - {name: r107, start: [2.6567, 3.5187], goal: [4.4168, 3.0047], radius: 0.15}
+  - {name: r108, start: [11.5190, 0.3059], goal: [11.2909, 1.0626], radius: 0.15}
+  - {name: r109, start: [7.2795, 3.6840], goal: [8.7874, 5.2511], radius: 0.15}
+  - {name: r110, start: [2.2722, 1.6483], goal: [1.6924, 1.0402], radius: 0.15}
+  - {name: r111, start: [2.2251, 0.4430], goal: [0.8719, 1.1729], radius: 0.15}
+  - {name: r112, start: [11.1906, 4.6042], goal: [9.3344, 4.3547], radius: 0.15}
+  - {name: r113, start: [8.3654, 7.4790], goal: [5.8579, 7.6266], radius: 0.15}
+  - {name: r114, start: [1.3612, 11.5103], goal: [-0.2716, 10.6151], radius: 0.15}
+  - {name: r115, start: [8.6025, 1.2835], goal: [8.7220, 2.3769], radius: 0.15}
+  - {name: r116, start: [8.6801, 5.6836], goal: [10.2380, 6.6582], radius: 0.15}
+  - {name: r117, start: [9.7874, 1.4225], goal: [7.4421, 2.1891], radius: 0.15}
+  - {name: r118, start: [6.7425, 8.2359], goal: [4.2006, 8.5486], radius: 0.15}
+  - {name: r119, start: [6.8210, 9.3129], goal: [4.9621, 7.6970], radius: 0.15}
+  - {name: r120, start: [5.4180, 11.2358], goal: [6.5093, 10.3504], radius: 0.15}
+  - {name: r121, start: [7.7178, 5.4909], goal: [7.3020, 3.0588], radius: 0.15}
+  - {name: r122, start: [0.8006, 10.2690], goal: [0.5682, 11.7520], radius: 0.15}
+  - {name: r123, start: [7.7547, 7.4087], goal: [7.5865, 6.2096], radius: 0.15}
+  - {name: r124, start: [5.3286, 8.6021], goal: [4.4584, 6.8100], radius: 0.15}
+  - {name: r125, start: [8.1946, 12.5166], goal: [7.2812, 14.7267], radius: 0.15}
+  - {name: r126, start: [4.4828, 3.2065], goal: [3.8610, 2.1934], radius: 0.15}
+  - {name: r127, start: [11.4572, 7.3732], goal: [10.9897, 10.3365], radius: 0.15}
+  - {name: r128, start: [12.3366, 8.7797], goal: [12.7072, 10.1639], radius: 0.15}
+  - {name: r129, start: [0.5639, 4.2752], goal: [0.2606, 1.7742], radius: 0.15}
+  - {name: r130, start: [4.6671, 4.4152], goal: [5.2462, 6.7136], radius: 0.15}
+  - {name: r131, start: [2.5643, 8.4220], goal: [0.4708, 9.4470], radius: 0.15}
+  - {name: r132, start: [4.5901, 5.6183], goal: [5.3122, 7.1285], radius: 0.15}
+  - {name: r133, start: [0.3593, 3.7152], goal: [-2.1440, 4.0193], radius: 0.15}
+  - {name: r134, start: [4.5768, 8.5684], goal: [4.3798, 7.8125], radius: 0.15}
+  - {name: r135, start: [6.3167, 2.3401], goal: [8.6656, 2.8932], radius: 0.15}
+  - {name: r136, start: [3.4320, 8.1970], goal: [1.1793, 9.4820], radius: 0.15}
+  - {name: r137, start: [3.2106, 9.6057], goal: [1.0254, 11.0292], radius: 0.15}
+  - {name: r138, start: [11.3807, 2.6432], goal: [10.6292, 2.2019], radius: 0.15}
+  - {name: r139, start: [12.2236, 4.6561], goal: [10.1842, 3.7497], radius: 0.15}
+  - {name: r140, start: [10.3142, 5.7402], goal: [11.8387, 5.4265], radius: 0.15}
+  - {name: r141, start: [5.7642, 10.6231], goal: [7.4533, 13.1024], radius: 0.15}
+  - {name: r142, start: [11.4313, 11.1917], goal: [11.4319, 12.9268], radius: 0.15}
+  - {name: r143, start: [9.6697, 7.5408], goal: [8.5338, 5.5263], radius: 0.15}
+  - {name: r144, start: [0.2285, 7.5460], goal: [-1.0873, 9.4056], radius: 0.15}
+  - {name: r145, start: [10.1790, 9.4684], goal: [11.6832, 7.7748], radius: 0.15}
+  - {name: r146, start: [2.5736, 12.6967], goal: [4.4340, 10.3432], radius: 0.15}
+  - {name: r147, start: [6.3639, 0.3258], goal: [7.4643, -1.1474], radius: 0.15}
+  - {name: r148, start: [9.3902, 12.2135], goal: [11.2945, 12.5241], radius: 0.15}
+  - {name: r149, start: [10.7805, 6.7474], goal: [12.4589, 6.7744], radius: 0.15}
+  - {name: r150, start: [6.5664, 3.2235], goal: [6.7274, 2.4863], radius: 0.15}
+obstacles:
+  - {center: [-1.9015, 10.9025], radius: 0.3879}
+  - {center: [1.7329, 5.3888], radius: 0.4462}
+  - {center: [8.5794, 13.9921], radius: 0.4626}
+  - {center: [-0.7558, 13.2593], radius: 0.4418}
+  - {center: [14.6581, 0.5335], radius: 0.3967}
+  - {center: [6.1044, 13.3512], radius: 0.6621}
+planner:
+  time_limit: 10.0
+  seed: 0
