@@ -58,8 +58,14 @@ MAX_VIOLATIONS = 50
 #: Robot pairs processed at once, to bound memory for large teams.
 _PAIR_CHUNK = 200_000
 
-#: Above this many robots, pairs far apart are discarded by a k-d tree first.
+#: Above this many robots, pairs that cannot meet are discarded by a sweep first.
 _ALL_PAIRS_UP_TO = 512
+
+#: Speed-table entries integrated at once when only the end positions count.
+_END_CHUNK = 1 << 20
+
+#: Coordinates below this cannot overflow float64 in a row's arithmetic.
+_NO_OVERFLOW = 1e300
 
 
 @dataclass(frozen=True)
@@ -99,19 +105,26 @@ class _Local:
     """The scene relative to the certificate's reference point, as plain arrays."""
 
     def __init__(self, scenario):
-        starts = np.array(scenario.starts, dtype=float).reshape(-1, 2)
-        goals = np.array(scenario.goals, dtype=float).reshape(-1, 2)
+        # no copies: subtracting the origin below makes the arrays kept
+        starts = np.asarray(scenario.starts, dtype=float).reshape(-1, 2)
+        goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
         self.radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
         both = np.concatenate([starts, goals])
         # column by column: numpy reduces an (N, 2) array along axis 0 slowly
         x, y = both[:, 0], both[:, 1]
         origin = np.array([x.mean(), y.mean()]) if len(both) else np.zeros(2)
+        lo = np.array([x.min(), y.min()]) if len(both) else np.zeros(2)
+        hi = np.array([x.max(), y.max()]) if len(both) else np.zeros(2)
         # Subtracting the origin rounds each start and goal by up to half a
         # float64 spacing of its absolute size: the goal check allows that.
-        self.rounding = 4.0 * float(np.spacing(np.abs(both).max(initial=0.0)))
+        self.rounding = 4.0 * float(np.spacing(max(float(hi.max()), -float(lo.min()), 0.0)))
         self.starts, self.goals = starts - origin, goals - origin
-        spread = float(np.hypot(np.ptp(x), np.ptp(y))) if len(both) else 0.0
-        self.extent = max(spread, 2.0 * float(self.radii.max(initial=0.0))) or 1.0
+        # a bound on every coordinate of self.starts (and goals), rounding included
+        with np.errstate(over="ignore"):
+            self.reach = 2.0 * float(np.maximum(hi - origin, origin - lo).max())
+        spread = float(np.hypot(*(hi - lo)))
+        self.largest_radius = float(self.radii.max(initial=0.0))
+        self.extent = max(spread, 2.0 * self.largest_radius) or 1.0
         self.disks = [(o, obs.center - origin, float(obs.radius))
                       for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
         self.polygons = [(o, Polygon(obs.vertices - origin))
@@ -244,11 +257,35 @@ def _candidate_pairs(a, s, u, T, radii, tol, deadline):
         yield i[order[lo:lo + _PAIR_CHUNK]], j[order[lo:lo + _PAIR_CHUNK]]
 
 
+def _pairs_checked(local) -> bool:
+    """Whether robot pairs are measured: not for fewer than two robots, nor for
+    large teams of point robots (never closer than 0: no pair can overlap)."""
+    n = len(local.radii)
+    return n >= 2 and (n <= _ALL_PAIRS_UP_TO or local.largest_radius > 0)
+
+
+def _rows_checked(local, turn_rates) -> bool:
+    """Whether any check looks at the robots during a row (pairs, obstacles,
+    walls, or a turning row's arcs)."""
+    return bool(_pairs_checked(local) or local.disks or local.polygons or local.walls is not None
+                or np.any(turn_rates != 0.0))
+
+
+def _move_to_end(pos, headings, durations, speeds, deadline):
+    """Add to ``pos`` (in place) the motion of straight rows: sum_k speeds[k]
+    durations[k] u(headings[k]), a few rows at a time (one matrix product each,
+    a deadline check between)."""
+    moves = durations[:, None] * np.stack([np.cos(headings), np.sin(headings)], axis=1)
+    rows = max(1, _END_CHUNK // max(speeds.shape[1], 1))
+    for lo in range(0, len(moves), rows):
+        check_deadline(deadline, Stage.CERTIFICATE)
+        pos += speeds[lo:lo + rows].T @ moves[lo:lo + rows]
+
+
 def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None):
-    n = len(a)
+    if not _pairs_checked(local):
+        return
     radii = local.radii
-    if n < 2 or (n > _ALL_PAIRS_UP_TO and not radii.max() > 0):
-        return  # point robots are never closer than 0: no pair can overlap
     for i, j in _candidate_pairs(a, s, u, T, radii, tol, deadline):
         if not len(i):
             continue
@@ -366,16 +403,34 @@ def _check_workspace(scenario, local, report, k, a, tol, where):
                    f"by {-gaps[i]:.3g} at the {where} of the row")
 
 
-def _check_speed_limits(scenario, report, speeds, tol):
-    """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative ``tol``."""
+#: Speed-table entries compared at once (bounded temporaries stay in cache).
+_SPEED_CHUNK = 1 << 16
+
+
+def _check_speed_limits(scenario, report, speeds, tol) -> float:
+    """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative
+    ``tol``. Returns the largest speed allowed (every row that passed is at or
+    below it)."""
     bounds = getattr(scenario, "max_speeds", None)  # an array, made once per scenario
     if bounds is None:
         bounds = [float(getattr(r, "max_speed", 1.0)) for r in scenario.robots]
     bounds = np.asarray(bounds, dtype=float).reshape(len(scenario.robots))
-    fast = np.argwhere(~(np.abs(speeds) <= bounds[None, :] * (1.0 + tol)))
+    allowed = bounds * (1.0 + tol)
+    m, n = speeds.shape
+    rows = max(1, _SPEED_CHUNK // max(n, 1))
+    size = np.empty((min(rows, m), n))
+    within = np.empty(size.shape, dtype=bool)
+    fast = []
+    for lo in range(0, m, rows):  # rows in chunks: a table of 1e5 robots makes no big temporaries
+        block = speeds[lo:lo + rows]
+        ok = np.less_equal(np.abs(block, out=size[:len(block)]), allowed, out=within[:len(block)])
+        if not ok.all():  # (NaN is never <= a bound)
+            fast.append(np.argwhere(~ok) + [lo, 0])
+    fast = np.concatenate(fast) if fast else np.zeros((0, 2), dtype=int)
     for k, i in fast[:report.room(len(fast))]:
         report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
                    f"|v| must be <= {bounds[i]:.6g}")
+    return float(allowed.max(initial=0.0))
 
 
 def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
@@ -461,15 +516,27 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
             report.add(f"row {k}: heading, duration or a speed is not finite")
         elif durations[k] < 0:
             report.add(f"row {k}: negative duration {durations[k]:.6g}")
-    _check_speed_limits(scenario, report, speeds, tol)
+    vmax = _check_speed_limits(scenario, report, speeds, tol)
     _check_field_limits(scenario, report, headings, durations, turn_rates, tol)
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
+    # A row moves a robot by at most vmax * duration along each axis (its path
+    # length), so no coordinate of any row, in any order of summation, gets
+    # beyond this: below _NO_OVERFLOW nothing can overflow float64.
+    with np.errstate(over="ignore", invalid="ignore"):
+        bound = 2.0 * (local.reach + vmax * float(np.sum(durations)))
+    finite = bound < _NO_OVERFLOW
 
     pos = local.starts.copy()
+    rows = range(m)
     if m == 0:  # nobody moves: the start configuration must already be free
         _check_static(scenario, local, report, pos, atol)
-    for k in range(m):
+    elif finite and not _rows_checked(local, turn_rates):
+        # Nothing can touch anything during a row (point robots in a large
+        # team, no obstacles, no walls, no turns): only the end positions count.
+        _move_to_end(pos, headings, durations, speeds, deadline)
+        rows = ()
+    for k in rows:
         check_deadline(deadline, Stage.CERTIFICATE)
         T = float(durations[k])
         s = speeds[k]
@@ -487,7 +554,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
             np.multiply(s, T * u[0], out=end[:, 0])
             np.multiply(s, T * u[1], out=end[:, 1])
             end += pos
-        if not np.isfinite(end).all():  # the checks below cannot judge overflowed positions
+        if not finite and not np.isfinite(end).all():  # the checks below cannot judge overflow
             report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
             return report.result(np.inf)
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)

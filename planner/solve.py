@@ -117,7 +117,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     scenario.frame.check_resolution()
     plan = _solve(scenario, time_limit, seed, optimal_only, gap)
     # The plan records the settings actually used, not the scenario's defaults.
-    used = replace(scenario, planner=PlannerSettings(time_limit, seed, optimal_only))
+    used = scenario.with_settings(planner=PlannerSettings(time_limit, seed, optimal_only))
     return replace(plan, scenario=used)
 
 
@@ -126,7 +126,7 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
     if scenario.field is not None:  # plan with instant jumps, then add the rotations
         from .control.turning import TURNING_SHARE, plan_for_field
 
-        instant = solve(replace(scenario, field=None), time_limit=(1 - TURNING_SHARE) * time_limit,
+        instant = solve(scenario.with_settings(field=None), time_limit=(1 - TURNING_SHARE) * time_limit,
                         seed=seed, optimal_only=optimal_only)
         left = time_limit - (time.perf_counter() - t0)
         return plan_for_field(replace(instant, scenario=scenario), time_limit=left)

@@ -107,11 +107,17 @@ class StepPlan:
         j = np.asarray(steps, dtype=int).reshape(-1)
         robots = slice(None) if robots is None else np.asarray(robots, dtype=int).reshape(-1)
         k, level = self.speed_kink[robots], self.speed_level[robots]
-        # One (m, n) array written in place: n may be 1e5 and temporaries that
-        # large cost more than the arithmetic.
-        out = np.empty((len(j), len(k)))
-        out[...] = level
-        np.negative(out, out=out, where=j[:, None] <= k[None, :])
+        # V_ij = level_i after the kink, -level_i up to it. Written as
+        # 2 level [j > k] - level, exact and plain arithmetic: n may be 1e5, and
+        # np.where is twice, a masked np.negative four times as slow.
+        after = j[:, None] > k[None, :]
+        if np.abs(level).max(initial=0.0) < 2.0**1023:  # 2 level does not overflow
+            out = np.multiply(after, 2.0 * level)
+            out -= level
+            flat = np.flatnonzero(level == 0.0)  # -0.0 up to the kink, as np.where gives
+            out[:, flat] = np.where(after[:, flat], level[flat], -level[flat])
+        else:
+            out = np.where(after, level, -level)
         row_of = np.full(max(self.eta, 1), -1)
         row_of[j] = np.arange(len(j))  # a step asked twice gets its bump in its last row
         rows = np.where(k >= 0, row_of[np.maximum(k, 0)], -1)
