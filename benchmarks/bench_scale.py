@@ -15,7 +15,9 @@ disk obstacles). For each cell of the grid n x eta x obstacles x radius,
 Also (same process, so the ratios compare like with like):
 
 * ``--only ratio``: solve() on 1e5 robots of radius 0 without obstacles against
-  optimal_steps() on the same displacements (median of 3; target <= 5x);
+  optimal_steps() on the same displacements, timed around each solve() call
+  (median, min and max of the per-run ratios over ``--repeat`` runs; target
+  <= 5x), and the same at n = 1e4 and 1e6;
 * ``--only broad-phase``: the vectorized grid against FCL at several n;
 * ``--only deadlines``: solve() at n = 1000 and 1e4 under short time limits,
   overrun against the target.
@@ -33,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import gc
 import io
 import pstats
 import sys
@@ -148,23 +151,46 @@ def grid(args):
         print("\n".join(out.getvalue().splitlines()[4:30]))
 
 
-def ratio(args):
-    n = 100_000
-    rows = []
-    for rep in range(3):
-        sc = swarm(np.random.default_rng(rep), n, 16, radius=0.0, reach=args.reach)
-        z = np.array(sc.displacements)
+def ratio_runs(n, repeat, reach):
+    """Per-run (optimal_steps s, solve s, status) on fresh instances of n point robots.
+
+    Each run times optimal_steps() just before and just after solve() on the
+    same displacements and divides by their mean (drift on a shared machine
+    cancels). solve() is timed whole, from a scenario as from_arrays leaves
+    it (its displacements and frame not yet computed); only the previous
+    run's result is freed and the collector run before the clock starts, so
+    that freeing 1e5 Robot objects of the last run is not charged to this one.
+    """
+    runs, plan = [], None
+    for rep in range(repeat):
+        sc = swarm(np.random.default_rng(rep), n, 16, radius=0.0, reach=reach)
+        z = sc.starts - sc.goals  # not sc.displacements: that cache is solve()'s to fill
+        plan = None
+        gc.collect()
         t0 = time.perf_counter()
         optimal_steps(z)
-        t_steps = time.perf_counter() - t0
-        t0 = time.perf_counter()
+        t1 = time.perf_counter()
         plan = solve(sc, time_limit=10.0)
-        t_solve = time.perf_counter() - t0
-        rows.append((t_steps, t_solve, plan.status.value))
-    ts, tv = np.median([r[0] for r in rows]), np.median([r[1] for r in rows])
-    print(f"ratio: n = 1e5, radius 0, no obstacles, eta 16: optimal_steps {ts:.3f} s, "
-          f"solve {tv:.3f} s ({rows[0][2]}): {tv / ts:.1f}x (target <= 5x; per run: "
-          + ", ".join(f"{b / a:.1f}x" for a, b, _ in rows) + ")")
+        t2 = time.perf_counter()
+        optimal_steps(z)
+        t3 = time.perf_counter()
+        runs.append((0.5 * (t1 - t0 + t3 - t2), t2 - t1, plan.status.value))
+    return runs
+
+
+def ratio(args):
+    print(f"ratio: solve() / optimal_steps() on the same displacements, n point robots, no "
+          f"obstacles, eta 16, moves of length {args.reach} (target <= 5x at n = 1e5)")
+    for n, repeat in ((100_000, args.repeat), (10_000, args.repeat), (1_000_000, 3)):
+        runs = ratio_runs(n, repeat, args.reach)
+        steps, solved = np.array([r[0] for r in runs]), np.array([r[1] for r in runs])
+        per_run = solved / steps
+        status = sorted({r[2] for r in runs})
+        print(f"  n={n:<8} median {np.median(per_run):4.1f}x (min {per_run.min():.1f}x, max "
+              f"{per_run.max():.1f}x over {repeat} runs): optimal_steps median "
+              f"{np.median(steps):.3f} s, solve median {np.median(solved):.3f} s "
+              f"({'/'.join(status)}); per run: " + ", ".join(f"{x:.1f}x" for x in per_run),
+              flush=True)
 
 
 def broad_phase(args):
@@ -212,6 +238,7 @@ def main():
     ap.add_argument("--time-limit", type=float, default=5.0)
     ap.add_argument("--instances", type=int, default=2)
     ap.add_argument("--reach", type=float, default=3.0)
+    ap.add_argument("--repeat", type=int, default=7, help="runs per row of --only ratio")
     ap.add_argument("--n", type=int, nargs="+", help="robot counts of the grid (default: all)")
     ap.add_argument("--no-trace", action="store_true", help="skip tracemalloc (it slows numpy)")
     args = ap.parse_args()

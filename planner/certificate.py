@@ -18,6 +18,13 @@ segment along the row's heading, so
 
 A row that turns the field (``turn_rates[k] != 0``) moves every robot on a
 circular arc; :mod:`planner._arcs` checks it with closed-form arc distances.
+
+When no check looks inside a row (a team of more than 512 point robots, no
+obstacles, no walls, no turning rows) only the end positions count, and they
+are summed over all rows at once. A row moves a robot by at most its speed
+bound times the duration along each axis, so a bound on every coordinate
+proves, before integrating, that no row can overflow float64; only without
+that proof are the positions tested for overflow row by row.
 With a ``field`` in the scenario, turn rates are bounded by its
 ``max_turn_rate`` and headings are continuous between rows modulo pi.
 
@@ -62,7 +69,7 @@ _PAIR_CHUNK = 200_000
 _ALL_PAIRS_UP_TO = 512
 
 #: Speed-table entries integrated at once when only the end positions count.
-_END_CHUNK = 1 << 20
+_END_CHUNK = 1 << 22
 
 #: Coordinates below this cannot overflow float64 in a row's arithmetic.
 _NO_OVERFLOW = 1e300
@@ -273,13 +280,15 @@ def _rows_checked(local, turn_rates) -> bool:
 
 def _move_to_end(pos, headings, durations, speeds, deadline):
     """Add to ``pos`` (in place) the motion of straight rows: sum_k speeds[k]
-    durations[k] u(headings[k]), a few rows at a time (one matrix product each,
-    a deadline check between)."""
+    durations[k] u(headings[k]), a few rows at a time (a deadline check between)."""
     moves = durations[:, None] * np.stack([np.cos(headings), np.sin(headings)], axis=1)
     rows = max(1, _END_CHUNK // max(speeds.shape[1], 1))
+    total = np.zeros((2, speeds.shape[1]))
     for lo in range(0, len(moves), rows):
         check_deadline(deadline, Stage.CERTIFICATE)
-        pos += speeds[lo:lo + rows].T @ moves[lo:lo + rows]
+        # einsum's own loop, not BLAS: its threads waking on a busy machine cost more
+        total += np.einsum("kc,kn->cn", moves[lo:lo + rows], speeds[lo:lo + rows])
+    pos += total.T
 
 
 def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None):
@@ -403,34 +412,45 @@ def _check_workspace(scenario, local, report, k, a, tol, where):
                    f"by {-gaps[i]:.3g} at the {where} of the row")
 
 
-#: Speed-table entries compared at once (bounded temporaries stay in cache).
+#: Speed-table entries scanned at once (bounded temporaries stay in cache).
 _SPEED_CHUNK = 1 << 16
 
 
-def _check_speed_limits(scenario, report, speeds, tol) -> float:
-    """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative
-    ``tol``. Returns the largest speed allowed (every row that passed is at or
-    below it)."""
+def _speed_bounds(scenario) -> np.ndarray:
+    """b_i, the robots' ``max_speed``, shape (n,)."""
     bounds = getattr(scenario, "max_speeds", None)  # an array, made once per scenario
     if bounds is None:
         bounds = [float(getattr(r, "max_speed", 1.0)) for r in scenario.robots]
-    bounds = np.asarray(bounds, dtype=float).reshape(len(scenario.robots))
-    allowed = bounds * (1.0 + tol)
+    return np.asarray(bounds, dtype=float).reshape(len(scenario.robots))
+
+
+def _scan_speeds(speeds, allowed):
+    """One pass over the table, a few rows at a time (a table of 1e6 robots
+    makes no big temporaries): which rows are finite, and the (row, robot)
+    entries with |v| above ``allowed`` (NaN included), in row-major order."""
     m, n = speeds.shape
     rows = max(1, _SPEED_CHUNK // max(n, 1))
     size = np.empty((min(rows, m), n))
     within = np.empty(size.shape, dtype=bool)
-    fast = []
-    for lo in range(0, m, rows):  # rows in chunks: a table of 1e5 robots makes no big temporaries
-        block = speeds[lo:lo + rows]
-        ok = np.less_equal(np.abs(block, out=size[:len(block)]), allowed, out=within[:len(block)])
-        if not ok.all():  # (NaN is never <= a bound)
+    finite = np.ones(m, dtype=bool)
+    fast = [np.zeros((0, 2), dtype=np.int64)]
+    loose = not np.isfinite(allowed).all()  # an infinite bound would let inf through
+    for lo in range(0, m, rows):
+        block = np.abs(speeds[lo:lo + rows], out=size[:min(rows, m - lo)])
+        ok = np.less_equal(block, allowed, out=within[:len(block)])
+        bad = not ok.all()
+        if bad or loose:  # else every entry is finite: it is within a finite bound
+            finite[lo:lo + len(block)] = np.isfinite(block).all(axis=1)
+        if bad:
             fast.append(np.argwhere(~ok) + [lo, 0])
-    fast = np.concatenate(fast) if fast else np.zeros((0, 2), dtype=int)
+    return finite, np.concatenate(fast)
+
+
+def _report_speed_limits(scenario, report, speeds, fast, bounds) -> None:
+    """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative tol."""
     for k, i in fast[:report.room(len(fast))]:
         report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
                    f"|v| must be <= {bounds[i]:.6g}")
-    return float(allowed.max(initial=0.0))
 
 
 def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
@@ -510,21 +530,24 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     atol = tol * local.extent
 
     # the whole table at once; rows are spelled out only where something is wrong
-    finite = np.isfinite(headings) & np.isfinite(durations) & np.isfinite(speeds).all(axis=1)
+    bounds = _speed_bounds(scenario)
+    allowed = bounds * (1.0 + tol)
+    finite_speeds, too_fast = _scan_speeds(speeds, allowed)
+    finite = np.isfinite(headings) & np.isfinite(durations) & finite_speeds
     for k in np.flatnonzero(~finite | (durations < 0)):
         if not finite[k]:
             report.add(f"row {k}: heading, duration or a speed is not finite")
         elif durations[k] < 0:
             report.add(f"row {k}: negative duration {durations[k]:.6g}")
-    vmax = _check_speed_limits(scenario, report, speeds, tol)
+    _report_speed_limits(scenario, report, speeds, too_fast, bounds)
     _check_field_limits(scenario, report, headings, durations, turn_rates, tol)
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
     # A row moves a robot by at most vmax * duration along each axis (its path
     # length), so no coordinate of any row, in any order of summation, gets
     # beyond this: below _NO_OVERFLOW nothing can overflow float64.
-    with np.errstate(over="ignore", invalid="ignore"):
-        bound = 2.0 * (local.reach + vmax * float(np.sum(durations)))
+    with np.errstate(over="ignore", invalid="ignore"):  # every |v| is <= max(allowed) here
+        bound = 2.0 * (local.reach + float(allowed.max(initial=0.0)) * float(np.sum(durations)))
     finite = bound < _NO_OVERFLOW
 
     pos = local.starts.copy()

@@ -260,3 +260,85 @@ def test_the_clutter_stage_stops_at_a_past_deadline():
     failed = solve_optimal(sc, time_limit=0.5)
     res = plan_decoupled(sc, failed, deadline=past(), seed=0)
     assert res.plan is None and "timed out in the roadmap" in res.message
+
+
+def _point_swarm(n=1500, rows=4, seed=3):
+    """n point robots (more than the certificate's all-pairs size) and a
+    random straight table; goals where the table takes them."""
+    rng = np.random.default_rng(seed)
+    starts = rng.uniform(0, 50, (n, 2))
+    ctl = Controls(rng.uniform(0, np.pi, rows), rng.uniform(0.5, 2.0, rows),
+                   rng.uniform(-1, 1, (rows, n)))
+    return Scenario.from_arrays(starts, starts + ctl.displacement()), ctl
+
+
+def test_point_swarm_end_positions_agree_with_the_row_by_row_certificate(monkeypatch):
+    import planner.certificate as cm
+
+    sc, ctl = _point_swarm()
+    fast = certify(sc, ctl)
+    monkeypatch.setattr(cm, "_rows_checked", lambda local, turn_rates: True)
+    rows = certify(sc, ctl)
+    assert fast.ok and rows.ok
+    assert fast.goal_error == pytest.approx(rows.goal_error, abs=1e-12)
+    # a goal missed by 1e-6 (far above the tolerance): both name that robot
+    goals = sc.goals.copy()
+    goals[777] += [0.0, 1e-6]
+    missed = Scenario.from_arrays(sc.starts, goals)
+    monkeypatch.undo()
+    fast = certify(missed, ctl)
+    monkeypatch.setattr(cm, "_rows_checked", lambda local, turn_rates: True)
+    assert not fast.ok and fast.violations == certify(missed, ctl).violations
+    assert fast.violations[0].startswith("robots[777] (r778) ends 1e-06 from its goal")
+
+
+def test_point_swarm_table_errors_are_all_still_reported():
+    sc, ctl = _point_swarm()
+    speeds = np.array(ctl.speeds)
+    speeds[1, 5] = 1.5
+    speeds[3, 17] = np.nan
+    speeds[3, 900] = -np.inf
+    cert = certify(sc, Controls(ctl.headings, ctl.durations, speeds))
+    assert cert.violations == (
+        "row 3: heading, duration or a speed is not finite",
+        "row 1: robots[5] (r6) has speed 1.5, |v| must be <= 1",
+        "row 3: robots[17] (r18) has speed nan, |v| must be <= 1",
+        "row 3: robots[900] (r901) has speed -inf, |v| must be <= 1")
+    # rows long enough to overflow float64: refused, naming the row (the
+    # bound that spares the per-row finiteness check does not hold here)
+    durations = np.array(ctl.durations)
+    durations[1:3] = 1.5e308
+    cert = certify(sc, Controls(ctl.headings, durations, ctl.speeds))
+    assert cert.violations == ("row 2: positions overflow float64 (duration 1.5e+308)",)
+
+
+def test_disk_robots_in_a_large_team_still_collide():
+    # the point-robot shortcut must not hide a pair of disk robots that meet
+    sc, ctl = _point_swarm()
+    radii = np.zeros(sc.n_robots)
+    starts = sc.starts.copy()
+    starts[10] = starts[11] + [0.05, 0.0]  # two robots 0.05 apart, radius 0.1 each
+    radii[[10, 11]] = 0.1
+    goals = starts + ctl.displacement()
+    cert = certify(Scenario.from_arrays(starts, goals, radii=radii), ctl)
+    assert not cert.ok and "robots[10] (r11) and robots[11] (r12) overlap" in cert.violations[0]
+
+
+def test_control_rows_keep_signed_zeros_and_huge_levels_across_blocks(monkeypatch):
+    import planner.control.steps as steps_module
+
+    rng = np.random.default_rng(9)
+    z = rng.normal(size=(40, 2))
+    z[[3, 30]] = 0.0  # robots that do not move: level 0
+    for bounds in (None, np.full(40, 1e308)):  # 1e308: 2 level overflows float64
+        with np.errstate(over="ignore"):  # (and so do the hull robots' bumps, 2 b)
+            p = optimal_steps(z, bounds)
+        V = np.where(np.arange(p.eta)[None, :] > p.speed_kink[:, None],
+                     p.speed_level[:, None], -p.speed_level[:, None])
+        kink = np.flatnonzero(p.speed_kink >= 0)
+        V[kink, p.speed_kink[kink]] += p.speed_bump[kink]
+        for block in (1 << 17, 7):  # one block, and blocks of 7 // eta robots
+            monkeypatch.setattr(steps_module, "_TABLE_BLOCK", block)
+            got = p.step_speeds(np.arange(p.eta))
+            np.testing.assert_array_equal(got, V.T)
+            assert (np.signbit(got) == np.signbit(V.T)).all()

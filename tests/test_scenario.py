@@ -342,3 +342,30 @@ def test_scenarios_are_read_with_libyaml_and_read_the_same():
     text = "base: &b {start: [1e3, -2.5e-1], goal: [0x10, 1_000]}\nrobots:\n  - <<: *b\n    name: r\n"
     for src in [text] + [p.read_text() for p in sorted(SCENARIOS_DIR.glob("*.yaml"))]:
         assert yaml.load(src, Loader=loader) == yaml.load(src, Loader=Pure)
+
+
+def test_with_settings_keeps_the_robot_arrays_and_they_are_the_robots_values():
+    from planner import PlannerSettings, Scenario, solve
+
+    rng = np.random.default_rng(2)
+    starts = rng.uniform(0, 30, (700, 2))
+    sc = Scenario.from_arrays(starts, starts + [0.5, 0.25], radii=0.0,
+                              max_speeds=rng.uniform(0.5, 2.0, 700),
+                              obstacles=[DiskObstacle([-5.0, -5.0], 1.0)])
+    sc.displacements, sc.frame  # noqa: B018 (fill the caches)
+    other = sc.with_settings(planner=PlannerSettings(time_limit=2.0, seed=4), name="again")
+    assert other.planner.seed == 4 and other.name == "again" and other.robots is sc.robots
+    rebuilt = Scenario(sc.name, sc.robots, sc.obstacles)  # every array read from the robots again
+    for name in ("starts", "goals", "radii", "max_speeds", "displacements"):
+        assert getattr(other, name) is getattr(sc, name)
+        np.testing.assert_array_equal(getattr(other, name), getattr(rebuilt, name))
+    assert other.frame is sc.frame
+    np.testing.assert_array_equal(other.frame.origin, rebuilt.frame.origin)
+    assert (other.frame.length, other.frame.magnitude) == (rebuilt.frame.length,
+                                                           rebuilt.frame.magnitude)
+    with pytest.raises(InputError, match="'robots' is not a setting"):
+        sc.with_settings(robots=())
+    # solve's plan records the settings used, on the same arrays
+    plan = solve(sc, time_limit=3.0, seed=7)
+    assert plan.scenario.planner.time_limit == 3.0 and plan.scenario.planner.seed == 7
+    assert plan.scenario.starts is sc.starts and plan.scenario.radii is sc.radii

@@ -30,6 +30,9 @@ __all__ = ["StepPlan", "optimal_steps", "hull_perimeter_value"]
 #: hull neighbours are treated as lying on the edge, not as vertices.
 EDGE_TOL = 1e-12
 
+#: Entries of a control table written per block of robots (a block stays in cache).
+_TABLE_BLOCK = 1 << 17
+
 
 
 
@@ -106,23 +109,20 @@ class StepPlan:
         """
         j = np.asarray(steps, dtype=int).reshape(-1)
         robots = slice(None) if robots is None else np.asarray(robots, dtype=int).reshape(-1)
-        k, level = self.speed_kink[robots], self.speed_level[robots]
-        # V_ij = level_i after the kink, -level_i up to it. Written as
-        # 2 level [j > k] - level, exact and plain arithmetic: n may be 1e5, and
-        # np.where is twice, a masked np.negative four times as slow.
-        after = j[:, None] > k[None, :]
-        if np.abs(level).max(initial=0.0) < 2.0**1023:  # 2 level does not overflow
-            out = np.multiply(after, 2.0 * level)
-            out -= level
-            flat = np.flatnonzero(level == 0.0)  # -0.0 up to the kink, as np.where gives
-            out[:, flat] = np.where(after[:, flat], level[flat], -level[flat])
-        else:
-            out = np.where(after, level, -level)
+        k, level, bump = self.speed_kink[robots], self.speed_level[robots], self.speed_bump[robots]
         row_of = np.full(max(self.eta, 1), -1)
         row_of[j] = np.arange(len(j))  # a step asked twice gets its bump in its last row
-        rows = np.where(k >= 0, row_of[np.maximum(k, 0)], -1)
-        hit = np.flatnonzero(rows >= 0)
-        out[rows[hit], hit] += self.speed_bump[robots][hit]
+        bump_row = np.where(k >= 0, row_of[np.maximum(k, 0)], -1)  # -1: no bump in the rows asked
+        out = np.empty((len(j), len(k)))
+        # Robots in blocks, so that a block of the table stays in cache while
+        # its levels are written and its bumps added (n may be 1e6: the bumps'
+        # scattered writes into a whole table would each miss the cache).
+        width = max(1, _TABLE_BLOCK // max(len(j), 1))
+        for lo in range(0, len(k), width):
+            block, rows = out[:, lo:lo + width], bump_row[lo:lo + width]
+            _signed_levels(block, j, k[lo:lo + width], level[lo:lo + width])
+            hit = np.flatnonzero(rows >= 0)
+            block[rows[hit], hit] += bump[lo:lo + width][hit]
         if len(np.unique(j)) < len(j):  # repeated steps: copy the finished rows
             out = out[row_of[j]]
         return out
@@ -188,6 +188,24 @@ class StepPlan:
         moved = (self.speed_level[:, None] * (before[-1] - 2.0 * before[k + 1])
                  + self.speed_bump[:, None] * np.where((k >= 0)[:, None], step[np.maximum(k, 0)], 0.0))
         return _ro(self.displacements + moved.reshape(n, 2))
+
+
+def _signed_levels(out: np.ndarray, j: np.ndarray, k: np.ndarray, level: np.ndarray) -> None:
+    """out[r, i] = level_i for steps j_r after robot i's kink k_i, -level_i up to it.
+
+    Written as 2 level [j > k] - level: exact, and plain arithmetic (np.where
+    is twice, a masked np.negative four times as slow); signed zeros and
+    levels whose double overflows as np.where gives them.
+    """
+    after = j[:, None] > k[None, :]
+    if np.abs(level).max(initial=0.0) < 2.0**1023:  # 2 level does not overflow
+        np.multiply(after, 2.0 * level, out=out)
+        out -= level
+        flat = np.flatnonzero(level == 0.0)  # -0.0 up to the kink
+        if len(flat):
+            out[:, flat] = np.where(after[:, flat], level[flat], -level[flat])
+    else:
+        np.copyto(out, np.where(after, level, -level))
 
 
 def hull_perimeter_value(x, max_speeds=None) -> float:
