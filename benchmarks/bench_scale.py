@@ -17,7 +17,7 @@ Also (same process, so the ratios compare like with like):
 * ``--only ratio``: solve() on 1e5 robots of radius 0 without obstacles against
   optimal_steps() on the same displacements, timed around each solve() call
   (median, min and max of the per-run ratios over ``--repeat`` runs; target
-  <= 5x), and the same at n = 1e4 and 1e6;
+  <= 5x), and the same at n = 1e4 and (not with ``--quick``) 1e6;
 * ``--only broad-phase``: the vectorized grid against FCL at several n;
 * ``--only deadlines``: solve() at n = 1000 and 1e4 under short time limits,
   overrun against the target.
@@ -181,16 +181,20 @@ def ratio_runs(n, repeat, reach):
 def ratio(args):
     print(f"ratio: solve() / optimal_steps() on the same displacements, n point robots, no "
           f"obstacles, eta 16, moves of length {args.reach} (target <= 5x at n = 1e5)")
-    for n, repeat in ((100_000, args.repeat), (10_000, args.repeat), (1_000_000, 3)):
+    rows = [(100_000, args.repeat), (10_000, args.repeat)]
+    if not args.quick:  # building 1e6 Robot objects takes about 8 s a run here
+        rows.append((1_000_000, 3))
+    for n, repeat in rows:
         runs = ratio_runs(n, repeat, args.reach)
         steps, solved = np.array([r[0] for r in runs]), np.array([r[1] for r in runs])
         per_run = solved / steps
         status = sorted({r[2] for r in runs})
+        # the fastest runs are the least disturbed by the other sessions on the machine
         print(f"  n={n:<8} median {np.median(per_run):4.1f}x (min {per_run.min():.1f}x, max "
-              f"{per_run.max():.1f}x over {repeat} runs): optimal_steps median "
-              f"{np.median(steps):.3f} s, solve median {np.median(solved):.3f} s "
-              f"({'/'.join(status)}); per run: " + ", ".join(f"{x:.1f}x" for x in per_run),
-              flush=True)
+              f"{per_run.max():.1f}x over {repeat} runs; fastest solve / fastest optimal_steps "
+              f"{solved.min() / steps.min():.1f}x): optimal_steps median {np.median(steps):.4f} s, "
+              f"solve median {np.median(solved):.4f} s ({'/'.join(status)}); per run: "
+              + ", ".join(f"{x:.1f}x" for x in per_run), flush=True)
 
 
 def broad_phase(args):
