@@ -151,15 +151,22 @@ def grid(args):
         print("\n".join(out.getvalue().splitlines()[4:30]))
 
 
+def _clocks():
+    return np.array([time.perf_counter(), time.process_time()])
+
+
 def ratio_runs(n, repeat, reach):
-    """Per-run (optimal_steps s, solve s, status) on fresh instances of n point robots.
+    """Per run: optimal_steps and solve times, each as (wall s, CPU s), and
+    the plan's status, on fresh instances of n point robots.
 
     Each run times optimal_steps() just before and just after solve() on the
-    same displacements and divides by their mean (drift on a shared machine
+    same displacements and takes their mean (drift on a shared machine
     cancels). solve() is timed whole, from a scenario as from_arrays leaves
     it (its displacements and frame not yet computed); only the previous
     run's result is freed and the collector run before the clock starts, so
     that freeing 1e5 Robot objects of the last run is not charged to this one.
+    CPU time (this process's) does not count the time other sessions hold
+    the cores.
     """
     runs, plan = [], None
     for rep in range(repeat):
@@ -167,13 +174,13 @@ def ratio_runs(n, repeat, reach):
         z = sc.starts - sc.goals  # not sc.displacements: that cache is solve()'s to fill
         plan = None
         gc.collect()
-        t0 = time.perf_counter()
+        t0 = _clocks()
         optimal_steps(z)
-        t1 = time.perf_counter()
+        t1 = _clocks()
         plan = solve(sc, time_limit=10.0)
-        t2 = time.perf_counter()
+        t2 = _clocks()
         optimal_steps(z)
-        t3 = time.perf_counter()
+        t3 = _clocks()
         runs.append((0.5 * (t1 - t0 + t3 - t2), t2 - t1, plan.status.value))
     return runs
 
@@ -187,14 +194,15 @@ def ratio(args):
     for n, repeat in rows:
         runs = ratio_runs(n, repeat, args.reach)
         steps, solved = np.array([r[0] for r in runs]), np.array([r[1] for r in runs])
-        per_run = solved / steps
+        wall, cpu = solved[:, 0] / steps[:, 0], solved[:, 1] / steps[:, 1]
         status = sorted({r[2] for r in runs})
         # the fastest runs are the least disturbed by the other sessions on the machine
-        print(f"  n={n:<8} median {np.median(per_run):4.1f}x (min {per_run.min():.1f}x, max "
-              f"{per_run.max():.1f}x over {repeat} runs; fastest solve / fastest optimal_steps "
-              f"{solved.min() / steps.min():.1f}x): optimal_steps median {np.median(steps):.4f} s, "
-              f"solve median {np.median(solved):.4f} s ({'/'.join(status)}); per run: "
-              + ", ".join(f"{x:.1f}x" for x in per_run), flush=True)
+        print(f"  n={n:<8} median {np.median(wall):4.1f}x (min {wall.min():.1f}x, max "
+              f"{wall.max():.1f}x over {repeat} runs; fastest solve / fastest optimal_steps "
+              f"{solved[:, 0].min() / steps[:, 0].min():.1f}x; CPU time median "
+              f"{np.median(cpu):.1f}x): optimal_steps median {np.median(steps[:, 0]):.4f} s, "
+              f"solve median {np.median(solved[:, 0]):.4f} s ({'/'.join(status)}); per run: "
+              + ", ".join(f"{x:.1f}x" for x in wall), flush=True)
 
 
 def broad_phase(args):
