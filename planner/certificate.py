@@ -18,6 +18,8 @@ segment along the row's heading, so
 
 A row that turns the field (``turn_rates[k] != 0``) moves every robot on a
 circular arc; :mod:`planner._arcs` checks it with closed-form arc distances.
+With a ``field`` in the scenario, turn rates are bounded by its
+``max_turn_rate`` and headings are continuous between rows modulo pi.
 
 When no check looks inside a row (a team of more than 512 point robots, no
 obstacles, no walls, no turning rows) only the end positions count, and they
@@ -25,8 +27,6 @@ are summed over all rows at once. A row moves a robot by at most its speed
 bound times the duration along each axis, so a bound on every coordinate
 proves, before integrating, that no row can overflow float64; only without
 that proof are the positions tested for overflow row by row.
-With a ``field`` in the scenario, turn rates are bounded by its
-``max_turn_rate`` and headings are continuous between rows modulo pi.
 
 Regions are open sets: touching (clearance 0, up to ``tol``) is allowed,
 overlap by more than ``tol`` is a violation.
@@ -601,18 +601,19 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     _check_field_limits(scenario, report, headings, durations, turn_rates, tol)
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
-    # A row moves a robot by at most vmax * duration along each axis (its path
-    # length), so no coordinate of any row, in any order of summation, gets
-    # beyond this: below _NO_OVERFLOW nothing can overflow float64.
-    with np.errstate(over="ignore", invalid="ignore"):  # every |v| is <= max(allowed) here
+    # Every |v| is <= max(allowed) now, so a row moves a robot by at most
+    # max(allowed) * duration along each axis (its path length): no coordinate
+    # of any row, summed in any order, gets beyond this bound, and below
+    # _NO_OVERFLOW nothing can overflow float64.
+    with np.errstate(over="ignore", invalid="ignore"):
         bound = 2.0 * (local.reach + float(allowed.max(initial=0.0)) * float(np.sum(durations)))
-    finite = bound < _NO_OVERFLOW
+    no_overflow = bound < _NO_OVERFLOW
 
     pos = local.starts.copy()
     rows = range(m)
     if m == 0:  # nobody moves: the start configuration must already be free
         _check_static(scenario, local, report, pos, atol)
-    elif finite and not _rows_checked(local, turn_rates):
+    elif no_overflow and not _rows_checked(local, turn_rates):
         # Nothing can touch anything during a row (point robots in a large
         # team, no obstacles, no walls, no turns): only the end positions count.
         _move_to_end(pos, headings, durations, speeds, deadline)
@@ -635,7 +636,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
             np.multiply(s, T * u[0], out=end[:, 0])
             np.multiply(s, T * u[1], out=end[:, 1])
             end += pos
-        if not finite and not np.isfinite(end).all():  # the checks below cannot judge overflow
+        if not no_overflow and not np.isfinite(end).all():  # the checks below cannot judge it
             report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
             return report.result(np.inf)
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)

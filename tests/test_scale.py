@@ -277,6 +277,9 @@ def test_point_swarm_end_positions_agree_with_the_row_by_row_certificate(monkeyp
 
     sc, ctl = _point_swarm()
     fast = certify(sc, ctl)
+    with pytest.raises(DeadlineExceeded) as exc:  # the shortcut looks at the clock too
+        certify(sc, ctl, deadline=past())
+    assert exc.value.stage is Stage.CERTIFICATE
     monkeypatch.setattr(cm, "_rows_checked", lambda local, turn_rates: True)
     rows = certify(sc, ctl)
     assert fast.ok and rows.ok

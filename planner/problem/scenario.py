@@ -376,7 +376,7 @@ class Scenario:
         unknown = sorted(set(changes) - _SETTINGS)
         if unknown:
             raise InputError(f"with_settings: {unknown[0]!r} is not a setting (one of "
-                            f"{', '.join(sorted(_SETTINGS))}); robots and obstacles are kept")
+                             f"{', '.join(sorted(_SETTINGS))}); robots and obstacles are kept")
         out = replace(self, **changes)
         out.__dict__.update({k: v for k, v in self.__dict__.items() if k in _SCENE_ARRAYS})
         return out
