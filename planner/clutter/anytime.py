@@ -266,10 +266,8 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
                 improver += "; not faster than the one-at-a-time plan"
     schedule = pieces_across(best_legs)
     moving = "one robot at a time" if best_cost == first_cost else "many robots at once"
-    if planner == "waves" and best_legs is not waves.legs:
-        planner = "waves+sweep"
-    elif planner != "waves" and best_cost != first_cost:
-        planner = "prioritized+sweep"
+    if best_cost != first_cost and best_legs is not waves.legs:
+        planner = "prioritized+sweep"  # the sweep along the one-at-a-time paths beat both
     lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0
     extra = dict(failed.stats.extra)
     extra.update(optimal_search=failed.message, one_at_a_time=True, one_at_a_time_cost=first_cost,
