@@ -164,6 +164,11 @@ class _Obstacles:
         return ok
 
 
+#: Segments tested against the obstacles at once while building (a deadline
+#: check between chunks).
+_CLEAR_CHUNK = 8192
+
+
 class Roadmap:
     """A lattice roadmap of ``scenario`` for disks of the largest robot radius.
 
@@ -215,7 +220,7 @@ class Roadmap:
             vs.append(index[b[keep]])
         u, v = np.concatenate(us), np.concatenate(vs)
         check_deadline(deadline, Stage.ROADMAP)
-        ok = self.obstacles.clear(self.nodes[u], self.nodes[v], r, self.margin)
+        ok = self._clear(self.nodes[u], self.nodes[v], r, deadline)
         u, v = u[ok], v[ok]
         m = len(self.nodes)
         # Terminals: node m + 2i is robot i's start, m + 2i + 1 its goal;
@@ -259,13 +264,23 @@ class Roadmap:
         lat = lat[t, col]
         near = np.hypot(*(self.terminals[t] - self.nodes[lat]).T) <= 2.0 * h * (1 + 1e-9)
         t, lat = t[near], lat[near]
-        ok = self.obstacles.clear(self.terminals[t], self.nodes[lat], self.radius_of(t // 2),
-                                  self.margin)
+        ok = self._clear(self.terminals[t], self.nodes[lat], self.radius_of(t // 2), deadline)
         t, lat = t[ok], lat[ok]
         is_start = t % 2 == 0
         tu = np.where(is_start, m + t, lat)
         tv = np.where(is_start, lat, m + t)
         return tu, tv
+
+    def _clear(self, a, b, r, deadline) -> np.ndarray:
+        """``obstacles.clear`` on many segments, a chunk at a time (the
+        deadline checked between chunks)."""
+        r = np.broadcast_to(np.asarray(r, float), (len(a),))
+        out = np.empty(len(a), bool)
+        for lo in range(0, len(a), _CLEAR_CHUNK):
+            check_deadline(deadline, Stage.ROADMAP)
+            hi = lo + _CLEAR_CHUNK
+            out[lo:hi] = self.obstacles.clear(a[lo:hi], b[lo:hi], r[lo:hi], self.margin)
+        return out
 
     def radius_of(self, robots) -> np.ndarray:
         return np.asarray(self.scenario.radii)[robots]
