@@ -37,6 +37,11 @@ CHAIN_CERT_SHARE = 0.2
 CERT_RESERVE_S = 0.005
 CERT_RESERVE_ROWS = 2.0
 CERT_GRACE_S = 0.025
+#: The in-order schedule repeated k times (k <= MAX_REPETITIONS) is tried
+#: before the search when the straight motions allow it, its certificate in
+#: at most REPEAT_CERT_SHARE of the time left.
+MAX_REPETITIONS = 64
+REPEAT_CERT_SHARE = 0.2
 
 
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
@@ -212,7 +217,11 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     """Plan a minimum-time, collision-free motion for ``scenario``.
 
     The paper's in-order schedule is tried first (one certificate call); if
-    it collides, the monotone search (:func:`planner.coordination.search.search`) looks
+    it collides, the in-order schedule repeated k times (durations T_j / k,
+    every robot within b_i T / (2 k) of its straight segment) when the
+    robots' straight motions leave room for it
+    (:func:`planner.clutter.waves.straight_repetitions`, one more
+    certificate call); then the monotone search (:func:`planner.coordination.search.search`) looks
     for another schedule of the same optimal steps within what is left of
     ``time_limit``. Whatever it returns is re-checked by the independent
     certificate before being called optimal.
@@ -274,12 +283,38 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
         return Plan(Status.OPTIMAL, "the paper's in-order schedule is collision-free",
                     scenario, steps, schedule, controls, stats)
     in_order_reason = cert.violations[0] if cert.violations else "collides"
+    # The in-order schedule repeated k times (durations T_j / k) keeps every
+    # robot within b_i T / (2 k) of its straight segment: when the straight
+    # motions keep that far apart and off the obstacles, that staircase along
+    # the box's diagonal is an optimal plan, found without a search.
+    from .clutter.waves import straight_repetitions
+
+    extra = {"in_order_collides": True, "in_order_violation": in_order_reason,
+             "certificate_s": cert_s}
+    try:
+        # at most REPEAT_CERT_SHARE of the time left for its certificate
+        rows_k = max(1, int(REPEAT_CERT_SHARE * (deadline - time.perf_counter()) / max(cert_s, 1e-6)))
+        k = straight_repetitions(scenario, steps.cost, k_max=min(MAX_REPETITIONS, rows_k),
+                                 deadline=deadline - cert_reserve)
+        if k is not None:
+            repeated = tuple(Piece(p.step, p.duration / k) for _ in range(k) for p in schedule)
+            table = Controls.from_schedule(steps, repeated)
+            cert_k = certify(scenario, table, deadline=deadline)
+            if cert_k.ok:
+                extra.update(min_clearance=cert_k.min_clearance, repetitions=k)
+                stats = Stats(planner="repeated-in-order", time_s=time.perf_counter() - t0,
+                              collision_checks=0, switches=count_switches(repeated), seed=seed,
+                              extra=extra)
+                return Plan(Status.OPTIMAL, f"the in-order schedule repeated {k} times (every robot "
+                            f"near its straight line) is collision-free; once, it collides: "
+                            f"{in_order_reason}", scenario, steps, repeated, table, stats)
+            extra["repeated_in_order"] = f"{k} times: {cert_k.violations[0]}"
+    except DeadlineExceeded as exc:
+        return out_of_time(exc, extra)
 
     from .coordination.space import CoordinationSpace
     from .coordination.search import SearchStatus, search
 
-    extra = {"in_order_collides": True, "in_order_violation": in_order_reason,
-             "certificate_s": cert_s}
     try:
         space = CoordinationSpace.from_plan(scenario, steps, deadline=deadline - cert_reserve)
     except DeadlineExceeded as exc:

@@ -234,3 +234,37 @@ def test_a_plan_too_large_to_list_its_legs_survives_a_plan_file(tmp_path, monkey
     out.write_text(json.dumps(data))
     with pytest.raises(PlanFileError, match="certificate|goal"):
         read_plan(out)
+
+
+def test_repeated_in_order_schedule_is_an_optimal_plan_without_a_search(tmp_path):
+    """Three robots whose in-order schedule collides but whose straight
+    motions keep apart: the in-order schedule repeated k times (a staircase
+    along the box's diagonal) is optimal, certified, and a valid plan file."""
+    from planner.solve import in_order_schedule, solve_optimal
+
+    starts = [[0.49, 2.16], [1.18, 0.86], [2.89, 0.79]]
+    goals = [[-1.55, -0.49], [1.07, -1.55], [1.82, 1.42]]
+    sc = Scenario.from_arrays(starts, goals, 0.3)
+    steps = optimal_steps(sc.displacements)
+    from planner.control.plan import Controls
+
+    assert not certify(sc, Controls.from_schedule(steps, in_order_schedule(steps))).ok
+    plan = solve_optimal(sc, time_limit=5.0)
+    assert plan.status is Status.OPTIMAL and plan.stats.planner == "repeated-in-order"
+    k = plan.stats.extra["repetitions"]
+    assert k >= 2 and len(plan.schedule) == k * steps.eta
+    assert [p.step for p in plan.schedule] == list(range(steps.eta)) * k
+    assert np.isclose(plan.cost, steps.cost) and certify(sc, plan.controls).ok
+    write_plan(plan, tmp_path / "r.plan.json")
+    assert read_plan(tmp_path / "r.plan.json").status is Status.OPTIMAL
+
+
+def test_straight_repetitions_refuses_crossing_straight_motions():
+    from planner.clutter.waves import straight_repetitions
+
+    swap = Scenario.from_arrays([[0, 0], [2, 0]], [[2, 0], [0, 0.1]], 0.3)  # they meet half way
+    assert straight_repetitions(swap, 2.0, k_max=1024) is None
+    apart = Scenario.from_arrays([[0, 0], [0, 3]], [[2, 0], [2.5, 3]], 0.3)
+    k = straight_repetitions(apart, 2.5, k_max=1024)
+    assert k is not None and k >= 2
+    assert straight_repetitions(apart, 2.5, k_max=1) is None  # not allowed that many

@@ -64,7 +64,7 @@ from ..errors import DeadlineExceeded
 from ..problem.scenario import DiskObstacle, Scenario
 from ..control.steps import optimal_steps
 
-__all__ = ["WavesResult", "plan_waves", "REPETITIONS"]
+__all__ = ["WavesResult", "plan_waves", "straight_repetitions", "REPETITIONS"]
 
 #: Repetition counts tried (each wave uses at most this many; fewer when its
 #: own optimum is below the whole plan's).
@@ -111,6 +111,24 @@ def _point_segment(p, a, b):
     return np.hypot(*(p - q).T)
 
 
+#: Up to this many robots, pairs are found without a k-d tree (and without
+#: importing scipy.spatial, which costs start-up time).
+_ALL_PAIRS_UP_TO = 256
+
+
+def _near_pairs(points, radius: float):
+    """Index arrays (i < j) of the point pairs closer than ``radius``."""
+    n = len(points)
+    if n <= _ALL_PAIRS_UP_TO:
+        i, j = np.triu_indices(n, 1)
+        keep = np.hypot(*(points[i] - points[j]).T) < radius
+        return i[keep], j[keep]
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
+    return pairs[:, 0], pairs[:, 1]
+
+
 class _Relations:
     """Distances between the robots' straight motions, for every pair close
     enough to matter at the largest delta (computed once, thresholded per k)."""
@@ -136,11 +154,8 @@ class _Relations:
             dist = _point_segment(pts[j], s[i], g[i]) - r[i] - r[j]
             self.static.append((i, j, dist))
         # pairs moving together: both segments' midpoints within the sum of reaches
-        tree = cKDTree(mid)
-        pairs = tree.query_pairs(2 * float((half + r + reach).max(initial=0.0)),
-                                 output_type="ndarray")
+        i, j = _near_pairs(mid, 2 * float((half + r + reach).max(initial=0.0)))
         check_deadline(deadline, Stage.WAVES)
-        i, j = pairs[:, 0], pairs[:, 1]
         d0 = s[i] - s[j]
         w = (g[i] - g[j]) - d0
         dist = _point_segment(np.zeros_like(d0), d0, d0 + w) - r[i] - r[j]
@@ -259,6 +274,53 @@ def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
     return Leg(a, b, steps, tuple(one * k))  # configurations are never changed in place
 
 
+def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
+                         deadline: float | None = None) -> int | None:
+    """The fewest repetitions k <= ``k_max`` of a plan of cost ``cost`` that
+    keep every robot far enough from the others and the obstacles when all
+    move at once: the straight motions x_i(s) = s_i + s (g_i - s_i) of each
+    pair stay r_i + r_j + delta_i + delta_j apart, each segment r_i + delta_i
+    clear of the obstacles and walls, delta_i = b_i cost / (2 k). None when
+    no such k exists (some straight motions come closer than the radii, or
+    k would pass ``k_max``). A sufficient test, like the waves': the
+    certificate decides.
+
+    Examples
+    --------
+    >>> from planner import Scenario
+    >>> sc = Scenario.from_arrays([[0, 0], [2, 0]], [[0, 1], [2.5, 1]], radii=0.4)
+    >>> straight_repetitions(sc, 1.0, k_max=64)
+    2
+    """
+    from .roadmap import _Obstacles
+
+    local = scenario.centered()
+    s, g = np.array(local.starts, float), np.array(local.goals, float)
+    r, b = np.array(local.radii, float), np.array(local.max_speeds, float)
+    margin = MARGIN * local.scale
+    k_min = 2.0
+    if len(s) > 1:
+        reach = b * cost / 4.0 + margin  # delta at k = 2: farther pairs pass at any k >= 2
+        mid, half = 0.5 * (s + g), 0.5 * np.hypot(*(g - s).T)
+        i, j = _near_pairs(mid, 2 * float((half + r + reach).max()))
+        check_deadline(deadline, Stage.WAVES)
+        d0 = s[i] - s[j]
+        room = _point_segment(np.zeros_like(d0), d0, d0 + (g[i] - g[j]) - d0) - r[i] - r[j] \
+            - 2 * margin
+        if len(room) and room.min() <= 0:
+            return None
+        need = (b[i] + b[j]) * cost / (2 * room) if len(room) else np.zeros(0)
+        k_min = max(k_min, float(need.max(initial=0.0)))
+    k = int(np.ceil(k_min - 1e-12))
+    obstacles = _Obstacles(local)
+    while k <= k_max:
+        check_deadline(deadline, Stage.WAVES)
+        if obstacles.clear(s, g, r + b * cost / (2.0 * k) + margin, 0.0).all():
+            return k
+        k *= 2
+    return None
+
+
 def _leg_steps(a, b, max_speeds):
     """optimal_steps(a - b, max_speeds), computed on the moving robots only
     (robots standing still add no hull vertex and get speed 0 throughout:
@@ -322,8 +384,12 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     best: WavesResult | None = None
     tried = []
     # Larger k: less drift, fewer waves, more rows; the first plan within
-    # max_rows from the top is kept.
-    for k in sorted({int(k) for k in repetitions if int(k) >= 1}, reverse=True):
+    # max_rows from the top is kept. The first wave alone has about k eta
+    # rows (it holds most robots, so most of the hull): larger k are skipped.
+    eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
+    ks = sorted({int(k) for k in repetitions if int(k) >= 1}, reverse=True)
+    ks = [k for k in ks if k * eta <= max_rows] or ks[-1:]
+    for k in ks:
         try:
             res = _rounds(scenario, k, deadline, seed)
         except DeadlineExceeded:
