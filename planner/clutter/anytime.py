@@ -2,12 +2,14 @@
 
 The stage :func:`planner.solve` runs when no optimal plan was found:
 
-1. waves (:mod:`planner.clutter.waves`), planned and certified in at most
-   ``WAVES_SHARE`` of the stage's time: many robots at once, each close to its straight line, built
-   without a search; for swarms far cheaper than one at a time;
-2. a one-at-a-time plan (:mod:`planner.clutter.prioritized`) on the roadmap
-   (:mod:`planner.clutter.roadmap`), certified: it exists far more often than an
-   optimal plan and takes milliseconds to find; the cheaper of the two is kept;
+1. a one-at-a-time plan (:mod:`planner.clutter.prioritized`) on the roadmap
+   (:mod:`planner.clutter.roadmap`): it exists far more often than an
+   optimal plan and takes milliseconds to find;
+2. waves (:mod:`planner.clutter.waves`), planned and certified in at most
+   ``WAVES_SHARE`` of what is left (keeping time to certify the
+   one-at-a-time plan): many robots at once, each close to its straight
+   line, built without a search; for swarms far cheaper than one at a time.
+   The cheaper of the two is kept (the other needs no certificate);
 3. the lower bound max(perim/4, max_i L_i) (:mod:`planner.clutter.bounds`), so the
    plan file can say how far from optimal the plan may be;
 4. improvement until the deadline or until within ``gap`` of the lower
@@ -79,9 +81,10 @@ def _one_at_a_time_configs(scenario: Scenario, paths, order) -> list[np.ndarray]
     return configs
 
 
-#: Share of the stage's time the waves (:mod:`planner.clutter.waves`) may
-#: use, their certificate included; one at a time gets the rest.
-WAVES_SHARE = 0.4
+#: Share of the time left after planning one at a time that the waves
+#: (:mod:`planner.clutter.waves`) may use, their certificate included (less
+#: when the one-at-a-time plan's certificate needs more of the rest).
+WAVES_SHARE = 0.6
 
 
 @dataclass(frozen=True)
@@ -101,22 +104,26 @@ class _Waves:
         return self.legs is not None
 
 
-def _waves_candidate(scenario: Scenario, deadline: float, seed: int, cert_per_row: float) -> _Waves:
+def _waves_candidate(scenario: Scenario, deadline: float, seed: int, row_cost) -> _Waves:
     """Plan waves and certify them by ``deadline``: the planning gets half
-    the time, the certificate the rest, and the plan at most as many rows as
-    the certificate (``cert_per_row`` seconds a row, measured on the
-    in-order table) checks in that half."""
-    from .waves import MAX_ROWS, plan_waves
+    the time, the certificate the rest, and the plan only as many rows as
+    the certificate checks in that half (``row_cost`` = seconds per row with
+    many robots moving, and with one; see :func:`_certificate_row_cost`)."""
+    from .waves import plan_waves
 
     def none(why):
         return _Waves(None, (), None, None, float("inf"), time.perf_counter(), why)
 
+    many, one = row_cost
     half = 0.5 * (deadline - time.perf_counter())
-    rows = MAX_ROWS if cert_per_row <= 0 else int(min(MAX_ROWS, 0.8 * half / cert_per_row))
-    if rows < 1:
-        return none("waves: no time to certify even one row")
+    if many <= 0 or one <= 0 or half <= 0:
+        return none("waves: no time to plan and certify them")
+
+    def fits(sizes):
+        return sum(rows * (one if moving == 1 else many) for rows, moving in sizes) <= 0.8 * half
+
     try:
-        res = plan_waves(scenario, deadline=time.perf_counter() + half, seed=seed, max_rows=rows)
+        res = plan_waves(scenario, deadline=time.perf_counter() + half, seed=seed, fits=fits)
     except DeadlineExceeded as exc:
         return none(f"waves: timed out in the {exc.stage.value}")
     if not res.found:
@@ -130,6 +137,40 @@ def _waves_candidate(scenario: Scenario, deadline: float, seed: int, cert_per_ro
         return none(f"waves: {res.message}, rejected by the certificate: {cert.violations[0]}")
     return _Waves(res.legs, res.configs, controls, cert, controls.total_time, time.perf_counter(),
                   f"waves: {res.message}")
+
+
+#: Waves are tried again after one at a time is certified when at least
+#: this many seconds are left and the first try found nothing.
+SECOND_WAVES_S = 0.2
+
+#: Rows of the probe table that times the certificate on a scene.
+PROBE_ROWS = 8
+
+
+def _certificate_row_cost(scenario: Scenario, deadline: float, movers: str = "all") -> float:
+    """Seconds the certificate takes per row on this scene (1.2 x), the
+    slope between probe tables of PROBE_ROWS and 4 PROBE_ROWS short rows
+    (so the certificate's set-up does not count) in which every robot moves
+    at its own speed (``movers="all"``: every check runs, as in a big wave)
+    or robot 0 alone moves (``"one"``: as one at a time). The verdicts are
+    not used. 0 when there is no time to measure."""
+    n = scenario.n_robots
+    rng = np.random.default_rng(0)
+    times = []
+    for rows in (PROBE_ROWS, 4 * PROBE_ROWS):
+        speeds = rng.uniform(-1.0, 1.0, (rows, n)) * np.asarray(scenario.max_speeds)
+        if movers == "one":
+            speeds[:, 1:] = 0.0
+        probe = Controls(np.linspace(0.0, np.pi, rows, endpoint=False),
+                         np.full(rows, 1e-6 * scenario.scale), speeds)
+        t = time.perf_counter()
+        try:
+            certify(scenario, probe, deadline=deadline)
+        except DeadlineExceeded:
+            return 0.0
+        times.append(time.perf_counter() - t)
+    slope = (times[1] - times[0]) / (3 * PROBE_ROWS)
+    return 1.2 * max(slope, 0.25 * times[1] / (4 * PROBE_ROWS))
 
 
 def _waves_or(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: float,
@@ -184,41 +225,68 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     from .waypoints import pieces_across
 
     t0 = time.perf_counter()
-    # Waves first (fast, and far cheaper than one at a time for swarms), in
-    # part of the time; then one at a time, which finds a plan more often.
-    # the in-order certificate's time per row estimates the waves' certificate
-    per_row = failed.stats.extra.get("certificate_s", 0.0) / max(failed.steps.eta, 1)
-    waves = _waves_candidate(scenario, t0 + WAVES_SHARE * (deadline - t0), seed, per_row)
+    # One at a time is planned first (it exists most often), then waves (far
+    # cheaper for swarms) are planned and certified in part of what is left,
+    # keeping time to certify the one-at-a-time plan, which is certified only
+    # when it is the one kept.
+    probe_by = t0 + 0.25 * (deadline - t0)
+    row_cost = (_certificate_row_cost(scenario, probe_by, "all"),
+                _certificate_row_cost(scenario, probe_by, "one"))
+    per_row = row_cost[0]
+    first, why = None, ""
     try:
         roadmap = Roadmap(scenario, deadline=deadline)
         first = plan_one_at_a_time(scenario, deadline=deadline, seed=seed, roadmap=roadmap)
+        if not first.found:
+            first, why = None, f"no one-at-a-time plan: {first.message}"
     except DeadlineExceeded as exc:
-        return _waves_or(waves, scenario, failed, seed, t0,
-                         f"no one-at-a-time plan: timed out in the {exc.stage.value}")
-    if not first.found:
-        return _waves_or(waves, scenario, failed, seed, t0, f"no one-at-a-time plan: {first.message}")
-    n_rows = sum(max(len(first.paths[i].points) - 1, 0) for i in first.order)
-    if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
-        configs = _one_at_a_time_configs(scenario, first.paths, first.order)
-        legs = chain_legs(configs, scenario.max_speeds)
-        controls = controls_of(legs)
-    else:  # too large to list every configuration: the control table alone
-        configs, legs = [], ()
-        controls = first.controls(scenario.n_robots)
-    t_cert = time.perf_counter()
-    try:
-        cert = certify(scenario, controls, deadline=deadline)
-    except DeadlineExceeded as exc:
-        return _waves_or(waves, scenario, failed, seed, t0, f"a one-at-a-time plan was found but "
-                         f"timed out in the {exc.stage.value}")
-    # Keep time to certify an improved plan (about as many rows) by the deadline.
-    cert_per_row = (time.perf_counter() - t_cert) / max(len(controls), 1)
-    reserve = 0.02
-    if not cert.ok:
-        return _waves_or(waves, scenario, failed, seed, t0, f"the one-at-a-time plan was rejected "
-                         f"by the certificate: {cert.violations[0]}")
-    t_first = time.perf_counter()
+        why = f"no one-at-a-time plan: timed out in the {exc.stage.value}"
+    if first is not None:
+        n_rows = sum(max(len(first.paths[i].points) - 1, 0) for i in first.order)
+        if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
+            configs = _one_at_a_time_configs(scenario, first.paths, first.order)
+            legs = chain_legs(configs, scenario.max_speeds)
+            controls = controls_of(legs)
+        else:  # too large to list every configuration: the control table alone
+            configs, legs = [], ()
+            controls = first.controls(scenario.n_robots)
+    now = time.perf_counter()
+    left = deadline - now
+    keep = row_cost[1] * len(controls) if first is not None else 0.0
+    waves_deadline = now + min(WAVES_SHARE * left, left - keep)
+    waves = (_waves_candidate(scenario, waves_deadline, seed, row_cost) if waves_deadline > now
+             else _Waves(None, (), None, None, float("inf"), now, "waves: no time left"))
+    if first is None:
+        return _waves_or(waves, scenario, failed, seed, t0, why)
     first_cost = controls.total_time
+    reserve = 0.02
+    cert_per_row = per_row
+    if waves.found and waves.cost < first_cost:
+        cert = None  # the waves are kept: the one-at-a-time plan needs no certificate
+        t_first = waves.found_at
+        first_certified = False
+    else:
+        t_cert = time.perf_counter()
+        try:
+            cert = certify(scenario, controls, deadline=deadline)
+        except DeadlineExceeded as exc:
+            return _waves_or(waves, scenario, failed, seed, t0, f"a one-at-a-time plan was found "
+                             f"but timed out in the {exc.stage.value}")
+        # Keep time to certify an improved plan (about as many rows) by the deadline.
+        cert_per_row = (time.perf_counter() - t_cert) / max(len(controls), 1)
+        if not cert.ok:
+            return _waves_or(waves, scenario, failed, seed, t0, f"the one-at-a-time plan was "
+                             f"rejected by the certificate: {cert.violations[0]}")
+        t_first = time.perf_counter()
+        first_certified = True
+        if not waves.found and deadline - t_first > SECOND_WAVES_S:
+            # a second chance with all the time left (the sweep, when it
+            # runs, starts from whichever plan is cheaper)
+            second = _waves_candidate(scenario, deadline - reserve, seed, row_cost)
+            if second.found:
+                waves = second
+            else:
+                waves = replace(waves, summary=f"{waves.summary}; again: {second.summary}")
     upper = np.array([p.length for p in first.free_paths])
     left = deadline - time.perf_counter()
     bounds = path_lower_bounds(scenario, upper, deadline=time.perf_counter() + BOUND_SHARE * max(left, 0),
@@ -229,9 +297,6 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
 
     best_legs, best_configs, best_cost = legs, configs, first_cost
     history = [(t_first - t0, first_cost)]
-    if waves.found:  # certified plans in the order they were found, improvements only
-        both = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
-        history = [h for q, h in enumerate(both) if q == 0 or h[1] < both[0][1]]
     checks = 0
     improver = "none"
     planner = "prioritized"
@@ -239,6 +304,10 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
         best_legs, best_configs, best_cost = waves.legs, waves.configs, waves.cost
         controls, cert = waves.controls, waves.cert
         planner = "waves"
+        history = [(waves.found_at - t0, waves.cost)]
+    elif waves.found:  # certified first, then the cheaper one at a time
+        history = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
+        history = [h for q, h in enumerate(history) if q == 0 or h[1] < history[0][1]]
     if legs and best_cost > (1 + gap) * lower and time.perf_counter() < deadline - reserve:
         from .sweep import improve
 
@@ -283,9 +352,10 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
                   time_s=time.perf_counter() - t0,
                   collision_checks=failed.stats.collision_checks + checks,
                   switches=count_switches(schedule), seed=seed, extra=extra)
+    exists = ("a one-at-a-time plan exists" if first_certified
+              else "a one-at-a-time plan was found (not certified: the waves are cheaper)")
     message = (f"feasible, {moving}: cost {best_cost:.6g} ({100 * lb_gap:.1f}% above the lower "
-               f"bound {lower:.6g}; a one-at-a-time plan exists, cost {first_cost:.6g}; "
-               f"{failed.message})")
+               f"bound {lower:.6g}; {exists}, cost {first_cost:.6g}; {failed.message})")
     plan = Plan(Status.FEASIBLE, message, scenario, failed.steps, schedule, controls, stats,
                 best_legs, tuple(best_configs), path_bound)
     return DecoupledResult(plan, message, checks)

@@ -74,6 +74,9 @@ REPETITIONS = (4, 8, 16, 32, 64, 128)
 #: certificate, the plan file and the hardware more than they gain).
 MAX_ROWS = 4000
 
+#: Waves of many robots a plan is expected to need (for choosing k).
+WAVES_EXPECTED = 2
+
 #: Extra clearance of every test, relative to the scene's extent (so that
 #: float rounding of the controls never turns a touch into an overlap).
 MARGIN = 1e-7
@@ -346,7 +349,7 @@ def _leg_steps(a, b, max_speeds):
 
 
 def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
-               repetitions=REPETITIONS, max_rows: int = MAX_ROWS) -> WavesResult:
+               repetitions=REPETITIONS, max_rows: int = MAX_ROWS, fits=None) -> WavesResult:
     """A chain of waves for ``scenario``, the cheapest over ``repetitions``.
 
     Rounds: the robots left over by one round's waves (standing at their
@@ -368,6 +371,11 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     max_rows : int
         Plans with more control rows are not kept (their certificate, plan
         file and execution cost more).
+    fits : callable, optional
+        ``fits(sizes)``, sizes a list of (rows, moving robots) per leg:
+        whether such a plan may be kept (say, whether the certificate can
+        check it in time); k whose waves of many robots alone would not fit
+        are not tried.
 
     Examples
     --------
@@ -384,11 +392,15 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     best: WavesResult | None = None
     tried = []
     # Larger k: less drift, fewer waves, more rows; the first plan within
-    # max_rows from the top is kept. The first wave alone has about k eta
-    # rows (it holds most robots, so most of the hull): larger k are skipped.
+    # max_rows from the top is kept. A wave of many robots has about k eta
+    # rows (most of the hull), and plans have a few such waves: k whose
+    # WAVES_EXPECTED waves would pass max_rows are skipped.
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
     ks = sorted({int(k) for k in repetitions if int(k) >= 1}, reverse=True)
-    ks = [k for k in ks if k * eta <= max_rows] or ks[-1:]
+    ks = [k for k in ks if WAVES_EXPECTED * k * eta <= max_rows] or ks[-1:]
+    if fits is not None:
+        n = scenario.n_robots
+        ks = [k for k in ks if fits([(k * eta, n)] * WAVES_EXPECTED)] or ks[-1:]
     for k in ks:
         try:
             res = _rounds(scenario, k, deadline, seed)
@@ -398,7 +410,7 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
             raise
         rows = sum(len(leg.schedule) for leg in res.legs)
         tried.append((k, len(res.waves), len(res.left_over), res.cost, rows))
-        if res.found and rows <= max_rows:
+        if res.found and rows <= max_rows and (fits is None or fits(_sizes(res.legs))):
             best = res
             break
     tried = tuple(tried)
@@ -408,6 +420,11 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
         return WavesResult(False, f"no plan of waves within {max_rows} rows ({why})", tried=tried)
     return replace(best, tried=tried,
                    message=best.message + f" (found in {time.perf_counter() - t0:.3g} s)")
+
+
+def _sizes(legs) -> list[tuple[int, int]]:
+    """(rows, moving robots) of each leg."""
+    return [(len(leg.schedule), int(np.any(leg.start != leg.goal, axis=1).sum())) for leg in legs]
 
 
 #: Rounds of waves before the rest move one at a time.
