@@ -16,7 +16,8 @@ from typing import Callable
 
 from .errors import InputError
 
-__all__ = ["write_atomically", "write_text_atomically", "write_all_or_none", "compact_number_lists"]
+__all__ = ["write_atomically", "write_text_atomically", "write_all_or_none", "compact_number_lists",
+           "json_lines"]
 
 
 def write_atomically(path, write: Callable[[str], None], *, keep_suffix: bool = False) -> None:
@@ -137,3 +138,43 @@ def compact_number_lists(text: str) -> str:
     """Put JSON lists of plain numbers on one line: a point or a speed row per line."""
     return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(x.strip() for x in m.group(1).split(",")) + "]",
                             text)
+
+
+def json_lines(data: dict) -> str:
+    """A JSON object as text a person can read and a machine writes fast:
+    one key per line; a list of lists or objects (robots, control rows) one
+    item per line, each item compact; small objects indented. Linear time
+    through the C encoder (``json.dumps(indent=...)`` is pure Python, about
+    10x slower). Non-finite numbers raise ValueError.
+
+    Examples
+    --------
+    >>> print(json_lines({"name": "a", "rows": [{"v": [1.0, 2.5]}, {"v": [3, 4]}],
+    ...                   "stats": {"n": 2}}))
+    {
+      "name": "a",
+      "rows": [
+        {"v": [1.0, 2.5]},
+        {"v": [3, 4]}
+      ],
+      "stats": {
+        "n": 2
+      }
+    }
+    """
+    import json
+
+    def dump(value) -> str:
+        return json.dumps(value, allow_nan=False)
+
+    parts = []
+    for key, value in data.items():
+        head = "  " + dump(str(key)) + ": "
+        if isinstance(value, list) and value and all(isinstance(v, (list, dict)) for v in value):
+            body = "[\n" + ",\n".join("    " + dump(v) for v in value) + "\n  ]"
+        elif isinstance(value, dict) and value:
+            body = compact_number_lists(json.dumps(value, indent=2, allow_nan=False)).replace("\n", "\n  ")
+        else:
+            body = dump(value)
+        parts.append(head + body)
+    return "{\n" + ",\n".join(parts) + "\n}"

@@ -36,7 +36,7 @@ from typing import Mapping
 import numpy as np
 
 from ._arrays import plain as _plain, real_array
-from ._atomic import compact_number_lists, write_text_atomically
+from ._atomic import json_lines, write_text_atomically
 from ._files import MAX_PLAN_BYTES, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
@@ -92,9 +92,10 @@ def scenario_to_dict(scenario: Scenario) -> dict:
     return {
         "name": scenario.name,
         "description": scenario.description,
-        "robots": [{"name": r.name, "start": _floats(r.start), "goal": _floats(r.goal),
-                    "radius": float(r.radius), "max_speed": float(r.max_speed)}
-                   for r in scenario.robots],
+        "robots": [{"name": r.name, "start": a, "goal": b, "radius": q, "max_speed": v}
+                   for r, a, b, q, v in zip(scenario.robots, _floats(scenario.starts),
+                                            _floats(scenario.goals), _floats(scenario.radii),
+                                            _floats(scenario.max_speeds))],
         "obstacles": obstacles,
         "workspace": None if ws is None else [float(v) for v in ws.bounds],
         "planner": {"time_limit": float(scenario.planner.time_limit),
@@ -198,10 +199,10 @@ def write_plan(plan: Plan, path) -> None:
     data = plan_to_dict(plan)
     _check_leaves_certified(plan)
     try:
-        text = json.dumps(data, indent=2, allow_nan=False)
+        text = json_lines(data)
     except (TypeError, ValueError) as exc:
         raise InputError(f"plan: cannot be written as JSON ({exc})") from None
-    write_text_atomically(path, compact_number_lists(text) + "\n")
+    write_text_atomically(path, text + "\n")
 
 
 def write_controls_csv(plan, path) -> None:

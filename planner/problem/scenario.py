@@ -520,6 +520,131 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
                                  _construct_unique_mapping)
 
 
+# A fast lane for big teams. libyaml (even through CSafeLoader) builds about
+# 25 000 robots a second: 4 s for 10^5. Robot lists written one robot per
+# line (``- {name: r1, start: [x, y], goal: [x, y], radius: r}``, as
+# ``planner generate`` writes them) or in PyYAML's block style (``- name:
+# r1`` then ``  start: [x, y]``, ...) are read here with one regular
+# expression per line, into exactly the values YAML gives: numbers written
+# plainly (``-12``, ``0.5``, ``1.5e-3``), names that YAML reads as strings.
+# Everything else, and any doubt, goes to YAML whole (see _load_yaml).
+_NUM = r"-?(?:0|[1-9][0-9]{0,30})(?:\.[0-9]{1,30})?(?:[eE][-+]?[0-9]{1,3})?"
+_WORD = r"[A-Za-z_][A-Za-z0-9_-]{0,200}"
+_VALUE = rf"\[{_NUM}, {_NUM}\]|{_NUM}|{_WORD}"
+_PAIR = rf"(name|start|goal|radius|max_speed): ({_VALUE})"
+_FLOW_ROBOT = re.compile(rf"( *)- \{{{_PAIR}((?:, {_PAIR})*)\}}")
+_BLOCK_FIRST = re.compile(rf"( *)- {_PAIR}")
+_BLOCK_NEXT = re.compile(rf"( *){_PAIR}")
+_PAIRS = re.compile(_PAIR)
+#: The form ``planner generate`` writes, read with one match.
+_GENERATED_ROBOT = re.compile(rf"( *)- \{{name: ({_WORD}), start: \[({_NUM}), ({_NUM})\], "
+                              rf"goal: \[({_NUM}), ({_NUM})\], radius: ({_NUM})\}}")
+#: Plain words YAML 1.1 reads as booleans or null.
+_NOT_STRINGS = frozenset("yes Yes YES no No NO true True TRUE false False FALSE on On ON off Off "
+                         "OFF null Null NULL".split())
+
+
+def _yaml_number(text: str):
+    return float(text) if "." in text or "e" in text or "E" in text else int(text)
+
+
+def _scalar(text: str):
+    """The value YAML gives a scalar the fast lane accepts (None: not one)."""
+    if text[0] == "[":
+        a, b = text[1:-1].split(", ")
+        return [_yaml_number(a), _yaml_number(b)]
+    if text[0] == "-" or text[0].isdigit():
+        return _yaml_number(text)
+    return None if text in _NOT_STRINGS else text
+
+
+def _fast_robots(lines: list[str], first: int):
+    """Parse the robot lines after ``robots:`` (line ``first - 1``): returns
+    (robots, end), ``end`` the first line after them, or None when a line is
+    not one the fast lane reads."""
+    robots: list[dict] = []
+    indent = None
+    k = first
+    while k < len(lines):
+        line = lines[k]
+        if not line.strip() or line.lstrip().startswith("#"):
+            k += 1
+            continue
+        m = _GENERATED_ROBOT.fullmatch(line)
+        if m is not None and m.group(2) not in _NOT_STRINGS:
+            if indent is None:
+                indent = m.group(1)
+            if m.group(1) != indent:
+                return None
+            g = m.groups()
+            robots.append({"name": g[1], "start": [_yaml_number(g[2]), _yaml_number(g[3])],
+                           "goal": [_yaml_number(g[4]), _yaml_number(g[5])],
+                           "radius": _yaml_number(g[6])})
+            k += 1
+            continue
+        m = _FLOW_ROBOT.fullmatch(line)
+        if m is None:
+            m = _BLOCK_FIRST.fullmatch(line)
+            if m is None:
+                if line[0] in " \t-":  # more of the list, in a form not read here
+                    return None
+                break
+            pairs = [m.group(2, 3)]
+            while k + 1 < len(lines):
+                nxt = _BLOCK_NEXT.fullmatch(lines[k + 1])
+                if nxt is None or len(nxt.group(1)) != len(m.group(1)) + 2:
+                    break
+                pairs.append(nxt.group(2, 3))
+                k += 1
+        else:
+            pairs = [m.group(2, 3)] + _PAIRS.findall(m.group(4))
+        if indent is None:
+            indent = m.group(1)
+        if m.group(1) != indent:
+            return None
+        robot = {}
+        for key, text in pairs:
+            value = _scalar(text)
+            if key in robot or value is None:  # a key given twice, or not a string
+                return None
+            robot[key] = value
+        robots.append(robot)
+        k += 1
+    return robots, k
+
+
+def _load_yaml(text: str):
+    """``yaml.load(text, Loader=_UniqueKeyLoader)``, with a top-level
+    ``robots:`` list read by the fast lane when it can. The rest of the file
+    is still parsed by YAML, with the robot lines blanked (line numbers
+    keep) and ``robots:`` given a one-off placeholder; the result is used
+    only when that placeholder came back as the top-level block mapping's
+    ``robots`` value. Otherwise (or on any error) YAML parses the original
+    text, so every message and verdict is YAML's own."""
+    lines = text.split("\n")
+    heads = [k for k, line in enumerate(lines) if line == "robots:"]
+    if len(heads) == 1 and len(lines) > 64:
+        fast = _fast_robots(lines, heads[0] + 1)
+        if fast is not None and fast[0]:
+            robots, end = fast
+            token = f"fast_lane_{os.urandom(8).hex()}"
+            blanked = lines[:heads[0]] + [f"robots: {token}"] + [""] * (end - heads[0] - 1) + lines[end:]
+            try:
+                loader = _UniqueKeyLoader("\n".join(blanked))
+                try:
+                    node = loader.get_single_node()
+                    if isinstance(node, yaml.MappingNode) and not node.flow_style:
+                        data = loader.construct_document(node)
+                        if isinstance(data, dict) and data.get("robots") == token:
+                            data["robots"] = robots
+                            return data
+                finally:
+                    loader.dispose()
+            except (yaml.YAMLError, ScenarioError, RecursionError, ValueError):
+                pass
+    return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+
+
 def read_input_file(path: Path, error, kind: str, limit: int = MAX_SCENARIO_BYTES) -> bytes:
     """The bytes of an input file; ``error(reason)`` makes the exception
     raised when it is missing, a directory, not a regular file (a device,
@@ -569,7 +694,7 @@ def load_scenario(path) -> Scenario:
     if not text.strip():
         raise ScenarioError(where, "file is empty")
     try:
-        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+        data = _load_yaml(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
@@ -627,7 +752,8 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
         if "description" in mapping else ""
     if "robots" not in mapping:
         raise ScenarioError("robots", "required (a list of at least one robot)")
-    robots = _robots(mapping["robots"])
+    fast = _robots_fast(mapping["robots"]) if type(mapping["robots"]) is list else None
+    robots, arrays = fast if fast is not None else (_robots(mapping["robots"]), {})
     obstacles = _obstacles(mapping.get("obstacles", []))
     workspace = _workspace(mapping["workspace"]) if mapping.get("workspace") is not None else None
     if any(key in mapping for key in ("map", "cell", "origin")):
@@ -637,6 +763,7 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
     planner = _planner(mapping.get("planner", {}))
     field_settings = _field(mapping["field"]) if mapping.get("field") is not None else None
     scenario = Scenario(name, robots, obstacles, workspace, planner, description, field_settings)
+    scenario.__dict__.update(arrays)  # the cached arrays, when already built
     scenario.frame.check_resolution()  # first: the checks need resolvable coordinates
     check_configurations(scenario)
     return scenario
@@ -701,7 +828,8 @@ def _check_pairs(scenario, pts, when, atol):
         from scipy.spatial import cKDTree
 
         reach = 2.0 * float(radii.max()) + atol
-        pairs = np.array(sorted(cKDTree(pts).query_pairs(reach)), dtype=int).reshape(-1, 2)
+        pairs = cKDTree(pts).query_pairs(reach, output_type="ndarray").reshape(-1, 2)
+        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # the first pair in robot order
     if not len(pairs):
         return
     i, j = pairs[:, 0], pairs[:, 1]
@@ -807,6 +935,71 @@ def _list(value, where: str):
     if not isinstance(value, (list, tuple)):
         raise ScenarioError(where, f"expected a list, got {_kind(value)}")
     return value
+
+
+#: Exact types the fast path of :func:`_robots` takes as numbers (YAML's and
+#: JSON's); anything else (numpy scalars, bools, strings) goes the slow way.
+_PLAIN_NUMBERS = (float, int)
+_ROBOT_KEY_SET = frozenset(("name", "start", "goal", "radius", "max_speed"))
+
+
+def _plain_point(p) -> bool:
+    return type(p) is list and len(p) == 2 and type(p[0]) in _PLAIN_NUMBERS \
+        and type(p[1]) in _PLAIN_NUMBERS
+
+
+def _robots_fast(items):
+    """:func:`_robots` for the common case, vectorized: every robot a dict of
+    known keys with plain numbers and a string name or none, all values
+    valid. Returns (robots, arrays), or None whenever anything is unusual or
+    wrong: :func:`_robots` then finds (and words) the first problem as it
+    always has."""
+    n = len(items)
+    if not n:
+        return None
+    pts, names, radii, speeds = [], [], [], []
+    for i, item in enumerate(items):
+        if type(item) is not dict or not item.keys() <= _ROBOT_KEY_SET:
+            return None
+        start, goal = item.get("start"), item.get("goal")
+        if not (_plain_point(start) and _plain_point(goal)):
+            return None
+        name = item.get("name", None)
+        if name is None:
+            if "name" in item:
+                return None
+            name = f"r{i + 1}"
+        elif type(name) is not str or not name.strip():
+            return None
+        radius, speed = item.get("radius", 0.0), item.get("max_speed", 1.0)
+        if type(radius) not in _PLAIN_NUMBERS or type(speed) not in _PLAIN_NUMBERS:
+            return None
+        pts.append(start)
+        pts.append(goal)
+        names.append(name)
+        radii.append(radius)
+        speeds.append(speed)
+    if len(set(names)) != n:
+        return None
+    try:
+        xy = np.array(pts, dtype=float).reshape(n, 2, 2)
+        r, b = np.array(radii, dtype=float), np.array(speeds, dtype=float)
+    except OverflowError:  # an integer beyond the float range
+        return None
+    with np.errstate(over="ignore", invalid="ignore"):
+        ok = (np.isfinite(xy).all() and np.isfinite(r).all() and (r >= 0).all()
+              and np.isfinite(b).all() and (b > 0).all()
+              and np.isfinite(np.abs(xy[:, 0] - xy[:, 1]) / b[:, None]).all())
+    if not ok:
+        return None
+    starts, goals = _frozen_array(xy[:, 0]), _frozen_array(xy[:, 1])
+    robots = []
+    for name, a, g, q, v in zip(names, starts, goals, r.tolist(), b.tolist()):
+        robot = object.__new__(Robot)  # the fields are checked: no __post_init__ copies
+        robot.__dict__.update(name=name, start=a, goal=g, radius=q, max_speed=v)
+        robots.append(robot)
+    return tuple(robots), dict(starts=starts, goals=goals, radii=_frozen_array(r),
+                               max_speeds=_frozen_array(b))
 
 
 def _robots(value) -> tuple[Robot, ...]:
