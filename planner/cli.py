@@ -103,10 +103,37 @@ def _as_flags(flags: dict):
         raise
 
 
+#: Seconds per number written (plan JSON and CSV), for the share of the time
+#: limit kept for writing: measured 0.8-2.3 us on a loaded machine
+#: (benchmarks/bench_cli_scale.py); a float's exact text costs ~0.7 us.
+WRITE_S_PER_NUMBER = 1.5e-6
+#: Fixed part of that share (files, the plan file's own certificate call).
+WRITE_RESERVE_S = 0.02
+#: The search gets at least this (when reading took the whole limit, it
+#: still makes the plan file, whose message then says so).
+MIN_SOLVE_S = 1e-3
+
+
+def _write_reserve(scenario, csv: bool) -> float:
+    """Seconds kept for writing the outputs of ``planner plan``: the numbers
+    of a plan of 1.5 times as many rows as the optimal steps (robots, steps,
+    controls, and the CSV's rows)."""
+    from .control.steps import optimal_steps
+
+    eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
+    rows = eta + eta // 2
+    numbers = scenario.n_robots * (5 + eta + rows * (2 if csv else 1))
+    return WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers
+
+
 def _cmd_plan(args) -> int:
+    import time
+    from dataclasses import replace
+
+    started = time.perf_counter()  # --time-limit covers reading, planning and writing
     from ._atomic import write_all_or_none
     from .planfile import write_controls_csv, write_plan
-    from .problem.scenario import check_seed, check_time_limit, load_scenario
+    from .problem.scenario import PlannerSettings, check_seed, check_time_limit, load_scenario
     from .solve import check_gap, solve
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
@@ -123,8 +150,25 @@ def _cmd_plan(args) -> int:
         check_output(args.plot, FIGURE_FORMATS, option="--plot")
         _check_output(args.plot, "--plot")
     scenario = load_scenario(args.scenario)
-    plan = solve(scenario, time_limit=time_limit, seed=seed,
+    limit = scenario.planner.time_limit if time_limit is None else time_limit
+    read_s = time.perf_counter() - started
+    reserve = _write_reserve(scenario, args.csv is not None)
+    left = limit - (time.perf_counter() - started) - reserve
+    solve_started = time.perf_counter()
+    plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
                  optimal_only=True if args.optimal_only else None, gap=gap)
+    solve_s = time.perf_counter() - solve_started
+    message = plan.message
+    if left < MIN_SOLVE_S and not plan.success:
+        message = (f"timed out: reading the scenario took {read_s:.3g} s of the {limit:g} s time "
+                   f"limit, {reserve:.3g} s are kept for writing ({plan.message})")
+    extra = dict(plan.stats.extra, command={"time_limit_s": limit, "read_s": read_s,
+                                             "solve_time_limit_s": max(left, MIN_SOLVE_S),
+                                             "solve_s": solve_s, "write_reserve_s": reserve})
+    plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
+                   scenario=plan.scenario.with_planner(
+                       PlannerSettings(limit, plan.scenario.planner.seed,
+                                       plan.scenario.planner.optimal_only)))
     # Every output is rendered to a temporary first: all appear, or none does.
     outputs = [(args.output, lambda tmp: write_plan(plan, tmp))]
     note = ""
@@ -137,8 +181,11 @@ def _cmd_plan(args) -> int:
 
         outputs.append((args.plot, lambda tmp: save_figure(plan, tmp)))
     write_all_or_none(outputs)
+    total = time.perf_counter() - started
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
-          f"eta {plan.steps.eta}), {scenario.n_robots} robots, {plan.stats.time_s:.3g} s"
+          f"eta {plan.steps.eta}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
+          f"limit (read {read_s:.3g}, solve {solve_s:.3g}, write "
+          f"{total - solve_s - (solve_started - started):.3g})"
           f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
     return EXIT_OK if plan.success else EXIT_NOT_FOUND
 

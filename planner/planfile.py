@@ -224,14 +224,16 @@ def write_controls_csv(plan, path) -> None:
     n = ctl.speeds.shape[1]
     starts = ctl.start_times
     ends = np.cumsum(ctl.durations) if len(ctl) else np.zeros(0)
+    table = np.column_stack([starts, ends, ctl.headings, ctl.turn_rates, ctl.speeds]) \
+        if len(ctl) else np.zeros((0, n + 4))
+    bad = np.flatnonzero(~np.isfinite(table).all(axis=1))
+    if len(bad):
+        raise InputError(f"controls[{bad[0]}]: not finite")
     buf = io.StringIO()
-    out = csv.writer(buf, lineterminator="\n")
-    out.writerow(["t_start", "t_end", "heading", "turn_rate"] + [f"v_{i + 1}" for i in range(n)])
-    for k in range(len(ctl)):
-        row = [starts[k], ends[k], ctl.headings[k], ctl.turn_rates[k], *ctl.speeds[k]]
-        if not all(math.isfinite(x) for x in row):
-            raise InputError(f"controls[{k}]: not finite")
-        out.writerow([repr(float(x)) for x in row])
+    csv.writer(buf, lineterminator="\n").writerow(
+        ["t_start", "t_end", "heading", "turn_rate"] + [f"v_{i + 1}" for i in range(n)])
+    # Full precision: repr round-trips every float (numbers need no CSV quoting).
+    buf.writelines(",".join(map(repr, row)) + "\n" for row in table.tolist())
     write_text_atomically(path, buf.getvalue())
 
 

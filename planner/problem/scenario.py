@@ -353,6 +353,22 @@ class Scenario:
                             max_speeds=self.max_speeds)
         return out
 
+    def with_planner(self, settings: PlannerSettings) -> "Scenario":
+        """The same scene with other planner settings, keeping the arrays and
+        frames already built (``dataclasses.replace`` would rebuild them from
+        the robots: slow for large teams).
+
+        Examples
+        --------
+        >>> sc = Scenario.from_arrays([[0, 0]], [[1, 1]])
+        >>> fast = sc.with_planner(PlannerSettings(time_limit=1.0))
+        >>> fast.planner.time_limit, fast.starts is sc.starts
+        (1.0, True)
+        """
+        out = replace(self, planner=settings)
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k in _GEOMETRY_CACHE})
+        return out
+
     def centered(self) -> "Scenario":
         """The scene moved so that ``frame.origin`` is at (0, 0): the
         coordinates every check works in. Its frame keeps this scene's extent
@@ -457,6 +473,11 @@ class Scenario:
         out.__dict__.update(starts=_frozen_array(starts), goals=_frozen_array(goals),
                             radii=_frozen_array(r), max_speeds=_frozen_array(b))
         return out
+
+
+#: Cached properties that depend on the scene alone, not on planner settings.
+_GEOMETRY_CACHE = frozenset(("starts", "goals", "radii", "max_speeds", "displacements", "frame",
+                             "_centered"))
 
 
 def _points_arg(value, where: str) -> np.ndarray:
