@@ -165,10 +165,10 @@ def _cmd_plan(args) -> int:
     extra = dict(plan.stats.extra, command={"time_limit_s": limit, "read_s": read_s,
                                              "solve_time_limit_s": max(left, MIN_SOLVE_S),
                                              "solve_s": solve_s, "write_reserve_s": reserve})
+    used = plan.scenario.planner  # the plan file records the command's limit
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
-                   scenario=plan.scenario.with_planner(
-                       PlannerSettings(limit, plan.scenario.planner.seed,
-                                       plan.scenario.planner.optimal_only)))
+                   scenario=plan.scenario.with_settings(
+                       planner=PlannerSettings(limit, used.seed, used.optimal_only)))
     # Every output is rendered to a temporary first: all appear, or none does.
     outputs = [(args.output, lambda tmp: write_plan(plan, tmp))]
     note = ""

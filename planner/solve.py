@@ -117,7 +117,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     scenario.frame.check_resolution()
     plan = _solve(scenario, time_limit, seed, optimal_only, gap)
     # The plan records the settings actually used, not the scenario's defaults.
-    used = scenario.with_planner(PlannerSettings(time_limit, seed, optimal_only))
+    used = replace(scenario, planner=PlannerSettings(time_limit, seed, optimal_only))
     return replace(plan, scenario=used)
 
 

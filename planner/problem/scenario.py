@@ -54,7 +54,7 @@ import yaml
 
 from .._arrays import real_array
 from .._files import MAX_SCENARIO_BYTES, input_path, read_input_file as _read_regular
-from ..errors import ScenarioError
+from ..errors import InputError, ScenarioError
 
 __all__ = [
     "load_scenario",
@@ -280,6 +280,12 @@ def _per_robot(values, name: str, what: str, n: int, *, strict: bool) -> np.ndar
     return v
 
 
+#: Fields of a Scenario that do not change the scene (see Scenario.with_settings).
+_SETTINGS = frozenset({"name", "description", "planner", "field"})
+#: Cached properties made from the robots and obstacles only.
+_SCENE_ARRAYS = frozenset({"starts", "goals", "radii", "max_speeds", "displacements", "frame"})
+
+
 @dataclass(frozen=True)
 class Scenario:
     """A whole planning problem.
@@ -353,20 +359,26 @@ class Scenario:
                             max_speeds=self.max_speeds)
         return out
 
-    def with_planner(self, settings: PlannerSettings) -> "Scenario":
-        """The same scene with other planner settings, keeping the arrays and
-        frames already built (``dataclasses.replace`` would rebuild them from
-        the robots: slow for large teams).
+    def with_settings(self, **changes) -> "Scenario":
+        """The same robots, obstacles and walls with other settings (``name``,
+        ``description``, ``planner``, ``field``): :func:`dataclasses.replace`
+        that keeps the arrays already made from the robots (``starts``,
+        ``goals``, ``radii``, ``max_speeds``, ``displacements``, ``frame``), so
+        a team of 1e5 robots is not read robot by robot again.
 
         Examples
         --------
-        >>> sc = Scenario.from_arrays([[0, 0]], [[1, 1]])
-        >>> fast = sc.with_planner(PlannerSettings(time_limit=1.0))
-        >>> fast.planner.time_limit, fast.starts is sc.starts
+        >>> sc = Scenario.from_arrays([[0, 0], [3, 0]], [[1, 0], [4, 0]], radii=0.5)
+        >>> fast = sc.with_settings(planner=PlannerSettings(time_limit=1.0))
+        >>> fast.planner.time_limit, fast.radii is sc.radii
         (1.0, True)
         """
-        out = replace(self, planner=settings)
-        out.__dict__.update({k: v for k, v in self.__dict__.items() if k in _GEOMETRY_CACHE})
+        unknown = sorted(set(changes) - _SETTINGS)
+        if unknown:
+            raise InputError(f"with_settings: {unknown[0]!r} is not a setting (one of "
+                            f"{', '.join(sorted(_SETTINGS))}); robots and obstacles are kept")
+        out = replace(self, **changes)
+        out.__dict__.update({k: v for k, v in self.__dict__.items() if k in _SCENE_ARRAYS})
         return out
 
     def centered(self) -> "Scenario":
@@ -473,11 +485,6 @@ class Scenario:
         out.__dict__.update(starts=_frozen_array(starts), goals=_frozen_array(goals),
                             radii=_frozen_array(r), max_speeds=_frozen_array(b))
         return out
-
-
-#: Cached properties that depend on the scene alone, not on planner settings.
-_GEOMETRY_CACHE = frozenset(("starts", "goals", "radii", "max_speeds", "displacements", "frame",
-                             "_centered"))
 
 
 def _points_arg(value, where: str) -> np.ndarray:
