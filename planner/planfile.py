@@ -456,18 +456,20 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
                                 + (f" of leg {piece.leg}" if legs else "") + ")")
         if piece.duration < 0:
             raise PlanFileError(f"schedule[{k}].duration: must be >= 0")
+    # Each leg's pieces, in one pass (a plan of many legs stays linear).
+    by_leg: list[list] = [[] for _ in owners]
+    for piece in schedule:
+        by_leg[piece.leg].append((piece.step, piece.duration))
     for q, own in enumerate(owners):
         used = np.zeros(own.eta)
-        for piece in schedule:
-            if piece.leg == q:
-                used[piece.step] += piece.duration
+        for step, duration in by_leg[q]:
+            used[step] += duration
         where = f"legs[{q}] " if legs else ""
         for j in np.flatnonzero(np.abs(used - own.durations) > tol * max(1.0, own.cost)):
             raise PlanFileError(f"schedule: applies step {j} {where}for {used[j]:.6g} s, but the step "
                                 f"lasts {float(own.durations[j]):.6g} s")
     for q, leg in enumerate(legs):
-        mine = [(p.step, p.duration) for p in schedule if p.leg == q]
-        if mine != [(p.step, p.duration) for p in leg.schedule]:
+        if by_leg[q] != [(p.step, p.duration) for p in leg.schedule]:
             raise PlanFileError(f"legs[{q}].schedule: does not match the plan's schedule for leg {q}")
     if legs:
         chain = [scenario.starts] + [leg.goal for leg in legs]

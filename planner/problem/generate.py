@@ -445,11 +445,9 @@ def scenario_yaml(mapping: dict) -> str:
 
     Examples
     --------
-    >>> m = {"name": "two", "workspace": [0.0, 0.0, 5.0, 5.0],
-    ...      "robots": [{"name": "r1", "start": [0.0, 1e-07], "goal": [1.5, 2.0]}]}
+    >>> m = {"name": "two", "robots": [{"name": "r1", "start": [0.0, 1e-07], "goal": [1.5, 2.0]}]}
     >>> print(scenario_yaml(m), end="")
     name: two
-    workspace: [0.0, 0.0, 5.0, 5.0]
     robots:
     - {name: r1, start: [0.0, 1.0e-07], goal: [1.5, 2.0]}
     >>> yaml.safe_load(scenario_yaml(m)) == m
@@ -458,15 +456,15 @@ def scenario_yaml(mapping: dict) -> str:
     robots = mapping.get("robots")
     if not (isinstance(robots, list) and robots and all(map(_flat_robot, robots))):
         return yaml.safe_dump(mapping, sort_keys=False, default_flow_style=None, width=100)
-    mark = "robots: " + _PLACEHOLDER
-    text = yaml.safe_dump({**mapping, "robots": _PLACEHOLDER}, sort_keys=False,
-                          default_flow_style=None, width=100)
+    rest = {**mapping, "robots": _PLACEHOLDER}
+    # Block style at the top level: with only scalars left PyYAML would write
+    # one flow mapping, and then False gives the same lines as None would.
+    flow = None if any(isinstance(v, (list, dict)) for v in rest.values()) else False
+    text = "\n" + yaml.safe_dump(rest, sort_keys=False, default_flow_style=flow, width=100)
     lines = "".join("- {" + ", ".join(f"{k}: {_flow(v)}" for k, v in r.items()) + "}\n"
                     for r in robots)
-    head, found, tail = text.partition("\n" + mark + "\n")
-    if not found:  # all other values are scalars: PyYAML wrote one flow mapping
-        return yaml.safe_dump(mapping, sort_keys=False, default_flow_style=None, width=100)
-    return head + "\nrobots:\n" + lines + tail
+    head, _, tail = text.partition("\nrobots: " + _PLACEHOLDER + "\n")
+    return head[1:] + ("\n" if head else "") + "robots:\n" + lines + tail
 
 
 #: Stands for the robots block while PyYAML writes the rest (a plain scalar
