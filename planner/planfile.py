@@ -23,9 +23,7 @@ leaves nothing behind.
 
 from __future__ import annotations
 
-import csv
 import enum
-import io
 import json
 import math
 import os
@@ -36,7 +34,7 @@ from typing import Mapping
 import numpy as np
 
 from ._arrays import plain as _plain, real_array
-from ._atomic import json_lines, write_text_atomically
+from ._atomic import json_lines, number_table_csv, write_text_atomically
 from ._files import MAX_PLAN_BYTES, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
@@ -229,12 +227,8 @@ def write_controls_csv(plan, path) -> None:
     bad = np.flatnonzero(~np.isfinite(table).all(axis=1))
     if len(bad):
         raise InputError(f"controls[{bad[0]}]: not finite")
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(
-        ["t_start", "t_end", "heading", "turn_rate"] + [f"v_{i + 1}" for i in range(n)])
-    # Full precision: repr round-trips every float (numbers need no CSV quoting).
-    buf.writelines(",".join(map(repr, row)) + "\n" for row in table.tolist())
-    write_text_atomically(path, buf.getvalue())
+    header = ["t_start", "t_end", "heading", "turn_rate"] + [f"v_{i + 1}" for i in range(n)]
+    write_text_atomically(path, number_table_csv(header, table))
 
 
 # ---------------------------------------------------------------------------

@@ -13,15 +13,13 @@ speeds 0.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._arrays import read_only as _ro
-from .._atomic import write_text_atomically
+from .._atomic import number_table_csv, write_text_atomically
 from ..errors import InputError
 from .plan import Controls, Plan
 from .turning import fold_angle
@@ -106,9 +104,6 @@ def command_stream(plan, rate: float) -> CommandStream:
 def write_commands_csv(stream: CommandStream, path) -> None:
     """Write ``t,field_angle,speed_1..speed_n`` (full precision), atomically."""
     n = stream.speeds.shape[1]
-    buf = io.StringIO()
-    out = csv.writer(buf, lineterminator="\n")
-    out.writerow(["t", "field_angle"] + [f"speed_{i + 1}" for i in range(n)])
-    for t, a, v in zip(stream.times, stream.angles, stream.speeds):
-        out.writerow([repr(float(t)), repr(float(a)), *(repr(float(x)) for x in v)])
-    write_text_atomically(path, buf.getvalue())
+    table = np.column_stack([stream.times, stream.angles, stream.speeds]).astype(float)
+    write_text_atomically(path, number_table_csv(["t", "field_angle"]
+                                                 + [f"speed_{i + 1}" for i in range(n)], table))
