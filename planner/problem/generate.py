@@ -65,10 +65,10 @@ def _clearance(radius: float) -> float:
 
 
 def _side(n: int, radius: float) -> float:
-    """Workspace side: 10, growing with n so that the disks of radius
-    ``radius`` + half the clearance cover at most pi/64 (~5%) of the arena
-    (also for point robots)."""
-    return max(10.0, 8.0 * (radius + 0.5 * _clearance(radius)) * math.sqrt(n) + 4.0 * radius)
+    """Workspace side: 10, growing with n so that the robots' disks cover at
+    most pi/64 (~5%) of the arena; robots smaller than half the clearance
+    (point robots) count as that big, so that they too find room."""
+    return max(10.0, 8.0 * max(radius, 0.5 * _clearance(radius)) * math.sqrt(n) + 4.0 * radius)
 
 
 class _PlacementFailed(Exception):
