@@ -21,6 +21,13 @@ circular arc; :mod:`planner._arcs` checks it with closed-form arc distances.
 With a ``field`` in the scenario, turn rates are bounded by its
 ``max_turn_rate`` and headings are continuous between rows modulo pi.
 
+When no check looks inside a row (a team of more than 512 point robots, no
+obstacles, no walls, no turning rows) only the end positions count, and they
+are summed over all rows at once. A row moves a robot by at most its speed
+bound times the duration along each axis, so a bound on every coordinate
+proves, before integrating, that no row can overflow float64; only without
+that proof are the positions tested for overflow row by row.
+
 Regions are open sets: touching (clearance 0, up to ``tol``) is allowed,
 overlap by more than ``tol`` is a violation.
 
@@ -34,6 +41,7 @@ than use :attr:`Scenario.frame`, so that it shares nothing with the search.)
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -67,8 +75,14 @@ _DISK_PAIRS_DENSE = 4096
 #: (found with a shapely STRtree).
 _POLYGONS_UNINDEXED = 8
 
-#: Above this many robots, pairs far apart are discarded by a k-d tree first.
+#: Above this many robots, pairs that cannot meet are discarded by a sweep first.
 _ALL_PAIRS_UP_TO = 512
+
+#: Speed-table entries integrated at once when only the end positions count.
+_END_CHUNK = 1 << 22
+
+#: Coordinates below this cannot overflow float64 in a row's arithmetic.
+_NO_OVERFLOW = 1e300
 
 
 @dataclass(frozen=True)
@@ -108,19 +122,26 @@ class _Local:
     """The scene relative to the certificate's reference point, as plain arrays."""
 
     def __init__(self, scenario):
-        starts = np.array(scenario.starts, dtype=float).reshape(-1, 2)
-        goals = np.array(scenario.goals, dtype=float).reshape(-1, 2)
+        # no copies: subtracting the origin below makes the arrays kept
+        starts = np.asarray(scenario.starts, dtype=float).reshape(-1, 2)
+        goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
         self.radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
         both = np.concatenate([starts, goals])
         # column by column: numpy reduces an (N, 2) array along axis 0 slowly
         x, y = both[:, 0], both[:, 1]
         origin = np.array([x.mean(), y.mean()]) if len(both) else np.zeros(2)
+        lo = np.array([x.min(), y.min()]) if len(both) else np.zeros(2)
+        hi = np.array([x.max(), y.max()]) if len(both) else np.zeros(2)
         # Subtracting the origin rounds each start and goal by up to half a
         # float64 spacing of its absolute size: the goal check allows that.
-        self.rounding = 4.0 * float(np.spacing(np.abs(both).max(initial=0.0)))
+        self.rounding = 4.0 * float(np.spacing(max(float(hi.max()), -float(lo.min()), 0.0)))
         self.starts, self.goals = starts - origin, goals - origin
-        spread = float(np.hypot(np.ptp(x), np.ptp(y))) if len(both) else 0.0
-        self.extent = max(spread, 2.0 * float(self.radii.max(initial=0.0))) or 1.0
+        # a bound on every coordinate of self.starts (and goals), rounding included
+        with np.errstate(over="ignore"):
+            self.reach = 2.0 * float(np.maximum(hi - origin, origin - lo).max())
+        spread = float(np.hypot(*(hi - lo)))
+        self.largest_radius = float(self.radii.max(initial=0.0))
+        self.extent = max(spread, 2.0 * self.largest_radius) or 1.0
         self.disks = [(o, obs.center - origin, float(obs.radius))
                       for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
         self.disk_centres = np.array([c for _, c, _ in self.disks], float).reshape(-1, 2)
@@ -200,8 +221,20 @@ def _point_segment_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray):
     return np.hypot(*(q - c).T), lam
 
 
-def _candidate_pairs(a, s, u, T, radii, tol, deadline):
+@functools.lru_cache(maxsize=4)
+def _all_pairs(n: int):
+    iu, ju = np.triu_indices(n, 1)
+    iu.setflags(write=False)
+    ju.setflags(write=False)
+    return iu, ju
+
+
+def _candidate_pairs(a, s, u, T, radii, tol, deadline, moving_apart=False):
     """Robot pairs (i < j) that can come within reach during the row, in chunks.
+
+    With ``moving_apart`` only pairs with different speeds: two robots at the
+    same speed (both standing still, say) keep their distance through the
+    row, which the row before measured at its end.
 
     Small teams: every pair (so ``min_clearance`` is exact). Large teams: in a
     row every robot moves along the heading u, so its coordinate across u,
@@ -215,7 +248,10 @@ def _candidate_pairs(a, s, u, T, radii, tol, deadline):
     """
     n = len(a)
     if n <= _ALL_PAIRS_UP_TO:
-        iu, ju = np.triu_indices(n, 1)
+        iu, ju = _all_pairs(n)
+        if moving_apart:
+            keep = s[iu] != s[ju]
+            iu, ju = iu[keep], ju[keep]
         for lo in range(0, len(iu), _PAIR_CHUNK):
             yield iu[lo:lo + _PAIR_CHUNK], ju[lo:lo + _PAIR_CHUNK]
         return
@@ -257,17 +293,48 @@ def _candidate_pairs(a, s, u, T, radii, tol, deadline):
             found_j.append(np.maximum(i, j))
             p = q
     i, j = np.concatenate(found_i), np.concatenate(found_j)
+    if moving_apart:
+        keep = s[i] != s[j]
+        i, j = i[keep], j[keep]
     order = np.lexsort((j, i))  # the all-pairs order, so reports do not depend on n
     for lo in range(0, len(order), _PAIR_CHUNK):
         yield i[order[lo:lo + _PAIR_CHUNK]], j[order[lo:lo + _PAIR_CHUNK]]
 
 
+def _pairs_checked(local) -> bool:
+    """Whether robot pairs are measured: not for fewer than two robots, nor for
+    large teams of point robots (never closer than 0: no pair can overlap)."""
+    n = len(local.radii)
+    return n >= 2 and (n <= _ALL_PAIRS_UP_TO or local.largest_radius > 0)
+
+
+def _rows_checked(local, turn_rates) -> bool:
+    """Whether any check looks at the robots during a row (pairs, obstacles,
+    walls, or a turning row's arcs)."""
+    return bool(_pairs_checked(local) or local.disks or local.polygons or local.walls is not None
+                or np.any(turn_rates != 0.0))
+
+
+def _move_to_end(pos, headings, durations, speeds, deadline):
+    """Add to ``pos`` (in place) the motion of straight rows: sum_k speeds[k]
+    durations[k] u(headings[k]), a few rows at a time (a deadline check between)."""
+    moves = durations[:, None] * np.stack([np.cos(headings), np.sin(headings)], axis=1)
+    rows = max(1, _END_CHUNK // max(speeds.shape[1], 1))
+    total = np.zeros((2, speeds.shape[1]))
+    for lo in range(0, len(moves), rows):
+        check_deadline(deadline, Stage.CERTIFICATE)
+        # einsum's own loop, not BLAS: its threads waking on a busy machine cost more
+        total += np.einsum("kc,kn->cn", moves[lo:lo + rows], speeds[lo:lo + rows])
+    pos += total.T
+
+
 def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None):
-    n = len(a)
+    if not _pairs_checked(local):
+        return
     radii = local.radii
-    if n < 2 or (n > _ALL_PAIRS_UP_TO and not radii.max() > 0):
-        return  # point robots are never closer than 0: no pair can overlap
-    for i, j in _candidate_pairs(a, s, u, T, radii, tol, deadline):
+    # after the first row, a pair at equal speeds keeps the distance the row
+    # before ended with (and measured)
+    for i, j in _candidate_pairs(a, s, u, T, radii, tol, deadline, moving_apart=k > 0):
         if not len(i):
             continue
         dist, t = _pair_min_distance(a, s, u, T, i, j)
@@ -424,13 +491,42 @@ def _check_workspace(scenario, local, report, k, a, tol, where):
                    f"by {-gaps[i]:.3g} at the {where} of the row")
 
 
-def _check_speed_limits(scenario, report, speeds, tol):
-    """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative ``tol``."""
+#: Speed-table entries scanned at once (bounded temporaries stay in cache).
+_SPEED_CHUNK = 1 << 16
+
+
+def _speed_bounds(scenario) -> np.ndarray:
+    """b_i, the robots' ``max_speed``, shape (n,)."""
     bounds = getattr(scenario, "max_speeds", None)  # an array, made once per scenario
     if bounds is None:
         bounds = [float(getattr(r, "max_speed", 1.0)) for r in scenario.robots]
-    bounds = np.asarray(bounds, dtype=float).reshape(len(scenario.robots))
-    fast = np.argwhere(~(np.abs(speeds) <= bounds[None, :] * (1.0 + tol)))
+    return np.asarray(bounds, dtype=float).reshape(len(scenario.robots))
+
+
+def _scan_speeds(speeds, allowed):
+    """One pass over the table, a few rows at a time (a table of 1e6 robots
+    makes no big temporaries): which rows are finite, and the (row, robot)
+    entries with |v| above ``allowed`` (NaN included), in row-major order."""
+    m, n = speeds.shape
+    rows = max(1, _SPEED_CHUNK // max(n, 1))
+    size = np.empty((min(rows, m), n))
+    within = np.empty(size.shape, dtype=bool)
+    finite = np.ones(m, dtype=bool)
+    fast = [np.zeros((0, 2), dtype=np.int64)]
+    loose = not np.isfinite(allowed).all()  # an infinite bound would let inf through
+    for lo in range(0, m, rows):
+        block = np.abs(speeds[lo:lo + rows], out=size[:min(rows, m - lo)])
+        ok = np.less_equal(block, allowed, out=within[:len(block)])
+        bad = not ok.all()
+        if bad or loose:  # else every entry is finite: it is within a finite bound
+            finite[lo:lo + len(block)] = np.isfinite(block).all(axis=1)
+        if bad:
+            fast.append(np.argwhere(~ok) + [lo, 0])
+    return finite, np.concatenate(fast)
+
+
+def _report_speed_limits(scenario, report, speeds, fast, bounds) -> None:
+    """|v_i| <= b_i (the robot's ``max_speed``) in every row, up to a relative tol."""
     for k, i in fast[:report.room(len(fast))]:
         report.add(f"row {k}: {_robot_label(scenario, int(i))} has speed {speeds[k, i]:.6g}, "
                    f"|v| must be <= {bounds[i]:.6g}")
@@ -513,21 +609,37 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     atol = tol * local.extent
 
     # the whole table at once; rows are spelled out only where something is wrong
-    finite = np.isfinite(headings) & np.isfinite(durations) & np.isfinite(speeds).all(axis=1)
+    bounds = _speed_bounds(scenario)
+    allowed = bounds * (1.0 + tol)
+    finite_speeds, too_fast = _scan_speeds(speeds, allowed)
+    finite = np.isfinite(headings) & np.isfinite(durations) & finite_speeds
     for k in np.flatnonzero(~finite | (durations < 0)):
         if not finite[k]:
             report.add(f"row {k}: heading, duration or a speed is not finite")
         elif durations[k] < 0:
             report.add(f"row {k}: negative duration {durations[k]:.6g}")
-    _check_speed_limits(scenario, report, speeds, tol)
+    _report_speed_limits(scenario, report, speeds, too_fast, bounds)
     _check_field_limits(scenario, report, headings, durations, turn_rates, tol)
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
+    # Every |v| is <= max(allowed) now, so a row moves a robot by at most
+    # max(allowed) * duration along each axis (its path length): no coordinate
+    # of any row, summed in any order, gets beyond this bound, and below
+    # _NO_OVERFLOW nothing can overflow float64.
+    with np.errstate(over="ignore", invalid="ignore"):
+        bound = 2.0 * (local.reach + float(allowed.max(initial=0.0)) * float(np.sum(durations)))
+    no_overflow = bound < _NO_OVERFLOW
 
     pos = local.starts.copy()
+    rows = range(m)
     if m == 0:  # nobody moves: the start configuration must already be free
         _check_static(scenario, local, report, pos, atol)
-    for k in range(m):
+    elif no_overflow and not _rows_checked(local, turn_rates):
+        # Nothing can touch anything during a row (point robots in a large
+        # team, no obstacles, no walls, no turns): only the end positions count.
+        _move_to_end(pos, headings, durations, speeds, deadline)
+        rows = ()
+    for k in rows:
         check_deadline(deadline, Stage.CERTIFICATE)
         T = float(durations[k])
         s = speeds[k]
@@ -545,7 +657,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
             np.multiply(s, T * u[0], out=end[:, 0])
             np.multiply(s, T * u[1], out=end[:, 1])
             end += pos
-        if not np.isfinite(end).all():  # the checks below cannot judge overflowed positions
+        if not no_overflow and not np.isfinite(end).all():  # the checks below cannot judge it
             report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
             return report.result(np.inf)
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)

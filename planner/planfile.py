@@ -429,8 +429,13 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     # rows in between and re-timed (planner.control.turning): only the certificate
     # can judge them, and rotations alone make a plan feasible.
     turning = scenario.field is not None
-    if status is Status.FEASIBLE and not legs and not turning:
+    # A feasible plan too large to list its legs (planner.clutter.anytime's
+    # MAX_LEG_ENTRIES) carries the control table alone, with no schedule:
+    # then, as with turning, only the certificate judges it.
+    table_only = status is Status.FEASIBLE and not legs and not schedule and len(controls) > 0
+    if status is Status.FEASIBLE and not legs and not (turning or table_only):
         raise PlanFileError("legs: a feasible plan is a chain of legs, and none is listed")
+    turning = turning or table_only
     if status is Status.OPTIMAL and legs:
         raise PlanFileError("legs: an optimal plan applies the optimal steps alone, but legs are listed")
     if not turning and len(controls) != len(schedule):
@@ -454,7 +459,7 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     by_leg: list[list] = [[] for _ in owners]
     for piece in schedule:
         by_leg[piece.leg].append((piece.step, piece.duration))
-    for q, own in enumerate(owners):
+    for q, own in enumerate(owners if not table_only else ()):
         used = np.zeros(own.eta)
         for step, duration in by_leg[q]:
             used[step] += duration
