@@ -2,9 +2,11 @@
 -> read, and `planner plan` end to end against its --time-limit.
 
 For each n, one scenario of `planner generate FAMILY` (default disk, point
-robots: they never collide, so the plan is the in-order one and every stage
-has full-size inputs), then, each stage timed in this process next to a
-baseline for the same data:
+robots: they never collide, so every stage has full-size inputs; its eta
+grows with n, 46 at 1e4 and 90 at 1e5) or, with ``--eta K``, of
+benchmarks/swarm.py (exactly K steps) written as `planner generate` writes
+files; then each stage timed in this process next to a baseline for the
+same data:
 
 - generate: `generate_family` (placement, validation, YAML text) vs
   benchmarks/swarm.py's vectorized generator (placement only);
@@ -22,6 +24,7 @@ Timings on a shared 2-core machine are noisy: compare the ratios.
 
     .venv/bin/python benchmarks/bench_cli_scale.py            # n = 1e3, 1e4
     .venv/bin/python benchmarks/bench_cli_scale.py --full     # and n = 1e5
+    .venv/bin/python benchmarks/bench_cli_scale.py --sizes 100000 --eta 4 --time-limit 10
 """
 
 from __future__ import annotations
@@ -41,8 +44,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from swarm import swarm  # noqa: E402
 
 from planner.control.steps import optimal_steps  # noqa: E402
+from planner.errors import PlanFileError  # noqa: E402
 from planner.planfile import plan_to_dict, read_plan, write_controls_csv, write_plan  # noqa: E402
-from planner.problem.generate import generate_family  # noqa: E402
+from planner.planfile import scenario_to_dict  # noqa: E402
+from planner.problem.generate import generate_family, scenario_yaml  # noqa: E402
 from planner.problem.scenario import load_scenario  # noqa: E402
 from planner.solve import solve  # noqa: E402
 
@@ -58,10 +63,17 @@ def timed(fn, *args, **kw):
 def row(n: int, args, root: Path) -> dict:
     out = {"n": n}
     folder = root / f"n{n}"
-    out["generate_s"], paths = timed(generate_family, args.family, 1, args.seed, folder, robots=n,
-                                     radius=args.radius)
-    out["swarm_s"], _ = timed(swarm, np.random.default_rng(args.seed), n, 4, radius=args.radius)
-    path = paths[0]
+    out["swarm_s"], made = timed(swarm, np.random.default_rng(args.seed), n, args.eta or 4,
+                                 radius=args.radius)
+    if args.eta:  # the swarm's scenario, written as `planner generate` writes files
+        folder.mkdir(parents=True)
+        path = folder / "swarm.yaml"
+        mapping = {k: v for k, v in scenario_to_dict(made).items() if k in ("name", "robots")}
+        out["generate_s"], _ = timed(lambda: path.write_text(scenario_yaml(mapping)))
+    else:
+        out["generate_s"], paths = timed(generate_family, args.family, 1, args.seed, folder,
+                                         robots=n, radius=args.radius)
+        path = paths[0]
     text = path.read_text()
     out["yaml_s"], data = timed(yaml.load, text, Loader=yaml.CSafeLoader)
     dumped = json.dumps(data)
@@ -80,7 +92,11 @@ def row(n: int, args, root: Path) -> dict:
     out["mb"] = plan_file.stat().st_size / 2 ** 20
     raw = plan_file.read_text()
     out["loads_s"], _ = timed(json.loads, raw)
-    out["read_s"], _ = timed(read_plan, plan_file)
+    del raw
+    try:
+        out["read_s"], _ = timed(read_plan, plan_file)
+    except PlanFileError as exc:  # a plan file beyond read_plan's size limit
+        out["read_s"], out["read_error"] = float("nan"), str(exc).split(": ", 1)[-1]
     cli_plan, cli_csv = folder / "cli.plan.json", folder / "cli.csv"
     t0 = time.perf_counter()
     res = subprocess.run(PLANNER + ["plan", str(path), "-o", str(cli_plan), "--csv", str(cli_csv),
@@ -103,19 +119,22 @@ def main(argv=None) -> None:
     ap.add_argument("--sizes", type=int, nargs="*", help="robot counts (default 1000 10000)")
     ap.add_argument("--family", default="disk", choices=["disk", "circle", "clusters"])
     ap.add_argument("--radius", type=float, default=0.0)
+    ap.add_argument("--eta", type=int, help="use benchmarks/swarm.py with exactly ETA steps instead")
     ap.add_argument("--time-limit", type=float, default=5.0)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     sizes = args.sizes or ([1000, 10000] + ([100000] if args.full else []))
     L = args.time_limit
-    print(f"planner generate {args.family} --radius {args.radius:g}, planner plan --time-limit {L:g}"
-          " (seconds; ratios in brackets; shared machine: noisy)")
+    source = (f"swarm.py eta {args.eta}" if args.eta else f"planner generate {args.family}")
+    print(f"{source} --radius {args.radius:g}, planner plan --time-limit {L:g}"
+          " (seconds; ratios in brackets; shared machine: noisy)", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             r = row(n, args, Path(tmp))
             outside = r["cli_s"] - r["cli_solve_s"]
             print(f"\nn = {n}  (eta {r['eta']}, {r['status']}, plan file {r['mb']:.1f} MiB)")
-            print(f"  generate {r['generate_s']:8.3f}   [{r['generate_s'] / r['swarm_s']:6.1f}x swarm.py "
+            what = "write yaml" if args.eta else "generate  "  # --eta: the swarm's file only
+            print(f"  {what}{r['generate_s']:6.3f}   [{r['generate_s'] / r['swarm_s']:6.1f}x swarm.py "
                   f"{r['swarm_s']:.3f}]")
             print(f"  load     {r['load_s']:8.3f}   [{r['load_s'] / r['yaml_s']:6.2f}x yaml.load CSafeLoader "
                   f"{r['yaml_s']:.3f}; {r['load_s'] / r['json_s']:.1f}x json.loads {r['json_s']:.3f}]")
@@ -124,11 +143,12 @@ def main(argv=None) -> None:
             print(f"  write    {r['write_s']:8.3f}   [{r['write_s'] / r['dumps_s']:6.2f}x json.dumps "
                   f"{r['dumps_s']:.3f}]  (plan JSON + CSV)")
             print(f"  read     {r['read_s']:8.3f}   [{r['read_s'] / r['loads_s']:6.2f}x json.loads "
-                  f"{r['loads_s']:.3f}]  (read_plan: parse, validate, certify)")
+                  f"{r['loads_s']:.3f}]  (read_plan: parse, validate, certify)"
+                  + (f" refused: {r['read_error']}" if "read_error" in r else ""))
             print(f"  CLI      {r['cli_s']:8.3f}   [{r['cli_s'] / L:6.2f}x the limit; outside solve "
                   f"{outside:.3f} s = {outside / L:.0%} of it, of which reading {r['cli_read_s']:.3f}; "
                   f"solve {r['cli_solve_s']:.3f} of its {r['cli_solve_limit_s']:.3f} s; "
-                  f"overrun {max(r['cli_s'] - L, 0.0):.3f} s; {r['cli_status']}]")
+                  f"overrun {max(r['cli_s'] - L, 0.0):.3f} s; {r['cli_status']}]", flush=True)
 
 
 if __name__ == "__main__":

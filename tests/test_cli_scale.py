@@ -117,6 +117,7 @@ def _robot_line(draw):
 
 
 _NORMAL = "- {name: r%d, start: [%d, 0.5], goal: [%d, 2.5], radius: 0.1}"
+_WITH_SPEED = "- {name: r%d, start: [%d, 0.5], goal: [%d, 2.5], radius: 0.1, max_speed: 2}"
 
 
 @settings(max_examples=150, deadline=None)
@@ -126,7 +127,7 @@ _NORMAL = "- {name: r%d, start: [%d, 0.5], goal: [%d, 2.5], radius: 0.1}"
        head=st.sampled_from(["", "name: big\n", "description: \"a\nrobots:\"\n", "--- |\n",
                              "{name: a,\n", "planner: {seed: 1}\n"]))
 def test_the_fast_lane_reads_exactly_what_yaml_reads(odd, at, tail, head):
-    lines = [_NORMAL % (i, i, i) for i in range(80)]
+    lines = [(_WITH_SPEED if i % 3 == 0 else _NORMAL) % (i, i, i) for i in range(80)]
     lines[at:at] = [line for block in odd for line in block]
     text = head + "robots:\n" + "\n".join(lines) + "\n" + tail
     try:

@@ -566,7 +566,8 @@ _BLOCK_NEXT = re.compile(rf"( *){_PAIR}")
 _PAIRS = re.compile(_PAIR)
 #: The form ``planner generate`` writes, read with one match.
 _GENERATED_ROBOT = re.compile(rf"( *)- \{{name: ({_WORD}), start: \[({_NUM}), ({_NUM})\], "
-                              rf"goal: \[({_NUM}), ({_NUM})\], radius: ({_NUM})\}}")
+                              rf"goal: \[({_NUM}), ({_NUM})\], radius: ({_NUM})"
+                              rf"(?:, max_speed: ({_NUM}))?\}}")
 #: Plain words YAML 1.1 reads as booleans or null.
 _NOT_STRINGS = frozenset("yes Yes YES no No NO true True TRUE false False FALSE on On ON off Off "
                          "OFF null Null NULL".split())
@@ -605,9 +606,11 @@ def _fast_robots(lines: list[str], first: int):
             if m.group(1) != indent:
                 return None
             g = m.groups()
-            robots.append({"name": g[1], "start": [_yaml_number(g[2]), _yaml_number(g[3])],
-                           "goal": [_yaml_number(g[4]), _yaml_number(g[5])],
-                           "radius": _yaml_number(g[6])})
+            robot = {"name": g[1], "start": [_yaml_number(g[2]), _yaml_number(g[3])],
+                     "goal": [_yaml_number(g[4]), _yaml_number(g[5])], "radius": _yaml_number(g[6])}
+            if g[7] is not None:
+                robot["max_speed"] = _yaml_number(g[7])
+            robots.append(robot)
             k += 1
             continue
         m = _FLOW_ROBOT.fullmatch(line)
@@ -873,12 +876,14 @@ def _check_obstacles(scenario, pts, when, atol):
     from shapely.geometry import Polygon
 
     radii = scenario.radii
-    points = shapely.points(pts) if len(pts) else np.zeros(0, dtype=object)
+    points = None  # shapely points, made only for polygons (0.1 s per 1e5 robots)
     for o, obs in enumerate(scenario.obstacles):
         if isinstance(obs, DiskObstacle):
             gap = np.hypot(*(pts - obs.center).T) - radii - obs.radius
             bad = np.flatnonzero(gap < -atol)
         else:
+            if points is None:
+                points = shapely.points(pts) if len(pts) else np.zeros(0, dtype=object)
             poly = Polygon(obs.vertices)
             # A point robot on an edge touches; one inside (deeper than atol) overlaps.
             core = poly.buffer(-atol, join_style="mitre") if atol > 0 else poly
