@@ -7,11 +7,13 @@ with one line before anything is read.
 
 from __future__ import annotations
 
+import gc
 import os
 import stat
+from contextlib import contextmanager
 from typing import Callable
 
-__all__ = ["MAX_SCENARIO_BYTES", "MAX_PLAN_BYTES", "read_input_file", "input_path"]
+__all__ = ["MAX_SCENARIO_BYTES", "MAX_PLAN_BYTES", "read_input_file", "input_path", "gc_paused"]
 
 #: Largest scenario file read (32 MiB: about 400 000 robots in flow style).
 MAX_SCENARIO_BYTES = 32 * 2 ** 20
@@ -79,3 +81,31 @@ def read_input_file(path: str, limit: int, fail: Callable[[str, str], Exception]
     if size > limit:
         raise fail(path, f"larger than the {limit // 2 ** 20} MiB limit for a {kind}")
     return b"".join(chunks)
+
+
+@contextmanager
+def gc_paused():
+    """Pause the cyclic garbage collector while a big file becomes objects.
+
+    Its passes over every new dict and list cost as much as the parsing
+    itself (10^5 robots: 0.5-1 s of a 1.4-1.9 s load) and find nothing to
+    free: reference counting still frees everything, cycles wait for the
+    next pass. The collector's state before is restored (left off if it
+    was off).
+
+    Examples
+    --------
+    >>> import gc
+    >>> with gc_paused():
+    ...     gc.isenabled()
+    False
+    >>> gc.isenabled()
+    True
+    """
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()

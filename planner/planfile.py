@@ -35,7 +35,7 @@ import numpy as np
 
 from ._arrays import plain as _plain, real_array
 from ._atomic import json_lines, number_table_csv, write_text_atomically
-from ._files import MAX_PLAN_BYTES, input_path, read_input_file
+from ._files import MAX_PLAN_BYTES, gc_paused, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
 from .control.plan import Controls, Leg, Piece, Plan, Stats, Status
@@ -518,6 +518,11 @@ def read_plan(path) -> Plan:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise PlanFileError(f"{path}: not a text file (not UTF-8)") from None
+    with gc_paused():
+        return _plan_from_text(text, path)
+
+
+def _plan_from_text(text: str, path: str) -> Plan:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

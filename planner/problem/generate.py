@@ -35,6 +35,7 @@ from .._arrays import plain as _plain
 from .._enum import Choice
 from ..errors import InputError, ScenarioError
 from .._atomic import write_text_atomically
+from .._files import gc_paused
 from .scenario import check_seed, parse_scenario
 
 __all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name",
@@ -325,9 +326,10 @@ def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
         fname = scenario_file_name(family, i)
         desc = (f"planner generate {family.value} --seed {seed} --robots {robots} "
                 f"--obstacles {obstacles} --radius {radius}: scenario {i}")
-        mappings.append((fname, generate_scenario(family, rng, robots=robots, obstacles=obstacles,
-                                                  radius=radius, name=Path(fname).stem,
-                                                  description=desc)))
+        with gc_paused():  # n robots' dicts and lists: the collector's passes find nothing
+            mappings.append((fname, generate_scenario(family, rng, robots=robots,
+                                                      obstacles=obstacles, radius=radius,
+                                                      name=Path(fname).stem, description=desc)))
     return _write_scenarios(outdir, mappings)
 
 

@@ -53,7 +53,7 @@ import numpy as np
 import yaml
 
 from .._arrays import real_array
-from .._files import MAX_SCENARIO_BYTES, input_path, read_input_file as _read_regular
+from .._files import MAX_SCENARIO_BYTES, gc_paused, input_path, read_input_file as _read_regular
 from ..errors import InputError, ScenarioError
 
 __all__ = [
@@ -724,6 +724,11 @@ def load_scenario(path) -> Scenario:
         raise ScenarioError(where, "not a text file (not UTF-8)") from None
     if not text.strip():
         raise ScenarioError(where, "file is empty")
+    with gc_paused():
+        return _parse_text(text, where, path)
+
+
+def _parse_text(text: str, where: str, path: Path) -> Scenario:
     try:
         data = _load_yaml(text)
     except yaml.YAMLError as exc:
