@@ -203,3 +203,21 @@ def test_reading_that_takes_the_whole_limit_still_writes_a_plan(tmp_path):
     if data["status"] == "not_found":
         assert "reading the scenario took" in data["message"]
     assert data["stats"]["command"]["solve_time_limit_s"] == pytest.approx(1e-3)
+
+
+@pytest.mark.parametrize("indent", ["", "  ", "    "])
+@pytest.mark.parametrize("style", ["flow", "block"])
+def test_the_fast_lane_reads_indented_and_block_lists(indent, style, monkeypatch):
+    rows = []
+    for i in range(100):
+        if style == "flow":
+            rows.append(f"{indent}- {{goal: [{i}, 1.5e-3], name: bot{i}, start: [-{i}.25, 0]}}")
+        else:
+            rows += [f"{indent}- name: bot{i}", f"{indent}  start: [-{i}.25, 0]",
+                     f"{indent}  goal: [{i}, 1.5e-3]", f"{indent}  max_speed: 2.0"]
+    text = "name: x\nrobots:\n" + "\n".join(rows) + "\n# done\nplanner: {seed: 3}\n"
+    want = _yaml(text)
+    monkeypatch.setattr(yaml, "load", None)  # the fast lane must not need YAML for the list
+    got = _load_yaml(text)
+    assert got == want and repr(got) == repr(want)
+    assert got["robots"][7]["start"] == [-7.25, 0] and got["planner"] == {"seed": 3}
