@@ -23,9 +23,7 @@ leaves nothing behind.
 
 from __future__ import annotations
 
-import csv
 import enum
-import io
 import json
 import math
 import os
@@ -36,8 +34,8 @@ from typing import Mapping
 import numpy as np
 
 from ._arrays import plain as _plain, real_array
-from ._atomic import compact_number_lists, write_text_atomically
-from ._files import MAX_PLAN_BYTES, input_path, read_input_file
+from ._atomic import json_lines, number_table_csv, write_text_atomically
+from ._files import MAX_PLAN_BYTES, gc_paused, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
 from .control.plan import Controls, Leg, Piece, Plan, Stats, Status
@@ -92,9 +90,10 @@ def scenario_to_dict(scenario: Scenario) -> dict:
     return {
         "name": scenario.name,
         "description": scenario.description,
-        "robots": [{"name": r.name, "start": _floats(r.start), "goal": _floats(r.goal),
-                    "radius": float(r.radius), "max_speed": float(r.max_speed)}
-                   for r in scenario.robots],
+        "robots": [{"name": r.name, "start": a, "goal": b, "radius": q, "max_speed": v}
+                   for r, a, b, q, v in zip(scenario.robots, _floats(scenario.starts),
+                                            _floats(scenario.goals), _floats(scenario.radii),
+                                            _floats(scenario.max_speeds))],
         "obstacles": obstacles,
         "workspace": None if ws is None else [float(v) for v in ws.bounds],
         "planner": {"time_limit": float(scenario.planner.time_limit),
@@ -198,10 +197,10 @@ def write_plan(plan: Plan, path) -> None:
     data = plan_to_dict(plan)
     _check_leaves_certified(plan)
     try:
-        text = json.dumps(data, indent=2, allow_nan=False)
+        text = json_lines(data)
     except (TypeError, ValueError) as exc:
         raise InputError(f"plan: cannot be written as JSON ({exc})") from None
-    write_text_atomically(path, compact_number_lists(text) + "\n")
+    write_text_atomically(path, text + "\n")
 
 
 def write_controls_csv(plan, path) -> None:
@@ -223,15 +222,13 @@ def write_controls_csv(plan, path) -> None:
     n = ctl.speeds.shape[1]
     starts = ctl.start_times
     ends = np.cumsum(ctl.durations) if len(ctl) else np.zeros(0)
-    buf = io.StringIO()
-    out = csv.writer(buf, lineterminator="\n")
-    out.writerow(["t_start", "t_end", "heading", "turn_rate"] + [f"v_{i + 1}" for i in range(n)])
-    for k in range(len(ctl)):
-        row = [starts[k], ends[k], ctl.headings[k], ctl.turn_rates[k], *ctl.speeds[k]]
-        if not all(math.isfinite(x) for x in row):
-            raise InputError(f"controls[{k}]: not finite")
-        out.writerow([repr(float(x)) for x in row])
-    write_text_atomically(path, buf.getvalue())
+    table = np.column_stack([starts, ends, ctl.headings, ctl.turn_rates, ctl.speeds]) \
+        if len(ctl) else np.zeros((0, n + 4))
+    bad = np.flatnonzero(~np.isfinite(table).all(axis=1))
+    if len(bad):
+        raise InputError(f"controls[{bad[0]}]: not finite")
+    header = ["t_start", "t_end", "heading", "turn_rate"] + [f"v_{i + 1}" for i in range(n)]
+    write_text_atomically(path, number_table_csv(header, table))
 
 
 # ---------------------------------------------------------------------------
@@ -458,18 +455,20 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
                                 + (f" of leg {piece.leg}" if legs else "") + ")")
         if piece.duration < 0:
             raise PlanFileError(f"schedule[{k}].duration: must be >= 0")
+    # Each leg's pieces, in one pass (a plan of many legs stays linear).
+    by_leg: list[list] = [[] for _ in owners]
+    for piece in schedule:
+        by_leg[piece.leg].append((piece.step, piece.duration))
     for q, own in enumerate(owners if not table_only else ()):
         used = np.zeros(own.eta)
-        for piece in schedule:
-            if piece.leg == q:
-                used[piece.step] += piece.duration
+        for step, duration in by_leg[q]:
+            used[step] += duration
         where = f"legs[{q}] " if legs else ""
         for j in np.flatnonzero(np.abs(used - own.durations) > tol * max(1.0, own.cost)):
             raise PlanFileError(f"schedule: applies step {j} {where}for {used[j]:.6g} s, but the step "
                                 f"lasts {float(own.durations[j]):.6g} s")
     for q, leg in enumerate(legs):
-        mine = [(p.step, p.duration) for p in schedule if p.leg == q]
-        if mine != [(p.step, p.duration) for p in leg.schedule]:
+        if by_leg[q] != [(p.step, p.duration) for p in leg.schedule]:
             raise PlanFileError(f"legs[{q}].schedule: does not match the plan's schedule for leg {q}")
     if legs:
         chain = [scenario.starts] + [leg.goal for leg in legs]
@@ -519,6 +518,11 @@ def read_plan(path) -> Plan:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise PlanFileError(f"{path}: not a text file (not UTF-8)") from None
+    with gc_paused():
+        return _plan_from_text(text, path)
+
+
+def _plan_from_text(text: str, path: str) -> Plan:
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
