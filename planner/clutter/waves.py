@@ -277,6 +277,14 @@ def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
     return Leg(a, b, steps, tuple(one * k))  # configurations are never changed in place
 
 
+#: straight_repetitions gives up (None) when it would measure more pairs.
+MAX_PAIRS = 4_000_000
+
+#: straight_repetitions measures the pairs within reach at this k (its
+#: answer is then at least this k, or k_max when smaller).
+K_QUERY = 8
+
+
 def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
                          deadline: float | None = None) -> int | None:
     """The fewest repetitions k <= ``k_max`` of a plan of cost ``cost`` that
@@ -285,15 +293,15 @@ def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
     pair stay r_i + r_j + delta_i + delta_j apart, each segment r_i + delta_i
     clear of the obstacles and walls, delta_i = b_i cost / (2 k). None when
     no such k exists (some straight motions come closer than the radii, or
-    k would pass ``k_max``). A sufficient test, like the waves': the
+    k would pass ``k_max``); at least min(k_max, K_QUERY). A sufficient test, like the waves': the
     certificate decides.
 
     Examples
     --------
     >>> from planner import Scenario
     >>> sc = Scenario.from_arrays([[0, 0], [2, 0]], [[0, 1], [2.5, 1]], radii=0.4)
-    >>> straight_repetitions(sc, 1.0, k_max=64)
-    2
+    >>> straight_repetitions(sc, 1.0, k_max=64)  # at least K_QUERY
+    8
     """
     from .roadmap import _Obstacles
 
@@ -301,11 +309,18 @@ def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
     s, g = np.array(local.starts, float), np.array(local.goals, float)
     r, b = np.array(local.radii, float), np.array(local.max_speeds, float)
     margin = MARGIN * local.scale
-    k_min = 2.0
+    # pairs farther apart than the reach at k_query pass at any k >= k_query:
+    # only the nearer ones are measured (a small k_query would measure many)
+    k_min = float(min(max(k_max, 2), K_QUERY))
     if len(s) > 1:
-        reach = b * cost / 4.0 + margin  # delta at k = 2: farther pairs pass at any k >= 2
+        reach = b * cost / (2.0 * k_min) + margin
         mid, half = 0.5 * (s + g), 0.5 * np.hypot(*(g - s).T)
-        i, j = _near_pairs(mid, 2 * float((half + r + reach).max()))
+        radius = 2 * float((half + r + reach).max())
+        # long moves in a crowd: too many pairs to measure (and little hope)
+        box = np.ptp(mid, axis=0) + radius
+        if len(s) ** 2 * min(1.0, np.pi * radius ** 2 / float(box[0] * box[1])) > MAX_PAIRS:
+            return None
+        i, j = _near_pairs(mid, radius)
         check_deadline(deadline, Stage.WAVES)
         d0 = s[i] - s[j]
         room = _point_segment(np.zeros_like(d0), d0, d0 + (g[i] - g[j]) - d0) - r[i] - r[j] \
