@@ -116,7 +116,8 @@ def grid(args):
                         # when the answer was in hand: a feasible plan's first
                         # certified plan (the anytime stage then improves it
                         # until the limit), else the end of the call
-                        first = plan.stats.extra.get("time_to_first_s") if c == "feasible" else None
+                        first = (plan.stats.extra.get("time_to_first_s") if c == "feasible" else
+                                 plan.stats.extra.get("proved_after_s") if c == "proved" else None)
                         answer_at.append(dt if first is None else min(dt, float(first)))
                         peaks.append(peak)
                         if c == "feasible":
@@ -144,7 +145,8 @@ def grid(args):
                           f"{'; '.join(sorted(msgs))}", flush=True)
     print(f"\nworst overrun {worst_overrun:+.3f} s (target {overrun_target(args.time_limit):.3f} s)")
     print("answered within 5 s by (n, eta) (a feasible plan counts from its first certified "
-          "plan, stats.extra['time_to_first_s']; the anytime stage improves it until the limit):")
+          "plan, stats.extra['time_to_first_s'], a proof from when it was found, "
+          "stats.extra['proved_after_s']; the fallbacks then run until the limit):")
     for (n, eta), (ans, tot, in5) in sorted(summary.items()):
         print(f"  n={n:<6} eta={eta:<2}: {ans}/{tot} answered, {in5}/{tot} within 5 s")
     if slowest[1] is not None:

@@ -356,6 +356,7 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
                            f"{cert.violations[0] if cert.violations else 'rejected'}")
             elif found.status is SearchStatus.INFEASIBLE:
                 message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
+                extra["proved_after_s"] = time.perf_counter() - t0  # the fallbacks may follow
             elif "out_of_time" in found.extra:
                 message = f"timed out after {time_limit:g} s in the {found.extra['out_of_time']}"
             else:
