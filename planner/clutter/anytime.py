@@ -262,9 +262,16 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     reserve = 0.02
     cert_per_row = per_row
     if waves.found and waves.cost < first_cost:
-        cert = None  # the waves are kept: the one-at-a-time plan needs no certificate
+        # the waves are kept: the one-at-a-time plan is certified only to say
+        # that it exists (stats one_at_a_time), when there is time for it
+        cert = None
         t_first = waves.found_at
         first_certified = False
+        if deadline - time.perf_counter() > 2.0 * keep + reserve:
+            try:
+                first_certified = certify(scenario, controls, deadline=deadline - reserve).ok
+            except DeadlineExceeded:
+                pass
     else:
         t_cert = time.perf_counter()
         try:
@@ -339,8 +346,9 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
         planner = "prioritized+sweep"  # the sweep along the one-at-a-time paths beat both
     lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0
     extra = dict(failed.stats.extra)
-    extra.update(optimal_search=failed.message, one_at_a_time=True, one_at_a_time_cost=first_cost,
-                 order=list(first.order), orders_tried=first.orders_tried,
+    first_cost_known = first_cost if first_certified else None  # a cost claimed is a cost checked
+    extra.update(optimal_search=failed.message, one_at_a_time=first_certified,
+                 one_at_a_time_cost=first_cost_known, order=list(first.order), orders_tried=first.orders_tried,
                  time_to_first_s=None, stage_time_to_first_s=history[0][0],
                  roadmap_nodes=int(len(roadmap.nodes)), roadmap_spacing=roadmap.spacing,
                  path_lower_bounds=bounds.tolist(), lower_bound_gap=lb_gap, gap_target=gap,

@@ -13,8 +13,9 @@ own displacements).
 Why that makes waves plannable without a search: after each repetition every
 moving robot stands exactly on its straight segment s_i -> g_i, at the same
 fraction of it, and within one repetition a robot travels at most
-b_i T / k (T the wave's cost, at most the whole plan's optimum T*), so it
-never strays farther than delta_i = b_i T* / (2 k) from that segment (a
+b_i T_w / k (T_w the wave's cost, at most the optimum T of all the robots
+still to move), so it never strays farther than delta_i = b_i T / (2 k)
+from that segment (a
 point on a path of length L lies within L / 2 of one of its end points).
 Hence, with x_i(s) = s_i + s (g_i - s_i):
 
@@ -45,8 +46,12 @@ or costs more; when no such paths are found, the waves give no plan.
 
 The repetition count trades waves for control rows: a larger k lets robots
 pass closer, so fewer waves (lower cost), but each wave has k eta_w rows.
-Several k are tried and the cheapest plan is kept. Every test above is a
-bound, so the plan is collision-free by construction; the caller still
+The largest k whose plan fits the caller's row budget is kept (the
+certificate's time grows with the rows). The same bound gives optimal plans
+outright: when everybody fits in one wave, the in-order schedule repeated k
+times is optimal (:func:`straight_repetitions`, tried by
+:func:`planner.solve.solve_optimal` before its search). Every test above is
+a bound, so the plan is collision-free by construction; the caller still
 certifies it as a whole.
 """
 
@@ -133,8 +138,10 @@ def _near_pairs(points, radius: float):
 
 
 class _Relations:
-    """Distances between the robots' straight motions, for every pair close
-    enough to matter at the largest delta (computed once, thresholded per k)."""
+    """Distances between the robots' straight motions (minus the radii), for
+    every pair close enough to matter at drift ``reach``: ``static`` (robot
+    i's segment to the starts / goals j) and ``pairs`` (i and j moving
+    together)."""
 
     def __init__(self, s, g, r, reach, deadline):
         from scipy.spatial import cKDTree
