@@ -190,7 +190,7 @@ def test_row_budget_is_respected():
     if res.found:
         assert sum(len(leg.schedule) for leg in res.legs) <= 40
     else:
-        assert "within 40 rows" in res.message
+        assert "no plan of waves that fits" in res.message
 
 
 @pytest.mark.parametrize("limits", [False, True])

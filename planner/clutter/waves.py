@@ -412,7 +412,7 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     if scenario.n_robots == 0:
         return WavesResult(False, "no robots")
     best: WavesResult | None = None
-    tried = []
+    tried, reasons = [], []
     # Larger k: less drift, fewer waves, more rows; the first plan within
     # max_rows from the top is kept. A wave of many robots has about k eta
     # rows (most of the hull), and plans have a few such waves: k whose
@@ -432,14 +432,13 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
             raise
         rows = sum(len(leg.schedule) for leg in res.legs)
         tried.append((k, len(res.waves), len(res.left_over), res.cost, rows))
+        reasons.append(f"k={k}: " + (f"{rows} rows" if res.found else res.message))
         if res.found and rows <= max_rows and (fits is None or fits(_sizes(res.legs))):
             best = res
             break
     tried = tuple(tried)
     if best is None:
-        why = "; ".join(f"k={k}: {w} waves, {lo} left over, {rows} rows"
-                        for k, w, lo, _, rows in tried)
-        return WavesResult(False, f"no plan of waves within {max_rows} rows ({why})", tried=tried)
+        return WavesResult(False, f"no plan of waves that fits ({'; '.join(reasons)})", tried=tried)
     return replace(best, tried=tried,
                    message=best.message + f" (found in {time.perf_counter() - t0:.3g} s)")
 
