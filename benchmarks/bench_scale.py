@@ -246,7 +246,7 @@ def fallback(args):
     from planner.clutter.waves import plan_waves
 
     print("fallback: waves vs one at a time (eta 8, small radius, cost in units of the optimum T*)")
-    for n in args.n or [200, 1000, 10000]:
+    for n in args.n or ([200, 1000] if args.quick else [200, 1000, 10000]):
         for m in [0, 50]:
             sc = swarm(np.random.default_rng(3 * n + m), n, 8, obstacles=m, radius=RADII["small"],
                        reach=args.reach)
