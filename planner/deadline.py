@@ -29,6 +29,7 @@ class Stage(str, enum.Enum):
     SEARCH = "search"
     ROADMAP = "roadmap"
     WAVES = "waves"
+    STRAIGHT_LINES = "straight-line check"  #: the repeated in-order schedule's test
 
 
 def deadline_after(seconds: float | None, start: float | None = None) -> float | None:

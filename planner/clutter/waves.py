@@ -328,7 +328,7 @@ def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
         if len(s) ** 2 * min(1.0, np.pi * radius ** 2 / float(box[0] * box[1])) > MAX_PAIRS:
             return None
         i, j = _near_pairs(mid, radius)
-        check_deadline(deadline, Stage.WAVES)
+        check_deadline(deadline, Stage.STRAIGHT_LINES)
         d0 = s[i] - s[j]
         room = _point_segment(np.zeros_like(d0), d0, d0 + (g[i] - g[j]) - d0) - r[i] - r[j] \
             - 2 * margin
@@ -339,7 +339,7 @@ def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
     k = int(np.ceil(k_min - 1e-12))
     obstacles = _Obstacles(local)
     while k <= k_max:
-        check_deadline(deadline, Stage.WAVES)
+        check_deadline(deadline, Stage.STRAIGHT_LINES)
         if obstacles.clear(s, g, r + b * cost / (2.0 * k) + margin, 0.0).all():
             return k
         k *= 2
