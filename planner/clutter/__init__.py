@@ -1,8 +1,9 @@
-"""Cluttered scenes, when no optimal schedule exists: per-robot roadmap paths
-(:mod:`.roadmap`), one-at-a-time plans (:mod:`.prioritized`), lower bounds
-(:mod:`.bounds`), many-robot sweeps (:mod:`.sweep`), the anytime loop that
-ties them together (:mod:`.anytime`) and the waypoint fallback
-(:mod:`.waypoints`).
+"""Cluttered scenes and swarms, when no optimal schedule exists: per-robot
+roadmap paths (:mod:`.roadmap`), one-at-a-time plans (:mod:`.prioritized`),
+waves of many robots near their straight lines (:mod:`.waves`), lower bounds
+(:mod:`.bounds`), many-robot sweeps along the paths (:mod:`.sweep`), the
+anytime loop that ties them together (:mod:`.anytime`) and the waypoint
+fallback (:mod:`.waypoints`).
 
 Nothing is imported here, so ``import planner.clutter`` stays light; import
 the modules themselves.
