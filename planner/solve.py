@@ -293,13 +293,21 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
              "certificate_s": cert_s}
     try:
         # at most REPEAT_CERT_SHARE of the time left for its certificate
-        rows_k = max(1, int(REPEAT_CERT_SHARE * (deadline - time.perf_counter()) / max(cert_s, 1e-6)))
+        share = REPEAT_CERT_SHARE * (deadline - time.perf_counter())
+        rows_k = max(1, int(share / max(cert_s, 1e-6)))
         k = straight_repetitions(scenario, steps.cost, k_max=min(MAX_REPETITIONS, rows_k),
                                  deadline=deadline - cert_reserve)
-        if k is not None:
-            repeated = tuple(Piece(p.step, p.duration / k) for _ in range(k) for p in schedule)
-            table = Controls.from_schedule(steps, repeated)
-            cert_k = certify(scenario, table, deadline=deadline)
+    except DeadlineExceeded as exc:
+        return out_of_time(exc, extra)
+    if k is not None:
+        repeated = tuple(Piece(p.step, p.duration / k) for _ in range(k) for p in schedule)
+        table = Controls.from_schedule(steps, repeated)
+        try:  # out of its share: the search still gets the rest
+            cert_k = certify(scenario, table, deadline=time.perf_counter() + 2.0 * share)
+        except DeadlineExceeded:
+            cert_k = None
+            extra["repeated_in_order"] = f"{k} times: its certificate ran out of time"
+        if cert_k is not None:
             if cert_k.ok:
                 extra.update(min_clearance=cert_k.min_clearance, repetitions=k)
                 stats = Stats(planner="repeated-in-order", time_s=time.perf_counter() - t0,
@@ -309,8 +317,6 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
                             f"near its straight line) is collision-free; once, it collides: "
                             f"{in_order_reason}", scenario, steps, repeated, table, stats)
             extra["repeated_in_order"] = f"{k} times: {cert_k.violations[0]}"
-    except DeadlineExceeded as exc:
-        return out_of_time(exc, extra)
 
     from .coordination.space import CoordinationSpace
     from .coordination.search import SearchStatus, search
