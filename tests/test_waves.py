@@ -268,3 +268,16 @@ def test_straight_repetitions_refuses_crossing_straight_motions():
     k = straight_repetitions(apart, 2.5, k_max=1024)
     assert k is not None and k >= 2
     assert straight_repetitions(apart, 2.5, k_max=1) is None  # not allowed that many
+
+
+@pytest.mark.parametrize("shift", [1e3, 1e6])
+def test_waves_do_not_depend_on_where_the_scene_sits(shift):
+    sc = swarm(3, n=60, radius=0.2, obstacles=3)
+    here = plan_waves(sc, deadline=later(), repetitions=(16,))
+    moved = sc.translated([shift, -shift])
+    there = plan_waves(moved, deadline=later(), repetitions=(16,))
+    assert here.found and there.found
+    assert [list(w) for w in here.waves] == [list(w) for w in there.waves]
+    assert here.left_over == there.left_over
+    assert np.isclose(here.cost, there.cost, rtol=1e-9)
+    assert certify(moved, controls_of(there.legs)).ok

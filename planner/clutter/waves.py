@@ -285,7 +285,7 @@ def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
 
 
 #: straight_repetitions gives up (None) when it would measure more pairs.
-MAX_PAIRS = 4_000_000
+MAX_PAIRS = 500_000
 
 #: straight_repetitions measures the pairs within reach at this k (its
 #: answer is then at least this k, or k_max when smaller).
