@@ -219,7 +219,7 @@ def test_a_plan_too_large_to_list_its_legs_survives_a_plan_file(tmp_path, monkey
 
     monkeypatch.setattr(anytime, "MAX_LEG_ENTRIES", 1)
     monkeypatch.setattr(anytime, "_waves_candidate",
-                        lambda *a, **k: anytime._Waves(None, (), None, None, float("inf"), 0.0, "off"))
+                        lambda *a, **k: anytime._Waves.none("off"))
     sc = swarm(11, n=40, eta=8, radius=0.2, obstacles=3)
     plan = solve(sc, time_limit=4.0, seed=0)
     assert plan.status is Status.FEASIBLE and not plan.legs and len(plan.controls)

@@ -103,6 +103,11 @@ class _Waves:
     def found(self) -> bool:
         return self.legs is not None
 
+    @classmethod
+    def none(cls, why: str) -> "_Waves":
+        """No plan of waves, and why."""
+        return cls(None, (), None, None, float("inf"), time.perf_counter(), why)
+
 
 def _waves_candidate(scenario: Scenario, deadline: float, seed: int, row_cost) -> _Waves:
     """Plan waves and certify them by ``deadline``: the planning gets half
@@ -111,9 +116,7 @@ def _waves_candidate(scenario: Scenario, deadline: float, seed: int, row_cost) -
     many robots moving, and with one; see :func:`_certificate_row_cost`)."""
     from .waves import plan_waves
 
-    def none(why):
-        return _Waves(None, (), None, None, float("inf"), time.perf_counter(), why)
-
+    none = _Waves.none
     many, one = row_cost
     half = 0.5 * (deadline - time.perf_counter())
     if many <= 0 or one <= 0 or half <= 0:
@@ -232,7 +235,6 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     probe_by = t0 + 0.25 * (deadline - t0)
     row_cost = (_certificate_row_cost(scenario, probe_by, "all"),
                 _certificate_row_cost(scenario, probe_by, "one"))
-    per_row = row_cost[0]
     first, why = None, ""
     try:
         roadmap = Roadmap(scenario, deadline=deadline)
@@ -255,12 +257,12 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     keep = row_cost[1] * len(controls) if first is not None else 0.0
     waves_deadline = now + min(WAVES_SHARE * left, left - keep)
     waves = (_waves_candidate(scenario, waves_deadline, seed, row_cost) if waves_deadline > now
-             else _Waves(None, (), None, None, float("inf"), now, "waves: no time left"))
+             else _Waves.none("waves: no time left"))
     if first is None:
         return _waves_or(waves, scenario, failed, seed, t0, why)
     first_cost = controls.total_time
     reserve = 0.02
-    cert_per_row = per_row
+    cert_per_row = row_cost[0]
     if waves.found and waves.cost < first_cost:
         # the waves are kept: the one-at-a-time plan is certified only to say
         # that it exists (stats one_at_a_time), when there is time for it

@@ -63,6 +63,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .._arrays import read_only as _ro
+from .._geometry import point_segment_distance as _point_segment_distance
 from ..control.plan import Leg, Piece
 from ..deadline import Stage, check_deadline
 from ..errors import DeadlineExceeded
@@ -109,16 +110,6 @@ class WavesResult:
 
 
 # ------------------------------------------------------------------ geometry
-def _point_segment(p, a, b):
-    """Distances from points p to segments a-b (all (m, 2))."""
-    d = b - a
-    dd = np.einsum("ij,ij->i", d, d)
-    t = np.where(dd > 0, np.einsum("ij,ij->i", p - a, d) / np.where(dd > 0, dd, 1.0), 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    q = a + t[:, None] * d
-    return np.hypot(*(p - q).T)
-
-
 #: Up to this many robots, pairs are found without a k-d tree (and without
 #: importing scipy.spatial, which costs start-up time).
 _ALL_PAIRS_UP_TO = 256
@@ -161,14 +152,14 @@ class _Relations:
             j = np.fromiter((v for x in lists for v in x), int, int(counts.sum()))
             keep = i != j
             i, j = i[keep], j[keep]
-            dist = _point_segment(pts[j], s[i], g[i]) - r[i] - r[j]
+            dist = _point_segment_distance(pts[j], s[i], g[i]) - r[i] - r[j]
             self.static.append((i, j, dist))
         # pairs moving together: both segments' midpoints within the sum of reaches
         i, j = _near_pairs(mid, 2 * float((half + r + reach).max(initial=0.0)))
         check_deadline(deadline, Stage.WAVES)
         d0 = s[i] - s[j]
         w = (g[i] - g[j]) - d0
-        dist = _point_segment(np.zeros_like(d0), d0, d0 + w) - r[i] - r[j]
+        dist = _point_segment_distance(np.zeros_like(d0), d0, d0 + w) - r[i] - r[j]
         self.pairs = (i, j, dist)
 
 
@@ -330,7 +321,7 @@ def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
         i, j = _near_pairs(mid, radius)
         check_deadline(deadline, Stage.STRAIGHT_LINES)
         d0 = s[i] - s[j]
-        room = _point_segment(np.zeros_like(d0), d0, d0 + (g[i] - g[j]) - d0) - r[i] - r[j] \
+        room = _point_segment_distance(np.zeros_like(d0), d0, d0 + (g[i] - g[j]) - d0) - r[i] - r[j] \
             - 2 * margin
         if len(room) and room.min() <= 0:
             return None
