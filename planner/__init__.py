@@ -39,6 +39,7 @@ _LAZY = {
     **dict.fromkeys(("solve",), "solve"),
     **dict.fromkeys(("Disturbance", "SimulationResult", "feedback_control", "simulate"),
                     "closedloop.feedback"),
+    **dict.fromkeys(("Command", "Controller", "ReplanSettings"), "closedloop.replan"),
     **dict.fromkeys(("generate_family", "generate_scenario"), "problem.generate"),
     **dict.fromkeys(("run_batch", "summarize"), "batch"),
 }
@@ -54,6 +55,7 @@ __all__ = [
     "load_scenario", "parse_scenario", "certify", "Certificate", "replay", "Trajectory",
     "write_plan", "read_plan", "write_controls_csv", "solve",
     "feedback_control", "simulate", "Disturbance", "SimulationResult",
+    "Controller", "Command", "ReplanSettings",
     "generate_scenario", "generate_family", "run_batch", "summarize",
 ]
 

@@ -543,7 +543,7 @@ def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
         report.add(f"controls have {len(headings)} headings and {len(turn_rates)} turn rates")
         return
     settings = getattr(scenario, "field", None)
-    if settings is None or len(bad):
+    if getattr(settings, "max_turn_rate", None) is None or len(bad):  # no field, or headings jump
         return
     limit = float(settings.max_turn_rate)
     for k in np.flatnonzero(~(np.abs(turn_rates) <= limit * (1.0 + tol))):

@@ -53,6 +53,9 @@ def _add_plan(sub) -> None:
     p.add_argument("--gap", type=float, metavar="G",
                    help="stop improving a fallback plan once within G (relative, >= 0) of the "
                         "lower bound (default 0.05)")
+    p.add_argument("--switch-cost", type=float, metavar="S",
+                   help="seconds (>= 0) charged per heading switch when plans are ranked; "
+                        "overrides the scenario's field.switch_cost (default 0)")
     p.set_defaults(func=_cmd_plan)
 
 
@@ -133,12 +136,15 @@ def _cmd_plan(args) -> int:
     started = time.perf_counter()  # --time-limit covers reading, planning and writing
     from ._atomic import write_all_or_none
     from .planfile import write_controls_csv, write_plan
-    from .problem.scenario import PlannerSettings, check_seed, check_time_limit, load_scenario
+    from .problem.scenario import (FieldSettings, PlannerSettings, check_seed, check_switch_cost,
+                                   check_time_limit, load_scenario)
     from .solve import check_gap, solve
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     gap = None if args.gap is None else check_gap(args.gap, "--gap")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
+    switch_cost = None if args.switch_cost is None else check_switch_cost(args.switch_cost,
+                                                                          "--switch-cost")
     _check_output(args.output, "-o")
     _check_distinct({"scenario file": args.scenario},
                     {"-o": args.output, "--csv": args.csv, "--plot": args.plot})
@@ -150,6 +156,9 @@ def _cmd_plan(args) -> int:
         check_output(args.plot, FIGURE_FORMATS, option="--plot")
         _check_output(args.plot, "--plot")
     scenario = load_scenario(args.scenario)
+    if switch_cost is not None:
+        scenario = scenario.with_settings(field=replace(scenario.field or FieldSettings(),
+                                                        switch_cost=switch_cost))
     limit = scenario.planner.time_limit if time_limit is None else time_limit
     read_s = time.perf_counter() - started
     reserve = _write_reserve(scenario, args.csv is not None)

@@ -6,12 +6,16 @@ The JSON field names are a contract with controllers and other tools::
     format, version, status, message, name, description,
     cost, optimal_cost, lower_bound, worst_case_bound, optimality_gap,
     path_lower_bound, lower_bound_gap,
+    model_cost {total, moving, rotating, switches, switch_cost},
     robots [{name, start, goal, radius, max_speed}], obstacles, workspace, planner, field,
     steps [{duration, heading, speeds}], schedule [{step, duration}],
     controls [{heading, duration, speeds, turn_rate}], stats {planner, time_s,
     collision_checks, switches, seed, ...}, legs, waypoints
 
-Robots appear in the scenario's order throughout. The file embeds the whole
+``model_cost`` is the cost the stages ranked the plan by
+(:mod:`planner.control.cost`, from the embedded ``field``): its total
+seconds, the moving and rotating seconds, the heading switches and the
+seconds charged per switch. Robots appear in the scenario's order throughout. The file embeds the whole
 scenario, so :func:`read_plan` rebuilds the plan from it alone; it recomputes
 the optimal steps and checks them against the stored ones.
 
@@ -38,6 +42,7 @@ from ._atomic import json_lines, number_table_csv, write_text_atomically
 from ._files import MAX_PLAN_BYTES, gc_paused, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
+from .control.cost import CostModel
 from .control.plan import Controls, Leg, Piece, Plan, Stats, Status
 from .problem.scenario import DiskObstacle, Scenario, parse_scenario
 from .control.steps import optimal_steps
@@ -106,9 +111,10 @@ def scenario_to_dict(scenario: Scenario) -> dict:
 def _field_to_dict(settings):
     if settings is None:
         return None
-    return {"max_turn_rate": float(settings.max_turn_rate),
+    return {"max_turn_rate": None if settings.max_turn_rate is None else float(settings.max_turn_rate),
             "initial_heading": None if settings.initial_heading is None
-            else float(settings.initial_heading)}
+            else float(settings.initial_heading),
+            "switch_cost": float(settings.switch_cost)}
 
 
 def plan_to_dict(plan: Plan) -> dict:
@@ -138,6 +144,7 @@ def plan_to_dict(plan: Plan) -> dict:
         "optimality_gap": plan.optimality_gap,
         "path_lower_bound": float(plan.path_bound),
         "lower_bound_gap": plan.lower_bound_gap,
+        "model_cost": CostModel.of(plan.scenario).breakdown(ctl).as_dict(),
         "robots": sc["robots"],
         "obstacles": sc["obstacles"],
         "workspace": sc["workspace"],
@@ -428,7 +435,7 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     # With a turning field the controls are the schedule's rows with rotation
     # rows in between and re-timed (planner.control.turning): only the certificate
     # can judge them, and rotations alone make a plan feasible.
-    turning = scenario.field is not None
+    turning = scenario.field is not None and scenario.field.turning
     # A feasible plan too large to list its legs (planner.clutter.anytime's
     # MAX_LEG_ENTRIES) carries the control table alone, with no schedule:
     # then, as with turning, only the certificate judges it.
@@ -498,6 +505,22 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
         got = _num(got, key)
         if abs(got - want) > 1e-9 * max(1.0, abs(want)):
             raise PlanFileError(f"{key}: {got:.6g} stored, but the plan gives {want:.6g}")
+    _check_model_cost(data.get("model_cost"), CostModel.of(scenario).breakdown(controls))
+
+
+def _check_model_cost(stored, want) -> None:
+    """``model_cost`` (optional: older files lack it) must be the breakdown
+    the embedded field's cost model gives the controls."""
+    if stored is None:
+        return
+    if not isinstance(stored, Mapping):
+        raise PlanFileError("model_cost: expected a mapping")
+    for key, value in want.as_dict().items():
+        where = f"model_cost.{key}"
+        got = _count(_get(stored, key, "model_cost."), where) if key == "switches" \
+            else _num(_get(stored, key, "model_cost."), where)
+        if abs(got - value) > 1e-9 * max(1.0, abs(value)):
+            raise PlanFileError(f"{where}: {got:.6g} stored, but the plan gives {value:.6g}")
 
 
 def read_plan(path) -> Plan:

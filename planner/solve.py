@@ -10,11 +10,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
+from functools import partial
 
 
 from .certificate import certify
 from .deadline import Stage
 from .errors import BackendError, DeadlineExceeded, InputError
+from .control.cost import CostModel
 from .control.plan import Controls, Piece, Plan, Stats, Status, count_switches
 from .problem.scenario import PlannerSettings, Scenario, check_flag, check_seed, check_time_limit
 from .control.steps import StepPlan, optimal_steps
@@ -120,19 +122,22 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     # Every check works relative to the scene's reference point; a scene that
     # float64 cannot resolve to its touching tolerance is refused, not guessed.
     scenario.frame.check_resolution()
-    plan = _solve(scenario, time_limit, seed, optimal_only, gap)
+    plan = _solve(scenario, time_limit, seed, optimal_only, gap, CostModel.of(scenario))
     # The plan records the settings actually used, not the scenario's defaults.
     used = scenario.with_settings(planner=PlannerSettings(time_limit, seed, optimal_only))
     return replace(plan, scenario=used)
 
 
-def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool, gap: float) -> Plan:
+def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool, gap: float,
+           model: CostModel) -> Plan:
+    """Every stage ranks its candidates by ``model`` (:mod:`planner.control.cost`)."""
     t0 = time.perf_counter()
-    if scenario.field is not None:  # plan with instant jumps, then add the rotations
+    if scenario.field is not None and scenario.field.turning:
+        # plan with instant jumps, ranked by their stop-and-turn time; then add the rotations
         from .control.turning import TURNING_SHARE, plan_for_field
 
-        instant = solve(scenario.with_settings(field=None), time_limit=(1 - TURNING_SHARE) * time_limit,
-                        seed=seed, optimal_only=optimal_only)
+        instant = _solve(scenario.with_settings(field=None), (1 - TURNING_SHARE) * time_limit,
+                         seed, optimal_only, gap, model)
         left = time_limit - (time.perf_counter() - t0)
         return plan_for_field(replace(instant, scenario=scenario), time_limit=left)
     # With the fallback on, an optimal search that finds nothing and proves
@@ -140,7 +145,7 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
     share = 1.0 if optimal_only else OPTIMAL_SHARE
     limit_text = (f"{time_limit:g} s" if optimal_only else
                   f"{share * time_limit:g} s (its share of the {time_limit:g} s time limit)")
-    plan = _solve_optimal(scenario, share * time_limit, seed, limit_text)
+    plan = _solve_optimal(scenario, share * time_limit, seed, limit_text, model)
     if plan.success or optimal_only:
         return plan
     remaining = time_limit - (time.perf_counter() - t0)
@@ -148,7 +153,8 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
         return _no_time_left(plan, "fallbacks")
     from .clutter.anytime import plan_decoupled, with_time_to_first
 
-    decoupled = plan_decoupled(scenario, plan, deadline=t0 + time_limit, seed=seed, gap=gap)
+    decoupled = plan_decoupled(scenario, plan, deadline=t0 + time_limit, seed=seed, gap=gap,
+                               model=model)
     if decoupled.plan is not None:
         return with_time_to_first(decoupled.plan, time_limit - remaining)
     plan = replace(plan, message=f"{plan.message}; {decoupled.message}")
@@ -161,7 +167,8 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
     # in-order certificate's time, at most CHAIN_CERT_SHARE of what is left.
     reserve = min(CHAIN_CERT_SHARE * remaining,
                   0.02 + CHAIN_CERT_LEGS * plan.stats.extra.get("certificate_s", 0.0))
-    found = plan_through_waypoints(scenario, solve_optimal, time_limit=remaining - reserve,
+    legs_by_model = partial(solve_optimal, cost_model=model)
+    found = plan_through_waypoints(scenario, legs_by_model, time_limit=remaining - reserve,
                                    seed=seed, optimal_cost=plan.steps.cost)
     searched = f"{found.legs_searched} legs searched, {found.nodes - 1} waypoints kept"
     failed = replace(plan.stats, time_s=time.perf_counter() - t0,
@@ -213,7 +220,7 @@ def check_gap(value, where: str = "gap") -> float:
 
 
 def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
-                  seed: int | None = None) -> Plan:
+                  seed: int | None = None, cost_model: CostModel | None = None) -> Plan:
     """Plan a minimum-time, collision-free motion for ``scenario``.
 
     The paper's in-order schedule is tried first (one certificate call); if
@@ -234,6 +241,11 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     seed : int, optional
         Defaults to ``scenario.planner.seed``. Same seed, same plan (unless
         the time limit cuts the search short).
+    cost_model : CostModel, optional
+        How schedules are ranked; defaults to ``CostModel.of(scenario)``.
+        When it charges for switches or rotations, a certified repeated
+        in-order schedule (k eta rows) does not end the call: the search's
+        schedule is kept instead when the model ranks it cheaper.
 
     Returns
     -------
@@ -245,10 +257,22 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
         ``stats.switches`` counts heading switches of the schedule.
     """
     time_limit, seed, _ = _settings(scenario, time_limit, seed)
-    return _solve_optimal(scenario, time_limit, seed, f"{time_limit:g} s")
+    if cost_model is not None and not isinstance(cost_model, CostModel):
+        raise InputError(f"cost_model: expected a planner.control.cost.CostModel, got "
+                         f"{type(cost_model).__name__}")
+    return _solve_optimal(scenario, time_limit, seed, f"{time_limit:g} s",
+                          CostModel.of(scenario) if cost_model is None else cost_model)
 
 
-def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text: str) -> Plan:
+def _cheaper(model: CostModel, plan: Plan, other: Plan | None) -> Plan:
+    """``plan``, or ``other`` when the model ranks it strictly cheaper."""
+    if other is not None and model.cost(other.controls) < model.cost(plan.controls):
+        return other
+    return plan
+
+
+def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text: str,
+                   model: CostModel) -> Plan:
     """:func:`solve_optimal` on checked arguments; ``limit_text`` is how its
     messages name the time limit."""
     t0 = time.perf_counter()
@@ -257,7 +281,11 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
     schedule = in_order_schedule(steps)
     controls = Controls.from_schedule(steps, schedule)
 
+    repeated_plan = None  # a certified repeated in-order plan the search may still beat
+
     def out_of_time(exc: DeadlineExceeded, extra: dict) -> Plan:
+        if repeated_plan is not None:
+            return repeated_plan
         extra = dict(extra, out_of_time=exc.stage.value)
         stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
                       switches=count_switches(schedule), seed=seed, extra=extra)
@@ -309,14 +337,18 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
             extra["repeated_in_order"] = f"{k} times: its certificate ran out of time"
         if cert_k is not None:
             if cert_k.ok:
-                extra.update(min_clearance=cert_k.min_clearance, repetitions=k)
                 stats = Stats(planner="repeated-in-order", time_s=time.perf_counter() - t0,
                               collision_checks=0, switches=count_switches(repeated), seed=seed,
-                              extra=extra)
-                return Plan(Status.OPTIMAL, f"the in-order schedule repeated {k} times (every robot "
-                            f"near its straight line) is collision-free; once, it collides: "
-                            f"{in_order_reason}", scenario, steps, repeated, table, stats)
-            extra["repeated_in_order"] = f"{k} times: {cert_k.violations[0]}"
+                              extra=dict(extra, min_clearance=cert_k.min_clearance, repetitions=k))
+                repeated_plan = Plan(Status.OPTIMAL, f"the in-order schedule repeated {k} times "
+                                     f"(every robot near its straight line) is collision-free; once, "
+                                     f"it collides: {in_order_reason}", scenario, steps, repeated,
+                                     table, stats)
+                if model.is_time:  # as fast as any schedule: no search needed
+                    return repeated_plan
+                extra["repeated_in_order"] = f"{k} times: certified, {len(repeated)} rows"
+            else:
+                extra["repeated_in_order"] = f"{k} times: {cert_k.violations[0]}"
 
     from .coordination.space import CoordinationSpace
     from .coordination.search import SearchStatus, search
@@ -354,10 +386,11 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
                               collision_checks=found.collision_checks, switches=found.switches,
                               seed=seed, extra=extra)
                 if cert.ok:
-                    return Plan(Status.OPTIMAL, f"found a collision-free schedule of the optimal "
-                                f"steps ({found.switches} heading switches; the in-order schedule "
-                                f"collides: {in_order_reason})",
-                                scenario, steps, found.schedule, table, stats)
+                    return _cheaper(model, Plan(
+                        Status.OPTIMAL, f"found a collision-free schedule of the optimal steps "
+                        f"({found.switches} heading switches; the in-order schedule collides: "
+                        f"{in_order_reason})", scenario, steps, found.schedule, table, stats),
+                        repeated_plan)
                 message = (f"the search's schedule was rejected by the certificate: "
                            f"{cert.violations[0] if cert.violations else 'rejected'}")
             elif found.status is SearchStatus.INFEASIBLE:
@@ -368,6 +401,8 @@ def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text:
             else:
                 message = (f"timed out after {limit_text}: no collision-free optimal schedule "
                            f"found and no proof that none exists (in-order collides: {in_order_reason})")
+    if repeated_plan is not None:
+        return repeated_plan
     stats = Stats(planner=found.planner if found else "in-order", time_s=time.perf_counter() - t0,
                   collision_checks=found.collision_checks if found else 0,
                   switches=count_switches(schedule), seed=seed, extra=extra)

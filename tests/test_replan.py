@@ -298,8 +298,76 @@ def test_per_robot_speed_bounds_are_kept_by_every_command(fig6):
     assert np.all(np.abs(res.speeds) <= slow.max_speeds[None, :] + 1e-9)
 
 
-def test_cli_replan_refuses_a_field_turn_rate_naming_it(tmp_path, capsys):
+@pytest.mark.parametrize("seed", [0, 1])
+def test_replan_with_a_turning_field_keeps_its_rate_and_arrives(seed):
+    """hardware.yaml (W = 0.5 rad/s from heading 0): under speed-gain noise
+    the field never turns faster than W between samples, starts at its
+    initial heading, and the robots arrive without a contact."""
+    sc = load_scenario(SCENARIOS_DIR / "hardware.yaml")
+    W, dt = sc.field.max_turn_rate, 0.01
+    res = simulate(sc, "replan", disturbance=Disturbance(gain_sigma=0.05), seed=seed, dt=dt)
+    assert res.reached and res.contacts == 0
+    h = np.asarray(res.headings)  # sample k's heading: at the middle of [times[k], times[k + 1]]
+    span = np.diff(res.times)
+    assert abs(h[0] - sc.field.initial_heading) <= W * span[0] / 2 + 1e-9
+    steps = np.abs(np.mod(np.diff(h) + np.pi / 2, np.pi) - np.pi / 2)
+    assert np.all(steps <= W * (span[:-1] + span[1:]) / 2 + 1e-9)
+    assert steps.max() > 0  # it did turn
+    assert res.plan_cost >= solve(sc.with_settings(field=None)).steps.cost  # rotations cost time
+    assert all(r.cost >= 0 for r in res.replans)
+
+
+def test_cli_replan_with_a_field_writes_its_result(tmp_path, capsys):
     out = tmp_path / "r.json"
     code = _cli(["simulate", str(SCENARIOS_DIR / "hardware.yaml"), "--policy", "replan", "-o", str(out)])
-    err = capsys.readouterr().err
-    assert code == 2 and "field" in err and len(err.strip().splitlines()) == 1 and not out.exists()
+    assert code == 0 and out.exists()
+    data = json.loads(out.read_text())
+    assert data["contacts"]["count"] == 0 and data["time_to_goal"] is not None
+
+
+def test_controller_steps_between_replans_read_the_table_in_hand(fig6):
+    from planner import Controller
+
+    ctl = Controller(fig6, period=0.5, seed=0)
+    first = ctl.step(0.0, fig6.starts)
+    assert first.replan is not None and first.replan.outcome is Outcome.PLANNED and first.reason
+    assert certify(fig6, first.plan).ok  # no disturbance yet: the plan of the true scene
+    table = first.plan
+    for t in np.linspace(0.01, 0.49, 7):
+        cmd = ctl.step(float(t), fig6.starts)  # not due: positions are not read
+        assert cmd.replan is None and cmd.plan is table and cmd.plan_start == 0.0
+        row = int(np.searchsorted(np.cumsum(table.durations), t, side="right"))
+        assert cmd.heading == pytest.approx(table.headings[row]) and cmd.turn_rate == 0.0
+        assert np.array_equal(cmd.speeds, table.speeds[row])
+    with pytest.raises(ValueError):
+        cmd.speeds[0] = 5.0  # frozen
+    assert ctl.step(0.5, fig6.starts).replan is not None  # due again
+    assert len(ctl.replans) == 2
+
+
+@pytest.mark.parametrize("bad, where", [({"t": float("nan")}, "t"), ({"t": -1.0}, "t"),
+                                        ({"positions": [[0.0, 0.0]]}, "positions"),
+                                        ({"positions": "x"}, "positions")])
+def test_controller_refuses_bad_steps_naming_the_argument(fig6, bad, where):
+    from planner import Controller
+
+    ctl = Controller(fig6, period=0.5)
+    ctl.step(0.0, fig6.starts)
+    args = dict({"t": 1.0, "positions": fig6.starts}, **bad)
+    with pytest.raises(InputError, match=f"^{where}:"):
+        ctl.step(args["t"], args["positions"])
+
+
+def test_controller_with_a_field_turns_at_its_rate_with_everybody_still():
+    from planner import Controller
+    from planner.problem.scenario import FieldSettings
+
+    sc = Scenario.from_arrays([[0.0, 0.0], [3.0, 0.0]], [[1.0, 1.0], [3.0, 2.0]], radii=0.2,
+                              field=FieldSettings(0.5, 0.0))
+    ctl = Controller(sc, period=10.0)
+    cmd = ctl.step(0.0, sc.starts)
+    assert cmd.heading == pytest.approx(0.0)
+    table = cmd.plan
+    assert certify(sc, table).ok  # rotation rows at |w| <= W, continuous headings
+    assert np.all(table.speeds[table.turn_rates != 0] == 0)  # stop and turn
+    assert table.turning and cmd.replan.cost == pytest.approx(table.total_time)

@@ -117,7 +117,7 @@ def test_plan_file_and_csv_carry_turn_rates(tmp_path):
     plan = solve(sc, time_limit=3)
     write_plan(plan, tmp_path / "p.json")
     data = json.loads((tmp_path / "p.json").read_text())
-    assert data["field"] == {"max_turn_rate": 1.0, "initial_heading": 0.0}
+    assert data["field"] == {"max_turn_rate": 1.0, "initial_heading": 0.0, "switch_cost": 0.0}
     assert any(row["turn_rate"] != 0 for row in data["controls"])
     back = read_plan(tmp_path / "p.json")
     np.testing.assert_array_equal(back.controls.turn_rates, plan.controls.turn_rates)

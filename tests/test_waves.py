@@ -229,7 +229,7 @@ def test_a_plan_too_large_to_list_its_legs_survives_a_plan_file(tmp_path, monkey
     assert back.status is Status.FEASIBLE and np.isclose(back.cost, plan.cost)
     data = json.loads(out.read_text())
     data["controls"][0]["duration"] *= 3.0  # the robot now overshoots: the certificate objects
-    for key in ("cost", "optimality_gap", "lower_bound_gap"):  # a consistent forgery
+    for key in ("cost", "optimality_gap", "lower_bound_gap", "model_cost"):  # a consistent forgery
         data.pop(key, None)
     out.write_text(json.dumps(data))
     with pytest.raises(PlanFileError, match="certificate|goal"):

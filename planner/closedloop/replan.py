@@ -50,6 +50,23 @@ The first plan (t = 0) is made before the robots move, with the scenario's
 time limit; only later replans must fit in the period. Planning is modelled
 without latency: a new plan applies from the instant of its measurement,
 and ``planning_time_s`` (wall clock) says whether a real loop would keep up.
+
+With a ``field`` that turns at most W rad/s, the plans stay instant-jump
+chains (what the shift above works on) and every applied table is their
+stop-and-turn table from the heading the field has *now*
+(:func:`planner.control.turning.stop_and_turn`): nobody moves while it
+turns, so what the certificate accepted stays collision-free. New plans are
+solved with the field and that initial heading, so the stages rank them by
+the rotation still to make (:mod:`planner.control.cost`), and the residual
+steps of a shifted plan are slotted where they add the least rotation. A
+period that ends mid-rotation leaves the field there, and the next table
+turns on from it.
+
+:class:`Controller` is the policy as a lab calls it: ``step(t, positions)``
+with the camera's positions returns the :class:`Command` to send (field
+heading, turn rate, per-robot speeds, the table it follows and why it
+replanned). ``simulate(..., policy="replan")`` (:func:`run_replan`) drives
+the same controller.
 """
 
 from __future__ import annotations
@@ -62,15 +79,18 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import shapely
 
+from .._arrays import read_only as _ro, real_array
 from .._enum import Choice
 from ..certificate import certify
 from ..errors import InputError
-from .feedback import _check_nonneg, _check_positive
+from .feedback import _check_nonneg, _check_positive, _ContactChecker
 from ..control.plan import Controls, Piece, Plan
-from ..problem.scenario import DiskObstacle, PolygonObstacle, Scenario, Workspace
+from ..control.turning import stop_and_turn
+from ..problem.scenario import DiskObstacle, FieldSettings, PolygonObstacle, Scenario, Workspace
 from ..control.steps import StepPlan, optimal_steps
 
-__all__ = ["ReplanSettings", "Outcome", "Replan", "replanning_summary", "run_replan"]
+__all__ = ["ReplanSettings", "Outcome", "Replan", "Command", "Controller", "replanning_summary",
+           "run_replan"]
 
 #: Share of the smaller of the measured and the goal configuration's
 #: clearance that a shrunken margin may use (the rest keeps the inflated
@@ -265,8 +285,8 @@ def _advance(chain: list[_Leg], span: float) -> list[_Leg]:
     for leg in chain:
         pieces = []
         for p in leg.pieces:
-            if span >= p.duration:
-                span -= p.duration
+            if span >= p.duration - 1e-12 * max(1.0, p.duration):  # no float crumbs left
+                span = max(span - p.duration, 0.0)
             else:
                 pieces.append(Piece(p.step, p.duration - span, p.leg))
                 span = 0.0
@@ -281,11 +301,27 @@ def _heading_gap(a: float, b: float) -> float:
     return min(d, math.pi - d)
 
 
+def _least_rotation_slot(pieces: list, heading: float, headings, start: float | None) -> int:
+    """Where a piece of heading ``heading`` goes among ``pieces`` (of steps
+    with ``headings``) so that the field, starting at ``start`` (None:
+    free), turns the least."""
+    seq = [start] + [float(headings[p.step]) for p in pieces] + [None]
+
+    def gap(a, b):
+        return 0.0 if a is None or b is None else _heading_gap(a, b)
+
+    added = np.array([gap(seq[i], heading) + gap(heading, seq[i + 1]) - gap(seq[i], seq[i + 1])
+                      for i in range(len(pieces) + 1)])
+    # ties go late: a step the field has just left is not turned back to first
+    return int(np.flatnonzero(added <= added.min() + 1e-9)[-1])
+
+
 def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
-             max_speeds=None) -> list[_Leg]:
+             max_speeds=None, heading: float | None = None, turning: bool = False) -> list[_Leg]:
     """The rest of ``chain`` run from ``measured``: the current leg re-solved
     for the measured offsets (robots' top speeds ``max_speeds``, default 1), its schedule
-    order kept (see the module notes)."""
+    order kept (see the module notes). New steps go first, or, when the
+    field is ``turning`` (from ``heading``), where they add the least rotation."""
     leg = chain[0] if chain else _Leg(goals, optimal_steps(measured - goals, max_speeds), [])
     new = optimal_steps(measured - leg.goal, max_speeds)
     remaining = np.zeros(leg.steps.eta)
@@ -299,21 +335,26 @@ def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
         if j not in match and k not in used:
             match[int(j)] = int(k)
             used.add(k)
-    pieces = [Piece(k, float(new.durations[k])) for k in range(new.eta) if k not in used]
-    for p in leg.pieces:
-        k = match.get(p.step)
-        if k is not None:
-            pieces.append(Piece(k, p.duration * float(new.durations[k]) / remaining[p.step]))
-    pieces = [p for p in pieces if p.duration > 0]
+    fresh = [Piece(k, float(new.durations[k])) for k in range(new.eta) if k not in used]
+    kept = [Piece(match[p.step], p.duration * float(new.durations[match[p.step]]) / remaining[p.step])
+            for p in leg.pieces if p.step in match]
+    if turning:
+        pieces = [p for p in kept if p.duration > 0]
+        for p in (p for p in fresh if p.duration > 0):
+            pieces.insert(_least_rotation_slot(pieces, float(new.headings[p.step]), new.headings,
+                                               heading), p)
+    else:
+        pieces = [p for p in fresh + kept if p.duration > 0]
     return [_Leg(leg.goal, new, pieces)] + chain[1:]
 
 
 # --- the planning scene ---------------------------------------------------
 
-def _inflated(scenario: Scenario, starts: np.ndarray, goals: np.ndarray, margin: float) -> Scenario:
+def _inflated(scenario: Scenario, starts: np.ndarray, goals: np.ndarray, margin: float,
+              field: FieldSettings | None = None) -> Scenario:
     """``scenario`` from ``starts`` to ``goals`` with robots and obstacles grown
     by margin / 2 and walls moved in by margin / 2 (polygons: a mitred
-    buffer, which contains the exact Minkowski sum)."""
+    buffer, which contains the exact Minkowski sum), and ``field``."""
     h = 0.5 * margin
     obstacles = []
     for obs in scenario.obstacles:
@@ -329,7 +370,7 @@ def _inflated(scenario: Scenario, starts: np.ndarray, goals: np.ndarray, margin:
         ws = Workspace(ws.xmin + h, ws.ymin + h, ws.xmax - h, ws.ymax - h)
     return Scenario.from_arrays(starts, goals, np.asarray(scenario.radii) + h, obstacles, ws,
                                 name=scenario.name, planner=scenario.planner,
-                                max_speeds=scenario.max_speeds)
+                                max_speeds=scenario.max_speeds, field=field)
 
 
 # --- one replan -----------------------------------------------------------
@@ -354,6 +395,13 @@ class _Replanner:
         self.chain: list[_Leg] = []
         self.count = 0
         self.stopped = False
+        self.heading: float | None = None  # the field's, set by the Controller before each call
+        self.turning = scenario.field is not None and scenario.field.turning
+
+    def planning_field(self) -> FieldSettings | None:
+        """The field new plans are solved with: from the heading it has now."""
+        f = self.scenario.field
+        return FieldSettings(f.max_turn_rate, self.heading, f.switch_cost) if self.turning else f
 
     def margin_for(self, measured: np.ndarray) -> float:
         here = self.checker.sweep(0.0, 0.0, measured, measured)[1]
@@ -372,7 +420,8 @@ class _Replanner:
         from ..solve import solve  # solve imports the search stack; keep this module light
 
         if not first:
-            shifted = _shifted(self.chain, measured, self.goals, self.scenario.max_speeds)
+            shifted = _shifted(self.chain, measured, self.goals, self.scenario.max_speeds,
+                               self.heading, self.turning)
             table = _controls(shifted, self.n)
             ends = measured + table.displacement()
             miss = float(np.max(np.hypot(*(ends - self.goals).T), initial=0.0))
@@ -397,7 +446,7 @@ class _Replanner:
             if left <= 0:
                 why = _join(why, f"no time left to search ({limit:.3g} s)")
                 break
-            plan = solve(_inflated(self.scenario, measured, self.goals, m),
+            plan = solve(_inflated(self.scenario, measured, self.goals, m, self.planning_field()),
                          time_limit=left / (len(tries) - k) if optimal_only else left,
                          seed=self.seed + self.count - 1, optimal_only=optimal_only)
             if plan.success:
@@ -496,7 +545,14 @@ class _Log:
         self.times, self.xs, self.headings, self.speeds = [0.0], [x - goals], [], []
         self.switches, self.last_heading = 0, None
 
-    def sample(self, t: float, x: np.ndarray, heading: float | None, speeds: np.ndarray) -> None:
+    def sample(self, t: float, x: np.ndarray, heading: float | None, speeds: np.ndarray,
+               turning: bool = False) -> None:
+        if turning:  # the field on its way: the heading it arrives at counts, once
+            self.times.append(t)
+            self.xs.append(x - self.goals)
+            self.headings.append(heading)
+            self.speeds.append(speeds)
+            return
         if heading is not None:  # moving: a new heading beyond a replan's nudge is a switch
             self.switches += (self.last_heading is not None
                               and _heading_gap(heading, self.last_heading) > SWITCH_ANGLE)
@@ -512,10 +568,14 @@ def _run_period(table: Controls, span: float, t: float, x: np.ndarray, *, dt, no
     """Apply ``table`` from time ``t`` for ``span`` seconds (standing still
     after its end), in samples of at most ``dt`` cut at its row ends so that
     every sample is one straight, exactly checked segment. Stops early on
-    arrival; returns the true positions and the time applied."""
+    arrival; returns the true positions and the time applied. In a row that
+    turns the field each sample moves along the heading at its middle (the
+    replan policy's turning rows are stop-and-turn: only the disturbance
+    moves the robots there)."""
     keep = table.durations > 0
-    rows_h, rows_v = table.headings[keep], table.speeds[keep]
+    rows_h, rows_v, rows_w = table.headings[keep], table.speeds[keep], table.turn_rates[keep]
     ends = np.cumsum(table.durations[keep])
+    begins = ends - table.durations[keep]
     n = len(x)
     tau = 0.0
     while tau < span - 1e-12 and not arrived(x):
@@ -524,7 +584,9 @@ def _run_period(table: Controls, span: float, t: float, x: np.ndarray, *, dt, no
         tau1 = min(span, tau + dt, float(ends[row]) if moving else math.inf)
         e_heading, jitter = noise.step()
         if moving:
-            h, v = float(rows_h[row]), rows_v[row]
+            w = float(rows_w[row])
+            mid = 0.5 * (tau + tau1) - float(begins[row])
+            h, v = float(rows_h[row]) + w * mid, rows_v[row]
             velocity = noise.gains[:, None] * v[:, None] * np.array(
                 [math.cos(h + e_heading), math.sin(h + e_heading)]) + jitter
         else:  # stopped (field off): nothing moves
@@ -532,56 +594,246 @@ def _run_period(table: Controls, span: float, t: float, x: np.ndarray, *, dt, no
         x_next = x + (tau1 - tau) * velocity
         safety.add(t + tau, tau1 - tau, x, x_next)
         x, tau = x_next, tau1
-        log.sample(t + tau, x, h, v)
+        log.sample(t + tau, x, h, v, moving and rows_w[row] != 0)
     return x, tau
+
+
+# --- the controller a lab calls --------------------------------------------
+
+@dataclass(frozen=True)
+class Command:
+    """What to send at ``time``: the field's ``heading`` (radians; None while
+    it is free: nothing has moved and the scenario gives no initial heading)
+    turning at ``turn_rate`` rad/s, and each robot's signed ``speeds`` (n,)
+    along it. ``plan`` is the control table followed since ``plan_start``
+    (rotation rows included, as the field executes them); ``replan`` the
+    record of the replan this step made (None: none was due), whose
+    ``message`` says why it applied what it did; ``arrived``: every measured
+    robot within the tolerance of its goal."""
+
+    time: float
+    heading: float | None
+    turn_rate: float
+    speeds: np.ndarray
+    plan: Controls
+    plan_start: float
+    replan: Replan | None
+    arrived: bool
+
+    @property
+    def reason(self) -> str:
+        """Why this step replanned ('' when it did not)."""
+        return "" if self.replan is None else f"{self.replan.outcome.value}: {self.replan.message}"
+
+
+def _moving_time(table: Controls, elapsed: float) -> float:
+    """Seconds of ``table``'s straight rows within its first ``elapsed`` seconds."""
+    ends = np.cumsum(table.durations)
+    ran = np.clip(np.minimum(ends, elapsed) - (ends - table.durations), 0.0, None)
+    return float(ran[table.turn_rates == 0].sum())
+
+
+def _row_at(table: Controls, tau: float):
+    """(row, seconds into it) at ``tau`` seconds into ``table``; row None past its end."""
+    ends = np.cumsum(table.durations)
+    row = int(np.searchsorted(ends, tau, side="right"))
+    if row >= len(table):
+        return None, 0.0
+    return row, tau - float(ends[row] - table.durations[row])
+
+
+class Controller:
+    """The replan policy step by step: measurements in, commands out.
+
+    Every ``period`` seconds (and when the table in hand ends sooner) a
+    call of :meth:`step` replans from the positions given, as the module
+    notes describe: the current plan shifted to them and certified, else a
+    new plan in ``time_limit`` seconds, else the current plan continued or a
+    stop. Between replans a call only reads the table in hand at its time.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The true scene; its ``field`` (turn rate, initial heading, switch
+        cost) is the field the commands drive.
+    period, margin, time_limit, initial_time_limit, estimate_gains
+        As in :class:`ReplanSettings`.
+    tolerance : float
+        Arrival tolerance (> 0, length): a shifted plan may end GOAL_SLACK of it
+        from the goals.
+    seed : int, optional
+        Seed of the planner's searches; default ``scenario.planner.seed``.
+
+    Examples
+    --------
+    >>> import planner
+    >>> sc = planner.Scenario.from_arrays([[0.0, 0.0]], [[1.0, 1.0]])
+    >>> ctl = planner.Controller(sc, period=0.5)
+    >>> cmd = ctl.step(0.0, [[0.0, 0.0]])
+    >>> cmd.replan.outcome.value, cmd.speeds.tolist(), round(cmd.plan.total_time, 6)
+    ('planned', [1.0], 1.414214)
+    >>> ctl.step(0.25, [[0.2, 0.2]]).replan is None  # not due: the table in hand
+    True
+    """
+
+    def __init__(self, scenario: Scenario, *, period: float = 0.2, margin: float | None = None,
+                 time_limit: float | None = None, initial_time_limit: float | None = None,
+                 estimate_gains: bool = True, tolerance: float = 1e-2, seed: int | None = None):
+        if not isinstance(scenario, Scenario):
+            raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
+        from ..problem.scenario import check_seed
+
+        self.settings = ReplanSettings(period=period, margin=margin, time_limit=time_limit,
+                                       initial_time_limit=initial_time_limit,
+                                       estimate_gains=estimate_gains)
+        self.scenario = scenario
+        self.tolerance = _check_positive("tolerance", tolerance)
+        seed = scenario.planner.seed if seed is None else check_seed(seed, "seed")
+        self._replanner = _Replanner(scenario, self.settings, _ContactChecker(scenario), seed,
+                                     self.tolerance)
+        field = scenario.field
+        self._rate = field.max_turn_rate if field is not None and field.turning else None
+        self._replanner.heading = None if self._rate is None else field.initial_heading
+        self._gains = (_GainEstimate(scenario.n_robots, self.settings.period, scenario.max_speeds)
+                       if self.settings.estimate_gains else None)
+        self._table = Controls([], [], np.zeros((0, scenario.n_robots)))
+        self._pace = 1.0
+        self._start: float | None = None  # time of the last replan
+        self._last = -math.inf
+        self.replans: list[Replan] = []
+
+    @classmethod
+    def from_settings(cls, scenario: Scenario, settings: ReplanSettings, *, tolerance: float = 1e-2,
+                      seed: int | None = None) -> "Controller":
+        """A controller with the planning settings of ``settings`` (its
+        ``measurement_noise`` belongs to the simulated camera, not here)."""
+        if not isinstance(settings, ReplanSettings):
+            raise InputError(f"replan: expected a ReplanSettings, got {type(settings).__name__}")
+        return cls(scenario, period=settings.period, margin=settings.margin,
+                   time_limit=settings.time_limit, initial_time_limit=settings.initial_time_limit,
+                   estimate_gains=settings.estimate_gains, tolerance=tolerance, seed=seed)
+
+    @property
+    def heading(self) -> float | None:
+        """The field's heading at the last step (None while free)."""
+        return self._replanner.heading
+
+    def _due(self, t: float) -> bool:
+        if self._start is None:
+            return True
+        row, _ = _row_at(self._table, t - self._start)
+        if row is not None and self._table.turn_rates[row] != 0 and not self._table.speeds[row].any():
+            return False  # nobody moves while the field turns: measure once it has arrived
+        span = self.settings.period if not len(self._table) else min(self.settings.period,
+                                                                       self._table.total_time)
+        return t >= self._start + span - 1e-9 * max(1.0, self.settings.period)
+
+    def _heading_at(self, tau: float) -> float | None:
+        row, into = _row_at(self._table, tau)
+        if row is None:
+            return float(self._table.end_headings[-1]) if len(self._table) else self.heading
+        return float(self._table.headings[row] + self._table.turn_rates[row] * into)
+
+    def _catch_up(self, t: float) -> None:
+        """Account for the table run since the last replan: the chain
+        advances by its straight rows, the field stands where it turned to."""
+        elapsed = t - self._start
+        if self._gains is not None:
+            self._gains.commanded(self._table, elapsed)
+        if not self._replanner.stopped:
+            self._replanner.chain = _advance(self._replanner.chain,
+                                             _moving_time(self._table, elapsed) * self._pace)
+        if len(self._table):
+            self._replanner.heading = self._heading_at(elapsed)
+
+    def _replan(self, t: float, measured: np.ndarray) -> Replan:
+        if self._start is not None:
+            self._catch_up(t)
+        if self._gains is not None:
+            self._gains.update(measured)
+        record = self._replanner(t, measured)
+        table, self._pace = self._replanner.applied(), 1.0
+        if self._gains is not None:
+            table, self._pace = self._gains.compensated(table)
+        if self._rate is not None and len(table):
+            table = stop_and_turn(table, self._rate, self.heading)
+        self._table, self._start = table, float(t)
+        record = Replan(record.time, record.outcome, record.planning_time_s, record.margin,
+                        float(table.total_time), record.message)
+        self.replans.append(record)
+        return record
+
+    def step(self, t, positions) -> Command:
+        """The command at time ``t`` (seconds, never decreasing) given the
+        robots' measured ``positions`` (n, 2), replanning first when due."""
+        if isinstance(t, bool) or not isinstance(t, (int, float, np.floating)) or not math.isfinite(t):
+            raise InputError(f"t: expected a finite number of seconds, got {t!r}")
+        if t < self._last:
+            raise InputError(f"t: {t!r} is before the previous step's {self._last!r}")
+        measured = real_array(positions, "positions")
+        n = self.scenario.n_robots
+        if measured.shape != (n, 2) or not np.all(np.isfinite(measured)):
+            raise InputError(f"positions: expected {n} finite (x, y) pairs, got shape "
+                             f"{measured.shape}")
+        self._last = float(t)
+        record = self._replan(float(t), measured) if self._due(float(t)) else None
+        row, into = _row_at(self._table, float(t) - self._start)
+        if row is None:
+            heading, rate, speeds = self._heading_at(math.inf), 0.0, np.zeros(n)
+        else:
+            heading = float(self._table.headings[row] + self._table.turn_rates[row] * into)
+            rate, speeds = float(self._table.turn_rates[row]), self._table.speeds[row].copy()
+        arrived = bool(np.max(np.hypot(*(measured - self._replanner.goals).T), initial=0.0)
+                       <= self.tolerance)
+        return Command(float(t), heading, rate, _ro(speeds), self._table, self._start, record, arrived)
+
+
+def _rest_of(table: Controls, offset: float) -> Controls:
+    """``table`` from ``offset`` seconds in (a row cut there turns on from
+    where it stood)."""
+    row, into = _row_at(table, offset)
+    if row is None:
+        return Controls([], [], np.zeros((0, table.speeds.shape[1])))
+    h = table.headings[row:].copy()
+    d = table.durations[row:].copy()
+    h[0] += table.turn_rates[row] * into
+    d[0] -= into
+    return Controls(h, d, table.speeds[row:], table.turn_rates[row:])
 
 
 def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, dt, tol, noise,
                safety, rng: np.random.Generator, seed: int):
     """The replan policy's run for :func:`planner.closedloop.feedback.simulate` (which
     validates the common settings and owns the disturbance and the contact
-    records). Returns the runner tuple of the other policies (times, offsets,
-    headings, speeds, switches, first contact) and the extra result fields."""
+    records): a :class:`Controller` measured every period through a camera
+    with ``measurement_noise``. Returns the runner tuple of the other
+    policies (times, offsets, headings, speeds, switches, first contact) and
+    the extra result fields."""
     settings = ReplanSettings() if settings is None else settings
-    if not isinstance(settings, ReplanSettings):
-        raise InputError(f"replan: expected a ReplanSettings, got {type(settings).__name__}")
-    if scenario.field is not None:
-        # Its plans carry rotation rows that the shifted schedules do not model.
-        raise InputError("field: the replan policy does not support a bounded field turn rate "
-                         "yet; use --policy feedback or open-loop")
+    controller = Controller.from_settings(scenario, settings, tolerance=tol, seed=seed)
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     n = len(goals)
     measure_rng = rng.spawn(1)[0]  # after the disturbance's streams: same gains as other policies
-    replanner = _Replanner(scenario, settings, safety.checker, seed, tol)
     x = np.asarray(x0, dtype=float) + goals  # true positions
     log = _Log(x, goals)
     safety.add(0.0, 0.0, x, x)
-    replans: list[Replan] = []
     t, horizon = 0.0, math.inf
 
     def arrived(p):
         return np.max(np.hypot(*(p - goals).T), initial=0.0) <= tol
 
-    gains = _GainEstimate(n, settings.period, scenario.max_speeds) if settings.estimate_gains else None
     while not arrived(x) and t < horizon - 1e-12:
         measured = x + settings.measurement_noise * measure_rng.standard_normal((n, 2))
-        if gains is not None:
-            gains.update(measured)
-        replans.append(replanner(t, measured))
-        if len(replans) == 1:
-            horizon = 3.0 * max(q0, replans[0].cost)
-        table, pace = replanner.applied(), 1.0
-        if gains is not None:
-            table, pace = gains.compensated(table)
+        cmd = controller.step(t, measured)
+        if len(controller.replans) == 1:
+            horizon = 3.0 * max(q0, controller.replans[0].cost)
+        table = _rest_of(cmd.plan, t - cmd.plan_start)
         # Until the next period, or the plan's end if sooner (at least a sample).
         span = settings.period if not len(table) else min(settings.period, max(table.total_time, dt))
         x, applied = _run_period(table, min(span, horizon - t), t, x, dt=dt, noise=noise,
                                  safety=safety, log=log, arrived=arrived)
-        if gains is not None:
-            gains.commanded(table, applied)
-        if not replanner.stopped:
-            replanner.chain = _advance(replanner.chain, applied * pace)
         t += applied
+    replans = controller.replans
     extra = {"plan_cost": replans[0].cost if replans else 0.0, "replans": tuple(replans),
              "settings": asdict(settings)}
     return (np.array(log.times), np.array(log.xs).reshape(-1, n, 2), np.array(log.headings),

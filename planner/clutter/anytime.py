@@ -28,6 +28,7 @@ import numpy as np
 
 from ..certificate import certify
 from ..errors import DeadlineExceeded
+from ..control.cost import CostModel
 from ..control.plan import Controls, Leg, Piece, Plan, Stats, Status, count_switches
 from ..problem.scenario import Scenario
 from ..control.steps import optimal_steps
@@ -109,7 +110,8 @@ class _Waves:
         return cls(None, (), None, None, float("inf"), time.perf_counter(), why)
 
 
-def _waves_candidate(scenario: Scenario, deadline: float, seed: int, row_cost) -> _Waves:
+def _waves_candidate(scenario: Scenario, deadline: float, seed: int, row_cost,
+                     model: CostModel | None = None) -> _Waves:
     """Plan waves and certify them by ``deadline``: the planning gets half
     the time, the certificate the rest, and the plan only as many rows as
     the certificate checks in that half (``row_cost`` = seconds per row with
@@ -126,7 +128,8 @@ def _waves_candidate(scenario: Scenario, deadline: float, seed: int, row_cost) -
         return sum(rows * (one if moving == 1 else many) for rows, moving in sizes) <= 0.8 * half
 
     try:
-        res = plan_waves(scenario, deadline=time.perf_counter() + half, seed=seed, fits=fits)
+        res = plan_waves(scenario, deadline=time.perf_counter() + half, seed=seed, fits=fits,
+                         model=model)
     except DeadlineExceeded as exc:
         return none(f"waves: timed out in the {exc.stage.value}")
     if not res.found:
@@ -207,7 +210,7 @@ def controls_of(legs) -> Controls:
 
 
 def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: int,
-                   gap: float = DEFAULT_GAP) -> DecoupledResult:
+                   gap: float = DEFAULT_GAP, model: CostModel | None = None) -> DecoupledResult:
     """A certified plan when some one-at-a-time order works, improved until
     ``deadline`` or within ``gap`` of the lower bound.
 
@@ -221,6 +224,9 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     seed : int
     gap : float
         Stop improving once cost <= (1 + gap) * lower bound.
+    model : CostModel, optional
+        How one at a time, the waves and the sweep are ranked against each
+        other (:mod:`planner.control.cost`); default: their duration.
     """
     from .bounds import path_lower_bounds
     from .prioritized import plan_one_at_a_time
@@ -256,14 +262,20 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     left = deadline - now
     keep = row_cost[1] * len(controls) if first is not None else 0.0
     waves_deadline = now + min(WAVES_SHARE * left, left - keep)
-    waves = (_waves_candidate(scenario, waves_deadline, seed, row_cost) if waves_deadline > now
+    model = CostModel() if model is None else model
+    waves = (_waves_candidate(scenario, waves_deadline, seed, row_cost, model) if waves_deadline > now
              else _Waves.none("waves: no time left"))
     if first is None:
         return _waves_or(waves, scenario, failed, seed, t0, why)
     first_cost = controls.total_time
+    first_score = model.cost(controls)  # what the candidates are ranked by
+
+    def waves_score() -> float:
+        return model.cost(waves.controls) if waves.found else float("inf")
+
     reserve = 0.02
     cert_per_row = row_cost[0]
-    if waves.found and waves.cost < first_cost:
+    if waves_score() < first_score:
         # the waves are kept: the one-at-a-time plan is certified only to say
         # that it exists (stats one_at_a_time), when there is time for it
         cert = None
@@ -291,7 +303,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
         if not waves.found and deadline - t_first > SECOND_WAVES_S:
             # a second chance with all the time left (the sweep, when it
             # runs, starts from whichever plan is cheaper)
-            second = _waves_candidate(scenario, deadline - reserve, seed, row_cost)
+            second = _waves_candidate(scenario, deadline - reserve, seed, row_cost, model)
             if second.found:
                 waves = second
             else:
@@ -304,25 +316,27 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     path_bound = float((bounds / scenario.max_speeds).max(initial=0.0))
     lower = max(failed.steps.cost, path_bound)
 
-    best_legs, best_configs, best_cost = legs, configs, first_cost
+    best_legs, best_configs, best_cost, best_score = legs, configs, first_cost, first_score
     history = [(t_first - t0, first_cost)]
     checks = 0
     improver = "none"
     planner = "prioritized"
-    if waves.found and waves.cost < best_cost:
-        best_legs, best_configs, best_cost = waves.legs, waves.configs, waves.cost
+    if waves_score() < best_score:
+        best_legs, best_configs, best_cost, best_score = waves.legs, waves.configs, waves.cost, \
+            waves_score()
         controls, cert = waves.controls, waves.cert
         planner = "waves"
         history = [(waves.found_at - t0, waves.cost)]
     elif waves.found:  # certified first, then the cheaper one at a time
         history = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
         history = [h for q, h in enumerate(history) if q == 0 or h[1] < history[0][1]]
-    if legs and best_cost > (1 + gap) * lower and time.perf_counter() < deadline - reserve:
+    if legs and best_score > (1 + gap) * lower and time.perf_counter() < deadline - reserve:
         from .sweep import improve
 
         better = improve(scenario, first, roadmap, deadline=deadline - reserve, seed=seed,
-                         target=(1 + gap) * lower, incumbent=best_cost,
-                         finish_time=2.0 * first.time_s + 0.02, cert_per_row=cert_per_row)
+                         target=(1 + gap) * lower, incumbent=best_score,
+                         finish_time=2.0 * first.time_s + 0.02, cert_per_row=cert_per_row,
+                         model=model)
         checks += better.collision_checks
         improver = better.summary
         if better.configs is not None:
@@ -334,23 +348,24 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
                 improver += "; no time left to certify it"
             if cert2 is None:
                 pass
-            elif cert2.ok and ctl2.total_time < best_cost:
-                best_legs, best_configs, best_cost, controls, cert = \
-                    better.legs, better.configs, ctl2.total_time, ctl2, cert2
+            elif cert2.ok and model.cost(ctl2) < best_score:
+                best_legs, best_configs, best_cost, best_score, controls, cert = \
+                    better.legs, better.configs, ctl2.total_time, model.cost(ctl2), ctl2, cert2
                 history.append((time.perf_counter() - t0, best_cost))
             elif not cert2.ok:
                 improver += f"; rejected by the certificate: {cert2.violations[0]}"
             else:  # certified, but no faster than the plan in hand
                 improver += "; not faster than the one-at-a-time plan"
     schedule = pieces_across(best_legs)
-    moving = "one robot at a time" if best_cost == first_cost else "many robots at once"
-    if best_cost != first_cost and best_legs is not waves.legs:
+    moving = "one robot at a time" if best_legs is legs else "many robots at once"
+    if best_legs is not legs and best_legs is not waves.legs:
         planner = "prioritized+sweep"  # the sweep along the one-at-a-time paths beat both
     lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0
     extra = dict(failed.stats.extra)
     first_cost_known = first_cost if first_certified else None  # a cost claimed is a cost checked
     extra.update(optimal_search=failed.message, one_at_a_time=first_certified,
-                 one_at_a_time_cost=first_cost_known, order=list(first.order), orders_tried=first.orders_tried,
+                 one_at_a_time_cost=first_cost_known,
+                 one_at_a_time_model_cost=first_score if first_certified else None, order=list(first.order), orders_tried=first.orders_tried,
                  time_to_first_s=None, stage_time_to_first_s=history[0][0],
                  roadmap_nodes=int(len(roadmap.nodes)), roadmap_spacing=roadmap.spacing,
                  path_lower_bounds=bounds.tolist(), lower_bound_gap=lb_gap, gap_target=gap,

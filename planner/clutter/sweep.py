@@ -28,8 +28,10 @@ with the clearance, and long ones are tried first:
   time along the same paths, without a search.
 
 Then consecutive legs are merged while the search still certifies the
-merged leg (the cost Q(z) = perim(conv{+-z_i}) / 4 is subadditive, so a
-merge never costs more). The caller certifies the whole chain.
+merged leg and the cost model (:mod:`planner.control.cost`) ranks the chain
+cheaper for it (the duration Q(z) = perim(conv{+-z_i}) / 4 is subadditive,
+so a merge never takes longer; its rotations and switches may cost more).
+The caller certifies the whole chain.
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..control.cost import CostModel
 from ..control.plan import Leg, Piece
 from ..problem.scenario import DiskObstacle, Scenario
 from ..control.steps import optimal_steps
@@ -119,8 +122,10 @@ def _sub_scenario(scenario: Scenario, a: np.ndarray, b: np.ndarray, movers, reac
 class _Legs:
     """Leg searches on sub-scenarios, counted."""
 
-    def __init__(self, scenario: Scenario, seed: int, reach: float, deadline: float):
+    def __init__(self, scenario: Scenario, seed: int, reach: float, deadline: float,
+                 model: CostModel):
         self.scenario = scenario
+        self.model = model
         self.seed = seed
         self.reach = reach
         self.deadline = deadline
@@ -143,7 +148,7 @@ class _Legs:
         piece = float(np.max(np.hypot(*(b[moving] - a[moving]).T)))
         sub = _sub_scenario(self.scenario, a, b, moving, 1.6 * piece + self.reach)
         self.searched += 1
-        plan = solve_optimal(sub, time_limit=budget, seed=self.seed)
+        plan = solve_optimal(sub, time_limit=budget, seed=self.seed, cost_model=self.model)
         self.checks += plan.stats.collision_checks
         if not plan.success:
             return None
@@ -157,11 +162,13 @@ class _Legs:
 
 
 def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, target: float,
-            incumbent: float, finish_time: float = 0.0, cert_per_row: float = 0.0) -> SweepResult:
+            incumbent: float, finish_time: float = 0.0, cert_per_row: float = 0.0,
+            model: CostModel | None = None) -> SweepResult:
     """Move many robots at once along the paths of ``first`` (a found
     :class:`planner.clutter.prioritized.PrioritizedResult`), until ``deadline``;
     merging stops early once the cost is at most ``target``. Returns the
-    chain only when it is cheaper than ``incumbent``. The sweep stops
+    chain only when it is cheaper than ``incumbent``. Costs are those of
+    ``model`` (default: the duration), and so are ``target`` and ``incumbent``. The sweep stops
     ``finish_time`` seconds before the deadline, leaving that long to
     finish the rest one at a time from where the robots stand, so a sweep
     cut short still gains what it swept. ``cert_per_row`` (seconds) is what
@@ -171,7 +178,8 @@ def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, t
     order = list(first.order)
     h = roadmap.spacing
     reach = 2.0 * float(scenario.radii.max(initial=0.0)) + 1e-6 * scenario.scale
-    legs_search = _Legs(scenario, seed, reach, deadline - finish_time)
+    model = CostModel() if model is None else model
+    legs_search = _Legs(scenario, seed, reach, deadline - finish_time, model)
     legs_search.finish_time = finish_time
     first_rows = sum(max(len(p.points) - 1, 0) for p in first.paths)
     legs_search.rows = lambda chain: 1.5 * cert_per_row * (sum(len(x.schedule) for x in chain)
@@ -222,7 +230,7 @@ def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, t
         count *= 2
     swept = len(legs)
     legs, configs = _merge(legs, configs, legs_search, target)
-    cost = float(sum(leg.cost for leg in legs))
+    cost = model.cost_of_legs(legs)
     summary = (f"sweep: {swept} legs{note}, merged into {len(legs)}, {legs_search.searched} leg "
                f"searches")
     if cost >= incumbent:
@@ -266,20 +274,31 @@ def _none(legs_search: _Legs, why: str) -> SweepResult:
 
 def _merge(legs, configs, legs_search: _Legs, target: float):
     """Merge runs of consecutive legs into one while the search certifies
-    it, longest runs first from each leg, until nothing merges, the cost is
-    at most ``target`` or the deadline."""
+    it and the cost model ranks it cheaper, longest runs first from each
+    leg, until nothing merges, the cost is at most ``target`` or the deadline."""
+    model = legs_search.model
     legs, configs = list(legs), list(configs)
+
+    def cheaper(leg, i, k) -> bool:
+        """Leg ``leg`` in place of legs[i:k] costs less."""
+        if model.is_time:
+            return leg.cost < sum(x.cost for x in legs[i:k]) - 1e-12
+        # the legs on either side count: the rotations into and out of the run change too
+        before, after = legs[max(i - 1, 0):i], legs[k:k + 1]
+        return model.cost_of_legs(before + [leg] + after) \
+            < model.cost_of_legs(legs[max(i - 1, 0):k + 1]) - 1e-12
+
     span = 8
     while span >= 2:
         i = 0
         merged_any = False
         while i < len(legs) - 1:
             if time.perf_counter() > legs_search.deadline + finish_time_of(legs_search) \
-                    - legs_search.rows(legs) or sum(leg.cost for leg in legs) <= target:
+                    - legs_search.rows(legs) or model.cost_of_legs(legs) <= target:
                 return legs, configs
             k = min(len(legs), i + span)
             leg = legs_search.leg(configs[i], configs[k]) if k - i >= 2 else None
-            if leg is not None and leg.cost < sum(x.cost for x in legs[i:k]) - 1e-12:
+            if leg is not None and cheaper(leg, i, k):
                 legs[i:k] = [leg]
                 configs[i + 1:k] = []
                 merged_any = True

@@ -64,6 +64,7 @@ import numpy as np
 
 from .._arrays import read_only as _ro
 from .._geometry import point_segment_distance as _point_segment_distance
+from ..control.cost import CostModel
 from ..control.plan import Leg, Piece
 from ..deadline import Stage, check_deadline
 from ..errors import DeadlineExceeded
@@ -362,7 +363,8 @@ def _leg_steps(a, b, max_speeds):
 
 
 def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
-               repetitions=REPETITIONS, max_rows: int = MAX_ROWS, fits=None) -> WavesResult:
+               repetitions=REPETITIONS, max_rows: int = MAX_ROWS, fits=None,
+               model: CostModel | None = None) -> WavesResult:
     """A chain of waves for ``scenario``, the cheapest over ``repetitions``.
 
     Rounds: the robots left over by one round's waves (standing at their
@@ -389,6 +391,12 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
         whether such a plan may be kept (say, whether the certificate can
         check it in time); k whose waves of many robots alone would not fit
         are not tried.
+    model : CostModel, optional
+        How plans are ranked (:mod:`planner.control.cost`; default: their
+        duration). With the duration, the first k that gives a plan is kept
+        (larger k is never slower); when the model charges for switches or
+        rotations (k eta rows per wave), every k is tried by the deadline and
+        the cheapest plan under the model is kept.
 
     Examples
     --------
@@ -425,8 +433,12 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
         tried.append((k, len(res.waves), len(res.left_over), res.cost, rows))
         reasons.append(f"k={k}: " + (f"{rows} rows" if res.found else res.message))
         if res.found and rows <= max_rows and (fits is None or fits(_sizes(res.legs))):
-            best = res
-            break
+            if model is None or model.is_time:
+                best = res
+                break
+            score = model.cost_of_legs(res.legs)
+            if best is None or score < best_score:
+                best, best_score = res, score
     tried = tuple(tried)
     if best is None:
         return WavesResult(False, f"no plan of waves that fits ({'; '.join(reasons)})", tried=tried)

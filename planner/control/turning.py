@@ -42,7 +42,8 @@ import numpy as np
 
 from .._enum import Choice
 from ..certificate import certify
-from ..errors import DeadlineExceeded, InputError
+from ..errors import DeadlineExceeded
+from .cost import CostModel, check_rate as _check_rate, fold_angle, rotation_time
 from .plan import Controls, Piece, Plan, Stats, Status, heading_integral
 from ..problem.scenario import Scenario
 
@@ -69,37 +70,6 @@ class TurnMode(Choice):
 
     STOP_AND_TURN = "stop-and-turn"
     MOVE_WHILE_TURNING = "move-while-turning"
-
-
-def fold_angle(delta):
-    """An angle difference folded into [-pi/2, pi/2) (headings are equal mod pi)."""
-    return np.mod(np.asarray(delta, dtype=float) + 0.5 * np.pi, np.pi) - 0.5 * np.pi
-
-
-def _check_rate(max_turn_rate) -> float:
-    if isinstance(max_turn_rate, bool) or not isinstance(max_turn_rate, (int, float, np.floating)) \
-            or not (np.isfinite(max_turn_rate) and max_turn_rate > 0):
-        raise InputError(f"max_turn_rate: must be a finite number > 0, got {max_turn_rate!r}")
-    return float(max_turn_rate)
-
-
-def rotation_time(controls: Controls, max_turn_rate: float, initial_heading: float | None = None) -> float:
-    """Seconds of rotation :func:`stop_and_turn` adds to ``controls``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> ctl = Controls([0.0, 3 * np.pi / 4], [1.0, 1.0], [[1.0], [1.0]])
-    >>> round(rotation_time(ctl, 2.0), 6)  # pi/4 (the other way round), at 2 rad/s
-    0.392699
-    """
-    rate = _check_rate(max_turn_rate)
-    h = controls.headings[controls.durations > 0]
-    if len(h) == 0:
-        return 0.0
-    steps = np.abs(fold_angle(np.diff(h)))
-    first = abs(float(fold_angle(h[0] - initial_heading))) if initial_heading is not None else 0.0
-    return float((first + steps.sum()) / rate)
 
 
 def stop_and_turn(controls: Controls, max_turn_rate: float,
@@ -390,8 +360,9 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
     """
     scenario = plan.scenario
     settings = scenario.field
-    if settings is None or not plan.success:
+    if settings is None or not settings.turning or not plan.success:
         return plan
+    model = CostModel.of(scenario)
     t0 = time.perf_counter()
     deadline = t0 + float(time_limit)
     W, H = settings.max_turn_rate, settings.initial_heading
@@ -403,7 +374,7 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
             break
         if k and not _certified(instant, table, deadline):
             continue
-        ranked.append((table.total_time + rotation_time(table, W, H), k, schedule, table))
+        ranked.append((model.cost(table), k, schedule, table))  # its stop-and-turn time
     ranked.sort(key=lambda item: (item[0], item[1]))
     best = None  # (total time, rank, schedule, instant table, stop-and-turn, final, mode, blend)
     for rank, (_, _, schedule, table) in enumerate(ranked[:MWT_CANDIDATES]):
@@ -418,8 +389,8 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
         elif not _certified(scenario, st_table, deadline):
             continue
         final, mode, lam = _move_while_turning_certified(scenario, st_table, b, deadline)
-        if best is None or final.total_time < best[0] * (1 - 1e-12):
-            best = (final.total_time, rank, schedule, table, st_table, final, mode, lam)
+        if best is None or model.cost(final) < best[0] * (1 - 1e-12):
+            best = (model.cost(final), rank, schedule, table, st_table, final, mode, lam)
     _, _, schedule, chosen, st_table, final, mode, used_blend = best
     mwt_cost = final.total_time if mode is TurnMode.MOVE_WHILE_TURNING else None
     rot = rotation_time(chosen, W, H)

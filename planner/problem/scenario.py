@@ -32,8 +32,9 @@ The YAML schema (field names are a contract; unknown keys are errors)::
       seed: 0                   # integer >= 0
       optimal_only: false       # refuse slower fallback plans
     field:                      # optional: the hardware's field rotation
-      max_turn_rate: 2.0        # rad/s, > 0 (absent field: headings jump)
-      initial_heading: 0.0      # radians (absent: the first heading is free)
+      max_turn_rate: 2.0        # rad/s, > 0 (absent: headings jump)
+      initial_heading: 0.0      # radians (absent: the first heading is free; needs max_turn_rate)
+      switch_cost: 0.0          # seconds, >= 0, charged per heading switch when plans are ranked
 
 Start and goal configurations must be collision-free (regions are open
 sets, so touching is allowed).
@@ -166,14 +167,25 @@ class PlannerSettings:
 
 @dataclass(frozen=True)
 class FieldSettings:
-    """The driving field's rotation limit (Sec. V-2 of the paper).
+    """The driving field's rotation limit (Sec. V-2 of the paper) and what a
+    heading switch costs.
 
-    ``max_turn_rate`` W > 0 rad/s bounds |u'|; ``initial_heading`` is the
-    field's heading at t = 0 (None: free, the first row needs no rotation).
+    ``max_turn_rate`` W > 0 rad/s bounds |u'| (None: the heading jumps, as in
+    the paper); ``initial_heading`` is the field's heading at t = 0 (None:
+    free, the first row needs no rotation); ``switch_cost`` S >= 0 seconds
+    is added per heading switch when plans are ranked
+    (:mod:`planner.control.cost`). A field with only ``switch_cost`` changes
+    which plan is chosen, not what a plan may do: its headings still jump.
     """
 
-    max_turn_rate: float
+    max_turn_rate: float | None = None
     initial_heading: float | None = None
+    switch_cost: float = 0.0
+
+    @property
+    def turning(self) -> bool:
+        """True when the turn rate is bounded (rotations take time)."""
+        return self.max_turn_rate is not None
 
 
 @dataclass(frozen=True)
@@ -508,7 +520,7 @@ def _points_arg(value, where: str) -> np.ndarray:
 _TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "map", "cell", "origin",
              "planner", "field")
 _ROBOT_KEYS = ("name", "start", "goal", "radius", "max_speed")
-_FIELD_KEYS = ("max_turn_rate", "initial_heading")
+_FIELD_KEYS = ("max_turn_rate", "initial_heading", "switch_cost")
 _DISK_KEYS = ("center", "radius")
 _POLYGON_KEYS = ("polygon",)
 _PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
@@ -1187,12 +1199,26 @@ def _field(value) -> FieldSettings:
     if not isinstance(value, Mapping):
         raise ScenarioError("field", f"expected a mapping, got {_kind(value)}")
     _check_keys(value, _FIELD_KEYS, "field")
-    if "max_turn_rate" not in value:
-        raise ScenarioError("field", "missing 'max_turn_rate' (rad/s)")
-    rate = _number(value["max_turn_rate"], "field.max_turn_rate")
-    if not rate > 0:
-        raise ScenarioError("field.max_turn_rate", "must be > 0")
+    if value.get("max_turn_rate") is None and value.get("switch_cost") is None:
+        raise ScenarioError("field", "missing 'max_turn_rate' (rad/s) or 'switch_cost' (s)")
+    rate = value.get("max_turn_rate")
+    if rate is not None:
+        rate = _number(rate, "field.max_turn_rate")
+        if not rate > 0:
+            raise ScenarioError("field.max_turn_rate", "must be > 0")
     heading = value.get("initial_heading")
     if heading is not None:
+        if rate is None:
+            raise ScenarioError("field.initial_heading", "needs field.max_turn_rate (without a "
+                                "turn rate the heading jumps)")
         heading = _number(heading, "field.initial_heading")
-    return FieldSettings(rate, heading)
+    return FieldSettings(rate, heading, check_switch_cost(value.get("switch_cost", 0.0),
+                                                          "field.switch_cost"))
+
+
+def check_switch_cost(value, where: str = "switch_cost") -> float:
+    """Seconds per heading switch: a finite number >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0:
+        raise ScenarioError(where, f"expected a finite number >= 0 (seconds), got {value!r}")
+    return float(value)
