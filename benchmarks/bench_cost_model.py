@@ -136,8 +136,8 @@ def tunnel(ref_tree: Path, repeat: int) -> None:
     sc = yaml.safe_load((ROOT / "scenarios" / "tunnel.yaml").read_text())
     sc["field"] = {"max_turn_rate": 2.0}
     sc["map"] = str(ROOT / "scenarios" / sc["map"])
-    print(f"{'load':>6s} {'tree':>5s} {'cost':>8s} {'rows':>5s} {'rot_s':>6s} {'planner':>18s} "
-          f"{'1aat_st':>8s} {'ratio':>6s} {'cmd_s':>6s}")
+    print(f"{'load':>6s} {'tree':>5s} {'status':>9s} {'cost':>8s} {'rows':>5s} {'rot_s':>6s} {'planner':>18s} "
+          f"{'1aat_st':>8s} {'ratio':>6s} {'cmd_s':>6s} {'read_s':>6s}")
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "tunnel_field.yaml"
         path.write_text(yaml.safe_dump(sc))
@@ -150,14 +150,16 @@ def tunnel(ref_tree: Path, repeat: int) -> None:
                         t0 = time.perf_counter()
                         subprocess.run([sys.executable, "-m", "planner", "plan", str(path), "-o", str(out),
                                         "--time-limit", "5"], cwd=tree, env=dict(os.environ, PYTHONPATH=str(tree)),
-                                       capture_output=True, check=True)
+                                       capture_output=True)  # exit 1: no plan, still written
                         cmd_s = time.perf_counter() - t0
                         d = json.loads(out.read_text())
+                        read_s = d["stats"].get("command", {}).get("read_s", float("nan"))
                         rot = d["stats"].get("field", {}).get("rotation_time", float("nan"))
                         one = d["stats"].get("one_at_a_time_model_cost")
                         ratio = d["cost"] / one if one else float("nan")
-                        print(f"{load:>6s} {label:>5s} {d['cost']:8.3f} {len(d['controls']):5d} {rot:6.2f} "
-                              f"{d['stats']['planner']:>18s} {one or float('nan'):8.3f} {ratio:6.3f} {cmd_s:6.2f}")
+                        print(f"{load:>6s} {label:>5s} {d['status']:>9s} {d['cost']:8.3f} {len(d['controls']):5d} "
+                              f"{rot:6.2f} {d['stats']['planner']:>18s} {one or float('nan'):8.3f} {ratio:6.3f} "
+                              f"{cmd_s:6.2f} {read_s:6.2f}")
             finally:
                 for p in procs:
                     p.kill()

@@ -24,6 +24,15 @@ same noise draws):
   (robots drift at their own gains between replans), for comparison; the
   targets are checked on ``replan``.
 
+With ``--field W`` (issue 21) every scene gets a field turning at most W
+rad/s (hardware.yaml keeps its initial heading, the others start free) and
+only replan runs, at ``--sigmas`` (default 0.05), on hardware, fig6,
+polygons and the tunnel map; the plan cost is that of the field's plan
+(rotations included). Targets: no contact, >= 95% arrival, time to goal <=
+1.2 x plan cost::
+
+    .venv/bin/python benchmarks/bench_replan.py --field 2 --seeds 20
+
 Targets (issue 15): replan has no contact at SIGMA <= 0.05, arrives in >=
 95% of runs, its time to goal stays within 15% of the plan's cost at SIGMA =
 0.05, and every replan fits in the period. Timings are wall clock on a
@@ -44,6 +53,7 @@ from planner import load_scenario, parse_scenario, solve
 from planner.closedloop.feedback import Disturbance, simulate
 from planner.problem.generate import generate_scenario
 from planner.closedloop.replan import ReplanSettings
+from planner.problem.scenario import FieldSettings
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SIGMAS = (0.0, 0.02, 0.05, 0.1)
@@ -52,6 +62,18 @@ SIGMAS = (0.0, 0.02, 0.05, 0.1)
 POLICIES = (("open-loop", "open-loop", None), ("feedback", "feedback", None),
             ("replan", "replan", {}), ("replan-fixed", "replan", {"estimate_gains": False}))
 SHIPPED = ("fig6", "walled", "polygons", "gap_swap")
+FIELD_SCENES = ("hardware", "fig6", "polygons", "tunnel")
+
+
+def field_scenes(seeds, W):
+    """The shipped FIELD_SCENES with a field of W rad/s, every seed."""
+    out = []
+    for name in FIELD_SCENES:
+        sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+        heading = sc.field.initial_heading if sc.field is not None else None
+        sc = sc.with_settings(field=FieldSettings(W, heading))
+        out.append((name, [(sc, s) for s in seeds]))
+    return out
 
 
 def scenes(seeds):
@@ -68,7 +90,7 @@ def scenes(seeds):
     return out
 
 
-def run(families, settings, heading, tol, initial_limit):
+def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies=POLICIES):
     rows, worst = [], {"time": 0.0, "where": ""}
     for family, runs in families:
         plans = {}
@@ -76,9 +98,9 @@ def run(families, settings, heading, tol, initial_limit):
             if sc.name not in plans:
                 plans[sc.name] = solve(sc, time_limit=initial_limit)
         usable = [(sc, s) for sc, s in runs if plans[sc.name].success]
-        for sigma in SIGMAS:
+        for sigma in sigmas:
             dist = Disturbance(gain_sigma=sigma, heading_sigma=heading)
-            for label, policy, change in POLICIES:
+            for label, policy, change in policies:
                 contact, arrived, ratio, fallbacks = [], [], [], []
                 replan = None if change is None else dataclasses.replace(settings, **change)
                 t0 = time.perf_counter()
@@ -109,7 +131,7 @@ def run(families, settings, heading, tol, initial_limit):
     return rows, worst
 
 
-def targets(rows, settings, worst):
+def targets(rows, settings, worst, ratio_target=1.15):
     rep = [r for r in rows if r["policy"] == "replan"]
     low = [r for r in rep if r["sigma"] <= 0.05]
     mid = [r for r in rep if r["sigma"] == 0.05]
@@ -118,11 +140,11 @@ def targets(rows, settings, worst):
          f"worst contact rate {max(r['contact'] for r in low):.2f}"),
         ("arrives >= 95% at SIGMA <= 0.05", all(r["arrived"] >= 0.95 for r in low),
          f"lowest arrival {min(r['arrived'] for r in low):.2f}"),
-        ("mean time to goal within 15% of plan cost at SIGMA = 0.05",
-         all(r["ratio_mean"] <= 1.15 for r in mid),
+        (f"mean time to goal within {ratio_target:g} x plan cost at SIGMA = 0.05",
+         all(r["ratio_mean"] <= ratio_target for r in mid),
          ", ".join(f"{r['family']} {r['ratio_mean']:.3f}" for r in mid)),
-        ("every run's time to goal within 15% of plan cost at SIGMA = 0.05",
-         all(r["ratio_max"] <= 1.15 for r in mid),
+        (f"every run's time to goal within {ratio_target:g} x plan cost at SIGMA = 0.05",
+         all(r["ratio_max"] <= ratio_target for r in mid),
          "worst " + ", ".join(f"{r['family']} {r['ratio_max']:.3f}" for r in mid)),
         ("every replan within the period", worst["time"] <= settings.period,
          f"worst {worst['time'] * 1e3:.1f} ms of {settings.period * 1e3:.0f} ms "
@@ -140,6 +162,9 @@ def main():
     ap.add_argument("--tolerance", type=float, default=0.01)
     ap.add_argument("--initial-time-limit", type=float, default=2.0,
                     help="seconds for the plan of the true scene and replan's first plan")
+    ap.add_argument("--field", type=float, metavar="W", default=None,
+                    help="a field turning at most W rad/s on the field scenes (replan only)")
+    ap.add_argument("--sigmas", type=float, nargs="+", default=None)
     args = ap.parse_args()
     seeds = list(range(args.seeds))
     settings = ReplanSettings(period=args.period, margin=args.margin,
@@ -148,8 +173,14 @@ def main():
           f"time limit {settings.time_limit:g} s, heading noise {args.heading_noise:g} rad/sample, "
           f"tolerance {args.tolerance:g}")
     t0 = time.perf_counter()
-    rows, worst = run(scenes(seeds), settings, args.heading_noise, args.tolerance,
-                      args.initial_time_limit)
+    if args.field is None:
+        rows, worst = run(scenes(seeds), settings, args.heading_noise, args.tolerance,
+                          args.initial_time_limit, sigmas=args.sigmas or SIGMAS)
+    else:
+        print(f"field: max_turn_rate {args.field:g} rad/s")
+        rows, worst = run(field_scenes(seeds, args.field), settings, args.heading_noise,
+                          args.tolerance, args.initial_time_limit, sigmas=args.sigmas or (0.05,),
+                          policies=[p for p in POLICIES if p[0] == "replan"])
     print(f"\n{'family':<15} {'SIGMA':>5} {'policy':<12} {'runs':>4} {'contact':>7} {'arrive':>6} "
           f"{'ttg/plan':>8} {'worst':>6} {'fallb':>5} {'s':>6}")
     for r in rows:
@@ -160,7 +191,7 @@ def main():
     if skipped:
         print(f"\nscenarios without a certified plan of the true scene (left out): {skipped}")
     print("\ntargets (replan):")
-    for name, ok, detail in targets(rows, settings, worst):
+    for name, ok, detail in targets(rows, settings, worst, 1.15 if args.field is None else 1.2):
         print(f"  [{'met' if ok else 'NOT met'}] {name}: {detail}")
     print(f"\ntotal {time.perf_counter() - t0:.0f} s")
 

@@ -135,6 +135,7 @@ def _cmd_plan(args) -> int:
 
     started = time.perf_counter()  # --time-limit covers reading, planning and writing
     from ._atomic import write_all_or_none
+    from .control.cost import CostModel
     from .planfile import write_controls_csv, write_plan
     from .problem.scenario import (FieldSettings, PlannerSettings, check_seed, check_switch_cost,
                                    check_time_limit, load_scenario)
@@ -191,8 +192,11 @@ def _cmd_plan(args) -> int:
         outputs.append((args.plot, lambda tmp: save_figure(plan, tmp)))
     write_all_or_none(outputs)
     total = time.perf_counter() - started
+    model = CostModel.of(plan.scenario)
+    ranked = "" if model.is_time else (f", model cost {model.cost(plan.controls):.6g} "
+                                       f"({len(plan.controls)} rows)")
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
-          f"eta {plan.steps.eta}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
+          f"eta {plan.steps.eta}{ranked}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
           f"limit (read {read_s:.3g}, solve {solve_s:.3g}, write "
           f"{total - solve_s - (solve_started - started):.3g})"
           f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)

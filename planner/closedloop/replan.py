@@ -301,10 +301,11 @@ def _heading_gap(a: float, b: float) -> float:
     return min(d, math.pi - d)
 
 
-def _least_rotation_slot(pieces: list, heading: float, headings, start: float | None) -> int:
-    """Where a piece of heading ``heading`` goes among ``pieces`` (of steps
-    with ``headings``) so that the field, starting at ``start`` (None:
-    free), turns the least."""
+def _least_rotation_slot(pieces: list, heading: float, headings, start: float | None,
+                         first: int = 0) -> int:
+    """Where, at ``first`` or later, a piece of heading ``heading`` goes
+    among ``pieces`` (of steps with ``headings``) so that the field,
+    starting at ``start`` (None: free), turns the least."""
     seq = [start] + [float(headings[p.step]) for p in pieces] + [None]
 
     def gap(a, b):
@@ -313,6 +314,7 @@ def _least_rotation_slot(pieces: list, heading: float, headings, start: float | 
     added = np.array([gap(seq[i], heading) + gap(heading, seq[i + 1]) - gap(seq[i], seq[i + 1])
                       for i in range(len(pieces) + 1)])
     # ties go late: a step the field has just left is not turned back to first
+    added[:first] = np.inf
     return int(np.flatnonzero(added <= added.min() + 1e-9)[-1])
 
 
@@ -321,7 +323,10 @@ def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
     """The rest of ``chain`` run from ``measured``: the current leg re-solved
     for the measured offsets (robots' top speeds ``max_speeds``, default 1), its schedule
     order kept (see the module notes). New steps go first, or, when the
-    field is ``turning`` (from ``heading``), where they add the least rotation."""
+    field is ``turning`` (from ``heading``), after the others, where they
+    add the least rotation: the residuals a measurement error leaves are
+    re-made at every replan, and turning back for them now would be paid
+    again and again."""
     leg = chain[0] if chain else _Leg(goals, optimal_steps(measured - goals, max_speeds), [])
     new = optimal_steps(measured - leg.goal, max_speeds)
     remaining = np.zeros(leg.steps.eta)
@@ -340,9 +345,10 @@ def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
             for p in leg.pieces if p.step in match]
     if turning:
         pieces = [p for p in kept if p.duration > 0]
+        last = len(pieces)
         for p in (p for p in fresh if p.duration > 0):
             pieces.insert(_least_rotation_slot(pieces, float(new.headings[p.step]), new.headings,
-                                               heading), p)
+                                               heading, first=last), p)
     else:
         pieces = [p for p in fresh + kept if p.duration > 0]
     return [_Leg(leg.goal, new, pieces)] + chain[1:]
