@@ -160,6 +160,15 @@ def tunnel(ref_tree: Path, repeat: int) -> None:
                         print(f"{load:>6s} {label:>5s} {d['status']:>9s} {d['cost']:8.3f} {len(d['controls']):5d} "
                               f"{rot:6.2f} {d['stats']['planner']:>18s} {one or float('nan'):8.3f} {ratio:6.3f} "
                               f"{cmd_s:6.2f} {read_s:6.2f}")
+                        # the same through the API in a warm process: no import or read time
+                        from planner import load_scenario
+
+                        case = [{"name": "tunnel", "scenario": _mapping(load_scenario(path), sc["field"])}]
+                        r = _run_worker(tree, case, 5.0)["tunnel"]
+                        one = r["one_model"]
+                        print(f"{load:>6s} {label + '/api':>5s} {r['status']:>9s} {r['cost']:8.3f} {r['rows']:5d} "
+                              f"{model_cost(r, 2.0)[1]:6.2f} {r['planner']:>18s} {one or float('nan'):8.3f} "
+                              f"{r['cost'] / one if one else float('nan'):6.3f} {r['time_s']:6.2f} {0.0:6.2f}")
             finally:
                 for p in procs:
                     p.kill()

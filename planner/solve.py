@@ -83,6 +83,10 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     With a ``field`` (bounded turn rate) the plan is made with instant jumps
     in ``1 - TURNING_SHARE`` of the time limit, then
     :func:`planner.control.turning.plan_for_field` adds the rotations.
+    Every stage ranks its candidates by the field's cost model
+    (:class:`planner.control.cost.CostModel`): the duration, plus the
+    stop-and-turn rotations under a turn rate, plus ``field.switch_cost``
+    seconds per heading switch; without a field, the duration alone.
 
     Parameters
     ----------

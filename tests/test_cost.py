@@ -140,3 +140,29 @@ def test_under_a_field_the_plan_never_costs_more_than_one_at_a_time_stop_and_tur
     if one is not None:
         assert plan.cost <= one * (1 + 1e-9)
     assert CostModel.of(sc).cost(plan.controls) == pytest.approx(plan.cost)  # its rotations are rows
+
+
+def _plan_cli(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "planner", "plan", *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_cli_switch_cost_reaches_the_plan_file(tmp_path):
+    from pathlib import Path
+
+    scenario = Path(__file__).resolve().parent.parent / "scenarios" / "fig1.yaml"
+    out = tmp_path / "p.json"
+    res = _plan_cli(scenario, "-o", out, "--switch-cost", 0.25, "--time-limit", 20)
+    assert res.returncode == 0, res.stderr
+    data = json.loads(out.read_text())
+    assert data["field"]["switch_cost"] == 0.25 and data["field"]["max_turn_rate"] is None
+    assert data["model_cost"]["total"] == pytest.approx(data["cost"] + 0.25 * data["model_cost"]["switches"])
+    assert read_plan(out).scenario.field == FieldSettings(None, None, 0.25)
+    bad = tmp_path / "bad.json"
+    for value in ("-1", "nan", "x"):
+        res = _plan_cli(scenario, "-o", bad, "--switch-cost", value)
+        assert res.returncode == 2 and not bad.exists()
+        assert res.stderr.strip().count("\n") == 0 and "--switch-cost" in res.stderr

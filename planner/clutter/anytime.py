@@ -365,7 +365,8 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     first_cost_known = first_cost if first_certified else None  # a cost claimed is a cost checked
     extra.update(optimal_search=failed.message, one_at_a_time=first_certified,
                  one_at_a_time_cost=first_cost_known,
-                 one_at_a_time_model_cost=first_score if first_certified else None, order=list(first.order), orders_tried=first.orders_tried,
+                 one_at_a_time_model_cost=first_score if first_certified else None,
+                 order=list(first.order), orders_tried=first.orders_tried,
                  time_to_first_s=None, stage_time_to_first_s=history[0][0],
                  roadmap_nodes=int(len(roadmap.nodes)), roadmap_spacing=roadmap.spacing,
                  path_lower_bounds=bounds.tolist(), lower_bound_gap=lb_gap, gap_target=gap,
