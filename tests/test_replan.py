@@ -371,3 +371,20 @@ def test_controller_with_a_field_turns_at_its_rate_with_everybody_still():
     assert certify(sc, table).ok  # rotation rows at |w| <= W, continuous headings
     assert np.all(table.speeds[table.turn_rates != 0] == 0)  # stop and turn
     assert table.turning and cmd.replan.cost == pytest.approx(table.total_time)
+
+
+def test_controller_holds_still_once_the_camera_sees_every_robot_home(fig6):
+    from planner import Controller
+
+    ctl = Controller(fig6, period=0.2, tolerance=0.05)
+    first = ctl.step(0.0, fig6.starts)
+    assert first.replan is not None and not first.arrived
+    near = fig6.goals + 0.01  # within the tolerance
+    held = ctl.step(0.2, near)
+    assert held.arrived and held.replan is None and not held.speeds.any() and held.turn_rate == 0
+    assert len(ctl.replans) == 1
+    off = ctl.step(0.4, fig6.goals + 0.2)  # pushed off again: it replans
+    assert off.replan is not None and not off.arrived
+    chasing = Controller(fig6, period=0.2, tolerance=0.05, hold_at_goal=False)
+    chasing.step(0.0, fig6.starts)
+    assert chasing.step(0.2, near).replan is not None

@@ -667,6 +667,10 @@ class Controller:
     tolerance : float
         Arrival tolerance (> 0, length): a shifted plan may end GOAL_SLACK of it
         from the goals.
+    hold_at_goal : bool
+        Once every measured robot is within ``tolerance`` of its goal, stop
+        (speeds 0, the field still) instead of chasing the measurement
+        noise; the next due step looks again. Default True.
     seed : int, optional
         Seed of the planner's searches; default ``scenario.planner.seed``.
 
@@ -684,7 +688,8 @@ class Controller:
 
     def __init__(self, scenario: Scenario, *, period: float = 0.2, margin: float | None = None,
                  time_limit: float | None = None, initial_time_limit: float | None = None,
-                 estimate_gains: bool = True, tolerance: float = 1e-2, seed: int | None = None):
+                 estimate_gains: bool = True, tolerance: float = 1e-2, hold_at_goal: bool = True,
+                 seed: int | None = None):
         if not isinstance(scenario, Scenario):
             raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
         from ..problem.scenario import check_seed
@@ -694,6 +699,9 @@ class Controller:
                                        estimate_gains=estimate_gains)
         self.scenario = scenario
         self.tolerance = _check_positive("tolerance", tolerance)
+        if not isinstance(hold_at_goal, bool):
+            raise InputError(f"hold_at_goal: expected True or False, got {hold_at_goal!r}")
+        self.hold_at_goal = hold_at_goal
         seed = scenario.planner.seed if seed is None else check_seed(seed, "seed")
         self._replanner = _Replanner(scenario, self.settings, _ContactChecker(scenario), seed,
                                      self.tolerance)
@@ -710,14 +718,15 @@ class Controller:
 
     @classmethod
     def from_settings(cls, scenario: Scenario, settings: ReplanSettings, *, tolerance: float = 1e-2,
-                      seed: int | None = None) -> "Controller":
+                      hold_at_goal: bool = True, seed: int | None = None) -> "Controller":
         """A controller with the planning settings of ``settings`` (its
         ``measurement_noise`` belongs to the simulated camera, not here)."""
         if not isinstance(settings, ReplanSettings):
             raise InputError(f"replan: expected a ReplanSettings, got {type(settings).__name__}")
         return cls(scenario, period=settings.period, margin=settings.margin,
                    time_limit=settings.time_limit, initial_time_limit=settings.initial_time_limit,
-                   estimate_gains=settings.estimate_gains, tolerance=tolerance, seed=seed)
+                   estimate_gains=settings.estimate_gains, tolerance=tolerance,
+                   hold_at_goal=hold_at_goal, seed=seed)
 
     @property
     def heading(self) -> float | None:
@@ -752,6 +761,14 @@ class Controller:
         if len(self._table):
             self._replanner.heading = self._heading_at(elapsed)
 
+    def _hold(self, t: float) -> None:
+        """Stand still from ``t`` (the plan is kept, to be shifted when a
+        later measurement is off the goals again)."""
+        if self._start is not None:
+            self._catch_up(t)
+        self._replanner.stopped = True
+        self._table, self._start = Controls([], [], np.zeros((0, self.scenario.n_robots))), float(t)
+
     def _replan(self, t: float, measured: np.ndarray) -> Replan:
         if self._start is not None:
             self._catch_up(t)
@@ -782,15 +799,20 @@ class Controller:
             raise InputError(f"positions: expected {n} finite (x, y) pairs, got shape "
                              f"{measured.shape}")
         self._last = float(t)
-        record = self._replan(float(t), measured) if self._due(float(t)) else None
+        arrived = bool(np.max(np.hypot(*(measured - self._replanner.goals).T), initial=0.0)
+                       <= self.tolerance)
+        record = None
+        if self._due(float(t)):
+            if arrived and self.hold_at_goal:
+                self._hold(float(t))
+            else:
+                record = self._replan(float(t), measured)
         row, into = _row_at(self._table, float(t) - self._start)
         if row is None:
             heading, rate, speeds = self._heading_at(math.inf), 0.0, np.zeros(n)
         else:
             heading = float(self._table.headings[row] + self._table.turn_rates[row] * into)
             rate, speeds = float(self._table.turn_rates[row]), self._table.speeds[row].copy()
-        arrived = bool(np.max(np.hypot(*(measured - self._replanner.goals).T), initial=0.0)
-                       <= self.tolerance)
         return Command(float(t), heading, rate, _ro(speeds), self._table, self._start, record, arrived)
 
 
@@ -816,7 +838,9 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
     policies (times, offsets, headings, speeds, switches, first contact) and
     the extra result fields."""
     settings = ReplanSettings() if settings is None else settings
-    controller = Controller.from_settings(scenario, settings, tolerance=tol, seed=seed)
+    # the run itself ends on the true positions' arrival
+    controller = Controller.from_settings(scenario, settings, tolerance=tol, hold_at_goal=False,
+                                          seed=seed)
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     n = len(goals)
     measure_rng = rng.spawn(1)[0]  # after the disturbance's streams: same gains as other policies
