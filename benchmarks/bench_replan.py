@@ -28,8 +28,10 @@ With ``--field W`` (issue 21) every scene gets a field turning at most W
 rad/s (hardware.yaml keeps its initial heading, the others start free) and
 only replan runs, at ``--sigmas`` (default 0.05), on hardware, fig6,
 polygons and the tunnel map; the plan cost is that of the field's plan
-(rotations included). Targets: no contact, >= 95% arrival, time to goal <=
-1.2 x plan cost::
+(rotations included; with move-while-turning where the turning stage
+certified it, while the replan policy executes stop-and-turn tables:
+``ttg/own`` is the time to goal over the cost of the policy's own first
+plan). Targets: no contact, >= 95% arrival, time to goal <= 1.2 x plan cost::
 
     .venv/bin/python benchmarks/bench_replan.py --field 2 --seeds 20
 
@@ -101,7 +103,7 @@ def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies
         for sigma in sigmas:
             dist = Disturbance(gain_sigma=sigma, heading_sigma=heading)
             for label, policy, change in policies:
-                contact, arrived, ratio, fallbacks = [], [], [], []
+                contact, arrived, ratio, own, fallbacks = [], [], [], [], []
                 replan = None if change is None else dataclasses.replace(settings, **change)
                 t0 = time.perf_counter()
                 for sc, seed in usable:
@@ -113,6 +115,7 @@ def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies
                     arrived.append(r.final_error <= tol)
                     if r.reached:
                         ratio.append(r.time_to_goal / plan.cost)
+                        own.append(r.time_to_goal / r.plan_cost if r.plan_cost else math.nan)
                     if policy == "replan":
                         fallbacks.append(sum(e.outcome.fallback for e in r.replans))
                         for e in r.replans[1:] if label == "replan" else ():
@@ -126,6 +129,7 @@ def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies
                                  arrived=np.mean(arrived) if arrived else math.nan,
                                  ratio_mean=np.mean(ratio) if ratio else math.nan,
                                  ratio_max=np.max(ratio) if ratio else math.nan,
+                                 own_mean=np.mean(own) if own else math.nan,
                                  fallbacks=np.mean(fallbacks) if fallbacks else math.nan,
                                  seconds=time.perf_counter() - t0))
     return rows, worst
@@ -182,11 +186,11 @@ def main():
                           args.tolerance, args.initial_time_limit, sigmas=args.sigmas or (0.05,),
                           policies=[p for p in POLICIES if p[0] == "replan"])
     print(f"\n{'family':<15} {'SIGMA':>5} {'policy':<12} {'runs':>4} {'contact':>7} {'arrive':>6} "
-          f"{'ttg/plan':>8} {'worst':>6} {'fallb':>5} {'s':>6}")
+          f"{'ttg/plan':>8} {'worst':>6} {'ttg/own':>7} {'fallb':>5} {'s':>6}")
     for r in rows:
         print(f"{r['family']:<15} {r['sigma']:>5.2f} {r['policy']:<12} {r['runs']:>4} "
               f"{r['contact']:>7.2f} {r['arrived']:>6.2f} {r['ratio_mean']:>8.3f} "
-              f"{r['ratio_max']:>6.3f} {r['fallbacks']:>5.2f} {r['seconds']:>6.1f}")
+              f"{r['ratio_max']:>6.3f} {r['own_mean']:>7.3f} {r['fallbacks']:>5.2f} {r['seconds']:>6.1f}")
     skipped = {r["family"]: r["skipped"] for r in rows if r["skipped"]}
     if skipped:
         print(f"\nscenarios without a certified plan of the true scene (left out): {skipped}")

@@ -388,3 +388,29 @@ def test_controller_holds_still_once_the_camera_sees_every_robot_home(fig6):
     chasing = Controller(fig6, period=0.2, tolerance=0.05, hold_at_goal=False)
     chasing.step(0.0, fig6.starts)
     assert chasing.step(0.2, near).replan is not None
+
+
+def test_under_a_turning_field_residual_steps_go_after_the_plan(fig6):
+    """A measurement error leaves new (residual) steps in the shifted plan:
+    without a turning field they go first; with one they go after the
+    plan's own steps, so the field does not turn back for them."""
+    from planner.closedloop.replan import _advance, _chain_of, _controls, _shifted
+
+    plan = solve(fig6)
+    chain = _advance(_chain_of(plan), 0.5 * plan.cost)
+    n = fig6.n_robots
+    rest = _controls(chain, n)
+    measured = fig6.goals - rest.displacement() + np.random.default_rng(0).normal(0, 0.05, (n, 2))
+    old = [float(chain[0].steps.headings[p.step]) for p in chain[0].pieces]
+    for turning in (False, True):
+        shifted = _shifted(chain, measured, fig6.goals, fig6.max_speeds, old[0], turning)
+        table = _controls(shifted, n)
+        assert np.allclose(measured + table.displacement(), fig6.goals, atol=1e-9)
+        heads = [float(shifted[0].steps.headings[p.step]) for p in shifted[0].pieces]
+        near_old = [min(abs(np.mod(h - o + np.pi / 2, np.pi) - np.pi / 2) for o in old) < 0.2
+                    for h in heads]
+        assert not all(near_old)  # the error did add a residual step
+        if turning:  # the plan's own steps first, the residuals after
+            assert near_old[:len(old)] == [True] * len(old)
+        else:
+            assert not near_old[0]
