@@ -553,13 +553,9 @@ class _Log:
 
     def sample(self, t: float, x: np.ndarray, heading: float | None, speeds: np.ndarray,
                turning: bool = False) -> None:
-        if turning:  # the field on its way: the heading it arrives at counts, once
-            self.times.append(t)
-            self.xs.append(x - self.goals)
-            self.headings.append(heading)
-            self.speeds.append(speeds)
-            return
-        if heading is not None:  # moving: a new heading beyond a replan's nudge is a switch
+        # moving: a new heading beyond a replan's nudge is a switch (a turning
+        # field on its way counts once, at the heading it arrives at)
+        if heading is not None and not turning:
             self.switches += (self.last_heading is not None
                               and _heading_gap(heading, self.last_heading) > SWITCH_ANGLE)
             self.last_heading = heading
