@@ -166,3 +166,17 @@ def test_cli_switch_cost_reaches_the_plan_file(tmp_path):
         res = _plan_cli(scenario, "-o", bad, "--switch-cost", value)
         assert res.returncode == 2 and not bad.exists()
         assert res.stderr.strip().count("\n") == 0 and "--switch-cost" in res.stderr
+
+
+def test_a_field_with_only_a_switch_cost_lets_headings_jump_in_simulation():
+    """The feedback law runs exactly as without a field; open loop and
+    replan (whose plans the switch cost ranks) arrive without contact."""
+    from planner import simulate
+
+    sc = Scenario.from_arrays(*REPEATED, 0.3)
+    costly = sc.with_settings(field=FieldSettings(None, None, 0.1))
+    plain, charged = simulate(sc, "feedback", seed=1), simulate(costly, "feedback", seed=1)
+    assert np.array_equal(plain.positions, charged.positions)
+    for policy in ("open-loop", "replan"):
+        res = simulate(costly, policy, seed=1)
+        assert res.reached and res.contacts == 0

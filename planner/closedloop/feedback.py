@@ -687,7 +687,9 @@ def simulate(
         times, xs, headings, speeds, switches, contact = run(
             x0, q0, dt, tolerance, noise, safety, local.goals.reshape(-1, 2),
             controls=controls, min_dwell=min_dwell, hysteresis=hysteresis,
-            bounds=scenario.max_speeds, field_settings=scenario.field)
+            bounds=scenario.max_speeds,
+            field_settings=scenario.field if scenario.field is not None and scenario.field.turning
+            else None)  # a field with only a switch cost lets headings jump
         extra = {"plan_cost": float(q0) if policy is Policy.FEEDBACK else controls.total_time}
 
     errors = np.hypot(xs[..., 0], xs[..., 1]).max(axis=1) if scenario.n_robots else np.zeros(len(xs))
