@@ -4,12 +4,12 @@ the same direction at different speeds.
 The pipeline, one module per idea, subpackages in the order data flows::
 
     problem/       scenario (YAML schema), maps (grid maps), generate
-    control/       steps (hull) -> plan, turning, replay, export
+    control/       steps (hull) -> plan, cost, turning, replay, export
     coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
     clutter/       roadmap -> prioritized, bounds, sweep -> anytime; waypoints
     solve          the driver: steps -> coordination -> search or clutter
     certificate    the independent exact check (with _arcs; no planning code)
-    planfile -> render / batch;  closedloop/ feedback, replan;  cli
+    planfile -> render / batch;  closedloop/ feedback, replan (Controller);  cli
 
 ``import planner`` is light: the names below are imported from their module
 on first use (PEP 562), so ``planner --help`` does not pay for numpy, scipy,
