@@ -1,11 +1,12 @@
-# Two entry points: `make demo` (the main job) and `make test` (the whole suite).
+# Entry points: `make demo` (the main job), `make test` (lint, types and the
+# whole suite: what CI runs), `make test-fast` (the edit loop), `make lint`.
 # Each creates the environment in .venv/ when it is missing.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test clean
+.PHONY: demo test test-fast lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,7 +18,11 @@ demo: $(STAMP)
 	mkdir -p out
 	$(BIN)/planner plan scenarios/fig6.yaml -o out/fig6.plan.json --csv out/fig6.controls.csv --plot out/fig6.png
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(BIN)/ruff check planner tests benchmarks
+	$(BIN)/mypy
+
+test: lint
 	$(BIN)/python -m pytest -q
 
 clean:

@@ -48,10 +48,10 @@ def main(argv=None) -> None:
         z = uniform_disk(n, rng)
         pm = np.concatenate([z, -z])
         optimal_steps(z), ConvexHull(pm)  # warm up allocations
-        t_steps = median_time(lambda: optimal_steps(z), args.repeat)
-        t_hull = median_time(lambda: ConvexHull(pm), args.repeat)
+        t_steps = median_time(lambda z=z: optimal_steps(z), args.repeat)
+        t_hull = median_time(lambda pm=pm: ConvexHull(pm), args.repeat)
         plan = optimal_steps(z)
-        t_dense = median_time(lambda: plan.speeds_for(np.arange(n)), max(1, args.repeat // 3))
+        t_dense = median_time(lambda plan=plan, n=n: plan.speeds_for(np.arange(n)), max(1, args.repeat // 3))
         print(f"{n:>9} {plan.eta:>5} {plan.eta / n ** (1 / 3):>11.2f} {1e3 * t_steps:>9.2f} "
               f"{1e3 * t_hull:>9.2f} {t_steps / t_hull:>6.2f} {1e3 * t_dense:>11.1f}")
         n *= 10

@@ -26,9 +26,7 @@ from __future__ import annotations
 import enum
 import json
 import math
-import os
 from dataclasses import asdict, is_dataclass
-from pathlib import Path
 from typing import Mapping
 
 import numpy as np
@@ -364,7 +362,7 @@ def plan_from_dict(data: Mapping) -> Plan:
         b = _points(_get(row, "goal", where), f"{where}goal", n)
         leg_steps = optimal_steps(a - b, scenario.max_speeds)
         _check_steps(leg_steps, _rows(row, "steps"), where + "steps", STEPS_TOL * scenario.scale)
-        leg_pieces = _pieces(_rows(row, "schedule"), where + "schedule", lambda _: leg_steps.eta)
+        leg_pieces = _pieces(_rows(row, "schedule"), where + "schedule", lambda _, eta=leg_steps.eta: eta)
         legs.append(Leg(a, b, leg_steps, leg_pieces))
     if legs:
         def eta_of(leg):

@@ -98,7 +98,6 @@ class LatticeOracle:
         if not self.point_free(np.zeros(eta)):
             return None
         for idx in itertools.product(range(N + 1), repeat=eta):
-            tau = np.array(idx) * h
             if not any(idx):
                 came[idx] = -1
                 continue

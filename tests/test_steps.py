@@ -1,5 +1,7 @@
 """Properties of the optimal step plan (the paper's OPTIMALCONTROL, Fig. 2)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import shapely
@@ -181,7 +183,7 @@ def test_large_uniform_disk_uses_filter_and_stays_exact():
 
 def test_plan_is_immutable():
     plan = optimal_steps([[1.0, 0.0], [0.0, 1.0]])
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         plan.durations = np.array([1.0])
     for arr in (plan.durations, plan.headings, plan.speeds, plan.zeta, plan.displacements):
         with pytest.raises(ValueError):

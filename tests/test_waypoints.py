@@ -37,7 +37,7 @@ def assert_chain(plan):
     np.testing.assert_allclose(legs[-1].goal, sc.goals)
     for a, b in zip(legs, legs[1:]):
         np.testing.assert_array_equal(a.goal, b.start)
-    for q, leg in enumerate(legs):
+    for leg in legs:
         # each leg is optimal for its own displacement: its steps are the hull's
         ref = optimal_steps(leg.start - leg.goal)
         np.testing.assert_allclose(leg.steps.durations, ref.durations)

@@ -43,7 +43,7 @@ import numpy as np
 from .._enum import Choice
 from ..certificate import certify
 from ..errors import DeadlineExceeded, InputError
-from .plan import Controls, Piece, Plan, Stats, Status, heading_integral
+from .plan import Controls, Piece, Plan, Status, heading_integral
 from ..problem.scenario import Scenario
 
 __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field",
