@@ -10,6 +10,7 @@ per session, and each parametrized test asserts its own case.
 from __future__ import annotations
 
 import copy
+import functools
 import importlib
 import json
 import os
@@ -40,17 +41,17 @@ GOOD = ("robots:\n"
         "  - {start: [0, 1], goal: [1, 1.5], radius: 0.1}\n")
 
 
-def _plan_data() -> dict:
+@functools.cache
+def _plan() -> dict:
+    """The plan file of GOOD, which the plan-file cases edit (planned when a
+    case first needs it, not when the module is collected)."""
     import yaml
 
     return plan_to_dict(solve(parse_scenario(yaml.safe_load(GOOD)), time_limit=1))
 
 
-PLAN = _plan_data()
-
-
 def _edited(edit) -> str:
-    data = copy.deepcopy(PLAN)
+    data = copy.deepcopy(_plan())
     edit(data)
     return json.dumps(data)
 
@@ -79,8 +80,9 @@ def _idle_schedule_and_row(data):
     c["heading"], c["speeds"] = data["steps"][0]["heading"], data["steps"][0]["speeds"]
 
 
-# An integer of 5001 digits (json.dumps of a plan never writes one).
-GIANT = json.dumps(PLAN).replace('"time_s": ', '"time_s": 1' + "0" * 5000 + ', "_": ', 1)
+def _giant() -> str:
+    """The plan file with an integer of 5001 digits (json.dumps of a plan never writes one)."""
+    return json.dumps(_plan()).replace('"time_s": ', '"time_s": 1' + "0" * 5000 + ', "_": ', 1)
 
 
 def _fifo(tmp: Path, name: str) -> str:
@@ -121,7 +123,7 @@ CASES = [
      "is the scenario file"),
     ("simulate-csv-is-o", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--csv", "r.json"],
      "is also the output -o"),
-    ("render-o-is-input", lambda t: ["render", _file(t, "p.png", json.dumps(PLAN)), "-o", "p.png"],
+    ("render-o-is-input", lambda t: ["render", _file(t, "p.png", json.dumps(_plan())), "-o", "p.png"],
      "is the plan file"),
     # a later output that cannot be written: nothing at all is written
     ("plan-csv-missing-dir", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--csv", "no/c.csv"],
@@ -180,7 +182,7 @@ CASES = [
                                       "-o", "f.png"], "stats.time_s: expected a finite number"),
     ("plan-waypoints-strings", lambda t: ["render", _file(t, "p.json", _edited(_set(["waypoints"], [["a", "b"]]))),
                                           "-o", "f.png"], "waypoints[0]"),
-    ("plan-giant-int", lambda t: ["render", _file(t, "p.json", GIANT), "-o", "f.png"], "digits"),
+    ("plan-giant-int", lambda t: ["render", _file(t, "p.json", _giant()), "-o", "f.png"], "digits"),
     ("plan-seed-giant", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "seed"], 10 ** 30))),
                                    "-o", "f.png"], "stats.seed"),
     ("plan-switches-bool", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "switches"], True))),
@@ -203,13 +205,13 @@ CASES = [
     ("plan-fifo", lambda t: ["animate", _fifo(t, "p.json"), "-o", "m.gif"], "not a regular file"),
     ("plan-huge", lambda t: ["render", _sparse(t, "p.json", 257 * 2 ** 20), "-o", "f.png"], "MiB limit"),
     # render / animate bounds
-    ("render-dt-tiny", lambda t: ["render", _file(t, "p.json", json.dumps(PLAN)), "-o", "f.png", "--dt", "1e-7"],
+    ("render-dt-tiny", lambda t: ["render", _file(t, "p.json", json.dumps(_plan())), "-o", "f.png", "--dt", "1e-7"],
      "--dt: 1e-07 gives"),
-    ("animate-frames-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+    ("animate-frames-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(_plan())), "-o", "m.gif",
                                        "--frames", "100000000"], "--frames: must be an integer"),
-    ("animate-fps-tiny", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+    ("animate-fps-tiny", lambda t: ["animate", _file(t, "p.json", json.dumps(_plan())), "-o", "m.gif",
                                     "--fps", "1e-9"], "--fps: must be a finite number"),
-    ("animate-fps-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+    ("animate-fps-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(_plan())), "-o", "m.gif",
                                     "--fps", "1e9"], "--fps: must be a finite number"),
 ]
 if os.geteuid() != 0:  # root writes anywhere
@@ -243,6 +245,7 @@ def _run_case(base: Path, case):
 
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
+    _plan()  # once, before the cases' threads need it
     base = tmp_path_factory.mktemp("hostile")
     with ThreadPoolExecutor(4) as pool:
         results = list(pool.map(lambda c: _run_case(base, c), CASES))
