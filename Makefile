@@ -22,8 +22,15 @@ lint: $(STAMP)
 	$(BIN)/ruff check planner tests benchmarks
 	$(BIN)/mypy
 
+# Two workers (the machines here have 2 cores); tests sharing one module-scoped
+# set-up ask for the same worker with xdist_group.
+PYTEST := $(BIN)/python -m pytest -q -n 2 --dist loadgroup
+
 test: lint
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
+
+test-fast: $(STAMP)
+	$(PYTEST) -m "not slow"
 
 clean:
 	rm -rf $(VENV) out

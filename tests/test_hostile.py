@@ -252,6 +252,7 @@ def outcomes(tmp_path_factory):
     return {case[0]: r for case, r in zip(CASES, results)}
 
 
+@pytest.mark.xdist_group("hostile-cli")  # one worker runs the cases' processes once
 @pytest.mark.parametrize("name, needle", [(c[0], c[2]) for c in CASES], ids=[c[0] for c in CASES])
 def test_hostile_input_ends_cleanly(outcomes, name, needle):
     res, seconds, before, after = outcomes[name]
