@@ -49,7 +49,7 @@ def _add_plan(sub) -> None:
     p.add_argument("--seed", type=int, metavar="N", help="random seed (>= 0); overrides the scenario")
     p.add_argument("--plot", metavar="FIG.png|svg|pdf", help="also draw the plan (see 'planner render')")
     p.add_argument("--optimal-only", action="store_true",
-                   help="no waypoint fallback: exit 1 unless an optimal plan is found")
+                   help="no fallbacks: exit 1 unless an optimal plan is found")
     p.add_argument("--gap", type=float, metavar="G",
                    help="stop improving a fallback plan once within G (relative, >= 0) of the "
                         "lower bound (default 0.05)")
@@ -532,7 +532,7 @@ def _add_batch(sub) -> None:
     p.add_argument("--repeat", type=_integer(1), default=1, metavar="K", help="runs per scenario")
     p.add_argument("--seed", type=int, metavar="N", help="base seed (>= 0); overrides scenarios")
     p.add_argument("--optimal-only", action="store_true",
-                   help="no waypoint fallback: a run is solved only by an optimal plan")
+                   help="no fallbacks: a run is solved only by an optimal plan")
     p.set_defaults(func=_cmd_batch)
 
 

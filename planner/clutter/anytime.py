@@ -10,7 +10,7 @@ The stage :func:`planner.solve` runs when no optimal plan was found:
    one-at-a-time plan): many robots at once, each close to its straight
    line, built without a search; for swarms far cheaper than one at a time.
    The cheaper of the two is kept (the other needs no certificate);
-3. the lower bound max(perim/4, max_i L_i) (:mod:`planner.clutter.bounds`), so the
+3. the lower bound max(perim/4, max_i L_i / b_i) (:mod:`planner.clutter.bounds`), so the
    plan file can say how far from optimal the plan may be;
 4. improvement until the deadline or until within ``gap`` of the lower
    bound: legs that move many robots together (:mod:`planner.clutter.sweep`).

@@ -119,8 +119,7 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float, 
     scenario : Scenario
     solve_leg : callable
         ``solve_leg(leg_scenario, time_limit=, seed=) -> Plan``: the optimal
-        planner without this fallback (:func:`planner.solve` with
-        ``optimal_only=True``).
+        stage alone, with no fallback (:func:`planner.solve.solve_optimal`).
     time_limit : float
         Seconds; the search keeps improving the best chain until then.
     seed : int
