@@ -114,7 +114,7 @@ class HullDrawing:
     zeta_1..zeta_eta, -zeta_1..-zeta_eta; ``headings`` a Quiver with one
     arrow per step (unit direction U_j times T_j, from the midpoint of the
     edge it runs along); ``costates`` a Quiver with one arrow p_i at each
-    hull robot's z_i (scaled by ``costate_scale``).
+    hull robot's z_i (z_i / b_i under speed limits; scaled by ``costate_scale``).
     """
 
     ax: Any
@@ -358,21 +358,29 @@ def workspace_key(plan) -> list:
     return entries
 
 
+def _scaled(steps) -> str:
+    """How the hull view names its points: z_i, or z_i / b_i under speed limits."""
+    return "z_i" if steps.max_speeds is None else "z_i / b_i"
+
+
 def hull_key(steps, *, relative_paths: bool = False) -> list:
     """(handle, label) of every kind of mark :func:`draw_hull` draws."""
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    entries = [(Patch(facecolor=(0.6, 0.75, 0.95, 0.25), edgecolor="#1f4e9c"), "conv{±z_i}, z_i = start - goal"),
-               (Line2D([], [], marker="o", color="black", linestyle="none", markersize=3.5), "z_i"),
-               (Line2D([], [], marker=".", color="black", linestyle="none", markersize=3), "-z_i")]
+    z = _scaled(steps)
+    entries = [(Patch(facecolor=(0.6, 0.75, 0.95, 0.25), edgecolor="#1f4e9c"),
+                f"conv{{±{z}}}, z_i = start - goal" + (", b_i = max speed" if z != "z_i" else "")),
+               (Line2D([], [], marker="o", color="black", linestyle="none", markersize=3.5), z),
+               (Line2D([], [], marker=".", color="black", linestyle="none", markersize=3), f"-{z}")]
     if steps.eta:
         entries += [(Line2D([], [], marker=r"$\rightarrow$", color=HEADING_COLOUR, linestyle="none",
                             markersize=11), "U_j: heading of step j, length T_j"),
                     (Line2D([], [], marker=r"$\rightarrow$", color=COSTATE_COLOUR, linestyle="none",
                             markersize=11), "p_k: costate of hull robot k")]
     if relative_paths:
-        entries.append((Line2D([], [], color=KEY_GREY, linewidth=0.8), "x_i(t) - goal_i (ends at 0)"))
+        rel = "x_i(t) - goal_i" if z == "z_i" else "(x_i(t) - goal_i) / b_i"
+        entries.append((Line2D([], [], color=KEY_GREY, linewidth=0.8), f"{rel} (ends at 0)"))
     return entries
 
 
@@ -513,6 +521,10 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True, legend=Tru
         is at the origin); drawn thin, one colour per robot.
     labels : bool
         Label U_j and p_k when eta <= 8.
+
+    With per-robot speed limits b_i (``steps.max_speeds``) the hull is
+    conv{+-z_i / b_i}, so the points, the relative paths and the costates'
+    feet are drawn divided by b_i too, and the key and title say so.
     legend : bool or Axes
         The key (:func:`hull_key`): below ``ax`` (True), in the Axes given,
         or none (False).
@@ -532,6 +544,8 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True, legend=Tru
         raise InputError(f"steps: expected a StepPlan, got {type(steps).__name__}")
     z = np.asarray(steps.displacements, dtype=float).reshape(-1, 2)
     n, eta = steps.n_robots, steps.eta
+    b = np.ones(n) if steps.max_speeds is None else np.asarray(steps.max_speeds, dtype=float)
+    z = z / b[:, None]  # with speed limits the hull is conv{+-z_i / b_i}: points, paths, costates too
     colours = _robot_colours(n)
     poly = _hull_polygon(steps)
     size = float(np.max(np.hypot(*poly.T))) if len(poly) else 1.0
@@ -543,7 +557,7 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True, legend=Tru
     (vertices,) = ax.plot(poly[:, 0], poly[:, 1], "o", color="#1f4e9c", markersize=4, gid="hull-vertices")
     paths = []
     if relative_paths is not None:
-        rel = np.asarray(relative_paths, dtype=float)
+        rel = np.asarray(relative_paths, dtype=float) / b[None, :, None]
         for i in range(n):
             (line,) = ax.plot(rel[:, i, 0], rel[:, i, 1], color=colours[i], linewidth=0.8, alpha=0.8,
                               gid=f"relative-path:{i}")
@@ -578,7 +592,8 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True, legend=Tru
     ax.set_ylim(-lim, lim)
     ax.axhline(0, color="0.8", linewidth=0.5, zorder=0)
     ax.axvline(0, color="0.8", linewidth=0.5, zorder=0)
-    ax.set_title(f"hull conv{{±z_i}}: {2 * eta} vertices, eta = {eta}\nperimeter / 4 = {steps.cost:.4g}",
+    ax.set_title(f"hull conv{{±{_scaled(steps)}}}: {2 * eta} vertices, eta = {eta}\n"
+                 f"perimeter / 4 = {steps.cost:.4g}",
                  fontsize=9)
     key = _add_key(ax, hull_key(steps, relative_paths=bool(paths)), where=legend) if legend is not False else None
     return HullDrawing(ax, hull, vertices, points, headings, costates, scale, tuple(paths), key)

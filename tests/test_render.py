@@ -103,7 +103,13 @@ def _check_hull_drawing(steps, drawn):
             cross = e[0] * (pt - a)[1] - e[1] * (pt - a)[0]
             assert abs(cross) <= 1e-9 * max(1.0, float(e @ e))
     c = drawn.costates
-    np.testing.assert_array_equal(np.stack([c.X, c.Y], axis=1), steps.displacements[steps.hull_robots])
+    b = np.ones(steps.n_robots) if steps.max_speeds is None else steps.max_speeds
+    scaled = steps.displacements / b[:, None]  # the hull is conv{+-z_i / b_i}
+    np.testing.assert_array_equal(np.stack([c.X, c.Y], axis=1), scaled[steps.hull_robots])
+    np.testing.assert_array_equal(drawn.points.get_xydata(), np.concatenate([scaled, -scaled]))
+    # every hull vertex is the drawn point of its hull robot
+    np.testing.assert_allclose(steps.zeta, steps.hull_signs[:, None] * scaled[steps.hull_robots],
+                               rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(np.stack([c.U, c.V], axis=1) / drawn.costate_scale,
                                steps.costates[steps.hull_robots], atol=1e-12)
 
@@ -129,6 +135,33 @@ def test_drawn_hull_matches_any_plan(points):
     if steps.eta == 0:
         return
     _check_hull_drawing(steps, render.draw_hull(_axes(), steps))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.tuples(st.floats(-10, 10, allow_subnormal=False), st.floats(-10, 10, allow_subnormal=False),
+                          st.floats(0.1, 3.0)), min_size=1, max_size=20))
+def test_drawn_hull_with_speed_limits_is_the_scaled_hull(rows):
+    rows = np.array(rows)
+    steps = optimal_steps(rows[:, :2], max_speeds=rows[:, 2])
+    if steps.eta == 0 or steps.max_speeds is None:
+        return
+    _check_hull_drawing(steps, render.draw_hull(_axes(), steps))
+
+
+def test_hardware_hull_view_says_it_is_scaled():
+    plan = solve(load_scenario(SCENARIOS_DIR / "hardware.yaml"), optimal_only=True, time_limit=2)
+    fig = render.figure(plan)
+    drawn = fig.drawn["hull"]
+    _check_hull_drawing(plan.steps, drawn)
+    labels = [t.get_text() for t in drawn.legend.get_texts()]
+    assert "z_i / b_i" in labels and "-z_i / b_i" in labels and "z_i" not in labels
+    assert any(s.startswith("conv{±z_i / b_i}") for s in labels)
+    assert "conv{±z_i / b_i}" in drawn.ax.get_title()
+    # the relative paths start at z_i / b_i and end at the origin
+    z = plan.steps.displacements / plan.steps.max_speeds[:, None]
+    for i, line in enumerate(drawn.paths):
+        np.testing.assert_allclose(line.get_xydata()[0], z[i], atol=1e-12)
+        np.testing.assert_allclose(line.get_xydata()[-1], 0.0, atol=1e-9)
 
 
 def test_draw_hull_rejects_non_steps():
