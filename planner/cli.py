@@ -176,17 +176,24 @@ def _cmd_plan(args) -> int:
         outputs.append((args.csv, lambda tmp: write_controls_csv(plan, tmp)))
     elif args.csv is not None:  # the only table collides: no controller may execute it
         note = f"; {args.csv} not written (no collision-free control table)"
+    plot_s = []  # the figure is drawn outside the time limit: timed on its own
     if args.plot is not None:
         from .render import save_figure
 
-        outputs.append((args.plot, lambda tmp: save_figure(plan, tmp)))
+        def draw(tmp):
+            t0 = time.perf_counter()
+            save_figure(plan, tmp)
+            plot_s.append(time.perf_counter() - t0)
+
+        outputs.append((args.plot, draw))
     write_all_or_none(outputs)
-    total = time.perf_counter() - started
+    total = time.perf_counter() - started - sum(plot_s)
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
           f"eta {plan.steps.eta}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
           f"limit (read {read_s:.3g}, solve {solve_s:.3g}, write "
           f"{total - solve_s - (solve_started - started):.3g})"
-          f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
+          + "".join(f", plot {s:.3g} s" for s in plot_s)
+          + f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
     return EXIT_OK if plan.success else EXIT_NOT_FOUND
 
 

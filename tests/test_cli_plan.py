@@ -4,6 +4,7 @@ for every class of bad input."""
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -148,3 +149,17 @@ def test_missing_output_option(tmp_path):
     res = run(SCENARIOS_DIR / "fig1.yaml")
     assert res.returncode == 2
     assert len(res.stderr.strip().splitlines()) == 1 and "-o" in res.stderr
+
+
+def test_plot_time_is_reported_apart_from_the_limit(tmp_path):
+    res = run(SCENARIOS_DIR / "fig1.yaml", "-o", tmp_path / "p.json", "--plot", tmp_path / "f.png")
+    assert res.returncode in (0, 1), res.stderr
+    assert (tmp_path / "f.png").stat().st_size > 0
+    m = re.search(r"([\d.e+-]+) s of the 5 s limit \(read ([\d.e+-]+), solve ([\d.e+-]+), "
+                  r"write ([\d.e+-]+)\), plot ([\d.e+-]+) s ->", res.stdout)
+    assert m, res.stdout
+    total, read, solve, write, plot = map(float, m.groups())
+    # drawing a figure (matplotlib) takes far longer than writing fig1's small
+    # plan file: the plot is not counted as writing, nor in the limit's total
+    assert write < plot
+    assert total < read + solve + write + plot
