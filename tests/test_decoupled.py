@@ -142,6 +142,36 @@ def test_no_one_at_a_time_plan_is_reported_not_invented():
     assert res.plan is None and "one-at-a-time" in res.message
 
 
+class _Deadline:
+    """A deadline that passes when told to (compared with perf_counter() values)."""
+
+    passed = False
+
+    def __lt__(self, now):  # now > deadline
+        return self.passed
+
+    def __gt__(self, now):  # now < deadline
+        return not self.passed
+
+
+def test_time_out_before_the_first_order_says_so(monkeypatch):
+    import planner.clutter.prioritized as prioritized
+
+    sc = Scenario.from_arrays([[0.5, 0.5], [0.5, 1.5]], [[2.5, 1.5], [2.5, 0.5]], 0.4,
+                              workspace=Workspace(0, 0, 3, 2))
+    deadline = _Deadline()
+    first_order = prioritized._first_order
+
+    def then_time_runs_out(*args):
+        deadline.passed = True
+        return first_order(*args)
+
+    monkeypatch.setattr(prioritized, "_first_order", then_time_runs_out)
+    res = plan_one_at_a_time(sc, deadline=deadline, roadmap=Roadmap(sc))
+    assert not res.found and res.orders_tried == 0
+    assert res.message == "timed out after the free paths, before trying a one-at-a-time order"
+
+
 def test_sweep_moves_many_robots_at_once_and_never_costs_more():
     from planner.clutter.anytime import controls_of
     from planner.clutter.sweep import improve

@@ -199,6 +199,8 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
         stuck = set(left)
         rest = np.array([i for i in order if i not in stuck], dtype=int)
         order = np.concatenate([np.array(left, dtype=int), rng.permutation(rest)])
+    if not tried and max_orders > 0:
+        return fail("timed out after the free paths, before trying a one-at-a-time order", 0, free)
     return fail(f"no one-at-a-time order found in {tried} order(s): {last}", tried, free)
 
 
