@@ -21,13 +21,21 @@ __all__ = ["main", "build_parser"]
 EXIT_OK, EXIT_NOT_FOUND, EXIT_INPUT = 0, 1, 2
 
 
+_DESCRIPTION = ("Minimum-time, collision-free motion plans for robots that all move in the\n"
+                "same direction at different speeds.")
+_EPILOG = ("exit status: 0 success, 1 no collision-free plan found (the plan file says why),\n"
+           "2 invalid input (one line naming the field; nothing written).\n"
+           "'planner COMMAND --help' for a command's flags; docs/cli.md for all of them.")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, as for every other bad input
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="planner", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="planner", formatter_class=argparse.RawDescriptionHelpFormatter,
+                     description=_DESCRIPTION, epilog=_EPILOG)
     parser.add_argument("--version", action="version", version=f"planner {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in _SUBCOMMANDS:

@@ -118,3 +118,12 @@ def test_the_check_would_notice_a_missing_flag():
     parser.add_argument("--no-such-flag-documented")
     assert _documented(parser) == ["--no-such-flag-documented"]
     assert "--no-such-flag-documented" not in CLI
+
+
+def test_top_level_help_says_what_it_does_and_the_exit_statuses():
+    text = build_parser().format_help()
+    assert "same direction at different speeds" in text
+    readme = (ROOT / "README.md").read_text()
+    for status in ("0", "1", "2"):
+        assert re.search(rf"^\| {status} \|", readme, re.M)  # the README's table of exit statuses
+        assert re.search(rf"(status: |, |^){status} ", text, re.M), status
