@@ -117,6 +117,10 @@ class Certificate:
     def __bool__(self) -> bool:
         return self.ok
 
+    def __repr__(self) -> str:  # not the violations in full (the certificate imports no planner helper)
+        return (f"Certificate(ok={self.ok}, violations=<{len(self.violations)}>, "
+                f"min_clearance={self.min_clearance:.6g}, goal_error={self.goal_error:.6g})")
+
 
 class _Local:
     """The scene relative to the certificate's reference point, as plain arrays."""

@@ -46,6 +46,7 @@ import numpy as np
 import shapely
 
 from .._arrays import plain as _plain, read_only as _ro
+from .._repr import summary_repr
 from .._enum import Choice
 from ..errors import InputError
 from ..control.plan import Controls, heading_integral
@@ -226,6 +227,9 @@ class SimulationResult:
     min_clearance: float = math.inf
     plan_cost: float = math.nan
     replans: tuple = ()
+
+    __repr__ = summary_repr("policy", "time_to_goal", "final_error", "value_at_start", "switches",
+                            "contacts")
 
     @property
     def reached(self) -> bool:

@@ -14,6 +14,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._arrays import read_only as _ro, real_array
+from .._repr import summary_repr
 from ..problem.scenario import Scenario
 from .steps import StepPlan
 
@@ -112,6 +113,8 @@ class Controls:
     durations: np.ndarray
     speeds: np.ndarray
     turn_rates: np.ndarray | None = None
+
+    __repr__ = summary_repr("total_time", "headings", "speeds")
 
     def __post_init__(self):
         h = _ro(real_array(self.headings, "headings", copy=False)).reshape(-1)
@@ -221,6 +224,8 @@ class Plan:
     legs: tuple[Any, ...] = ()
     waypoints: tuple[np.ndarray, ...] = ()
     path_bound: float = 0.0
+
+    __repr__ = summary_repr("status", "cost", "optimal_cost", "message", "scenario")
 
     @property
     def cost(self) -> float:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._arrays import plain as _plain, read_only as _ro
+from .._repr import summary_repr
 from ..errors import InputError
 from .plan import Controls, Plan, heading_integral
 
@@ -27,6 +28,8 @@ class Trajectory:
 
     times: np.ndarray
     positions: np.ndarray
+
+    __repr__ = summary_repr("times", "positions")
 
     def __post_init__(self):
         object.__setattr__(self, "times", _ro(self.times).reshape(-1))

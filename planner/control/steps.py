@@ -22,6 +22,7 @@ from functools import cached_property
 import numpy as np
 
 from .._arrays import read_only as _ro, real_array
+from .._repr import summary_repr
 from ..errors import InputError
 
 __all__ = ["StepPlan", "optimal_steps", "hull_perimeter_value"]
@@ -79,6 +80,8 @@ class StepPlan:
     speed_kink: np.ndarray
     speed_bump: np.ndarray
     max_speeds: np.ndarray | None = None
+
+    __repr__ = summary_repr("n_robots", "eta", "cost", "headings", "durations")
 
     @cached_property
     def speeds(self) -> np.ndarray:

@@ -47,6 +47,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._arrays import plain as _plain, read_only as _ro
+from .._repr import summary_repr
 from .space import CoordinationSpace
 from .._enum import Choice
 from ..deadline import Stage, check_deadline
@@ -95,6 +96,8 @@ class SearchResult:
     time_s: float
     planner: str
     extra: Mapping[str, Any] = field(default_factory=dict)
+
+    __repr__ = summary_repr("status", "message", "switches", "collision_checks", "time_s")
 
     @property
     def found(self) -> bool:

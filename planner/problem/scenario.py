@@ -53,6 +53,7 @@ import numpy as np
 import yaml
 
 from .._arrays import real_array
+from .._repr import summary_repr
 from .._files import MAX_SCENARIO_BYTES, gc_paused, input_path, read_input_file as _read_regular
 from ..errors import InputError, ScenarioError
 
@@ -301,6 +302,8 @@ class Scenario:
     description: str = ""
     #: None: the heading jumps instantly (the paper's model).
     field: FieldSettings | None = None
+
+    __repr__ = summary_repr("name", "n_robots", "obstacles", "workspace", "field")
 
     @property
     def n_robots(self) -> int:
