@@ -197,7 +197,7 @@ def test_extra_stats_round_trip(tmp_path):
 
 
 def test_a_failed_write_leaves_the_old_file_and_no_temp(tmp_path, plans, monkeypatch):
-    import planner.planfile as pf
+    import planner._atomic as atomic  # where write_plan renames its temporary
 
     out = tmp_path / "plan.json"
     out.write_text("old")
@@ -205,7 +205,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_temp(tmp_path, plans, monkeyp
     def broken_replace(src, dst):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(pf.os, "replace", broken_replace)
+    monkeypatch.setattr(atomic.os, "replace", broken_replace)
     with pytest.raises(InputError, match="cannot write"):
         write_plan(plans["fig1"], out)
     assert out.read_text() == "old"
