@@ -23,14 +23,19 @@ lint: $(STAMP)
 	$(BIN)/mypy
 
 # Two workers (the machines here have 2 cores); tests sharing one module-scoped
-# set-up ask for the same worker with xdist_group.
-PYTEST := $(BIN)/python -m pytest -q -n 2 --dist loadgroup
+# set-up ask for the same worker with xdist_group. Tests marked `timing` plan
+# under a wall-clock limit, so they run afterwards, one at a time, on an
+# otherwise idle machine (exit 5: none is marked any more).
+PYTEST := $(BIN)/python -m pytest -q
+PARALLEL := -n 2 --dist loadgroup
 
 test: lint
-	$(PYTEST)
+	$(PYTEST) $(PARALLEL) -m "not timing"
+	$(PYTEST) -m timing || test $$? -eq 5
 
 test-fast: $(STAMP)
-	$(PYTEST) -m "not slow"
+	$(PYTEST) $(PARALLEL) -m "not slow and not timing"
+	$(PYTEST) -m "timing and not slow" || test $$? -eq 5
 
 clean:
 	rm -rf $(VENV) out

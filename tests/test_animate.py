@@ -36,6 +36,7 @@ def fig6_plan():
     return solve(load_scenario(SCENARIOS_DIR / "fig6.yaml"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frames", [2, 7, 31])
 def test_frames_show_the_robots_where_the_controls_put_them(tmp_path, fig6_plan, frames):
     info = render.animate(fig6_plan, tmp_path / "m.gif", frames=frames, fps=12, dpi=30)
@@ -50,6 +51,7 @@ def test_frames_show_the_robots_where_the_controls_put_them(tmp_path, fig6_plan,
         assert abs(im.info["duration"] - 1000 / 12) <= 10  # GIF stores centiseconds
 
 
+@pytest.mark.slow
 def test_each_frame_draws_its_own_picture(tmp_path, fig6_plan):
     """Consecutive frames differ (pixels only to see that the blitted frames
     are not one picture repeated; the clock alone changes in every frame)."""
@@ -85,6 +87,7 @@ def test_movie_times_are_exactly_n_from_0_to_the_cost(frames, cost):
     assert np.all(np.diff(times) >= 0)
 
 
+@pytest.mark.slow
 def test_cli_animate_writes_exactly_n_frames(tmp_path, capsys):
     plan_file, movie = tmp_path / "p.json", tmp_path / "m.gif"
     assert main(["plan", str(SCENARIOS_DIR / "fig3.yaml"), "-o", str(plan_file)]) == 0
@@ -94,6 +97,7 @@ def test_cli_animate_writes_exactly_n_frames(tmp_path, capsys):
         assert im.n_frames == 9 and im.info["duration"] == 200
 
 
+@pytest.mark.slow
 def test_the_redrawing_writer_records_the_same_frames(tmp_path, fig6_plan):
     """The path MP4 takes (matplotlib's writer, whole figure per frame), run
     with the Pillow writer: N frames, the same robot positions as the blitted GIF."""

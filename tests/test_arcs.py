@@ -34,6 +34,7 @@ def slack(r, sweep):
 arcs = st.tuples(num, num, st.floats(0, 4), st.floats(-7, 7), st.floats(-7, 7))
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(arcs, num, num)
 def test_arc_point_distance_matches_dense_sampling(arc, px, py):

@@ -111,6 +111,7 @@ class _FakeTTY(io.StringIO):
         return True
 
 
+@pytest.mark.slow
 def test_local_batch_rows_rerun_logs_and_summary(scenarios, tmp_path):
     out = tmp_path / "out"
     tty = _FakeTTY()
@@ -229,6 +230,7 @@ def _read_ompl_log(path: Path) -> dict:
 # Isolation: invalid, error, crash, timeout; exit 0.
 
 
+@pytest.mark.slow
 def test_faults_become_rows_and_the_batch_goes_on(scenarios, tmp_path):
     out = tmp_path / "out"
     fault = "crash:disk-0000;hang:disk-0001;sleep:disk-0002;raise:circle-0000"
@@ -245,6 +247,7 @@ def test_faults_become_rows_and_the_batch_goes_on(scenarios, tmp_path):
     assert "planner batch: [" in proc.stderr  # plain log lines when not a terminal
 
 
+@pytest.mark.slow
 def test_a_first_run_that_crashes_is_recorded_not_fatal(scenarios, tmp_path):
     out = tmp_path / "out"
     first = plan_runs(collect_scenarios([scenarios]))[0].key
@@ -269,6 +272,7 @@ def _wait_for_records(out: Path, n: int, proc, timeout=60.0) -> None:
     raise AssertionError(f"batch did not record {n} runs")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
 def test_interrupt_then_rerun_gives_one_row_per_run(scenarios, tmp_path, sig):
     # 6 scenarios x 3 repeats: enough runs left after the third record that a
@@ -346,6 +350,7 @@ def dask_cluster(tmp_path):
         logs.close()
 
 
+@pytest.mark.slow
 def test_dask_cluster_matches_local_run(scenarios, tmp_path, dask_cluster):
     local, remote = tmp_path / "local", tmp_path / "remote"
     args = [str(scenarios), "--time-limit", "0.3", "--seed", "3"]
@@ -365,6 +370,7 @@ def test_dask_cluster_matches_local_run(scenarios, tmp_path, dask_cluster):
             assert {row["status"], other["status"]} <= PLAN_STATUSES, key
 
 
+@pytest.mark.slow
 def test_cli_bad_arguments_exit_2(scenarios, tmp_path):
     proc = _run_cli(["batch", str(tmp_path / "nothing.yaml"), "-o", str(tmp_path / "o")])
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "no such file" in proc.stderr

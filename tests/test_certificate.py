@@ -241,6 +241,7 @@ def test_assert_valid_schedule_catches_each_defect(fig1):
         pt.assert_valid_schedule(wrong_rows)
 
 
+@pytest.mark.slow
 def test_solve_of_every_shipped_scenario_is_consistent():
     from conftest import SHIPPED
 

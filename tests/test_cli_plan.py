@@ -31,6 +31,7 @@ def controls_from_json(data) -> Controls:
                     [r["turn_rate"] for r in rows])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_every_shipped_scenario_through_the_cli(tmp_path, path):
     out, out_csv = tmp_path / "plan.json", tmp_path / "controls.csv"
@@ -55,6 +56,8 @@ def test_every_shipped_scenario_through_the_cli(tmp_path, path):
         assert out_csv.read_text().splitlines()[0].startswith("t_start,t_end,heading,turn_rate,v_1")
 
 
+@pytest.mark.timing
+@pytest.mark.slow
 def test_blocked_is_never_optimal(tmp_path):
     out = tmp_path / "plan.json"
     res = run(SCENARIOS_DIR / "blocked.yaml", "-o", out)
@@ -68,6 +71,7 @@ def test_blocked_is_never_optimal(tmp_path):
         assert res.returncode == 0 and data["cost"] > data["optimal_cost"]
 
 
+@pytest.mark.timing
 def test_seed_and_time_limit_reach_the_plan(tmp_path):
     out = tmp_path / "plan.json"
     res = run(SCENARIOS_DIR / "fig1.yaml", "-o", out, "--seed", 17, "--time-limit", 0.5)
@@ -151,6 +155,7 @@ def test_missing_output_option(tmp_path):
     assert len(res.stderr.strip().splitlines()) == 1 and "-o" in res.stderr
 
 
+@pytest.mark.slow
 def test_plot_time_is_reported_apart_from_the_limit(tmp_path):
     res = run(SCENARIOS_DIR / "fig1.yaml", "-o", tmp_path / "p.json", "--plot", tmp_path / "f.png")
     assert res.returncode in (0, 1), res.stderr

@@ -52,6 +52,7 @@ def test_generated_teams_of_10000_are_clear_and_inside(family, radius):
     assert len(m["obstacles"]) == 5
 
 
+@pytest.mark.slow
 def test_generation_is_deterministic_and_files_round_trip(tmp_path, monkeypatch):
     a = generate_family("disk", 2, seed=5, outdir=tmp_path / "a", robots=10_000, obstacles=3)
     b = generate_family("disk", 1, seed=5, outdir=tmp_path / "b", robots=10_000, obstacles=3)
@@ -75,6 +76,7 @@ def test_generation_is_deterministic_and_files_round_trip(tmp_path, monkeypatch)
     assert not sc.starts.flags.writeable and not sc.robots[3].goal.flags.writeable
 
 
+@pytest.mark.slow
 def test_a_plan_of_10000_robots_round_trips(tmp_path):
     rng = np.random.default_rng(3)
     starts = rng.uniform(0, 100, (10_000, 2))
@@ -120,6 +122,7 @@ _NORMAL = "- {name: r%d, start: [%d, 0.5], goal: [%d, 2.5], radius: 0.1}"
 _WITH_SPEED = "- {name: r%d, start: [%d, 0.5], goal: [%d, 2.5], radius: 0.1, max_speed: 2}"
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(odd=st.lists(_robot_line(), min_size=1, max_size=3), at=st.integers(0, 80),
        tail=st.sampled_from(["", "obstacles: []\n", "  extra: 1\n", "robots: []\n", "# c\n",
@@ -142,6 +145,7 @@ def test_the_fast_lane_reads_exactly_what_yaml_reads(odd, at, tail, head):
     assert repr(got) == repr(want)  # same types too (int 1 is not float 1.0)
 
 
+@pytest.mark.slow
 def test_big_files_are_refused_as_small_ones_are(tmp_path):
     """An error in a file the fast lane reads names the same field (and the
     same line for YAML's own errors) as before."""
@@ -174,6 +178,8 @@ def test_scenario_yaml_is_yaml(tmp_path):
     assert text.count("\n- {name: r") == 300
 
 
+@pytest.mark.timing
+@pytest.mark.slow
 def test_the_time_limit_covers_reading_and_writing(tmp_path):
     out = tmp_path / "gen"
     res = cli("generate", "disk", "--count", 1, "--seed", 1, "--robots", 1000, "--radius", 0,
@@ -192,6 +198,7 @@ def test_the_time_limit_covers_reading_and_writing(tmp_path):
     assert "limit (read" in res.stdout
 
 
+@pytest.mark.slow
 def test_reading_that_takes_the_whole_limit_still_writes_a_plan(tmp_path):
     out = tmp_path / "gen"
     assert cli("generate", "circle", "--count", 1, "--seed", 1, "--robots", 300, "--radius", 0.05,

@@ -53,6 +53,7 @@ def test_elliptic_region_is_pair_distance():
         np.testing.assert_array_equal(reg.contains(taus), d < sc.radii[reg.i] + sc.radii[reg.k])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(6))
 def test_first_contact_matches_dense_sampling(seed):
     rng = np.random.default_rng(seed)

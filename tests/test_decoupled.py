@@ -45,6 +45,7 @@ def assert_path_clear(sc, i, points, others=()):
         assert shapely.distance(line, shapely.Point(c)) >= (r + rc) * (1 - 1e-9)
 
 
+@pytest.mark.slow
 @settings(max_examples=15, deadline=None)
 @given(st.integers(0, 2**31))
 def test_roadmap_paths_avoid_the_inflated_obstacles_and_bound_the_lower_bound(seed):
@@ -172,6 +173,7 @@ def test_time_out_before_the_first_order_says_so(monkeypatch):
     assert res.message == "timed out after the free paths, before trying a one-at-a-time order"
 
 
+@pytest.mark.slow
 def test_sweep_moves_many_robots_at_once_and_never_costs_more():
     from planner.clutter.anytime import controls_of
     from planner.clutter.sweep import improve

@@ -41,6 +41,7 @@ def velocity_at(ctl, t):
     return ctl.speeds[k][:, None] * np.array([np.cos(h), np.sin(h)])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,rate", [("hardware", 20.0), ("fig1", 7.0)])
 def test_exported_stream_is_the_plan_sampled(tmp_path, plan_files, name, rate):
     out = tmp_path / "commands.csv"

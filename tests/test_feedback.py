@@ -125,6 +125,7 @@ def test_law_rejects_bad_offsets():
 
 # --- the closed loop without disturbances ----------------------------------
 
+@pytest.mark.slow
 @settings(max_examples=20, deadline=None)
 @given(x=offsets, dt=st.sampled_from([0.01, 0.05]))
 def test_closed_loop_value_falls_at_unit_rate_and_arrives_at_q0(x, dt):
@@ -179,6 +180,7 @@ def _regular_polygon(n=8):
     return np.stack([np.cos(ang), np.sin(ang)], axis=1)
 
 
+@pytest.mark.slow
 def test_hysteresis_and_dwell_reduce_switches_without_losing_time():
     """Equal edges make the longest one flip every sample; any edge gives
     dQ/dt = -1, so keeping one longer costs no time without disturbances."""
@@ -198,6 +200,7 @@ def test_hysteresis_and_dwell_reduce_switches_without_losing_time():
 
 # --- disturbances ---------------------------------------------------------------
 
+@pytest.mark.slow
 def test_feedback_beats_open_loop_under_gain_error_on_most_seeds():
     rng = np.random.default_rng(12)
     sc = Scenario.from_arrays(rng.uniform(-3, 3, (4, 2)), rng.uniform(-3, 3, (4, 2)))

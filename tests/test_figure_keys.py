@@ -111,6 +111,7 @@ def test_eta_2_is_one_row_of_views_over_their_keys(plans):
     assert xs == sorted(xs)  # workspace, hull, coordination from left to right
 
 
+@pytest.mark.slow
 def test_eta_above_2_fills_the_top_row_with_the_slices_key(plans):
     plan = plans["fig4"]
     assert plan.steps.eta == 6

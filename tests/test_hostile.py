@@ -252,6 +252,7 @@ def outcomes(tmp_path_factory):
     return {case[0]: r for case, r in zip(CASES, results)}
 
 
+@pytest.mark.slow
 @pytest.mark.xdist_group("hostile-cli")  # one worker runs the cases' processes once
 @pytest.mark.parametrize("name, needle", [(c[0], c[2]) for c in CASES], ids=[c[0] for c in CASES])
 def test_hostile_input_ends_cleanly(outcomes, name, needle):
@@ -287,6 +288,7 @@ def test_yaml_reads_1e3_as_a_number_and_accepts_merge_keys(tmp_path):
         load_scenario(path)
 
 
+@pytest.mark.slow
 def test_time_limit_1e300_is_capped_and_recorded(tmp_path):
     scen = tmp_path / "s.yaml"
     scen.write_text(GOOD)
@@ -378,6 +380,7 @@ def test_write_all_or_none_leaves_nothing_when_a_later_writer_fails(tmp_path):
 
 
 # -------------------------------------------------------------- honest records
+@pytest.mark.slow
 def test_not_found_plan_has_no_gap_and_no_csv(tmp_path):
     scenarios = Path(__file__).resolve().parent.parent / "scenarios"
     out, table = tmp_path / "p.json", tmp_path / "c.csv"
@@ -513,6 +516,7 @@ def test_every_scenario_field_replaced_by_junk_is_refused_cleanly():
         assert _clean_refusals(yaml.safe_load(RICH), parse_scenario, ScenarioError) > 500
 
 
+@pytest.mark.slow
 def test_every_plan_file_field_replaced_by_junk_is_refused_cleanly():
     import yaml
 

@@ -145,6 +145,7 @@ def test_scenario_map_keys(tmp_path, write_yaml):
         load_scenario(inside)
 
 
+@pytest.mark.slow
 def test_generate_map_instances_through_the_cli(tmp_path):
     out = tmp_path / "inst"
     res = cli("generate", "map", MAPS / "random-32-32-10.map", "--robots", 6, "--count", 3,

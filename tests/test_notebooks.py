@@ -39,6 +39,7 @@ def test_notebook_is_committed_without_outputs(path):
             assert cell.get("execution_count") is None, f"{path.name}: cell {k} has an execution count"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
 def test_notebook_runs(path, monkeypatch):
     # The kernel inherits this environment: the venv's python first on PATH,

@@ -21,11 +21,20 @@ CONTRACT = {"status", "message", "name", "cost", "optimal_cost", "lower_bound", 
             "stats", "legs", "waypoints", "field"}
 
 
+class _Plans(dict):
+    """The shipped scenarios' plans, each solved when a test first asks for it."""
+
+    def __missing__(self, name):
+        self[name] = plan = solve(load_scenario(SCENARIOS_DIR / f"{name}.yaml"), time_limit=2)
+        return plan
+
+
 @pytest.fixture(scope="module")
 def plans():
-    return {p.stem: solve(load_scenario(p), time_limit=2) for p in SHIPPED}
+    return _Plans()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_round_trip_of_every_shipped_scenario(tmp_path, plans, path):
     plan = plans[path.stem]

@@ -45,6 +45,7 @@ def fig4_plan():
 
 
 # ----------------------------------------------------------------- workspace
+@pytest.mark.slow
 def test_drawn_paths_are_the_replay(fig6_plan):
     fig = render.figure(fig6_plan, dt=0.05)
     drawn = fig.drawn["workspace"]
@@ -128,6 +129,7 @@ def test_drawn_hull_is_the_plans(fig4_plan):
         np.testing.assert_allclose(xy[-1], 0.0, atol=1e-9)
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None)
 @given(st.lists(st.tuples(*[st.floats(-10, 10, allow_subnormal=False)] * 2), min_size=1, max_size=30))
 def test_drawn_hull_matches_any_plan(points):
@@ -137,6 +139,7 @@ def test_drawn_hull_matches_any_plan(points):
     _check_hull_drawing(steps, render.draw_hull(_axes(), steps))
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None)
 @given(st.lists(st.tuples(st.floats(-10, 10, allow_subnormal=False), st.floats(-10, 10, allow_subnormal=False),
                           st.floats(0.1, 3.0)), min_size=1, max_size=20))
@@ -299,6 +302,7 @@ def test_polygon_regions_are_the_grown_polygon():
 
 
 # ----------------------------------------------------------------- outputs
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix, magic", [("png", b"\x89PNG"), ("svg", b"<?xml"), ("pdf", b"%PDF")])
 def test_save_figure_writes_each_format(tmp_path, fig6_plan, suffix, magic):
     out = render.save_figure(fig6_plan, tmp_path / f"fig.{suffix}")
@@ -320,6 +324,7 @@ def test_figure_rejects_non_plan():
         render.figure({"steps": []})
 
 
+@pytest.mark.slow
 def test_gif_has_exactly_the_frames_asked_for(tmp_path, fig6_plan):
     from PIL import Image
 
@@ -352,6 +357,7 @@ def test_import_planner_does_not_import_matplotlib():
 
 
 # --------------------------------------------------------------------- CLI
+@pytest.mark.slow
 def test_cli_plan_plot_render_animate(tmp_path, capsys):
     plan_file, fig = tmp_path / "p.json", tmp_path / "p.png"
     rc = main(["plan", str(SCENARIOS_DIR / "fig3.yaml"), "-o", str(plan_file), "--plot", str(fig)])
@@ -425,6 +431,7 @@ def test_waypoints_of_a_feasible_plan_are_marked():
         np.testing.assert_array_equal(mark.get_xydata(), np.asarray(w).reshape(-1, 2))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_every_shipped_scenario_draws_its_own_data(path):
     plan = solve(load_scenario(path), time_limit=1.0)
@@ -460,6 +467,7 @@ def test_polygon_region_under_a_rank_one_map_is_strips():
     np.testing.assert_allclose(spans, [(1, 2), (4, 5)])
 
 
+@pytest.mark.slow
 def test_a_plan_with_nothing_to_do_still_draws(tmp_path):
     plan = solve(Scenario.from_arrays([[0, 0], [2, 0]], [[0, 0], [2, 0]], radii=0.3))
     assert plan.steps.eta == 0 and plan.cost == 0

@@ -42,6 +42,7 @@ def _walled_in() -> Scenario:
                                 obstacles=[DiskObstacle([2.0, 0.5], 0.5)], workspace=[0, 0, 4, 1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_fig6_under_gain_and_heading_noise_arrives_without_contact(fig6, seed):
     feedback = simulate(fig6, "feedback", disturbance=NOISY, seed=seed)
@@ -54,6 +55,7 @@ def test_fig6_under_gain_and_heading_noise_arrives_without_contact(fig6, seed):
     assert all(r.planning_time_s >= 0 for r in res.replans)
 
 
+@pytest.mark.slow
 def test_margin_is_kept_in_the_true_geometry(gap_swap):
     # The optimal plan of the true scene passes the gap with 0.015 to spare; the
     # margin keeps the run's true clearance near it despite the noise.
@@ -64,6 +66,7 @@ def test_margin_is_kept_in_the_true_geometry(gap_swap):
     assert solve(gap_swap).stats.extra["min_clearance"] < 0.5 * settings.margin
 
 
+@pytest.mark.timing
 @pytest.mark.parametrize("margin", [0.05, 0.1])
 def test_a_plan_of_the_inflated_scene_keeps_the_margin(gap_swap, margin):
     scene = _inflated(gap_swap, gap_swap.starts, gap_swap.goals, margin)
@@ -96,6 +99,8 @@ def test_without_disturbance_every_replan_is_a_warm_start_and_on_time(fig6):
     assert res.contacts == 0
 
 
+@pytest.mark.timing
+@pytest.mark.slow
 def test_a_replan_that_finds_no_plan_stops_and_says_so(tmp_path, capsys):
     sc = _walled_in()
     settings = ReplanSettings(period=0.5, time_limit=0.05, initial_time_limit=0.2)
@@ -176,6 +181,7 @@ def test_replan_settings_only_go_with_the_replan_policy(fig6):
         simulate(fig6, "replan", replan={"period": 0.1})
 
 
+@pytest.mark.slow
 def test_contact_records_agree_with_each_other(fig6):
     for seed in range(3):
         res = simulate(fig6, "feedback", disturbance=NOISY, seed=seed)
@@ -214,6 +220,7 @@ def test_shifting_corrects_a_measured_error_onto_the_goals(fig6):
     assert after.total_time == pytest.approx(optimal_steps(measured - fig6.goals).cost)
 
 
+@pytest.mark.slow
 def test_where_the_scene_sits_does_not_change_the_run(fig6):
     here = simulate(fig6, "replan", disturbance=NOISY, seed=2)
     far = simulate(fig6.translated([1e4, -3e3]), "replan", disturbance=NOISY, seed=2)

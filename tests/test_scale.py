@@ -59,6 +59,7 @@ def brute_force_pairs(sc, steps):
     return np.stack([i[keep], k[keep]], axis=1)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(4))
 def test_broad_phases_agree_with_brute_force(seed):
     sc, steps = crowded(seed, n=60, obstacles=6)

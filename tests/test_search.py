@@ -49,6 +49,7 @@ def assert_valid_schedule(plan):
     assert plan.stats.switches == max(len(sched) - 1, 0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("chunk", range(3))
 def test_solves_every_instance_the_oracle_solves(chunk):
     solved_by_oracle = 0
@@ -66,6 +67,7 @@ def test_solves_every_instance_the_oracle_solves(chunk):
     assert solved_by_oracle > 0
 
 
+@pytest.mark.slow
 def test_oracle_staircases_pass_the_certificate():
     # The oracle is only useful if its own verdicts are right.
     for sc in colliding_instances(7, 4):
@@ -125,6 +127,7 @@ def test_infeasible_never_comes_back_optimal():
             assert certify(blocked, plan.controls).ok
 
 
+@pytest.mark.timing
 def test_deterministic_for_a_seed():
     scs = colliding_instances(11, 3, etas=(3,))
     for sc in scs:
@@ -204,6 +207,7 @@ def test_returned_schedules_are_valid(seed, eta, obstacles):
         assert plan.message
 
 
+@pytest.mark.slow
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_proofs_never_contradict_a_found_path(seed):

@@ -34,6 +34,7 @@ def _run(tmp_path, *args) -> dict:
     return json.loads(out.read_text())
 
 
+@pytest.mark.slow
 def test_open_loop_replays_the_given_plan_not_a_new_one(tmp_path, in_order_file):
     given = _run(tmp_path, "--plan", str(in_order_file))
     solved = _run(tmp_path)

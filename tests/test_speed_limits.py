@@ -38,6 +38,7 @@ def assert_limited_plan(z, b, plan):
     assert plan.lower_bound == pytest.approx(float(np.max(np.hypot(*z.T) / b)))
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(st.integers(1, 12).flatmap(lambda n: st.tuples(
     hnp.arrays(float, (n, 2), elements=coords), hnp.arrays(float, (n,), elements=bounds))))
@@ -128,6 +129,7 @@ def test_waypoint_fallback_respects_bounds():
         np.testing.assert_allclose(leg.steps.durations, ref.durations)
 
 
+@pytest.mark.slow
 def test_feedback_reaches_goals_within_bounds():
     sc = _two_robot_scenario(b2=0.5)
     res = simulate(sc, dt=0.01)
@@ -137,6 +139,8 @@ def test_feedback_reaches_goals_within_bounds():
     assert res.time_to_goal == pytest.approx(q0, abs=0.05)
 
 
+@pytest.mark.timing
+@pytest.mark.slow
 def test_cli_plans_a_speed_limited_scenario(tmp_path, write_yaml):
     path = write_yaml("""
         robots:

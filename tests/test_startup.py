@@ -58,6 +58,7 @@ def test_planning_a_small_scenario_does_not_import_scipy_spatial(tmp_path):
     assert "scipy.spatial" not in loaded and "matplotlib" not in loaded and "dask" not in loaded
 
 
+@pytest.mark.slow
 def test_every_public_name_resolves_lazily():
     loaded = _modules_after("import planner\nfor name in planner.__all__:\n    getattr(planner, name)")
     assert "planner.solve" in loaded and "matplotlib" not in loaded
@@ -123,6 +124,7 @@ def test_small_team_overlap_check_agrees_with_the_kd_tree(case):
         assert small is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, module", [("solve", "planner.solve"), ("replay", "planner.control.replay")])
 def test_a_function_named_like_its_module_stays_the_function(name, module):
     code = (f"import {module}, planner.testing, planner.batch\n"
@@ -133,6 +135,8 @@ def test_a_function_named_like_its_module_stays_the_function(name, module):
     _modules_after(code)
 
 
+@pytest.mark.timing
+@pytest.mark.slow
 def test_planning_a_polygon_scenario_does_not_import_scipy_spatial(tmp_path):
     # The polygon broad phase took the convex hull of each polygon with
     # scipy's Qhull: 0.5-1 s of import inside the broad phase's deadline, so

@@ -68,6 +68,7 @@ def assert_hamiltonian(plan):
 finite = st.floats(-100, 100, allow_nan=False, allow_infinity=False).map(lambda v: round(v, 6))
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(hnp.arrays(float, st.tuples(st.integers(1, 40), st.just(2)), elements=finite))
 def test_random_displacements(z):
@@ -76,6 +77,7 @@ def test_random_displacements(z):
     assert_hamiltonian(plan)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(hnp.arrays(np.int64, st.tuples(st.integers(1, 30), st.just(2)), elements=st.integers(-3, 3)))
 def test_integer_grids_full_of_ties(z):
@@ -168,6 +170,7 @@ def test_scale_invariance(scale):
     assert_plan_invariants(z * scale, plan)
 
 
+@pytest.mark.slow
 def test_large_uniform_disk_uses_filter_and_stays_exact():
     rng = np.random.default_rng(0)
     n = 200_000

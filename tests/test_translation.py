@@ -89,6 +89,7 @@ def _tables(sc: Scenario):
     yield Controls.from_schedule(steps, order[::-1])
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.filter_too_much,
                                                                    HealthCheck.too_slow])
 @given(sc=scenes())
@@ -164,6 +165,7 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_cli_refuses_the_utm_overlap(tmp_path):
     path = tmp_path / "utm.yaml"
     path.write_text(yaml.safe_dump(_two_robots_at_utm(0.196)))
@@ -173,6 +175,7 @@ def test_cli_refuses_the_utm_overlap(tmp_path):
     assert not (tmp_path / "p.json").exists()
 
 
+@pytest.mark.slow
 def test_fig6_far_away_is_never_optimal_with_the_colliding_in_order_schedule(tmp_path):
     sc = planner.load_scenario(SCENARIOS_DIR / "fig6.yaml")
     steps = optimal_steps(sc.displacements)
@@ -189,6 +192,8 @@ def test_fig6_far_away_is_never_optimal_with_the_colliding_in_order_schedule(tmp
     assert not (tmp_path / "p.json").exists()
 
 
+@pytest.mark.timing
+@pytest.mark.slow
 def test_fig6_at_a_million_plans_like_fig6(tmp_path):
     path = _shifted_fig6(tmp_path, 1e6)
     out = tmp_path / "p.json"

@@ -157,6 +157,7 @@ def test_obstacle_scenes_stay_certified(tmp_path):
             assert_turning_plan(sc, plan)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("W", [0.5, 5.0])
 def test_feedback_heading_is_rate_limited_and_still_arrives(W):
     from planner.closedloop.feedback import simulate
@@ -205,6 +206,8 @@ def test_move_while_turning_keeps_arcs_inside_the_walls():
     assert replay(free, free.total_time / 4000, starts=sc.starts).positions.min() < r - 0.1
 
 
+@pytest.mark.timing
+@pytest.mark.slow
 @pytest.mark.parametrize("policy", ["feedback", "open-loop"])
 def test_cli_simulate_honours_the_field_and_speed_limits(tmp_path, policy):
     from conftest import SCENARIOS_DIR

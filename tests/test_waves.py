@@ -73,6 +73,7 @@ def later():
     return time.perf_counter() + 30.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(8))
 def test_every_plan_of_waves_is_certified(seed):
     """Bounds only: at any repetition count (k = 2 drifts far) the chain is
@@ -146,6 +147,8 @@ def test_drift_bound_holds_along_the_trajectories(seed):
     assert worst[moving].max() > 0  # the staircase does leave the segments
 
 
+@pytest.mark.timing
+@pytest.mark.slow
 def test_waves_beat_one_at_a_time_through_solve_and_a_plan_file(tmp_path):
     """A swarm where no optimal schedule is found: solve() keeps the cheaper
     certified plan, and a plan of waves survives a plan file."""
@@ -165,6 +168,7 @@ def test_waves_beat_one_at_a_time_through_solve_and_a_plan_file(tmp_path):
     assert len(back.legs) == len(plan.legs)
 
 
+@pytest.mark.slow
 def test_waves_need_far_fewer_legs_than_robots():
     """The point of waves: many robots per leg, so a chain much shorter than
     one leg per robot (and cheaper than moving them in turn)."""
@@ -270,6 +274,7 @@ def test_straight_repetitions_refuses_crossing_straight_motions():
     assert straight_repetitions(apart, 2.5, k_max=1) is None  # not allowed that many
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shift", [1e3, 1e6])
 def test_waves_do_not_depend_on_where_the_scene_sits(shift):
     sc = swarm(3, n=60, radius=0.2, obstacles=3)
