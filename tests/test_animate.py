@@ -64,6 +64,7 @@ def test_each_frame_draws_its_own_picture(tmp_path, fig6_plan):
     assert all(np.any(a != b) for a, b in zip(pictures, pictures[1:]))
 
 
+@pytest.mark.slow
 def test_the_scene_is_built_once_and_moved(fig6_plan):
     scene = render._movie_scene(fig6_plan, 5, 30)
     fig, bodies = scene.fig, scene.bodies

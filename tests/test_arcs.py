@@ -48,6 +48,7 @@ def test_arc_point_distance_matches_dense_sampling(arc, px, py):
     assert np.hypot(*(at - [px, py])) == pytest.approx(got[0], abs=1e-9)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(arcs, num, num, num, num)
 def test_arc_segment_distance_matches_dense_sampling(arc, ax, ay, bx, by):
@@ -62,6 +63,7 @@ def test_arc_segment_distance_matches_dense_sampling(arc, ax, ay, bx, by):
     assert want - slack(r, sw) - 1e-9 <= got <= want + 1e-9
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(arcs, st.floats(-np.pi, np.pi))
 def test_arc_extent_matches_dense_sampling(arc, angle):

@@ -166,6 +166,7 @@ def test_local_batch_rows_rerun_logs_and_summary(scenarios, tmp_path):
     assert cli.returncode == 0 and "disk" in cli.stdout and "circle" in cli.stdout
 
 
+@pytest.mark.slow
 def test_ompl_logs_load_with_ompls_own_parser(scenarios, tmp_path):
     tools = pytest.importorskip("ompl.tools")
     import sqlite3

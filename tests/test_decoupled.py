@@ -114,6 +114,7 @@ def test_one_at_a_time_plans_are_certified_and_move_one_robot_per_row():
     assert found >= 3
 
 
+@pytest.mark.slow
 def test_solve_falls_back_to_a_certified_plan_that_reports_its_bounds(tmp_path):
     sc = swap_in_tunnel()
     assert not solve_optimal(sc, time_limit=1.0).success

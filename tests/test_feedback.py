@@ -48,6 +48,7 @@ def _open_loop_table(sc: Scenario) -> Controls:
 
 # --- the law ---------------------------------------------------------------
 
+@pytest.mark.slow
 @settings(max_examples=80, deadline=None)
 @given(x=offsets)
 def test_law_decreases_value_at_unit_rate(x):
@@ -216,6 +217,7 @@ def test_feedback_beats_open_loop_under_gain_error_on_most_seeds():
     assert wins >= 14
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy", ["feedback", "open-loop"])
 def test_seeded_runs_are_reproducible(policy):
     rng = np.random.default_rng(5)

@@ -439,6 +439,7 @@ def _group(pgid: int) -> list[int]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_batch_helpers_exit_when_the_driver_is_killed(tmp_path):
     folder = tmp_path / "sc"

@@ -212,6 +212,7 @@ def test_leg_steps_on_the_movers_equal_the_full_optimal_steps(limits):
     assert np.array_equal(got.speeds[3], np.zeros(got.eta))
 
 
+@pytest.mark.slow
 def test_a_plan_too_large_to_list_its_legs_survives_a_plan_file(tmp_path, monkeypatch):
     """One at a time past MAX_LEG_ENTRIES carries the control table alone:
     its plan file must read back (judged by the certificate alone), and a
