@@ -113,6 +113,7 @@ def test_bad_max_speed_names_the_field(value, reason):
         parse_scenario({"robots": [{"start": [0, 0], "goal": [1e10, 0], "max_speed": value}]})
 
 
+@pytest.mark.timing
 def test_waypoint_fallback_respects_bounds():
     # a disk blocks the straight line of the slow robot (as test_waypoints' blocked_line)
     from planner import DiskObstacle, Scenario
