@@ -45,6 +45,7 @@ def assert_path_clear(sc, i, points, others=()):
         assert shapely.distance(line, shapely.Point(c)) >= (r + rc) * (1 - 1e-9)
 
 
+@pytest.mark.slow
 @settings(max_examples=15, deadline=None)
 @given(st.integers(0, 2**31))
 def test_roadmap_paths_avoid_the_inflated_obstacles_and_bound_the_lower_bound(seed):
@@ -113,6 +114,7 @@ def test_one_at_a_time_plans_are_certified_and_move_one_robot_per_row():
     assert found >= 3
 
 
+@pytest.mark.slow
 def test_solve_falls_back_to_a_certified_plan_that_reports_its_bounds(tmp_path):
     sc = swap_in_tunnel()
     assert not solve_optimal(sc, time_limit=1.0).success
@@ -142,6 +144,37 @@ def test_no_one_at_a_time_plan_is_reported_not_invented():
     assert res.plan is None and "one-at-a-time" in res.message
 
 
+class _Deadline:
+    """A deadline that passes when told to (compared with perf_counter() values)."""
+
+    passed = False
+
+    def __lt__(self, now):  # now > deadline
+        return self.passed
+
+    def __gt__(self, now):  # now < deadline
+        return not self.passed
+
+
+def test_time_out_before_the_first_order_says_so(monkeypatch):
+    import planner.clutter.prioritized as prioritized
+
+    sc = Scenario.from_arrays([[0.5, 0.5], [0.5, 1.5]], [[2.5, 1.5], [2.5, 0.5]], 0.4,
+                              workspace=Workspace(0, 0, 3, 2))
+    deadline = _Deadline()
+    first_order = prioritized._first_order
+
+    def then_time_runs_out(*args):
+        deadline.passed = True
+        return first_order(*args)
+
+    monkeypatch.setattr(prioritized, "_first_order", then_time_runs_out)
+    res = plan_one_at_a_time(sc, deadline=deadline, roadmap=Roadmap(sc))
+    assert not res.found and res.orders_tried == 0
+    assert res.message == "timed out after the free paths, before trying a one-at-a-time order"
+
+
+@pytest.mark.slow
 def test_sweep_moves_many_robots_at_once_and_never_costs_more():
     from planner.clutter.anytime import controls_of
     from planner.clutter.sweep import improve

@@ -44,7 +44,7 @@ from .._enum import Choice
 from ..certificate import certify
 from ..errors import DeadlineExceeded
 from .cost import CostModel, check_rate as _check_rate, fold_angle, rotation_time
-from .plan import Controls, Piece, Plan, Stats, Status, heading_integral
+from .plan import Controls, Piece, Plan, Status, heading_integral
 from ..problem.scenario import Scenario
 
 __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field",
