@@ -211,7 +211,7 @@ def compare(ref_tree: Path, count: int, seed: int, time_limit: float, batch: int
             summary[label].append((mb / ma, b["rows"] / max(a["rows"], 1), one is not None and mb > one * (1 + 1e-9)))
             print(f"{name:22s} {label:>6s} {a['cost']:8.3f} {b['cost']:8.3f} {b['cost'] / a['cost']:6.3f} "
                   f"{a['rows']:4d}/{b['rows']:<5d} {ma:7.3f}/{mb:<8.3f} {one or float('nan'):8.3f}")
-    print(f"\nSummary (this / ref under the model of each configuration; rows this / ref):")
+    print("\nSummary (this / ref under the model of each configuration; rows this / ref):")
     print(f"{'conf':>6s} {'n':>4s} {'median':>7s} {'worst':>7s} {'best':>7s} {'<=1':>5s} {'rows med':>9s} "
           f"{'above 1aat':>10s}")
     for label, rows in summary.items():

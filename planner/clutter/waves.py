@@ -411,6 +411,7 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     if scenario.n_robots == 0:
         return WavesResult(False, "no robots")
     best: WavesResult | None = None
+    best_score = float("inf")
     tried, reasons = [], []
     # Larger k: less drift, fewer waves, more rows; the first plan within
     # max_rows from the top is kept. A wave of many robots has about k eta
@@ -437,7 +438,7 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
                 best = res
                 break
             score = model.cost_of_legs(res.legs)
-            if best is None or score < best_score:
+            if score < best_score:
                 best, best_score = res, score
     tried = tuple(tried)
     if best is None:
