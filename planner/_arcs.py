@@ -206,7 +206,7 @@ def _check_turning_row(local, report, k, a, s, h, w, T, tol, label):
             report.clearance(gap.min())
             for p in np.flatnonzero(_bad(gap, tol)):
                 report.add(f"row {k}: {label(int(i[p]))} and {label(int(j[p]))} overlap by "
-                           f"{_by(gap[p])} at t={lam[p] * T:.6g} into the row (turning)")
+                           f"{_by(report.length(gap[p]))} at t={lam[p] * T:.6g} into the row (turning)")
     arcs = motion_arcs(a, s, h, w, T)
     for o, centre, radius in local.disks:
         centre = np.asarray(centre, float)
@@ -215,7 +215,7 @@ def _check_turning_row(local, report, k, a, s, h, w, T, tol, label):
         report.clearance(gap.min())
         for i in np.flatnonzero(_bad(gap, tol)):
             report.add(f"row {k}: {label(int(i))} overlaps obstacles[{o}] (disk) by "
-                       f"{_by(gap[i])} (turning)")
+                       f"{_by(report.length(gap[i]))} (turning)")
     for o, poly in local.polygons:
         verts = np.asarray(poly.exterior.coords, dtype=float)[:-1]
         edges = list(zip(verts, np.roll(verts, -1, axis=0)))
@@ -234,7 +234,7 @@ def _check_turning_row(local, report, k, a, s, h, w, T, tol, label):
         report.clearance(gap.min())
         for i in np.flatnonzero(inside | _bad(gap, tol)):
             report.add(f"row {k}: {label(int(i))} overlaps obstacles[{o}] (polygon) by "
-                       f"{_by(min(gap[i], 0.0))} (turning)")
+                       f"{_by(report.length(min(gap[i], 0.0)))} (turning)")
     if local.walls is not None:
         xmin, ymin, xmax, ymax = local.walls
         lows = [arc_min_along(*arcs, e) - off for e, off in
@@ -243,6 +243,6 @@ def _check_turning_row(local, report, k, a, s, h, w, T, tol, label):
         gaps = np.min(lows, axis=0) - radii - rounding_bound(arcs[0], arcs[1], reach)
         report.clearance(gaps.min())
         for i in np.flatnonzero(_bad(gaps, tol)):
-            report.add(f"row {k}: {label(int(i))} leaves the workspace by {_by(gaps[i])} "
+            report.add(f"row {k}: {label(int(i))} leaves the workspace by {_by(report.length(gaps[i]))} "
                        f"during the row (turning)")
     return end

@@ -84,6 +84,10 @@ _END_CHUNK = 1 << 22
 #: Coordinates below this cannot overflow float64 in a row's arithmetic.
 _NO_OVERFLOW = 1e300
 
+#: Below this extent a scene's coordinates are subnormal numbers, with fewer
+#: digits than its detail needs.
+_SMALLEST_NORMAL = float(np.finfo(float).tiny)
+
 
 @dataclass(frozen=True)
 class Certificate:
@@ -119,45 +123,94 @@ class Certificate:
 
 
 class _Local:
-    """The scene relative to the certificate's reference point, as plain arrays."""
+    """The scene in its own units, as plain arrays: relative to the
+    certificate's reference point and divided by ``unit``, the power of two
+    nearest its extent (exact: a power of two only shifts exponents), so
+    every squared distance of the checks is near 1 at any scale. Time is not
+    scaled: speeds are divided by ``unit`` as well, durations and turn rates
+    are kept. ``problem`` is None, or why float64 cannot check the scene."""
 
     def __init__(self, scenario):
-        # no copies: subtracting the origin below makes the arrays kept
         starts = np.asarray(scenario.starts, dtype=float).reshape(-1, 2)
         goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
-        self.radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
+        radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
         both = np.concatenate([starts, goals])
         # column by column: numpy reduces an (N, 2) array along axis 0 slowly
         x, y = both[:, 0], both[:, 1]
+        with np.errstate(over="ignore", invalid="ignore"):
+            size = max(float(np.abs(x).max(initial=0.0)), float(np.abs(y).max(initial=0.0)))
+        # first shift every coordinate below 1, so that no spread overflows
+        shift = int(np.frexp(size)[1]) if 0.0 < size < np.inf else 0
+        x, y = np.ldexp(x, -shift), np.ldexp(y, -shift)
         origin = np.array([x.mean(), y.mean()]) if len(both) else np.zeros(2)
         lo = np.array([x.min(), y.min()]) if len(both) else np.zeros(2)
         hi = np.array([x.max(), y.max()]) if len(both) else np.zeros(2)
+        spread = float(np.hypot(*(hi - lo)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            largest = float(np.ldexp(radii.max(initial=0.0), -shift))
+            extent = max(spread, 2.0 * largest)
+        # the scene's unit 2**e: its extent (1 for one point robot that stays)
+        e = shift + int(np.frexp(extent)[1]) if 0.0 < extent < np.inf else 0
+        self.unit = float(np.ldexp(1.0, e))
+        self.raw_extent = float(np.ldexp(extent, shift)) if extent else 1.0
+        origin = np.ldexp(origin, shift)  # in the scene's coordinates again
+        self.origin, self.shift = origin, e
         # Subtracting the origin rounds each start and goal by up to half a
         # float64 spacing of its absolute size: the goal check allows that.
-        self.rounding = 4.0 * float(np.spacing(max(float(hi.max()), -float(lo.min()), 0.0)))
-        self.starts, self.goals = starts - origin, goals - origin
+        self.rounding = self.scaled(4.0 * float(np.spacing(size)))
+        self.starts, self.goals = self.place(starts), self.place(goals)
+        self.radii = self.scaled(radii)
         # a bound on every coordinate of self.starts (and goals), rounding included
         with np.errstate(over="ignore"):
-            self.reach = 2.0 * float(np.maximum(hi - origin, origin - lo).max())
-        spread = float(np.hypot(*(hi - lo)))
+            self.reach = 2.0 * float(np.abs(np.concatenate([self.starts, self.goals])).max(initial=0.0))
         self.largest_radius = float(self.radii.max(initial=0.0))
-        self.extent = max(spread, 2.0 * self.largest_radius) or 1.0
-        self.disks = [(o, obs.center - origin, float(obs.radius))
+        self.extent = self.scaled(self.raw_extent) if extent else 1.0
+        self.disks = [(o, self.place(obs.center), float(self.scaled(obs.radius)))
                       for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
         self.disk_centres = np.array([c for _, c, _ in self.disks], float).reshape(-1, 2)
         self.disk_radii = np.array([r for _, _, r in self.disks], float)
+        vertices = [(o, self.place(obs.vertices))
+                    for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "vertices")]
+        ws = scenario.workspace
+        self.walls = None if ws is None else tuple(
+            float(v) for v in np.concatenate([self.place([ws.xmin, ws.ymin]),
+                                              self.place([ws.xmax, ws.ymax])]))
+        self.problem = self._problem(scenario, vertices)
+        if self.problem is not None:
+            return
         self.disk_tree = None
         if len(self.disks) * len(starts) > _DISK_PAIRS_DENSE:
             from scipy.spatial import cKDTree
 
             self.disk_tree = cKDTree(self.disk_centres)
-        self.polygons = [(o, Polygon(obs.vertices - origin))
-                         for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "vertices")]
+        self.polygons = [(o, Polygon(v)) for o, v in vertices]
         self.polygon_tree = (shapely.STRtree([p for _, p in self.polygons])
                              if len(self.polygons) > _POLYGONS_UNINDEXED else None)
-        ws = scenario.workspace
-        self.walls = None if ws is None else (ws.xmin - origin[0], ws.ymin - origin[1],
-                                              ws.xmax - origin[0], ws.ymax - origin[1])
+
+    def scaled(self, length):
+        """A length (or speed) of the scene in its units."""
+        with np.errstate(over="ignore", under="ignore"):
+            return np.ldexp(length, -self.shift)
+
+    def place(self, points) -> np.ndarray:
+        """Points of the scene (..., 2) in its units."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self.scaled(np.asarray(points, dtype=float) - self.origin)
+
+    def _problem(self, scenario, vertices) -> str | None:
+        if self.raw_extent < _SMALLEST_NORMAL:
+            return (f"the scene's extent {self.raw_extent:.3g} is below float64's smallest "
+                    f"normal number ({_SMALLEST_NORMAL:.3g}): its coordinates cannot carry "
+                    f"its detail")
+        arrays = [("robots", self.starts), ("robots", self.goals), ("robots", self.radii),
+                  ("workspace", np.asarray(self.walls or ()))]
+        arrays += [(f"obstacles[{o}]", np.append(c, r)) for o, c, r in self.disks]
+        arrays += [(f"obstacles[{o}]", v) for o, v in vertices]
+        for what, values in arrays:
+            if not np.isfinite(values).all():
+                return (f"{what} do not fit float64 in the scene's units (its extent is "
+                        f"{self.raw_extent:.3g})")
+        return None
 
 
 def _robot_label(scenario, i: int) -> str:
@@ -167,7 +220,8 @@ def _robot_label(scenario, i: int) -> str:
 class _Report:
     """Collects violations and the running minimum clearance."""
 
-    def __init__(self):
+    def __init__(self, unit: float = 1.0):
+        self.unit = unit  # the checks' length unit, in the scene's
         self.violations: list[str] = []
         self.hidden = 0
         self.min_clearance = np.inf
@@ -185,6 +239,10 @@ class _Report:
         self.hidden += count - keep
         return keep
 
+    def length(self, value) -> float:
+        """A length of the checks in the scene's units (for reports)."""
+        return float(value) * self.unit
+
     def clearance(self, value: float) -> None:
         value = float(value)
         # a gap float64 could not compute is no evidence of clearance
@@ -194,7 +252,8 @@ class _Report:
         v = list(self.violations)
         if self.hidden:
             v.append(f"... and {self.hidden} more violations")
-        return Certificate(not v, tuple(v), float(self.min_clearance), float(goal_error))
+        return Certificate(not v, tuple(v), self.length(self.min_clearance),
+                           self.length(goal_error))
 
 
 def _pair_min_distance(a: np.ndarray, s: np.ndarray, u: np.ndarray, T: float,
@@ -315,9 +374,9 @@ def _rows_checked(local, turn_rates) -> bool:
                 or np.any(turn_rates != 0.0))
 
 
-def _move_to_end(pos, headings, durations, speeds, deadline):
-    """Add to ``pos`` (in place) the motion of straight rows: sum_k speeds[k]
-    durations[k] u(headings[k]), a few rows at a time (a deadline check between)."""
+def _motion_to_end(headings, durations, speeds, deadline):
+    """The motion of straight rows, (n, 2): sum_k speeds[k] durations[k]
+    u(headings[k]), a few rows at a time (a deadline check between)."""
     moves = durations[:, None] * np.stack([np.cos(headings), np.sin(headings)], axis=1)
     rows = max(1, _END_CHUNK // max(speeds.shape[1], 1))
     total = np.zeros((2, speeds.shape[1]))
@@ -325,7 +384,7 @@ def _move_to_end(pos, headings, durations, speeds, deadline):
         check_deadline(deadline, Stage.CERTIFICATE)
         # einsum's own loop, not BLAS: its threads waking on a busy machine cost more
         total += np.einsum("kc,kn->cn", moves[lo:lo + rows], speeds[lo:lo + rows])
-    pos += total.T
+    return total.T
 
 
 def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None):
@@ -343,7 +402,7 @@ def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=Non
         bad = np.flatnonzero(gap < -tol)
         for p in bad[:report.room(len(bad))]:
             report.add(f"row {k}: {_robot_label(scenario, int(i[p]))} and "
-                       f"{_robot_label(scenario, int(j[p]))} overlap by {-gap[p]:.3g} "
+                       f"{_robot_label(scenario, int(j[p]))} overlap by {report.length(-gap[p]):.3g} "
                        f"at t={t[p]:.6g} into the row")
 
 
@@ -392,7 +451,7 @@ def _check_disks(scenario, local, report, k, a, b, tol, who=None):
     bad = bad[np.lexsort((i[bad], o[bad]))]  # by obstacle, then robot
     for q in bad[:report.room(len(bad))]:
         report.add(f"row {k}: {_robot_label(scenario, int(label[i[q]]))} overlaps "
-                   f"obstacles[{local.disks[o[q]][0]}] (disk) by {-gap[q]:.3g}")
+                   f"obstacles[{local.disks[o[q]][0]}] (disk) by {report.length(-gap[q]):.3g}")
 
 
 def _disk_gaps(i, o, a, b, radii, centres, R, report):
@@ -474,7 +533,7 @@ def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
         bad_i = np.flatnonzero(bad)
         for i in bad_i[:report.room(len(bad_i))]:
             report.add(f"row {k}: {_robot_label(scenario, int(label[i]))} overlaps obstacles[{o}] "
-                       f"(polygon) by {max(-gap[i], 0.0):.3g}")
+                       f"(polygon) by {report.length(max(-gap[i], 0.0)):.3g}")
 
 
 def _check_workspace(scenario, local, report, k, a, tol, where):
@@ -488,7 +547,7 @@ def _check_workspace(scenario, local, report, k, a, tol, where):
     bad_i = np.flatnonzero(gaps < -tol)
     for i in bad_i[:report.room(len(bad_i))]:
         report.add(f"row {k}: {_robot_label(scenario, int(i))} leaves the workspace "
-                   f"by {-gaps[i]:.3g} at the {where} of the row")
+                   f"by {report.length(-gaps[i]):.3g} at the {where} of the row")
 
 
 #: Speed-table entries scanned at once (bounded temporaries stay in cache).
@@ -606,6 +665,10 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
                    f"shape {speeds.shape}; the scenario has {n} robots")
         return report.result(np.inf)
     local = _Local(scenario)
+    report.unit = local.unit
+    if local.problem is not None:  # never certify what float64 cannot check
+        report.add(f"float64 cannot check this scene: {local.problem}")
+        return report.result(np.inf)
     atol = tol * local.extent
 
     # the whole table at once; rows are spelled out only where something is wrong
@@ -627,7 +690,8 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     # of any row, summed in any order, gets beyond this bound, and below
     # _NO_OVERFLOW nothing can overflow float64.
     with np.errstate(over="ignore", invalid="ignore"):
-        bound = 2.0 * (local.reach + float(allowed.max(initial=0.0)) * float(np.sum(durations)))
+        bound = 2.0 * (local.reach + float(local.scaled(allowed.max(initial=0.0)))
+                       * float(np.sum(durations)))
     no_overflow = bound < _NO_OVERFLOW
 
     pos = local.starts.copy()
@@ -637,12 +701,16 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     elif no_overflow and not _rows_checked(local, turn_rates):
         # Nothing can touch anything during a row (point robots in a large
         # team, no obstacles, no walls, no turns): only the end positions count.
-        _move_to_end(pos, headings, durations, speeds, deadline)
+        with np.errstate(over="ignore", invalid="ignore"):
+            pos += local.scaled(_motion_to_end(headings, durations, speeds, deadline))
+        if not np.isfinite(pos).all():
+            report.add("positions overflow float64")
+            return report.result(np.inf)
         rows = ()
     for k in rows:
         check_deadline(deadline, Stage.CERTIFICATE)
         T = float(durations[k])
-        s = speeds[k]
+        s = local.scaled(speeds[k])
         if turn_rates[k] != 0.0:
             pos = _arcs.check_turning_row(local, report, k, pos, s, float(headings[k]),
                                           float(turn_rates[k]), T, atol,
@@ -661,7 +729,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
             report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
             return report.result(np.inf)
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
-        who = _moving(s, k)
+        who = _moving(speeds[k], k)
         _check_disks(scenario, local, report, k, pos, end, atol, who)
         _check_polygons(scenario, local, report, k, pos, end, atol, who)
         if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
@@ -673,7 +741,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     goal_error = float(err.max()) if n else 0.0
     bad_i = np.flatnonzero(err > atol + local.rounding)
     for i in bad_i[:report.room(len(bad_i))]:
-        report.add(f"{_robot_label(scenario, int(i))} ends {err[i]:.3g} from its goal")
+        report.add(f"{_robot_label(scenario, int(i))} ends {report.length(err[i]):.3g} from its goal")
     return report.result(goal_error)
 
 
