@@ -80,6 +80,14 @@ TOUCH_TOL = 1e-9
 #: distances, and beyond this the squares overflow float64.
 MAX_COORDINATE = 1e150
 
+#: The range of scene extents (:attr:`Frame.length`) planned with. The
+#: certificate works in the scene's own units at any scale, but the planners'
+#: checks do not: they square distances and multiply the squares (fourth
+#: powers), and OMPL and the roadmaps keep absolute tolerances near float64's
+#: epsilon. Shipped scenes scaled by 10^k plan as at k = 0 inside this range
+#: and lose plans (or, without the certificate, would collide) outside it.
+MIN_LENGTH, MAX_LENGTH = 1e-10, 1e40
+
 
 def _frozen_array(values, shape_tail=None) -> np.ndarray:
     arr = np.array(values, dtype=float)
@@ -220,11 +228,16 @@ class Frame:
     def check_resolution(self, rel: float = TOUCH_TOL) -> None:
         """Raise :class:`ScenarioError` when float64 cannot resolve the scene
         to ``rel`` times its extent (say, a scene of extent 6 placed at 1e9,
-        where neighbouring numbers are 1.2e-7 apart)."""
-        if not self.length <= MAX_COORDINATE:
-            raise ScenarioError(self.length_of, f"the scene's extent ({self.length:.3g}) is beyond "
-                                                f"{MAX_COORDINATE:g}: the squared distances of the "
-                                                f"checks would overflow float64")
+        where neighbouring numbers are 1.2e-7 apart), or when its extent is
+        outside [``MIN_LENGTH``, ``MAX_LENGTH``], where the planners' checks
+        no longer hold (a scene of extent 1e-200, say, whose squared
+        distances underflow)."""
+        if not MIN_LENGTH <= self.length <= MAX_LENGTH:  # also NaN
+            side = "below" if self.length < MIN_LENGTH else "beyond"
+            raise ScenarioError(self.length_of, (
+                f"the scene's extent ({self.length:.3g}) is {side} what the planners' checks "
+                f"resolve in float64 ({MIN_LENGTH:g} to {MAX_LENGTH:g}: they square distances "
+                f"and keep absolute tolerances); express the scene in other units"))
         if not self.magnitude <= MAX_COORDINATE:  # also NaN: an overflowing distance
             raise ScenarioError(self.magnitude_of, f"coordinates beyond {MAX_COORDINATE:g} (here "
                                                    f"{self.magnitude:.3g}): the squared distances "
