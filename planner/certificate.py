@@ -51,7 +51,7 @@ from shapely.geometry import Polygon
 
 from .deadline import Stage, check_deadline  # a clock, no planning code
 
-from . import _arcs
+from . import _arcs, _parked
 from .errors import InputError
 
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
@@ -78,6 +78,11 @@ _POLYGONS_UNINDEXED = 8
 #: Above this many robots, pairs that cannot meet are discarded by a sweep first.
 _ALL_PAIRS_UP_TO = 512
 
+#: From this many robots, a table in which at most one entry in _SPARSE moves
+#: (one at a time, waves) checks a row's pairs only near its movers.
+_INDEXED_FROM = 64
+_SPARSE = 4
+
 #: Speed-table entries integrated at once when only the end positions count.
 _END_CHUNK = 1 << 22
 
@@ -87,6 +92,29 @@ _NO_OVERFLOW = 1e300
 #: Below this extent a scene's coordinates are subnormal numbers, with fewer
 #: digits than its detail needs.
 _SMALLEST_NORMAL = float(np.finfo(float).tiny)
+
+#: The checks' unit is the scene's extent, unless obstacles reach beyond
+#: 2**_FAR_EXPONENT of it: then 2**-_FAR_EXPONENT of their reach, so that
+#: shapely's squared distances to them do not overflow (detail that fine
+#: next to an obstacle that big is beyond float64 in any unit).
+_FAR_EXPONENT = 450
+
+
+def _obstacle_reach(scenario, origin, shift) -> float:
+    """How far the obstacles and walls reach from ``origin`` (coordinates
+    divided by 2**shift, where they do not overflow)."""
+    reach = [0.0]
+    with np.errstate(over="ignore", invalid="ignore"):
+        for obs in scenario.obstacles:
+            pts = np.atleast_2d(np.ldexp(np.asarray(getattr(obs, "vertices", getattr(obs, "center", ())),
+                                                    dtype=float), -shift) - origin)
+            extra = float(np.ldexp(float(getattr(obs, "radius", 0.0)), -shift))
+            reach.append(float(np.hypot(*pts.T).max(initial=0.0)) + extra)
+        ws = scenario.workspace
+        if ws is not None:
+            corners = np.ldexp(np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax], dtype=float), -shift)
+            reach.append(float(np.abs(corners.reshape(2, 2) - origin).max()))
+    return max(reach)
 
 
 @dataclass(frozen=True)
@@ -111,12 +139,16 @@ class Certificate:
         the verdict is exact either way.
     goal_error : float
         Largest distance between a robot's final position and its goal.
+    work : int
+        How many exact robot-pair tests (one pair over one row) were run: a
+        deterministic measure of the certificate's work.
     """
 
     ok: bool
     violations: tuple[str, ...]
     min_clearance: float
     goal_error: float
+    work: int = 0
 
     def __bool__(self) -> bool:
         return self.ok
@@ -149,10 +181,14 @@ class _Local:
         with np.errstate(over="ignore", invalid="ignore"):
             largest = float(np.ldexp(radii.max(initial=0.0), -shift))
             extent = max(spread, 2.0 * largest)
-        # the scene's unit 2**e: its extent (1 for one point robot that stays)
+        # the scene's unit 2**e: its extent (1 for one point robot that stays),
+        # unless an obstacle reaches so far that its squares would overflow
         e = shift + int(np.frexp(extent)[1]) if 0.0 < extent < np.inf else 0
-        self.unit = float(np.ldexp(1.0, e))
         self.raw_extent = float(np.ldexp(extent, shift)) if extent else 1.0
+        far = _obstacle_reach(scenario, origin, shift)
+        if 0.0 < far < np.inf:
+            e = max(e, shift + int(np.frexp(far)[1]) - _FAR_EXPONENT)
+        self.unit = float(np.ldexp(1.0, e))
         origin = np.ldexp(origin, shift)  # in the scene's coordinates again
         self.origin, self.shift = origin, e
         # Subtracting the origin rounds each start and goal by up to half a
@@ -224,6 +260,7 @@ class _Report:
         self.unit = unit  # the checks' length unit, in the scene's
         self.violations: list[str] = []
         self.hidden = 0
+        self.work = 0  # exact robot-pair tests run
         self.min_clearance = np.inf
 
     def add(self, text: str) -> None:
@@ -253,30 +290,35 @@ class _Report:
         if self.hidden:
             v.append(f"... and {self.hidden} more violations")
         return Certificate(not v, tuple(v), self.length(self.min_clearance),
-                           self.length(goal_error))
+                           self.length(goal_error), self.work)
 
 
 def _pair_min_distance(a: np.ndarray, s: np.ndarray, u: np.ndarray, T: float,
                        i: np.ndarray, j: np.ndarray):
     """Exact minimum over t in [0, T] of |(a_i - a_j) + (s_i - s_j) t u| and its argmin."""
-    d0 = a[i] - a[j]  # (p, 2)
-    ds = s[i] - s[j]  # (p,)
-    along = d0 @ u
+    return _closest_approach(a[i] - a[j], s[i] - s[j], u, T)
+
+
+def _closest_approach(d0, ds, u, T):
+    """min over t in [0, T] of |d0 + ds t u| and its argmin: d0 (p, 2), ds (p,),
+    u (2,) or (p, 2), T a number or (p,)."""
+    along = (d0 * u).sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # clipped next
         t = np.where(ds != 0.0, -along / ds, 0.0)
     t = np.clip(t, 0.0, T)
-    d = d0 + (ds * t)[:, None] * u[None, :]
+    d = d0 + (ds * t)[:, None] * u
     return np.hypot(d[:, 0], d[:, 1]), t
 
 
 def _point_segment_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray):
     """Distance from point c (2,) to each segment a_k b_k, and the parameter in [0, 1]."""
     ab = b - a
-    L2 = np.einsum("ij,ij->i", ab, ab)
+    length = np.hypot(ab[:, 0], ab[:, 1])  # no squares: nothing underflows or overflows
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        lam = np.where(L2 > 0, ((c - a) * ab).sum(axis=1) / L2, 0.0)
-    lam = np.clip(lam, 0.0, 1.0)
-    q = a + lam[:, None] * ab
+        e = np.where(length[:, None] > 0, ab / length[:, None], 0.0)
+        along = np.clip(((c - a) * e).sum(axis=1), 0.0, length)
+        lam = np.where(length > 0, along / length, 0.0)
+    q = a + along[:, None] * e
     return np.hypot(*(q - c).T), lam
 
 
@@ -387,23 +429,106 @@ def _motion_to_end(headings, durations, speeds, deadline):
     return total.T
 
 
-def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None):
+def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None, index=None):
+    """Every pair of robots that can touch in row k, by the exact closed form:
+    with ``index`` (a :class:`_ParkedIndex`) the pairs of a mover and a
+    parked robot near it (tested for all rows at once) and the movers among
+    themselves, else the candidate pairs of all robots."""
     if not _pairs_checked(local):
         return
     radii = local.radii
     # after the first row, a pair at equal speeds keeps the distance the row
     # before ended with (and measured)
-    for i, j in _candidate_pairs(a, s, u, T, radii, tol, deadline, moving_apart=k > 0):
+    if index is None:
+        tested = (_tested(i, j, a, s, u, T, radii) for i, j in
+                  _candidate_pairs(a, s, u, T, radii, tol, deadline, moving_apart=k > 0))
+    else:
+        tested = index.tested(k)
+    for i, j, gap, t in tested:
         if not len(i):
             continue
-        dist, t = _pair_min_distance(a, s, u, T, i, j)
-        gap = dist - radii[i] - radii[j]
+        report.work += len(i)
         report.clearance(gap.min())
-        bad = np.flatnonzero(gap < -tol)
+        bad = np.flatnonzero(~(gap >= -tol))  # a gap that is not a number, too
         for p in bad[:report.room(len(bad))]:
             report.add(f"row {k}: {_robot_label(scenario, int(i[p]))} and "
                        f"{_robot_label(scenario, int(j[p]))} overlap by {report.length(-gap[p]):.3g} "
                        f"at t={t[p]:.6g} into the row")
+
+
+def _tested(i, j, a, s, u, T, radii):
+    """Pairs (i, j) of one row with their exact gaps and the times of closest approach."""
+    dist, t = _pair_min_distance(a, s, u, T, i, j)
+    return i, j, dist - radii[i] - radii[j], t
+
+
+class _ParkedIndex:
+    """Every pair that rows 1, 2, ... can bring together when most robots
+    stand still in most rows (see :mod:`planner._parked`), tested by the
+    exact closed form for all rows at once. The movers' segments are
+    integrated here with the row loop's own arithmetic, so positions agree
+    with it to the last bit."""
+
+    def __init__(self, local, headings, durations, speeds, turn_rates, tol, deadline):
+        m = len(headings)
+        rows, movers = np.nonzero(speeds)  # by row
+        a, b = np.empty((len(rows), 2)), np.empty((len(rows), 2))
+        cut = np.searchsorted(rows, np.arange(m + 1))
+        pos = local.starts.copy()
+        v = local.scaled(speeds[rows, movers])
+        for k in np.flatnonzero(cut[1:] > cut[:-1]):
+            check_deadline(deadline, Stage.CERTIFICATE)
+            lo, hi = cut[k], cut[k + 1]
+            who = movers[lo:hi]
+            a[lo:hi] = pos[who]
+            b[lo:hi] = _row_end(a[lo:hi], v[lo:hi], float(headings[k]), float(turn_rates[k]),
+                                float(durations[k]))
+            pos[who] = b[lo:hi]
+        self.finite = bool(np.isfinite(b).all())
+        if not self.finite:
+            return
+        check_deadline(deadline, Stage.CERTIFICATE)
+        radii = local.radii
+        size = max(float(np.abs(b).max(initial=0.0)), local.reach)
+        slack = 64.0 * float(np.finfo(float).eps) * size  # the distances' own rounding
+        (e1, e2), (event, parked, where) = _parked.near_pairs(
+            local.starts, radii, m, rows, movers, v, a, b,
+            (turn_rates[rows] == 0.0) & (rows > 0), 2.0 * tol + slack)
+        # each pair as the all-pairs check orients it: i < j, d0 = a_i - a_j
+        mover = movers[event]
+        first = mover < parked
+        sign = np.where(first, 1.0, -1.0)
+        swap = movers[e1] > movers[e2]
+        e1, e2 = np.where(swap, e2, e1), np.where(swap, e1, e2)
+        k = np.concatenate([rows[e1], rows[event]])
+        i = np.concatenate([movers[e1], np.where(first, mover, parked)])
+        j = np.concatenate([movers[e2], np.where(first, parked, mover)])
+        d0 = np.concatenate([a[e1] - a[e2], sign[:, None] * (a[event] - where)])
+        ds = np.concatenate([v[e1] - v[e2], sign * v[event]])
+        h = headings[k]
+        dist, t = _closest_approach(d0, ds, np.stack([np.cos(h), np.sin(h)], axis=1), durations[k])
+        order = np.lexsort((j, i, k))
+        self.k, self.i, self.j, self.t = k[order], i[order], j[order], t[order]
+        self.gap = (dist - radii[i] - radii[j])[order]
+
+    def tested(self, k):
+        """Row k's pairs (i < j) with their gaps and times, in the all-pairs order."""
+        lo, hi = np.searchsorted(self.k, [k, k + 1])
+        yield self.i[lo:hi], self.j[lo:hi], self.gap[lo:hi], self.t[lo:hi]
+
+
+def _row_end(a, s, h, w, T):
+    """Where robots at ``a`` with speeds ``s`` end a row (h, w, T): the row
+    loop's arithmetic, for any subset of the robots."""
+    if w != 0.0:
+        return a + s[:, None] * _arcs.row_chord(h, w, T)[None, :]
+    u = np.array([np.cos(h), np.sin(h)])
+    end = np.empty_like(a)
+    with np.errstate(over="ignore", invalid="ignore"):
+        np.multiply(s, T * u[0], out=end[:, 0])
+        np.multiply(s, T * u[1], out=end[:, 1])
+        end += a
+    return end
 
 
 def _moving(speeds, k: int):
@@ -447,7 +572,7 @@ def _check_disks(scenario, local, report, k, a, b, tol, who=None):
     i = np.concatenate([f[0] for f in found])
     o = np.concatenate([f[1] for f in found])
     gap = np.concatenate([f[2] for f in found])
-    bad = np.flatnonzero(gap < -tol)
+    bad = np.flatnonzero(~(gap >= -tol))  # a gap that is not a number, too
     bad = bad[np.lexsort((i[bad], o[bad]))]  # by obstacle, then robot
     for q in bad[:report.room(len(bad))]:
         report.add(f"row {k}: {_robot_label(scenario, int(label[i[q]]))} overlaps "
@@ -525,7 +650,7 @@ def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
             core = poly.buffer(-tol, join_style="mitre") if tol > 0 else poly
             crosses = (shapely.intersects(core, segs) if tol > 0
                        else shapely.relate_pattern(segs, poly, "T********"))
-        bad = gap < -tol
+        bad = ~(gap >= -tol)
         for i in np.flatnonzero(touching):
             gap[i] = -radii[i] - _polygon_depth(segs[i], poly)
             bad[i] = radii[i] > tol or bool(crosses[i])
@@ -536,17 +661,21 @@ def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
                        f"(polygon) by {report.length(max(-gap[i], 0.0)):.3g}")
 
 
-def _check_workspace(scenario, local, report, k, a, tol, where):
+def _check_workspace(scenario, local, report, k, a, tol, where, who=None):
+    """Robots (all, or ``who``) at positions ``a`` inside the walls."""
     if local.walls is None:
         return
     xmin, ymin, xmax, ymax = local.walls
     r = local.radii
+    if who is not None:  # only these robots: the others stand where they were checked
+        a, r = a[who], r[who]
+    label = np.arange(len(a)) if who is None else who
     gaps = np.stack([a[:, 0] - r - xmin, xmax - a[:, 0] - r,
                      a[:, 1] - r - ymin, ymax - a[:, 1] - r], axis=1).min(axis=1)
-    report.clearance(gaps.min())
-    bad_i = np.flatnonzero(gaps < -tol)
+    report.clearance(gaps.min(initial=np.inf))
+    bad_i = np.flatnonzero(~(gaps >= -tol))
     for i in bad_i[:report.room(len(bad_i))]:
-        report.add(f"row {k}: {_robot_label(scenario, int(i))} leaves the workspace "
+        report.add(f"row {k}: {_robot_label(scenario, int(label[i]))} leaves the workspace "
                    f"by {report.length(-gaps[i]):.3g} at the {where} of the row")
 
 
@@ -652,6 +781,14 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     >>> bad.ok, bad.violations[0].startswith("row 0: robots[0] (r1) and robots[1] (r2) overlap")
     (False, True)
     """
+    return _certify(scenario, controls, tol=tol, deadline=deadline)
+
+
+def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | None = None,
+             indexed: bool = True) -> Certificate:
+    """:func:`certify`; ``indexed=False`` checks every row's pairs among all
+    robots even when most stand still (the reference the index is measured
+    and tested against)."""
     _check_arguments(scenario, controls, tol)
     headings = np.asarray(controls.headings, dtype=float).reshape(-1)
     durations = np.asarray(controls.durations, dtype=float).reshape(-1)
@@ -694,6 +831,11 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
                        * float(np.sum(durations)))
     no_overflow = bound < _NO_OVERFLOW
 
+    index = None
+    if (indexed and m > 1 and n >= _INDEXED_FROM and _pairs_checked(local) and no_overflow
+            and np.count_nonzero(speeds) * _SPARSE <= m * n):
+        index = _ParkedIndex(local, headings, durations, speeds, turn_rates, atol, deadline)
+        index = index if index.finite else None
     pos = local.starts.copy()
     rows = range(m)
     if m == 0:  # nobody moves: the start configuration must already be free
@@ -720,21 +862,18 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
                 return report.result(np.inf)
             continue
         u = np.array([np.cos(headings[k]), np.sin(headings[k])])
-        end = np.empty_like(pos)
-        with np.errstate(over="ignore", invalid="ignore"):
-            np.multiply(s, T * u[0], out=end[:, 0])
-            np.multiply(s, T * u[1], out=end[:, 1])
-            end += pos
+        end = _row_end(pos, s, float(headings[k]), 0.0, T)
         if not no_overflow and not np.isfinite(end).all():  # the checks below cannot judge it
             report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
             return report.result(np.inf)
-        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
+        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline,
+                           index if k > 0 else None)
         who = _moving(speeds[k], k)
         _check_disks(scenario, local, report, k, pos, end, atol, who)
         _check_polygons(scenario, local, report, k, pos, end, atol, who)
         if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
             _check_workspace(scenario, local, report, k, pos, atol, "start")
-        _check_workspace(scenario, local, report, k, end, atol, "end")
+        _check_workspace(scenario, local, report, k, end, atol, "end", who)
         pos = end
 
     err = np.hypot(*(pos - local.goals).T) if n else np.zeros(0)

@@ -1,0 +1,155 @@
+"""Which robots a row's movers can reach (the certificate's own index).
+
+Used only by :mod:`planner.certificate`, and like it shares no code with the
+planning modules. In a one-at-a-time or waves plan most robots stand still in
+most rows. A robot that stands still keeps its position from the end of one
+row it moves in to the start of the next (a *stay*, over a span of rows), so
+in row k two robots can touch only if
+
+* one moves in row k and its segment comes within reach of a stay of the
+  other whose span holds k, or
+* both move in row k, at different speeds, and their segments come within
+  reach of each other (at equal speeds they keep their distance).
+
+Segments are covered by balls (a long move is cut in pieces, so that its
+balls hug it), and the stays (or, for movers of the same row, the balls'
+centres, one grid per row) are binned in a grid of square cells twice as
+wide as the largest ball; each ball is compared only with the points of the
+2 x 2 cells it overlaps. The cost grows with the moves and the
+robots near them, not with the robots times the rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: A mover's segment is queried in pieces no longer than this many times its
+#: reach (radius + largest radius + tolerances), at most _MAX_PIECES of them.
+_PIECE_REACHES = 4.0
+_MAX_PIECES = 64
+
+#: At most this many grid cells along an axis (coarser cells, more candidates).
+_MAX_CELLS = 4096
+
+_NONE = np.zeros(0, np.int64)
+
+
+def _stays(n, m, rows, movers, ends, starts):
+    """Every robot's spans of rows standing still: robot (s,), first and one
+    past the last row (s,), and the position (s, 2). Events (rows, movers,
+    ends) are the (row, robot) entries with a non-zero speed, by row."""
+    by_robot = np.lexsort((rows, movers))
+    r, i, e = rows[by_robot], movers[by_robot], ends[by_robot]
+    last = np.ones(len(i), dtype=bool)
+    last[:-1] = i[1:] != i[:-1]
+    after = np.where(last, m, np.roll(r, -1))  # the robot's next moving row
+    first = np.full(n, m, dtype=np.int64)
+    np.minimum.at(first, i, r)
+    robot = np.concatenate([np.arange(n), i])
+    lo = np.concatenate([np.zeros(n, np.int64), r + 1])
+    hi = np.concatenate([first, after])
+    pos = np.concatenate([starts, e])
+    keep = lo < hi
+    return robot[keep], lo[keep], hi[keep], pos[keep]
+
+
+def _pieces(a, b, reach):
+    """Balls covering each segment a_e b_e inflated by reach_e: the owning
+    segment (p,), centres (p, 2), radii (p,)."""
+    d = b - a
+    length = np.hypot(d[:, 0], d[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        count = np.where(reach > 0, np.ceil(length / (_PIECE_REACHES * reach)), 1.0)
+    count = np.clip(np.nan_to_num(count, nan=1.0), 1, _MAX_PIECES).astype(np.int64)
+    owner = np.repeat(np.arange(len(a)), count)
+    within = np.arange(len(owner)) - np.repeat(np.cumsum(count) - count, count)
+    frac = (within + 0.5) / count[owner]
+    centre = a[owner] + frac[:, None] * d[owner]
+    return owner, centre, 0.5 * length[owner] / count[owner] + reach[owner]
+
+
+def _unique_pairs(x, y):
+    """Pairs (x, y) without repeats, in their first order of (x, y)."""
+    order = np.lexsort((y, x))
+    x, y = x[order], y[order]
+    new = np.ones(len(x), dtype=bool)
+    new[1:] = (x[1:] != x[:-1]) | (y[1:] != y[:-1])
+    return x[new], y[new]
+
+
+def _grid_pairs(pa, ra, la, pb, lb):
+    """Every (x, y) with point pb[y] within ra[x] of pa[x] and in the same
+    layer (la, lb: integers), and some farther: a grid of square cells of side
+    2 max(ra), so that each ball pa[x] overlaps at most 2 x 2 cells, in which
+    the points are looked up (sorting and searchsorted, no Python loop)."""
+    g = 2.0 * float(ra.max(initial=0.0))
+    both = np.concatenate([pa, pb])
+    lo, hi = both.min(axis=0) - g, both.max(axis=0) + g
+    g = max(g, float((hi - lo).max()) / _MAX_CELLS)  # cell numbers stay small
+    cb = np.floor((pb - lo) / g).astype(np.int64)
+    first_cell = np.floor((pa - ra[:, None] - lo) / g).astype(np.int64)
+    spill = np.floor((pa + ra[:, None] - lo) / g).astype(np.int64) > first_cell  # (p, 2)
+    w = int(max(first_cell.max(initial=0), cb.max(initial=0))) + 2
+    keys = (lb * w + cb[:, 0]) * w + cb[:, 1]
+    order = np.argsort(keys, kind="stable")
+    keys = keys[order]
+    base = (la * w + first_cell[:, 0]) * w + first_cell[:, 1]
+    by_base = np.argsort(base, kind="stable")  # sorted queries: searchsorted is much faster
+    base, spill = base[by_base], spill[by_base]
+    found_x, found_y = [_NONE], [_NONE]
+    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        q = base + (dx * w + dy)
+        first = np.searchsorted(keys, q, side="left")
+        count = np.searchsorted(keys, q, side="right") - first
+        if dx:
+            count[~spill[:, 0]] = 0
+        if dy:
+            count[~spill[:, 1]] = 0
+        at = np.arange(int(count.sum())) - np.repeat(np.cumsum(count) - count, count)
+        found_x.append(np.repeat(by_base, count))
+        found_y.append(order[np.repeat(first, count) + at])
+    return np.concatenate(found_x), np.concatenate(found_y)
+
+
+def near_pairs(starts, radii, m, rows, movers, speeds, a, b, checked, reach):
+    """The pairs a row can bring within reach of touching.
+
+    Parameters
+    ----------
+    starts : (n, 2) positions before row 0; radii : (n,); m : number of rows.
+    rows, movers, speeds : (e,) the events, (row, robot, speed) with a
+        non-zero speed, by row.
+    a, b : (e, 2) the mover's position at the start and end of its row.
+    checked : (e,) bool, the events whose row's pairs are wanted (straight
+        rows; turning rows are checked whole elsewhere).
+    reach : extra reach added to every pair's radii (tolerances and rounding).
+
+    Returns
+    -------
+    moving : (p,) pairs of events (e1 < e2) of the same row, at different speeds.
+    parked : (q,) events, the robots parked near them (q,) and their
+        positions (q, 2).
+    """
+    n = len(starts)
+    ev = np.flatnonzero(checked)
+    if not len(ev):
+        return (_NONE, _NONE), (_NONE, _NONE, np.zeros((0, 2)))
+    owner, centre, ball = _pieces(a[ev], b[ev], radii[movers[ev]] + float(radii.max()) + reach)
+    biggest = float(ball.max())
+    # robots moving in the same row: balls meet within the sum of their radii
+    layer = rows[ev[owner]]
+    p, q = _grid_pairs(centre, ball + biggest, layer, centre, layer)
+    e1, e2 = ev[owner[p]], ev[owner[q]]
+    meet = ((e1 < e2) & (speeds[e1] != speeds[e2])
+            & (np.hypot(*(centre[p] - centre[q]).T) <= ball[p] + ball[q]))
+    moving = _unique_pairs(e1[meet], e2[meet])
+    # a mover near a stay whose span holds its row
+    robot, lo, hi, pos = _stays(n, m, rows, movers, b, starts)
+    piece, stay = _grid_pairs(centre, ball, np.zeros(len(centre), np.int64), pos,
+                              np.zeros(len(pos), np.int64))
+    event = ev[owner[piece]]
+    k = rows[event]
+    near = ((lo[stay] <= k) & (k < hi[stay])
+            & (np.hypot(*(centre[piece] - pos[stay]).T) <= ball[piece]))
+    event, stay = _unique_pairs(event[near], stay[near])
+    return moving, (event, robot[stay], pos[stay])
