@@ -89,10 +89,6 @@ _END_CHUNK = 1 << 22
 #: Coordinates below this cannot overflow float64 in a row's arithmetic.
 _NO_OVERFLOW = 1e300
 
-#: Below this extent a scene's coordinates are subnormal numbers, with fewer
-#: digits than its detail needs.
-_SMALLEST_NORMAL = float(np.finfo(float).tiny)
-
 #: The checks' unit is the scene's extent, unless obstacles reach beyond
 #: 2**_FAR_EXPONENT of it: then 2**-_FAR_EXPONENT of their reach, so that
 #: shapely's squared distances to them do not overflow (detail that fine
@@ -234,10 +230,6 @@ class _Local:
             return self.scaled(np.asarray(points, dtype=float) - self.origin)
 
     def _problem(self, scenario, vertices) -> str | None:
-        if self.raw_extent < _SMALLEST_NORMAL:
-            return (f"the scene's extent {self.raw_extent:.3g} is below float64's smallest "
-                    f"normal number ({_SMALLEST_NORMAL:.3g}): its coordinates cannot carry "
-                    f"its detail")
         arrays = [("robots", self.starts), ("robots", self.goals), ("robots", self.radii),
                   ("workspace", np.asarray(self.walls or ()))]
         arrays += [(f"obstacles[{o}]", np.append(c, r)) for o, c, r in self.disks]
@@ -305,7 +297,7 @@ def _closest_approach(d0, ds, u, T):
     along = (d0 * u).sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # clipped next
         t = np.where(ds != 0.0, -along / ds, 0.0)
-    t = np.clip(t, 0.0, T)
+    t = np.clip(t, 0.0, T) + 0.0  # + 0.0: never -0 (a report says t=0 either way round)
     d = d0 + (ds * t)[:, None] * u
     return np.hypot(d[:, 0], d[:, 1]), t
 
@@ -485,6 +477,7 @@ class _ParkedIndex:
                                 float(durations[k]))
             pos[who] = b[lo:hi]
         self.finite = bool(np.isfinite(b).all())
+        self._cut, self._movers, self._ends = cut, movers, b
         if not self.finite:
             return
         check_deadline(deadline, Stage.CERTIFICATE)
@@ -510,6 +503,14 @@ class _ParkedIndex:
         order = np.lexsort((j, i, k))
         self.k, self.i, self.j, self.t = k[order], i[order], j[order], t[order]
         self.gap = (dist - radii[i] - radii[j])[order]
+
+    def row_end(self, k, pos):
+        """Row k's movers and where every robot ends the row (from ``pos``)."""
+        lo, hi = self._cut[k], self._cut[k + 1]
+        who = self._movers[lo:hi]
+        end = pos.copy()
+        end[who] = self._ends[lo:hi]
+        return who, end
 
     def tested(self, k):
         """Row k's pairs (i < j) with their gaps and times, in the all-pairs order."""
@@ -694,7 +695,8 @@ def _speed_bounds(scenario) -> np.ndarray:
 def _scan_speeds(speeds, allowed):
     """One pass over the table, a few rows at a time (a table of 1e6 robots
     makes no big temporaries): which rows are finite, and the (row, robot)
-    entries with |v| above ``allowed`` (NaN included), in row-major order."""
+    entries with |v| above ``allowed`` (NaN included), in row-major order, and
+    the largest |v|."""
     m, n = speeds.shape
     rows = max(1, _SPEED_CHUNK // max(n, 1))
     size = np.empty((min(rows, m), n))
@@ -702,15 +704,17 @@ def _scan_speeds(speeds, allowed):
     finite = np.ones(m, dtype=bool)
     fast = [np.zeros((0, 2), dtype=np.int64)]
     loose = not np.isfinite(allowed).all()  # an infinite bound would let inf through
+    top = 0.0
     for lo in range(0, m, rows):
         block = np.abs(speeds[lo:lo + rows], out=size[:min(rows, m - lo)])
+        top = max(top, float(block.max(initial=0.0)))
         ok = np.less_equal(block, allowed, out=within[:len(block)])
         bad = not ok.all()
         if bad or loose:  # else every entry is finite: it is within a finite bound
             finite[lo:lo + len(block)] = np.isfinite(block).all(axis=1)
         if bad:
             fast.append(np.argwhere(~ok) + [lo, 0])
-    return finite, np.concatenate(fast)
+    return finite, np.concatenate(fast), top
 
 
 def _report_speed_limits(scenario, report, speeds, fast, bounds) -> None:
@@ -811,7 +815,7 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | None = 
     # the whole table at once; rows are spelled out only where something is wrong
     bounds = _speed_bounds(scenario)
     allowed = bounds * (1.0 + tol)
-    finite_speeds, too_fast = _scan_speeds(speeds, allowed)
+    finite_speeds, too_fast, top = _scan_speeds(speeds, allowed)
     finite = np.isfinite(headings) & np.isfinite(durations) & finite_speeds
     for k in np.flatnonzero(~finite | (durations < 0)):
         if not finite[k]:
@@ -821,6 +825,10 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | None = 
     _report_speed_limits(scenario, report, speeds, too_fast, bounds)
     _check_field_limits(scenario, report, headings, durations, turn_rates, tol)
     if report.violations:  # positions are meaningless past a non-finite or negative row
+        return report.result(np.inf)
+    if not np.isfinite(local.scaled(top)):
+        report.add(f"float64 cannot check this scene: speeds up to {top:.3g} are beyond "
+                   f"its range in units of the scene's extent {local.raw_extent:.3g}")
         return report.result(np.inf)
     # Every |v| is <= max(allowed) now, so a row moves a robot by at most
     # max(allowed) * duration along each axis (its path length): no coordinate
@@ -849,32 +857,10 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | None = 
             report.add("positions overflow float64")
             return report.result(np.inf)
         rows = ()
-    for k in rows:
-        check_deadline(deadline, Stage.CERTIFICATE)
-        T = float(durations[k])
-        s = local.scaled(speeds[k])
-        if turn_rates[k] != 0.0:
-            pos = _arcs.check_turning_row(local, report, k, pos, s, float(headings[k]),
-                                          float(turn_rates[k]), T, atol,
-                                          lambda i: _robot_label(scenario, i))
-            if not np.isfinite(pos).all():
-                report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
-                return report.result(np.inf)
-            continue
-        u = np.array([np.cos(headings[k]), np.sin(headings[k])])
-        end = _row_end(pos, s, float(headings[k]), 0.0, T)
-        if not no_overflow and not np.isfinite(end).all():  # the checks below cannot judge it
-            report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
-            return report.result(np.inf)
-        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline,
-                           index if k > 0 else None)
-        who = _moving(speeds[k], k)
-        _check_disks(scenario, local, report, k, pos, end, atol, who)
-        _check_polygons(scenario, local, report, k, pos, end, atol, who)
-        if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
-            _check_workspace(scenario, local, report, k, pos, atol, "start")
-        _check_workspace(scenario, local, report, k, end, atol, "end", who)
-        pos = end
+    table = (headings, durations, speeds, turn_rates)
+    pos = _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, index, deadline)
+    if pos is None:  # a row overflowed float64: no verdict on the rest
+        return report.result(np.inf)
 
     err = np.hypot(*(pos - local.goals).T) if n else np.zeros(0)
     goal_error = float(err.max()) if n else 0.0
@@ -882,6 +868,43 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | None = 
     for i in bad_i[:report.room(len(bad_i))]:
         report.add(f"{_robot_label(scenario, int(i))} ends {report.length(err[i]):.3g} from its goal")
     return report.result(goal_error)
+
+
+def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, index, deadline):
+    """Check ``rows`` of the control table one after another from ``pos``;
+    the end positions, or None when a row overflows float64."""
+    headings, durations, speeds, turn_rates = table
+    for k in rows:
+        check_deadline(deadline, Stage.CERTIFICATE)
+        T = float(durations[k])
+        if turn_rates[k] != 0.0:
+            s = local.scaled(speeds[k])
+            pos = _arcs.check_turning_row(local, report, k, pos, s, float(headings[k]),
+                                          float(turn_rates[k]), T, atol,
+                                          lambda i: _robot_label(scenario, i))
+            if not np.isfinite(pos).all():
+                report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
+                return None
+            continue
+        u = np.array([np.cos(headings[k]), np.sin(headings[k])])
+        if index is not None and k > 0:  # the index integrated the row already
+            s, (who, end) = None, index.row_end(k, pos)
+        else:
+            s = local.scaled(speeds[k])
+            end = _row_end(pos, s, float(headings[k]), 0.0, T)
+            who = _moving(speeds[k], k)
+        if not no_overflow and not np.isfinite(end).all():  # the checks below cannot judge it
+            report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
+            return None
+        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline,
+                           index if k > 0 else None)
+        _check_disks(scenario, local, report, k, pos, end, atol, who)
+        _check_polygons(scenario, local, report, k, pos, end, atol, who)
+        if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
+            _check_workspace(scenario, local, report, k, pos, atol, "start")
+        _check_workspace(scenario, local, report, k, end, atol, "end", who)
+        pos = end
+    return pos
 
 
 def _check_arguments(scenario, controls, tol) -> None:

@@ -81,11 +81,28 @@ def test_certificate_accepts_the_clear_motion_at_every_scale(s):
     assert cert.min_clearance == pytest.approx(0.3 * s, rel=1e-9)
 
 
-def test_certificate_never_certifies_a_scene_of_subnormal_extent():
-    s = 1e-310  # coordinates below float64's smallest normal number
-    sc = Scenario.from_arrays([[0, 0]], [[4 * s, 0]], radii=0.2 * s,
-                              obstacles=[DiskObstacle([2 * s, 1.0 * s], 0.5 * s)])
-    cert = certify(sc, Controls([0.0], [4 * s], [[1.0]]))
+@pytest.mark.parametrize("s", [1e-310, 1e-318])
+def test_certificate_is_exact_on_subnormal_scenes(s):
+    # subnormal coordinates carry fewer digits, but scaling them by a power of
+    # two is exact: the verdicts are those at scale 1 (speeds scaled alike)
+    def scene(y, max_speed):
+        return Scenario.from_arrays([[0, 0]], [[4 * s, 0]], radii=0.25 * s, max_speeds=max_speed,
+                                    obstacles=[DiskObstacle([2 * s, y * s], 0.5 * s)])
+
+    ctl = Controls([0.0], [4.0], [[s]])
+    assert not certify(scene(0.1, s), ctl).ok
+    cert = certify(scene(1.0, s), ctl)
+    assert cert.ok, cert.violations
+    assert cert.min_clearance == pytest.approx(0.25 * s, rel=1e-3)
+    # a speed of 1 is 1e310 extents per second: beyond float64, never certified
+    fast = certify(scene(1.0, 1.0), Controls([0.0], [4 * s], [[1.0]]))
+    assert not fast.ok and "float64 cannot check this scene: speeds" in fast.violations[0]
+
+
+def test_certificate_never_certifies_a_scene_float64_cannot_hold():
+    sc = Scenario.from_arrays([[0, 0]], [[1.0, 0]],
+                              obstacles=[DiskObstacle([2.0, np.inf], 0.5)])
+    cert = certify(sc, Controls([0.0], [1.0], [[1.0]]))
     assert not cert.ok and "float64 cannot check this scene" in cert.violations[0]
 
 
