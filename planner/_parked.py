@@ -26,7 +26,7 @@ import numpy as np
 #: A mover's segment is queried in pieces no longer than this many times its
 #: reach (radius + largest radius + tolerances), at most _MAX_PIECES of them.
 _PIECE_REACHES = 4.0
-_MAX_PIECES = 64
+_MAX_PIECES = 256
 
 #: At most this many grid cells along an axis (coarser cells, more candidates).
 _MAX_CELLS = 4096

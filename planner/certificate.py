@@ -224,6 +224,19 @@ class _Local:
         with np.errstate(over="ignore", under="ignore"):
             return np.ldexp(length, -self.shift)
 
+    def unscaled(self, length):
+        """A length in the checks' units, in the scene's."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return np.ldexp(length, self.shift)
+
+    def overflows(self, points) -> bool:
+        """Whether points in the checks' units overflow float64 in them or in
+        the scene's own coordinates."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return not (np.isfinite(points).all()
+                        and np.isfinite(self.unscaled(np.abs(points).max(initial=0.0))
+                                        + np.abs(self.origin).max()))
+
     def place(self, points) -> np.ndarray:
         """Points of the scene (..., 2) in its units."""
         with np.errstate(over="ignore", invalid="ignore"):
@@ -833,11 +846,12 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | None = 
     # Every |v| is <= max(allowed) now, so a row moves a robot by at most
     # max(allowed) * duration along each axis (its path length): no coordinate
     # of any row, summed in any order, gets beyond this bound, and below
-    # _NO_OVERFLOW nothing can overflow float64.
+    # _NO_OVERFLOW nothing can overflow float64, in the scene's units or in
+    # its own coordinates (where the plan is read back and drawn).
     with np.errstate(over="ignore", invalid="ignore"):
         bound = 2.0 * (local.reach + float(local.scaled(allowed.max(initial=0.0)))
                        * float(np.sum(durations)))
-    no_overflow = bound < _NO_OVERFLOW
+    no_overflow = bound < _NO_OVERFLOW and local.unscaled(bound) < _NO_OVERFLOW
 
     index = None
     if (indexed and m > 1 and n >= _INDEXED_FROM and _pairs_checked(local) and no_overflow
@@ -882,7 +896,7 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
             pos = _arcs.check_turning_row(local, report, k, pos, s, float(headings[k]),
                                           float(turn_rates[k]), T, atol,
                                           lambda i: _robot_label(scenario, i))
-            if not np.isfinite(pos).all():
+            if local.overflows(pos):
                 report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
                 return None
             continue
@@ -893,7 +907,7 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
             s = local.scaled(speeds[k])
             end = _row_end(pos, s, float(headings[k]), 0.0, T)
             who = _moving(speeds[k], k)
-        if not no_overflow and not np.isfinite(end).all():  # the checks below cannot judge it
+        if not no_overflow and local.overflows(end):  # the checks below cannot judge it
             report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
             return None
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline,
