@@ -21,8 +21,13 @@ circular arc; :mod:`planner._arcs` checks it with closed-form arc distances.
 With a ``field`` in the scenario, turn rates are bounded by its
 ``max_turn_rate`` and headings are continuous between rows modulo pi.
 
-When no check looks inside a row (a team of more than 512 point robots, no
-obstacles, no walls, no turning rows) only the end positions count, and they
+When most robots stand still in most rows (one at a time, waves: at most one
+speed-table entry in four moves, 64 robots or more), the rows after the
+first check only the pairs a row can bring together, a mover and a robot
+parked near it or two movers near each other, found for all rows at once by
+an index over rows and space (:mod:`planner._parked`): the cost grows with
+what moves. When no check looks inside a row (a team of more than 512 point
+robots, no obstacles, no walls, no turning rows) only the end positions count, and they
 are summed over all rows at once. A row moves a robot by at most its speed
 bound times the duration along each axis, so a bound on every coordinate
 proves, before integrating, that no row can overflow float64; only without
@@ -31,11 +36,15 @@ that proof are the positions tested for overflow row by row.
 Regions are open sets: touching (clearance 0, up to ``tol``) is allowed,
 overlap by more than ``tol`` is a violation.
 
-Nothing depends on where the scene sits: the certificate moves the scene so
-that its own reference point (the mean of the start and goal centres) is at
-the origin before integrating, and its tolerances are relative to the
-scene's extent (the spread of the starts and goals and the robot diameters),
-never to the size of the coordinates. (It computes this frame itself rather
+Nothing depends on where the scene sits or how big it is: the certificate
+moves the scene so that its own reference point (the mean of the start and
+goal centres) is at the origin and divides every length (and speed) by the
+power of two nearest the scene's extent (the spread of the starts and goals
+and the robot diameters) before integrating, so its checks run on numbers
+near 1 at any scale (a scene of extent 1e-200 squares nothing that
+underflows), and its tolerances are relative to that extent, never to the
+size of the coordinates. What float64 cannot hold in those units is never
+certified. (It computes this frame itself rather
 than use :attr:`Scenario.frame`, so that it shares nothing with the search.)
 """
 
@@ -99,18 +108,19 @@ _FAR_EXPONENT = 450
 def _obstacle_reach(scenario, origin, shift) -> float:
     """How far the obstacles and walls reach from ``origin`` (coordinates
     divided by 2**shift, where they do not overflow)."""
-    reach = [0.0]
+    disks = [o for o in scenario.obstacles if hasattr(o, "center")]
+    polys = [o.vertices for o in scenario.obstacles if hasattr(o, "vertices")]
+    centres = np.array([o.center for o in disks], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius for o in disks], dtype=float)
+    vertices = np.concatenate(polys).reshape(-1, 2) if polys else np.zeros((0, 2))
+    ws = scenario.workspace
+    corners = (np.zeros((0, 2)) if ws is None else
+               np.array([[ws.xmin, ws.ymin], [ws.xmax, ws.ymax]], dtype=float))
     with np.errstate(over="ignore", invalid="ignore"):
-        for obs in scenario.obstacles:
-            pts = np.atleast_2d(np.ldexp(np.asarray(getattr(obs, "vertices", getattr(obs, "center", ())),
-                                                    dtype=float), -shift) - origin)
-            extra = float(np.ldexp(float(getattr(obs, "radius", 0.0)), -shift))
-            reach.append(float(np.hypot(*pts.T).max(initial=0.0)) + extra)
-        ws = scenario.workspace
-        if ws is not None:
-            corners = np.ldexp(np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax], dtype=float), -shift)
-            reach.append(float(np.abs(corners.reshape(2, 2) - origin).max()))
-    return max(reach)
+        c = np.ldexp(centres, -shift) - origin
+        v = np.ldexp(np.concatenate([vertices, corners]), -shift) - origin
+        return max(float((np.hypot(c[:, 0], c[:, 1]) + np.ldexp(radii, -shift)).max(initial=0.0)),
+                   float(np.hypot(v[:, 0], v[:, 1]).max(initial=0.0)))
 
 
 @dataclass(frozen=True)
@@ -131,8 +141,10 @@ class Certificate:
         For teams of more than 512 robots, pairs that cannot touch in a row
         (farther apart across the heading than their radii, or never
         overlapping along it) and pairs of point robots (never closer than
-        0) are not measured, so a positive value may then overstate the gap;
-        the verdict is exact either way.
+        0) are not measured, nor, when the index of parked robots is used,
+        pairs that do not come near each other in a row after the first; so
+        a positive value may then overstate the gap. The verdict is exact
+        either way.
     goal_error : float
         Largest distance between a robot's final position and its goal.
     work : int
@@ -201,8 +213,13 @@ class _Local:
                       for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
         self.disk_centres = np.array([c for _, c, _ in self.disks], float).reshape(-1, 2)
         self.disk_radii = np.array([r for _, _, r in self.disks], float)
-        vertices = [(o, self.place(obs.vertices))
-                    for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "vertices")]
+        polygons = [(o, obs.vertices) for o, obs in enumerate(scenario.obstacles)
+                    if hasattr(obs, "vertices")]
+        # all vertices placed at once (a map has tens of thousands of polygons)
+        placed = self.place(np.concatenate([v for _, v in polygons]).reshape(-1, 2)
+                            if polygons else np.zeros((0, 2)))
+        cuts = np.cumsum([len(v) for _, v in polygons])[:-1]
+        vertices = [(o, v) for (o, _), v in zip(polygons, np.split(placed, cuts))]
         ws = scenario.workspace
         self.walls = None if ws is None else tuple(
             float(v) for v in np.concatenate([self.place([ws.xmin, ws.ymin]),
