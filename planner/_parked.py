@@ -11,11 +11,11 @@ in row k two robots can touch only if
 * both move in row k, at different speeds, and their segments come within
   reach of each other (at equal speeds they keep their distance).
 
-Segments are covered by balls (a long move is cut in pieces, so that its
-balls hug it), and the stays (or, for movers of the same row, the balls'
-centres, one grid per row) are binned in a grid of square cells twice as
-wide as the largest ball; each ball is compared only with the points of the
-2 x 2 cells it overlaps. The cost grows with the moves and the
+For the first, segments are covered by balls (a long move is cut in pieces,
+so that its balls hug it) and the stays binned in a grid of square cells
+twice as wide as the largest ball; each ball is compared only with the stays
+of the 2 x 2 cells it overlaps. For the second, a sweep across each row's
+heading (see :func:`_same_row_pairs`). The cost grows with the moves and the
 robots near them, not with the robots times the rows.
 """
 
@@ -111,7 +111,38 @@ def _grid_pairs(pa, ra, la, pb, lb):
     return np.concatenate(found_x), np.concatenate(found_y)
 
 
-def near_pairs(starts, radii, m, rows, movers, speeds, a, b, checked, reach):
+def _same_row_pairs(rows, headings, a, b, r, r_max, v, reach):
+    """Pairs (x, y), x < y, of segments a b of one row at different speeds
+    that can come within ``reach`` of touching. In a row every robot moves
+    along the row's heading u, so its offset across u, w = a . u_perp, is
+    fixed: two can touch only if |w_x - w_y| < r_x + r_y + reach, and only if
+    their intervals along u, widened by the radii, overlap. Sorted by (row,
+    w) in one array (rows spaced farther apart than any w), each segment's
+    partners are the next ones up to w + 2 r_max + reach: one searchsorted."""
+    h = headings[rows]
+    cos, sin = np.cos(h), np.sin(h)
+    w = cos * a[:, 1] - sin * a[:, 0]
+    along_a, along_b = cos * a[:, 0] + sin * a[:, 1], cos * b[:, 0] + sin * b[:, 1]
+    lo = np.minimum(along_a, along_b) - r - 0.5 * reach
+    hi = np.maximum(along_a, along_b) + r + 0.5 * reach
+    width = 2.0 * r_max + reach
+    wmin = float(w.min())
+    key = rows * (float(w.max()) - wmin + 2.0 * width + 1.0) + (w - wmin)
+    width += 4.0 * float(np.finfo(float).eps) * float(np.abs(key).max(initial=0.0))  # the keys' rounding
+    order = np.argsort(key, kind="stable")
+    key = key[order]
+    last = np.searchsorted(key, key + width, side="right")
+    count = last - np.arange(len(key)) - 1
+    x = np.repeat(np.arange(len(key)), count)
+    y = x + 1 + np.arange(len(x)) - np.repeat(np.cumsum(count) - count, count)
+    x, y = order[x], order[y]
+    keep = ((rows[x] == rows[y]) & (v[x] != v[y]) & (lo[x] < hi[y]) & (lo[y] < hi[x])
+            & (np.abs(w[x] - w[y]) <= r[x] + r[y] + reach))
+    x, y = x[keep], y[keep]
+    return np.minimum(x, y), np.maximum(x, y)
+
+
+def near_pairs(starts, radii, m, rows, movers, speeds, a, b, checked, reach, headings):
     """The pairs a row can bring within reach of touching.
 
     Parameters
@@ -123,6 +154,7 @@ def near_pairs(starts, radii, m, rows, movers, speeds, a, b, checked, reach):
     checked : (e,) bool, the events whose row's pairs are wanted (straight
         rows; turning rows are checked whole elsewhere).
     reach : extra reach added to every pair's radii (tolerances and rounding).
+    headings : (m,) the rows' headings.
 
     Returns
     -------
@@ -135,14 +167,9 @@ def near_pairs(starts, radii, m, rows, movers, speeds, a, b, checked, reach):
     if not len(ev):
         return (_NONE, _NONE), (_NONE, _NONE, np.zeros((0, 2)))
     owner, centre, ball = _pieces(a[ev], b[ev], radii[movers[ev]] + float(radii.max()) + reach)
-    biggest = float(ball.max())
-    # robots moving in the same row: balls meet within the sum of their radii
-    layer = rows[ev[owner]]
-    p, q = _grid_pairs(centre, ball + biggest, layer, centre, layer)
-    e1, e2 = ev[owner[p]], ev[owner[q]]
-    meet = ((e1 < e2) & (speeds[e1] != speeds[e2])
-            & (np.hypot(*(centre[p] - centre[q]).T) <= ball[p] + ball[q]))
-    moving = _unique_pairs(e1[meet], e2[meet])
+    moving = _same_row_pairs(rows[ev], headings, a[ev], b[ev], radii[movers[ev]],
+                             float(radii.max()), speeds[ev], reach)
+    moving = ev[moving[0]], ev[moving[1]]
     # a mover near a stay whose span holds its row
     robot, lo, hi, pos = _stays(n, m, rows, movers, b, starts)
     piece, stay = _grid_pairs(centre, ball, np.zeros(len(centre), np.int64), pos,

@@ -494,18 +494,13 @@ class _ParkedIndex:
     def __init__(self, local, headings, durations, speeds, turn_rates, tol, deadline):
         m = len(headings)
         rows, movers = np.nonzero(speeds)  # by row
-        a, b = np.empty((len(rows), 2)), np.empty((len(rows), 2))
-        cut = np.searchsorted(rows, np.arange(m + 1))
-        pos = local.starts.copy()
         v = local.scaled(speeds[rows, movers])
-        for k in np.flatnonzero(cut[1:] > cut[:-1]):
-            check_deadline(deadline, Stage.CERTIFICATE)
-            lo, hi = cut[k], cut[k + 1]
-            who = movers[lo:hi]
-            a[lo:hi] = pos[who]
-            b[lo:hi] = _row_end(a[lo:hi], v[lo:hi], float(headings[k]), float(turn_rates[k]),
-                                float(durations[k]))
-            pos[who] = b[lo:hi]
+        steps = np.zeros((m, 2))
+        for k in np.unique(rows):
+            steps[k] = _row_step(float(headings[k]), float(turn_rates[k]), float(durations[k]))
+        check_deadline(deadline, Stage.CERTIFICATE)
+        a, b = _event_segments(local.starts, m, rows, movers, v, steps)
+        cut = np.searchsorted(rows, np.arange(m + 1))
         self.finite = bool(np.isfinite(b).all())
         self._cut, self._movers, self._ends = cut, movers, b
         if not self.finite:
@@ -516,7 +511,7 @@ class _ParkedIndex:
         slack = 64.0 * float(np.finfo(float).eps) * size  # the distances' own rounding
         (e1, e2), (event, parked, where) = _parked.near_pairs(
             local.starts, radii, m, rows, movers, v, a, b,
-            (turn_rates[rows] == 0.0) & (rows > 0), 2.0 * tol + slack)
+            (turn_rates[rows] == 0.0) & (rows > 0), 2.0 * tol + slack, headings)
         # each pair as the all-pairs check orients it: i < j, d0 = a_i - a_j
         mover = movers[event]
         first = mover < parked
@@ -548,18 +543,54 @@ class _ParkedIndex:
         yield self.i[lo:hi], self.j[lo:hi], self.gap[lo:hi], self.t[lo:hi]
 
 
+def _row_step(h, w, T) -> np.ndarray:
+    """The motion of a unit-speed robot over a row (h, w, T), (2,)."""
+    if w != 0.0:
+        return _arcs.row_chord(h, w, T)
+    u = np.array([np.cos(h), np.sin(h)])
+    return np.array([T * u[0], T * u[1]])
+
+
 def _row_end(a, s, h, w, T):
     """Where robots at ``a`` with speeds ``s`` end a row (h, w, T): the row
-    loop's arithmetic, for any subset of the robots."""
-    if w != 0.0:
-        return a + s[:, None] * _arcs.row_chord(h, w, T)[None, :]
-    u = np.array([np.cos(h), np.sin(h)])
-    end = np.empty_like(a)
+    loop's arithmetic (also the turning row's, in :mod:`planner._arcs`), for
+    any subset of the robots."""
     with np.errstate(over="ignore", invalid="ignore"):
-        np.multiply(s, T * u[0], out=end[:, 0])
-        np.multiply(s, T * u[1], out=end[:, 1])
+        end = s[:, None] * _row_step(h, w, T)[None, :]
         end += a
     return end
+
+
+def _event_segments(starts, m, rows, movers, v, steps):
+    """Start and end (e, 2) of every event (row, mover, speed v), each robot's
+    events summed in row order from its start: one cumulative sum per robot,
+    the same additions as the row loop's (a table where one robot moves far
+    more often than the others is integrated row by row instead)."""
+    n = len(starts)
+    inc = v[:, None] * steps[rows]
+    order = np.lexsort((rows, movers))  # by robot, then row
+    who = movers[order]
+    counts = np.bincount(who, minlength=n)
+    width = int(counts.max(initial=0)) + 1
+    a, b = np.empty((len(rows), 2)), np.empty((len(rows), 2))
+    if n * width <= 4 * (len(rows) + n):
+        slot = np.arange(len(who)) - (np.cumsum(counts) - counts)[who] + 1
+        lanes = np.zeros((n, width, 2))
+        lanes[:, 0] = starts
+        lanes[who, slot] = inc[order]
+        with np.errstate(over="ignore", invalid="ignore"):
+            np.cumsum(lanes, axis=1, out=lanes)  # sequential along each robot's lane
+        a[order], b[order] = lanes[who, slot - 1], lanes[who, slot]
+        return a, b
+    cut = np.searchsorted(rows, np.arange(m + 1))
+    pos = starts.copy()
+    for k in np.flatnonzero(cut[1:] > cut[:-1]):
+        lo, hi = cut[k], cut[k + 1]
+        a[lo:hi] = pos[movers[lo:hi]]
+        with np.errstate(over="ignore", invalid="ignore"):
+            b[lo:hi] = inc[lo:hi] + a[lo:hi]
+        pos[movers[lo:hi]] = b[lo:hi]
+    return a, b
 
 
 def _moving(speeds, k: int):

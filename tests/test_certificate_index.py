@@ -139,3 +139,17 @@ def test_index_is_scale_free(s):
     scaled = certify(big, Controls(ctl.headings, ctl.durations * s, ctl.speeds))
     assert scaled.ok == base.ok and scaled.work == base.work
     assert len(scaled.violations) == len(base.violations)
+
+
+def test_index_agrees_when_one_robot_moves_in_every_row():
+    # one robot in every row (a shuttle) and a few others now and then: the
+    # index integrates such a table row by row instead of robot by robot
+    rng = np.random.default_rng(9)
+    n, m = 100, 200
+    ctl = _sparse_table(rng, n, m, wave=2, turning=True)
+    speeds = np.array(ctl.speeds)
+    speeds[:, 0] = rng.uniform(-1, 1, m)
+    ctl = Controls(ctl.headings, ctl.durations, speeds, ctl.turn_rates)
+    sc = _scene(rng, n, 30.0, 0.4, obstacles=1, walls=True, controls=ctl)
+    full, fast = _agree(sc, ctl)
+    assert not full.ok and len(full.violations) > 3
