@@ -1,11 +1,12 @@
-# Two entry points: `make demo` (the main job) and `make test` (the whole suite).
+# Entry points: `make demo` (the main job), `make test` (lint, types and the
+# whole suite: what CI runs), `make test-fast` (the edit loop), `make lint`.
 # Each creates the environment in .venv/ when it is missing.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test clean
+.PHONY: demo test test-fast lint clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,8 +18,24 @@ demo: $(STAMP)
 	mkdir -p out
 	$(BIN)/planner plan scenarios/fig6.yaml -o out/fig6.plan.json --csv out/fig6.controls.csv --plot out/fig6.png
 
-test: $(STAMP)
-	$(BIN)/python -m pytest -q
+lint: $(STAMP)
+	$(BIN)/ruff check planner tests benchmarks
+	$(BIN)/mypy
+
+# Two workers (the machines here have 2 cores); tests sharing one module-scoped
+# set-up ask for the same worker with xdist_group. Tests marked `timing` plan
+# under a wall-clock limit, so they run afterwards, one at a time, on an
+# otherwise idle machine (exit 5: none is marked any more).
+PYTEST := $(BIN)/python -m pytest -q
+PARALLEL := -n 2 --dist loadgroup
+
+test: lint
+	$(PYTEST) $(PARALLEL) -m "not timing"
+	$(PYTEST) -m timing || test $$? -eq 5
+
+test-fast: $(STAMP)
+	$(PYTEST) $(PARALLEL) -m "not slow and not timing"
+	$(PYTEST) -m "timing and not slow" || test $$? -eq 5
 
 clean:
 	rm -rf $(VENV) out

@@ -21,11 +21,20 @@ CONTRACT = {"status", "message", "name", "cost", "optimal_cost", "lower_bound", 
             "stats", "legs", "waypoints", "field"}
 
 
+class _Plans(dict):
+    """The shipped scenarios' plans, each solved when a test first asks for it."""
+
+    def __missing__(self, name):
+        self[name] = plan = solve(load_scenario(SCENARIOS_DIR / f"{name}.yaml"), time_limit=2)
+        return plan
+
+
 @pytest.fixture(scope="module")
 def plans():
-    return {p.stem: solve(load_scenario(p), time_limit=2) for p in SHIPPED}
+    return _Plans()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_round_trip_of_every_shipped_scenario(tmp_path, plans, path):
     plan = plans[path.stem]
@@ -197,7 +206,7 @@ def test_extra_stats_round_trip(tmp_path):
 
 
 def test_a_failed_write_leaves_the_old_file_and_no_temp(tmp_path, plans, monkeypatch):
-    import planner.planfile as pf
+    import planner._atomic as atomic  # where write_plan renames its temporary
 
     out = tmp_path / "plan.json"
     out.write_text("old")
@@ -205,7 +214,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_temp(tmp_path, plans, monkeyp
     def broken_replace(src, dst):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(pf.os, "replace", broken_replace)
+    monkeypatch.setattr(atomic.os, "replace", broken_replace)
     with pytest.raises(InputError, match="cannot write"):
         write_plan(plans["fig1"], out)
     assert out.read_text() == "old"
