@@ -163,7 +163,8 @@ class Certificate:
 
     def __repr__(self) -> str:  # not the violations in full (the certificate imports no planner helper)
         return (f"Certificate(ok={self.ok}, violations=<{len(self.violations)}>, "
-                f"min_clearance={self.min_clearance:.6g}, goal_error={self.goal_error:.6g})")
+                f"min_clearance={self.min_clearance:.6g}, goal_error={self.goal_error:.6g}, "
+                f"work={self.work})")
 
 
 class _Local:

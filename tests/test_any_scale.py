@@ -206,6 +206,7 @@ def sampled_violation(scenario, controls, samples=400):
 _PLANNED = st.integers(int(np.log10(MIN_LENGTH)), int(np.log10(MAX_LENGTH)) - 2)
 
 
+@pytest.mark.slow  # a study: up to 14 solves with a dense re-check each
 @settings(max_examples=14, deadline=None)
 @given(name=st.sampled_from(["blocked", "fig6", "polygons", "walled", "tunnel"]),
        k=st.one_of(st.integers(-300, 300), _PLANNED))
