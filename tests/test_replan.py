@@ -305,6 +305,8 @@ def test_per_robot_speed_bounds_are_kept_by_every_command(fig6):
     assert np.all(np.abs(res.speeds) <= slow.max_speeds[None, :] + 1e-9)
 
 
+@pytest.mark.timing  # the first plan and the replans run under wall-clock limits
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_replan_with_a_turning_field_keeps_its_rate_and_arrives(seed):
     """hardware.yaml (W = 0.5 rad/s from heading 0): under speed-gain noise
@@ -324,6 +326,7 @@ def test_replan_with_a_turning_field_keeps_its_rate_and_arrives(seed):
     assert all(r.cost >= 0 for r in res.replans)
 
 
+@pytest.mark.timing
 def test_cli_replan_with_a_field_writes_its_result(tmp_path, capsys):
     out = tmp_path / "r.json"
     code = _cli(["simulate", str(SCENARIOS_DIR / "hardware.yaml"), "--policy", "replan", "-o", str(out)])
