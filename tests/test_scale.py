@@ -242,7 +242,7 @@ def test_certificate_disk_band_finds_what_all_robots_find(monkeypatch):
 
 
 def test_the_clutter_stage_stops_at_a_past_deadline():
-    # The roadmap (and the blockers it builds for parked robots) is the
+    # The roadmap (built lazily, a tile at a time, by the searches) is the
     # clutter stage's construction: a past deadline stops it, naming it, and
     # the stage reports that instead of overrunning (n = 1e4 took 8 s on 3).
     from planner.clutter.anytime import plan_decoupled
@@ -254,8 +254,9 @@ def test_the_clutter_stage_stops_at_a_past_deadline():
     assert err.value.stage is Stage.ROADMAP
     roadmap = Roadmap(sc)
     roadmap.deadline = past()
-    with pytest.raises(DeadlineExceeded) as err:
-        roadmap._build_blockers()
+    with pytest.raises(DeadlineExceeded) as err:  # the first tile a search builds
+        for i in range(sc.n_robots):
+            roadmap.shortest_path(i, parked=np.arange(0, 2 * sc.n_robots, 2))
     assert err.value.stage is Stage.ROADMAP
     failed = solve_optimal(sc, time_limit=0.5)
     res = plan_decoupled(sc, failed, deadline=past(), seed=0)

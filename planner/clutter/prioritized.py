@@ -181,8 +181,10 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
         free.append(roadmap.shortest_path(i))
     stuck = [i for i in range(n) if free[i] is None]
     if stuck:
-        return fail(f"robots[{stuck[0]}] ({scenario.robots[stuck[0]].name}) cannot reach its goal "
-                    f"even alone (no roadmap path)", 0, free)
+        k = stuck[0]
+        proved, why = roadmap.unreachable(k)
+        claim = "cannot reach its goal even alone" if proved else "has no path found alone"
+        return fail(f"robots[{k}] ({scenario.robots[k].name}) {claim} ({why})", 0, free)
     order = _first_order(roadmap, free, scenario)
     h = roadmap.spacing
     tried = 0
@@ -217,7 +219,9 @@ def _greedy(roadmap: Roadmap, order, free, h, deadline):
             if time.perf_counter() > deadline:
                 return False, paths, moved, pending
             limit = None if unlimited else DETOUR_LIMIT * free[i].length + 8 * h
-            path = roadmap.shortest_path(i, parked=np.flatnonzero(parked), limit=limit)
+            now = np.flatnonzero(parked)
+            path = (free[i] if roadmap.avoids_parked(i, free[i], now)
+                    else roadmap.shortest_path(i, parked=now, limit=limit))
             if path is None:
                 continue
             parked[2 * i], parked[2 * i + 1] = False, True

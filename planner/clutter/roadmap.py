@@ -1,29 +1,25 @@
 """Roadmap: shortest paths of single robots through the free space.
 
-A lattice of points over the workspace, kept where a disk of the robots'
-radius fits, joined to its 8 neighbours where the straight segment keeps the
-disk clear of every obstacle and wall; each robot's start and goal are
-joined to the lattice points around them. Shortest paths are Dijkstra
-searches on this graph (:mod:`scipy.sparse.csgraph`), then shortened by
-string pulling: from each path point, jump to the farthest later point the
-straight segment to which is clear.
+A lattice of the free space, searched lazily (:mod:`planner.clutter.lattice`):
+only the tiles a search expands are built, so the size of the map is no
+limit. On a grid map the lattice is the cell centres (8-connected, exact
+tests on the raster of blocked cells), which keeps every one-cell corridor;
+for a robot of radius below half a cell it is complete, so a failed search
+there proves that the robot cannot reach its goal. In other scenes (and for
+larger robots) the lattice has ``DEFAULT_RESOLUTION`` points a side (grid
+maps: the cell centres), refined (spacing halved, up to ``MAX_REFINE``
+times) for a robot whose search fails while the free space may still join
+its start and goal; :meth:`Roadmap.unreachable` says which, and why. Each
+robot's start and goal are joined to the lattice points around them; the A*
+path is then shortened by string pulling (jump to the farthest later point
+the straight segment to which is clear; exact segment tests with shapely).
 
-Why a lattice and not a visibility graph: building a visibility graph of
-the inflated obstacles costs O(V^2) segment tests for V vertices (V is in
-the hundreds on a 32 x 32 map with 10% blocked cells and grows with the
-map), while the lattice costs O(cells) and its paths, once string-pulled,
-are within a few percent of the shortest (measured in
-``benchmarks/bench_maps.py``). On a grid map (polygon vertices on a
-common grid of side c), the lattice has spacing c / 2 and includes every
-cell centre, where generated robots start and stop.
+Parked robots (disks at start or goal points) block the lattice nodes and
+edges near them (:meth:`planner.clutter.lattice.Lattice.parked_blocks`,
+cached per point), and the pulled segments are tested against them exactly.
 
-Parked robots (disks at fixed points) can be added to the obstacles of a
-query: :class:`Roadmap` keeps, for every edge, the start and goal points
-that block it, so blocking a set of points is one vectorized update of the
-edge weights, not a rebuild.
-
-The clearance tests here are plain segment-distance predicates (shapely
-STRtree); the certificate re-checks every plan independently.
+The clearance tests here are plain predicates; the certificate re-checks
+every plan independently.
 """
 
 from __future__ import annotations
@@ -35,8 +31,9 @@ import shapely
 
 from .._arrays import read_only
 from .._geometry import point_segment_distance as _point_segment_distance
-from ..deadline import Stage, check_deadline
+from ..deadline import Stage, check_deadline, past
 from ..problem.scenario import DiskObstacle, Scenario
+from .lattice import Lattice, Raster, astar, rasterize
 from .waypoints import _sampling_box as _scene_box  # the same box the waypoint fallback samples
 
 __all__ = ["Roadmap", "Path", "lattice_spacing"]
@@ -45,20 +42,20 @@ __all__ = ["Roadmap", "Path", "lattice_spacing"]
 #: does not depend on the certificate accepting contact up to rounding.
 MARGIN = 1e-7
 
-#: Largest lattice (points) before the spacing grows.
-MAX_NODES = 60_000
-
 #: Lattice points per workspace side when the scene is not a grid map.
 DEFAULT_RESOLUTION = 64
 
-#: Passes of corner pulling after string pulling.
-TIGHTEN_PASSES = 0
+#: Times the spacing may be halved for a robot whose search fails.
+MAX_REFINE = 3
 
-#: Weight of a zero-length edge (csgraph drops explicit zeros).
-_TINY = 1e-12
+#: Largest lattice (points) a refinement may make (its flags take 2 bytes a point).
+MAX_LATTICE = 1 << 24
 
-#: Parked points per STRtree query between deadline checks.
-_BLOCKER_CHUNK = 1024
+#: Later path points one string-pulling step looks at (one vectorized test).
+PULL_WINDOW = 48
+
+#: String-pulling passes at most (each on the previous pass's corners).
+PULL_PASSES = 3
 
 
 @dataclass(frozen=True)
@@ -92,14 +89,25 @@ def _grid_cell(scenario: Scenario, lo: np.ndarray) -> float | None:
     return c
 
 
-def lattice_spacing(scenario: Scenario) -> tuple[float, float]:
-    """Spacing h of the lattice and the offset of its first point from the
-    scene box's lower-left corner.
+def _scene_raster(scenario: Scenario, lo: np.ndarray, hi: np.ndarray) -> Raster | None:
+    """The blocked cells of a grid map scene: every polygon rectilinear with
+    its vertices on one grid of side c from ``lo``; None otherwise."""
+    c = _grid_cell(scenario, lo)
+    if c is None:
+        return None
+    polys = [p.vertices for p in scenario.polygon_obstacles]
+    for v in polys:
+        d = np.roll(v, -1, axis=0) - v
+        if np.any((d[:, 0] != 0) & (d[:, 1] != 0)):
+            return None
+    shape = tuple(int(k) for k in np.ceil((hi - lo) / c - 1e-9))
+    return Raster(rasterize(polys, lo, c, shape), lo, c)
 
-    Grid maps of cell c: h = c / 2 (offset 0: cell centres and corners),
-    or h = c (offset c / 2: centres only) on maps too large for c / 2.
-    Other scenes: ``DEFAULT_RESOLUTION`` points per side. Never more than
-    ``MAX_NODES`` points.
+
+def lattice_spacing(scenario: Scenario) -> tuple[float, float]:
+    """Spacing h of the first lattice and the offset of its first point from
+    the scene box's lower-left corner: the cell side and half of it on a grid
+    map (the cell centres), else ``DEFAULT_RESOLUTION`` points a side.
 
     Examples
     --------
@@ -107,27 +115,22 @@ def lattice_spacing(scenario: Scenario) -> tuple[float, float]:
     >>> sc = Scenario.from_arrays([[0.5, 0.5]], [[3.5, 0.5]], 0.3, workspace=Workspace(0, 0, 4, 2),
     ...                           obstacles=[PolygonObstacle([[1, 1], [2, 1], [2, 2], [1, 2]])])
     >>> lattice_spacing(sc)
-    (0.5, 0.0)
+    (1.0, 0.5)
     """
     lo, hi = _scene_box(scenario)
-    area = float(np.prod(hi - lo))
-    floor = float(np.sqrt(area / MAX_NODES))
     c = _grid_cell(scenario, lo)
     if c is not None:
-        if c / 2 >= floor:
-            return c / 2, 0.0
-        if c >= floor:
-            return c, c / 2
-    h = max(float(np.max(hi - lo)) / DEFAULT_RESOLUTION, floor)
-    return h, 0.0
+        return c, c / 2
+    return float(np.max(hi - lo)) / DEFAULT_RESOLUTION, 0.0
 
 
 class _Obstacles:
-    """Static obstacles and walls: which segments keep a disk of radius r clear."""
+    """Static obstacles (all of ``scenario``'s, or ``obstacles``) and walls:
+    which segments keep a disk of radius r clear."""
 
-    def __init__(self, scenario: Scenario):
+    def __init__(self, scenario: Scenario, obstacles=None):
         geoms, ext = [], []
-        for o in scenario.obstacles:
+        for o in scenario.obstacles if obstacles is None else obstacles:
             if isinstance(o, DiskObstacle):
                 geoms.append(shapely.Point(o.center))
                 ext.append(o.radius)
@@ -139,15 +142,15 @@ class _Obstacles:
         self.tree = shapely.STRtree(self.geoms) if geoms else None
         self.workspace = scenario.workspace
 
-    def clear(self, a: np.ndarray, b: np.ndarray, r, margin: float) -> np.ndarray:
+    def clear(self, a: np.ndarray, b: np.ndarray, r, margin: float, *, walls: bool = True) -> np.ndarray:
         """Bool (k,): segment a_k b_k keeps a disk of radius r (scalar or (k,))
-        clear by ``margin``."""
+        clear by ``margin`` (of the walls too unless ``walls`` is False)."""
         a = np.asarray(a, float).reshape(-1, 2)
         b = np.asarray(b, float).reshape(-1, 2)
         r = np.broadcast_to(np.asarray(r, float), (len(a),))
         ok = np.ones(len(a), bool)
         ws = self.workspace
-        if ws is not None:
+        if ws is not None and walls:
             for p in (a, b):  # the walls' inside is convex: the end points decide
                 ok &= ((p[:, 0] - r >= ws.xmin + margin) & (p[:, 0] + r <= ws.xmax - margin)
                        & (p[:, 1] - r >= ws.ymin + margin) & (p[:, 1] + r <= ws.ymax - margin))
@@ -164,18 +167,8 @@ class _Obstacles:
         return ok
 
 
-#: Segments tested against the obstacles at once while building (a deadline
-#: check between chunks).
-_CLEAR_CHUNK = 8192
-
-
 class Roadmap:
-    """A lattice roadmap of ``scenario`` for disks of the largest robot radius.
-
-    Robots of different radii share it (built for the largest), so a small
-    robot may miss a passage only it could take; every path is still exact
-    for its own robot (the clearance tests use its radius after string
-    pulling, and the certificate re-checks).
+    """Shortest paths of the robots of ``scenario``, each for its own radius.
 
     Examples
     --------
@@ -185,176 +178,203 @@ class Roadmap:
     ...                           obstacles=[wall])
     >>> rm = Roadmap(sc)
     >>> path = rm.shortest_path(0)
-    >>> round(path.length, 2), len(path.points)   # around the wall (the taut path: about 4.9)
-    (5.41, 6)
+    >>> round(path.length, 2), len(path.points)   # over the wall by the cell centres (taut: about 4.9)
+    (6.0, 4)
     """
 
     def __init__(self, scenario: Scenario, *, deadline: float | None = None):
+        check_deadline(deadline, Stage.ROADMAP)
         self.scenario = scenario
         self.deadline = deadline
-        n = scenario.n_robots
         self.radius = float(scenario.radii.max(initial=0.0))
         self.margin = MARGIN * scenario.scale
         self.obstacles = _Obstacles(scenario)
         lo, hi = _scene_box(scenario)
+        self._box = (lo, hi)
+        self.raster = _scene_raster(scenario, lo, hi)
         h, off = lattice_spacing(scenario)
         self.spacing = h
-        xs = np.arange(lo[0] + off, hi[0] + 0.5 * h, h)
-        ys = np.arange(lo[1] + off, hi[1] + 0.5 * h, h)
-        gx, gy = np.meshgrid(xs, ys, indexing="ij")  # node (i, j) -> i * len(ys) + j
-        pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
-        r = self.radius
-        valid = self.obstacles.clear(pts, pts, r, self.margin)
-        index = np.full(len(pts), -1)
-        index[valid] = np.arange(int(valid.sum()))
-        self.nodes = read_only(pts[valid])
-        shape = gx.shape
-        us, vs = [], []
-        for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
-            i0, i1 = max(0, -di), shape[0] - max(0, di)
-            j0, j1 = max(0, -dj), shape[1] - max(0, dj)
-            a = (np.arange(i0, i1)[:, None] * shape[1] + np.arange(j0, j1)[None, :]).ravel()
-            b = a + di * shape[1] + dj
-            keep = valid[a] & valid[b]
-            us.append(index[a[keep]])
-            vs.append(index[b[keep]])
-        u, v = np.concatenate(us), np.concatenate(vs)
-        check_deadline(deadline, Stage.ROADMAP)
-        ok = self._clear(self.nodes[u], self.nodes[v], r, deadline)
-        u, v = u[ok], v[ok]
-        m = len(self.nodes)
-        # Terminals: node m + 2i is robot i's start, m + 2i + 1 its goal;
-        # starts only leave, goals are only entered, so no path passes through them.
+        self._offset = off
+        ws = scenario.workspace
+        self._walls = None if ws is None else (np.array([ws.xmin, ws.ymin]), np.array([ws.xmax, ws.ymax]))
+        self._disks = _Obstacles(scenario, scenario.disk_obstacles)
+        # Terminals: 2i is robot i's start, 2i + 1 its goal.
+        n = scenario.n_robots
         self.terminals = np.empty((2 * n, 2))
         self.terminals[0::2], self.terminals[1::2] = scenario.starts, scenario.goals
-        self._grid = (np.array([xs[0], ys[0]]), gx.shape, index)
-        check_deadline(deadline, Stage.ROADMAP)
-        tu, tv = self._attach(m, deadline)
-        src = np.concatenate([u, v, tu])
-        dst = np.concatenate([v, u, tv])
-        pos = np.concatenate([self.nodes, self.terminals])
-        w = np.maximum(np.hypot(*(pos[src] - pos[dst]).T), _TINY)
-        self._pos = pos
-        self._src, self._dst, self._w = src, dst, w
-        order = np.lexsort((dst, src))
-        self._src, self._dst, self._w = src[order], dst[order], w[order]
-        from scipy.sparse import csr_matrix
+        self._lattices: dict[tuple[float, int], Lattice] = {}
+        self._level: dict[int, int] = {}
+        self._why: dict[int, tuple[bool, str]] = {}
 
-        self.graph = csr_matrix((self._w.copy(), (self._src, self._dst)), shape=(len(pos), len(pos)))
-        if not np.array_equal(self.graph.indices, self._dst):  # data[k] must be edge k
-            raise RuntimeError("roadmap: unexpected CSR layout")
-        self._blockers = None
+    # -------------------------------------------------------------- lattices
+    def lattice(self, radius: float, level: int = 0) -> Lattice | None:
+        """The lattice for disks of ``radius`` at refinement ``level`` (spacing
+        halved ``level`` times); None past the largest allowed."""
+        key = (float(radius), int(level))
+        if key not in self._lattices:
+            lo, hi = self._box
+            h = self.spacing / 2 ** level
+            origin = lo + self._offset % h
+            shape = np.floor((hi - origin) / h + 1e-9).astype(int) + 1
+            if level and int(np.prod(shape)) > MAX_LATTICE:
+                return None
+            exact = self.raster is not None and level == 0
+            self._lattices[key] = Lattice(origin, h, shape, radius, self.margin, walls=self._walls,
+                                          raster=self.raster if exact else None,
+                                          others=self._disks if exact else self.obstacles,
+                                          deadline=self.deadline)
+        return self._lattices[key]
 
-    # ------------------------------------------------------------------ build
-    def _attach(self, m: int, deadline):
-        """Edges from each start terminal to the lattice points around it
-        (within two spacings), and from those around each goal to the goal
-        terminal."""
-        first, shape, index = self._grid
-        h = self.spacing
-        cell = np.round((self.terminals - first) / h).astype(int)  # nearest lattice point
-        d = np.arange(-2, 3)
-        di, dj = np.meshgrid(d, d, indexing="ij")
-        ci = cell[:, None, 0] + di.ravel()[None, :]
-        cj = cell[:, None, 1] + dj.ravel()[None, :]
-        inside = (ci >= 0) & (ci < shape[0]) & (cj >= 0) & (cj < shape[1])
-        flat = np.where(inside, np.clip(ci, 0, shape[0] - 1) * shape[1] + np.clip(cj, 0, shape[1] - 1), 0)
-        lat = np.where(inside, index[flat], -1)
-        t, col = np.nonzero(lat >= 0)
-        lat = lat[t, col]
-        near = np.hypot(*(self.terminals[t] - self.nodes[lat]).T) <= 2.0 * h * (1 + 1e-9)
-        t, lat = t[near], lat[near]
-        ok = self._clear(self.terminals[t], self.nodes[lat], self.radius_of(t // 2), deadline)
-        t, lat = t[ok], lat[ok]
-        is_start = t % 2 == 0
-        tu = np.where(is_start, m + t, lat)
-        tv = np.where(is_start, lat, m + t)
-        return tu, tv
+    @property
+    def nodes(self) -> np.ndarray:
+        """(k, 2) the lattice nodes built so far (all lattices)."""
+        out = [lat.points(np.flatnonzero(np.frombuffer(lat.node, np.uint8))) for lat in self._lattices.values()]
+        return np.concatenate([np.zeros((0, 2)), *out])
 
-    def _clear(self, a, b, r, deadline) -> np.ndarray:
-        """``obstacles.clear`` on many segments, a chunk at a time (the
-        deadline checked between chunks)."""
-        r = np.broadcast_to(np.asarray(r, float), (len(a),))
-        out = np.empty(len(a), bool)
-        for lo in range(0, len(a), _CLEAR_CHUNK):
-            check_deadline(deadline, Stage.ROADMAP)
-            hi = lo + _CLEAR_CHUNK
-            out[lo:hi] = self.obstacles.clear(a[lo:hi], b[lo:hi], r[lo:hi], self.margin)
-        return out
+    @property
+    def expanded(self) -> int:
+        """Lattice nodes expanded by all searches so far: the work a budget can charge."""
+        return sum(lat.expanded for lat in self._lattices.values())
 
     def radius_of(self, robots) -> np.ndarray:
         return np.asarray(self.scenario.radii)[robots]
 
-    # -------------------------------------------------------------- blocking
-    def _build_blockers(self):
-        """For every start / goal point p (index 2i / 2i + 1), the edges a
-        robot of the largest radius cannot use while a robot is parked at p.
-        Built on the first search that needs it (straight paths need none),
-        in chunks of points between deadline checks (DeadlineExceeded)."""
-        pts = shapely.points(self.terminals)
-        segs = shapely.linestrings(np.stack([self._pos[self._src], self._pos[self._dst]], axis=1))
-        tree = shapely.STRtree(segs)
-        radii = np.repeat(self.scenario.radii, 2)
-        reach = self.radius + float(radii.max(initial=0.0)) + self.margin
-        found_p, found_e = [], []
-        for lo in range(0, len(pts), _BLOCKER_CHUNK):
-            check_deadline(self.deadline, Stage.ROADMAP)
-            pi, ei = tree.query(pts[lo:lo + _BLOCKER_CHUNK], predicate="dwithin", distance=reach)
-            pi = pi + lo
-            d = shapely.distance(pts[pi], segs[ei])
-            keep = d < self.radius + radii[pi] + self.margin
-            found_p.append(pi[keep])
-            found_e.append(ei[keep])
-        none = np.zeros(0, dtype=int)
-        self._blockers = (np.concatenate([none, *found_p]), np.concatenate([none, *found_e]))
-
-    def _block(self, parked) -> None:
-        """Edge weights with the edges near the ``parked`` points removed (inf)."""
-        if not len(parked):
-            self.graph.data[:] = self._w
-            return
-        if self._blockers is None:
-            self._build_blockers()
-        pi, ei = self._blockers
-        active = np.zeros(len(self.terminals), bool)
-        active[np.asarray(parked, int)] = True
-        data = self._w.copy()
-        data[ei[active[pi]]] = np.inf
-        self.graph.data[:] = data
-
     # ---------------------------------------------------------------- queries
     def shortest_path(self, robot: int, *, parked=None, limit: float | None = None) -> Path | None:
-        """Shortest roadmap path of ``robot`` from its start to its goal,
-        string-pulled, avoiding robots parked at ``parked`` (indices of
-        start / goal points: 2j for robot j's start, 2j + 1 for its goal;
-        robot ``robot``'s own points are ignored). ``None`` when there is no
-        path."""
-        from scipy.sparse.csgraph import dijkstra
+        """Shortest path of ``robot`` from its start to its goal, string-pulled,
+        avoiding robots parked at ``parked`` (indices of start / goal points:
+        2j for robot j's start, 2j + 1 for its goal; robot ``robot``'s own
+        points are ignored), of length at most ``limit``. ``None`` when none
+        is found; with no parked robots and no limit, :meth:`unreachable`
+        then says whether that is proved.
 
-        m = len(self.nodes)
-        s, g = m + 2 * robot, m + 2 * robot + 1
-        a, b = self._pos[s], self._pos[g]
+        Raises DeadlineExceeded (stage roadmap) at the deadline."""
+        a, b = self.terminals[2 * robot], self.terminals[2 * robot + 1]
+        own = np.asarray([] if parked is None else parked, int)
+        own = own[own // 2 != robot]
         if np.array_equal(a, b):
             return Path(a[None], 0.0)
-        if self._segments_clear(a[None], b[None], robot, parked)[0]:
+        if self._segments_clear(a[None], b[None], robot, own)[0]:
             return Path(np.stack([a, b]), float(np.hypot(*(b - a))))
-        own = np.asarray([] if parked is None else parked, int)
-        self._block(own[own // 2 != robot])
-        kw = {} if limit is None else {"limit": limit}
-        dist, pred = dijkstra(self.graph, directed=True, indices=s, return_predecessors=True, **kw)
-        if not np.isfinite(dist[g]):
+        if len(own) or limit is not None:
+            lat = self.lattice(self.radius_of(robot), self._level.get(robot, 0))
+            return self._search(lat, robot, own, np.inf if limit is None else limit)
+        return self._free_path(robot)
+
+    def _free_path(self, robot: int) -> Path | None:
+        """The robot alone: level 0, then (unless proved impossible) finer lattices."""
+        r = float(self.radius_of(robot))
+        none = np.zeros(0, int)
+        lat = self.lattice(r, 0)
+        path = self._search(lat, robot, none, np.inf)
+        if path is not None:
+            self._level[robot] = 0
+            return path
+        if self._complete(lat, robot):
+            self._why[robot] = (True, f"its start and goal lie in different 4-connected regions of free "
+                                      f"cells, the exact free space of a robot of radius {r:g} < half a "
+                                      f"cell {lat.h:g}")
             return None
-        chain = [g]
-        while chain[-1] != s:
-            chain.append(int(pred[chain[-1]]))
-        pts = self._pos[np.array(chain[::-1])]
+        if _superset_disconnected(self.scenario, robot, self.margin):
+            self._why[robot] = (True, f"its start and goal lie in different connected parts of the free "
+                                      f"space at radius {r:g}")
+            return None
+        level = 0
+        for level in range(1, MAX_REFINE + 1):
+            if past(self.deadline):
+                break
+            lat = self.lattice(r, level)
+            if lat is None:
+                level -= 1
+                break
+            path = self._search(lat, robot, none, np.inf)
+            if path is not None:
+                self._level[robot] = level
+                return path
+        self._why[robot] = (False, f"the search gave up: no path on lattices down to spacing "
+                                   f"{self.spacing / 2 ** level:g}, while the free space at radius "
+                                   f"{r:g} may join its start and goal through a narrower passage")
+        return None
+
+    def unreachable(self, robot: int) -> tuple[bool, str]:
+        """After a failed :meth:`shortest_path` of ``robot`` alone: (True,
+        why) when a complete search of the free space at its radius shows it
+        cannot reach its goal, else (False, why the search gave up)."""
+        return self._why.get(robot, (False, "the search gave up before it was complete"))
+
+    def _complete(self, lat: Lattice, robot: int) -> bool:
+        """Whether a failed search of ``lat`` from the robot's own cell to its
+        goal's proves there is no path: the exact raster lattice, no other
+        obstacles, radius below half a cell, the map border as the walls."""
+        if lat.raster is None or self._disks.tree is not None or self._walls is None:
+            return False
+        lo, hi = self._box
+        c = lat.raster.c
+        size = np.array(lat.raster.blocked.shape) * c
+        if lat.radius + self.margin >= c / 2 or np.any(np.abs(size - (hi - lo)) > 1e-9 * self.scenario.scale):
+            return False
+        for p in self.terminals[[2 * robot, 2 * robot + 1]]:
+            cell = np.clip(np.floor((p - lo) / c).astype(int), 0, np.array(lat.raster.blocked.shape) - 1)
+            u = int(cell[0]) * lat.ny + int(cell[1])
+            lat.ensure(u)
+            if not lat.node[u] or not self._segments_clear(p[None], lat.point(u)[None], robot, None)[0]:
+                return False
+        return True
+
+    def _search(self, lat: Lattice, robot: int, parked: np.ndarray, limit: float) -> Path | None:
+        a, b = self.terminals[2 * robot], self.terminals[2 * robot + 1]
+        pnodes, pedges = self._parked_sets(lat, parked)
+        seeds = self._attach(lat, a, robot, parked, pnodes)
+        if not seeds:
+            return None
+        goals = dict(self._attach(lat, b, robot, parked, pnodes))
+        if not goals:
+            return None
+        chain = astar(lat, seeds, goals, b, blocked_nodes=pnodes, blocked_edges=pedges, limit=limit,
+                      deadline=self.deadline)
+        if chain is None:
+            return None
+        pts = np.concatenate([a[None], lat.points(chain), b[None]])
         return self._pull(pts, robot, parked)
 
+    def _parked_sets(self, lat: Lattice, parked: np.ndarray) -> tuple[set, set]:
+        if not len(parked):
+            return set(), set()
+        radii = self.scenario.radii
+        blocks = [lat.parked_blocks(int(p), self.terminals[p], float(radii[p // 2])) for p in parked]
+        return set(np.concatenate([b[0] for b in blocks]).tolist()), set(np.concatenate([b[1] for b in blocks]).tolist())
+
+    def _attach(self, lat: Lattice, p: np.ndarray, robot: int, parked, pnodes) -> list[tuple[int, float]]:
+        """Lattice nodes within two spacings of ``p`` joined to it by a clear
+        segment, with its length (just the node when ``p`` is one)."""
+        us = lat.around(p, 2)
+        lat.ensure_all(us)
+        node = np.frombuffer(lat.node, np.uint8)
+        us = us[node[us] == 1]
+        us = us[[u not in pnodes for u in us.tolist()]] if pnodes else us
+        if not len(us):
+            return []
+        pts = lat.points(us)
+        d = np.hypot(*(pts - p).T)
+        on = d <= 1e-9 * self.scenario.scale
+        if on.any():
+            return [(int(us[np.argmax(on)]), 0.0)]
+        near = d <= 2.0 * lat.h * (1 + 1e-9)
+        us, pts, d = us[near], pts[near], d[near]
+        ok = self._segments_clear(np.repeat(p[None], len(us), axis=0), pts, robot, parked)
+        return [(int(u), float(x)) for u, x in zip(us[ok], d[ok])]
+
     def _segments_clear(self, a, b, robot, parked) -> np.ndarray:
-        r = float(self.scenario.radii[robot])
-        ok = self.obstacles.clear(a, b, r, self.margin)
+        ok = self.obstacles.clear(a, b, float(self.scenario.radii[robot]), self.margin)
+        return self._parked_clear(a, b, robot, parked, ok)
+
+    def _parked_clear(self, a, b, robot, parked, ok=None) -> np.ndarray:
+        """Bool (k,): ``ok`` (default all) and segment a_k b_k keeps ``robot``
+        clear of the disks parked at ``parked``."""
+        ok = np.ones(len(a), bool) if ok is None else ok
         if parked is None or not len(parked) or not ok.any():
             return ok
+        r = float(self.scenario.radii[robot])
         parked = np.asarray(parked, int)
         parked = parked[parked // 2 != robot]
         if not len(parked):
@@ -368,20 +388,31 @@ class Roadmap:
             ok[sel] &= np.all(d >= r + rad[None, :] + self.margin, axis=1)
         return ok
 
+    def avoids_parked(self, robot: int, path: Path, parked) -> bool:
+        """Whether ``path`` (clear of the obstacles) keeps ``robot`` clear of
+        the disks parked at ``parked``: then it needs no new search."""
+        pts = path.points if len(path.points) > 1 else np.repeat(path.points, 2, axis=0)
+        return bool(self._parked_clear(pts[:-1], pts[1:], robot, parked).all())
+
     def _pull(self, pts: np.ndarray, robot: int, parked) -> Path:
-        """String pulling, then corner pulling (:meth:`_tighten`)."""
+        """String pulling, repeated on the corners while it removes points."""
         out = self._pull_once(pts, robot, parked)
-        if len(out) > 2 and TIGHTEN_PASSES:  # corners to wrap around obstacles: subdivide, tighten, pull
-            out = self._tighten(_subdivide(out, 0.5 * self.spacing), robot, parked)
-            out = self._pull_once(out, robot, parked)
+        for _ in range(PULL_PASSES - 1):
+            if len(out) <= 2:
+                break
+            again = self._pull_once(out, robot, parked)
+            if len(again) >= len(out):
+                break
+            out = again
         return Path(out, float(np.hypot(*np.diff(out, axis=0).T).sum()))
 
     def _pull_once(self, pts: np.ndarray, robot: int, parked) -> np.ndarray:
-        """String pulling: from each point, jump to the farthest later point in sight."""
+        """From each point, jump to the farthest of the next ``PULL_WINDOW``
+        points in sight (consecutive points always are)."""
         keep = [0]
         i, last = 0, len(pts) - 1
         while i < last:
-            cand = np.arange(last, i + 1, -1)
+            cand = np.arange(min(last, i + PULL_WINDOW), i + 1, -1)
             if len(cand):
                 ok = self._segments_clear(np.repeat(pts[i][None], len(cand), axis=0), pts[cand],
                                           robot, parked)
@@ -398,41 +429,29 @@ class Roadmap:
             out = np.stack([pts[0], pts[-1]])
         return out
 
-    def _tighten(self, pts: np.ndarray, robot: int, parked, passes: int | None = None) -> np.ndarray:
-        """Pull the corners of a polyline towards the chords of their
-        neighbours while both segments around each stay clear: the lattice's
-        8 directions give way to the taut path around the obstacles."""
-        passes = TIGHTEN_PASSES if passes is None else passes
-        pts = pts.copy()
-        length = np.hypot(*np.diff(pts, axis=0).T).sum()
-        for _ in range(passes):
-            moved = False
-            for parity in (1, 0):
-                k = np.arange(1, len(pts) - 1)
-                k = k[k % 2 == parity]
-                for t in (1.0, 0.5, 0.25, 0.125, 0.0625):
-                    if not len(k):
-                        break
-                    mid = 0.5 * (pts[k - 1] + pts[k + 1])
-                    cand = pts[k] + t * (mid - pts[k])
-                    ok = self._segments_clear(np.concatenate([pts[k - 1], cand]),
-                                              np.concatenate([cand, pts[k + 1]]), robot, parked)
-                    ok = ok[:len(k)] & ok[len(k):]
-                    pts[k[ok]] = cand[ok]
-                    moved |= bool(ok.any())
-                    k = k[~ok]
-            before, length = length, np.hypot(*np.diff(pts, axis=0).T).sum()
-            if not moved or before - length < 1e-4 * before:
-                break
-        step = np.hypot(*np.diff(pts, axis=0).T)
-        return pts[np.concatenate([[True], step > 1e-12 * self.scenario.scale])] if len(pts) > 2 else pts
 
-
-def _subdivide(pts: np.ndarray, longest: float) -> np.ndarray:
-    """The polyline with points added so no segment is longer than ``longest``."""
-    out = [pts[:1]]
-    for a, b in zip(pts[:-1], pts[1:]):
-        k = max(1, int(np.ceil(np.hypot(*(b - a)) / longest)))
-        out.append(a + (b - a) * (np.arange(1, k + 1) / k)[:, None])
-    return np.concatenate(out)
-
+def _superset_disconnected(scenario: Scenario, robot: int, margin: float) -> bool:
+    """Whether robot's start and goal lie in different parts of a superset of
+    its free space: the obstacles grown by its radius less ``margin``
+    (shapely's arcs are chords inside the true ones), the walls moved in by
+    it. True proves that no path exists."""
+    r = max(float(scenario.radii[robot]) - margin, 0.0)
+    grown = []
+    for o in scenario.obstacles:
+        if isinstance(o, DiskObstacle):
+            grown.append(shapely.Point(o.center).buffer(max(o.radius + r, 0.0)))
+        else:
+            grown.append(shapely.Polygon(o.vertices).buffer(r) if r > 0 else shapely.Polygon(o.vertices))
+    start, goal = scenario.starts[robot], scenario.goals[robot]
+    ws = scenario.workspace
+    if ws is not None:
+        room = shapely.box(ws.xmin + r, ws.ymin + r, ws.xmax - r, ws.ymax - r)
+    else:
+        lo, hi = _scene_box(scenario)
+        room = shapely.box(*(lo - 1.0 - hi + lo), *(hi + 1.0 + hi - lo))  # around every obstacle
+    free = room.difference(shapely.union_all(grown)) if grown else room
+    parts = shapely.get_parts(free)
+    near_start = shapely.distance(parts, shapely.Point(start)) <= margin
+    near_goal = shapely.distance(parts, shapely.Point(goal)) <= margin
+    # both must be found (rounding could lose one), and in no common part
+    return bool(near_start.any() and near_goal.any() and not np.any(near_start & near_goal))

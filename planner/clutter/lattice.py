@@ -1,0 +1,333 @@
+"""Lazy lattices: the free space of one robot radius as a graph, built only
+where a search looks.
+
+A lattice is a regular grid of points (spacing h) joined to its 8
+neighbours; a point is a node when a disk of the radius placed there keeps
+clear of every obstacle and wall, an edge when the segment does. Nodes and
+edges are computed a tile (``TILE`` x ``TILE`` points) at a time, the first
+time a search expands a point of the tile, so the cost grows with what the
+search touches, not with the map.
+
+On a grid map (blocked cells become polygons, :mod:`planner.problem.maps`)
+the lattice is the cell centres and the tests are exact stencils on the
+raster of blocked cells (:class:`Raster`): a point or segment is clear iff
+no blocked cell lies within the radius of it, and which cells those are
+depends only on the radius (:func:`stencils`). For a robot of radius below
+half a cell this graph is complete: two free cells are joined in it exactly
+when the free space joins them (a path leaving a cell crosses an edge
+between two free cells, or a corner of four). Other obstacles (disks, other
+polygons, or all of them in scenes without a map) are tested with shapely
+near where they are.
+
+:func:`astar` searches a lattice from a few seed nodes to a goal point;
+robots parked at points block the nodes and edges near them
+(:meth:`Lattice.parked_blocks`).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from functools import lru_cache
+
+import numpy as np
+import shapely
+
+from .._geometry import point_segment_distance
+from ..deadline import Stage, check_deadline
+
+__all__ = ["Raster", "Lattice", "astar", "stencils", "rasterize", "DIRS"]
+
+#: The 8 directions, counter-clockwise from +x; direction d and (d + 4) % 8 are opposite.
+DIRS = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+
+#: Lattice points per tile side.
+TILE = 32
+
+#: Decimals (in lattice spacings) the search keeps of the terminals' positions.
+_ROUND = 7
+
+#: Expansions between deadline checks.
+_CHECK_EVERY = 1024
+
+
+def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.ndarray:
+    """The cells (i, j) (x = lo_x + c i, y = lo_y + c j) inside any of the
+    rectilinear ``polygons`` whose vertices lie on the grid: a winding number
+    summed from the vertical edges, O(vertices + cells).
+
+    Examples
+    --------
+    >>> sq = np.array([[1, 1], [3, 1], [3, 2], [1, 2]], float)
+    >>> rasterize([sq], np.zeros(2), 1.0, (4, 3)).astype(int).T[::-1].tolist()   # rows, top first
+    [[0, 0, 0, 0], [0, 1, 1, 0], [0, 0, 0, 0]]
+    """
+    nx, ny = shape
+    acc = np.zeros((nx + 1, ny + 1), np.int64)
+    if not len(polygons):
+        return np.zeros(shape, bool)
+    sizes = np.array([len(p) for p in polygons])
+    v = np.round((np.concatenate(polygons) - lo) / c).astype(np.int64)
+    start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    nxt = np.arange(len(v)) + 1
+    nxt[start + sizes - 1] = start
+    a, b = v, v[nxt]
+    cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    orient = np.sign(np.add.reduceat(cross, start))  # +1: counter-clockwise
+    orient = np.repeat(orient, sizes)
+    vert = (a[:, 0] == b[:, 0]) & (a[:, 1] != b[:, 1])
+    x = np.clip(a[vert, 0], 0, nx)
+    y0, y1 = a[vert, 1], b[vert, 1]
+    s = np.where(y1 < y0, 1, -1) * orient[vert]  # a left edge of a ccw ring goes down
+    ylo = np.clip(np.minimum(y0, y1), 0, ny)
+    yhi = np.clip(np.maximum(y0, y1), 0, ny)
+    np.add.at(acc, (x, ylo), s)
+    np.add.at(acc, (x, yhi), -s)
+    w = acc.cumsum(axis=1).cumsum(axis=0)[:nx, :ny]
+    return w > 0
+
+
+@lru_cache(maxsize=32)
+def stencils(rho: float) -> tuple[np.ndarray, ...]:
+    """Cell offsets (k, 2) within distance < ``rho`` (cell units) of the
+    centre of cell (0, 0), then of each segment from it to the centre of
+    cell ``DIRS[d]``: a disk of that radius there is clear iff none of those
+    cells is blocked."""
+    k = int(math.ceil(rho)) + 2
+    di, dj = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
+    di, dj = di.ravel(), dj.ravel()
+    boxes = shapely.box(di, dj, di + 1.0, dj + 1.0)
+    geoms = [shapely.Point(0.5, 0.5)] + [shapely.LineString([(0.5, 0.5), (0.5 + ex, 0.5 + ey)])
+                                          for ex, ey in DIRS]
+    out = []
+    for g in geoms:
+        near = shapely.distance(boxes, g) < rho
+        out.append(np.stack([di[near], dj[near]], axis=1))
+    return tuple(out)
+
+
+class Raster:
+    """Blocked cells on a grid of side ``c`` from ``lo``: ``blocked[i, j]``
+    covers x in lo_x + c [i, i + 1], y in lo_y + c [j, j + 1]."""
+
+    def __init__(self, blocked: np.ndarray, lo: np.ndarray, c: float):
+        self.blocked = np.asarray(blocked, bool)
+        self.lo = np.asarray(lo, float)
+        self.c = float(c)
+        self._pad = {}
+
+    def free_padded(self, k: int) -> np.ndarray:
+        """~blocked padded by k free cells on every side (outside the raster
+        only walls can block, and they are tested separately)."""
+        if k not in self._pad:
+            self._pad[k] = np.pad(~self.blocked, k, constant_values=True)
+        return self._pad[k]
+
+    def clear_block(self, offsets: np.ndarray, i0: int, i1: int, j0: int, j1: int) -> np.ndarray:
+        """Bool (i1 - i0, j1 - j0): no blocked cell at (i, j) + any offset."""
+        k = int(np.abs(offsets).max(initial=0)) + 1
+        fp = self.free_padded(max(k, 4))
+        k = max(k, 4)
+        out = np.ones((i1 - i0, j1 - j0), bool)
+        for di, dj in offsets:
+            out &= fp[i0 + k + di:i1 + k + di, j0 + k + dj:j1 + k + dj]
+        return out
+
+
+class Lattice:
+    """The lattice origin + h (i, j), 0 <= i < nx, 0 <= j < ny, for disks of
+    ``radius``: nodes and edges computed a tile at a time.
+
+    ``bits[u]`` (u = i ny + j) has bit d set when the edge from u in
+    direction ``DIRS[d]`` is clear (both ends nodes); ``node[u]`` is 1 for a
+    node. Both are valid once u's tile is computed (:meth:`ensure`).
+    ``raster`` (with h its cell side and origin its first cell centre) tests
+    the grid map's cells; ``others`` (:class:`planner.clutter.roadmap._Obstacles`
+    or None) every other obstacle; ``walls`` (lo, hi) or None the arena.
+    """
+
+    def __init__(self, origin, h: float, shape, radius: float, margin: float, *, walls=None,
+                 raster: Raster | None = None, others=None, deadline=None):
+        self.origin = np.asarray(origin, float)
+        self.h = float(h)
+        self.nx, self.ny = int(shape[0]), int(shape[1])
+        self.radius, self.margin = float(radius), float(margin)
+        self.walls, self.raster, self.others = walls, raster, others
+        self.deadline = deadline
+        n = self.nx * self.ny
+        self.node = bytearray(n)
+        self.bits = bytearray(n)
+        self.tx = -(-self.nx // TILE)
+        self._done = bytearray(self.tx * -(-self.ny // TILE))
+        self.tiles = 0
+        self.expanded = 0  # nodes expanded by searches: the work a budget can charge
+        self.offsets = tuple(di * self.ny + dj for di, dj in DIRS)
+        self.weights = tuple(self.h * math.hypot(di, dj) for di, dj in DIRS)
+        self._parked: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        if raster is not None:
+            self._stencils = stencils((self.radius + self.margin) / raster.c)
+
+    # ------------------------------------------------------------- geometry
+    def point(self, u: int) -> np.ndarray:
+        return self.origin + self.h * np.array(divmod(int(u), self.ny), float)
+
+    def points(self, us) -> np.ndarray:
+        us = np.asarray(us, np.int64)
+        return self.origin + self.h * np.stack([us // self.ny, us % self.ny], axis=-1)
+
+    def around(self, p, k: int) -> np.ndarray:
+        """Ids of the lattice points within k steps (Chebyshev) of the point nearest p."""
+        c = np.round((np.asarray(p, float) - self.origin) / self.h).astype(np.int64)
+        i = np.arange(max(c[0] - k, 0), min(c[0] + k + 1, self.nx))
+        j = np.arange(max(c[1] - k, 0), min(c[1] + k + 1, self.ny))
+        return (i[:, None] * self.ny + j[None, :]).ravel()
+
+    # ---------------------------------------------------------------- tiles
+    def ensure(self, u: int) -> None:
+        i, j = divmod(u, self.ny)
+        t = (i // TILE) + self.tx * (j // TILE)
+        if not self._done[t]:
+            self._tile(i // TILE, j // TILE)
+            self._done[t] = 1
+
+    def ensure_all(self, us) -> None:
+        for u in np.asarray(us).ravel().tolist():
+            self.ensure(u)
+
+    def _tile(self, ti: int, tj: int) -> None:
+        """Nodes of the tile and one point around it, then the tile's edges."""
+        check_deadline(self.deadline, Stage.ROADMAP)
+        self.tiles += 1
+        i0, i1 = ti * TILE, min((ti + 1) * TILE, self.nx)
+        j0, j1 = tj * TILE, min((tj + 1) * TILE, self.ny)
+        a0, a1, b0, b1 = i0 - 1, i1 + 1, j0 - 1, j1 + 1  # with a halo (may leave the lattice)
+        ii, jj = np.meshgrid(np.arange(a0, a1), np.arange(b0, b1), indexing="ij")
+        inside = (ii >= 0) & (ii < self.nx) & (jj >= 0) & (jj < self.ny)
+        pts = self.origin + self.h * np.stack([ii, jj], axis=-1)
+        ok = inside & self._wall_ok(pts)
+        if self.raster is not None:
+            ok &= self.raster.clear_block(self._stencils[0], a0, a1, b0, b1)
+        ok &= self._others_clear(pts, pts, ok)
+        inner = ok[1:-1, 1:-1]
+        ids = (ii[1:-1, 1:-1] * self.ny + jj[1:-1, 1:-1]).ravel()
+        self._store(self.node, ids, inner.ravel().astype(np.uint8))
+        bits = np.zeros(inner.shape, np.uint8)
+        for d, (ex, ey) in enumerate(DIRS):
+            e = inner & ok[1 + ex:ok.shape[0] - 1 + ex, 1 + ey:ok.shape[1] - 1 + ey]
+            if self.raster is not None and e.any():
+                e &= self.raster.clear_block(self._stencils[1 + d], i0, i1, j0, j1)
+            if e.any():
+                p = pts[1:-1, 1:-1]
+                e &= self._others_clear(p, p + self.h * np.array([ex, ey], float), e)
+            bits |= e.astype(np.uint8) << d
+        self._store(self.bits, ids, bits.ravel())
+
+    @staticmethod
+    def _store(buf: bytearray, ids: np.ndarray, values: np.ndarray) -> None:
+        view = np.frombuffer(buf, np.uint8)
+        view[ids] = values
+
+    def _wall_ok(self, p: np.ndarray) -> np.ndarray:
+        if self.walls is None:
+            return np.ones(p.shape[:-1], bool)
+        lo, hi = self.walls
+        r = self.radius + self.margin
+        return np.all((p - r >= lo) & (p + r <= hi), axis=-1)
+
+    def _others_clear(self, a: np.ndarray, b: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """Bool like mask: segments a b (points when a is b) clear of the other obstacles."""
+        out = np.ones(mask.shape, bool)
+        if self.others is None or self.others.tree is None or not mask.any():
+            return out
+        sel = np.flatnonzero(mask.ravel())
+        a2, b2 = a.reshape(-1, 2)[sel], b.reshape(-1, 2)[sel]
+        box = shapely.box(*np.minimum(a2.min(axis=0), b2.min(axis=0)), *np.maximum(a2.max(axis=0), b2.max(axis=0)))
+        reach = self.radius + self.margin + float(self.others.ext.max(initial=0.0))
+        if not len(self.others.tree.query(box, predicate="dwithin", distance=reach)):
+            return out
+        flat = out.ravel()
+        flat[sel] = self.others.clear(a2, b2, self.radius, self.margin, walls=False)
+        return flat.reshape(mask.shape)
+
+    # --------------------------------------------------------------- parked
+    def parked_blocks(self, key, q, rq: float) -> tuple[np.ndarray, np.ndarray]:
+        """Node ids and edge keys (u * 8 + d) a disk of radius ``rq`` at
+        ``q`` blocks for this lattice's radius; cached under ``key``."""
+        if key in self._parked:
+            return self._parked[key]
+        reach = self.radius + rq + self.margin
+        k = int(math.ceil(reach / self.h + math.sqrt(2))) + 1
+        us = self.around(q, k)
+        p = self.points(us)
+        q = np.asarray(q, float)
+        nodes = us[np.hypot(*(p - q).T) < reach]
+        dirs = np.array(DIRS, float) * self.h
+        b = p[:, None, :] + dirs[None, :, :]
+        d = point_segment_distance(q[None, None, :], p[:, None, :], b)
+        ui, di = np.nonzero(d < reach)
+        edges = us[ui] * 8 + di
+        self._parked[key] = (nodes, edges)
+        return nodes, edges
+
+
+def astar(lat: Lattice, seeds, goals: dict, goal_point, *, blocked_nodes=frozenset(),
+          blocked_edges=frozenset(), limit: float = math.inf, deadline=None) -> list[int] | None:
+    """Cheapest lattice path from one of ``seeds`` ((node, cost) pairs) to
+    the goal point through one of ``goals`` (node -> cost of its last leg),
+    avoiding ``blocked_nodes`` and ``blocked_edges`` (u * 8 + d); octile
+    distance to the goal point as the heuristic. Node ids from seed to goal
+    node, or None (no path of cost <= ``limit``)."""
+    ny, h = lat.ny, lat.h
+    # in lattice units, rounded: ties do not depend on where the scene sits
+    gi, gj = (round(x, _ROUND) for x in ((np.asarray(goal_point, float) - lat.origin) / h).tolist())
+    diag = math.sqrt(2) - 1
+
+    def heur(u):
+        i, j = divmod(u, ny)
+        dx, dy = abs(i - gi), abs(j - gj)
+        return h * (dx + diag * dy if dx > dy else dy + diag * dx)
+
+    g: dict[int, float] = {}
+    parent: dict[int, int] = {}
+    heap = []
+    for u, c in seeds:
+        c = h * round(c / h, _ROUND)
+        if u not in blocked_nodes and c < g.get(u, math.inf):
+            g[u], parent[u] = c, -1
+            heapq.heappush(heap, (c + heur(u), -c, u))
+    goals = {u: h * round(c / h, _ROUND) for u, c in goals.items()}
+    best_goal, best_end = math.inf, -1
+    offsets, weights, bits, ensure = lat.offsets, lat.weights, lat.bits, lat.ensure
+    count = 0
+    while heap:
+        f, neg, u = heapq.heappop(heap)
+        if f >= best_goal or f > limit:
+            break
+        gu = -neg
+        if gu > g[u]:
+            continue
+        count += 1
+        if not count % _CHECK_EVERY:
+            check_deadline(deadline, Stage.ROADMAP)
+        if u in goals and gu + goals[u] < best_goal:
+            best_goal, best_end = gu + goals[u], u
+        ensure(u)
+        b = bits[u]
+        d = 0
+        while b:
+            if b & 1:
+                v = u + offsets[d]
+                if not (v in blocked_nodes or u * 8 + d in blocked_edges):
+                    ng = gu + weights[d]
+                    if ng < g.get(v, math.inf):
+                        g[v], parent[v] = ng, u
+                        heapq.heappush(heap, (ng + heur(v), -ng, v))
+            b >>= 1
+            d += 1
+    lat.expanded += count
+    if best_end < 0 or best_goal > limit:
+        return None
+    chain = [best_end]
+    while parent[chain[-1]] >= 0:
+        chain.append(parent[chain[-1]])
+    return chain[::-1]
