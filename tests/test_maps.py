@@ -167,3 +167,54 @@ def test_generate_map_instances_through_the_cli(tmp_path):
     assert (tmp_path / "again" / paths[0].name).read_text() == paths[0].read_text()
     res = cli("generate", "map", "--robots", 2, "--count", 1, "--seed", 0, "-o", tmp_path / "x")
     assert res.returncode == 2 and "map" in res.stderr
+
+
+def test_a_map_of_isolated_cells_reads_as_one_rectangle_each_and_checks_robots_by_index(tmp_path):
+    # 200 x 200 isolated blocked cells (40 000 obstacles): the sweep makes one
+    # rectangle each, and the start / goal check still names the first
+    # obstacle a robot overlaps, in obstacle order.
+    n = 400
+    blocked = np.zeros((n, n), bool)
+    blocked[1::2, 1::2] = True
+    text = f"type octile\nheight {n}\nwidth {n}\nmap\n" + "\n".join(
+        "".join("@" if b else "." for b in row) for row in blocked) + "\n"
+    (tmp_path / "iso.map").write_text(text)
+    (tmp_path / "ok.yaml").write_text("map: iso.map\nrobots:\n  - {start: [0.5, 0.5], goal: [30.5, 20.5], "
+                                      "radius: 0.3}\n")
+    sc = load_scenario(tmp_path / "ok.yaml")
+    assert len(sc.obstacles) == blocked.sum()
+    assert all(len(o.vertices) == 4 for o in sc.obstacles)
+    # (1.7, 398.5) overlaps the cell x in [1, 2], y in [398, 399] (row 1, column 1)
+    (tmp_path / "bad.yaml").write_text("map: iso.map\nrobots:\n  - {start: [0.5, 0.5], goal: [30.5, 20.5]}\n"
+                                       "  - {start: [2.5, 398.5], goal: [1.7, 398.5], radius: 0.3}\n")
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(tmp_path / "bad.yaml")
+    want = [k for k, o in enumerate(sc.obstacles) if o.vertices.min(axis=0).tolist() == [1.0, 398.0]]
+    assert str(err.value).endswith(f"robots[1] (r2) and obstacles[{want[0]}] overlap at goal")
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31))
+def test_the_indexed_overlap_check_names_what_a_loop_over_obstacles_names(seed):
+    from planner import Scenario
+    from planner.problem.scenario import check_configuration
+
+    rng = np.random.default_rng(seed)
+    grid = GridMap(rng.random((6, 6)) < 0.4)
+    cells = rng.choice(9, 5, replace=False)  # every other cell: robots never overlap each other
+    pts = 2.0 * np.stack([cells // 3, cells % 3], axis=1) + 0.5 + rng.uniform(-0.5, 0.5, (5, 2))
+    sc = Scenario.from_arrays(pts, pts, rng.uniform(0, 0.4, 5), obstacles=grid.obstacles)
+    first = None
+    for o, obs in enumerate(sc.obstacles):  # the definition: first obstacle, then first robot
+        poly = Polygon(obs.vertices)
+        bad = [i for i in range(5) if poly.distance(shapely.Point(pts[i])) < sc.radii[i] - 1e-9
+               or poly.buffer(-1e-9).contains(shapely.Point(pts[i]))]
+        if bad:
+            first = (o, bad[0])
+            break
+    if first is None:
+        check_configuration(sc, pts, "start")
+        return
+    with pytest.raises(ScenarioError) as err:
+        check_configuration(sc, pts, "start")
+    assert f"robots[{first[1]}]" in str(err.value) and f"obstacles[{first[0]}] overlap" in str(err.value)

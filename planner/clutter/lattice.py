@@ -36,7 +36,7 @@ import shapely
 from .._geometry import point_segment_distance
 from ..deadline import Stage, check_deadline
 
-__all__ = ["Raster", "Lattice", "astar", "stencils", "rasterize", "DIRS"]
+__all__ = ["Raster", "Lattice", "astar", "stencils", "rasterize", "rings", "DIRS"]
 
 #: The 8 directions, counter-clockwise from +x; direction d and (d + 4) % 8 are opposite.
 DIRS = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
@@ -49,6 +49,18 @@ _ROUND = 7
 
 #: Expansions between deadline checks.
 _CHECK_EVERY = 1024
+
+
+def rings(polygons) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """All vertices of ``polygons`` (a list of (m_k, 2) arrays) in one array,
+    the index of each vertex's successor on its ring, and each ring's first
+    index and size: edges of thousands of polygons at once."""
+    sizes = np.array([len(p) for p in polygons], dtype=np.int64)
+    verts = np.concatenate(polygons) if len(polygons) else np.zeros((0, 2))
+    start = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+    nxt = np.arange(len(verts)) + 1
+    nxt[start + sizes - 1] = start
+    return verts, nxt, start, sizes
 
 
 def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.ndarray:
@@ -66,11 +78,8 @@ def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.
     acc = np.zeros((nx + 1, ny + 1), np.int64)
     if not len(polygons):
         return np.zeros(shape, bool)
-    sizes = np.array([len(p) for p in polygons])
-    v = np.round((np.concatenate(polygons) - lo) / c).astype(np.int64)
-    start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    nxt = np.arange(len(v)) + 1
-    nxt[start + sizes - 1] = start
+    verts, nxt, start, sizes = rings(polygons)
+    v = np.round((verts - lo) / c).astype(np.int64)
     a, b = v, v[nxt]
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     orient = np.sign(np.add.reduceat(cross, start))  # +1: counter-clockwise

@@ -33,7 +33,7 @@ from .._arrays import read_only
 from .._geometry import point_segment_distance as _point_segment_distance
 from ..deadline import Stage, check_deadline, past
 from ..problem.scenario import DiskObstacle, Scenario
-from .lattice import Lattice, Raster, astar, rasterize
+from .lattice import Lattice, Raster, astar, rasterize, rings
 from .waypoints import _sampling_box as _scene_box  # the same box the waypoint fallback samples
 
 __all__ = ["Roadmap", "Path", "lattice_spacing"]
@@ -73,17 +73,17 @@ class Path:
 def _grid_cell(scenario: Scenario, lo: np.ndarray) -> float | None:
     """The side c of a grid all polygon vertices lie on (relative to ``lo``),
     when there is one: the scene was made from a grid map."""
-    polys = scenario.polygon_obstacles
+    polys = [p.vertices for p in scenario.polygon_obstacles]
     if not polys:
         return None
-    v = np.concatenate([p.vertices for p in polys]) - lo
-    edges = np.concatenate([np.abs(np.roll(p.vertices, -1, axis=0) - p.vertices).ravel() for p in polys])
+    v, nxt, _, _ = rings(polys)
+    edges = np.abs(v[nxt] - v).ravel()
     tol = 1e-9 * scenario.scale
     edges = edges[edges > tol]
     if not len(edges):
         return None
     c = float(edges.min())
-    q = v / c
+    q = (v - lo) / c
     if np.max(np.abs(q - np.round(q))) > 1e-6:
         return None
     return c
@@ -96,10 +96,10 @@ def _scene_raster(scenario: Scenario, lo: np.ndarray, hi: np.ndarray) -> Raster 
     if c is None:
         return None
     polys = [p.vertices for p in scenario.polygon_obstacles]
-    for v in polys:
-        d = np.roll(v, -1, axis=0) - v
-        if np.any((d[:, 0] != 0) & (d[:, 1] != 0)):
-            return None
+    v, nxt, _, _ = rings(polys)
+    d = v[nxt] - v
+    if np.any((d[:, 0] != 0) & (d[:, 1] != 0)):
+        return None
     shape = tuple(int(k) for k in np.ceil((hi - lo) / c - 1e-9))
     return Raster(rasterize(polys, lo, c, shape), lo, c)
 
@@ -129,17 +129,19 @@ class _Obstacles:
     which segments keep a disk of radius r clear."""
 
     def __init__(self, scenario: Scenario, obstacles=None):
-        geoms, ext = [], []
-        for o in scenario.obstacles if obstacles is None else obstacles:
-            if isinstance(o, DiskObstacle):
-                geoms.append(shapely.Point(o.center))
-                ext.append(o.radius)
-            else:
-                geoms.append(shapely.Polygon(o.vertices))
-                ext.append(0.0)
-        self.geoms = np.array(geoms, dtype=object)
-        self.ext = np.array(ext, dtype=float)
-        self.tree = shapely.STRtree(self.geoms) if geoms else None
+        obstacles = scenario.obstacles if obstacles is None else obstacles
+        disk = np.array([isinstance(o, DiskObstacle) for o in obstacles], bool)
+        geoms = np.empty(len(obstacles), dtype=object)
+        self.ext = np.zeros(len(obstacles))
+        for k in np.flatnonzero(disk):
+            geoms[k] = shapely.Point(obstacles[k].center)
+            self.ext[k] = obstacles[k].radius
+        polys = np.flatnonzero(~disk)
+        if len(polys):  # thousands on a map: one vectorized construction
+            v, _, _, sizes = rings([obstacles[k].vertices for k in polys])
+            geoms[polys] = shapely.polygons(shapely.linearrings(v, indices=np.repeat(np.arange(len(polys)), sizes)))
+        self.geoms = geoms
+        self.tree = shapely.STRtree(self.geoms) if len(geoms) else None
         self.workspace = scenario.workspace
 
     def clear(self, a: np.ndarray, b: np.ndarray, r, margin: float, *, walls: bool = True) -> np.ndarray:

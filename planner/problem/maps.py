@@ -17,11 +17,10 @@ optional ``cell`` (side of one cell in scene units, default 1) and
 Row 0 of a map (the top row of an image) is at the top: cell (row r,
 column c) of an H-row map covers x in origin_x + cell * [c, c + 1],
 y in origin_y + cell * [H - 1 - r, H - r]. The map border is the
-workspace. Blocked cells are merged (runs of a row, then a union) into
-few simple polygons; a merged region enclosing free cells (a polygon
-with holes) is cut through each hole until every piece is simple, since
-:class:`~planner.problem.scenario.PolygonObstacle` holds one ring. All geometry is
-built in integer grid units, so the merge and the cuts are exact.
+workspace. Blocked cells are merged into disjoint rectangles by one sweep
+(the runs of each row, a run extended down the rows below while they have
+the same run), each a :class:`~planner.problem.scenario.PolygonObstacle`;
+all geometry is built in integer grid units, so the cover is exact.
 """
 
 from __future__ import annotations
@@ -154,13 +153,14 @@ def _read_movingai(path: Path, text: str) -> np.ndarray:
     for extra in range(k + h, len(lines)):
         if lines[extra].strip():
             raise _map_error(path, f"line {extra + 1}: text after the {h} map rows")
-    chars = np.array([list(row) for row in rows]).reshape(h, w)
-    free = np.isin(chars, list(FREE_CHARS))
-    blocked = np.isin(chars, list(BLOCKED_CHARS))
+    # one code point per cell (UTF-32): a vectorized pass, whatever the characters
+    chars = np.frombuffer("".join(rows).encode("utf-32-le"), np.uint32).reshape(h, w)
+    free = np.isin(chars, [ord(ch) for ch in FREE_CHARS])
+    blocked = np.isin(chars, [ord(ch) for ch in BLOCKED_CHARS])
     bad = np.argwhere(~(free | blocked))
     if len(bad):
         r, c = map(int, bad[0])
-        raise _map_error(path, f"line {k + r + 1}, column {c + 1}: unknown cell {str(chars[r, c])!r} "
+        raise _map_error(path, f"line {k + r + 1}, column {c + 1}: unknown cell {rows[r][c]!r} "
                                f"(free: {' '.join(FREE_CHARS)}; blocked: {' '.join(BLOCKED_CHARS)})")
     return blocked
 
@@ -243,46 +243,24 @@ def _row_runs(blocked: np.ndarray):
     return np.stack([cs, y0, ce, y0 + 1], axis=1)
 
 
-def _split_holes(poly):
-    """Simple pieces of a polygon: cut through each hole until none is left."""
-    import shapely
-    from shapely.geometry import box
-
-    out, todo = [], [poly]
-    while todo:
-        p = todo.pop()
-        if not p.interiors:
-            out.append(p)
-            continue
-        hx0, _, hx1, _ = p.interiors[0].bounds
-        cut = (hx0 + hx1) / 2.0
-        if hx1 - hx0 >= 2:
-            cut = float(np.floor(cut))  # stay on the grid when the hole is wide
-        x0, y0, x1, y1 = p.bounds
-        for half in (box(x0, y0, cut, y1), box(cut, y0, x1, y1)):
-            piece = p.intersection(half)
-            todo.extend(g for g in shapely.get_parts(piece)
-                        if g.geom_type == "Polygon" and g.area > 0)
-    return out
-
-
-def _ring_vertices(poly) -> np.ndarray:
-    """Exterior ring without the closing point and without collinear vertices."""
-    v = np.asarray(poly.exterior.coords)[:-1]
-    while len(v) > 3:
-        prev, nxt = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
-        cross = (v[:, 0] - prev[:, 0]) * (nxt[:, 1] - prev[:, 1]) \
-            - (v[:, 1] - prev[:, 1]) * (nxt[:, 0] - prev[:, 0])
-        flat = cross == 0.0  # exact: integer coordinates
-        if not flat.any():
-            break
-        v = v[~flat | np.roll(flat, 1)] if flat.all() else v[~flat]
-    first = np.lexsort((v[:, 0], v[:, 1]))[0]  # start at the lowest, then leftmost vertex
-    return np.roll(v, -first, axis=0)
+def _rectangles(blocked: np.ndarray) -> np.ndarray:
+    """Blocked cells as disjoint rectangles (x0, y0, x1, y1), y up: the runs
+    of each row, a run merged with the same run of the row below it. One
+    pass over the cells and a sort of the runs."""
+    runs = _row_runs(blocked)
+    if not len(runs):
+        return runs.reshape(0, 4)
+    order = np.lexsort((runs[:, 1], runs[:, 2], runs[:, 0]))  # by x0, x1, then y
+    r = runs[order]
+    same = (r[1:, 0] == r[:-1, 0]) & (r[1:, 2] == r[:-1, 2]) & (r[1:, 1] == r[:-1, 3])
+    first = np.flatnonzero(np.concatenate([[True], ~same]))
+    last = np.concatenate([first[1:] - 1, [len(r) - 1]])
+    out = np.stack([r[first, 0], r[first, 1], r[first, 2], r[last, 3]], axis=1)
+    return out[np.lexsort((out[:, 0], out[:, 1]))]  # by lower-left corner: y, then x
 
 
 def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[PolygonObstacle, ...]:
-    """Merge the blocked cells of a grid into simple polygon obstacles.
+    """Merge the blocked cells of a grid into rectangle obstacles.
 
     Parameters
     ----------
@@ -296,8 +274,11 @@ def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[Polygo
     Returns
     -------
     tuple of PolygonObstacle
-        Their union is exactly the union of the blocked cells; they overlap
-        at most along edges. Ordered by lower-left corner.
+        Rectangles (each a maximal run of a row, extended down the rows
+        below while they have the same run): their union is exactly the
+        union of the blocked cells, they overlap at most along edges, and
+        they are found in time linear in the cells. Ordered by lower-left
+        corner.
 
     Examples
     --------
@@ -305,25 +286,18 @@ def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[Polygo
     >>> polys = grid_polygons(ring)
     >>> from shapely.geometry import Polygon
     >>> len(polys), sum(Polygon(p.vertices).area for p in polys)
-    (2, 8.0)
+    (4, 8.0)
     """
-    import shapely
-
     blocked = np.asarray(blocked, bool)
     if blocked.ndim != 2:
         raise ScenarioError("map", f"expected a 2-D grid, got shape {blocked.shape}")
-    if not blocked.any():
-        return ()
-    runs = _row_runs(blocked)
-    merged = shapely.union_all(shapely.box(runs[:, 0], runs[:, 1], runs[:, 2], runs[:, 3]))
-    pieces = []
-    for part in shapely.get_parts(merged):
-        if part.geom_type == "Polygon" and part.area > 0:
-            pieces.extend(_split_holes(part))
-    rings = [_ring_vertices(p) for p in pieces]
-    rings.sort(key=lambda v: (float(v[:, 1].min()), float(v[:, 0].min())))
+    rects = _rectangles(blocked).astype(float)
     o = np.asarray(origin, float).reshape(2)
-    return tuple(PolygonObstacle(o + float(cell) * v) for v in rings)
+    x0, y0, x1, y1 = (o[k % 2] + float(cell) * rects[:, k] for k in range(4))
+    ring = np.stack([np.stack([x0, y0], 1), np.stack([x1, y0], 1), np.stack([x1, y1], 1),
+                     np.stack([x0, y1], 1)], axis=1)  # counter-clockwise from the lower left
+    ring.setflags(write=False)
+    return tuple(PolygonObstacle.from_ccw(v) for v in ring)
 
 
 def scenario_map(mapping, base_dir, obstacles, workspace):

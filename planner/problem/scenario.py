@@ -125,6 +125,19 @@ class PolygonObstacle:
 
     vertices: np.ndarray
 
+    @classmethod
+    def from_ccw(cls, vertices: np.ndarray) -> "PolygonObstacle":
+        """A polygon from vertices (m, 2) already counter-clockwise (a map's
+        rectangles, a moved polygon), not reoriented; a read-only float
+        array (a view of one made for many polygons) is kept, not copied."""
+        v = vertices
+        if not (isinstance(v, np.ndarray) and v.dtype == np.float64 and not v.flags.writeable
+                and v.ndim == 2 and v.shape[1] == 2):
+            v = _frozen_array(v, (2,))
+        obj = object.__new__(cls)
+        object.__setattr__(obj, "vertices", v)
+        return obj
+
     def __post_init__(self):
         v = np.array(self.vertices, dtype=float)
         # Relative to the first vertex: the orientation must not depend on
@@ -251,18 +264,43 @@ def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obsta
         length_of = (f"robots[{int(np.argmax(radii))}].radius"
                      if not 2.0 * r <= float(np.hypot(*spread)) else "robots")
         magnitude, where = float(np.abs(pts).max()), "robots"
-        reach = []
-        for obs in obstacles:
-            if isinstance(obs, DiskObstacle):
-                reach.append(float(np.hypot(*(obs.center - origin))) + obs.radius)
-            else:
-                reach.append(float(np.hypot(*(obs.vertices - origin).T).max()))
-    if reach and max(reach) > magnitude:
+        reach = _obstacle_reach(obstacles, origin)
+    if len(reach) and reach.max() > magnitude:
         k = int(np.argmax(reach))
-        magnitude, where = max(reach), f"obstacles[{k}]"
+        magnitude, where = float(reach.max()), f"obstacles[{k}]"
     if length == 0.0:  # one point robot that does not move: nothing to compare with
         length = 1.0
     return Frame(_frozen_array(origin), length, magnitude, where, length_of)
+
+
+def _moved_obstacles(obstacles, d: np.ndarray) -> tuple:
+    """``obstacles`` moved by ``d``: all polygon vertices in one array (views of it)."""
+    out = [DiskObstacle(o.center + d, o.radius) if isinstance(o, DiskObstacle) else None for o in obstacles]
+    polys = [k for k, o in enumerate(out) if o is None]
+    if polys:
+        verts = [obstacles[k].vertices for k in polys]
+        moved = np.concatenate(verts) + d
+        moved.setflags(write=False)
+        ends = np.cumsum([len(v) for v in verts]).tolist()
+        for k, a, b in zip(polys, [0] + ends[:-1], ends):
+            out[k] = PolygonObstacle.from_ccw(moved[a:b])
+    return tuple(out)
+
+
+def _obstacle_reach(obstacles, origin) -> np.ndarray:
+    """(k,) how far each obstacle reaches from ``origin``: one pass over all
+    polygon vertices at once (a map has thousands of polygons)."""
+    reach = np.empty(len(obstacles))
+    disk = np.array([isinstance(o, DiskObstacle) for o in obstacles], bool)
+    for k in np.flatnonzero(disk):
+        reach[k] = float(np.hypot(*(obstacles[k].center - origin))) + obstacles[k].radius
+    polys = np.flatnonzero(~disk)
+    if len(polys):
+        verts = [obstacles[k].vertices for k in polys]
+        d = np.hypot(*(np.concatenate(verts) - origin).T)
+        start = np.concatenate([[0], np.cumsum([len(v) for v in verts])[:-1]])
+        reach[polys] = np.maximum.reduceat(d, start)
+    return reach
 
 
 def _per_robot(values, name: str, what: str, n: int, *, strict: bool) -> np.ndarray:
@@ -326,8 +364,7 @@ class Scenario:
     def translated(self, offset) -> "Scenario":
         """The same scene moved by ``offset`` (2,): robots, obstacles and walls."""
         d = np.asarray(offset, dtype=float).reshape(2)
-        obstacles = tuple(DiskObstacle(o.center + d, o.radius) if isinstance(o, DiskObstacle)
-                          else PolygonObstacle(o.vertices + d) for o in self.obstacles)
+        obstacles = _moved_obstacles(self.obstacles, d)
         ws = self.workspace
         if ws is not None:
             ws = Workspace(ws.xmin + d[0], ws.ymin + d[1], ws.xmax + d[0], ws.ymax + d[1])
@@ -877,26 +914,50 @@ def _check_pairs(scenario, pts, when, atol):
 
 
 def _check_obstacles(scenario, pts, when, atol):
-    import shapely
-    from shapely.geometry import Polygon
-
+    """The first obstacle (in order) a robot overlaps, and its first robot;
+    polygons through an index (a map has thousands)."""
     radii = scenario.radii
-    points = None  # shapely points, made only for polygons (0.1 s per 1e5 robots)
-    for o, obs in enumerate(scenario.obstacles):
-        if isinstance(obs, DiskObstacle):
-            gap = np.hypot(*(pts - obs.center).T) - radii - obs.radius
-            bad = np.flatnonzero(gap < -atol)
-        else:
-            if points is None:
-                points = shapely.points(pts) if len(pts) else np.zeros(0, dtype=object)
-            poly = Polygon(obs.vertices)
-            # A point robot on an edge touches; one inside (deeper than atol) overlaps.
-            core = poly.buffer(-atol, join_style="mitre") if atol > 0 else poly
-            bad = np.flatnonzero((shapely.distance(poly, points) < radii - atol)
-                                 | shapely.contains(core, points))
+    worst = None  # (obstacle, robot)
+    is_disk = [isinstance(obs, DiskObstacle) for obs in scenario.obstacles]
+    for o in (o for o, disk in enumerate(is_disk) if disk):
+        obs = scenario.obstacles[o]
+        gap = np.hypot(*(pts - obs.center).T) - radii - obs.radius
+        bad = np.flatnonzero(gap < -atol)
         if len(bad):
-            i = int(bad[0])
-            raise _overlap(f"robots[{i}]", f"{_label(scenario, i)} and obstacles[{o}] overlap at {when}")
+            worst = (o, int(bad[0]))
+            break
+    hit = _polygon_overlaps(scenario, [o for o, disk in enumerate(is_disk) if not disk], pts, atol)
+    if hit is not None and (worst is None or hit < worst):
+        worst = hit
+    if worst is not None:
+        o, i = worst
+        raise _overlap(f"robots[{i}]", f"{_label(scenario, i)} and obstacles[{o}] overlap at {when}")
+
+
+def _polygon_overlaps(scenario, index, pts, atol):
+    """(obstacle, robot) of the first polygon (``scenario.obstacles[k]`` for
+    k in ``index``) a robot disk overlaps, or None."""
+    import shapely
+
+    if not index or not len(pts):
+        return None
+    radii = scenario.radii
+    verts = [scenario.obstacles[o].vertices for o in index]
+    rings = shapely.linearrings(np.concatenate(verts), indices=np.repeat(np.arange(len(verts)),
+                                                                         [len(v) for v in verts]))
+    polys = shapely.polygons(rings)
+    points = shapely.points(pts)
+    pi, gi = shapely.STRtree(polys).query(points, predicate="dwithin", distance=float(radii.max()) + atol)
+    if not len(pi):
+        return None
+    # A point robot on an edge touches; one inside (deeper than atol) overlaps.
+    core = shapely.buffer(polys[gi], -atol, join_style="mitre") if atol > 0 else polys[gi]
+    bad = (shapely.distance(polys[gi], points[pi]) < radii[pi] - atol) | shapely.contains(core, points[pi])
+    if not bad.any():
+        return None
+    o = np.asarray(index)[gi[bad]]
+    first = np.lexsort((pi[bad], o))[0]
+    return int(o[first]), int(pi[bad][first])
 
 
 def _check_walls(scenario, pts, when, atol):
