@@ -1,0 +1,253 @@
+"""Large and narrow grid maps: a certified plan whenever moving one robot at
+a time works (issues 22 item 1 and 25).
+
+Families: the shipped large maps (Paris_1_256, a 256 x 256 city; ost003d,
+a 194 x 194 game map) and maps drawn here with fixed seeds: rooms (8 x 8
+rooms with one-cell doors), warehouse (shelves one cell deep with
+one-cell aisles between them), maze (a depth-first maze: corridors one cell
+wide). n in {1, 2, 4, 8, 16, 32, 64}, robots of radius 0.3 at free cell
+centres, goals within 3 cells (local) or 40 cells (cross) of the start in
+its region (``generate_map_scenario``), ``planner.solve(time_limit=T)`` in
+this process.
+
+Whether a one-at-a-time plan exists is decided independently of the
+planner by a breadth-first one-at-a-time planner on the grid (robots move in
+turn along shortest 4-connected cell paths, the others parked at their
+start or goal cells; the first robot in index order that can move does,
+until all have or none can). For radius 0.3 < half a cell its moves are
+collision-free: a robot on a segment between neighbouring cell centres is a
+cell away from every other centre and half a cell from every blocked cell.
+
+Printed per family, goals and n: certified plans / instances where the BFS
+plan exists (and how many instances), the median planner cost / BFS
+one-at-a-time cost over the certified ones, and the worst overrun of solve()
+past T. Run the same command with ``PYTHONPATH`` pointing at an older tree
+for a before/after table.
+
+    .venv/bin/python benchmarks/bench_big_maps.py                    # the full table, ~10 min
+    .venv/bin/python benchmarks/bench_big_maps.py --families maze rooms --robots 8 16
+    .venv/bin/python benchmarks/bench_big_maps.py --single 20        # one robot, far pairs
+
+Timings are wall clock on a shared machine: noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+from planner import Scenario, certify, solve
+from planner.problem.generate import generate_map_scenario
+from planner.problem.maps import GridMap, load_map
+
+MAPS = Path("/work/shared/maps")
+RADIUS = 0.3
+FAMILIES = ("paris", "ost003d", "rooms", "warehouse", "maze")
+
+
+def rooms(size: int = 64, room: int = 8, seed: int = 1) -> GridMap:
+    """Rooms of ``room`` cells a side behind one-cell walls, a one-cell door in each wall."""
+    rng = np.random.default_rng(seed)
+    b = np.zeros((size, size), bool)
+    b[::room, :] = True
+    b[:, ::room] = True
+    for r in range(0, size, room):
+        for c in range(0, size, room):
+            if r:  # a door in the wall above this room
+                b[r, c + 1 + rng.integers(room - 1)] = False
+            if c:  # and in the wall on its left
+                b[r + 1 + rng.integers(room - 1), c] = False
+    return GridMap(b)
+
+
+def warehouse(width: int = 64, shelf: int = 10, rows: int = 12) -> GridMap:
+    """Shelves one cell deep and ``shelf`` long, one-cell aisles between
+    the rows of shelves, two-cell cross aisles between shelves, a border."""
+    h = 2 * rows + 5
+    b = np.zeros((h, width), bool)
+    for r in range(3, 3 + 2 * rows, 2):
+        for c in range(3, width - 3, shelf + 2):
+            b[r, c:min(c + shelf, width - 3)] = True
+    return GridMap(b)
+
+
+def maze(cells: int = 31, seed: int = 3) -> GridMap:
+    """A depth-first maze: corridors one cell wide."""
+    rng = np.random.default_rng(seed)
+    size = 2 * cells + 1
+    b = np.ones((size, size), bool)
+    seen = np.zeros((cells, cells), bool)
+    stack = [(0, 0)]
+    seen[0, 0] = True
+    b[1, 1] = False
+    while stack:
+        r, c = stack[-1]
+        nxt = [(r + dr, c + dc) for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))
+               if 0 <= r + dr < cells and 0 <= c + dc < cells and not seen[r + dr, c + dc]]
+        if not nxt:
+            stack.pop()
+            continue
+        nr, nc = nxt[rng.integers(len(nxt))]
+        seen[nr, nc] = True
+        b[2 * nr + 1, 2 * nc + 1] = False
+        b[r + nr + 1, c + nc + 1] = False
+        stack.append((nr, nc))
+    return GridMap(b)
+
+
+def family_map(name: str) -> GridMap:
+    return {"paris": lambda: load_map(MAPS / "Paris_1_256.map"),
+            "ost003d": lambda: load_map(MAPS / "ost003d.map"),
+            "rooms": rooms, "warehouse": warehouse, "maze": maze}[name]()
+
+
+# --------------------------------------------------------------------- BFS
+def bfs_path(blocked: np.ndarray, a, b):
+    """Shortest 4-connected path of cells from a to b avoiding ``blocked``, or None."""
+    h, w = blocked.shape
+    prev = {a: None}
+    q = deque([a])
+    while q:
+        u = q.popleft()
+        if u == b:
+            out = [u]
+            while prev[out[-1]] is not None:
+                out.append(prev[out[-1]])
+            return out[::-1]
+        r, c = u
+        for v in ((r + 1, c), (r - 1, c), (r, c + 1), (r, c - 1)):
+            if 0 <= v[0] < h and 0 <= v[1] < w and not blocked[v] and v not in prev:
+                prev[v] = u
+                q.append(v)
+    return None
+
+
+def bfs_one_at_a_time(grid: GridMap, starts, goals) -> float | None:
+    """Cost (cells travelled) of the greedy BFS one-at-a-time plan, or None."""
+    n = len(starts)
+    at = [tuple(s) for s in starts]
+    occupied = grid.blocked.copy()
+    for s in at:
+        occupied[s] = True
+    pending, cost = list(range(n)), 0.0
+    while pending:
+        for i in pending:
+            occupied[at[i]] = False
+            path = bfs_path(occupied, at[i], tuple(goals[i]))
+            if path is None:
+                occupied[at[i]] = True
+                continue
+            at[i] = tuple(goals[i])
+            occupied[at[i]] = True
+            cost += len(path) - 1
+            pending.remove(i)
+            break
+        else:
+            return None
+    return cost
+
+
+def cell_of(grid: GridMap, p) -> tuple[int, int]:
+    h = grid.shape[0]
+    return h - 1 - int(np.floor((p[1] - grid.origin[1]) / grid.cell)), int(np.floor((p[0] - grid.origin[0]) / grid.cell))
+
+
+# ---------------------------------------------------------------- the table
+def instances(grid: GridMap, obstacles, n: int, local: int, seeds):
+    for seed in seeds:
+        try:
+            rs = generate_map_scenario(grid, np.random.default_rng(seed), robots=n, local=local, radius=RADIUS)
+        except Exception:  # noqa: BLE001 - too crowded for distinct goals
+            continue
+        sc = Scenario.from_arrays([r["start"] for r in rs], [r["goal"] for r in rs], RADIUS,
+                                  obstacles=obstacles, workspace=grid.workspace)
+        starts = [cell_of(grid, p) for p in sc.starts]
+        goals = [cell_of(grid, p) for p in sc.goals]
+        yield sc, bfs_one_at_a_time(grid, starts, goals)
+
+
+def run(sc: Scenario, limit: float) -> tuple[bool, float, float]:
+    t0 = time.perf_counter()
+    plan = solve(sc, time_limit=limit, seed=0)
+    wall = time.perf_counter() - t0
+    ok = plan.success and certify(sc, plan.controls).ok
+    return ok, plan.cost if ok else float("nan"), wall
+
+
+def table(args) -> None:
+    print(f"{'family':10s} {'goals':5s} {'n':>3s}  certified/one-at-a-time exists (instances)  "
+          f"median cost/BFS  worst overrun s")
+    total_ok = total_exists = 0
+    worst_all = -np.inf
+    for name in args.families:
+        grid = family_map(name)
+        obstacles = grid.obstacles
+        for goals, local in (("local", 3), ("cross", 40)):
+            for n in args.robots:
+                ok_count = exists = count = 0
+                ratios, worst = [], -np.inf
+                for sc, bfs in instances(grid, obstacles, n, local, range(args.seeds)):
+                    count += 1
+                    ok, cost, wall = run(sc, args.time_limit)
+                    worst = max(worst, wall - args.time_limit)
+                    if bfs is None:
+                        continue
+                    exists += 1
+                    ok_count += ok
+                    if ok and bfs > 0:
+                        ratios.append(cost / bfs)
+                total_ok += ok_count
+                total_exists += exists
+                worst_all = max(worst_all, worst)
+                med = f"{np.median(ratios):.3f}" if ratios else "-"
+                print(f"{name:10s} {goals:5s} {n:3d}  {ok_count:3d}/{exists:<3d} ({count})"
+                      f"{'':27s}{med:>6s}  {worst:+.3f}", flush=True)
+    print(f"total: {total_ok}/{total_exists} certified where a one-at-a-time plan exists; "
+          f"worst overrun {worst_all:+.3f} s at T = {args.time_limit:g} s")
+
+
+def single(args) -> None:
+    """One robot between far free cells of one region of the shipped large maps."""
+    rng = np.random.default_rng(25)
+    from scipy import ndimage
+
+    for name in ("paris", "ost003d"):
+        grid = family_map(name)
+        obstacles = grid.obstacles
+        labels, _ = ndimage.label(~grid.blocked)
+        free = grid.free_cells()
+        ok_count, worst = 0, -np.inf
+        for _ in range(args.single):
+            while True:
+                s, g = free[rng.choice(len(free), 2, replace=False)]
+                if labels[tuple(s)] == labels[tuple(g)]:
+                    break
+            sc = Scenario.from_arrays([grid.centre(*s)], [grid.centre(*g)], RADIUS, obstacles=obstacles,
+                                      workspace=grid.workspace)
+            ok, _, wall = run(sc, args.time_limit)
+            ok_count += ok
+            worst = max(worst, wall - args.time_limit)
+        print(f"{name}: one robot, far pairs in one region: {ok_count}/{args.single} certified, "
+              f"worst overrun {worst:+.3f} s at T = {args.time_limit:g} s", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
+    ap.add_argument("--robots", nargs="+", type=int, default=[1, 2, 4, 8, 16, 32, 64])
+    ap.add_argument("--seeds", type=int, default=1, help="instances per family, goals and n")
+    ap.add_argument("--time-limit", type=float, default=5.0)
+    ap.add_argument("--single", type=int, default=0, help="instead: this many one-robot far pairs per large map")
+    args = ap.parse_args()
+    if args.single:
+        single(args)
+    else:
+        table(args)
+
+
+if __name__ == "__main__":
+    main()
