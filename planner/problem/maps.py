@@ -17,10 +17,11 @@ optional ``cell`` (side of one cell in scene units, default 1) and
 Row 0 of a map (the top row of an image) is at the top: cell (row r,
 column c) of an H-row map covers x in origin_x + cell * [c, c + 1],
 y in origin_y + cell * [H - 1 - r, H - r]. The map border is the
-workspace. Blocked cells are merged into disjoint rectangles by one sweep
-(the runs of each row, a run extended down the rows below while they have
-the same run), each a :class:`~planner.problem.scenario.PolygonObstacle`;
-all geometry is built in integer grid units, so the cover is exact.
+workspace. Blocked cells are merged by one sweep into disjoint staircase
+polygons (the runs of each row, a run joined to the run above it when each
+overlaps only the other: simple, no holes), each a
+:class:`~planner.problem.scenario.PolygonObstacle`; all geometry is built in
+integer grid units, so the cover is exact.
 """
 
 from __future__ import annotations
@@ -243,24 +244,68 @@ def _row_runs(blocked: np.ndarray):
     return np.stack([cs, y0, ce, y0 + 1], axis=1)
 
 
-def _rectangles(blocked: np.ndarray) -> np.ndarray:
-    """Blocked cells as disjoint rectangles (x0, y0, x1, y1), y up: the runs
-    of each row, a run merged with the same run of the row below it. One
-    pass over the cells and a sort of the runs."""
+def _links(runs: np.ndarray, w: int) -> np.ndarray:
+    """For runs (x0, y0, x1, y1) sorted by (y0, x0): the index of the run of
+    the row above that overlaps it when each overlaps only the other (they
+    then belong to one staircase polygon), else -1. Binary searches on the
+    runs encoded as y (w + 1) + x."""
+    W = w + 1
+    y = runs[:, 1]
+    e0, e1 = y * W + runs[:, 0], y * W + runs[:, 2]
+
+    def overlapping(dy):
+        first = np.searchsorted(e1, (y + dy) * W + runs[:, 0], side="right")
+        last = np.searchsorted(e0, (y + dy) * W + runs[:, 2], side="left") - 1
+        return first, last - first + 1
+
+    first_up, n_up = overlapping(1)
+    _, n_down = overlapping(-1)
+    up = np.full(len(runs), -1)
+    one = np.flatnonzero(n_up == 1)
+    one = one[n_down[first_up[one]] == 1]
+    up[one] = first_up[one]
+    return up
+
+
+def _staircase(chain: np.ndarray) -> np.ndarray:
+    """Counter-clockwise ring of a stack of runs (x0, y0, x1, y1), bottom
+    first, each overlapping the next: from the lower left, up the right
+    ends, back down the left ends; repeated and collinear points dropped."""
+    x0, y, x1 = chain[:, 0], chain[:, 1], chain[:, 2]
+    right = np.stack([np.repeat(x1, 2), np.stack([y, y + 1], axis=1).ravel()], axis=1)
+    left = np.stack([np.repeat(x0[::-1], 2), np.stack([y[::-1] + 1, y[::-1]], axis=1).ravel()], axis=1)
+    v = np.concatenate([[[x0[0], y[0]]], right, left[:-1]])
+    v = v[np.any(v != np.roll(v, -1, axis=0), axis=1)]
+    prev, nxt = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
+    cross = (v[:, 0] - prev[:, 0]) * (nxt[:, 1] - prev[:, 1]) - (v[:, 1] - prev[:, 1]) * (nxt[:, 0] - prev[:, 0])
+    return v[cross != 0]
+
+
+def _staircases(blocked: np.ndarray) -> list[np.ndarray]:
+    """Blocked cells as disjoint y-monotone staircase polygons (integer rings,
+    y up): the runs of each row, a run joined to the run above when each
+    overlaps only the other. Rings ordered by lower-left corner."""
     runs = _row_runs(blocked)
     if not len(runs):
-        return runs.reshape(0, 4)
-    order = np.lexsort((runs[:, 1], runs[:, 2], runs[:, 0]))  # by x0, x1, then y
-    r = runs[order]
-    same = (r[1:, 0] == r[:-1, 0]) & (r[1:, 2] == r[:-1, 2]) & (r[1:, 1] == r[:-1, 3])
-    first = np.flatnonzero(np.concatenate([[True], ~same]))
-    last = np.concatenate([first[1:] - 1, [len(r) - 1]])
-    out = np.stack([r[first, 0], r[first, 1], r[first, 2], r[last, 3]], axis=1)
-    return out[np.lexsort((out[:, 0], out[:, 1]))]  # by lower-left corner: y, then x
+        return []
+    runs = runs[np.lexsort((runs[:, 0], runs[:, 1]))]
+    up = _links(runs, blocked.shape[1])
+    has_below = np.zeros(len(runs), bool)
+    has_below[up[up >= 0]] = True
+    alone = ~has_below & (up < 0)  # one run: a rectangle, made all at once
+    r = runs[alone]
+    rings = list(np.stack([r[:, [0, 1]], r[:, [2, 1]], r[:, [2, 3]], r[:, [0, 3]]], axis=1))
+    for head in np.flatnonzero(~has_below & (up >= 0)).tolist():
+        chain = [head]
+        while up[chain[-1]] >= 0:
+            chain.append(int(up[chain[-1]]))
+        rings.append(_staircase(runs[chain]))
+    first = np.array([v[0] for v in rings])  # each ring starts at its lower left
+    return [rings[k] for k in np.lexsort((first[:, 0], first[:, 1])).tolist()]
 
 
 def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[PolygonObstacle, ...]:
-    """Merge the blocked cells of a grid into rectangle obstacles.
+    """Merge the blocked cells of a grid into simple polygon obstacles.
 
     Parameters
     ----------
@@ -274,11 +319,11 @@ def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[Polygo
     Returns
     -------
     tuple of PolygonObstacle
-        Rectangles (each a maximal run of a row, extended down the rows
-        below while they have the same run): their union is exactly the
-        union of the blocked cells, they overlap at most along edges, and
-        they are found in time linear in the cells. Ordered by lower-left
-        corner.
+        Staircases (runs of rows, each joined to the run above it when each
+        overlaps only the other): simple and without holes, their union
+        exactly the union of the blocked cells, overlapping at most along
+        edges, found in time linear in the cells (and a sort of the runs).
+        Ordered by lower-left corner.
 
     Examples
     --------
@@ -291,13 +336,14 @@ def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[Polygo
     blocked = np.asarray(blocked, bool)
     if blocked.ndim != 2:
         raise ScenarioError("map", f"expected a 2-D grid, got shape {blocked.shape}")
-    rects = _rectangles(blocked).astype(float)
+    rings = _staircases(blocked)
+    if not rings:
+        return ()
     o = np.asarray(origin, float).reshape(2)
-    x0, y0, x1, y1 = (o[k % 2] + float(cell) * rects[:, k] for k in range(4))
-    ring = np.stack([np.stack([x0, y0], 1), np.stack([x1, y0], 1), np.stack([x1, y1], 1),
-                     np.stack([x0, y1], 1)], axis=1)  # counter-clockwise from the lower left
-    ring.setflags(write=False)
-    return tuple(PolygonObstacle.from_ccw(v) for v in ring)
+    verts = o + float(cell) * np.concatenate(rings)  # one array, each polygon a read-only view of it
+    verts.setflags(write=False)
+    ends = np.cumsum([len(v) for v in rings]).tolist()
+    return tuple(PolygonObstacle.from_ccw(verts[a:b]) for a, b in zip([0] + ends[:-1], ends))
 
 
 def scenario_map(mapping, base_dir, obstacles, workspace):
