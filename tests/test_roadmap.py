@@ -179,3 +179,23 @@ def test_scenes_without_a_map_refine_the_lattice_for_a_narrow_gap():
     rm = Roadmap(closed)
     assert rm.shortest_path(0) is None
     assert rm.unreachable(0)[0]  # the grown obstacles close the gap: proved
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**31))
+def test_the_raster_segment_test_is_the_exact_distance_to_the_blocked_cells(seed):
+    import shapely
+
+    from planner.clutter.lattice import Raster
+
+    rng = np.random.default_rng(seed)
+    blocked = rng.random((7, 6)) < 0.3
+    lo = np.array([-2.0, 3.0])
+    raster = Raster(blocked, lo, 0.5)
+    cells = shapely.union_all([shapely.box(*(lo + 0.5 * np.array([i, j])), *(lo + 0.5 * np.array([i + 1, j + 1])))
+                               for i, j in np.argwhere(blocked)] or [shapely.Point(100, 100)])
+    a = lo + rng.uniform(-0.5, 4.0, (40, 2))
+    b = a + rng.normal(0, 1.0, (40, 2))
+    reach = rng.uniform(0.01, 0.4)
+    want = shapely.distance(shapely.linestrings(np.stack([a, b], axis=1)), cells) >= reach
+    np.testing.assert_array_equal(raster.segments_clear(a, b, reach), want)

@@ -47,6 +47,9 @@ TILE = 32
 #: Decimals (in lattice spacings) the search keeps of the terminals' positions.
 _ROUND = 7
 
+#: Half the diagonal of a unit square (a bit more: a safe prefilter).
+_HALF_DIAGONAL = 0.5 * math.sqrt(2) * (1 + 1e-9)
+
 #: Expansions between deadline checks.
 _CHECK_EVERY = 1024
 
@@ -132,6 +135,41 @@ class Raster:
             self._pad[k] = np.pad(~self.blocked, k, constant_values=True)
         return self._pad[k]
 
+    def segments_clear(self, a: np.ndarray, b: np.ndarray, reach: float) -> np.ndarray:
+        """Bool (k,): no blocked cell within ``reach`` (scene units, exclusive)
+        of segment a_k b_k: the exact distance to each cell of the segment's
+        box grown by ``reach``."""
+        a = (np.asarray(a, float).reshape(-1, 2) - self.lo) / self.c
+        b = (np.asarray(b, float).reshape(-1, 2) - self.lo) / self.c
+        rho = reach / self.c
+        out = np.ones(len(a), bool)
+        nx, ny = self.blocked.shape
+        for k in range(len(a)):
+            lo = np.floor(np.minimum(a[k], b[k]) - rho).astype(int)
+            hi = np.floor(np.maximum(a[k], b[k]) + rho).astype(int) + 1
+            lo, hi = np.maximum(lo, 0), np.minimum(hi, [nx, ny])
+            if np.any(hi <= lo):
+                continue
+            # through a blocked cell (a sample point in one): not clear, no need to measure
+            t = np.linspace(0.0, 1.0, int(np.hypot(*(b[k] - a[k])) * 2) + 2)[:, None]
+            at = np.floor(a[k] + t * (b[k] - a[k])).astype(int)
+            inside = np.all((at >= 0) & (at < [nx, ny]), axis=1)
+            if self.blocked[at[inside, 0], at[inside, 1]].any():
+                out[k] = False
+                continue
+            cells = np.argwhere(self.blocked[lo[0]:hi[0], lo[1]:hi[1]]) + lo
+            if not len(cells):
+                continue
+            # a square is within rho of the segment only if its centre is within rho + sqrt(2) / 2
+            centre = point_segment_distance(cells + 0.5, a[k], b[k])
+            if np.any(centre < rho - _HALF_DIAGONAL):
+                out[k] = False
+                continue
+            cells = cells[centre < rho + _HALF_DIAGONAL]
+            if len(cells):
+                out[k] = bool(np.all(_box_segment_distance(cells, a[k], b[k]) >= rho))
+        return out
+
     def clear_block(self, offsets: np.ndarray, i0: int, i1: int, j0: int, j1: int) -> np.ndarray:
         """Bool (i1 - i0, j1 - j0): no blocked cell at (i, j) + any offset."""
         k = int(np.abs(offsets).max(initial=0)) + 1
@@ -141,6 +179,30 @@ class Raster:
         for di, dj in offsets:
             out &= fp[i0 + k + di:i1 + k + di, j0 + k + dj:j1 + k + dj]
         return out
+
+
+def _box_segment_distance(cells: np.ndarray, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Distance from segment p q to each unit square [i, i + 1] x [j, j + 1]
+    (``cells`` (k, 2)): 0 where they meet (slab clipping), else the least of
+    the end points' distances to the square and the corners' to the segment
+    (two disjoint convex sets are closest at a vertex of one of them)."""
+    lo, hi = cells.astype(float), cells + 1.0
+    d = q - p
+    t0, t1 = np.zeros(len(cells)), np.ones(len(cells))
+    meets = np.ones(len(cells), bool)
+    for ax in range(2):
+        if d[ax] == 0:
+            meets &= (p[ax] >= lo[:, ax]) & (p[ax] <= hi[:, ax])
+        else:
+            ta, tb = (lo[:, ax] - p[ax]) / d[ax], (hi[:, ax] - p[ax]) / d[ax]
+            t0 = np.maximum(t0, np.minimum(ta, tb))
+            t1 = np.minimum(t1, np.maximum(ta, tb))
+    meets &= t0 <= t1
+    ends = [np.hypot(*np.maximum(np.maximum(lo - e, e - hi), 0.0).T) for e in (p, q)]
+    corners = [point_segment_distance(np.stack([x, y], axis=1), p, q)
+               for x in (lo[:, 0], hi[:, 0]) for y in (lo[:, 1], hi[:, 1])]
+    dist = np.min(np.stack(ends + corners), axis=0)
+    return np.where(meets, 0.0, dist)
 
 
 class Lattice:

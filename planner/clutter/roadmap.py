@@ -336,7 +336,7 @@ class Roadmap:
                       deadline=self.deadline)
         if chain is None:
             return None
-        pts = np.concatenate([a[None], lat.points(chain), b[None]])
+        pts = np.concatenate([a[None], _corners(lat.points(chain)), b[None]])
         return self._pull(pts, robot, parked)
 
     def _parked_sets(self, lat: Lattice, parked: np.ndarray) -> tuple[set, set]:
@@ -367,7 +367,17 @@ class Roadmap:
         return [(int(u), float(x)) for u, x in zip(us[ok], d[ok])]
 
     def _segments_clear(self, a, b, robot, parked) -> np.ndarray:
-        ok = self.obstacles.clear(a, b, float(self.scenario.radii[robot]), self.margin)
+        """Exact clearance of segments for ``robot``: on a grid map the raster
+        of its cells (the polygons are exactly those) and shapely for the
+        disks, elsewhere shapely for all obstacles; then the parked robots."""
+        r = float(self.scenario.radii[robot])
+        if self.raster is None:
+            ok = self.obstacles.clear(a, b, r, self.margin)
+        else:
+            ok = self._disks.clear(a, b, r, self.margin)
+            if ok.any():
+                ok[ok] = self.raster.segments_clear(np.asarray(a).reshape(-1, 2)[ok], np.asarray(b).reshape(-1, 2)[ok],
+                                                    r + self.margin)
         return self._parked_clear(a, b, robot, parked, ok)
 
     def _parked_clear(self, a, b, robot, parked, ok=None) -> np.ndarray:
@@ -410,12 +420,19 @@ class Roadmap:
 
     def _pull_once(self, pts: np.ndarray, robot: int, parked) -> np.ndarray:
         """From each point, jump to the farthest of the next ``PULL_WINDOW``
-        points in sight (consecutive points always are)."""
+        points in sight (consecutive points always are); on a grid map to the
+        last of the points in sight one after the other (each test is one
+        segment on the raster)."""
         keep = [0]
         i, last = 0, len(pts) - 1
         while i < last:
+            check_deadline(self.deadline, Stage.ROADMAP)
             cand = np.arange(min(last, i + PULL_WINDOW), i + 1, -1)
-            if len(cand):
+            if len(cand) and self.raster is not None:  # one segment at a time: walk on while in sight
+                j = i + 1
+                while j < cand[0] and self._segments_clear(pts[i][None], pts[j + 1][None], robot, parked)[0]:
+                    j += 1
+            elif len(cand):
                 ok = self._segments_clear(np.repeat(pts[i][None], len(cand), axis=0), pts[cand],
                                           robot, parked)
                 j = int(cand[np.argmax(ok)]) if ok.any() else i + 1
@@ -430,6 +447,17 @@ class Roadmap:
         if len(out) == 1:
             out = np.stack([pts[0], pts[-1]])
         return out
+
+
+def _corners(pts: np.ndarray) -> np.ndarray:
+    """A lattice path without the points inside its straight runs (the run is
+    the union of its clear edges, so it is clear)."""
+    if len(pts) <= 2:
+        return pts
+    d = np.diff(pts, axis=0)
+    d = d / np.maximum(np.abs(d).max(axis=1, keepdims=True), 1e-300)  # lattice steps: unit components
+    turn = np.any(np.abs(d[1:] - d[:-1]) > 1e-9, axis=1)
+    return pts[np.concatenate([[True], turn, [True]])]
 
 
 def _superset_disconnected(scenario: Scenario, robot: int, margin: float) -> bool:
