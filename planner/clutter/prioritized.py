@@ -11,10 +11,12 @@ problem (:mod:`planner.clutter.roadmap`).
 Which robot goes first matters: a robot parked at its goal may wall off
 another's only way, a robot waiting at its start may block a third. The
 order is built greedily (move any robot whose way is open, in a priority
-order, until none is left or none can move); the first priority order
-moves early the robots whose starts lie on the others' free paths and late
-those whose goals do; if that gets stuck, the stuck robots are put first
-and the rest shuffled, for a few orders or until the deadline.
+order, until none is left or none can move). Three cheap priority orders
+come first, each in a share of the time: the one that moves early the
+robots whose starts lie on the others' free paths and late those whose
+goals do, the index order, and the first reversed; then the robots stuck
+in the last attempt are put first and the rest shuffled, for a few orders
+or until the deadline.
 
 Everything here is vectorized per robot; one robot costs a straight-line
 test and, when that fails, one Dijkstra search on the roadmap (its blocked
@@ -37,6 +39,11 @@ __all__ = ["PrioritizedResult", "plan_one_at_a_time", "one_at_a_time_controls"]
 
 #: Orders tried before giving up (each after the first reshuffles the rest).
 MAX_ORDERS = 8
+
+#: Share of the time left each of the first, cheap orders (the priority
+#: order, the index order, the priority order reversed) may use; the
+#: reshuffled orders after them share all that is left.
+ORDER_SHARE = 0.3
 
 #: A parked-aware search first looks only this far (times the free path
 #: length, plus a few lattice steps), then, when nobody can move, everywhere.
@@ -185,19 +192,29 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
         proved, why = roadmap.unreachable(k)
         claim = "cannot reach its goal even alone" if proved else "has no path found alone"
         return fail(f"robots[{k}] ({scenario.robots[k].name}) {claim} ({why})", 0, free)
-    order = _first_order(roadmap, free, scenario)
+    first = _first_order(roadmap, free, scenario)
+    cheap = [first, np.arange(n), first[::-1]]  # tried early, each in a share of the time
     h = roadmap.spacing
     tried = 0
     last = ""
+    order = cheap[0]
     while tried < max_orders and time.perf_counter() < deadline:
         tried += 1
-        ok, paths, moved, left = _greedy(roadmap, order, free, h, deadline)
+        now = time.perf_counter()
+        by = now + ORDER_SHARE * (deadline - now) if tried < len(cheap) else deadline
+        ok, paths, moved, left = _greedy(roadmap, order, free, h, by)
         if ok:
             return PrioritizedResult(True, f"one robot at a time, order found in {tried} "
                                      f"attempt(s)", tuple(paths), tuple(moved), tuple(free), tried,
                                      time.perf_counter() - t0, scenario.max_speeds)
-        last = (f"{len(left)} robot(s) could not move after {len(moved)} others "
-                f"(first: robots[{left[0]}] ({scenario.robots[left[0]].name}))") if left else "timed out"
+        if time.perf_counter() > by:
+            last = f"timed out in order {tried} after {len(moved)} of {n} robots"
+        else:
+            last = (f"{len(left)} robot(s) could not move after {len(moved)} others "
+                    f"(first: robots[{left[0]}] ({scenario.robots[left[0]].name}))")
+        if tried < len(cheap):
+            order = cheap[tried]
+            continue
         stuck = set(left)
         rest = np.array([i for i in order if i not in stuck], dtype=int)
         order = np.concatenate([np.array(left, dtype=int), rng.permutation(rest)])
