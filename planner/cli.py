@@ -114,16 +114,46 @@ WRITE_RESERVE_S = 0.02
 MIN_SOLVE_S = 1e-3
 
 
-def _write_reserve(scenario, csv: bool) -> float:
-    """Seconds kept for writing the outputs of ``planner plan``: the numbers
-    of a plan of 1.5 times as many rows as the optimal steps (robots, steps,
-    controls, and the CSV's rows)."""
+#: Rows per robot a plan around obstacles is expected to have (a robot at a
+#: time along a path of a few corners), for the reserve kept before solving.
+ROWS_PER_ROBOT = 4
+
+
+#: The reserve for writing is at most this share of the time limit (the
+#: search needs time to find a plan at all).
+WRITE_SHARE_MAX = 0.3
+
+
+def _write_reserve(scenario, csv: bool, limit: float) -> float:
+    """Seconds kept for writing the outputs of ``planner plan``, before the
+    plan is known: the numbers of a plan of 1.5 times as many rows as the
+    optimal steps (``ROWS_PER_ROBOT`` a robot when there are obstacles),
+    with the scenario's robots and obstacle vertices (and the CSV's rows);
+    at most ``WRITE_SHARE_MAX`` of ``limit``."""
     from .control.steps import optimal_steps
+    from .planfile import file_numbers
 
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
-    rows = eta + eta // 2
-    numbers = scenario.n_robots * (5 + eta + rows * (2 if csv else 1))
-    return WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers
+    rows = max(eta + eta // 2, ROWS_PER_ROBOT * scenario.n_robots if scenario.obstacles else 0)
+    numbers = file_numbers(scenario, eta=eta, rows=rows, pieces=rows, csv=csv)
+    return min(WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers, WRITE_SHARE_MAX * limit)
+
+
+def _fit_for_writing(plan, csv: bool, left: float):
+    """``plan``, or its control table alone when writing its legs would not
+    fit in the ``left`` seconds (then the message says so)."""
+    from dataclasses import replace
+
+    from .planfile import plan_numbers, table_only
+
+    need = WRITE_RESERVE_S + WRITE_S_PER_NUMBER * plan_numbers(plan, csv)
+    if need <= left or not plan.legs:
+        return plan
+    small = table_only(plan)
+    if small is plan:
+        return plan
+    return replace(small, message=f"{plan.message}; the legs are not listed, to write within the limit "
+                                  f"(about {need:.2g} s of writing with them, {left:.2g} s left)")
 
 
 def _cmd_plan(args) -> int:
@@ -152,7 +182,7 @@ def _cmd_plan(args) -> int:
     scenario = load_scenario(args.scenario)
     limit = scenario.planner.time_limit if time_limit is None else time_limit
     read_s = time.perf_counter() - started
-    reserve = _write_reserve(scenario, args.csv is not None)
+    reserve = _write_reserve(scenario, args.csv is not None, limit)
     left = limit - (time.perf_counter() - started) - reserve
     solve_started = time.perf_counter()
     plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
@@ -169,8 +199,10 @@ def _cmd_plan(args) -> int:
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
                    scenario=plan.scenario.with_settings(
                        planner=PlannerSettings(limit, used.seed, used.optimal_only)))
+    plan = _fit_for_writing(plan, args.csv is not None, limit - (time.perf_counter() - started))
     # Every output is rendered to a temporary first: all appear, or none does.
-    outputs = [(args.output, lambda tmp: write_plan(plan, tmp))]
+    # solve() certified the plan (its controls are untouched here): no second certificate.
+    outputs = [(args.output, lambda tmp: write_plan(plan, tmp, certified=True))]
     note = ""
     if args.csv is not None and plan.success:
         outputs.append((args.csv, lambda tmp: write_controls_csv(plan, tmp)))

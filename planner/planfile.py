@@ -27,7 +27,7 @@ import enum
 import json
 import math
 import os
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, is_dataclass, replace
 from pathlib import Path
 from typing import Mapping
 
@@ -39,11 +39,11 @@ from ._files import MAX_PLAN_BYTES, gc_paused, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
 from .control.plan import Controls, Leg, Piece, Plan, Stats, Status
-from .problem.scenario import DiskObstacle, Scenario, parse_scenario
+from .problem.scenario import DiskObstacle, PolygonObstacle, Scenario, parse_scenario
 from .control.steps import optimal_steps
 
 __all__ = ["FORMAT", "VERSION", "plan_to_dict", "plan_from_dict", "write_plan", "read_plan",
-           "write_controls_csv", "scenario_to_dict"]
+           "write_controls_csv", "scenario_to_dict", "file_numbers", "plan_numbers", "table_only"]
 
 FORMAT = "samedir-plan"
 VERSION = 1
@@ -172,11 +172,40 @@ def _check_leaves_certified(plan: Plan) -> None:
                              f"its controls: {cert.violations[0]}")
 
 
-def write_plan(plan: Plan, path) -> None:
+def file_numbers(scenario: Scenario, *, eta: int, rows: int, pieces: int = 0, legs=(),
+                 waypoints: int = 0, csv: bool = False) -> int:
+    """How many numbers a plan file holds (and its CSV table with ``csv``):
+    the robots, obstacle vertices, ``eta`` steps, ``pieces`` of schedule,
+    ``rows`` controls, the ``legs`` and ``waypoints``. What writing costs."""
+    n = scenario.n_robots
+    verts = sum(len(o.vertices) if isinstance(o, PolygonObstacle) else 1.5 for o in scenario.obstacles)
+    in_legs = sum(4 * n + leg.steps.eta * (n + 2) + 2 * len(leg.schedule) for leg in legs)
+    numbers = 5 * n + 2 * verts + eta * (n + 2) + 3 * pieces + rows * (n + 3) + in_legs + 2 * n * waypoints
+    return int(numbers + (rows * (n + 4) if csv else 0))
+
+
+def plan_numbers(plan: Plan, csv: bool = False) -> int:
+    """:func:`file_numbers` of ``plan``."""
+    return file_numbers(plan.scenario, eta=plan.steps.eta, rows=len(plan.controls), pieces=len(plan.schedule),
+                        legs=plan.legs, waypoints=len(plan.waypoints), csv=csv)
+
+
+def table_only(plan: Plan) -> Plan:
+    """A feasible plan without its legs, schedule and waypoints: the control
+    table alone, which the certificate still judges (the smallest file a
+    feasible plan can be written as)."""
+    if plan.status is not Status.FEASIBLE or not len(plan.controls):
+        return plan
+    return replace(plan, legs=(), schedule=(), waypoints=())
+
+
+def write_plan(plan: Plan, path, *, certified: bool = False) -> None:
     """Write ``plan`` as a JSON plan file, atomically.
 
-    A plan whose status claims it is collision-free is re-certified first; if
-    the certificate rejects it nothing is written.
+    A plan whose status claims it is collision-free is re-certified first
+    (unless ``certified``: the caller has it from :func:`planner.solve`,
+    which returns no such plan the certificate has not accepted); if the
+    certificate rejects it nothing is written.
 
     Raises
     ------
@@ -195,7 +224,8 @@ def write_plan(plan: Plan, path) -> None:
     'optimal'
     """
     data = plan_to_dict(plan)
-    _check_leaves_certified(plan)
+    if not certified:
+        _check_leaves_certified(plan)
     try:
         text = json_lines(data)
     except (TypeError, ValueError) as exc:

@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from planner import (Controls, PlanFileError, Scenario, Status, load_scenario, read_plan, solve,
+from planner import (Controls, PlanFileError, Scenario, Status, certify, load_scenario, read_plan, solve,
                      write_controls_csv, write_plan)
 from planner.errors import InputError
 from planner.testing import assert_valid_schedule
@@ -210,3 +210,29 @@ def test_a_failed_write_leaves_the_old_file_and_no_temp(tmp_path, plans, monkeyp
         write_plan(plans["fig1"], out)
     assert out.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["plan.json"]
+
+
+def test_a_plan_that_would_not_write_in_time_is_cut_to_its_control_table(tmp_path):
+    # The CLI sizes the writing from the plan actually made: with no time
+    # left a feasible plan keeps only its control table (which the
+    # certificate still judges), and the file reads back as that plan.
+    from planner.cli import _fit_for_writing
+    from planner.planfile import file_numbers, plan_numbers
+    from planner.problem.maps import GridMap
+
+    blocked = np.array([[0, 1, 1, 1], [0, 0, 0, 0], [0, 1, 1, 1], [0, 1, 1, 1]], bool)  # a tunnel swap
+    grid = GridMap(blocked)
+    sc = Scenario.from_arrays([[0.5, 0.5], [2.5, 2.5]], [[3.5, 2.5], [0.5, 3.5]], 0.3,
+                              obstacles=grid.obstacles, workspace=grid.workspace)
+    plan = solve(sc, time_limit=5.0, seed=0)
+    assert plan.status.value == "feasible" and plan.legs
+    assert _fit_for_writing(plan, False, 60.0) is plan
+    small = _fit_for_writing(plan, True, 0.0)
+    assert not small.legs and not small.schedule and "legs are not listed" in small.message
+    assert plan_numbers(small) < plan_numbers(plan)
+    assert plan_numbers(plan, csv=True) - plan_numbers(plan) == len(plan.controls) * (sc.n_robots + 4)
+    assert file_numbers(sc, eta=0, rows=0) == 5 * sc.n_robots + 2 * sum(len(o.vertices) for o in sc.obstacles)
+    write_plan(small, tmp_path / "p.json")
+    back = read_plan(tmp_path / "p.json")
+    assert back.status.value == "feasible" and certify(sc, back.controls).ok
+    np.testing.assert_allclose(back.controls.speeds, plan.controls.speeds)
