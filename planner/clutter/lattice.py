@@ -127,6 +127,7 @@ class Raster:
         self.lo = np.asarray(lo, float)
         self.c = float(c)
         self._pad = {}
+        self._flat = None
 
     def free_padded(self, k: int) -> np.ndarray:
         """~blocked padded by k free cells on every side (outside the raster
@@ -150,11 +151,7 @@ class Raster:
             lo, hi = np.maximum(lo, 0), np.minimum(hi, [nx, ny])
             if np.any(hi <= lo):
                 continue
-            # through a blocked cell (a sample point in one): not clear, no need to measure
-            t = np.linspace(0.0, 1.0, int(np.hypot(*(b[k] - a[k])) * 2) + 2)[:, None]
-            at = np.floor(a[k] + t * (b[k] - a[k])).astype(int)
-            inside = np.all((at >= 0) & (at < [nx, ny]), axis=1)
-            if self.blocked[at[inside, 0], at[inside, 1]].any():
+            if self._crosses_blocked(a[k], b[k]):
                 out[k] = False
                 continue
             cells = np.argwhere(self.blocked[lo[0]:hi[0], lo[1]:hi[1]]) + lo
@@ -169,6 +166,23 @@ class Raster:
             if len(cells):
                 out[k] = bool(np.all(_box_segment_distance(cells, a[k], b[k]) >= rho))
         return out
+
+    def _crosses_blocked(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Whether a point every half cell along segment a b (cell units) lies
+        in a blocked cell: then the segment meets it (plain Python, it is
+        the common early answer)."""
+        if self._flat is None:
+            self._flat = self.blocked.tobytes()
+        nx, ny = self.blocked.shape
+        ax, ay = float(a[0]), float(a[1])
+        dx, dy = float(b[0]) - ax, float(b[1]) - ay
+        m = int(math.hypot(dx, dy) * 2) + 1
+        flat = self._flat
+        for q in range(m + 1):
+            i, j = math.floor(ax + dx * q / m), math.floor(ay + dy * q / m)
+            if 0 <= i < nx and 0 <= j < ny and flat[i * ny + j]:
+                return True
+        return False
 
     def clear_block(self, offsets: np.ndarray, i0: int, i1: int, j0: int, j1: int) -> np.ndarray:
         """Bool (i1 - i0, j1 - j0): no blocked cell at (i, j) + any offset."""

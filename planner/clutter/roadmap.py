@@ -374,11 +374,21 @@ class Roadmap:
         if self.raster is None:
             ok = self.obstacles.clear(a, b, r, self.margin)
         else:
-            ok = self._disks.clear(a, b, r, self.margin)
+            ok = self._disks.clear(a, b, r, self.margin) if self._disks.tree is not None else \
+                self._walls_clear(np.asarray(a).reshape(-1, 2), np.asarray(b).reshape(-1, 2), r)
             if ok.any():
                 ok[ok] = self.raster.segments_clear(np.asarray(a).reshape(-1, 2)[ok], np.asarray(b).reshape(-1, 2)[ok],
                                                     r + self.margin)
         return self._parked_clear(a, b, robot, parked, ok)
+
+    def _walls_clear(self, a: np.ndarray, b: np.ndarray, r: float) -> np.ndarray:
+        """Bool (k,): both ends (so the segment: the inside is convex) at
+        least r from the walls, by the margin."""
+        if self._walls is None:
+            return np.ones(len(a), bool)
+        lo, hi = self._walls
+        reach = r + self.margin
+        return np.all((a - reach >= lo) & (a + reach <= hi) & (b - reach >= lo) & (b + reach <= hi), axis=1)
 
     def _parked_clear(self, a, b, robot, parked, ok=None) -> np.ndarray:
         """Bool (k,): ``ok`` (default all) and segment a_k b_k keeps ``robot``
