@@ -170,11 +170,13 @@ def instances(grid: GridMap, obstacles, n: int, local: int, seeds):
         yield sc, bfs_one_at_a_time(grid, starts, goals)
 
 
-def run(sc: Scenario, limit: float) -> tuple[bool, float, float]:
+def run(sc: Scenario, limit: float, why: list | None = None) -> tuple[bool, float, float]:
     t0 = time.perf_counter()
     plan = solve(sc, time_limit=limit, seed=0)
     wall = time.perf_counter() - t0
     ok = plan.success and certify(sc, plan.controls).ok
+    if not ok and why is not None:
+        why.append(plan.message)
     return ok, plan.cost if ok else float("nan"), wall
 
 
@@ -228,8 +230,11 @@ def single(args) -> None:
                     break
             sc = Scenario.from_arrays([grid.centre(*s)], [grid.centre(*g)], RADIUS, obstacles=obstacles,
                                       workspace=grid.workspace)
-            ok, _, wall = run(sc, args.time_limit)
+            why = []
+            ok, _, wall = run(sc, args.time_limit, why)
             ok_count += ok
+            if not ok:
+                print(f"  missed {tuple(s)} -> {tuple(g)}: {why[0][:300]}")
             worst = max(worst, wall - args.time_limit)
         print(f"{name}: one robot, far pairs in one region: {ok_count}/{args.single} certified, "
               f"worst overrun {worst:+.3f} s at T = {args.time_limit:g} s", flush=True)

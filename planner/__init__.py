@@ -6,7 +6,7 @@ The pipeline, one module per idea, subpackages in the order data flows::
     problem/       scenario (YAML schema), maps (grid maps), generate
     control/       steps (hull) -> plan, turning, replay, export
     coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
-    clutter/       roadmap -> prioritized, bounds, sweep -> anytime; waypoints
+    clutter/       lattice -> roadmap -> prioritized, bounds, sweep -> anytime; waypoints
     solve          the driver: steps -> coordination -> search or clutter
     certificate    the independent exact check (with _arcs; no planning code)
     planfile -> render / batch;  closedloop/ feedback, replan;  cli

@@ -1,5 +1,5 @@
 """Cluttered scenes and swarms, when no optimal schedule exists: per-robot
-roadmap paths (:mod:`.roadmap`), one-at-a-time plans (:mod:`.prioritized`),
+roadmap paths (:mod:`.roadmap`, on lazy lattices :mod:`.lattice`), one-at-a-time plans (:mod:`.prioritized`),
 waves of many robots near their straight lines (:mod:`.waves`), lower bounds
 (:mod:`.bounds`), many-robot sweeps along the paths (:mod:`.sweep`), the
 anytime loop that ties them together (:mod:`.anytime`) and the waypoint
