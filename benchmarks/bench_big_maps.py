@@ -27,6 +27,7 @@ for a before/after table.
     .venv/bin/python benchmarks/bench_big_maps.py                    # the full table, ~10 min
     .venv/bin/python benchmarks/bench_big_maps.py --families maze rooms --robots 8 16
     .venv/bin/python benchmarks/bench_big_maps.py --single 20        # one robot, far pairs
+    .venv/bin/python benchmarks/bench_big_maps.py --write 10000      # writing a plan of 1e4 rows
 
 Timings are wall clock on a shared machine: noisy.
 """
@@ -240,6 +241,42 @@ def single(args) -> None:
               f"worst overrun {worst:+.3f} s at T = {args.time_limit:g} s", flush=True)
 
 
+def write_times(args) -> None:
+    """Writing a one-at-a-time plan of ``--write`` rows (robots far apart,
+    each moving back and forth in turn): write_plan with its own
+    certificate (before) and with certified=True (the CLI's plans from
+    solve()), the certificate alone for comparison."""
+    import tempfile
+
+    from planner.control.plan import Controls, Plan, Stats, Status
+    from planner.control.steps import optimal_steps
+    from planner.planfile import write_plan
+
+    rows = args.write
+    for n in (8, 64):
+        rng = np.random.default_rng(0)
+        who = np.arange(rows) % n
+        head, dur = rng.uniform(-np.pi, np.pi, rows), rng.uniform(0.1, 0.5, rows)
+        speeds = np.zeros((rows, n))
+        speeds[np.arange(rows), who] = 1.0
+        ctl = Controls(head, dur, speeds)
+        starts = np.stack([np.arange(n) * 100.0, np.zeros(n)], axis=1)
+        step = dur[:, None] * np.stack([np.cos(head), np.sin(head)], axis=1)
+        goals = starts + np.stack([step[who == i].sum(axis=0) for i in range(n)])
+        sc = Scenario.from_arrays(starts, goals, 0.3)
+        plan = Plan(Status.FEASIBLE, "bench", sc, optimal_steps(sc.displacements), (), ctl, Stats())
+        path = Path(tempfile.mkdtemp()) / "plan.json"
+        t0 = time.perf_counter()
+        ok = certify(sc, ctl).ok
+        t1 = time.perf_counter()
+        write_plan(plan, path)
+        t2 = time.perf_counter()
+        write_plan(plan, path, certified=True)
+        t3 = time.perf_counter()
+        print(f"rows {rows} n {n}: certificate {t1 - t0:.2f} s (ok {ok}); write_plan {t2 - t1:.2f} s; "
+              f"write_plan(certified=True) {t3 - t2:.2f} s ({(t2 - t1) / (t3 - t2):.1f}x)", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--families", nargs="+", default=list(FAMILIES), choices=FAMILIES)
@@ -247,8 +284,11 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=1, help="instances per family, goals and n")
     ap.add_argument("--time-limit", type=float, default=5.0)
     ap.add_argument("--single", type=int, default=0, help="instead: this many one-robot far pairs per large map")
+    ap.add_argument("--write", type=int, default=0, help="instead: write a plan of this many rows")
     args = ap.parse_args()
-    if args.single:
+    if args.write:
+        write_times(args)
+    elif args.single:
         single(args)
     else:
         table(args)
