@@ -325,6 +325,12 @@ class Roadmap:
 
     def _search(self, lat: Lattice, robot: int, parked: np.ndarray, limit: float) -> Path | None:
         a, b = self.terminals[2 * robot], self.terminals[2 * robot + 1]
+        if len(parked) and np.isfinite(limit):
+            # a path no longer than limit stays in the ellipse |p - a| + |p - b| <= limit:
+            # only the robots parked near it can block it
+            q = self.terminals[parked]
+            reach = float(self.radius_of(robot)) + self.scenario.radii[parked // 2] + self.margin
+            parked = parked[np.hypot(*(q - a).T) + np.hypot(*(q - b).T) <= limit + 2 * reach]
         pnodes, pedges = self._parked_sets(lat, parked)
         seeds = self._attach(lat, a, robot, parked, pnodes)
         if not seeds:
