@@ -44,6 +44,9 @@ DIRS = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
 #: Lattice points per tile side.
 TILE = 32
 
+#: For each byte of edge flags, the directions whose bit is set.
+_SET_BITS = tuple(tuple(d for d in range(8) if b >> d & 1) for b in range(256))
+
 #: Decimals (in lattice spacings) the search keeps of the terminals' positions.
 _ROUND = 7
 
@@ -248,6 +251,9 @@ class Lattice:
         self.expanded = 0  # nodes expanded by searches: the work a budget can charge
         self.offsets = tuple(di * self.ny + dj for di, dj in DIRS)
         self.weights = tuple(self.h * math.hypot(di, dj) for di, dj in DIRS)
+        # per byte of edge flags: (direction, id offset, length, di, dj) of each open edge
+        self.moves = tuple(tuple((d, self.offsets[d], self.weights[d], *DIRS[d]) for d in _SET_BITS[b])
+                           for b in range(256))
         self._parked: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
         if raster is not None:
             self._stencils = stencils((self.radius + self.margin) / raster.c)
@@ -382,7 +388,8 @@ def astar(lat: Lattice, seeds, goals: dict, goal_point, *, blocked_nodes=frozens
             heapq.heappush(heap, (c + heur(u), -c, u))
     goals = {u: h * round(c / h, _ROUND) for u, c in goals.items()}
     best_goal, best_end = math.inf, -1
-    offsets, weights, bits, ensure = lat.offsets, lat.weights, lat.bits, lat.ensure
+    moves, bits, done, tx = lat.moves, lat.bits, lat._done, lat.tx
+    check = bool(blocked_nodes or blocked_edges)
     count = 0
     while heap:
         f, neg, u = heapq.heappop(heap)
@@ -396,19 +403,18 @@ def astar(lat: Lattice, seeds, goals: dict, goal_point, *, blocked_nodes=frozens
             check_deadline(deadline, Stage.ROADMAP)
         if u in goals and gu + goals[u] < best_goal:
             best_goal, best_end = gu + goals[u], u
-        ensure(u)
-        b = bits[u]
-        d = 0
-        while b:
-            if b & 1:
-                v = u + offsets[d]
-                if not (v in blocked_nodes or u * 8 + d in blocked_edges):
-                    ng = gu + weights[d]
-                    if ng < g.get(v, math.inf):
-                        g[v], parent[v] = ng, u
-                        heapq.heappush(heap, (ng + heur(v), -ng, v))
-            b >>= 1
-            d += 1
+        i, j = divmod(u, ny)
+        if not done[i // TILE + tx * (j // TILE)]:
+            lat.ensure(u)
+        for d, off, w, ex, ey in moves[bits[u]]:
+            v = u + off
+            if check and (v in blocked_nodes or u * 8 + d in blocked_edges):
+                continue
+            ng = gu + w
+            if ng < g.get(v, math.inf):
+                g[v], parent[v] = ng, u
+                dx, dy = abs(i + ex - gi), abs(j + ey - gj)
+                heapq.heappush(heap, (ng + h * (dx + diag * dy if dx > dy else dy + diag * dx), -ng, v))
     lat.expanded += count
     if best_end < 0 or best_goal > limit:
         return None
