@@ -1,5 +1,7 @@
 """Properties of the optimal step plan (the paper's OPTIMALCONTROL, Fig. 2)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import shapely
@@ -66,6 +68,7 @@ def assert_hamiltonian(plan):
 finite = st.floats(-100, 100, allow_nan=False, allow_infinity=False).map(lambda v: round(v, 6))
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(hnp.arrays(float, st.tuples(st.integers(1, 40), st.just(2)), elements=finite))
 def test_random_displacements(z):
@@ -74,6 +77,7 @@ def test_random_displacements(z):
     assert_hamiltonian(plan)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(hnp.arrays(np.int64, st.tuples(st.integers(1, 30), st.just(2)), elements=st.integers(-3, 3)))
 def test_integer_grids_full_of_ties(z):
@@ -166,6 +170,7 @@ def test_scale_invariance(scale):
     assert_plan_invariants(z * scale, plan)
 
 
+@pytest.mark.slow
 def test_large_uniform_disk_uses_filter_and_stays_exact():
     rng = np.random.default_rng(0)
     n = 200_000
@@ -181,7 +186,7 @@ def test_large_uniform_disk_uses_filter_and_stays_exact():
 
 def test_plan_is_immutable():
     plan = optimal_steps([[1.0, 0.0], [0.0, 1.0]])
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         plan.durations = np.array([1.0])
     for arr in (plan.durations, plan.headings, plan.speeds, plan.zeta, plan.displacements):
         with pytest.raises(ValueError):
