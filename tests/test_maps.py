@@ -170,6 +170,7 @@ def test_generate_map_instances_through_the_cli(tmp_path):
     assert res.returncode == 2 and "map" in res.stderr
 
 
+@pytest.mark.slow
 def test_a_map_of_isolated_cells_reads_as_one_rectangle_each_and_checks_robots_by_index(tmp_path):
     # 200 x 200 isolated blocked cells (40 000 obstacles): the sweep makes one
     # rectangle each, and the start / goal check still names the first
