@@ -11,7 +11,7 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
@@ -129,6 +129,12 @@ def test_law_rejects_bad_offsets():
 @pytest.mark.slow
 @settings(max_examples=20, deadline=None)
 @given(x=offsets, dt=st.sampled_from([0.01, 0.05]))
+# Ends on a sliver hull (+-x_0 and +-x_3 1e-12 |x| apart, an edge passing
+# 1e-17 from the origin) with robot 2 a rounding-error copy of x_0: scaled
+# radially onto the far edge it got speed 0.987, lagged, and took two extra
+# samples (time_to_goal 7.85 > q0 + 4 dt).
+@example(x=np.array([(-4.020997047424316, -5.0), (0.0, 0.0), (2.220708131790161, -3.87656569480896),
+                     (-4.0, 0.0)]), dt=0.01)
 def test_closed_loop_value_falls_at_unit_rate_and_arrives_at_q0(x, dt):
     if not _nondegenerate(x):
         return

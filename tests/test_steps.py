@@ -230,6 +230,22 @@ def test_copies_of_hull_vertices_get_exact_unit_speeds():
     np.testing.assert_array_equal(plan.speeds[3], -plan.speeds[1])
 
 
+def test_near_copy_of_a_vertex_on_a_sliver_hull_arrives():
+    """Met by the closed loop (tests/test_feedback.py): +-z_0 and +-z_3 are
+    1e-12 |z| apart, so two hull edges pass 1e-17 from the origin, and z_2
+    is z_0 up to rounding but falls just outside the hull. Scaled radially
+    onto that edge it was given 0.987 of z_0's speed and stopped 1.25 % of
+    |z| short; the nearest point of the edge is z_0 itself."""
+    z = np.array([[-9.256971851513349e-08, -2.204350846196637e-05], [0.0, 0.0],
+                  [-9.256971851535033e-08, -2.2043508461966316e-05],
+                  [9.25697184808727e-08, 2.2043508461960895e-05]])
+    plan = optimal_steps(z)
+    assert plan.eta == 2
+    np.testing.assert_allclose(plan.speeds[2], plan.speeds[0], atol=1e-12)
+    big = 2.0**15  # exact: the same sliver at |z| ~ 1, where the invariants' tolerance is relative
+    assert_plan_invariants(z * big, optimal_steps(z * big))
+
+
 def test_a_horizontal_hull_edge_rounded_below_zero_keeps_headings_in_range():
     # A state the closed loop reached: robots on one horizontal line up to
     # rounding. The hull of +-z has two near-horizontal edges, and rounding

@@ -410,10 +410,15 @@ def optimal_steps(displacements, max_speeds=None) -> StepPlan:
     wa, wb = poly[a], poly[(a + 1) % (2 * eta)]
     alpha = np.clip(_cross(z, wb) / det, 0.0, None)
     beta = np.clip(_cross(wa, z) / det, 0.0, None)
-    total = alpha + beta
-    over = total > 1.0
-    alpha[over] /= total[over]
-    beta[over] /= total[over]
+    # A point beyond the hull edge W_a W_b (rounding; or a dropped edge
+    # point) goes to its nearest point on that edge. Scaling it back towards
+    # the origin instead misses by its overshoot times |z| / dist(0, edge),
+    # unbounded when the hull is a sliver whose edge passes near the origin.
+    over = alpha + beta > 1.0
+    edge = wb[over] - wa[over]
+    along, length2 = np.einsum("ij,ij->i", z[over] - wa[over], edge), np.einsum("ij,ij->i", edge, edge)
+    t = np.clip(np.divide(along, length2, out=np.zeros_like(along), where=length2 > 0), 0.0, 1.0)
+    alpha[over], beta[over] = 1.0 - t, t
     # alpha Upsilon_a + beta Upsilon_b as a step function with one bump.
     sigma = np.where(a < eta, 1.0, -1.0)
     level = sigma * (alpha + beta)
