@@ -1,11 +1,23 @@
-"""Shared fixtures: the shipped scenarios and a helper to write scenario files."""
+"""Shared fixtures: the shipped scenarios and a helper to write scenario files.
+
+Also the Hypothesis profiles: ``ci`` (the default) derandomizes, so every run
+draws the same examples and a failure on CI fails again locally; ``explore``
+(``HYPOTHESIS_PROFILE=explore``) draws fresh random examples to look for new
+failures. Neither changes a test's ``max_examples``.
+"""
 
 from __future__ import annotations
 
+import os
 import textwrap
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
+settings.register_profile("explore", derandomize=False, deadline=None, print_blob=True)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 SHIPPED = sorted(SCENARIOS_DIR.glob("*.yaml"))
