@@ -21,8 +21,13 @@ circular arc; :mod:`planner._arcs` checks it with closed-form arc distances.
 With a ``field`` in the scenario, turn rates are bounded by its
 ``max_turn_rate`` and headings are continuous between rows modulo pi.
 
-When no check looks inside a row (a team of more than 512 point robots, no
-obstacles, no walls, no turning rows) only the end positions count, and they
+When most robots stand still in most rows (one at a time, waves: at most one
+speed-table entry in four moves, 64 robots or more), the rows after the
+first check only the pairs a row can bring together, a mover and a robot
+parked near it or two movers near each other, found for all rows at once by
+an index over rows and space (:mod:`planner._parked`): the cost grows with
+what moves. When no check looks inside a row (a team of more than 512 point
+robots, no obstacles, no walls, no turning rows) only the end positions count, and they
 are summed over all rows at once. A row moves a robot by at most its speed
 bound times the duration along each axis, so a bound on every coordinate
 proves, before integrating, that no row can overflow float64; only without
@@ -31,11 +36,15 @@ that proof are the positions tested for overflow row by row.
 Regions are open sets: touching (clearance 0, up to ``tol``) is allowed,
 overlap by more than ``tol`` is a violation.
 
-Nothing depends on where the scene sits: the certificate moves the scene so
-that its own reference point (the mean of the start and goal centres) is at
-the origin before integrating, and its tolerances are relative to the
-scene's extent (the spread of the starts and goals and the robot diameters),
-never to the size of the coordinates. (It computes this frame itself rather
+Nothing depends on where the scene sits or how big it is: the certificate
+moves the scene so that its own reference point (the mean of the start and
+goal centres) is at the origin and divides every length (and speed) by the
+power of two nearest the scene's extent (the spread of the starts and goals
+and the robot diameters) before integrating, so its checks run on numbers
+near 1 at any scale (a scene of extent 1e-200 squares nothing that
+underflows), and its tolerances are relative to that extent, never to the
+size of the coordinates. What float64 cannot hold in those units is never
+certified. (It computes this frame itself rather
 than use :attr:`Scenario.frame`, so that it shares nothing with the search.)
 """
 
@@ -51,7 +60,7 @@ from shapely.geometry import Polygon
 
 from .deadline import Stage, check_deadline  # a clock, no planning code
 
-from . import _arcs
+from . import _arcs, _parked
 from .errors import InputError
 
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
@@ -78,11 +87,40 @@ _POLYGONS_UNINDEXED = 8
 #: Above this many robots, pairs that cannot meet are discarded by a sweep first.
 _ALL_PAIRS_UP_TO = 512
 
+#: From this many robots, a table in which at most one entry in _SPARSE moves
+#: (one at a time, waves) checks a row's pairs only near its movers.
+_INDEXED_FROM = 64
+_SPARSE = 4
+
 #: Speed-table entries integrated at once when only the end positions count.
 _END_CHUNK = 1 << 22
 
 #: Coordinates below this cannot overflow float64 in a row's arithmetic.
 _NO_OVERFLOW = 1e300
+
+#: The checks' unit is the scene's extent, unless obstacles reach beyond
+#: 2**_FAR_EXPONENT of it: then 2**-_FAR_EXPONENT of their reach, so that
+#: shapely's squared distances to them do not overflow (detail that fine
+#: next to an obstacle that big is beyond float64 in any unit).
+_FAR_EXPONENT = 450
+
+
+def _obstacle_reach(scenario, origin, shift) -> float:
+    """How far the obstacles and walls reach from ``origin`` (coordinates
+    divided by 2**shift, where they do not overflow)."""
+    disks = [o for o in scenario.obstacles if hasattr(o, "center")]
+    polys = [o.vertices for o in scenario.obstacles if hasattr(o, "vertices")]
+    centres = np.array([o.center for o in disks], dtype=float).reshape(-1, 2)
+    radii = np.array([o.radius for o in disks], dtype=float)
+    vertices = np.concatenate(polys).reshape(-1, 2) if polys else np.zeros((0, 2))
+    ws = scenario.workspace
+    corners = (np.zeros((0, 2)) if ws is None else
+               np.array([[ws.xmin, ws.ymin], [ws.xmax, ws.ymax]], dtype=float))
+    with np.errstate(over="ignore", invalid="ignore"):
+        c = np.ldexp(centres, -shift) - origin
+        v = np.ldexp(np.concatenate([vertices, corners]), -shift) - origin
+        return max(float((np.hypot(c[:, 0], c[:, 1]) + np.ldexp(radii, -shift)).max(initial=0.0)),
+                   float(np.hypot(v[:, 0], v[:, 1]).max(initial=0.0)))
 
 
 @dataclass(frozen=True)
@@ -103,65 +141,139 @@ class Certificate:
         For teams of more than 512 robots, pairs that cannot touch in a row
         (farther apart across the heading than their radii, or never
         overlapping along it) and pairs of point robots (never closer than
-        0) are not measured, so a positive value may then overstate the gap;
-        the verdict is exact either way.
+        0) are not measured, nor, when the index of parked robots is used,
+        pairs that do not come near each other in a row after the first; so
+        a positive value may then overstate the gap. The verdict is exact
+        either way.
     goal_error : float
         Largest distance between a robot's final position and its goal.
+    work : int
+        How many exact robot-pair tests (one pair over one row) were run: a
+        deterministic measure of the certificate's work.
     """
 
     ok: bool
     violations: tuple[str, ...]
     min_clearance: float
     goal_error: float
+    work: int = 0
 
     def __bool__(self) -> bool:
         return self.ok
 
     def __repr__(self) -> str:  # not the violations in full (the certificate imports no planner helper)
         return (f"Certificate(ok={self.ok}, violations=<{len(self.violations)}>, "
-                f"min_clearance={self.min_clearance:.6g}, goal_error={self.goal_error:.6g})")
+                f"min_clearance={self.min_clearance:.6g}, goal_error={self.goal_error:.6g}, "
+                f"work={self.work})")
 
 
 class _Local:
-    """The scene relative to the certificate's reference point, as plain arrays."""
+    """The scene in its own units, as plain arrays: relative to the
+    certificate's reference point and divided by ``unit``, the power of two
+    nearest its extent (exact: a power of two only shifts exponents), so
+    every squared distance of the checks is near 1 at any scale. Time is not
+    scaled: speeds are divided by ``unit`` as well, durations and turn rates
+    are kept. ``problem`` is None, or why float64 cannot check the scene."""
 
     def __init__(self, scenario):
-        # no copies: subtracting the origin below makes the arrays kept
         starts = np.asarray(scenario.starts, dtype=float).reshape(-1, 2)
         goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
-        self.radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
+        radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
         both = np.concatenate([starts, goals])
         # column by column: numpy reduces an (N, 2) array along axis 0 slowly
         x, y = both[:, 0], both[:, 1]
+        with np.errstate(over="ignore", invalid="ignore"):
+            size = max(float(np.abs(x).max(initial=0.0)), float(np.abs(y).max(initial=0.0)))
+        # first shift every coordinate below 1, so that no spread overflows
+        shift = int(np.frexp(size)[1]) if 0.0 < size < np.inf else 0
+        x, y = np.ldexp(x, -shift), np.ldexp(y, -shift)
         origin = np.array([x.mean(), y.mean()]) if len(both) else np.zeros(2)
         lo = np.array([x.min(), y.min()]) if len(both) else np.zeros(2)
         hi = np.array([x.max(), y.max()]) if len(both) else np.zeros(2)
+        spread = float(np.hypot(*(hi - lo)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            largest = float(np.ldexp(radii.max(initial=0.0), -shift))
+            extent = max(spread, 2.0 * largest)
+        # the scene's unit 2**e: its extent (1 for one point robot that stays),
+        # unless an obstacle reaches so far that its squares would overflow
+        e = shift + int(np.frexp(extent)[1]) if 0.0 < extent < np.inf else 0
+        self.raw_extent = float(np.ldexp(extent, shift)) if extent else 1.0
+        far = _obstacle_reach(scenario, origin, shift)
+        if 0.0 < far < np.inf:
+            e = max(e, shift + int(np.frexp(far)[1]) - _FAR_EXPONENT)
+        self.unit = float(np.ldexp(1.0, e))
+        origin = np.ldexp(origin, shift)  # in the scene's coordinates again
+        self.origin, self.shift = origin, e
         # Subtracting the origin rounds each start and goal by up to half a
         # float64 spacing of its absolute size: the goal check allows that.
-        self.rounding = 4.0 * float(np.spacing(max(float(hi.max()), -float(lo.min()), 0.0)))
-        self.starts, self.goals = starts - origin, goals - origin
+        self.rounding = self.scaled(4.0 * float(np.spacing(size)))
+        self.starts, self.goals = self.place(starts), self.place(goals)
+        self.radii = self.scaled(radii)
         # a bound on every coordinate of self.starts (and goals), rounding included
         with np.errstate(over="ignore"):
-            self.reach = 2.0 * float(np.maximum(hi - origin, origin - lo).max())
-        spread = float(np.hypot(*(hi - lo)))
+            self.reach = 2.0 * float(np.abs(np.concatenate([self.starts, self.goals])).max(initial=0.0))
         self.largest_radius = float(self.radii.max(initial=0.0))
-        self.extent = max(spread, 2.0 * self.largest_radius) or 1.0
-        self.disks = [(o, obs.center - origin, float(obs.radius))
+        self.extent = self.scaled(self.raw_extent) if extent else 1.0
+        self.disks = [(o, self.place(obs.center), float(self.scaled(obs.radius)))
                       for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
         self.disk_centres = np.array([c for _, c, _ in self.disks], float).reshape(-1, 2)
         self.disk_radii = np.array([r for _, _, r in self.disks], float)
+        polygons = [(o, obs.vertices) for o, obs in enumerate(scenario.obstacles)
+                    if hasattr(obs, "vertices")]
+        # all vertices placed at once (a map has tens of thousands of polygons)
+        placed = self.place(np.concatenate([v for _, v in polygons]).reshape(-1, 2)
+                            if polygons else np.zeros((0, 2)))
+        cuts = np.cumsum([len(v) for _, v in polygons])[:-1]
+        vertices = [(o, v) for (o, _), v in zip(polygons, np.split(placed, cuts))]
+        ws = scenario.workspace
+        self.walls = None if ws is None else tuple(
+            float(v) for v in np.concatenate([self.place([ws.xmin, ws.ymin]),
+                                              self.place([ws.xmax, ws.ymax])]))
+        self.problem = self._problem(scenario, vertices)
+        if self.problem is not None:
+            return
         self.disk_tree = None
         if len(self.disks) * len(starts) > _DISK_PAIRS_DENSE:
             from scipy.spatial import cKDTree
 
             self.disk_tree = cKDTree(self.disk_centres)
-        self.polygons = [(o, Polygon(obs.vertices - origin))
-                         for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "vertices")]
+        self.polygons = [(o, Polygon(v)) for o, v in vertices]
         self.polygon_tree = (shapely.STRtree([p for _, p in self.polygons])
                              if len(self.polygons) > _POLYGONS_UNINDEXED else None)
-        ws = scenario.workspace
-        self.walls = None if ws is None else (ws.xmin - origin[0], ws.ymin - origin[1],
-                                              ws.xmax - origin[0], ws.ymax - origin[1])
+
+    def scaled(self, length):
+        """A length (or speed) of the scene in its units."""
+        with np.errstate(over="ignore", under="ignore"):
+            return np.ldexp(length, -self.shift)
+
+    def unscaled(self, length):
+        """A length in the checks' units, in the scene's."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return np.ldexp(length, self.shift)
+
+    def overflows(self, points) -> bool:
+        """Whether points in the checks' units overflow float64 in them or in
+        the scene's own coordinates."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return not (np.isfinite(points).all()
+                        and np.isfinite(self.unscaled(np.abs(points).max(initial=0.0))
+                                        + np.abs(self.origin).max()))
+
+    def place(self, points) -> np.ndarray:
+        """Points of the scene (..., 2) in its units."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self.scaled(np.asarray(points, dtype=float) - self.origin)
+
+    def _problem(self, scenario, vertices) -> str | None:
+        arrays = [("robots", self.starts), ("robots", self.goals), ("robots", self.radii),
+                  ("workspace", np.asarray(self.walls or ()))]
+        arrays += [(f"obstacles[{o}]", np.append(c, r)) for o, c, r in self.disks]
+        arrays += [(f"obstacles[{o}]", v) for o, v in vertices]
+        for what, values in arrays:
+            if not np.isfinite(values).all():
+                return (f"{what} do not fit float64 in the scene's units (its extent is "
+                        f"{self.raw_extent:.3g})")
+        return None
 
 
 def _robot_label(scenario, i: int) -> str:
@@ -171,9 +283,11 @@ def _robot_label(scenario, i: int) -> str:
 class _Report:
     """Collects violations and the running minimum clearance."""
 
-    def __init__(self):
+    def __init__(self, unit: float = 1.0):
+        self.unit = unit  # the checks' length unit, in the scene's
         self.violations: list[str] = []
         self.hidden = 0
+        self.work = 0  # exact robot-pair tests run
         self.min_clearance = np.inf
 
     def add(self, text: str) -> None:
@@ -189,6 +303,10 @@ class _Report:
         self.hidden += count - keep
         return keep
 
+    def length(self, value) -> float:
+        """A length of the checks in the scene's units (for reports)."""
+        return float(value) * self.unit
+
     def clearance(self, value: float) -> None:
         value = float(value)
         # a gap float64 could not compute is no evidence of clearance
@@ -198,30 +316,36 @@ class _Report:
         v = list(self.violations)
         if self.hidden:
             v.append(f"... and {self.hidden} more violations")
-        return Certificate(not v, tuple(v), float(self.min_clearance), float(goal_error))
+        return Certificate(not v, tuple(v), self.length(self.min_clearance),
+                           self.length(goal_error), self.work)
 
 
 def _pair_min_distance(a: np.ndarray, s: np.ndarray, u: np.ndarray, T: float,
                        i: np.ndarray, j: np.ndarray):
     """Exact minimum over t in [0, T] of |(a_i - a_j) + (s_i - s_j) t u| and its argmin."""
-    d0 = a[i] - a[j]  # (p, 2)
-    ds = s[i] - s[j]  # (p,)
-    along = d0 @ u
+    return _closest_approach(a[i] - a[j], s[i] - s[j], u, T)
+
+
+def _closest_approach(d0, ds, u, T):
+    """min over t in [0, T] of |d0 + ds t u| and its argmin: d0 (p, 2), ds (p,),
+    u (2,) or (p, 2), T a number or (p,)."""
+    along = (d0 * u).sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # clipped next
         t = np.where(ds != 0.0, -along / ds, 0.0)
-    t = np.clip(t, 0.0, T)
-    d = d0 + (ds * t)[:, None] * u[None, :]
+    t = np.clip(t, 0.0, T) + 0.0  # + 0.0: never -0 (a report says t=0 either way round)
+    d = d0 + (ds * t)[:, None] * u
     return np.hypot(d[:, 0], d[:, 1]), t
 
 
 def _point_segment_distance(c: np.ndarray, a: np.ndarray, b: np.ndarray):
     """Distance from point c (2,) to each segment a_k b_k, and the parameter in [0, 1]."""
     ab = b - a
-    L2 = np.einsum("ij,ij->i", ab, ab)
+    length = np.hypot(ab[:, 0], ab[:, 1])  # no squares: nothing underflows or overflows
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        lam = np.where(L2 > 0, ((c - a) * ab).sum(axis=1) / L2, 0.0)
-    lam = np.clip(lam, 0.0, 1.0)
-    q = a + lam[:, None] * ab
+        e = np.where(length[:, None] > 0, ab / length[:, None], 0.0)
+        along = np.clip(((c - a) * e).sum(axis=1), 0.0, length)
+        lam = np.where(length > 0, along / length, 0.0)
+    q = a + along[:, None] * e
     return np.hypot(*(q - c).T), lam
 
 
@@ -319,9 +443,9 @@ def _rows_checked(local, turn_rates) -> bool:
                 or np.any(turn_rates != 0.0))
 
 
-def _move_to_end(pos, headings, durations, speeds, deadline):
-    """Add to ``pos`` (in place) the motion of straight rows: sum_k speeds[k]
-    durations[k] u(headings[k]), a few rows at a time (a deadline check between)."""
+def _motion_to_end(headings, durations, speeds, deadline):
+    """The motion of straight rows, (n, 2): sum_k speeds[k] durations[k]
+    u(headings[k]), a few rows at a time (a deadline check between)."""
     moves = durations[:, None] * np.stack([np.cos(headings), np.sin(headings)], axis=1)
     rows = max(1, _END_CHUNK // max(speeds.shape[1], 1))
     total = np.zeros((2, speeds.shape[1]))
@@ -329,26 +453,149 @@ def _move_to_end(pos, headings, durations, speeds, deadline):
         check_deadline(deadline, Stage.CERTIFICATE)
         # einsum's own loop, not BLAS: its threads waking on a busy machine cost more
         total += np.einsum("kc,kn->cn", moves[lo:lo + rows], speeds[lo:lo + rows])
-    pos += total.T
+    return total.T
 
 
-def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None):
+def _check_robot_pairs(scenario, local, report, k, a, s, u, T, tol, deadline=None, index=None):
+    """Every pair of robots that can touch in row k, by the exact closed form:
+    with ``index`` (a :class:`_ParkedIndex`) the pairs of a mover and a
+    parked robot near it (tested for all rows at once) and the movers among
+    themselves, else the candidate pairs of all robots."""
     if not _pairs_checked(local):
         return
     radii = local.radii
     # after the first row, a pair at equal speeds keeps the distance the row
     # before ended with (and measured)
-    for i, j in _candidate_pairs(a, s, u, T, radii, tol, deadline, moving_apart=k > 0):
+    if index is None:
+        tested = (_tested(i, j, a, s, u, T, radii) for i, j in
+                  _candidate_pairs(a, s, u, T, radii, tol, deadline, moving_apart=k > 0))
+    else:
+        tested = index.tested(k)
+    for i, j, gap, t in tested:
         if not len(i):
             continue
-        dist, t = _pair_min_distance(a, s, u, T, i, j)
-        gap = dist - radii[i] - radii[j]
+        report.work += len(i)
         report.clearance(gap.min())
-        bad = np.flatnonzero(gap < -tol)
+        bad = np.flatnonzero(~(gap >= -tol))  # a gap that is not a number, too
         for p in bad[:report.room(len(bad))]:
             report.add(f"row {k}: {_robot_label(scenario, int(i[p]))} and "
-                       f"{_robot_label(scenario, int(j[p]))} overlap by {-gap[p]:.3g} "
+                       f"{_robot_label(scenario, int(j[p]))} overlap by {report.length(-gap[p]):.3g} "
                        f"at t={t[p]:.6g} into the row")
+
+
+def _tested(i, j, a, s, u, T, radii):
+    """Pairs (i, j) of one row with their exact gaps and the times of closest approach."""
+    dist, t = _pair_min_distance(a, s, u, T, i, j)
+    return i, j, dist - radii[i] - radii[j], t
+
+
+class _ParkedIndex:
+    """Every pair that rows 1, 2, ... can bring together when most robots
+    stand still in most rows (see :mod:`planner._parked`), tested by the
+    exact closed form for all rows at once. The movers' segments are
+    integrated here with the row loop's own arithmetic, so positions agree
+    with it to the last bit."""
+
+    def __init__(self, local, headings, durations, speeds, turn_rates, tol, deadline):
+        m = len(headings)
+        rows, movers = np.nonzero(speeds)  # by row
+        v = local.scaled(speeds[rows, movers])
+        steps = np.zeros((m, 2))
+        for k in np.unique(rows):
+            steps[k] = _row_step(float(headings[k]), float(turn_rates[k]), float(durations[k]))
+        check_deadline(deadline, Stage.CERTIFICATE)
+        a, b = _event_segments(local.starts, m, rows, movers, v, steps)
+        cut = np.searchsorted(rows, np.arange(m + 1))
+        self.finite = bool(np.isfinite(b).all())
+        self._cut, self._movers, self._ends = cut, movers, b
+        if not self.finite:
+            return
+        check_deadline(deadline, Stage.CERTIFICATE)
+        radii = local.radii
+        size = max(float(np.abs(b).max(initial=0.0)), local.reach)
+        slack = 64.0 * float(np.finfo(float).eps) * size  # the distances' own rounding
+        (e1, e2), (event, parked, where) = _parked.near_pairs(
+            local.starts, radii, m, rows, movers, v, a, b,
+            (turn_rates[rows] == 0.0) & (rows > 0), 2.0 * tol + slack, headings)
+        # each pair as the all-pairs check orients it: i < j, d0 = a_i - a_j
+        mover = movers[event]
+        first = mover < parked
+        sign = np.where(first, 1.0, -1.0)
+        swap = movers[e1] > movers[e2]
+        e1, e2 = np.where(swap, e2, e1), np.where(swap, e1, e2)
+        k = np.concatenate([rows[e1], rows[event]])
+        i = np.concatenate([movers[e1], np.where(first, mover, parked)])
+        j = np.concatenate([movers[e2], np.where(first, parked, mover)])
+        d0 = np.concatenate([a[e1] - a[e2], sign[:, None] * (a[event] - where)])
+        ds = np.concatenate([v[e1] - v[e2], sign * v[event]])
+        h = headings[k]
+        dist, t = _closest_approach(d0, ds, np.stack([np.cos(h), np.sin(h)], axis=1), durations[k])
+        order = np.lexsort((j, i, k))
+        self.k, self.i, self.j, self.t = k[order], i[order], j[order], t[order]
+        self.gap = (dist - radii[i] - radii[j])[order]
+
+    def row_end(self, k, pos):
+        """Row k's movers and where every robot ends the row (from ``pos``)."""
+        lo, hi = self._cut[k], self._cut[k + 1]
+        who = self._movers[lo:hi]
+        end = pos.copy()
+        end[who] = self._ends[lo:hi]
+        return who, end
+
+    def tested(self, k):
+        """Row k's pairs (i < j) with their gaps and times, in the all-pairs order."""
+        lo, hi = np.searchsorted(self.k, [k, k + 1])
+        yield self.i[lo:hi], self.j[lo:hi], self.gap[lo:hi], self.t[lo:hi]
+
+
+def _row_step(h, w, T) -> np.ndarray:
+    """The motion of a unit-speed robot over a row (h, w, T), (2,)."""
+    if w != 0.0:
+        return _arcs.row_chord(h, w, T)
+    u = np.array([np.cos(h), np.sin(h)])
+    return np.array([T * u[0], T * u[1]])
+
+
+def _row_end(a, s, h, w, T):
+    """Where robots at ``a`` with speeds ``s`` end a row (h, w, T): the row
+    loop's arithmetic (also the turning row's, in :mod:`planner._arcs`), for
+    any subset of the robots."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        end = s[:, None] * _row_step(h, w, T)[None, :]
+        end += a
+    return end
+
+
+def _event_segments(starts, m, rows, movers, v, steps):
+    """Start and end (e, 2) of every event (row, mover, speed v), each robot's
+    events summed in row order from its start: one cumulative sum per robot,
+    the same additions as the row loop's (a table where one robot moves far
+    more often than the others is integrated row by row instead)."""
+    n = len(starts)
+    inc = v[:, None] * steps[rows]
+    order = np.lexsort((rows, movers))  # by robot, then row
+    who = movers[order]
+    counts = np.bincount(who, minlength=n)
+    width = int(counts.max(initial=0)) + 1
+    a, b = np.empty((len(rows), 2)), np.empty((len(rows), 2))
+    if n * width <= 4 * (len(rows) + n):
+        slot = np.arange(len(who)) - (np.cumsum(counts) - counts)[who] + 1
+        lanes = np.zeros((n, width, 2))
+        lanes[:, 0] = starts
+        lanes[who, slot] = inc[order]
+        with np.errstate(over="ignore", invalid="ignore"):
+            np.cumsum(lanes, axis=1, out=lanes)  # sequential along each robot's lane
+        a[order], b[order] = lanes[who, slot - 1], lanes[who, slot]
+        return a, b
+    cut = np.searchsorted(rows, np.arange(m + 1))
+    pos = starts.copy()
+    for k in np.flatnonzero(cut[1:] > cut[:-1]):
+        lo, hi = cut[k], cut[k + 1]
+        a[lo:hi] = pos[movers[lo:hi]]
+        with np.errstate(over="ignore", invalid="ignore"):
+            b[lo:hi] = inc[lo:hi] + a[lo:hi]
+        pos[movers[lo:hi]] = b[lo:hi]
+    return a, b
 
 
 def _moving(speeds, k: int):
@@ -392,11 +639,11 @@ def _check_disks(scenario, local, report, k, a, b, tol, who=None):
     i = np.concatenate([f[0] for f in found])
     o = np.concatenate([f[1] for f in found])
     gap = np.concatenate([f[2] for f in found])
-    bad = np.flatnonzero(gap < -tol)
+    bad = np.flatnonzero(~(gap >= -tol))  # a gap that is not a number, too
     bad = bad[np.lexsort((i[bad], o[bad]))]  # by obstacle, then robot
     for q in bad[:report.room(len(bad))]:
         report.add(f"row {k}: {_robot_label(scenario, int(label[i[q]]))} overlaps "
-                   f"obstacles[{local.disks[o[q]][0]}] (disk) by {-gap[q]:.3g}")
+                   f"obstacles[{local.disks[o[q]][0]}] (disk) by {report.length(-gap[q]):.3g}")
 
 
 def _disk_gaps(i, o, a, b, radii, centres, R, report):
@@ -470,7 +717,7 @@ def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
             core = poly.buffer(-tol, join_style="mitre") if tol > 0 else poly
             crosses = (shapely.intersects(core, segs) if tol > 0
                        else shapely.relate_pattern(segs, poly, "T********"))
-        bad = gap < -tol
+        bad = ~(gap >= -tol)
         for i in np.flatnonzero(touching):
             gap[i] = -radii[i] - _polygon_depth(segs[i], poly)
             bad[i] = radii[i] > tol or bool(crosses[i])
@@ -478,21 +725,25 @@ def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
         bad_i = np.flatnonzero(bad)
         for i in bad_i[:report.room(len(bad_i))]:
             report.add(f"row {k}: {_robot_label(scenario, int(label[i]))} overlaps obstacles[{o}] "
-                       f"(polygon) by {max(-gap[i], 0.0):.3g}")
+                       f"(polygon) by {report.length(max(-gap[i], 0.0)):.3g}")
 
 
-def _check_workspace(scenario, local, report, k, a, tol, where):
+def _check_workspace(scenario, local, report, k, a, tol, where, who=None):
+    """Robots (all, or ``who``) at positions ``a`` inside the walls."""
     if local.walls is None:
         return
     xmin, ymin, xmax, ymax = local.walls
     r = local.radii
+    if who is not None:  # only these robots: the others stand where they were checked
+        a, r = a[who], r[who]
+    label = np.arange(len(a)) if who is None else who
     gaps = np.stack([a[:, 0] - r - xmin, xmax - a[:, 0] - r,
                      a[:, 1] - r - ymin, ymax - a[:, 1] - r], axis=1).min(axis=1)
-    report.clearance(gaps.min())
-    bad_i = np.flatnonzero(gaps < -tol)
+    report.clearance(gaps.min(initial=np.inf))
+    bad_i = np.flatnonzero(~(gaps >= -tol))
     for i in bad_i[:report.room(len(bad_i))]:
-        report.add(f"row {k}: {_robot_label(scenario, int(i))} leaves the workspace "
-                   f"by {-gaps[i]:.3g} at the {where} of the row")
+        report.add(f"row {k}: {_robot_label(scenario, int(label[i]))} leaves the workspace "
+                   f"by {report.length(-gaps[i]):.3g} at the {where} of the row")
 
 
 #: Speed-table entries scanned at once (bounded temporaries stay in cache).
@@ -510,7 +761,8 @@ def _speed_bounds(scenario) -> np.ndarray:
 def _scan_speeds(speeds, allowed):
     """One pass over the table, a few rows at a time (a table of 1e6 robots
     makes no big temporaries): which rows are finite, and the (row, robot)
-    entries with |v| above ``allowed`` (NaN included), in row-major order."""
+    entries with |v| above ``allowed`` (NaN included), in row-major order, and
+    the largest |v|."""
     m, n = speeds.shape
     rows = max(1, _SPEED_CHUNK // max(n, 1))
     size = np.empty((min(rows, m), n))
@@ -518,15 +770,17 @@ def _scan_speeds(speeds, allowed):
     finite = np.ones(m, dtype=bool)
     fast = [np.zeros((0, 2), dtype=np.int64)]
     loose = not np.isfinite(allowed).all()  # an infinite bound would let inf through
+    top = 0.0
     for lo in range(0, m, rows):
         block = np.abs(speeds[lo:lo + rows], out=size[:min(rows, m - lo)])
+        top = max(top, float(block.max(initial=0.0)))
         ok = np.less_equal(block, allowed, out=within[:len(block)])
         bad = not ok.all()
         if bad or loose:  # else every entry is finite: it is within a finite bound
             finite[lo:lo + len(block)] = np.isfinite(block).all(axis=1)
         if bad:
             fast.append(np.argwhere(~ok) + [lo, 0])
-    return finite, np.concatenate(fast)
+    return finite, np.concatenate(fast), top
 
 
 def _report_speed_limits(scenario, report, speeds, fast, bounds) -> None:
@@ -597,6 +851,14 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     >>> bad.ok, bad.violations[0].startswith("row 0: robots[0] (r1) and robots[1] (r2) overlap")
     (False, True)
     """
+    return _certify(scenario, controls, tol=tol, deadline=deadline)
+
+
+def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | None = None,
+             indexed: bool = True) -> Certificate:
+    """:func:`certify`; ``indexed=False`` checks every row's pairs among all
+    robots even when most stand still (the reference the index is measured
+    and tested against)."""
     _check_arguments(scenario, controls, tol)
     headings = np.asarray(controls.headings, dtype=float).reshape(-1)
     durations = np.asarray(controls.durations, dtype=float).reshape(-1)
@@ -610,12 +872,16 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
                    f"shape {speeds.shape}; the scenario has {n} robots")
         return report.result(np.inf)
     local = _Local(scenario)
+    report.unit = local.unit
+    if local.problem is not None:  # never certify what float64 cannot check
+        report.add(f"float64 cannot check this scene: {local.problem}")
+        return report.result(np.inf)
     atol = tol * local.extent
 
     # the whole table at once; rows are spelled out only where something is wrong
     bounds = _speed_bounds(scenario)
     allowed = bounds * (1.0 + tol)
-    finite_speeds, too_fast = _scan_speeds(speeds, allowed)
+    finite_speeds, too_fast, top = _scan_speeds(speeds, allowed)
     finite = np.isfinite(headings) & np.isfinite(durations) & finite_speeds
     for k in np.flatnonzero(~finite | (durations < 0)):
         if not finite[k]:
@@ -626,14 +892,25 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     _check_field_limits(scenario, report, headings, durations, turn_rates, tol)
     if report.violations:  # positions are meaningless past a non-finite or negative row
         return report.result(np.inf)
+    if not np.isfinite(local.scaled(top)):
+        report.add(f"float64 cannot check this scene: speeds up to {top:.3g} are beyond "
+                   f"its range in units of the scene's extent {local.raw_extent:.3g}")
+        return report.result(np.inf)
     # Every |v| is <= max(allowed) now, so a row moves a robot by at most
     # max(allowed) * duration along each axis (its path length): no coordinate
     # of any row, summed in any order, gets beyond this bound, and below
-    # _NO_OVERFLOW nothing can overflow float64.
+    # _NO_OVERFLOW nothing can overflow float64, in the scene's units or in
+    # its own coordinates (where the plan is read back and drawn).
     with np.errstate(over="ignore", invalid="ignore"):
-        bound = 2.0 * (local.reach + float(allowed.max(initial=0.0)) * float(np.sum(durations)))
-    no_overflow = bound < _NO_OVERFLOW
+        bound = 2.0 * (local.reach + float(local.scaled(allowed.max(initial=0.0)))
+                       * float(np.sum(durations)))
+    no_overflow = bound < _NO_OVERFLOW and local.unscaled(bound) < _NO_OVERFLOW
 
+    index = None
+    if (indexed and m > 1 and n >= _INDEXED_FROM and _pairs_checked(local) and no_overflow
+            and np.count_nonzero(speeds) * _SPARSE <= m * n):
+        index = _ParkedIndex(local, headings, durations, speeds, turn_rates, atol, deadline)
+        index = index if index.finite else None
     pos = local.starts.copy()
     rows = range(m)
     if m == 0:  # nobody moves: the start configuration must already be free
@@ -641,44 +918,60 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     elif no_overflow and not _rows_checked(local, turn_rates):
         # Nothing can touch anything during a row (point robots in a large
         # team, no obstacles, no walls, no turns): only the end positions count.
-        _move_to_end(pos, headings, durations, speeds, deadline)
-        rows = ()
-    for k in rows:
-        check_deadline(deadline, Stage.CERTIFICATE)
-        T = float(durations[k])
-        s = speeds[k]
-        if turn_rates[k] != 0.0:
-            pos = _arcs.check_turning_row(local, report, k, pos, s, float(headings[k]),
-                                          float(turn_rates[k]), T, atol,
-                                          lambda i: _robot_label(scenario, i))
-            if not np.isfinite(pos).all():
-                report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
-                return report.result(np.inf)
-            continue
-        u = np.array([np.cos(headings[k]), np.sin(headings[k])])
-        end = np.empty_like(pos)
         with np.errstate(over="ignore", invalid="ignore"):
-            np.multiply(s, T * u[0], out=end[:, 0])
-            np.multiply(s, T * u[1], out=end[:, 1])
-            end += pos
-        if not no_overflow and not np.isfinite(end).all():  # the checks below cannot judge it
-            report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
+            pos += local.scaled(_motion_to_end(headings, durations, speeds, deadline))
+        if not np.isfinite(pos).all():
+            report.add("positions overflow float64")
             return report.result(np.inf)
-        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline)
-        who = _moving(s, k)
-        _check_disks(scenario, local, report, k, pos, end, atol, who)
-        _check_polygons(scenario, local, report, k, pos, end, atol, who)
-        if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
-            _check_workspace(scenario, local, report, k, pos, atol, "start")
-        _check_workspace(scenario, local, report, k, end, atol, "end")
-        pos = end
+        rows = ()
+    table = (headings, durations, speeds, turn_rates)
+    pos = _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, index, deadline)
+    if pos is None:  # a row overflowed float64: no verdict on the rest
+        return report.result(np.inf)
 
     err = np.hypot(*(pos - local.goals).T) if n else np.zeros(0)
     goal_error = float(err.max()) if n else 0.0
     bad_i = np.flatnonzero(err > atol + local.rounding)
     for i in bad_i[:report.room(len(bad_i))]:
-        report.add(f"{_robot_label(scenario, int(i))} ends {err[i]:.3g} from its goal")
+        report.add(f"{_robot_label(scenario, int(i))} ends {report.length(err[i]):.3g} from its goal")
     return report.result(goal_error)
+
+
+def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, index, deadline):
+    """Check ``rows`` of the control table one after another from ``pos``;
+    the end positions, or None when a row overflows float64."""
+    headings, durations, speeds, turn_rates = table
+    for k in rows:
+        check_deadline(deadline, Stage.CERTIFICATE)
+        T = float(durations[k])
+        if turn_rates[k] != 0.0:
+            s = local.scaled(speeds[k])
+            pos = _arcs.check_turning_row(local, report, k, pos, s, float(headings[k]),
+                                          float(turn_rates[k]), T, atol,
+                                          lambda i: _robot_label(scenario, i))
+            if local.overflows(pos):
+                report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
+                return None
+            continue
+        u = np.array([np.cos(headings[k]), np.sin(headings[k])])
+        if index is not None and k > 0:  # the index integrated the row already
+            s, (who, end) = None, index.row_end(k, pos)
+        else:
+            s = local.scaled(speeds[k])
+            end = _row_end(pos, s, float(headings[k]), 0.0, T)
+            who = _moving(speeds[k], k)
+        if not no_overflow and local.overflows(end):  # the checks below cannot judge it
+            report.add(f"row {k}: positions overflow float64 (duration {T:.6g})")
+            return None
+        _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline,
+                           index if k > 0 else None)
+        _check_disks(scenario, local, report, k, pos, end, atol, who)
+        _check_polygons(scenario, local, report, k, pos, end, atol, who)
+        if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
+            _check_workspace(scenario, local, report, k, pos, atol, "start")
+        _check_workspace(scenario, local, report, k, end, atol, "end", who)
+        pos = end
+    return pos
 
 
 def _check_arguments(scenario, controls, tol) -> None:
