@@ -79,7 +79,8 @@ from ._arrays import plain as _plain
 from .errors import BackendError, InputError, ScenarioError
 from ._atomic import write_text_atomically
 from .planfile import write_plan
-from .problem.scenario import PlannerSettings, check_seed, check_time_limit, load_scenario
+from .problem.scenario import (PlannerSettings, check_seed, check_time_limit, check_work_limit,
+                               load_scenario)
 from .solve import solve
 
 __all__ = [
@@ -165,7 +166,8 @@ class RunSpec:
 
     ``seed`` is the base seed (``None``: the scenario's own); the run uses
     ``seed + repeat``. ``time_limit`` ``None`` means the scenario's own, and
-    so does ``optimal_only`` ``None`` (no waypoint fallback when true).
+    so do ``optimal_only`` ``None`` (no waypoint fallback when true) and
+    ``work_limit`` ``None`` (units of work, :mod:`planner.budget`).
     """
 
     key: str
@@ -175,6 +177,7 @@ class RunSpec:
     seed: int | None = None
     time_limit: float | None = None
     optimal_only: bool | None = None
+    work_limit: int | None = None
 
     @property
     def run_seed(self) -> int | None:
@@ -184,7 +187,8 @@ class RunSpec:
         """The plain-data argument of :func:`run_one`."""
         return {"key": self.key, "scenario": self.scenario, "family": self.family,
                 "repeat": self.repeat, "seed": self.seed, "time_limit": self.time_limit,
-                "optimal_only": self.optimal_only, "plan_path": str(outdir / f"{self.key}.json")}
+                "optimal_only": self.optimal_only, "work_limit": self.work_limit,
+                "plan_path": str(outdir / f"{self.key}.json")}
 
 
 def _has_magic(s: str) -> bool:
@@ -255,7 +259,8 @@ def _base_keys(paths: Sequence[Path]) -> list[str]:
 
 def plan_runs(paths: Sequence[Path], *, repeat: int = 1, seed: int | None = None,
               time_limit: float | None = None,
-              optimal_only: bool | None = None) -> list[RunSpec]:
+              optimal_only: bool | None = None,
+              work_limit: int | None = None) -> list[RunSpec]:
     """The runs of a batch, in a deterministic order (see the module notes
     for keys and seeds).
 
@@ -277,12 +282,14 @@ def plan_runs(paths: Sequence[Path], *, repeat: int = 1, seed: int | None = None
         seed = check_seed(seed, "seed")
     if time_limit is not None:
         time_limit = check_time_limit(time_limit, "time_limit")
+    if work_limit is not None:
+        work_limit = check_work_limit(work_limit, "work_limit")
     paths = [Path(p) for p in paths]
     specs = []
     for path, key in zip(paths, _base_keys(paths)):
         for r in range(repeat):
             specs.append(RunSpec(key if repeat == 1 else f"{key}.{r}", str(path),
-                                 path.parent.name, r, seed, time_limit, optimal_only))
+                                 path.parent.name, r, seed, time_limit, optimal_only, work_limit))
     return specs
 
 
@@ -399,7 +406,7 @@ def run_one(task: Mapping[str, Any]) -> dict:
             row["seed"] = base + task["repeat"]
             t_solve = time.perf_counter()
             plan = solve(scenario, time_limit=limit, seed=row["seed"],
-                         optimal_only=task.get("optimal_only"))
+                         optimal_only=task.get("optimal_only"), work_limit=task.get("work_limit"))
             # Measured here, not plan.stats.time_s: the same clock for every
             # status, including the fallback phases of solve().
             row["planning_time_s"] = time.perf_counter() - t_solve
@@ -943,7 +950,7 @@ def _run_dask(specs: Sequence[RunSpec], outdir: Path, client, record) -> None:
 def run_batch(inputs: Iterable[str | os.PathLike], outdir, *, workers: int | None = None,
               scheduler: str | None = None, time_limit: float | None = None, repeat: int = 1,
               seed: int | None = None, optimal_only: bool | None = None,
-              progress: TextIO | None = None) -> BatchResult:
+              progress: TextIO | None = None, work_limit: int | None = None) -> BatchResult:
     """Plan every run of a batch into ``outdir``; skip runs already recorded.
 
     Parameters
@@ -956,9 +963,11 @@ def run_batch(inputs: Iterable[str | os.PathLike], outdir, *, workers: int | Non
         Local processes; default the number of cores. Ignored with ``scheduler``.
     scheduler : str, optional
         A Dask scheduler address (``tcp://host:port``): run there instead.
-    time_limit, seed, optimal_only : optional
+    time_limit, seed, optimal_only, work_limit : optional
         Override the scenarios' own; run ``r`` uses seed ``seed + r``;
-        ``optimal_only`` turns the waypoint fallback off.
+        ``optimal_only`` turns the waypoint fallback off; ``work_limit``
+        (units of work, :mod:`planner.budget`) makes each run's plan
+        independent of the machine (the time limit still applies).
     repeat : int
         Runs per scenario.
     progress : text stream, optional
@@ -983,7 +992,7 @@ def run_batch(inputs: Iterable[str | os.PathLike], outdir, *, workers: int | Non
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise InputError(f"workers: expected an integer >= 1, got {_plain(workers)!r}")
     specs = plan_runs(collect_scenarios(inputs), repeat=repeat, seed=seed, time_limit=time_limit,
-                      optimal_only=optimal_only)
+                      optimal_only=optimal_only, work_limit=work_limit)
     outdir = Path(os.fspath(outdir)).resolve()
     if outdir.exists() and not outdir.is_dir():
         raise InputError(f"{outdir}: exists and is not a folder")

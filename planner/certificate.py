@@ -77,6 +77,10 @@ _POLYGONS_UNINDEXED = 8
 
 #: Above this many robots, pairs that cannot meet are discarded by a sweep first.
 _ALL_PAIRS_UP_TO = 512
+#: Units of work (planner.budget) of a certificate's set-up; a row costs 3
+#: units and one more per _ROW_UNIT robots (an obstacle counts as 8 robots).
+_SETUP_UNITS = 6
+_ROW_UNIT = 32
 
 #: Speed-table entries integrated at once when only the end positions count.
 _END_CHUNK = 1 << 22
@@ -607,6 +611,9 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
         return report.result(np.inf)
     local = _Local(scenario)
     atol = tol * local.extent
+    # work (planner.budget): the set-up, then each row by the robots and obstacles it checks
+    check_deadline(deadline, Stage.CERTIFICATE, _SETUP_UNITS)
+    row_units = 3 + (n + 8 * len(scenario.obstacles)) // _ROW_UNIT
 
     # the whole table at once; rows are spelled out only where something is wrong
     bounds = _speed_bounds(scenario)
@@ -640,7 +647,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
         _move_to_end(pos, headings, durations, speeds, deadline)
         rows = ()
     for k in rows:
-        check_deadline(deadline, Stage.CERTIFICATE)
+        check_deadline(deadline, Stage.CERTIFICATE, row_units)
         T = float(durations[k])
         s = speeds[k]
         if turn_rates[k] != 0.0:

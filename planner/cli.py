@@ -46,6 +46,10 @@ def _add_plan(sub) -> None:
     p.add_argument("-o", "--output", required=True, metavar="PLAN.json", help="plan file to write")
     p.add_argument("--csv", metavar="CONTROLS.csv", help="also write the control table as CSV")
     p.add_argument("--time-limit", type=float, metavar="S", help="seconds (> 0); overrides the scenario")
+    p.add_argument("--work-limit", type=int, metavar="W",
+                   help="units of work (>= 1; machine-independent, docs/budget.md): the same "
+                        "scenario, seed and work limit give the same plan anywhere; the time "
+                        "limit still applies, whichever comes first ends the run")
     p.add_argument("--seed", type=int, metavar="N", help="random seed (>= 0); overrides the scenario")
     p.add_argument("--plot", metavar="FIG.png|svg|pdf", help="also draw the plan (see 'planner render')")
     p.add_argument("--optimal-only", action="store_true",
@@ -103,40 +107,45 @@ def _as_flags(flags: dict):
         raise
 
 
-#: Seconds per number written (plan JSON and CSV), for the share of the time
-#: limit kept for writing: measured 0.8-2.3 us on a loaded machine
-#: (benchmarks/bench_cli_scale.py); a float's exact text costs ~0.7 us.
-WRITE_S_PER_NUMBER = 1.5e-6
-#: Fixed part of that share (files, the plan file's own certificate call).
-WRITE_RESERVE_S = 0.02
 #: The search gets at least this (when reading took the whole limit, it
 #: still makes the plan file, whose message then says so).
 MIN_SOLVE_S = 1e-3
 
 
-def _write_reserve(scenario, csv: bool) -> float:
+def _write_reserve(scenario, csv: bool, limit: float) -> float:
     """Seconds kept for writing the outputs of ``planner plan``: the numbers
     of a plan of 1.5 times as many rows as the optimal steps (robots, steps,
-    controls, and the CSV's rows)."""
+    controls, and the CSV's rows), at :data:`planner.budget.WRITE_PER_NUMBER`
+    (measured 0.8-2.3 us on a loaded machine, benchmarks/bench_cli_scale.py)."""
+    from .budget import WRITE_FIELD_SHARE, WRITE_PER_NUMBER, WRITE_RESERVE
     from .control.steps import optimal_steps
 
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
     rows = eta + eta // 2
     numbers = scenario.n_robots * (5 + eta + rows * (2 if csv else 1))
-    return WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers
+    field = WRITE_FIELD_SHARE * limit if scenario.field is not None else 0.0
+    return WRITE_RESERVE.seconds + WRITE_PER_NUMBER.seconds * numbers + field
 
 
 def _cmd_plan(args) -> int:
     import time
     from dataclasses import replace
 
-    started = time.perf_counter()  # --time-limit covers reading, planning and writing
+    from .warmup import warm_up, warm_up_reading
+
+    # --time-limit covers reading, planning and writing; importing the
+    # stack (start-up) is not charged to it: what reading needs comes first,
+    # the planning stack once the scenario is read (its time is added back).
+    startup_s = warm_up_reading()
+    started = time.perf_counter()
     from ._atomic import write_all_or_none
     from .planfile import write_controls_csv, write_plan
-    from .problem.scenario import PlannerSettings, check_seed, check_time_limit, load_scenario
+    from .problem.scenario import (PlannerSettings, check_seed, check_time_limit, check_work_limit,
+                                   load_scenario)
     from .solve import check_gap, solve
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
+    work_limit = None if args.work_limit is None else check_work_limit(args.work_limit, "--work-limit")
     gap = None if args.gap is None else check_gap(args.gap, "--gap")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
     _check_output(args.output, "-o")
@@ -150,25 +159,30 @@ def _cmd_plan(args) -> int:
         check_output(args.plot, FIGURE_FORMATS, option="--plot")
         _check_output(args.plot, "--plot")
     scenario = load_scenario(args.scenario)
-    limit = scenario.planner.time_limit if time_limit is None else time_limit
     read_s = time.perf_counter() - started
-    reserve = _write_reserve(scenario, args.csv is not None)
+    # the scene's own extras (a field's LP solver, big scenes' trees): start-up too
+    late_s = warm_up(scenario, fallbacks=not args.optimal_only)
+    startup_s += late_s
+    started += late_s
+    limit = scenario.planner.time_limit if time_limit is None else time_limit
+    reserve = _write_reserve(scenario, args.csv is not None, limit)
     left = limit - (time.perf_counter() - started) - reserve
     solve_started = time.perf_counter()
     plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
-                 optimal_only=True if args.optimal_only else None, gap=gap)
+                 optimal_only=True if args.optimal_only else None, gap=gap, work_limit=work_limit)
     solve_s = time.perf_counter() - solve_started
     message = plan.message
     if left < MIN_SOLVE_S and not plan.success:
         message = (f"timed out: reading the scenario took {read_s:.3g} s of the {limit:g} s time "
                    f"limit, {reserve:.3g} s are kept for writing ({plan.message})")
-    extra = dict(plan.stats.extra, command={"time_limit_s": limit, "read_s": read_s,
+    extra = dict(plan.stats.extra, command={"time_limit_s": limit, "startup_s": startup_s,
+                                             "read_s": read_s,
                                              "solve_time_limit_s": max(left, MIN_SOLVE_S),
                                              "solve_s": solve_s, "write_reserve_s": reserve})
     used = plan.scenario.planner  # the plan file records the command's limit
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
                    scenario=plan.scenario.with_settings(
-                       planner=PlannerSettings(limit, used.seed, used.optimal_only)))
+                       planner=PlannerSettings(limit, used.seed, used.optimal_only, used.work_limit)))
     # Every output is rendered to a temporary first: all appear, or none does.
     outputs = [(args.output, lambda tmp: write_plan(plan, tmp))]
     note = ""
@@ -182,10 +196,11 @@ def _cmd_plan(args) -> int:
         outputs.append((args.plot, lambda tmp: save_figure(plan, tmp)))
     write_all_or_none(outputs)
     total = time.perf_counter() - started
+    work = "" if used.work_limit is None else f", work {plan.stats.extra.get('work', 0)} of {used.work_limit}"
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
           f"eta {plan.steps.eta}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
-          f"limit (read {read_s:.3g}, solve {solve_s:.3g}, write "
-          f"{total - solve_s - (solve_started - started):.3g})"
+          f"limit (start-up {startup_s:.3g} s not counted; read {read_s:.3g}, solve {solve_s:.3g}, "
+          f"write {total - solve_s - (solve_started - started):.3g}{work})"
           f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
     return EXIT_OK if plan.success else EXIT_NOT_FOUND
 
@@ -529,6 +544,8 @@ def _add_batch(sub) -> None:
     engine.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on a Dask distributed cluster, e.g. tcp://host:8786")
     p.add_argument("--time-limit", type=float, metavar="S", help="seconds per run; overrides scenarios")
+    p.add_argument("--work-limit", type=int, metavar="W",
+                   help="units of work per run (>= 1; machine-independent); overrides scenarios")
     p.add_argument("--repeat", type=_integer(1), default=1, metavar="K", help="runs per scenario")
     p.add_argument("--seed", type=int, metavar="N", help="base seed (>= 0); overrides scenarios")
     p.add_argument("--optimal-only", action="store_true",
@@ -538,12 +555,13 @@ def _add_batch(sub) -> None:
 
 def _cmd_batch(args) -> int:
     from .batch import run_batch
-    from .problem.scenario import check_seed, check_time_limit
+    from .problem.scenario import check_seed, check_time_limit, check_work_limit
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
+    work_limit = None if args.work_limit is None else check_work_limit(args.work_limit, "--work-limit")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
     result = run_batch(args.inputs, args.output, workers=args.workers, scheduler=args.scheduler,
-                       time_limit=time_limit, repeat=args.repeat, seed=seed,
+                       time_limit=time_limit, repeat=args.repeat, seed=seed, work_limit=work_limit,
                        optimal_only=True if args.optimal_only else None, progress=sys.stderr)
     counts = ", ".join(f"{n} {s}" for s, n in sorted(result.counts.items()))
     print(f"{result.total} runs ({result.ran} run now, {result.skipped} skipped): {counts} "

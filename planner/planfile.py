@@ -98,7 +98,9 @@ def scenario_to_dict(scenario: Scenario) -> dict:
         "workspace": None if ws is None else [float(v) for v in ws.bounds],
         "planner": {"time_limit": float(scenario.planner.time_limit),
                     "seed": int(scenario.planner.seed),
-                    "optimal_only": bool(scenario.planner.optimal_only)},
+                    "optimal_only": bool(scenario.planner.optimal_only),
+                    **({} if scenario.planner.work_limit is None else
+                       {"work_limit": int(scenario.planner.work_limit)})},
         "field": _field_to_dict(scenario.field),
     }
 

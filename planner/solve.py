@@ -12,36 +12,23 @@ import time
 from dataclasses import replace
 
 
+from . import budget as split
+from .budget import Amount, Budget, Stage
 from .certificate import certify
-from .deadline import Stage
 from .errors import BackendError, DeadlineExceeded, InputError
 from .control.plan import Controls, Piece, Plan, Stats, Status, count_switches
-from .problem.scenario import PlannerSettings, Scenario, check_flag, check_seed, check_time_limit
+from .problem.scenario import (PlannerSettings, Scenario, check_flag, check_seed, check_time_limit,
+                               check_work_limit)
 from .control.steps import StepPlan, optimal_steps
+from .warmup import warm_up
 
 __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 
 
-#: Share of the time limit the optimal search may use before the waypoint
-#: fallback takes over (it stops earlier when it finds a plan or a proof).
-OPTIMAL_SHARE = 0.3
-#: Time kept back from the waypoint fallback for certifying its chain:
-#: CHAIN_CERT_LEGS times the in-order certificate's time (plus 20 ms), at
-#: most CHAIN_CERT_SHARE of the fallback's time.
-CHAIN_CERT_LEGS = 8
-CHAIN_CERT_SHARE = 0.2
-#: Time kept back from the optimal search for certifying the schedule it
-#: finds: CERT_RESERVE_S plus CERT_RESERVE_ROWS times the in-order
-#: certificate's time; that certificate may run CERT_GRACE_S (at most 10% of
-#: the limit) past the deadline rather than lose a found schedule.
-CERT_RESERVE_S = 0.005
-CERT_RESERVE_ROWS = 2.0
-CERT_GRACE_S = 0.025
 #: The in-order schedule repeated k times (k <= MAX_REPETITIONS) is tried
-#: before the search when the straight motions allow it, its certificate in
-#: at most REPEAT_CERT_SHARE of the time left.
+#: before the search when the straight motions allow it (its certificate's
+#: slice: :data:`planner.budget.REPEAT_CERT_SHARE`).
 MAX_REPETITIONS = 64
-REPEAT_CERT_SHARE = 0.2
 
 
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
@@ -49,27 +36,31 @@ def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
     return tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
 
 
-def _settings(scenario, time_limit, seed, optimal_only=None) -> tuple[float, int, bool]:
-    """The arguments of :func:`solve`, checked, with the scenario's defaults filled in."""
+def _settings(scenario, time_limit, seed, optimal_only=None, work_limit=None):
+    """The arguments of :func:`solve`, checked, with the scenario's defaults
+    filled in: (time_limit, seed, optimal_only, work_limit)."""
     if not isinstance(scenario, Scenario):
         raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
     settings = scenario.planner
     return (settings.time_limit if time_limit is None else check_time_limit(time_limit, "time_limit"),
             settings.seed if seed is None else check_seed(seed, "seed"),
-            settings.optimal_only if optimal_only is None else check_flag(optimal_only, "optimal_only"))
+            settings.optimal_only if optimal_only is None else check_flag(optimal_only, "optimal_only"),
+            settings.work_limit if work_limit is None else check_work_limit(work_limit, "work_limit"))
 
 
 def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,
-          optimal_only: bool | None = None, gap: float | None = None) -> Plan:
+          optimal_only: bool | None = None, gap: float | None = None,
+          work_limit: int | None = None) -> Plan:
     """Plan the fastest collision-free motion for ``scenario``.
 
     First :func:`solve_optimal`: a collision-free schedule of the optimal
-    steps, status ``optimal``, searched for at most ``OPTIMAL_SHARE`` of
-    ``time_limit`` (all of it with ``optimal_only``). If it finds none, or
-    proves none exists, the rest of ``time_limit`` goes to the fallbacks.
+    steps, status ``optimal``, searched for at most
+    :data:`planner.budget.OPTIMAL_SHARE` of the budget (all of it with
+    ``optimal_only``). If it finds none, or proves none exists, the rest
+    goes to the fallbacks.
     First :mod:`planner.clutter.anytime`: a one-at-a-time plan on a roadmap
     of the free space (status ``feasible``, ``stats.extra["one_at_a_time"]``),
-    improved until ``time_limit`` or until within ``gap`` of the lower bound
+    improved until the budget is spent or until within ``gap`` of the lower bound
     max(perim/4, max_i L_i / b_i) (``plan.lower_bound``). When no one-at-a-time
     order is found, the waypoint fallback (:mod:`planner.clutter.waypoints`):
     a chain of legs, each optimal for its own displacement, status
@@ -79,15 +70,22 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     lists (seconds, gap) at each improvement.
 
     With a ``field`` (bounded turn rate) the plan is made with instant jumps
-    in ``1 - TURNING_SHARE`` of the time limit, then
+    in ``1 - TURNING_SHARE`` of the budget, then
     :func:`planner.control.turning.plan_for_field` adds the rotations.
+
+    The modules planning needs are imported first (:func:`planner.warmup.warm_up`),
+    before the clock starts: ``stats.extra["startup_s"]``. The budget
+    (:mod:`planner.budget`) holds both limits; ``stats.extra["work"]`` is
+    the work spent and ``stats.extra["stopped_by"]`` which limit, if any,
+    ended the run (``"time"`` or ``"work"``).
 
     Parameters
     ----------
     scenario : Scenario
     time_limit : float, optional
         Seconds for the whole call (> 0; above ``MAX_TIME_LIMIT``, 1e6 s, it
-        is capped); defaults to ``scenario.planner.time_limit``.
+        is capped); defaults to ``scenario.planner.time_limit``. It applies
+        with a work limit too: whichever is reached first ends the run.
     seed : int, optional
         In [0, 2**64); defaults to ``scenario.planner.seed``.
     optimal_only : bool, optional
@@ -96,13 +94,20 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
         Stop improving a fallback plan once its cost is within ``gap``
         (relative) of the lower bound; default
         :data:`planner.clutter.anytime.DEFAULT_GAP` (0.05).
+    work_limit : int, optional
+        Units of work (:mod:`planner.budget`; :data:`planner.budget.DEFAULT_WORK_LIMIT`
+        usually fits in 5 s here); defaults to ``scenario.planner.work_limit``
+        (None: no work limit). Under a work limit no decision depends on the
+        clock: the same scenario, seed and work limit give the same plan on
+        any machine, unless the time limit comes first.
 
     Raises
     ------
     InputError
         Naming the argument: not a Scenario, a time limit <= 0 or not a
         number, a seed that is not an integer >= 0, ``optimal_only`` not a
-        bool. :class:`ScenarioError` when float64 cannot resolve the scene
+        bool, a work limit that is not an integer >= 1.
+        :class:`ScenarioError` when float64 cannot resolve the scene
         (see :class:`planner.problem.scenario.Frame`).
 
     Examples
@@ -113,81 +118,101 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     >>> plan.status.value, round(plan.cost, 6)
     ('optimal', 1.414214)
     """
-    time_limit, seed, optimal_only = _settings(scenario, time_limit, seed, optimal_only)
+    time_limit, seed, optimal_only, work_limit = _settings(scenario, time_limit, seed, optimal_only,
+                                                           work_limit)
     from .clutter.anytime import DEFAULT_GAP
 
     gap = DEFAULT_GAP if gap is None else check_gap(gap)
     # Every check works relative to the scene's reference point; a scene that
     # float64 cannot resolve to its touching tolerance is refused, not guessed.
     scenario.frame.check_resolution()
-    plan = _solve(scenario, time_limit, seed, optimal_only, gap)
+    startup_s = warm_up(scenario, fallbacks=not optimal_only)
+    budget = Budget.of(time_limit, work_limit)  # the clock starts after the imports
+    plan = _solve(scenario, budget, seed, optimal_only, gap)
+    stopped = budget.exhausted()
+    extra = dict(plan.stats.extra, startup_s=startup_s, work=int(budget.spent),
+                 stopped_by=None if stopped is None else stopped.value)
     # The plan records the settings actually used, not the scenario's defaults.
-    used = scenario.with_settings(planner=PlannerSettings(time_limit, seed, optimal_only))
-    return replace(plan, scenario=used)
+    used = scenario.with_settings(planner=PlannerSettings(time_limit, seed, optimal_only, work_limit))
+    return replace(plan, scenario=used, stats=replace(plan.stats, extra=extra))
 
 
-def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool, gap: float) -> Plan:
+def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, gap: float,
+           rank=None) -> Plan:
     t0 = time.perf_counter()
     if scenario.field is not None:  # plan with instant jumps, then add the rotations
-        from .control.turning import TURNING_SHARE, plan_for_field
+        from .control.turning import plan_for_field, rotation_time
 
-        instant = solve(scenario.with_settings(field=None), time_limit=(1 - TURNING_SHARE) * time_limit,
-                        seed=seed, optimal_only=optimal_only)
-        left = time_limit - (time.perf_counter() - t0)
-        return plan_for_field(replace(instant, scenario=scenario), time_limit=left)
+        field = scenario.field
+        instant = _solve(scenario.with_settings(field=None),
+                         budget.slice((1 - split.TURNING_SHARE) * budget.initial),
+                         seed, optimal_only, gap,
+                         rank=lambda table: table.total_time + rotation_time(
+                             table, field.max_turn_rate, field.initial_heading))
+        return plan_for_field(replace(instant, scenario=scenario), budget=budget)
     # With the fallback on, an optimal search that finds nothing and proves
-    # nothing must leave it time: it gets at most OPTIMAL_SHARE of the limit.
-    share = 1.0 if optimal_only else OPTIMAL_SHARE
-    limit_text = (f"{time_limit:g} s" if optimal_only else
-                  f"{share * time_limit:g} s (its share of the {time_limit:g} s time limit)")
-    plan = _solve_optimal(scenario, share * time_limit, seed, limit_text)
+    # nothing must leave it time: it gets at most OPTIMAL_SHARE of the budget.
+    share = 1.0 if optimal_only else split.OPTIMAL_SHARE
+    optimal = budget.slice(share * budget.initial)  # a share of the limit
+    limit_text = (budget.describe() if optimal_only else
+                  f"{optimal.describe()} (its share of the {budget.describe()} limit)")
+    plan = _solve_optimal(scenario, optimal, seed, limit_text)
+    optimal_s = time.perf_counter() - t0
     if plan.success or optimal_only:
         return plan
-    remaining = time_limit - (time.perf_counter() - t0)
-    if remaining <= 0:
+    if budget.exhausted():
         return _no_time_left(plan, "fallbacks")
     from .clutter.anytime import plan_decoupled, with_time_to_first
 
-    decoupled = plan_decoupled(scenario, plan, deadline=t0 + time_limit, seed=seed, gap=gap)
+    decoupled = plan_decoupled(scenario, plan, deadline=budget, seed=seed, gap=gap, rank=rank)
     if decoupled.plan is not None:
-        return with_time_to_first(decoupled.plan, time_limit - remaining)
+        return with_time_to_first(decoupled.plan, optimal_s)
     plan = replace(plan, message=f"{plan.message}; {decoupled.message}")
-    remaining = time_limit - (time.perf_counter() - t0)
-    if remaining <= 0:
+    if budget.exhausted():
         return _no_time_left(plan, "waypoint fallback")
+    return _solve_through_waypoints(scenario, plan, budget, seed, t0)
+
+
+def _solve_through_waypoints(scenario: Scenario, plan: Plan, budget: Budget, seed: int,
+                             t0: float) -> Plan:
+    """The waypoint fallback after ``plan`` (the optimal search's not_found plan)."""
     from .clutter.waypoints import pieces_across, plan_through_waypoints
 
     # Keep room to certify the chain as a whole: a few legs' worth of the
-    # in-order certificate's time, at most CHAIN_CERT_SHARE of what is left.
-    reserve = min(CHAIN_CERT_SHARE * remaining,
-                  0.02 + CHAIN_CERT_LEGS * plan.stats.extra.get("certificate_s", 0.0))
-    found = plan_through_waypoints(scenario, solve_optimal, time_limit=remaining - reserve,
+    # in-order certificate, at most CHAIN_CERT_SHARE of what is left.
+    cert = Amount(plan.stats.extra.get("certificate_s", 0.0),
+                  plan.stats.extra.get("certificate_work", 0))
+    wanted = split.CHAIN_CERT + split.CHAIN_CERT_LEGS * cert
+    left = budget.left()
+    reserve = Amount(min(split.CHAIN_CERT_SHARE * left.seconds, wanted.seconds),
+                     min(split.CHAIN_CERT_SHARE * left.work, wanted.work))
+    remaining, phase_s = left.seconds, time.perf_counter() - t0
+    found = plan_through_waypoints(scenario, solve_optimal, budget=budget.less(reserve),
                                    seed=seed, optimal_cost=plan.steps.cost)
     searched = f"{found.legs_searched} legs searched, {found.nodes - 1} waypoints kept"
     failed = replace(plan.stats, time_s=time.perf_counter() - t0,
                      collision_checks=plan.stats.collision_checks + found.collision_checks)
     if not found.found:
         return replace(plan, stats=failed, message=f"{plan.message}; the waypoint fallback "
-                       f"found no collision-free plan in {remaining:.3g} s ({searched})")
+                       f"found no collision-free plan in {_spent_text(budget, remaining)} ({searched})")
     schedule = pieces_across(found.legs)
     controls = Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule)
                                     for leg in found.legs)
     # The chain was found: the certificate keeps its reserve even when the
     # anytime fallback handed the chain back late (a loaded machine), rather
     # than throwing a found plan away for want of a millisecond's check.
-    cert_deadline = max(t0 + time_limit, time.perf_counter() + reserve)
     try:
-        cert = certify(scenario, controls, deadline=cert_deadline)
+        cert = certify(scenario, controls, deadline=budget.extended(reserve)
+                       if budget.exhausted() else budget)
     except DeadlineExceeded as exc:
         return replace(plan, stats=failed, message=f"{plan.message}; the waypoint plan was found "
-                       f"but timed out after {time_limit:g} s in the {exc.stage.value}")
+                       f"but timed out after {budget.describe()} in the {exc.stage.value}")
     if not cert.ok:
         return replace(plan, stats=failed, message=f"{plan.message}; the waypoint plan was "
                        f"rejected by the certificate: {cert.violations[0]}")
     extra = dict(plan.stats.extra)
-    optimal_phase = time_limit - remaining
     extra.update(optimal_search=plan.message, gap_history=[list(g) for g in found.gap_history],
-                 time_to_first_s=optimal_phase + found.gap_history[0][0],
+                 time_to_first_s=phase_s + found.gap_history[0][0],
                  legs_searched=found.legs_searched, min_clearance=cert.min_clearance)
     stats = Stats(planner="waypoints", time_s=time.perf_counter() - t0,
                   collision_checks=plan.stats.collision_checks + found.collision_checks,
@@ -198,6 +223,11 @@ def _solve(scenario: Scenario, time_limit: float, seed: int, optimal_only: bool,
                f"optimum ({plan.message})")
     return Plan(Status.FEASIBLE, message, scenario, plan.steps, schedule, controls, stats,
                 found.legs, found.waypoints)
+
+
+def _spent_text(budget: Budget, seconds: float) -> str:
+    """What the fallback had: its work under a work limit (no clock in messages), else seconds."""
+    return budget.describe() if budget.by_work else f"{seconds:.3g} s"
 
 
 def _no_time_left(plan: Plan, stage: str) -> Plan:
@@ -213,7 +243,8 @@ def check_gap(value, where: str = "gap") -> float:
 
 
 def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
-                  seed: int | None = None) -> Plan:
+                  seed: int | None = None, work_limit: int | None = None,
+                  budget: Budget | None = None) -> Plan:
     """Plan a minimum-time, collision-free motion for ``scenario``.
 
     The paper's in-order schedule is tried first (one certificate call); if
@@ -223,7 +254,7 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     (:func:`planner.clutter.waves.straight_repetitions`, one more
     certificate call); then the monotone search (:func:`planner.coordination.search.search`) looks
     for another schedule of the same optimal steps within what is left of
-    ``time_limit``. Whatever it returns is re-checked by the independent
+    the budget. Whatever it returns is re-checked by the independent
     certificate before being called optimal.
 
     Parameters
@@ -234,6 +265,12 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
     seed : int, optional
         Defaults to ``scenario.planner.seed``. Same seed, same plan (unless
         the time limit cuts the search short).
+    work_limit : int, optional
+        Units of work (:mod:`planner.budget`); defaults to
+        ``scenario.planner.work_limit``.
+    budget : Budget, optional
+        A slice of a caller's budget (the fallbacks' leg searches); replaces
+        both limits.
 
     Returns
     -------
@@ -244,131 +281,154 @@ def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
         ``not_found`` the ``controls`` hold the in-order schedule.
         ``stats.switches`` counts heading switches of the schedule.
     """
-    time_limit, seed, _ = _settings(scenario, time_limit, seed)
-    return _solve_optimal(scenario, time_limit, seed, f"{time_limit:g} s")
+    time_limit, seed, _, work_limit = _settings(scenario, time_limit, seed, None, work_limit)
+    if budget is None:
+        budget = Budget.of(time_limit, work_limit)
+    return _solve_optimal(scenario, budget, seed, budget.describe())
 
 
-def _solve_optimal(scenario: Scenario, time_limit: float, seed: int, limit_text: str) -> Plan:
+def _failed(scenario, steps, schedule, controls, seed, t0, message, extra, found=None) -> Plan:
+    """The not_found plan of the optimal stage (the in-order table)."""
+    stats = Stats(planner=found.planner if found else "in-order", time_s=time.perf_counter() - t0,
+                  collision_checks=found.collision_checks if found else 0,
+                  switches=count_switches(schedule), seed=seed, extra=extra)
+    return Plan(Status.NOT_FOUND, message, scenario, steps, schedule, controls, stats)
+
+
+def _solve_optimal(scenario: Scenario, budget: Budget, seed: int, limit_text: str) -> Plan:
     """:func:`solve_optimal` on checked arguments; ``limit_text`` is how its
-    messages name the time limit."""
+    messages name the limit."""
     t0 = time.perf_counter()
-    deadline = t0 + time_limit
     steps = optimal_steps(scenario.displacements, scenario.max_speeds)
     schedule = in_order_schedule(steps)
     controls = Controls.from_schedule(steps, schedule)
 
     def out_of_time(exc: DeadlineExceeded, extra: dict) -> Plan:
-        extra = dict(extra, out_of_time=exc.stage.value)
-        stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
-                      switches=count_switches(schedule), seed=seed, extra=extra)
-        return Plan(Status.NOT_FOUND, f"timed out after {limit_text} in the "
-                    f"{exc.stage.value}", scenario, steps, schedule, controls, stats)
+        return _failed(scenario, steps, schedule, controls, seed, t0, f"timed out after "
+                       f"{limit_text} in the {exc.stage.value}", dict(extra, out_of_time=exc.stage.value))
 
-    t_cert = time.perf_counter()
+    mark = budget.mark()
     try:
-        cert = certify(scenario, controls, deadline=deadline)
+        cert = certify(scenario, controls, deadline=budget)
     except DeadlineExceeded as exc:
         return out_of_time(exc, {})
+    cert_cost = budget.since(mark)
     # Keep room to certify the search's schedule too, so the whole call
-    # stays within time_limit.
-    cert_s = time.perf_counter() - t_cert
-    # The search's schedule has more rows than the in-order one (one per
-    # heading switch): keep CERT_RESERVE_ROWS times the in-order certificate.
-    cert_reserve = CERT_RESERVE_S + CERT_RESERVE_ROWS * cert_s
+    # stays within its budget: it has more rows than the in-order one (one
+    # per heading switch), so keep CERT_RESERVE_ROWS times the in-order certificate.
+    cert_reserve = split.CERT_RESERVE + split.CERT_RESERVE_ROWS * cert_cost
+    cert_extra = {"certificate_s": cert_cost.seconds, "certificate_work": int(cert_cost.work)}
     if cert.ok:
         stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
                       switches=count_switches(schedule), seed=seed,
                       extra={"in_order_collides": False, "min_clearance": cert.min_clearance,
-                             "certificate_s": cert_s})
+                             **cert_extra})
         return Plan(Status.OPTIMAL, "the paper's in-order schedule is collision-free",
                     scenario, steps, schedule, controls, stats)
     in_order_reason = cert.violations[0] if cert.violations else "collides"
-    # The in-order schedule repeated k times (durations T_j / k) keeps every
-    # robot within b_i T / (2 k) of its straight segment: when the straight
-    # motions keep that far apart and off the obstacles, that staircase along
-    # the box's diagonal is an optimal plan, found without a search.
-    from .clutter.waves import straight_repetitions
-
-    extra = {"in_order_collides": True, "in_order_violation": in_order_reason,
-             "certificate_s": cert_s}
+    extra = {"in_order_collides": True, "in_order_violation": in_order_reason, **cert_extra}
     try:
-        # at most REPEAT_CERT_SHARE of the time left for its certificate
-        share = REPEAT_CERT_SHARE * (deadline - time.perf_counter())
-        rows_k = max(1, int(share / max(cert_s, 1e-6)))
-        k = straight_repetitions(scenario, steps.cost, k_max=min(MAX_REPETITIONS, rows_k),
-                                 deadline=deadline - cert_reserve)
+        repeated = _repeated_in_order(scenario, steps, schedule, budget, cert_cost, cert_reserve,
+                                      extra)
     except DeadlineExceeded as exc:
         return out_of_time(exc, extra)
-    if k is not None:
-        repeated = tuple(Piece(p.step, p.duration / k) for _ in range(k) for p in schedule)
-        table = Controls.from_schedule(steps, repeated)
-        try:  # out of its share: the search still gets the rest
-            cert_k = certify(scenario, table, deadline=time.perf_counter() + 2.0 * share)
-        except DeadlineExceeded:
-            cert_k = None
-            extra["repeated_in_order"] = f"{k} times: its certificate ran out of time"
-        if cert_k is not None:
-            if cert_k.ok:
-                extra.update(min_clearance=cert_k.min_clearance, repetitions=k)
-                stats = Stats(planner="repeated-in-order", time_s=time.perf_counter() - t0,
-                              collision_checks=0, switches=count_switches(repeated), seed=seed,
-                              extra=extra)
-                return Plan(Status.OPTIMAL, f"the in-order schedule repeated {k} times (every robot "
-                            f"near its straight line) is collision-free; once, it collides: "
-                            f"{in_order_reason}", scenario, steps, repeated, table, stats)
-            extra["repeated_in_order"] = f"{k} times: {cert_k.violations[0]}"
+    if repeated is not None:
+        k, pieces, table, cert_k = repeated
+        extra.update(min_clearance=cert_k.min_clearance, repetitions=k)
+        stats = Stats(planner="repeated-in-order", time_s=time.perf_counter() - t0,
+                      collision_checks=0, switches=count_switches(pieces), seed=seed, extra=extra)
+        return Plan(Status.OPTIMAL, f"the in-order schedule repeated {k} times (every robot "
+                    f"near its straight line) is collision-free; once, it collides: "
+                    f"{in_order_reason}", scenario, steps, pieces, table, stats)
 
     from .coordination.space import CoordinationSpace
+
+    searching = budget.less(cert_reserve)
+    try:
+        space = CoordinationSpace.from_plan(scenario, steps, deadline=searching)
+    except DeadlineExceeded as exc:
+        return out_of_time(exc, extra)
+    if searching.exhausted() is not None:
+        return _failed(scenario, steps, schedule, controls, seed, t0, f"timed out after {limit_text} "
+                       f"in the {Stage.SEARCH.value}: no time left to start it", extra)
+    return _search_optimal(scenario, steps, schedule, controls, seed, t0, space, budget, searching,
+                           limit_text, in_order_reason, extra)
+
+
+def _repeated_in_order(scenario, steps, schedule, budget: Budget, cert_cost: Amount,
+                       cert_reserve: Amount, extra: dict):
+    """(k, pieces, table, certificate) of the in-order schedule repeated k
+    times when it is collision-free, else None (``extra`` says why).
+
+    The in-order schedule repeated k times (durations T_j / k) keeps every
+    robot within b_i T / (2 k) of its straight segment: when the straight
+    motions keep that far apart and off the obstacles, that staircase along
+    the box's diagonal is an optimal plan, found without a search.
+    """
+    from .clutter.waves import straight_repetitions
+
+    # at most REPEAT_CERT_SHARE of what is left for its certificate
+    share = budget.share(split.REPEAT_CERT_SHARE)
+    rows_k = max(1, int(budget.measure(share.initial) / max(budget.measure(cert_cost), 1e-6)))
+    k = straight_repetitions(scenario, steps.cost, k_max=min(MAX_REPETITIONS, rows_k),
+                             deadline=budget.less(cert_reserve))
+    if k is None:
+        return None
+    pieces = tuple(Piece(p.step, p.duration / k) for _ in range(k) for p in schedule)
+    table = Controls.from_schedule(steps, pieces)
+    try:  # out of its share: the search still gets the rest
+        cert_k = certify(scenario, table, deadline=budget.slice(2.0 * share.initial))
+    except DeadlineExceeded:
+        extra["repeated_in_order"] = f"{k} times: its certificate ran out of time"
+        return None
+    if not cert_k.ok:
+        extra["repeated_in_order"] = f"{k} times: {cert_k.violations[0]}"
+        return None
+    return k, pieces, table, cert_k
+
+
+def _search_optimal(scenario, steps, schedule, controls, seed, t0, space, budget: Budget,
+                    searching: Budget, limit_text, in_order_reason, extra) -> Plan:
+    """The monotone search's schedule of the optimal steps, certified."""
     from .coordination.search import SearchStatus, search
 
     try:
-        space = CoordinationSpace.from_plan(scenario, steps, deadline=deadline - cert_reserve)
-    except DeadlineExceeded as exc:
-        return out_of_time(exc, extra)
-    remaining = time_limit - (time.perf_counter() - t0) - cert_reserve
-    if remaining <= 0:
-        found = None
-        message = (f"timed out after {limit_text} in the {Stage.SEARCH.value}: no time "
-                   f"left to start it")
-    else:
+        found = search(space, budget=searching, seed=seed)
+    except BackendError as exc:  # a planner bug must not take the user's run down
+        extra["search_error"] = str(exc)
+        return _failed(scenario, steps, schedule, controls, seed, t0,
+                       f"the search failed ({exc}); please report this scenario", extra)
+    extra.update(found.extra)
+    extra["search"] = found.status.value
+    if found.status is SearchStatus.FOUND:
+        table = Controls.from_schedule(steps, found.schedule)
         try:
-            found = search(space, time_limit=remaining, seed=seed)
-        except BackendError as exc:  # a planner bug must not take the user's run down
-            found = None
-            message = f"the search failed ({exc}); please report this scenario"
-            extra["search_error"] = str(exc)
-        if found is not None:
-            extra.update(found.extra)
-            extra["search"] = found.status.value
-            if found.status is SearchStatus.FOUND:
-                table = Controls.from_schedule(steps, found.schedule)
-                try:
-                    # A schedule in hand is not thrown away for a few ms: its
-                    # certificate may use part of the allowed overrun.
-                    cert = certify(scenario, table,
-                                   deadline=deadline + min(CERT_GRACE_S, 0.1 * time_limit))
-                except DeadlineExceeded as exc:
-                    return out_of_time(exc, extra)
-                extra["min_clearance"] = cert.min_clearance
-                stats = Stats(planner=found.planner, time_s=time.perf_counter() - t0,
-                              collision_checks=found.collision_checks, switches=found.switches,
-                              seed=seed, extra=extra)
-                if cert.ok:
-                    return Plan(Status.OPTIMAL, f"found a collision-free schedule of the optimal "
-                                f"steps ({found.switches} heading switches; the in-order schedule "
-                                f"collides: {in_order_reason})",
-                                scenario, steps, found.schedule, table, stats)
-                message = (f"the search's schedule was rejected by the certificate: "
-                           f"{cert.violations[0] if cert.violations else 'rejected'}")
-            elif found.status is SearchStatus.INFEASIBLE:
-                message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
-                extra["proved_after_s"] = time.perf_counter() - t0  # the fallbacks may follow
-            elif "out_of_time" in found.extra:
-                message = f"timed out after {time_limit:g} s in the {found.extra['out_of_time']}"
-            else:
-                message = (f"timed out after {limit_text}: no collision-free optimal schedule "
-                           f"found and no proof that none exists (in-order collides: {in_order_reason})")
-    stats = Stats(planner=found.planner if found else "in-order", time_s=time.perf_counter() - t0,
-                  collision_checks=found.collision_checks if found else 0,
-                  switches=count_switches(schedule), seed=seed, extra=extra)
-    return Plan(Status.NOT_FOUND, message, scenario, steps, schedule, controls, stats)
+            # A schedule in hand is not thrown away for a few ms: its
+            # certificate may use part of the allowed overrun.
+            grace = Amount(min(split.CERT_GRACE.seconds, 0.1 * budget.initial.seconds),
+                           min(split.CERT_GRACE.work, 0.1 * budget.initial.work))
+            cert = certify(scenario, table, deadline=budget.extended(grace))
+        except DeadlineExceeded as exc:
+            return _failed(scenario, steps, schedule, controls, seed, t0, f"timed out after "
+                           f"{limit_text} in the {exc.stage.value}",
+                           dict(extra, out_of_time=exc.stage.value), found)
+        extra["min_clearance"] = cert.min_clearance
+        if cert.ok:
+            stats = Stats(planner=found.planner, time_s=time.perf_counter() - t0,
+                          collision_checks=found.collision_checks, switches=found.switches,
+                          seed=seed, extra=extra)
+            return Plan(Status.OPTIMAL, f"found a collision-free schedule of the optimal "
+                        f"steps ({found.switches} heading switches; the in-order schedule "
+                        f"collides: {in_order_reason})",
+                        scenario, steps, found.schedule, table, stats)
+        message = (f"the search's schedule was rejected by the certificate: "
+                   f"{cert.violations[0] if cert.violations else 'rejected'}")
+    elif found.status is SearchStatus.INFEASIBLE:
+        message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
+        extra["proved_after_s"] = time.perf_counter() - t0  # the fallbacks may follow
+    elif "out_of_time" in found.extra:
+        message = f"timed out after {budget.describe()} in the {found.extra['out_of_time']}"
+    else:
+        message = (f"timed out after {limit_text}: no collision-free optimal schedule "
+                   f"found and no proof that none exists (in-order collides: {in_order_reason})")
+    return _failed(scenario, steps, schedule, controls, seed, t0, message, extra, found)

@@ -1,4 +1,6 @@
-"""Shared fixtures: the shipped scenarios and a helper to write scenario files."""
+"""Shared fixtures: the shipped scenarios, a helper to write scenario files,
+the heavy stack imported once for the whole run, and the limits that make a
+test's verdict depend on its input, not on the machine."""
 
 from __future__ import annotations
 
@@ -9,6 +11,34 @@ import pytest
 
 SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 SHIPPED = sorted(SCENARIOS_DIR.glob("*.yaml"))
+
+#: A time limit no test should reach: with a work limit it only guards
+#: against a hang (the work limit decides).
+GENEROUS_S = 300.0
+
+
+def work_limits(work: int | None = None) -> dict:
+    """``solve()`` keywords for a test that asserts a status or a cost: the
+    default work limit (or ``work``) and a time limit that does not bind,
+    so the verdict is the same on an idle and on a loaded machine."""
+    from planner.budget import DEFAULT_WORK_LIMIT
+
+    return {"work_limit": DEFAULT_WORK_LIMIT if work is None else work, "time_limit": GENEROUS_S}
+
+
+def work_flags(work: int | None = None) -> list:
+    """The same for ``planner plan`` / ``batch``: --work-limit W --time-limit GENEROUS_S."""
+    kw = work_limits(work)
+    return ["--work-limit", str(kw["work_limit"]), "--time-limit", str(kw["time_limit"])]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def warm_stack():
+    """Import the planning stack once, so the first test that plans does not
+    pay for it and the order of tests does not matter."""
+    from planner.warmup import warm_up
+
+    warm_up()
 
 
 @pytest.fixture

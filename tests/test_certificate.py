@@ -184,7 +184,7 @@ import dataclasses  # noqa: E402
 from planner import Piece, Status, load_scenario, solve  # noqa: E402
 from planner import testing as pt  # noqa: E402
 
-from conftest import SCENARIOS_DIR, in_order_plan  # noqa: E402
+from conftest import SCENARIOS_DIR, in_order_plan, work_limits  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -245,7 +245,7 @@ def test_solve_of_every_shipped_scenario_is_consistent():
     from conftest import SHIPPED
 
     for path in SHIPPED:
-        plan = solve(load_scenario(path), time_limit=2)
+        plan = solve(load_scenario(path), **work_limits())
         pt.assert_valid_schedule(plan)
         pt.assert_reaches_goals(plan)
         cert = certify(plan.scenario, plan.controls)

@@ -19,6 +19,8 @@ from planner.clutter.prioritized import plan_one_at_a_time
 from planner.clutter.roadmap import Roadmap
 from planner.solve import solve_optimal
 
+from conftest import work_limits
+
 
 def map_scenario(blocked, robots, seed, local=None, radius=0.3):
     grid = GridMap(np.asarray(blocked, bool))
@@ -115,8 +117,8 @@ def test_one_at_a_time_plans_are_certified_and_move_one_robot_per_row():
 
 def test_solve_falls_back_to_a_certified_plan_that_reports_its_bounds(tmp_path):
     sc = swap_in_tunnel()
-    assert not solve_optimal(sc, time_limit=1.0).success
-    plan = solve(sc, time_limit=3.0, seed=0)
+    assert not solve_optimal(sc, **work_limits()).success
+    plan = solve(sc, **work_limits(), seed=0)
     assert plan.status.value == "feasible"
     assert plan.stats.extra["one_at_a_time"] is True
     assert certify(sc, plan.controls).ok
@@ -137,7 +139,7 @@ def test_no_one_at_a_time_plan_is_reported_not_invented():
     grid = GridMap(blocked)
     sc = Scenario.from_arrays([[0.5, 1.5], [3.5, 1.5]], [[3.5, 1.5], [0.5, 1.5]], 0.3,
                               obstacles=grid.obstacles, workspace=grid.workspace)
-    failed = solve_optimal(sc, time_limit=0.5)
+    failed = solve_optimal(sc, **work_limits())
     res = plan_decoupled(sc, failed, deadline=time.perf_counter() + 2, seed=0)
     assert res.plan is None and "one-at-a-time" in res.message
 
@@ -203,7 +205,7 @@ def test_the_clutter_stage_honours_per_robot_speed_limits():
     assert certify(sc, ctl).ok
     assert np.abs(ctl.speeds).max(axis=0).tolist() == [1.0, 0.25]
     assert ctl.total_time == pytest.approx(res.paths[0].length + res.paths[1].length / 0.25)
-    plan = solve(sc, time_limit=3.0, seed=0)
+    plan = solve(sc, **work_limits(), seed=0)
     assert plan.status.value == "feasible" and certify(sc, plan.controls).ok
     bounds = path_lower_bounds(sc, [np.inf, np.inf], deadline=time.perf_counter() + 5)
     assert plan.path_bound == pytest.approx(max(bounds[0], bounds[1] / 0.25))
@@ -224,6 +226,6 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
 
     sc = swap_in_tunnel()
     monkeypatch.setattr(sweep, "improve", same_plan)
-    plan = solve(sc, time_limit=3.0, seed=0)
+    plan = solve(sc, **work_limits(), seed=0)
     assert plan.status.value == "feasible" and certify(sc, plan.controls).ok
     assert plan.stats.extra["improver"].startswith("same")

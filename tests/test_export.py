@@ -13,7 +13,7 @@ from planner import solve
 from planner.planfile import read_plan, write_plan
 from planner.problem.scenario import load_scenario
 
-from conftest import SCENARIOS_DIR
+from conftest import SCENARIOS_DIR, work_limits
 
 
 def run(*args):
@@ -26,7 +26,7 @@ def plan_files(tmp_path_factory):
     d = tmp_path_factory.mktemp("plans")
     out = {}
     for name in ("hardware", "fig1"):
-        plan = solve(load_scenario(SCENARIOS_DIR / f"{name}.yaml"), time_limit=2)
+        plan = solve(load_scenario(SCENARIOS_DIR / f"{name}.yaml"), **work_limits())
         write_plan(plan, d / f"{name}.json")
         out[name] = d / f"{name}.json"
     return out

@@ -14,12 +14,12 @@ from planner.coordination.space import CoordinationSpace
 from planner.problem.scenario import load_scenario
 from planner.solve import solve
 
-from conftest import SCENARIOS_DIR
+from conftest import SCENARIOS_DIR, work_limits
 
 
 @pytest.fixture(scope="module")
 def plans():
-    return {name: solve(load_scenario(SCENARIOS_DIR / f"{name}.yaml"), time_limit=1.0)
+    return {name: solve(load_scenario(SCENARIOS_DIR / f"{name}.yaml"), **work_limits())
             for name in ("fig6", "fig4", "walled", "polygons")}
 
 

@@ -391,18 +391,20 @@ def test_not_found_plan_has_no_gap_and_no_csv(tmp_path):
 def test_timeout_messages_quote_the_time_limit_given(monkeypatch):
     search_module = importlib.import_module("planner.coordination.search")
 
-    def no_luck(space, *, time_limit, seed):  # a search that finds and proves nothing
+    def no_luck(space, *, budget, seed):  # a search that finds and proves nothing
         return search_module.SearchResult(search_module.SearchStatus.TIMEOUT, "timeout", np.zeros((0, 2)), (),
-                                          0, 0, time_limit, "monotone")
+                                          0, 0, 0.0, "monotone")
 
     monkeypatch.setattr(search_module, "search", no_luck)
     sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "fig6.yaml")
     plan = solve(sc, time_limit=0.8, optimal_only=False)
-    from planner.solve import OPTIMAL_SHARE
+    from planner.budget import OPTIMAL_SHARE
 
-    assert f"{OPTIMAL_SHARE * 0.8:g} s (its share of the 0.8 s time limit)" in plan.message
+    assert f"{OPTIMAL_SHARE * 0.8:g} s (its share of the 0.8 s limit)" in plan.message
     plan = solve(sc, time_limit=0.8, optimal_only=True)
     assert "timed out after 0.8 s" in plan.message
+    plan = solve(sc, time_limit=60.0, work_limit=1000, optimal_only=True)  # both limits are named
+    assert "timed out after 60 s / 1000 units of work" in plan.message
 
 
 def test_headings_are_never_negative_zero_and_optimal_gaps_never_negative():

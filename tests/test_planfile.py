@@ -14,7 +14,7 @@ from planner import (Controls, PlanFileError, Scenario, Status, load_scenario, r
 from planner.errors import InputError
 from planner.testing import assert_valid_schedule
 
-from conftest import SCENARIOS_DIR, SHIPPED, in_order_plan
+from conftest import SCENARIOS_DIR, SHIPPED, in_order_plan, work_limits
 
 CONTRACT = {"status", "message", "name", "cost", "optimal_cost", "lower_bound", "worst_case_bound",
             "optimality_gap", "robots", "obstacles", "workspace", "steps", "schedule", "controls",
@@ -23,7 +23,7 @@ CONTRACT = {"status", "message", "name", "cost", "optimal_cost", "lower_bound", 
 
 @pytest.fixture(scope="module")
 def plans():
-    return {p.stem: solve(load_scenario(p), time_limit=2) for p in SHIPPED}
+    return {p.stem: solve(load_scenario(p), **work_limits()) for p in SHIPPED}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)

@@ -22,7 +22,7 @@ from planner.problem.scenario import load_scenario
 from planner.solve import in_order_schedule, solve
 from planner import render
 
-from conftest import SCENARIOS_DIR, SHIPPED
+from conftest import SCENARIOS_DIR, SHIPPED, work_limits
 
 #: Three disk robots, eta = 2, whose coordination box holds a robot-robot
 #: ellipse and a strip (two robots with equal speeds on one step).
@@ -383,7 +383,7 @@ def test_waypoint_plan_shows_each_legs_box():
 
 
 def test_waypoints_of_a_feasible_plan_are_marked():
-    plan = solve(load_scenario(SCENARIOS_DIR / "blocked.yaml"), time_limit=2.0)
+    plan = solve(load_scenario(SCENARIOS_DIR / "blocked.yaml"), **work_limits())
     if not plan.waypoints:
         pytest.skip(f"blocked.yaml planned without waypoints ({plan.status.value})")
     drawn = render.draw_workspace(_axes(), plan)
@@ -394,7 +394,7 @@ def test_waypoints_of_a_feasible_plan_are_marked():
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_every_shipped_scenario_draws_its_own_data(path):
-    plan = solve(load_scenario(path), time_limit=1.0)
+    plan = solve(load_scenario(path), **work_limits())
     fig = render.figure(plan, dt=plan.cost / 50 if plan.cost else 1.0)
     traj = replay(plan, plan.cost / 50 if plan.cost else 1.0)
     for i, line in enumerate(fig.drawn["workspace"].paths):

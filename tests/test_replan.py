@@ -13,7 +13,7 @@ from planner.cli import main
 from planner.closedloop.feedback import Disturbance, simulate
 from planner.closedloop.replan import Outcome, ReplanSettings, _inflated
 
-from conftest import SCENARIOS_DIR
+from conftest import SCENARIOS_DIR, work_limits
 
 NOISY = Disturbance(gain_sigma=0.05, heading_sigma=0.05)
 
@@ -69,7 +69,7 @@ def test_a_plan_of_the_inflated_scene_keeps_the_margin(gap_swap, margin):
     scene = _inflated(gap_swap, gap_swap.starts, gap_swap.goals, margin)
     assert np.allclose(scene.radii, gap_swap.radii + margin / 2)
     assert [o.radius for o in scene.obstacles] == [o.radius + margin / 2 for o in gap_swap.obstacles]
-    plan = solve(scene, time_limit=2.0)
+    plan = solve(scene, **work_limits())
     assert plan.success
     assert certify(gap_swap, plan.controls).min_clearance >= margin - 1e-9
 

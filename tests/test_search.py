@@ -15,6 +15,8 @@ from planner.control.plan import Controls
 from planner.coordination.search import SearchStatus, corners_from_schedule, schedule_from_corners, search
 from planner.solve import in_order_schedule, solve_optimal as solve
 
+from conftest import work_limits
+
 
 def colliding_instances(seed, count, etas=(2, 3), n=5, obstacles=3):
     """Seeded instances whose in-order schedule collides."""
@@ -79,7 +81,7 @@ def test_oracle_staircases_pass_the_certificate():
 def test_one_robot_through_an_obstacle_is_proved_impossible():
     sc = Scenario.from_arrays([[0, 0]], [[4, 0]], radii=0.2,
                               obstacles=[DiskObstacle([2.0, 0.1], 0.5)])
-    plan = solve(sc, time_limit=1.0)
+    plan = solve(sc, **work_limits())
     assert plan.status is Status.NOT_FOUND
     assert "proved impossible" in plan.message and "eta = 1" in plan.message
 
@@ -98,7 +100,7 @@ def test_full_solve_never_calls_an_impossible_case_optimal():
 def test_polygon_on_the_only_path_is_proved_impossible():
     wall = PolygonObstacle([[1.8, -1], [2.2, -1], [2.2, 1], [1.8, 1]])
     sc = Scenario.from_arrays([[0, 0], [0, 3]], [[4, 0], [4, 3]], radii=0.2, obstacles=[wall])
-    plan = solve(sc, time_limit=1.0)
+    plan = solve(sc, **work_limits())
     assert plan.status is Status.NOT_FOUND and "proved impossible" in plan.message
 
 
@@ -128,10 +130,11 @@ def test_infeasible_never_comes_back_optimal():
 def test_deterministic_for_a_seed():
     scs = colliding_instances(11, 3, etas=(3,))
     for sc in scs:
-        a = solve(sc, time_limit=5.0, seed=4)
-        b = solve(sc, time_limit=5.0, seed=4)
-        if a.status is Status.OPTIMAL:
-            assert a.schedule == b.schedule
+        a = solve(sc, **work_limits(), seed=4)
+        b = solve(sc, **work_limits(), seed=4)
+        # under a work limit the run does not depend on the clock: same answer
+        assert a.status is b.status and a.schedule == b.schedule
+        assert a.stats.extra["work"] == b.stats.extra["work"]
 
 
 def test_high_eta_on_a_half_circle():
@@ -196,7 +199,7 @@ def test_returned_schedules_are_valid(seed, eta, obstacles):
     sc = instance(rng, n=max(eta, 5), eta=eta, obstacles=obstacles, side=6.0)
     if sc is None:
         return
-    plan = solve(sc, time_limit=0.5, seed=seed % 1000)
+    plan = solve(sc, **work_limits(), seed=seed % 1000)
     if plan.status is Status.OPTIMAL:
         assert_valid_schedule(plan)
         assert certify(sc, plan.controls).ok
@@ -279,7 +282,7 @@ def test_goal_touching_a_wall_is_reached():
     found = search(space, time_limit=2.0, seed=12)
     assert found.status is SearchStatus.FOUND
     assert space.path_is_free(found.corners)
-    plan = solve(sc, time_limit=2.0, seed=12)
+    plan = solve(sc, **work_limits(), seed=12)
     assert plan.status is Status.OPTIMAL
     assert certify(sc, plan.controls).ok
 
@@ -294,6 +297,6 @@ def test_a_search_failure_becomes_a_not_found_plan(monkeypatch):
 
     monkeypatch.setattr(search_module, "search", broken)
     sc = Scenario.from_arrays([[0.0, 0.0], [1.0, 0.0]], [[1.0, 0.0], [0.0, 0.0]], 0.2)
-    plan = solve(sc, time_limit=1.0)
+    plan = solve(sc, **work_limits())
     assert plan.status is Status.NOT_FOUND
     assert "search failed" in plan.message and "search_error" in plan.stats.extra

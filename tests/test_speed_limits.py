@@ -21,6 +21,8 @@ from planner.planfile import read_plan, write_plan
 
 from test_steps import independent_perimeter
 
+from conftest import work_flags, work_limits
+
 coords = st.floats(-50, 50, allow_nan=False, width=64).map(lambda v: round(v, 6))  # as test_steps
 bounds = st.floats(1e-3, 20, allow_nan=False, width=64).map(lambda v: max(round(v, 3), 1e-3))
 
@@ -75,7 +77,7 @@ def _two_robot_scenario(b2=0.25, **extra):
 
 def test_solve_respects_bounds_and_the_certificate_checks_them():
     sc = _two_robot_scenario()
-    plan = solve(sc, time_limit=5)
+    plan = solve(sc, **work_limits())
     assert plan.status.value == "optimal"
     assert plan.cost == pytest.approx(optimal_steps(sc.displacements, sc.max_speeds).cost)
     assert plan.cost == pytest.approx(independent_perimeter(sc.displacements / sc.max_speeds[:, None]) / 4)
@@ -90,7 +92,7 @@ def test_solve_respects_bounds_and_the_certificate_checks_them():
 
 def test_plan_files_record_and_rederive_max_speed(tmp_path):
     sc = _two_robot_scenario()
-    plan = solve(sc, time_limit=5)
+    plan = solve(sc, **work_limits())
     path = tmp_path / "plan.json"
     write_plan(plan, path)
     data = json.loads(path.read_text())
@@ -118,7 +120,7 @@ def test_waypoint_fallback_respects_bounds():
 
     sc = Scenario.from_arrays([[-2.0, 0.05]], [[2.0, -0.05]], 0.1, [DiskObstacle([0.0, 0.0], 0.5)],
                               max_speeds=0.5)
-    plan = solve(sc, time_limit=1.5, seed=3)
+    plan = solve(sc, **work_limits(), seed=3)
     assert plan.status.value == "feasible"
     assert np.all(np.abs(plan.controls.speeds) <= 0.5 * (1 + 1e-12))
     assert certify(sc, plan.controls).ok
@@ -145,7 +147,7 @@ def test_cli_plans_a_speed_limited_scenario(tmp_path, write_yaml):
         """)
     out = tmp_path / "plan.json"
     res = subprocess.run([sys.executable, "-m", "planner", "plan", str(path), "-o", str(out),
-                          "--time-limit", "2"], capture_output=True, text=True, timeout=120)
+                          *work_flags()], capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     assert data["optimal_cost"] == pytest.approx(np.hypot(1.0, 10.0))

@@ -51,11 +51,24 @@ def test_start_up_imports_no_heavy_library(code):
 
 
 def test_planning_a_small_scenario_does_not_import_scipy_spatial(tmp_path):
+    # The optimal stage needs no scipy.spatial (the fallbacks' trees are
+    # imported by the warm-up, before the clock, only when they may run).
+    out = tmp_path / "p.json"
+    loaded = _modules_after(f"from planner.cli import main\n"
+                            f"assert main(['plan', {str(SCENARIOS_DIR / 'fig1.yaml')!r}, '-o', {str(out)!r}, "
+                            f"'--optimal-only']) == 0")
+    assert json.loads(out.read_text())["status"] == "optimal"
+    assert "scipy.spatial" not in loaded and "matplotlib" not in loaded and "dask" not in loaded
+
+
+def test_planning_imports_the_fallbacks_stack_before_the_clock(tmp_path):
     out = tmp_path / "p.json"
     loaded = _modules_after(f"from planner.cli import main\n"
                             f"assert main(['plan', {str(SCENARIOS_DIR / 'fig1.yaml')!r}, '-o', {str(out)!r}]) == 0")
-    assert json.loads(out.read_text())["status"] == "optimal"
-    assert "scipy.spatial" not in loaded and "matplotlib" not in loaded and "dask" not in loaded
+    data = json.loads(out.read_text())
+    assert data["status"] == "optimal" and data["stats"]["command"]["startup_s"] > 0
+    assert {"scipy.spatial", "scipy.sparse.csgraph", "ompl", "fcl"} <= loaded
+    assert "matplotlib" not in loaded and "dask" not in loaded
 
 
 def test_every_public_name_resolves_lazily():
@@ -139,6 +152,7 @@ def test_planning_a_polygon_scenario_does_not_import_scipy_spatial(tmp_path):
     # `plan polygons.yaml --time-limit 2` timed out on a loaded machine.
     out = tmp_path / "p.json"
     loaded = _modules_after(f"from planner.cli import main\n"
-                            f"main(['plan', {str(SCENARIOS_DIR / 'polygons.yaml')!r}, '-o', {str(out)!r}])")
+                            f"main(['plan', {str(SCENARIOS_DIR / 'polygons.yaml')!r}, '-o', {str(out)!r}, "
+                            f"'--optimal-only'])")
     assert "scipy.spatial" not in loaded
     assert json.loads(out.read_text())["status"] == "optimal"

@@ -25,7 +25,7 @@ from planner.problem.scenario import (DiskObstacle, PolygonObstacle, Scenario, T
                               check_configurations, parse_scenario)
 from planner.solve import in_order_schedule
 
-from conftest import SCENARIOS_DIR
+from conftest import SCENARIOS_DIR, work_flags
 from instances import instance
 
 SHIFTS = (0.0, 1e3, 1e6, 1e9)
@@ -192,7 +192,7 @@ def test_fig6_far_away_is_never_optimal_with_the_colliding_in_order_schedule(tmp
 def test_fig6_at_a_million_plans_like_fig6(tmp_path):
     path = _shifted_fig6(tmp_path, 1e6)
     out = tmp_path / "p.json"
-    res = _cli("plan", path, "-o", out, "--time-limit", 2, "--optimal-only")
+    res = _cli("plan", path, "-o", out, *work_flags(), "--optimal-only")
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     assert data["status"] == "optimal"

@@ -19,6 +19,8 @@ from planner.control.turning import move_while_turning, rotation_time, stop_and_
 
 import instances
 
+from conftest import work_limits
+
 
 def free_scenario(seed, n=5, eta=3, W=1.0, heading=None, bounds=1.0):
     rng = np.random.default_rng(seed)
@@ -50,14 +52,14 @@ def assert_turning_plan(sc, plan):
 def test_turning_plans_are_certified_and_between_the_bounds(seed, W):
     sc = free_scenario(seed, W=W, heading=None if seed % 2 else 0.25,
                        bounds=np.random.default_rng(seed).uniform(0.3, 1.5, 5))
-    assert_turning_plan(sc, solve(sc, time_limit=3))
+    assert_turning_plan(sc, solve(sc, **work_limits()))
 
 
 def test_cost_approaches_the_paper_optimum_as_W_grows():
     costs = []
     for W in (0.5, 5.0, 50.0, 1e6):
         sc = free_scenario(3, W=W, heading=1.0)
-        plan = solve(sc, time_limit=3)
+        plan = solve(sc, **work_limits())
         assert_turning_plan(sc, plan)
         costs.append(plan.cost)
     lower = optimal_steps(sc.displacements).cost
@@ -67,7 +69,7 @@ def test_cost_approaches_the_paper_optimum_as_W_grows():
 
 def test_move_while_turning_beats_stop_and_turn_when_rotations_dominate():
     sc = free_scenario(1, n=4, eta=3, W=0.3)
-    plan = solve(sc, time_limit=3)
+    plan = solve(sc, **work_limits())
     info = plan.stats.extra["field"]
     assert info["mode"] == "move-while-turning"
     assert plan.cost <= 0.9 * info["stop_and_turn_cost"]
@@ -78,7 +80,7 @@ def test_move_while_turning_beats_stop_and_turn_when_rotations_dominate():
 def test_schedule_choice_beats_stop_and_turn_in_every_order():
     sc = free_scenario(4, n=3, eta=3, W=1.0)
     steps = optimal_steps(sc.displacements)
-    plan = solve(sc, time_limit=3)
+    plan = solve(sc, **work_limits())
     orders = [Controls.from_schedule(steps, tuple(Piece(j, float(steps.durations[j])) for j in perm))
               for perm in itertools.permutations(range(steps.eta))]
     best = min(t.total_time + rotation_time(t, 1.0) for t in orders)
@@ -114,7 +116,7 @@ def test_move_while_turning_keeps_displacement_and_bounds():
 
 def test_plan_file_and_csv_carry_turn_rates(tmp_path):
     sc = free_scenario(2, W=1.0, heading=0.0)
-    plan = solve(sc, time_limit=3)
+    plan = solve(sc, **work_limits())
     write_plan(plan, tmp_path / "p.json")
     data = json.loads((tmp_path / "p.json").read_text())
     assert data["field"] == {"max_turn_rate": 1.0, "initial_heading": 0.0}
@@ -152,7 +154,7 @@ def test_obstacle_scenes_stay_certified(tmp_path):
             continue
         sc = Scenario.from_arrays(base.starts, base.goals, radii=base.radii, obstacles=base.obstacles,
                                   field=FieldSettings(0.5, 0.0))
-        plan = solve(sc, time_limit=2)
+        plan = solve(sc, **work_limits())
         if plan.success:
             assert_turning_plan(sc, plan)
 
@@ -178,7 +180,7 @@ def test_open_loop_replays_a_turning_plan_exactly():
     from planner.closedloop.feedback import simulate
 
     sc = free_scenario(6, n=4, eta=3, W=0.5, heading=0.0)
-    plan = solve(sc, time_limit=3)
+    plan = solve(sc, **work_limits())
     assert plan.controls.turning
     res = simulate(sc, "open-loop", dt=0.05, controls=plan.controls, tolerance=1e-6)
     assert res.final_error <= 1e-9 * sc.scale

@@ -27,6 +27,8 @@ from planner.problem.scenario import DiskObstacle, PolygonObstacle, Scenario, Wo
 
 from instances import displacements
 
+from conftest import work_limits
+
 
 def swarm(seed, n=60, eta=6, radius=0.2, obstacles=4, speeds=False, walls=False, polygon=False):
     """n robots on a jittered grid (no start overlaps), goals = starts - z
@@ -150,7 +152,7 @@ def test_waves_beat_one_at_a_time_through_solve_and_a_plan_file(tmp_path):
     """A swarm where no optimal schedule is found: solve() keeps the cheaper
     certified plan, and a plan of waves survives a plan file."""
     sc = swarm(11, n=80, eta=8, radius=0.2, obstacles=3)
-    plan = solve(sc, time_limit=6.0, seed=0)
+    plan = solve(sc, **work_limits(), seed=0)
     assert plan.status is Status.FEASIBLE
     assert certify(sc, plan.controls).ok
     extra = plan.stats.extra
@@ -221,7 +223,7 @@ def test_a_plan_too_large_to_list_its_legs_survives_a_plan_file(tmp_path, monkey
     monkeypatch.setattr(anytime, "_waves_candidate",
                         lambda *a, **k: anytime._Waves.none("off"))
     sc = swarm(11, n=40, eta=8, radius=0.2, obstacles=3)
-    plan = solve(sc, time_limit=4.0, seed=0)
+    plan = solve(sc, **work_limits(), seed=0)
     assert plan.status is Status.FEASIBLE and not plan.legs and len(plan.controls)
     out = tmp_path / "big.plan.json"
     write_plan(plan, out)
@@ -249,7 +251,7 @@ def test_repeated_in_order_schedule_is_an_optimal_plan_without_a_search(tmp_path
     from planner.control.plan import Controls
 
     assert not certify(sc, Controls.from_schedule(steps, in_order_schedule(steps))).ok
-    plan = solve_optimal(sc, time_limit=5.0)
+    plan = solve_optimal(sc, **work_limits())
     assert plan.status is Status.OPTIMAL and plan.stats.planner == "repeated-in-order"
     k = plan.stats.extra["repetitions"]
     assert k >= 2 and len(plan.schedule) == k * steps.eta

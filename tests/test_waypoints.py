@@ -12,7 +12,7 @@ from planner import DiskObstacle, Scenario, Status, certify, optimal_steps, read
 from planner.control.plan import Controls
 from planner.testing import assert_certified
 
-from conftest import SCENARIOS_DIR
+from conftest import SCENARIOS_DIR, work_flags, work_limits
 
 
 def blocked_line(radius=0.1, obstacle=0.5):
@@ -61,26 +61,26 @@ def assert_chain(plan):
 @pytest.mark.parametrize("make", [blocked_line, crossing_pair])
 def test_blocked_instances_get_a_certified_feasible_plan(make):
     sc = make()
-    assert solve(sc, time_limit=0.5, optimal_only=True).status is Status.NOT_FOUND
-    plan = solve(sc, time_limit=2.0, seed=1)
+    assert solve(sc, optimal_only=True, **work_limits()).status is Status.NOT_FOUND
+    plan = solve(sc, seed=1, **work_limits())
     assert_chain(plan)
 
 
 def test_optimal_only_turns_the_fallback_off():
-    plan = solve(blocked_line(), time_limit=1.0, optimal_only=True)
+    plan = solve(blocked_line(), optimal_only=True, **work_limits())
     assert plan.status is Status.NOT_FOUND and not plan.legs
     assert "proved impossible" in plan.message
 
 
 def test_optimal_plans_do_not_use_the_fallback():
     sc = Scenario.from_arrays([[0.0, 0.0], [3.0, 0.0]], [[1.0, 1.0], [3.0, 2.0]], 0.1)
-    plan = solve(sc, time_limit=1.0)
+    plan = solve(sc, **work_limits())
     assert plan.status is Status.OPTIMAL and not plan.legs
     assert plan.optimality_gap == 0.0
 
 
 def test_feasible_plan_file_round_trips(tmp_path):
-    plan = solve(blocked_line(), time_limit=1.0, seed=3)
+    plan = solve(blocked_line(), seed=3, **work_limits())
     out = tmp_path / "p.json"
     write_plan(plan, out)
     data = json.loads(out.read_text())
@@ -102,7 +102,7 @@ def test_feasible_plan_file_round_trips(tmp_path):
 def test_cli_blocked_feasible_then_optimal_only(tmp_path):
     out = tmp_path / "plan.json"
     cmd = [sys.executable, "-m", "planner", "plan", str(SCENARIOS_DIR / "blocked.yaml"), "-o", str(out),
-           "--time-limit", "1.5"]
+           *work_flags()]
     res = subprocess.run(cmd, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
@@ -114,7 +114,7 @@ def test_cli_blocked_feasible_then_optimal_only(tmp_path):
 
 
 def test_the_certificate_rejects_a_chain_with_a_broken_leg():
-    plan = solve(blocked_line(), time_limit=1.0)
+    plan = solve(blocked_line(), **work_limits())
     # dropping the last leg leaves the robot short of its goal
     legs = plan.legs[:-1]
     table = Controls.concatenate(Controls.from_schedule(l.steps, l.schedule) for l in legs)
@@ -126,7 +126,7 @@ def test_assert_valid_schedule_checks_leg_by_leg():
 
     from planner.testing import assert_valid_schedule
 
-    plan = solve(blocked_line(), time_limit=1.0)
+    plan = solve(blocked_line(), **work_limits())
     assert_valid_schedule(plan)
     bad = dataclasses.replace(plan, schedule=plan.schedule[:-1])
     with pytest.raises(AssertionError, match="leg"):
@@ -135,12 +135,11 @@ def test_assert_valid_schedule_checks_leg_by_leg():
 
 def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypatch):
     """The first search (the direct problem) finds and proves nothing until its
-    time is up; the fallback must still get the rest of the time limit."""
+    budget is spent; the fallback must still get the rest of the limit."""
     import dataclasses
-    import time
 
     import planner.coordination.search as search_module
-    from planner.solve import OPTIMAL_SHARE
+    from planner.budget import OPTIMAL_SHARE
 
     real, calls = search_module.search, []
 
@@ -148,16 +147,17 @@ def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypat
         return dataclasses.replace(result, status=search_module.SearchStatus.TIMEOUT,
                                    corners=np.zeros((0, result.corners.shape[1])), schedule=())
 
-    def first_times_out(space, *, time_limit, seed, **kw):
-        calls.append(time_limit)
+    def first_times_out(space, *, budget, seed, **kw):
+        calls.append(budget.initial.work)
         if len(calls) == 1:
-            time.sleep(time_limit)
+            budget.charge(int(budget.work_left))  # spends its whole slice
             return as_timeout(real(space, time_limit=1e-3, seed=seed, **kw))
-        return real(space, time_limit=time_limit, seed=seed, **kw)
+        return real(space, budget=budget, seed=seed, **kw)
 
     monkeypatch.setattr(search_module, "search", first_times_out)
-    plan = solve(crossing_pair(), time_limit=2.0, seed=1)
-    assert calls[0] <= OPTIMAL_SHARE * 2.0 + 1e-9
+    limits = work_limits()
+    plan = solve(crossing_pair(), seed=1, **limits)
+    assert calls[0] <= OPTIMAL_SHARE * limits["work_limit"] + 1e-9
     assert plan.status is Status.FEASIBLE, plan.message
     assert "timed out" in plan.stats.extra["optimal_search"]
     assert_chain(plan)
@@ -168,20 +168,22 @@ def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch
     tens of milliseconds after its own limit, eating the certificate's
     reserve: `plan blocked.yaml --time-limit 2` (shifted by 1e3) then said
     "the waypoint plan was found but timed out ... in the certificate" and
-    threw the found chain away. The chain must still be certified."""
-    import time
-
+    threw the found chain away. The chain must still be certified (here the
+    fallback overspends the whole work limit)."""
+    import planner.clutter.anytime as anytime_module
     import planner.clutter.waypoints as waypoints_module
 
     real = waypoints_module.plan_through_waypoints
 
-    def late(*args, time_limit, **kw):
-        t = time.perf_counter()
-        found = real(*args, time_limit=time_limit, **kw)
-        time.sleep(max(0.0, time_limit + 0.1 - (time.perf_counter() - t)))  # past the whole limit
+    def late(*args, budget, **kw):
+        found = real(*args, budget=budget, **kw)
+        budget.charge(int(budget.work_left) + 10_000)  # past the whole limit
         return found
 
     monkeypatch.setattr(waypoints_module, "plan_through_waypoints", late)
-    plan = solve(blocked_line(), time_limit=0.5, seed=1)
+    monkeypatch.setattr(anytime_module, "plan_decoupled",  # straight to the waypoints
+                        lambda *a, **kw: anytime_module.DecoupledResult(None, "skipped"))
+    plan = solve(blocked_line(), seed=1, **work_limits())
     assert plan.status is Status.FEASIBLE, plan.message
+    assert plan.stats.planner == "waypoints" and plan.stats.extra["stopped_by"] == "work"
     assert_chain(plan)

@@ -27,13 +27,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..certificate import certify
+from .. import budget as split
+from ..budget import Amount, Budget, as_budget
 from ..errors import DeadlineExceeded
 from ..control.plan import Controls, Leg, Piece, Plan, Stats, Status, count_switches
 from ..problem.scenario import Scenario
 from ..control.steps import optimal_steps
 
-__all__ = ["DecoupledResult", "plan_decoupled", "chain_legs", "DEFAULT_GAP", "BOUND_SHARE",
-           "WAVES_SHARE"]
+__all__ = ["DecoupledResult", "plan_decoupled", "chain_legs", "DEFAULT_GAP"]
 
 #: Anytime improvement stops once cost <= (1 + gap) * lower bound.
 DEFAULT_GAP = 0.05
@@ -42,9 +43,6 @@ DEFAULT_GAP = 0.05
 #: own optimal steps) and waypoints while legs x robots stays below this;
 #: larger ones carry the control table alone (schedule and legs empty).
 MAX_LEG_ENTRIES = 200_000
-
-#: Share of the time left after the first plan that the lower bound may use.
-BOUND_SHARE = 0.15
 
 
 @dataclass(frozen=True)
@@ -81,12 +79,6 @@ def _one_at_a_time_configs(scenario: Scenario, paths, order) -> list[np.ndarray]
     return configs
 
 
-#: Share of the time left after planning one at a time that the waves
-#: (:mod:`planner.clutter.waves`) may use, their certificate included (less
-#: when the one-at-a-time plan's certificate needs more of the rest).
-WAVES_SHARE = 0.6
-
-
 @dataclass(frozen=True)
 class _Waves:
     """A certified plan of waves (``legs`` None when there is none)."""
@@ -109,16 +101,18 @@ class _Waves:
         return cls(None, (), None, None, float("inf"), time.perf_counter(), why)
 
 
-def _waves_candidate(scenario: Scenario, deadline: float, seed: int, row_cost) -> _Waves:
-    """Plan waves and certify them by ``deadline``: the planning gets half
-    the time, the certificate the rest, and the plan only as many rows as
-    the certificate checks in that half (``row_cost`` = seconds per row with
-    many robots moving, and with one; see :func:`_certificate_row_cost`)."""
+def _waves_candidate(scenario: Scenario, budget: Budget, seed: int, row_cost) -> _Waves:
+    """Plan waves and certify them within ``budget``: the planning gets half
+    of it, the certificate the rest, and the plan only as many rows as
+    the certificate checks in that half (``row_cost`` = the budget a row
+    costs with many robots moving, and with one, in its measure (work under a
+    work limit, else seconds); see :func:`_certificate_row_cost`)."""
     from .waves import plan_waves
 
     none = _Waves.none
     many, one = row_cost
-    half = 0.5 * (deadline - time.perf_counter())
+    planning = budget.share(0.5)
+    half = budget.measure(planning.initial)
     if many <= 0 or one <= 0 or half <= 0:
         return none("waves: no time to plan and certify them")
 
@@ -126,14 +120,14 @@ def _waves_candidate(scenario: Scenario, deadline: float, seed: int, row_cost) -
         return sum(rows * (one if moving == 1 else many) for rows, moving in sizes) <= 0.8 * half
 
     try:
-        res = plan_waves(scenario, deadline=time.perf_counter() + half, seed=seed, fits=fits)
+        res = plan_waves(scenario, deadline=planning, seed=seed, fits=fits)
     except DeadlineExceeded as exc:
         return none(f"waves: timed out in the {exc.stage.value}")
     if not res.found:
         return none(f"waves: {res.message}")
     controls = controls_of(res.legs)
     try:
-        cert = certify(scenario, controls, deadline=deadline)
+        cert = certify(scenario, controls, deadline=budget)
     except DeadlineExceeded as exc:
         return none(f"waves: {res.message}, but timed out in the {exc.stage.value}")
     if not cert.ok:  # every test of the waves is a bound: a bug if it happens
@@ -142,38 +136,37 @@ def _waves_candidate(scenario: Scenario, deadline: float, seed: int, row_cost) -
                   f"waves: {res.message}")
 
 
-#: Waves are tried again after one at a time is certified when at least
-#: this many seconds are left and the first try found nothing.
-SECOND_WAVES_S = 0.2
-
-#: Rows of the probe table that times the certificate on a scene.
+#: Rows of the probe table that measures the certificate on a scene.
 PROBE_ROWS = 8
 
 
-def _certificate_row_cost(scenario: Scenario, deadline: float, movers: str = "all") -> float:
-    """Seconds the certificate takes per row on this scene (1.2 x), the
-    slope between probe tables of PROBE_ROWS and 4 PROBE_ROWS short rows
-    (so the certificate's set-up does not count) in which every robot moves
-    at its own speed (``movers="all"``: every check runs, as in a big wave)
-    or robot 0 alone moves (``"one"``: as one at a time). The verdicts are
-    not used. 0 when there is no time to measure."""
+def _certificate_row_cost(scenario: Scenario, budget: Budget, movers: str = "all") -> Amount:
+    """What the certificate costs per row on this scene (1.2 x; seconds and
+    work), the slope between probe tables of PROBE_ROWS and 4 PROBE_ROWS
+    short rows (so the certificate's set-up does not count) in which every
+    robot moves at its own speed (``movers="all"``: every check runs, as in
+    a big wave) or robot 0 alone moves (``"one"``: as one at a time). The
+    verdicts are not used. Zero when the budget runs out first."""
     n = scenario.n_robots
     rng = np.random.default_rng(0)
-    times = []
+    costs = []
     for rows in (PROBE_ROWS, 4 * PROBE_ROWS):
         speeds = rng.uniform(-1.0, 1.0, (rows, n)) * np.asarray(scenario.max_speeds)
         if movers == "one":
             speeds[:, 1:] = 0.0
         probe = Controls(np.linspace(0.0, np.pi, rows, endpoint=False),
                          np.full(rows, 1e-6 * scenario.scale), speeds)
-        t = time.perf_counter()
+        mark = budget.mark()
         try:
-            certify(scenario, probe, deadline=deadline)
+            certify(scenario, probe, deadline=budget)
         except DeadlineExceeded:
-            return 0.0
-        times.append(time.perf_counter() - t)
-    slope = (times[1] - times[0]) / (3 * PROBE_ROWS)
-    return 1.2 * max(slope, 0.25 * times[1] / (4 * PROBE_ROWS))
+            return Amount(0.0, 0.0)
+        costs.append(budget.since(mark))
+
+    def per_row(small: float, big: float) -> float:
+        return 1.2 * max((big - small) / (3 * PROBE_ROWS), 0.25 * big / (4 * PROBE_ROWS))
+
+    return Amount(per_row(costs[0].seconds, costs[1].seconds), per_row(costs[0].work, costs[1].work))
 
 
 def _waves_or(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: float,
@@ -206,8 +199,8 @@ def controls_of(legs) -> Controls:
     return Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule) for leg in legs)
 
 
-def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: int,
-                   gap: float = DEFAULT_GAP) -> DecoupledResult:
+def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budget", seed: int,
+                   gap: float = DEFAULT_GAP, rank=None) -> DecoupledResult:
     """A certified plan when some one-at-a-time order works, improved until
     ``deadline`` or within ``gap`` of the lower bound.
 
@@ -216,11 +209,17 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     scenario : Scenario
     failed : Plan
         The optimal search's ``not_found`` plan (its steps, message, stats).
-    deadline : float
-        ``time.perf_counter()`` value.
+    deadline : float or Budget
+        ``time.perf_counter()`` value, or the fallbacks' budget
+        (:mod:`planner.budget`; every share below is taken from it).
     seed : int
     gap : float
         Stop improving once cost <= (1 + gap) * lower bound.
+    rank : callable, optional
+        ``rank(controls) -> float``: how candidate plans compare (default:
+        their duration; with a field, :func:`planner.solve` adds the
+        rotations each table needs, so a plan of many waves does not win
+        by a hair and lose by its turns).
     """
     from .bounds import path_lower_bounds
     from .prioritized import plan_one_at_a_time
@@ -228,21 +227,24 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
     from .waypoints import pieces_across
 
     t0 = time.perf_counter()
+    budget = as_budget(deadline)
     # One at a time is planned first (it exists most often), then waves (far
     # cheaper for swarms) are planned and certified in part of what is left,
-    # keeping time to certify the one-at-a-time plan, which is certified only
+    # keeping room to certify the one-at-a-time plan, which is certified only
     # when it is the one kept.
-    probe_by = t0 + 0.25 * (deadline - t0)
-    row_cost = (_certificate_row_cost(scenario, probe_by, "all"),
-                _certificate_row_cost(scenario, probe_by, "one"))
+    probe = budget.share(split.PROBE_SHARE)
+    row_cost = (_certificate_row_cost(scenario, probe, "all"),
+                _certificate_row_cost(scenario, probe, "one"))
     first, why = None, ""
+    mark = budget.mark()
     try:
-        roadmap = Roadmap(scenario, deadline=deadline)
-        first = plan_one_at_a_time(scenario, deadline=deadline, seed=seed, roadmap=roadmap)
+        roadmap = Roadmap(scenario, deadline=budget)
+        first = plan_one_at_a_time(scenario, deadline=budget, seed=seed, roadmap=roadmap)
         if not first.found:
             first, why = None, f"no one-at-a-time plan: {first.message}"
     except DeadlineExceeded as exc:
         why = f"no one-at-a-time plan: timed out in the {exc.stage.value}"
+    first_took = budget.since(mark)
     if first is not None:
         n_rows = sum(max(len(first.paths[i].points) - 1, 0) for i in first.order)
         if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
@@ -252,91 +254,93 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: float, seed: i
         else:  # too large to list every configuration: the control table alone
             configs, legs = [], ()
             controls = first.controls(scenario.n_robots)
-    now = time.perf_counter()
-    left = deadline - now
-    keep = row_cost[1] * len(controls) if first is not None else 0.0
-    waves_deadline = now + min(WAVES_SHARE * left, left - keep)
-    waves = (_waves_candidate(scenario, waves_deadline, seed, row_cost) if waves_deadline > now
-             else _Waves.none("waves: no time left"))
+    keep = len(controls) * row_cost[1] if first is not None else Amount(0.0, 0.0)
+    left = budget.left()
+    waves_budget = budget.slice(Amount(min(split.WAVES_SHARE * left.seconds, left.seconds - keep.seconds),
+                                       min(split.WAVES_SHARE * left.work, left.work - keep.work)))
+    waves = (_waves_candidate(scenario, waves_budget, seed, tuple(budget.measure(c) for c in row_cost))
+             if waves_budget.exhausted() is None else _Waves.none("waves: no time left"))
     if first is None:
         return _waves_or(waves, scenario, failed, seed, t0, why)
-    first_cost = controls.total_time
-    reserve = 0.02
+    rank = (lambda table: table.total_time) if rank is None else rank
+    first_cost, first_rank = controls.total_time, rank(controls)
+    waves_rank = rank(waves.controls) if waves.found else float("inf")
+    reserve = split.CHAIN_CERT
     cert_per_row = row_cost[0]
-    if waves.found and waves.cost < first_cost:
+    if waves_rank < first_rank:
         # the waves are kept: the one-at-a-time plan is certified only to say
-        # that it exists (stats one_at_a_time), when there is time for it
+        # that it exists (stats one_at_a_time), when there is room for it
         cert = None
         t_first = waves.found_at
         first_certified = False
-        if deadline - time.perf_counter() > 2.0 * keep + reserve:
+        if budget.measure(budget.left()) > budget.measure(2.0 * keep + reserve):
             try:
-                first_certified = certify(scenario, controls, deadline=deadline - reserve).ok
+                first_certified = certify(scenario, controls, deadline=budget.less(reserve)).ok
             except DeadlineExceeded:
                 pass
     else:
-        t_cert = time.perf_counter()
+        mark = budget.mark()
         try:
-            cert = certify(scenario, controls, deadline=deadline)
+            cert = certify(scenario, controls, deadline=budget)
         except DeadlineExceeded as exc:
             return _waves_or(waves, scenario, failed, seed, t0, f"a one-at-a-time plan was found "
                              f"but timed out in the {exc.stage.value}")
-        # Keep time to certify an improved plan (about as many rows) by the deadline.
-        cert_per_row = (time.perf_counter() - t_cert) / max(len(controls), 1)
+        # Keep room to certify an improved plan (about as many rows) in the budget.
+        cert_per_row = (1.0 / max(len(controls), 1)) * budget.since(mark)
         if not cert.ok:
             return _waves_or(waves, scenario, failed, seed, t0, f"the one-at-a-time plan was "
                              f"rejected by the certificate: {cert.violations[0]}")
         t_first = time.perf_counter()
         first_certified = True
-        if not waves.found and deadline - t_first > SECOND_WAVES_S:
-            # a second chance with all the time left (the sweep, when it
+        if not waves.found and budget.measure(budget.left()) > budget.measure(split.SECOND_WAVES):
+            # a second chance with all that is left (the sweep, when it
             # runs, starts from whichever plan is cheaper)
-            second = _waves_candidate(scenario, deadline - reserve, seed, row_cost)
+            second = _waves_candidate(scenario, budget.less(reserve), seed,
+                                      tuple(budget.measure(c) for c in row_cost))
             if second.found:
-                waves = second
+                waves, waves_rank = second, rank(second.controls)
             else:
                 waves = replace(waves, summary=f"{waves.summary}; again: {second.summary}")
     upper = np.array([p.length for p in first.free_paths])
-    left = deadline - time.perf_counter()
-    bounds = path_lower_bounds(scenario, upper, deadline=time.perf_counter() + BOUND_SHARE * max(left, 0),
+    bounds = path_lower_bounds(scenario, upper, deadline=budget.share(split.BOUND_SHARE),
                                max_speeds=scenario.max_speeds)
     # At |v_i| <= b_i robot i needs at least L_i / b_i seconds.
     path_bound = float((bounds / scenario.max_speeds).max(initial=0.0))
     lower = max(failed.steps.cost, path_bound)
 
-    best_legs, best_configs, best_cost = legs, configs, first_cost
+    best_legs, best_configs, best_cost, best_rank = legs, configs, first_cost, first_rank
     history = [(t_first - t0, first_cost)]
     checks = 0
     improver = "none"
     planner = "prioritized"
-    if waves.found and waves.cost < best_cost:
-        best_legs, best_configs, best_cost = waves.legs, waves.configs, waves.cost
+    if waves_rank < best_rank:
+        best_legs, best_configs, best_cost, best_rank = waves.legs, waves.configs, waves.cost, waves_rank
         controls, cert = waves.controls, waves.cert
         planner = "waves"
         history = [(waves.found_at - t0, waves.cost)]
     elif waves.found:  # certified first, then the cheaper one at a time
         history = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
         history = [h for q, h in enumerate(history) if q == 0 or h[1] < history[0][1]]
-    if legs and best_cost > (1 + gap) * lower and time.perf_counter() < deadline - reserve:
+    if legs and best_cost > (1 + gap) * lower and budget.less(reserve).exhausted() is None:
         from .sweep import improve
 
-        better = improve(scenario, first, roadmap, deadline=deadline - reserve, seed=seed,
+        better = improve(scenario, first, roadmap, deadline=budget.less(reserve), seed=seed,
                          target=(1 + gap) * lower, incumbent=best_cost,
-                         finish_time=2.0 * first.time_s + 0.02, cert_per_row=cert_per_row)
+                         finish_time=2.0 * first_took + split.CHAIN_CERT, cert_per_row=cert_per_row)
         checks += better.collision_checks
         improver = better.summary
         if better.configs is not None:
             ctl2 = controls_of(better.legs)
             try:
-                cert2 = certify(scenario, ctl2, deadline=deadline)
+                cert2 = certify(scenario, ctl2, deadline=budget)
             except DeadlineExceeded:  # keep the certified first plan
                 cert2 = None
                 improver += "; no time left to certify it"
             if cert2 is None:
                 pass
-            elif cert2.ok and ctl2.total_time < best_cost:
-                best_legs, best_configs, best_cost, controls, cert = \
-                    better.legs, better.configs, ctl2.total_time, ctl2, cert2
+            elif cert2.ok and rank(ctl2) < best_rank:
+                best_legs, best_configs, best_cost, best_rank, controls, cert = \
+                    better.legs, better.configs, ctl2.total_time, rank(ctl2), ctl2, cert2
                 history.append((time.perf_counter() - t0, best_cost))
             elif not cert2.ok:
                 improver += f"; rejected by the certificate: {cert2.violations[0]}"

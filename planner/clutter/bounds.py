@@ -27,6 +27,7 @@ import numpy as np
 import shapely
 
 from ..problem.scenario import DiskObstacle, Scenario
+from ..deadline import over
 
 __all__ = ["path_lower_bounds", "RelaxedSpace"]
 
@@ -101,7 +102,7 @@ class RelaxedSpace:
         closed = np.zeros(len(pts), bool)
         heap = [(h[0], 0)]
         while heap:
-            if time.perf_counter() > deadline:
+            if over(deadline):
                 return None
             f, u = heapq.heappop(heap)
             if closed[u]:
@@ -167,7 +168,7 @@ def path_lower_bounds(scenario: Scenario, upper, *, deadline: float, robots=None
         robots = np.argsort(-np.where(np.isfinite(upper), upper, z) * rate, kind="stable")
     spaces: dict[float, RelaxedSpace] = {}
     for i in robots:
-        if time.perf_counter() > deadline:
+        if over(deadline):
             break
         if prune and np.isfinite(upper[i]) and upper[i] * rate[i] <= (out * rate).max():
             break  # L_i / b_i <= upper_i / b_i cannot raise the maximum

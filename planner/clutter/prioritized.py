@@ -32,6 +32,7 @@ import numpy as np
 from ..control.plan import Controls
 from .roadmap import Path, Roadmap
 from ..problem.scenario import Scenario
+from ..deadline import over
 
 __all__ = ["PrioritizedResult", "plan_one_at_a_time", "one_at_a_time_controls"]
 
@@ -176,7 +177,7 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
 
     free: list[Path | None] = []
     for i in range(n):
-        if time.perf_counter() > deadline:
+        if over(deadline):
             return fail(f"timed out after the free paths of {i} of {n} robots")
         free.append(roadmap.shortest_path(i))
     stuck = [i for i in range(n) if free[i] is None]
@@ -187,7 +188,7 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
     h = roadmap.spacing
     tried = 0
     last = ""
-    while tried < max_orders and time.perf_counter() < deadline:
+    while tried < max_orders and not over(deadline):
         tried += 1
         ok, paths, moved, left = _greedy(roadmap, order, free, h, deadline)
         if ok:
@@ -214,7 +215,7 @@ def _greedy(roadmap: Roadmap, order, free, h, deadline):
     while pending:
         progress = False
         for i in list(pending):
-            if time.perf_counter() > deadline:
+            if over(deadline):
                 return False, paths, moved, pending
             limit = None if unlimited else DETOUR_LIMIT * free[i].length + 8 * h
             path = roadmap.shortest_path(i, parked=np.flatnonzero(parked), limit=limit)

@@ -34,11 +34,12 @@ merge never costs more). The caller certifies the whole chain.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .. import budget as split
+from ..budget import Amount, Budget, as_budget
 from ..control.plan import Leg, Piece
 from ..problem.scenario import DiskObstacle, Scenario
 from ..control.steps import optimal_steps
@@ -48,9 +49,6 @@ __all__ = ["SweepResult", "improve"]
 
 #: Leg length limits, in lattice spacings of the roadmap.
 MIN_DELTA, START_DELTA, MAX_DELTA = 0.25, 2.0, 16.0
-
-#: Search budget of one leg, seconds.
-LEG_TIME = 0.05
 
 
 @dataclass(frozen=True)
@@ -119,31 +117,36 @@ def _sub_scenario(scenario: Scenario, a: np.ndarray, b: np.ndarray, movers, reac
 class _Legs:
     """Leg searches on sub-scenarios, counted."""
 
-    def __init__(self, scenario: Scenario, seed: int, reach: float, deadline: float):
+    def __init__(self, scenario: Scenario, seed: int, reach: float, budget: Budget, outer: Budget):
         self.scenario = scenario
         self.seed = seed
         self.reach = reach
-        self.deadline = deadline
+        self.budget = budget  #: the sweep's: the outer budget less the finishing time
+        self.outer = outer  #: merging, after the sweep, may use the finishing time too
+        self.within = budget  #: the one leg searches are cut from now
         self.searched = 0
         self.checks = 0
-        self.finish_time = 0.0
-        self.rows = lambda chain: 0.0  # projected certification time of a chain
+        self.rows = lambda chain: Amount(0.0, 0.0)  # projected certificate of a chain
+
+    def room(self, budget: Budget, chain) -> bool:
+        """Whether ``budget`` has more left than certifying ``chain`` needs."""
+        return budget.measure(budget.left()) > budget.measure(self.rows(chain))
 
     def leg(self, a: np.ndarray, b: np.ndarray) -> Leg | None:
         """The leg a -> b if the monotone search finds a collision-free
-        schedule of its optimal steps within LEG_TIME, else None."""
+        schedule of its optimal steps within :data:`planner.budget.LEG`, else None."""
         from ..solve import solve_optimal
 
         moving = np.flatnonzero(np.any(a != b, axis=1))
-        budget = min(LEG_TIME, self.deadline - time.perf_counter())
-        if not len(moving) or budget <= 0:
+        budget = self.within.slice(split.LEG)
+        if not len(moving) or budget.exhausted() is not None:
             return None
         # Along the optimal steps no robot strays farther from its start than
         # the leg's cost, at most (pi / 2) max |z_i|.
         piece = float(np.max(np.hypot(*(b[moving] - a[moving]).T)))
         sub = _sub_scenario(self.scenario, a, b, moving, 1.6 * piece + self.reach)
         self.searched += 1
-        plan = solve_optimal(sub, time_limit=budget, seed=self.seed)
+        plan = solve_optimal(sub, budget=budget, seed=self.seed)
         self.checks += plan.stats.collision_checks
         if not plan.success:
             return None
@@ -156,8 +159,9 @@ class _Legs:
         return Leg(a.copy(), b.copy(), steps, schedule)
 
 
-def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, target: float,
-            incumbent: float, finish_time: float = 0.0, cert_per_row: float = 0.0) -> SweepResult:
+def improve(scenario: Scenario, first, roadmap, *, deadline: "float | Budget", seed: int,
+            target: float, incumbent: float, finish_time: Amount | float = 0.0,
+            cert_per_row: Amount | float = 0.0) -> SweepResult:
     """Move many robots at once along the paths of ``first`` (a found
     :class:`planner.clutter.prioritized.PrioritizedResult`), until ``deadline``;
     merging stops early once the cost is at most ``target``. Returns the
@@ -166,16 +170,19 @@ def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, t
     finish the rest one at a time from where the robots stand, so a sweep
     cut short still gains what it swept. ``cert_per_row`` (seconds) is what
     certifying one control row costs: the sweep and the merging stop while
-    the chain can still be certified by ``deadline``."""
+    the chain can still be certified by ``deadline``. ``deadline`` may be a
+    :class:`planner.budget.Budget`; ``finish_time`` and ``cert_per_row`` are
+    then :class:`planner.budget.Amount` (seconds and work)."""
+    budget = as_budget(deadline)
+    finish_time, cert_per_row = _amount(finish_time), _amount(cert_per_row)
     paths = _Paths([first.paths[i] for i in range(scenario.n_robots)])
     order = list(first.order)
     h = roadmap.spacing
     reach = 2.0 * float(scenario.radii.max(initial=0.0)) + 1e-6 * scenario.scale
-    legs_search = _Legs(scenario, seed, reach, deadline - finish_time)
-    legs_search.finish_time = finish_time
+    legs_search = _Legs(scenario, seed, reach, budget.less(finish_time), budget)
     first_rows = sum(max(len(p.points) - 1, 0) for p in first.paths)
-    legs_search.rows = lambda chain: 1.5 * cert_per_row * (sum(len(x.schedule) for x in chain)
-                                                          + first_rows)
+    legs_search.rows = lambda chain: (1.5 * (sum(len(x.schedule) for x in chain) + first_rows)
+                                      ) * cert_per_row
     prog = np.zeros(scenario.n_robots)
     pos = np.array(scenario.starts, dtype=float)
     configs = [pos.copy()]
@@ -190,7 +197,7 @@ def improve(scenario: Scenario, first, roadmap, *, deadline: float, seed: int, t
         count = min(max(count, 1), len(movers))
         leg = None
         remaining = [paths.remaining(i, prog[i]) for i in movers]
-        while time.perf_counter() < legs_search.deadline - legs_search.rows(legs):
+        while legs_search.room(legs_search.budget, legs):
             new = prog.copy()
             goal = pos.copy()
             for i in movers[:count]:
@@ -255,9 +262,9 @@ def _yielding(scenario: Scenario, movers, remaining, pos, goal) -> list[int]:
     return [movers[j] for j in bad]
 
 
-def finish_time_of(legs_search: _Legs) -> float:
-    """Merging runs after the sweep: it may use the time kept for finishing."""
-    return legs_search.finish_time
+def _amount(value) -> Amount:
+    """Seconds as an Amount (their work equivalent); an Amount as it is."""
+    return value if isinstance(value, Amount) else Amount.of_seconds(value)
 
 
 def _none(legs_search: _Legs, why: str) -> SweepResult:
@@ -269,13 +276,13 @@ def _merge(legs, configs, legs_search: _Legs, target: float):
     it, longest runs first from each leg, until nothing merges, the cost is
     at most ``target`` or the deadline."""
     legs, configs = list(legs), list(configs)
+    legs_search.within = legs_search.outer
     span = 8
     while span >= 2:
         i = 0
         merged_any = False
         while i < len(legs) - 1:
-            if time.perf_counter() > legs_search.deadline + finish_time_of(legs_search) \
-                    - legs_search.rows(legs) or sum(leg.cost for leg in legs) <= target:
+            if not legs_search.room(legs_search.outer, legs) or sum(leg.cost for leg in legs) <= target:
                 return legs, configs
             k = min(len(legs), i + span)
             leg = legs_search.leg(configs[i], configs[k]) if k - i >= 2 else None

@@ -430,8 +430,9 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     tried = tuple(tried)
     if best is None:
         return WavesResult(False, f"no plan of waves that fits ({'; '.join(reasons)})", tried=tried)
-    return replace(best, tried=tried,
-                   message=best.message + f" (found in {time.perf_counter() - t0:.3g} s)")
+    # under a work limit the plan says nothing that depends on the machine
+    took = "" if getattr(deadline, "by_work", False) else f" (found in {time.perf_counter() - t0:.3g} s)"
+    return replace(best, tried=tried, message=best.message + took)
 
 
 def _sizes(legs) -> list[tuple[int, int]]:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ScenarioError
+from ..budget import Amount, Budget
 from ..control.plan import Leg, Piece
 from ..problem.scenario import Scenario, check_configuration
 from ..control.steps import optimal_steps
@@ -97,40 +98,45 @@ class _Steering:
     def cost(self, a: np.ndarray, b: np.ndarray) -> float:
         return optimal_steps(a - b, self.scenario.max_speeds).cost
 
-    def leg(self, a: np.ndarray, b: np.ndarray, budget: float) -> Leg | None:
+    def leg(self, a: np.ndarray, b: np.ndarray, budget: Budget) -> Leg | None:
         key = (a.tobytes(), b.tobytes())
-        if key in self.memo or budget <= 0:
+        if key in self.memo or budget.exhausted() is not None:
             return self.memo.get(key)
         self.searched += 1
-        plan = self.solve_leg(_leg_scenario(self.scenario, a, b), time_limit=budget,
-                              seed=self.seed)
+        plan = self.solve_leg(_leg_scenario(self.scenario, a, b), budget=budget, seed=self.seed)
         self.checks += plan.stats.collision_checks
         leg = Leg(a.copy(), b.copy(), plan.steps, plan.schedule) if plan.success else None
         self.memo[key] = leg
         return leg
 
 
-def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float, seed: int,
-                           optimal_cost: float, leg_time: float = 0.25) -> WaypointResult:
+def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float | None = None,
+                           seed: int, optimal_cost: float, leg_time: float = 0.25,
+                           budget: Budget | None = None) -> WaypointResult:
     """Anytime search for a chain of optimal legs from the starts to the goals.
 
     Parameters
     ----------
     scenario : Scenario
     solve_leg : callable
-        ``solve_leg(leg_scenario, time_limit=, seed=) -> Plan``: the optimal
-        planner without this fallback (:func:`planner.solve` with
-        ``optimal_only=True``).
+        ``solve_leg(leg_scenario, budget=, seed=) -> Plan``: the optimal
+        planner without this fallback (:func:`planner.solve.solve_optimal`).
     time_limit : float
-        Seconds; the search keeps improving the best chain until then.
+        Seconds; the search keeps improving the best chain until then
+        (when no ``budget`` is given).
     seed : int
     optimal_cost : float
         Cost of the direct optimal steps, for the gap history.
     leg_time : float
-        Search budget of one leg, seconds.
+        Search budget of one leg, seconds (and their work,
+        :data:`planner.budget.WORK_PER_SECOND`).
+    budget : Budget, optional
+        Replaces ``time_limit``: the fallback's slice of the caller's budget.
+        One unit of work per sample drawn, besides the legs' own.
     """
     t0 = time.perf_counter()
-    deadline = t0 + time_limit
+    budget = Budget.of(time_limit) if budget is None else budget
+    per_leg = Amount.of_seconds(leg_time)
     rng = np.random.default_rng(seed)
     steer = _Steering(scenario, solve_leg, seed)
     start, goal = scenario.starts.copy(), scenario.goals.copy()
@@ -148,7 +154,10 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float, 
     history: list[tuple[float, float]] = []
 
     def left() -> float:
-        return deadline - time.perf_counter()
+        return budget.measure(budget.left())
+
+    def leg_budget() -> Budget:
+        return budget.slice(per_leg)
 
     def chain_to(k: int, last: Leg) -> list[Leg]:
         legs = [last]
@@ -170,7 +179,7 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float, 
         bound = come[k] + steer.cost(nodes[k], goal)
         if bound >= best_cost - 1e-12:
             return
-        leg = steer.leg(nodes[k], goal, min(leg_time, left()))
+        leg = steer.leg(nodes[k], goal, leg_budget())
         if leg is not None:
             record(chain_to(k, leg))
 
@@ -199,12 +208,13 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float, 
             return
         if not _valid(scenario, moved):
             return
-        first = steer.leg(before.start, moved, min(leg_time, left()))
-        second = first and steer.leg(moved, after.goal, min(leg_time, left()))
+        first = steer.leg(before.start, moved, leg_budget())
+        second = first and steer.leg(moved, after.goal, leg_budget())
         if second:
             record(best_chain[: q - 1] + [first, second] + best_chain[q + 1:])
 
     while left() > 0:
+        budget.charge()  # a sample (samples that are no use still spend)
         if best_chain is not None and len(best_chain) > 1 and rng.random() < 0.5:
             refine()
             continue
@@ -218,7 +228,7 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float, 
         through = come[k] + steer.cost(nodes[k], new)
         if through + steer.cost(new, goal) >= best_cost - 1e-12:
             continue  # cannot improve on the best chain
-        leg = steer.leg(nodes[k], new, min(leg_time, left()))
+        leg = steer.leg(nodes[k], new, leg_budget())
         if leg is None:
             continue
         nodes.append(new)
@@ -227,7 +237,7 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float, 
         come.append(through)
         try_goal(len(nodes) - 1)
         if best_chain is not None:
-            _shortcut(steer, best_chain, left, leg_time, record)
+            _shortcut(steer, best_chain, left, leg_budget, record)
 
     if best_chain is None:
         return WaypointResult((), (), float("inf"), tuple(history), len(nodes), steer.searched,
@@ -240,7 +250,7 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float, 
                           len(nodes), steer.searched, steer.checks)
 
 
-def _shortcut(steer: _Steering, legs: list[Leg], left, leg_time: float, record) -> None:
+def _shortcut(steer: _Steering, legs: list[Leg], left, leg_budget, record) -> None:
     """Replace runs of legs by one direct leg where that leg is free."""
     points = [legs[0].start] + [leg.goal for leg in legs]
     for i in range(len(points) - 2):
@@ -250,7 +260,7 @@ def _shortcut(steer: _Steering, legs: list[Leg], left, leg_time: float, record) 
             saved = sum(leg.cost for leg in legs[i:k]) - steer.cost(points[i], points[k])
             if saved <= 1e-12:
                 continue
-            leg = steer.leg(points[i], points[k], min(leg_time, left()))
+            leg = steer.leg(points[i], points[k], leg_budget())
             if leg is not None:
                 record(legs[:i] + [leg] + legs[k:])
                 return

@@ -42,16 +42,14 @@ import numpy as np
 
 from .._enum import Choice
 from ..certificate import certify
+from .. import budget as split
+from ..budget import Budget, past
 from ..errors import DeadlineExceeded, InputError
 from .plan import Controls, Piece, Plan, Stats, Status, heading_integral
 from ..problem.scenario import Scenario
 
 __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field",
            "rotation_time"]
-
-#: Share of a solve's time limit kept for the turning stage when the scenario
-#: has a ``field``.
-TURNING_SHARE = 0.2
 
 #: Best-ranked schedules (by stop-and-turn time) also tried moving while turning.
 MWT_CANDIDATES = 3
@@ -304,27 +302,33 @@ class TurningResult:
 
 
 def _move_while_turning_certified(scenario: Scenario, st_table: Controls, b: np.ndarray,
-                                  deadline: float):
+                                  budget: Budget):
     """(table, mode, blend): the fastest certified blend of the LP optimum
     with ``st_table`` (lam = 1 first, then bisection between the largest
     accepted and the smallest rejected lam), or ``st_table`` itself."""
     final, mode, used = st_table, TurnMode.STOP_AND_TURN, 0.0
-    left = deadline - time.perf_counter()
+    left = budget.seconds_left
     # Loading the LP solver takes about half a second the first time: with
-    # less time left than that, keep stop-and-turn rather than overrun.
+    # less time left than that, keep stop-and-turn rather than overrun
+    # (planner.solve imports it before its clock starts).
     if "scipy.optimize" not in sys.modules and left < SOLVER_LOAD_S:
         return final, mode, used
-    found = _lp_move_while_turning(st_table, b, left, _wall_box(scenario)) if left > 0 else None
+    # The LP is one unit of work per table entry; it runs only when that fits.
+    lp_work = len(st_table) * st_table.speeds.shape[1]
+    if left <= 0 or budget.work_left < lp_work:
+        return final, mode, used
+    budget.charge(lp_work)
+    found = _lp_move_while_turning(st_table, b, min(left, 1e6), _wall_box(scenario))
     if found is None:
         return final, mode, used
     lam, good, bad = 1.0, 0.0, None
     for _ in range(BISECTIONS):
-        if time.perf_counter() > deadline:
+        if past(budget):
             break
         cand = _blend(st_table, found, b, lam)
         if not cand.total_time < final.total_time * (1 - 1e-9):
             break
-        if _certified(scenario, cand, deadline):
+        if _certified(scenario, cand, budget):
             final, mode, used, good = cand, TurnMode.MOVE_WHILE_TURNING, lam, lam
             if bad is None:
                 break
@@ -334,7 +338,7 @@ def _move_while_turning_certified(scenario: Scenario, st_table: Controls, b: np.
     return final, mode, used
 
 
-def _certified(scenario: Scenario, table: Controls, deadline: float) -> bool:
+def _certified(scenario: Scenario, table: Controls, deadline: "float | Budget") -> bool:
     """The certificate's verdict, False when it runs out of time."""
     try:
         return certify(scenario, table, deadline=deadline).ok
@@ -371,7 +375,7 @@ def _candidate_tables(plan: Plan) -> list[tuple[tuple[Piece, ...], Controls]]:
     return tables
 
 
-def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
+def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None = None) -> Plan:
     """The certified plan ``plan`` made executable by a field that turns at
     most ``scenario.field.max_turn_rate`` rad/s.
 
@@ -385,39 +389,47 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0) -> Plan:
     the instant-jump optimum, the lower bound), ``stats.extra["field"]``
     holds a :class:`TurningResult` as a mapping.
 
-    Stop-and-turn is always computed, past ``time_limit`` too (it costs one
-    certificate call); the other candidates and the LP only within it.
+    Stop-and-turn of the plan's own table is always computed, and certified
+    within the budget plus :data:`planner.budget.CERT_GRACE` (a plan of
+    many rotations that cannot be certified in time is ``not_found``, not
+    late); the other candidates and the LP only within the budget.
+    ``budget`` (:mod:`planner.budget`) replaces ``time_limit``.
     """
     scenario = plan.scenario
     settings = scenario.field
     if settings is None or not plan.success:
         return plan
     t0 = time.perf_counter()
-    deadline = t0 + float(time_limit)
+    budget = Budget.of(float(time_limit)) if budget is None else budget
     W, H = settings.max_turn_rate, settings.initial_heading
     b = scenario.max_speeds
     instant = replace(scenario, field=None)  # candidates are instant-jump tables
     ranked = []
     for k, (schedule, table) in enumerate(_candidate_tables(plan)):
-        if k and time.perf_counter() > deadline:
+        if k and past(budget):
             break
-        if k and not _certified(instant, table, deadline):
+        if k and not _certified(instant, table, budget):
             continue
         ranked.append((table.total_time + rotation_time(table, W, H), k, schedule, table))
     ranked.sort(key=lambda item: (item[0], item[1]))
     best = None  # (total time, rank, schedule, instant table, stop-and-turn, final, mode, blend)
     for rank, (_, _, schedule, table) in enumerate(ranked[:MWT_CANDIDATES]):
-        if rank and time.perf_counter() > deadline:
+        if rank and past(budget):
             break
         st_table = stop_and_turn(table, W, H)
         if not rank:
-            cert = certify(scenario, st_table)
+            try:
+                cert = certify(scenario, st_table, deadline=budget.extended(split.CERT_GRACE))
+            except DeadlineExceeded:
+                return replace(plan, status=Status.NOT_FOUND, message=f"the stop-and-turn table "
+                               f"({len(st_table)} rows) could not be certified within "
+                               f"{budget.describe()} ({plan.message})")
             if not cert.ok:  # cannot happen for a certified instant table; never claim it
                 return replace(plan, status=Status.NOT_FOUND, message=f"stop-and-turn table "
                                f"rejected by the certificate: {cert.violations[0]}")
-        elif not _certified(scenario, st_table, deadline):
+        elif not _certified(scenario, st_table, budget):
             continue
-        final, mode, lam = _move_while_turning_certified(scenario, st_table, b, deadline)
+        final, mode, lam = _move_while_turning_certified(scenario, st_table, b, budget)
         if best is None or final.total_time < best[0] * (1 - 1e-12):
             best = (final.total_time, rank, schedule, table, st_table, final, mode, lam)
     _, _, schedule, chosen, st_table, final, mode, used_blend = best

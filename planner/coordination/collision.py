@@ -349,6 +349,11 @@ def _convex_prism(vertices):
     return fcl.Convex(verts, m + 2, np.array(faces, dtype=np.int64))
 
 
+def load_backend() -> None:
+    """Import FCL now (:func:`planner.warmup.warm_up`: before any clock starts)."""
+    import fcl  # noqa: F401
+
+
 def choose_method(scenario: Scenario, lo, hi) -> str:
     """The broad phase ``"auto"`` runs on the inflated swept boxes (lo, hi).
 

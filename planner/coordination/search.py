@@ -49,7 +49,8 @@ import numpy as np
 from .._arrays import plain as _plain, read_only as _ro
 from .space import CoordinationSpace
 from .._enum import Choice
-from ..deadline import Stage, check_deadline
+from .. import budget as split
+from ..budget import Amount, Budget, Stage, check_deadline, past
 from ..errors import BackendError, DeadlineExceeded, InputError
 from ..control.plan import Piece, count_switches
 
@@ -133,14 +134,17 @@ def corners_from_schedule(schedule, eta: int) -> np.ndarray:
 
 # ----------------------------------------------------------------- exact core
 class _Legs:
-    """Exact leg checks on one coordination space, counted."""
+    """Exact leg checks on one coordination space, counted (one unit of
+    work each, charged to ``budget``)."""
 
-    def __init__(self, space: CoordinationSpace):
+    def __init__(self, space: CoordinationSpace, budget: Budget):
         self.space = space
+        self.budget = budget
         self.n = 0
 
     def contact(self, p: np.ndarray, axis: int, sign: float) -> float:
         self.n += 1
+        self.budget.charge()
         return self.space._first_contact(p, axis, sign)[0]
 
     def free(self, p: np.ndarray, axis: int, length: float) -> bool:
@@ -194,7 +198,7 @@ def _staircase(legs: _Legs, a: np.ndarray, b: np.ndarray, budget: int, first=Non
     return None
 
 
-def _shortcut(legs: _Legs, corners: np.ndarray, deadline: float, budget: int,
+def _shortcut(legs: _Legs, corners: np.ndarray, deadline: Budget, budget: int,
               patience: int = 3) -> np.ndarray:
     """Fewer legs: replace sub-staircases by free ones using each axis once.
 
@@ -213,7 +217,7 @@ def _shortcut(legs: _Legs, corners: np.ndarray, deadline: float, budget: int,
         nonlocal pts
         improved = False
         i = 0
-        while i < len(pts) - 2 and time.perf_counter() < deadline:
+        while i < len(pts) - 2 and not past(deadline):
             prev = None
             if i > 0:
                 dd = pts[i] - pts[i - 1]
@@ -221,7 +225,7 @@ def _shortcut(legs: _Legs, corners: np.ndarray, deadline: float, budget: int,
             best, fails = None, 0
             ks = range(len(pts) - 1, i + 1, -1) if farthest_first else range(i + 2, len(pts))
             for k in ks:
-                if time.perf_counter() >= deadline:
+                if past(deadline):
                     break
                 if np.count_nonzero(pts[k] - pts[i] > 0) >= legs_between(i, k):
                     continue
@@ -242,7 +246,7 @@ def _shortcut(legs: _Legs, corners: np.ndarray, deadline: float, budget: int,
         return improved
 
     # Cheap forward passes first, then one thorough farthest-first pass.
-    while time.perf_counter() < deadline and one_pass(False):
+    while not past(deadline) and one_pass(False):
         pass
     one_pass(True)
     return np.array(pts)
@@ -261,11 +265,11 @@ def _make_monotone_rrt(ob, og):
         objects die with the function that made them (no nanobind leaks).
         """
 
-        def __init__(self, si, legs: _Legs, rng: np.random.Generator, deadline: float):
+        def __init__(self, si, legs: _Legs, rng: np.random.Generator, budget: Budget):
             super().__init__(si, "MonotoneRRT")
             self.legs = legs
             self.rng = rng
-            self.deadline = deadline
+            self.budget = budget  #: the slice of the current solve() call
             self.corners = None
             self.iterations = 0
             self.trees = None
@@ -327,7 +331,7 @@ def _make_monotone_rrt(ob, og):
                 sign = 1.0 if up else -1.0
                 new = []
                 for _ in range(passes):
-                    if time.perf_counter() >= self.deadline:
+                    if past(self.budget):
                         break
                     delta = sign * (q - p)
                     axes = [int(j) for j in np.flatnonzero(delta > 0)]
@@ -391,8 +395,9 @@ def _make_monotone_rrt(ob, og):
                 direct = _staircase(legs, np.zeros(eta), T, budget)
                 if direct is not None:
                     return np.array([np.zeros(eta)] + direct)
-            while not ptc.eval() and time.perf_counter() < self.deadline:
+            while not ptc.eval() and not past(self.budget):
                 self.iterations += 1
+                self.budget.charge()
                 up = self.iterations % 2 == 1
                 tree, other = (start_tree, goal_tree) if up else (goal_tree, start_tree)
                 if rng.random() < 0.05:
@@ -479,6 +484,11 @@ def _verify_with_ompl(si, eta, corners) -> bool:
     return all(si.checkMotion(a, b) for a, b in zip(states[:-1], states[1:]))
 
 
+def load_backend() -> None:
+    """Import OMPL now (:func:`planner.warmup.warm_up`: before any clock starts)."""
+    from ompl import base, geometric, util  # noqa: F401
+
+
 def _seed_ompl_once(seed: int):
     from ompl import util as ou
 
@@ -492,7 +502,8 @@ _OMPL_SEEDED = False
 
 
 def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
-           planner="monotone", simplify: bool = True) -> SearchResult:
+           planner="monotone", simplify: bool = True,
+           budget: Budget | None = None) -> SearchResult:
     """A free monotone staircase through ``space``, or why there is none.
 
     Parameters
@@ -510,6 +521,10 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
         ``extra["exact_ok"]`` and the status is ``timeout``).
     simplify : bool
         Shorten the staircase to fewer heading switches (time permitting).
+    budget : Budget, optional
+        Replaces ``time_limit``: a slice of the caller's budget
+        (:mod:`planner.budget`). One exact leg check and one iteration are a
+        unit of work each; under a work limit no decision reads the clock.
 
     Examples
     --------
@@ -522,14 +537,18 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
     t0 = time.perf_counter()
     if not isinstance(space, CoordinationSpace):
         raise InputError(f"space: expected a CoordinationSpace, got {type(space).__name__}")
-    time_limit = float(time_limit)
-    if not time_limit > 0:
-        raise InputError(f"time_limit: must be > 0, got {_plain(time_limit)!r}")
+    if budget is None:
+        time_limit = float(time_limit)
+        if not time_limit > 0:
+            raise InputError(f"time_limit: must be > 0, got {_plain(time_limit)!r}")
+        budget = Budget.of(time_limit)
     kind = SearchPlanner.parse(planner, "planner")
     # Searching and simplifying stop a little early: the final exact
-    # re-check of the staircase must fit in the time limit too.
-    deadline = t0 + time_limit - min(0.05 * time_limit, VERIFY_RESERVE_S)
-    legs = _Legs(space)
+    # re-check of the staircase must fit in the budget too.
+    whole = budget.initial
+    deadline = budget.less(Amount(min(0.05 * whole.seconds, split.VERIFY_RESERVE.seconds),
+                                  min(0.05 * whole.work, split.VERIFY_RESERVE.work)))
+    legs = _Legs(space, deadline)
     eta = space.eta
     name = "monotone-rrt" if kind is SearchPlanner.MONOTONE else "rrtconnect-sampled"
 
@@ -541,16 +560,17 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
                             time.perf_counter() - t0, name, dict(extra or {}))
 
     try:
-        return _search(space, kind, seed, time_limit, simplify, t0, deadline, legs, result)
+        return _search(space, kind, seed, budget, simplify, deadline, legs, result)
     except DeadlineExceeded as exc:
-        return result(SearchStatus.TIMEOUT, f"timed out after {time_limit:g} s in the "
+        return result(SearchStatus.TIMEOUT, f"timed out after {budget.describe()} in the "
                       f"{exc.stage.value}", extra={"out_of_time": exc.stage.value})
 
 
-def _search(space, kind, seed, time_limit, simplify, t0, deadline, legs, result):
+def _search(space, kind, seed, budget: Budget, simplify, deadline: Budget, legs, result):
     """The body of :func:`search` (raises DeadlineExceeded when a proof runs out)."""
     eta = space.eta
     T = np.array(space.bounds)
+    start = budget.mark()
     # Decided without sampling.
     zero = np.zeros(eta)
     hit = space._contact_at(zero)
@@ -611,29 +631,32 @@ def _search(space, kind, seed, time_limit, simplify, t0, deadline, legs, result)
     # Alternate: search a slice, try to prove there is nothing to find for a
     # slice, double the slice. The planner resumes its trees and the proof
     # its grid resolution, so nothing is lost by stopping.
-    slice_s = min(PROOF_AFTER_S, PROOF_AFTER * time_limit)
+    whole = budget.initial
+    slice_ = Amount(min(split.PROOF_AFTER.seconds, split.PROOF_AFTER_SHARE * whole.seconds),
+                    min(split.PROOF_AFTER.work, split.PROOF_AFTER_SHARE * whole.work))
     proof = _CellProof(space)
     while not pdef.hasExactSolution():
-        remaining = deadline - time.perf_counter()
-        if remaining <= 0:
+        if past(deadline):
             break
         if sampled:
-            p.solve(ob.timedPlannerTerminationCondition(remaining))
+            p.solve(_termination(ob, deadline))
             break
-        p.solve(ob.timedPlannerTerminationCondition(min(remaining, slice_s)))
+        p.budget = legs.budget = deadline.slice(slice_)
+        p.solve(_termination(ob, p.budget))
+        legs.budget = deadline
         if pdef.hasExactSolution() or proof.exhausted:
             continue
-        N = proof.run(min(deadline, time.perf_counter() + slice_s))
+        N = proof.run(deadline.slice(slice_))
         if N:
             extra["proof_resolution"] = N
             return result(SearchStatus.INFEASIBLE, f"no chain of collision-free cells "
                           f"({N} per axis) joins the start to the goal", extra=extra,
                           checks=legs.n + counter[0])
-        slice_s *= 2
+        slice_ = 2.0 * slice_
     extra["iterations"] = getattr(p, "iterations", 0)
     extra["motion_checks"], extra["backward_rejections"] = counter[1], counter[2]
     if not pdef.hasExactSolution():
-        return result(SearchStatus.TIMEOUT, f"no free staircase found in {time_limit:g} s "
+        return result(SearchStatus.TIMEOUT, f"no free staircase found in {budget.describe()} "
                       f"and none proved impossible", extra=extra, checks=legs.n + counter[0])
     path = pdef.getSolutionPath()
     pts = np.array([[path.getState(i)[j] for j in range(eta)]
@@ -651,30 +674,25 @@ def _search(space, kind, seed, time_limit, simplify, t0, deadline, legs, result)
     corners = np.array(p.corners)
     corners[0], corners[-1] = zero, T
     if simplify:
-        found_at = time.perf_counter()
-        # Simplifying gets as long as the search took (at least 0.1 s), at most
-        # a quarter of the time limit; it stops early once nothing shortens.
-        # The final re-check walks every leg twice: keep time for it, at the
-        # per-check cost seen so far (an upper bound: it includes overhead).
-        per_check = (found_at - t0) / max(legs.n, 1)
-        budget_end = min(deadline - 2 * len(corners) * per_check,
-                         found_at + min(0.25 * time_limit, max(0.1, found_at - t0)))
+        # Simplifying gets as much as the search took (at least SIMPLIFY_MIN),
+        # at most SIMPLIFY_SHARE of the budget; it stops early once nothing
+        # shortens. The final re-check walks every leg twice: keep room for
+        # it, at the cost per check seen so far (an upper bound: it includes
+        # overhead).
+        took = budget.since(start)
+        per_check = (1.0 / max(legs.n, 1)) * took
+        wanted = Amount(min(split.SIMPLIFY_SHARE * whole.seconds, max(split.SIMPLIFY_MIN.seconds,
+                                                                       took.seconds)),
+                        min(split.SIMPLIFY_SHARE * whole.work, max(split.SIMPLIFY_MIN.work, took.work)))
         before = len(schedule_from_corners(corners))
-        corners = _shortcut(legs, corners, budget_end, 4 * eta)
+        legs.budget = deadline.less((2 * len(corners)) * per_check).slice(wanted)
+        corners = _shortcut(legs, corners, legs.budget, 4 * eta)
+        legs.budget = deadline
         extra["legs_before_simplify"] = before
     if not (_verify_with_ompl(si, eta, corners) and space.path_is_free(corners)):
         raise BackendError("the staircase failed its own exact re-check (a planner bug)")
     return result(SearchStatus.FOUND, "found a free monotone staircase", corners, extra,
                   checks=legs.n + counter[0])
-
-
-#: The search runs alone for PROOF_AFTER_S seconds (at most PROOF_AFTER of
-#: the time limit; most feasible instances are solved by then), then search
-#: and cell proof alternate in slices that double each round.
-PROOF_AFTER_S = 0.05
-PROOF_AFTER = 0.25
-#: Time kept back at the end for re-checking the returned staircase (s).
-VERIFY_RESERVE_S = 0.005
 
 
 class _CellProof:
@@ -687,9 +705,9 @@ class _CellProof:
         self.N = 2
         self.exhausted = space.eta == 0
 
-    def run(self, end: float) -> int:
-        """Try grids until ``end``; the resolution that proves infeasibility, or 0."""
-        while time.perf_counter() < end and not self.exhausted:
+    def run(self, end: Budget) -> int:
+        """Try grids until ``end`` is spent; the resolution that proves infeasibility, or 0."""
+        while not past(end) and not self.exhausted:
             verdict = self.space.cells_prove_blocked(self.N, deadline=end)
             if verdict:
                 return self.N
@@ -698,6 +716,16 @@ class _CellProof:
             self.N += max(1, self.N // 2)
             self.exhausted = self.N > self.MAX_RESOLUTION
         return 0
+
+
+def _termination(ob, budget: Budget):
+    """OMPL's termination condition for a slice: its seconds (MonotoneRRT's
+    own loop stops on the slice's work). Without a deadline, the baseline
+    RRTConnect, which cannot count work, gets the work's worth of seconds."""
+    seconds = budget.seconds_left
+    if seconds == float("inf"):
+        seconds = budget.work_left / split.WORK_PER_SECOND
+    return ob.timedPlannerTerminationCondition(min(max(seconds, 0.0), 1e9))
 
 
 def _canonical_staircase(points: np.ndarray) -> np.ndarray:

@@ -46,7 +46,7 @@ import numpy as np
 
 from .._arrays import plain as _plain, read_only as _ro
 from .._geometry import point_segment_distance as _point_segment_distance
-from ..deadline import Stage, check_deadline
+from ..deadline import Stage, check_deadline, over
 from ..errors import InputError
 from ..problem.scenario import Scenario
 from ..control.steps import StepPlan, optimal_steps
@@ -673,8 +673,6 @@ class CoordinationSpace:
         corners: nothing proved at this resolution) or None (``deadline``, a
         ``time.perf_counter()`` value, passed first). Sound, not complete.
         """
-        import time as _time
-
         eta, N = self.eta, int(resolution)
         if eta == 0 or N < 1:
             return False
@@ -689,7 +687,7 @@ class CoordinationSpace:
             k += 1
             if not fronts[side]:
                 return True
-            if deadline is not None and _time.perf_counter() > deadline:
+            if over(deadline):  # one unit of work per cell (a Budget)
                 return None
             cell = fronts[side].pop()
             step = 1 if side == 0 else -1

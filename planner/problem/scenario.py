@@ -162,6 +162,9 @@ class PlannerSettings:
     seed: int = 0
     #: Only an optimal plan is acceptable (no slower waypoint fallback).
     optimal_only: bool = False
+    #: Units of work (machine-independent; :mod:`planner.budget`), None: no
+    #: work limit. With both limits, whichever is reached first ends the run.
+    work_limit: int | None = None
 
 
 @dataclass(frozen=True)
@@ -511,7 +514,7 @@ _ROBOT_KEYS = ("name", "start", "goal", "radius", "max_speed")
 _FIELD_KEYS = ("max_turn_rate", "initial_heading")
 _DISK_KEYS = ("center", "radius")
 _POLYGON_KEYS = ("polygon",)
-_PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
+_PLANNER_KEYS = ("time_limit", "seed", "optimal_only", "work_limit")
 
 
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml: 6x faster
@@ -1152,6 +1155,19 @@ def check_time_limit(value, where: str = "planner.time_limit") -> float:
     return min(t, MAX_TIME_LIMIT)
 
 
+#: Work limits are capped to this (units of work, :mod:`planner.budget`).
+MAX_WORK_LIMIT = 10 ** 15
+
+
+def check_work_limit(value, where: str = "planner.work_limit") -> int:
+    """A work limit: an integer >= 1 (units of work), capped at :data:`MAX_WORK_LIMIT`."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ScenarioError(where, f"expected an integer (units of work), got {_kind(value)}")
+    if value < 1:
+        raise ScenarioError(where, "must be >= 1")
+    return int(min(value, MAX_WORK_LIMIT))
+
+
 def check_seed(value, where: str = "planner.seed") -> int:
     """A random seed: an integer in [0, 2**64)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
@@ -1180,7 +1196,8 @@ def _planner(value) -> PlannerSettings:
     time_limit = check_time_limit(value["time_limit"]) if "time_limit" in value else defaults.time_limit
     seed = check_seed(value["seed"]) if "seed" in value else defaults.seed
     optimal_only = check_flag(value.get("optimal_only", defaults.optimal_only), "planner.optimal_only")
-    return PlannerSettings(time_limit, seed, optimal_only)
+    work_limit = None if value.get("work_limit") is None else check_work_limit(value["work_limit"])
+    return PlannerSettings(time_limit, seed, optimal_only, work_limit)
 
 
 def _field(value) -> FieldSettings:
