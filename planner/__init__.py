@@ -8,6 +8,7 @@ The pipeline, one module per idea, subpackages in the order data flows::
     coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
     clutter/       roadmap -> prioritized, bounds, sweep -> anytime; waypoints
     solve          the driver: steps -> coordination -> search or clutter
+    budget         the time and work limits and their split (warmup: start-up)
     certificate    the independent exact check (with _arcs; no planning code)
     planfile -> render / batch;  closedloop/ feedback, replan;  cli
 
@@ -41,6 +42,7 @@ _LAZY = {
                     "closedloop.feedback"),
     **dict.fromkeys(("generate_family", "generate_scenario"), "problem.generate"),
     **dict.fromkeys(("run_batch", "summarize"), "batch"),
+    **dict.fromkeys(("Budget", "DEFAULT_WORK_LIMIT"), "budget"),
 }
 
 __all__ = [
@@ -55,6 +57,7 @@ __all__ = [
     "write_plan", "read_plan", "write_controls_csv", "solve",
     "feedback_control", "simulate", "Disturbance", "SimulationResult",
     "generate_scenario", "generate_family", "run_batch", "summarize",
+    "Budget", "DEFAULT_WORK_LIMIT",
 ]
 
 
