@@ -120,9 +120,10 @@ def _generated(count: int, folder: Path) -> list[Path]:
     return paths
 
 
-def _field_command(folder: Path, busy: int) -> tuple[float, float, str]:
-    """(plan seconds as printed by the command's own clock, whole command wall
-    seconds, status) of tunnel + field at --time-limit 5."""
+def _field_command(folder: Path, busy: int) -> tuple[float, float, float, str]:
+    """(seconds on the command's own clock: reading, planning and writing;
+    start-up seconds; whole command wall seconds; status) of tunnel + field
+    at --time-limit 5."""
     text = (SCENARIOS / "tunnel.yaml").read_text()
     text = text.replace("map: maps/", f"map: {SCENARIOS / 'maps'}/")
     text = text.replace("\nplanner:", "\nfield: {max_turn_rate: 2.0}\nplanner:")
@@ -131,13 +132,12 @@ def _field_command(folder: Path, busy: int) -> tuple[float, float, str]:
     out = folder / "tunnel_field.json"
     with Busy(busy):
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "planner", "plan", str(path), "-o", str(out),
-                        "--time-limit", "5"], capture_output=True, text=True, cwd=ROOT)
+        res = subprocess.run([sys.executable, "-m", "planner", "plan", str(path), "-o", str(out),
+                              "--time-limit", "5"], capture_output=True, text=True, cwd=ROOT)
         wall = time.perf_counter() - t0
     data = json.loads(out.read_text())
-    command = data["stats"]["command"]
-    planned = command["read_s"] + command["solve_s"]
-    return planned, wall, data["status"]
+    own = float(res.stdout.split(" s of the ")[0].rsplit(" ", 1)[-1])  # "..., 4.2 s of the 5 s limit"
+    return own, data["stats"]["command"]["startup_s"], wall, data["status"]
 
 
 def main() -> None:
@@ -148,12 +148,16 @@ def main() -> None:
                         help="units of work (default planner.budget.DEFAULT_WORK_LIMIT)")
     parser.add_argument("--time-limit", type=float, default=2.0,
                         help="seconds for the time-limited phases (default 2)")
+    parser.add_argument("--field-only", action="store_true",
+                        help="only the tunnel + field command, idle and loaded")
     args = parser.parse_args()
     from planner.budget import DEFAULT_WORK_LIMIT
 
     work = DEFAULT_WORK_LIMIT if args.work_limit is None else args.work_limit
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
+        if args.field_only:
+            return _field_lines(folder, args.busy)
         paths = sorted(SCENARIOS.glob("*.yaml")) + _generated(args.generated, folder)
         print(f"{len(paths)} scenarios ({args.generated} generated); busy processes when loaded: "
               f"{args.busy}")
@@ -164,31 +168,42 @@ def main() -> None:
                 results[name, load] = _phase(paths, w, t, load)
                 print(f"  phase {name} limit, {'loaded' if load else 'idle'}: "
                       f"{time.perf_counter() - t0:.1f} s", flush=True)
-        print(f"\n{'limit':<28} {'files differ':>12} {'controls differ':>16} {'status differs':>15}")
-        for name, label in (("work", f"--work-limit {work}"), ("time", f"--time-limit {args.time_limit:g}")):
-            idle, loaded = results[name, 0], results[name, args.busy]
-            keys = sorted(idle)
-            files = sum(idle[k]["file"] != loaded[k]["file"] for k in keys)
-            controls = sum(idle[k]["controls"] != loaded[k]["controls"] for k in keys)
-            status = sum(idle[k]["status"] != loaded[k]["status"] for k in keys)
-            print(f"{label:<28} {files:>6} / {len(keys):<5} {controls:>10} / {len(keys):<5} "
-                  f"{status:>9} / {len(keys):<5}")
-            if name == "work":
-                for k in keys:
-                    if idle[k]["file"] != loaded[k]["file"]:
-                        print(f"    differs: {Path(k).name}")
-        for load in (0, args.busy):
-            rows = results["work", load].values()
-            spent = sum(r["work"] or 0 for r in rows)
-            seconds = sum(r["seconds"] for r in rows)
-            slowest = max(rows, key=lambda r: r["seconds"])
-            print(f"work phase {'loaded' if load else 'idle'}: {spent / max(seconds, 1e-9):.0f} units/s "
-                  f"({spent} units in {seconds:.1f} s); slowest {Path(slowest['path']).name} "
-                  f"{slowest['seconds']:.2f} s for {slowest['work']} units")
-        for load in (0, args.busy):
-            planned, wall, status = _field_command(folder, load)
+        _summary(results, work, args)
+        _field_lines(folder, args.busy)
+
+
+def _summary(results: dict, work: int, args) -> None:
+    """The table of differences, and the work spent per second."""
+    print(f"\n{'limit':<28} {'files differ':>12} {'controls differ':>16} {'status differs':>15}")
+    for name, label in (("work", f"--work-limit {work}"), ("time", f"--time-limit {args.time_limit:g}")):
+        idle, loaded = results[name, 0], results[name, args.busy]
+        keys = sorted(idle)
+        files = sum(idle[k]["file"] != loaded[k]["file"] for k in keys)
+        controls = sum(idle[k]["controls"] != loaded[k]["controls"] for k in keys)
+        status = sum(idle[k]["status"] != loaded[k]["status"] for k in keys)
+        print(f"{label:<28} {files:>6} / {len(keys):<5} {controls:>10} / {len(keys):<5} "
+              f"{status:>9} / {len(keys):<5}")
+        if name == "work":
+            for k in keys:
+                if idle[k]["file"] != loaded[k]["file"]:
+                    print(f"    differs: {Path(k).name}")
+    for load in (0, args.busy):
+        rows = results["work", load].values()
+        spent = sum(r["work"] or 0 for r in rows)
+        seconds = sum(r["seconds"] for r in rows)
+        slowest = max(rows, key=lambda r: r["seconds"])
+        print(f"work phase {'loaded' if load else 'idle'}: {spent / max(seconds, 1e-9):.0f} units/s "
+              f"({spent} units in {seconds:.1f} s); slowest {Path(slowest['path']).name} "
+              f"{slowest['seconds']:.2f} s for {slowest['work']} units")
+
+
+def _field_lines(folder: Path, busy: int) -> None:
+    for load in (0, busy):
+        for _ in range(2):
+            own, startup, wall, status = _field_command(folder, load)
             print(f"tunnel + field, --time-limit 5, {'loaded' if load else 'idle'}: {status}, "
-                  f"read + solve {planned:.2f} s, whole command {wall:.2f} s")
+                  f"{own:.2f} s on the command's clock (read, plan, write), start-up {startup:.2f} s, "
+                  f"whole command {wall:.2f} s", flush=True)
 
 
 if __name__ == "__main__":

@@ -162,13 +162,14 @@ class Budget:
     70.0
     """
 
-    __slots__ = ("deadline", "allowance", "spent", "initial", "_parent")
+    __slots__ = ("deadline", "allowance", "spent", "initial", "postponed", "_parent")
 
     def __init__(self, deadline: float | None = None, allowance: float | None = None,
                  parent: "Budget | None" = None, seconds: float | None = None):
         self.deadline = deadline
         self.allowance = allowance
         self.spent = 0
+        self.postponed = 0.0  #: seconds of imports not charged (:meth:`postpone`)
         self._parent = parent
         #: what this budget held when it was made (for shares "of the limit")
         self.initial = Amount(math.inf if deadline is None else
@@ -223,6 +224,17 @@ class Budget:
         self.charge(units)
         if self.exhausted() is not None:
             raise DeadlineExceeded(stage)
+
+    def postpone(self, seconds: float) -> None:
+        """Move the deadline of this budget and of every budget it was cut
+        from ``seconds`` later: time that is not the planning's (importing
+        a stage's modules, :mod:`planner.warmup`)."""
+        b = self
+        while b is not None:
+            if b.deadline is not None:
+                b.deadline += seconds
+            b.postponed += seconds
+            b = b._parent
 
     def mark(self) -> tuple[float, int]:
         """A point to measure from (:meth:`since`)."""

@@ -131,12 +131,13 @@ def _cmd_plan(args) -> int:
     import time
     from dataclasses import replace
 
-    from .warmup import warm_up, warm_up_reading
+    from .warmup import Stack, warm_up, warm_up_stack
 
     # --time-limit covers reading, planning and writing; importing the
-    # stack (start-up) is not charged to it: what reading needs comes first,
-    # the planning stack once the scenario is read (its time is added back).
-    startup_s = warm_up_reading()
+    # stack (start-up) is not charged to it: what reading and the first
+    # stage need comes first, the rest where a stage needs it (its time is
+    # added back).
+    startup_s = warm_up_stack(Stack.READING, Stack.CORE)
     started = time.perf_counter()
     from ._atomic import write_all_or_none
     from .planfile import write_controls_csv, write_plan
@@ -160,8 +161,8 @@ def _cmd_plan(args) -> int:
         _check_output(args.plot, "--plot")
     scenario = load_scenario(args.scenario)
     read_s = time.perf_counter() - started
-    # the scene's own extras (a field's LP solver, big scenes' trees): start-up too
-    late_s = warm_up(scenario, fallbacks=not args.optimal_only)
+    # what planning the scene needs first (the core, a field's LP solver): start-up too
+    late_s = warm_up(scenario)
     startup_s += late_s
     started += late_s
     limit = scenario.planner.time_limit if time_limit is None else time_limit
@@ -170,6 +171,11 @@ def _cmd_plan(args) -> int:
     solve_started = time.perf_counter()
     plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
                  optimal_only=True if args.optimal_only else None, gap=gap, work_limit=work_limit)
+    # what solve() imported between its stages is start-up too (not charged)
+    postponed = plan.stats.extra.get("startup_s", 0.0)
+    startup_s += postponed
+    started += postponed
+    solve_started += postponed
     solve_s = time.perf_counter() - solve_started
     message = plan.message
     if left < MIN_SOLVE_S and not plan.success:

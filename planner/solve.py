@@ -20,7 +20,7 @@ from .control.plan import Controls, Piece, Plan, Stats, Status, count_switches
 from .problem.scenario import (PlannerSettings, Scenario, check_flag, check_seed, check_time_limit,
                                check_work_limit)
 from .control.steps import StepPlan, optimal_steps
-from .warmup import warm_up
+from .warmup import Stack, warm_up, warm_up_stack
 
 __all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
 
@@ -126,11 +126,11 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     # Every check works relative to the scene's reference point; a scene that
     # float64 cannot resolve to its touching tolerance is refused, not guessed.
     scenario.frame.check_resolution()
-    startup_s = warm_up(scenario, fallbacks=not optimal_only)
+    startup_s = warm_up(scenario)
     budget = Budget.of(time_limit, work_limit)  # the clock starts after the imports
     plan = _solve(scenario, budget, seed, optimal_only, gap)
     stopped = budget.exhausted()
-    extra = dict(plan.stats.extra, startup_s=startup_s, work=int(budget.spent),
+    extra = dict(plan.stats.extra, startup_s=startup_s + budget.postponed, work=int(budget.spent),
                  stopped_by=None if stopped is None else stopped.value)
     # The plan records the settings actually used, not the scenario's defaults.
     used = scenario.with_settings(planner=PlannerSettings(time_limit, seed, optimal_only, work_limit))
@@ -162,6 +162,7 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
         return plan
     if budget.exhausted():
         return _no_time_left(plan, "fallbacks")
+    budget.postpone(warm_up_stack(Stack.FALLBACKS))  # imports are not the fallbacks' time
     from .clutter.anytime import plan_decoupled, with_time_to_first
 
     decoupled = plan_decoupled(scenario, plan, deadline=budget, seed=seed, gap=gap, rank=rank)
@@ -341,6 +342,7 @@ def _solve_optimal(scenario: Scenario, budget: Budget, seed: int, limit_text: st
                     f"near its straight line) is collision-free; once, it collides: "
                     f"{in_order_reason}", scenario, steps, pieces, table, stats)
 
+    budget.postpone(warm_up_stack(Stack.SEARCH))  # imports are not the search's time
     from .coordination.space import CoordinationSpace
 
     searching = budget.less(cert_reserve)

@@ -1,77 +1,96 @@
 """Start-up outside the clock: import what planning a scene needs, once.
 
 A time limit is about planning, not about the interpreter compiling and
-importing numpy, shapely, FCL, OMPL and the package (these machines set
-``PYTHONDONTWRITEBYTECODE=1``, so every process compiles the package
-again). :func:`planner.solve` and ``planner plan`` call :func:`warm_up`
-before their clocks start; the seconds it took are recorded
-(``stats.command.startup_s``), not charged to the limit.
+importing numpy, shapely, FCL, OMPL, scipy and the package (these machines
+set ``PYTHONDONTWRITEBYTECODE=1``, so every process compiles the package
+again). What a stage needs is imported before that stage's clock runs:
+reading and the in-order certificate before :func:`planner.solve` and
+``planner plan`` start their clocks; the search's stack (OMPL, FCL) and the
+fallbacks' (scipy's graphs and trees) only when the plan gets that far, with
+the budget's deadline postponed by the seconds the import took
+(:meth:`planner.budget.Budget.postpone`). A plan of the in-order schedule
+never pays for OMPL. The seconds are recorded (``stats.startup_s``,
+``stats.command.startup_s``), not charged to the limit.
 """
 
 from __future__ import annotations
 
+import enum
 import importlib
 import time
 
-__all__ = ["warm_up", "warm_up_reading"]
+__all__ = ["Stack", "warm_up", "warm_up_reading", "warm_up_stack"]
 
-#: What reading and checking a scenario file needs.
-_READING = ("numpy", "yaml", "planner.problem.scenario", "planner.planfile", "planner._atomic")
 
-#: What every plan may need: the planning modules, numpy, yaml, shapely,
-#: FCL and OMPL (through their one module each).
-_STACK = _READING + ("planner.control.steps",
-          "planner.certificate", "planner.coordination.space", "planner.coordination.collision",
-          "planner.coordination.search", "planner.solve", "planner.clutter.anytime",
-          "planner.clutter.waypoints", "planner.clutter.sweep", "planner.clutter.waves",
-          "planner.clutter.roadmap", "planner.clutter.prioritized", "planner.clutter.bounds")
-#: What the fallbacks add: scipy's sparse graphs (roadmap, waves) and trees (waves).
-_FALLBACKS = ("scipy.sparse.csgraph", "scipy.spatial")
-#: Robots (or obstacles x robots) above which the scene's stages use scipy.spatial.
-_SPATIAL_ABOVE = 64
+class Stack(str, enum.Enum):
+    """What one stage of planning imports."""
+
+    READING = "reading"  #: reading and checking a scenario file, writing a plan file
+    CORE = "core"  #: the optimal steps and the in-order certificate
+    SEARCH = "search"  #: the coordination space, FCL and OMPL
+    FALLBACKS = "fallbacks"  #: roadmap, waves, sweep, waypoints; scipy's graphs and trees
+    TURNING = "turning"  #: a field's rotations: scipy's LP solver
+    LARGE = "large"  #: big scenes' hulls and trees (scipy.spatial)
+
+
+_MODULES = {
+    Stack.READING: ("numpy", "yaml", "planner.problem.scenario", "planner.planfile", "planner._atomic"),
+    Stack.CORE: ("numpy.ma", "planner.control.steps", "planner.certificate", "planner.solve",
+                 "planner.clutter.anytime"),  # numpy.ma: checking arrays; anytime: the default gap
+    Stack.SEARCH: ("planner.coordination.space", "planner.coordination.collision",
+                   "planner.coordination.search"),
+    Stack.FALLBACKS: ("planner.clutter.anytime", "planner.clutter.waypoints", "planner.clutter.sweep",
+                      "planner.clutter.waves", "planner.clutter.roadmap",
+                      "planner.clutter.prioritized", "planner.clutter.bounds",
+                      "scipy.sparse.csgraph", "scipy.spatial"),
+    Stack.TURNING: ("planner.control.turning", "scipy.optimize"),
+    Stack.LARGE: ("scipy.spatial",),
+}
+#: Robots or obstacles above which the core stages use scipy.spatial.
+_LARGE_ABOVE = 64
 
 _done: set = set()
 
 
-def _import(names) -> None:
-    for name in names:
-        if name not in _done:
+def warm_up_stack(*stacks: Stack) -> float:
+    """Import ``stacks`` (each once per process); the seconds it took."""
+    t0 = time.perf_counter()
+    for stack in stacks:
+        if stack in _done:
+            continue
+        for name in _MODULES[stack]:
             importlib.import_module(name)
-            _done.add(name)
+        if stack is Stack.SEARCH:  # the bindings, through their one module each
+            from .coordination import collision, search
+
+            collision.load_backend()
+            search.load_backend()
+        _done.add(stack)
+    return time.perf_counter() - t0
 
 
 def warm_up_reading() -> float:
     """Import what reading a scenario file needs (``planner plan`` does this
-    before its clock starts, and the rest, :func:`warm_up`, once the file
-    is read, so a bad file costs no OMPL); return the seconds it took."""
-    t0 = time.perf_counter()
-    _import(_READING)
-    return time.perf_counter() - t0
+    before its clock starts); the seconds it took."""
+    return warm_up_stack(Stack.READING)
 
 
-def warm_up(scenario=None, *, fallbacks: bool = True) -> float:
-    """Import the stack planning ``scenario`` needs (the common stack when
-    None; the fallbacks' too unless ``fallbacks`` is False, as with
-    ``optimal_only``); return the seconds it took (about 0 once everything
-    is imported).
+def warm_up(scenario=None) -> float:
+    """Import what planning ``scenario`` needs before its first stage: the
+    reading and core stacks, a field's LP solver, a big scene's trees
+    (everything, as for the tests' session, when ``scenario`` is None); the
+    seconds it took.
 
     Examples
     --------
     >>> warm_up() >= 0.0
     True
     """
-    t0 = time.perf_counter()
-    wanted = list(_STACK) + (list(_FALLBACKS) if fallbacks else [])
-    if scenario is not None:
-        if scenario.field is not None:
-            wanted += ["planner.control.turning", "scipy.optimize"]
-        if scenario.n_robots > _SPATIAL_ABOVE or len(scenario.obstacles) > _SPATIAL_ABOVE:
-            wanted.append("scipy.spatial")
-    _import(wanted)
-    if "backends" not in _done:
-        from .coordination import collision, search
-
-        collision.load_backend()
-        search.load_backend()
-        _done.add("backends")
-    return time.perf_counter() - t0
+    if scenario is None:
+        return warm_up_stack(*Stack)
+    stacks = [Stack.READING, Stack.CORE]
+    if scenario.field is not None:
+        stacks.append(Stack.TURNING)
+    if max(scenario.n_robots, len(scenario.obstacles)) > _LARGE_ABOVE:
+        stacks.append(Stack.LARGE)
+    return warm_up_stack(*stacks)

@@ -174,10 +174,13 @@ def test_fig1_at_half_a_second_is_optimal_in_a_fresh_process(tmp_path):
     assert command["time_limit_s"] == 0.5
 
 
-def test_solve_imports_its_stack_before_its_clock_starts():
-    plan = solve(planner.Scenario.from_arrays([[0.0, 0.0]], [[1.0, 1.0]]), **work_limits())
-    assert plan.stats.extra["startup_s"] >= 0.0
-    assert {"ompl", "fcl", "shapely"} <= set(sys.modules)
+def test_imports_between_stages_postpone_the_deadline():
+    b = Budget.of(time_limit=10.0, work_limit=5)
+    child = b.share(0.5)
+    before = (b.deadline, child.deadline)
+    child.postpone(2.0)
+    assert child.deadline == before[1] + 2.0 and b.deadline == before[0] + 2.0
+    assert b.postponed == child.postponed == 2.0
 
 
 # ------------------------------------------------------------ the turning stage

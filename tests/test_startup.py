@@ -51,24 +51,11 @@ def test_start_up_imports_no_heavy_library(code):
 
 
 def test_planning_a_small_scenario_does_not_import_scipy_spatial(tmp_path):
-    # The optimal stage needs no scipy.spatial (the fallbacks' trees are
-    # imported by the warm-up, before the clock, only when they may run).
-    out = tmp_path / "p.json"
-    loaded = _modules_after(f"from planner.cli import main\n"
-                            f"assert main(['plan', {str(SCENARIOS_DIR / 'fig1.yaml')!r}, '-o', {str(out)!r}, "
-                            f"'--optimal-only']) == 0")
-    assert json.loads(out.read_text())["status"] == "optimal"
-    assert "scipy.spatial" not in loaded and "matplotlib" not in loaded and "dask" not in loaded
-
-
-def test_planning_imports_the_fallbacks_stack_before_the_clock(tmp_path):
     out = tmp_path / "p.json"
     loaded = _modules_after(f"from planner.cli import main\n"
                             f"assert main(['plan', {str(SCENARIOS_DIR / 'fig1.yaml')!r}, '-o', {str(out)!r}]) == 0")
-    data = json.loads(out.read_text())
-    assert data["status"] == "optimal" and data["stats"]["command"]["startup_s"] > 0
-    assert {"scipy.spatial", "scipy.sparse.csgraph", "ompl", "fcl"} <= loaded
-    assert "matplotlib" not in loaded and "dask" not in loaded
+    assert json.loads(out.read_text())["status"] == "optimal"
+    assert "scipy.spatial" not in loaded and "matplotlib" not in loaded and "dask" not in loaded
 
 
 def test_every_public_name_resolves_lazily():
@@ -152,7 +139,19 @@ def test_planning_a_polygon_scenario_does_not_import_scipy_spatial(tmp_path):
     # `plan polygons.yaml --time-limit 2` timed out on a loaded machine.
     out = tmp_path / "p.json"
     loaded = _modules_after(f"from planner.cli import main\n"
-                            f"main(['plan', {str(SCENARIOS_DIR / 'polygons.yaml')!r}, '-o', {str(out)!r}, "
-                            f"'--optimal-only'])")
+                            f"main(['plan', {str(SCENARIOS_DIR / 'polygons.yaml')!r}, '-o', {str(out)!r}])")
     assert "scipy.spatial" not in loaded
     assert json.loads(out.read_text())["status"] == "optimal"
+
+
+def test_each_stage_imports_its_stack_outside_the_clock(tmp_path):
+    # blocked.yaml needs the search (proved impossible) and the fallbacks: their
+    # imports are start-up (stats.command.startup_s), not time of the limit.
+    out = tmp_path / "p.json"
+    loaded = _modules_after(f"from planner.cli import main\n"
+                            f"assert main(['plan', {str(SCENARIOS_DIR / 'blocked.yaml')!r}, '-o', {str(out)!r}]) == 0")
+    data = json.loads(out.read_text())
+    assert data["status"] == "feasible"
+    assert {"ompl", "fcl", "scipy.sparse.csgraph"} <= loaded
+    command = data["stats"]["command"]
+    assert command["startup_s"] >= data["stats"]["startup_s"] > 0

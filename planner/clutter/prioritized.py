@@ -176,8 +176,9 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
                                  time.perf_counter() - t0, scenario.max_speeds)
 
     free: list[Path | None] = []
+    path_units = 1 + len(roadmap.nodes) // 1000  # work of one shortest path (planner.budget)
     for i in range(n):
-        if over(deadline):
+        if over(deadline, path_units):
             return fail(f"timed out after the free paths of {i} of {n} robots")
         free.append(roadmap.shortest_path(i))
     stuck = [i for i in range(n) if free[i] is None]
@@ -190,7 +191,7 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
     last = ""
     while tried < max_orders and not over(deadline):
         tried += 1
-        ok, paths, moved, left = _greedy(roadmap, order, free, h, deadline)
+        ok, paths, moved, left = _greedy(roadmap, order, free, h, deadline, path_units)
         if ok:
             return PrioritizedResult(True, f"one robot at a time, order found in {tried} "
                                      f"attempt(s)", tuple(paths), tuple(moved), tuple(free), tried,
@@ -203,7 +204,7 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
     return fail(f"no one-at-a-time order found in {tried} order(s): {last}", tried, free)
 
 
-def _greedy(roadmap: Roadmap, order, free, h, deadline):
+def _greedy(roadmap: Roadmap, order, free, h, deadline, path_units: int = 1):
     """Move, pass after pass, every robot whose way is open, in ``order``."""
     n = len(free)
     parked = np.zeros(2 * n, bool)
@@ -215,7 +216,7 @@ def _greedy(roadmap: Roadmap, order, free, h, deadline):
     while pending:
         progress = False
         for i in list(pending):
-            if over(deadline):
+            if over(deadline, path_units):
                 return False, paths, moved, pending
             limit = None if unlimited else DETOUR_LIMIT * free[i].length + 8 * h
             path = roadmap.shortest_path(i, parked=np.flatnonzero(parked), limit=limit)
