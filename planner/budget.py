@@ -62,13 +62,13 @@ __all__ = ["Amount", "Budget", "Limit", "Stage", "as_budget", "check_deadline", 
            "DEFAULT_WORK_LIMIT", "WORK_PER_SECOND"]
 
 
-#: Units of work one second buys on the 2-core development machines, idle
-#: (about; benchmarks/bench_determinism.py prints it). Used only to express
-#: the reservations below in both dimensions; no decision reads the clock
-#: through it.
+#: Units of work a second buys, nominally (benchmarks/bench_determinism.py
+#: prints the rate: 400-450 units/s on the shared 2-core machines at a load
+#: average of 10). Used only to express the reservations below in both
+#: dimensions; no decision reads the clock through it.
 WORK_PER_SECOND = 1_000.0
-#: A work limit that usually fits in 5 s here even with two busy processes
-#: beside the run (about 2 s of work when idle).
+#: A work limit meant to fit in about 5 s here (most plans spend far less;
+#: docs/budget.md has the measured figures).
 DEFAULT_WORK_LIMIT = 3_000
 
 
