@@ -79,6 +79,7 @@ from ._arrays import plain as _plain
 from .errors import BackendError, InputError, ScenarioError
 from ._atomic import write_text_atomically
 from .planfile import write_plan
+from .warmup import warm_up
 from .problem.scenario import (PlannerSettings, check_seed, check_time_limit, check_work_limit,
                                load_scenario)
 from .solve import solve
@@ -901,6 +902,7 @@ def _check_address(address: str) -> None:
 def _run_dask(specs: Sequence[RunSpec], outdir: Path, client, record) -> None:
     from distributed.scheduler import KilledWorker
 
+    client.run(warm_up)  # every worker imports the planning stack before its runs are timed
     pending: deque[RunSpec] = deque(specs)
     inflight: dict = {}
     finished: queue.Queue = queue.Queue()  # filled by the futures' done callbacks

@@ -31,6 +31,8 @@ from planner.errors import InputError
 from planner.problem.generate import generate_family
 from planner.planfile import read_plan
 
+from conftest import work_flags
+
 PLANNER = [sys.executable, "-m", "planner"]
 PLAN_STATUSES = {"optimal", "feasible", "not_found"}
 
@@ -348,7 +350,7 @@ def dask_cluster(tmp_path):
 
 def test_dask_cluster_matches_local_run(scenarios, tmp_path, dask_cluster):
     local, remote = tmp_path / "local", tmp_path / "remote"
-    args = [str(scenarios), "--time-limit", "0.3", "--seed", "3"]
+    args = [str(scenarios), *work_flags(), "--seed", "3"]  # the same plans on any worker
     assert _run_cli(["batch", *args, "-o", str(local), "--workers", "1"]).returncode == 0
     proc = _run_cli(["batch", *args, "-o", str(remote), "--scheduler", dask_cluster])
     assert proc.returncode == 0, proc.stderr
@@ -358,11 +360,7 @@ def test_dask_cluster_matches_local_run(scenarios, tmp_path, dask_cluster):
         other = remote_rows[key]
         for field in ("seed", "eta", "optimal_cost", "lower_bound", "n_robots"):
             assert other[field] == row[field], (key, field)
-        times = [float(r["planning_time_s"] or 0) for r in (row, other)]
-        if max(times) < 0.1:  # decided well before the time limit: timing cannot matter
-            assert (other["status"], other["cost"]) == (row["status"], row["cost"]), key
-        else:
-            assert {row["status"], other["status"]} <= PLAN_STATUSES, key
+        assert (other["status"], other["cost"]) == (row["status"], row["cost"]), key
 
 
 def test_cli_bad_arguments_exit_2(scenarios, tmp_path):
