@@ -21,13 +21,21 @@ __all__ = ["main", "build_parser"]
 EXIT_OK, EXIT_NOT_FOUND, EXIT_INPUT = 0, 1, 2
 
 
+_DESCRIPTION = ("Minimum-time, collision-free motion plans for robots that all move in the\n"
+                "same direction at different speeds.")
+_EPILOG = ("exit status: 0 success, 1 no collision-free plan found (the plan file says why),\n"
+           "2 invalid input (one line naming the field; nothing written).\n"
+           "'planner COMMAND --help' for a command's flags; docs/cli.md for all of them.")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, as for every other bad input
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="planner", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="planner", formatter_class=argparse.RawDescriptionHelpFormatter,
+                     description=_DESCRIPTION, epilog=_EPILOG)
     parser.add_argument("--version", action="version", version=f"planner {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in _SUBCOMMANDS:
@@ -53,7 +61,7 @@ def _add_plan(sub) -> None:
     p.add_argument("--seed", type=int, metavar="N", help="random seed (>= 0); overrides the scenario")
     p.add_argument("--plot", metavar="FIG.png|svg|pdf", help="also draw the plan (see 'planner render')")
     p.add_argument("--optimal-only", action="store_true",
-                   help="no waypoint fallback: exit 1 unless an optimal plan is found")
+                   help="no fallbacks: exit 1 unless an optimal plan is found")
     p.add_argument("--gap", type=float, metavar="G",
                    help="stop improving a fallback plan once within G (relative, >= 0) of the "
                         "lower bound (default 0.05)")
@@ -112,19 +120,55 @@ def _as_flags(flags: dict):
 MIN_SOLVE_S = 1e-3
 
 
+#: Seconds kept for writing: a fixed part and one per number written (the
+#: split lives in planner.budget).
+WRITE_RESERVE_S = 0.02  # planner.budget.WRITE_RESERVE
+WRITE_S_PER_NUMBER = 1.5e-6  # planner.budget.WRITE_PER_NUMBER
+
+#: Rows per robot a plan around obstacles is expected to have (a robot at a
+#: time along a path of a few corners), for the reserve kept before solving.
+ROWS_PER_ROBOT = 4
+
+
+#: The reserve for writing is at most this share of the time limit (the
+#: search needs time to find a plan at all).
+WRITE_SHARE_MAX = 0.3
+
+
 def _write_reserve(scenario, csv: bool, limit: float) -> float:
-    """Seconds kept for writing the outputs of ``planner plan``: the numbers
-    of a plan of 1.5 times as many rows as the optimal steps (robots, steps,
-    controls, and the CSV's rows), at :data:`planner.budget.WRITE_PER_NUMBER`
-    (measured 0.8-2.3 us on a loaded machine, benchmarks/bench_cli_scale.py)."""
-    from .budget import WRITE_FIELD_SHARE, WRITE_PER_NUMBER, WRITE_RESERVE
+    """Seconds kept for writing the outputs of ``planner plan``, before the
+    plan is known: the numbers of a plan of 1.5 times as many rows as the
+    optimal steps (``ROWS_PER_ROBOT`` a robot when there are obstacles),
+    with the scenario's robots and obstacle vertices (and the CSV's rows);
+    at most ``WRITE_SHARE_MAX`` of ``limit``; with a field also
+    :data:`planner.budget.WRITE_FIELD_SHARE` of it (the plan file
+    re-certifies the rotations)."""
+    from .budget import WRITE_FIELD_SHARE
     from .control.steps import optimal_steps
+    from .planfile import file_numbers
 
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
-    rows = eta + eta // 2
-    numbers = scenario.n_robots * (5 + eta + rows * (2 if csv else 1))
+    rows = max(eta + eta // 2, ROWS_PER_ROBOT * scenario.n_robots if scenario.obstacles else 0)
+    numbers = file_numbers(scenario, eta=eta, rows=rows, pieces=rows, csv=csv)
     field = WRITE_FIELD_SHARE * limit if scenario.field is not None else 0.0
-    return WRITE_RESERVE.seconds + WRITE_PER_NUMBER.seconds * numbers + field
+    return min(WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers, WRITE_SHARE_MAX * limit) + field
+
+
+def _fit_for_writing(plan, csv: bool, left: float):
+    """``plan``, or its control table alone when writing its legs would not
+    fit in the ``left`` seconds (then the message says so)."""
+    from dataclasses import replace
+
+    from .planfile import plan_numbers, table_only
+
+    need = WRITE_RESERVE_S + WRITE_S_PER_NUMBER * plan_numbers(plan, csv)
+    if need <= left or not plan.legs:
+        return plan
+    small = table_only(plan)
+    if small is plan:
+        return plan
+    return replace(small, message=f"{plan.message}; the legs are not listed, to write within the limit "
+                                  f"(about {need:.2g} s of writing with them, {left:.2g} s left)")
 
 
 def _cmd_plan(args) -> int:
@@ -189,25 +233,34 @@ def _cmd_plan(args) -> int:
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
                    scenario=plan.scenario.with_settings(
                        planner=PlannerSettings(limit, used.seed, used.optimal_only, used.work_limit)))
+    plan = _fit_for_writing(plan, args.csv is not None, limit - (time.perf_counter() - started))
     # Every output is rendered to a temporary first: all appear, or none does.
-    outputs = [(args.output, lambda tmp: write_plan(plan, tmp))]
+    # solve() certified the plan (its controls are untouched here): no second certificate.
+    outputs = [(args.output, lambda tmp: write_plan(plan, tmp, certified=True))]
     note = ""
     if args.csv is not None and plan.success:
         outputs.append((args.csv, lambda tmp: write_controls_csv(plan, tmp)))
     elif args.csv is not None:  # the only table collides: no controller may execute it
         note = f"; {args.csv} not written (no collision-free control table)"
+    plot_s = []  # the figure is drawn outside the time limit: timed on its own
     if args.plot is not None:
         from .render import save_figure
 
-        outputs.append((args.plot, lambda tmp: save_figure(plan, tmp)))
+        def draw(tmp):
+            t0 = time.perf_counter()
+            save_figure(plan, tmp)
+            plot_s.append(time.perf_counter() - t0)
+
+        outputs.append((args.plot, draw))
     write_all_or_none(outputs)
-    total = time.perf_counter() - started
+    total = time.perf_counter() - started - sum(plot_s)
     work = "" if used.work_limit is None else f", work {plan.stats.extra.get('work', 0)} of {used.work_limit}"
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
           f"eta {plan.steps.eta}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
           f"limit (start-up {startup_s:.3g} s not counted; read {read_s:.3g}, solve {solve_s:.3g}, "
           f"write {total - solve_s - (solve_started - started):.3g}{work})"
-          f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
+          + "".join(f", plot {s:.3g} s" for s in plot_s)
+          + f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
     return EXIT_OK if plan.success else EXIT_NOT_FOUND
 
 
@@ -555,7 +608,7 @@ def _add_batch(sub) -> None:
     p.add_argument("--repeat", type=_integer(1), default=1, metavar="K", help="runs per scenario")
     p.add_argument("--seed", type=int, metavar="N", help="base seed (>= 0); overrides scenarios")
     p.add_argument("--optimal-only", action="store_true",
-                   help="no waypoint fallback: a run is solved only by an optimal plan")
+                   help="no fallbacks: a run is solved only by an optimal plan")
     p.set_defaults(func=_cmd_batch)
 
 

@@ -113,6 +113,7 @@ class _FakeTTY(io.StringIO):
         return True
 
 
+@pytest.mark.slow
 def test_local_batch_rows_rerun_logs_and_summary(scenarios, tmp_path):
     out = tmp_path / "out"
     tty = _FakeTTY()
@@ -167,6 +168,7 @@ def test_local_batch_rows_rerun_logs_and_summary(scenarios, tmp_path):
     assert cli.returncode == 0 and "disk" in cli.stdout and "circle" in cli.stdout
 
 
+@pytest.mark.slow
 def test_ompl_logs_load_with_ompls_own_parser(scenarios, tmp_path):
     tools = pytest.importorskip("ompl.tools")
     import sqlite3
@@ -231,6 +233,7 @@ def _read_ompl_log(path: Path) -> dict:
 # Isolation: invalid, error, crash, timeout; exit 0.
 
 
+@pytest.mark.slow
 def test_faults_become_rows_and_the_batch_goes_on(scenarios, tmp_path):
     out = tmp_path / "out"
     fault = "crash:disk-0000;hang:disk-0001;sleep:disk-0002;raise:circle-0000"
@@ -247,6 +250,7 @@ def test_faults_become_rows_and_the_batch_goes_on(scenarios, tmp_path):
     assert "planner batch: [" in proc.stderr  # plain log lines when not a terminal
 
 
+@pytest.mark.slow
 def test_a_first_run_that_crashes_is_recorded_not_fatal(scenarios, tmp_path):
     out = tmp_path / "out"
     first = plan_runs(collect_scenarios([scenarios]))[0].key
@@ -271,6 +275,7 @@ def _wait_for_records(out: Path, n: int, proc, timeout=60.0) -> None:
     raise AssertionError(f"batch did not record {n} runs")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
 def test_interrupt_then_rerun_gives_one_row_per_run(scenarios, tmp_path, sig):
     # 6 scenarios x 3 repeats: enough runs left after the third record that a
@@ -348,6 +353,7 @@ def dask_cluster(tmp_path):
         logs.close()
 
 
+@pytest.mark.slow
 def test_dask_cluster_matches_local_run(scenarios, tmp_path, dask_cluster):
     local, remote = tmp_path / "local", tmp_path / "remote"
     args = [str(scenarios), *work_flags(), "--seed", "3"]  # the same plans on any worker
@@ -363,6 +369,7 @@ def test_dask_cluster_matches_local_run(scenarios, tmp_path, dask_cluster):
         assert (other["status"], other["cost"]) == (row["status"], row["cost"]), key
 
 
+@pytest.mark.slow
 def test_cli_bad_arguments_exit_2(scenarios, tmp_path):
     proc = _run_cli(["batch", str(tmp_path / "nothing.yaml"), "-o", str(tmp_path / "o")])
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "no such file" in proc.stderr

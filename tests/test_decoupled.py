@@ -47,6 +47,7 @@ def assert_path_clear(sc, i, points, others=()):
         assert shapely.distance(line, shapely.Point(c)) >= (r + rc) * (1 - 1e-9)
 
 
+@pytest.mark.slow
 @settings(max_examples=15, deadline=None)
 @given(st.integers(0, 2**31))
 def test_roadmap_paths_avoid_the_inflated_obstacles_and_bound_the_lower_bound(seed):
@@ -115,6 +116,7 @@ def test_one_at_a_time_plans_are_certified_and_move_one_robot_per_row():
     assert found >= 3
 
 
+@pytest.mark.slow
 def test_solve_falls_back_to_a_certified_plan_that_reports_its_bounds(tmp_path):
     sc = swap_in_tunnel()
     assert not solve_optimal(sc, **work_limits()).success
@@ -144,6 +146,37 @@ def test_no_one_at_a_time_plan_is_reported_not_invented():
     assert res.plan is None and "one-at-a-time" in res.message
 
 
+class _Deadline:
+    """A deadline that passes when told to (compared with perf_counter() values)."""
+
+    passed = False
+
+    def __lt__(self, now):  # now > deadline
+        return self.passed
+
+    def __gt__(self, now):  # now < deadline
+        return not self.passed
+
+
+def test_time_out_before_the_first_order_says_so(monkeypatch):
+    import planner.clutter.prioritized as prioritized
+
+    sc = Scenario.from_arrays([[0.5, 0.5], [0.5, 1.5]], [[2.5, 1.5], [2.5, 0.5]], 0.4,
+                              workspace=Workspace(0, 0, 3, 2))
+    deadline = _Deadline()
+    first_order = prioritized._first_order
+
+    def then_time_runs_out(*args):
+        deadline.passed = True
+        return first_order(*args)
+
+    monkeypatch.setattr(prioritized, "_first_order", then_time_runs_out)
+    res = plan_one_at_a_time(sc, deadline=deadline, roadmap=Roadmap(sc))
+    assert not res.found and res.orders_tried == 0
+    assert res.message == "timed out after the free paths, before trying a one-at-a-time order"
+
+
+@pytest.mark.slow
 def test_sweep_moves_many_robots_at_once_and_never_costs_more():
     from planner.clutter.anytime import controls_of
     from planner.clutter.sweep import improve
@@ -229,3 +262,24 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
     plan = solve(sc, **work_limits(), seed=0)
     assert plan.status.value == "feasible" and certify(sc, plan.controls).ok
     assert plan.stats.extra["improver"].startswith("same")
+
+
+def test_the_index_order_is_tried_right_after_the_priority_order(monkeypatch):
+    # The first order may fail (or use its share of the time): the plain
+    # index order comes next, before any reshuffled order.
+    import planner.clutter.prioritized as pr
+
+    sc = map_scenario(random_map(5, 10, 10, 0.15), robots=6, seed=5)
+    real, seen = pr._greedy, []
+
+    def greedy(roadmap, order, free, h, deadline):
+        seen.append([int(i) for i in order])
+        if len(seen) == 1:
+            return False, [None] * len(free), [], [int(order[0])]
+        return real(roadmap, order, free, h, deadline)
+
+    monkeypatch.setattr(pr, "_greedy", greedy)
+    res = pr.plan_one_at_a_time(sc, deadline=time.perf_counter() + 30, seed=0)
+    assert res.found and res.orders_tried == 2
+    assert seen[1] == list(range(sc.n_robots))
+    assert certify(sc, res.controls(sc.n_robots)).ok

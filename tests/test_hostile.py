@@ -10,6 +10,7 @@ per session, and each parametrized test asserts its own case.
 from __future__ import annotations
 
 import copy
+import functools
 import importlib
 import json
 import os
@@ -40,17 +41,17 @@ GOOD = ("robots:\n"
         "  - {start: [0, 1], goal: [1, 1.5], radius: 0.1}\n")
 
 
-def _plan_data() -> dict:
+@functools.cache
+def _plan() -> dict:
+    """The plan file of GOOD, which the plan-file cases edit (planned when a
+    case first needs it, not when the module is collected)."""
     import yaml
 
     return plan_to_dict(solve(parse_scenario(yaml.safe_load(GOOD)), time_limit=1))
 
 
-PLAN = _plan_data()
-
-
 def _edited(edit) -> str:
-    data = copy.deepcopy(PLAN)
+    data = copy.deepcopy(_plan())
     edit(data)
     return json.dumps(data)
 
@@ -79,8 +80,9 @@ def _idle_schedule_and_row(data):
     c["heading"], c["speeds"] = data["steps"][0]["heading"], data["steps"][0]["speeds"]
 
 
-# An integer of 5001 digits (json.dumps of a plan never writes one).
-GIANT = json.dumps(PLAN).replace('"time_s": ', '"time_s": 1' + "0" * 5000 + ', "_": ', 1)
+def _giant() -> str:
+    """The plan file with an integer of 5001 digits (json.dumps of a plan never writes one)."""
+    return json.dumps(_plan()).replace('"time_s": ', '"time_s": 1' + "0" * 5000 + ', "_": ', 1)
 
 
 def _fifo(tmp: Path, name: str) -> str:
@@ -121,7 +123,7 @@ CASES = [
      "is the scenario file"),
     ("simulate-csv-is-o", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--csv", "r.json"],
      "is also the output -o"),
-    ("render-o-is-input", lambda t: ["render", _file(t, "p.png", json.dumps(PLAN)), "-o", "p.png"],
+    ("render-o-is-input", lambda t: ["render", _file(t, "p.png", json.dumps(_plan())), "-o", "p.png"],
      "is the plan file"),
     # a later output that cannot be written: nothing at all is written
     ("plan-csv-missing-dir", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--csv", "no/c.csv"],
@@ -180,7 +182,7 @@ CASES = [
                                       "-o", "f.png"], "stats.time_s: expected a finite number"),
     ("plan-waypoints-strings", lambda t: ["render", _file(t, "p.json", _edited(_set(["waypoints"], [["a", "b"]]))),
                                           "-o", "f.png"], "waypoints[0]"),
-    ("plan-giant-int", lambda t: ["render", _file(t, "p.json", GIANT), "-o", "f.png"], "digits"),
+    ("plan-giant-int", lambda t: ["render", _file(t, "p.json", _giant()), "-o", "f.png"], "digits"),
     ("plan-seed-giant", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "seed"], 10 ** 30))),
                                    "-o", "f.png"], "stats.seed"),
     ("plan-switches-bool", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "switches"], True))),
@@ -203,13 +205,13 @@ CASES = [
     ("plan-fifo", lambda t: ["animate", _fifo(t, "p.json"), "-o", "m.gif"], "not a regular file"),
     ("plan-huge", lambda t: ["render", _sparse(t, "p.json", 257 * 2 ** 20), "-o", "f.png"], "MiB limit"),
     # render / animate bounds
-    ("render-dt-tiny", lambda t: ["render", _file(t, "p.json", json.dumps(PLAN)), "-o", "f.png", "--dt", "1e-7"],
+    ("render-dt-tiny", lambda t: ["render", _file(t, "p.json", json.dumps(_plan())), "-o", "f.png", "--dt", "1e-7"],
      "--dt: 1e-07 gives"),
-    ("animate-frames-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+    ("animate-frames-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(_plan())), "-o", "m.gif",
                                        "--frames", "100000000"], "--frames: must be an integer"),
-    ("animate-fps-tiny", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+    ("animate-fps-tiny", lambda t: ["animate", _file(t, "p.json", json.dumps(_plan())), "-o", "m.gif",
                                     "--fps", "1e-9"], "--fps: must be a finite number"),
-    ("animate-fps-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+    ("animate-fps-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(_plan())), "-o", "m.gif",
                                     "--fps", "1e9"], "--fps: must be a finite number"),
 ]
 if os.geteuid() != 0:  # root writes anywhere
@@ -243,12 +245,15 @@ def _run_case(base: Path, case):
 
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
+    _plan()  # once, before the cases' threads need it
     base = tmp_path_factory.mktemp("hostile")
     with ThreadPoolExecutor(4) as pool:
         results = list(pool.map(lambda c: _run_case(base, c), CASES))
     return {case[0]: r for case, r in zip(CASES, results)}
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("hostile-cli")  # one worker runs the cases' processes once
 @pytest.mark.parametrize("name, needle", [(c[0], c[2]) for c in CASES], ids=[c[0] for c in CASES])
 def test_hostile_input_ends_cleanly(outcomes, name, needle):
     res, seconds, before, after = outcomes[name]
@@ -283,6 +288,7 @@ def test_yaml_reads_1e3_as_a_number_and_accepts_merge_keys(tmp_path):
         load_scenario(path)
 
 
+@pytest.mark.slow
 def test_time_limit_1e300_is_capped_and_recorded(tmp_path):
     scen = tmp_path / "s.yaml"
     scen.write_text(GOOD)
@@ -374,6 +380,7 @@ def test_write_all_or_none_leaves_nothing_when_a_later_writer_fails(tmp_path):
 
 
 # -------------------------------------------------------------- honest records
+@pytest.mark.slow
 def test_not_found_plan_has_no_gap_and_no_csv(tmp_path):
     scenarios = Path(__file__).resolve().parent.parent / "scenarios"
     out, table = tmp_path / "p.json", tmp_path / "c.csv"
@@ -434,6 +441,7 @@ def _group(pgid: int) -> list[int]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_batch_helpers_exit_when_the_driver_is_killed(tmp_path):
     folder = tmp_path / "sc"
@@ -511,6 +519,7 @@ def test_every_scenario_field_replaced_by_junk_is_refused_cleanly():
         assert _clean_refusals(yaml.safe_load(RICH), parse_scenario, ScenarioError) > 500
 
 
+@pytest.mark.slow
 def test_every_plan_file_field_replaced_by_junk_is_refused_cleanly():
     import yaml
 

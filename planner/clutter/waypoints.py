@@ -120,7 +120,7 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float |
     scenario : Scenario
     solve_leg : callable
         ``solve_leg(leg_scenario, budget=, seed=) -> Plan``: the optimal
-        planner without this fallback (:func:`planner.solve.solve_optimal`).
+        stage alone, with no fallback (:func:`planner.solve.solve_optimal`).
     time_limit : float
         Seconds; the search keeps improving the best chain until then
         (when no ``budget`` is given).

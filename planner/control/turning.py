@@ -45,7 +45,7 @@ from ..certificate import certify
 from .. import budget as split
 from ..budget import Budget, past
 from ..errors import DeadlineExceeded, InputError
-from .plan import Controls, Piece, Plan, Stats, Status, heading_integral
+from .plan import Controls, Piece, Plan, Status, heading_integral
 from ..problem.scenario import Scenario
 
 __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field",

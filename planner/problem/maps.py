@@ -17,11 +17,11 @@ optional ``cell`` (side of one cell in scene units, default 1) and
 Row 0 of a map (the top row of an image) is at the top: cell (row r,
 column c) of an H-row map covers x in origin_x + cell * [c, c + 1],
 y in origin_y + cell * [H - 1 - r, H - r]. The map border is the
-workspace. Blocked cells are merged (runs of a row, then a union) into
-few simple polygons; a merged region enclosing free cells (a polygon
-with holes) is cut through each hole until every piece is simple, since
-:class:`~planner.problem.scenario.PolygonObstacle` holds one ring. All geometry is
-built in integer grid units, so the merge and the cuts are exact.
+workspace. Blocked cells are merged by one sweep into disjoint staircase
+polygons (the runs of each row, a run joined to the run above it when each
+overlaps only the other: simple, no holes), each a
+:class:`~planner.problem.scenario.PolygonObstacle`; all geometry is built in
+integer grid units, so the cover is exact.
 """
 
 from __future__ import annotations
@@ -154,13 +154,14 @@ def _read_movingai(path: Path, text: str) -> np.ndarray:
     for extra in range(k + h, len(lines)):
         if lines[extra].strip():
             raise _map_error(path, f"line {extra + 1}: text after the {h} map rows")
-    chars = np.array([list(row) for row in rows]).reshape(h, w)
-    free = np.isin(chars, list(FREE_CHARS))
-    blocked = np.isin(chars, list(BLOCKED_CHARS))
+    # one code point per cell (UTF-32): a vectorized pass, whatever the characters
+    chars = np.frombuffer("".join(rows).encode("utf-32-le"), np.uint32).reshape(h, w)
+    free = np.isin(chars, [ord(ch) for ch in FREE_CHARS])
+    blocked = np.isin(chars, [ord(ch) for ch in BLOCKED_CHARS])
     bad = np.argwhere(~(free | blocked))
     if len(bad):
         r, c = map(int, bad[0])
-        raise _map_error(path, f"line {k + r + 1}, column {c + 1}: unknown cell {str(chars[r, c])!r} "
+        raise _map_error(path, f"line {k + r + 1}, column {c + 1}: unknown cell {rows[r][c]!r} "
                                f"(free: {' '.join(FREE_CHARS)}; blocked: {' '.join(BLOCKED_CHARS)})")
     return blocked
 
@@ -243,42 +244,64 @@ def _row_runs(blocked: np.ndarray):
     return np.stack([cs, y0, ce, y0 + 1], axis=1)
 
 
-def _split_holes(poly):
-    """Simple pieces of a polygon: cut through each hole until none is left."""
-    import shapely
-    from shapely.geometry import box
+def _links(runs: np.ndarray, w: int) -> np.ndarray:
+    """For runs (x0, y0, x1, y1) sorted by (y0, x0): the index of the run of
+    the row above that overlaps it when each overlaps only the other (they
+    then belong to one staircase polygon), else -1. Binary searches on the
+    runs encoded as y (w + 1) + x."""
+    W = w + 1
+    y = runs[:, 1]
+    e0, e1 = y * W + runs[:, 0], y * W + runs[:, 2]
 
-    out, todo = [], [poly]
-    while todo:
-        p = todo.pop()
-        if not p.interiors:
-            out.append(p)
-            continue
-        hx0, _, hx1, _ = p.interiors[0].bounds
-        cut = (hx0 + hx1) / 2.0
-        if hx1 - hx0 >= 2:
-            cut = float(np.floor(cut))  # stay on the grid when the hole is wide
-        x0, y0, x1, y1 = p.bounds
-        for half in (box(x0, y0, cut, y1), box(cut, y0, x1, y1)):
-            piece = p.intersection(half)
-            todo.extend(g for g in shapely.get_parts(piece)
-                        if g.geom_type == "Polygon" and g.area > 0)
-    return out
+    def overlapping(dy):
+        first = np.searchsorted(e1, (y + dy) * W + runs[:, 0], side="right")
+        last = np.searchsorted(e0, (y + dy) * W + runs[:, 2], side="left") - 1
+        return first, last - first + 1
+
+    first_up, n_up = overlapping(1)
+    _, n_down = overlapping(-1)
+    up = np.full(len(runs), -1)
+    one = np.flatnonzero(n_up == 1)
+    one = one[n_down[first_up[one]] == 1]
+    up[one] = first_up[one]
+    return up
 
 
-def _ring_vertices(poly) -> np.ndarray:
-    """Exterior ring without the closing point and without collinear vertices."""
-    v = np.asarray(poly.exterior.coords)[:-1]
-    while len(v) > 3:
-        prev, nxt = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
-        cross = (v[:, 0] - prev[:, 0]) * (nxt[:, 1] - prev[:, 1]) \
-            - (v[:, 1] - prev[:, 1]) * (nxt[:, 0] - prev[:, 0])
-        flat = cross == 0.0  # exact: integer coordinates
-        if not flat.any():
-            break
-        v = v[~flat | np.roll(flat, 1)] if flat.all() else v[~flat]
-    first = np.lexsort((v[:, 0], v[:, 1]))[0]  # start at the lowest, then leftmost vertex
-    return np.roll(v, -first, axis=0)
+def _staircase(chain: np.ndarray) -> np.ndarray:
+    """Counter-clockwise ring of a stack of runs (x0, y0, x1, y1), bottom
+    first, each overlapping the next: from the lower left, up the right
+    ends, back down the left ends; repeated and collinear points dropped."""
+    x0, y, x1 = chain[:, 0], chain[:, 1], chain[:, 2]
+    right = np.stack([np.repeat(x1, 2), np.stack([y, y + 1], axis=1).ravel()], axis=1)
+    left = np.stack([np.repeat(x0[::-1], 2), np.stack([y[::-1] + 1, y[::-1]], axis=1).ravel()], axis=1)
+    v = np.concatenate([[[x0[0], y[0]]], right, left[:-1]])
+    v = v[np.any(v != np.roll(v, -1, axis=0), axis=1)]
+    prev, nxt = np.roll(v, 1, axis=0), np.roll(v, -1, axis=0)
+    cross = (v[:, 0] - prev[:, 0]) * (nxt[:, 1] - prev[:, 1]) - (v[:, 1] - prev[:, 1]) * (nxt[:, 0] - prev[:, 0])
+    return v[cross != 0]
+
+
+def _staircases(blocked: np.ndarray) -> list[np.ndarray]:
+    """Blocked cells as disjoint y-monotone staircase polygons (integer rings,
+    y up): the runs of each row, a run joined to the run above when each
+    overlaps only the other. Rings ordered by lower-left corner."""
+    runs = _row_runs(blocked)
+    if not len(runs):
+        return []
+    runs = runs[np.lexsort((runs[:, 0], runs[:, 1]))]
+    up = _links(runs, blocked.shape[1])
+    has_below = np.zeros(len(runs), bool)
+    has_below[up[up >= 0]] = True
+    alone = ~has_below & (up < 0)  # one run: a rectangle, made all at once
+    r = runs[alone]
+    rings = list(np.stack([r[:, [0, 1]], r[:, [2, 1]], r[:, [2, 3]], r[:, [0, 3]]], axis=1))
+    for head in np.flatnonzero(~has_below & (up >= 0)).tolist():
+        chain = [head]
+        while up[chain[-1]] >= 0:
+            chain.append(int(up[chain[-1]]))
+        rings.append(_staircase(runs[chain]))
+    first = np.array([v[0] for v in rings])  # each ring starts at its lower left
+    return [rings[k] for k in np.lexsort((first[:, 0], first[:, 1])).tolist()]
 
 
 def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[PolygonObstacle, ...]:
@@ -296,8 +319,11 @@ def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[Polygo
     Returns
     -------
     tuple of PolygonObstacle
-        Their union is exactly the union of the blocked cells; they overlap
-        at most along edges. Ordered by lower-left corner.
+        Staircases (runs of rows, each joined to the run above it when each
+        overlaps only the other): simple and without holes, their union
+        exactly the union of the blocked cells, overlapping at most along
+        edges, found in time linear in the cells (and a sort of the runs).
+        Ordered by lower-left corner.
 
     Examples
     --------
@@ -305,25 +331,19 @@ def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[Polygo
     >>> polys = grid_polygons(ring)
     >>> from shapely.geometry import Polygon
     >>> len(polys), sum(Polygon(p.vertices).area for p in polys)
-    (2, 8.0)
+    (4, 8.0)
     """
-    import shapely
-
     blocked = np.asarray(blocked, bool)
     if blocked.ndim != 2:
         raise ScenarioError("map", f"expected a 2-D grid, got shape {blocked.shape}")
-    if not blocked.any():
+    rings = _staircases(blocked)
+    if not rings:
         return ()
-    runs = _row_runs(blocked)
-    merged = shapely.union_all(shapely.box(runs[:, 0], runs[:, 1], runs[:, 2], runs[:, 3]))
-    pieces = []
-    for part in shapely.get_parts(merged):
-        if part.geom_type == "Polygon" and part.area > 0:
-            pieces.extend(_split_holes(part))
-    rings = [_ring_vertices(p) for p in pieces]
-    rings.sort(key=lambda v: (float(v[:, 1].min()), float(v[:, 0].min())))
     o = np.asarray(origin, float).reshape(2)
-    return tuple(PolygonObstacle(o + float(cell) * v) for v in rings)
+    verts = o + float(cell) * np.concatenate(rings)  # one array, each polygon a read-only view of it
+    verts.setflags(write=False)
+    ends = np.cumsum([len(v) for v in rings]).tolist()
+    return tuple(PolygonObstacle.from_ccw(verts[a:b]) for a, b in zip([0] + ends[:-1], ends))
 
 
 def scenario_map(mapping, base_dir, obstacles, workspace):
