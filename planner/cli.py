@@ -254,11 +254,11 @@ def _cmd_plan(args) -> int:
         outputs.append((args.plot, draw))
     write_all_or_none(outputs)
     total = time.perf_counter() - started - sum(plot_s)
-    work = "" if used.work_limit is None else f", work {plan.stats.extra.get('work', 0)} of {used.work_limit}"
+    work = "" if used.work_limit is None else f"work {plan.stats.extra.get('work', 0)} of {used.work_limit}, "
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
-          f"eta {plan.steps.eta}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
-          f"limit (start-up {startup_s:.3g} s not counted; read {read_s:.3g}, solve {solve_s:.3g}, "
-          f"write {total - solve_s - (solve_started - started):.3g}{work})"
+          f"eta {plan.steps.eta}), {scenario.n_robots} robots, start-up {startup_s:.3g} s not counted, "
+          f"{work}{total:.3g} s of the {limit:g} s limit (read {read_s:.3g}, solve {solve_s:.3g}, "
+          f"write {total - solve_s - (solve_started - started):.3g})"
           + "".join(f", plot {s:.3g} s" for s in plot_s)
           + f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
     return EXIT_OK if plan.success else EXIT_NOT_FOUND
