@@ -64,6 +64,7 @@ from . import _arcs, _parked
 from .errors import InputError
 
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
+    from .budget import Budget
     from .control.plan import Controls
     from .problem.scenario import Scenario
 
@@ -818,7 +819,7 @@ def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
 
 
 def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
-            deadline: float | None = None) -> Certificate:
+            deadline: float | Budget | None = None) -> Certificate:
     """Check exactly that ``controls`` drive ``scenario`` from starts to goals
     without a collision.
 
@@ -854,7 +855,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     return _certify(scenario, controls, tol=tol, deadline=deadline)
 
 
-def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | None = None,
+def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | Budget | None = None,
              indexed: bool = True) -> Certificate:
     """:func:`certify`; ``indexed=False`` checks every row's pairs among all
     robots even when most stand still (the reference the index is measured
@@ -941,8 +942,11 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
     """Check ``rows`` of the control table one after another from ``pos``;
     the end positions, or None when a row overflows float64."""
     headings, durations, speeds, turn_rates = table
+    # work (planner.budget): a row costs 3 units and one more per 32 robots
+    # (an obstacle counts as 8)
+    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 32 + len(scenario.obstacles) // 4
     for k in rows:
-        check_deadline(deadline, Stage.CERTIFICATE)
+        check_deadline(deadline, Stage.CERTIFICATE, row_units)
         T = float(durations[k])
         if turn_rates[k] != 0.0:
             s = local.scaled(speeds[k])

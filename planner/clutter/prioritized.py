@@ -34,6 +34,8 @@ import numpy as np
 from ..control.plan import Controls
 from .roadmap import Path, Roadmap
 from ..problem.scenario import Scenario
+from ..deadline import over, past
+from ..budget import as_budget
 
 __all__ = ["PrioritizedResult", "plan_one_at_a_time", "one_at_a_time_controls"]
 
@@ -182,8 +184,9 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
                                  time.perf_counter() - t0, scenario.max_speeds)
 
     free: list[Path | None] = []
+    path_units = 1 + len(roadmap.nodes) // 1000  # work of one shortest path (planner.budget)
     for i in range(n):
-        if time.perf_counter() > deadline:
+        if over(deadline, path_units):
             return fail(f"timed out after the free paths of {i} of {n} robots")
         free.append(roadmap.shortest_path(i))
     stuck = [i for i in range(n) if free[i] is None]
@@ -198,16 +201,16 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
     tried = 0
     last = ""
     order = cheap[0]
-    while tried < max_orders and time.perf_counter() < deadline:
+    while tried < max_orders and not over(deadline):
         tried += 1
-        now = time.perf_counter()
-        by = now + ORDER_SHARE * (deadline - now) if tried < len(cheap) else deadline
-        ok, paths, moved, left = _greedy(roadmap, order, free, h, by)
+        # the cheap orders first, each in a share of what is left (of work under a work limit)
+        by = as_budget(deadline).share(ORDER_SHARE) if tried < len(cheap) else deadline
+        ok, paths, moved, left = _greedy(roadmap, order, free, h, by, path_units)
         if ok:
             return PrioritizedResult(True, f"one robot at a time, order found in {tried} "
                                      f"attempt(s)", tuple(paths), tuple(moved), tuple(free), tried,
                                      time.perf_counter() - t0, scenario.max_speeds)
-        if time.perf_counter() > by:
+        if past(by):
             last = f"timed out in order {tried} after {len(moved)} of {n} robots"
         else:
             last = (f"{len(left)} robot(s) could not move after {len(moved)} others "
@@ -223,7 +226,7 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
     return fail(f"no one-at-a-time order found in {tried} order(s): {last}", tried, free)
 
 
-def _greedy(roadmap: Roadmap, order, free, h, deadline):
+def _greedy(roadmap: Roadmap, order, free, h, deadline, path_units: int = 1):
     """Move, pass after pass, every robot whose way is open, in ``order``."""
     n = len(free)
     parked = np.zeros(2 * n, bool)
@@ -235,7 +238,7 @@ def _greedy(roadmap: Roadmap, order, free, h, deadline):
     while pending:
         progress = False
         for i in list(pending):
-            if time.perf_counter() > deadline:
+            if over(deadline, path_units):
                 return False, paths, moved, pending
             limit = None if unlimited else DETOUR_LIMIT * free[i].length + 8 * h
             now = np.flatnonzero(parked)

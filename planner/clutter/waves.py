@@ -66,6 +66,7 @@ from .._arrays import read_only as _ro
 from .._geometry import point_segment_distance as _point_segment_distance
 from ..control.cost import CostModel
 from ..control.plan import Leg, Piece
+from ..budget import Budget
 from ..deadline import Stage, check_deadline
 from ..errors import DeadlineExceeded
 from ..problem.scenario import DiskObstacle, Scenario
@@ -285,7 +286,7 @@ K_QUERY = 8
 
 
 def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
-                         deadline: float | None = None) -> int | None:
+                         deadline: float | Budget | None = None) -> int | None:
     """The fewest repetitions k <= ``k_max`` of a plan of cost ``cost`` that
     keep every robot far enough from the others and the obstacles when all
     move at once: the straight motions x_i(s) = s_i + s (g_i - s_i) of each
@@ -443,8 +444,9 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     tried = tuple(tried)
     if best is None:
         return WavesResult(False, f"no plan of waves that fits ({'; '.join(reasons)})", tried=tried)
-    return replace(best, tried=tried,
-                   message=best.message + f" (found in {time.perf_counter() - t0:.3g} s)")
+    # under a work limit the plan says nothing that depends on the machine
+    took = "" if getattr(deadline, "by_work", False) else f" (found in {time.perf_counter() - t0:.3g} s)"
+    return replace(best, tried=tried, message=best.message + took)
 
 
 def _sizes(legs) -> list[tuple[int, int]]:
