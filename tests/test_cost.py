@@ -19,6 +19,8 @@ from planner.problem.scenario import FieldSettings
 from planner.solve import in_order_schedule, solve_optimal
 from planner.control.steps import optimal_steps
 
+from conftest import work_flags, work_limits
+
 
 def random_table(rng, rows=7, n=3):
     return Controls(rng.uniform(-4, 4, rows), rng.uniform(0.0, 2.0, rows), rng.uniform(-1, 1, (rows, n)))
@@ -82,10 +84,10 @@ REPEATED = ([[0.49, 2.16], [1.18, 0.86], [2.89, 0.79]], [[-1.55, -0.49], [1.07, 
 
 def test_switch_cost_prefers_the_search_to_the_repeated_in_order_schedule():
     free = Scenario.from_arrays(*REPEATED, 0.3)
-    repeated = solve_optimal(free, time_limit=5.0)
+    repeated = solve_optimal(free, **work_limits())
     assert repeated.stats.planner == "repeated-in-order"  # today's plan, kept at switch cost 0
     sc = free.with_settings(field=FieldSettings(None, None, 0.1))
-    plan = solve_optimal(sc, time_limit=5.0, seed=0)
+    plan = solve_optimal(sc, **work_limits(), seed=0)
     model = CostModel.of(sc)
     assert plan.success and certify(sc, plan.controls).ok
     assert np.isclose(plan.cost, plan.steps.cost)  # still optimal in time
@@ -95,7 +97,7 @@ def test_switch_cost_prefers_the_search_to_the_repeated_in_order_schedule():
 
 def test_plan_file_reports_and_checks_the_model_cost(tmp_path):
     sc = Scenario.from_arrays(*REPEATED, 0.3, field=FieldSettings(2.0, 0.0, 0.05))
-    plan = solve(sc, time_limit=5.0)
+    plan = solve(sc, **work_limits())
     assert plan.success
     write_plan(plan, tmp_path / "p.json")
     data = json.loads((tmp_path / "p.json").read_text())
@@ -117,8 +119,8 @@ def test_switch_cost_zero_keeps_todays_plan():
     """Without a field and at switch cost 0 the stages rank by duration: the
     same plan as with no field at all (same seed, a short deterministic case)."""
     sc = Scenario.from_arrays(*REPEATED, 0.3)
-    a = solve(sc, time_limit=5.0, seed=3)
-    b = solve(sc.with_settings(field=FieldSettings(None, None, 0.0)), time_limit=5.0, seed=3)
+    a = solve(sc, **work_limits(), seed=3)
+    b = solve(sc.with_settings(field=FieldSettings(None, None, 0.0)), **work_limits(), seed=3)
     assert a.cost == b.cost and len(a.controls) == len(b.controls)
     assert [p.step for p in a.schedule] == [p.step for p in b.schedule]
     assert in_order_schedule(a.steps)  # the steps are the same optimal ones
@@ -135,7 +137,7 @@ def test_under_a_field_the_plan_never_costs_more_than_one_at_a_time_stop_and_tur
 
     root = Path(__file__).resolve().parent.parent
     sc = load_scenario(root / "scenarios" / "tunnel.yaml").with_settings(field=FieldSettings(2.0))
-    plan = solve(sc, time_limit=5.0)
+    plan = solve(sc, **work_limits())
     assert plan.success and certify(sc, plan.controls).ok
     one = plan.stats.extra.get("one_at_a_time_model_cost")
     if one is not None:
@@ -156,7 +158,7 @@ def test_cli_switch_cost_reaches_the_plan_file(tmp_path):
 
     scenario = Path(__file__).resolve().parent.parent / "scenarios" / "fig1.yaml"
     out = tmp_path / "p.json"
-    res = _plan_cli(scenario, "-o", out, "--switch-cost", 0.25, "--time-limit", 20)
+    res = _plan_cli(scenario, "-o", out, "--switch-cost", 0.25, *work_flags())
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     assert data["field"]["switch_cost"] == 0.25 and data["field"]["max_turn_rate"] is None
@@ -181,3 +183,28 @@ def test_a_field_with_only_a_switch_cost_lets_headings_jump_in_simulation():
     for policy in ("open-loop", "replan"):
         res = simulate(costly, policy, seed=1)
         assert res.reached and res.contacts == 0
+
+
+def test_waves_under_a_switch_cost_try_every_k_within_the_work_and_repeat_themselves():
+    # With the duration the first k that fits is kept; under a switch cost
+    # every k is tried, and under a work limit that loop ends on work, never
+    # on the clock: the same work gives the same k tried and the same plan.
+    from planner.budget import Budget
+    from planner.clutter.waves import plan_waves
+
+    from test_waves import swarm
+
+    sc = swarm(5, n=20, eta=4, radius=0.2, obstacles=2)
+    model = CostModel(switch_cost=0.5)
+    first = plan_waves(sc, deadline=Budget.of(300.0, 10_000), seed=0)
+    assert first.found and len(first.tried) == 1
+    runs = {}
+    for work in (10_000, 10_000, 30, 30):
+        budget = Budget.of(300.0, work)
+        res = plan_waves(sc, deadline=budget, seed=0, model=model)
+        assert res.found and "found in" not in res.message  # no clock in the plan
+        assert runs.setdefault(work, (res.tried, res.cost, budget.spent)) == (res.tried, res.cost,
+                                                                              budget.spent)
+    every, cut = runs[10_000][0], runs[30][0]
+    assert len(every) > len(cut) > 1 and every[:len(cut)] == cut
+    assert runs[30][2] == 30  # stopped by the work limit, all of it spent
