@@ -96,6 +96,26 @@ def _sparse(tmp: Path, name: str, size: int) -> str:
     return str(path)
 
 
+def _png(tmp: Path, name: str, width: int, height: int) -> str:
+    """A one-bit PNG claiming width x height pixels; its data holds at most
+    1000 rows (a refusal must come from the header, before decoding)."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    rows = zlib.compress((b"\0" + b"\xff" * ((width + 7) // 8)) * min(height, 1000))
+    header = struct.pack(">IIBBBBB", width, height, 1, 0, 0, 0, 0)
+    path = tmp / name
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", rows) + chunk(b"IEND", b""))
+    return str(path)
+
+
+def _map_scenario(tmp: Path, image: str) -> str:
+    return _file(tmp, "s.yaml", f"map: {image}\nrobots:\n  - {{start: [0.5, 0.5], goal: [1.5, 0.5]}}\n")
+
+
 def _file(tmp: Path, name: str, text: str) -> str:
     path = tmp / name
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -168,6 +188,13 @@ CASES = [
     ("simulate-noise-huge", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--noise", "1e308"],
      "--noise: must be at most"),
     ("simulate-fifo", lambda t: ["simulate", _fifo(t, "s.yaml"), "-o", "r.json"], "not a regular file"),
+    # map images beyond the pixel limit (issue 23): Pillow's bomb error, and ours
+    ("map-image-bomb", lambda t: ["plan", _map_scenario(t, _png(t, "m.png", 50000, 50000)), "-o", "p.json"],
+     "more pixels than the 16777216 (4096 x 4096) allowed"),
+    ("map-image-over-the-limit", lambda t: ["plan", _map_scenario(t, _png(t, "m.png", 5000, 4000)),
+                                            "-o", "p.json"], "m.png: 5000 x 4000: more pixels than"),
+    ("generate-map-image-bomb", lambda t: ["generate", "map", _png(t, "m.png", 50000, 50000), "--count", "1",
+                                           "--seed", "0", "-o", "out"], "more pixels than the"),
     # generate and batch
     ("generate-under-a-file", lambda t: ["generate", "disk", "--count", "1", "--seed", "0", "-o",
                                          _file(t, "f", "x") + "/sub"], "cannot create the folder"),
@@ -325,6 +352,12 @@ LIBRARY = [
     (lambda: certify(_sc(), Controls([0.0], [1.0], [[1.0, 1.0]]), tol=float("nan")), InputError, "tol: must be"),
     (lambda: certify(_sc(), Controls([0.0], [1.0], [[1.0, 1.0]]), tol="1e-9"), InputError, "tol: expected a number"),
     (lambda: Controls(["0"], [1.0], [[1.0, 1.0]]), InputError, "headings: not an array of numbers"),
+    (lambda: Controls([0.0], [1.0], [[1.0, 1.0]], turn_rates=["fast"]), InputError,
+     "turn_rates: not an array of numbers"),
+    (lambda: optimal_steps([[1, 0], [0, 1]], max_speeds=[0, 1]), InputError,
+     r"max_speeds\[0\]: must be finite and > 0, got 0.0$"),
+    (lambda: planner.simulate(_sc(), "feedback", dt=-1), InputError, "dt: must be > 0, got -1"),
+    (lambda: planner.simulate(_sc(), "feedback", dt=float("nan")), InputError, "dt: must be a finite number > 0"),
     (lambda: load_scenario(None), ScenarioError, "path: expected a file path, got NoneType"),
     (lambda: planner.read_plan(None), InputError, "path: expected a file path"),
     (lambda: Scenario.from_arrays([[0, 0]], [[1, 1]], radii=-3), ScenarioError, "radii: must be finite and >= 0"),
@@ -347,6 +380,67 @@ def test_library_arguments_are_checked(call, error, match):
     with pytest.raises(error, match=match) as info:
         call()
     assert "np.float64" not in str(info.value) and "\n" not in str(info.value)
+
+
+def test_map_image_beyond_the_pixel_limit_is_an_invalid_batch_row(tmp_path):
+    folder = tmp_path / "sc"
+    folder.mkdir()
+    _map_scenario(folder, _png(folder, "m.png", 50000, 50000))
+    res = subprocess.run(PLANNER + ["batch", str(folder), "-o", str(tmp_path / "out"), "--workers", "1"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    import csv
+
+    (row,) = csv.DictReader((tmp_path / "out" / "results.csv").open())
+    assert row["status"] == "invalid" and "more pixels than the" in row["error"], row
+
+
+# Robots of speed 1 beside one of max_speed 1e300, 1e-300 or 1e-160: the
+# straight-line check squared drift bounds of 1e300 (OverflowError); a map of
+# cell 1e-200 made the box's area underflow to 0 (ZeroDivisionError).
+@pytest.mark.parametrize("speed", [1e300, 1e-300, 1e-160])
+def test_extreme_speed_ratios_plan_or_fail_as_data(speed):
+    sc = Scenario.from_arrays([[0, 0], [0, 1]], [[1, 0], [1, 1.5]], radii=0.1, max_speeds=[speed, 1.0])
+    plan = solve(sc, time_limit=1.5)
+    if plan.status.value in ("optimal", "feasible"):
+        assert certify(sc, plan.controls).ok
+    else:
+        assert plan.status.value == "not_found" and plan.message
+
+
+@pytest.mark.parametrize("speed", [1e300, 1e-300, 1e-160])
+def test_straight_repetitions_never_overflows(speed):
+    from planner.clutter.waves import straight_repetitions
+
+    sc = Scenario.from_arrays([[0, 0], [0, 1]], [[1, 0], [1, 1.5]], radii=0.1, max_speeds=[speed, 1.0])
+    assert straight_repetitions(sc, optimal_steps(sc.displacements, sc.max_speeds).cost, k_max=64) is None
+
+
+def test_straight_repetitions_at_a_tiny_scale():
+    from planner.clutter.waves import straight_repetitions
+
+    def k_at(s):
+        sc = Scenario.from_arrays([[0, 0], [0, 3 * s]], [[s, 0], [s, 3 * s]], radii=0.1 * s)
+        return straight_repetitions(sc, optimal_steps(sc.displacements).cost, k_max=64)
+
+    assert k_at(1e-200) == k_at(1.0) == 8  # the box's area (1e-400) underflowed to 0
+
+
+def test_tunnel_map_at_cell_1e_200_ends_cleanly(tmp_path):
+    scenarios = Path(__file__).resolve().parent.parent / "scenarios"
+    (tmp_path / "tunnel.map").write_text((scenarios / "maps" / "tunnel.map").read_text())
+    s = 1e-200
+    robots = [((0.5, 0.5), (3.5, 4.5)), ((2.5, 4.5), (0.5, 5.5))]
+    text = "map: tunnel.map\ncell: 1e-200\nrobots:\n" + "".join(
+        f"  - {{start: [{a[0] * s!r}, {a[1] * s!r}], goal: [{b[0] * s!r}, {b[1] * s!r}], radius: {0.3 * s!r}}}\n"
+        for a, b in robots)
+    (tmp_path / "s.yaml").write_text(text)
+    res = subprocess.run(PLANNER + ["plan", "s.yaml", "-o", "p.json", "--time-limit", "3"],
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert "Traceback" not in res.stderr, res.stderr
+    assert res.returncode in (0, 1, 2), (res.returncode, res.stderr)
+    if res.returncode == 2:  # a scene float64 cannot check is refused, saying why
+        assert len(res.stderr.strip().splitlines()) == 1
 
 
 def test_far_away_numpy_scenario_is_refused_by_solve():

@@ -84,25 +84,25 @@ MAX_DISTURBANCE = 1e6
 MAX_SAMPLES = 1_000_000
 
 
-def _check_nonneg(name: str, value, maximum: float = math.inf) -> float:
+def _check_nonneg(name: str, value, maximum: float = math.inf, *, positive: bool = False) -> float:
     if isinstance(value, (bool, np.bool_, str, bytes)):
         raise InputError(f"{name}: not a number ({value!r})")
     try:
         v = float(value)
     except (TypeError, ValueError, OverflowError):
         raise InputError(f"{name}: not a number ({type(value).__name__})") from None
-    if not math.isfinite(v) or v < 0:
-        raise InputError(f"{name}: must be a finite number >= 0, got {_plain(value)!r}")
+    bound = "> 0" if positive else ">= 0"
+    if not math.isfinite(v):
+        raise InputError(f"{name}: must be a finite number {bound}, got {_plain(value)!r}")
+    if v < 0 or (positive and v == 0):
+        raise InputError(f"{name}: must be {bound}, got {_plain(value)!r}")
     if v > maximum:
         raise InputError(f"{name}: must be at most {maximum:g}, got {v:g}")
     return v
 
 
 def _check_positive(name: str, value) -> float:
-    v = _check_nonneg(name, value)
-    if v == 0:
-        raise InputError(f"{name}: must be > 0, got {_plain(value)!r}")
-    return v
+    return _check_nonneg(name, value, positive=True)
 
 
 @dataclass(frozen=True)

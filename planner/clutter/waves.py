@@ -314,9 +314,14 @@ def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
         reach = b * cost / (2.0 * k_min) + margin
         mid, half = 0.5 * (s + g), 0.5 * np.hypot(*(g - s).T)
         radius = 2 * float((half + r + reach).max())
-        # long moves in a crowd: too many pairs to measure (and little hope)
+        if not np.isfinite(radius):
+            return None  # a drift bound beyond float64: no k fits
+        # long moves in a crowd: too many pairs to measure (and little hope);
+        # the share of the box within reach as ratios (<= 1), so that no
+        # square over- or underflows at any scale or speed ratio
         box = np.ptp(mid, axis=0) + radius
-        if len(s) ** 2 * min(1.0, np.pi * radius ** 2 / float(box[0] * box[1])) > MAX_PAIRS:
+        near = np.pi * float(radius / box[0]) * float(radius / box[1]) if radius > 0 else 0.0
+        if len(s) ** 2 * min(1.0, near) > MAX_PAIRS:
             return None
         i, j = _near_pairs(mid, radius)
         check_deadline(deadline, Stage.STRAIGHT_LINES)
@@ -327,6 +332,8 @@ def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
             return None
         need = (b[i] + b[j]) * cost / (2 * room) if len(room) else np.zeros(0)
         k_min = max(k_min, float(need.max(initial=0.0)))
+    if not k_min <= k_max:
+        return None  # also an overflowing need (fast robots, little room)
     k = int(np.ceil(k_min - 1e-12))
     obstacles = _Obstacles(local)
     while k <= k_max:

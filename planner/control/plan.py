@@ -124,7 +124,8 @@ class Controls:
         if not (s.ndim == 2 and len(h) and s.shape[0] == len(h)):  # a reshape is a view: a copy
             s = s.reshape(len(h), cols)
         object.__setattr__(self, "speeds", _ro(s))
-        w = np.zeros(len(h)) if self.turn_rates is None else self.turn_rates
+        w = np.zeros(len(h)) if self.turn_rates is None else real_array(self.turn_rates, "turn_rates",
+                                                                         copy=False)
         object.__setattr__(self, "turn_rates", _ro(w).reshape(-1))
 
     @property

@@ -437,7 +437,7 @@ def _speed_limited(z: np.ndarray, max_speeds) -> StepPlan:
         raise InputError(f"max_speeds: expected {len(z)} bounds, got {len(b)}")
     bad = np.flatnonzero(~(np.isfinite(b) & (b > 0)))
     if len(bad):
-        raise InputError(f"max_speeds[{int(bad[0])}]: must be finite and > 0, got {b[bad[0]]!r}")
+        raise InputError(f"max_speeds[{int(bad[0])}]: must be finite and > 0, got {float(b[bad[0]])!r}")
     if np.all(b == 1.0):
         return optimal_steps(z)
     with np.errstate(over="ignore"):

@@ -12,7 +12,8 @@ optional ``cell`` (side of one cell in scene units, default 1) and
 * occupancy images (anything Pillow opens: PNG, PGM, BMP, ...): a dark
   pixel (grey value < 128) is blocked, one pixel is one cell (``cell`` is
   then metres per pixel). Partly transparent pixels are errors: they say
-  neither free nor blocked.
+  neither free nor blocked. An image has at most :data:`MAX_IMAGE_PIXELS`
+  pixels (4096 x 4096): a few hundred bytes of PNG can claim billions.
 
 Row 0 of a map (the top row of an image) is at the top: cell (row r,
 column c) of an H-row map covers x in origin_x + cell * [c, c + 1],
@@ -27,6 +28,7 @@ built in integer grid units, so the merge and the cuts are exact.
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,7 +38,8 @@ from .._arrays import read_only
 from ..errors import ScenarioError
 from .scenario import PolygonObstacle, Workspace
 
-__all__ = ["GridMap", "load_map", "read_grid", "grid_polygons", "FREE_CHARS", "BLOCKED_CHARS"]
+__all__ = ["GridMap", "load_map", "read_grid", "grid_polygons", "FREE_CHARS", "BLOCKED_CHARS",
+           "MAX_IMAGE_PIXELS"]
 
 #: MovingAI terrain: passable and impassable characters.
 FREE_CHARS = ".GS"
@@ -44,6 +47,10 @@ BLOCKED_CHARS = "@OTW"
 
 #: Grey value below which an image pixel is blocked.
 DARK_BELOW = 128
+
+#: Most pixels an occupancy image may have (4096 x 4096; decoding it takes
+#: about 80 MB). Checked from the header, before any pixel is decoded.
+MAX_IMAGE_PIXELS = 4096 * 4096
 
 
 @dataclass(frozen=True)
@@ -168,13 +175,23 @@ def _read_movingai(path: Path, text: str) -> np.ndarray:
 def _read_image(path: Path) -> np.ndarray:
     from PIL import Image, UnidentifiedImageError
 
+    too_big = f"more pixels than the {MAX_IMAGE_PIXELS} (4096 x 4096) allowed for a map image"
     try:
-        with Image.open(path) as img:
-            img.load()
-            if img.width < 1 or img.height < 1:
-                raise _map_error(path, "image has no pixels")
-            rgba = np.asarray(img.convert("RGBA"))
-            grey = np.asarray(img.convert("L"))
+        with warnings.catch_warnings():
+            # Pillow's own bomb check (far above ours) warns or refuses: either way too big
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(path) as img:
+                if img.width * img.height > MAX_IMAGE_PIXELS:
+                    raise _map_error(path, f"{img.width} x {img.height}: {too_big}")
+                if img.width < 1 or img.height < 1:
+                    raise _map_error(path, "image has no pixels")
+                img.load()
+                rgba = np.asarray(img.convert("RGBA"))
+                grey = np.asarray(img.convert("L"))
+    except ScenarioError:
+        raise
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning):
+        raise _map_error(path, too_big) from None
     except UnidentifiedImageError:
         raise _map_error(path, "not a MovingAI .map file nor an image Pillow can read") from None
     except (OSError, ValueError) as exc:
