@@ -532,6 +532,26 @@ def _report_speed_limits(scenario, report, speeds, fast, bounds) -> None:
                    f"|v| must be <= {bounds[i]:.6g}")
 
 
+def _heading_jumps(headings, turns, initial, tol):
+    """The jump (radians, in [0, pi/2]) from the heading before each row (the
+    initial heading, then the end of the row before: its heading turned by
+    its turn rate x duration) to the row's heading, modulo pi, and the
+    tolerance. Compared as unit vectors, whose sine and cosine reduce any
+    heading exactly: an angle difference of headings near 1e12 would keep
+    no digit below 1e-4, and a tolerance relative to the headings would let
+    every jump pass. The tolerance scales with the rotation a row does
+    (where rounding enters), never with the headings themselves."""
+    u = np.stack([np.cos(headings), np.sin(headings)], axis=1)
+    c, s = np.cos(turns), np.sin(turns)
+    ends = np.stack([u[:, 0] * c - u[:, 1] * s, u[:, 1] * c + u[:, 0] * s], axis=1)
+    start = np.full((1, 2), np.nan) if initial is None else np.array([[np.cos(initial), np.sin(initial)]])
+    before = np.concatenate([start, ends[:-1]])
+    cross = before[:, 0] * u[:, 1] - before[:, 1] * u[:, 0]
+    dot = before[:, 0] * u[:, 0] + before[:, 1] * u[:, 1]
+    jump = np.arctan2(np.abs(cross), np.abs(dot))  # NaN for no initial heading: no jump
+    return jump, tol * (1.0 + float(np.max(np.abs(turns), initial=0.0)))
+
+
 def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
     """Turn rates finite and, with a ``field``, within its max_turn_rate;
     headings continuous between rows modulo pi (u and -u with negated speeds
@@ -548,11 +568,7 @@ def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
     limit = float(settings.max_turn_rate)
     for k in np.flatnonzero(~(np.abs(turn_rates) <= limit * (1.0 + tol))):
         report.add(f"row {k}: turn rate {turn_rates[k]:.6g} rad/s, |w| must be <= {limit:.6g}")
-    ends = headings + turn_rates * durations
-    before = np.concatenate([[np.nan if settings.initial_heading is None
-                              else float(settings.initial_heading)], ends[:-1]])
-    jump = np.abs(np.mod(headings - before + 0.5 * np.pi, np.pi) - 0.5 * np.pi)
-    atol = tol * max(1.0, float(np.max(np.abs(headings), initial=0.0)))
+    jump, atol = _heading_jumps(headings, turn_rates * durations, settings.initial_heading, tol)
     for k in np.flatnonzero(jump > atol):
         where = "the initial heading" if k == 0 else f"the end of row {k - 1}"
         report.add(f"row {k}: heading jumps by {jump[k]:.6g} rad from {where} "

@@ -368,7 +368,8 @@ def _cmd_simulate(args) -> int:
 
 _SIMULATE_FLAGS = {"dt": "--dt", "tolerance": "--tolerance", "min_dwell": "--min-dwell",
                    "hysteresis": "--hysteresis", "disturbance.gain_sigma": "--noise",
-                   "disturbance.jitter": "--jitter", "disturbance.heading_sigma": "--heading-noise"}
+                   "disturbance.jitter": "--jitter", "disturbance.heading_sigma": "--heading-noise",
+                   "period": "--period", "measurement_noise": "--measurement-noise"}
 
 _SUBCOMMANDS.append(_add_simulate)
 
@@ -454,11 +455,11 @@ def _cmd_export(args) -> int:
     from .control.export import command_stream, write_commands_csv
     from .planfile import read_plan
 
+    _check_output(args.output, "-o")
+    _check_distinct({"plan file": args.plan}, {"-o": args.output})
     plan = read_plan(args.plan)
-    try:
+    with _as_flags({"rate": "--rate"}):
         stream = command_stream(plan, args.rate)
-    except InputError as exc:
-        raise InputError(f"--rate: {str(exc).split(': ', 1)[-1]}") from None
     write_commands_csv(stream, args.output)
     print(f"{plan.scenario.name}: {len(stream)} samples at {args.rate:g} Hz over "
           f"{plan.cost:.6g} s -> {args.output}")
@@ -477,7 +478,8 @@ def _add_generate(sub) -> None:
     p.add_argument("family", choices=["disk", "circle", "clusters", "map"])
     p.add_argument("map_file", nargs="?", metavar="FILE.map",
                    help="map family: the MovingAI map or occupancy image")
-    p.add_argument("--count", type=_integer(1), required=True, metavar="K")
+    p.add_argument("--count", type=_integer(1), required=True, metavar="K",
+                   help="how many scenarios (at most 10000)")
     p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (>= 0)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder (created if missing)")
     p.add_argument("--robots", type=_integer(1), default=5, metavar="N", help="default 5")
@@ -491,6 +493,11 @@ def _add_generate(sub) -> None:
 
 
 def _cmd_generate(args) -> int:
+    with _as_flags({"count": "--count"}):
+        return _generate(args)
+
+
+def _generate(args) -> int:
     from .problem.generate import MAP_RADIUS, generate_family, generate_map_family
 
     if args.family == "map":

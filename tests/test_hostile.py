@@ -79,6 +79,42 @@ def _idle_schedule_and_row(data):
     c["heading"], c["speeds"] = data["steps"][0]["heading"], data["steps"][0]["speeds"]
 
 
+def _not_found_plan() -> str:
+    """blocked.yaml's plan: proved impossible, its in-order table collides."""
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "blocked.yaml")
+    plan = solve(sc, time_limit=1.5, optimal_only=True)
+    assert plan.status.value == "not_found"
+    return json.dumps(plan_to_dict(plan))
+
+
+NOT_FOUND = _not_found_plan()
+
+#: A field turning at most 1 rad/s from heading 0; the goal is reached by
+#: 1 s at heading 0 and 1 s at JUMP (an instant jump the field cannot make).
+JUMP = 0.785
+FIELD_SCENE = {"robots": [{"start": [0, 0], "goal": [1 + float(np.cos(JUMP)), float(np.sin(JUMP))],
+                           "radius": 0.1}],
+               "field": {"max_turn_rate": 1.0, "initial_heading": 0.0}}
+
+
+def _jump_rows(hidden: float):
+    """The jump table, with a zero-length row of heading ``hidden`` between
+    (a heading of 1e12 made the continuity tolerance 1e3 rad)."""
+    return [{"heading": 0.0, "duration": 1.0, "speeds": [1.0], "turn_rate": 0.0},
+            {"heading": hidden, "duration": 0.0, "speeds": [0.0], "turn_rate": 0.0},
+            {"heading": JUMP, "duration": 1.0, "speeds": [1.0], "turn_rate": 0.0}]
+
+
+def _jumping_field_plan() -> str:
+    data = json.loads(json.dumps(plan_to_dict(solve(parse_scenario(FIELD_SCENE), time_limit=1))))
+    data["controls"] = _jump_rows(1e12)
+    data["cost"] = 2.0
+    data["optimality_gap"] = 2.0 / data["optimal_cost"] - 1.0
+    return json.dumps(data)
+
+
+JUMPING = _jumping_field_plan()
+
 # An integer of 5001 digits (json.dumps of a plan never writes one).
 GIANT = json.dumps(PLAN).replace('"time_s": ', '"time_s": 1' + "0" * 5000 + ', "_": ', 1)
 
@@ -143,6 +179,13 @@ CASES = [
      "is also the output -o"),
     ("render-o-is-input", lambda t: ["render", _file(t, "p.png", json.dumps(PLAN)), "-o", "p.png"],
      "is the plan file"),
+    ("export-o-is-input", lambda t: ["export", _file(t, "p.json", json.dumps(PLAN)), "--rate", "10",
+                                     "-o", "p.json"], "-o: p.json is the plan file"),
+    ("export-o-via-symlink", lambda t: ["export", _file(t, "p.json", json.dumps(PLAN)), "--rate", "10", "-o",
+                                        (os.symlink("p.json", t / "link.csv"), "link.csv")[1]],
+     "-o: link.csv is the plan file"),
+    ("export-o-missing-dir", lambda t: ["export", _file(t, "p.json", json.dumps(PLAN)), "--rate", "10",
+                                        "-o", "no/c.csv"], "does not exist"),
     # a later output that cannot be written: nothing at all is written
     ("plan-csv-missing-dir", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--csv", "no/c.csv"],
      "does not exist"),
@@ -180,6 +223,35 @@ CASES = [
      "--seed: must be < 2**64"),
     ("time-limit-nan", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--time-limit", "nan"],
      "--time-limit: must be finite"),
+    # exports no controller may execute (issue 23)
+    ("export-not-found", lambda t: ["export", _file(t, "p.json", NOT_FOUND), "--rate", "10", "-o", "c.csv"],
+     "plan: status not_found: its controls collide"),
+    ("export-heading-jump-hidden-by-1e12", lambda t: ["export", _file(t, "p.json", JUMPING), "--rate", "10",
+                                                      "-o", "c.csv"], "heading jumps by"),
+    ("render-heading-jump-hidden-by-1e12", lambda t: ["render", _file(t, "p.json", JUMPING), "-o", "f.png"],
+     "heading jumps by"),
+    # runs that would not end (issue 23): refused up front, naming the flag
+    ("replan-period-1e-9", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy", "replan",
+                                      "--period", "1e-9"], "--period: 1e-09 s is shorter than dt (0.01 s)"),
+    ("replan-period-below-dt", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy",
+                                          "replan", "--period", "0.001", "--dt", "0.01"],
+     "--period: 0.001 s is shorter than dt"),
+    ("replan-period-too-many-replans", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy",
+                                                  "replan", "--period", "1e-4", "--dt", "1e-4"],
+     "--period: 0.0001 s would replan"),
+    ("replan-measurement-noise-100", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy",
+                                                "replan", "--measurement-noise", "100"],
+     "--measurement-noise: 100 is more than the scene's extent"),
+    ("replan-measurement-noise-1e9", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy",
+                                                "replan", "--measurement-noise", "1e9"],
+     "--measurement-noise: 1e+09 is more than"),
+    ("feedback-turn-rate-1e-300", lambda t: ["simulate", _file(t, "s.yaml", GOOD + "field: {max_turn_rate: 1e-300}\n"),
+                                             "-o", "r.json"], "of it for turns at field.max_turn_rate 1e-300"),
+    ("generate-map-count-1e9", lambda t: ["generate", "map", _file(t, "m.map", "height 1\nwidth 3\nmap\n...\n"),
+                                          "--count", "1000000000", "--seed", "0", "-o", "out"],
+     "--count: at most 10000"),
+    ("generate-disk-count-10001", lambda t: ["generate", "disk", "--count", "10001", "--seed", "0", "-o", "out"],
+     "--count: at most 10000"),
     # simulate flags
     ("simulate-dt-tiny", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--dt", "1e-9"],
      "--dt: 1e-09 would take"),
@@ -441,6 +513,59 @@ def test_tunnel_map_at_cell_1e_200_ends_cleanly(tmp_path):
     assert res.returncode in (0, 1, 2), (res.returncode, res.stderr)
     if res.returncode == 2:  # a scene float64 cannot check is refused, saying why
         assert len(res.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("hidden", [1e12, 1e20, -1e15])
+def test_a_heading_far_from_zero_hides_no_jump_from_the_certificate(hidden):
+    sc = parse_scenario(FIELD_SCENE)
+    rows = _jump_rows(hidden)
+    table = Controls([r["heading"] for r in rows], [r["duration"] for r in rows],
+                     [r["speeds"] for r in rows])
+    cert = certify(sc, table)
+    assert not cert.ok and all("heading jumps by" in v for v in cert.violations), cert
+    # the same motion turning through the jump instead is certified, at any 2 pi k offset
+    for k in (0, 10 ** 6):
+        turned = Controls([0.0, 2 * np.pi * k, JUMP], [1.0, JUMP, 1.0], [[1.0], [0.0], [1.0]],
+                          turn_rates=[0.0, 1.0, 0.0])
+        assert certify(sc, turned).ok, k
+
+
+@pytest.mark.parametrize("initial", [1e9, 1e20, -3e15])
+def test_a_large_initial_heading_plans_like_its_reduced_angle(initial):
+    import yaml
+
+    reduced = float(np.arctan2(np.sin(initial), np.cos(initial)))
+    plans = []
+    for heading in (initial, reduced):
+        data = yaml.safe_load(GOOD)
+        data["field"] = {"max_turn_rate": 1.0, "initial_heading": heading}
+        sc = parse_scenario(data)
+        plan = solve(sc, time_limit=2)
+        assert plan.success, plan.message  # the stop-and-turn table missed the goals by 1e-7 (2.1 at 1e20)
+        assert certify(sc, plan.controls).ok
+        plans.append(plan)
+    assert plans[0].stats.extra["field"]["rotation_time"] == pytest.approx(
+        plans[1].stats.extra["field"]["rotation_time"], abs=1e-6)
+
+
+def test_export_library_refuses_a_not_found_plan(tmp_path):
+    from planner.control.export import command_stream
+
+    plan = planner.read_plan(_file(tmp_path, "p.json", NOT_FOUND))
+    with pytest.raises(InputError, match="plan: status not_found: its controls collide"):
+        command_stream(plan, 10.0)
+    assert len(command_stream(plan.controls, 10.0)) > 1  # the table itself, on purpose
+
+
+def test_feedback_sample_bound_counts_the_turns():
+    import yaml
+
+    data = yaml.safe_load(GOOD)
+    data["field"] = {"max_turn_rate": 1e-3}
+    with pytest.raises(InputError, match="for turns at field.max_turn_rate 0.001"):
+        planner.simulate(parse_scenario(data), "feedback", dt=0.01)
+    data["field"] = {"max_turn_rate": 1.0}
+    assert planner.simulate(parse_scenario(data), "feedback", dt=0.01).time_to_goal is not None
 
 
 def test_far_away_numpy_scenario_is_refused_by_solve():

@@ -49,7 +49,7 @@ from .._arrays import plain as _plain, read_only as _ro
 from .._enum import Choice
 from ..errors import InputError
 from ..control.plan import Controls, heading_integral
-from ..control.turning import fold_angle as _fold
+from ..control.turning import fold_angle as _fold, reduced_angle as _reduced
 from ..problem.scenario import Scenario
 from ..control.steps import StepPlan, hull_perimeter_value, optimal_steps
 
@@ -666,9 +666,14 @@ def simulate(
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
     q0 = hull_perimeter_value(x0, scenario.max_speeds)
-    horizon = 3.0 * q0 if policy is Policy.FEEDBACK or controls is None else controls.total_time
+    # the bound on samples includes the rotations (max_turn_rate 1e-300 ran on for 1e6 samples)
+    horizon = (_feedback_horizon(q0, scenario.field) if policy is Policy.FEEDBACK
+               else 3.0 * q0 if controls is None else controls.total_time)
     if horizon / dt > MAX_SAMPLES:
-        raise InputError(f"dt: {dt:g} would take {horizon / dt:.3g} samples over {horizon:.6g} s "
+        turns = ("" if policy is not Policy.FEEDBACK or scenario.field is None else
+                 f", {horizon - 3.0 * q0:.3g} s of it for turns at field.max_turn_rate "
+                 f"{scenario.field.max_turn_rate:g} rad/s")
+        raise InputError(f"dt: {dt:g} would take {horizon / dt:.3g} samples over {horizon:.6g} s{turns} "
                          f"(at most {MAX_SAMPLES:g}); use dt >= {horizon / MAX_SAMPLES:.3g}")
     noise = _Noise(disturbance, scenario.n_robots, rng)
     # Contacts are found relative to the scene's reference point: where the
@@ -702,8 +707,11 @@ def simulate(
         contacts=safety.count, min_clearance=float(safety.min_clearance), **extra)
 
 
-def _horizon_samples(q0: float, dt: float) -> int:
-    return int(math.ceil(3.0 * q0 / dt - 1e-9))
+def _feedback_horizon(q0: float, field_settings) -> float:
+    """Seconds the feedback law may run: 3 Q(x(0)), and with a rate-limited
+    field room for a few turns (each up to pi / (2 W))."""
+    slack = 0.0 if field_settings is None else 2.0 * np.pi / field_settings.max_turn_rate
+    return 3.0 * (q0 + slack)
 
 
 def _nearest_step(steps: StepPlan, heading: float | None, dt: float) -> int:
@@ -748,10 +756,8 @@ def _run_feedback(x0, q0, dt, tol, noise, safety, goals, *, controls, min_dwell,
     safety.add(0.0, 0.0, x + goals, x + goals)
     memory = _EdgeMemory()
     switches = 0
-    heading = None if field_settings is None else field_settings.initial_heading
-    # A rate-limited field may spend up to pi / (2 W) on each turn: allow a few.
-    slack = 0.0 if field_settings is None else 2.0 * np.pi / field_settings.max_turn_rate
-    for k in range(_horizon_samples(q0 + slack, dt)):
+    heading = None if field_settings is None else _reduced(field_settings.initial_heading)
+    for k in range(int(math.ceil(_feedback_horizon(q0, field_settings) / dt - 1e-9))):
         t = k * dt
         if np.max(np.hypot(x[:, 0], x[:, 1]), initial=0.0) <= tol:
             break

@@ -104,6 +104,10 @@ GAIN_RANGE = (0.5, 2.0)
 #: Default share of the period a replan may spend planning.
 TIME_SHARE = 0.5
 
+#: Most periods one run may take (over 3 Q(x(0))): each replan costs some
+#: milliseconds whatever its time limit, so a tiny period would never end.
+MAX_REPLANS = 10_000
+
 #: A heading change (radians) above which the run counts a switch: a replan
 #: re-solves the steps for the measurement, which nudges every heading a
 #: little; those nudges are not switches.
@@ -536,6 +540,25 @@ def _run_period(table: Controls, span: float, t: float, x: np.ndarray, *, dt, no
     return x, tau
 
 
+def _check_bounded(settings: ReplanSettings, scenario: Scenario, q0: float, dt: float) -> None:
+    """Refuse settings whose run would not end: a period shorter than a
+    sample (replans without motion between them), more than ``MAX_REPLANS``
+    periods in 3 Q(x(0)), or measurements noisier than the scene is large
+    (they say nothing, and the horizon grows with the plans made from them)."""
+    period = settings.period
+    if period < dt:
+        raise InputError(f"period: {period:g} s is shorter than dt ({dt:g} s); a replan needs at least "
+                         f"one sample")
+    if 3.0 * q0 / period > MAX_REPLANS:
+        raise InputError(f"period: {period:g} s would replan {3.0 * q0 / period:.3g} times over "
+                         f"{3.0 * q0:.6g} s (at most {MAX_REPLANS}); use period >= "
+                         f"{3.0 * q0 / MAX_REPLANS:.3g}")
+    extent = scenario.frame.length
+    if settings.measurement_noise > extent:
+        raise InputError(f"measurement_noise: {settings.measurement_noise:g} is more than the scene's "
+                         f"extent ({extent:.6g}): measurements would say nothing of the positions")
+
+
 def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, dt, tol, noise,
                safety, rng: np.random.Generator, seed: int):
     """The replan policy's run for :func:`planner.closedloop.feedback.simulate` (which
@@ -549,6 +572,7 @@ def run_replan(scenario: Scenario, settings: ReplanSettings | None, *, x0, q0, d
         # Its plans carry rotation rows that the shifted schedules do not model.
         raise InputError("field: the replan policy does not support a bounded field turn rate "
                          "yet; use --policy feedback or open-loop")
+    _check_bounded(settings, scenario, q0, dt)
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     n = len(goals)
     measure_rng = rng.spawn(1)[0]  # after the disturbance's streams: same gains as other policies

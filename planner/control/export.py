@@ -59,7 +59,11 @@ def command_stream(plan, rate: float) -> CommandStream:
     Raises
     ------
     InputError
-        For a bad rate (named ``rate``) or more than ``MAX_SAMPLES`` samples.
+        For a bad rate (named ``rate``) or more than ``MAX_SAMPLES`` samples;
+        for a plan that is not collision-free (named ``plan``: a
+        ``not_found`` plan's table is the colliding in-order schedule, as
+        :func:`~planner.planfile.write_controls_csv` refuses it too; pass
+        ``plan.controls`` to sample it anyway).
 
     Examples
     --------
@@ -71,6 +75,9 @@ def command_stream(plan, rate: float) -> CommandStream:
     >>> np.round(cs.angles, 3).tolist(), cs.speeds[:, 0].tolist()  # -0.1, not pi - 0.1
     ([0.1, 0.1, -0.1, -0.1, -0.1], [1.0, 1.0, -1.0, -1.0, 0.0])
     """
+    if isinstance(plan, Plan) and not plan.status.collision_free:
+        raise InputError(f"plan: status {plan.status.value}: its controls collide, so no command "
+                         f"stream is written")
     ctl = plan.controls if isinstance(plan, Plan) else plan
     if not isinstance(ctl, Controls):
         raise InputError(f"plan: expected a planner.Plan or Controls, got {type(plan).__name__}")

@@ -76,6 +76,19 @@ def fold_angle(delta):
     return np.mod(np.asarray(delta, dtype=float) + 0.5 * np.pi, np.pi) - 0.5 * np.pi
 
 
+def reduced_angle(angle: float | None) -> float | None:
+    """The same direction as ``angle`` in [-pi, pi] (None stays None): sine
+    and cosine reduce any angle exactly, where ``angle + turn`` near 1e9
+    would round every heading after it by 1e-7 rad (goals missed by as much).
+
+    Examples
+    --------
+    >>> round(reduced_angle(1e9), 12) == round(float(np.arctan2(np.sin(1e9), np.cos(1e9))), 12)
+    True
+    """
+    return None if angle is None else float(np.arctan2(np.sin(angle), np.cos(angle)))
+
+
 def _check_rate(max_turn_rate) -> float:
     if isinstance(max_turn_rate, bool) or not isinstance(max_turn_rate, (int, float, np.floating)) \
             or not (np.isfinite(max_turn_rate) and max_turn_rate > 0):
@@ -98,7 +111,8 @@ def rotation_time(controls: Controls, max_turn_rate: float, initial_heading: flo
     if len(h) == 0:
         return 0.0
     steps = np.abs(fold_angle(np.diff(h)))
-    first = abs(float(fold_angle(h[0] - initial_heading))) if initial_heading is not None else 0.0
+    start = reduced_angle(initial_heading)
+    first = abs(float(fold_angle(h[0] - start))) if start is not None else 0.0
     return float((first + steps.sum()) / rate)
 
 
@@ -124,7 +138,7 @@ def stop_and_turn(controls: Controls, max_turn_rate: float,
     keep = controls.durations > 0
     n = controls.speeds.shape[1]
     heads, durs, speeds, rates = [], [], [], []
-    prev = None if initial_heading is None else float(initial_heading)
+    prev = reduced_angle(initial_heading)
     for h, T, v in zip(controls.headings[keep], controls.durations[keep], controls.speeds[keep]):
         h = float(h)
         if prev is None:

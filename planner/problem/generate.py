@@ -58,6 +58,9 @@ OBSTACLE_SHRINK_TRIES = 50
 SCENARIO_TRIES = 20
 #: Decimals kept in the files (validated after rounding).
 DECIMALS = 6
+#: Most scenarios one call writes: file names number them with four digits
+#: (NNNN), and all are drawn and validated before the first is written.
+MAX_COUNT = 10_000
 
 
 def _clearance(radius: float) -> float:
@@ -196,9 +199,12 @@ _SAMPLERS = {Family.DISK: _disk_sampler, Family.CIRCLE: _circle_sampler,
              Family.CLUSTERS: _clusters_sampler}
 
 
-def _check_count(value, where, minimum):
+def _check_count(value, where, minimum, maximum=None):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise InputError(f"{where}: expected an integer >= {minimum}, got {_plain(value)!r}")
+    if maximum is not None and value > maximum:
+        raise InputError(f"{where}: at most {maximum} scenarios per call (four-digit file names), "
+                         f"got {_plain(value)!r}")
     return int(value)
 
 
@@ -315,7 +321,7 @@ def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
     5
     """
     family = Family.parse(family, "family")
-    count = _check_count(count, "count", 1)
+    count = _check_count(count, "count", 1, MAX_COUNT)
     seed = check_seed(seed, "seed")
     outdir = Path(os.fspath(outdir))
     if outdir.exists() and not outdir.is_dir():
@@ -401,7 +407,7 @@ def generate_map_family(map_file, count: int, seed: int, outdir, *, robots: int 
     ``outdir`` (see :func:`generate_map_scenario`)."""
     from .maps import load_map
 
-    count = _check_count(count, "count", 1)
+    count = _check_count(count, "count", 1, MAX_COUNT)
     seed = check_seed(seed, "seed")
     map_file = Path(os.fspath(map_file))
     grid = load_map(map_file)
