@@ -536,20 +536,27 @@ def _heading_jumps(headings, turns, initial, tol):
     """The jump (radians, in [0, pi/2]) from the heading before each row (the
     initial heading, then the end of the row before: its heading turned by
     its turn rate x duration) to the row's heading, modulo pi, and the
-    tolerance. Compared as unit vectors, whose sine and cosine reduce any
-    heading exactly: an angle difference of headings near 1e12 would keep
-    no digit below 1e-4, and a tolerance relative to the headings would let
-    every jump pass. The tolerance scales with the rotation a row does
-    (where rounding enters), never with the headings themselves."""
-    u = np.stack([np.cos(headings), np.sin(headings)], axis=1)
-    c, s = np.cos(turns), np.sin(turns)
-    ends = np.stack([u[:, 0] * c - u[:, 1] * s, u[:, 1] * c + u[:, 0] * s], axis=1)
-    start = np.full((1, 2), np.nan) if initial is None else np.array([[np.cos(initial), np.sin(initial)]])
-    before = np.concatenate([start, ends[:-1]])
-    cross = before[:, 0] * u[:, 1] - before[:, 1] * u[:, 0]
-    dot = before[:, 0] * u[:, 0] + before[:, 1] * u[:, 1]
-    jump = np.arctan2(np.abs(cross), np.abs(dot))  # NaN for no initial heading: no jump
-    return jump, tol * (1.0 + float(np.max(np.abs(turns), initial=0.0)))
+    tolerance of each. Compared as unit vectors, whose sine and cosine
+    reduce any heading exactly: an angle difference of headings near 1e12
+    keeps no digit below 1e-4, and the old tolerance, relative to the
+    largest heading, let every jump pass. The tolerance grows only by the
+    rounding of the turn before; where that rounding alone passes ``tol``
+    (a turn of more than ~5e5 rad) or the end heading is not a number, the
+    jump is unknown and counts as infinite (a violation)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        u = np.stack([np.cos(headings), np.sin(headings)], axis=1)
+        c, s = np.cos(turns), np.sin(turns)
+        ends = np.stack([u[:, 0] * c - u[:, 1] * s, u[:, 1] * c + u[:, 0] * s], axis=1)
+        start = np.full((1, 2), np.nan) if initial is None else np.array([[np.cos(initial), np.sin(initial)]])
+        before = np.concatenate([start, ends[:-1]])
+        cross = before[:, 0] * u[:, 1] - before[:, 1] * u[:, 0]
+        dot = before[:, 0] * u[:, 0] + before[:, 1] * u[:, 1]
+        jump = np.arctan2(np.abs(cross), np.abs(dot))
+        lost = 8.0 * np.finfo(float).eps * np.abs(np.concatenate([[0.0], turns[:-1]]))
+    known = np.ones(len(jump), bool)
+    known[:1] = initial is not None  # no initial heading: the first row starts anywhere
+    unknown = known & ~((jump >= 0) & (lost <= tol))
+    return np.where(unknown, np.inf, np.where(known, jump, 0.0)), np.where(unknown, tol, tol + lost)
 
 
 def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
@@ -571,7 +578,8 @@ def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
     jump, atol = _heading_jumps(headings, turn_rates * durations, settings.initial_heading, tol)
     for k in np.flatnonzero(jump > atol):
         where = "the initial heading" if k == 0 else f"the end of row {k - 1}"
-        report.add(f"row {k}: heading jumps by {jump[k]:.6g} rad from {where} "
+        amount = f"{jump[k]:.6g} rad" if np.isfinite(jump[k]) else "an amount float64 cannot resolve"
+        report.add(f"row {k}: heading jumps by {amount} from {where} "
                    f"(max_turn_rate {limit:.6g} allows no jumps)")
 
 

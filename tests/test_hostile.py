@@ -336,7 +336,10 @@ def _run_case(base: Path, case):
     argv = setup(folder)
     before = _snapshot(folder)
     t0 = time.monotonic()
-    res = subprocess.run(PLANNER + argv, capture_output=True, text=True, timeout=120, cwd=folder)
+    try:
+        res = subprocess.run(PLANNER + argv, capture_output=True, text=True, timeout=120, cwd=folder)
+    except subprocess.TimeoutExpired:  # that case fails, the others still report
+        res = subprocess.CompletedProcess(argv, None, "", "no answer in 120 s")
     return res, time.monotonic() - t0, before, _snapshot(folder)
 
 
@@ -528,6 +531,11 @@ def test_a_heading_far_from_zero_hides_no_jump_from_the_certificate(hidden):
         turned = Controls([0.0, 2 * np.pi * k, JUMP], [1.0, JUMP, 1.0], [[1.0], [0.0], [1.0]],
                           turn_rates=[0.0, 1.0, 0.0])
         assert certify(sc, turned).ok, k
+    # a turn of 2 pi 1e6 rad ends at a heading float64 cannot tell to 1e-9: refused, never passed
+    spun = Controls([0.0, 0.0, JUMP], [1.0, 2 * np.pi * 1e6 + JUMP, 1.0], [[1.0], [0.0], [1.0]],
+                    turn_rates=[0.0, 1.0, 0.0])
+    assert certify(sc, spun).violations == ("row 2: heading jumps by an amount float64 cannot resolve from "
+                                            "the end of row 1 (max_turn_rate 1 allows no jumps)",)
 
 
 @pytest.mark.parametrize("initial", [1e9, 1e20, -3e15])
@@ -558,14 +566,13 @@ def test_export_library_refuses_a_not_found_plan(tmp_path):
 
 
 def test_feedback_sample_bound_counts_the_turns():
-    import yaml
-
-    data = yaml.safe_load(GOOD)
-    data["field"] = {"max_turn_rate": 1e-3}
+    # one robot, no initial heading: no turn is needed, but up to 4 quarter
+    # turns at 1e-3 rad/s are allowed for (1.9e6 samples at dt 0.01)
+    scene = {"robots": [{"start": [0, 0], "goal": [1, 0]}], "field": {"max_turn_rate": 1e-3}}
     with pytest.raises(InputError, match="for turns at field.max_turn_rate 0.001"):
-        planner.simulate(parse_scenario(data), "feedback", dt=0.01)
-    data["field"] = {"max_turn_rate": 1.0}
-    assert planner.simulate(parse_scenario(data), "feedback", dt=0.01).time_to_goal is not None
+        planner.simulate(parse_scenario(scene), "feedback", dt=0.01)
+    scene["field"] = {"max_turn_rate": 1.0}
+    assert planner.simulate(parse_scenario(scene), "feedback", dt=0.01).time_to_goal is not None
 
 
 def test_far_away_numpy_scenario_is_refused_by_solve():

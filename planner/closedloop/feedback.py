@@ -666,7 +666,7 @@ def simulate(
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
     q0 = hull_perimeter_value(x0, scenario.max_speeds)
-    # the bound on samples includes the rotations (max_turn_rate 1e-300 ran on for 1e6 samples)
+    # the bound on samples includes the rotations (at max_turn_rate 1e-300 the run never ended)
     horizon = (_feedback_horizon(q0, scenario.field) if policy is Policy.FEEDBACK
                else 3.0 * q0 if controls is None else controls.total_time)
     if horizon / dt > MAX_SAMPLES:
