@@ -21,13 +21,21 @@ __all__ = ["main", "build_parser"]
 EXIT_OK, EXIT_NOT_FOUND, EXIT_INPUT = 0, 1, 2
 
 
+_DESCRIPTION = ("Minimum-time, collision-free motion plans for robots that all move in the\n"
+                "same direction at different speeds.")
+_EPILOG = ("exit status: 0 success, 1 no collision-free plan found (the plan file says why),\n"
+           "2 invalid input (one line naming the field; nothing written).\n"
+           "'planner COMMAND --help' for a command's flags; docs/cli.md for all of them.")
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit 2, as for every other bad input
         self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="planner", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="planner", formatter_class=argparse.RawDescriptionHelpFormatter,
+                     description=_DESCRIPTION, epilog=_EPILOG)
     parser.add_argument("--version", action="version", version=f"planner {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for add in _SUBCOMMANDS:
@@ -49,7 +57,7 @@ def _add_plan(sub) -> None:
     p.add_argument("--seed", type=int, metavar="N", help="random seed (>= 0); overrides the scenario")
     p.add_argument("--plot", metavar="FIG.png|svg|pdf", help="also draw the plan (see 'planner render')")
     p.add_argument("--optimal-only", action="store_true",
-                   help="no waypoint fallback: exit 1 unless an optimal plan is found")
+                   help="no fallbacks: exit 1 unless an optimal plan is found")
     p.add_argument("--gap", type=float, metavar="G",
                    help="stop improving a fallback plan once within G (relative, >= 0) of the "
                         "lower bound (default 0.05)")
@@ -176,17 +184,24 @@ def _cmd_plan(args) -> int:
         outputs.append((args.csv, lambda tmp: write_controls_csv(plan, tmp)))
     elif args.csv is not None:  # the only table collides: no controller may execute it
         note = f"; {args.csv} not written (no collision-free control table)"
+    plot_s = []  # the figure is drawn outside the time limit: timed on its own
     if args.plot is not None:
         from .render import save_figure
 
-        outputs.append((args.plot, lambda tmp: save_figure(plan, tmp)))
+        def draw(tmp):
+            t0 = time.perf_counter()
+            save_figure(plan, tmp)
+            plot_s.append(time.perf_counter() - t0)
+
+        outputs.append((args.plot, draw))
     write_all_or_none(outputs)
-    total = time.perf_counter() - started
+    total = time.perf_counter() - started - sum(plot_s)
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
           f"eta {plan.steps.eta}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
           f"limit (read {read_s:.3g}, solve {solve_s:.3g}, write "
           f"{total - solve_s - (solve_started - started):.3g})"
-          f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
+          + "".join(f", plot {s:.3g} s" for s in plot_s)
+          + f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
     return EXIT_OK if plan.success else EXIT_NOT_FOUND
 
 
@@ -539,7 +554,7 @@ def _add_batch(sub) -> None:
     p.add_argument("--repeat", type=_integer(1), default=1, metavar="K", help="runs per scenario")
     p.add_argument("--seed", type=int, metavar="N", help="base seed (>= 0); overrides scenarios")
     p.add_argument("--optimal-only", action="store_true",
-                   help="no waypoint fallback: a run is solved only by an optimal plan")
+                   help="no fallbacks: a run is solved only by an optimal plan")
     p.set_defaults(func=_cmd_batch)
 
 

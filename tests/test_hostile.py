@@ -10,6 +10,7 @@ per session, and each parametrized test asserts its own case.
 from __future__ import annotations
 
 import copy
+import functools
 import importlib
 import json
 import os
@@ -40,17 +41,17 @@ GOOD = ("robots:\n"
         "  - {start: [0, 1], goal: [1, 1.5], radius: 0.1}\n")
 
 
-def _plan_data() -> dict:
+@functools.cache
+def _plan() -> dict:
+    """The plan file of GOOD, which the plan-file cases edit (planned when a
+    case first needs it, not when the module is collected)."""
     import yaml
 
     return plan_to_dict(solve(parse_scenario(yaml.safe_load(GOOD)), time_limit=1))
 
 
-PLAN = _plan_data()
-
-
 def _edited(edit) -> str:
-    data = copy.deepcopy(PLAN)
+    data = copy.deepcopy(_plan())
     edit(data)
     return json.dumps(data)
 
@@ -79,6 +80,7 @@ def _idle_schedule_and_row(data):
     c["heading"], c["speeds"] = data["steps"][0]["heading"], data["steps"][0]["speeds"]
 
 
+@functools.cache
 def _not_found_plan() -> str:
     """blocked.yaml's plan: proved impossible, its in-order table collides."""
     sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "blocked.yaml")
@@ -86,8 +88,6 @@ def _not_found_plan() -> str:
     assert plan.status.value == "not_found"
     return json.dumps(plan_to_dict(plan))
 
-
-NOT_FOUND = _not_found_plan()
 
 #: A field turning at most 1 rad/s from heading 0; the goal is reached by
 #: 1 s at heading 0 and 1 s at JUMP (an instant jump the field cannot make).
@@ -105,6 +105,7 @@ def _jump_rows(hidden: float):
             {"heading": JUMP, "duration": 1.0, "speeds": [1.0], "turn_rate": 0.0}]
 
 
+@functools.cache
 def _jumping_field_plan() -> str:
     data = json.loads(json.dumps(plan_to_dict(solve(parse_scenario(FIELD_SCENE), time_limit=1))))
     data["controls"] = _jump_rows(1e12)
@@ -113,10 +114,9 @@ def _jumping_field_plan() -> str:
     return json.dumps(data)
 
 
-JUMPING = _jumping_field_plan()
-
-# An integer of 5001 digits (json.dumps of a plan never writes one).
-GIANT = json.dumps(PLAN).replace('"time_s": ', '"time_s": 1' + "0" * 5000 + ', "_": ', 1)
+def _giant() -> str:
+    """The plan file with an integer of 5001 digits (json.dumps of a plan never writes one)."""
+    return json.dumps(_plan()).replace('"time_s": ', '"time_s": 1' + "0" * 5000 + ', "_": ', 1)
 
 
 def _fifo(tmp: Path, name: str) -> str:
@@ -177,14 +177,14 @@ CASES = [
      "is the scenario file"),
     ("simulate-csv-is-o", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--csv", "r.json"],
      "is also the output -o"),
-    ("render-o-is-input", lambda t: ["render", _file(t, "p.png", json.dumps(PLAN)), "-o", "p.png"],
+    ("render-o-is-input", lambda t: ["render", _file(t, "p.png", json.dumps(_plan())), "-o", "p.png"],
      "is the plan file"),
-    ("export-o-is-input", lambda t: ["export", _file(t, "p.json", json.dumps(PLAN)), "--rate", "10",
+    ("export-o-is-input", lambda t: ["export", _file(t, "p.json", json.dumps(_plan())), "--rate", "10",
                                      "-o", "p.json"], "-o: p.json is the plan file"),
-    ("export-o-via-symlink", lambda t: ["export", _file(t, "p.json", json.dumps(PLAN)), "--rate", "10", "-o",
+    ("export-o-via-symlink", lambda t: ["export", _file(t, "p.json", json.dumps(_plan())), "--rate", "10", "-o",
                                         (os.symlink("p.json", t / "link.csv"), "link.csv")[1]],
      "-o: link.csv is the plan file"),
-    ("export-o-missing-dir", lambda t: ["export", _file(t, "p.json", json.dumps(PLAN)), "--rate", "10",
+    ("export-o-missing-dir", lambda t: ["export", _file(t, "p.json", json.dumps(_plan())), "--rate", "10",
                                         "-o", "no/c.csv"], "does not exist"),
     # a later output that cannot be written: nothing at all is written
     ("plan-csv-missing-dir", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--csv", "no/c.csv"],
@@ -224,11 +224,11 @@ CASES = [
     ("time-limit-nan", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--time-limit", "nan"],
      "--time-limit: must be finite"),
     # exports no controller may execute (issue 23)
-    ("export-not-found", lambda t: ["export", _file(t, "p.json", NOT_FOUND), "--rate", "10", "-o", "c.csv"],
+    ("export-not-found", lambda t: ["export", _file(t, "p.json", _not_found_plan()), "--rate", "10", "-o", "c.csv"],
      "plan: status not_found: its controls collide"),
-    ("export-heading-jump-hidden-by-1e12", lambda t: ["export", _file(t, "p.json", JUMPING), "--rate", "10",
+    ("export-heading-jump-hidden-by-1e12", lambda t: ["export", _file(t, "p.json", _jumping_field_plan()), "--rate", "10",
                                                       "-o", "c.csv"], "heading jumps by"),
-    ("render-heading-jump-hidden-by-1e12", lambda t: ["render", _file(t, "p.json", JUMPING), "-o", "f.png"],
+    ("render-heading-jump-hidden-by-1e12", lambda t: ["render", _file(t, "p.json", _jumping_field_plan()), "-o", "f.png"],
      "heading jumps by"),
     # runs that would not end (issue 23): refused up front, naming the flag
     ("replan-period-1e-9", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy", "replan",
@@ -279,7 +279,7 @@ CASES = [
                                       "-o", "f.png"], "stats.time_s: expected a finite number"),
     ("plan-waypoints-strings", lambda t: ["render", _file(t, "p.json", _edited(_set(["waypoints"], [["a", "b"]]))),
                                           "-o", "f.png"], "waypoints[0]"),
-    ("plan-giant-int", lambda t: ["render", _file(t, "p.json", GIANT), "-o", "f.png"], "digits"),
+    ("plan-giant-int", lambda t: ["render", _file(t, "p.json", _giant()), "-o", "f.png"], "digits"),
     ("plan-seed-giant", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "seed"], 10 ** 30))),
                                    "-o", "f.png"], "stats.seed"),
     ("plan-switches-bool", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "switches"], True))),
@@ -302,13 +302,13 @@ CASES = [
     ("plan-fifo", lambda t: ["animate", _fifo(t, "p.json"), "-o", "m.gif"], "not a regular file"),
     ("plan-huge", lambda t: ["render", _sparse(t, "p.json", 257 * 2 ** 20), "-o", "f.png"], "MiB limit"),
     # render / animate bounds
-    ("render-dt-tiny", lambda t: ["render", _file(t, "p.json", json.dumps(PLAN)), "-o", "f.png", "--dt", "1e-7"],
+    ("render-dt-tiny", lambda t: ["render", _file(t, "p.json", json.dumps(_plan())), "-o", "f.png", "--dt", "1e-7"],
      "--dt: 1e-07 gives"),
-    ("animate-frames-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+    ("animate-frames-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(_plan())), "-o", "m.gif",
                                        "--frames", "100000000"], "--frames: must be an integer"),
-    ("animate-fps-tiny", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+    ("animate-fps-tiny", lambda t: ["animate", _file(t, "p.json", json.dumps(_plan())), "-o", "m.gif",
                                     "--fps", "1e-9"], "--fps: must be a finite number"),
-    ("animate-fps-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(PLAN)), "-o", "m.gif",
+    ("animate-fps-huge", lambda t: ["animate", _file(t, "p.json", json.dumps(_plan())), "-o", "m.gif",
                                     "--fps", "1e9"], "--fps: must be a finite number"),
 ]
 if os.geteuid() != 0:  # root writes anywhere
@@ -345,12 +345,15 @@ def _run_case(base: Path, case):
 
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
+    _plan()  # once, before the cases' threads need it
     base = tmp_path_factory.mktemp("hostile")
     with ThreadPoolExecutor(4) as pool:
         results = list(pool.map(lambda c: _run_case(base, c), CASES))
     return {case[0]: r for case, r in zip(CASES, results)}
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("hostile-cli")  # one worker runs the cases' processes once
 @pytest.mark.parametrize("name, needle", [(c[0], c[2]) for c in CASES], ids=[c[0] for c in CASES])
 def test_hostile_input_ends_cleanly(outcomes, name, needle):
     res, seconds, before, after = outcomes[name]
@@ -385,6 +388,7 @@ def test_yaml_reads_1e3_as_a_number_and_accepts_merge_keys(tmp_path):
         load_scenario(path)
 
 
+@pytest.mark.slow
 def test_time_limit_1e300_is_capped_and_recorded(tmp_path):
     scen = tmp_path / "s.yaml"
     scen.write_text(GOOD)
@@ -457,6 +461,7 @@ def test_library_arguments_are_checked(call, error, match):
     assert "np.float64" not in str(info.value) and "\n" not in str(info.value)
 
 
+@pytest.mark.slow
 def test_map_image_beyond_the_pixel_limit_is_an_invalid_batch_row(tmp_path):
     folder = tmp_path / "sc"
     folder.mkdir()
@@ -473,6 +478,7 @@ def test_map_image_beyond_the_pixel_limit_is_an_invalid_batch_row(tmp_path):
 # Robots of speed 1 beside one of max_speed 1e300, 1e-300 or 1e-160: the
 # straight-line check squared drift bounds of 1e300 (OverflowError); a map of
 # cell 1e-200 made the box's area underflow to 0 (ZeroDivisionError).
+@pytest.mark.slow
 @pytest.mark.parametrize("speed", [1e300, 1e-300, 1e-160])
 def test_extreme_speed_ratios_plan_or_fail_as_data(speed):
     sc = Scenario.from_arrays([[0, 0], [0, 1]], [[1, 0], [1, 1.5]], radii=0.1, max_speeds=[speed, 1.0])
@@ -501,6 +507,7 @@ def test_straight_repetitions_at_a_tiny_scale():
     assert k_at(1e-200) == k_at(1.0) == 8  # the box's area (1e-400) underflowed to 0
 
 
+@pytest.mark.slow
 def test_tunnel_map_at_cell_1e_200_ends_cleanly(tmp_path):
     scenarios = Path(__file__).resolve().parent.parent / "scenarios"
     (tmp_path / "tunnel.map").write_text((scenarios / "maps" / "tunnel.map").read_text())
@@ -538,6 +545,7 @@ def test_a_heading_far_from_zero_hides_no_jump_from_the_certificate(hidden):
                                             "the end of row 1 (max_turn_rate 1 allows no jumps)",)
 
 
+@pytest.mark.timing  # asserts a plan found within 2 s
 @pytest.mark.parametrize("initial", [1e9, 1e20, -3e15])
 def test_a_large_initial_heading_plans_like_its_reduced_angle(initial):
     import yaml
@@ -559,7 +567,7 @@ def test_a_large_initial_heading_plans_like_its_reduced_angle(initial):
 def test_export_library_refuses_a_not_found_plan(tmp_path):
     from planner.control.export import command_stream
 
-    plan = planner.read_plan(_file(tmp_path, "p.json", NOT_FOUND))
+    plan = planner.read_plan(_file(tmp_path, "p.json", _not_found_plan()))
     with pytest.raises(InputError, match="plan: status not_found: its controls collide"):
         command_stream(plan, 10.0)
     assert len(command_stream(plan.controls, 10.0)) > 1  # the table itself, on purpose
@@ -600,6 +608,7 @@ def test_write_all_or_none_leaves_nothing_when_a_later_writer_fails(tmp_path):
 
 
 # -------------------------------------------------------------- honest records
+@pytest.mark.slow
 def test_not_found_plan_has_no_gap_and_no_csv(tmp_path):
     scenarios = Path(__file__).resolve().parent.parent / "scenarios"
     out, table = tmp_path / "p.json", tmp_path / "c.csv"
@@ -658,6 +667,7 @@ def _group(pgid: int) -> list[int]:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_batch_helpers_exit_when_the_driver_is_killed(tmp_path):
     folder = tmp_path / "sc"
@@ -735,6 +745,7 @@ def test_every_scenario_field_replaced_by_junk_is_refused_cleanly():
         assert _clean_refusals(yaml.safe_load(RICH), parse_scenario, ScenarioError) > 500
 
 
+@pytest.mark.slow
 def test_every_plan_file_field_replaced_by_junk_is_refused_cleanly():
     import yaml
 
