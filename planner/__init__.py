@@ -4,12 +4,12 @@ the same direction at different speeds.
 The pipeline, one module per idea, subpackages in the order data flows::
 
     problem/       scenario (YAML schema), maps (grid maps), generate
-    control/       steps (hull) -> plan, turning, replay, export
+    control/       steps (hull) -> plan, cost, turning, replay, export
     coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
-    clutter/       roadmap -> prioritized, bounds, sweep -> anytime; waypoints
+    clutter/       lattice -> roadmap -> prioritized, bounds, sweep -> anytime; waypoints
     solve          the driver: steps -> coordination -> search or clutter
     certificate    the independent exact check (with _arcs; no planning code)
-    planfile -> render / batch;  closedloop/ feedback, replan;  cli
+    planfile -> render / batch;  closedloop/ feedback, replan (Controller);  cli
 
 ``import planner`` is light: the names below are imported from their module
 on first use (PEP 562), so ``planner --help`` does not pay for numpy, scipy,
@@ -39,6 +39,7 @@ _LAZY = {
     **dict.fromkeys(("solve",), "solve"),
     **dict.fromkeys(("Disturbance", "SimulationResult", "feedback_control", "simulate"),
                     "closedloop.feedback"),
+    **dict.fromkeys(("Command", "Controller", "ReplanSettings"), "closedloop.replan"),
     **dict.fromkeys(("generate_family", "generate_scenario"), "problem.generate"),
     **dict.fromkeys(("run_batch", "summarize"), "batch"),
 }
@@ -54,6 +55,7 @@ __all__ = [
     "load_scenario", "parse_scenario", "certify", "Certificate", "replay", "Trajectory",
     "write_plan", "read_plan", "write_controls_csv", "solve",
     "feedback_control", "simulate", "Disturbance", "SimulationResult",
+    "Controller", "Command", "ReplanSettings",
     "generate_scenario", "generate_family", "run_batch", "summarize",
 ]
 

@@ -61,6 +61,9 @@ def _add_plan(sub) -> None:
     p.add_argument("--gap", type=float, metavar="G",
                    help="stop improving a fallback plan once within G (relative, >= 0) of the "
                         "lower bound (default 0.05)")
+    p.add_argument("--switch-cost", type=float, metavar="S",
+                   help="seconds (>= 0) charged per heading switch when plans are ranked; "
+                        "overrides the scenario's field.switch_cost (default 0)")
     p.set_defaults(func=_cmd_plan)
 
 
@@ -122,16 +125,46 @@ WRITE_RESERVE_S = 0.02
 MIN_SOLVE_S = 1e-3
 
 
-def _write_reserve(scenario, csv: bool) -> float:
-    """Seconds kept for writing the outputs of ``planner plan``: the numbers
-    of a plan of 1.5 times as many rows as the optimal steps (robots, steps,
-    controls, and the CSV's rows)."""
+#: Rows per robot a plan around obstacles is expected to have (a robot at a
+#: time along a path of a few corners), for the reserve kept before solving.
+ROWS_PER_ROBOT = 4
+
+
+#: The reserve for writing is at most this share of the time limit (the
+#: search needs time to find a plan at all).
+WRITE_SHARE_MAX = 0.3
+
+
+def _write_reserve(scenario, csv: bool, limit: float) -> float:
+    """Seconds kept for writing the outputs of ``planner plan``, before the
+    plan is known: the numbers of a plan of 1.5 times as many rows as the
+    optimal steps (``ROWS_PER_ROBOT`` a robot when there are obstacles),
+    with the scenario's robots and obstacle vertices (and the CSV's rows);
+    at most ``WRITE_SHARE_MAX`` of ``limit``."""
     from .control.steps import optimal_steps
+    from .planfile import file_numbers
 
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
-    rows = eta + eta // 2
-    numbers = scenario.n_robots * (5 + eta + rows * (2 if csv else 1))
-    return WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers
+    rows = max(eta + eta // 2, ROWS_PER_ROBOT * scenario.n_robots if scenario.obstacles else 0)
+    numbers = file_numbers(scenario, eta=eta, rows=rows, pieces=rows, csv=csv)
+    return min(WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers, WRITE_SHARE_MAX * limit)
+
+
+def _fit_for_writing(plan, csv: bool, left: float):
+    """``plan``, or its control table alone when writing its legs would not
+    fit in the ``left`` seconds (then the message says so)."""
+    from dataclasses import replace
+
+    from .planfile import plan_numbers, table_only
+
+    need = WRITE_RESERVE_S + WRITE_S_PER_NUMBER * plan_numbers(plan, csv)
+    if need <= left or not plan.legs:
+        return plan
+    small = table_only(plan)
+    if small is plan:
+        return plan
+    return replace(small, message=f"{plan.message}; the legs are not listed, to write within the limit "
+                                  f"(about {need:.2g} s of writing with them, {left:.2g} s left)")
 
 
 def _cmd_plan(args) -> int:
@@ -140,13 +173,17 @@ def _cmd_plan(args) -> int:
 
     started = time.perf_counter()  # --time-limit covers reading, planning and writing
     from ._atomic import write_all_or_none
+    from .control.cost import CostModel
     from .planfile import write_controls_csv, write_plan
-    from .problem.scenario import PlannerSettings, check_seed, check_time_limit, load_scenario
+    from .problem.scenario import (FieldSettings, PlannerSettings, check_seed, check_switch_cost,
+                                   check_time_limit, load_scenario)
     from .solve import check_gap, solve
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     gap = None if args.gap is None else check_gap(args.gap, "--gap")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
+    switch_cost = None if args.switch_cost is None else check_switch_cost(args.switch_cost,
+                                                                          "--switch-cost")
     _check_output(args.output, "-o")
     _check_distinct({"scenario file": args.scenario},
                     {"-o": args.output, "--csv": args.csv, "--plot": args.plot})
@@ -158,9 +195,12 @@ def _cmd_plan(args) -> int:
         check_output(args.plot, FIGURE_FORMATS, option="--plot")
         _check_output(args.plot, "--plot")
     scenario = load_scenario(args.scenario)
+    if switch_cost is not None:
+        scenario = scenario.with_settings(field=replace(scenario.field or FieldSettings(),
+                                                        switch_cost=switch_cost))
     limit = scenario.planner.time_limit if time_limit is None else time_limit
     read_s = time.perf_counter() - started
-    reserve = _write_reserve(scenario, args.csv is not None)
+    reserve = _write_reserve(scenario, args.csv is not None, limit)
     left = limit - (time.perf_counter() - started) - reserve
     solve_started = time.perf_counter()
     plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
@@ -177,8 +217,10 @@ def _cmd_plan(args) -> int:
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
                    scenario=plan.scenario.with_settings(
                        planner=PlannerSettings(limit, used.seed, used.optimal_only)))
+    plan = _fit_for_writing(plan, args.csv is not None, limit - (time.perf_counter() - started))
     # Every output is rendered to a temporary first: all appear, or none does.
-    outputs = [(args.output, lambda tmp: write_plan(plan, tmp))]
+    # solve() certified the plan (its controls are untouched here): no second certificate.
+    outputs = [(args.output, lambda tmp: write_plan(plan, tmp, certified=True))]
     note = ""
     if args.csv is not None and plan.success:
         outputs.append((args.csv, lambda tmp: write_controls_csv(plan, tmp)))
@@ -196,8 +238,11 @@ def _cmd_plan(args) -> int:
         outputs.append((args.plot, draw))
     write_all_or_none(outputs)
     total = time.perf_counter() - started - sum(plot_s)
+    model = CostModel.of(plan.scenario)
+    ranked = "" if model.is_time else (f", model cost {model.cost(plan.controls):.6g} "
+                                       f"({len(plan.controls)} rows)")
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
-          f"eta {plan.steps.eta}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
+          f"eta {plan.steps.eta}{ranked}), {scenario.n_robots} robots, {total:.3g} s of the {limit:g} s "
           f"limit (read {read_s:.3g}, solve {solve_s:.3g}, write "
           f"{total - solve_s - (solve_started - started):.3g})"
           + "".join(f", plot {s:.3g} s" for s in plot_s)

@@ -6,12 +6,16 @@ The JSON field names are a contract with controllers and other tools::
     format, version, status, message, name, description,
     cost, optimal_cost, lower_bound, worst_case_bound, optimality_gap,
     path_lower_bound, lower_bound_gap,
+    model_cost {total, moving, rotating, switches, switch_cost},
     robots [{name, start, goal, radius, max_speed}], obstacles, workspace, planner, field,
     steps [{duration, heading, speeds}], schedule [{step, duration}],
     controls [{heading, duration, speeds, turn_rate}], stats {planner, time_s,
     collision_checks, switches, seed, ...}, legs, waypoints
 
-Robots appear in the scenario's order throughout. The file embeds the whole
+``model_cost`` is the cost the stages ranked the plan by
+(:mod:`planner.control.cost`, from the embedded ``field``): its total
+seconds, the moving and rotating seconds, the heading switches and the
+seconds charged per switch. Robots appear in the scenario's order throughout. The file embeds the whole
 scenario, so :func:`read_plan` rebuilds the plan from it alone; it recomputes
 the optimal steps and checks them against the stored ones.
 
@@ -26,7 +30,7 @@ from __future__ import annotations
 import enum
 import json
 import math
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, is_dataclass, replace
 from typing import Mapping
 
 import numpy as np
@@ -36,12 +40,13 @@ from ._atomic import json_lines, number_table_csv, write_text_atomically
 from ._files import MAX_PLAN_BYTES, gc_paused, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
+from .control.cost import CostModel
 from .control.plan import Controls, Leg, Piece, Plan, Stats, Status
-from .problem.scenario import DiskObstacle, Scenario, parse_scenario
+from .problem.scenario import DiskObstacle, PolygonObstacle, Scenario, parse_scenario
 from .control.steps import optimal_steps
 
 __all__ = ["FORMAT", "VERSION", "plan_to_dict", "plan_from_dict", "write_plan", "read_plan",
-           "write_controls_csv", "scenario_to_dict"]
+           "write_controls_csv", "scenario_to_dict", "file_numbers", "plan_numbers", "table_only"]
 
 FORMAT = "samedir-plan"
 VERSION = 1
@@ -104,9 +109,10 @@ def scenario_to_dict(scenario: Scenario) -> dict:
 def _field_to_dict(settings):
     if settings is None:
         return None
-    return {"max_turn_rate": float(settings.max_turn_rate),
+    return {"max_turn_rate": None if settings.max_turn_rate is None else float(settings.max_turn_rate),
             "initial_heading": None if settings.initial_heading is None
-            else float(settings.initial_heading)}
+            else float(settings.initial_heading),
+            "switch_cost": float(settings.switch_cost)}
 
 
 def plan_to_dict(plan: Plan) -> dict:
@@ -136,6 +142,7 @@ def plan_to_dict(plan: Plan) -> dict:
         "optimality_gap": plan.optimality_gap,
         "path_lower_bound": float(plan.path_bound),
         "lower_bound_gap": plan.lower_bound_gap,
+        "model_cost": CostModel.of(plan.scenario).breakdown(ctl).as_dict(),
         "robots": sc["robots"],
         "obstacles": sc["obstacles"],
         "workspace": sc["workspace"],
@@ -170,11 +177,40 @@ def _check_leaves_certified(plan: Plan) -> None:
                              f"its controls: {cert.violations[0]}")
 
 
-def write_plan(plan: Plan, path) -> None:
+def file_numbers(scenario: Scenario, *, eta: int, rows: int, pieces: int = 0, legs=(),
+                 waypoints: int = 0, csv: bool = False) -> int:
+    """How many numbers a plan file holds (and its CSV table with ``csv``):
+    the robots, obstacle vertices, ``eta`` steps, ``pieces`` of schedule,
+    ``rows`` controls, the ``legs`` and ``waypoints``. What writing costs."""
+    n = scenario.n_robots
+    verts = sum(len(o.vertices) if isinstance(o, PolygonObstacle) else 1.5 for o in scenario.obstacles)
+    in_legs = sum(4 * n + leg.steps.eta * (n + 2) + 2 * len(leg.schedule) for leg in legs)
+    numbers = 5 * n + 2 * verts + eta * (n + 2) + 3 * pieces + rows * (n + 3) + in_legs + 2 * n * waypoints
+    return int(numbers + (rows * (n + 4) if csv else 0))
+
+
+def plan_numbers(plan: Plan, csv: bool = False) -> int:
+    """:func:`file_numbers` of ``plan``."""
+    return file_numbers(plan.scenario, eta=plan.steps.eta, rows=len(plan.controls), pieces=len(plan.schedule),
+                        legs=plan.legs, waypoints=len(plan.waypoints), csv=csv)
+
+
+def table_only(plan: Plan) -> Plan:
+    """A feasible plan without its legs, schedule and waypoints: the control
+    table alone, which the certificate still judges (the smallest file a
+    feasible plan can be written as)."""
+    if plan.status is not Status.FEASIBLE or not len(plan.controls):
+        return plan
+    return replace(plan, legs=(), schedule=(), waypoints=())
+
+
+def write_plan(plan: Plan, path, *, certified: bool = False) -> None:
     """Write ``plan`` as a JSON plan file, atomically.
 
-    A plan whose status claims it is collision-free is re-certified first; if
-    the certificate rejects it nothing is written.
+    A plan whose status claims it is collision-free is re-certified first
+    (unless ``certified``: the caller has it from :func:`planner.solve`,
+    which returns no such plan the certificate has not accepted); if the
+    certificate rejects it nothing is written.
 
     Raises
     ------
@@ -193,7 +229,8 @@ def write_plan(plan: Plan, path) -> None:
     'optimal'
     """
     data = plan_to_dict(plan)
-    _check_leaves_certified(plan)
+    if not certified:
+        _check_leaves_certified(plan)
     try:
         text = json_lines(data)
     except (TypeError, ValueError) as exc:
@@ -426,7 +463,7 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     # With a turning field the controls are the schedule's rows with rotation
     # rows in between and re-timed (planner.control.turning): only the certificate
     # can judge them, and rotations alone make a plan feasible.
-    turning = scenario.field is not None
+    turning = scenario.field is not None and scenario.field.turning
     # A feasible plan too large to list its legs (planner.clutter.anytime's
     # MAX_LEG_ENTRIES) carries the control table alone, with no schedule:
     # then, as with turning, only the certificate judges it.
@@ -496,6 +533,22 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
         got = _num(got, key)
         if abs(got - want) > 1e-9 * max(1.0, abs(want)):
             raise PlanFileError(f"{key}: {got:.6g} stored, but the plan gives {want:.6g}")
+    _check_model_cost(data.get("model_cost"), CostModel.of(scenario).breakdown(controls))
+
+
+def _check_model_cost(stored, want) -> None:
+    """``model_cost`` (optional: older files lack it) must be the breakdown
+    the embedded field's cost model gives the controls."""
+    if stored is None:
+        return
+    if not isinstance(stored, Mapping):
+        raise PlanFileError("model_cost: expected a mapping")
+    for key, value in want.as_dict().items():
+        where = f"model_cost.{key}"
+        got = _count(_get(stored, key, "model_cost."), where) if key == "switches" \
+            else _num(_get(stored, key, "model_cost."), where)
+        if abs(got - value) > 1e-9 * max(1.0, abs(value)):
+            raise PlanFileError(f"{where}: {got:.6g} stored, but the plan gives {value:.6g}")
 
 
 def read_plan(path) -> Plan:

@@ -50,7 +50,7 @@ from .._repr import summary_repr
 from .._enum import Choice
 from ..errors import InputError
 from ..control.plan import Controls, heading_integral
-from ..control.turning import fold_angle as _fold, reduced_angle as _reduced
+from ..control.cost import fold_angle as _fold, reduced_angle as _reduced
 from ..problem.scenario import Scenario
 from ..control.steps import StepPlan, hull_perimeter_value, optimal_steps
 
@@ -696,7 +696,9 @@ def simulate(
         times, xs, headings, speeds, switches, contact = run(
             x0, q0, dt, tolerance, noise, safety, local.goals.reshape(-1, 2),
             controls=controls, min_dwell=min_dwell, hysteresis=hysteresis,
-            bounds=scenario.max_speeds, field_settings=scenario.field)
+            bounds=scenario.max_speeds,
+            field_settings=scenario.field if scenario.field is not None and scenario.field.turning
+            else None)  # a field with only a switch cost lets headings jump
         extra = {"plan_cost": float(q0) if policy is Policy.FEEDBACK else controls.total_time}
 
     errors = np.hypot(xs[..., 0], xs[..., 1]).max(axis=1) if scenario.n_robots else np.zeros(len(xs))

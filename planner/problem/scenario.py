@@ -32,8 +32,9 @@ The YAML schema (field names are a contract; unknown keys are errors)::
       seed: 0                   # integer >= 0
       optimal_only: false       # refuse slower fallback plans
     field:                      # optional: the hardware's field rotation
-      max_turn_rate: 2.0        # rad/s, > 0 (absent field: headings jump)
-      initial_heading: 0.0      # radians (absent: the first heading is free)
+      max_turn_rate: 2.0        # rad/s, > 0 (absent: headings jump)
+      initial_heading: 0.0      # radians (absent: the first heading is free; needs max_turn_rate)
+      switch_cost: 0.0          # seconds, >= 0, charged per heading switch when plans are ranked
 
 Start and goal configurations must be collision-free (regions are open
 sets, so touching is allowed).
@@ -81,6 +82,14 @@ TOUCH_TOL = 1e-9
 #: distances, and beyond this the squares overflow float64.
 MAX_COORDINATE = 1e150
 
+#: The range of scene extents (:attr:`Frame.length`) planned with. The
+#: certificate works in the scene's own units at any scale, but the planners'
+#: checks do not: they square distances and multiply the squares (fourth
+#: powers), and OMPL and the roadmaps keep absolute tolerances near float64's
+#: epsilon. Shipped scenes scaled by 10^k plan as at k = 0 inside this range
+#: and lose plans (or, without the certificate, would collide) outside it.
+MIN_LENGTH, MAX_LENGTH = 1e-10, 1e40
+
 
 def _frozen_array(values, shape_tail=None) -> np.ndarray:
     arr = np.array(values, dtype=float)
@@ -126,6 +135,19 @@ class PolygonObstacle:
 
     vertices: np.ndarray
 
+    @classmethod
+    def from_ccw(cls, vertices: np.ndarray) -> "PolygonObstacle":
+        """A polygon from vertices (m, 2) already counter-clockwise (a map's
+        rectangles, a moved polygon), not reoriented; a read-only float
+        array (a view of one made for many polygons) is kept, not copied."""
+        v = vertices
+        if not (isinstance(v, np.ndarray) and v.dtype == np.float64 and not v.flags.writeable
+                and v.ndim == 2 and v.shape[1] == 2):
+            v = _frozen_array(v, (2,))
+        obj = object.__new__(cls)
+        object.__setattr__(obj, "vertices", v)
+        return obj
+
     def __post_init__(self):
         v = np.array(self.vertices, dtype=float)
         # Relative to the first vertex: the orientation must not depend on
@@ -167,14 +189,25 @@ class PlannerSettings:
 
 @dataclass(frozen=True)
 class FieldSettings:
-    """The driving field's rotation limit (Sec. V-2 of the paper).
+    """The driving field's rotation limit (Sec. V-2 of the paper) and what a
+    heading switch costs.
 
-    ``max_turn_rate`` W > 0 rad/s bounds |u'|; ``initial_heading`` is the
-    field's heading at t = 0 (None: free, the first row needs no rotation).
+    ``max_turn_rate`` W > 0 rad/s bounds |u'| (None: the heading jumps, as in
+    the paper); ``initial_heading`` is the field's heading at t = 0 (None:
+    free, the first row needs no rotation); ``switch_cost`` S >= 0 seconds
+    is added per heading switch when plans are ranked
+    (:mod:`planner.control.cost`). A field with only ``switch_cost`` changes
+    which plan is chosen, not what a plan may do: its headings still jump.
     """
 
-    max_turn_rate: float
+    max_turn_rate: float | None = None
     initial_heading: float | None = None
+    switch_cost: float = 0.0
+
+    @property
+    def turning(self) -> bool:
+        """True when the turn rate is bounded (rotations take time)."""
+        return self.max_turn_rate is not None
 
 
 @dataclass(frozen=True)
@@ -221,11 +254,16 @@ class Frame:
     def check_resolution(self, rel: float = TOUCH_TOL) -> None:
         """Raise :class:`ScenarioError` when float64 cannot resolve the scene
         to ``rel`` times its extent (say, a scene of extent 6 placed at 1e9,
-        where neighbouring numbers are 1.2e-7 apart)."""
-        if not self.length <= MAX_COORDINATE:
-            raise ScenarioError(self.length_of, f"the scene's extent ({self.length:.3g}) is beyond "
-                                                f"{MAX_COORDINATE:g}: the squared distances of the "
-                                                f"checks would overflow float64")
+        where neighbouring numbers are 1.2e-7 apart), or when its extent is
+        outside [``MIN_LENGTH``, ``MAX_LENGTH``], where the planners' checks
+        no longer hold (a scene of extent 1e-200, say, whose squared
+        distances underflow)."""
+        if not MIN_LENGTH <= self.length <= MAX_LENGTH:  # also NaN
+            side = "below" if self.length < MIN_LENGTH else "beyond"
+            raise ScenarioError(self.length_of, (
+                f"the scene's extent ({self.length:.3g}) is {side} what the planners' checks "
+                f"resolve in float64 ({MIN_LENGTH:g} to {MAX_LENGTH:g}: they square distances "
+                f"and keep absolute tolerances); express the scene in other units"))
         if not self.magnitude <= MAX_COORDINATE:  # also NaN: an overflowing distance
             raise ScenarioError(self.magnitude_of, f"coordinates beyond {MAX_COORDINATE:g} (here "
                                                    f"{self.magnitude:.3g}): the squared distances "
@@ -252,18 +290,43 @@ def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obsta
         length_of = (f"robots[{int(np.argmax(radii))}].radius"
                      if not 2.0 * r <= float(np.hypot(*spread)) else "robots")
         magnitude, where = float(np.abs(pts).max()), "robots"
-        reach = []
-        for obs in obstacles:
-            if isinstance(obs, DiskObstacle):
-                reach.append(float(np.hypot(*(obs.center - origin))) + obs.radius)
-            else:
-                reach.append(float(np.hypot(*(obs.vertices - origin).T).max()))
-    if reach and max(reach) > magnitude:
+        reach = _obstacle_reach(obstacles, origin)
+    if len(reach) and reach.max() > magnitude:
         k = int(np.argmax(reach))
-        magnitude, where = max(reach), f"obstacles[{k}]"
+        magnitude, where = float(reach.max()), f"obstacles[{k}]"
     if length == 0.0:  # one point robot that does not move: nothing to compare with
         length = 1.0
     return Frame(_frozen_array(origin), length, magnitude, where, length_of)
+
+
+def _moved_obstacles(obstacles, d: np.ndarray) -> tuple:
+    """``obstacles`` moved by ``d``: all polygon vertices in one array (views of it)."""
+    out = [DiskObstacle(o.center + d, o.radius) if isinstance(o, DiskObstacle) else None for o in obstacles]
+    polys = [k for k, o in enumerate(out) if o is None]
+    if polys:
+        verts = [obstacles[k].vertices for k in polys]
+        moved = np.concatenate(verts) + d
+        moved.setflags(write=False)
+        ends = np.cumsum([len(v) for v in verts]).tolist()
+        for k, a, b in zip(polys, [0] + ends[:-1], ends):
+            out[k] = PolygonObstacle.from_ccw(moved[a:b])
+    return tuple(out)
+
+
+def _obstacle_reach(obstacles, origin) -> np.ndarray:
+    """(k,) how far each obstacle reaches from ``origin``: one pass over all
+    polygon vertices at once (a map has thousands of polygons)."""
+    reach = np.empty(len(obstacles))
+    disk = np.array([isinstance(o, DiskObstacle) for o in obstacles], bool)
+    for k in np.flatnonzero(disk):
+        reach[k] = float(np.hypot(*(obstacles[k].center - origin))) + obstacles[k].radius
+    polys = np.flatnonzero(~disk)
+    if len(polys):
+        verts = [obstacles[k].vertices for k in polys]
+        d = np.hypot(*(np.concatenate(verts) - origin).T)
+        start = np.concatenate([[0], np.cumsum([len(v) for v in verts])[:-1]])
+        reach[polys] = np.maximum.reduceat(d, start)
+    return reach
 
 
 def _per_robot(values, name: str, what: str, n: int, *, strict: bool) -> np.ndarray:
@@ -329,8 +392,7 @@ class Scenario:
     def translated(self, offset) -> "Scenario":
         """The same scene moved by ``offset`` (2,): robots, obstacles and walls."""
         d = np.asarray(offset, dtype=float).reshape(2)
-        obstacles = tuple(DiskObstacle(o.center + d, o.radius) if isinstance(o, DiskObstacle)
-                          else PolygonObstacle(o.vertices + d) for o in self.obstacles)
+        obstacles = _moved_obstacles(self.obstacles, d)
         ws = self.workspace
         if ws is not None:
             ws = Workspace(ws.xmin + d[0], ws.ymin + d[1], ws.xmax + d[0], ws.ymax + d[1])
@@ -511,7 +573,7 @@ def _points_arg(value, where: str) -> np.ndarray:
 _TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "map", "cell", "origin",
              "planner", "field")
 _ROBOT_KEYS = ("name", "start", "goal", "radius", "max_speed")
-_FIELD_KEYS = ("max_turn_rate", "initial_heading")
+_FIELD_KEYS = ("max_turn_rate", "initial_heading", "switch_cost")
 _DISK_KEYS = ("center", "radius")
 _POLYGON_KEYS = ("polygon",)
 _PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
@@ -880,26 +942,50 @@ def _check_pairs(scenario, pts, when, atol):
 
 
 def _check_obstacles(scenario, pts, when, atol):
-    import shapely
-    from shapely.geometry import Polygon
-
+    """The first obstacle (in order) a robot overlaps, and its first robot;
+    polygons through an index (a map has thousands)."""
     radii = scenario.radii
-    points = None  # shapely points, made only for polygons (0.1 s per 1e5 robots)
-    for o, obs in enumerate(scenario.obstacles):
-        if isinstance(obs, DiskObstacle):
-            gap = np.hypot(*(pts - obs.center).T) - radii - obs.radius
-            bad = np.flatnonzero(gap < -atol)
-        else:
-            if points is None:
-                points = shapely.points(pts) if len(pts) else np.zeros(0, dtype=object)
-            poly = Polygon(obs.vertices)
-            # A point robot on an edge touches; one inside (deeper than atol) overlaps.
-            core = poly.buffer(-atol, join_style="mitre") if atol > 0 else poly
-            bad = np.flatnonzero((shapely.distance(poly, points) < radii - atol)
-                                 | shapely.contains(core, points))
+    worst = None  # (obstacle, robot)
+    is_disk = [isinstance(obs, DiskObstacle) for obs in scenario.obstacles]
+    for o in (o for o, disk in enumerate(is_disk) if disk):
+        obs = scenario.obstacles[o]
+        gap = np.hypot(*(pts - obs.center).T) - radii - obs.radius
+        bad = np.flatnonzero(gap < -atol)
         if len(bad):
-            i = int(bad[0])
-            raise _overlap(f"robots[{i}]", f"{_label(scenario, i)} and obstacles[{o}] overlap at {when}")
+            worst = (o, int(bad[0]))
+            break
+    hit = _polygon_overlaps(scenario, [o for o, disk in enumerate(is_disk) if not disk], pts, atol)
+    if hit is not None and (worst is None or hit < worst):
+        worst = hit
+    if worst is not None:
+        o, i = worst
+        raise _overlap(f"robots[{i}]", f"{_label(scenario, i)} and obstacles[{o}] overlap at {when}")
+
+
+def _polygon_overlaps(scenario, index, pts, atol):
+    """(obstacle, robot) of the first polygon (``scenario.obstacles[k]`` for
+    k in ``index``) a robot disk overlaps, or None."""
+    import shapely
+
+    if not index or not len(pts):
+        return None
+    radii = scenario.radii
+    verts = [scenario.obstacles[o].vertices for o in index]
+    rings = shapely.linearrings(np.concatenate(verts), indices=np.repeat(np.arange(len(verts)),
+                                                                         [len(v) for v in verts]))
+    polys = shapely.polygons(rings)
+    points = shapely.points(pts)
+    pi, gi = shapely.STRtree(polys).query(points, predicate="dwithin", distance=float(radii.max()) + atol)
+    if not len(pi):
+        return None
+    # A point robot on an edge touches; one inside (deeper than atol) overlaps.
+    core = shapely.buffer(polys[gi], -atol, join_style="mitre") if atol > 0 else polys[gi]
+    bad = (shapely.distance(polys[gi], points[pi]) < radii[pi] - atol) | shapely.contains(core, points[pi])
+    if not bad.any():
+        return None
+    o = np.asarray(index)[gi[bad]]
+    first = np.lexsort((pi[bad], o))[0]
+    return int(o[first]), int(pi[bad][first])
 
 
 def _check_walls(scenario, pts, when, atol):
@@ -1190,12 +1276,26 @@ def _field(value) -> FieldSettings:
     if not isinstance(value, Mapping):
         raise ScenarioError("field", f"expected a mapping, got {_kind(value)}")
     _check_keys(value, _FIELD_KEYS, "field")
-    if "max_turn_rate" not in value:
-        raise ScenarioError("field", "missing 'max_turn_rate' (rad/s)")
-    rate = _number(value["max_turn_rate"], "field.max_turn_rate")
-    if not rate > 0:
-        raise ScenarioError("field.max_turn_rate", "must be > 0")
+    if value.get("max_turn_rate") is None and value.get("switch_cost") is None:
+        raise ScenarioError("field", "missing 'max_turn_rate' (rad/s) or 'switch_cost' (s)")
+    rate = value.get("max_turn_rate")
+    if rate is not None:
+        rate = _number(rate, "field.max_turn_rate")
+        if not rate > 0:
+            raise ScenarioError("field.max_turn_rate", "must be > 0")
     heading = value.get("initial_heading")
     if heading is not None:
+        if rate is None:
+            raise ScenarioError("field.initial_heading", "needs field.max_turn_rate (without a "
+                                "turn rate the heading jumps)")
         heading = _number(heading, "field.initial_heading")
-    return FieldSettings(rate, heading)
+    return FieldSettings(rate, heading, check_switch_cost(value.get("switch_cost", 0.0),
+                                                          "field.switch_cost"))
+
+
+def check_switch_cost(value, where: str = "switch_cost") -> float:
+    """Seconds per heading switch: a finite number >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0:
+        raise ScenarioError(where, f"expected a finite number >= 0 (seconds), got {value!r}")
+    return float(value)
