@@ -111,6 +111,7 @@ def _jumping_field_plan() -> str:
     data["controls"] = _jump_rows(1e12)
     data["cost"] = 2.0
     data["optimality_gap"] = 2.0 / data["optimal_cost"] - 1.0
+    data.pop("model_cost", None)  # optional; only the jump is wrong
     return json.dumps(data)
 
 
