@@ -791,6 +791,33 @@ def _report_speed_limits(scenario, report, speeds, fast, bounds) -> None:
                    f"|v| must be <= {bounds[i]:.6g}")
 
 
+def _heading_jumps(headings, turns, initial, tol):
+    """The jump (radians, in [0, pi/2]) from the heading before each row (the
+    initial heading, then the end of the row before: its heading turned by
+    its turn rate x duration) to the row's heading, modulo pi, and the
+    tolerance of each. Compared as unit vectors, whose sine and cosine
+    reduce any heading exactly: an angle difference of headings near 1e12
+    keeps no digit below 1e-4, and the old tolerance, relative to the
+    largest heading, let every jump pass. The tolerance grows only by the
+    rounding of the turn before; where that rounding alone passes ``tol``
+    (a turn of more than ~5e5 rad) or the end heading is not a number, the
+    jump is unknown and counts as infinite (a violation)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        u = np.stack([np.cos(headings), np.sin(headings)], axis=1)
+        c, s = np.cos(turns), np.sin(turns)
+        ends = np.stack([u[:, 0] * c - u[:, 1] * s, u[:, 1] * c + u[:, 0] * s], axis=1)
+        start = np.full((1, 2), np.nan) if initial is None else np.array([[np.cos(initial), np.sin(initial)]])
+        before = np.concatenate([start, ends[:-1]])
+        cross = before[:, 0] * u[:, 1] - before[:, 1] * u[:, 0]
+        dot = before[:, 0] * u[:, 0] + before[:, 1] * u[:, 1]
+        jump = np.arctan2(np.abs(cross), np.abs(dot))
+        lost = 8.0 * np.finfo(float).eps * np.abs(np.concatenate([[0.0], turns[:-1]]))
+    known = np.ones(len(jump), bool)
+    known[:1] = initial is not None  # no initial heading: the first row starts anywhere
+    unknown = known & ~((jump >= 0) & (lost <= tol))
+    return np.where(unknown, np.inf, np.where(known, jump, 0.0)), np.where(unknown, tol, tol + lost)
+
+
 def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
     """Turn rates finite and, with a ``field``, within its max_turn_rate;
     headings continuous between rows modulo pi (u and -u with negated speeds
@@ -807,14 +834,11 @@ def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
     limit = float(settings.max_turn_rate)
     for k in np.flatnonzero(~(np.abs(turn_rates) <= limit * (1.0 + tol))):
         report.add(f"row {k}: turn rate {turn_rates[k]:.6g} rad/s, |w| must be <= {limit:.6g}")
-    ends = headings + turn_rates * durations
-    before = np.concatenate([[np.nan if settings.initial_heading is None
-                              else float(settings.initial_heading)], ends[:-1]])
-    jump = np.abs(np.mod(headings - before + 0.5 * np.pi, np.pi) - 0.5 * np.pi)
-    atol = tol * max(1.0, float(np.max(np.abs(headings), initial=0.0)))
+    jump, atol = _heading_jumps(headings, turn_rates * durations, settings.initial_heading, tol)
     for k in np.flatnonzero(jump > atol):
         where = "the initial heading" if k == 0 else f"the end of row {k - 1}"
-        report.add(f"row {k}: heading jumps by {jump[k]:.6g} rad from {where} "
+        amount = f"{jump[k]:.6g} rad" if np.isfinite(jump[k]) else "an amount float64 cannot resolve"
+        report.add(f"row {k}: heading jumps by {amount} from {where} "
                    f"(max_turn_rate {limit:.6g} allows no jumps)")
 
 

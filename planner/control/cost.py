@@ -38,7 +38,7 @@ import numpy as np
 from ..errors import InputError
 from .plan import Controls
 
-__all__ = ["Cost", "CostModel", "fold_angle", "rotation_time"]
+__all__ = ["Cost", "CostModel", "fold_angle", "reduced_angle", "rotation_time"]
 
 #: Headings closer than this (radians, after folding) are one heading.
 SAME_HEADING = 1e-9
@@ -47,6 +47,19 @@ SAME_HEADING = 1e-9
 def fold_angle(delta):
     """An angle difference folded into [-pi/2, pi/2) (headings are equal mod pi)."""
     return np.mod(np.asarray(delta, dtype=float) + 0.5 * np.pi, np.pi) - 0.5 * np.pi
+
+
+def reduced_angle(angle: float | None) -> float | None:
+    """The same direction as ``angle`` in [-pi, pi] (None stays None): sine
+    and cosine reduce any angle exactly, where ``angle + turn`` near 1e9
+    would round every heading after it by 1e-7 rad (goals missed by as much).
+
+    Examples
+    --------
+    >>> round(reduced_angle(1e9), 12) == round(float(np.arctan2(np.sin(1e9), np.cos(1e9))), 12)
+    True
+    """
+    return None if angle is None else float(np.arctan2(np.sin(angle), np.cos(angle)))
 
 
 def check_rate(max_turn_rate) -> float:
@@ -66,7 +79,8 @@ def _jumps(controls: Controls, initial_heading: float | None) -> np.ndarray:
     if len(starts) == 0:
         return np.zeros(0)
     ends = (controls.headings + controls.turn_rates * controls.durations)[keep]
-    first = 0.0 if initial_heading is None else abs(float(fold_angle(starts[0] - initial_heading)))
+    start = reduced_angle(initial_heading)
+    first = 0.0 if start is None else abs(float(fold_angle(starts[0] - start)))
     return np.concatenate([[first], np.abs(fold_angle(starts[1:] - ends[:-1]))])
 
 
@@ -93,7 +107,7 @@ def count_heading_switches(controls: Controls, initial_heading: float | None = N
     if len(h) == 0:
         return 0
     if initial_heading is not None:
-        h = np.concatenate([[float(initial_heading)], h])
+        h = np.concatenate([[reduced_angle(initial_heading)], h])
     return int(np.count_nonzero(np.abs(fold_angle(np.diff(h))) > SAME_HEADING))
 
 

@@ -45,7 +45,7 @@ from ..certificate import certify
 from .. import budget as split
 from ..budget import Budget, past
 from ..errors import DeadlineExceeded
-from .cost import CostModel, check_rate as _check_rate, fold_angle, rotation_time
+from .cost import CostModel, check_rate as _check_rate, fold_angle, reduced_angle, rotation_time
 from .plan import Controls, Piece, Plan, Status, heading_integral
 from ..problem.scenario import Scenario
 
@@ -92,7 +92,7 @@ def stop_and_turn(controls: Controls, max_turn_rate: float,
     keep = controls.durations > 0
     n = controls.speeds.shape[1]
     heads, durs, speeds, rates = [], [], [], []
-    prev = None if initial_heading is None else float(initial_heading)
+    prev = reduced_angle(initial_heading)
     for h, T, v in zip(controls.headings[keep], controls.durations[keep], controls.speeds[keep]):
         h = float(h)
         if prev is None:
