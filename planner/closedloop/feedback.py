@@ -674,7 +674,8 @@ def simulate(
     horizon = (_feedback_horizon(q0, scenario.field) if policy is Policy.FEEDBACK
                else 3.0 * q0 if controls is None else controls.total_time)
     if horizon / dt > MAX_SAMPLES:
-        turns = ("" if policy is not Policy.FEEDBACK or scenario.field is None else
+        turning = scenario.field is not None and scenario.field.turning
+        turns = ("" if policy is not Policy.FEEDBACK or not turning else
                  f", {horizon - 3.0 * q0:.3g} s of it for turns at field.max_turn_rate "
                  f"{scenario.field.max_turn_rate:g} rad/s")
         raise InputError(f"dt: {dt:g} would take {horizon / dt:.3g} samples over {horizon:.6g} s{turns} "
@@ -716,7 +717,8 @@ def simulate(
 def _feedback_horizon(q0: float, field_settings) -> float:
     """Seconds the feedback law may run: 3 Q(x(0)), and with a rate-limited
     field room for a few turns (each up to pi / (2 W))."""
-    slack = 0.0 if field_settings is None else 2.0 * np.pi / field_settings.max_turn_rate
+    turning = field_settings is not None and field_settings.turning
+    slack = 2.0 * np.pi / field_settings.max_turn_rate if turning else 0.0
     return 3.0 * (q0 + slack)
 
 
