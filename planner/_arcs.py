@@ -178,6 +178,8 @@ def check_turning_row(local, report, k, a, s, h, w, T, tol, label):
 
     ``local`` is the certificate's scene in its own frame (``radii``,
     ``disks`` [(index, centre, radius)], ``polygons`` [(index, Polygon)],
+    ``near_polygons(geoms, reach)`` (positions in ``polygons``) and
+    ``polygon_reach`` (the largest vertex norm),
     ``walls`` (xmin, ymin, xmax, ymax) or None); ``report`` collects
     violations and clearances (``add``, ``clearance``); ``label(i)`` names
     robot i. Returns the end positions (n, 2).
@@ -188,6 +190,21 @@ def check_turning_row(local, report, k, a, s, h, w, T, tol, label):
     """
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         return _check_turning_row(local, report, k, a, s, h, w, T, tol, label)
+
+
+def _near_polygons(local, a, s, T, arcs, tol):
+    """The polygons a row's arcs can come near: a robot stays within its arc
+    length |s| T of its start, so only polygons within that, its radius and
+    the rounding bound of the start points can touch or be reported (all of
+    them when that reach is not finite)."""
+    import shapely
+
+    reach = (np.abs(s) * T + local.radii
+             + rounding_bound(arcs[0], arcs[1], local.polygon_reach)).max(initial=0.0)
+    if not np.isfinite(reach):
+        return local.polygons
+    near = local.near_polygons(shapely.points(a), float(reach) * (1.0 + 1e-9) + 2.0 * tol)
+    return [local.polygons[q] for q in near]
 
 
 def _check_turning_row(local, report, k, a, s, h, w, T, tol, label):
@@ -216,7 +233,7 @@ def _check_turning_row(local, report, k, a, s, h, w, T, tol, label):
         for i in np.flatnonzero(_bad(gap, tol)):
             report.add(f"row {k}: {label(int(i))} overlaps obstacles[{o}] (disk) by "
                        f"{_by(report.length(gap[i]))} (turning)")
-    for o, poly in local.polygons:
+    for o, poly in _near_polygons(local, a, s, T, arcs, tol):
         verts = np.asarray(poly.exterior.coords, dtype=float)[:-1]
         edges = list(zip(verts, np.roll(verts, -1, axis=0)))
         dist = np.min([arc_segment_distance(*arcs, A, B) for A, B in edges], axis=0)

@@ -105,14 +105,22 @@ _NO_OVERFLOW = 1e300
 _FAR_EXPONENT = 450
 
 
-def _obstacle_reach(scenario, origin, shift) -> float:
+def _stacked_vertices(scenario):
+    """The polygon obstacles' indices, vertex counts and vertices stacked
+    (N, 2), gathered once (a map has tens of thousands of polygons)."""
+    ids = [o for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "vertices")]
+    vertices = [np.asarray(scenario.obstacles[o].vertices, dtype=float).reshape(-1, 2) for o in ids]
+    sizes = np.array([len(v) for v in vertices], dtype=int)
+    return ids, sizes, np.concatenate(vertices) if ids else np.zeros((0, 2))
+
+
+def _obstacle_reach(scenario, vertices, origin, shift) -> float:
     """How far the obstacles and walls reach from ``origin`` (coordinates
-    divided by 2**shift, where they do not overflow)."""
+    divided by 2**shift, where they do not overflow); ``vertices`` are all
+    the polygons' vertices, stacked (N, 2)."""
     disks = [o for o in scenario.obstacles if hasattr(o, "center")]
-    polys = [o.vertices for o in scenario.obstacles if hasattr(o, "vertices")]
     centres = np.array([o.center for o in disks], dtype=float).reshape(-1, 2)
     radii = np.array([o.radius for o in disks], dtype=float)
-    vertices = np.concatenate(polys).reshape(-1, 2) if polys else np.zeros((0, 2))
     ws = scenario.workspace
     corners = (np.zeros((0, 2)) if ws is None else
                np.array([[ws.xmin, ws.ymin], [ws.xmax, ws.ymax]], dtype=float))
@@ -198,7 +206,8 @@ class _Local:
         # unless an obstacle reaches so far that its squares would overflow
         e = shift + int(np.frexp(extent)[1]) if 0.0 < extent < np.inf else 0
         self.raw_extent = float(np.ldexp(extent, shift)) if extent else 1.0
-        far = _obstacle_reach(scenario, origin, shift)
+        polygon_ids, sizes, raw = _stacked_vertices(scenario)
+        far = _obstacle_reach(scenario, raw, origin, shift)
         if 0.0 < far < np.inf:
             e = max(e, shift + int(np.frexp(far)[1]) - _FAR_EXPONENT)
         self.unit = float(np.ldexp(1.0, e))
@@ -218,18 +227,14 @@ class _Local:
                       for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
         self.disk_centres = np.array([c for _, c, _ in self.disks], float).reshape(-1, 2)
         self.disk_radii = np.array([r for _, _, r in self.disks], float)
-        polygons = [(o, obs.vertices) for o, obs in enumerate(scenario.obstacles)
-                    if hasattr(obs, "vertices")]
-        # all vertices placed at once (a map has tens of thousands of polygons)
-        placed = self.place(np.concatenate([v for _, v in polygons]).reshape(-1, 2)
-                            if polygons else np.zeros((0, 2)))
-        cuts = np.cumsum([len(v) for _, v in polygons])[:-1]
-        vertices = [(o, v) for (o, _), v in zip(polygons, np.split(placed, cuts))]
+        placed = self.place(raw)
+        with np.errstate(over="ignore", invalid="ignore"):
+            self.polygon_reach = float(np.hypot(placed[:, 0], placed[:, 1]).max(initial=0.0))
         ws = scenario.workspace
         self.walls = None if ws is None else tuple(
             float(v) for v in np.concatenate([self.place([ws.xmin, ws.ymin]),
                                               self.place([ws.xmax, ws.ymax])]))
-        self.problem = self._problem(scenario, vertices)
+        self.problem = self._problem(polygon_ids, sizes, placed)
         if self.problem is not None:
             return
         self.disk_tree = None
@@ -237,9 +242,22 @@ class _Local:
             from scipy.spatial import cKDTree
 
             self.disk_tree = cKDTree(self.disk_centres)
-        self.polygons = [(o, Polygon(v)) for o, v in vertices]
-        self.polygon_tree = (shapely.STRtree([p for _, p in self.polygons])
+        # all polygons made at once (shapely's vectorised constructors), and
+        # indexed once per certificate: each row checks only those near it
+        self.polygon_geoms = (shapely.polygons(shapely.linearrings(
+            placed, indices=np.repeat(np.arange(len(sizes)), sizes))) if len(sizes)
+            else np.empty(0, dtype=object))
+        self.polygons = list(zip(polygon_ids, self.polygon_geoms))
+        self.polygon_tree = (shapely.STRtree(self.polygon_geoms)
                              if len(self.polygons) > _POLYGONS_UNINDEXED else None)
+
+    def near_polygons(self, geoms, reach: float) -> np.ndarray:
+        """Positions in ``polygons`` (ascending) of those within ``reach`` of
+        some geometry of ``geoms``: all of them when there are few."""
+        if self.polygon_tree is None:
+            return np.arange(len(self.polygons))
+        _, q = self.polygon_tree.query(geoms, predicate="dwithin", distance=reach)
+        return np.unique(q)
 
     def scaled(self, length):
         """A length (or speed) of the scene in its units."""
@@ -264,11 +282,14 @@ class _Local:
         with np.errstate(over="ignore", invalid="ignore"):
             return self.scaled(np.asarray(points, dtype=float) - self.origin)
 
-    def _problem(self, scenario, vertices) -> str | None:
+    def _problem(self, polygon_ids, sizes, placed) -> str | None:
         arrays = [("robots", self.starts), ("robots", self.goals), ("robots", self.radii),
                   ("workspace", np.asarray(self.walls or ()))]
         arrays += [(f"obstacles[{o}]", np.append(c, r)) for o, c, r in self.disks]
-        arrays += [(f"obstacles[{o}]", v) for o, v in vertices]
+        if len(placed) and not np.isfinite(placed).all():  # the first polygon that does not fit
+            row = int(np.flatnonzero(~np.isfinite(placed).all(axis=1))[0])
+            o = polygon_ids[int(np.searchsorted(np.cumsum(sizes), row, side="right"))]
+            arrays.append((f"obstacles[{o}]", np.array([np.inf])))
         for what, values in arrays:
             if not np.isfinite(values).all():
                 return (f"{what} do not fit float64 in the scene's units (its extent is "
@@ -697,16 +718,10 @@ def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
     segs = np.empty(len(a), dtype=object)
     segs[moved] = shapely.linestrings(np.stack([a[moved], b[moved]], axis=1))
     segs[~moved] = shapely.points(a[~moved])
-    near = None
-    if len(polys) > _POLYGONS_UNINDEXED:
-        # Many polygons (a map): only those within reach of some segment can
-        # be met; a polygon farther than the largest radius is clear of all.
-        seg_i, poly_i = local.polygon_tree.query(
-            segs, predicate="dwithin", distance=float(radii.max(initial=0.0)) + 2 * tol)
-        near = set(poly_i.tolist())
-    for q, (o, poly) in enumerate(polys):
-        if near is not None and q not in near:
-            continue
+    # Many polygons (a map): only those within reach of some segment can be
+    # met; a polygon farther than the largest radius is clear of all.
+    for q in local.near_polygons(segs, float(radii.max(initial=0.0)) + 2 * tol):
+        o, poly = polys[q]
         with np.errstate(divide="ignore", invalid="ignore"):  # GEOS's benign flags on short segments
             dist = shapely.distance(poly, segs)
         gap = dist - radii - slack
