@@ -108,10 +108,12 @@ _FAR_EXPONENT = 450
 def _stacked_vertices(scenario):
     """The polygon obstacles' indices, vertex counts and vertices stacked
     (N, 2), gathered once (a map has tens of thousands of polygons)."""
-    ids = [o for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "vertices")]
-    vertices = [np.asarray(scenario.obstacles[o].vertices, dtype=float).reshape(-1, 2) for o in ids]
-    sizes = np.array([len(v) for v in vertices], dtype=int)
-    return ids, sizes, np.concatenate(vertices) if ids else np.zeros((0, 2))
+    found = [(o, getattr(obs, "vertices", None)) for o, obs in enumerate(scenario.obstacles)]
+    ids = [o for o, v in found if v is not None]
+    vertices = [v for _, v in found if v is not None]
+    sizes = np.fromiter(map(len, vertices), dtype=int, count=len(vertices))
+    stacked = np.concatenate(vertices, dtype=float).reshape(-1, 2) if ids else np.zeros((0, 2))
+    return ids, sizes, stacked
 
 
 def _obstacle_reach(scenario, vertices, origin, shift) -> float:

@@ -78,12 +78,20 @@ def _jsonable(value):
 
 def scenario_to_dict(scenario: Scenario) -> dict:
     """The scenario in the schema of a scenario YAML file (plain lists)."""
-    obstacles = []
-    for obs in scenario.obstacles:
+    obstacles: list = [None] * len(scenario.obstacles)
+    polys = []
+    for k, obs in enumerate(scenario.obstacles):
         if isinstance(obs, DiskObstacle):
-            obstacles.append({"center": _floats(obs.center), "radius": float(obs.radius)})
+            obstacles[k] = {"center": _floats(obs.center), "radius": float(obs.radius)}
         else:
-            obstacles.append({"polygon": _floats(obs.vertices)})
+            polys.append(k)
+    if polys:  # every vertex to a list at once (a map has tens of thousands of polygons)
+        verts = [scenario.obstacles[k].vertices for k in polys]
+        flat = _floats(np.concatenate(verts))
+        start = 0
+        for k, v in zip(polys, verts):
+            obstacles[k] = {"polygon": flat[start:start + len(v)]}
+            start += len(v)
     ws = scenario.workspace
     return {
         "name": scenario.name,

@@ -38,18 +38,12 @@ class RelaxedSpace:
     """The obstacles inflated by ``radius`` (inscribed polygons), as a
     point-robot free space. ``vertices`` (V, 2) are its corners."""
 
-    def __init__(self, scenario: Scenario, radius: float):
-        geoms = []
-        for o in scenario.obstacles:
-            if isinstance(o, DiskObstacle):
-                geoms.append(shapely.Point(o.center).buffer(o.radius + radius, quad_segs=QUAD_SEGS))
-            else:
-                poly = shapely.Polygon(o.vertices)
-                geoms.append(poly.buffer(radius, quad_segs=QUAD_SEGS) if radius > 0 else poly)
+    def __init__(self, scenario: Scenario, radius: float, region=None):
+        geoms = _inflated(scenario, radius, region)
         self.parts = np.array([], dtype=object)
         self.vertices = np.zeros((0, 2))
         self.tree = None
-        if geoms:
+        if len(geoms):
             union = shapely.union_all(geoms)
             self.parts = np.array([g for g in shapely.get_parts(union) if g.area > 0], dtype=object)
             rings = [np.asarray(r.coords)[:-1] for p in self.parts
@@ -120,6 +114,44 @@ class RelaxedSpace:
         return None
 
 
+def _inflated(scenario: Scenario, radius: float, region=None) -> np.ndarray:
+    """The obstacles inflated by ``radius`` (inscribed round joins), all made
+    at once; with ``region`` (centre (2,), reach), only those that come
+    within ``reach`` of the centre (their bounding boxes do): leaving
+    obstacles out only relaxes the free space further."""
+    obstacles = scenario.obstacles
+    disks = [k for k, o in enumerate(obstacles) if isinstance(o, DiskObstacle)]
+    polys = [k for k, o in enumerate(obstacles) if not isinstance(o, DiskObstacle)]
+    centres = np.array([obstacles[k].center for k in disks], float).reshape(-1, 2)
+    radii = np.array([obstacles[k].radius for k in disks], float)
+    verts = [obstacles[k].vertices for k in polys]
+    sizes = np.array([len(v) for v in verts], int)
+    flat = np.concatenate(verts) if verts else np.zeros((0, 2))
+    keep_disks = np.ones(len(disks), bool)
+    keep_polys = np.ones(len(polys), bool)
+    if region is not None and len(flat):
+        centre, reach = np.asarray(region[0], float), float(region[1]) + radius
+        starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        lo, hi = np.minimum.reduceat(flat, starts), np.maximum.reduceat(flat, starts)
+        keep_polys = np.hypot(*np.maximum(np.maximum(lo - centre, centre - hi), 0.0).T) <= reach
+    if region is not None and len(disks):
+        keep_disks = np.hypot(*(centres - region[0]).T) - radii <= float(region[1]) + radius
+    geoms = [shapely.buffer(shapely.points(centres[keep_disks]), radii[keep_disks] + radius,
+                            quad_segs=QUAD_SEGS)]
+    if len(polys):
+        rings = shapely.linearrings(flat, indices=np.repeat(np.arange(len(polys)), sizes))
+        made = shapely.polygons(rings)[keep_polys]
+        geoms.append(shapely.buffer(made, radius, quad_segs=QUAD_SEGS) if radius > 0 else made)
+    return np.concatenate(geoms)
+
+
+#: With more obstacles than this, each robot's relaxed space holds only the
+#: obstacles within half its known path length of its start and goal's
+#: midpoint (a path that long stays that near it): a map's tens of
+#: thousands of cells are not merged for every robot radius.
+LOCAL_FROM = 500
+
+
 def path_lower_bounds(scenario: Scenario, upper, *, deadline: float, robots=None,
                       max_speeds=None) -> np.ndarray:
     """Lower bounds on each robot's shortest collision-free path length.
@@ -172,10 +204,13 @@ def path_lower_bounds(scenario: Scenario, upper, *, deadline: float, robots=None
         if prune and np.isfinite(upper[i]) and upper[i] * rate[i] <= (out * rate).max():
             break  # L_i / b_i <= upper_i / b_i cannot raise the maximum
         r = float(scenario.radii[i])
-        if r not in spaces:
-            spaces[r] = RelaxedSpace(scenario, r)
         bound = float(upper[i])
-        L = spaces[r].shortest(scenario.starts[i], scenario.goals[i], bound, deadline)
+        if len(scenario.obstacles) > LOCAL_FROM and np.isfinite(bound):
+            mid = 0.5 * (np.asarray(scenario.starts[i], float) + np.asarray(scenario.goals[i], float))
+            space = RelaxedSpace(scenario, r, (mid, 0.5 * bound * (1 + 1e-9)))
+        else:
+            space = spaces[r] = spaces[r] if r in spaces else RelaxedSpace(scenario, r)
+        L = space.shortest(scenario.starts[i], scenario.goals[i], bound, deadline)
         if L is not None:
             out[i] = max(out[i], min(L, bound))
     return out
