@@ -164,8 +164,7 @@ def json_lines(data: dict) -> str:
     """
     import json
 
-    def dump(value) -> str:
-        return json.dumps(value, allow_nan=False)
+    dump = json.JSONEncoder(allow_nan=False).encode  # one encoder for every line
 
     parts = []
     for key, value in data.items():

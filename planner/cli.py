@@ -117,6 +117,10 @@ def _as_flags(flags: dict):
 WRITE_S_PER_NUMBER = 1.5e-6
 #: Fixed part of that share (files, the plan file's own certificate call).
 WRITE_RESERVE_S = 0.02
+#: Writing time per obstacle beyond its numbers (its own line and object:
+#: 15-25 us on a loaded machine for a map's 40 000 cells,
+#: benchmarks/bench_many_obstacles.py).
+WRITE_S_PER_OBSTACLE = 2e-5
 #: The search gets at least this (when reading took the whole limit, it
 #: still makes the plan file, whose message then says so).
 MIN_SOLVE_S = 1e-3
@@ -136,15 +140,16 @@ def _write_reserve(scenario, csv: bool, limit: float) -> float:
     """Seconds kept for writing the outputs of ``planner plan``, before the
     plan is known: the numbers of a plan of 1.5 times as many rows as the
     optimal steps (``ROWS_PER_ROBOT`` a robot when there are obstacles),
-    with the scenario's robots and obstacle vertices (and the CSV's rows);
-    at most ``WRITE_SHARE_MAX`` of ``limit``."""
+    with the scenario's robots and obstacle vertices (and the CSV's rows),
+    and a line per obstacle; at most ``WRITE_SHARE_MAX`` of ``limit``."""
     from .control.steps import optimal_steps
     from .planfile import file_numbers
 
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
     rows = max(eta + eta // 2, ROWS_PER_ROBOT * scenario.n_robots if scenario.obstacles else 0)
     numbers = file_numbers(scenario, eta=eta, rows=rows, pieces=rows, csv=csv)
-    return min(WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers, WRITE_SHARE_MAX * limit)
+    need = WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers + WRITE_S_PER_OBSTACLE * len(scenario.obstacles)
+    return min(need, WRITE_SHARE_MAX * limit)
 
 
 def _fit_for_writing(plan, csv: bool, left: float):
