@@ -26,7 +26,7 @@ import time
 import numpy as np
 import shapely
 
-from ..problem.scenario import DiskObstacle, Scenario
+from ..problem.scenario import DiskObstacle, PolygonObstacle, Scenario
 
 __all__ = ["path_lower_bounds", "RelaxedSpace"]
 
@@ -119,12 +119,11 @@ def _inflated(scenario: Scenario, radius: float, region=None) -> np.ndarray:
     at once; with ``region`` (centre (2,), reach), only those that come
     within ``reach`` of the centre (their bounding boxes do): leaving
     obstacles out only relaxes the free space further."""
-    obstacles = scenario.obstacles
-    disks = [k for k, o in enumerate(obstacles) if isinstance(o, DiskObstacle)]
-    polys = [k for k, o in enumerate(obstacles) if not isinstance(o, DiskObstacle)]
-    centres = np.array([obstacles[k].center for k in disks], float).reshape(-1, 2)
-    radii = np.array([obstacles[k].radius for k in disks], float)
-    verts = [obstacles[k].vertices for k in polys]
+    disks = [o for o in scenario.obstacles if isinstance(o, DiskObstacle)]
+    polys = [o for o in scenario.obstacles if isinstance(o, PolygonObstacle)]
+    centres = np.array([o.center for o in disks], dtype=np.float64).reshape(-1, 2)
+    radii = np.array([o.radius for o in disks], dtype=np.float64)
+    verts = [o.vertices for o in polys]
     sizes = np.array([len(v) for v in verts], int)
     flat = np.concatenate(verts) if verts else np.zeros((0, 2))
     keep_disks = np.ones(len(disks), bool)
@@ -135,7 +134,7 @@ def _inflated(scenario: Scenario, radius: float, region=None) -> np.ndarray:
         lo, hi = np.minimum.reduceat(flat, starts), np.maximum.reduceat(flat, starts)
         keep_polys = np.hypot(*np.maximum(np.maximum(lo - centre, centre - hi), 0.0).T) <= reach
     if region is not None and len(disks):
-        keep_disks = np.hypot(*(centres - region[0]).T) - radii <= float(region[1]) + radius
+        keep_disks = np.hypot(*(centres - region[0]).T) - radii <= float(region[1]) + float(radius)
     geoms = [shapely.buffer(shapely.points(centres[keep_disks]), radii[keep_disks] + radius,
                             quad_segs=QUAD_SEGS)]
     if len(polys):

@@ -56,7 +56,7 @@ import numpy as np
 
 from ..deadline import Stage, check_deadline, past
 from ..errors import DeadlineExceeded
-from ..problem.scenario import DiskObstacle, Scenario
+from ..problem.scenario import DiskObstacle, PolygonObstacle, Scenario
 
 __all__ = ["CandidatePairs", "candidate_pairs", "choose_method", "PRUNE_CHOICES", "swept_boxes"]
 
@@ -129,15 +129,21 @@ def _difference_filter(pairs, offsets, maps, bounds, radii, deadline):
 
 
 def _obstacle_boxes(scenario: Scenario):
-    los, his = [], []
-    for ob in scenario.obstacles:
+    """(k, 2) lower and upper corners of every obstacle's box, polygons all
+    at once (a map has tens of thousands)."""
+    obstacles = scenario.obstacles
+    lo, hi = np.zeros((len(obstacles), 2)), np.zeros((len(obstacles), 2))
+    disk = np.array([isinstance(ob, DiskObstacle) for ob in obstacles], bool)
+    for k, ob in enumerate(obstacles):
         if isinstance(ob, DiskObstacle):
-            los.append(ob.center - ob.radius)
-            his.append(ob.center + ob.radius)
-        else:
-            los.append(ob.vertices.min(axis=0))
-            his.append(ob.vertices.max(axis=0))
-    return np.array(los).reshape(-1, 2), np.array(his).reshape(-1, 2)
+            lo[k], hi[k] = ob.center - ob.radius, ob.center + ob.radius
+    polys = np.flatnonzero(~disk)
+    if len(polys):
+        verts = [ob.vertices for ob in obstacles if isinstance(ob, PolygonObstacle)]
+        starts = np.concatenate([[0], np.cumsum([len(v) for v in verts])[:-1]])
+        flat = np.concatenate(verts)
+        lo[polys], hi[polys] = np.minimum.reduceat(flat, starts), np.maximum.reduceat(flat, starts)
+    return lo, hi
 
 
 def _x_overlap_count(lo, hi) -> int:
@@ -243,13 +249,21 @@ def _fcl_candidates(scenario, lo, hi, deadline):
         robots.append(fcl.CollisionObject(fcl.Box(size[0], size[1], _TALL),
                                           fcl.Transform(centre)))
     obstacles = []
-    for ob in scenario.obstacles:
+    # only obstacles whose boxes meet the robots' envelope can meet a robot
+    # box (a map has tens of thousands of cells, most far from every robot)
+    olo, ohi = _obstacle_boxes(scenario)
+    if len(lo):
+        near = ((olo < hi.max(axis=0)) & (lo.min(axis=0) < ohi)).all(axis=1)
+    for count, k in enumerate(np.flatnonzero(near) if len(lo) else ()):
+        if count % 1024 == 1023:
+            check_deadline(deadline, Stage.BROAD_PHASE)
+        ob = scenario.obstacles[k]
         if isinstance(ob, DiskObstacle):
             geom = fcl.Cylinder(ob.radius, _TALL)
-            tf = fcl.Transform(np.append(ob.center, 2.0 * len(obstacles) + 1))
+            tf = fcl.Transform(np.append(ob.center, 2.0 * k + 1))
         else:
             geom = _convex_prism(ob.vertices)
-            tf = fcl.Transform(np.array([0.0, 0.0, 2.0 * len(obstacles) + 1]))
+            tf = fcl.Transform(np.array([0.0, 0.0, 2.0 * k + 1]))
         obstacles.append(fcl.CollisionObject(geom, tf))
     check_deadline(deadline, Stage.BROAD_PHASE)
 
