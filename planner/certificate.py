@@ -64,6 +64,7 @@ from . import _arcs, _parked
 from .errors import InputError
 
 if TYPE_CHECKING:  # type hints only: the certificate must not depend on planning code
+    from .budget import Budget
     from .control.plan import Controls
     from .problem.scenario import Scenario
 
@@ -807,6 +808,33 @@ def _report_speed_limits(scenario, report, speeds, fast, bounds) -> None:
                    f"|v| must be <= {bounds[i]:.6g}")
 
 
+def _heading_jumps(headings, turns, initial, tol):
+    """The jump (radians, in [0, pi/2]) from the heading before each row (the
+    initial heading, then the end of the row before: its heading turned by
+    its turn rate x duration) to the row's heading, modulo pi, and the
+    tolerance of each. Compared as unit vectors, whose sine and cosine
+    reduce any heading exactly: an angle difference of headings near 1e12
+    keeps no digit below 1e-4, and the old tolerance, relative to the
+    largest heading, let every jump pass. The tolerance grows only by the
+    rounding of the turn before; where that rounding alone passes ``tol``
+    (a turn of more than ~5e5 rad) or the end heading is not a number, the
+    jump is unknown and counts as infinite (a violation)."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        u = np.stack([np.cos(headings), np.sin(headings)], axis=1)
+        c, s = np.cos(turns), np.sin(turns)
+        ends = np.stack([u[:, 0] * c - u[:, 1] * s, u[:, 1] * c + u[:, 0] * s], axis=1)
+        start = np.full((1, 2), np.nan) if initial is None else np.array([[np.cos(initial), np.sin(initial)]])
+        before = np.concatenate([start, ends[:-1]])
+        cross = before[:, 0] * u[:, 1] - before[:, 1] * u[:, 0]
+        dot = before[:, 0] * u[:, 0] + before[:, 1] * u[:, 1]
+        jump = np.arctan2(np.abs(cross), np.abs(dot))
+        lost = 8.0 * np.finfo(float).eps * np.abs(np.concatenate([[0.0], turns[:-1]]))
+    known = np.ones(len(jump), bool)
+    known[:1] = initial is not None  # no initial heading: the first row starts anywhere
+    unknown = known & ~((jump >= 0) & (lost <= tol))
+    return np.where(unknown, np.inf, np.where(known, jump, 0.0)), np.where(unknown, tol, tol + lost)
+
+
 def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
     """Turn rates finite and, with a ``field``, within its max_turn_rate;
     headings continuous between rows modulo pi (u and -u with negated speeds
@@ -818,24 +846,21 @@ def _check_field_limits(scenario, report, headings, durations, turn_rates, tol):
         report.add(f"controls have {len(headings)} headings and {len(turn_rates)} turn rates")
         return
     settings = getattr(scenario, "field", None)
-    if settings is None or len(bad):
+    if getattr(settings, "max_turn_rate", None) is None or len(bad):  # no field, or headings jump
         return
     limit = float(settings.max_turn_rate)
     for k in np.flatnonzero(~(np.abs(turn_rates) <= limit * (1.0 + tol))):
         report.add(f"row {k}: turn rate {turn_rates[k]:.6g} rad/s, |w| must be <= {limit:.6g}")
-    ends = headings + turn_rates * durations
-    before = np.concatenate([[np.nan if settings.initial_heading is None
-                              else float(settings.initial_heading)], ends[:-1]])
-    jump = np.abs(np.mod(headings - before + 0.5 * np.pi, np.pi) - 0.5 * np.pi)
-    atol = tol * max(1.0, float(np.max(np.abs(headings), initial=0.0)))
+    jump, atol = _heading_jumps(headings, turn_rates * durations, settings.initial_heading, tol)
     for k in np.flatnonzero(jump > atol):
         where = "the initial heading" if k == 0 else f"the end of row {k - 1}"
-        report.add(f"row {k}: heading jumps by {jump[k]:.6g} rad from {where} "
+        amount = f"{jump[k]:.6g} rad" if np.isfinite(jump[k]) else "an amount float64 cannot resolve"
+        report.add(f"row {k}: heading jumps by {amount} from {where} "
                    f"(max_turn_rate {limit:.6g} allows no jumps)")
 
 
 def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
-            deadline: float | None = None) -> Certificate:
+            deadline: float | Budget | None = None) -> Certificate:
     """Check exactly that ``controls`` drive ``scenario`` from starts to goals
     without a collision.
 
@@ -871,7 +896,7 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     return _certify(scenario, controls, tol=tol, deadline=deadline)
 
 
-def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | None = None,
+def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | Budget | None = None,
              indexed: bool = True) -> Certificate:
     """:func:`certify`; ``indexed=False`` checks every row's pairs among all
     robots even when most stand still (the reference the index is measured
@@ -958,8 +983,11 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
     """Check ``rows`` of the control table one after another from ``pos``;
     the end positions, or None when a row overflows float64."""
     headings, durations, speeds, turn_rates = table
+    # work (planner.budget): a row costs 3 units and one more per 32 robots
+    # (an obstacle counts as 8)
+    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 32 + len(scenario.obstacles) // 4
     for k in rows:
-        check_deadline(deadline, Stage.CERTIFICATE)
+        check_deadline(deadline, Stage.CERTIFICATE, row_units)
         T = float(durations[k])
         if turn_rates[k] != 0.0:
             s = local.scaled(speeds[k])

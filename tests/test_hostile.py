@@ -80,6 +80,41 @@ def _idle_schedule_and_row(data):
     c["heading"], c["speeds"] = data["steps"][0]["heading"], data["steps"][0]["speeds"]
 
 
+@functools.cache
+def _not_found_plan() -> str:
+    """blocked.yaml's plan: proved impossible, its in-order table collides."""
+    sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "blocked.yaml")
+    plan = solve(sc, time_limit=1.5, optimal_only=True)
+    assert plan.status.value == "not_found"
+    return json.dumps(plan_to_dict(plan))
+
+
+#: A field turning at most 1 rad/s from heading 0; the goal is reached by
+#: 1 s at heading 0 and 1 s at JUMP (an instant jump the field cannot make).
+JUMP = 0.785
+FIELD_SCENE = {"robots": [{"start": [0, 0], "goal": [1 + float(np.cos(JUMP)), float(np.sin(JUMP))],
+                           "radius": 0.1}],
+               "field": {"max_turn_rate": 1.0, "initial_heading": 0.0}}
+
+
+def _jump_rows(hidden: float):
+    """The jump table, with a zero-length row of heading ``hidden`` between
+    (a heading of 1e12 made the continuity tolerance 1e3 rad)."""
+    return [{"heading": 0.0, "duration": 1.0, "speeds": [1.0], "turn_rate": 0.0},
+            {"heading": hidden, "duration": 0.0, "speeds": [0.0], "turn_rate": 0.0},
+            {"heading": JUMP, "duration": 1.0, "speeds": [1.0], "turn_rate": 0.0}]
+
+
+@functools.cache
+def _jumping_field_plan() -> str:
+    data = json.loads(json.dumps(plan_to_dict(solve(parse_scenario(FIELD_SCENE), time_limit=1))))
+    data["controls"] = _jump_rows(1e12)
+    data["cost"] = 2.0
+    data["optimality_gap"] = 2.0 / data["optimal_cost"] - 1.0
+    data.pop("model_cost", None)  # optional; only the jump is wrong
+    return json.dumps(data)
+
+
 def _giant() -> str:
     """The plan file with an integer of 5001 digits (json.dumps of a plan never writes one)."""
     return json.dumps(_plan()).replace('"time_s": ', '"time_s": 1' + "0" * 5000 + ', "_": ', 1)
@@ -96,6 +131,26 @@ def _sparse(tmp: Path, name: str, size: int) -> str:
     with open(path, "wb") as fh:
         fh.truncate(size)
     return str(path)
+
+
+def _png(tmp: Path, name: str, width: int, height: int) -> str:
+    """A one-bit PNG claiming width x height pixels; its data holds at most
+    1000 rows (a refusal must come from the header, before decoding)."""
+    import struct
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    rows = zlib.compress((b"\0" + b"\xff" * ((width + 7) // 8)) * min(height, 1000))
+    header = struct.pack(">IIBBBBB", width, height, 1, 0, 0, 0, 0)
+    path = tmp / name
+    path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", rows) + chunk(b"IEND", b""))
+    return str(path)
+
+
+def _map_scenario(tmp: Path, image: str) -> str:
+    return _file(tmp, "s.yaml", f"map: {image}\nrobots:\n  - {{start: [0.5, 0.5], goal: [1.5, 0.5]}}\n")
 
 
 def _file(tmp: Path, name: str, text: str) -> str:
@@ -125,6 +180,13 @@ CASES = [
      "is also the output -o"),
     ("render-o-is-input", lambda t: ["render", _file(t, "p.png", json.dumps(_plan())), "-o", "p.png"],
      "is the plan file"),
+    ("export-o-is-input", lambda t: ["export", _file(t, "p.json", json.dumps(_plan())), "--rate", "10",
+                                     "-o", "p.json"], "-o: p.json is the plan file"),
+    ("export-o-via-symlink", lambda t: ["export", _file(t, "p.json", json.dumps(_plan())), "--rate", "10", "-o",
+                                        (os.symlink("p.json", t / "link.csv"), "link.csv")[1]],
+     "-o: link.csv is the plan file"),
+    ("export-o-missing-dir", lambda t: ["export", _file(t, "p.json", json.dumps(_plan())), "--rate", "10",
+                                        "-o", "no/c.csv"], "does not exist"),
     # a later output that cannot be written: nothing at all is written
     ("plan-csv-missing-dir", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--csv", "no/c.csv"],
      "does not exist"),
@@ -162,6 +224,35 @@ CASES = [
      "--seed: must be < 2**64"),
     ("time-limit-nan", lambda t: ["plan", _file(t, "s.yaml", GOOD), "-o", "p.json", "--time-limit", "nan"],
      "--time-limit: must be finite"),
+    # exports no controller may execute (issue 23)
+    ("export-not-found", lambda t: ["export", _file(t, "p.json", _not_found_plan()), "--rate", "10", "-o", "c.csv"],
+     "plan: status not_found: its controls collide"),
+    ("export-heading-jump-hidden-by-1e12", lambda t: ["export", _file(t, "p.json", _jumping_field_plan()), "--rate", "10",
+                                                      "-o", "c.csv"], "heading jumps by"),
+    ("render-heading-jump-hidden-by-1e12", lambda t: ["render", _file(t, "p.json", _jumping_field_plan()), "-o", "f.png"],
+     "heading jumps by"),
+    # runs that would not end (issue 23): refused up front, naming the flag
+    ("replan-period-1e-9", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy", "replan",
+                                      "--period", "1e-9"], "--period: 1e-09 s is shorter than dt (0.01 s)"),
+    ("replan-period-below-dt", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy",
+                                          "replan", "--period", "0.001", "--dt", "0.01"],
+     "--period: 0.001 s is shorter than dt"),
+    ("replan-period-too-many-replans", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy",
+                                                  "replan", "--period", "1e-4", "--dt", "1e-4"],
+     "--period: 0.0001 s would replan"),
+    ("replan-measurement-noise-100", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy",
+                                                "replan", "--measurement-noise", "100"],
+     "--measurement-noise: 100 is more than the scene's extent"),
+    ("replan-measurement-noise-1e9", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--policy",
+                                                "replan", "--measurement-noise", "1e9"],
+     "--measurement-noise: 1e+09 is more than"),
+    ("feedback-turn-rate-1e-300", lambda t: ["simulate", _file(t, "s.yaml", GOOD + "field: {max_turn_rate: 1e-300}\n"),
+                                             "-o", "r.json"], "of it for turns at field.max_turn_rate 1e-300"),
+    ("generate-map-count-1e9", lambda t: ["generate", "map", _file(t, "m.map", "height 1\nwidth 3\nmap\n...\n"),
+                                          "--count", "1000000000", "--seed", "0", "-o", "out"],
+     "--count: at most 10000"),
+    ("generate-disk-count-10001", lambda t: ["generate", "disk", "--count", "10001", "--seed", "0", "-o", "out"],
+     "--count: at most 10000"),
     # simulate flags
     ("simulate-dt-tiny", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--dt", "1e-9"],
      "--dt: 1e-09 would take"),
@@ -170,6 +261,13 @@ CASES = [
     ("simulate-noise-huge", lambda t: ["simulate", _file(t, "s.yaml", GOOD), "-o", "r.json", "--noise", "1e308"],
      "--noise: must be at most"),
     ("simulate-fifo", lambda t: ["simulate", _fifo(t, "s.yaml"), "-o", "r.json"], "not a regular file"),
+    # map images beyond the pixel limit (issue 23): Pillow's bomb error, and ours
+    ("map-image-bomb", lambda t: ["plan", _map_scenario(t, _png(t, "m.png", 50000, 50000)), "-o", "p.json"],
+     "more pixels than the 16777216 (4096 x 4096) allowed"),
+    ("map-image-over-the-limit", lambda t: ["plan", _map_scenario(t, _png(t, "m.png", 5000, 4000)),
+                                            "-o", "p.json"], "m.png: 5000 x 4000: more pixels than"),
+    ("generate-map-image-bomb", lambda t: ["generate", "map", _png(t, "m.png", 50000, 50000), "--count", "1",
+                                           "--seed", "0", "-o", "out"], "more pixels than the"),
     # generate and batch
     ("generate-under-a-file", lambda t: ["generate", "disk", "--count", "1", "--seed", "0", "-o",
                                          _file(t, "f", "x") + "/sub"], "cannot create the folder"),
@@ -239,7 +337,10 @@ def _run_case(base: Path, case):
     argv = setup(folder)
     before = _snapshot(folder)
     t0 = time.monotonic()
-    res = subprocess.run(PLANNER + argv, capture_output=True, text=True, timeout=120, cwd=folder)
+    try:
+        res = subprocess.run(PLANNER + argv, capture_output=True, text=True, timeout=120, cwd=folder)
+    except subprocess.TimeoutExpired:  # that case fails, the others still report
+        res = subprocess.CompletedProcess(argv, None, "", "no answer in 120 s")
     return res, time.monotonic() - t0, before, _snapshot(folder)
 
 
@@ -331,6 +432,12 @@ LIBRARY = [
     (lambda: certify(_sc(), Controls([0.0], [1.0], [[1.0, 1.0]]), tol=float("nan")), InputError, "tol: must be"),
     (lambda: certify(_sc(), Controls([0.0], [1.0], [[1.0, 1.0]]), tol="1e-9"), InputError, "tol: expected a number"),
     (lambda: Controls(["0"], [1.0], [[1.0, 1.0]]), InputError, "headings: not an array of numbers"),
+    (lambda: Controls([0.0], [1.0], [[1.0, 1.0]], turn_rates=["fast"]), InputError,
+     "turn_rates: not an array of numbers"),
+    (lambda: optimal_steps([[1, 0], [0, 1]], max_speeds=[0, 1]), InputError,
+     r"max_speeds\[0\]: must be finite and > 0, got 0.0$"),
+    (lambda: planner.simulate(_sc(), "feedback", dt=-1), InputError, "dt: must be > 0, got -1"),
+    (lambda: planner.simulate(_sc(), "feedback", dt=float("nan")), InputError, "dt: must be a finite number > 0"),
     (lambda: load_scenario(None), ScenarioError, "path: expected a file path, got NoneType"),
     (lambda: planner.read_plan(None), InputError, "path: expected a file path"),
     (lambda: Scenario.from_arrays([[0, 0]], [[1, 1]], radii=-3), ScenarioError, "radii: must be finite and >= 0"),
@@ -353,6 +460,128 @@ def test_library_arguments_are_checked(call, error, match):
     with pytest.raises(error, match=match) as info:
         call()
     assert "np.float64" not in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.slow
+def test_map_image_beyond_the_pixel_limit_is_an_invalid_batch_row(tmp_path):
+    folder = tmp_path / "sc"
+    folder.mkdir()
+    _map_scenario(folder, _png(folder, "m.png", 50000, 50000))
+    res = subprocess.run(PLANNER + ["batch", str(folder), "-o", str(tmp_path / "out"), "--workers", "1"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    import csv
+
+    (row,) = csv.DictReader((tmp_path / "out" / "results.csv").open())
+    assert row["status"] == "invalid" and "more pixels than the" in row["error"], row
+
+
+# Robots of speed 1 beside one of max_speed 1e300, 1e-300 or 1e-160: the
+# straight-line check squared drift bounds of 1e300 (OverflowError); a map of
+# cell 1e-200 made the box's area underflow to 0 (ZeroDivisionError).
+@pytest.mark.slow
+@pytest.mark.parametrize("speed", [1e300, 1e-300, 1e-160])
+def test_extreme_speed_ratios_plan_or_fail_as_data(speed):
+    sc = Scenario.from_arrays([[0, 0], [0, 1]], [[1, 0], [1, 1.5]], radii=0.1, max_speeds=[speed, 1.0])
+    plan = solve(sc, time_limit=1.5)
+    if plan.status.value in ("optimal", "feasible"):
+        assert certify(sc, plan.controls).ok
+    else:
+        assert plan.status.value == "not_found" and plan.message
+
+
+@pytest.mark.parametrize("speed", [1e300, 1e-300, 1e-160])
+def test_straight_repetitions_never_overflows(speed):
+    from planner.clutter.waves import straight_repetitions
+
+    sc = Scenario.from_arrays([[0, 0], [0, 1]], [[1, 0], [1, 1.5]], radii=0.1, max_speeds=[speed, 1.0])
+    assert straight_repetitions(sc, optimal_steps(sc.displacements, sc.max_speeds).cost, k_max=64) is None
+
+
+def test_straight_repetitions_at_a_tiny_scale():
+    from planner.clutter.waves import straight_repetitions
+
+    def k_at(s):
+        sc = Scenario.from_arrays([[0, 0], [0, 3 * s]], [[s, 0], [s, 3 * s]], radii=0.1 * s)
+        return straight_repetitions(sc, optimal_steps(sc.displacements).cost, k_max=64)
+
+    assert k_at(1e-200) == k_at(1.0) == 8  # the box's area (1e-400) underflowed to 0
+
+
+@pytest.mark.slow
+def test_tunnel_map_at_cell_1e_200_ends_cleanly(tmp_path):
+    scenarios = Path(__file__).resolve().parent.parent / "scenarios"
+    (tmp_path / "tunnel.map").write_text((scenarios / "maps" / "tunnel.map").read_text())
+    s = 1e-200
+    robots = [((0.5, 0.5), (3.5, 4.5)), ((2.5, 4.5), (0.5, 5.5))]
+    text = "map: tunnel.map\ncell: 1e-200\nrobots:\n" + "".join(
+        f"  - {{start: [{a[0] * s!r}, {a[1] * s!r}], goal: [{b[0] * s!r}, {b[1] * s!r}], radius: {0.3 * s!r}}}\n"
+        for a, b in robots)
+    (tmp_path / "s.yaml").write_text(text)
+    res = subprocess.run(PLANNER + ["plan", "s.yaml", "-o", "p.json", "--time-limit", "3"],
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert "Traceback" not in res.stderr, res.stderr
+    assert res.returncode in (0, 1, 2), (res.returncode, res.stderr)
+    if res.returncode == 2:  # a scene float64 cannot check is refused, saying why
+        assert len(res.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("hidden", [1e12, 1e20, -1e15])
+def test_a_heading_far_from_zero_hides_no_jump_from_the_certificate(hidden):
+    sc = parse_scenario(FIELD_SCENE)
+    rows = _jump_rows(hidden)
+    table = Controls([r["heading"] for r in rows], [r["duration"] for r in rows],
+                     [r["speeds"] for r in rows])
+    cert = certify(sc, table)
+    assert not cert.ok and all("heading jumps by" in v for v in cert.violations), cert
+    # the same motion turning through the jump instead is certified, at any 2 pi k offset
+    for k in (0, 10 ** 6):
+        turned = Controls([0.0, 2 * np.pi * k, JUMP], [1.0, JUMP, 1.0], [[1.0], [0.0], [1.0]],
+                          turn_rates=[0.0, 1.0, 0.0])
+        assert certify(sc, turned).ok, k
+    # a turn of 2 pi 1e6 rad ends at a heading float64 cannot tell to 1e-9: refused, never passed
+    spun = Controls([0.0, 0.0, JUMP], [1.0, 2 * np.pi * 1e6 + JUMP, 1.0], [[1.0], [0.0], [1.0]],
+                    turn_rates=[0.0, 1.0, 0.0])
+    assert certify(sc, spun).violations == ("row 2: heading jumps by an amount float64 cannot resolve from "
+                                            "the end of row 1 (max_turn_rate 1 allows no jumps)",)
+
+
+@pytest.mark.timing  # asserts a plan found within 2 s
+@pytest.mark.parametrize("initial", [1e9, 1e20, -3e15])
+def test_a_large_initial_heading_plans_like_its_reduced_angle(initial):
+    import yaml
+
+    reduced = float(np.arctan2(np.sin(initial), np.cos(initial)))
+    plans = []
+    for heading in (initial, reduced):
+        data = yaml.safe_load(GOOD)
+        data["field"] = {"max_turn_rate": 1.0, "initial_heading": heading}
+        sc = parse_scenario(data)
+        plan = solve(sc, time_limit=2)
+        assert plan.success, plan.message  # the stop-and-turn table missed the goals by 1e-7 (2.1 at 1e20)
+        assert certify(sc, plan.controls).ok
+        plans.append(plan)
+    assert plans[0].stats.extra["field"]["rotation_time"] == pytest.approx(
+        plans[1].stats.extra["field"]["rotation_time"], abs=1e-6)
+
+
+def test_export_library_refuses_a_not_found_plan(tmp_path):
+    from planner.control.export import command_stream
+
+    plan = planner.read_plan(_file(tmp_path, "p.json", _not_found_plan()))
+    with pytest.raises(InputError, match="plan: status not_found: its controls collide"):
+        command_stream(plan, 10.0)
+    assert len(command_stream(plan.controls, 10.0)) > 1  # the table itself, on purpose
+
+
+def test_feedback_sample_bound_counts_the_turns():
+    # one robot, no initial heading: no turn is needed, but up to 4 quarter
+    # turns at 1e-3 rad/s are allowed for (1.9e6 samples at dt 0.01)
+    scene = {"robots": [{"start": [0, 0], "goal": [1, 0]}], "field": {"max_turn_rate": 1e-3}}
+    with pytest.raises(InputError, match="for turns at field.max_turn_rate 0.001"):
+        planner.simulate(parse_scenario(scene), "feedback", dt=0.01)
+    scene["field"] = {"max_turn_rate": 1.0}
+    assert planner.simulate(parse_scenario(scene), "feedback", dt=0.01).time_to_goal is not None
 
 
 def test_far_away_numpy_scenario_is_refused_by_solve():
@@ -398,18 +627,20 @@ def test_not_found_plan_has_no_gap_and_no_csv(tmp_path):
 def test_timeout_messages_quote_the_time_limit_given(monkeypatch):
     search_module = importlib.import_module("planner.coordination.search")
 
-    def no_luck(space, *, time_limit, seed):  # a search that finds and proves nothing
+    def no_luck(space, *, budget, seed):  # a search that finds and proves nothing
         return search_module.SearchResult(search_module.SearchStatus.TIMEOUT, "timeout", np.zeros((0, 2)), (),
-                                          0, 0, time_limit, "monotone")
+                                          0, 0, 0.0, "monotone")
 
     monkeypatch.setattr(search_module, "search", no_luck)
     sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "fig6.yaml")
     plan = solve(sc, time_limit=0.8, optimal_only=False)
-    from planner.solve import OPTIMAL_SHARE
+    from planner.budget import OPTIMAL_SHARE
 
-    assert f"{OPTIMAL_SHARE * 0.8:g} s (its share of the 0.8 s time limit)" in plan.message
+    assert f"{OPTIMAL_SHARE * 0.8:g} s (its share of the 0.8 s limit)" in plan.message
     plan = solve(sc, time_limit=0.8, optimal_only=True)
     assert "timed out after 0.8 s" in plan.message
+    plan = solve(sc, time_limit=60.0, work_limit=1000, optimal_only=True)  # both limits are named
+    assert "timed out after 60 s / 1000 units of work" in plan.message
 
 
 def test_headings_are_never_negative_zero_and_optimal_gaps_never_negative():

@@ -13,7 +13,7 @@ from planner.cli import main
 from planner.closedloop.feedback import Disturbance, simulate
 from planner.closedloop.replan import Outcome, ReplanSettings, _inflated
 
-from conftest import SCENARIOS_DIR
+from conftest import SCENARIOS_DIR, work_limits
 
 NOISY = Disturbance(gain_sigma=0.05, heading_sigma=0.05)
 
@@ -72,7 +72,7 @@ def test_a_plan_of_the_inflated_scene_keeps_the_margin(gap_swap, margin):
     scene = _inflated(gap_swap, gap_swap.starts, gap_swap.goals, margin)
     assert np.allclose(scene.radii, gap_swap.radii + margin / 2)
     assert [o.radius for o in scene.obstacles] == [o.radius + margin / 2 for o in gap_swap.obstacles]
-    plan = solve(scene, time_limit=2.0)
+    plan = solve(scene, **work_limits())
     assert plan.success
     assert certify(gap_swap, plan.controls).min_clearance >= margin - 1e-9
 
@@ -305,8 +305,122 @@ def test_per_robot_speed_bounds_are_kept_by_every_command(fig6):
     assert np.all(np.abs(res.speeds) <= slow.max_speeds[None, :] + 1e-9)
 
 
-def test_cli_replan_refuses_a_field_turn_rate_naming_it(tmp_path, capsys):
+@pytest.mark.timing  # the first plan and the replans run under wall-clock limits
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+def test_replan_with_a_turning_field_keeps_its_rate_and_arrives(seed):
+    """hardware.yaml (W = 0.5 rad/s from heading 0): under speed-gain noise
+    the field never turns faster than W between samples, starts at its
+    initial heading, and the robots arrive without a contact."""
+    sc = load_scenario(SCENARIOS_DIR / "hardware.yaml")
+    W, dt = sc.field.max_turn_rate, 0.01
+    res = simulate(sc, "replan", disturbance=Disturbance(gain_sigma=0.05), seed=seed, dt=dt)
+    assert res.reached and res.contacts == 0
+    h = np.asarray(res.headings)  # sample k's heading: at the middle of [times[k], times[k + 1]]
+    span = np.diff(res.times)
+    assert abs(h[0] - sc.field.initial_heading) <= W * span[0] / 2 + 1e-9
+    steps = np.abs(np.mod(np.diff(h) + np.pi / 2, np.pi) - np.pi / 2)
+    assert np.all(steps <= W * (span[:-1] + span[1:]) / 2 + 1e-9)
+    assert steps.max() > 0  # it did turn
+    assert res.plan_cost >= solve(sc.with_settings(field=None)).steps.cost  # rotations cost time
+    assert all(r.cost >= 0 for r in res.replans)
+
+
+@pytest.mark.timing
+def test_cli_replan_with_a_field_writes_its_result(tmp_path, capsys):
     out = tmp_path / "r.json"
     code = _cli(["simulate", str(SCENARIOS_DIR / "hardware.yaml"), "--policy", "replan", "-o", str(out)])
-    err = capsys.readouterr().err
-    assert code == 2 and "field" in err and len(err.strip().splitlines()) == 1 and not out.exists()
+    assert code == 0 and out.exists()
+    data = json.loads(out.read_text())
+    assert data["contacts"]["count"] == 0 and data["time_to_goal"] is not None
+
+
+def test_controller_steps_between_replans_read_the_table_in_hand(fig6):
+    from planner import Controller
+
+    ctl = Controller(fig6, period=0.5, seed=0)
+    first = ctl.step(0.0, fig6.starts)
+    assert first.replan is not None and first.replan.outcome is Outcome.PLANNED and first.reason
+    assert certify(fig6, first.plan).ok  # no disturbance yet: the plan of the true scene
+    table = first.plan
+    for t in np.linspace(0.01, 0.49, 7):
+        cmd = ctl.step(float(t), fig6.starts)  # not due: positions are not read
+        assert cmd.replan is None and cmd.plan is table and cmd.plan_start == 0.0
+        row = int(np.searchsorted(np.cumsum(table.durations), t, side="right"))
+        assert cmd.heading == pytest.approx(table.headings[row]) and cmd.turn_rate == 0.0
+        assert np.array_equal(cmd.speeds, table.speeds[row])
+    with pytest.raises(ValueError):
+        cmd.speeds[0] = 5.0  # frozen
+    assert ctl.step(0.5, fig6.starts).replan is not None  # due again
+    assert len(ctl.replans) == 2
+
+
+@pytest.mark.parametrize("bad, where", [({"t": float("nan")}, "t"), ({"t": -1.0}, "t"),
+                                        ({"positions": [[0.0, 0.0]]}, "positions"),
+                                        ({"positions": "x"}, "positions")])
+def test_controller_refuses_bad_steps_naming_the_argument(fig6, bad, where):
+    from planner import Controller
+
+    ctl = Controller(fig6, period=0.5)
+    ctl.step(0.0, fig6.starts)
+    args = dict({"t": 1.0, "positions": fig6.starts}, **bad)
+    with pytest.raises(InputError, match=f"^{where}:"):
+        ctl.step(args["t"], args["positions"])
+
+
+def test_controller_with_a_field_turns_at_its_rate_with_everybody_still():
+    from planner import Controller
+    from planner.problem.scenario import FieldSettings
+
+    sc = Scenario.from_arrays([[0.0, 0.0], [3.0, 0.0]], [[1.0, 1.0], [3.0, 2.0]], radii=0.2,
+                              field=FieldSettings(0.5, 0.0))
+    ctl = Controller(sc, period=10.0)
+    cmd = ctl.step(0.0, sc.starts)
+    assert cmd.heading == pytest.approx(0.0)
+    table = cmd.plan
+    assert certify(sc, table).ok  # rotation rows at |w| <= W, continuous headings
+    assert np.all(table.speeds[table.turn_rates != 0] == 0)  # stop and turn
+    assert table.turning and cmd.replan.cost == pytest.approx(table.total_time)
+
+
+def test_controller_holds_still_once_the_camera_sees_every_robot_home(fig6):
+    from planner import Controller
+
+    ctl = Controller(fig6, period=0.2, tolerance=0.05)
+    first = ctl.step(0.0, fig6.starts)
+    assert first.replan is not None and not first.arrived
+    near = fig6.goals + 0.01  # within the tolerance
+    held = ctl.step(0.2, near)
+    assert held.arrived and held.replan is None and not held.speeds.any() and held.turn_rate == 0
+    assert len(ctl.replans) == 1
+    off = ctl.step(0.4, fig6.goals + 0.2)  # pushed off again: it replans
+    assert off.replan is not None and not off.arrived
+    chasing = Controller(fig6, period=0.2, tolerance=0.05, hold_at_goal=False)
+    chasing.step(0.0, fig6.starts)
+    assert chasing.step(0.2, near).replan is not None
+
+
+def test_under_a_turning_field_residual_steps_go_after_the_plan(fig6):
+    """A measurement error leaves new (residual) steps in the shifted plan:
+    without a turning field they go first; with one they go after the
+    plan's own steps, so the field does not turn back for them."""
+    from planner.closedloop.replan import _advance, _chain_of, _controls, _shifted
+
+    plan = solve(fig6)
+    chain = _advance(_chain_of(plan), 0.5 * plan.cost)
+    n = fig6.n_robots
+    rest = _controls(chain, n)
+    measured = fig6.goals - rest.displacement() + np.random.default_rng(0).normal(0, 0.05, (n, 2))
+    old = [float(chain[0].steps.headings[p.step]) for p in chain[0].pieces]
+    for turning in (False, True):
+        shifted = _shifted(chain, measured, fig6.goals, fig6.max_speeds, old[0], turning)
+        table = _controls(shifted, n)
+        assert np.allclose(measured + table.displacement(), fig6.goals, atol=1e-9)
+        heads = [float(shifted[0].steps.headings[p.step]) for p in shifted[0].pieces]
+        near_old = [min(abs(np.mod(h - o + np.pi / 2, np.pi) - np.pi / 2) for o in old) < 0.2
+                    for h in heads]
+        assert not all(near_old)  # the error did add a residual step
+        if turning:  # the plan's own steps first, the residuals after
+            assert near_old[:len(old)] == [True] * len(old)
+        else:
+            assert not near_old[0]

@@ -146,3 +146,16 @@ def test_planning_a_polygon_scenario_does_not_import_scipy_spatial(tmp_path):
                             f"main(['plan', {str(SCENARIOS_DIR / 'polygons.yaml')!r}, '-o', {str(out)!r}])")
     assert "scipy.spatial" not in loaded
     assert json.loads(out.read_text())["status"] == "optimal"
+
+
+def test_each_stage_imports_its_stack_outside_the_clock(tmp_path):
+    # blocked.yaml needs the search (proved impossible) and the fallbacks: their
+    # imports are start-up (stats.command.startup_s), not time of the limit.
+    out = tmp_path / "p.json"
+    loaded = _modules_after(f"from planner.cli import main\n"
+                            f"assert main(['plan', {str(SCENARIOS_DIR / 'blocked.yaml')!r}, '-o', {str(out)!r}]) == 0")
+    data = json.loads(out.read_text())
+    assert data["status"] == "feasible"
+    assert {"ompl", "fcl", "scipy.sparse.csgraph"} <= loaded
+    command = data["stats"]["command"]
+    assert command["startup_s"] >= data["stats"]["startup_s"] > 0

@@ -64,7 +64,9 @@ import numpy as np
 
 from .._arrays import read_only as _ro
 from .._geometry import point_segment_distance as _point_segment_distance
+from ..control.cost import CostModel
 from ..control.plan import Leg, Piece
+from ..budget import Budget
 from ..deadline import Stage, check_deadline
 from ..errors import DeadlineExceeded
 from ..problem.scenario import DiskObstacle, Scenario
@@ -284,7 +286,7 @@ K_QUERY = 8
 
 
 def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
-                         deadline: float | None = None) -> int | None:
+                         deadline: float | Budget | None = None) -> int | None:
     """The fewest repetitions k <= ``k_max`` of a plan of cost ``cost`` that
     keep every robot far enough from the others and the obstacles when all
     move at once: the straight motions x_i(s) = s_i + s (g_i - s_i) of each
@@ -314,9 +316,14 @@ def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
         reach = b * cost / (2.0 * k_min) + margin
         mid, half = 0.5 * (s + g), 0.5 * np.hypot(*(g - s).T)
         radius = 2 * float((half + r + reach).max())
-        # long moves in a crowd: too many pairs to measure (and little hope)
+        if not np.isfinite(radius):
+            return None  # a drift bound beyond float64: no k fits
+        # long moves in a crowd: too many pairs to measure (and little hope);
+        # the share of the box within reach as ratios (<= 1), so that no
+        # square over- or underflows at any scale or speed ratio
         box = np.ptp(mid, axis=0) + radius
-        if len(s) ** 2 * min(1.0, np.pi * radius ** 2 / float(box[0] * box[1])) > MAX_PAIRS:
+        near = np.pi * float(radius / box[0]) * float(radius / box[1]) if radius > 0 else 0.0
+        if len(s) ** 2 * min(1.0, near) > MAX_PAIRS:
             return None
         i, j = _near_pairs(mid, radius)
         check_deadline(deadline, Stage.STRAIGHT_LINES)
@@ -327,6 +334,8 @@ def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
             return None
         need = (b[i] + b[j]) * cost / (2 * room) if len(room) else np.zeros(0)
         k_min = max(k_min, float(need.max(initial=0.0)))
+    if not k_min <= k_max:
+        return None  # also an overflowing need (fast robots, little room)
     k = int(np.ceil(k_min - 1e-12))
     obstacles = _Obstacles(local)
     while k <= k_max:
@@ -362,7 +371,8 @@ def _leg_steps(a, b, max_speeds):
 
 
 def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
-               repetitions=REPETITIONS, max_rows: int = MAX_ROWS, fits=None) -> WavesResult:
+               repetitions=REPETITIONS, max_rows: int = MAX_ROWS, fits=None,
+               model: CostModel | None = None) -> WavesResult:
     """A chain of waves for ``scenario``, the cheapest over ``repetitions``.
 
     Rounds: the robots left over by one round's waves (standing at their
@@ -389,6 +399,12 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
         whether such a plan may be kept (say, whether the certificate can
         check it in time); k whose waves of many robots alone would not fit
         are not tried.
+    model : CostModel, optional
+        How plans are ranked (:mod:`planner.control.cost`; default: their
+        duration). With the duration, the first k that gives a plan is kept
+        (larger k is never slower); when the model charges for switches or
+        rotations (k eta rows per wave), every k is tried by the deadline and
+        the cheapest plan under the model is kept.
 
     Examples
     --------
@@ -403,6 +419,7 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     if scenario.n_robots == 0:
         return WavesResult(False, "no robots")
     best: WavesResult | None = None
+    best_score = float("inf")
     tried, reasons = [], []
     # Larger k: less drift, fewer waves, more rows; the first plan within
     # max_rows from the top is kept. A wave of many robots has about k eta
@@ -425,13 +442,18 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
         tried.append((k, len(res.waves), len(res.left_over), res.cost, rows))
         reasons.append(f"k={k}: " + (f"{rows} rows" if res.found else res.message))
         if res.found and rows <= max_rows and (fits is None or fits(_sizes(res.legs))):
-            best = res
-            break
+            if model is None or model.is_time:
+                best = res
+                break
+            score = model.cost_of_legs(res.legs)
+            if score < best_score:
+                best, best_score = res, score
     tried = tuple(tried)
     if best is None:
         return WavesResult(False, f"no plan of waves that fits ({'; '.join(reasons)})", tried=tried)
-    return replace(best, tried=tried,
-                   message=best.message + f" (found in {time.perf_counter() - t0:.3g} s)")
+    # under a work limit the plan says nothing that depends on the machine
+    took = "" if getattr(deadline, "by_work", False) else f" (found in {time.perf_counter() - t0:.3g} s)"
+    return replace(best, tried=tried, message=best.message + took)
 
 
 def _sizes(legs) -> list[tuple[int, int]]:

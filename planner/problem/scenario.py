@@ -32,8 +32,9 @@ The YAML schema (field names are a contract; unknown keys are errors)::
       seed: 0                   # integer >= 0
       optimal_only: false       # refuse slower fallback plans
     field:                      # optional: the hardware's field rotation
-      max_turn_rate: 2.0        # rad/s, > 0 (absent field: headings jump)
-      initial_heading: 0.0      # radians (absent: the first heading is free)
+      max_turn_rate: 2.0        # rad/s, > 0 (absent: headings jump)
+      initial_heading: 0.0      # radians (absent: the first heading is free; needs max_turn_rate)
+      switch_cost: 0.0          # seconds, >= 0, charged per heading switch when plans are ranked
 
 Start and goal configurations must be collision-free (regions are open
 sets, so touching is allowed).
@@ -184,18 +185,32 @@ class PlannerSettings:
     seed: int = 0
     #: Only an optimal plan is acceptable (no slower waypoint fallback).
     optimal_only: bool = False
+    #: Units of work (machine-independent; :mod:`planner.budget`), None: no
+    #: work limit. With both limits, whichever is reached first ends the run.
+    work_limit: int | None = None
 
 
 @dataclass(frozen=True)
 class FieldSettings:
-    """The driving field's rotation limit (Sec. V-2 of the paper).
+    """The driving field's rotation limit (Sec. V-2 of the paper) and what a
+    heading switch costs.
 
-    ``max_turn_rate`` W > 0 rad/s bounds |u'|; ``initial_heading`` is the
-    field's heading at t = 0 (None: free, the first row needs no rotation).
+    ``max_turn_rate`` W > 0 rad/s bounds |u'| (None: the heading jumps, as in
+    the paper); ``initial_heading`` is the field's heading at t = 0 (None:
+    free, the first row needs no rotation); ``switch_cost`` S >= 0 seconds
+    is added per heading switch when plans are ranked
+    (:mod:`planner.control.cost`). A field with only ``switch_cost`` changes
+    which plan is chosen, not what a plan may do: its headings still jump.
     """
 
-    max_turn_rate: float
+    max_turn_rate: float | None = None
     initial_heading: float | None = None
+    switch_cost: float = 0.0
+
+    @property
+    def turning(self) -> bool:
+        """True when the turn rate is bounded (rotations take time)."""
+        return self.max_turn_rate is not None
 
 
 @dataclass(frozen=True)
@@ -561,10 +576,10 @@ def _points_arg(value, where: str) -> np.ndarray:
 _TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "map", "cell", "origin",
              "planner", "field")
 _ROBOT_KEYS = ("name", "start", "goal", "radius", "max_speed")
-_FIELD_KEYS = ("max_turn_rate", "initial_heading")
+_FIELD_KEYS = ("max_turn_rate", "initial_heading", "switch_cost")
 _DISK_KEYS = ("center", "radius")
 _POLYGON_KEYS = ("polygon",)
-_PLANNER_KEYS = ("time_limit", "seed", "optimal_only")
+_PLANNER_KEYS = ("time_limit", "seed", "optimal_only", "work_limit")
 
 
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml: 6x faster
@@ -1229,6 +1244,19 @@ def check_time_limit(value, where: str = "planner.time_limit") -> float:
     return min(t, MAX_TIME_LIMIT)
 
 
+#: Work limits are capped to this (units of work, :mod:`planner.budget`).
+MAX_WORK_LIMIT = 10 ** 15
+
+
+def check_work_limit(value, where: str = "planner.work_limit") -> int:
+    """A work limit: an integer >= 1 (units of work), capped at :data:`MAX_WORK_LIMIT`."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ScenarioError(where, f"expected an integer (units of work), got {_kind(value)}")
+    if value < 1:
+        raise ScenarioError(where, "must be >= 1")
+    return int(min(value, MAX_WORK_LIMIT))
+
+
 def check_seed(value, where: str = "planner.seed") -> int:
     """A random seed: an integer in [0, 2**64)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
@@ -1257,19 +1285,34 @@ def _planner(value) -> PlannerSettings:
     time_limit = check_time_limit(value["time_limit"]) if "time_limit" in value else defaults.time_limit
     seed = check_seed(value["seed"]) if "seed" in value else defaults.seed
     optimal_only = check_flag(value.get("optimal_only", defaults.optimal_only), "planner.optimal_only")
-    return PlannerSettings(time_limit, seed, optimal_only)
+    work_limit = None if value.get("work_limit") is None else check_work_limit(value["work_limit"])
+    return PlannerSettings(time_limit, seed, optimal_only, work_limit)
 
 
 def _field(value) -> FieldSettings:
     if not isinstance(value, Mapping):
         raise ScenarioError("field", f"expected a mapping, got {_kind(value)}")
     _check_keys(value, _FIELD_KEYS, "field")
-    if "max_turn_rate" not in value:
-        raise ScenarioError("field", "missing 'max_turn_rate' (rad/s)")
-    rate = _number(value["max_turn_rate"], "field.max_turn_rate")
-    if not rate > 0:
-        raise ScenarioError("field.max_turn_rate", "must be > 0")
+    if value.get("max_turn_rate") is None and value.get("switch_cost") is None:
+        raise ScenarioError("field", "missing 'max_turn_rate' (rad/s) or 'switch_cost' (s)")
+    rate = value.get("max_turn_rate")
+    if rate is not None:
+        rate = _number(rate, "field.max_turn_rate")
+        if not rate > 0:
+            raise ScenarioError("field.max_turn_rate", "must be > 0")
     heading = value.get("initial_heading")
     if heading is not None:
+        if rate is None:
+            raise ScenarioError("field.initial_heading", "needs field.max_turn_rate (without a "
+                                "turn rate the heading jumps)")
         heading = _number(heading, "field.initial_heading")
-    return FieldSettings(rate, heading)
+    return FieldSettings(rate, heading, check_switch_cost(value.get("switch_cost", 0.0),
+                                                          "field.switch_cost"))
+
+
+def check_switch_cost(value, where: str = "switch_cost") -> float:
+    """Seconds per heading switch: a finite number >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0:
+        raise ScenarioError(where, f"expected a finite number >= 0 (seconds), got {value!r}")
+    return float(value)
