@@ -127,6 +127,10 @@ MIN_SOLVE_S = 1e-3
 #: split lives in planner.budget).
 WRITE_RESERVE_S = 0.02  # planner.budget.WRITE_RESERVE
 WRITE_S_PER_NUMBER = 1.5e-6  # planner.budget.WRITE_PER_NUMBER
+#: Writing time per obstacle beyond its numbers (its own line and object:
+#: 15-25 us on a loaded machine for a map's 40 000 cells,
+#: benchmarks/bench_many_obstacles.py).
+WRITE_S_PER_OBSTACLE = 2e-5
 
 #: Rows per robot a plan around obstacles is expected to have (a robot at a
 #: time along a path of a few corners), for the reserve kept before solving.
@@ -142,10 +146,10 @@ def _write_reserve(scenario, csv: bool, limit: float) -> float:
     """Seconds kept for writing the outputs of ``planner plan``, before the
     plan is known: the numbers of a plan of 1.5 times as many rows as the
     optimal steps (``ROWS_PER_ROBOT`` a robot when there are obstacles),
-    with the scenario's robots and obstacle vertices (and the CSV's rows);
-    at most ``WRITE_SHARE_MAX`` of ``limit``; with a turning field also
-    :data:`planner.budget.WRITE_FIELD_SHARE` of it (the plan file
-    re-certifies the rotations)."""
+    with the scenario's robots and obstacle vertices (and the CSV's rows),
+    and a line per obstacle; at most ``WRITE_SHARE_MAX`` of ``limit``; with
+    a turning field also :data:`planner.budget.WRITE_FIELD_SHARE` of it (the
+    plan file re-certifies the rotations)."""
     from .budget import WRITE_FIELD_SHARE
     from .control.steps import optimal_steps
     from .planfile import file_numbers
@@ -153,9 +157,10 @@ def _write_reserve(scenario, csv: bool, limit: float) -> float:
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
     rows = max(eta + eta // 2, ROWS_PER_ROBOT * scenario.n_robots if scenario.obstacles else 0)
     numbers = file_numbers(scenario, eta=eta, rows=rows, pieces=rows, csv=csv)
+    need = WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers + WRITE_S_PER_OBSTACLE * len(scenario.obstacles)
     turning = scenario.field is not None and scenario.field.turning
     field = WRITE_FIELD_SHARE * limit if turning else 0.0
-    return min(WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers, WRITE_SHARE_MAX * limit) + field
+    return min(need, WRITE_SHARE_MAX * limit) + field
 
 
 def _fit_for_writing(plan, csv: bool, left: float):
