@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from swarm import swarm  # noqa: E402
 
 from planner.certificate import _certify  # noqa: E402
-from planner.clutter.anytime import controls_of  # noqa: E402
+from planner.control.plan import controls_of  # noqa: E402
 from planner.clutter.prioritized import one_at_a_time_controls, plan_one_at_a_time  # noqa: E402
 from planner.clutter.waves import plan_waves  # noqa: E402
 

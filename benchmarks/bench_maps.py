@@ -71,7 +71,7 @@ def instance(grid: GridMap, n: int, local, seed: int) -> Scenario | None:
 def old_pipeline(sc: Scenario, time_limit: float, seed: int) -> bool:
     """The planner before issue 12: optimal search, then the waypoint RRT."""
     from planner.control.plan import Controls
-    from planner.solve import solve_optimal
+    from planner.optimal import solve_optimal
     from planner.clutter.waypoints import plan_through_waypoints
 
     t0 = time.perf_counter()

@@ -241,7 +241,7 @@ def broad_phase(args):
 def fallback(args):
     """Many robots at once (waves) against one robot at a time, same instances."""
     from planner.certificate import certify
-    from planner.clutter.anytime import controls_of
+    from planner.control.plan import controls_of
     from planner.clutter.prioritized import plan_one_at_a_time
     from planner.clutter.waves import plan_waves
 

@@ -41,7 +41,8 @@ from planner.coordination.space import CoordinationSpace
 from planner.control.plan import Controls
 from planner.problem.scenario import load_scenario
 from planner.coordination.search import search
-from planner.solve import in_order_schedule, solve_optimal
+from planner.control.plan import in_order_schedule
+from planner.optimal import solve_optimal
 
 ROOT = Path(__file__).resolve().parent.parent
 PAIRED: list = []  # (eta, baseline time / our search time, baseline found)

@@ -197,7 +197,8 @@ def _cmd_plan(args) -> int:
     from .planfile import write_controls_csv, write_plan
     from .problem.scenario import (FieldSettings, PlannerSettings, check_seed, check_switch_cost,
                                    check_time_limit, check_work_limit, load_scenario)
-    from .solve import check_gap, solve
+    from ._checks import check_gap
+    from .solve import solve
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     work_limit = None if args.work_limit is None else check_work_limit(args.work_limit, "--work-limit")

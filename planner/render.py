@@ -40,6 +40,7 @@ import numpy as np
 from ._arrays import plain as _plain
 from ._arrays import read_only as _ro
 from ._atomic import write_atomically
+from .control.plan import in_order_schedule
 from .errors import InputError
 
 __all__ = [
@@ -925,7 +926,6 @@ def coordination_view(plan, leg: int | None = None):
     """
 
     from .coordination.space import CoordinationSpace
-    from .solve import in_order_schedule
 
     plan = _check_plan(plan)
     if not plan.legs:

@@ -7,47 +7,22 @@ certificate (:mod:`planner.certificate`) has not accepted.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import replace
 from functools import partial
 
-
 from . import budget as split
-from .budget import Amount, Budget, Stage
+from ._checks import check_gap
+from .budget import Amount, Budget
 from .certificate import certify
-from .errors import BackendError, DeadlineExceeded, InputError
+from .errors import DeadlineExceeded
 from .control.cost import CostModel
-from .control.plan import Controls, Piece, Plan, Stats, Status, count_switches
-from .problem.scenario import (PlannerSettings, Scenario, check_flag, check_seed, check_time_limit,
-                               check_work_limit)
-from .control.steps import StepPlan, optimal_steps
+from .control.plan import Controls, Plan, Stats, Status, count_switches
+from .optimal import checked_settings, optimal_stage, solve_optimal
+from .problem.scenario import PlannerSettings, Scenario
 from .warmup import Stack, warm_up, warm_up_stack
 
-__all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
-
-
-#: The in-order schedule repeated k times (k <= MAX_REPETITIONS) is tried
-#: before the search when the straight motions allow it (its certificate's
-#: slice: :data:`planner.budget.REPEAT_CERT_SHARE`).
-MAX_REPETITIONS = 64
-
-
-def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
-    """The paper's schedule: each step once, in order of heading."""
-    return tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
-
-
-def _settings(scenario, time_limit, seed, optimal_only=None, work_limit=None):
-    """The arguments of :func:`solve`, checked, with the scenario's defaults
-    filled in: (time_limit, seed, optimal_only, work_limit)."""
-    if not isinstance(scenario, Scenario):
-        raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
-    settings = scenario.planner
-    return (settings.time_limit if time_limit is None else check_time_limit(time_limit, "time_limit"),
-            settings.seed if seed is None else check_seed(seed, "seed"),
-            settings.optimal_only if optimal_only is None else check_flag(optimal_only, "optimal_only"),
-            settings.work_limit if work_limit is None else check_work_limit(work_limit, "work_limit"))
+__all__ = ["solve"]
 
 
 def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,
@@ -55,7 +30,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
           work_limit: int | None = None) -> Plan:
     """Plan the fastest collision-free motion for ``scenario``.
 
-    First :func:`solve_optimal`: a collision-free schedule of the optimal
+    First :func:`planner.optimal.solve_optimal`: a collision-free schedule of the optimal
     steps, status ``optimal``, searched for at most
     :data:`planner.budget.OPTIMAL_SHARE` of the budget (all of it with
     ``optimal_only``). If it finds none, or proves none exists, the rest
@@ -124,8 +99,8 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     >>> plan.status.value, round(plan.cost, 6)
     ('optimal', 1.414214)
     """
-    time_limit, seed, optimal_only, work_limit = _settings(scenario, time_limit, seed, optimal_only,
-                                                           work_limit)
+    time_limit, seed, optimal_only, work_limit = checked_settings(scenario, time_limit, seed,
+                                                                  optimal_only, work_limit)
     from .clutter.anytime import DEFAULT_GAP
 
     gap = DEFAULT_GAP if gap is None else check_gap(gap)
@@ -161,7 +136,7 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
     optimal = budget.slice(share * budget.initial)  # a share of the limit
     limit_text = (budget.describe() if optimal_only else
                   f"{optimal.describe()} (its share of the {budget.describe()} limit)")
-    plan = _solve_optimal(scenario, optimal, seed, limit_text, model)
+    plan = optimal_stage(scenario, optimal, seed, limit_text, model)
     optimal_s = time.perf_counter() - t0
     if plan.success or optimal_only:
         return plan
@@ -239,230 +214,3 @@ def _spent_text(budget: Budget, seconds: float) -> str:
 
 def _no_time_left(plan: Plan, stage: str) -> Plan:
     return replace(plan, message=f"{plan.message}; no time left for the {stage}")
-
-
-def check_gap(value, where: str = "gap") -> float:
-    """A relative gap: a finite number >= 0."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value < 0:
-        raise InputError(f"{where}: expected a finite number >= 0, got {value!r}")
-    return float(value)
-
-
-def solve_optimal(scenario: Scenario, *, time_limit: float | None = None,
-                  seed: int | None = None, work_limit: int | None = None,
-                  budget: Budget | None = None, cost_model: CostModel | None = None) -> Plan:
-    """Plan a minimum-time, collision-free motion for ``scenario``.
-
-    The paper's in-order schedule is tried first (one certificate call); if
-    it collides, the in-order schedule repeated k times (durations T_j / k,
-    every robot within b_i T / (2 k) of its straight segment) when the
-    robots' straight motions leave room for it
-    (:func:`planner.clutter.waves.straight_repetitions`, one more
-    certificate call); then the monotone search (:func:`planner.coordination.search.search`) looks
-    for another schedule of the same optimal steps within what is left of
-    the budget. Whatever it returns is re-checked by the independent
-    certificate before being called optimal.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    time_limit : float, optional
-        Seconds for the whole call; defaults to ``scenario.planner.time_limit``.
-    seed : int, optional
-        Defaults to ``scenario.planner.seed``. Same seed, same plan (unless
-        the time limit cuts the search short).
-    work_limit : int, optional
-        Units of work (:mod:`planner.budget`); defaults to
-        ``scenario.planner.work_limit``.
-    budget : Budget, optional
-        A slice of a caller's budget (the fallbacks' leg searches); replaces
-        both limits.
-    cost_model : CostModel, optional
-        How schedules are ranked; defaults to ``CostModel.of(scenario)``.
-        When it charges for switches or rotations, a certified repeated
-        in-order schedule (k eta rows) does not end the call: the search's
-        schedule is kept instead when the model ranks it cheaper.
-
-    Returns
-    -------
-    Plan
-        Status ``optimal`` when a collision-free schedule of the optimal steps
-        was found and certified, ``not_found`` otherwise; ``message`` says
-        which: found, proved impossible (and why), or timed out. For
-        ``not_found`` the ``controls`` hold the in-order schedule.
-        ``stats.switches`` counts heading switches of the schedule.
-    """
-    time_limit, seed, _, work_limit = _settings(scenario, time_limit, seed, None, work_limit)
-    if cost_model is not None and not isinstance(cost_model, CostModel):
-        raise InputError(f"cost_model: expected a planner.control.cost.CostModel, got "
-                         f"{type(cost_model).__name__}")
-    if budget is None:
-        budget = Budget.of(time_limit, work_limit)
-    return _solve_optimal(scenario, budget, seed, budget.describe(),
-                          CostModel.of(scenario) if cost_model is None else cost_model)
-
-
-def _cheaper(model: CostModel, plan: Plan, other: Plan | None) -> Plan:
-    """``plan``, or ``other`` when the model ranks it strictly cheaper."""
-    if other is not None and model.cost(other.controls) < model.cost(plan.controls):
-        return other
-    return plan
-
-
-def _failed(scenario, steps, schedule, controls, seed, t0, message, extra, found=None) -> Plan:
-    """The not_found plan of the optimal stage (the in-order table)."""
-    stats = Stats(planner=found.planner if found else "in-order", time_s=time.perf_counter() - t0,
-                  collision_checks=found.collision_checks if found else 0,
-                  switches=count_switches(schedule), seed=seed, extra=extra)
-    return Plan(Status.NOT_FOUND, message, scenario, steps, schedule, controls, stats)
-
-
-def _solve_optimal(scenario: Scenario, budget: Budget, seed: int, limit_text: str,
-                   model: CostModel) -> Plan:
-    """:func:`solve_optimal` on checked arguments; ``limit_text`` is how its
-    messages name the limit; schedules are ranked by ``model``."""
-    t0 = time.perf_counter()
-    steps = optimal_steps(scenario.displacements, scenario.max_speeds)
-    schedule = in_order_schedule(steps)
-    controls = Controls.from_schedule(steps, schedule)
-
-    def out_of_time(exc: DeadlineExceeded, extra: dict) -> Plan:
-        return _failed(scenario, steps, schedule, controls, seed, t0, f"timed out after "
-                       f"{limit_text} in the {exc.stage.value}", dict(extra, out_of_time=exc.stage.value))
-
-    mark = budget.mark()
-    try:
-        cert = certify(scenario, controls, deadline=budget)
-    except DeadlineExceeded as exc:
-        return out_of_time(exc, {})
-    cert_cost = budget.since(mark)
-    # Keep room to certify the search's schedule too, so the whole call
-    # stays within its budget: it has more rows than the in-order one (one
-    # per heading switch), so keep CERT_RESERVE_ROWS times the in-order certificate.
-    cert_reserve = split.CERT_RESERVE + split.CERT_RESERVE_ROWS * cert_cost
-    cert_extra = {"certificate_s": cert_cost.seconds, "certificate_work": int(cert_cost.work)}
-    if cert.ok:
-        stats = Stats(planner="in-order", time_s=time.perf_counter() - t0, collision_checks=0,
-                      switches=count_switches(schedule), seed=seed,
-                      extra={"in_order_collides": False, "min_clearance": cert.min_clearance,
-                             **cert_extra})
-        return Plan(Status.OPTIMAL, "the paper's in-order schedule is collision-free",
-                    scenario, steps, schedule, controls, stats)
-    in_order_reason = cert.violations[0] if cert.violations else "collides"
-    extra = {"in_order_collides": True, "in_order_violation": in_order_reason, **cert_extra}
-    try:
-        repeated = _repeated_in_order(scenario, steps, schedule, budget, cert_cost, cert_reserve,
-                                      extra)
-    except DeadlineExceeded as exc:
-        return out_of_time(exc, extra)
-    repeated_plan = None  # a certified repeated in-order plan the search may still beat
-    if repeated is not None:
-        k, pieces, table, cert_k = repeated
-        stats = Stats(planner="repeated-in-order", time_s=time.perf_counter() - t0,
-                      collision_checks=0, switches=count_switches(pieces), seed=seed,
-                      extra=dict(extra, min_clearance=cert_k.min_clearance, repetitions=k))
-        repeated_plan = Plan(Status.OPTIMAL, f"the in-order schedule repeated {k} times (every "
-                             f"robot near its straight line) is collision-free; once, it collides: "
-                             f"{in_order_reason}", scenario, steps, pieces, table, stats)
-        if model.is_time:  # as fast as any schedule: no search needed
-            return repeated_plan
-        extra["repeated_in_order"] = f"{k} times: certified, {len(pieces)} rows"
-
-    budget.postpone(warm_up_stack(Stack.SEARCH))  # imports are not the search's time
-    from .coordination.space import CoordinationSpace
-
-    searching = budget.less(cert_reserve)
-    try:
-        space = CoordinationSpace.from_plan(scenario, steps, deadline=searching)
-    except DeadlineExceeded as exc:
-        return repeated_plan or out_of_time(exc, extra)
-    if searching.exhausted() is not None:
-        return repeated_plan or _failed(scenario, steps, schedule, controls, seed, t0, f"timed out "
-                                        f"after {limit_text} in the {Stage.SEARCH.value}: no time "
-                                        f"left to start it", extra)
-    found = _search_optimal(scenario, steps, schedule, controls, seed, t0, space, budget, searching,
-                            limit_text, in_order_reason, extra)
-    if repeated_plan is None:
-        return found
-    # the search's schedule when it is certified and the model ranks it no dearer
-    return _cheaper(model, found, repeated_plan) if found.success else repeated_plan
-
-
-def _repeated_in_order(scenario, steps, schedule, budget: Budget, cert_cost: Amount,
-                       cert_reserve: Amount, extra: dict):
-    """(k, pieces, table, certificate) of the in-order schedule repeated k
-    times when it is collision-free, else None (``extra`` says why).
-
-    The in-order schedule repeated k times (durations T_j / k) keeps every
-    robot within b_i T / (2 k) of its straight segment: when the straight
-    motions keep that far apart and off the obstacles, that staircase along
-    the box's diagonal is an optimal plan, found without a search.
-    """
-    from .clutter.waves import straight_repetitions
-
-    # at most REPEAT_CERT_SHARE of what is left for its certificate
-    share = budget.share(split.REPEAT_CERT_SHARE)
-    rows_k = max(1, int(budget.measure(share.initial) / max(budget.measure(cert_cost), 1e-6)))
-    k = straight_repetitions(scenario, steps.cost, k_max=min(MAX_REPETITIONS, rows_k),
-                             deadline=budget.less(cert_reserve))
-    if k is None:
-        return None
-    pieces = tuple(Piece(p.step, p.duration / k) for _ in range(k) for p in schedule)
-    table = Controls.from_schedule(steps, pieces)
-    try:  # out of its share: the search still gets the rest
-        cert_k = certify(scenario, table, deadline=budget.slice(2.0 * share.initial))
-    except DeadlineExceeded:
-        extra["repeated_in_order"] = f"{k} times: its certificate ran out of time"
-        return None
-    if not cert_k.ok:
-        extra["repeated_in_order"] = f"{k} times: {cert_k.violations[0]}"
-        return None
-    return k, pieces, table, cert_k
-
-
-def _search_optimal(scenario, steps, schedule, controls, seed, t0, space, budget: Budget,
-                    searching: Budget, limit_text, in_order_reason, extra) -> Plan:
-    """The monotone search's schedule of the optimal steps, certified."""
-    from .coordination.search import SearchStatus, search
-
-    try:
-        found = search(space, budget=searching, seed=seed)
-    except BackendError as exc:  # a planner bug must not take the user's run down
-        extra["search_error"] = str(exc)
-        return _failed(scenario, steps, schedule, controls, seed, t0,
-                       f"the search failed ({exc}); please report this scenario", extra)
-    extra.update(found.extra)
-    extra["search"] = found.status.value
-    if found.status is SearchStatus.FOUND:
-        table = Controls.from_schedule(steps, found.schedule)
-        try:
-            # A schedule in hand is not thrown away for a few ms: its
-            # certificate may use part of the allowed overrun.
-            grace = Amount(min(split.CERT_GRACE.seconds, 0.1 * budget.initial.seconds),
-                           min(split.CERT_GRACE.work, 0.1 * budget.initial.work))
-            cert = certify(scenario, table, deadline=budget.extended(grace))
-        except DeadlineExceeded as exc:
-            return _failed(scenario, steps, schedule, controls, seed, t0, f"timed out after "
-                           f"{limit_text} in the {exc.stage.value}",
-                           dict(extra, out_of_time=exc.stage.value), found)
-        extra["min_clearance"] = cert.min_clearance
-        if cert.ok:
-            stats = Stats(planner=found.planner, time_s=time.perf_counter() - t0,
-                          collision_checks=found.collision_checks, switches=found.switches,
-                          seed=seed, extra=extra)
-            return Plan(Status.OPTIMAL, f"found a collision-free schedule of the optimal "
-                        f"steps ({found.switches} heading switches; the in-order schedule "
-                        f"collides: {in_order_reason})",
-                        scenario, steps, found.schedule, table, stats)
-        message = (f"the search's schedule was rejected by the certificate: "
-                   f"{cert.violations[0] if cert.violations else 'rejected'}")
-    elif found.status is SearchStatus.INFEASIBLE:
-        message = f"proved impossible: no collision-free optimal schedule exists ({found.message})"
-        extra["proved_after_s"] = time.perf_counter() - t0  # the fallbacks may follow
-    elif "out_of_time" in found.extra:
-        message = f"timed out after {budget.describe()} in the {found.extra['out_of_time']}"
-    else:
-        message = (f"timed out after {limit_text}: no collision-free optimal schedule "
-                   f"found and no proof that none exists (in-order collides: {in_order_reason})")
-    return _failed(scenario, steps, schedule, controls, seed, t0, message, extra, found)

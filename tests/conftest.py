@@ -68,10 +68,11 @@ def write_yaml(tmp_path):
 def in_order_plan(path):
     """The paper's in-order schedule for a scenario file, as a not_found plan,
     whatever :func:`planner.solve` finds (tests that need a colliding table)."""
-    from planner import Controls, Piece, Plan, Status, load_scenario, optimal_steps
+    from planner import Controls, Plan, Status, load_scenario, optimal_steps
+    from planner.control.plan import in_order_schedule
 
     sc = load_scenario(path)
     steps = optimal_steps(sc.displacements)
-    schedule = tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
+    schedule = in_order_schedule(steps)
     return Plan(Status.NOT_FOUND, "the paper's in-order schedule", sc, steps, schedule,
                 Controls.from_schedule(steps, schedule))

@@ -16,7 +16,8 @@ from planner.control.turning import stop_and_turn
 from planner.errors import PlanFileError, ScenarioError
 from planner.planfile import read_plan, write_plan
 from planner.problem.scenario import FieldSettings
-from planner.solve import in_order_schedule, solve_optimal
+from planner.control.plan import in_order_schedule
+from planner.optimal import solve_optimal
 from planner.control.steps import optimal_steps
 
 from conftest import work_flags, work_limits

@@ -17,7 +17,7 @@ from planner.problem.generate import generate_map_scenario
 from planner.problem.maps import GridMap
 from planner.clutter.prioritized import plan_one_at_a_time
 from planner.clutter.roadmap import Roadmap
-from planner.solve import solve_optimal
+from planner.optimal import solve_optimal
 
 from conftest import work_limits
 
@@ -178,7 +178,7 @@ def test_time_out_before_the_first_order_says_so(monkeypatch):
 
 @pytest.mark.slow
 def test_sweep_moves_many_robots_at_once_and_never_costs_more():
-    from planner.clutter.anytime import controls_of
+    from planner.control.plan import controls_of
     from planner.clutter.sweep import improve
 
     blocked = np.zeros((8, 8), bool)
@@ -204,7 +204,7 @@ def test_a_sweep_cut_short_finishes_one_at_a_time_and_stays_certified(monkeypatc
     """The yielding rule: wherever the sweep stops, moving the rest one robot
     at a time along the same paths (no search) is collision-free."""
     import planner.clutter.sweep as sweep
-    from planner.clutter.anytime import controls_of
+    from planner.control.plan import controls_of
 
     sc = map_scenario(random_map(5, 10, 10, 0.15), robots=6, seed=5)
     rm = Roadmap(sc)
@@ -250,10 +250,10 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
     # table is not faster: the stage keeps the first plan and says why (it
     # used to read the empty violation list and raise IndexError).
     import planner.clutter.sweep as sweep
-    from planner.clutter.anytime import _one_at_a_time_configs, chain_legs
+    from planner.control.plan import chain_legs, one_at_a_time_configs
 
     def same_plan(scenario, first, roadmap, **kw):
-        configs = _one_at_a_time_configs(scenario, first.paths, first.order)
+        configs = one_at_a_time_configs(scenario, first.paths, first.order)
         legs = chain_legs(configs, scenario.max_speeds)
         return sweep.SweepResult(tuple(configs), legs, kw["incumbent"] * (1 - 1e-15), 0, "same")
 

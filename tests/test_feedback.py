@@ -25,7 +25,7 @@ from planner.closedloop.feedback import (
     feedback_control,
     simulate,
 )
-from planner.solve import in_order_schedule
+from planner.control.plan import in_order_schedule
 from planner.control.steps import hull_perimeter_value as Q
 
 coord = st.floats(-5, 5, allow_nan=False, width=32)

@@ -32,7 +32,7 @@ from planner.errors import InputError, ScenarioError
 from planner.closedloop.feedback import Disturbance
 from planner.planfile import plan_to_dict
 from planner.problem.scenario import MAX_TIME_LIMIT
-from planner.solve import solve_optimal
+from planner.optimal import solve_optimal
 
 PLANNER = [sys.executable, "-m", "planner"]
 
@@ -492,14 +492,14 @@ def test_extreme_speed_ratios_plan_or_fail_as_data(speed):
 
 @pytest.mark.parametrize("speed", [1e300, 1e-300, 1e-160])
 def test_straight_repetitions_never_overflows(speed):
-    from planner.clutter.waves import straight_repetitions
+    from planner.optimal import straight_repetitions
 
     sc = Scenario.from_arrays([[0, 0], [0, 1]], [[1, 0], [1, 1.5]], radii=0.1, max_speeds=[speed, 1.0])
     assert straight_repetitions(sc, optimal_steps(sc.displacements, sc.max_speeds).cost, k_max=64) is None
 
 
 def test_straight_repetitions_at_a_tiny_scale():
-    from planner.clutter.waves import straight_repetitions
+    from planner.optimal import straight_repetitions
 
     def k_at(s):
         sc = Scenario.from_arrays([[0, 0], [0, 3 * s]], [[s, 0], [s, 3 * s]], radii=0.1 * s)

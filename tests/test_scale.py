@@ -17,7 +17,8 @@ from planner.errors import DeadlineExceeded
 from planner.control.plan import Controls
 from planner.problem.scenario import DiskObstacle, PolygonObstacle, Scenario
 from planner.coordination.search import SearchStatus, search
-from planner.solve import in_order_schedule, solve_optimal
+from planner.control.plan import in_order_schedule
+from planner.optimal import solve_optimal
 from planner.control.steps import optimal_steps
 
 from instances import instance

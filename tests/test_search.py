@@ -13,7 +13,8 @@ from planner.coordination.space import CoordinationSpace
 from planner.errors import InputError
 from planner.control.plan import Controls
 from planner.coordination.search import SearchStatus, corners_from_schedule, schedule_from_corners, search
-from planner.solve import in_order_schedule, solve_optimal as solve
+from planner.control.plan import in_order_schedule
+from planner.optimal import solve_optimal as solve
 
 from conftest import work_limits
 

@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import planner
+from planner import _geometry as geometry_module
 from planner.problem import scenario as scenario_module
 
 from conftest import SCENARIOS_DIR
@@ -111,12 +112,12 @@ def test_small_team_overlap_check_agrees_with_the_kd_tree(case):
         return None
 
     small = outcome()
-    saved = scenario_module._ALL_PAIRS_UP_TO
-    scenario_module._ALL_PAIRS_UP_TO = 0
+    saved = geometry_module.ALL_PAIRS_UP_TO
+    geometry_module.ALL_PAIRS_UP_TO = 0
     try:
         tree = outcome()
     finally:
-        scenario_module._ALL_PAIRS_UP_TO = saved
+        geometry_module.ALL_PAIRS_UP_TO = saved
     assert small == tree
     gaps = [np.hypot(*np.subtract(a, b)) - ra - rb for k, (a, ra) in enumerate(zip(pts, radii))
             for (b, rb) in zip(pts[k + 1:], radii[k + 1:])]

@@ -23,7 +23,7 @@ from planner import Controls, certify, optimal_steps
 from planner.errors import ScenarioError
 from planner.problem.scenario import (DiskObstacle, PolygonObstacle, Scenario, TOUCH_TOL, Workspace,
                               check_configurations, parse_scenario)
-from planner.solve import in_order_schedule
+from planner.control.plan import in_order_schedule
 
 from conftest import SCENARIOS_DIR, work_flags
 from instances import instance

@@ -17,7 +17,7 @@ import pytest
 
 from planner import Status, solve
 from planner.certificate import certify
-from planner.clutter.anytime import controls_of
+from planner.control.plan import controls_of
 from planner.clutter.waves import _leg_steps, _wave_leg, plan_waves
 from planner.control.steps import optimal_steps
 from planner.deadline import Stage
@@ -247,7 +247,8 @@ def test_repeated_in_order_schedule_is_an_optimal_plan_without_a_search(tmp_path
     """Three robots whose in-order schedule collides but whose straight
     motions keep apart: the in-order schedule repeated k times (a staircase
     along the box's diagonal) is optimal, certified, and a valid plan file."""
-    from planner.solve import in_order_schedule, solve_optimal
+    from planner.control.plan import in_order_schedule
+    from planner.optimal import solve_optimal
 
     starts = [[0.49, 2.16], [1.18, 0.86], [2.89, 0.79]]
     goals = [[-1.55, -0.49], [1.07, -1.55], [1.82, 1.42]]
@@ -267,7 +268,7 @@ def test_repeated_in_order_schedule_is_an_optimal_plan_without_a_search(tmp_path
 
 
 def test_straight_repetitions_refuses_crossing_straight_motions():
-    from planner.clutter.waves import straight_repetitions
+    from planner.optimal import straight_repetitions
 
     swap = Scenario.from_arrays([[0, 0], [2, 0]], [[2, 0], [0, 0.1]], 0.3)  # they meet half way
     assert straight_repetitions(swap, 2.0, k_max=1024) is None

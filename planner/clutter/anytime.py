@@ -31,11 +31,11 @@ from .. import budget as split
 from ..budget import Amount, Budget, as_budget
 from ..errors import DeadlineExceeded
 from ..control.cost import CostModel
-from ..control.plan import Controls, Leg, Piece, Plan, Stats, Status, count_switches
+from ..control.plan import (Controls, Leg, Plan, Stats, Status, chain_legs, controls_of, count_switches,
+                            one_at_a_time_configs)
 from ..problem.scenario import Scenario
-from ..control.steps import optimal_steps
 
-__all__ = ["DecoupledResult", "plan_decoupled", "chain_legs", "DEFAULT_GAP"]
+__all__ = ["DecoupledResult", "plan_decoupled", "DEFAULT_GAP"]
 
 #: Anytime improvement stops once cost <= (1 + gap) * lower bound.
 DEFAULT_GAP = 0.05
@@ -54,30 +54,6 @@ class DecoupledResult:
     plan: Plan | None
     message: str
     collision_checks: int = 0
-
-
-def chain_legs(configs, max_speeds=None) -> tuple[Leg, ...]:
-    """Legs between consecutive configurations (each (n, 2)), each executed by
-    its own optimal steps (robots' top speeds ``max_speeds``) in the paper's order."""
-    legs = []
-    for a, b in zip(configs[:-1], configs[1:]):
-        steps = optimal_steps(a - b, max_speeds)
-        legs.append(Leg(a, b, steps, tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))))
-    return tuple(legs)
-
-
-def _one_at_a_time_configs(scenario: Scenario, paths, order) -> list[np.ndarray]:
-    """Configurations after each segment of each robot's path, in order."""
-    pos = np.array(scenario.starts, dtype=float)
-    configs = [pos.copy()]
-    for i in order:
-        pts = paths[i].points
-        for p in pts[1:]:
-            if np.array_equal(p, pos[i]):
-                continue
-            pos[i] = p
-            configs.append(pos.copy())
-    return configs
 
 
 @dataclass(frozen=True)
@@ -197,10 +173,6 @@ def _waves_or(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: fl
     return DecoupledResult(plan, message)
 
 
-def controls_of(legs) -> Controls:
-    return Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule) for leg in legs)
-
-
 def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budget", seed: int,
                    gap: float = DEFAULT_GAP, model: CostModel | None = None) -> DecoupledResult:
     """A certified plan when some one-at-a-time order works, improved until
@@ -251,7 +223,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
     if first is not None:
         n_rows = sum(max(len(first.paths[i].points) - 1, 0) for i in first.order)
         if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
-            configs = _one_at_a_time_configs(scenario, first.paths, first.order)
+            configs = one_at_a_time_configs(scenario, first.paths, first.order)
             legs = chain_legs(configs, scenario.max_speeds)
             controls = controls_of(legs)
         else:  # too large to list every configuration: the control table alone

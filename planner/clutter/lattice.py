@@ -33,7 +33,7 @@ from functools import lru_cache
 import numpy as np
 import shapely
 
-from .._geometry import point_segment_distance
+from .._geometry import point_segment_distance, rings
 from ..deadline import Stage, check_deadline
 
 __all__ = ["Raster", "Lattice", "astar", "stencils", "rasterize", "rings", "DIRS"]
@@ -55,18 +55,6 @@ _HALF_DIAGONAL = 0.5 * math.sqrt(2) * (1 + 1e-9)
 
 #: Expansions between deadline checks.
 _CHECK_EVERY = 1024
-
-
-def rings(polygons) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """All vertices of ``polygons`` (a list of (m_k, 2) arrays) in one array,
-    the index of each vertex's successor on its ring, and each ring's first
-    index and size: edges of thousands of polygons at once."""
-    sizes = np.array([len(p) for p in polygons], dtype=np.int64)
-    verts = np.concatenate(polygons) if len(polygons) else np.zeros((0, 2))
-    start = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
-    nxt = np.arange(len(verts)) + 1
-    nxt[start + sizes - 1] = start
-    return verts, nxt, start, sizes
 
 
 def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.ndarray:
@@ -230,7 +218,7 @@ class Lattice:
     direction ``DIRS[d]`` is clear (both ends nodes); ``node[u]`` is 1 for a
     node. Both are valid once u's tile is computed (:meth:`ensure`).
     ``raster`` (with h its cell side and origin its first cell centre) tests
-    the grid map's cells; ``others`` (:class:`planner.clutter.roadmap._Obstacles`
+    the grid map's cells; ``others`` (:class:`planner._scene.Obstacles`
     or None) every other obstacle; ``walls`` (lo, hi) or None the arena.
     """
 

@@ -30,11 +30,11 @@ import numpy as np
 import shapely
 
 from .._arrays import read_only
-from .._geometry import point_segment_distance as _point_segment_distance
+from .._geometry import point_segment_distance as _point_segment_distance, rings
 from ..deadline import Stage, check_deadline, past
 from ..problem.scenario import DiskObstacle, Scenario
-from .lattice import Lattice, Raster, astar, rasterize, rings
-from .waypoints import _sampling_box as _scene_box  # the same box the waypoint fallback samples
+from .._scene import Obstacles as _Obstacles, scene_box as _scene_box
+from .lattice import Lattice, Raster, astar, rasterize
 
 __all__ = ["Roadmap", "Path", "lattice_spacing"]
 
@@ -122,51 +122,6 @@ def lattice_spacing(scenario: Scenario) -> tuple[float, float]:
     if c is not None:
         return c, c / 2
     return float(np.max(hi - lo)) / DEFAULT_RESOLUTION, 0.0
-
-
-class _Obstacles:
-    """Static obstacles (all of ``scenario``'s, or ``obstacles``) and walls:
-    which segments keep a disk of radius r clear."""
-
-    def __init__(self, scenario: Scenario, obstacles=None):
-        obstacles = scenario.obstacles if obstacles is None else obstacles
-        disk = np.array([isinstance(o, DiskObstacle) for o in obstacles], bool)
-        geoms = np.empty(len(obstacles), dtype=object)
-        self.ext = np.zeros(len(obstacles))
-        for k in np.flatnonzero(disk):
-            geoms[k] = shapely.Point(obstacles[k].center)
-            self.ext[k] = obstacles[k].radius
-        polys = np.flatnonzero(~disk)
-        if len(polys):  # thousands on a map: one vectorized construction
-            v, _, _, sizes = rings([obstacles[k].vertices for k in polys])
-            geoms[polys] = shapely.polygons(shapely.linearrings(v, indices=np.repeat(np.arange(len(polys)), sizes)))
-        self.geoms = geoms
-        self.tree = shapely.STRtree(self.geoms) if len(geoms) else None
-        self.workspace = scenario.workspace
-
-    def clear(self, a: np.ndarray, b: np.ndarray, r, margin: float, *, walls: bool = True) -> np.ndarray:
-        """Bool (k,): segment a_k b_k keeps a disk of radius r (scalar or (k,))
-        clear by ``margin`` (of the walls too unless ``walls`` is False)."""
-        a = np.asarray(a, float).reshape(-1, 2)
-        b = np.asarray(b, float).reshape(-1, 2)
-        r = np.broadcast_to(np.asarray(r, float), (len(a),))
-        ok = np.ones(len(a), bool)
-        ws = self.workspace
-        if ws is not None and walls:
-            for p in (a, b):  # the walls' inside is convex: the end points decide
-                ok &= ((p[:, 0] - r >= ws.xmin + margin) & (p[:, 0] + r <= ws.xmax - margin)
-                       & (p[:, 1] - r >= ws.ymin + margin) & (p[:, 1] + r <= ws.ymax - margin))
-        if self.tree is None or not ok.any():
-            return ok
-        idx = np.flatnonzero(ok)
-        segs = shapely.linestrings(np.stack([a[idx], b[idx]], axis=1))
-        reach = float(r.max(initial=0.0)) + margin + float(self.ext.max())
-        si, gi = self.tree.query(segs, predicate="dwithin", distance=reach)
-        if len(si):
-            d = shapely.distance(segs[si], self.geoms[gi]) - self.ext[gi]
-            hit = si[d < r[idx[si]] + margin]
-            ok[idx[hit]] = False
-        return ok
 
 
 class Roadmap:

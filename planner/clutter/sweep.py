@@ -7,7 +7,7 @@ legs; in each leg every robot still on its way (a prefix of the priority
 order) advances by up to ``delta`` along its path, never past the path's
 next corner, so its displacement lies on its path. The leg is executed by
 the paper's optimal controller for those displacements: the optimal steps
-of the leg, scheduled by the monotone search (:func:`planner.solve.
+of the leg, scheduled by the monotone search (:func:`planner.optimal.
 solve_optimal`) on a sub-scenario holding the moving robots, the robots
 standing still (as disk obstacles) and the obstacles within reach. The
 staircase of the optimal steps strays from the straight displacement by at
@@ -43,10 +43,10 @@ import numpy as np
 from .. import budget as split
 from ..budget import Amount, Budget, as_budget
 from ..control.cost import CostModel
-from ..control.plan import Leg, Piece
+from ..control.plan import Leg, Piece, chain_legs
 from ..problem.scenario import DiskObstacle, Scenario
 from ..control.steps import optimal_steps
-from .anytime import chain_legs
+from ..optimal import solve_optimal
 
 __all__ = ["SweepResult", "improve"]
 
@@ -140,8 +140,6 @@ class _Legs:
     def leg(self, a: np.ndarray, b: np.ndarray) -> Leg | None:
         """The leg a -> b if the monotone search finds a collision-free
         schedule of its optimal steps within :data:`planner.budget.LEG`, else None."""
-        from ..solve import solve_optimal
-
         moving = np.flatnonzero(np.any(a != b, axis=1))
         budget = self.within.slice(split.LEG)
         if not len(moving) or budget.exhausted() is not None:

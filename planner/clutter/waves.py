@@ -49,8 +49,8 @@ pass closer, so fewer waves (lower cost), but each wave has k eta_w rows.
 The largest k whose plan fits the caller's row budget is kept (the
 certificate's time grows with the rows). The same bound gives optimal plans
 outright: when everybody fits in one wave, the in-order schedule repeated k
-times is optimal (:func:`straight_repetitions`, tried by
-:func:`planner.solve.solve_optimal` before its search). Every test above is
+times is optimal (:func:`planner.optimal.straight_repetitions`, tried by
+:func:`planner.optimal.solve_optimal` before its search). Every test above is
 a bound, so the plan is collision-free by construction; the caller still
 certifies it as a whole.
 """
@@ -63,16 +63,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .._arrays import read_only as _ro
-from .._geometry import point_segment_distance as _point_segment_distance
+from .._geometry import near_pairs, point_segment_distance as _point_segment_distance
+from .._scene import MARGIN, Obstacles as _Obstacles
 from ..control.cost import CostModel
-from ..control.plan import Leg, Piece
-from ..budget import Budget
+from ..control.plan import Leg, Piece, one_at_a_time_configs
 from ..deadline import Stage, check_deadline
 from ..errors import DeadlineExceeded
 from ..problem.scenario import DiskObstacle, Scenario
 from ..control.steps import optimal_steps
 
-__all__ = ["WavesResult", "plan_waves", "straight_repetitions", "REPETITIONS"]
+__all__ = ["WavesResult", "plan_waves", "REPETITIONS"]
 
 #: Repetition counts tried (each wave uses at most this many; fewer when its
 #: own optimum is below the whole plan's).
@@ -84,10 +84,6 @@ MAX_ROWS = 4000
 
 #: Waves of many robots a plan is expected to need (for choosing k).
 WAVES_EXPECTED = 2
-
-#: Extra clearance of every test, relative to the scene's extent (so that
-#: float rounding of the controls never turns a touch into an overlap).
-MARGIN = 1e-7
 
 
 @dataclass(frozen=True)
@@ -112,24 +108,6 @@ class WavesResult:
 
 
 # ------------------------------------------------------------------ geometry
-#: Up to this many robots, pairs are found without a k-d tree (and without
-#: importing scipy.spatial, which costs start-up time).
-_ALL_PAIRS_UP_TO = 256
-
-
-def _near_pairs(points, radius: float):
-    """Index arrays (i < j) of the point pairs closer than ``radius``."""
-    n = len(points)
-    if n <= _ALL_PAIRS_UP_TO:
-        i, j = np.triu_indices(n, 1)
-        keep = np.hypot(*(points[i] - points[j]).T) < radius
-        return i[keep], j[keep]
-    from scipy.spatial import cKDTree
-
-    pairs = cKDTree(points).query_pairs(radius, output_type="ndarray")
-    return pairs[:, 0], pairs[:, 1]
-
-
 class _Relations:
     """Distances between the robots' straight motions (minus the radii), for
     every pair close enough to matter at drift ``reach``: ``static`` (robot
@@ -157,7 +135,7 @@ class _Relations:
             dist = _point_segment_distance(pts[j], s[i], g[i]) - r[i] - r[j]
             self.static.append((i, j, dist))
         # pairs moving together: both segments' midpoints within the sum of reaches
-        i, j = _near_pairs(mid, 2 * float((half + r + reach).max(initial=0.0)))
+        i, j = near_pairs(mid, 2 * float((half + r + reach).max(initial=0.0)))
         check_deadline(deadline, Stage.WAVES)
         d0 = s[i] - s[j]
         w = (g[i] - g[j]) - d0
@@ -275,75 +253,6 @@ def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
         k = 1  # one heading: every robot moves on its straight segment
     one = [Piece(j, float(t) / k) for j, t in enumerate(steps.durations)]
     return Leg(a, b, steps, tuple(one * k))  # configurations are never changed in place
-
-
-#: straight_repetitions gives up (None) when it would measure more pairs.
-MAX_PAIRS = 500_000
-
-#: straight_repetitions measures the pairs within reach at this k (its
-#: answer is then at least this k, or k_max when smaller).
-K_QUERY = 8
-
-
-def straight_repetitions(scenario: Scenario, cost: float, *, k_max: int,
-                         deadline: float | Budget | None = None) -> int | None:
-    """The fewest repetitions k <= ``k_max`` of a plan of cost ``cost`` that
-    keep every robot far enough from the others and the obstacles when all
-    move at once: the straight motions x_i(s) = s_i + s (g_i - s_i) of each
-    pair stay r_i + r_j + delta_i + delta_j apart, each segment r_i + delta_i
-    clear of the obstacles and walls, delta_i = b_i cost / (2 k). None when
-    no such k exists (some straight motions come closer than the radii, or
-    k would pass ``k_max``); at least min(k_max, K_QUERY). A sufficient test, like the waves': the
-    certificate decides.
-
-    Examples
-    --------
-    >>> from planner import Scenario
-    >>> sc = Scenario.from_arrays([[0, 0], [2, 0]], [[0, 1], [2.5, 1]], radii=0.4)
-    >>> straight_repetitions(sc, 1.0, k_max=64)  # at least K_QUERY
-    8
-    """
-    from .roadmap import _Obstacles
-
-    local = scenario.centered()
-    s, g = np.array(local.starts, float), np.array(local.goals, float)
-    r, b = np.array(local.radii, float), np.array(local.max_speeds, float)
-    margin = MARGIN * local.scale
-    # pairs farther apart than the reach at k_query pass at any k >= k_query:
-    # only the nearer ones are measured (a small k_query would measure many)
-    k_min = float(min(max(k_max, 2), K_QUERY))
-    if len(s) > 1:
-        reach = b * cost / (2.0 * k_min) + margin
-        mid, half = 0.5 * (s + g), 0.5 * np.hypot(*(g - s).T)
-        radius = 2 * float((half + r + reach).max())
-        if not np.isfinite(radius):
-            return None  # a drift bound beyond float64: no k fits
-        # long moves in a crowd: too many pairs to measure (and little hope);
-        # the share of the box within reach as ratios (<= 1), so that no
-        # square over- or underflows at any scale or speed ratio
-        box = np.ptp(mid, axis=0) + radius
-        near = np.pi * float(radius / box[0]) * float(radius / box[1]) if radius > 0 else 0.0
-        if len(s) ** 2 * min(1.0, near) > MAX_PAIRS:
-            return None
-        i, j = _near_pairs(mid, radius)
-        check_deadline(deadline, Stage.STRAIGHT_LINES)
-        d0 = s[i] - s[j]
-        room = _point_segment_distance(np.zeros_like(d0), d0, d0 + (g[i] - g[j]) - d0) - r[i] - r[j] \
-            - 2 * margin
-        if len(room) and room.min() <= 0:
-            return None
-        need = (b[i] + b[j]) * cost / (2 * room) if len(room) else np.zeros(0)
-        k_min = max(k_min, float(need.max(initial=0.0)))
-    if not k_min <= k_max:
-        return None  # also an overflowing need (fast robots, little room)
-    k = int(np.ceil(k_min - 1e-12))
-    obstacles = _Obstacles(local)
-    while k <= k_max:
-        check_deadline(deadline, Stage.STRAIGHT_LINES)
-        if obstacles.clear(s, g, r + b * cost / (2.0 * k) + margin, 0.0).all():
-            return k
-        k *= 2
-    return None
 
 
 def _leg_steps(a, b, max_speeds):
@@ -556,8 +465,6 @@ class _Chain:
     def round(self, active, target, deadline) -> np.ndarray:
         """One round of waves moving robots ``active`` from where they stand to
         ``target`` (n, 2), the others standing as disks; which of them moved."""
-        from .roadmap import _Obstacles
-
         parked = np.setdiff1d(np.arange(len(self.pos)), active)
         here = self.pos - self.origin  # the scene's own reference point, as everywhere
         there = target - self.origin
@@ -585,7 +492,6 @@ def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
     (planned around everybody else standing): in rounds of waves from
     corner to corner where that works and is cheaper, else one at a time.
     Extends ``chain``; says how, or None when there are no such paths."""
-    from .anytime import _one_at_a_time_configs
     from .prioritized import plan_one_at_a_time
 
     scenario, pos = chain.scenario, chain.pos
@@ -598,7 +504,7 @@ def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
     if not found.found:
         return None
     plain = chain.copy()
-    for cfg in _one_at_a_time_configs(sub, found.paths, found.order)[1:]:
+    for cfg in one_at_a_time_configs(sub, found.paths, found.order)[1:]:
         full = plain.pos.copy()
         full[rest] = cfg
         plain.append(full, 1, 0.0)

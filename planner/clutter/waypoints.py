@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._scene import scene_box
 from ..errors import ScenarioError
 from ..budget import Amount, Budget
 from ..control.plan import Leg, Piece
@@ -71,19 +72,6 @@ def _valid(scenario: Scenario, config: np.ndarray) -> bool:
     return True
 
 
-def _sampling_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    if scenario.workspace is not None:
-        w = scenario.workspace
-        return np.array([w.xmin, w.ymin]), np.array([w.xmax, w.ymax])
-    pts = [scenario.starts, scenario.goals]
-    for o in scenario.obstacles:
-        pts.append(np.atleast_2d(getattr(o, "vertices", getattr(o, "center", None))))
-    pts = np.concatenate(pts)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    pad = 0.25 * max(float(np.max(hi - lo)), 1e-9) + float(scenario.radii.max(initial=0.0))
-    return lo - pad, hi + pad
-
-
 class _Steering:
     """Optimal legs between configurations, memoized, each searched once."""
 
@@ -120,7 +108,7 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float |
     scenario : Scenario
     solve_leg : callable
         ``solve_leg(leg_scenario, budget=, seed=) -> Plan``: the optimal
-        stage alone, with no fallback (:func:`planner.solve.solve_optimal`).
+        stage alone, with no fallback (:func:`planner.optimal.solve_optimal`).
     time_limit : float
         Seconds; the search keeps improving the best chain until then
         (when no ``budget`` is given).
@@ -141,7 +129,7 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float |
     steer = _Steering(scenario, solve_leg, seed)
     start, goal = scenario.starts.copy(), scenario.goals.copy()
     n = len(start)
-    lo, hi = _sampling_box(scenario)
+    lo, hi = scene_box(scenario)
     span = float(np.max(hi - lo))
     radii = scenario.radii + 2 * WAYPOINT_CLEARANCE * scenario.scale  # clip inside the walls
     step = 0.35 * span

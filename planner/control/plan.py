@@ -16,10 +16,11 @@ import numpy as np
 from .._arrays import read_only as _ro, real_array
 from .._repr import summary_repr
 from ..problem.scenario import Scenario
-from .steps import StepPlan
+from .steps import StepPlan, optimal_steps
 
 __all__ = ["Status", "Piece", "Leg", "Controls", "Stats", "Plan", "count_switches",
-           "heading_integral"]
+           "heading_integral", "in_order_schedule", "chain_legs", "controls_of",
+           "one_at_a_time_configs"]
 
 
 class Status(str, enum.Enum):
@@ -71,6 +72,39 @@ class Leg:
         return self.steps.cost
 
 
+def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
+    """The paper's schedule: each step once, in order of heading."""
+    return tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
+
+
+def chain_legs(configs, max_speeds=None) -> tuple[Leg, ...]:
+    """Legs between consecutive configurations (each (n, 2)), each executed by
+    its own optimal steps (robots' top speeds ``max_speeds``) in the paper's order."""
+    legs = []
+    for a, b in zip(configs[:-1], configs[1:]):
+        steps = optimal_steps(a - b, max_speeds)
+        legs.append(Leg(a, b, steps, in_order_schedule(steps)))
+    return tuple(legs)
+
+
+def controls_of(legs) -> "Controls":
+    """The control table of a chain of legs, one after the other."""
+    return Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule) for leg in legs)
+
+
+def one_at_a_time_configs(scenario: Scenario, paths, order) -> list[np.ndarray]:
+    """Configurations after each segment of each robot's path (``paths[i].points``),
+    the robots moving one at a time in ``order``."""
+    pos = np.array(scenario.starts, dtype=float)
+    configs = [pos.copy()]
+    for i in order:
+        pts = paths[i].points
+        for p in pts[1:]:
+            if np.array_equal(p, pos[i]):
+                continue
+            pos[i] = p
+            configs.append(pos.copy())
+    return configs
 
 
 def heading_integral(headings, turn_rates, t) -> np.ndarray:

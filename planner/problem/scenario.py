@@ -54,6 +54,8 @@ import numpy as np
 import yaml
 
 from .._arrays import real_array
+from .._geometry import near_pairs
+from .._checks import is_finite as _is_finite, is_real as _is_real, kind as _kind
 from .._repr import summary_repr
 from .._files import MAX_SCENARIO_BYTES, gc_paused, input_path, read_input_file as _read_regular
 from ..errors import InputError, ScenarioError
@@ -917,26 +919,14 @@ def _label(scenario: Scenario, i: int) -> str:
     return f"robots[{i}] ({scenario.robots[i].name})"
 
 
-#: Up to this many robots the start/goal overlap check tries every pair.
-_ALL_PAIRS_UP_TO = 64
-
-
 def _check_pairs(scenario, pts, when, atol):
-    n = len(pts)
-    if n < 2:
+    if len(pts) < 2:
         return
     radii = scenario.radii
-    if n <= _ALL_PAIRS_UP_TO:  # every pair, in the k-d tree's order, without the 0.2 s scipy import
-        pairs = np.stack(np.triu_indices(n, 1), axis=1)
-    else:
-        from scipy.spatial import cKDTree
-
-        reach = 2.0 * float(radii.max()) + atol
-        pairs = cKDTree(pts).query_pairs(reach, output_type="ndarray").reshape(-1, 2)
-        pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]  # the first pair in robot order
-    if not len(pairs):
+    # the pairs that may overlap, in robot order (the first one is named)
+    i, j = near_pairs(pts, 2.0 * float(radii.max()) + atol)
+    if not len(i):
         return
-    i, j = pairs[:, 0], pairs[:, 1]
     gap = np.hypot(*(pts[i] - pts[j]).T) - radii[i] - radii[j]
     bad = np.flatnonzero(gap < -atol)
     if len(bad):
@@ -1004,20 +994,6 @@ def _check_walls(scenario, pts, when, atol):
         raise _overlap(f"robots[{i}]", f"{_label(scenario, i)} is not inside the workspace at {when}")
 
 
-def _kind(value) -> str:
-    if isinstance(value, np.generic):  # plain numbers in messages, never np.float64(...)
-        value = value.item()
-    if isinstance(value, Mapping):
-        return "a mapping"
-    if isinstance(value, (list, tuple)):
-        return "a list"
-    if isinstance(value, str):
-        return f"the string {value[:30]!r}"
-    if value is None:
-        return "nothing"
-    return f"{type(value).__name__} {value!r}"[:60]
-
-
 def _check_keys(mapping: Mapping, allowed, where: str) -> None:
     for key in mapping:
         if key not in allowed:
@@ -1029,22 +1005,6 @@ def _string(value, where: str, *, allow_empty: bool = False) -> str:
     if not isinstance(value, str) or (not allow_empty and not value.strip()):
         raise ScenarioError(where, f"expected a non-empty string, got {_kind(value)}")
     return value
-
-
-def _is_real(value) -> bool:
-    """An int or float (numpy's too), not a bool."""
-    return (isinstance(value, (int, float, np.integer, np.floating))
-            and not isinstance(value, (bool, np.bool_)))
-
-
-def _is_finite(value) -> bool:
-    """A real number (not a bool) that converts to a finite float."""
-    if not _is_real(value):
-        return False
-    try:
-        return math.isfinite(float(value))
-    except OverflowError:  # an int beyond the float range
-        return False
 
 
 def _number(value, where: str) -> float:
