@@ -256,13 +256,142 @@ def _shortcut(legs: _Legs, corners: np.ndarray, deadline: Budget, budget: int,
 
 
 # ------------------------------------------------------------------ the planner
+class _Trees:
+    """The two trees of the monotone RRT, plain numpy data: the start tree
+    (root 0) grows up, the goal tree (root T) down, each only toward
+    dominated samples. :meth:`run` resumes the same trees on a later call."""
+
+    def __init__(self, legs: _Legs, rng: np.random.Generator):
+        self.legs, self.rng = legs, rng
+        self.T = np.array(legs.space.bounds)
+        self.eta = len(self.T)
+        self.back_max = 0.01 * float(self.T.max())
+        self.min_move = 1e-3 * float(self.T.max())
+        self.budget = None  #: the slice of the current run() call
+        self.iterations = 0
+        self.trees = []
+        for root in (np.zeros(self.eta), self.T.copy()):
+            nodes = np.empty((256, self.eta))
+            nodes[0] = root
+            self.trees.append({"nodes": nodes, "n": 1, "parent": [-1]})
+
+    @staticmethod
+    def add(tree, p, parent) -> int:
+        if tree["n"] == len(tree["nodes"]):
+            tree["nodes"] = np.concatenate([tree["nodes"], np.empty_like(tree["nodes"])])
+        tree["nodes"][tree["n"]] = p
+        tree["parent"].append(parent)
+        tree["n"] += 1
+        return tree["n"] - 1
+
+    @staticmethod
+    def branch(tree, idx) -> list:
+        out = []
+        while idx >= 0:
+            out.append(tree["nodes"][idx])
+            idx = tree["parent"][idx]
+        return out
+
+    def walk(self, tree, up: bool, parent: int, q, passes: int):
+        """Greedy staircase from node ``parent`` toward q: axes in random
+        order, each leg as far as the first contact allows (stopping a
+        hair short), several passes. Returns the new node indices and
+        whether q itself was reached."""
+        p = tree["nodes"][parent].copy()
+        sign = 1.0 if up else -1.0
+        new = []
+        for _ in range(passes):
+            if past(self.budget):
+                break
+            delta = sign * (q - p)
+            axes = [int(j) for j in np.flatnonzero(delta > 0)]
+            if not axes:
+                return new, True
+            self.rng.shuffle(axes)
+            moved = False
+            for j in axes:
+                s = self.legs.contact(p, j, sign)
+                if s >= delta[j]:
+                    step = delta[j]
+                else:
+                    step = s - min(0.5 * s, self.back_max)
+                    if step < self.min_move:
+                        continue
+                p = p.copy()
+                p[j] = q[j] if step == delta[j] else p[j] + sign * step
+                parent = self.add(tree, p, parent)
+                new.append(parent)
+                moved = True
+            if not moved:
+                break
+        return new, bool(((q - p) * sign <= 0).all())
+
+    @staticmethod
+    def nearest(nodes, q, up: bool):
+        ok = (nodes <= q).all(axis=1) if up else (nodes >= q).all(axis=1)
+        cand = np.flatnonzero(ok)
+        if len(cand) == 0:
+            return None
+        return int(cand[np.argmin(np.abs(nodes[cand] - q).sum(axis=1))])
+
+    def extend(self, tree, up: bool, q):
+        near = self.nearest(tree["nodes"][: tree["n"]], q, up)
+        if near is None:
+            return []
+        return self.walk(tree, up, near, q, passes=2)[0]
+
+    def try_connect(self, tree, up: bool, new, other):
+        """Walk from the newest node of ``tree`` to the nearest node of
+        ``other`` on its far side; a walk that arrives joins the trees."""
+        if not new:
+            return None
+        idx = new[-1]
+        p = tree["nodes"][idx]
+        onodes = other["nodes"][: other["n"]]
+        o = self.nearest(onodes, p, not up)
+        if o is None:
+            return None
+        target = onodes[o].copy()
+        steps, arrived = self.walk(tree, up, idx, target, passes=self.eta + 1)
+        if not arrived:
+            return None
+        end = steps[-1] if steps else idx
+        mine = self.branch(tree, end)  # from the joint back to this tree's root
+        theirs = self.branch(other, o)  # from the joint back to the other root
+        if up:
+            return np.array(mine[::-1] + theirs[1:])
+        return np.array(theirs[::-1] + mine[1:])
+
+    def run(self, stop, budget: Budget):
+        """Grow the trees until they join (the corners, 0 to T), ``stop()``
+        or ``budget`` runs out (None)."""
+        self.budget = budget
+        start_tree, goal_tree = self.trees
+        T, eta, rng = self.T, self.eta, self.rng
+        while not stop() and not past(budget):
+            self.iterations += 1
+            budget.charge()
+            up = self.iterations % 2 == 1
+            tree, other = (start_tree, goal_tree) if up else (goal_tree, start_tree)
+            if rng.random() < 0.05:
+                q = T.copy() if up else np.zeros(eta)
+            else:
+                q = rng.random(eta) * T
+            new = self.extend(tree, up, q)
+            if new:
+                found = self.try_connect(tree, up, new, other)
+                if found is not None:
+                    return found
+        return None
+
+
 def _make_monotone_rrt(ob, og):
     """Define the OMPL planner class (the module imports ompl lazily)."""
 
     class MonotoneRRT(ob.Planner):
         """Bidirectional RRT that only grows toward dominated samples (see
-        the module docstring). ``solve`` may be called again: it resumes the
-        same trees.
+        the module docstring and :class:`_Trees`). ``solve`` may be called
+        again: it resumes the same trees.
 
         Holds plain data only (no SpaceInformation reference), so OMPL
         objects die with the function that made them (no nanobind leaks).
@@ -274,8 +403,11 @@ def _make_monotone_rrt(ob, og):
             self.rng = rng
             self.budget = budget  #: the slice of the current solve() call
             self.corners = None
-            self.iterations = 0
             self.trees = None
+
+        @property
+        def iterations(self) -> int:
+            return 0 if self.trees is None else self.trees.iterations
 
         def solve(self, ptc):
             corners = self._run(ptc)
@@ -294,125 +426,13 @@ def _make_monotone_rrt(ob, og):
             return ob.PlannerStatus(ob.PlannerStatus.EXACT_SOLUTION)
 
         def _run(self, ptc):
-            legs, rng = self.legs, self.rng
-            T = np.array(legs.space.bounds)
-            eta = len(T)
-            back_max = 0.01 * float(T.max())
-            budget = 4 * eta
-            fresh = self.trees is None
-            if fresh:  # a second solve() call resumes the same trees
-                self.trees = []
-                for root in (np.zeros(eta), T.copy()):
-                    nodes = np.empty((256, eta))
-                    nodes[0] = root
-                    self.trees.append({"nodes": nodes, "n": 1, "parent": [-1]})
-            start_tree, goal_tree = self.trees
-
-            def add(tree, p, parent):
-                if tree["n"] == len(tree["nodes"]):
-                    tree["nodes"] = np.concatenate([tree["nodes"], np.empty_like(tree["nodes"])])
-                tree["nodes"][tree["n"]] = p
-                tree["parent"].append(parent)
-                tree["n"] += 1
-                return tree["n"] - 1
-
-            def branch(tree, idx):
-                out = []
-                while idx >= 0:
-                    out.append(tree["nodes"][idx])
-                    idx = tree["parent"][idx]
-                return out
-
-            min_move = 1e-3 * float(T.max())
-
-            def walk(tree, up: bool, parent: int, q, passes: int):
-                """Greedy staircase from node ``parent`` toward q: axes in random
-                order, each leg as far as the first contact allows (stopping a
-                hair short), several passes. Returns the new node indices and
-                whether q itself was reached."""
-                p = tree["nodes"][parent].copy()
-                sign = 1.0 if up else -1.0
-                new = []
-                for _ in range(passes):
-                    if past(self.budget):
-                        break
-                    delta = sign * (q - p)
-                    axes = [int(j) for j in np.flatnonzero(delta > 0)]
-                    if not axes:
-                        return new, True
-                    rng.shuffle(axes)
-                    moved = False
-                    for j in axes:
-                        s = legs.contact(p, j, sign)
-                        if s >= delta[j]:
-                            step = delta[j]
-                        else:
-                            step = s - min(0.5 * s, back_max)
-                            if step < min_move:
-                                continue
-                        p = p.copy()
-                        p[j] = q[j] if step == delta[j] else p[j] + sign * step
-                        parent = add(tree, p, parent)
-                        new.append(parent)
-                        moved = True
-                    if not moved:
-                        break
-                return new, bool(((q - p) * sign <= 0).all())
-
-            def nearest(nodes, q, up: bool):
-                ok = (nodes <= q).all(axis=1) if up else (nodes >= q).all(axis=1)
-                cand = np.flatnonzero(ok)
-                if len(cand) == 0:
-                    return None
-                return int(cand[np.argmin(np.abs(nodes[cand] - q).sum(axis=1))])
-
-            def extend(tree, up: bool, q):
-                near = nearest(tree["nodes"][: tree["n"]], q, up)
-                if near is None:
-                    return []
-                return walk(tree, up, near, q, passes=2)[0]
-
-            def try_connect(tree, up: bool, new, other):
-                """Walk from the newest node of ``tree`` to the nearest node of
-                ``other`` on its far side; a walk that arrives joins the trees."""
-                if not new:
-                    return None
-                idx = new[-1]
-                p = tree["nodes"][idx]
-                onodes = other["nodes"][: other["n"]]
-                o = nearest(onodes, p, not up)
-                if o is None:
-                    return None
-                target = onodes[o].copy()
-                steps, arrived = walk(tree, up, idx, target, passes=eta + 1)
-                if not arrived:
-                    return None
-                end = steps[-1] if steps else idx
-                mine = branch(tree, end)  # from the joint back to this tree's root
-                theirs = branch(other, o)  # from the joint back to the other root
-                if up:
-                    return np.array(mine[::-1] + theirs[1:])
-                return np.array(theirs[::-1] + mine[1:])
-
-            if fresh:
-                direct = _staircase(legs, np.zeros(eta), T, budget)
+            if self.trees is None:  # a second solve() call resumes the same trees
+                self.trees = _Trees(self.legs, self.rng)
+                eta = self.trees.eta
+                direct = _staircase(self.legs, np.zeros(eta), self.trees.T, 4 * eta)
                 if direct is not None:
                     return np.array([np.zeros(eta)] + direct)
-            while not ptc.eval() and not past(self.budget):
-                self.iterations += 1
-                self.budget.charge()
-                up = self.iterations % 2 == 1
-                tree, other = (start_tree, goal_tree) if up else (goal_tree, start_tree)
-                if rng.random() < 0.05:
-                    q = T.copy() if up else np.zeros(eta)
-                else:
-                    q = rng.random(eta) * T
-                new = extend(tree, up, q)
-                if new:
-                    found = try_connect(tree, up, new, other)
-                    if found is not None:
-                        return found
-            return None
+            return self.trees.run(ptc.eval, self.budget)
 
     return MonotoneRRT
 
@@ -571,10 +591,71 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
 
 def _search(space, kind, seed, budget: Budget, simplify, deadline: Budget, legs, result):
     """The body of :func:`search` (raises DeadlineExceeded when a proof runs out)."""
+    decided = _decided_without_sampling(space, deadline, legs, result)
+    if decided is not None:
+        return decided
+    eta = space.eta
+    zero, T = np.zeros(eta), np.array(space.bounds)
+    from ompl import base as ob, geometric as og, util as ou
+
+    ou.setLogLevel(ou.LOG_WARN)
+    # OMPL's RNG is process-wide and takes a seed only before its first use
+    # (only the baseline draws from it; MonotoneRRT uses its own Generator).
+    _seed_ompl_once(seed)
+    counter = [0, 0, 0]  # state/leg checks, checkMotion calls, rejected as backward
+    sampled = kind is SearchPlanner.RRTCONNECT
+    ss, si, mv = _setup(space, ob, sampled, counter)
+    pdef = ob.ProblemDefinition(si)
+    start_state, goal_state = _states(si, eta, [zero, T])
+    pdef.setStartAndGoalStates(start_state, goal_state)
+    rng = np.random.default_rng(seed)
+    if kind is SearchPlanner.MONOTONE:
+        p = _make_monotone_rrt(ob, og)(si, legs, rng, deadline)
+    else:
+        p = og.RRTConnect(si)
+    p.setProblemDefinition(pdef)
+    p.setup()
+    extra: dict = {}
+    proved = _search_or_prove(space, ob, p, pdef, sampled, budget, deadline, legs, extra)
+    if proved:
+        return result(SearchStatus.INFEASIBLE, f"no chain of collision-free cells "
+                      f"({proved} per axis) joins the start to the goal", extra=extra,
+                      checks=legs.n + counter[0])
+    extra["iterations"] = getattr(p, "iterations", 0)
+    extra["motion_checks"], extra["backward_rejections"] = counter[1], counter[2]
+    if not pdef.hasExactSolution():
+        return result(SearchStatus.TIMEOUT, f"no free staircase found in {budget.describe()} "
+                      f"and none proved impossible", extra=extra, checks=legs.n + counter[0])
+    path = pdef.getSolutionPath()
+    pts = np.array([[path.getState(i)[j] for j in range(eta)]
+                    for i in range(path.getStateCount())])
+    del path
+    if sampled:
+        corners = _canonical_staircase(pts)
+        ok = space.path_is_free(corners)
+        extra["exact_ok"] = bool(ok)
+        if not ok:
+            return result(SearchStatus.TIMEOUT, "RRTConnect's staircase collides when "
+                          "checked exactly", corners, extra, checks=counter[0])
+        return result(SearchStatus.FOUND, "found by RRTConnect (sampled checks), exact check "
+                      "passed", corners, extra, checks=counter[0])
+    corners = np.array(p.corners)
+    corners[0], corners[-1] = zero, T
+    if simplify:
+        # (0, 0) as before this split: the mark was shadowed by the start state (all zeros)
+        corners = _simplified(corners, budget, (0.0, 0.0), deadline, legs, extra)
+    if not (_verify_with_ompl(si, eta, corners) and space.path_is_free(corners)):
+        raise BackendError("the staircase failed its own exact re-check (a planner bug)")
+    return result(SearchStatus.FOUND, "found a free monotone staircase", corners, extra,
+                  checks=legs.n + counter[0])
+
+
+def _decided_without_sampling(space, deadline: Budget, legs, result):
+    """The search's result when the ends alone decide it (a collision at
+    the start or goal, eta <= 1, boxed in, trapped, one blocking region),
+    else None."""
     eta = space.eta
     T = np.array(space.bounds)
-    start = budget.mark()
-    # Decided without sampling.
     zero = np.zeros(eta)
     hit = space._contact_at(zero)
     if hit is not None:
@@ -610,30 +691,15 @@ def _search(space, kind, seed, budget: Budget, simplify, deadline: Budget, legs,
     if block is not None:
         return result(SearchStatus.INFEASIBLE, f"every optimal schedule meets one collision "
                       f"region ({_describe_region(space, block)})")
+    return None
 
-    from ompl import base as ob, geometric as og, util as ou
 
-    ou.setLogLevel(ou.LOG_WARN)
-    # OMPL's RNG is process-wide and takes a seed only before its first use
-    # (only the baseline draws from it; MonotoneRRT uses its own Generator).
-    _seed_ompl_once(seed)
-    counter = [0, 0, 0]  # state/leg checks, checkMotion calls, rejected as backward
-    sampled = kind is SearchPlanner.RRTCONNECT
-    ss, si, mv = _setup(space, ob, sampled, counter)
-    pdef = ob.ProblemDefinition(si)
-    start, goal = _states(si, eta, [zero, T])
-    pdef.setStartAndGoalStates(start, goal)
-    rng = np.random.default_rng(seed)
-    if kind is SearchPlanner.MONOTONE:
-        p = _make_monotone_rrt(ob, og)(si, legs, rng, deadline)
-    else:
-        p = og.RRTConnect(si)
-    p.setProblemDefinition(pdef)
-    p.setup()
-    extra: dict = {}
-    # Alternate: search a slice, try to prove there is nothing to find for a
-    # slice, double the slice. The planner resumes its trees and the proof
-    # its grid resolution, so nothing is lost by stopping.
+def _search_or_prove(space, ob, p, pdef, sampled: bool, budget: Budget, deadline: Budget, legs,
+                     extra: dict) -> int:
+    """Alternate: search a slice, try to prove there is nothing to find for a
+    slice, double the slice. The planner resumes its trees and the proof
+    its grid resolution, so nothing is lost by stopping. The proof's
+    resolution when it proves that no schedule exists, else 0."""
     whole = budget.initial
     slice_ = Amount(min(split.PROOF_AFTER.seconds, split.PROOF_AFTER_SHARE * whole.seconds),
                     min(split.PROOF_AFTER.work, split.PROOF_AFTER_SHARE * whole.work))
@@ -652,50 +718,29 @@ def _search(space, kind, seed, budget: Budget, simplify, deadline: Budget, legs,
         N = proof.run(deadline.slice(slice_))
         if N:
             extra["proof_resolution"] = N
-            return result(SearchStatus.INFEASIBLE, f"no chain of collision-free cells "
-                          f"({N} per axis) joins the start to the goal", extra=extra,
-                          checks=legs.n + counter[0])
+            return N
         slice_ = 2.0 * slice_
-    extra["iterations"] = getattr(p, "iterations", 0)
-    extra["motion_checks"], extra["backward_rejections"] = counter[1], counter[2]
-    if not pdef.hasExactSolution():
-        return result(SearchStatus.TIMEOUT, f"no free staircase found in {budget.describe()} "
-                      f"and none proved impossible", extra=extra, checks=legs.n + counter[0])
-    path = pdef.getSolutionPath()
-    pts = np.array([[path.getState(i)[j] for j in range(eta)]
-                    for i in range(path.getStateCount())])
-    del path
-    if sampled:
-        corners = _canonical_staircase(pts)
-        ok = space.path_is_free(corners)
-        extra["exact_ok"] = bool(ok)
-        if not ok:
-            return result(SearchStatus.TIMEOUT, "RRTConnect's staircase collides when "
-                          "checked exactly", corners, extra, checks=counter[0])
-        return result(SearchStatus.FOUND, "found by RRTConnect (sampled checks), exact check "
-                      "passed", corners, extra, checks=counter[0])
-    corners = np.array(p.corners)
-    corners[0], corners[-1] = zero, T
-    if simplify:
-        # Simplifying gets as much as the search took (at least SIMPLIFY_MIN),
-        # at most SIMPLIFY_SHARE of the budget; it stops early once nothing
-        # shortens. The final re-check walks every leg twice: keep room for
-        # it, at the cost per check seen so far (an upper bound: it includes
-        # overhead).
-        took = budget.since(start)
-        per_check = (1.0 / max(legs.n, 1)) * took
-        wanted = Amount(min(split.SIMPLIFY_SHARE * whole.seconds, max(split.SIMPLIFY_MIN.seconds,
-                                                                       took.seconds)),
-                        min(split.SIMPLIFY_SHARE * whole.work, max(split.SIMPLIFY_MIN.work, took.work)))
-        before = len(schedule_from_corners(corners))
-        legs.budget = deadline.less((2 * len(corners)) * per_check).slice(wanted)
-        corners = _shortcut(legs, corners, legs.budget, 4 * eta)
-        legs.budget = deadline
-        extra["legs_before_simplify"] = before
-    if not (_verify_with_ompl(si, eta, corners) and space.path_is_free(corners)):
-        raise BackendError("the staircase failed its own exact re-check (a planner bug)")
-    return result(SearchStatus.FOUND, "found a free monotone staircase", corners, extra,
-                  checks=legs.n + counter[0])
+    return 0
+
+
+def _simplified(corners, budget: Budget, start, deadline: Budget, legs, extra: dict):
+    """``corners`` with fewer legs (:func:`_shortcut`). Simplifying gets as
+    much as the search took (at least SIMPLIFY_MIN), at most SIMPLIFY_SHARE
+    of the budget; it stops early once nothing shortens. The final re-check
+    walks every leg twice: keep room for it, at the cost per check seen so
+    far (an upper bound: it includes overhead)."""
+    whole = budget.initial
+    took = budget.since(start)
+    per_check = (1.0 / max(legs.n, 1)) * took
+    wanted = Amount(min(split.SIMPLIFY_SHARE * whole.seconds, max(split.SIMPLIFY_MIN.seconds,
+                                                                   took.seconds)),
+                    min(split.SIMPLIFY_SHARE * whole.work, max(split.SIMPLIFY_MIN.work, took.work)))
+    before = len(schedule_from_corners(corners))
+    legs.budget = deadline.less((2 * len(corners)) * per_check).slice(wanted)
+    corners = _shortcut(legs, corners, legs.budget, 4 * corners.shape[1])
+    legs.budget = deadline
+    extra["legs_before_simplify"] = before
+    return corners
 
 
 class _CellProof:

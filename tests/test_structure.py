@@ -1,0 +1,192 @@
+"""The package's shape, read statically (ast, nothing imported): imports run
+one way (no cycles between planner's modules) and functions stay short.
+
+Each known exception belongs to another piece of work and is listed here so
+the list can only shrink: a listed exception that no longer occurs fails too.
+"""
+
+from __future__ import annotations
+
+import ast
+from functools import lru_cache
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "planner"
+
+#: Lines a function may have, its docstring not counted.
+MAX_FUNCTION_LINES = 80
+
+#: Functions over the limit whose split belongs to another change:
+#: (module, qualified name). Remove an entry once it is split.
+LONG_FUNCTIONS = {
+    ("planner.clutter.anytime", "plan_decoupled"),
+    ("planner.clutter.waves", "_schedule_waves"),
+    ("planner.closedloop.feedback", "simulate"),
+    ("planner.planfile", "plan_from_dict"),
+}
+
+#: Import cycles held together by imports inside functions, owned elsewhere
+#: (the modules of each cycle). Remove an entry once it is broken.
+CYCLES = {
+    frozenset({"planner.problem.maps", "planner.problem.scenario"}),
+    frozenset({"planner.closedloop.feedback", "planner.closedloop.replan"}),
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _modules() -> dict[str, Path]:
+    return {_module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+MODULES = _modules()
+
+
+@lru_cache(maxsize=None)
+def _tree(module: str) -> ast.Module:
+    return ast.parse(MODULES[module].read_text(encoding="utf-8"))
+
+
+def _targets(module: str, node: ast.Import | ast.ImportFrom, is_package: bool) -> list[str]:
+    """The planner modules ``node`` (in ``module``) imports."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names if a.name in MODULES]
+    if node.level:
+        base = module.split(".")[:len(module.split(".")) - node.level + is_package]
+        base_name = ".".join(base + ([node.module] if node.module else []))
+    else:
+        base_name = node.module or ""
+    found = []
+    for alias in node.names:
+        name = f"{base_name}.{alias.name}"
+        found.append(name if name in MODULES else base_name)
+    return [t for t in found if t in MODULES]
+
+
+def _graph(top_level_only: bool) -> dict[str, set[str]]:
+    graph = {}
+    for module, path in MODULES.items():
+        tree = _tree(module)
+        nodes = tree.body if top_level_only else ast.walk(tree)
+        graph[module] = {t for n in nodes if isinstance(n, (ast.Import, ast.ImportFrom))
+                         for t in _targets(module, n, path.name == "__init__.py") if t != module}
+    return graph
+
+
+def _cycles(graph: dict[str, set[str]]) -> set[frozenset[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: set[frozenset[str]] = set()
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = set()
+            while True:
+                w = stack.pop()
+                component.add(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.add(frozenset(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return found
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == {frozenset("abc")}
+    assert _cycles({"a": {"b"}, "b": set()}) == set()
+
+
+def test_the_graph_sees_relative_imports():
+    graph = _graph(top_level_only=True)
+    assert "planner.optimal" in graph["planner.solve"]  # from .optimal import ...
+    assert "planner.budget" in graph["planner.clutter.sweep"]  # from .. import budget as split
+    assert "planner.control.plan" in graph["planner.clutter.sweep"]  # from ..control.plan import
+
+
+def test_no_import_cycle_between_modules_at_import_time():
+    assert _cycles(_graph(top_level_only=True)) == set()
+
+
+def test_no_import_cycle_even_through_imports_inside_functions():
+    found = _cycles(_graph(top_level_only=False))
+    assert found - CYCLES == set(), "new import cycles"
+    assert CYCLES - found == set(), "broken cycles still listed as known: remove them from CYCLES"
+
+
+def test_the_optimal_stage_sits_below_the_fallbacks():
+    graph = _graph(top_level_only=False)
+
+    def reaches(a: str, b: str) -> bool:
+        seen, todo = set(), [a]
+        while todo:
+            v = todo.pop()
+            if v == b:
+                return True
+            if v not in seen:
+                seen.add(v)
+                todo.extend(graph[v])
+        return False
+
+    clutter = [m for m in MODULES if m.startswith("planner.clutter.")]
+    assert not any(reaches("planner.optimal", m) for m in clutter)
+    assert not any(reaches(m, "planner.solve") for m in clutter)
+    assert reaches("planner.clutter.sweep", "planner.optimal")
+
+
+def _code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    lines = node.end_lineno - node.lineno + 1
+    first = node.body[0]
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) \
+            and isinstance(first.value.value, str):
+        lines -= first.end_lineno - first.lineno + 1
+    return lines
+
+
+def _functions(node: ast.AST, prefix: str = ""):
+    """(qualified name, node) of every function below ``node``, methods and
+    nested functions too."""
+    for child in ast.iter_child_nodes(node):
+        if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            name = f"{prefix}{child.name}"
+            if not isinstance(child, ast.ClassDef):
+                yield name, child
+            yield from _functions(child, f"{name}.")
+        else:
+            yield from _functions(child, prefix)
+
+
+def _long_functions(limit: int) -> dict[tuple[str, str], int]:
+    return {(module, name): _code_lines(node) for module in MODULES
+            for name, node in _functions(_tree(module)) if _code_lines(node) > limit}
+
+
+def test_the_length_counter_counts_code_not_docstrings():
+    tree = ast.parse('def f():\n    """Doc\n\n    more.\n    """\n    a = 1\n    return a\n')
+    assert _code_lines(tree.body[0]) == 3
+
+
+@pytest.mark.parametrize("limit", [MAX_FUNCTION_LINES])
+def test_no_function_over_the_limit(limit):
+    found = _long_functions(limit)
+    new = {k: v for k, v in found.items() if k not in LONG_FUNCTIONS}
+    assert new == {}, f"functions over {limit} lines (split them along their seams)"
+    assert LONG_FUNCTIONS - set(found) == set(), "split functions still listed: remove them"
