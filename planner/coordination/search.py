@@ -591,6 +591,7 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
 
 def _search(space, kind, seed, budget: Budget, simplify, deadline: Budget, legs, result):
     """The body of :func:`search` (raises DeadlineExceeded when a proof runs out)."""
+    start = budget.mark()
     decided = _decided_without_sampling(space, deadline, legs, result)
     if decided is not None:
         return decided
@@ -642,8 +643,7 @@ def _search(space, kind, seed, budget: Budget, simplify, deadline: Budget, legs,
     corners = np.array(p.corners)
     corners[0], corners[-1] = zero, T
     if simplify:
-        # (0, 0) as before this split: the mark was shadowed by the start state (all zeros)
-        corners = _simplified(corners, budget, (0.0, 0.0), deadline, legs, extra)
+        corners = _simplified(corners, budget, start, deadline, legs, extra)
     if not (_verify_with_ompl(si, eta, corners) and space.path_is_free(corners)):
         raise BackendError("the staircase failed its own exact re-check (a planner bug)")
     return result(SearchStatus.FOUND, "found a free monotone staircase", corners, extra,
