@@ -30,7 +30,7 @@ import numpy as np
 from .._scene import scene_box
 from ..errors import ScenarioError
 from ..budget import Amount, Budget
-from ..control.plan import Leg, Piece
+from ..control.plan import Leg, Piece, relative_gap
 from ..problem.scenario import Scenario, check_configuration
 from ..control.steps import optimal_steps
 
@@ -122,120 +122,140 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float |
         Replaces ``time_limit``: the fallback's slice of the caller's budget.
         One unit of work per sample drawn, besides the legs' own.
     """
-    t0 = time.perf_counter()
     budget = Budget.of(time_limit) if budget is None else budget
-    per_leg = Amount.of_seconds(leg_time)
-    rng = np.random.default_rng(seed)
-    steer = _Steering(scenario, solve_leg, seed)
-    start, goal = scenario.starts.copy(), scenario.goals.copy()
-    n = len(start)
-    lo, hi = scene_box(scenario)
-    span = float(np.max(hi - lo))
-    radii = scenario.radii + 2 * WAYPOINT_CLEARANCE * scenario.scale  # clip inside the walls
-    step = 0.35 * span
+    tree = _Tree(scenario, _Steering(scenario, solve_leg, seed), budget, np.random.default_rng(seed),
+                 optimal_cost, Amount.of_seconds(leg_time))
+    while tree.left() > 0:
+        budget.charge()  # a sample (samples that are no use still spend)
+        if tree.best_chain is not None and len(tree.best_chain) > 1 and tree.rng.random() < 0.5:
+            tree.refine()
+            continue
+        if tree.grow() and tree.best_chain is not None:
+            _shortcut(tree.steer, tree.best_chain, tree.left, tree.leg_budget, tree.record)
+    return tree.result()
 
-    nodes = [start]
-    parent = [-1]
-    via = [None]  # the leg that reaches each node
-    come = [0.0]
-    best_cost, best_chain = np.inf, None
-    history: list[tuple[float, float]] = []
 
-    def left() -> float:
-        return budget.measure(budget.left())
+class _Tree:
+    """The waypoint search's state: a tree of configurations from the starts,
+    each reached by an optimal leg, and the best chain to the goals so far."""
 
-    def leg_budget() -> Budget:
-        return budget.slice(per_leg)
+    def __init__(self, scenario: Scenario, steer: _Steering, budget: Budget,
+                 rng: np.random.Generator, optimal_cost: float, per_leg: Amount):
+        self.t0 = time.perf_counter()
+        self.scenario, self.steer, self.budget, self.rng = scenario, steer, budget, rng
+        self.optimal_cost, self.per_leg = optimal_cost, per_leg
+        self.start, self.goal = scenario.starts.copy(), scenario.goals.copy()
+        self.n = len(self.start)
+        self.lo, self.hi = scene_box(scenario)
+        self.span = float(np.max(self.hi - self.lo))
+        self.radii = scenario.radii + 2 * WAYPOINT_CLEARANCE * scenario.scale  # clip inside the walls
+        self.step = 0.35 * self.span
+        self.nodes = [self.start]
+        self.parent = [-1]
+        self.via: list = [None]  # the leg that reaches each node
+        self.come = [0.0]
+        self.best_cost, self.best_chain = np.inf, None
+        self.history: list[tuple[float, float]] = []
 
-    def chain_to(k: int, last: Leg) -> list[Leg]:
+    def left(self) -> float:
+        return self.budget.measure(self.budget.left())
+
+    def leg_budget(self) -> Budget:
+        return self.budget.slice(self.per_leg)
+
+    def chain_to(self, k: int, last: Leg) -> list[Leg]:
         legs = [last]
         while k > 0:
-            legs.append(via[k])
-            k = parent[k]
+            legs.append(self.via[k])
+            k = self.parent[k]
         return legs[::-1]
 
-    def record(legs: list[Leg]):
-        nonlocal best_cost, best_chain
+    def _gap(self, cost: float) -> float:
+        return relative_gap(cost, self.optimal_cost)
+
+    def record(self, legs: list[Leg]) -> None:
         cost = sum(leg.cost for leg in legs)
-        if cost < best_cost - 1e-12:
-            best_cost, best_chain = cost, legs
-            gap = cost / optimal_cost - 1.0 if optimal_cost > 0 else 0.0
-            if not history or history[-1][1] - gap >= 1e-3:  # thin out tiny gains
-                history.append((time.perf_counter() - t0, gap))
+        if cost < self.best_cost - 1e-12:
+            self.best_cost, self.best_chain = cost, legs
+            gap = self._gap(cost)
+            if not self.history or self.history[-1][1] - gap >= 1e-3:  # thin out tiny gains
+                self.history.append((time.perf_counter() - self.t0, gap))
 
-    def try_goal(k: int):
-        bound = come[k] + steer.cost(nodes[k], goal)
-        if bound >= best_cost - 1e-12:
+    def try_goal(self, k: int) -> None:
+        bound = self.come[k] + self.steer.cost(self.nodes[k], self.goal)
+        if bound >= self.best_cost - 1e-12:
             return
-        leg = steer.leg(nodes[k], goal, leg_budget())
+        leg = self.steer.leg(self.nodes[k], self.goal, self.leg_budget())
         if leg is not None:
-            record(chain_to(k, leg))
+            self.record(self.chain_to(k, leg))
 
-    def sample() -> np.ndarray:
+    def _clip(self, pt: np.ndarray) -> np.ndarray:
+        return np.clip(pt, self.lo + self.radii[:, None], self.hi - self.radii[:, None])
+
+    def sample(self) -> np.ndarray:
+        rng, n, span = self.rng, self.n, self.span
         u = rng.random()
         if u < 0.5:  # a detour around the straight-line interpolation
             lam = rng.uniform(0.15, 0.85)
             sigma = rng.choice([0.05, 0.15, 0.3]) * span
-            pt = start + lam * (goal - start) + rng.normal(0.0, sigma, size=(n, 2))
+            pt = self.start + lam * (self.goal - self.start) + rng.normal(0.0, sigma, size=(n, 2))
         elif u < 0.6:
-            pt = goal + rng.normal(0.0, 0.1 * span, size=(n, 2))
+            pt = self.goal + rng.normal(0.0, 0.1 * span, size=(n, 2))
         else:
-            pt = rng.uniform(lo, hi, size=(n, 2))
-        return np.clip(pt, lo + radii[:, None], hi - radii[:, None])
+            pt = rng.uniform(self.lo, self.hi, size=(n, 2))
+        return self._clip(pt)
 
-    def refine():
+    def refine(self) -> None:
         """Nudge one waypoint of the best chain; keep the nudge if both legs
         around it stay free and the chain gets cheaper."""
-        q = int(rng.integers(1, len(best_chain)))
-        before, after = best_chain[q - 1], best_chain[q]
-        sigma = span * 0.1 * rng.random() ** 2
-        moved = np.clip(before.goal + rng.normal(0.0, sigma, size=(n, 2)),
-                        lo + radii[:, None], hi - radii[:, None])
+        rng, steer, best = self.rng, self.steer, self.best_chain
+        q = int(rng.integers(1, len(best)))
+        before, after = best[q - 1], best[q]
+        sigma = self.span * 0.1 * rng.random() ** 2
+        moved = self._clip(before.goal + rng.normal(0.0, sigma, size=(self.n, 2)))
         old = before.cost + after.cost
         if steer.cost(before.start, moved) + steer.cost(moved, after.goal) >= old - 1e-12:
             return
-        if not _valid(scenario, moved):
+        if not _valid(self.scenario, moved):
             return
-        first = steer.leg(before.start, moved, leg_budget())
-        second = first and steer.leg(moved, after.goal, leg_budget())
+        first = steer.leg(before.start, moved, self.leg_budget())
+        second = first and steer.leg(moved, after.goal, self.leg_budget())
         if second:
-            record(best_chain[: q - 1] + [first, second] + best_chain[q + 1:])
+            self.record(best[: q - 1] + [first, second] + best[q + 1:])
 
-    while left() > 0:
-        budget.charge()  # a sample (samples that are no use still spend)
-        if best_chain is not None and len(best_chain) > 1 and rng.random() < 0.5:
-            refine()
-            continue
-        target = sample()
-        dist = [float(np.max(np.hypot(*(target - q).T))) for q in nodes]
+    def grow(self) -> bool:
+        """One step of the tree toward a sample; whether a node was added."""
+        target = self.sample()
+        dist = [float(np.max(np.hypot(*(target - q).T))) for q in self.nodes]
         k = int(np.argmin(dist))
         d = dist[k]
-        new = target if d <= step else nodes[k] + (target - nodes[k]) * (step / d)
-        if not _valid(scenario, new):
-            continue
-        through = come[k] + steer.cost(nodes[k], new)
-        if through + steer.cost(new, goal) >= best_cost - 1e-12:
-            continue  # cannot improve on the best chain
-        leg = steer.leg(nodes[k], new, leg_budget())
+        new = target if d <= self.step else self.nodes[k] + (target - self.nodes[k]) * (self.step / d)
+        if not _valid(self.scenario, new):
+            return False
+        through = self.come[k] + self.steer.cost(self.nodes[k], new)
+        if through + self.steer.cost(new, self.goal) >= self.best_cost - 1e-12:
+            return False  # cannot improve on the best chain
+        leg = self.steer.leg(self.nodes[k], new, self.leg_budget())
         if leg is None:
-            continue
-        nodes.append(new)
-        parent.append(k)
-        via.append(leg)
-        come.append(through)
-        try_goal(len(nodes) - 1)
-        if best_chain is not None:
-            _shortcut(steer, best_chain, left, leg_budget, record)
+            return False
+        self.nodes.append(new)
+        self.parent.append(k)
+        self.via.append(leg)
+        self.come.append(through)
+        self.try_goal(len(self.nodes) - 1)
+        return True
 
-    if best_chain is None:
-        return WaypointResult((), (), float("inf"), tuple(history), len(nodes), steer.searched,
-                              steer.checks)
-    waypoints = tuple([best_chain[0].start] + [leg.goal for leg in best_chain])
-    gap = best_cost / optimal_cost - 1.0 if optimal_cost > 0 else 0.0
-    if history[-1][1] != gap:
-        history.append((time.perf_counter() - t0, gap))
-    return WaypointResult(tuple(best_chain), waypoints, float(best_cost), tuple(history),
-                          len(nodes), steer.searched, steer.checks)
+    def result(self) -> WaypointResult:
+        steer, history, best = self.steer, self.history, self.best_chain
+        if best is None:
+            return WaypointResult((), (), float("inf"), tuple(history), len(self.nodes),
+                                  steer.searched, steer.checks)
+        waypoints = tuple([best[0].start] + [leg.goal for leg in best])
+        gap = self._gap(self.best_cost)
+        if history[-1][1] != gap:
+            history.append((time.perf_counter() - self.t0, gap))
+        return WaypointResult(tuple(best), waypoints, float(self.best_cost), tuple(history),
+                              len(self.nodes), steer.searched, steer.checks)
 
 
 def _shortcut(steer: _Steering, legs: list[Leg], left, leg_budget, record) -> None:

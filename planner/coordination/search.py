@@ -136,7 +136,7 @@ def corners_from_schedule(schedule, eta: int) -> np.ndarray:
 
 
 # ----------------------------------------------------------------- exact core
-class _Legs:
+class _LegChecks:
     """Exact leg checks on one coordination space, counted (one unit of
     work each, charged to ``budget``)."""
 
@@ -154,7 +154,7 @@ class _Legs:
         return self.contact(p, axis, 1.0) >= length - self.space.leg_slack
 
 
-def _staircase(legs: _Legs, a: np.ndarray, b: np.ndarray, budget: int, first=None):
+def _staircase(legs: _LegChecks, a: np.ndarray, b: np.ndarray, budget: int, first=None):
     """A free staircase a -> b (a <= b) using each moving axis once.
 
     Depth-first over axis orders; the point after a set of axes is fixed by
@@ -201,7 +201,7 @@ def _staircase(legs: _Legs, a: np.ndarray, b: np.ndarray, budget: int, first=Non
     return None
 
 
-def _shortcut(legs: _Legs, corners: np.ndarray, deadline: Budget, budget: int,
+def _shortcut(legs: _LegChecks, corners: np.ndarray, deadline: Budget, budget: int,
               patience: int = 3) -> np.ndarray:
     """Fewer legs: replace sub-staircases by free ones using each axis once.
 
@@ -261,7 +261,7 @@ class _Trees:
     (root 0) grows up, the goal tree (root T) down, each only toward
     dominated samples. :meth:`run` resumes the same trees on a later call."""
 
-    def __init__(self, legs: _Legs, rng: np.random.Generator):
+    def __init__(self, legs: _LegChecks, rng: np.random.Generator):
         self.legs, self.rng = legs, rng
         self.T = np.array(legs.space.bounds)
         self.eta = len(self.T)
@@ -397,7 +397,7 @@ def _make_monotone_rrt(ob, og):
         objects die with the function that made them (no nanobind leaks).
         """
 
-        def __init__(self, si, legs: _Legs, rng: np.random.Generator, budget: Budget):
+        def __init__(self, si, legs: _LegChecks, rng: np.random.Generator, budget: Budget):
             super().__init__(si, "MonotoneRRT")
             self.legs = legs
             self.rng = rng
@@ -571,7 +571,7 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
     whole = budget.initial
     deadline = budget.less(Amount(min(0.05 * whole.seconds, split.VERIFY_RESERVE.seconds),
                                   min(0.05 * whole.work, split.VERIFY_RESERVE.work)))
-    legs = _Legs(space, deadline)
+    legs = _LegChecks(space, deadline)
     eta = space.eta
     name = "monotone-rrt" if kind is SearchPlanner.MONOTONE else "rrtconnect-sampled"
 
