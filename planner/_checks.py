@@ -16,7 +16,9 @@ import numpy as np
 
 from .errors import InputError, ScenarioError
 
-__all__ = ["kind", "is_real", "is_finite", "check_real", "check_integer", "check_flag", "check_gap"]
+__all__ = ["kind", "is_real", "is_finite", "check_real", "check_integer", "check_number", "check_flag",
+           "check_gap", "check_seed", "check_switch_cost", "check_time_limit", "check_work_limit",
+           "MAX_TIME_LIMIT", "MAX_WORK_LIMIT", "SEED_BOUND"]
 
 
 def kind(value) -> str:
@@ -104,13 +106,70 @@ def check_integer(value, where: str, *, minimum: int | None = None, maximum: int
     return int(value)
 
 
-def check_flag(value, where: str, *, error: type[InputError] = InputError) -> bool:
-    """A true / false option (a bool, not a string or a number)."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise _fail(error, where, f"expected true or false, got {kind(value)}")
-    return bool(value)
-
-
 def check_gap(value, where: str = "gap") -> float:
     """A relative gap: a finite number >= 0."""
     return check_real(value, where, minimum=0.0)
+
+
+def check_number(value, where: str) -> float:
+    """A finite number (a scenario entry or a limit)."""
+    if not is_real(value):
+        raise ScenarioError(where, f"expected a number, got {kind(value)}")
+    if not is_finite(value):
+        raise ScenarioError(where, "must be finite")
+    return float(value)
+
+
+#: Longest time limit honoured (seconds, about 11.6 days); larger ones are
+#: capped to it, so every timer and deadline stays in range.
+MAX_TIME_LIMIT = 1e6
+
+#: Seeds are integers in [0, SEED_BOUND).
+SEED_BOUND = 2 ** 64
+
+
+def check_time_limit(value, where: str = "planner.time_limit") -> float:
+    """A time limit in seconds: a finite number > 0, capped at :data:`MAX_TIME_LIMIT`."""
+    t = check_number(value, where)
+    if not t > 0:
+        raise ScenarioError(where, "must be > 0")
+    return min(t, MAX_TIME_LIMIT)
+
+
+#: Work limits are capped to this (units of work, :mod:`planner.budget`).
+MAX_WORK_LIMIT = 10 ** 15
+
+
+def check_work_limit(value, where: str = "planner.work_limit") -> int:
+    """A work limit: an integer >= 1 (units of work), capped at :data:`MAX_WORK_LIMIT`."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ScenarioError(where, f"expected an integer (units of work), got {kind(value)}")
+    if value < 1:
+        raise ScenarioError(where, "must be >= 1")
+    return int(min(value, MAX_WORK_LIMIT))
+
+
+def check_seed(value, where: str = "planner.seed") -> int:
+    """A random seed: an integer in [0, 2**64)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ScenarioError(where, f"expected an integer, got {kind(value)}")
+    if value < 0:
+        raise ScenarioError(where, "must be >= 0")
+    if value >= SEED_BOUND:
+        raise ScenarioError(where, "must be < 2**64")
+    return int(value)
+
+
+def check_flag(value, where: str) -> bool:
+    """A true / false option (a bool, not a string or a number)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ScenarioError(where, f"expected true or false, got {kind(value)}")
+    return bool(value)
+
+
+def check_switch_cost(value, where: str = "switch_cost") -> float:
+    """Seconds per heading switch: a finite number >= 0."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+            or value < 0:
+        raise ScenarioError(where, f"expected a finite number >= 0 (seconds), got {value!r}")
+    return float(value)

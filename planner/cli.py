@@ -180,6 +180,34 @@ def _fit_for_writing(plan, csv: bool, left: float):
                                   f"(about {need:.2g} s of writing with them, {left:.2g} s left)")
 
 
+def _plan_options(args) -> dict:
+    """The plan command's limits and options, checked (None: the scenario's
+    own), and its output paths (bad ones exit 2 before anything is read)."""
+    from ._checks import check_gap, check_seed, check_switch_cost, check_time_limit, check_work_limit
+
+    options = {
+        "time_limit": None if args.time_limit is None else check_time_limit(args.time_limit,
+                                                                            "--time-limit"),
+        "work_limit": None if args.work_limit is None else check_work_limit(args.work_limit,
+                                                                            "--work-limit"),
+        "gap": None if args.gap is None else check_gap(args.gap, "--gap"),
+        "seed": None if args.seed is None else check_seed(args.seed, "--seed"),
+        "switch_cost": None if args.switch_cost is None else check_switch_cost(args.switch_cost,
+                                                                               "--switch-cost"),
+    }
+    _check_output(args.output, "-o")
+    _check_distinct({"scenario file": args.scenario},
+                    {"-o": args.output, "--csv": args.csv, "--plot": args.plot})
+    if args.csv is not None:
+        _check_output(args.csv, "--csv")
+    if args.plot is not None:
+        from .render import FIGURE_FORMATS, check_output
+
+        check_output(args.plot, FIGURE_FORMATS, option="--plot")
+        _check_output(args.plot, "--plot")
+    return options
+
+
 def _cmd_plan(args) -> int:
     import time
     from dataclasses import replace
@@ -192,45 +220,26 @@ def _cmd_plan(args) -> int:
     # added back).
     startup_s = warm_up_stack(Stack.READING, Stack.CORE)
     started = time.perf_counter()
-    from ._atomic import write_all_or_none
-    from .control.cost import CostModel
-    from .planfile import write_controls_csv, write_plan
-    from .problem.scenario import (FieldSettings, PlannerSettings, check_seed, check_switch_cost,
-                                   check_time_limit, check_work_limit, load_scenario)
-    from ._checks import check_gap
+    from .problem.scenario import FieldSettings, PlannerSettings, load_scenario
     from .solve import solve
 
-    time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
-    work_limit = None if args.work_limit is None else check_work_limit(args.work_limit, "--work-limit")
-    gap = None if args.gap is None else check_gap(args.gap, "--gap")
-    seed = None if args.seed is None else check_seed(args.seed, "--seed")
-    switch_cost = None if args.switch_cost is None else check_switch_cost(args.switch_cost,
-                                                                          "--switch-cost")
-    _check_output(args.output, "-o")
-    _check_distinct({"scenario file": args.scenario},
-                    {"-o": args.output, "--csv": args.csv, "--plot": args.plot})
-    if args.csv is not None:
-        _check_output(args.csv, "--csv")
-    if args.plot is not None:
-        from .render import FIGURE_FORMATS, check_output
-
-        check_output(args.plot, FIGURE_FORMATS, option="--plot")
-        _check_output(args.plot, "--plot")
+    options = _plan_options(args)
     scenario = load_scenario(args.scenario)
-    if switch_cost is not None:
+    if options["switch_cost"] is not None:
         scenario = scenario.with_settings(field=replace(scenario.field or FieldSettings(),
-                                                        switch_cost=switch_cost))
+                                                        switch_cost=options["switch_cost"]))
     read_s = time.perf_counter() - started
     # what planning the scene needs first (the core, a field's LP solver): start-up too
     late_s = warm_up(scenario)
     startup_s += late_s
     started += late_s
-    limit = scenario.planner.time_limit if time_limit is None else time_limit
+    limit = scenario.planner.time_limit if options["time_limit"] is None else options["time_limit"]
     reserve = _write_reserve(scenario, args.csv is not None, limit)
     left = limit - (time.perf_counter() - started) - reserve
     solve_started = time.perf_counter()
-    plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
-                 optimal_only=True if args.optimal_only else None, gap=gap, work_limit=work_limit)
+    plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=options["seed"],
+                 optimal_only=True if args.optimal_only else None, gap=options["gap"],
+                 work_limit=options["work_limit"])
     # what solve() imported between its stages is start-up too (not charged)
     postponed = plan.stats.extra.get("startup_s", 0.0)
     startup_s += postponed
@@ -250,6 +259,36 @@ def _cmd_plan(args) -> int:
                    scenario=plan.scenario.with_settings(
                        planner=PlannerSettings(limit, used.seed, used.optimal_only, used.work_limit)))
     plan = _fit_for_writing(plan, args.csv is not None, limit - (time.perf_counter() - started))
+    note, plot_s = _write_plan_outputs(args, plan)
+    total = time.perf_counter() - started - sum(plot_s)
+    work = "" if used.work_limit is None else f"work {plan.stats.extra.get('work', 0)} of {used.work_limit}, "
+    print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
+          f"eta {plan.steps.eta}{_model_cost_text(plan)}), {scenario.n_robots} robots, start-up "
+          f"{startup_s:.3g} s not counted, "
+          f"{work}{total:.3g} s of the {limit:g} s limit (read {read_s:.3g}, solve {solve_s:.3g}, "
+          f"write {total - solve_s - (solve_started - started):.3g})"
+          + "".join(f", plot {s:.3g} s" for s in plot_s)
+          + f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
+    return EXIT_OK if plan.success else EXIT_NOT_FOUND
+
+
+def _model_cost_text(plan) -> str:
+    """``", model cost C (R rows)"`` when the field's cost model is not the duration."""
+    from .control.cost import CostModel
+
+    model = CostModel.of(plan.scenario)
+    return "" if model.is_time else (f", model cost {model.cost(plan.controls):.6g} "
+                                     f"({len(plan.controls)} rows)")
+
+
+def _write_plan_outputs(args, plan) -> tuple[str, list]:
+    """Write the plan file, the CSV (a collision-free table only) and the
+    figure, all or none; (a note on what was not written, the figure's seconds)."""
+    import time
+
+    from ._atomic import write_all_or_none
+    from .planfile import write_controls_csv, write_plan
+
     # Every output is rendered to a temporary first: all appear, or none does.
     # solve() certified the plan (its controls are untouched here): no second certificate.
     outputs = [(args.output, lambda tmp: write_plan(plan, tmp, certified=True))]
@@ -258,7 +297,7 @@ def _cmd_plan(args) -> int:
         outputs.append((args.csv, lambda tmp: write_controls_csv(plan, tmp)))
     elif args.csv is not None:  # the only table collides: no controller may execute it
         note = f"; {args.csv} not written (no collision-free control table)"
-    plot_s = []  # the figure is drawn outside the time limit: timed on its own
+    plot_s: list = []  # the figure is drawn outside the time limit: timed on its own
     if args.plot is not None:
         from .render import save_figure
 
@@ -269,19 +308,7 @@ def _cmd_plan(args) -> int:
 
         outputs.append((args.plot, draw))
     write_all_or_none(outputs)
-    total = time.perf_counter() - started - sum(plot_s)
-    work = "" if used.work_limit is None else f"work {plan.stats.extra.get('work', 0)} of {used.work_limit}, "
-    model = CostModel.of(plan.scenario)
-    ranked = "" if model.is_time else (f", model cost {model.cost(plan.controls):.6g} "
-                                       f"({len(plan.controls)} rows)")
-    print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
-          f"eta {plan.steps.eta}{ranked}), {scenario.n_robots} robots, start-up {startup_s:.3g} s "
-          f"not counted, "
-          f"{work}{total:.3g} s of the {limit:g} s limit (read {read_s:.3g}, solve {solve_s:.3g}, "
-          f"write {total - solve_s - (solve_started - started):.3g})"
-          + "".join(f", plot {s:.3g} s" for s in plot_s)
-          + f" -> {args.output}" + ("" if plan.success else f"; {plan.message}") + note)
-    return EXIT_OK if plan.success else EXIT_NOT_FOUND
+    return note, plot_s
 
 
 _SUBCOMMANDS.append(_add_plan)
@@ -425,7 +452,8 @@ def _replan_settings(args):
 
 def _cmd_simulate(args) -> int:
     from .closedloop.feedback import Disturbance, simulate, write_simulation
-    from .problem.scenario import check_seed, load_scenario
+    from ._checks import check_seed
+    from .problem.scenario import load_scenario
 
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
     _check_output(args.output, "-o")
@@ -641,7 +669,7 @@ def _add_batch(sub) -> None:
 
 def _cmd_batch(args) -> int:
     from .batch import run_batch
-    from .problem.scenario import check_seed, check_time_limit, check_work_limit
+    from ._checks import check_seed, check_time_limit, check_work_limit
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     work_limit = None if args.work_limit is None else check_work_limit(args.work_limit, "--work-limit")

@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from . import budget as split
+from ._checks import check_flag, check_seed, check_time_limit, check_work_limit
 from ._geometry import near_pairs, point_segment_distance as _point_segment_distance
 from ._scene import MARGIN, Obstacles
 from .budget import Amount, Budget, Stage
@@ -27,7 +28,7 @@ from .control.plan import Controls, Piece, Plan, Stats, Status, count_switches, 
 from .control.steps import optimal_steps
 from .deadline import check_deadline
 from .errors import BackendError, DeadlineExceeded, InputError
-from .problem.scenario import Scenario, check_flag, check_seed, check_time_limit, check_work_limit
+from .problem.scenario import Scenario
 from .warmup import Stack, warm_up_stack
 
 __all__ = ["solve_optimal", "straight_repetitions", "MAX_REPETITIONS"]

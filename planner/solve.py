@@ -17,7 +17,7 @@ from .budget import Amount, Budget
 from .certificate import certify
 from .errors import DeadlineExceeded
 from .control.cost import CostModel
-from .control.plan import Controls, Plan, Stats, Status, count_switches
+from .control.plan import Controls, Plan, Stats, Status, count_switches, relative_gap
 from .optimal import checked_settings, optimal_stage, solve_optimal
 from .problem.scenario import PlannerSettings, Scenario
 from .warmup import Stack, warm_up, warm_up_stack
@@ -200,7 +200,7 @@ def _solve_through_waypoints(scenario: Scenario, plan: Plan, budget: Budget, see
                   collision_checks=plan.stats.collision_checks + found.collision_checks,
                   switches=count_switches(schedule), seed=seed,
                   extra=extra)
-    gap = found.cost / plan.steps.cost - 1.0
+    gap = relative_gap(found.cost, plan.steps.cost)
     message = (f"feasible through {len(found.legs) - 1} waypoint(s), {100 * gap:.1f}% above the "
                f"optimum ({plan.message})")
     return Plan(Status.FEASIBLE, message, scenario, plan.steps, schedule, controls, stats,

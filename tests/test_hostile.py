@@ -31,7 +31,7 @@ from planner._atomic import write_all_or_none
 from planner.errors import InputError, ScenarioError
 from planner.closedloop.feedback import Disturbance
 from planner.planfile import plan_to_dict
-from planner.problem.scenario import MAX_TIME_LIMIT
+from planner._checks import MAX_TIME_LIMIT
 from planner.optimal import solve_optimal
 
 PLANNER = [sys.executable, "-m", "planner"]

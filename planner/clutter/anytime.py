@@ -32,7 +32,7 @@ from ..budget import Amount, Budget, as_budget
 from ..errors import DeadlineExceeded
 from ..control.cost import CostModel
 from ..control.plan import (Controls, Leg, Plan, Stats, Status, chain_legs, controls_of, count_switches,
-                            one_at_a_time_configs)
+                            one_at_a_time_configs, relative_gap)
 from ..problem.scenario import Scenario
 
 __all__ = ["DecoupledResult", "plan_decoupled", "DEFAULT_GAP"]
@@ -153,12 +153,12 @@ def _waves_or(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: fl
     if not waves.found:
         return DecoupledResult(None, f"{why}; {waves.summary}")
     lower = failed.steps.cost
-    lb_gap = waves.cost / lower - 1.0 if lower > 0 else 0.0
+    lb_gap = relative_gap(waves.cost, lower)
     extra = dict(failed.stats.extra)
     extra.update(optimal_search=failed.message, one_at_a_time=False, one_at_a_time_cost=None,
                  time_to_first_s=None, stage_time_to_first_s=waves.found_at - t0,
                  lower_bound_gap=lb_gap, waves=waves.summary, improver="none",
-                 gap_history=[[waves.found_at - t0, waves.cost / lower - 1.0 if lower > 0 else 0.0]],
+                 gap_history=[[waves.found_at - t0, lb_gap]],
                  min_clearance=waves.cert.min_clearance)
     from .waypoints import pieces_across
 

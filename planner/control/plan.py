@@ -19,7 +19,7 @@ from ..problem.scenario import Scenario
 from .steps import StepPlan, optimal_steps
 
 __all__ = ["Status", "Piece", "Leg", "Controls", "Stats", "Plan", "count_switches",
-           "heading_integral", "in_order_schedule", "chain_legs", "controls_of",
+           "heading_integral", "relative_gap", "in_order_schedule", "chain_legs", "controls_of",
            "one_at_a_time_configs"]
 
 
@@ -70,6 +70,18 @@ class Leg:
     @property
     def cost(self) -> float:
         return self.steps.cost
+
+
+def relative_gap(cost: float, bound: float) -> float:
+    """How far ``cost`` is above ``bound``, relative: cost / bound - 1 (0 when
+    the bound is 0, as for a scene where nobody moves).
+
+    Examples
+    --------
+    >>> relative_gap(1.5, 1.0), relative_gap(0.0, 0.0)
+    (0.5, 0.0)
+    """
+    return cost / bound - 1.0 if bound > 0 else 0.0
 
 
 def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
@@ -279,8 +291,7 @@ class Plan:
     @property
     def lower_bound_gap(self) -> float:
         """cost / lower_bound - 1."""
-        lb = self.lower_bound
-        return self.cost / lb - 1.0 if lb > 0 else 0.0
+        return relative_gap(self.cost, self.lower_bound)
 
     @property
     def worst_case_bound(self) -> float:
@@ -294,7 +305,7 @@ class Plan:
             return None
         if self.status is Status.OPTIMAL or self.steps.cost == 0:
             return 0.0
-        return max(self.cost / self.steps.cost - 1.0, 0.0)
+        return max(relative_gap(self.cost, self.steps.cost), 0.0)
 
     @property
     def success(self) -> bool:

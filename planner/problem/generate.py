@@ -36,7 +36,8 @@ from .._enum import Choice
 from ..errors import InputError, ScenarioError
 from .._atomic import write_text_atomically
 from .._files import gc_paused
-from .scenario import check_seed, parse_scenario
+from .._checks import check_integer, check_real, check_seed
+from .scenario import parse_scenario
 
 __all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name",
            "generate_map_scenario", "generate_map_family", "scenario_yaml"]
@@ -200,19 +201,14 @@ _SAMPLERS = {Family.DISK: _disk_sampler, Family.CIRCLE: _circle_sampler,
 
 
 def _check_count(value, where, minimum, maximum=None):
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise InputError(f"{where}: expected an integer >= {minimum}, got {_plain(value)!r}")
-    if maximum is not None and value > maximum:
+    if maximum is not None and isinstance(value, (int, np.integer)) and value > maximum:
         raise InputError(f"{where}: at most {maximum} scenarios per call (four-digit file names), "
                          f"got {_plain(value)!r}")
-    return int(value)
+    return check_integer(value, where, minimum=minimum)
 
 
 def _check_radius(value):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not math.isfinite(value) or value < 0:
-        raise InputError(f"radius: expected a finite number >= 0, got {_plain(value)!r}")
-    return float(value)
+    return check_real(value, "radius", minimum=0.0)
 
 
 def _side_for(family: Family, n: int, radius: float, gap: float) -> float:

@@ -42,7 +42,6 @@ sets, so touching is allowed).
 
 from __future__ import annotations
 
-import math
 import os
 import re
 from dataclasses import dataclass, field, replace
@@ -55,7 +54,8 @@ import yaml
 
 from .._arrays import real_array
 from .._geometry import near_pairs
-from .._checks import is_finite as _is_finite, is_real as _is_real, kind as _kind
+from .._checks import (check_flag, check_number as _number, check_seed, check_switch_cost,
+                       check_time_limit, check_work_limit, kind as _kind)
 from .._repr import summary_repr
 from .._files import MAX_SCENARIO_BYTES, gc_paused, input_path, read_input_file as _read_regular
 from ..errors import InputError, ScenarioError
@@ -1007,14 +1007,6 @@ def _string(value, where: str, *, allow_empty: bool = False) -> str:
     return value
 
 
-def _number(value, where: str) -> float:
-    if not _is_real(value):
-        raise ScenarioError(where, f"expected a number, got {_kind(value)}")
-    if not _is_finite(value):
-        raise ScenarioError(where, "must be finite")
-    return float(value)
-
-
 def _point(value, where: str) -> np.ndarray:
     if not (isinstance(value, (list, tuple)) and len(value) == 2):
         raise ScenarioError(where, f"expected two finite numbers, got {_kind(value)}")
@@ -1188,53 +1180,6 @@ def _workspace(value) -> Workspace:
     return Workspace(xmin, ymin, xmax, ymax)
 
 
-#: Longest time limit honoured (seconds, about 11.6 days); larger ones are
-#: capped to it, so every timer and deadline stays in range.
-MAX_TIME_LIMIT = 1e6
-
-#: Seeds are integers in [0, SEED_BOUND).
-SEED_BOUND = 2 ** 64
-
-
-def check_time_limit(value, where: str = "planner.time_limit") -> float:
-    """A time limit in seconds: a finite number > 0, capped at :data:`MAX_TIME_LIMIT`."""
-    t = _number(value, where)
-    if not t > 0:
-        raise ScenarioError(where, "must be > 0")
-    return min(t, MAX_TIME_LIMIT)
-
-
-#: Work limits are capped to this (units of work, :mod:`planner.budget`).
-MAX_WORK_LIMIT = 10 ** 15
-
-
-def check_work_limit(value, where: str = "planner.work_limit") -> int:
-    """A work limit: an integer >= 1 (units of work), capped at :data:`MAX_WORK_LIMIT`."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ScenarioError(where, f"expected an integer (units of work), got {_kind(value)}")
-    if value < 1:
-        raise ScenarioError(where, "must be >= 1")
-    return int(min(value, MAX_WORK_LIMIT))
-
-
-def check_seed(value, where: str = "planner.seed") -> int:
-    """A random seed: an integer in [0, 2**64)."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise ScenarioError(where, f"expected an integer, got {_kind(value)}")
-    if value < 0:
-        raise ScenarioError(where, "must be >= 0")
-    if value >= SEED_BOUND:
-        raise ScenarioError(where, "must be < 2**64")
-    return int(value)
-
-
-def check_flag(value, where: str) -> bool:
-    """A true / false option (a bool, not a string or a number)."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise ScenarioError(where, f"expected true or false, got {_kind(value)}")
-    return bool(value)
-
-
 def _planner(value) -> PlannerSettings:
     if value is None:
         return PlannerSettings()
@@ -1268,11 +1213,3 @@ def _field(value) -> FieldSettings:
         heading = _number(heading, "field.initial_heading")
     return FieldSettings(rate, heading, check_switch_cost(value.get("switch_cost", 0.0),
                                                           "field.switch_cost"))
-
-
-def check_switch_cost(value, where: str = "switch_cost") -> float:
-    """Seconds per heading switch: a finite number >= 0."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-            or value < 0:
-        raise ScenarioError(where, f"expected a finite number >= 0 (seconds), got {value!r}")
-    return float(value)
