@@ -387,8 +387,21 @@ def optimal_steps(displacements, max_speeds=None) -> StepPlan:
     robots = cand[chain % len(cand)]
     signs = np.where(chain < len(cand), 1.0, -1.0)
     zeta = pts[chain]
-    eta = len(zeta)
 
+    headings, durations = _steps_of_chain(zeta)
+    level, kink, bump = _decompose(z, r2, zeta, robots, signs)
+
+    costate = _lemma6_costate(headings)
+    for big_array in (level, kink, bump):  # fresh arrays of n: freeze them, no copy
+        big_array.setflags(write=False)
+    return StepPlan(z, _ro(durations), _ro(headings), _ro(zeta), _ro(costate),
+                    _ro(robots, dtype=int), _ro(signs), level, kink, bump)
+
+
+
+def _steps_of_chain(zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(headings, durations) of the steps along the hull chain ``zeta``:
+    step j moves along the edge zeta_j -> zeta_{j+1} (the last to -zeta_0)."""
     edges = np.concatenate([zeta[1:], -zeta[:1]]) - zeta
     # In exact arithmetic every edge points into [0, pi); keep rounding there:
     # a horizontal edge whose y rounds below zero gives -tiny (really 0) or
@@ -397,6 +410,14 @@ def optimal_steps(displacements, max_speeds=None) -> StepPlan:
     headings = np.where(headings < -0.5 * np.pi, np.pi, np.maximum(headings, 0.0))
     headings = np.minimum(headings, np.nextafter(np.pi, 0.0)) + 0.0
     durations = 0.5 * np.hypot(edges[:, 0], edges[:, 1])
+    return headings, durations
+
+
+def _decompose(z, r2, zeta, robots, signs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(level, kink, bump) of every robot: z_i on the wedge (0, W_a, W_b) of
+    the 2 eta-gon, as a step function of the steps with one bump; the hull
+    robots ``robots`` (signs ``signs``) exactly on their vertices."""
+    eta = len(zeta)
     # Decompose every robot on the wedge (0, W_a, W_b) of the 2 eta-gon.
     poly = np.concatenate([zeta, -zeta])
     phi = np.arctan2(poly[:, 1], poly[:, 0])
@@ -427,12 +448,7 @@ def optimal_steps(displacements, max_speeds=None) -> StepPlan:
     level[r2 == 0.0] = 0.0
     bump[r2 == 0.0] = 0.0
     level[robots], kink[robots], bump[robots] = signs, np.arange(eta), 2.0 * signs
-
-    costate = _lemma6_costate(headings)
-    for big_array in (level, kink, bump):  # fresh arrays of n: freeze them, no copy
-        big_array.setflags(write=False)
-    return StepPlan(z, _ro(durations), _ro(headings), _ro(zeta), _ro(costate),
-                    _ro(robots, dtype=int), _ro(signs), level, kink, bump)
+    return level, kink, bump
 
 
 def _speed_limited(z: np.ndarray, max_speeds) -> StepPlan:
