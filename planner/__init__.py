@@ -6,8 +6,9 @@ The pipeline, one module per idea, subpackages in the order data flows::
     problem/       scenario (YAML schema), maps (grid maps), generate
     control/       steps (hull) -> plan, cost, turning, replay, export
     coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
+    optimal        the optimal stage: in-order, repeated in-order, search (solve_optimal)
     clutter/       lattice -> roadmap -> prioritized, bounds, sweep -> anytime; waypoints
-    solve          the driver: steps -> coordination -> search or clutter
+    solve          the driver: the optimal stage, then clutter's fallbacks
     budget         the time and work limits and their split (warmup: start-up)
     certificate    the independent exact check (with _arcs; no planning code)
     planfile -> render / batch;  closedloop/ feedback, replan (Controller);  cli
