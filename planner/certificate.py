@@ -209,7 +209,8 @@ class _Local:
         # unless an obstacle reaches so far that its squares would overflow
         e = shift + int(np.frexp(extent)[1]) if 0.0 < extent < np.inf else 0
         self.raw_extent = float(np.ldexp(extent, shift)) if extent else 1.0
-        polygon_ids, sizes, raw = _stacked_vertices(scenario)
+        stack = getattr(scenario, "polygon_stack", None)  # made once per scenario
+        polygon_ids, sizes, raw = _stacked_vertices(scenario) if stack is None else stack
         far = _obstacle_reach(scenario, raw, origin, shift)
         if 0.0 < far < np.inf:
             e = max(e, shift + int(np.frexp(far)[1]) - _FAR_EXPONENT)
@@ -896,6 +897,19 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     return _certify(scenario, controls, tol=tol, deadline=deadline)
 
 
+def _local_of(scenario) -> _Local:
+    """:class:`_Local` of ``scenario``, made once per scenario object (it is
+    immutable; a map's tens of thousands of polygons are placed and indexed
+    once, not at every call)."""
+    cache = getattr(scenario, "__dict__", None)
+    local = None if cache is None else cache.get("_certificate_local")
+    if local is None:
+        local = _Local(scenario)
+        if cache is not None:
+            cache["_certificate_local"] = local
+    return local
+
+
 def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | Budget | None = None,
              indexed: bool = True) -> Certificate:
     """:func:`certify`; ``indexed=False`` checks every row's pairs among all
@@ -913,7 +927,7 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | Budget 
         report.add(f"controls have {m} headings, {len(durations)} durations and speeds of "
                    f"shape {speeds.shape}; the scenario has {n} robots")
         return report.result(np.inf)
-    local = _Local(scenario)
+    local = _local_of(scenario)
     report.unit = local.unit
     if local.problem is not None:  # never certify what float64 cannot check
         report.add(f"float64 cannot check this scene: {local.problem}")

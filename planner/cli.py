@@ -152,12 +152,13 @@ def _write_reserve(scenario, csv: bool, limit: float) -> float:
     plan file re-certifies the rotations)."""
     from .budget import WRITE_FIELD_SHARE
     from .control.steps import optimal_steps
-    from .planfile import file_numbers
+    from .planfile import file_numbers, written_obstacles
 
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
     rows = max(eta + eta // 2, ROWS_PER_ROBOT * scenario.n_robots if scenario.obstacles else 0)
     numbers = file_numbers(scenario, eta=eta, rows=rows, pieces=rows, csv=csv)
-    need = WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers + WRITE_S_PER_OBSTACLE * len(scenario.obstacles)
+    need = (WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers
+            + WRITE_S_PER_OBSTACLE * len(written_obstacles(scenario)))
     turning = scenario.field is not None and scenario.field.turning
     field = WRITE_FIELD_SHARE * limit if turning else 0.0
     return min(need, WRITE_SHARE_MAX * limit) + field
@@ -193,11 +194,12 @@ def _cmd_plan(args) -> int:
     startup_s = warm_up_stack(Stack.READING, Stack.CORE)
     started = time.perf_counter()
     from ._atomic import write_all_or_none
+    from .budget import Budget
     from .control.cost import CostModel
     from .planfile import write_controls_csv, write_plan
     from .problem.scenario import (FieldSettings, PlannerSettings, check_seed, check_switch_cost,
                                    check_time_limit, check_work_limit, load_scenario)
-    from .solve import check_gap, solve
+    from .solve import check_gap, solve, unplanned
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     work_limit = None if args.work_limit is None else check_work_limit(args.work_limit, "--work-limit")
@@ -215,7 +217,15 @@ def _cmd_plan(args) -> int:
 
         check_output(args.plot, FIGURE_FORMATS, option="--plot")
         _check_output(args.plot, "--plot")
-    scenario = load_scenario(args.scenario)
+    reading: list = []  # the budget a map is read under: the command's limits, from now
+
+    def budget_for(settings):
+        reading.append(Budget.of(settings.time_limit if time_limit is None else time_limit,
+                                 settings.work_limit if work_limit is None else work_limit, start=started))
+        return reading[0]
+
+    scenario = load_scenario(args.scenario, budget_for=budget_for)
+    read_work = int(reading[0].spent) if reading else 0
     if switch_cost is not None:
         scenario = scenario.with_settings(field=replace(scenario.field or FieldSettings(),
                                                         switch_cost=switch_cost))
@@ -225,11 +235,22 @@ def _cmd_plan(args) -> int:
     startup_s += late_s
     started += late_s
     limit = scenario.planner.time_limit if time_limit is None else time_limit
+    works = scenario.planner.work_limit if work_limit is None else work_limit
     reserve = _write_reserve(scenario, args.csv is not None, limit)
     left = limit - (time.perf_counter() - started) - reserve
     solve_started = time.perf_counter()
-    plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
-                 optimal_only=True if args.optimal_only else None, gap=gap, work_limit=work_limit)
+    source = scenario.map_source
+    if source is not None and not source.complete:  # the map took the whole limit: no planning
+        plan = unplanned(scenario, f"timed out: reading the map {source.path} took {read_s:.3g} s "
+                                   f"of the {limit:g} s time limit" + (f" ({read_work} of {works} units "
+                                                                        f"of work)" if works else "")
+                         + "; the plan was not searched", scenario.planner.seed if seed is None else seed,
+                         {"out_of_time": "map reading", "work": 0,
+                          "stopped_by": getattr(reading[0].exhausted(), "value", "time")})
+    else:
+        plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
+                     optimal_only=True if args.optimal_only else None, gap=gap,
+                     work_limit=None if works is None else max(works - read_work, 1))
     # what solve() imported between its stages is start-up too (not charged)
     postponed = plan.stats.extra.get("startup_s", 0.0)
     startup_s += postponed
@@ -241,13 +262,13 @@ def _cmd_plan(args) -> int:
         message = (f"timed out: reading the scenario took {read_s:.3g} s of the {limit:g} s time "
                    f"limit, {reserve:.3g} s are kept for writing ({plan.message})")
     extra = dict(plan.stats.extra, command={"time_limit_s": limit, "startup_s": startup_s,
-                                             "read_s": read_s,
+                                             "read_s": read_s, "read_work": read_work,
                                              "solve_time_limit_s": max(left, MIN_SOLVE_S),
                                              "solve_s": solve_s, "write_reserve_s": reserve})
     used = plan.scenario.planner  # the plan file records the command's limit
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
                    scenario=plan.scenario.with_settings(
-                       planner=PlannerSettings(limit, used.seed, used.optimal_only, used.work_limit)))
+                       planner=PlannerSettings(limit, used.seed, used.optimal_only, works)))
     plan = _fit_for_writing(plan, args.csv is not None, limit - (time.perf_counter() - started))
     # Every output is rendered to a temporary first: all appear, or none does.
     # solve() certified the plan (its controls are untouched here): no second certificate.
@@ -269,7 +290,7 @@ def _cmd_plan(args) -> int:
         outputs.append((args.plot, draw))
     write_all_or_none(outputs)
     total = time.perf_counter() - started - sum(plot_s)
-    work = "" if used.work_limit is None else f"work {plan.stats.extra.get('work', 0)} of {used.work_limit}, "
+    work = "" if works is None else f"work {read_work + plan.stats.extra.get('work', 0)} of {works}, "
     model = CostModel.of(plan.scenario)
     ranked = "" if model.is_time else (f", model cost {model.cost(plan.controls):.6g} "
                                        f"({len(plan.controls)} rows)")

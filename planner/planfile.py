@@ -8,6 +8,7 @@ The JSON field names are a contract with controllers and other tools::
     path_lower_bound, lower_bound_gap,
     model_cost {total, moving, rotating, switches, switch_cost},
     robots [{name, start, goal, radius, max_speed}], obstacles, workspace, planner, field,
+    map, cell, origin, map_sha256 (a scene from a map file),
     steps [{duration, heading, speeds}], schedule [{step, duration}],
     controls [{heading, duration, speeds, turn_rate}], stats {planner, time_s,
     collision_checks, switches, seed, ...}, legs, waypoints
@@ -18,6 +19,15 @@ seconds, the moving and rotating seconds, the heading switches and the
 seconds charged per switch. Robots appear in the scenario's order throughout. The file embeds the whole
 scenario, so :func:`read_plan` rebuilds the plan from it alone; it recomputes
 the optimal steps and checks them against the stored ones.
+
+A scene read from a map file (``map:``, :class:`planner.problem.maps.MapSource`)
+is not embedded polygon by polygon (a map has tens of thousands, and writing
+them took longer than planning): the file names the map instead (``map``:
+its absolute path, ``cell``, ``origin``, ``map_sha256``: the hash of its
+bytes; ``version`` 2, which older readers refuse) and lists only the
+obstacles the scenario listed itself. :func:`read_plan` rebuilds the
+polygons from the map and refuses the file when the map is missing or its
+bytes differ. Files of version 1 (every polygon listed) stay readable.
 
 Every write is atomic: the text is produced in full first, written to a
 temporary file in the target directory and moved into place with
@@ -45,16 +55,20 @@ from .control.plan import Controls, Leg, Piece, Plan, Stats, Status
 from .problem.scenario import DiskObstacle, PolygonObstacle, Scenario, parse_scenario
 from .control.steps import optimal_steps
 
-__all__ = ["FORMAT", "VERSION", "plan_to_dict", "plan_from_dict", "write_plan", "read_plan",
+__all__ = ["FORMAT", "VERSION", "MAP_VERSION", "written_obstacles", "plan_to_dict", "plan_from_dict", "write_plan", "read_plan",
            "write_controls_csv", "scenario_to_dict", "file_numbers", "plan_numbers", "table_only"]
 
 FORMAT = "samedir-plan"
 VERSION = 1
+#: The version of a file that names its map instead of listing its polygons.
+MAP_VERSION = 2
 
 #: Relative tolerance when comparing stored steps with recomputed ones.
 STEPS_TOL = 1e-9
 
 _STATS_FIELDS = ("planner", "time_s", "collision_checks", "switches", "seed")
+#: The keys that name a map (version 2).
+_MAP_KEYS = ("map", "cell", "origin", "map_sha256")
 
 
 def _floats(a) -> list:
@@ -81,23 +95,39 @@ def _jsonable(value):
     return value
 
 
-def scenario_to_dict(scenario: Scenario) -> dict:
-    """The scenario in the schema of a scenario YAML file (plain lists)."""
-    obstacles: list = [None] * len(scenario.obstacles)
+def written_obstacles(scenario: Scenario) -> tuple:
+    """The obstacles a plan file lists: all of them, or with a map (a
+    :class:`~planner.problem.maps.MapSource`) those listed before it."""
+    source = scenario.map_source
+    return scenario.obstacles if source is None else scenario.obstacles[:source.listed]
+
+
+def scenario_to_dict(scenario: Scenario, *, by_reference: bool = False) -> dict:
+    """The scenario in the schema of a scenario YAML file (plain lists).
+
+    With ``by_reference`` a scene from a map names the map (``map``: its
+    absolute path, ``cell``, ``origin``, and ``map_sha256``) instead of
+    listing its polygons."""
+    source = scenario.map_source if by_reference else None
+    listed = scenario.obstacles if source is None else written_obstacles(scenario)
+    obstacles: list = [None] * len(listed)
     polys = []
-    for k, obs in enumerate(scenario.obstacles):
+    for k, obs in enumerate(listed):
         if isinstance(obs, DiskObstacle):
             obstacles[k] = {"center": _floats(obs.center), "radius": float(obs.radius)}
         else:
             polys.append(k)
     if polys:  # every vertex to a list at once (a map has tens of thousands of polygons)
-        verts = [scenario.obstacles[k].vertices for k in polys]
+        verts = [listed[k].vertices for k in polys]
         flat = _floats(np.concatenate(verts))
         start = 0
         for k, v in zip(polys, verts):
             obstacles[k] = {"polygon": flat[start:start + len(v)]}
             start += len(v)
     ws = scenario.workspace
+    reference = {} if source is None else {"map": source.path, "cell": float(source.cell),
+                                           "origin": [float(v) for v in source.origin],
+                                           "map_sha256": source.sha256}
     return {
         "name": scenario.name,
         "description": scenario.description,
@@ -113,6 +143,7 @@ def scenario_to_dict(scenario: Scenario) -> dict:
                     **({} if scenario.planner.work_limit is None else
                        {"work_limit": int(scenario.planner.work_limit)})},
         "field": _field_to_dict(scenario.field),
+        **reference,
     }
 
 
@@ -130,7 +161,7 @@ def plan_to_dict(plan: Plan) -> dict:
     if not isinstance(plan, Plan):
         raise InputError(f"plan: expected a planner.Plan, got {type(plan).__name__}")
     steps, ctl = plan.steps, plan.controls
-    sc = scenario_to_dict(plan.scenario)
+    sc = scenario_to_dict(plan.scenario, by_reference=True)
     stats = {"planner": plan.stats.planner, "time_s": float(plan.stats.time_s),
              "collision_checks": int(plan.stats.collision_checks),
              "switches": int(plan.stats.switches), "seed": int(plan.stats.seed)}
@@ -140,7 +171,7 @@ def plan_to_dict(plan: Plan) -> dict:
         stats[str(key)] = _jsonable(value)
     return {
         "format": FORMAT,
-        "version": VERSION,
+        "version": VERSION if "map" not in sc else MAP_VERSION,
         "status": plan.status.value,
         "message": plan.message,
         "name": sc["name"],
@@ -158,6 +189,7 @@ def plan_to_dict(plan: Plan) -> dict:
         "workspace": sc["workspace"],
         "planner": sc["planner"],
         "field": sc["field"],
+        **{key: sc[key] for key in _MAP_KEYS if key in sc},
         "steps": _steps_rows(steps),
         "schedule": [{"step": int(p.step), "duration": float(p.duration), "leg": int(p.leg)}
                      for p in plan.schedule],
@@ -193,7 +225,7 @@ def file_numbers(scenario: Scenario, *, eta: int, rows: int, pieces: int = 0, le
     the robots, obstacle vertices, ``eta`` steps, ``pieces`` of schedule,
     ``rows`` controls, the ``legs`` and ``waypoints``. What writing costs."""
     n = scenario.n_robots
-    verts = sum(len(o.vertices) if isinstance(o, PolygonObstacle) else 1.5 for o in scenario.obstacles)
+    verts = sum(len(o.vertices) if isinstance(o, PolygonObstacle) else 1.5 for o in written_obstacles(scenario))
     in_legs = sum(4 * n + leg.steps.eta * (n + 2) + 2 * len(leg.schedule) for leg in legs)
     numbers = 5 * n + 2 * verts + eta * (n + 2) + 3 * pieces + rows * (n + 3) + in_legs + 2 * n * waypoints
     return int(numbers + (rows * (n + 4) if csv else 0))
@@ -374,8 +406,12 @@ def plan_from_dict(data: Mapping) -> Plan:
         raise PlanFileError("expected a JSON object at the top level")
     if data.get("format", FORMAT) != FORMAT:
         raise PlanFileError(f"format: expected {FORMAT!r}, got {_plain(data.get('format'))!r}")
-    if data.get("version", VERSION) != VERSION:
-        raise PlanFileError(f"version: expected {VERSION}, got {_plain(data.get('version'))!r}")
+    version = data.get("version", VERSION)
+    if version not in (VERSION, MAP_VERSION) or isinstance(version, bool):
+        raise PlanFileError(f"version: expected {VERSION} or {MAP_VERSION}, got {_plain(version)!r}")
+    if (version == MAP_VERSION) != ("map" in data):
+        raise PlanFileError(f"version: {version}, but the file " + ("names no map" if version == MAP_VERSION
+                                                                   else "names a map (version 2)"))
     status_text = _get(data, "status")
     try:
         status = Status(status_text)
@@ -394,10 +430,7 @@ def plan_from_dict(data: Mapping) -> Plan:
         mapping["planner"] = data["planner"]
     if data.get("field") is not None:
         mapping["field"] = data["field"]
-    try:
-        scenario = parse_scenario(mapping)
-    except ScenarioError as exc:
-        raise PlanFileError(f"embedded scenario: {exc}") from None
+    scenario = _embedded_scenario(data, mapping)
     n = scenario.n_robots
 
     steps = optimal_steps(scenario.displacements, scenario.max_speeds)
@@ -460,6 +493,30 @@ def plan_from_dict(data: Mapping) -> Plan:
             raise PlanFileError(f"status: {status.value}, but the certificate rejects the controls: "
                                 f"{cert.violations[0]}")
     return plan
+
+
+def _embedded_scenario(data: Mapping, mapping: dict) -> Scenario:
+    """The scenario of a plan file; a map it names is read again, and must
+    be there with the same bytes."""
+    if "map" in data:
+        mapping.update({key: data[key] for key in _MAP_KEYS[:3] if key in data})
+        mapping.pop("workspace", None)  # the map's border
+    try:
+        scenario = parse_scenario(mapping)
+    except ScenarioError as exc:
+        if exc.field == "map":
+            raise PlanFileError(f"map: {exc.reason} (the plan file names this map for its "
+                                f"obstacles)") from None
+        raise PlanFileError(f"embedded scenario: {exc}") from None
+    source = scenario.map_source
+    if source is not None and source.sha256 != data.get("map_sha256"):
+        raise PlanFileError(f"map: {source.path} is not the map this plan was made on (its sha256 "
+                            f"{source.sha256[:12]}... differs from map_sha256 "
+                            f"{str(_plain(data.get('map_sha256')))[:12]}...)")
+    ws = data.get("workspace")
+    if source is not None and ws is not None and ws != [float(v) for v in scenario.workspace.bounds]:
+        raise PlanFileError("workspace: is not the border of the map the file names")
+    return scenario
 
 
 def _check_consistent(data, status, scenario, steps, legs, schedule, controls, waypoints,

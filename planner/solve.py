@@ -24,7 +24,7 @@ from .problem.scenario import (PlannerSettings, Scenario, check_flag, check_seed
 from .control.steps import StepPlan, optimal_steps
 from .warmup import Stack, warm_up, warm_up_stack
 
-__all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches"]
+__all__ = ["solve", "solve_optimal", "in_order_schedule", "count_switches", "unplanned"]
 
 
 #: The in-order schedule repeated k times (k <= MAX_REPETITIONS) is tried
@@ -43,6 +43,9 @@ def _settings(scenario, time_limit, seed, optimal_only=None, work_limit=None):
     filled in: (time_limit, seed, optimal_only, work_limit)."""
     if not isinstance(scenario, Scenario):
         raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
+    if scenario.map_source is not None and not scenario.map_source.complete:
+        raise InputError(f"scenario: its map {scenario.map_source.path} was not read in full (the "
+                         f"reading stopped at its limit): it cannot be planned")
     settings = scenario.planner
     return (settings.time_limit if time_limit is None else check_time_limit(time_limit, "time_limit"),
             settings.seed if seed is None else check_seed(seed, "seed"),
@@ -308,6 +311,16 @@ def _cheaper(model: CostModel, plan: Plan, other: Plan | None) -> Plan:
     if other is not None and model.cost(other.controls) < model.cost(plan.controls):
         return other
     return plan
+
+
+def unplanned(scenario: Scenario, message: str, seed: int = 0, extra: dict | None = None) -> Plan:
+    """The ``not_found`` plan of a scenario that was not planned at all (its
+    reading took the limit, ``message`` says so): the in-order table, as
+    every not_found plan holds."""
+    steps = optimal_steps(scenario.displacements, scenario.max_speeds)
+    schedule = in_order_schedule(steps)
+    return _failed(scenario, steps, schedule, Controls.from_schedule(steps, schedule), seed,
+                   time.perf_counter(), message, dict(extra or {}))
 
 
 def _failed(scenario, steps, schedule, controls, seed, t0, message, extra, found=None) -> Plan:

@@ -27,19 +27,21 @@ integer grid units, so the cover is exact.
 
 from __future__ import annotations
 
+import hashlib
 import os
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from .._arrays import read_only
-from ..errors import ScenarioError
+from ..budget import Budget, Stage, check_deadline
+from ..errors import DeadlineExceeded, ScenarioError
 from .scenario import PolygonObstacle, Workspace
 
-__all__ = ["GridMap", "load_map", "read_grid", "grid_polygons", "FREE_CHARS", "BLOCKED_CHARS",
-           "MAX_IMAGE_PIXELS"]
+__all__ = ["GridMap", "MapSource", "load_map", "map_digest", "read_grid", "grid_polygons", "FREE_CHARS",
+           "BLOCKED_CHARS", "MAX_IMAGE_PIXELS", "CELLS_PER_UNIT", "POLYGONS_PER_UNIT"]
 
 #: MovingAI terrain: passable and impassable characters.
 FREE_CHARS = ".GS"
@@ -51,6 +53,40 @@ DARK_BELOW = 128
 #: Most pixels an occupancy image may have (4096 x 4096; decoding it takes
 #: about 80 MB). Checked from the header, before any pixel is decoded.
 MAX_IMAGE_PIXELS = 4096 * 4096
+
+#: Reading a map under a budget (:mod:`planner.budget`): one unit of work
+#: per this many cells scanned, and per this many polygons made (about a
+#: millisecond each here); the budget is checked every :data:`CHUNK` polygons.
+CELLS_PER_UNIT = 10_000
+POLYGONS_PER_UNIT = 100
+CHUNK = 1_000
+
+
+@dataclass(frozen=True)
+class MapSource:
+    """Where a scenario's map polygons came from: the map file (absolute
+    ``path``, ``sha256`` of its bytes), ``cell`` and ``origin`` as the
+    scenario gave them, and ``listed``: how many obstacles the scenario
+    listed itself (they come first; the map's follow). A plan file of such a
+    scenario names the map instead of its polygons (:mod:`planner.planfile`).
+
+    ``complete`` is False when reading stopped at the budget's limit: the
+    scenario then holds the listed obstacles alone and must not be planned
+    (:func:`planner.solve` refuses it); ``planner plan`` writes a
+    ``not_found`` plan that says so.
+    """
+
+    path: str
+    sha256: str
+    cell: float = 1.0
+    origin: tuple[float, float] = (0.0, 0.0)
+    listed: int = 0
+    complete: bool = True
+
+    def to_dict(self) -> dict:
+        """The plan file's ``map`` entry."""
+        return {"path": self.path, "sha256": self.sha256, "cell": float(self.cell),
+                "origin": [float(v) for v in self.origin]}
 
 
 @dataclass(frozen=True)
@@ -224,10 +260,22 @@ def read_grid(path) -> np.ndarray:
     ...
     planner.errors.ScenarioError: map: ...m.map: line 6, column 2: unknown cell 'x' (free: . G S; blocked: @ O T W)
     """
-    path = Path(os.fspath(path))
+    return _grid_of(Path(os.fspath(path)), _map_bytes(Path(os.fspath(path))))
+
+
+def _map_bytes(path: Path) -> bytes:
     from .scenario import read_input_file
 
-    raw = read_input_file(path, lambda reason: _map_error(path, reason), "a map file")
+    return read_input_file(path, lambda reason: _map_error(path, reason), "a map file")
+
+
+def map_digest(raw: bytes) -> str:
+    """The ``sha256`` a :class:`MapSource` records of a map file's bytes."""
+    return hashlib.sha256(raw).hexdigest()
+
+
+def _grid_of(path: Path, raw: bytes) -> np.ndarray:
+    """:func:`read_grid` of the bytes ``raw`` read from ``path``."""
     if not raw.strip():
         raise _map_error(path, "file is empty")
     head = raw[:64].lstrip().lower()
@@ -298,30 +346,42 @@ def _staircase(chain: np.ndarray) -> np.ndarray:
     return v[cross != 0]
 
 
-def _staircases(blocked: np.ndarray) -> list[np.ndarray]:
+def _staircases(blocked: np.ndarray, budget: Budget | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Blocked cells as disjoint y-monotone staircase polygons (integer rings,
     y up): the runs of each row, a run joined to the run above when each
-    overlaps only the other. Rings ordered by lower-left corner."""
+    overlaps only the other. Rings ordered by lower-left corner, as their
+    vertices stacked (N, 2) and each ring's vertex count."""
     runs = _row_runs(blocked)
     if not len(runs):
-        return []
+        return np.zeros((0, 2), int), np.zeros(0, int)
     runs = runs[np.lexsort((runs[:, 0], runs[:, 1]))]
     up = _links(runs, blocked.shape[1])
     has_below = np.zeros(len(runs), bool)
     has_below[up[up >= 0]] = True
     alone = ~has_below & (up < 0)  # one run: a rectangle, made all at once
     r = runs[alone]
-    rings = list(np.stack([r[:, [0, 1]], r[:, [2, 1]], r[:, [2, 3]], r[:, [0, 3]]], axis=1))
-    for head in np.flatnonzero(~has_below & (up >= 0)).tolist():
+    rects = np.stack([r[:, [0, 1]], r[:, [2, 1]], r[:, [2, 3]], r[:, [0, 3]]], axis=1)
+    heads = np.flatnonzero(~has_below & (up >= 0)).tolist()
+    chains = []
+    for k, head in enumerate(heads):
+        if k % CHUNK == 0:
+            check_deadline(budget, Stage.MAP_READING, -(-min(CHUNK, len(heads) - k) // POLYGONS_PER_UNIT))
         chain = [head]
         while up[chain[-1]] >= 0:
             chain.append(int(up[chain[-1]]))
-        rings.append(_staircase(runs[chain]))
-    first = np.array([v[0] for v in rings])  # each ring starts at its lower left
-    return [rings[k] for k in np.lexsort((first[:, 0], first[:, 1])).tolist()]
+        chains.append(_staircase(runs[chain]))
+    # each ring starts at its lower left: the order of those corners
+    first = np.concatenate([rects[:, 0], np.array([v[0] for v in chains], int).reshape(-1, 2)])
+    order = np.lexsort((first[:, 0], first[:, 1]))
+    sizes = np.concatenate([np.full(len(rects), 4), [len(v) for v in chains]]).astype(int)[order]
+    if not chains:
+        return rects[order].reshape(-1, 2), sizes
+    rings = list(rects) + chains
+    return np.concatenate([rings[k] for k in order.tolist()]), sizes
 
 
-def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[PolygonObstacle, ...]:
+def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0),
+                  budget: Budget | None = None) -> tuple[PolygonObstacle, ...]:
     """Merge the blocked cells of a grid into simple polygon obstacles.
 
     Parameters
@@ -332,6 +392,10 @@ def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[Polygo
         Cell side in scene units.
     origin : (2,) sequence
         Scene coordinates of the lower-left map corner.
+    budget : Budget, optional
+        Charged :data:`CELLS_PER_UNIT` / :data:`POLYGONS_PER_UNIT` and
+        checked every :data:`CHUNK` polygons: past its limit
+        :class:`~planner.errors.DeadlineExceeded` (stage ``map reading``).
 
     Returns
     -------
@@ -350,23 +414,43 @@ def grid_polygons(blocked, cell: float = 1.0, origin=(0.0, 0.0)) -> tuple[Polygo
     >>> len(polys), sum(Polygon(p.vertices).area for p in polys)
     (4, 8.0)
     """
+    return _polygons_of(*_grid_stack(blocked, cell, origin, budget), budget)
+
+
+def _grid_stack(blocked, cell, origin, budget: Budget | None) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices (N, 2, read-only, scene units) of :func:`grid_polygons`
+    stacked, and each polygon's vertex count."""
     blocked = np.asarray(blocked, bool)
     if blocked.ndim != 2:
         raise ScenarioError("map", f"expected a 2-D grid, got shape {blocked.shape}")
-    rings = _staircases(blocked)
-    if not rings:
-        return ()
+    check_deadline(budget, Stage.MAP_READING, 1 + blocked.size // CELLS_PER_UNIT)
+    rings, sizes = _staircases(blocked, budget)
     o = np.asarray(origin, float).reshape(2)
-    verts = o + float(cell) * np.concatenate(rings)  # one array, each polygon a read-only view of it
+    verts = o + float(cell) * rings  # one array, each polygon a read-only view of it
     verts.setflags(write=False)
-    ends = np.cumsum([len(v) for v in rings]).tolist()
-    return tuple(PolygonObstacle.from_ccw(verts[a:b]) for a, b in zip([0] + ends[:-1], ends))
+    return verts, sizes
 
 
-def scenario_map(mapping, base_dir, obstacles, workspace):
+def _polygons_of(verts: np.ndarray, sizes: np.ndarray, budget: Budget | None) -> tuple[PolygonObstacle, ...]:
+    ends = np.cumsum(sizes).tolist()
+    starts = [0] + ends[:-1]
+    out: list[PolygonObstacle] = []
+    for k in range(0, len(ends), CHUNK):
+        check_deadline(budget, Stage.MAP_READING, -(-min(CHUNK, len(ends) - k) // POLYGONS_PER_UNIT))
+        out += PolygonObstacle.views_of(verts, starts[k:k + CHUNK], ends[k:k + CHUNK])
+    return tuple(out)
+
+
+def scenario_map(mapping, base_dir, obstacles, workspace, budget: Budget | None = None):
     """The ``map``, ``cell`` and ``origin`` keys of a scenario mapping: the
-    scenario's obstacles with the map's polygons appended, and the map
-    border as the workspace. Used by :func:`planner.problem.scenario.parse_scenario`."""
+    scenario's obstacles with the map's polygons appended, the map border as
+    the workspace, and the :class:`MapSource`. Used by
+    :func:`planner.problem.scenario.parse_scenario`.
+
+    Under ``budget`` (charged and checked as :func:`grid_polygons` says),
+    reading that reaches the limit returns the listed obstacles alone and a
+    source whose ``complete`` is False. The fourth value is the map
+    polygons' stacked vertices and vertex counts (None then)."""
     from .scenario import _number, _point
 
     if "map" not in mapping:
@@ -384,5 +468,13 @@ def scenario_map(mapping, base_dir, obstacles, workspace):
     path = Path(name)
     if not path.is_absolute() and base_dir is not None:
         path = Path(os.fspath(base_dir)) / path
-    grid = load_map(path, cell=cell, origin=origin)
-    return tuple(obstacles) + grid.obstacles, grid.workspace
+    raw = _map_bytes(path)
+    source = MapSource(os.path.abspath(path), map_digest(raw), cell,
+                       (float(origin[0]), float(origin[1])), len(obstacles))
+    grid = GridMap(_grid_of(path, raw), cell, np.asarray(origin, float))
+    try:
+        verts, sizes = _grid_stack(grid.blocked, grid.cell, grid.origin, budget)
+        polygons = _polygons_of(verts, sizes, budget)
+    except DeadlineExceeded:
+        return tuple(obstacles), grid.workspace, replace(source, complete=False), None
+    return tuple(obstacles) + polygons, grid.workspace, source, (verts, sizes)

@@ -48,7 +48,7 @@ import re
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Mapping, Union
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Union
 
 import numpy as np
 import yaml
@@ -57,6 +57,10 @@ from .._arrays import real_array
 from .._repr import summary_repr
 from .._files import MAX_SCENARIO_BYTES, gc_paused, input_path, read_input_file as _read_regular
 from ..errors import InputError, ScenarioError
+
+if TYPE_CHECKING:
+    from ..budget import Budget
+    from .maps import MapSource
 
 __all__ = [
     "load_scenario",
@@ -147,6 +151,20 @@ class PolygonObstacle:
         obj = object.__new__(cls)
         object.__setattr__(obj, "vertices", v)
         return obj
+
+    @classmethod
+    def views_of(cls, vertices: np.ndarray, starts, ends) -> list["PolygonObstacle"]:
+        """Polygons ``vertices[a:b]`` for ``a, b`` in ``zip(starts, ends)``,
+        each a view of ``vertices``, a read-only (N, 2) float array already
+        counter-clockwise per polygon (a map's thousands, made at once)."""
+        assert vertices.dtype == np.float64 and not vertices.flags.writeable and vertices.ndim == 2
+        new = object.__new__
+        out = []
+        for a, b in zip(starts, ends):
+            obj = new(cls)
+            obj.__dict__["vertices"] = vertices[a:b]
+            out.append(obj)
+        return out
 
     def __post_init__(self):
         v = np.array(self.vertices, dtype=float)
@@ -311,8 +329,8 @@ def _moved_obstacles(obstacles, d: np.ndarray) -> tuple:
         moved = np.concatenate(verts) + d
         moved.setflags(write=False)
         ends = np.cumsum([len(v) for v in verts]).tolist()
-        for k, a, b in zip(polys, [0] + ends[:-1], ends):
-            out[k] = PolygonObstacle.from_ccw(moved[a:b])
+        for k, poly in zip(polys, PolygonObstacle.views_of(moved, [0] + ends[:-1], ends)):
+            out[k] = poly
     return tuple(out)
 
 
@@ -350,7 +368,8 @@ def _per_robot(values, name: str, what: str, n: int, *, strict: bool) -> np.ndar
 #: Fields of a Scenario that do not change the scene (see Scenario.with_settings).
 _SETTINGS = frozenset({"name", "description", "planner", "field"})
 #: Cached properties made from the robots and obstacles only.
-_SCENE_ARRAYS = frozenset({"starts", "goals", "radii", "max_speeds", "displacements", "frame"})
+_SCENE_ARRAYS = frozenset({"starts", "goals", "radii", "max_speeds", "displacements", "frame",
+                           "polygon_stack"})
 
 
 @dataclass(frozen=True)
@@ -368,6 +387,9 @@ class Scenario:
     description: str = ""
     #: None: the heading jumps instantly (the paper's model).
     field: FieldSettings | None = None
+    #: Where the obstacles after the listed ones came from, when from a map
+    #: (plan files then name the map instead of listing its polygons).
+    map_source: "MapSource | None" = None
 
     __repr__ = summary_repr("name", "n_robots", "obstacles", "workspace", "field")
 
@@ -422,9 +444,11 @@ class Scenario:
                                   max_speed=r.max_speed)
             robots.append(robot)
         out = Scenario(self.name, tuple(robots), self.obstacles, self.workspace, self.planner,
-                       self.description, self.field)
+                       self.description, self.field, self.map_source)
         out.__dict__.update(starts=starts, goals=goals, radii=self.radii,
                             max_speeds=self.max_speeds)
+        if "polygon_stack" in self.__dict__:  # the same obstacles
+            out.__dict__["polygon_stack"] = self.polygon_stack
         return out
 
     def with_settings(self, **changes) -> "Scenario":
@@ -484,6 +508,18 @@ class Scenario:
     def displacements(self) -> np.ndarray:
         """z_i = start_i - goal_i, shape (n, 2): the input of the optimal control."""
         return _frozen_array(self.starts - self.goals)
+
+    @cached_property
+    def polygon_stack(self) -> tuple[tuple[int, ...], np.ndarray, np.ndarray]:
+        """(ids, sizes, vertices): the indices of the polygon obstacles, their
+        vertex counts, and all their vertices stacked (N, 2), read-only. Made
+        once (a map's reading seeds it: it has them at hand)."""
+        ids = tuple(k for k, o in enumerate(self.obstacles) if isinstance(o, PolygonObstacle))
+        verts = [self.obstacles[k].vertices for k in ids]
+        sizes = np.fromiter(map(len, verts), dtype=int, count=len(verts))
+        stacked = np.concatenate(verts, dtype=float).reshape(-1, 2) if ids else np.zeros((0, 2))
+        stacked.setflags(write=False)
+        return ids, sizes, stacked
 
     @property
     def disk_obstacles(self) -> tuple[DiskObstacle, ...]:
@@ -752,12 +788,22 @@ def read_input_file(path: Path, error, kind: str, limit: int = MAX_SCENARIO_BYTE
     return _read_regular(os.fspath(path), limit, lambda _where, reason: error(reason), kind)
 
 
-def load_scenario(path) -> Scenario:
+#: ``budget_for(planner)``: the budget a map is read under, given the
+#: scenario's planner settings (see :func:`load_scenario`).
+BudgetFor = Callable[["PlannerSettings"], "Budget"]
+
+
+def load_scenario(path, *, budget_for: BudgetFor | None = None) -> Scenario:
     """Read and validate a scenario YAML file.
 
     Parameters
     ----------
     path : str or os.PathLike
+    budget_for : callable, optional
+        ``budget_for(planner_settings)`` gives the :class:`planner.budget.Budget`
+        a ``map`` is read under (``planner plan`` charges reading to its
+        limits); reading that reaches its limit gives a scenario whose
+        ``map_source.complete`` is False (the listed obstacles alone).
 
     Returns
     -------
@@ -793,10 +839,10 @@ def load_scenario(path) -> Scenario:
     if not text.strip():
         raise ScenarioError(where, "file is empty")
     with gc_paused():
-        return _parse_text(text, where, path)
+        return _parse_text(text, where, path, budget_for)
 
 
-def _parse_text(text: str, where: str, path: Path) -> Scenario:
+def _parse_text(text: str, where: str, path: Path, budget_for: BudgetFor | None = None) -> Scenario:
     try:
         data = _load_yaml(text)
     except yaml.YAMLError as exc:
@@ -813,11 +859,11 @@ def _parse_text(text: str, where: str, path: Path) -> Scenario:
     if not isinstance(data, Mapping):
         raise ScenarioError(where, f"expected a mapping with a 'robots' list at the top level, "
                                    f"got {_kind(data)}")
-    return parse_scenario(data, name=path.stem, base_dir=path.parent)
+    return parse_scenario(data, name=path.stem, base_dir=path.parent, budget_for=budget_for)
 
 
 def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
-                   base_dir=None) -> Scenario:
+                   base_dir=None, budget_for: BudgetFor | None = None) -> Scenario:
     """Validate a scenario mapping (the content of a YAML file).
 
     Parameters
@@ -829,6 +875,8 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
         Used when the mapping has no ``name``.
     base_dir : str or os.PathLike, optional
         Folder a relative ``map`` path is read from (default: the current one).
+    budget_for : callable, optional
+        As in :func:`load_scenario`.
 
     Raises
     ------
@@ -860,13 +908,19 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
     robots, arrays = fast if fast is not None else (_robots(mapping["robots"]), {})
     obstacles = _obstacles(mapping.get("obstacles", []))
     workspace = _workspace(mapping["workspace"]) if mapping.get("workspace") is not None else None
+    planner = _planner(mapping.get("planner", {}))
+    source = None
     if any(key in mapping for key in ("map", "cell", "origin")):
         from .maps import scenario_map
 
-        obstacles, workspace = scenario_map(mapping, base_dir, obstacles, workspace)
-    planner = _planner(mapping.get("planner", {}))
+        budget = None if budget_for is None else budget_for(planner)
+        listed = obstacles
+        obstacles, workspace, source, stack = scenario_map(mapping, base_dir, obstacles, workspace, budget)
+        if stack is not None and not any(isinstance(o, PolygonObstacle) for o in listed):
+            arrays = dict(arrays, polygon_stack=(tuple(range(len(listed), len(obstacles))), stack[1], stack[0]))
     field_settings = _field(mapping["field"]) if mapping.get("field") is not None else None
-    scenario = Scenario(name, robots, obstacles, workspace, planner, description, field_settings)
+    scenario = Scenario(name, robots, obstacles, workspace, planner, description, field_settings,
+                        source)
     scenario.__dict__.update(arrays)  # the cached arrays, when already built
     scenario.frame.check_resolution()  # first: the checks need resolvable coordinates
     check_configurations(scenario)
@@ -898,12 +952,14 @@ def check_configuration(scenario: Scenario, points, when: str, *, tol: float = T
     ...     print(exc.field)
     robots[0]
     """
-    local = scenario.centered()
-    pts = scenario.frame.local(np.asarray(points, dtype=float).reshape(-1, 2))
-    atol = local.frame.tolerance(tol)
-    _check_pairs(local, pts, when, atol)
-    _check_obstacles(local, pts, when, atol)
-    _check_walls(local, pts, when, atol)
+    # relative to the frame's origin, moving only what is checked (not a
+    # centred copy of every obstacle: a map has tens of thousands)
+    frame = scenario.frame
+    pts = frame.local(np.asarray(points, dtype=float).reshape(-1, 2))
+    atol = frame.tolerance(tol)
+    _check_pairs(scenario, pts, when, atol)
+    _check_obstacles(scenario, pts, when, atol, frame.origin)
+    _check_walls(scenario, pts, when, atol, frame.origin)
 
 
 def _overlap(where: str, sentence: str) -> ScenarioError:
@@ -944,20 +1000,21 @@ def _check_pairs(scenario, pts, when, atol):
         raise _overlap(f"robots[{a}]", f"{_label(scenario, a)} and {_label(scenario, b)} overlap at {when}")
 
 
-def _check_obstacles(scenario, pts, when, atol):
+def _check_obstacles(scenario, pts, when, atol, origin):
     """The first obstacle (in order) a robot overlaps, and its first robot;
-    polygons through an index (a map has thousands)."""
+    polygons through an index (a map has thousands). ``pts`` and the checks
+    are relative to ``origin``."""
     radii = scenario.radii
     worst = None  # (obstacle, robot)
     is_disk = [isinstance(obs, DiskObstacle) for obs in scenario.obstacles]
     for o in (o for o, disk in enumerate(is_disk) if disk):
         obs = scenario.obstacles[o]
-        gap = np.hypot(*(pts - obs.center).T) - radii - obs.radius
+        gap = np.hypot(*(pts - (obs.center - origin)).T) - radii - obs.radius
         bad = np.flatnonzero(gap < -atol)
         if len(bad):
             worst = (o, int(bad[0]))
             break
-    hit = _polygon_overlaps(scenario, [o for o, disk in enumerate(is_disk) if not disk], pts, atol)
+    hit = _polygon_overlaps(scenario, pts, atol, origin)
     if hit is not None and (worst is None or hit < worst):
         worst = hit
     if worst is not None:
@@ -965,20 +1022,36 @@ def _check_obstacles(scenario, pts, when, atol):
         raise _overlap(f"robots[{i}]", f"{_label(scenario, i)} and obstacles[{o}] overlap at {when}")
 
 
-def _polygon_overlaps(scenario, index, pts, atol):
-    """(obstacle, robot) of the first polygon (``scenario.obstacles[k]`` for
-    k in ``index``) a robot disk overlaps, or None."""
+#: Up to this many robot x polygon pairs, polygons whose bounding box is
+#: beyond every robot's reach are left out before shapely sees them.
+_BOX_PAIRS = 1_000_000
+
+
+def _polygon_overlaps(scenario, pts, atol, origin):
+    """(obstacle, robot) of the first polygon obstacle a robot disk
+    overlaps, or None; relative to ``origin``."""
     import shapely
 
+    index, sizes, stacked = scenario.polygon_stack
     if not index or not len(pts):
         return None
     radii = scenario.radii
-    verts = [scenario.obstacles[o].vertices for o in index]
-    rings = shapely.linearrings(np.concatenate(verts), indices=np.repeat(np.arange(len(verts)),
-                                                                         [len(v) for v in verts]))
+    reach = float(radii.max()) + atol
+    stacked = stacked - origin
+    if len(pts) * len(index) <= _BOX_PAIRS:  # a box farther than any robot reaches: left out
+        first = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+        lo = np.stack([np.minimum.reduceat(stacked[:, a], first) for a in (0, 1)], axis=1)
+        hi = np.stack([np.maximum.reduceat(stacked[:, a], first) for a in (0, 1)], axis=1)
+        gap = np.maximum(np.maximum(lo[None] - pts[:, None], pts[:, None] - hi[None]), 0.0)
+        near = np.flatnonzero((np.hypot(gap[..., 0], gap[..., 1]) <= 2.0 * reach).any(axis=0))
+        keep = np.repeat(np.isin(np.arange(len(index)), near), sizes)
+        index, sizes, stacked = [index[k] for k in near.tolist()], sizes[near], stacked[keep]
+        if not index:
+            return None
+    rings = shapely.linearrings(stacked, indices=np.repeat(np.arange(len(sizes)), sizes))
     polys = shapely.polygons(rings)
     points = shapely.points(pts)
-    pi, gi = shapely.STRtree(polys).query(points, predicate="dwithin", distance=float(radii.max()) + atol)
+    pi, gi = shapely.STRtree(polys).query(points, predicate="dwithin", distance=reach)
     if not len(pi):
         return None
     # A point robot on an edge touches; one inside (deeper than atol) overlaps.
@@ -991,10 +1064,11 @@ def _polygon_overlaps(scenario, index, pts, atol):
     return int(o[first]), int(pi[bad][first])
 
 
-def _check_walls(scenario, pts, when, atol):
+def _check_walls(scenario, pts, when, atol, origin):
     ws = scenario.workspace
     if ws is None:
         return
+    ws = Workspace(ws.xmin - origin[0], ws.ymin - origin[1], ws.xmax - origin[0], ws.ymax - origin[1])
     r = scenario.radii
     inside = ((pts[:, 0] - r >= ws.xmin - atol) & (pts[:, 0] + r <= ws.xmax + atol)
               & (pts[:, 1] - r >= ws.ymin - atol) & (pts[:, 1] + r <= ws.ymax + atol))
