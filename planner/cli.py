@@ -380,6 +380,10 @@ def _add_simulate(sub) -> None:
                    help="replan: std of the error of each measured coordinate (default 0)")
     p.add_argument("--replan-time-limit", type=_real("> 0"), metavar="S",
                    help="replan: seconds one replan may take, at most the period (default period / 2)")
+    p.add_argument("--work-limit", type=_integer(1), metavar="W",
+                   help="replan: units of work (>= 1) one replan's searches share instead of the "
+                        "clock: the same records on any machine at any load (default the "
+                        "scenario's planner.work_limit)")
     p.add_argument("--no-gain-estimate", action="store_true",
                    help="replan: do not estimate the robots' speed gains (plans then run at the "
                         "model's pace and robots drift at their own gains between replans)")
@@ -417,7 +421,7 @@ def _replayed_controls(args, scenario):
 
 _REPLAN_FLAGS = (("period", "--period"), ("margin", "--margin"),
                  ("measurement_noise", "--measurement-noise"), ("replan_time_limit", "--replan-time-limit"),
-                 ("no_gain_estimate", "--no-gain-estimate"))
+                 ("work_limit", "--work-limit"), ("no_gain_estimate", "--no-gain-estimate"))
 
 
 def _replan_settings(args):

@@ -11,7 +11,7 @@ import pytest
 from planner import Controls, DiskObstacle, InputError, Scenario, certify, load_scenario, solve
 from planner.cli import main
 from planner.closedloop.feedback import Disturbance, simulate
-from planner.closedloop.replan import Outcome, ReplanSettings, _inflated
+from planner.closedloop.replan import Controller, Outcome, ReplanSettings, _inflated
 
 from conftest import SCENARIOS_DIR, work_limits
 
@@ -424,3 +424,43 @@ def test_under_a_turning_field_residual_steps_go_after_the_plan(fig6):
             assert near_old[:len(old)] == [True] * len(old)
         else:
             assert not near_old[0]
+
+
+def _replans(scenario, positions, work_limit):
+    """What a Controller records at each of ``positions`` (0.5 s apart), timing aside."""
+    ctl = Controller(scenario, period=0.5, work_limit=work_limit)
+    out = []
+    for k, p in enumerate(positions):
+        r = ctl.step(0.5 * k, p).replan
+        out.append({key: v for key, v in r.to_dict().items() if key != "planning_time_s"})
+    return out
+
+
+@pytest.mark.slow
+def test_under_a_work_limit_the_records_do_not_depend_on_the_clock(monkeypatch):
+    # No plan exists, so every replan searches to the end of its budget
+    # (optimal tries, then the waypoint fallback). Run it on this machine and
+    # on one three times slower (every clock reading stretched): under the
+    # work limit each replan's searches share work, not seconds, so every
+    # record is the same; on the clock they are not.
+    sc = _walled_in()
+    fast = _replans(sc, [sc.starts] * 2, 300)
+    assert [r["outcome"] for r in fast] == ["stop", "stop"]
+    assert all("no plan in 300 units of work" in r["message"] for r in fast)
+    import time
+
+    real = time.perf_counter
+    start = real()
+    monkeypatch.setattr(time, "perf_counter", lambda: start + 3.0 * (real() - start))
+    assert _replans(sc, [sc.starts] * 2, 300) == fast
+
+
+def test_simulate_takes_a_replan_work_limit(tmp_path):
+    out = tmp_path / "sim.json"
+    assert _cli(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--policy", "replan",
+                 "--work-limit", "300", "-o", str(out)]) == 0
+    assert json.loads(out.read_text())["parameters"]["replan"]["work_limit"] == 300
+    assert _cli(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--work-limit", "300",
+                 "-o", str(out)]) == 2  # only with --policy replan
+    assert _cli(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--policy", "replan",
+                 "--work-limit", "0", "-o", str(out)]) == 2

@@ -86,7 +86,8 @@ from ..errors import InputError
 from .feedback import _check_nonneg, _check_positive, _ContactChecker
 from ..control.plan import Controls, Piece, Plan
 from ..control.turning import stop_and_turn
-from ..problem.scenario import DiskObstacle, FieldSettings, PolygonObstacle, Scenario, Workspace
+from ..problem.scenario import (DiskObstacle, FieldSettings, PolygonObstacle, Scenario, Workspace,
+                                check_work_limit)
 from ..control.steps import StepPlan, optimal_steps
 
 __all__ = ["ReplanSettings", "Outcome", "Replan", "Command", "Controller", "replanning_summary",
@@ -154,6 +155,15 @@ class ReplanSettings:
     initial_time_limit : float, optional
         Seconds for the first plan, made before the robots move. Default the
         scenario's ``planner.time_limit``.
+    work_limit : int, optional
+        Units of work (:mod:`planner.budget`) one replan's searches share,
+        instead of the clock: the deterministic mode. Default the scenario's
+        ``planner.work_limit`` (None: the clock, ``time_limit``). Every
+        decision is then taken in work, so a run's records are the same on
+        any machine at any load (only ``planning_time_s`` differs, which
+        still says whether a real loop would keep up); each search keeps the
+        scenario's ``planner.time_limit`` as its time limit. The first plan
+        gets the scenario's ``planner.work_limit`` if set, else this.
     estimate_gains : bool
         Estimate each robot's speed gain from the measurements and run plans
         at the pace of the slowest robot, so that every robot keeps to the
@@ -176,6 +186,7 @@ class ReplanSettings:
     time_limit: float | None = None
     initial_time_limit: float | None = None
     estimate_gains: bool = True
+    work_limit: int | None = None
 
     def __post_init__(self):
         period = _check_positive("period", self.period)
@@ -193,6 +204,8 @@ class ReplanSettings:
         if self.initial_time_limit is not None:
             object.__setattr__(self, "initial_time_limit",
                                _check_positive("initial_time_limit", self.initial_time_limit))
+        if self.work_limit is not None:
+            object.__setattr__(self, "work_limit", check_work_limit(self.work_limit, "work_limit"))
 
 
 class Outcome(Choice):
@@ -413,6 +426,11 @@ class _Replanner:
         f = self.scenario.field
         return FieldSettings(f.max_turn_rate, self.heading, f.switch_cost) if self.turning else f
 
+    def work_limit(self, first: bool) -> int | None:
+        """The work one replan's searches share (None: they share the clock)."""
+        mine, scene = self.settings.work_limit, self.scenario.planner.work_limit
+        return (scene or mine) if first else (mine or scene)
+
     def margin_for(self, measured: np.ndarray) -> float:
         here = self.checker.sweep(0.0, 0.0, measured, measured)[1]
         return max(0.0, min(self.settings.margin, SHRINK * here, SHRINK * self.goal_clearance))
@@ -443,27 +461,33 @@ class _Replanner:
                                        "the current plan, shifted to the measurement, is certified")
             why = (f"shifted plan rejected: {cert.violations[0]}" if not cert.ok else
                    f"shifted plan rejected: it ends {miss:.3g} from the goals")
-        deadline = t0 + limit
+        work = self.work_limit(first)  # not None: the deterministic mode, in work, not seconds
+        deadline, spent = t0 + limit, 0
         # An optimal plan with the margin, then half of it; failing that, the
         # current plan if it can go on; only then a (slower) waypoint detour.
         tries = [(share * margin, True) for share in MARGIN_SHARES] + [(margin, False)]
         for k, (m, optimal_only) in enumerate(tries):
-            left = deadline - time.perf_counter()
+            left = deadline - time.perf_counter() if work is None else work - spent
             if not optimal_only or left <= 0:  # tried once: the loop ends after it either way
                 resumed = self._resume(now, t0, measured, margin, why)
                 if resumed is not None:
                     return resumed
             if left <= 0:
-                why = _join(why, f"no time left to search ({limit:.3g} s)")
+                why = _join(why, f"no time left to search ({limit:.3g} s)" if work is None
+                            else f"no work left to search ({work} units)")
                 break
+            share = left / (len(tries) - k) if optimal_only else left
             plan = solve(_inflated(self.scenario, measured, self.goals, m, self.planning_field()),
-                         time_limit=left / (len(tries) - k) if optimal_only else left,
-                         seed=self.seed + self.count - 1, optimal_only=optimal_only)
+                         seed=self.seed + self.count - 1, optimal_only=optimal_only,
+                         **({"time_limit": share} if work is None else
+                            {"time_limit": self.scenario.planner.time_limit, "work_limit": max(1, int(share))}))
+            spent += int(plan.stats.extra.get("work", 0))
             if plan.success:
                 return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, m,
                                    _chain_of(plan), _join(why, f"{plan.status.value}: {plan.message}"))
         else:
-            why = _join(why, f"no plan in {limit:.3g} s: {plan.message}")
+            why = _join(why, f"no plan in {limit:.3g} s: {plan.message}" if work is None
+                        else f"no plan in {work} units of work: {plan.message}")
         # Nothing runs this period; the plan stays, to be shifted again next time.
         self.stopped = True
         return self._apply(now, t0, Outcome.STOP, margin, self.chain,
@@ -662,7 +686,7 @@ class Controller:
     scenario : Scenario
         The true scene; its ``field`` (turn rate, initial heading, switch
         cost) is the field the commands drive.
-    period, margin, time_limit, initial_time_limit, estimate_gains
+    period, margin, time_limit, initial_time_limit, estimate_gains, work_limit
         As in :class:`ReplanSettings`.
     tolerance : float
         Arrival tolerance (> 0, length): a shifted plan may end GOAL_SLACK of it
@@ -689,14 +713,14 @@ class Controller:
     def __init__(self, scenario: Scenario, *, period: float = 0.2, margin: float | None = None,
                  time_limit: float | None = None, initial_time_limit: float | None = None,
                  estimate_gains: bool = True, tolerance: float = 1e-2, hold_at_goal: bool = True,
-                 seed: int | None = None):
+                 seed: int | None = None, work_limit: int | None = None):
         if not isinstance(scenario, Scenario):
             raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
         from ..problem.scenario import check_seed
 
         self.settings = ReplanSettings(period=period, margin=margin, time_limit=time_limit,
                                        initial_time_limit=initial_time_limit,
-                                       estimate_gains=estimate_gains)
+                                       estimate_gains=estimate_gains, work_limit=work_limit)
         self.scenario = scenario
         self.tolerance = _check_positive("tolerance", tolerance)
         if not isinstance(hold_at_goal, bool):
@@ -726,7 +750,7 @@ class Controller:
         return cls(scenario, period=settings.period, margin=settings.margin,
                    time_limit=settings.time_limit, initial_time_limit=settings.initial_time_limit,
                    estimate_gains=settings.estimate_gains, tolerance=tolerance,
-                   hold_at_goal=hold_at_goal, seed=seed)
+                   hold_at_goal=hold_at_goal, seed=seed, work_limit=settings.work_limit)
 
     @property
     def heading(self) -> float | None:
