@@ -123,13 +123,16 @@ class RunStatus(str, enum.Enum):
 #: Columns of ``results.csv``, in order; a record holds the same keys.
 #: ``planning_time_s`` is the wall-clock time of the :func:`planner.solve`
 #: call, ``wall_time_s`` that of the whole run in the worker (load, solve,
-#: write the plan file).
+#: write the plan file). ``work_limit`` is the work limit the run had (the
+#: batch's, else the scenario's; empty: none), ``work`` the units it spent
+#: and ``stopped_by`` which limit ended it (``time``, ``work``, or empty);
+#: they come last, so readers of the older columns by position still work.
 RESULT_FIELDS = (
     "scenario", "family", "repeat", "seed", "status", "cost", "optimal_cost", "lower_bound",
     "optimality_gap", "eta", "n_robots", "n_obstacles", "planning_time_s", "wall_time_s",
     "collision_checks",
     "switches", "planner", "time_limit", "optimal_only", "attempts", "message", "error",
-    "scenario_path", "plan_file",
+    "scenario_path", "plan_file", "work_limit", "work", "stopped_by",
 )
 
 SCENARIO_SUFFIXES = (".yaml", ".yml")
@@ -307,7 +310,7 @@ def _base_row(task: Mapping) -> dict:
     row = dict.fromkeys(RESULT_FIELDS)
     row.update(scenario=task["key"], family=task["family"], repeat=task["repeat"],
                scenario_path=task["scenario"], time_limit=task.get("time_limit"),
-               optimal_only=task.get("optimal_only"),
+               optimal_only=task.get("optimal_only"), work_limit=task.get("work_limit"),
                message="", error="", plan_file="", attempts=1)
     if task.get("seed") is not None:
         row["seed"] = task["seed"] + task["repeat"]
@@ -417,7 +420,9 @@ def run_one(task: Mapping[str, Any]) -> dict:
                 optimality_gap=plan.optimality_gap if plan.success else None,
                 lower_bound=plan.lower_bound, eta=plan.steps.eta,
                 collision_checks=plan.stats.collision_checks,
-                switches=plan.stats.switches, planner=plan.stats.planner)
+                switches=plan.stats.switches, planner=plan.stats.planner,
+                work_limit=plan.scenario.planner.work_limit, work=plan.stats.extra.get("work"),
+                stopped_by=plan.stats.extra.get("stopped_by"))
             write_plan(plan, task["plan_path"])
             row["plan_file"] = Path(task["plan_path"]).name
     except ScenarioError as exc:
@@ -435,7 +440,7 @@ def run_one(task: Mapping[str, Any]) -> dict:
 def _failed_row(spec: RunSpec, status: RunStatus, error: str, attempts: int) -> dict:
     row = _base_row({"key": spec.key, "scenario": spec.scenario, "family": spec.family,
                      "repeat": spec.repeat, "seed": spec.seed, "time_limit": spec.time_limit,
-                     "optimal_only": spec.optimal_only})
+                     "optimal_only": spec.optimal_only, "work_limit": spec.work_limit})
     row.update(status=status.value, error=error, attempts=attempts)
     return row
 

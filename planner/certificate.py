@@ -186,7 +186,7 @@ class _Local:
     scaled: speeds are divided by ``unit`` as well, durations and turn rates
     are kept. ``problem`` is None, or why float64 cannot check the scene."""
 
-    def __init__(self, scenario):
+    def __init__(self, scenario, deadline=None):
         starts = np.asarray(scenario.starts, dtype=float).reshape(-1, 2)
         goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
         radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
@@ -241,6 +241,8 @@ class _Local:
         self.problem = self._problem(polygon_ids, sizes, placed)
         if self.problem is not None:
             return
+        # a map's tens of thousands of polygons: the clock is read between passes (no work counted)
+        check_deadline(deadline, Stage.CERTIFICATE, 0)
         self.disk_tree = None
         if len(self.disks) * len(starts) > _DISK_PAIRS_DENSE:
             from scipy.spatial import cKDTree
@@ -251,6 +253,7 @@ class _Local:
         self.polygon_geoms = (shapely.polygons(shapely.linearrings(
             placed, indices=np.repeat(np.arange(len(sizes)), sizes))) if len(sizes)
             else np.empty(0, dtype=object))
+        check_deadline(deadline, Stage.CERTIFICATE, 0)
         self.polygons = list(zip(polygon_ids, self.polygon_geoms))
         self.polygon_tree = (shapely.STRtree(self.polygon_geoms)
                              if len(self.polygons) > _POLYGONS_UNINDEXED else None)
@@ -897,14 +900,14 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     return _certify(scenario, controls, tol=tol, deadline=deadline)
 
 
-def _local_of(scenario) -> _Local:
+def _local_of(scenario, deadline) -> _Local:
     """:class:`_Local` of ``scenario``, made once per scenario object (it is
     immutable; a map's tens of thousands of polygons are placed and indexed
-    once, not at every call)."""
+    once, not at every call); ``deadline`` is checked between its passes."""
     cache = getattr(scenario, "__dict__", None)
     local = None if cache is None else cache.get("_certificate_local")
     if local is None:
-        local = _Local(scenario)
+        local = _Local(scenario, deadline)
         if cache is not None:
             cache["_certificate_local"] = local
     return local
@@ -927,7 +930,7 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | Budget 
         report.add(f"controls have {m} headings, {len(durations)} durations and speeds of "
                    f"shape {speeds.shape}; the scenario has {n} robots")
         return report.result(np.inf)
-    local = _local_of(scenario)
+    local = _local_of(scenario, deadline)
     report.unit = local.unit
     if local.problem is not None:  # never certify what float64 cannot check
         report.add(f"float64 cannot check this scene: {local.problem}")

@@ -31,7 +31,14 @@ from planner.errors import InputError
 from planner.problem.generate import generate_family
 from planner.planfile import read_plan
 
-from conftest import work_flags
+from conftest import work_flags, work_limits
+
+#: Work enough for these small scenes (3 robots: 250 units at most, well
+#: under a second here), so that their statuses depend on the input alone.
+WORK = 300
+#: Fault tests need a real time limit (the soft and hard guards are set
+#: from it): the default 5 s, which the work limit keeps far from.
+GUARDED = ["--work-limit", str(WORK), "--time-limit", "5"]
 
 PLANNER = [sys.executable, "-m", "planner"]
 PLAN_STATUSES = {"optimal", "feasible", "not_found"}
@@ -117,7 +124,8 @@ class _FakeTTY(io.StringIO):
 def test_local_batch_rows_rerun_logs_and_summary(scenarios, tmp_path):
     out = tmp_path / "out"
     tty = _FakeTTY()
-    result = run_batch([scenarios], out, workers=2, time_limit=0.3, repeat=2, seed=7, progress=tty)
+    limits = work_limits(WORK)  # the statuses depend on the input alone
+    result = run_batch([scenarios], out, workers=2, repeat=2, seed=7, progress=tty, **limits)
     assert result.total == result.ran == 12 and result.skipped == 0
     rows = _check_consistent(out, 12)
     by_key = {r["scenario"]: r for r in rows}
@@ -130,20 +138,25 @@ def test_local_batch_rows_rerun_logs_and_summary(scenarios, tmp_path):
 
     # Rerun: everything is skipped and the table is unchanged.
     log = io.StringIO()
-    again = run_batch([scenarios], out, workers=2, time_limit=0.3, repeat=2, seed=7, progress=log)
+    again = run_batch([scenarios], out, workers=2, repeat=2, seed=7, progress=log, **limits)
     assert again.ran == 0 and again.skipped == 12
     assert _csv_rows(out) == rows
     assert "already done" in log.getvalue() and "\r" not in log.getvalue()
     # A changed seed redoes the runs it changes, in place.
-    changed = run_batch([scenarios], out, workers=2, time_limit=0.3, repeat=2, seed=8)
+    changed = run_batch([scenarios], out, workers=2, repeat=2, seed=8, **limits)
     assert changed.ran == 12 and changed.skipped == 0
     assert {r["seed"] for r in _check_consistent(out, 12) if r["scenario"].endswith(".0")} == {"8"}
-    run_batch([scenarios], out, workers=2, time_limit=0.3, repeat=2, seed=7)  # back to seed 7
-    # The logs and the summary must agree with the table as it is now. Runs
-    # cut by a 0.3 s clock are reproducible only up to where the clock cuts
-    # them, so the table is read again rather than assumed equal to the first.
+    run_batch([scenarios], out, workers=2, repeat=2, seed=7, **limits)  # back to seed 7
+    # Under the work limit the runs are reproducible: back at seed 7 the
+    # table is the first one again, timing columns aside.
+    timing = ("planning_time_s", "wall_time_s")
     rows = _check_consistent(out, 12)
+    assert {r["scenario"]: {k: v for k, v in r.items() if k not in timing} for r in rows} == \
+        {key: {k: v for k, v in r.items() if k not in timing} for key, r in by_key.items()}
     assert {r["seed"] for r in rows if r["scenario"].endswith(".0")} == {"7"}
+    planned = [r for r in rows if r["status"] in PLAN_STATUSES]
+    assert planned and all(r["work_limit"] == str(limits["work_limit"]) and int(r["work"]) > 0
+                           and r["stopped_by"] in ("", "work") for r in planned)
 
     # OMPL benchmark logs, parsed back with the grammar of ompl_benchmark_statistics.py.
     logs = {p.stem: _read_ompl_log(p) for p in (out / "ompl").glob("*.log")}
@@ -237,8 +250,8 @@ def _read_ompl_log(path: Path) -> dict:
 def test_faults_become_rows_and_the_batch_goes_on(scenarios, tmp_path):
     out = tmp_path / "out"
     fault = "crash:disk-0000;hang:disk-0001;sleep:disk-0002;raise:circle-0000"
-    proc = _run_cli(["batch", str(scenarios), "-o", str(out), "--workers", "2",
-                     "--time-limit", "0.1"], {FAULT_ENV: fault})
+    proc = _run_cli(["batch", str(scenarios), "-o", str(out), "--workers", "2", *GUARDED],
+                    {FAULT_ENV: fault})
     assert proc.returncode == 0, proc.stderr
     rows = {r["scenario"]: r for r in _check_consistent(out, 6)}
     assert rows["disk-0000"]["status"] == "crashed" and rows["disk-0000"]["attempts"] == "2"
@@ -254,8 +267,8 @@ def test_faults_become_rows_and_the_batch_goes_on(scenarios, tmp_path):
 def test_a_first_run_that_crashes_is_recorded_not_fatal(scenarios, tmp_path):
     out = tmp_path / "out"
     first = plan_runs(collect_scenarios([scenarios]))[0].key
-    proc = _run_cli(["batch", str(scenarios), "-o", str(out), "--workers", "1",
-                     "--time-limit", "0.1"], {FAULT_ENV: f"crash:{first}"})
+    proc = _run_cli(["batch", str(scenarios), "-o", str(out), "--workers", "1", *GUARDED],
+                    {FAULT_ENV: f"crash:{first}"})
     assert proc.returncode == 0, proc.stderr
     rows = _check_consistent(out, 6)
     assert [r["status"] for r in rows if r["status"] in ("crashed", "error", "timeout")] == ["crashed"]

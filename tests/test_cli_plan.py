@@ -14,7 +14,7 @@ import pytest
 from planner import Controls, load_scenario
 from planner.certificate import certify
 
-from conftest import SCENARIOS_DIR, SHIPPED
+from conftest import SCENARIOS_DIR, SHIPPED, work_flags
 
 
 def run(*args, cwd=None):
@@ -35,7 +35,7 @@ def controls_from_json(data) -> Controls:
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_every_shipped_scenario_through_the_cli(tmp_path, path):
     out, out_csv = tmp_path / "plan.json", tmp_path / "controls.csv"
-    res = run(path, "-o", out, "--csv", out_csv, "--time-limit", 2)
+    res = run(path, "-o", out, "--csv", out_csv, *work_flags())  # the verdict depends on the scene alone
     assert res.returncode in (0, 1), res.stderr
     assert res.stderr == ""
     assert len(res.stdout.strip().splitlines()) == 1

@@ -34,6 +34,8 @@ from planner.planfile import plan_to_dict
 from planner.problem.scenario import MAX_TIME_LIMIT
 from planner.solve import solve_optimal
 
+from conftest import work_limits
+
 PLANNER = [sys.executable, "-m", "planner"]
 
 GOOD = ("robots:\n"
@@ -557,7 +559,7 @@ def test_a_large_initial_heading_plans_like_its_reduced_angle(initial):
         data = yaml.safe_load(GOOD)
         data["field"] = {"max_turn_rate": 1.0, "initial_heading": heading}
         sc = parse_scenario(data)
-        plan = solve(sc, time_limit=2)
+        plan = solve(sc, **work_limits())
         assert plan.success, plan.message  # the stop-and-turn table missed the goals by 1e-7 (2.1 at 1e20)
         assert certify(sc, plan.controls).ok
         plans.append(plan)

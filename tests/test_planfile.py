@@ -14,7 +14,7 @@ from planner import (Controls, PlanFileError, Scenario, Status, certify, load_sc
 from planner.errors import InputError
 from planner.testing import assert_valid_schedule
 
-from conftest import SCENARIOS_DIR, SHIPPED, in_order_plan
+from conftest import SCENARIOS_DIR, SHIPPED, in_order_plan, work_limits
 
 CONTRACT = {"status", "message", "name", "cost", "optimal_cost", "lower_bound", "worst_case_bound",
             "optimality_gap", "robots", "obstacles", "workspace", "steps", "schedule", "controls",
@@ -233,7 +233,7 @@ def test_a_plan_that_would_not_write_in_time_is_cut_to_its_control_table(tmp_pat
     grid = GridMap(blocked)
     sc = Scenario.from_arrays([[0.5, 0.5], [2.5, 2.5]], [[3.5, 2.5], [0.5, 3.5]], 0.3,
                               obstacles=grid.obstacles, workspace=grid.workspace)
-    plan = solve(sc, time_limit=5.0, seed=0)
+    plan = solve(sc, **work_limits(), seed=0)
     assert plan.status.value == "feasible" and plan.legs
     assert _fit_for_writing(plan, False, 60.0) is plan
     small = _fit_for_writing(plan, True, 0.0)

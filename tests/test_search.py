@@ -18,6 +18,14 @@ from planner.solve import in_order_schedule, solve_optimal as solve
 from conftest import work_limits
 
 
+def work_budget():
+    """A search budget for a test that asserts what the search finds: the
+    default work limit, and a time limit that does not bind."""
+    from planner.budget import Budget
+
+    return Budget.of(**work_limits())
+
+
 def colliding_instances(seed, count, etas=(2, 3), n=5, obstacles=3):
     """Seeded instances whose in-order schedule collides."""
     rng = np.random.default_rng(seed)
@@ -57,7 +65,8 @@ def test_solves_every_instance_the_oracle_solves(chunk):
     solved_by_oracle = 0
     for sc in colliding_instances(1000 + chunk, 8):
         reachable = LatticeOracle(sc, resolution=10).solve() is not None
-        plan = solve(sc, time_limit=10.0 if reachable else 0.5, seed=chunk)
+        # a verdict is asserted only when reachable: the work limit decides it
+        plan = solve(sc, **(work_limits() if reachable else {"time_limit": 0.5}), seed=chunk)
         if plan.status is Status.OPTIMAL:
             assert certify(sc, plan.controls).ok
             assert_valid_schedule(plan)
@@ -148,7 +157,7 @@ def test_high_eta_on_a_half_circle():
     sc = Scenario.from_arrays(starts, starts - z, 0.2, [DiskObstacle([-20, -20], 1.0)])
     space = CoordinationSpace.from_plan(sc)
     assert space.eta == 12
-    res = search(space, time_limit=5.0)
+    res = search(space, budget=work_budget())
     assert res.found and space.path_is_free(res.corners)
 
 
@@ -158,7 +167,7 @@ def test_high_eta_with_collisions():
     for _ in range(3):
         sc = instance(rng, n=12, eta=12, obstacles=3)
         space = CoordinationSpace.from_plan(sc)
-        res = search(space, time_limit=2.0, seed=1)
+        res = search(space, budget=work_budget(), seed=1)
         assert res.status in tuple(SearchStatus)
         if res.found:
             found += 1
@@ -258,7 +267,7 @@ def test_one_convex_region_across_the_box_is_proved_impossible():
     sc = Scenario.from_arrays(starts, goals, 0.0, [DiskObstacle(centre, radius)])
     space = CoordinationSpace.from_plan(sc)
     assert space.blocking_region() is not None
-    res = search(space, time_limit=1.0)
+    res = search(space, budget=work_budget())
     assert res.status is SearchStatus.INFEASIBLE
 
 
@@ -282,7 +291,7 @@ def test_goal_touching_a_wall_is_reached():
         "obstacles": [{"center": c, "radius": r} for c, r in obstacles],
         "workspace": [0.0, 0.0, 10.0, 10.0]})
     space = CoordinationSpace.from_plan(sc)
-    found = search(space, time_limit=2.0, seed=12)
+    found = search(space, budget=work_budget(), seed=12)
     assert found.status is SearchStatus.FOUND
     assert space.path_is_free(found.corners)
     plan = solve(sc, **work_limits(), seed=12)

@@ -63,13 +63,20 @@ def rings(polygons) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     index and size: edges of thousands of polygons at once."""
     sizes = np.array([len(p) for p in polygons], dtype=np.int64)
     verts = np.concatenate(polygons) if len(polygons) else np.zeros((0, 2))
+    return stacked_rings(verts, sizes)
+
+
+def stacked_rings(verts: np.ndarray, sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`rings` of polygons already stacked: ``verts`` (N, 2), ``sizes`` (k,)
+    (``Scenario.polygon_stack``: a map's, made once)."""
+    sizes = np.asarray(sizes, dtype=np.int64)
     start = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     nxt = np.arange(len(verts)) + 1
     nxt[start + sizes - 1] = start
     return verts, nxt, start, sizes
 
 
-def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.ndarray:
+def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int], ringed=None) -> np.ndarray:
     """The cells (i, j) (x = lo_x + c i, y = lo_y + c j) inside any of the
     rectilinear ``polygons`` whose vertices lie on the grid: a winding number
     summed from the vertical edges, O(vertices + cells).
@@ -82,9 +89,9 @@ def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.
     """
     nx, ny = shape
     acc = np.zeros((nx + 1, ny + 1), np.int64)
-    if not len(polygons):
+    if not len(polygons if ringed is None else ringed[3]):
         return np.zeros(shape, bool)
-    verts, nxt, start, sizes = rings(polygons)
+    verts, nxt, start, sizes = rings(polygons) if ringed is None else ringed
     v = np.round((verts - lo) / c).astype(np.int64)
     a, b = v, v[nxt]
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]

@@ -33,7 +33,7 @@ from .._arrays import read_only
 from .._geometry import point_segment_distance as _point_segment_distance
 from ..deadline import Stage, check_deadline, past
 from ..problem.scenario import DiskObstacle, Scenario
-from .lattice import Lattice, Raster, astar, rasterize, rings
+from .lattice import Lattice, Raster, astar, rasterize, rings, stacked_rings
 from .waypoints import _sampling_box as _scene_box  # the same box the waypoint fallback samples
 
 __all__ = ["Roadmap", "Path", "lattice_spacing"]
@@ -73,10 +73,10 @@ class Path:
 def _grid_cell(scenario: Scenario, lo: np.ndarray) -> float | None:
     """The side c of a grid all polygon vertices lie on (relative to ``lo``),
     when there is one: the scene was made from a grid map."""
-    polys = [p.vertices for p in scenario.polygon_obstacles]
-    if not polys:
+    ids, sizes, stacked = scenario.polygon_stack  # made once (a map has tens of thousands)
+    if not ids:
         return None
-    v, nxt, _, _ = rings(polys)
+    v, nxt, _, _ = stacked_rings(stacked, sizes)
     edges = np.abs(v[nxt] - v).ravel()
     tol = 1e-9 * scenario.scale
     edges = edges[edges > tol]
@@ -95,13 +95,14 @@ def _scene_raster(scenario: Scenario, lo: np.ndarray, hi: np.ndarray) -> Raster 
     c = _grid_cell(scenario, lo)
     if c is None:
         return None
-    polys = [p.vertices for p in scenario.polygon_obstacles]
-    v, nxt, _, _ = rings(polys)
+    _, sizes, stacked = scenario.polygon_stack
+    ringed = stacked_rings(stacked, sizes)
+    v, nxt = ringed[0], ringed[1]
     d = v[nxt] - v
     if np.any((d[:, 0] != 0) & (d[:, 1] != 0)):
         return None
     shape = tuple(int(k) for k in np.ceil((hi - lo) / c - 1e-9))
-    return Raster(rasterize(polys, lo, c, shape), lo, c)
+    return Raster(rasterize((), lo, c, shape, ringed), lo, c)
 
 
 def lattice_spacing(scenario: Scenario) -> tuple[float, float]:
@@ -138,7 +139,10 @@ class _Obstacles:
             self.ext[k] = obstacles[k].radius
         polys = np.flatnonzero(~disk)
         if len(polys):  # thousands on a map: one vectorized construction
-            v, _, _, sizes = rings([obstacles[k].vertices for k in polys])
+            if obstacles is scenario.obstacles:  # stacked once per scenario
+                _, sizes, v = scenario.polygon_stack
+            else:
+                v, _, _, sizes = rings([obstacles[k].vertices for k in polys])
             geoms[polys] = shapely.polygons(shapely.linearrings(v, indices=np.repeat(np.arange(len(polys)), sizes)))
         self.geoms = geoms
         self.tree = shapely.STRtree(self.geoms) if len(geoms) else None
@@ -191,9 +195,11 @@ class Roadmap:
         self.radius = float(scenario.radii.max(initial=0.0))
         self.margin = MARGIN * scenario.scale
         self.obstacles = _Obstacles(scenario)
+        check_deadline(deadline, Stage.ROADMAP, 0)  # each a pass over every obstacle (a map's thousands)
         lo, hi = _scene_box(scenario)
         self._box = (lo, hi)
         self.raster = _scene_raster(scenario, lo, hi)
+        check_deadline(deadline, Stage.ROADMAP, 0)
         h, off = lattice_spacing(scenario)
         self.spacing = h
         self._offset = off
