@@ -51,6 +51,7 @@ than use :attr:`Scenario.frame`, so that it shares nothing with the search.)
 from __future__ import annotations
 
 import functools
+import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -900,16 +901,25 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     return _certify(scenario, controls, tol=tol, deadline=deadline)
 
 
+#: id(scenario) -> (weak reference to it, its _Local), while it lives.
+_LOCALS: dict[int, tuple[weakref.ref, _Local]] = {}
+
+
 def _local_of(scenario, deadline) -> _Local:
     """:class:`_Local` of ``scenario``, made once per scenario object (it is
     immutable; a map's tens of thousands of polygons are placed and indexed
-    once, not at every call); ``deadline`` is checked between its passes."""
-    cache = getattr(scenario, "__dict__", None)
-    local = None if cache is None else cache.get("_certificate_local")
-    if local is None:
-        local = _Local(scenario, deadline)
-        if cache is not None:
-            cache["_certificate_local"] = local
+    once, not at every call); ``deadline`` is checked between its passes.
+    Kept beside the scenario, not in it, so a scenario pickles as before."""
+    key = id(scenario)
+    hit = _LOCALS.get(key)
+    if hit is not None and hit[0]() is scenario:
+        return hit[1]
+    local = _Local(scenario, deadline)
+    try:
+        ref = weakref.ref(scenario, lambda _, key=key: _LOCALS.pop(key, None))
+    except TypeError:  # not weakly referable: not cached
+        return local
+    _LOCALS[key] = (ref, local)
     return local
 
 

@@ -99,11 +99,12 @@ def test_without_disturbance_every_replan_is_a_warm_start_and_on_time(fig6):
     assert res.contacts == 0
 
 
-@pytest.mark.timing
 @pytest.mark.slow
 def test_a_replan_that_finds_no_plan_stops_and_says_so(tmp_path, capsys):
     sc = _walled_in()
-    settings = ReplanSettings(period=0.5, time_limit=0.05, initial_time_limit=0.2)
+    # each replan's searches share 100 units of work, not a slice of the
+    # clock: on a loaded machine they still run (and find nothing)
+    settings = ReplanSettings(period=0.5, work_limit=100)
     res = simulate(sc, "replan", disturbance=NOISY, seed=0, replan=settings)
     assert not res.reached and res.contacts == 0
     assert all(r.outcome is Outcome.STOP for r in res.replans)
