@@ -258,7 +258,7 @@ def _cmd_plan(args) -> int:
     solve_started += postponed
     solve_s = time.perf_counter() - solve_started
     message = plan.message
-    if left < MIN_SOLVE_S and not plan.success:
+    if left < MIN_SOLVE_S and not plan.success and (source is None or source.complete):
         message = (f"timed out: reading the scenario took {read_s:.3g} s of the {limit:g} s time "
                    f"limit, {reserve:.3g} s are kept for writing ({plan.message})")
     extra = dict(plan.stats.extra, command={"time_limit_s": limit, "startup_s": startup_s,

@@ -475,6 +475,7 @@ def scenario_map(mapping, base_dir, obstacles, workspace, budget: Budget | None 
     try:
         verts, sizes = _grid_stack(grid.blocked, grid.cell, grid.origin, budget)
         polygons = _polygons_of(verts, sizes, budget)
+        check_deadline(budget, Stage.MAP_READING, 0)  # no time left for the checks that follow
     except DeadlineExceeded:
         return tuple(obstacles), grid.workspace, replace(source, complete=False), None
     return tuple(obstacles) + polygons, grid.workspace, source, (verts, sizes)
