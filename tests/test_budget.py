@@ -160,6 +160,7 @@ def test_a_bad_work_limit_flag_is_one_line_and_exit_2(tmp_path, command):
 
 
 # ------------------------------------------------------------ start-up
+@pytest.mark.timing  # a test of the time limit itself: what it covers (start-up does not count)
 def test_fig1_at_half_a_second_is_optimal_in_a_fresh_process(tmp_path):
     """Importing the stack happens before the clock starts (issue 20: reading
     fig1 took 0.507 s of a 0.5 s limit in a fresh process)."""
