@@ -19,7 +19,9 @@ median of ``--repeat`` runs, with the ratio old / new:
     .venv/bin/python benchmarks/bench_many_obstacles.py --size 200 --repeat 5
 
 Then the whole command, ``planner plan --time-limit T`` for T in 1 and 5,
-is timed as a subprocess (its own line of stage times). Timings are wall
+is timed as a subprocess (its own line of stage times: reading, which the
+budget covers, and writing, which names the map instead of listing its
+40 000 polygons; ``--only-command`` runs just these). Timings are wall
 clock on a shared machine: noisy; the ratios are the point.
 """
 
@@ -108,10 +110,16 @@ def main(argv=None) -> int:
     ap.add_argument("--size", type=int, default=400)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-command", action="store_true", help="skip the whole-command runs")
+    ap.add_argument("--only-command", action="store_true",
+                    help="only the whole-command runs (the old paths above take minutes under load)")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         path = write_map(folder, args.size)
+        if args.only_command:
+            for limit in (1.0, 5.0):
+                print(command(path, limit, folder / f"out{limit:g}.json"))
+            return 0
         t = time.perf_counter()
         sc = load_scenario(path)
         print(f"{args.size} x {args.size} map, {len(sc.obstacles)} obstacles; "

@@ -297,7 +297,7 @@ class Frame:
                 f"move the scene nearer the origin (subtract a reference point)"))
 
 
-def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obstacles) -> Frame:
+def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obstacles, stack=None) -> Frame:
     pts = np.concatenate([starts, goals]).reshape(-1, 2)
     if not len(pts):
         return Frame(_frozen_array([0.0, 0.0]), 1.0, 0.0)
@@ -311,7 +311,7 @@ def _scene_frame(starts: np.ndarray, goals: np.ndarray, radii: np.ndarray, obsta
         length_of = (f"robots[{int(np.argmax(radii))}].radius"
                      if not 2.0 * r <= float(np.hypot(*spread)) else "robots")
         magnitude, where = float(np.abs(pts).max()), "robots"
-        reach = _obstacle_reach(obstacles, origin)
+        reach = _obstacle_reach(obstacles, origin, stack)
     if len(reach) and reach.max() > magnitude:
         k = int(np.argmax(reach))
         magnitude, where = float(reach.max()), f"obstacles[{k}]"
@@ -334,18 +334,25 @@ def _moved_obstacles(obstacles, d: np.ndarray) -> tuple:
     return tuple(out)
 
 
-def _obstacle_reach(obstacles, origin) -> np.ndarray:
+def _obstacle_reach(obstacles, origin, stack=None) -> np.ndarray:
     """(k,) how far each obstacle reaches from ``origin``: one pass over all
-    polygon vertices at once (a map has thousands of polygons)."""
+    polygon vertices at once (a map has thousands of polygons; ``stack``:
+    :attr:`Scenario.polygon_stack`, made once)."""
     reach = np.empty(len(obstacles))
-    disk = np.array([isinstance(o, DiskObstacle) for o in obstacles], bool)
+    if stack is None:
+        polys = np.array([k for k, o in enumerate(obstacles) if not isinstance(o, DiskObstacle)], int)
+        verts = [obstacles[k].vertices for k in polys]
+        sizes = np.fromiter(map(len, verts), dtype=int, count=len(verts))
+        stacked = np.concatenate(verts) if verts else np.zeros((0, 2))
+    else:
+        polys, sizes, stacked = np.asarray(stack[0], int), stack[1], stack[2]
+    disk = np.ones(len(obstacles), bool)
+    disk[polys] = False
     for k in np.flatnonzero(disk):
         reach[k] = float(np.hypot(*(obstacles[k].center - origin))) + obstacles[k].radius
-    polys = np.flatnonzero(~disk)
     if len(polys):
-        verts = [obstacles[k].vertices for k in polys]
-        d = np.hypot(*(np.concatenate(verts) - origin).T)
-        start = np.concatenate([[0], np.cumsum([len(v) for v in verts])[:-1]])
+        d = np.hypot(*(stacked - origin).T)
+        start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
         reach[polys] = np.maximum.reduceat(d, start)
     return reach
 
@@ -406,7 +413,7 @@ class Scenario:
     @cached_property
     def frame(self) -> Frame:
         """The scene's reference point and extent (see :class:`Frame`)."""
-        return _scene_frame(self.starts, self.goals, self.radii, self.obstacles)
+        return _scene_frame(self.starts, self.goals, self.radii, self.obstacles, self.polygon_stack)
 
     @property
     def scale(self) -> float:
@@ -1006,8 +1013,9 @@ def _check_obstacles(scenario, pts, when, atol, origin):
     are relative to ``origin``."""
     radii = scenario.radii
     worst = None  # (obstacle, robot)
-    is_disk = [isinstance(obs, DiskObstacle) for obs in scenario.obstacles]
-    for o in (o for o, disk in enumerate(is_disk) if disk):
+    is_disk = np.ones(len(scenario.obstacles), bool)
+    is_disk[list(scenario.polygon_stack[0])] = False
+    for o in np.flatnonzero(is_disk).tolist():
         obs = scenario.obstacles[o]
         gap = np.hypot(*(pts - (obs.center - origin)).T) - radii - obs.radius
         bad = np.flatnonzero(gap < -atol)
