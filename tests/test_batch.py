@@ -389,3 +389,13 @@ def test_cli_bad_arguments_exit_2(scenarios, tmp_path):
     proc = _run_cli(["batch", str(scenarios), "-o", str(tmp_path / "o"), "--time-limit", "-1"])
     assert proc.returncode == 2 and "--time-limit" in proc.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_new_columns_come_after_the_old_ones():
+    # readers of results.csv by position (the columns before issue 20) keep working
+    old = ("scenario", "family", "repeat", "seed", "status", "cost", "optimal_cost", "lower_bound",
+           "optimality_gap", "eta", "n_robots", "n_obstacles", "planning_time_s", "wall_time_s",
+           "collision_checks", "switches", "planner", "time_limit", "optimal_only", "attempts",
+           "message", "error", "scenario_path", "plan_file")
+    assert RESULT_FIELDS[:len(old)] == old
+    assert RESULT_FIELDS[len(old):] == ("work_limit", "work", "stopped_by")
