@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ALL_PAIRS_UP_TO", "near_pairs", "point_segment_distance", "rings"]
+__all__ = ["ALL_PAIRS_UP_TO", "near_pairs", "point_segment_distance", "rings", "stacked_rings"]
 
 #: Up to this many points, :func:`near_pairs` measures every pair (no k-d
 #: tree, so no scipy.spatial import, which costs start-up time).
@@ -58,6 +58,13 @@ def rings(polygons) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     index and size: edges of thousands of polygons at once."""
     sizes = np.array([len(p) for p in polygons], dtype=np.int64)
     verts = np.concatenate(polygons) if len(polygons) else np.zeros((0, 2))
+    return stacked_rings(verts, sizes)
+
+
+def stacked_rings(verts: np.ndarray, sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`rings` of polygons already stacked: ``verts`` (N, 2), ``sizes`` (k,)
+    (``Scenario.polygon_stack``: a map's, made once)."""
+    sizes = np.asarray(sizes, dtype=np.int64)
     start = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     nxt = np.arange(len(verts)) + 1
     nxt[start + sizes - 1] = start

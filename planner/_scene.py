@@ -48,7 +48,10 @@ class Obstacles:
             self.ext[k] = obstacles[k].radius
         polys = np.flatnonzero(~disk)
         if len(polys):  # thousands on a map: one vectorized construction
-            v, _, _, sizes = rings([obstacles[k].vertices for k in polys])
+            if obstacles is scenario.obstacles:  # stacked once per scenario
+                _, sizes, v = scenario.polygon_stack
+            else:
+                v, _, _, sizes = rings([obstacles[k].vertices for k in polys])
             geoms[polys] = shapely.polygons(shapely.linearrings(v, indices=np.repeat(np.arange(len(polys)), sizes)))
         self.geoms = geoms
         self.tree = shapely.STRtree(self.geoms) if len(geoms) else None

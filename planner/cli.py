@@ -152,12 +152,13 @@ def _write_reserve(scenario, csv: bool, limit: float) -> float:
     plan file re-certifies the rotations)."""
     from .budget import WRITE_FIELD_SHARE
     from .control.steps import optimal_steps
-    from .planfile import file_numbers
+    from .planfile import file_numbers, written_obstacles
 
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
     rows = max(eta + eta // 2, ROWS_PER_ROBOT * scenario.n_robots if scenario.obstacles else 0)
     numbers = file_numbers(scenario, eta=eta, rows=rows, pieces=rows, csv=csv)
-    need = WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers + WRITE_S_PER_OBSTACLE * len(scenario.obstacles)
+    need = (WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers
+            + WRITE_S_PER_OBSTACLE * len(written_obstacles(scenario)))
     turning = scenario.field is not None and scenario.field.turning
     field = WRITE_FIELD_SHARE * limit if turning else 0.0
     return min(need, WRITE_SHARE_MAX * limit) + field
@@ -208,6 +209,30 @@ def _plan_options(args) -> dict:
     return options
 
 
+def _read_for_plan(args, options: dict, started: float):
+    """(scenario, the budget its map was read under or None): a map is read
+    under the command's limits, counted from ``started``."""
+    from dataclasses import replace
+
+    from .budget import Budget
+    from .problem.scenario import FieldSettings, load_scenario
+
+    reading: list = []  # the budget a map is read under: the command's limits, from now
+
+    def budget_for(settings):
+        reading.append(Budget.of(settings.time_limit if options["time_limit"] is None
+                                 else options["time_limit"],
+                                 settings.work_limit if options["work_limit"] is None
+                                 else options["work_limit"], start=started))
+        return reading[0]
+
+    scenario = load_scenario(args.scenario, budget_for=budget_for)
+    if options["switch_cost"] is not None:
+        scenario = scenario.with_settings(field=replace(scenario.field or FieldSettings(),
+                                                        switch_cost=options["switch_cost"]))
+    return scenario, (reading[0] if reading else None)
+
+
 def _cmd_plan(args) -> int:
     import time
     from dataclasses import replace
@@ -220,26 +245,36 @@ def _cmd_plan(args) -> int:
     # added back).
     startup_s = warm_up_stack(Stack.READING, Stack.CORE)
     started = time.perf_counter()
-    from .problem.scenario import FieldSettings, PlannerSettings, load_scenario
-    from .solve import solve
+    from .problem.scenario import PlannerSettings
+    from .solve import solve, unplanned
 
     options = _plan_options(args)
-    scenario = load_scenario(args.scenario)
-    if options["switch_cost"] is not None:
-        scenario = scenario.with_settings(field=replace(scenario.field or FieldSettings(),
-                                                        switch_cost=options["switch_cost"]))
+    time_limit, work_limit, seed = options["time_limit"], options["work_limit"], options["seed"]
+    scenario, reading = _read_for_plan(args, options, started)
+    read_work = int(reading.spent) if reading is not None else 0
     read_s = time.perf_counter() - started
     # what planning the scene needs first (the core, a field's LP solver): start-up too
     late_s = warm_up(scenario)
     startup_s += late_s
     started += late_s
-    limit = scenario.planner.time_limit if options["time_limit"] is None else options["time_limit"]
+    limit = scenario.planner.time_limit if time_limit is None else time_limit
+    works = scenario.planner.work_limit if work_limit is None else work_limit
     reserve = _write_reserve(scenario, args.csv is not None, limit)
     left = limit - (time.perf_counter() - started) - reserve
     solve_started = time.perf_counter()
-    plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=options["seed"],
-                 optimal_only=True if args.optimal_only else None, gap=options["gap"],
-                 work_limit=options["work_limit"])
+    source = scenario.map_source
+    if source is not None and not source.complete:  # the map took the whole limit: no planning
+        plan = unplanned(scenario, f"timed out: reading the map {source.path} took {read_s:.3g} s "
+                                   f"of the {limit:g} s time limit" + (f" ({read_work} of {works} units "
+                                                                        f"of work)" if works else "")
+                         + "; the plan was not searched", scenario.planner.seed if seed is None else seed,
+                         {"out_of_time": "map reading", "work": 0,
+                          "stopped_by": getattr(reading.exhausted() if reading else None, "value",
+                                                "time")})
+    else:
+        plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
+                     optimal_only=True if args.optimal_only else None, gap=options["gap"],
+                     work_limit=None if works is None else max(works - read_work, 1))
     # what solve() imported between its stages is start-up too (not charged)
     postponed = plan.stats.extra.get("startup_s", 0.0)
     startup_s += postponed
@@ -247,21 +282,21 @@ def _cmd_plan(args) -> int:
     solve_started += postponed
     solve_s = time.perf_counter() - solve_started
     message = plan.message
-    if left < MIN_SOLVE_S and not plan.success:
+    if left < MIN_SOLVE_S and not plan.success and (source is None or source.complete):
         message = (f"timed out: reading the scenario took {read_s:.3g} s of the {limit:g} s time "
                    f"limit, {reserve:.3g} s are kept for writing ({plan.message})")
     extra = dict(plan.stats.extra, command={"time_limit_s": limit, "startup_s": startup_s,
-                                             "read_s": read_s,
+                                             "read_s": read_s, "read_work": read_work,
                                              "solve_time_limit_s": max(left, MIN_SOLVE_S),
                                              "solve_s": solve_s, "write_reserve_s": reserve})
     used = plan.scenario.planner  # the plan file records the command's limit
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
                    scenario=plan.scenario.with_settings(
-                       planner=PlannerSettings(limit, used.seed, used.optimal_only, used.work_limit)))
+                       planner=PlannerSettings(limit, used.seed, used.optimal_only, works)))
     plan = _fit_for_writing(plan, args.csv is not None, limit - (time.perf_counter() - started))
     note, plot_s = _write_plan_outputs(args, plan)
     total = time.perf_counter() - started - sum(plot_s)
-    work = "" if used.work_limit is None else f"work {plan.stats.extra.get('work', 0)} of {used.work_limit}, "
+    work = "" if works is None else f"work {read_work + plan.stats.extra.get('work', 0)} of {works}, "
     print(f"{plan.status.value}: cost {plan.cost:.6g} (optimal {plan.optimal_cost:.6g}, "
           f"eta {plan.steps.eta}{_model_cost_text(plan)}), {scenario.n_robots} robots, start-up "
           f"{startup_s:.3g} s not counted, "
@@ -387,6 +422,10 @@ def _add_simulate(sub) -> None:
                    help="replan: std of the error of each measured coordinate (default 0)")
     p.add_argument("--replan-time-limit", type=_real("> 0"), metavar="S",
                    help="replan: seconds one replan may take, at most the period (default period / 2)")
+    p.add_argument("--work-limit", type=_integer(1), metavar="W",
+                   help="replan: units of work (>= 1) one replan's searches share instead of the "
+                        "clock: the same records on any machine at any load (default the "
+                        "scenario's planner.work_limit)")
     p.add_argument("--no-gain-estimate", action="store_true",
                    help="replan: do not estimate the robots' speed gains (plans then run at the "
                         "model's pace and robots drift at their own gains between replans)")
@@ -424,7 +463,7 @@ def _replayed_controls(args, scenario):
 
 _REPLAN_FLAGS = (("period", "--period"), ("margin", "--margin"),
                  ("measurement_noise", "--measurement-noise"), ("replan_time_limit", "--replan-time-limit"),
-                 ("no_gain_estimate", "--no-gain-estimate"))
+                 ("work_limit", "--work-limit"), ("no_gain_estimate", "--no-gain-estimate"))
 
 
 def _replan_settings(args):

@@ -18,11 +18,11 @@ from .certificate import certify
 from .errors import DeadlineExceeded
 from .control.cost import CostModel
 from .control.plan import Controls, Plan, Stats, Status, count_switches, relative_gap
-from .optimal import checked_settings, optimal_stage, solve_optimal
+from .optimal import checked_settings, optimal_stage, solve_optimal, unplanned
 from .problem.scenario import PlannerSettings, Scenario
 from .warmup import Stack, warm_up, warm_up_stack
 
-__all__ = ["solve"]
+__all__ = ["solve", "unplanned"]
 
 
 def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | None = None,

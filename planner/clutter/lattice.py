@@ -33,10 +33,10 @@ from functools import lru_cache
 import numpy as np
 import shapely
 
-from .._geometry import point_segment_distance, rings
+from .._geometry import point_segment_distance, rings, stacked_rings
 from ..deadline import Stage, check_deadline
 
-__all__ = ["Raster", "Lattice", "astar", "stencils", "rasterize", "rings", "DIRS"]
+__all__ = ["Raster", "Lattice", "astar", "stencils", "rasterize", "rings", "stacked_rings", "DIRS"]
 
 #: The 8 directions, counter-clockwise from +x; direction d and (d + 4) % 8 are opposite.
 DIRS = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
@@ -57,7 +57,7 @@ _HALF_DIAGONAL = 0.5 * math.sqrt(2) * (1 + 1e-9)
 _CHECK_EVERY = 1024
 
 
-def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.ndarray:
+def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int], ringed=None) -> np.ndarray:
     """The cells (i, j) (x = lo_x + c i, y = lo_y + c j) inside any of the
     rectilinear ``polygons`` whose vertices lie on the grid: a winding number
     summed from the vertical edges, O(vertices + cells).
@@ -70,9 +70,9 @@ def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.
     """
     nx, ny = shape
     acc = np.zeros((nx + 1, ny + 1), np.int64)
-    if not len(polygons):
+    if not len(polygons if ringed is None else ringed[3]):
         return np.zeros(shape, bool)
-    verts, nxt, start, sizes = rings(polygons)
+    verts, nxt, start, sizes = rings(polygons) if ringed is None else ringed
     v = np.round((verts - lo) / c).astype(np.int64)
     a, b = v, v[nxt]
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
