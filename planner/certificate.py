@@ -687,7 +687,7 @@ def _polygon_depth(seg, poly: Polygon) -> float:
         inside = seg.intersection(poly)
     except shapely.errors.GEOSException:  # an overlay can fail on nearly degenerate input
         return 0.0
-    pts = []
+    pts: list[np.ndarray] = []
     for g in getattr(inside, "geoms", [inside]):
         c = np.asarray(g.coords) if not g.is_empty and g.geom_type in ("LineString", "Point") else None
         if c is None or len(c) == 0:
@@ -965,7 +965,7 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | Budget 
         if not np.isfinite(pos).all():
             report.add("positions overflow float64")
             return report.result(np.inf)
-        rows = ()
+        rows = range(0)
     table = (headings, durations, speeds, turn_rates)
     pos = _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, index, deadline)
     if pos is None:  # a row overflowed float64: no verdict on the rest

@@ -80,7 +80,11 @@ class PrioritizedResult:
         """Total duration: the moving robot always goes at its top speed."""
         if not self.found:
             return float("inf")
-        return float(sum(p.length / self._speed(i) for i, p in enumerate(self.paths)))
+        total = 0.0
+        for i, p in enumerate(self.paths):
+            assert p is not None  # found: every robot has its path
+            total += p.length / self._speed(i)
+        return total
 
     def controls(self, n_robots: int) -> Controls:
         return one_at_a_time_controls([self.paths[i] for i in self.order], list(self.order), n_robots,
@@ -115,11 +119,11 @@ def one_at_a_time_controls(paths, robots, n_robots: int, max_speeds=None) -> Con
         who.append(np.full(int(new.sum()), i))
     if not heads:
         return Controls(np.zeros(0), np.zeros(0), np.zeros((0, n_robots)))
-    heads, durs, who = np.concatenate(heads), np.concatenate(durs), np.concatenate(who)
+    head, dur, mover = np.concatenate(heads), np.concatenate(durs), np.concatenate(who)
     top = np.ones(n_robots) if max_speeds is None else np.asarray(max_speeds, float)
-    speeds = np.zeros((len(heads), n_robots))
-    speeds[np.arange(len(heads)), who] = top[who]
-    return Controls(heads, durs / top[who], speeds)
+    speeds = np.zeros((len(head), n_robots))
+    speeds[np.arange(len(head)), mover] = top[mover]
+    return Controls(head, dur / top[mover], speeds)
 
 
 def _first_order(roadmap: Roadmap, free: list[Path], scenario: Scenario) -> np.ndarray:
@@ -195,7 +199,7 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
         proved, why = roadmap.unreachable(k)
         claim = "cannot reach its goal even alone" if proved else "has no path found alone"
         return fail(f"robots[{k}] ({scenario.robots[k].name}) {claim} ({why})", 0, free)
-    first = _first_order(roadmap, free, scenario)
+    first = _first_order(roadmap, [p for p in free if p is not None], scenario)  # all found: none stuck
     cheap = [first, np.arange(n), first[::-1]]  # tried early, each in a share of the time
     h = roadmap.spacing
     tried = 0
@@ -218,8 +222,8 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
         if tried < len(cheap):
             order = cheap[tried]
             continue
-        stuck = set(left)
-        rest = np.array([i for i in order if i not in stuck], dtype=int)
+        held = set(left)
+        rest = np.array([i for i in order if i not in held], dtype=int)
         order = np.concatenate([np.array(left, dtype=int), rng.permutation(rest)])
     if not tried and max_orders > 0:
         return fail("timed out after the free paths, before trying a one-at-a-time order", 0, free)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._arrays import read_only as _ro, real_array
 from .._repr import summary_repr
@@ -96,7 +97,7 @@ def heading_integral(headings, turn_rates, t) -> np.ndarray:
     return np.stack([length * np.cos(mid), length * np.sin(mid)], axis=-1)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class Controls:
     """The explicit control table a controller executes, one row per entry.
 
@@ -112,23 +113,25 @@ class Controls:
     headings: np.ndarray
     durations: np.ndarray
     speeds: np.ndarray
-    turn_rates: np.ndarray | None = None
+    turn_rates: np.ndarray  # all 0 when not given
 
     __repr__ = summary_repr("total_time", "headings", "speeds")
 
-    def __post_init__(self):
-        h = _ro(real_array(self.headings, "headings", copy=False)).reshape(-1)
+    # Written out (not generated) so that the arguments may be any array-like
+    # while the fields are always read-only float arrays.
+    def __init__(self, headings: ArrayLike, durations: ArrayLike, speeds: ArrayLike,
+                 turn_rates: ArrayLike | None = None):
+        h = _ro(real_array(headings, "headings", copy=False)).reshape(-1)
         object.__setattr__(self, "headings", h)
         object.__setattr__(self, "durations",
-                           _ro(real_array(self.durations, "durations", copy=False)).reshape(-1))
-        s = real_array(self.speeds, "speeds", copy=False)  # _ro copies it (once)
+                           _ro(real_array(durations, "durations", copy=False)).reshape(-1))
+        s = real_array(speeds, "speeds", copy=False)  # _ro copies it (once)
         # An empty table keeps its robot count: reshape(0, -1) is ambiguous.
         cols = s.shape[-1] if len(h) == 0 and s.ndim == 2 else (0 if len(h) == 0 else -1)
         if not (s.ndim == 2 and len(h) and s.shape[0] == len(h)):  # a reshape is a view: a copy
             s = s.reshape(len(h), cols)
         object.__setattr__(self, "speeds", _ro(s))
-        w = np.zeros(len(h)) if self.turn_rates is None else real_array(self.turn_rates, "turn_rates",
-                                                                         copy=False)
+        w = np.zeros(len(h)) if turn_rates is None else real_array(turn_rates, "turn_rates", copy=False)
         object.__setattr__(self, "turn_rates", _ro(w).reshape(-1))
 
     @property
