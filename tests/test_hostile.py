@@ -3,8 +3,9 @@ one line on stderr naming the problem, no traceback, no numpy repr, and
 nothing written or overwritten. Then the library's argument checks, the
 honest records, and a batch driver killed with kill -9.
 
-The CLI cases run concurrently (each is its own ``planner`` process), once
-per session, and each parametrized test asserts its own case.
+The CLI cases run concurrently (each is its own ``planner`` process, forked
+from one that has started up: tests/forked_cli.py), once per session, and
+each parametrized test asserts its own case.
 """
 
 from __future__ import annotations
@@ -19,7 +20,6 @@ import stat
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +33,8 @@ from planner.closedloop.feedback import Disturbance
 from planner.planfile import plan_to_dict
 from planner.problem.scenario import MAX_TIME_LIMIT
 from planner.solve import solve_optimal
+
+from forked_cli import run_many
 
 PLANNER = [sys.executable, "-m", "planner"]
 
@@ -330,34 +332,29 @@ def _snapshot(root: Path) -> dict:
     return out
 
 
-def _run_case(base: Path, case):
-    name, setup, _ = case
-    folder = base / name
-    folder.mkdir()
-    argv = setup(folder)
-    before = _snapshot(folder)
-    t0 = time.monotonic()
-    try:
-        res = subprocess.run(PLANNER + argv, capture_output=True, text=True, timeout=120, cwd=folder)
-    except subprocess.TimeoutExpired:  # that case fails, the others still report
-        res = subprocess.CompletedProcess(argv, None, "", "no answer in 120 s")
-    return res, time.monotonic() - t0, before, _snapshot(folder)
-
-
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
-    _plan()  # once, before the cases' threads need it
+    """Each case's (outcome, before, after): every case is its own
+    ``python -m planner`` process in its own folder; the processes are
+    forked from one that has imported the CLI (tests/forked_cli.py), so
+    the cases share the interpreter's start-up and nothing else."""
     base = tmp_path_factory.mktemp("hostile")
-    with ThreadPoolExecutor(4) as pool:
-        results = list(pool.map(lambda c: _run_case(base, c), CASES))
-    return {case[0]: r for case, r in zip(CASES, results)}
+    runs, before = [], {}
+    for name, setup, _ in CASES:
+        folder = base / name
+        folder.mkdir()
+        runs.append((setup(folder), folder))
+        before[name] = _snapshot(folder)
+    results = run_many(runs, jobs=4, timeout=120)
+    return {name: (res, before[name], _snapshot(folder))
+            for (name, _, _), res, (_, folder) in zip(CASES, results, runs)}
 
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("hostile-cli")  # one worker runs the cases' processes once
 @pytest.mark.parametrize("name, needle", [(c[0], c[2]) for c in CASES], ids=[c[0] for c in CASES])
 def test_hostile_input_ends_cleanly(outcomes, name, needle):
-    res, seconds, before, after = outcomes[name]
+    res, before, after = outcomes[name]
     assert res.returncode == 2, (res.returncode, res.stdout, res.stderr)
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1, res.stderr
@@ -365,7 +362,7 @@ def test_hostile_input_ends_cleanly(outcomes, name, needle):
     assert "Traceback" not in res.stderr and "np.float64" not in res.stderr and "Warning" not in res.stderr
     assert res.stdout == ""
     assert after == before  # nothing written, nothing overwritten, no temporaries
-    assert seconds < 60  # no hang (a scheduler that is not a URL used to stall 20 s)
+    assert res.seconds < 60  # no hang (a scheduler that is not a URL used to stall 20 s)
 
 
 def test_hostile_case_count():
