@@ -45,6 +45,9 @@ def test_notebook_runs(path, monkeypatch):
     # The kernel inherits this environment: the venv's python first on PATH,
     # and Agg so nothing tries to open a window.
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    # A notebook whose studies repeat runs over seeds may take fewer (06_closed_loop:
+    # 2 seeds, not 10); its code and its assertions are the same.
+    monkeypatch.setenv("PLANNER_NOTEBOOK_QUICK", "1")
     monkeypatch.setenv("PATH", str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""))
     book = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(book, timeout=CELL_TIMEOUT, kernel_name="python3",
