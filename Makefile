@@ -26,7 +26,12 @@ lint: $(STAMP)
 # set-up ask for the same worker with xdist_group. Tests marked `timing` plan
 # under a wall-clock limit, so they run afterwards, one at a time, on an
 # otherwise idle machine (exit 5: none is marked any more).
-PYTEST := $(BIN)/python -m pytest -q
+# These machines set PYTHONDONTWRITEBYTECODE=1, so every process (each worker,
+# each `planner` subprocess, each notebook kernel) compiled the package and the
+# tests again: half of collecting the suite, a quarter of a CLI run. The tests
+# keep their bytecode in .venv/pycache instead (outside the tree; `make clean`
+# removes it).
+PYTEST := PYTHONDONTWRITEBYTECODE= PYTHONPYCACHEPREFIX=$(abspath $(VENV))/pycache $(BIN)/python -m pytest -q
 PARALLEL := -n 2 --dist loadgroup
 
 test: lint
