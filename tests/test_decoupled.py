@@ -264,22 +264,24 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
     assert plan.stats.extra["improver"].startswith("same")
 
 
-def test_the_index_order_is_tried_right_after_the_priority_order(monkeypatch):
-    # The first order may fail (or use its share of the time): the plain
-    # index order comes next, before any reshuffled order.
+def test_the_index_order_is_tried_right_after_the_priority_orders(monkeypatch):
+    # The first orders (the free paths' precedence, then the priority order)
+    # may fail (or use their share of the time): the plain index order comes
+    # next, before any reshuffled order.
     import planner.clutter.prioritized as pr
 
     sc = map_scenario(random_map(5, 10, 10, 0.15), robots=6, seed=5)
     real, seen = pr._greedy, []
 
-    def greedy(roadmap, order, free, h, deadline, *units):  # units: the work a path costs
-        seen.append([int(i) for i in order])
-        if len(seen) == 1:
-            return False, [None] * len(free), [], [int(order[0])]
-        return real(roadmap, order, free, h, deadline, *units)
+    def greedy(roadmap, state, free, blockers, h, deadline, *units):  # units: the work a path costs
+        seen.append([int(i) for i in state.order])
+        if len(seen) <= 2:
+            state.pending = [int(state.order[0])]
+            return False
+        return real(roadmap, state, free, blockers, h, deadline, *units)
 
     monkeypatch.setattr(pr, "_greedy", greedy)
     res = pr.plan_one_at_a_time(sc, deadline=time.perf_counter() + 30, seed=0)
-    assert res.found and res.orders_tried == 2
-    assert seen[1] == list(range(sc.n_robots))
+    assert res.found and res.orders_tried == 3
+    assert seen[2] == list(range(sc.n_robots))
     assert certify(sc, res.controls(sc.n_robots)).ok

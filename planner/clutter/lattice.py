@@ -361,6 +361,29 @@ class Lattice:
         return nodes, edges
 
 
+    def cache_parked_blocks(self, keys, qs, rqs) -> None:
+        """:meth:`parked_blocks` of many disks (keys, centres (m, 2), radii
+        (m,)) at once, for those not cached yet: one vectorized pass."""
+        todo = [q for q, key in enumerate(keys) if key not in self._parked]
+        if not todo:
+            return
+        qs, rqs = np.asarray(qs, float)[todo], np.asarray(rqs, float)[todo]
+        reach = self.radius + rqs + self.margin
+        k = int(math.ceil(float(reach.max()) / self.h + math.sqrt(2))) + 1
+        c = np.round((qs - self.origin) / self.h).astype(np.int64)
+        di, dj = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
+        ii, jj = c[:, 0, None] + di.ravel(), c[:, 1, None] + dj.ravel()  # (m, w)
+        inside = (ii >= 0) & (ii < self.nx) & (jj >= 0) & (jj < self.ny)
+        us = ii * self.ny + jj
+        p = self.origin + self.h * np.stack([ii, jj], axis=-1)
+        node = inside & (np.hypot(*(p - qs[:, None, :]).transpose(2, 0, 1)) < reach[:, None])
+        dirs = np.array(DIRS, float) * self.h
+        d = point_segment_distance(qs[:, None, None, :], p[:, :, None, :], p[:, :, None, :] + dirs)
+        edge = inside[:, :, None] & (d < reach[:, None, None])
+        edge_ids = us[:, :, None] * 8 + np.arange(8)
+        for row, key in enumerate(keys[q] for q in todo):
+            self._parked[key] = (us[row][node[row]], edge_ids[row][edge[row]])
+
 def astar(lat: Lattice, seeds, goals: dict, goal_point, *, blocked_nodes=frozenset(),
           blocked_edges=frozenset(), limit: float = math.inf, deadline=None) -> list[int] | None:
     """Cheapest lattice path from one of ``seeds`` ((node, cost) pairs) to

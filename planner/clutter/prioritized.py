@@ -11,21 +11,27 @@ problem (:mod:`planner.clutter.roadmap`).
 Which robot goes first matters: a robot parked at its goal may wall off
 another's only way, a robot waiting at its start may block a third. The
 order is built greedily (move any robot whose way is open, in a priority
-order, until none is left or none can move). Three cheap priority orders
-come first, each in a share of the time: the one that moves early the
-robots whose starts lie on the others' free paths and late those whose
-goals do, the index order, and the first reversed; then the robots stuck
-in the last attempt are put first and the rest shuffled, for a few orders
-or until the deadline.
+order, until none is left or none can move). Four cheap priority orders
+come first, each in a share of the time: a topological order of what the
+free paths ask (a free path over j's start asks for j first, over j's goal
+for j after; cycles broken as for a small feedback arc set), the one that
+moves early the robots whose starts lie on the others' free paths and late
+those whose goals do, the index order, and that one reversed (an order its
+share stops is not thrown away: before the last gets all that is left, the
+one furthest on resumes); then the robots stuck in the last attempt are put
+first and the rest shuffled, for a few orders or until the deadline.
 
-Everything here is vectorized per robot; one robot costs a straight-line
-test and, when that fails, one Dijkstra search on the roadmap (its blocked
-edges one vectorized update) and one string pulling, so n robots cost O(n)
-searches when the first order works.
+Everything here is vectorized per robot; the robots parked on each free
+path are found once for all (:meth:`Roadmap.blockers`), so a robot whose
+free path is open costs a lookup; one that is blocked first tries a bend
+around the disks in its way, then one A* search on the roadmap (its blocked
+nodes and edges kept up to date as robots move) and one string pulling, so
+n robots cost O(n) searches when the first order works.
 """
 
 from __future__ import annotations
 
+import heapq
 import time
 from dataclasses import dataclass
 
@@ -141,6 +147,47 @@ def _first_order(roadmap: Roadmap, free: list[Path], scenario: Scenario) -> np.n
     return np.lexsort((np.arange(n), key))
 
 
+def _precedence_order(blockers, n: int) -> np.ndarray:
+    """An order that keeps as many free paths open as it can: robot i's free
+    path touching robot j's start asks for j before i, touching its goal
+    for i before j. Sources first (Kahn); on a cycle, the robot whose
+    constraints ask most for it to go early (out-degree minus in-degree,
+    as in the Eades-Lin-Smyth heuristic for the feedback arc set), lowest
+    index on ties."""
+    succ: list[set] = [set() for _ in range(n)]
+    for i in range(n):
+        t = blockers[i]
+        for j in (t[t % 2 == 0] // 2).tolist():
+            succ[j].add(i)
+        for j in (t[t % 2 == 1] // 2).tolist():
+            succ[i].add(j)
+    pred: list[set] = [set() for _ in range(n)]
+    for i in range(n):
+        for j in succ[i]:
+            pred[j].add(i)
+    indeg = [len(p) for p in pred]
+    outdeg = [len(x) for x in succ]
+    heap = [((indeg[i] > 0), indeg[i] - outdeg[i], i) for i in range(n)]
+    heapq.heapify(heap)
+    done = np.zeros(n, bool)
+    order = []
+    while heap:
+        blocked, key, i = heapq.heappop(heap)
+        if done[i] or (blocked, key) != ((indeg[i] > 0), indeg[i] - outdeg[i]):
+            continue  # a stale entry
+        done[i] = True
+        order.append(i)
+        for j in succ[i]:
+            if not done[j]:
+                indeg[j] -= 1
+                heapq.heappush(heap, ((indeg[j] > 0), indeg[j] - outdeg[j], j))
+        for j in pred[i]:
+            if not done[j]:
+                outdeg[j] -= 1
+                heapq.heappush(heap, ((indeg[j] > 0), indeg[j] - outdeg[j], j))
+    return np.array(order, dtype=int)
+
+
 def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
                        roadmap: Roadmap | None = None, max_orders: int = MAX_ORDERS
                        ) -> PrioritizedResult:
@@ -183,35 +230,50 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
         return PrioritizedResult(False, message, (None,) * n, (), tuple(free) or (None,) * n, tried,
                                  time.perf_counter() - t0, scenario.max_speeds)
 
-    free: list[Path | None] = []
     path_units = 1 + len(roadmap.nodes) // 1000  # work of one shortest path (planner.budget)
+    free: list[Path | None] = roadmap.straight()  # the straight ones at once
     for i in range(n):
+        if free[i] is not None:
+            continue
         if over(deadline, path_units):
             return fail(f"timed out after the free paths of {i} of {n} robots")
-        free.append(roadmap.shortest_path(i))
+        free[i] = roadmap.shortest_path(i)
     stuck = [i for i in range(n) if free[i] is None]
     if stuck:
         k = stuck[0]
         proved, why = roadmap.unreachable(k)
         claim = "cannot reach its goal even alone" if proved else "has no path found alone"
         return fail(f"robots[{k}] ({scenario.robots[k].name}) {claim} ({why})", 0, free)
+    blockers = roadmap.blockers(np.arange(n), free)  # the terminals each free path touches
     first = _first_order(roadmap, free, scenario)
-    cheap = [first, np.arange(n), first[::-1]]  # tried early, each in a share of the time
+    # tried early, each in a share of the time
+    cheap = [_precedence_order(blockers, n), first, np.arange(n), first[::-1]]
     h = roadmap.spacing
     tried = 0
     last = ""
     order = cheap[0]
+    paused: list = []  # the cheap orders their share stopped, to resume (none is thrown away)
     while tried < max_orders and not over(deadline):
         tried += 1
         # the cheap orders first, each in a share of what is left (of work under a work limit)
         by = as_budget(deadline).share(ORDER_SHARE) if tried < len(cheap) else deadline
-        ok, paths, moved, left = _greedy(roadmap, order, free, h, by, path_units)
+        if tried == len(cheap) and paused:
+            # before an order gets all that is left, the cheap one furthest on goes on
+            state = max(paused, key=lambda st: len(st.moved))
+            paused.remove(state)
+            order = state.order
+        else:
+            state = _Greedy(order, n)
+        ok = _greedy(roadmap, state, free, blockers, h, by, path_units)
+        paths, moved, left = state.paths, state.moved, state.pending
         if ok:
             return PrioritizedResult(True, f"one robot at a time, order found in {tried} "
                                      f"attempt(s)", tuple(paths), tuple(moved), tuple(free), tried,
                                      time.perf_counter() - t0, scenario.max_speeds)
         if past(by):
             last = f"timed out in order {tried} after {len(moved)} of {n} robots"
+            if by is not deadline:
+                paused.append(state)
         else:
             last = (f"{len(left)} robot(s) could not move after {len(moved)} others "
                     f"(first: robots[{left[0]}] ({scenario.robots[left[0]].name}))")
@@ -226,35 +288,45 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
     return fail(f"no one-at-a-time order found in {tried} order(s): {last}", tried, free)
 
 
-def _greedy(roadmap: Roadmap, order, free, h, deadline, path_units: int = 1):
-    """Move, pass after pass, every robot whose way is open, in ``order``."""
-    n = len(free)
-    parked = np.zeros(2 * n, bool)
-    parked[0::2] = True  # everybody waits at the start
-    paths: list[Path | None] = [None] * n
-    moved: list[int] = []
-    pending = [int(i) for i in order]
-    unlimited = False
-    while pending:
+class _Greedy:
+    """Where a greedy pass over ``order`` stands: who is parked where (2i:
+    robot i at its start, 2i + 1: at its goal), the paths so far, who moved
+    and who is still to move; a pass stopped by its share goes on from here."""
+
+    def __init__(self, order, n: int):
+        self.order = order
+        self.parked = np.zeros(2 * n, bool)
+        self.parked[0::2] = True  # everybody waits at the start
+        self.paths: list[Path | None] = [None] * n
+        self.moved: list[int] = []
+        self.pending = [int(i) for i in order]
+        self.unlimited = False
+
+
+def _greedy(roadmap: Roadmap, state: _Greedy, free, blockers, h, deadline, path_units: int = 1) -> bool:
+    """Move, pass after pass, every robot whose way is open, in ``state``'s
+    order, from where ``state`` stands (updated); whether all moved.
+    ``blockers[i]``: the terminals whose parked disk robot i's free path touches."""
+    parked = state.parked
+    while state.pending:
         progress = False
-        for i in list(pending):
+        for i in list(state.pending):
             if over(deadline, path_units):
-                return False, paths, moved, pending
-            limit = None if unlimited else DETOUR_LIMIT * free[i].length + 8 * h
-            now = np.flatnonzero(parked)
-            path = (free[i] if roadmap.avoids_parked(i, free[i], now)
-                    else roadmap.shortest_path(i, parked=now, limit=limit))
+                return False
+            limit = None if state.unlimited else DETOUR_LIMIT * free[i].length + 8 * h
+            path = (free[i] if not parked[blockers[i]].any()
+                    else roadmap.shortest_path(i, parked=np.flatnonzero(parked), limit=limit))
             if path is None:
                 continue
             parked[2 * i], parked[2 * i + 1] = False, True
-            paths[i] = path
-            moved.append(i)
-            pending.remove(i)
+            state.paths[i] = path
+            state.moved.append(i)
+            state.pending.remove(i)
             progress = True
         if not progress:
-            if unlimited:
-                return False, paths, moved, pending
-            unlimited = True
+            if state.unlimited:
+                return False
+            state.unlimited = True
         else:
-            unlimited = False
-    return True, paths, moved, []
+            state.unlimited = False
+    return True

@@ -57,6 +57,12 @@ PULL_WINDOW = 48
 #: String-pulling passes at most (each on the previous pass's corners).
 PULL_PASSES = 3
 
+#: Disks parked on a straight line a one-bend detour tries to pass.
+DETOUR_BLOCKERS = 3
+
+#: Path segments tested against every terminal at once (memory: chunk x 2n).
+BLOCKER_CHUNK = 128
+
 
 @dataclass(frozen=True)
 class Path:
@@ -207,6 +213,8 @@ class Roadmap:
         self._lattices: dict[tuple[float, int], Lattice] = {}
         self._level: dict[int, int] = {}
         self._why: dict[int, tuple[bool, str]] = {}
+        # per lattice: which terminals' blocks are counted, and the counts
+        self._blocked: dict[tuple[float, float], tuple[np.ndarray, dict, dict]] = {}
 
     # -------------------------------------------------------------- lattices
     def lattice(self, radius: float, level: int = 0) -> Lattice | None:
@@ -256,12 +264,61 @@ class Roadmap:
         own = own[own // 2 != robot]
         if np.array_equal(a, b):
             return Path(a[None], 0.0)
-        if self._segments_clear(a[None], b[None], robot, own)[0]:
+        clear = self._segments_clear(a[None], b[None], robot, None)[0]
+        if clear and self._parked_clear(a[None], b[None], robot, own)[0]:
             return Path(np.stack([a, b]), float(np.hypot(*(b - a))))
         if len(own) or limit is not None:
+            limit = np.inf if limit is None else limit
+            bent = self._around_parked(robot, own, limit) if clear else None
+            if bent is not None:
+                return bent
             lat = self.lattice(self.radius_of(robot), self._level.get(robot, 0))
-            return self._search(lat, robot, own, np.inf if limit is None else limit)
+            return self._search(lat, robot, own, limit)
         return self._free_path(robot)
+
+    def straight(self) -> list[Path | None]:
+        """Each robot's straight segment from start to goal as its path alone
+        when it is clear of the obstacles and walls (None where not): all
+        robots tested at once, a chunk per radius."""
+        n = self.scenario.n_robots
+        a, b = self.terminals[0::2], self.terminals[1::2]
+        radii = np.asarray(self.scenario.radii, float)
+        ok = np.zeros(n, bool)
+        for r in np.unique(radii):
+            same = np.flatnonzero(radii == r)
+            for lo in range(0, len(same), BLOCKER_CHUNK):
+                idx = same[lo:lo + BLOCKER_CHUNK]
+                check_deadline(self.deadline, Stage.ROADMAP)
+                ok[idx] = self._segments_clear(a[idx], b[idx], int(idx[0]), None)
+        return [(Path(a[i][None], 0.0) if np.array_equal(a[i], b[i]) else
+                 Path(np.stack([a[i], b[i]]), float(np.hypot(*(b[i] - a[i]))))) if ok[i] else None
+                for i in range(n)]
+
+    def _around_parked(self, robot: int, parked: np.ndarray, limit: float) -> Path | None:
+        """A path with one bend around the disks parked on the robot's
+        straight line (clear of the obstacles), when one of a few bends
+        beside them (1.2, 2 and 3.5 times the clearance, either side of each
+        of the first ``DETOUR_BLOCKERS``) is clear and no longer than
+        ``limit``: in open space one test instead of a lattice search."""
+        a, b = self.terminals[2 * robot], self.terminals[2 * robot + 1]
+        seg, hit, t = self._touching(a[None], b[None], robot, parked)
+        t = t[hit][:DETOUR_BLOCKERS]
+        u = (b - a) / np.hypot(*(b - a))
+        normal = np.array([-u[1], u[0]])
+        clearance = float(self.scenario.radii[robot]) + self.scenario.radii[t // 2] + self.margin
+        side = np.array([-1.0, 1.0])[:, None, None] * np.array([1.2, 2.0, 3.5])[None, :, None]
+        via = (self.terminals[t][None, None, :, :]
+               + (side * clearance[None, None, :])[..., None] * normal).reshape(-1, 2)
+        ends = np.concatenate([np.repeat(a[None], len(via), axis=0), via])
+        tips = np.concatenate([via, np.repeat(b[None], len(via), axis=0)])
+        ok = self._segments_clear(ends, tips, robot, parked)
+        ok = ok[:len(via)] & ok[len(via):]
+        length = np.hypot(*(via - a).T) + np.hypot(*(b - via).T)
+        ok &= length <= limit
+        if not ok.any():
+            return None
+        k = int(np.flatnonzero(ok)[np.argmin(length[ok])])
+        return Path(np.stack([a, via[k], b]), float(length[k]))
 
     def _free_path(self, robot: int) -> Path | None:
         """The robot alone: level 0, then (unless proved impossible) finer lattices."""
@@ -325,12 +382,6 @@ class Roadmap:
 
     def _search(self, lat: Lattice, robot: int, parked: np.ndarray, limit: float) -> Path | None:
         a, b = self.terminals[2 * robot], self.terminals[2 * robot + 1]
-        if len(parked) and np.isfinite(limit):
-            # a path no longer than limit stays in the ellipse |p - a| + |p - b| <= limit:
-            # only the robots parked near it can block it
-            q = self.terminals[parked]
-            reach = float(self.radius_of(robot)) + self.scenario.radii[parked // 2] + self.margin
-            parked = parked[np.hypot(*(q - a).T) + np.hypot(*(q - b).T) <= limit + 2 * reach]
         pnodes, pedges = self._parked_sets(lat, parked)
         seeds = self._attach(lat, a, robot, parked, pnodes)
         if not seeds:
@@ -345,12 +396,33 @@ class Roadmap:
         pts = np.concatenate([a[None], _corners(lat.points(chain)), b[None]])
         return self._pull(pts, robot, parked)
 
-    def _parked_sets(self, lat: Lattice, parked: np.ndarray) -> tuple[set, set]:
-        if not len(parked):
-            return set(), set()
+    def _parked_sets(self, lat: Lattice, parked: np.ndarray) -> tuple[dict, dict]:
+        """The lattice nodes and edges the robots parked at ``parked`` block,
+        as counts (key -> how many parked disks block it). Kept per lattice
+        and updated by what changed since the last call: one at a time moves
+        one robot between calls, so a search costs its own expansions, not
+        the n parked robots' blocks again."""
+        key = (lat.radius, lat.h)
+        if key not in self._blocked:
+            self._blocked[key] = (np.zeros(len(self.terminals), bool), {}, {})
+        was, nodes, edges = self._blocked[key]
+        now = np.zeros(len(self.terminals), bool)
+        now[np.asarray(parked, int)] = True
         radii = self.scenario.radii
-        blocks = [lat.parked_blocks(int(p), self.terminals[p], float(radii[p // 2])) for p in parked]
-        return set(np.concatenate([b[0] for b in blocks]).tolist()), set(np.concatenate([b[1] for b in blocks]).tolist())
+        added = np.flatnonzero(now & ~was)
+        lat.cache_parked_blocks(added.tolist(), self.terminals[added], radii[added // 2])
+        for p, step in [(p, 1) for p in np.flatnonzero(now & ~was).tolist()] + \
+                [(p, -1) for p in np.flatnonzero(was & ~now).tolist()]:
+            bn, be = lat.parked_blocks(p, self.terminals[p], float(radii[p // 2]))
+            for counts, keys in ((nodes, bn), (edges, be)):
+                for u in keys.tolist():
+                    c = counts.get(u, 0) + step
+                    if c:
+                        counts[u] = c
+                    else:
+                        del counts[u]
+        self._blocked[key] = (now, nodes, edges)
+        return nodes, edges
 
     def _attach(self, lat: Lattice, p: np.ndarray, robot: int, parked, pnodes) -> list[tuple[int, float]]:
         """Lattice nodes within two spacings of ``p`` joined to it by a clear
@@ -402,19 +474,60 @@ class Roadmap:
         ok = np.ones(len(a), bool) if ok is None else ok
         if parked is None or not len(parked) or not ok.any():
             return ok
-        r = float(self.scenario.radii[robot])
-        parked = np.asarray(parked, int)
-        parked = parked[parked // 2 != robot]
-        if not len(parked):
-            return ok
-        c = self.terminals[parked]
-        rad = self.scenario.radii[parked // 2]
         idx = np.flatnonzero(ok)
-        for lo in range(0, len(idx), 256):  # bounded memory: (segments, parked) blocks
-            sel = idx[lo:lo + 256]
-            d = _point_segment_distance(c[None, :, :], a[sel, None, :], b[sel, None, :])
-            ok[sel] &= np.all(d >= r + rad[None, :] + self.margin, axis=1)
+        a, b = np.asarray(a, float).reshape(-1, 2)[idx], np.asarray(b, float).reshape(-1, 2)[idx]
+        seg, hit, _ = self._touching(a, b, robot, np.asarray(parked, int))
+        ok[idx[seg[hit]]] = False
         return ok
+
+    def _touching(self, a, b, robot, terminals):
+        """Pairs (segment k, terminal t) of segments a_k b_k and ``terminals``
+        (not robot's own) whose disks are near, and which of them touch:
+        only the terminals in the segments' box, grown by the reach, are
+        measured (a one-at-a-time search tests a few segments among n)."""
+        terminals = terminals[terminals // 2 != robot]
+        r = float(self.scenario.radii[robot])
+        reach = r + self.radius + self.margin
+        c = self.terminals[terminals]
+        inside = np.all((c >= np.minimum(a.min(axis=0), b.min(axis=0)) - reach)
+                        & (c <= np.maximum(a.max(axis=0), b.max(axis=0)) + reach), axis=1)
+        terminals, c = terminals[inside], c[inside]
+        seg = np.repeat(np.arange(len(a)), len(terminals))
+        t = np.tile(terminals, len(a))
+        d = _point_segment_distance(np.tile(c, (len(a), 1)), a[seg], b[seg])
+        return seg, d < r + self.scenario.radii[t // 2] + self.margin, t
+
+    def blockers(self, robots, paths) -> list[np.ndarray]:
+        """For each of ``robots`` and its path in ``paths``, the terminals
+        (2j: robot j's start, 2j + 1: its goal) whose parked disk the path
+        would touch: a path avoids the robots parked at ``parked`` iff none
+        of them is in it. All at once, in chunks of segments (a box test
+        against every terminal, then the exact distance to those inside)."""
+        robots = np.asarray(robots, int)
+        pts = [p.points if len(p.points) > 1 else np.repeat(p.points, 2, axis=0) for p in paths]
+        owner = np.repeat(robots, [len(p) - 1 for p in pts])
+        a = np.concatenate([p[:-1] for p in pts]) if pts else np.zeros((0, 2))
+        b = np.concatenate([p[1:] for p in pts]) if pts else np.zeros((0, 2))
+        radii = np.asarray(self.scenario.radii, float)
+        c, rc = self.terminals, radii[np.arange(len(self.terminals)) // 2]
+        found_o, found_t = [np.zeros(0, int)], [np.zeros(0, int)]
+        for lo in range(0, len(a), BLOCKER_CHUNK):
+            sl = slice(lo, lo + BLOCKER_CHUNK)
+            r = radii[owner[sl]]
+            reach = (r + self.radius + self.margin)[:, None, None]
+            box_lo = np.minimum(a[sl], b[sl])[:, None, :] - reach
+            box_hi = np.maximum(a[sl], b[sl])[:, None, :] + reach
+            k, t = np.nonzero(np.all((c[None] >= box_lo) & (c[None] <= box_hi), axis=2)
+                              & (np.arange(len(c))[None, :] // 2 != owner[sl][:, None]))
+            d = _point_segment_distance(c[t], a[sl][k], b[sl][k])
+            near = d < r[k] + rc[t] + self.margin
+            found_o.append(owner[sl][k[near]])
+            found_t.append(t[near])
+        o, t = np.concatenate(found_o), np.concatenate(found_t)
+        by = np.lexsort((t, o))
+        o, t = o[by], t[by]
+        at = np.searchsorted(o, robots, side="left"), np.searchsorted(o, robots, side="right")
+        return [np.unique(t[x:y]) for x, y in zip(*at)]
 
     def avoids_parked(self, robot: int, path: Path, parked) -> bool:
         """Whether ``path`` (clear of the obstacles) keeps ``robot`` clear of
