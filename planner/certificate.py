@@ -983,11 +983,20 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
     """Check ``rows`` of the control table one after another from ``pos``;
     the end positions, or None when a row overflows float64."""
     headings, durations, speeds, turn_rates = table
-    # work (planner.budget): a row costs 3 units and one more per 32 robots
-    # (an obstacle counts as 8)
-    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 32 + len(scenario.obstacles) // 4
+    # work (planner.budget): a row costs 3 units and one more per 128 robots
+    # (an obstacle counts as 32; measured: about 3 ms a row at n = 1000 on
+    # this loaded machine); a straight row the index integrated costs what
+    # moves in it: a quarter unit and one more per 128 movers (its pairs were
+    # tested with the index's)
+    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 128 + len(scenario.obstacles) // 4
+    indexed = 0.0
     for k in rows:
-        check_deadline(deadline, Stage.CERTIFICATE, row_units)
+        if index is not None and k > 0 and turn_rates[k] == 0.0:
+            indexed += 0.25 + np.count_nonzero(speeds[k]) / 128 + len(scenario.obstacles) // 4
+            units, indexed = int(indexed), indexed - int(indexed)
+        else:
+            units = row_units
+        check_deadline(deadline, Stage.CERTIFICATE, units)
         T = float(durations[k])
         if turn_rates[k] != 0.0:
             s = local.scaled(speeds[k])

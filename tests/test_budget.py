@@ -106,10 +106,10 @@ def test_the_work_limit_gives_the_same_plan_file_in_another_process(tmp_path):
 
 def test_the_plan_says_which_limit_ended_the_run():
     sc = planner.load_scenario(SCENARIOS_DIR / "tunnel.yaml")
-    by_work = solve(sc, work_limit=50, time_limit=GENEROUS_S)
+    by_work = solve(sc, work_limit=20, time_limit=GENEROUS_S)  # tunnel needs hundreds
     assert by_work.stats.extra["stopped_by"] == "work"
-    assert by_work.stats.extra["work"] >= 50
-    assert by_work.scenario.planner.work_limit == 50
+    assert by_work.stats.extra["work"] >= 20
+    assert by_work.scenario.planner.work_limit == 20
     quick = solve(planner.Scenario.from_arrays([[0.0, 0.0]], [[1.0, 1.0]]), **work_limits())
     assert quick.status is Status.OPTIMAL and quick.stats.extra["stopped_by"] is None
 

@@ -311,11 +311,12 @@ def _greedy(roadmap: Roadmap, state: _Greedy, free, blockers, h, deadline, path_
     while state.pending:
         progress = False
         for i in list(state.pending):
-            if over(deadline, path_units):
+            open_way = not parked[blockers[i]].any()  # a lookup: no path tried, no work
+            if over(deadline, 0 if open_way else path_units):
                 return False
             limit = None if state.unlimited else DETOUR_LIMIT * free[i].length + 8 * h
-            path = (free[i] if not parked[blockers[i]].any()
-                    else roadmap.shortest_path(i, parked=np.flatnonzero(parked), limit=limit))
+            path = free[i] if open_way else roadmap.shortest_path(i, parked=np.flatnonzero(parked),
+                                                                  limit=limit)
             if path is None:
                 continue
             parked[2 * i], parked[2 * i + 1] = False, True
