@@ -68,7 +68,28 @@ def _add_plan(sub) -> None:
     p.add_argument("--switch-cost", type=float, metavar="S",
                    help="seconds (>= 0) charged per heading switch when plans are ranked; "
                         "overrides the scenario's field.switch_cost (default 0)")
+    p.add_argument("--portfolio", type=int, metavar="K",
+                   help="plan with K seeds at once on a pool of 2 processes and keep the best "
+                        "by the cost model (1 to 64; default the scenario's planner.portfolio, 1: "
+                        "off); the pool's start-up is not counted")
     p.set_defaults(func=_cmd_plan)
+
+
+def _solve_command(scenario, portfolio: int, **settings):
+    """solve(), or with ``portfolio`` > 1 solve_portfolio() on a pool started
+    here: its start-up joins the plan's ``startup_s`` (not charged)."""
+    from dataclasses import replace
+
+    from .solve import solve
+
+    if portfolio == 1:
+        return solve(scenario, **settings)
+    from .portfolio import Pool, solve_portfolio
+
+    with Pool() as pool:
+        plan = solve_portfolio(scenario, candidates=portfolio, pool=pool, **settings)
+    extra = dict(plan.stats.extra, startup_s=plan.stats.extra.get("startup_s", 0.0) + pool.startup_s)
+    return replace(plan, stats=replace(plan.stats, extra=extra))
 
 
 def _check_output(path: str, flag: str) -> None:
@@ -195,14 +216,15 @@ def _cmd_plan(args) -> int:
     from ._atomic import write_all_or_none
     from .control.cost import CostModel
     from .planfile import write_controls_csv, write_plan
-    from .problem.scenario import (FieldSettings, PlannerSettings, check_seed, check_switch_cost,
+    from .problem.scenario import (FieldSettings, check_portfolio, check_seed, check_switch_cost,
                                    check_time_limit, check_work_limit, load_scenario)
-    from .solve import check_gap, solve
+    from .solve import check_gap
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     work_limit = None if args.work_limit is None else check_work_limit(args.work_limit, "--work-limit")
     gap = None if args.gap is None else check_gap(args.gap, "--gap")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
+    portfolio = None if args.portfolio is None else check_portfolio(args.portfolio, "--portfolio")
     switch_cost = None if args.switch_cost is None else check_switch_cost(args.switch_cost,
                                                                           "--switch-cost")
     _check_output(args.output, "-o")
@@ -228,8 +250,10 @@ def _cmd_plan(args) -> int:
     reserve = _write_reserve(scenario, args.csv is not None, limit)
     left = limit - (time.perf_counter() - started) - reserve
     solve_started = time.perf_counter()
-    plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
-                 optimal_only=True if args.optimal_only else None, gap=gap, work_limit=work_limit)
+    plan = _solve_command(scenario, scenario.planner.portfolio if portfolio is None else portfolio,
+                          time_limit=max(left, MIN_SOLVE_S), seed=seed,
+                          optimal_only=True if args.optimal_only else None, gap=gap,
+                          work_limit=work_limit)
     # what solve() imported between its stages is start-up too (not charged)
     postponed = plan.stats.extra.get("startup_s", 0.0)
     startup_s += postponed
@@ -247,7 +271,7 @@ def _cmd_plan(args) -> int:
     used = plan.scenario.planner  # the plan file records the command's limit
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
                    scenario=plan.scenario.with_settings(
-                       planner=PlannerSettings(limit, used.seed, used.optimal_only, used.work_limit)))
+                       planner=replace(used, time_limit=limit)))
     plan = _fit_for_writing(plan, args.csv is not None, limit - (time.perf_counter() - started))
     # Every output is rendered to a temporary first: all appear, or none does.
     # solve() certified the plan (its controls are untouched here): no second certificate.

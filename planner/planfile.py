@@ -111,7 +111,9 @@ def scenario_to_dict(scenario: Scenario) -> dict:
                     "seed": int(scenario.planner.seed),
                     "optimal_only": bool(scenario.planner.optimal_only),
                     **({} if scenario.planner.work_limit is None else
-                       {"work_limit": int(scenario.planner.work_limit)})},
+                       {"work_limit": int(scenario.planner.work_limit)}),
+                    **({} if scenario.planner.portfolio == 1 else
+                       {"portfolio": int(scenario.planner.portfolio)})},
         "field": _field_to_dict(scenario.field),
     }
 

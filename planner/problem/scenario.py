@@ -31,6 +31,8 @@ The YAML schema (field names are a contract; unknown keys are errors)::
       time_limit: 5.0           # seconds, > 0
       seed: 0                   # integer >= 0
       optimal_only: false       # refuse slower fallback plans
+      work_limit: 3000          # optional, units of work (planner.budget)
+      portfolio: 1              # optional, candidates on a 2-process pool (planner.portfolio)
     field:                      # optional: the hardware's field rotation
       max_turn_rate: 2.0        # rad/s, > 0 (absent: headings jump)
       initial_heading: 0.0      # radians (absent: the first heading is free; needs max_turn_rate)
@@ -188,6 +190,9 @@ class PlannerSettings:
     #: Units of work (machine-independent; :mod:`planner.budget`), None: no
     #: work limit. With both limits, whichever is reached first ends the run.
     work_limit: int | None = None
+    #: Candidates :func:`planner.portfolio.solve_portfolio` runs on a process
+    #: pool (``planner plan`` uses it above 1); 1: a plain :func:`planner.solve`.
+    portfolio: int = 1
 
 
 @dataclass(frozen=True)
@@ -579,7 +584,7 @@ _ROBOT_KEYS = ("name", "start", "goal", "radius", "max_speed")
 _FIELD_KEYS = ("max_turn_rate", "initial_heading", "switch_cost")
 _DISK_KEYS = ("center", "radius")
 _POLYGON_KEYS = ("polygon",)
-_PLANNER_KEYS = ("time_limit", "seed", "optimal_only", "work_limit")
+_PLANNER_KEYS = ("time_limit", "seed", "optimal_only", "work_limit", "portfolio")
 
 
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):  # libyaml: 6x faster
@@ -1257,6 +1262,19 @@ def check_work_limit(value, where: str = "planner.work_limit") -> int:
     return int(min(value, MAX_WORK_LIMIT))
 
 
+#: Most candidates one portfolio may run (:mod:`planner.portfolio`).
+MAX_CANDIDATES = 64
+
+
+def check_portfolio(value, where: str = "planner.portfolio") -> int:
+    """A number of portfolio candidates: an integer in [1, MAX_CANDIDATES] (1: none)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ScenarioError(where, f"expected an integer (candidates), got {_kind(value)}")
+    if not 1 <= value <= MAX_CANDIDATES:
+        raise ScenarioError(where, f"must be in [1, {MAX_CANDIDATES}]")
+    return int(value)
+
+
 def check_seed(value, where: str = "planner.seed") -> int:
     """A random seed: an integer in [0, 2**64)."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
@@ -1286,7 +1304,8 @@ def _planner(value) -> PlannerSettings:
     seed = check_seed(value["seed"]) if "seed" in value else defaults.seed
     optimal_only = check_flag(value.get("optimal_only", defaults.optimal_only), "planner.optimal_only")
     work_limit = None if value.get("work_limit") is None else check_work_limit(value["work_limit"])
-    return PlannerSettings(time_limit, seed, optimal_only, work_limit)
+    portfolio = check_portfolio(value["portfolio"]) if "portfolio" in value else defaults.portfolio
+    return PlannerSettings(time_limit, seed, optimal_only, work_limit, portfolio)
 
 
 def _field(value) -> FieldSettings:
