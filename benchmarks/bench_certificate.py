@@ -30,7 +30,7 @@ from swarm import swarm  # noqa: E402
 
 from planner.certificate import _certify  # noqa: E402
 from planner.clutter.anytime import controls_of  # noqa: E402
-from planner.clutter.prioritized import one_at_a_time_controls, plan_one_at_a_time  # noqa: E402
+from planner.clutter.prioritized import plan_one_at_a_time  # noqa: E402
 from planner.clutter.waves import plan_waves  # noqa: E402
 
 
@@ -39,8 +39,7 @@ def plans(n: int, seed: int, limit: float):
     sc = swarm(np.random.default_rng(seed), n, 6, radius=0.05)
     found = plan_one_at_a_time(sc, deadline=time.perf_counter() + limit, seed=seed)
     if found.found:
-        yield "one at a time", sc, one_at_a_time_controls(
-            [found.paths[i] for i in found.order], list(found.order), n, found.max_speeds)
+        yield "one at a time", sc, found.controls(n)
     else:
         print(f"n={n}: no one-at-a-time plan ({found.message})")
     waves = plan_waves(sc, deadline=time.perf_counter() + limit, seed=seed)

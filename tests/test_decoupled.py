@@ -253,7 +253,7 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
     from planner.clutter.anytime import _one_at_a_time_configs, chain_legs
 
     def same_plan(scenario, first, roadmap, **kw):
-        configs = _one_at_a_time_configs(scenario, first.paths, first.order)
+        configs = _one_at_a_time_configs(scenario, first.moves)
         legs = chain_legs(configs, scenario.max_speeds)
         return sweep.SweepResult(tuple(configs), legs, kw["incumbent"] * (1 - 1e-15), 0, "same")
 

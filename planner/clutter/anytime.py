@@ -66,12 +66,12 @@ def chain_legs(configs, max_speeds=None) -> tuple[Leg, ...]:
     return tuple(legs)
 
 
-def _one_at_a_time_configs(scenario: Scenario, paths, order) -> list[np.ndarray]:
-    """Configurations after each segment of each robot's path, in order."""
+def _one_at_a_time_configs(scenario: Scenario, moves) -> list[np.ndarray]:
+    """Configurations after each segment of each move (robot, path), in turn."""
     pos = np.array(scenario.starts, dtype=float)
     configs = [pos.copy()]
-    for i in order:
-        pts = paths[i].points
+    for i, path in moves:
+        pts = path.points
         for p in pts[1:]:
             if np.array_equal(p, pos[i]):
                 continue
@@ -249,9 +249,9 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
         why = f"no one-at-a-time plan: timed out in the {exc.stage.value}"
     first_took = budget.since(mark)
     if first is not None:
-        n_rows = sum(max(len(first.paths[i].points) - 1, 0) for i in first.order)
+        n_rows = sum(max(len(path.points) - 1, 0) for _, path in first.moves)
         if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
-            configs = _one_at_a_time_configs(scenario, first.paths, first.order)
+            configs = _one_at_a_time_configs(scenario, first.moves)
             legs = chain_legs(configs, scenario.max_speeds)
             controls = controls_of(legs)
         else:  # too large to list every configuration: the control table alone
@@ -327,7 +327,9 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
     elif waves.found:  # certified first, then the cheaper one at a time
         history = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
         history = [h for q, h in enumerate(history) if q == 0 or h[1] < history[0][1]]
-    if legs and best_score > (1 + gap) * lower and budget.less(reserve).exhausted() is None:
+    # the sweep follows each robot's one path: not after robots stepped aside
+    if legs and not first.stepped_aside and best_score > (1 + gap) * lower \
+            and budget.less(reserve).exhausted() is None:
         from .sweep import improve
 
         better = improve(scenario, first, roadmap, deadline=budget.less(reserve), seed=seed,

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..control.plan import Controls
+from .._geometry import point_segment_distance
 from .roadmap import Path, Roadmap
 from ..problem.scenario import Scenario
 from ..deadline import over, past
@@ -52,6 +53,13 @@ MAX_ORDERS = 8
 #: order, the index order, the priority order reversed) may use; the
 #: reshuffled orders after them share all that is left.
 ORDER_SHARE = 0.3
+
+#: A stuck robot asks at most this many robots parked on its free path to
+#: step aside, each to a free lattice node within ASIDE_REACH steps of it
+#: (the ASIDE_SPOTS nearest tried).
+ASIDE_BLOCKERS = 8
+ASIDE_REACH = 12
+ASIDE_SPOTS = 12
 
 #: A parked-aware search first looks only this far (times the free path
 #: length, plus a few lattice steps), then, when nobody can move, everywhere.
@@ -77,6 +85,14 @@ class PrioritizedResult:
     orders_tried: int
     time_s: float
     max_speeds: np.ndarray | None = None  # (n,), each robot's top speed b_i; None: all 1
+    #: Every move in turn, (robot, path): one per robot, or more when robots
+    #: stepped aside (a robot parked in another's way moves off it and back).
+    moves: tuple = ()
+
+    @property
+    def stepped_aside(self) -> bool:
+        """Whether some robot moved more than once (stepped aside for another)."""
+        return len(self.moves) > len(self.order)
 
     def _speed(self, i: int) -> float:
         return 1.0 if self.max_speeds is None else float(self.max_speeds[i])
@@ -86,10 +102,10 @@ class PrioritizedResult:
         """Total duration: the moving robot always goes at its top speed."""
         if not self.found:
             return float("inf")
-        return float(sum(p.length / self._speed(i) for i, p in enumerate(self.paths)))
+        return float(sum(p.length / self._speed(i) for i, p in self.moves))
 
     def controls(self, n_robots: int) -> Controls:
-        return one_at_a_time_controls([self.paths[i] for i in self.order], list(self.order), n_robots,
+        return one_at_a_time_controls([p for _, p in self.moves], [i for i, _ in self.moves], n_robots,
                                       self.max_speeds)
 
 
@@ -267,9 +283,11 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
         ok = _greedy(roadmap, state, free, blockers, h, by, path_units)
         paths, moved, left = state.paths, state.moved, state.pending
         if ok:
+            aside = len(state.moves) - len(moved)
             return PrioritizedResult(True, f"one robot at a time, order found in {tried} "
-                                     f"attempt(s)", tuple(paths), tuple(moved), tuple(free), tried,
-                                     time.perf_counter() - t0, scenario.max_speeds)
+                                     f"attempt(s)" + (f", {aside} moves stepping aside" if aside else ""),
+                                     tuple(paths), tuple(moved), tuple(free), tried,
+                                     time.perf_counter() - t0, scenario.max_speeds, tuple(state.moves))
         if past(by):
             last = f"timed out in order {tried} after {len(moved)} of {n} robots"
             if by is not deadline:
@@ -301,6 +319,7 @@ class _Greedy:
         self.moved: list[int] = []
         self.pending = [int(i) for i in order]
         self.unlimited = False
+        self.moves: list[tuple[int, Path]] = []  # (robot, path) in turn
 
 
 def _greedy(roadmap: Roadmap, state: _Greedy, free, blockers, h, deadline, path_units: int = 1) -> bool:
@@ -322,12 +341,93 @@ def _greedy(roadmap: Roadmap, state: _Greedy, free, blockers, h, deadline, path_
             parked[2 * i], parked[2 * i + 1] = False, True
             state.paths[i] = path
             state.moved.append(i)
+            state.moves.append((i, path))
             state.pending.remove(i)
             progress = True
-        if not progress:
-            if state.unlimited:
+        if not progress and state.unlimited:
+            # nobody can move even by a detour: robots parked in a way step aside
+            progress = any(_step_aside(roadmap, state, free, blockers, i, deadline, path_units)
+                           for i in list(state.pending))
+            if not progress:
                 return False
-            state.unlimited = True
-        else:
-            state.unlimited = False
+        state.unlimited = not progress
     return True
+
+
+def _step_aside(roadmap: Roadmap, state: _Greedy, free, blockers, i: int, deadline,
+                path_units: int) -> bool:
+    """Move robot i past the robots parked on its free path: each steps aside
+    to a free spot near it (:func:`_aside_spot`), i goes, they come back in
+    the reverse order; then ``state`` records the moves and True. False (and
+    ``state`` unchanged) when a step has no path."""
+    parked = state.parked
+    on = blockers[i][parked[blockers[i]]]
+    if not len(on) or len(on) > ASIDE_BLOCKERS:
+        return False
+    now = parked.copy()
+    aside: list[int] = []  # the spots' terminals
+    moves: list[tuple[int, Path]] = []
+    for t in on.tolist():
+        now[t] = False
+        found = _aside_spot(roadmap, int(roadmap.owner[t]), t, free[i], i,
+                            np.concatenate([np.flatnonzero(now), aside]).astype(int), deadline, path_units)
+        if found is None:
+            return False
+        aside.append(roadmap.add_terminal(int(roadmap.owner[t]), found.points[-1]))
+        moves.append((int(roadmap.owner[t]), found))
+    if over(deadline, path_units):
+        return False
+    occupied = np.concatenate([np.flatnonzero(now), aside]).astype(int)
+    a, b = roadmap.terminals[2 * i], roadmap.terminals[2 * i + 1]
+    path = free[i] if roadmap.avoids_parked(i, free[i], occupied) else roadmap.path_between(
+        i, a, b, parked=occupied)
+    if path is None:
+        return False
+    now[2 * i], now[2 * i + 1] = False, True
+    back = []
+    for k in range(len(aside) - 1, -1, -1):  # the last aside comes back first
+        j, t = int(roadmap.owner[aside[k]]), int(on[k])
+        if over(deadline, path_units):
+            return False
+        home = roadmap.path_between(j, roadmap.terminals[aside[k]], roadmap.terminals[t],
+                                    parked=np.concatenate([np.flatnonzero(now), aside[:k]]).astype(int))
+        if home is None:
+            return False
+        now[t] = True
+        back.append((j, home))
+    parked[:] = now
+    state.paths[i] = path
+    state.moved.append(i)
+    state.pending.remove(i)
+    state.moves.extend(moves + [(i, path)] + back)
+    return True
+
+
+def _aside_spot(roadmap: Roadmap, j: int, t: int, way: Path, i: int, occupied, deadline,
+                path_units: int) -> Path | None:
+    """A path of robot j from terminal t to a lattice node near it (within
+    ``ASIDE_REACH`` steps, nearest first, at most ``ASIDE_SPOTS`` tried)
+    where its disk is off robot i's path ``way`` and i's goal and clear of
+    the disks at ``occupied``; None when there is none."""
+    p = roadmap.terminals[t]
+    r = float(roadmap.scenario.radii[j])
+    lat = roadmap.lattice(r, 0)
+    us = lat.around(p, ASIDE_REACH)
+    lat.ensure_all(us)
+    us = us[np.frombuffer(lat.node, np.uint8)[us] == 1]
+    q = lat.points(us)
+    pts = way.points if len(way.points) > 1 else np.repeat(way.points, 2, axis=0)
+    reach = r + float(roadmap.scenario.radii[i]) + roadmap.margin
+    off = np.all(point_segment_distance(q[:, None, :], pts[None, :-1], pts[None, 1:]) >= reach, axis=1)
+    off &= np.hypot(*(q - roadmap.terminals[2 * i + 1]).T) >= reach
+    q = q[off]
+    seg, hit, _ = roadmap.touching(q, q, j, occupied)
+    q = np.delete(q, np.unique(seg[hit]), axis=0)
+    q = q[np.argsort(np.hypot(*(q - p).T), kind="stable")][:ASIDE_SPOTS]
+    for spot in q:
+        if over(deadline, path_units):
+            return None
+        path = roadmap.path_between(j, p, spot, parked=occupied)
+        if path is not None:
+            return path
+    return None

@@ -210,6 +210,7 @@ class Roadmap:
         n = scenario.n_robots
         self.terminals = np.empty((2 * n, 2))
         self.terminals[0::2], self.terminals[1::2] = scenario.starts, scenario.goals
+        self.owner = np.repeat(np.arange(n), 2)  # the robot of each terminal
         self._lattices: dict[tuple[float, int], Lattice] = {}
         self._level: dict[int, int] = {}
         self._why: dict[int, tuple[bool, str]] = {}
@@ -261,20 +262,40 @@ class Roadmap:
         Raises DeadlineExceeded (stage roadmap) at the deadline."""
         a, b = self.terminals[2 * robot], self.terminals[2 * robot + 1]
         own = np.asarray([] if parked is None else parked, int)
-        own = own[own // 2 != robot]
+        own = own[self.owner[own] != robot]
+        if not len(own) and limit is None and not np.array_equal(a, b):
+            if self._segments_clear(a[None], b[None], robot, None)[0]:
+                return Path(np.stack([a, b]), float(np.hypot(*(b - a))))
+            return self._free_path(robot)
+        return self.path_between(robot, a, b, parked=own, limit=limit)
+
+    def path_between(self, robot: int, a, b, *, parked=None, limit: float | None = None) -> Path | None:
+        """Shortest path of ``robot`` from point ``a`` to point ``b`` (say, to a
+        spot where it steps aside), avoiding the disks parked at ``parked``
+        (terminal indices; the robot's own are ignored), of length at most
+        ``limit``: the straight segment, one bend around the disks on it, or
+        the lattice search. ``None`` when none is found."""
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        own = np.asarray([] if parked is None else parked, int)
+        own = own[self.owner[own] != robot]
         if np.array_equal(a, b):
             return Path(a[None], 0.0)
         clear = self._segments_clear(a[None], b[None], robot, None)[0]
         if clear and self._parked_clear(a[None], b[None], robot, own)[0]:
             return Path(np.stack([a, b]), float(np.hypot(*(b - a))))
-        if len(own) or limit is not None:
-            limit = np.inf if limit is None else limit
-            bent = self._around_parked(robot, own, limit) if clear else None
-            if bent is not None:
-                return bent
-            lat = self.lattice(self.radius_of(robot), self._level.get(robot, 0))
-            return self._search(lat, robot, own, limit)
-        return self._free_path(robot)
+        limit = np.inf if limit is None else limit
+        bent = self._around_parked(robot, a, b, own, limit) if clear and len(own) else None
+        if bent is not None:
+            return bent
+        lat = self.lattice(self.radius_of(robot), self._level.get(robot, 0))
+        return self._search(lat, robot, a, b, own, limit)
+
+    def add_terminal(self, robot: int, point) -> int:
+        """A new point where ``robot`` may park (a spot it steps aside to):
+        its index, for ``parked``."""
+        self.terminals = np.concatenate([self.terminals, np.asarray(point, float).reshape(1, 2)])
+        self.owner = np.append(self.owner, robot)
+        return len(self.terminals) - 1
 
     def straight(self) -> list[Path | None]:
         """Each robot's straight segment from start to goal as its path alone
@@ -294,18 +315,17 @@ class Roadmap:
                  Path(np.stack([a[i], b[i]]), float(np.hypot(*(b[i] - a[i]))))) if ok[i] else None
                 for i in range(n)]
 
-    def _around_parked(self, robot: int, parked: np.ndarray, limit: float) -> Path | None:
+    def _around_parked(self, robot: int, a, b, parked: np.ndarray, limit: float) -> Path | None:
         """A path with one bend around the disks parked on the robot's
         straight line (clear of the obstacles), when one of a few bends
         beside them (1.2, 2 and 3.5 times the clearance, either side of each
         of the first ``DETOUR_BLOCKERS``) is clear and no longer than
         ``limit``: in open space one test instead of a lattice search."""
-        a, b = self.terminals[2 * robot], self.terminals[2 * robot + 1]
-        seg, hit, t = self._touching(a[None], b[None], robot, parked)
+        seg, hit, t = self.touching(a[None], b[None], robot, parked)
         t = t[hit][:DETOUR_BLOCKERS]
         u = (b - a) / np.hypot(*(b - a))
         normal = np.array([-u[1], u[0]])
-        clearance = float(self.scenario.radii[robot]) + self.scenario.radii[t // 2] + self.margin
+        clearance = float(self.scenario.radii[robot]) + self.scenario.radii[self.owner[t]] + self.margin
         side = np.array([-1.0, 1.0])[:, None, None] * np.array([1.2, 2.0, 3.5])[None, :, None]
         via = (self.terminals[t][None, None, :, :]
                + (side * clearance[None, None, :])[..., None] * normal).reshape(-1, 2)
@@ -325,7 +345,7 @@ class Roadmap:
         r = float(self.radius_of(robot))
         none = np.zeros(0, int)
         lat = self.lattice(r, 0)
-        path = self._search(lat, robot, none, np.inf)
+        path = self._search(lat, robot, *self.terminals[2 * robot:2 * robot + 2], none, np.inf)
         if path is not None:
             self._level[robot] = 0
             return path
@@ -346,7 +366,7 @@ class Roadmap:
             if lat is None:
                 level -= 1
                 break
-            path = self._search(lat, robot, none, np.inf)
+            path = self._search(lat, robot, *self.terminals[2 * robot:2 * robot + 2], none, np.inf)
             if path is not None:
                 self._level[robot] = level
                 return path
@@ -380,8 +400,7 @@ class Roadmap:
                 return False
         return True
 
-    def _search(self, lat: Lattice, robot: int, parked: np.ndarray, limit: float) -> Path | None:
-        a, b = self.terminals[2 * robot], self.terminals[2 * robot + 1]
+    def _search(self, lat: Lattice, robot: int, a, b, parked: np.ndarray, limit: float) -> Path | None:
         pnodes, pedges = self._parked_sets(lat, parked)
         seeds = self._attach(lat, a, robot, parked, pnodes)
         if not seeds:
@@ -406,14 +425,15 @@ class Roadmap:
         if key not in self._blocked:
             self._blocked[key] = (np.zeros(len(self.terminals), bool), {}, {})
         was, nodes, edges = self._blocked[key]
+        was = np.concatenate([was, np.zeros(len(self.terminals) - len(was), bool)])  # added ones
         now = np.zeros(len(self.terminals), bool)
         now[np.asarray(parked, int)] = True
-        radii = self.scenario.radii
+        radii = self.scenario.radii[self.owner]
         added = np.flatnonzero(now & ~was)
-        lat.cache_parked_blocks(added.tolist(), self.terminals[added], radii[added // 2])
+        lat.cache_parked_blocks(added.tolist(), self.terminals[added], radii[added])
         for p, step in [(p, 1) for p in np.flatnonzero(now & ~was).tolist()] + \
                 [(p, -1) for p in np.flatnonzero(was & ~now).tolist()]:
-            bn, be = lat.parked_blocks(p, self.terminals[p], float(radii[p // 2]))
+            bn, be = lat.parked_blocks(p, self.terminals[p], float(radii[p]))
             for counts, keys in ((nodes, bn), (edges, be)):
                 for u in keys.tolist():
                     c = counts.get(u, 0) + step
@@ -476,16 +496,18 @@ class Roadmap:
             return ok
         idx = np.flatnonzero(ok)
         a, b = np.asarray(a, float).reshape(-1, 2)[idx], np.asarray(b, float).reshape(-1, 2)[idx]
-        seg, hit, _ = self._touching(a, b, robot, np.asarray(parked, int))
+        seg, hit, _ = self.touching(a, b, robot, np.asarray(parked, int))
         ok[idx[seg[hit]]] = False
         return ok
 
-    def _touching(self, a, b, robot, terminals):
+    def touching(self, a, b, robot, terminals):
         """Pairs (segment k, terminal t) of segments a_k b_k and ``terminals``
         (not robot's own) whose disks are near, and which of them touch:
         only the terminals in the segments' box, grown by the reach, are
         measured (a one-at-a-time search tests a few segments among n)."""
-        terminals = terminals[terminals // 2 != robot]
+        terminals = terminals[self.owner[terminals] != robot]
+        if not len(a):
+            return np.zeros(0, int), np.zeros(0, bool), np.zeros(0, int)
         r = float(self.scenario.radii[robot])
         reach = r + self.radius + self.margin
         c = self.terminals[terminals]
@@ -495,7 +517,7 @@ class Roadmap:
         seg = np.repeat(np.arange(len(a)), len(terminals))
         t = np.tile(terminals, len(a))
         d = _point_segment_distance(np.tile(c, (len(a), 1)), a[seg], b[seg])
-        return seg, d < r + self.scenario.radii[t // 2] + self.margin, t
+        return seg, d < r + self.scenario.radii[self.owner[t]] + self.margin, t
 
     def blockers(self, robots, paths) -> list[np.ndarray]:
         """For each of ``robots`` and its path in ``paths``, the terminals
@@ -509,7 +531,7 @@ class Roadmap:
         a = np.concatenate([p[:-1] for p in pts]) if pts else np.zeros((0, 2))
         b = np.concatenate([p[1:] for p in pts]) if pts else np.zeros((0, 2))
         radii = np.asarray(self.scenario.radii, float)
-        c, rc = self.terminals, radii[np.arange(len(self.terminals)) // 2]
+        c, rc = self.terminals, radii[self.owner]
         found_o, found_t = [np.zeros(0, int)], [np.zeros(0, int)]
         for lo in range(0, len(a), BLOCKER_CHUNK):
             sl = slice(lo, lo + BLOCKER_CHUNK)
@@ -518,7 +540,7 @@ class Roadmap:
             box_lo = np.minimum(a[sl], b[sl])[:, None, :] - reach
             box_hi = np.maximum(a[sl], b[sl])[:, None, :] + reach
             k, t = np.nonzero(np.all((c[None] >= box_lo) & (c[None] <= box_hi), axis=2)
-                              & (np.arange(len(c))[None, :] // 2 != owner[sl][:, None]))
+                              & (self.owner[None, :] != owner[sl][:, None]))
             d = _point_segment_distance(c[t], a[sl][k], b[sl][k])
             near = d < r[k] + rc[t] + self.margin
             found_o.append(owner[sl][k[near]])

@@ -598,10 +598,13 @@ def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
     if not found.found:
         return None
     plain = chain.copy()
-    for cfg in _one_at_a_time_configs(sub, found.paths, found.order)[1:]:
+    for cfg in _one_at_a_time_configs(sub, found.moves)[1:]:
         full = plain.pos.copy()
         full[rest] = cfg
         plain.append(full, 1, 0.0)
+    if found.stepped_aside:  # a robot's one path is not all it does: one at a time
+        chain.__dict__.update(plain.__dict__)
+        return "one at a time"
     # the same paths, many robots at a time: each round moves whoever can to its next corner
     pts = []
     for q in range(len(rest)):
