@@ -8,8 +8,9 @@ Families drawn here with fixed seeds, robots of radius 0.3 at cell centres:
   room at the right end;
 * doors: a row of rooms joined by one-cell doors; a robot stands in each
   door (goal = the door), travellers cross from the first room to the last;
-* aisles: warehouse aisles one cell wide, open at a cross aisle on the left
-  only; a worker stands in each aisle, a traveller goes to each aisle's far end.
+* aisles: warehouse aisles one cell wide, open at a cross aisle (two cells
+  wide) on the left only; a worker stands in each aisle, a traveller waiting
+  in the cross aisle goes to each aisle's far end.
 
 For each instance: whether the BFS one-at-a-time plan with robots parked at
 their starts or goals exists (``bench_big_maps.bfs_one_at_a_time``, which
@@ -74,20 +75,19 @@ def doors(rng, rooms=5, size=5, travellers=3):
 
 
 def aisles(rng, count=4, length=20):
-    h, w = 2 * count + 3, length + 3
+    h, w = 2 * count + 3, length + 4
     b = np.ones((h, w), bool)
-    b[1:h - 1, 1] = False  # the cross aisle
+    b[1:h - 1, 1:3] = False  # the cross aisle, two cells wide
     starts, goals = [], []
     for k in range(count):
         r = 2 + 2 * k
-        b[r, 2:w - 1] = False
-        c = int(rng.integers(3, w - 6))
+        b[r, 3:w - 1] = False
+        c = int(rng.integers(4, w - 6))
         starts.append((r, c))  # the worker
         goals.append((r, c))
     for k in range(count):
-        starts.append((1 + 2 * k + (k % 2), 1))  # travellers wait in the cross aisle
+        starts.append((1 + 2 * k, 1))  # travellers wait in the cross aisle
         goals.append((2 + 2 * k, w - 2))
-    # travellers' start cells must be free and distinct from the aisles' mouths
     return b, starts, goals
 
 
