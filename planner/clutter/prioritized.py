@@ -247,13 +247,9 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
                                  time.perf_counter() - t0, scenario.max_speeds)
 
     path_units = 1 + len(roadmap.nodes) // 1000  # work of one shortest path (planner.budget)
-    free: list[Path | None] = roadmap.straight()  # the straight ones at once
-    for i in range(n):
-        if free[i] is not None:
-            continue
-        if over(deadline, path_units):
-            return fail(f"timed out after the free paths of {i} of {n} robots")
-        free[i] = roadmap.shortest_path(i)
+    free, done = _free_paths(roadmap, deadline, path_units)
+    if done < n:
+        return fail(f"timed out after the free paths of {done} of {n} robots")
     stuck = [i for i in range(n) if free[i] is None]
     if stuck:
         k = stuck[0]
@@ -304,6 +300,19 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
     if not tried and max_orders > 0:
         return fail("timed out after the free paths, before trying a one-at-a-time order", 0, free)
     return fail(f"no one-at-a-time order found in {tried} order(s): {last}", tried, free)
+
+
+def _free_paths(roadmap: Roadmap, deadline, path_units: int) -> tuple[list, int]:
+    """Each robot's path with nobody else present (the straight ones all at
+    once) and how many robots got one before the deadline."""
+    free: list[Path | None] = roadmap.straight()
+    for i in range(len(free)):
+        if free[i] is not None:
+            continue
+        if over(deadline, path_units):
+            return free, i
+        free[i] = roadmap.shortest_path(i)
+    return free, len(free)
 
 
 class _Greedy:
