@@ -136,7 +136,7 @@ BAD = [
     (_with(planner={"seed": 1.5}), "planner.seed: expected an integer, got float 1.5"),
     (_with(planner={"seed": True}), "planner.seed: expected an integer, got bool True"),
     (_with(planner={"optimal_only": "yes"}), "planner.optimal_only: expected true or false, got the string 'yes'"),
-    (_with(planner={"iterations": 5}), "planner.iterations: unknown key (allowed: time_limit, seed, optimal_only, work_limit)"),
+    (_with(planner={"iterations": 5}), "planner.iterations: unknown key (allowed: time_limit, seed, optimal_only, work_limit, portfolio)"),
     (_with(planner=[1]), "planner: expected a mapping, got a list"),
 ]
 
