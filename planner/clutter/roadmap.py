@@ -531,7 +531,8 @@ class Roadmap:
         a = np.concatenate([p[:-1] for p in pts]) if pts else np.zeros((0, 2))
         b = np.concatenate([p[1:] for p in pts]) if pts else np.zeros((0, 2))
         radii = np.asarray(self.scenario.radii, float)
-        c, rc = self.terminals, radii[self.owner]
+        n2 = 2 * self.scenario.n_robots  # starts and goals (not spots robots stepped aside to)
+        c, rc, own = self.terminals[:n2], radii[self.owner[:n2]], self.owner[:n2]
         found_o, found_t = [np.zeros(0, int)], [np.zeros(0, int)]
         for lo in range(0, len(a), BLOCKER_CHUNK):
             sl = slice(lo, lo + BLOCKER_CHUNK)
@@ -540,7 +541,7 @@ class Roadmap:
             box_lo = np.minimum(a[sl], b[sl])[:, None, :] - reach
             box_hi = np.maximum(a[sl], b[sl])[:, None, :] + reach
             k, t = np.nonzero(np.all((c[None] >= box_lo) & (c[None] <= box_hi), axis=2)
-                              & (self.owner[None, :] != owner[sl][:, None]))
+                              & (own[None, :] != owner[sl][:, None]))
             d = _point_segment_distance(c[t], a[sl][k], b[sl][k])
             near = d < r[k] + rc[t] + self.margin
             found_o.append(owner[sl][k[near]])
