@@ -17,8 +17,8 @@ import numpy as np
 from .errors import InputError, ScenarioError
 
 __all__ = ["kind", "is_real", "is_finite", "check_real", "check_integer", "check_number", "check_flag",
-           "check_gap", "check_seed", "check_switch_cost", "check_time_limit", "check_work_limit",
-           "MAX_TIME_LIMIT", "MAX_WORK_LIMIT", "SEED_BOUND"]
+           "check_gap", "check_portfolio", "check_seed", "check_switch_cost", "check_time_limit", "check_work_limit",
+           "MAX_CANDIDATES", "MAX_TIME_LIMIT", "MAX_WORK_LIMIT", "SEED_BOUND"]
 
 
 def kind(value) -> str:
@@ -147,6 +147,19 @@ def check_work_limit(value, where: str = "planner.work_limit") -> int:
     if value < 1:
         raise ScenarioError(where, "must be >= 1")
     return int(min(value, MAX_WORK_LIMIT))
+
+
+#: Most candidates one portfolio may run (:mod:`planner.portfolio`).
+MAX_CANDIDATES = 64
+
+
+def check_portfolio(value, where: str = "planner.portfolio") -> int:
+    """A number of portfolio candidates: an integer in [1, MAX_CANDIDATES] (1: none)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ScenarioError(where, f"expected an integer (candidates), got {kind(value)}")
+    if not 1 <= value <= MAX_CANDIDATES:
+        raise ScenarioError(where, f"must be in [1, {MAX_CANDIDATES}]")
+    return int(value)
 
 
 def check_seed(value, where: str = "planner.seed") -> int:

@@ -692,7 +692,7 @@ def _polygon_depth(seg, poly: Polygon) -> float:
         inside = seg.intersection(poly)
     except shapely.errors.GEOSException:  # an overlay can fail on nearly degenerate input
         return 0.0
-    pts = []
+    pts: list[np.ndarray] = []
     for g in getattr(inside, "geoms", [inside]):
         c = np.asarray(g.coords) if not g.is_empty and g.geom_type in ("LineString", "Point") else None
         if c is None or len(c) == 0:
@@ -915,8 +915,12 @@ def _local_of(scenario, deadline) -> _Local:
     if hit is not None and hit[0]() is scenario:
         return hit[1]
     local = _Local(scenario, deadline)
+
+    def forget(_ref) -> None:  # the scenario is gone: so is its entry
+        _LOCALS.pop(key, None)
+
     try:
-        ref = weakref.ref(scenario, lambda _, key=key: _LOCALS.pop(key, None))
+        ref = weakref.ref(scenario, forget)
     except TypeError:  # not weakly referable: not cached
         return local
     _LOCALS[key] = (ref, local)
@@ -992,7 +996,7 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | Budget 
         if not np.isfinite(pos).all():
             report.add("positions overflow float64")
             return report.result(np.inf)
-        rows = ()
+        rows = range(0)
     table = (headings, durations, speeds, turn_rates)
     pos = _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, index, deadline)
     if pos is None:  # a row overflowed float64: no verdict on the rest
@@ -1010,11 +1014,20 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
     """Check ``rows`` of the control table one after another from ``pos``;
     the end positions, or None when a row overflows float64."""
     headings, durations, speeds, turn_rates = table
-    # work (planner.budget): a row costs 3 units and one more per 32 robots
-    # (an obstacle counts as 8)
-    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 32 + len(scenario.obstacles) // 4
+    # work (planner.budget): a row costs 3 units and one more per 128 robots
+    # (an obstacle counts as 32; measured: about 3 ms a row at n = 1000 on
+    # this loaded machine); a straight row the index integrated costs what
+    # moves in it: a quarter unit and one more per 128 movers (its pairs were
+    # tested with the index's)
+    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 128 + len(scenario.obstacles) // 4
+    indexed = 0.0
     for k in rows:
-        check_deadline(deadline, Stage.CERTIFICATE, row_units)
+        if index is not None and k > 0 and turn_rates[k] == 0.0:
+            indexed += 0.25 + np.count_nonzero(speeds[k]) / 128 + len(scenario.obstacles) // 4
+            units, indexed = int(indexed), indexed - int(indexed)
+        else:
+            units = row_units
+        check_deadline(deadline, Stage.CERTIFICATE, units)
         T = float(durations[k])
         if turn_rates[k] != 0.0:
             s = local.scaled(speeds[k])

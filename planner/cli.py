@@ -68,7 +68,28 @@ def _add_plan(sub) -> None:
     p.add_argument("--switch-cost", type=float, metavar="S",
                    help="seconds (>= 0) charged per heading switch when plans are ranked; "
                         "overrides the scenario's field.switch_cost (default 0)")
+    p.add_argument("--portfolio", type=int, metavar="K",
+                   help="plan with K seeds at once on a pool of 2 processes and keep the best "
+                        "by the cost model (1 to 64; default the scenario's planner.portfolio, 1: "
+                        "off); the pool's start-up is not counted")
     p.set_defaults(func=_cmd_plan)
+
+
+def _solve_command(scenario, portfolio: int, **settings):
+    """solve(), or with ``portfolio`` > 1 solve_portfolio() on a pool started
+    here: its start-up joins the plan's ``startup_s`` (not charged)."""
+    from dataclasses import replace
+
+    from .solve import solve
+
+    if portfolio == 1:
+        return solve(scenario, **settings)
+    from .portfolio import Pool, solve_portfolio
+
+    with Pool() as pool:
+        plan = solve_portfolio(scenario, candidates=portfolio, pool=pool, **settings)
+    extra = dict(plan.stats.extra, startup_s=plan.stats.extra.get("startup_s", 0.0) + pool.startup_s)
+    return replace(plan, stats=replace(plan.stats, extra=extra))
 
 
 def _check_output(path: str, flag: str) -> None:
@@ -184,7 +205,8 @@ def _fit_for_writing(plan, csv: bool, left: float):
 def _plan_options(args) -> dict:
     """The plan command's limits and options, checked (None: the scenario's
     own), and its output paths (bad ones exit 2 before anything is read)."""
-    from ._checks import check_gap, check_seed, check_switch_cost, check_time_limit, check_work_limit
+    from ._checks import (check_gap, check_portfolio, check_seed, check_switch_cost, check_time_limit,
+                          check_work_limit)
 
     options = {
         "time_limit": None if args.time_limit is None else check_time_limit(args.time_limit,
@@ -193,6 +215,7 @@ def _plan_options(args) -> dict:
                                                                             "--work-limit"),
         "gap": None if args.gap is None else check_gap(args.gap, "--gap"),
         "seed": None if args.seed is None else check_seed(args.seed, "--seed"),
+        "portfolio": None if args.portfolio is None else check_portfolio(args.portfolio, "--portfolio"),
         "switch_cost": None if args.switch_cost is None else check_switch_cost(args.switch_cost,
                                                                                "--switch-cost"),
     }
@@ -245,8 +268,7 @@ def _cmd_plan(args) -> int:
     # added back).
     startup_s = warm_up_stack(Stack.READING, Stack.CORE)
     started = time.perf_counter()
-    from .problem.scenario import PlannerSettings
-    from .solve import solve, unplanned
+    from .solve import unplanned
 
     options = _plan_options(args)
     time_limit, work_limit, seed = options["time_limit"], options["work_limit"], options["seed"]
@@ -272,9 +294,10 @@ def _cmd_plan(args) -> int:
                           "stopped_by": getattr(reading.exhausted() if reading else None, "value",
                                                 "time")})
     else:
-        plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
-                     optimal_only=True if args.optimal_only else None, gap=options["gap"],
-                     work_limit=None if works is None else max(works - read_work, 1))
+        plan = _solve_command(scenario, scenario.planner.portfolio if options["portfolio"] is None
+                              else options["portfolio"], time_limit=max(left, MIN_SOLVE_S), seed=seed,
+                              optimal_only=True if args.optimal_only else None, gap=options["gap"],
+                              work_limit=None if works is None else max(works - read_work, 1))
     # what solve() imported between its stages is start-up too (not charged)
     postponed = plan.stats.extra.get("startup_s", 0.0)
     startup_s += postponed
@@ -292,7 +315,7 @@ def _cmd_plan(args) -> int:
     used = plan.scenario.planner  # the plan file records the command's limit
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
                    scenario=plan.scenario.with_settings(
-                       planner=PlannerSettings(limit, used.seed, used.optimal_only, works)))
+                       planner=replace(used, time_limit=limit, work_limit=works)))
     plan = _fit_for_writing(plan, args.csv is not None, limit - (time.perf_counter() - started))
     note, plot_s = _write_plan_outputs(args, plan)
     total = time.perf_counter() - started - sum(plot_s)
