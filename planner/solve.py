@@ -382,7 +382,7 @@ def _solve_optimal(scenario: Scenario, budget: Budget, seed: int, limit_text: st
                                         f"after {limit_text} in the {Stage.SEARCH.value}: no time "
                                         f"left to start it", extra)
     found = _search_optimal(scenario, steps, schedule, controls, seed, t0, space, budget, searching,
-                            limit_text, in_order_reason, extra)
+                            limit_text, in_order_reason, extra, model.order_rank(steps.headings))
     if repeated_plan is None:
         return found
     # the search's schedule when it is certified and the model ranks it no dearer
@@ -422,12 +422,13 @@ def _repeated_in_order(scenario, steps, schedule, budget: Budget, cert_cost: Amo
 
 
 def _search_optimal(scenario, steps, schedule, controls, seed, t0, space, budget: Budget,
-                    searching: Budget, limit_text, in_order_reason, extra) -> Plan:
-    """The monotone search's schedule of the optimal steps, certified."""
+                    searching: Budget, limit_text, in_order_reason, extra, rank=None) -> Plan:
+    """The monotone search's schedule of the optimal steps, certified (its
+    simplification ranks orders by ``rank``: :meth:`CostModel.order_rank`)."""
     from .coordination.search import SearchStatus, search
 
     try:
-        found = search(space, budget=searching, seed=seed)
+        found = search(space, budget=searching, seed=seed, rank=rank)
     except BackendError as exc:  # a planner bug must not take the user's run down
         extra["search_error"] = str(exc)
         return _failed(scenario, steps, schedule, controls, seed, t0,

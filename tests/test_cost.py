@@ -19,7 +19,7 @@ from planner.problem.scenario import FieldSettings
 from planner.solve import in_order_schedule, solve_optimal
 from planner.control.steps import optimal_steps
 
-from conftest import work_flags, work_limits
+from conftest import GENEROUS_S as GENEROUS, work_flags, work_limits
 
 
 def random_table(rng, rows=7, n=3):
@@ -143,6 +143,56 @@ def test_under_a_field_the_plan_never_costs_more_than_one_at_a_time_stop_and_tur
     if one is not None:
         assert plan.cost <= one * (1 + 1e-9)
     assert CostModel.of(sc).cost(plan.controls) == pytest.approx(plan.cost)  # its rotations are rows
+
+
+@pytest.mark.parametrize("work", [150, 600, 3000])
+def test_tunnel_with_a_field_keeps_a_certified_one_at_a_time_plan_at_any_work(work):
+    """Issue 21: tunnel.yaml + a 2 rad/s field, however little work the
+    plan gets (a loaded machine's 5 s), is planned: the one-at-a-time plan
+    is certified early and its stop-and-turn is always the fall-back, so the
+    plan costs at most that and needs few rows (no 500-switch waves)."""
+    from pathlib import Path
+
+    from planner import load_scenario
+
+    root = Path(__file__).resolve().parent.parent
+    sc = load_scenario(root / "scenarios" / "tunnel.yaml").with_settings(field=FieldSettings(2.0))
+    plan = solve(sc, **work_limits(work))
+    one = plan.stats.extra.get("one_at_a_time_model_cost")
+    assert plan.success and one is not None
+    assert plan.cost <= one * (1 + 1e-9) and len(plan.controls) <= 40
+    assert certify(sc, plan.controls).ok
+
+
+def test_search_under_a_field_never_simplifies_into_more_rotation():
+    """The search's simplification under a field's rank (its rotation)
+    keeps no replacement that turns more: the staircase it returns turns
+    no more than the raw one, and on these instances less than the plain
+    fewer-legs simplification does on at least one."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_search import colliding_instances
+
+    from planner.budget import Budget
+    from planner.coordination.search import search
+    from planner.coordination.space import CoordinationSpace
+
+    instances = colliding_instances(5, 25, etas=(4, 5, 6), n=7)
+    lower = 0
+    for q in (1, 22):
+        space = CoordinationSpace.from_plan(instances[q])
+        rank = CostModel(max_turn_rate=1.0).order_rank(space.steps.headings)
+        raw, plain, ranked = (search(space, budget=Budget.of(GENEROUS, 3000), simplify=simplify,
+                                     rank=r)
+                              for simplify, r in ((False, None), (True, None), (True, rank)))
+        assert raw.found and ranked.found and space.path_is_free(ranked.corners)
+
+        turns = [rank([p.step for p in res.schedule]) for res in (raw, plain, ranked)]
+        assert turns[2] <= turns[0] + 1e-9
+        lower += turns[2] < turns[1] - 1e-9
+    assert lower >= 1
 
 
 def _plan_cli(*args):

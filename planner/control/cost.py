@@ -179,6 +179,34 @@ class CostModel:
             return controls.total_time
         return self.breakdown(controls).total
 
+    def order_rank(self, headings):
+        """How the search ranks orders of the same steps (headings ``headings``):
+        ``rank(order)`` is the rotation and switch cost of running the steps
+        in ``order`` (the moving time is the same for every order), or None
+        when the model is the duration (then fewer legs, the paper's habit).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> rank = CostModel(max_turn_rate=1.0).order_rank(np.array([0.0, 0.5, 1.0]))
+        >>> round(rank([0, 2, 1]), 6), round(rank([0, 1, 2]), 6)  # back and forth turns more
+        (1.5, 1.0)
+        >>> CostModel().order_rank([0.0, 1.0]) is None
+        True
+        """
+        if self.is_time:
+            return None
+        h = np.asarray(headings, dtype=float)
+        rate, cost = self.max_turn_rate, self.switch_cost
+
+        def rank(order) -> float:
+            seq = h[np.asarray(order, dtype=int)]
+            turns = np.abs(fold_angle(np.diff(seq)))
+            switches = int(np.count_nonzero(turns > SAME_HEADING))
+            return (float(turns.sum()) / rate if rate is not None else 0.0) + cost * switches
+
+        return rank
+
     def cost_of_legs(self, legs) -> float:
         """The cost of a chain of legs (:class:`planner.control.plan.Leg`),
         applied in order; the sum of their durations when :attr:`is_time`."""

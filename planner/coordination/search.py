@@ -154,12 +154,14 @@ class _Legs:
         return self.contact(p, axis, 1.0) >= length - self.space.leg_slack
 
 
-def _staircase(legs: _Legs, a: np.ndarray, b: np.ndarray, budget: int, first=None):
+def _staircase(legs: _Legs, a: np.ndarray, b: np.ndarray, budget: int, first=None, rank=None):
     """A free staircase a -> b (a <= b) using each moving axis once.
 
     Depth-first over axis orders; the point after a set of axes is fixed by
     the set, so dead sets are remembered. ``first`` is tried first (it
-    merges with the leg before). Returns corners (without ``a``) or None.
+    merges with the leg before); with ``rank`` (see :func:`_shortcut`) the
+    other axes in the order of the turn from the leg before. Returns
+    corners (without ``a``) or None.
     """
     d = b - a
     axes = [int(j) for j in np.flatnonzero(d > 0)]
@@ -177,6 +179,8 @@ def _staircase(legs: _Legs, a: np.ndarray, b: np.ndarray, budget: int, first=Non
         if len(done) == len(axes):
             return True
         order = [j for j in axes if j not in done]
+        if rank is not None and prev is not None:
+            order.sort(key=lambda j: rank([prev, j]))
         if prev in order:  # keep going along the same axis if it is still open
             order.remove(prev)
             order.insert(0, prev)
@@ -202,7 +206,7 @@ def _staircase(legs: _Legs, a: np.ndarray, b: np.ndarray, budget: int, first=Non
 
 
 def _shortcut(legs: _Legs, corners: np.ndarray, deadline: Budget, budget: int,
-              patience: int = 3) -> np.ndarray:
+              patience: int = 3, rank=None) -> np.ndarray:
     """Fewer legs: replace sub-staircases by free ones using each axis once.
 
     From each corner i, scan k = i + 2, i + 3, ... and keep the farthest k
@@ -210,11 +214,24 @@ def _shortcut(legs: _Legs, corners: np.ndarray, deadline: Budget, budget: int,
     checked exactly); stop scanning after ``patience`` failed attempts in a
     row. Such passes repeat while they improve; then one pass tries every k
     from the far end down (slower, finds long shortcuts), time permitting.
+
+    ``rank`` (a function of the sequence of axes the legs run along, e.g.
+    the rotation a field needs for those headings) vetoes a replacement that
+    ranks the staircase higher, the legs on either side included (their
+    turns change too): fewer legs, never more rotation.
     """
     pts = [c.copy() for c in corners]
 
     def legs_between(i, k):
         return len(schedule_from_corners(np.array(pts[i:k + 1])))
+
+    def lower(i, k, sub) -> bool:
+        if rank is None:
+            return True  # fewer legs: checked before the staircase was searched
+        lo, hi = max(i - 1, 0), min(k + 2, len(pts))
+        old = [p.step for p in schedule_from_corners(np.array(pts[lo:hi]))]
+        new = [p.step for p in schedule_from_corners(np.array(pts[lo:i + 1] + sub + pts[k + 1:hi]))]
+        return rank(new) <= rank(old) + 1e-12
 
     def one_pass(farthest_first: bool) -> bool:
         nonlocal pts
@@ -232,11 +249,12 @@ def _shortcut(legs: _Legs, corners: np.ndarray, deadline: Budget, budget: int,
                     break
                 if np.count_nonzero(pts[k] - pts[i] > 0) >= legs_between(i, k):
                     continue
-                sub = _staircase(legs, pts[i], pts[k], budget, first=prev)
+                sub = _staircase(legs, pts[i], pts[k], budget, first=prev, rank=rank)
                 if sub is not None:
-                    best, fails = (k, sub), 0
-                    if farthest_first:
-                        break
+                    if lower(i, k, sub):  # fewer legs that rank higher are no failure
+                        best, fails = (k, sub), 0
+                        if farthest_first:
+                            break
                 elif not farthest_first:
                     fails += 1
                     if fails >= patience:
@@ -506,7 +524,7 @@ _OMPL_SEEDED = False
 
 def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
            planner="monotone", simplify: bool = True,
-           budget: Budget | None = None) -> SearchResult:
+           budget: Budget | None = None, rank=None) -> SearchResult:
     """A free monotone staircase through ``space``, or why there is none.
 
     Parameters
@@ -528,6 +546,11 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
         Replaces ``time_limit``: a slice of the caller's budget
         (:mod:`planner.budget`). One exact leg check and one iteration are a
         unit of work each; under a work limit no decision reads the clock.
+    rank : callable, optional
+        ``rank(axes) -> float`` of the sequence of axes (steps) a
+        staircase's legs run along: simplifying keeps a shortcut only when it
+        lowers it (:meth:`planner.control.cost.CostModel.order_rank`: the
+        rotation and switch cost of a field). Default: fewer legs.
 
     Examples
     --------
@@ -563,13 +586,13 @@ def search(space: CoordinationSpace, *, time_limit: float = 5.0, seed: int = 0,
                             time.perf_counter() - t0, name, dict(extra or {}))
 
     try:
-        return _search(space, kind, seed, budget, simplify, deadline, legs, result)
+        return _search(space, kind, seed, budget, simplify, deadline, legs, result, rank)
     except DeadlineExceeded as exc:
         return result(SearchStatus.TIMEOUT, f"timed out after {budget.describe()} in the "
                       f"{exc.stage.value}", extra={"out_of_time": exc.stage.value})
 
 
-def _search(space, kind, seed, budget: Budget, simplify, deadline: Budget, legs, result):
+def _search(space, kind, seed, budget: Budget, simplify, deadline: Budget, legs, result, rank=None):
     """The body of :func:`search` (raises DeadlineExceeded when a proof runs out)."""
     eta = space.eta
     T = np.array(space.bounds)
@@ -689,7 +712,7 @@ def _search(space, kind, seed, budget: Budget, simplify, deadline: Budget, legs,
                         min(split.SIMPLIFY_SHARE * whole.work, max(split.SIMPLIFY_MIN.work, took.work)))
         before = len(schedule_from_corners(corners))
         legs.budget = deadline.less((2 * len(corners)) * per_check).slice(wanted)
-        corners = _shortcut(legs, corners, legs.budget, 4 * eta)
+        corners = _shortcut(legs, corners, legs.budget, 4 * eta, rank=rank)
         legs.budget = deadline
         extra["legs_before_simplify"] = before
     if not (_verify_with_ompl(si, eta, corners) and space.path_is_free(corners)):
