@@ -20,6 +20,7 @@ scenarios in worker subprocesses, batch by batch in turn, on this machine:
 
     .venv/bin/python benchmarks/bench_cost_model.py [--ref main] [--count 4] [--time-limit 2]
     .venv/bin/python benchmarks/bench_cost_model.py --only tunnel --repeat 3
+    .venv/bin/python benchmarks/bench_cost_model.py --only compare --ref 8aeb9ee --work-limit 3000 --time-limit 120
 
 Timings are wall clock on a shared machine: noisy.
 """
@@ -51,7 +52,7 @@ def _worker(spec_path: str) -> None:
     for case in spec["cases"]:
         sc = parse_scenario(case["scenario"])
         t0 = time.perf_counter()
-        plan = solve(sc, time_limit=spec["time_limit"], seed=0)
+        plan = solve(sc, time_limit=spec["time_limit"], seed=0, work_limit=spec.get("work_limit"))
         ctl = plan.controls
         print(json.dumps({
             "name": case["name"], "status": plan.status.value, "planner": plan.stats.planner,
@@ -61,9 +62,9 @@ def _worker(spec_path: str) -> None:
             "one_model": plan.stats.extra.get("one_at_a_time_model_cost")}), flush=True)
 
 
-def _run_worker(tree: Path, cases, time_limit: float):
+def _run_worker(tree: Path, cases, time_limit: float, work_limit: int | None = None):
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
-        json.dump({"cases": cases, "time_limit": time_limit}, f)
+        json.dump({"cases": cases, "time_limit": time_limit, "work_limit": work_limit}, f)
     try:
         out = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", f.name],
                              cwd=tree, env=dict(os.environ, PYTHONPATH=str(tree)),
@@ -110,6 +111,15 @@ def instances(count: int, seed: int):
         rs = generate_map_scenario(grid, rng, robots=int(rng.integers(2, 7)), local=4)
         yield f"map/{k}", Scenario.from_arrays([r["start"] for r in rs], [r["goal"] for r in rs], 0.3,
                                                obstacles=grid.obstacles, workspace=grid.workspace)
+    # the other families of bench_maps.py, small n
+    from bench_maps import families, instance as map_instance
+
+    for family, grids in families(("random20", "small8x8", "corridors")).items():
+        for g, grid in enumerate(grids):
+            for k, n in enumerate((2, 4)[:max(1, count // 2)]):
+                sc = map_instance(grid, n, 3, seed + 10 * g + k)
+                if sc is not None:
+                    yield f"maps/{family}{g}/{n}", sc
 
 
 def model_cost(r, W=None, S=0.0) -> tuple[float, float, int]:
@@ -177,7 +187,8 @@ def tunnel(ref_tree: Path, repeat: int) -> None:
 
 # --- 2.-4. the instance sets ---------------------------------------------------
 
-def compare(ref_tree: Path, count: int, seed: int, time_limit: float, batch: int = 6) -> None:
+def compare(ref_tree: Path, count: int, seed: int, time_limit: float, batch: int = 6,
+            work_limit: int | None = None) -> None:
     cases = list(instances(count, seed))
     configs = [("W=0.5", {"max_turn_rate": 0.5}, {"max_turn_rate": 0.5}),
                ("W=2", {"max_turn_rate": 2.0}, {"max_turn_rate": 2.0}),
@@ -193,8 +204,8 @@ def compare(ref_tree: Path, count: int, seed: int, time_limit: float, batch: int
             ref_cases.append({"name": f"{name}|{label}", "scenario": _mapping(sc, f_there)})
     this, ref = {}, {}
     for k in range(0, len(this_cases), batch):
-        this.update(_run_worker(ROOT, this_cases[k:k + batch], time_limit))
-        ref.update(_run_worker(ref_tree, ref_cases[k:k + batch], time_limit))
+        this.update(_run_worker(ROOT, this_cases[k:k + batch], time_limit, work_limit))
+        ref.update(_run_worker(ref_tree, ref_cases[k:k + batch], time_limit, work_limit))
     print(f"\n{'instance':22s} {'conf':>6s} {'ref':>8s} {'this':>8s} {'ratio':>6s} {'rows r/t':>10s} "
           f"{'model r/t':>16s} {'1aat_st':>8s}")
     summary = {label: [] for label, _, _ in configs}
@@ -229,6 +240,9 @@ def main(argv=None) -> None:
     ap.add_argument("--count", type=int, default=4, help="instances per generated family")
     ap.add_argument("--time-limit", type=float, default=2.0, help="seconds per solve")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--work-limit", type=int, default=None,
+                    help="units of work per solve (both trees): the comparison no longer "
+                         "depends on the machine's load (give a --time-limit that leaves room)")
     ap.add_argument("--repeat", type=int, default=2, help="tunnel runs per load and tree")
     ap.add_argument("--only", choices=["tunnel", "compare"])
     ap.add_argument("--worker", help=argparse.SUPPRESS)
@@ -242,7 +256,7 @@ def main(argv=None) -> None:
         if args.only in (None, "tunnel"):
             tunnel(ref_tree, args.repeat)
         if args.only in (None, "compare"):
-            compare(ref_tree, args.count, args.seed, args.time_limit)
+            compare(ref_tree, args.count, args.seed, args.time_limit, work_limit=args.work_limit)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,8 @@ same noise draws):
 With ``--field W`` (issue 21) every scene gets a field turning at most W
 rad/s (hardware.yaml keeps its initial heading, the others start free) and
 only replan runs, at ``--sigmas`` (default 0.05), on hardware, fig6,
-polygons and the tunnel map; the plan cost is that of the field's plan
+polygons, the tunnel map and four robots on the random-32-32-10 map
+(``--scenes`` picks some); the plan cost is that of the field's plan
 (rotations included; with move-while-turning where the turning stage
 certified it, while the replan policy executes stop-and-turn tables:
 ``ttg/own`` is the time to goal over the cost of the policy's own first
@@ -64,14 +65,30 @@ SIGMAS = (0.0, 0.02, 0.05, 0.1)
 POLICIES = (("open-loop", "open-loop", None), ("feedback", "feedback", None),
             ("replan", "replan", {}), ("replan-fixed", "replan", {"estimate_gains": False}))
 SHIPPED = ("fig6", "walled", "polygons", "gap_swap")
-FIELD_SCENES = ("hardware", "fig6", "polygons", "tunnel")
+FIELD_SCENES = ("hardware", "fig6", "polygons", "tunnel", "random10-map")
+#: The map scene of the field runs: robots on the benchmark's random-32-32-10
+#: grid map (one polygon per blocked cell), goals within 3 cells.
+MAP = pathlib.Path("/work/shared/maps/random-32-32-10.map")
 
 
-def field_scenes(seeds, W):
-    """The shipped FIELD_SCENES with a field of W rad/s, every seed."""
+def map_scene(robots: int = 4, seed: int = 3):
+    """A scene of ``robots`` robots (radius 0.3) on the random-32-32-10 map."""
+    from planner import Scenario
+    from planner.problem.generate import generate_map_scenario
+    from planner.problem.maps import load_map
+
+    grid = load_map(MAP)
+    rs = generate_map_scenario(grid, np.random.default_rng(seed), robots=robots, local=3)
+    return Scenario.from_arrays([r["start"] for r in rs], [r["goal"] for r in rs], 0.3,
+                                obstacles=grid.obstacles, workspace=grid.workspace,
+                                name="random10-map")
+
+
+def field_scenes(seeds, W, names=FIELD_SCENES):
+    """FIELD_SCENES (shipped ones and the map scene) with a field of W rad/s, every seed."""
     out = []
-    for name in FIELD_SCENES:
-        sc = load_scenario(ROOT / "scenarios" / f"{name}.yaml")
+    for name in names:
+        sc = map_scene() if name == "random10-map" else load_scenario(ROOT / "scenarios" / f"{name}.yaml")
         heading = sc.field.initial_heading if sc.field is not None else None
         sc = sc.with_settings(field=FieldSettings(W, heading))
         out.append((name, [(sc, s) for s in seeds]))
@@ -169,6 +186,8 @@ def main():
     ap.add_argument("--field", type=float, metavar="W", default=None,
                     help="a field turning at most W rad/s on the field scenes (replan only)")
     ap.add_argument("--sigmas", type=float, nargs="+", default=None)
+    ap.add_argument("--scenes", nargs="+", default=list(FIELD_SCENES), choices=FIELD_SCENES,
+                    help="the field scenes to run (with --field)")
     args = ap.parse_args()
     seeds = list(range(args.seeds))
     settings = ReplanSettings(period=args.period, margin=args.margin,
@@ -182,7 +201,7 @@ def main():
                           args.initial_time_limit, sigmas=args.sigmas or SIGMAS)
     else:
         print(f"field: max_turn_rate {args.field:g} rad/s")
-        rows, worst = run(field_scenes(seeds, args.field), settings, args.heading_noise,
+        rows, worst = run(field_scenes(seeds, args.field, args.scenes), settings, args.heading_noise,
                           args.tolerance, args.initial_time_limit, sigmas=args.sigmas or (0.05,),
                           policies=[p for p in POLICIES if p[0] == "replan"])
     print(f"\n{'family':<15} {'SIGMA':>5} {'policy':<12} {'runs':>4} {'contact':>7} {'arrive':>6} "

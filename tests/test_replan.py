@@ -13,7 +13,7 @@ from planner.cli import main
 from planner.closedloop.feedback import Disturbance, simulate
 from planner.closedloop.replan import Outcome, ReplanSettings, _inflated
 
-from conftest import SCENARIOS_DIR, work_limits
+from conftest import GENEROUS_S, SCENARIOS_DIR, work_limits
 
 NOISY = Disturbance(gain_sigma=0.05, heading_sigma=0.05)
 
@@ -379,8 +379,34 @@ def test_controller_with_a_field_turns_at_its_rate_with_everybody_still():
     assert cmd.heading == pytest.approx(0.0)
     table = cmd.plan
     assert certify(sc, table).ok  # rotation rows at |w| <= W, continuous headings
-    assert np.all(table.speeds[table.turn_rates != 0] == 0)  # stop and turn
+    assert np.all(np.abs(table.turn_rates) <= 0.5 + 1e-12)
+    # stop and turn, or the turning stage's certified move-while-turning rows
+    moving = bool(np.any(table.speeds[table.turn_rates != 0] != 0))
+    assert moving == ("move-while-turning" in cmd.replan.message)
     assert table.turning and cmd.replan.cost == pytest.approx(table.total_time)
+
+
+def test_controller_follows_the_plans_move_while_turning_rows():
+    """Issue 21: the plan moves while the field turns, and so does the
+    controller: with no disturbance every replan keeps the turning table
+    (corrected to the measurement, certified), the robots move in its
+    rotation rows, and they arrive when the plan says, not after its
+    stop-and-turn version."""
+    from planner.control.turning import stop_and_turn
+    from planner.problem.scenario import FieldSettings
+
+    sc = load_scenario(SCENARIOS_DIR / "hardware.yaml")
+    sc = sc.with_settings(field=FieldSettings(2.0, sc.field.initial_heading))
+    settings = ReplanSettings(period=0.2, initial_time_limit=GENEROUS_S)
+    res = simulate(sc, "replan", seed=0, replan=settings, tolerance=1e-2)
+    first = res.replans[0]
+    assert "move-while-turning" in first.message and res.contacts == 0 and res.reached
+    assert all(r.outcome is Outcome.WARM and "move-while-turning" in r.message
+               for r in res.replans[1:-1])
+    assert res.time_to_goal <= first.cost * (1 + 1e-2) + 0.05  # the last sample or so
+    steps_plan = solve(sc.with_settings(field=None), **work_limits())
+    slower = stop_and_turn(steps_plan.controls, 2.0, sc.field.initial_heading).total_time
+    assert res.time_to_goal < slower
 
 
 def test_controller_holds_still_once_the_camera_sees_every_robot_home(fig6):

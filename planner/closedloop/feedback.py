@@ -410,6 +410,27 @@ class _ContactChecker:
             shapely.prepare(poly)
         self.tol = scenario.frame.tolerance(CONTACT_TOL)
 
+    def clearance(self, p: np.ndarray) -> float:
+        """The smallest gap of the configuration ``p`` (n, 2), as
+        ``sweep(0, 0, p, p)[1]`` gives it, every polygon in one vectorized
+        call (a replan reads it at every measurement)."""
+        gaps = [math.inf]
+        n = len(p)
+        if n > 1:
+            i, j = np.triu_indices(n, 1)
+            gaps.append(float(np.min(np.hypot(*(p[i] - p[j]).T) - self.radii[i] - self.radii[j])))
+        for _, obs in self.disks:
+            gaps.append(float(np.min(np.hypot(*(p - obs.center).T) - self.radii - obs.radius)))
+        if self.polygons:
+            polys = np.array([poly for _, poly in self.polygons], dtype=object)
+            gaps.append(float(np.min(shapely.distance(shapely.points(p)[:, None], polys[None, :])
+                                     - self.radii[:, None])))
+        if self.workspace is not None:
+            xmin, ymin, xmax, ymax = self.workspace.bounds
+            gaps.append(float(np.min(np.stack([p[:, 0] - xmin, xmax - p[:, 0], p[:, 1] - ymin,
+                                               ymax - p[:, 1]], axis=1) - self.radii[:, None])))
+        return min(gaps)
+
     def first(self, t0: float, dt: float, p0: np.ndarray, p1: np.ndarray) -> Contact | None:
         """Earliest contact for motion p0 -> p1 (n, 2) over [t0, t0 + dt]."""
         contacts, _ = self.sweep(t0, dt, p0, p1)

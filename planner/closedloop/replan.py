@@ -18,13 +18,15 @@ both. Every ``period`` seconds it
    no old one matches (residuals of steps the model had finished) go first.
    If the independent certificate accepts it with the margin, or else with
    half of it (``MARGIN_SHARES``), it is applied with no search;
-4. otherwise solves the planning scene from the measurement within
-   ``time_limit`` seconds: an optimal plan (:func:`planner.solve` with
-   ``optimal_only``) with the margin, then with half of it;
-5. if there is none: continues the current plan unchanged when the
-   certificate still finds it collision-free from the measurement
-   (``continue``; with the margin or half of it: the next replan corrects
-   the goal error), else searches a waypoint detour with the rest of the
+4. otherwise continues the current plan unchanged when the certificate
+   still finds it collision-free from the measurement (``continue``; with
+   the margin or half of it: the next replan corrects the goal error): one
+   certificate call, where a search would take the whole time limit and,
+   in clutter, rarely find a plan in it;
+5. otherwise solves the planning scene from the measurement within what is
+   left of ``time_limit`` seconds: an optimal plan (:func:`planner.solve` with
+   ``optimal_only``) with the margin, then with half of it; if there is
+   none, searches a waypoint detour with the rest of the
    time (``solved``), else stops every robot for one period (``stop``:
    obstacles are static, so standing still is safe) and keeps the plan, to
    be shifted again at the next measurement. ``continue`` and ``stop`` are
@@ -62,6 +64,16 @@ steps of a shifted plan are slotted where they add the least rotation. A
 period that ends mid-rotation leaves the field there, and the next table
 turns on from it.
 
+When a plan comes back from the turning stage moving while turning
+(:func:`planner.control.turning.plan_for_field`: robots travel arcs while the
+field turns), the controller follows that table itself, not its
+stop-and-turn version, so the loop runs as fast as the plan it was given: at
+each replan the rest of the table is corrected to the measurement
+(:func:`planner.control.turning.retarget`: speeds, straight rows stretched
+as little as needed) and certified with the margin, or half of it; when
+that fails, the policy falls back as above (the straight shift from the
+measurement, a new plan, continue, stop).
+
 :class:`Controller` is the policy as a lab calls it: ``step(t, positions)``
 with the camera's positions returns the :class:`Command` to send (field
 heading, turn rate, per-robot speeds, the table it follows and why it
@@ -84,8 +96,8 @@ from .._enum import Choice
 from ..certificate import certify
 from ..errors import InputError
 from .feedback import _check_nonneg, _check_positive, _ContactChecker
-from ..control.plan import Controls, Piece, Plan
-from ..control.turning import stop_and_turn
+from ..control.plan import Controls, Piece, Plan, heading_integral
+from ..control.turning import retarget, stop_and_turn
 from ..problem.scenario import DiskObstacle, FieldSettings, PolygonObstacle, Scenario, Workspace
 from ..control.steps import StepPlan, optimal_steps
 
@@ -115,6 +127,13 @@ CERT_TOL = 1e-7
 #: steps of a nearly degenerate hull (one edge 1e-3 of the others) end up to
 #: ~1e-5 from the goals, and the next measurement corrects that anyway.
 GOAL_SLACK = 0.1
+
+#: A followed move-while-turning table, corrected to the measurement, may
+#: end this share of the arrival tolerance from the goals: past its last
+#: rotation its straight rows cannot correct an error across their
+#: headings, and turning back for a few millimetres would cost a rotation.
+#: It is certified up to where it ends; the next replan corrects the rest.
+FOLLOW_SLACK = 0.5
 
 #: Weight of the gain estimate's prior (gain 1), in periods of full-speed
 #: travel, and the range an estimate is clipped to.
@@ -278,6 +297,13 @@ def _chain_of(plan: Plan) -> list[_Leg]:
     return [_Leg(np.asarray(plan.scenario.goals, dtype=float), plan.steps, list(plan.schedule))]
 
 
+def _moves_while_turning(table: Controls) -> bool:
+    """Whether some robot moves while the field turns in ``table`` (a
+    move-while-turning plan, which the controller follows as it is)."""
+    turning = table.turn_rates != 0
+    return bool(np.any(table.speeds[turning] != 0))
+
+
 def _controls(chain: list[_Leg], n: int) -> Controls:
     tables = [Controls.from_schedule(leg.steps, leg.pieces) for leg in chain if leg.pieces]
     return Controls.concatenate(tables) if tables else Controls([], [], np.zeros((0, n)))
@@ -361,10 +387,21 @@ def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
 # --- the planning scene ---------------------------------------------------
 
 def _inflated(scenario: Scenario, starts: np.ndarray, goals: np.ndarray, margin: float,
-              field: FieldSettings | None = None) -> Scenario:
+              field: FieldSettings | None = None, grown=None) -> Scenario:
     """``scenario`` from ``starts`` to ``goals`` with robots and obstacles grown
     by margin / 2 and walls moved in by margin / 2 (polygons: a mitred
-    buffer, which contains the exact Minkowski sum), and ``field``."""
+    buffer, which contains the exact Minkowski sum), and ``field``.
+    ``grown``: the (obstacles, workspace) of :func:`_grown` for this margin,
+    when the caller keeps them (a map's hundreds of polygons take longer to
+    grow than a replan has)."""
+    obstacles, ws = _grown(scenario, margin) if grown is None else grown
+    return Scenario.from_arrays(starts, goals, np.asarray(scenario.radii) + 0.5 * margin, obstacles,
+                                ws, name=scenario.name, planner=scenario.planner,
+                                max_speeds=scenario.max_speeds, field=field)
+
+
+def _grown(scenario: Scenario, margin: float):
+    """(obstacles, workspace) of ``scenario`` grown / moved in by margin / 2."""
     h = 0.5 * margin
     obstacles = []
     for obs in scenario.obstacles:
@@ -378,9 +415,7 @@ def _inflated(scenario: Scenario, starts: np.ndarray, goals: np.ndarray, margin:
     ws = scenario.workspace
     if ws is not None:
         ws = Workspace(ws.xmin + h, ws.ymin + h, ws.xmax - h, ws.ymax - h)
-    return Scenario.from_arrays(starts, goals, np.asarray(scenario.radii) + h, obstacles, ws,
-                                name=scenario.name, planner=scenario.planner,
-                                max_speeds=scenario.max_speeds, field=field)
+    return tuple(obstacles), ws
 
 
 # --- one replan -----------------------------------------------------------
@@ -400,13 +435,37 @@ class _Replanner:
         self.goals = np.asarray(scenario.goals, dtype=float)
         self.n = scenario.n_robots
         self.checker = checker
-        self.goal_clearance = checker.sweep(0.0, 0.0, self.goals, self.goals)[1]
+        self.goal_clearance = checker.clearance(self.goals)
         self.seed = seed
         self.chain: list[_Leg] = []
         self.count = 0
         self.stopped = False
         self.heading: float | None = None  # the field's, set by the Controller before each call
+        #: the move-while-turning table followed (its rest), when the plan is one
+        self.field_table: Controls | None = None
+        #: the least margin the chain's legs after the first were certified with
+        self.tail_margin = -math.inf
+        self._grown: dict[float, tuple] = {}  # margin -> grown obstacles and walls
         self.turning = scenario.field is not None and scenario.field.turning
+        self.resume_failed = False  # this replan has found the current plan blocked
+
+    def scene(self, starts, goals, margin: float, field: FieldSettings | None = None) -> Scenario:
+        """The planning scene (see :func:`_inflated`), its obstacles grown once per margin."""
+        if margin not in self._grown:
+            if len(self._grown) > 16:  # shrunken margins near the goal vary: keep a few
+                self._grown.clear()
+            self._grown[margin] = _grown(self.scenario, margin)
+        return _inflated(self.scenario, starts, goals, margin, field, self._grown[margin])
+
+    def certify_chain(self, measured: np.ndarray, chain: list[_Leg], margin: float):
+        """The certificate of ``chain`` run from ``measured`` in the scene grown
+        by ``margin``, and whether it checked the first leg alone: the legs
+        after it run between fixed waypoints, unchanged since a certificate
+        accepted them with ``tail_margin`` (enough when >= ``margin``)."""
+        head = len(chain) > 1 and self.tail_margin >= margin
+        table = _controls(chain[:1] if head else chain, self.n)
+        ends = measured + table.displacement()
+        return certify(self.scene(measured, ends, margin), table, tol=CERT_TOL), head
 
     def planning_field(self) -> FieldSettings | None:
         """The field new plans are solved with: from the heading it has now."""
@@ -414,12 +473,12 @@ class _Replanner:
         return FieldSettings(f.max_turn_rate, self.heading, f.switch_cost) if self.turning else f
 
     def margin_for(self, measured: np.ndarray) -> float:
-        here = self.checker.sweep(0.0, 0.0, measured, measured)[1]
+        here = self.checker.clearance(measured)
         return max(0.0, min(self.settings.margin, SHRINK * here, SHRINK * self.goal_clearance))
 
     def __call__(self, now: float, measured: np.ndarray) -> Replan:
         t0 = time.perf_counter()
-        self.stopped = False
+        self.stopped = self.resume_failed = False
         first = self.count == 0
         self.count += 1
         limit = self.settings.time_limit
@@ -429,6 +488,11 @@ class _Replanner:
         why = ""
         from ..solve import solve  # solve imports the search stack; keep this module light
 
+        if not first and self.field_table is not None:
+            followed = self._follow(now, t0, measured, margin)
+            if followed is not None:
+                return followed
+            why = "the move-while-turning plan, corrected to the measurement, was rejected"
         if not first:
             shifted = _shifted(self.chain, measured, self.goals, self.scenario.max_speeds,
                                self.heading, self.turning)
@@ -436,13 +500,18 @@ class _Replanner:
             ends = measured + table.displacement()
             miss = float(np.max(np.hypot(*(ends - self.goals).T), initial=0.0))
             for share in MARGIN_SHARES:
-                scene = _inflated(self.scenario, measured, ends, share * margin)
-                cert = certify(scene, table, tol=CERT_TOL)
+                cert, head = self.certify_chain(measured, shifted, share * margin)
                 if cert.ok and miss <= GOAL_SLACK * self.tolerance:
+                    if not head:
+                        self.tail_margin = share * margin
                     return self._apply(now, t0, Outcome.WARM, share * margin, shifted,
                                        "the current plan, shifted to the measurement, is certified")
-            why = (f"shifted plan rejected: {cert.violations[0]}" if not cert.ok else
-                   f"shifted plan rejected: it ends {miss:.3g} from the goals")
+            why = _join(why, f"shifted plan rejected: {cert.violations[0]}" if not cert.ok else
+                        f"shifted plan rejected: it ends {miss:.3g} from the goals")
+            resumed = self._resume(now, t0, measured, margin, why)
+            if resumed is not None:
+                return resumed
+            self.resume_failed = True  # no second try below
         deadline = t0 + limit
         # An optimal plan with the margin, then half of it; failing that, the
         # current plan if it can go on; only then a (slower) waypoint detour.
@@ -454,43 +523,72 @@ class _Replanner:
                 if resumed is not None:
                     return resumed
             if left <= 0:
-                why = _join(why, f"no time left to search ({limit:.3g} s)")
+                why = _join(why, f"no plan: no time left to search ({limit:.3g} s)")
                 break
-            plan = solve(_inflated(self.scenario, measured, self.goals, m, self.planning_field()),
+            plan = solve(self.scene(measured, self.goals, m, self.planning_field()),
                          time_limit=left / (len(tries) - k) if optimal_only else left,
                          seed=self.seed + self.count - 1, optimal_only=optimal_only)
             if plan.success:
+                self.tail_margin = m  # solve certified the whole plan in the scene grown by m
+                table = plan.controls if _moves_while_turning(plan.controls) else None
                 return self._apply(now, t0, Outcome.PLANNED if first else Outcome.SOLVED, m,
-                                   _chain_of(plan), _join(why, f"{plan.status.value}: {plan.message}"))
+                                   [] if table is not None else _chain_of(plan),
+                                   _join(why, f"{plan.status.value}: {plan.message}"), table)
         else:
             why = _join(why, f"no plan in {limit:.3g} s: {plan.message}")
         # Nothing runs this period; the plan stays, to be shifted again next time.
         self.stopped = True
         return self._apply(now, t0, Outcome.STOP, margin, self.chain,
-                           _join(why, "stopped for one period"))
+                           _join(why, "stopped for one period"), self.field_table)
+
+    def _follow(self, now, t0, measured, margin) -> Replan | None:
+        """The rest of the move-while-turning table, corrected to end on the
+        goals from ``measured``, if the certificate accepts it with the
+        margin or half of it."""
+        table = retarget(self.field_table, self.goals - measured, self.scenario.max_speeds,
+                         FOLLOW_SLACK * self.tolerance)
+        if table is None:
+            return None
+        ends = measured + table.displacement()
+        for share in MARGIN_SHARES:
+            if certify(self.scene(measured, ends, share * margin), table, tol=CERT_TOL).ok:
+                return self._apply(now, t0, Outcome.WARM, share * margin, [],
+                                   "the move-while-turning plan, corrected to the measurement, "
+                                   "is certified", table)
+        return None
 
     def _resume(self, now, t0, measured, margin, why) -> Replan | None:
         """The current plan, unchanged, if it is still collision-free from the
         measurement with the margin or half of it (it then ends off the goals
         by the drift, which the next replan corrects)."""
-        if not self.chain:
+        if self.resume_failed or (not self.chain and self.field_table is None):
             return None
-        current = _controls(self.chain, self.n)
-        ends = measured + current.displacement()
         for share in MARGIN_SHARES:
-            if certify(_inflated(self.scenario, measured, ends, share * margin), current,
-                       tol=CERT_TOL).ok:
+            if self.field_table is not None:
+                ends = measured + self.field_table.displacement()
+                ok = certify(self.scene(measured, ends, share * margin), self.field_table,
+                             tol=CERT_TOL).ok
+            else:
+                cert, head = self.certify_chain(measured, self.chain, share * margin)
+                ok = cert.ok
+                if ok and not head:
+                    self.tail_margin = share * margin
+            if ok:
                 return self._apply(now, t0, Outcome.CONTINUE, share * margin, self.chain,
-                                   _join(why, "no optimal plan; the current plan is still "
-                                              "collision-free, continued"))
+                                   _join(why, "the current plan is still collision-free, "
+                                              "continued"), self.field_table)
         return None
 
     def applied(self) -> Controls:
-        """The table to run until the next replan (empty after a stop)."""
-        return Controls([], [], np.zeros((0, self.n))) if self.stopped else _controls(self.chain, self.n)
+        """The table to run until the next replan (empty after a stop): the
+        move-while-turning table when one is followed (its rotations are
+        rows), else the chain's instant-jump table."""
+        if self.stopped:
+            return Controls([], [], np.zeros((0, self.n)))
+        return self.field_table if self.field_table is not None else _controls(self.chain, self.n)
 
-    def _apply(self, now, t0, outcome, margin, chain, message) -> Replan:
-        self.chain = chain
+    def _apply(self, now, t0, outcome, margin, chain, message, table=None) -> Replan:
+        self.chain, self.field_table = chain, table
         cost = self.applied().total_time
         return Replan(float(now), outcome, time.perf_counter() - t0, float(margin), float(cost), message)
 
@@ -537,14 +635,21 @@ class _GainEstimate:
         peak = np.abs(table.speeds).max(axis=0)  # each robot's largest commanded speed
         moving = peak > 0
         pace = float(np.min(g[moving] * self.top[moving] / peak[moving])) if moving.any() else 1.0
-        return Controls(table.headings, table.durations / pace, table.speeds * (pace / g)), pace
+        # Rows that turn the field keep their duration (the field's rate is
+        # fixed): each robot's speed there is its planned one over its gain,
+        # within its top speed; straight rows run at the pace.
+        turning = (table.turn_rates != 0)[:, None]
+        speeds = np.where(turning, np.clip(table.speeds / g, -self.top, self.top),
+                          table.speeds * (pace / g))
+        durations = np.where(turning[:, 0], table.durations, table.durations / pace)
+        return Controls(table.headings, durations, speeds, table.turn_rates), pace
 
     def commanded(self, table: Controls, applied: float) -> None:
         """Record the displacement ``table`` commands over its first ``applied`` seconds."""
         ends = np.cumsum(table.durations)
         used = np.clip(np.minimum(ends, applied) - (ends - table.durations), 0.0, None)
-        dirs = np.stack([np.cos(table.headings), np.sin(table.headings)], axis=1)
-        self.sent = (table.speeds * used[:, None]).T @ dirs if len(table) else np.zeros_like(self.sent)
+        chords = heading_integral(table.headings, table.turn_rates, used).reshape(-1, 2)  # arcs too
+        self.sent = table.speeds.T @ chords if len(table) else np.zeros_like(self.sent)
 
 
 class _Log:
@@ -637,6 +742,15 @@ def _moving_time(table: Controls, elapsed: float) -> float:
     ends = np.cumsum(table.durations)
     ran = np.clip(np.minimum(ends, elapsed) - (ends - table.durations), 0.0, None)
     return float(ran[table.turn_rates == 0].sum())
+
+
+def _planned_time(planned: Controls, run: Controls, elapsed: float) -> float:
+    """Seconds into ``planned`` that ``elapsed`` seconds of ``run`` (the same
+    rows at other durations: the gain-compensated table) correspond to."""
+    row, into = _row_at(run, elapsed)
+    if row is None:
+        return planned.total_time
+    return float(planned.durations[:row].sum() + into * planned.durations[row] / run.durations[row])
 
 
 def _row_at(table: Controls, tau: float):
@@ -755,7 +869,13 @@ class Controller:
         elapsed = t - self._start
         if self._gains is not None:
             self._gains.commanded(self._table, elapsed)
-        if not self._replanner.stopped:
+        followed = self._replanner.field_table
+        if self._replanner.stopped:
+            pass
+        elif followed is not None:  # the same rows as the table run, at their own pace
+            self._replanner.field_table = _rest_of(followed, _planned_time(followed, self._table,
+                                                                           elapsed))
+        else:
             self._replanner.chain = _advance(self._replanner.chain,
                                              _moving_time(self._table, elapsed) * self._pace)
         if len(self._table):
@@ -778,7 +898,7 @@ class Controller:
         table, self._pace = self._replanner.applied(), 1.0
         if self._gains is not None:
             table, self._pace = self._gains.compensated(table)
-        if self._rate is not None and len(table):
+        if self._rate is not None and len(table) and self._replanner.field_table is None:
             table = stop_and_turn(table, self._rate, self.heading)
         self._table, self._start = table, float(t)
         record = Replan(record.time, record.outcome, record.planning_time_s, record.margin,

@@ -49,7 +49,7 @@ from .cost import CostModel, check_rate as _check_rate, fold_angle, reduced_angl
 from .plan import Controls, Piece, Plan, Status, heading_integral
 from ..problem.scenario import Scenario
 
-__all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field",
+__all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field", "retarget",
            "rotation_time"]
 
 #: Best-ranked schedules (by stop-and-turn time) also tried moving while turning.
@@ -256,6 +256,39 @@ def _close_goal_gap(ctl: Controls, target: np.ndarray, b: np.ndarray) -> Control
         dv = np.linalg.lstsq(M, residual[i], rcond=None)[0]  # the minimum-norm correction
         speeds[room, i] = np.clip(speeds[room, i] + dv, -b[i], b[i])
     return Controls(ctl.headings, ctl.durations, speeds, ctl.turn_rates)
+
+
+#: Factors by which :func:`retarget` may stretch the straight rows (their
+#: robots then have speed to spare for the correction), tried in turn.
+STRETCH = (1.0, 1.02, 1.05, 1.1, 1.2, 1.35, 1.5)
+
+
+def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None:
+    """``table`` (rotation rows and headings kept) corrected to make the
+    displacement ``target`` (n, 2) to within ``tol``: each robot's
+    minimum-norm speed correction, over the straight rows stretched by the
+    least factor in :data:`STRETCH` that leaves the speed for it. None when
+    even the largest does not. A closed loop uses it to keep following a
+    move-while-turning table from a measured position.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ctl = Controls([0.0, 0.0], [1.0, 1.0], [[1.0], [0.0]], [0.0, 1.0])
+    >>> out = retarget(ctl, [[1.1, 0.0]], [1.0], 1e-9)  # robot at top speed: rows stretch
+    >>> bool(np.allclose(out.displacement(), [[1.1, 0.0]])), round(float(out.durations[0]), 2)
+    (True, 1.1)
+    """
+    b = np.asarray(max_speeds, dtype=float).reshape(-1)
+    target = np.asarray(target, dtype=float).reshape(-1, 2)
+    straight = table.turn_rates == 0
+    for s in STRETCH:
+        durations = np.where(straight, table.durations * s, table.durations)
+        speeds = np.where(straight[:, None], table.speeds / s, table.speeds)
+        out = _close_goal_gap(Controls(table.headings, durations, speeds, table.turn_rates), target, b)
+        if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol:
+            return out
+    return None
 
 
 @dataclass(frozen=True)
