@@ -408,6 +408,7 @@ class _ContactChecker:
                          if hasattr(o, "vertices")]
         for _, poly in self.polygons:
             shapely.prepare(poly)
+        self._polys = np.array([poly for _, poly in self.polygons], dtype=object)
         self.tol = scenario.frame.tolerance(CONTACT_TOL)
 
     def clearance(self, p: np.ndarray) -> float:
@@ -422,8 +423,7 @@ class _ContactChecker:
         for _, obs in self.disks:
             gaps.append(float(np.min(np.hypot(*(p - obs.center).T) - self.radii - obs.radius)))
         if self.polygons:
-            polys = np.array([poly for _, poly in self.polygons], dtype=object)
-            gaps.append(float(np.min(shapely.distance(shapely.points(p)[:, None], polys[None, :])
+            gaps.append(float(np.min(shapely.distance(shapely.points(p)[:, None], self._polys[None, :])
                                      - self.radii[:, None])))
         if self.workspace is not None:
             xmin, ymin, xmax, ymax = self.workspace.bounds
@@ -456,12 +456,17 @@ class _ContactChecker:
             hits += [(s[r], "robot-obstacle", self.names[r], f"obstacles[{k}]")
                      for r in np.flatnonzero(np.isfinite(s))]
             gaps.append(float(np.min(_min_distance(d0 - obs.center, dv) - self.radii - obs.radius)))
-        for k, poly in self.polygons:
-            seg = _segments(p0, p1)
-            for r in np.flatnonzero(_touches_polygon(seg, poly, self.radii, self.tol)):
+        if self.polygons:  # every robot against every polygon in one vectorized call
+            seg = _segments(p0, p1)[:, None]
+            dist = shapely.distance(seg, self._polys[None, :])  # (n, P)
+            touching = (dist < self.radii[:, None] - self.tol) | (
+                shapely.intersects(seg, self._polys[None, :])
+                & ~shapely.touches(seg, self._polys[None, :]))
+            for q, r in zip(*np.nonzero(touching.T)):  # polygon by polygon, as listed
+                k, poly = self.polygons[q]
                 hits.append((_bisect_polygon(p0[r], p1[r], self.radii[r], poly, self.tol),
                              "robot-obstacle", self.names[r], f"obstacles[{k}]"))
-            gaps.append(float(np.min(shapely.distance(seg, poly) - self.radii)))
+            gaps.append(float(np.min(dist - self.radii[:, None])))
         if self.workspace is not None:
             s = _first_wall(p0, p1, self.radii, self.workspace.bounds, self.tol)
             hits += [(s[r], "robot-workspace", self.names[r], "workspace")

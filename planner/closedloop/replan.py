@@ -528,6 +528,9 @@ class _Replanner:
             plan = solve(self.scene(measured, self.goals, m, self.planning_field()),
                          time_limit=left / (len(tries) - k) if optimal_only else left,
                          seed=self.seed + self.count - 1, optimal_only=optimal_only)
+            # importing a stage's modules (the first search, the first fallback)
+            # is start-up, outside solve's clock: not this replan's time either
+            deadline += float(plan.stats.extra.get("startup_s", 0.0))
             if plan.success:
                 self.tail_margin = m  # solve certified the whole plan in the scene grown by m
                 table = plan.controls if _moves_while_turning(plan.controls) else None

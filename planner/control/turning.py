@@ -43,7 +43,7 @@ import numpy as np
 from .._enum import Choice
 from ..certificate import certify
 from .. import budget as split
-from ..budget import Budget, past
+from ..budget import Amount, Budget, past
 from ..errors import DeadlineExceeded
 from .cost import CostModel, check_rate as _check_rate, fold_angle, reduced_angle, rotation_time
 from .plan import Controls, Piece, Plan, Status, heading_integral
@@ -360,6 +360,18 @@ def _wall_box(scenario: Scenario):
     return lo, hi
 
 
+def _first_grace(budget: Budget) -> Amount:
+    """The overrun the stop-and-turn certificate of the plan in hand may use:
+    :data:`planner.budget.TURNING_SHARE` of the limit (this stage's share,
+    which a loaded machine's instant stages may have eaten into), at least
+    :data:`planner.budget.CERT_GRACE`. That table is as collision-free as the
+    certified instant plan (nobody moves while the field turns): a plan in
+    hand is not thrown away for want of its re-check."""
+    whole = budget.initial
+    return Amount(max(split.CERT_GRACE.seconds, split.TURNING_SHARE * whole.seconds),
+                  max(split.CERT_GRACE.work, split.TURNING_SHARE * whole.work))
+
+
 def _candidate_tables(plan: Plan) -> list[tuple[tuple[Piece, ...], Controls]]:
     """(schedule, table) pairs: the plan's own, and for a plan of one set of
     optimal steps the cyclic shifts of the in-order schedule and their
@@ -393,9 +405,10 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
     holds a :class:`TurningResult` as a mapping.
 
     Stop-and-turn of the plan's own table is always computed, and certified
-    within the budget plus :data:`planner.budget.CERT_GRACE` (a plan of
-    many rotations that cannot be certified in time is ``not_found``, not
-    late); the other candidates and the LP only within the budget.
+    within the budget plus :data:`planner.budget.TURNING_SHARE` of the limit
+    (this stage's share, which the instant stages may have overrun; a plan
+    of many rotations that cannot be certified even then is ``not_found``);
+    the other candidates and the LP only within the budget.
     ``budget`` (:mod:`planner.budget`) replaces ``time_limit``.
     """
     scenario = plan.scenario
@@ -423,7 +436,7 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
         st_table = stop_and_turn(table, W, H)
         if not rank:
             try:
-                cert = certify(scenario, st_table, deadline=budget.extended(split.CERT_GRACE))
+                cert = certify(scenario, st_table, deadline=budget.extended(_first_grace(budget)))
             except DeadlineExceeded:
                 return replace(plan, status=Status.NOT_FOUND, message=f"the stop-and-turn table "
                                f"({len(st_table)} rows) could not be certified within "
