@@ -428,7 +428,8 @@ def _search_optimal(scenario, steps, schedule, controls, seed, t0, space, budget
     from .coordination.search import SearchStatus, search
 
     try:
-        found = search(space, budget=searching, seed=seed, rank=rank)
+        ranked = {} if rank is None else {"rank": rank}  # the paper's call when time is the cost
+        found = search(space, budget=searching, seed=seed, **ranked)
     except BackendError as exc:  # a planner bug must not take the user's run down
         extra["search_error"] = str(exc)
         return _failed(scenario, steps, schedule, controls, seed, t0,

@@ -235,7 +235,7 @@ def test_where_the_scene_sits_does_not_change_the_run(fig6):
 def _corridor_replanner():
     """A point robot going (0, 0) -> (4, 0) past a small disk at (3, 0.2), with
     no time to search: what the fallbacks do is all that is left."""
-    from planner.closedloop.feedback import _ContactChecker
+    from planner.closedloop.contact import ContactChecker as _ContactChecker
     from planner.closedloop.replan import _advance, _chain_of, _Replanner
 
     sc = Scenario.from_arrays([[0.0, 0.0]], [[4.0, 0.0]], radii=0.0,

@@ -95,10 +95,11 @@ from .._arrays import read_only as _ro, real_array
 from .._enum import Choice
 from ..certificate import certify
 from ..errors import InputError
-from .feedback import _check_nonneg, _check_positive, _ContactChecker
+from .contact import ContactChecker, check_nonneg as _check_nonneg, check_positive as _check_positive
 from ..control.plan import Controls, Piece, Plan, heading_integral
 from ..control.turning import retarget, stop_and_turn
-from ..problem.scenario import DiskObstacle, FieldSettings, PolygonObstacle, Scenario, Workspace
+from ..problem.scenario import (DiskObstacle, FieldSettings, PolygonObstacle, Scenario, Workspace,
+                                check_seed)
 from ..control.steps import StepPlan, optimal_steps
 
 __all__ = ["ReplanSettings", "Outcome", "Replan", "Command", "Controller", "replanning_summary",
@@ -809,8 +810,6 @@ class Controller:
                  seed: int | None = None):
         if not isinstance(scenario, Scenario):
             raise InputError(f"scenario: expected a planner.Scenario, got {type(scenario).__name__}")
-        from ..problem.scenario import check_seed
-
         self.settings = ReplanSettings(period=period, margin=margin, time_limit=time_limit,
                                        initial_time_limit=initial_time_limit,
                                        estimate_gains=estimate_gains)
@@ -820,7 +819,7 @@ class Controller:
             raise InputError(f"hold_at_goal: expected True or False, got {hold_at_goal!r}")
         self.hold_at_goal = hold_at_goal
         seed = scenario.planner.seed if seed is None else check_seed(seed, "seed")
-        self._replanner = _Replanner(scenario, self.settings, _ContactChecker(scenario), seed,
+        self._replanner = _Replanner(scenario, self.settings, ContactChecker(scenario), seed,
                                      self.tolerance)
         field = scenario.field
         self._rate = field.max_turn_rate if field is not None and field.turning else None
