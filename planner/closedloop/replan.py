@@ -134,7 +134,7 @@ GOAL_SLACK = 0.1
 #: rotation its straight rows cannot correct an error across their
 #: headings, and turning back for a few millimetres would cost a rotation.
 #: It is certified up to where it ends; the next replan corrects the rest.
-FOLLOW_SLACK = 0.5
+FOLLOW_SLACK = 0.9
 
 #: Weight of the gain estimate's prior (gain 1), in periods of full-speed
 #: travel, and the range an estimate is clipped to.
