@@ -68,7 +68,28 @@ def _add_plan(sub) -> None:
     p.add_argument("--switch-cost", type=float, metavar="S",
                    help="seconds (>= 0) charged per heading switch when plans are ranked; "
                         "overrides the scenario's field.switch_cost (default 0)")
+    p.add_argument("--portfolio", type=int, metavar="K",
+                   help="plan with K seeds at once on a pool of 2 processes and keep the best "
+                        "by the cost model (1 to 64; default the scenario's planner.portfolio, 1: "
+                        "off); the pool's start-up is not counted")
     p.set_defaults(func=_cmd_plan)
+
+
+def _solve_command(scenario, portfolio: int, **settings):
+    """solve(), or with ``portfolio`` > 1 solve_portfolio() on a pool started
+    here: its start-up joins the plan's ``startup_s`` (not charged)."""
+    from dataclasses import replace
+
+    from .solve import solve
+
+    if portfolio == 1:
+        return solve(scenario, **settings)
+    from .portfolio import Pool, solve_portfolio
+
+    with Pool() as pool:
+        plan = solve_portfolio(scenario, candidates=portfolio, pool=pool, **settings)
+    extra = dict(plan.stats.extra, startup_s=plan.stats.extra.get("startup_s", 0.0) + pool.startup_s)
+    return replace(plan, stats=replace(plan.stats, extra=extra))
 
 
 def _check_output(path: str, flag: str) -> None:
@@ -152,12 +173,13 @@ def _write_reserve(scenario, csv: bool, limit: float) -> float:
     plan file re-certifies the rotations)."""
     from .budget import WRITE_FIELD_SHARE
     from .control.steps import optimal_steps
-    from .planfile import file_numbers
+    from .planfile import file_numbers, written_obstacles
 
     eta = optimal_steps(scenario.displacements, scenario.max_speeds).eta
     rows = max(eta + eta // 2, ROWS_PER_ROBOT * scenario.n_robots if scenario.obstacles else 0)
     numbers = file_numbers(scenario, eta=eta, rows=rows, pieces=rows, csv=csv)
-    need = WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers + WRITE_S_PER_OBSTACLE * len(scenario.obstacles)
+    need = (WRITE_RESERVE_S + WRITE_S_PER_NUMBER * numbers
+            + WRITE_S_PER_OBSTACLE * len(written_obstacles(scenario)))
     turning = scenario.field is not None and scenario.field.turning
     field = WRITE_FIELD_SHARE * limit if turning else 0.0
     return min(need, WRITE_SHARE_MAX * limit) + field
@@ -193,16 +215,18 @@ def _cmd_plan(args) -> int:
     startup_s = warm_up_stack(Stack.READING, Stack.CORE)
     started = time.perf_counter()
     from ._atomic import write_all_or_none
+    from .budget import Budget
     from .control.cost import CostModel
     from .planfile import write_controls_csv, write_plan
-    from .problem.scenario import (FieldSettings, PlannerSettings, check_seed, check_switch_cost,
+    from .problem.scenario import (FieldSettings, check_portfolio, check_seed, check_switch_cost,
                                    check_time_limit, check_work_limit, load_scenario)
-    from .solve import check_gap, solve
+    from .solve import check_gap, unplanned
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     work_limit = None if args.work_limit is None else check_work_limit(args.work_limit, "--work-limit")
     gap = None if args.gap is None else check_gap(args.gap, "--gap")
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
+    portfolio = None if args.portfolio is None else check_portfolio(args.portfolio, "--portfolio")
     switch_cost = None if args.switch_cost is None else check_switch_cost(args.switch_cost,
                                                                           "--switch-cost")
     _check_output(args.output, "-o")
@@ -215,7 +239,15 @@ def _cmd_plan(args) -> int:
 
         check_output(args.plot, FIGURE_FORMATS, option="--plot")
         _check_output(args.plot, "--plot")
-    scenario = load_scenario(args.scenario)
+    reading: list = []  # the budget a map is read under: the command's limits, from now
+
+    def budget_for(settings):
+        reading.append(Budget.of(settings.time_limit if time_limit is None else time_limit,
+                                 settings.work_limit if work_limit is None else work_limit, start=started))
+        return reading[0]
+
+    scenario = load_scenario(args.scenario, budget_for=budget_for)
+    read_work = int(reading[0].spent) if reading else 0
     if switch_cost is not None:
         scenario = scenario.with_settings(field=replace(scenario.field or FieldSettings(),
                                                         switch_cost=switch_cost))
@@ -225,11 +257,23 @@ def _cmd_plan(args) -> int:
     startup_s += late_s
     started += late_s
     limit = scenario.planner.time_limit if time_limit is None else time_limit
+    works = scenario.planner.work_limit if work_limit is None else work_limit
     reserve = _write_reserve(scenario, args.csv is not None, limit)
     left = limit - (time.perf_counter() - started) - reserve
     solve_started = time.perf_counter()
-    plan = solve(scenario, time_limit=max(left, MIN_SOLVE_S), seed=seed,
-                 optimal_only=True if args.optimal_only else None, gap=gap, work_limit=work_limit)
+    source = scenario.map_source
+    if source is not None and not source.complete:  # the map took the whole limit: no planning
+        plan = unplanned(scenario, f"timed out: reading the map {source.path} took {read_s:.3g} s "
+                                   f"of the {limit:g} s time limit" + (f" ({read_work} of {works} units "
+                                                                        f"of work)" if works else "")
+                         + "; the plan was not searched", scenario.planner.seed if seed is None else seed,
+                         {"out_of_time": "map reading", "work": 0,
+                          "stopped_by": getattr(reading[0].exhausted(), "value", "time")})
+    else:
+        plan = _solve_command(scenario, scenario.planner.portfolio if portfolio is None else portfolio,
+                              time_limit=max(left, MIN_SOLVE_S), seed=seed,
+                              optimal_only=True if args.optimal_only else None, gap=gap,
+                              work_limit=None if works is None else max(works - read_work, 1))
     # what solve() imported between its stages is start-up too (not charged)
     postponed = plan.stats.extra.get("startup_s", 0.0)
     startup_s += postponed
@@ -237,17 +281,17 @@ def _cmd_plan(args) -> int:
     solve_started += postponed
     solve_s = time.perf_counter() - solve_started
     message = plan.message
-    if left < MIN_SOLVE_S and not plan.success:
+    if left < MIN_SOLVE_S and not plan.success and (source is None or source.complete):
         message = (f"timed out: reading the scenario took {read_s:.3g} s of the {limit:g} s time "
                    f"limit, {reserve:.3g} s are kept for writing ({plan.message})")
     extra = dict(plan.stats.extra, command={"time_limit_s": limit, "startup_s": startup_s,
-                                             "read_s": read_s,
+                                             "read_s": read_s, "read_work": read_work,
                                              "solve_time_limit_s": max(left, MIN_SOLVE_S),
                                              "solve_s": solve_s, "write_reserve_s": reserve})
     used = plan.scenario.planner  # the plan file records the command's limit
     plan = replace(plan, message=message, stats=replace(plan.stats, extra=extra),
                    scenario=plan.scenario.with_settings(
-                       planner=PlannerSettings(limit, used.seed, used.optimal_only, used.work_limit)))
+                       planner=replace(used, time_limit=limit, work_limit=works)))
     plan = _fit_for_writing(plan, args.csv is not None, limit - (time.perf_counter() - started))
     # Every output is rendered to a temporary first: all appear, or none does.
     # solve() certified the plan (its controls are untouched here): no second certificate.
@@ -269,7 +313,7 @@ def _cmd_plan(args) -> int:
         outputs.append((args.plot, draw))
     write_all_or_none(outputs)
     total = time.perf_counter() - started - sum(plot_s)
-    work = "" if used.work_limit is None else f"work {plan.stats.extra.get('work', 0)} of {used.work_limit}, "
+    work = "" if works is None else f"work {read_work + plan.stats.extra.get('work', 0)} of {works}, "
     model = CostModel.of(plan.scenario)
     ranked = "" if model.is_time else (f", model cost {model.cost(plan.controls):.6g} "
                                        f"({len(plan.controls)} rows)")
@@ -359,6 +403,10 @@ def _add_simulate(sub) -> None:
                    help="replan: std of the error of each measured coordinate (default 0)")
     p.add_argument("--replan-time-limit", type=_real("> 0"), metavar="S",
                    help="replan: seconds one replan may take, at most the period (default period / 2)")
+    p.add_argument("--work-limit", type=_integer(1), metavar="W",
+                   help="replan: units of work (>= 1) one replan's searches share instead of the "
+                        "clock: the same records on any machine at any load (default the "
+                        "scenario's planner.work_limit)")
     p.add_argument("--no-gain-estimate", action="store_true",
                    help="replan: do not estimate the robots' speed gains (plans then run at the "
                         "model's pace and robots drift at their own gains between replans)")
@@ -396,7 +444,7 @@ def _replayed_controls(args, scenario):
 
 _REPLAN_FLAGS = (("period", "--period"), ("margin", "--margin"),
                  ("measurement_noise", "--measurement-noise"), ("replan_time_limit", "--replan-time-limit"),
-                 ("no_gain_estimate", "--no-gain-estimate"))
+                 ("work_limit", "--work-limit"), ("no_gain_estimate", "--no-gain-estimate"))
 
 
 def _replan_settings(args):

@@ -63,13 +63,20 @@ def rings(polygons) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     index and size: edges of thousands of polygons at once."""
     sizes = np.array([len(p) for p in polygons], dtype=np.int64)
     verts = np.concatenate(polygons) if len(polygons) else np.zeros((0, 2))
+    return stacked_rings(verts, sizes)
+
+
+def stacked_rings(verts: np.ndarray, sizes: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`rings` of polygons already stacked: ``verts`` (N, 2), ``sizes`` (k,)
+    (``Scenario.polygon_stack``: a map's, made once)."""
+    sizes = np.asarray(sizes, dtype=np.int64)
     start = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
     nxt = np.arange(len(verts)) + 1
     nxt[start + sizes - 1] = start
     return verts, nxt, start, sizes
 
 
-def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.ndarray:
+def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int], ringed=None) -> np.ndarray:
     """The cells (i, j) (x = lo_x + c i, y = lo_y + c j) inside any of the
     rectilinear ``polygons`` whose vertices lie on the grid: a winding number
     summed from the vertical edges, O(vertices + cells).
@@ -82,9 +89,9 @@ def rasterize(polygons, lo: np.ndarray, c: float, shape: tuple[int, int]) -> np.
     """
     nx, ny = shape
     acc = np.zeros((nx + 1, ny + 1), np.int64)
-    if not len(polygons):
+    if not len(polygons if ringed is None else ringed[3]):
         return np.zeros(shape, bool)
-    verts, nxt, start, sizes = rings(polygons)
+    verts, nxt, start, sizes = rings(polygons) if ringed is None else ringed
     v = np.round((verts - lo) / c).astype(np.int64)
     a, b = v, v[nxt]
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
@@ -360,6 +367,29 @@ class Lattice:
         self._parked[key] = (nodes, edges)
         return nodes, edges
 
+
+    def cache_parked_blocks(self, keys, qs, rqs) -> None:
+        """:meth:`parked_blocks` of many disks (keys, centres (m, 2), radii
+        (m,)) at once, for those not cached yet: one vectorized pass."""
+        todo = [q for q, key in enumerate(keys) if key not in self._parked]
+        if not todo:
+            return
+        qs, rqs = np.asarray(qs, float)[todo], np.asarray(rqs, float)[todo]
+        reach = self.radius + rqs + self.margin
+        k = int(math.ceil(float(reach.max()) / self.h + math.sqrt(2))) + 1
+        c = np.round((qs - self.origin) / self.h).astype(np.int64)
+        di, dj = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
+        ii, jj = c[:, 0, None] + di.ravel(), c[:, 1, None] + dj.ravel()  # (m, w)
+        inside = (ii >= 0) & (ii < self.nx) & (jj >= 0) & (jj < self.ny)
+        us = ii * self.ny + jj
+        p = self.origin + self.h * np.stack([ii, jj], axis=-1)
+        node = inside & (np.hypot(*(p - qs[:, None, :]).transpose(2, 0, 1)) < reach[:, None])
+        dirs = np.array(DIRS, float) * self.h
+        d = point_segment_distance(qs[:, None, None, :], p[:, :, None, :], p[:, :, None, :] + dirs)
+        edge = inside[:, :, None] & (d < reach[:, None, None])
+        edge_ids = us[:, :, None] * 8 + np.arange(8)
+        for row, key in enumerate(keys[q] for q in todo):
+            self._parked[key] = (us[row][node[row]], edge_ids[row][edge[row]])
 
 def astar(lat: Lattice, seeds, goals: dict, goal_point, *, blocked_nodes=frozenset(),
           blocked_edges=frozenset(), limit: float = math.inf, deadline=None) -> list[int] | None:
