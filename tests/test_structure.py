@@ -31,7 +31,6 @@ LONG_FUNCTIONS = {
 #: (the modules of each cycle). Remove an entry once it is broken.
 CYCLES = {
     frozenset({"planner.problem.maps", "planner.problem.scenario"}),
-    frozenset({"planner.closedloop.feedback", "planner.closedloop.replan"}),
 }
 
 

@@ -43,13 +43,13 @@ import numpy as np
 from .._enum import Choice
 from ..certificate import certify
 from .. import budget as split
-from ..budget import Budget, past
+from ..budget import Amount, Budget, past
 from ..errors import DeadlineExceeded
 from .cost import CostModel, check_rate as _check_rate, fold_angle, reduced_angle, rotation_time
 from .plan import Controls, Piece, Plan, Status, heading_integral
 from ..problem.scenario import Scenario
 
-__all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field",
+__all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field", "retarget",
            "rotation_time"]
 
 #: Best-ranked schedules (by stop-and-turn time) also tried moving while turning.
@@ -258,6 +258,39 @@ def _close_goal_gap(ctl: Controls, target: np.ndarray, b: np.ndarray) -> Control
     return Controls(ctl.headings, ctl.durations, speeds, ctl.turn_rates)
 
 
+#: Factors by which :func:`retarget` may stretch the straight rows (their
+#: robots then have speed to spare for the correction), tried in turn.
+STRETCH = (1.0, 1.02, 1.05, 1.1, 1.2, 1.35, 1.5)
+
+
+def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None:
+    """``table`` (rotation rows and headings kept) corrected to make the
+    displacement ``target`` (n, 2) to within ``tol``: each robot's
+    minimum-norm speed correction, over the straight rows stretched by the
+    least factor in :data:`STRETCH` that leaves the speed for it. None when
+    even the largest does not. A closed loop uses it to keep following a
+    move-while-turning table from a measured position.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ctl = Controls([0.0, 0.0], [1.0, 1.0], [[1.0], [0.0]], [0.0, 1.0])
+    >>> out = retarget(ctl, [[1.1, 0.0]], [1.0], 1e-9)  # robot at top speed: rows stretch
+    >>> bool(np.allclose(out.displacement(), [[1.1, 0.0]])), round(float(out.durations[0]), 2)
+    (True, 1.1)
+    """
+    b = np.asarray(max_speeds, dtype=float).reshape(-1)
+    target = np.asarray(target, dtype=float).reshape(-1, 2)
+    straight = table.turn_rates == 0
+    for s in STRETCH:
+        durations = np.where(straight, table.durations * s, table.durations)
+        speeds = np.where(straight[:, None], table.speeds / s, table.speeds)
+        out = _close_goal_gap(Controls(table.headings, durations, speeds, table.turn_rates), target, b)
+        if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol:
+            return out
+    return None
+
+
 @dataclass(frozen=True)
 class TurningResult:
     """What :func:`plan_for_field` compared (seconds)."""
@@ -327,6 +360,18 @@ def _wall_box(scenario: Scenario):
     return lo, hi
 
 
+def _first_grace(budget: Budget) -> Amount:
+    """The overrun the stop-and-turn certificate of the plan in hand may use:
+    :data:`planner.budget.TURNING_SHARE` of the limit (this stage's share,
+    which a loaded machine's instant stages may have eaten into), at least
+    :data:`planner.budget.CERT_GRACE`. That table is as collision-free as the
+    certified instant plan (nobody moves while the field turns): a plan in
+    hand is not thrown away for want of its re-check."""
+    whole = budget.initial
+    return Amount(max(split.CERT_GRACE.seconds, split.TURNING_SHARE * whole.seconds),
+                  max(split.CERT_GRACE.work, split.TURNING_SHARE * whole.work))
+
+
 def _candidate_tables(plan: Plan) -> list[tuple[tuple[Piece, ...], Controls]]:
     """(schedule, table) pairs: the plan's own, and for a plan of one set of
     optimal steps the cyclic shifts of the in-order schedule and their
@@ -360,9 +405,10 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
     holds a :class:`TurningResult` as a mapping.
 
     Stop-and-turn of the plan's own table is always computed, and certified
-    within the budget plus :data:`planner.budget.CERT_GRACE` (a plan of
-    many rotations that cannot be certified in time is ``not_found``, not
-    late); the other candidates and the LP only within the budget.
+    within the budget plus :data:`planner.budget.TURNING_SHARE` of the limit
+    (this stage's share, which the instant stages may have overrun; a plan
+    of many rotations that cannot be certified even then is ``not_found``);
+    the other candidates and the LP only within the budget.
     ``budget`` (:mod:`planner.budget`) replaces ``time_limit``.
     """
     scenario = plan.scenario
@@ -390,7 +436,7 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
         st_table = stop_and_turn(table, W, H)
         if not rank:
             try:
-                cert = certify(scenario, st_table, deadline=budget.extended(split.CERT_GRACE))
+                cert = certify(scenario, st_table, deadline=budget.extended(_first_grace(budget)))
             except DeadlineExceeded:
                 return replace(plan, status=Status.NOT_FOUND, message=f"the stop-and-turn table "
                                f"({len(st_table)} rows) could not be certified within "
