@@ -85,6 +85,7 @@ class Stage(str, enum.Enum):
     WAVES = "waves"
     STRAIGHT_LINES = "straight-line check"  #: the repeated in-order schedule's test
     TURNING = "turning"
+    GROUPED = "grouped legs"
 
 
 class Limit(str, enum.Enum):
