@@ -134,6 +134,7 @@ VERIFY_RESERVE = Amount.of_seconds(0.005)
 BOUND_SHARE = 0.15
 WAVES_SHARE = 0.6
 SECOND_WAVES = Amount.of_seconds(0.2)
+GROUPED_SHARE = 0.5  #: of what is left after one at a time and the waves: grouped legs
 PROBE_SHARE = 0.25  #: of the fallbacks' budget, for the first one-at-a-time plan's probe
 LEG = Amount.of_seconds(0.05)
 CHAIN_CERT_LEGS = 8

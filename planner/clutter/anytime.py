@@ -34,6 +34,7 @@ from ..control.cost import CostModel
 from ..control.plan import Controls, Leg, Piece, Plan, Stats, Status, count_switches
 from ..problem.scenario import Scenario
 from ..control.steps import optimal_steps
+from .grouped import plan_grouped
 
 __all__ = ["DecoupledResult", "plan_decoupled", "chain_legs", "DEFAULT_GAP"]
 
@@ -140,6 +141,24 @@ def _waves_candidate(scenario: Scenario, budget: Budget, seed: int, row_cost,
 
 #: Rows of the probe table that measures the certificate on a scene.
 PROBE_ROWS = 8
+
+
+def _grouped_candidate(scenario: Scenario, roadmap, order, budget: Budget) -> _Waves:
+    """Grouped legs (:mod:`planner.clutter.grouped`) along grid paths in the
+    one-at-a-time ``order``, certified within ``budget``."""
+    none = _Waves.none
+    try:
+        res = plan_grouped(scenario, roadmap, order, budget=budget)
+        if not res.found:
+            return none(res.message)
+        legs = chain_legs(list(res.configs), scenario.max_speeds)
+        controls = controls_of(legs)
+        cert = certify(scenario, controls, deadline=budget)
+    except DeadlineExceeded as exc:
+        return none(f"grouped legs: timed out in the {exc.stage.value}")
+    if not cert.ok:  # every leg is a parallel move between free cell centres: a bug if it happens
+        return none(f"{res.message}, rejected by the certificate: {cert.violations[0]}")
+    return _Waves(legs, res.configs, controls, cert, controls.total_time, time.perf_counter(), res.message)
 
 
 def _certificate_row_cost(scenario: Scenario, budget: Budget, movers: str = "all") -> Amount:
@@ -327,7 +346,14 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
     elif waves.found:  # certified first, then the cheaper one at a time
         history = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
         history = [h for q, h in enumerate(history) if q == 0 or h[1] < history[0][1]]
-    if legs and best_score > (1 + gap) * lower and budget.less(reserve).exhausted() is None:
+    grouped = _grouped_candidate(scenario, roadmap, first.order, budget.share(split.GROUPED_SHARE, reserve))
+    if grouped.found and model.cost(grouped.controls) < best_score:
+        best_legs, best_configs, best_cost, best_score = grouped.legs, grouped.configs, grouped.cost, \
+            model.cost(grouped.controls)
+        controls, cert, planner = grouped.controls, grouped.cert, "grouped"
+        history.append((grouped.found_at - t0, grouped.cost))
+    if legs and planner != "grouped" and best_score > (1 + gap) * lower \
+            and budget.less(reserve).exhausted() is None:
         from .sweep import improve
 
         better = improve(scenario, first, roadmap, deadline=budget.less(reserve), seed=seed,
@@ -348,6 +374,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
             elif cert2.ok and model.cost(ctl2) < best_score:
                 best_legs, best_configs, best_cost, best_score, controls, cert = \
                     better.legs, better.configs, ctl2.total_time, model.cost(ctl2), ctl2, cert2
+                planner = "prioritized+sweep"  # the sweep along the one-at-a-time paths beat all
                 history.append((time.perf_counter() - t0, best_cost))
             elif not cert2.ok:
                 improver += f"; rejected by the certificate: {cert2.violations[0]}"
@@ -355,8 +382,6 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
                 improver += "; not faster than the one-at-a-time plan"
     schedule = pieces_across(best_legs)
     moving = "one robot at a time" if best_legs is legs else "many robots at once"
-    if best_legs is not legs and best_legs is not waves.legs:
-        planner = "prioritized+sweep"  # the sweep along the one-at-a-time paths beat both
     lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0
     extra = dict(failed.stats.extra)
     first_cost_known = first_cost if first_certified else None  # a cost claimed is a cost checked
@@ -367,7 +392,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
                  time_to_first_s=None, stage_time_to_first_s=history[0][0],
                  roadmap_nodes=int(len(roadmap.nodes)), roadmap_spacing=roadmap.spacing,
                  path_lower_bounds=bounds.tolist(), lower_bound_gap=lb_gap, gap_target=gap,
-                 improver=improver, waves=waves.summary,
+                 improver=improver, waves=waves.summary, grouped=grouped.summary,
                  gap_history=[[t, c / failed.steps.cost - 1.0 if failed.steps.cost > 0 else 0.0]
                               for t, c in history],
                  min_clearance=cert.min_clearance)

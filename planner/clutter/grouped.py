@@ -54,6 +54,7 @@ DIAGONAL_COST = 2.001
 #: Path-search expansions per unit of work (one budget check each).
 EXPANSIONS_PER_UNIT = 1024
 
+
 _NEIGHBOURS = tuple((dx, dy) for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))) + \
     ((1, 1), (-1, -1), (-1, 1), (1, -1))
 
@@ -114,10 +115,11 @@ class _Grid:
         bx, by = divmod(b, ny)
         g = {a: 0.0}
         prev = {a: -1}
-        heap = [(0.0, 0.0, a)]
+        heap = [(0.0, -0.0, a)]
         pops = 0
         while heap:
             _, ga, u = heapq.heappop(heap)
+            ga = -ga
             if u == b:
                 out = [u]
                 while prev[out[-1]] >= 0:
@@ -145,7 +147,7 @@ class _Grid:
                 if gv < g.get(v, math.inf):
                     g[v] = gv
                     prev[v] = u
-                    heapq.heappush(heap, (gv + abs(bx - vx) + abs(by - vy), gv, v))
+                    heapq.heappush(heap, (gv + abs(bx - vx) + abs(by - vy), -gv, v))
         return None
 
     def move_class(self, u: int, v: int) -> int:
@@ -212,83 +214,107 @@ def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget) -> Group
         if path is None:
             return GroupedResult(None, f"grouped legs: robots[{i}] has no grid path in the order")
         paths[i] = path
-    steps = _schedule(grid, paths, order, np.asarray(scenario.max_speeds, float), budget)
-    configs = _configs(grid, paths, steps)
+    klass = [[grid.move_class(p[s], p[s + 1]) for s in range(len(p) - 1)] for p in paths]
+    legs, cost = _schedule(paths, klass, order, np.asarray(scenario.max_speeds, float), budget)
+    configs = _configs(grid, paths, legs)
     moves = sum(len(p) - 1 for p in paths)
     return GroupedResult(tuple(configs), f"grouped legs: {len(configs) - 1} legs, {moves} cell moves "
                          f"(one at a time: {moves})", len(configs) - 1, moves)
 
 
-def _schedule(grid: _Grid, paths, order, speeds: np.ndarray, budget: Budget) -> list[list[int]]:
-    """The robots moved by each leg (each one cell along its path)."""
-    n = len(paths)
-    rank = [0] * n
-    for k, i in enumerate(order):
-        rank[i] = k
-    at = [0] * n
-    where = {p[0]: i for i, p in enumerate(paths)}  # cell -> robot standing there
-    claims: dict[int, list[int]] = {}  # cell -> ranks of robots that still have to enter it
-    for i, p in enumerate(paths):
-        for u in p[1:]:
-            claims.setdefault(u, []).append(rank[i])
-    klass = [[grid.move_class(p[s], p[s + 1]) for s in range(len(p) - 1)] for p in paths]
-    pending = sorted((i for i in range(n) if len(paths[i]) > 1), key=rank.__getitem__)
+def _class_cycle(klass) -> list[int]:
+    """The classes legs take in turn: x and y, and a diagonal where a path needs one."""
+    used = {c for k in klass for c in k}
+    return [c for c in (0, 2, 1, 3) if c in used]
+
+
+def _schedule(paths, klass, order, speeds: np.ndarray, budget: Budget) -> tuple[list[list[int]], float]:
+    """The robots moved by each leg (each one cell along its path) and the
+    legs' total duration (empty legs dropped).
+
+    Legs take the classes of :func:`_class_cycle` in turn. Robots are timed
+    one after the other in ``order`` along their paths (prioritized
+    planning): each moves as early as it can without entering a cell that an
+    earlier robot occupies at the end of the leg, without exchanging cells
+    with one, and reaching its goal only once no earlier robot still passes
+    there. Waiting at its start until every earlier robot is done, then
+    going, always works (its path avoids the earlier robots' goals and the
+    later robots' starts), so every robot is timed."""
+    cycle = _class_cycle(klass)
+    occupied: dict[int, list[tuple[int, int]]] = {}  # cell -> [t0, t1) when an earlier robot is there
+    crossing: dict[tuple[int, int], list[int]] = {}  # (cell, cell) -> legs in which one moves so
+    moves: dict[int, list[int]] = {}  # leg -> robots moving in it
+    done = 0  # every robot timed so far is at its goal from this time on
+    for i in order:
+        p = paths[i]
+        if len(p) < 2:
+            occupied.setdefault(p[0], []).append((0, math.inf))  # type: ignore[arg-type]
+            continue
+        times = _time_path(p, klass[i], cycle, occupied, crossing, done, budget)
+        for s, t in enumerate(times[1:]):
+            moves.setdefault(t - 1, []).append(i)
+            crossing.setdefault((p[s], p[s + 1]), []).append(t - 1)
+        for s, t in enumerate(times):
+            occupied.setdefault(p[s], []).append((t, times[s + 1] if s + 1 < len(times) else math.inf))
+        done = max(done, times[-1])
     legs: list[list[int]] = []
-    last = -1
-    while pending:
-        budget.check(Stage.GROUPED)
-        by_class: dict[int, list[int]] = {}
-        for i in pending:
-            by_class.setdefault(klass[i][at[i]], []).append(i)
-        best, best_score, best_class = [], -1.0, -1
-        for c, cands in sorted(by_class.items()):
-            group = _group(cands, paths, at, where, claims, rank)
-            length = math.sqrt(2.0) if c % 2 else 1.0
-            score = len(group) * float(speeds[group].min(initial=1.0)) / length if group else 0.0
-            if score > best_score + 1e-12 or (abs(score - best_score) <= 1e-12 and c == last):
-                best, best_score, best_class = group, score, c
-        if not best:
-            raise RuntimeError("grouped legs: no robot can move")  # the waiting rule forbids it
-        for i in best:
-            del where[paths[i][at[i]]]
-        for i in best:
-            at[i] += 1
-            u = paths[i][at[i]]
-            where[u] = i
-            claims[u].remove(rank[i])
-        legs.append(best)
-        last = best_class
-        pending = [i for i in pending if at[i] < len(paths[i]) - 1]
-    return legs
+    total = 0.0
+    for t in sorted(moves):
+        group = moves[t]
+        length = math.sqrt(2.0) if cycle[t % len(cycle)] % 2 else 1.0
+        legs.append(group)
+        total += length / float(speeds[group].min())
+    return legs, total
 
 
-def _group(cands, paths, at, where, claims, rank) -> list[int]:
-    """The candidates (in priority order) that move together: each enters a
-    cell no earlier robot still has to enter, that is empty or left by a
-    mover (not in exchange), and that no other mover enters."""
-    accepted: list[int] = []
-    moving: set[int] = set()
-    entered: set[int] = set()
-    left = list(cands)
-    changed = True
-    while changed and left:
-        changed = False
-        rest = []
-        for i in left:
-            u, v = paths[i][at[i]], paths[i][at[i] + 1]
-            if v in entered or any(k < rank[i] for k in claims[v]):
-                continue  # never movable in this leg
-            j = where.get(v)
-            if j is not None and (j not in moving or paths[j][at[j] + 1] == u):
-                if j not in moving:
-                    rest.append(i)  # may move once j does
-                continue
-            accepted.append(i)
-            moving.add(i)
-            entered.add(v)
-            changed = True
-        left = rest
-    return accepted
+def _time_path(p, klass, cycle, occupied, crossing, done: int, budget: Budget) -> list[int]:
+    """When a robot on path ``p`` (cells) enters each of its cells (time =
+    legs done), as early as the robots timed before it allow: a
+    breadth-first search over (time, step) with the steps reachable at each
+    time as the bits of an int."""
+    m = len(p)
+    horizon = done + len(cycle) * m + 1
+    goal_busy = max((b for a, b in occupied.get(p[-1], ())), default=0)
+    horizon = max(horizon, int(goal_busy) + len(cycle) * m + 1)
+    occ = [0] * (horizon + 1)
+    for s, u in enumerate(p):
+        for a, b in occupied.get(u, ()):
+            for t in range(int(a), int(min(b, horizon + 1))):
+                occ[t] |= 1 << s
+    swap = [0] * (horizon + 1)
+    for s in range(m - 1):
+        for t in crossing.get((p[s + 1], p[s]), ()):
+            if t <= horizon:
+                swap[t] |= 1 << s
+    along = [0] * 4  # steps s whose move s -> s + 1 is of each class
+    for s, c in enumerate(klass):
+        along[c] |= 1 << s
+    last = 1 << (m - 1)
+    reach = [1]
+    for t in range(horizon):
+        if t % 256 == 0:
+            budget.check(Stage.GROUPED)
+        r = reach[-1]
+        moved = (r & along[cycle[t % len(cycle)]] & ~swap[t]) << 1
+        nxt = (r | moved) & ~occ[t + 1]
+        reach.append(nxt)
+        if nxt & last and t + 1 >= goal_busy:
+            return _backtrack(reach, occ, m)
+    raise RuntimeError("grouped legs: a robot could not be timed")  # waiting, then going, works
+
+
+def _backtrack(reach, occ, m: int) -> list[int]:
+    """Times of entering each step, from the reachable sets (wait when one can)."""
+    t, s = len(reach) - 1, m - 1
+    enter = [0] * m
+    while t > 0:
+        if reach[t - 1] >> s & 1:  # stood at s already
+            t -= 1
+            continue
+        enter[s] = t
+        s -= 1
+        t -= 1
+    return enter
 
 
 def _configs(grid: _Grid, paths, legs) -> list[np.ndarray]:
