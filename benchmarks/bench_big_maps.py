@@ -20,8 +20,10 @@ cell away from every other centre and half a cell from every blocked cell.
 
 Printed per family, goals and n: certified plans / instances where the BFS
 plan exists (and how many instances), the median planner cost / BFS
-one-at-a-time cost over the certified ones, and the worst overrun of solve()
-past T. Run the same command with ``PYTHONPATH`` pointing at an older tree
+one-at-a-time cost over the certified ones, the median cost / the planner's
+own certified one-at-a-time plan, the median cost / the lower bound
+max(perim/4, max_i L_i / b_i), and the worst overrun of solve() past T;
+then those medians by n over all families, and for n >= 16 (issue 22 item 3). Run the same command with ``PYTHONPATH`` pointing at an older tree
 for a before/after table.
 
     .venv/bin/python benchmarks/bench_big_maps.py                    # the full table, ~10 min
@@ -171,21 +173,36 @@ def instances(grid: GridMap, obstacles, n: int, local: int, seeds):
         yield sc, bfs_one_at_a_time(grid, starts, goals)
 
 
-def run(sc: Scenario, limit: float, why: list | None = None) -> tuple[bool, float, float]:
+def run(sc: Scenario, limit: float, why: list | None = None, out: dict | None = None
+        ) -> tuple[bool, float, float]:
+    """Plan, re-certify; ``out`` gets the planner, the plan's lower bound
+    and its own one-at-a-time cost (None when it did not certify one)."""
     t0 = time.perf_counter()
     plan = solve(sc, time_limit=limit, seed=0)
     wall = time.perf_counter() - t0
     ok = plan.success and certify(sc, plan.controls).ok
     if not ok and why is not None:
         why.append(plan.message)
+    if out is not None:
+        out.update(planner=plan.stats.planner, lower=plan.lower_bound,
+                   one=plan.stats.extra.get("one_at_a_time_cost"))
     return ok, plan.cost if ok else float("nan"), wall
 
 
+def _median(values) -> str:
+    return f"{np.median(values):.3f}" if len(values) else "-"
+
+
 def table(args) -> None:
+    """Per family, goals and n; then medians by n over all families: cost /
+    the planner's own one-at-a-time plan (one robot moving at a time along
+    its roadmap paths, the others parked) and cost / the lower bound
+    max(perim/4, max_i L_i / b_i) (the plan's ``lower_bound``)."""
     print(f"{'family':10s} {'goals':5s} {'n':>3s}  certified/one-at-a-time exists (instances)  "
-          f"median cost/BFS  worst overrun s")
+          f"median cost/BFS  cost/one-at-a-time  cost/lower bound  worst overrun s")
     total_ok = total_exists = 0
     worst_all = -np.inf
+    by_n: dict[int, tuple[list, list]] = {}
     for name in args.families:
         grid = family_map(name)
         obstacles = grid.obstacles
@@ -193,24 +210,42 @@ def table(args) -> None:
             for n in args.robots:
                 ok_count = exists = count = 0
                 ratios, worst = [], -np.inf
+                vs_one, vs_lower = by_n.setdefault(n, ([], []))
+                here_one, here_lower = [], []
                 for sc, bfs in instances(grid, obstacles, n, local, range(args.seeds)):
                     count += 1
-                    ok, cost, wall = run(sc, args.time_limit)
+                    out: dict = {}
+                    ok, cost, wall = run(sc, args.time_limit, out=out)
                     worst = max(worst, wall - args.time_limit)
+                    if ok and out["one"]:
+                        here_one.append(cost / out["one"])
+                    if ok and out["lower"] > 0:
+                        here_lower.append(cost / out["lower"])
                     if bfs is None:
                         continue
                     exists += 1
                     ok_count += ok
                     if ok and bfs > 0:
                         ratios.append(cost / bfs)
+                vs_one.extend(here_one)
+                vs_lower.extend(here_lower)
                 total_ok += ok_count
                 total_exists += exists
                 worst_all = max(worst_all, worst)
-                med = f"{np.median(ratios):.3f}" if ratios else "-"
                 print(f"{name:10s} {goals:5s} {n:3d}  {ok_count:3d}/{exists:<3d} ({count})"
-                      f"{'':27s}{med:>6s}  {worst:+.3f}", flush=True)
+                      f"{'':27s}{_median(ratios):>6s}  {_median(here_one):>18s}  "
+                      f"{_median(here_lower):>16s}  {worst:+.3f}", flush=True)
     print(f"total: {total_ok}/{total_exists} certified where a one-at-a-time plan exists; "
           f"worst overrun {worst_all:+.3f} s at T = {args.time_limit:g} s")
+    big_one, big_lower = [], []
+    for n, (vs_one, vs_lower) in sorted(by_n.items()):
+        print(f"n = {n:3d}: median cost/one-at-a-time {_median(vs_one)} ({len(vs_one)} plans), "
+              f"median cost/lower bound {_median(vs_lower)} ({len(vs_lower)} plans)")
+        if n >= 16:
+            big_one += vs_one
+            big_lower += vs_lower
+    print(f"n >= 16: median cost/one-at-a-time {_median(big_one)} (target <= 0.5), "
+          f"median cost/lower bound {_median(big_lower)} (target < 2)")
 
 
 def single(args) -> None:

@@ -277,6 +277,8 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
             configs, legs = [], ()
             controls = first.controls(scenario.n_robots)
     keep = len(controls) * row_cost[1] if first is not None else Amount(0.0, 0.0)
+    grouped = (_grouped_candidate(scenario, roadmap, first.order, budget.share(split.GROUPED_SHARE, keep))
+               if first is not None else _Waves.none("grouped legs: no one-at-a-time order"))
     left = budget.left()
     waves_budget = budget.slice(Amount(min(split.WAVES_SHARE * left.seconds, left.seconds - keep.seconds),
                                        min(split.WAVES_SHARE * left.work, left.work - keep.work)))
@@ -289,13 +291,14 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
     first_cost = controls.total_time
     first_score = model.cost(controls)  # what the candidates are ranked by
     waves_score = model.cost(waves.controls) if waves.found else float("inf")
+    grouped_score = model.cost(grouped.controls) if grouped.found else float("inf")
     reserve = split.CHAIN_CERT
     cert_per_row = row_cost[0]
-    if waves_score < first_score:
-        # the waves are kept: the one-at-a-time plan is certified only to say
-        # that it exists (stats one_at_a_time), when there is room for it
+    if min(waves_score, grouped_score) < first_score:
+        # the waves or grouped legs are kept: the one-at-a-time plan is certified
+        # only to say that it exists (stats one_at_a_time), when there is room for it
         cert = None
-        t_first = waves.found_at
+        t_first = waves.found_at if waves_score < grouped_score else grouped.found_at
         first_certified = False
         if budget.measure(budget.left()) > budget.measure(2.0 * keep + reserve):
             try:
@@ -346,12 +349,11 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
     elif waves.found:  # certified first, then the cheaper one at a time
         history = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
         history = [h for q, h in enumerate(history) if q == 0 or h[1] < history[0][1]]
-    grouped = _grouped_candidate(scenario, roadmap, first.order, budget.share(split.GROUPED_SHARE, reserve))
-    if grouped.found and model.cost(grouped.controls) < best_score:
+    if grouped_score < best_score:
         best_legs, best_configs, best_cost, best_score = grouped.legs, grouped.configs, grouped.cost, \
-            model.cost(grouped.controls)
+            grouped_score
         controls, cert, planner = grouped.controls, grouped.cert, "grouped"
-        history.append((grouped.found_at - t0, grouped.cost))
+        history = [(grouped.found_at - t0, grouped.cost)]
     if legs and planner != "grouped" and best_score > (1 + gap) * lower \
             and budget.less(reserve).exhausted() is None:
         from .sweep import improve
@@ -401,7 +403,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
                   collision_checks=failed.stats.collision_checks + checks,
                   switches=count_switches(schedule), seed=seed, extra=extra)
     exists = ("a one-at-a-time plan exists" if first_certified
-              else "a one-at-a-time plan was found (not certified: the waves are cheaper)")
+              else "a one-at-a-time plan was found (not certified: a cheaper plan was kept)")
     message = (f"feasible, {moving}: cost {best_cost:.6g} ({100 * lb_gap:.1f}% above the lower "
                f"bound {lower:.6g}; {exists}, cost {first_cost:.6g}; {failed.message})")
     plan = Plan(Status.FEASIBLE, message, scenario, failed.steps, schedule, controls, stats,

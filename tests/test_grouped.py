@@ -1,0 +1,137 @@
+"""Grouped legs on grid maps (planner.clutter.grouped): complete wherever a
+one-at-a-time order exists, every leg one parallel step, certified, and the
+driver never keeps a plan dearer than one at a time."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from planner import Scenario, Workspace, certify, solve
+from planner.budget import Budget, Stage
+from planner.clutter.anytime import chain_legs, controls_of
+from planner.clutter.grouped import CLASS_DIRECTIONS, applicable, plan_grouped
+from planner.clutter.prioritized import plan_one_at_a_time
+from planner.clutter.roadmap import Roadmap
+from planner.errors import DeadlineExceeded
+
+from conftest import work_limits
+from test_decoupled import map_scenario, random_map
+
+
+def rooms(size=16, room=4, seed=1):
+    """Rooms behind one-cell walls with a one-cell door in each wall."""
+    rng = np.random.default_rng(seed)
+    b = np.zeros((size, size), bool)
+    b[::room, :] = True
+    b[:, ::room] = True
+    for r in range(0, size, room):
+        for c in range(0, size, room):
+            if r:
+                b[r, c + 1 + rng.integers(room - 1)] = False
+            if c:
+                b[r + 1 + rng.integers(room - 1), c] = False
+    return b
+
+
+def grouped_chain(sc):
+    """The one-at-a-time order, the grouped plan along it and its legs."""
+    rm = Roadmap(sc)
+    first = plan_one_at_a_time(sc, deadline=time.perf_counter() + 60, roadmap=rm)
+    if not first.found:
+        return first, None, None
+    res = plan_grouped(sc, rm, first.order, budget=Budget())
+    return first, res, chain_legs(list(res.configs), sc.max_speeds) if res.found else None
+
+
+def assert_parallel_legs(sc, res, legs):
+    """Every leg moves a group of robots the same distance along one class
+    direction (one optimal step), the others parked; starts to goals."""
+    cell = 1.0
+    assert np.array_equal(res.configs[0], sc.starts) and np.allclose(res.configs[-1], sc.goals)
+    directions = [np.array(d, float) / np.hypot(*d) for d in CLASS_DIRECTIONS]
+    for leg in legs:
+        z = leg.goal - leg.start
+        moving = np.flatnonzero(np.hypot(*z.T) > 1e-12)
+        assert len(moving)
+        length = np.hypot(*z[moving].T)
+        assert np.allclose(length, length[0])  # lockstep: the same distance each
+        units = z[moving] / length[:, None]
+        assert any(np.allclose(np.abs(units @ d), 1.0) for d in directions)
+        assert leg.steps.eta == 1
+        along = length[0] / (cell if np.allclose(np.abs(units[:, 0] * units[:, 1]), 0) else np.sqrt(2))
+        assert along == pytest.approx(np.round(along))  # whole cells
+
+
+def test_two_robots_in_parallel_rows_move_in_one_leg():
+    blocked = np.zeros((3, 4), bool)
+    blocked[1, :] = True
+    sc = Scenario.from_arrays([[0.5, 0.5], [0.5, 2.5]], [[3.5, 0.5], [3.5, 2.5]], 0.3,
+                              workspace=Workspace(0, 0, 4, 3),
+                              obstacles=map_scenario(blocked, 1, 0).obstacles)
+    first, res, legs = grouped_chain(sc)
+    assert res.found and len(legs) == 1
+    assert legs[0].cost == pytest.approx(3.0)  # both at once: half the one-at-a-time 6
+    assert certify(sc, controls_of(legs)).ok
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_crowded_rooms_certify_and_beat_one_at_a_time(seed):
+    sc = map_scenario(rooms(), robots=16, seed=seed)
+    first, res, legs = grouped_chain(sc)
+    assert first.found and res.found, res.message if res else first.message
+    assert_parallel_legs(sc, res, legs)
+    controls = controls_of(legs)
+    assert certify(sc, controls).ok
+    # many robots move at once: far below moving them in turn along the same paths
+    assert controls.total_time < 0.8 * res.moves
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31), st.integers(2, 6))
+def test_a_grouped_plan_exists_whenever_one_at_a_time_does(seed, n):
+    sc = map_scenario(random_map(seed, 8, 8, 0.2), robots=n, seed=seed)
+    first, res, legs = grouped_chain(sc)
+    if not first.found:
+        return
+    assert res.found, res.message  # waiting, then going along the order's path, always works
+    assert_parallel_legs(sc, res, legs)
+    assert certify(sc, controls_of(legs)).ok
+
+
+def test_the_work_limit_stops_it_in_its_own_stage():
+    sc = map_scenario(rooms(), robots=16, seed=0)
+    rm = Roadmap(sc)
+    first = plan_one_at_a_time(sc, deadline=time.perf_counter() + 60, roadmap=rm)
+    with pytest.raises(DeadlineExceeded) as exc:
+        plan_grouped(sc, rm, first.order, budget=Budget.of(work_limit=3))
+    assert exc.value.stage is Stage.GROUPED
+    budget = Budget.of(work_limit=10**6)
+    res = plan_grouped(sc, rm, first.order, budget=budget)
+    assert res.found and 0 < budget.spent  # every leg's timing charged work
+
+
+def test_not_applicable_outside_grid_maps_or_for_large_robots():
+    free = Scenario.from_arrays([[0.5, 0.5]], [[2.5, 0.5]], 0.3, workspace=Workspace(0, 0, 3, 3))
+    assert applicable(free, Roadmap(free)) == "not a grid map"
+    big = map_scenario(rooms(), robots=2, seed=0, radius=0.4)  # 2r > c / sqrt(2)
+    assert "too large" in applicable(big, Roadmap(big))
+    res = plan_grouped(big, Roadmap(big), [0, 1], budget=Budget())
+    assert not res.found and "too large" in res.message
+
+
+@pytest.mark.slow
+def test_solve_keeps_the_cheaper_plan_and_certifies_it():
+    sc = map_scenario(rooms(), robots=16, seed=0)
+    plan = solve(sc, seed=0, **work_limits())
+    again = solve(sc, seed=0, **work_limits())
+    assert plan.success and certify(sc, plan.controls).ok
+    # the driver's own one-at-a-time plan (the same roadmap paths and order)
+    first = plan_one_at_a_time(sc, deadline=time.perf_counter() + 60, seed=0)
+    assert first.found and plan.cost <= first.cost + 1e-9
+    assert plan.stats.planner == "grouped" and "grouped legs" in plan.stats.extra["grouped"]
+    assert plan.cost < 0.8 * first.cost
+    assert np.array_equal(plan.controls.speeds, again.controls.speeds)  # deterministic under work
