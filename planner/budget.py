@@ -34,6 +34,8 @@ name                   slice
 ``simplify``           at most :data:`SIMPLIFY_SHARE` of the search's slice
 ``verify``             :data:`VERIFY_RESERVE` kept for the search's final re-check
 ``bound``              :data:`BOUND_SHARE` of the fallbacks' time left: path bounds
+``grouped``            :data:`GROUPED_SHARE` of the fallbacks' time left (less the
+                       one-at-a-time plan's certificate): grouped legs on grid maps
 ``waves``              :data:`WAVES_SHARE` of the fallbacks' time left; a second
                        try needs :data:`SECOND_WAVES`
 ``leg``                one sweep leg: at most :data:`LEG`

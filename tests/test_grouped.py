@@ -22,28 +22,39 @@ from conftest import work_limits
 from test_decoupled import map_scenario, random_map
 
 
-def rooms(size=16, room=4, seed=1):
-    """Rooms behind one-cell walls with a one-cell door in each wall."""
-    rng = np.random.default_rng(seed)
-    b = np.zeros((size, size), bool)
-    b[::room, :] = True
-    b[:, ::room] = True
-    for r in range(0, size, room):
-        for c in range(0, size, room):
-            if r:
-                b[r, c + 1 + rng.integers(room - 1)] = False
-            if c:
-                b[r + 1 + rng.integers(room - 1), c] = False
-    return b
+#: 16 x 16 cells: rooms of 3 x 3 behind one-cell walls, a one-cell door in each wall.
+ROOMS = """
+@@@@@@@@@@@@@@@@
+@...@...@...@...
+@...........@...
+@...@...@.......
+@@@.@.@@@@@.@.@@
+@.......@.......
+@...@...@...@...
+@...@.......@...
+@@@.@@.@@@@.@@.@
+@...........@...
+@...@...@.......
+@...@...@...@...
+@@.@@.@@@@@.@@@.
+@.......@...@...
+@...@...@.......
+@...@.......@...
+"""
 
 
-def grouped_chain(sc):
-    """The one-at-a-time order, the grouped plan along it and its legs."""
+def rooms():
+    return np.array([[c == "@" for c in row] for row in ROOMS.split()], bool)
+
+
+def grouped_chain(sc, along=True):
+    """The one-at-a-time order, the grouped plan along its paths (or along
+    shortest grid paths) and its legs."""
     rm = Roadmap(sc)
     first = plan_one_at_a_time(sc, deadline=time.perf_counter() + 60, roadmap=rm)
     if not first.found:
         return first, None, None
-    res = plan_grouped(sc, rm, first.order, budget=Budget())
+    res = plan_grouped(sc, rm, first.order, budget=Budget(), along=first.paths if along else None)
     return first, res, chain_legs(list(res.configs), sc.max_speeds) if res.found else None
 
 
@@ -78,10 +89,10 @@ def test_two_robots_in_parallel_rows_move_in_one_leg():
     assert certify(sc, controls_of(legs)).ok
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_crowded_rooms_certify_and_beat_one_at_a_time(seed):
+@pytest.mark.parametrize("seed,along", [(0, True), (1, True), (2, False), (3, False)])
+def test_crowded_rooms_certify_and_beat_one_at_a_time(seed, along):
     sc = map_scenario(rooms(), robots=16, seed=seed)
-    first, res, legs = grouped_chain(sc)
+    first, res, legs = grouped_chain(sc, along)
     assert first.found and res.found, res.message if res else first.message
     assert_parallel_legs(sc, res, legs)
     controls = controls_of(legs)
@@ -91,10 +102,10 @@ def test_crowded_rooms_certify_and_beat_one_at_a_time(seed):
 
 
 @settings(max_examples=25, deadline=None)
-@given(st.integers(0, 2**31), st.integers(2, 6))
-def test_a_grouped_plan_exists_whenever_one_at_a_time_does(seed, n):
+@given(st.integers(0, 2**31), st.integers(2, 6), st.booleans())
+def test_a_grouped_plan_exists_whenever_one_at_a_time_does(seed, n, along):
     sc = map_scenario(random_map(seed, 8, 8, 0.2), robots=n, seed=seed)
-    first, res, legs = grouped_chain(sc)
+    first, res, legs = grouped_chain(sc, along)
     if not first.found:
         return
     assert res.found, res.message  # waiting, then going along the order's path, always works

@@ -5,14 +5,20 @@ The stage :func:`planner.solve` runs when no optimal plan was found:
 1. a one-at-a-time plan (:mod:`planner.clutter.prioritized`) on the roadmap
    (:mod:`planner.clutter.roadmap`): it exists far more often than an
    optimal plan and takes milliseconds to find;
-2. waves (:mod:`planner.clutter.waves`), planned and certified in at most
+2. on a grid map, grouped legs (:mod:`planner.clutter.grouped`) along
+   grid paths in the one-at-a-time order: every robot whose next cell move
+   is of one class (x, y, a diagonal) moves in the same leg, timed one robot
+   after the other as early as the earlier ones allow; planned and certified
+   in ``GROUPED_SHARE`` of what is left (keeping time to certify the
+   one-at-a-time plan); when kept, the sweep (5.) does not run;
+3. waves (:mod:`planner.clutter.waves`), planned and certified in at most
    ``WAVES_SHARE`` of what is left (keeping time to certify the
    one-at-a-time plan): many robots at once, each close to its straight
    line, built without a search; for swarms far cheaper than one at a time.
-   The cheaper of the two is kept (the other needs no certificate);
-3. the lower bound max(perim/4, max_i L_i / b_i) (:mod:`planner.clutter.bounds`), so the
+   The cheapest is kept (the others need no certificate);
+4. the lower bound max(perim/4, max_i L_i / b_i) (:mod:`planner.clutter.bounds`), so the
    plan file can say how far from optimal the plan may be;
-4. improvement until the deadline or until within ``gap`` of the lower
+5. improvement until the deadline or until within ``gap`` of the lower
    bound: legs that move many robots together (:mod:`planner.clutter.sweep`).
 
 Every plan this module returns has been accepted by the certificate as a
@@ -143,12 +149,12 @@ def _waves_candidate(scenario: Scenario, budget: Budget, seed: int, row_cost,
 PROBE_ROWS = 8
 
 
-def _grouped_candidate(scenario: Scenario, roadmap, order, budget: Budget) -> _Waves:
+def _grouped_candidate(scenario: Scenario, roadmap, first, budget: Budget) -> _Waves:
     """Grouped legs (:mod:`planner.clutter.grouped`) along grid paths in the
-    one-at-a-time ``order``, certified within ``budget``."""
+    one-at-a-time order of ``first``, certified within ``budget``."""
     none = _Waves.none
     try:
-        res = plan_grouped(scenario, roadmap, order, budget=budget)
+        res = plan_grouped(scenario, roadmap, first.order, budget=budget, along=first.paths)
         if not res.found:
             return none(res.message)
         legs = chain_legs(list(res.configs), scenario.max_speeds)
@@ -277,7 +283,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
             configs, legs = [], ()
             controls = first.controls(scenario.n_robots)
     keep = len(controls) * row_cost[1] if first is not None else Amount(0.0, 0.0)
-    grouped = (_grouped_candidate(scenario, roadmap, first.order, budget.share(split.GROUPED_SHARE, keep))
+    grouped = (_grouped_candidate(scenario, roadmap, first, budget.share(split.GROUPED_SHARE, keep))
                if first is not None else _Waves.none("grouped legs: no one-at-a-time order"))
     left = budget.left()
     waves_budget = budget.slice(Amount(min(split.WAVES_SHARE * left.seconds, left.seconds - keep.seconds),

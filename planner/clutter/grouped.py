@@ -150,6 +150,34 @@ class _Grid:
                     heapq.heappush(heap, (gv + abs(bx - vx) + abs(by - vy), -gv, v))
         return None
 
+    def trace(self, corners, parked: set, budget: Budget) -> list[int] | None:
+        """A 4-connected path through the cells each segment between
+        consecutive ``corners`` (flat cells) crosses, a segment through a
+        corner point stepping along x first; a path search for a segment
+        whose cells are not all free and unparked."""
+        ny = self.ny
+        out = [int(corners[0])]
+        for a, b in zip(corners[:-1].tolist(), corners[1:].tolist()):
+            ax, ay = divmod(a, ny)
+            dx, dy = b // ny - ax, b % ny - ay
+            sx, sy = (dx > 0) - (dx < 0), (dy > 0) - (dy < 0)
+            kx = ky = 0
+            piece = []
+            while kx < abs(dx) or ky < abs(dy):  # the next x boundary at (kx + 1/2) / |dx| of the way
+                if ky == abs(dy) or (kx < abs(dx) and (2 * kx + 1) * abs(dy) <= (2 * ky + 1) * abs(dx)):
+                    kx += 1
+                else:
+                    ky += 1
+                piece.append((ax + sx * kx) * ny + ay + sy * ky)
+            if not all(self.free[u] and u not in parked for u in piece):
+                budget.check(Stage.GROUPED)
+                found = self.path(a, b, parked, budget)
+                if found is None:
+                    return None
+                piece = found[1:]
+            out.extend(piece)
+        return out
+
     def move_class(self, u: int, v: int) -> int:
         """The class (index into CLASS_DIRECTIONS) of the move u -> v."""
         dx, dy = v // self.ny - u // self.ny, v % self.ny - u % self.ny
@@ -170,7 +198,7 @@ def applicable(scenario: Scenario, roadmap) -> str | None:
     return None
 
 
-def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget) -> GroupedResult:
+def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget, along=None) -> GroupedResult:
     """Grouped legs along grid paths in the one-at-a-time ``order``.
 
     Parameters
@@ -181,6 +209,12 @@ def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget) -> Group
     order : sequence of int
         A one-at-a-time order (:mod:`planner.clutter.prioritized`); the
         priority of the waiting rule.
+    along : sequence of planner.clutter.roadmap.Path, optional
+        The order's one-at-a-time paths (corners at cell centres): each
+        robot's grid path follows them, segment by segment, through the
+        cells each segment crosses (a path search for a segment whose cells
+        hold a parked robot); without them, or where they are not at cell
+        centres, a shortest grid path.
     budget : Budget
         Checked at every path search chunk and every leg
         (:class:`~planner.errors.DeadlineExceeded`, stage ``grouped legs``).
@@ -210,7 +244,10 @@ def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget) -> Group
     paths: list[list[int]] = [[] for _ in range(n)]
     for k, i in enumerate(order):
         parked = {int(goals[j]) for j in order[:k]} | {int(starts[j]) for j in order[k + 1:]}
-        path = grid.path(int(starts[i]), int(goals[i]), parked, budget)
+        corners = None if along is None or along[i] is None else grid.cells_of(along[i].points)
+        path = grid.trace(corners, parked, budget) if corners is not None else None
+        if path is None:
+            path = grid.path(int(starts[i]), int(goals[i]), parked, budget)
         if path is None:
             return GroupedResult(None, f"grouped legs: robots[{i}] has no grid path in the order")
         paths[i] = path
@@ -241,14 +278,14 @@ def _schedule(paths, klass, order, speeds: np.ndarray, budget: Budget) -> tuple[
     going, always works (its path avoids the earlier robots' goals and the
     later robots' starts), so every robot is timed."""
     cycle = _class_cycle(klass)
-    occupied: dict[int, list[tuple[int, int]]] = {}  # cell -> [t0, t1) when an earlier robot is there
+    occupied: dict[int, list[tuple[int, float]]] = {}  # cell -> [t0, t1) when an earlier robot is there
     crossing: dict[tuple[int, int], list[int]] = {}  # (cell, cell) -> legs in which one moves so
     moves: dict[int, list[int]] = {}  # leg -> robots moving in it
     done = 0  # every robot timed so far is at its goal from this time on
     for i in order:
         p = paths[i]
         if len(p) < 2:
-            occupied.setdefault(p[0], []).append((0, math.inf))  # type: ignore[arg-type]
+            occupied.setdefault(p[0], []).append((0, math.inf))
             continue
         times = _time_path(p, klass[i], cycle, occupied, crossing, done, budget)
         for s, t in enumerate(times[1:]):
