@@ -59,22 +59,25 @@ def grouped_chain(sc, along=True):
 
 
 def assert_parallel_legs(sc, res, legs):
-    """Every leg moves a group of robots the same distance along one class
-    direction (one optimal step), the others parked; starts to goals."""
-    cell = 1.0
+    """Every leg is one optimal step: a group of robots moving the same
+    number of cells along one class direction, or one robot alone along a
+    straight segment (a pulled run), the others parked; starts to goals."""
     assert np.array_equal(res.configs[0], sc.starts) and np.allclose(res.configs[-1], sc.goals)
     directions = [np.array(d, float) / np.hypot(*d) for d in CLASS_DIRECTIONS]
     for leg in legs:
         z = leg.goal - leg.start
         moving = np.flatnonzero(np.hypot(*z.T) > 1e-12)
         assert len(moving)
+        assert leg.steps.eta == 1
+        if len(moving) == 1:
+            continue
         length = np.hypot(*z[moving].T)
         assert np.allclose(length, length[0])  # lockstep: the same distance each
         units = z[moving] / length[:, None]
         assert any(np.allclose(np.abs(units @ d), 1.0) for d in directions)
-        assert leg.steps.eta == 1
-        along = length[0] / (cell if np.allclose(np.abs(units[:, 0] * units[:, 1]), 0) else np.sqrt(2))
-        assert along == pytest.approx(np.round(along))  # whole cells
+        diagonal = not np.allclose(units[:, 0] * units[:, 1], 0)
+        cells = length[0] / (np.sqrt(2) if diagonal else 1.0)
+        assert cells == pytest.approx(np.round(cells))  # whole cells
 
 
 def test_two_robots_in_parallel_rows_move_in_one_leg():

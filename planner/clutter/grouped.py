@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._geometry import point_segment_distance
 from ..budget import Budget, Stage
 from ..problem.scenario import Scenario
 
@@ -253,7 +254,8 @@ def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget, along=No
         paths[i] = path
     klass = [[grid.move_class(p[s], p[s + 1]) for s in range(len(p) - 1)] for p in paths]
     legs, cost = _schedule(paths, klass, order, np.asarray(scenario.max_speeds, float), budget)
-    configs = _configs(grid, paths, legs)
+    legs = _gather(paths, legs, budget)
+    configs = _pull_lone(_configs(grid, paths, legs), roadmap.raster, scenario.radii, roadmap.margin, budget)
     moves = sum(len(p) - 1 for p in paths)
     return GroupedResult(tuple(configs), f"grouped legs: {len(configs) - 1} legs, {moves} cell moves "
                          f"(one at a time: {moves})", len(configs) - 1, moves)
@@ -354,6 +356,41 @@ def _backtrack(reach, occ, m: int) -> list[int]:
     return enter
 
 
+#: How many legs back :func:`_gather` looks for a leg's twin.
+GATHER_BACK = 32
+
+
+def _gather(paths, legs, budget: Budget) -> list[list[int]]:
+    """The legs reordered so that a leg follows an earlier twin (the same
+    robots, each making the same cell step) when it may move before the
+    legs between them: no robot in common, and it enters no cell their
+    robots leave. Then they merge into one leg (:func:`_configs`); the
+    duration is the same, the rows fewer. Each robot's own moves keep their
+    order, and a leg moved earlier meets its robots where it did."""
+    step = [0] * len(paths)
+    moves = []  # per leg: robot -> (from, to)
+    for group in legs:
+        moves.append({i: (paths[i][step[i]], paths[i][step[i] + 1]) for i in group})
+        for i in group:
+            step[i] += 1
+    out: list[dict] = []
+    for k, leg in enumerate(moves):
+        if k % 256 == 0:
+            budget.check(Stage.GROUPED)
+        shape = {i: v - u for i, (u, v) in leg.items()}
+        enters = {v for _, v in leg.values()}
+        at = len(out)
+        for j in range(len(out) - 1, max(len(out) - GATHER_BACK, 0) - 1, -1):
+            other = out[j]
+            if other.keys() == leg.keys() and all(v - u == shape[i] for i, (u, v) in other.items()):
+                at = j + 1
+                break
+            if other.keys() & leg.keys() or enters & {u for u, _ in other.values()}:
+                break
+        out.insert(at, leg)
+    return [list(leg) for leg in out]
+
+
 def _configs(grid: _Grid, paths, legs) -> list[np.ndarray]:
     """Configurations after each leg, consecutive legs that move the same
     robots the same way merged (the same motion, one row)."""
@@ -374,3 +411,42 @@ def _configs(grid: _Grid, paths, legs) -> list[np.ndarray]:
             configs.append(grid.centres(cells))
         prev = move
     return configs
+
+
+def _pull_lone(configs, raster, radii, margin: float, budget: Budget) -> list[np.ndarray]:
+    """Runs of legs in which one robot moves alone, string-pulled: from each
+    kept position, on to the farthest later one of the run that the straight
+    segment reaches clear of the blocked cells and of the robots standing
+    still (shorter, and fewer rows than the cell by cell staircase)."""
+    moving = [np.flatnonzero(np.any(b != a, axis=1)) for a, b in zip(configs[:-1], configs[1:])]
+    out = [configs[0]]
+    k = 0
+    while k < len(moving):
+        if len(moving[k]) != 1:
+            out.append(configs[k + 1])
+            k += 1
+            continue
+        i = int(moving[k][0])
+        end = k
+        while end + 1 < len(moving) and len(moving[end + 1]) == 1 and moving[end + 1][0] == i:
+            end += 1
+        budget.check(Stage.GROUPED)
+        still = np.delete(configs[k], i, axis=0)
+        reach = radii[i] + np.delete(radii, i) + margin
+        a = k  # the run's positions are configs[k .. end + 1][i]
+        while a <= end:
+            b = a + 1
+            while b <= end and _clear(configs[a][i], configs[b + 1][i], raster, radii[i] + margin, still, reach):
+                b += 1
+            out.append(configs[b])
+            a = b
+        k = end + 1
+    return out
+
+
+def _clear(p, q, raster, reach: float, still, still_reach) -> bool:
+    """Whether the segment p q keeps ``reach`` from every blocked cell and
+    ``still_reach`` from the robots standing at ``still``."""
+    if not raster.segments_clear(p[None], q[None], reach)[0]:
+        return False
+    return bool(np.all(point_segment_distance(still, p, q) >= still_reach))
