@@ -202,7 +202,7 @@ def table(args) -> None:
           f"median cost/BFS  cost/one-at-a-time  cost/lower bound  worst overrun s")
     total_ok = total_exists = 0
     worst_all = -np.inf
-    by_n: dict[int, tuple[list, list]] = {}
+    by_n: dict[int, tuple[list, list, list]] = {}
     for name in args.families:
         grid = family_map(name)
         obstacles = grid.obstacles
@@ -210,7 +210,7 @@ def table(args) -> None:
             for n in args.robots:
                 ok_count = exists = count = 0
                 ratios, worst = [], -np.inf
-                vs_one, vs_lower = by_n.setdefault(n, ([], []))
+                vs_bfs, vs_one, vs_lower = by_n.setdefault(n, ([], [], []))
                 here_one, here_lower = [], []
                 for sc, bfs in instances(grid, obstacles, n, local, range(args.seeds)):
                     count += 1
@@ -227,6 +227,7 @@ def table(args) -> None:
                     ok_count += ok
                     if ok and bfs > 0:
                         ratios.append(cost / bfs)
+                vs_bfs.extend(ratios)
                 vs_one.extend(here_one)
                 vs_lower.extend(here_lower)
                 total_ok += ok_count
@@ -237,15 +238,17 @@ def table(args) -> None:
                       f"{_median(here_lower):>16s}  {worst:+.3f}", flush=True)
     print(f"total: {total_ok}/{total_exists} certified where a one-at-a-time plan exists; "
           f"worst overrun {worst_all:+.3f} s at T = {args.time_limit:g} s")
-    big_one, big_lower = [], []
-    for n, (vs_one, vs_lower) in sorted(by_n.items()):
-        print(f"n = {n:3d}: median cost/one-at-a-time {_median(vs_one)} ({len(vs_one)} plans), "
-              f"median cost/lower bound {_median(vs_lower)} ({len(vs_lower)} plans)")
+    big_bfs, big_one, big_lower = [], [], []
+    for n, (vs_bfs, vs_one, vs_lower) in sorted(by_n.items()):
+        print(f"n = {n:3d}: median cost/BFS one-at-a-time {_median(vs_bfs)} ({len(vs_bfs)} plans), "
+              f"cost/own one-at-a-time {_median(vs_one)} ({len(vs_one)}), "
+              f"cost/lower bound {_median(vs_lower)} ({len(vs_lower)})")
         if n >= 16:
+            big_bfs += vs_bfs
             big_one += vs_one
             big_lower += vs_lower
-    print(f"n >= 16: median cost/one-at-a-time {_median(big_one)} (target <= 0.5), "
-          f"median cost/lower bound {_median(big_lower)} (target < 2)")
+    print(f"n >= 16: median cost/BFS one-at-a-time {_median(big_bfs)}, cost/own one-at-a-time "
+          f"{_median(big_one)} (target <= 0.5), cost/lower bound {_median(big_lower)} (target < 2)")
 
 
 def single(args) -> None:

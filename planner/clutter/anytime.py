@@ -34,7 +34,7 @@ import numpy as np
 
 from ..certificate import certify
 from .. import budget as split
-from ..budget import Amount, Budget, as_budget
+from ..budget import Amount, Budget, Stage, as_budget
 from ..errors import DeadlineExceeded
 from ..control.cost import CostModel
 from ..control.plan import Controls, Leg, Piece, Plan, Stats, Status, count_switches
@@ -63,11 +63,15 @@ class DecoupledResult:
     collision_checks: int = 0
 
 
-def chain_legs(configs, max_speeds=None) -> tuple[Leg, ...]:
+def chain_legs(configs, max_speeds=None, budget: Budget | None = None,
+               stage: Stage = Stage.GROUPED) -> tuple[Leg, ...]:
     """Legs between consecutive configurations (each (n, 2)), each executed by
-    its own optimal steps (robots' top speeds ``max_speeds``) in the paper's order."""
+    its own optimal steps (robots' top speeds ``max_speeds``) in the paper's
+    order; ``budget``, when given, is checked (for ``stage``) at every leg."""
     legs = []
     for a, b in zip(configs[:-1], configs[1:]):
+        if budget is not None:
+            budget.check(stage)
         steps = optimal_steps(a - b, max_speeds)
         legs.append(Leg(a, b, steps, tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))))
     return tuple(legs)
@@ -157,8 +161,8 @@ def _grouped_candidate(scenario: Scenario, roadmap, first, budget: Budget) -> _W
         res = plan_grouped(scenario, roadmap, first.order, budget=budget, along=first.paths)
         if not res.found:
             return none(res.message)
-        legs = chain_legs(list(res.configs), scenario.max_speeds)
-        controls = controls_of(legs)
+        legs = chain_legs(list(res.configs), scenario.max_speeds, budget)
+        controls = controls_of(legs, budget)
         cert = certify(scenario, controls, deadline=budget)
     except DeadlineExceeded as exc:
         return none(f"grouped legs: timed out in the {exc.stage.value}")
@@ -222,8 +226,15 @@ def _waves_or(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: fl
     return DecoupledResult(plan, message)
 
 
-def controls_of(legs) -> Controls:
-    return Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule) for leg in legs)
+def controls_of(legs, budget: Budget | None = None, stage: Stage = Stage.GROUPED) -> Controls:
+    """The control table of a chain of legs; ``budget``, when given, is
+    checked (for ``stage``) at every leg."""
+    def table(leg):
+        if budget is not None:
+            budget.check(stage)
+        return Controls.from_schedule(leg.steps, leg.schedule)
+
+    return Controls.concatenate(table(leg) for leg in legs)
 
 
 def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budget", seed: int,
