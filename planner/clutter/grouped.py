@@ -244,6 +244,7 @@ def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget, along=No
     n = scenario.n_robots
     paths: list[list[int]] = [[] for _ in range(n)]
     for k, i in enumerate(order):
+        budget.check(Stage.GROUPED)
         parked = {int(goals[j]) for j in order[:k]} | {int(starts[j]) for j in order[k + 1:]}
         corners = None if along is None or along[i] is None else grid.cells_of(along[i].points)
         path = grid.trace(corners, parked, budget) if corners is not None else None
@@ -255,7 +256,7 @@ def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget, along=No
     klass = [[grid.move_class(p[s], p[s + 1]) for s in range(len(p) - 1)] for p in paths]
     legs, cost = _schedule(paths, klass, order, np.asarray(scenario.max_speeds, float), budget)
     legs = _gather(paths, legs, budget)
-    configs = _pull_lone(_configs(grid, paths, legs), roadmap.raster, scenario.radii, roadmap.margin, budget)
+    configs = _pull_lone(_configs(grid, paths, legs, budget), roadmap.raster, scenario.radii, roadmap.margin, budget)
     moves = sum(len(p) - 1 for p in paths)
     return GroupedResult(tuple(configs), f"grouped legs: {len(configs) - 1} legs, {moves} cell moves "
                          f"(one at a time: {moves})", len(configs) - 1, moves)
@@ -285,6 +286,7 @@ def _schedule(paths, klass, order, speeds: np.ndarray, budget: Budget) -> tuple[
     moves: dict[int, list[int]] = {}  # leg -> robots moving in it
     done = 0  # every robot timed so far is at its goal from this time on
     for i in order:
+        budget.check(Stage.GROUPED)
         p = paths[i]
         if len(p) < 2:
             occupied.setdefault(p[0], []).append((0, math.inf))
@@ -391,7 +393,7 @@ def _gather(paths, legs, budget: Budget) -> list[list[int]]:
     return [list(leg) for leg in out]
 
 
-def _configs(grid: _Grid, paths, legs) -> list[np.ndarray]:
+def _configs(grid: _Grid, paths, legs, budget: Budget) -> list[np.ndarray]:
     """Configurations after each leg, consecutive legs that move the same
     robots the same way merged (the same motion, one row)."""
     n = len(paths)
@@ -399,7 +401,9 @@ def _configs(grid: _Grid, paths, legs) -> list[np.ndarray]:
     cells = np.array([p[0] for p in paths])
     configs = [grid.centres(cells)]
     prev = None
-    for group in legs:
+    for k, group in enumerate(legs):
+        if k % 256 == 0:
+            budget.check(Stage.GROUPED)
         move = np.zeros(n, int)  # each robot's cell step (flat index difference)
         for i in group:
             at[i] += 1
