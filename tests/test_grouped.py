@@ -101,7 +101,7 @@ def test_crowded_rooms_certify_and_beat_one_at_a_time(seed, along):
     controls = controls_of(legs)
     assert certify(sc, controls).ok
     # many robots move at once: far below moving them in turn along the same paths
-    assert controls.total_time < 0.8 * res.moves
+    assert controls.total_time < 0.8 * res.serial_cost
 
 
 @settings(max_examples=25, deadline=None)
@@ -113,7 +113,9 @@ def test_a_grouped_plan_exists_whenever_one_at_a_time_does(seed, n, along):
         return
     assert res.found, res.message  # waiting, then going along the order's path, always works
     assert_parallel_legs(sc, res, legs)
-    assert certify(sc, controls_of(legs)).ok
+    controls = controls_of(legs)
+    assert certify(sc, controls).ok
+    assert controls.total_time <= res.serial_cost + 1e-9  # never slower than one at a time on its cells
 
 
 def test_the_work_limit_stops_it_in_its_own_stage():

@@ -1,33 +1,36 @@
 """Grouped legs: many robots moving together on a grid map, one shared heading.
 
 With one heading at each instant, the robots that can move together are
-those whose next moves are parallel. On a grid map (robots at cell centres,
-radius small enough, :func:`applicable`) every robot gets a path of moves
-between neighbouring cell centres, each of one of four classes: along x,
-along y, or along one of the two diagonals. A leg then picks one class and
-the group of robots whose next move is of that class and whose moves do not
-interact; they all move one cell at once (signed speeds along the class's
-heading), the others stay parked. That leg is the optimal steps of the
-group's displacements (all parallel: one step, eta = 1, every mover at the
-same speed, so their motions keep their offsets or close head-on along a
-line); consecutive legs that move the same robots the same way are one leg.
+those whose moves are parallel. On a grid map (robots at cell centres,
+radius small enough, :func:`applicable`) every robot follows a path of
+moves between neighbouring cell centres, each of one of four classes: along
+x, along y, or along one of the two diagonals. A leg moves a group of
+robots one cell each along one class, the others parked: the optimal steps
+of the group's displacements (all parallel: one step, eta = 1, every mover
+at the same speed, signed along the class's heading).
+
+The paths: each robot's path of the one-at-a-time order
+(:mod:`planner.clutter.prioritized`; corners at cell centres), traced
+through the cells each segment crosses, or where a segment's cells hold a
+robot parked in that order (the goals of the robots before it, the starts
+of those after it), a grid path search around them.
 
 Which moves do not interact (with ``2 r + margin <= c / sqrt(2)`` and
 ``r + margin < c / 2``, :func:`applicable`): a move ends in a cell no robot
-ends in, and no two movers swap cells. Everything else is far enough apart
-by the geometry of the cell centres (a mover passes any other centre at
-least ``c / sqrt(2)`` away; two movers of one leg that do not meet at a cell
-and do not swap stay at least that far apart).
+ends in, and no two movers exchange cells. Everything else is far enough
+apart by the geometry of the cell centres (a mover passes any other centre
+at least ``c / sqrt(2)`` away; two movers of one leg that do not meet at a
+cell and do not exchange stay at least that far apart).
 
-Conflicts are resolved by waiting, with a priority order that cannot
-deadlock (prioritized planning along fixed paths, as in the sweep): the
-paths are those of a one-at-a-time order (robot ``order[k]`` plans around
-the goals of ``order[:k]`` and the starts of ``order[k + 1:]``, shortest on
-the 4-connected grid, diagonals only where needed), and a robot never
-enters a cell that an earlier robot in the order still has to pass. So the
-first unfinished robot always finds its next cell free, every leg moves at
-least one robot one cell, and the plan ends after at most the sum of the
-path lengths legs. The caller certifies the chain.
+Conflicts are resolved by waiting (prioritized planning along the paths):
+legs take the classes in turn, and the robots are timed one after the other
+in the order, each as early as the earlier ones allow. Waiting at its start
+until every earlier robot is done and then going always works (its path
+avoids their goals and the later robots' starts), so a plan is found
+whenever the one-at-a-time order exists, and it is never slower than moving
+along the same paths one robot at a time. Then legs that commute are
+gathered so that twins merge into one row, and runs in which one robot
+moves alone are pulled straight. The caller certifies the chain.
 """
 
 from __future__ import annotations
@@ -70,6 +73,7 @@ class GroupedResult:
     message: str
     legs: int = 0
     moves: int = 0
+    serial_cost: float = 0.0  #: moving along the same cells one robot at a time
 
     @property
     def found(self) -> bool:
@@ -258,8 +262,11 @@ def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget, along=No
     legs = _gather(paths, legs, budget)
     configs = _pull_lone(_configs(grid, paths, legs, budget), roadmap.raster, scenario.radii, roadmap.margin, budget)
     moves = sum(len(p) - 1 for p in paths)
-    return GroupedResult(tuple(configs), f"grouped legs: {len(configs) - 1} legs, {moves} cell moves "
-                         f"(one at a time: {moves})", len(configs) - 1, moves)
+    speeds = np.asarray(scenario.max_speeds, float)
+    serial = float(sum(sum(math.sqrt(2.0) if c % 2 else 1.0 for c in k) / speeds[i] for i, k in enumerate(klass)))
+    return GroupedResult(tuple(configs), f"grouped legs: {len(configs) - 1} legs, {moves} cell moves, "
+                         f"duration {cost:.6g} before pulling (one at a time along the same cells: "
+                         f"{serial:.6g})", len(configs) - 1, moves, serial)
 
 
 def _class_cycle(klass) -> list[int]:
