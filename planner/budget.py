@@ -34,8 +34,9 @@ name                   slice
 ``simplify``           at most :data:`SIMPLIFY_SHARE` of the search's slice
 ``verify``             :data:`VERIFY_RESERVE` kept for the search's final re-check
 ``bound``              :data:`BOUND_SHARE` of the fallbacks' time left: path bounds
-``grouped``            :data:`GROUPED_SHARE` of the fallbacks' time left (less the
-                       one-at-a-time plan's certificate): grouped legs on grid maps
+``grouped``            :data:`GROUPED_SHARE` of the fallbacks' time left (less twice
+                       the one-at-a-time plan's certificate and :data:`CHAIN_CERT`):
+                       grouped legs on grid maps
 ``waves``              :data:`WAVES_SHARE` of the fallbacks' time left; a second
                        try needs :data:`SECOND_WAVES`
 ``leg``                one sweep leg: at most :data:`LEG`
@@ -136,7 +137,7 @@ VERIFY_RESERVE = Amount.of_seconds(0.005)
 BOUND_SHARE = 0.15
 WAVES_SHARE = 0.6
 SECOND_WAVES = Amount.of_seconds(0.2)
-GROUPED_SHARE = 0.8  #: of what is left after one at a time (less its certificate): grouped legs
+GROUPED_SHARE = 0.6  #: of what is left after one at a time (less twice its certificate): grouped legs
 PROBE_SHARE = 0.25  #: of the fallbacks' budget, for the first one-at-a-time plan's probe
 LEG = Amount.of_seconds(0.05)
 CHAIN_CERT_LEGS = 8

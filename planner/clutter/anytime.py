@@ -294,7 +294,10 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
             configs, legs = [], ()
             controls = first.controls(scenario.n_robots)
     keep = len(controls) * row_cost[1] if first is not None else Amount(0.0, 0.0)
-    grouped = (_grouped_candidate(scenario, roadmap, first, budget.share(split.GROUPED_SHARE, keep))
+    # twice the room the one-at-a-time plan's certificate should need: a
+    # grouped plan cut short must not cost the plan that exists
+    grouped = (_grouped_candidate(scenario, roadmap, first,
+                                  budget.share(split.GROUPED_SHARE, 2.0 * keep + split.CHAIN_CERT))
                if first is not None else _Waves.none("grouped legs: no one-at-a-time order"))
     left = budget.left()
     waves_budget = budget.slice(Amount(min(split.WAVES_SHARE * left.seconds, left.seconds - keep.seconds),
