@@ -89,6 +89,7 @@ class Stage(str, enum.Enum):
     STRAIGHT_LINES = "straight-line check"  #: the repeated in-order schedule's test
     TURNING = "turning"
     GROUPED = "grouped legs"
+    MAP_READING = "map reading"
 
 
 class Limit(str, enum.Enum):

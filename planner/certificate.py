@@ -51,6 +51,7 @@ than use :attr:`Scenario.frame`, so that it shares nothing with the search.)
 from __future__ import annotations
 
 import functools
+import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -186,7 +187,7 @@ class _Local:
     scaled: speeds are divided by ``unit`` as well, durations and turn rates
     are kept. ``problem`` is None, or why float64 cannot check the scene."""
 
-    def __init__(self, scenario):
+    def __init__(self, scenario, deadline=None):
         starts = np.asarray(scenario.starts, dtype=float).reshape(-1, 2)
         goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
         radii = np.asarray(scenario.radii, dtype=float).reshape(len(starts))
@@ -209,7 +210,8 @@ class _Local:
         # unless an obstacle reaches so far that its squares would overflow
         e = shift + int(np.frexp(extent)[1]) if 0.0 < extent < np.inf else 0
         self.raw_extent = float(np.ldexp(extent, shift)) if extent else 1.0
-        polygon_ids, sizes, raw = _stacked_vertices(scenario)
+        stack = getattr(scenario, "polygon_stack", None)  # made once per scenario
+        polygon_ids, sizes, raw = _stacked_vertices(scenario) if stack is None else stack
         far = _obstacle_reach(scenario, raw, origin, shift)
         if 0.0 < far < np.inf:
             e = max(e, shift + int(np.frexp(far)[1]) - _FAR_EXPONENT)
@@ -240,6 +242,8 @@ class _Local:
         self.problem = self._problem(polygon_ids, sizes, placed)
         if self.problem is not None:
             return
+        # a map's tens of thousands of polygons: the clock is read between passes (no work counted)
+        check_deadline(deadline, Stage.CERTIFICATE, 0)
         self.disk_tree = None
         if len(self.disks) * len(starts) > _DISK_PAIRS_DENSE:
             from scipy.spatial import cKDTree
@@ -250,6 +254,7 @@ class _Local:
         self.polygon_geoms = (shapely.polygons(shapely.linearrings(
             placed, indices=np.repeat(np.arange(len(sizes)), sizes))) if len(sizes)
             else np.empty(0, dtype=object))
+        check_deadline(deadline, Stage.CERTIFICATE, 0)
         self.polygons = list(zip(polygon_ids, self.polygon_geoms))
         self.polygon_tree = (shapely.STRtree(self.polygon_geoms)
                              if len(self.polygons) > _POLYGONS_UNINDEXED else None)
@@ -896,6 +901,28 @@ def certify(scenario: "Scenario", controls: "Controls", *, tol: float = 1e-9,
     return _certify(scenario, controls, tol=tol, deadline=deadline)
 
 
+#: id(scenario) -> (weak reference to it, its _Local), while it lives.
+_LOCALS: dict[int, tuple[weakref.ref, _Local]] = {}
+
+
+def _local_of(scenario, deadline) -> _Local:
+    """:class:`_Local` of ``scenario``, made once per scenario object (it is
+    immutable; a map's tens of thousands of polygons are placed and indexed
+    once, not at every call); ``deadline`` is checked between its passes.
+    Kept beside the scenario, not in it, so a scenario pickles as before."""
+    key = id(scenario)
+    hit = _LOCALS.get(key)
+    if hit is not None and hit[0]() is scenario:
+        return hit[1]
+    local = _Local(scenario, deadline)
+    try:
+        ref = weakref.ref(scenario, lambda _, key=key: _LOCALS.pop(key, None))
+    except TypeError:  # not weakly referable: not cached
+        return local
+    _LOCALS[key] = (ref, local)
+    return local
+
+
 def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | Budget | None = None,
              indexed: bool = True) -> Certificate:
     """:func:`certify`; ``indexed=False`` checks every row's pairs among all
@@ -913,7 +940,7 @@ def _certify(scenario, controls, *, tol: float = 1e-9, deadline: float | Budget 
         report.add(f"controls have {m} headings, {len(durations)} durations and speeds of "
                    f"shape {speeds.shape}; the scenario has {n} robots")
         return report.result(np.inf)
-    local = _Local(scenario)
+    local = _local_of(scenario, deadline)
     report.unit = local.unit
     if local.problem is not None:  # never certify what float64 cannot check
         report.add(f"float64 cannot check this scene: {local.problem}")
@@ -983,11 +1010,20 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
     """Check ``rows`` of the control table one after another from ``pos``;
     the end positions, or None when a row overflows float64."""
     headings, durations, speeds, turn_rates = table
-    # work (planner.budget): a row costs 3 units and one more per 32 robots
-    # (an obstacle counts as 8)
-    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 32 + len(scenario.obstacles) // 4
+    # work (planner.budget): a row costs 3 units and one more per 128 robots
+    # (an obstacle counts as 32; measured: about 3 ms a row at n = 1000 on
+    # this loaded machine); a straight row the index integrated costs what
+    # moves in it: a quarter unit and one more per 128 movers (its pairs were
+    # tested with the index's)
+    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 128 + len(scenario.obstacles) // 4
+    indexed = 0.0
     for k in rows:
-        check_deadline(deadline, Stage.CERTIFICATE, row_units)
+        if index is not None and k > 0 and turn_rates[k] == 0.0:
+            indexed += 0.25 + np.count_nonzero(speeds[k]) / 128 + len(scenario.obstacles) // 4
+            units, indexed = int(indexed), indexed - int(indexed)
+        else:
+            units = row_units
+        check_deadline(deadline, Stage.CERTIFICATE, units)
         T = float(durations[k])
         if turn_rates[k] != 0.0:
             s = local.scaled(speeds[k])

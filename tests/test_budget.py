@@ -106,10 +106,10 @@ def test_the_work_limit_gives_the_same_plan_file_in_another_process(tmp_path):
 
 def test_the_plan_says_which_limit_ended_the_run():
     sc = planner.load_scenario(SCENARIOS_DIR / "tunnel.yaml")
-    by_work = solve(sc, work_limit=50, time_limit=GENEROUS_S)
+    by_work = solve(sc, work_limit=20, time_limit=GENEROUS_S)  # tunnel needs hundreds
     assert by_work.stats.extra["stopped_by"] == "work"
-    assert by_work.stats.extra["work"] >= 50
-    assert by_work.scenario.planner.work_limit == 50
+    assert by_work.stats.extra["work"] >= 20
+    assert by_work.scenario.planner.work_limit == 20
     quick = solve(planner.Scenario.from_arrays([[0.0, 0.0]], [[1.0, 1.0]]), **work_limits())
     assert quick.status is Status.OPTIMAL and quick.stats.extra["stopped_by"] is None
 
@@ -160,6 +160,7 @@ def test_a_bad_work_limit_flag_is_one_line_and_exit_2(tmp_path, command):
 
 
 # ------------------------------------------------------------ start-up
+@pytest.mark.timing  # a test of the time limit itself: what it covers (start-up does not count)
 def test_fig1_at_half_a_second_is_optimal_in_a_fresh_process(tmp_path):
     """Importing the stack happens before the clock starts (issue 20: reading
     fig1 took 0.507 s of a 0.5 s limit in a fresh process)."""

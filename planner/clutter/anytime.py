@@ -77,12 +77,12 @@ def chain_legs(configs, max_speeds=None, budget: Budget | None = None,
     return tuple(legs)
 
 
-def _one_at_a_time_configs(scenario: Scenario, paths, order) -> list[np.ndarray]:
-    """Configurations after each segment of each robot's path, in order."""
+def _one_at_a_time_configs(scenario: Scenario, moves) -> list[np.ndarray]:
+    """Configurations after each segment of each move (robot, path), in turn."""
     pos = np.array(scenario.starts, dtype=float)
     configs = [pos.copy()]
-    for i in order:
-        pts = paths[i].points
+    for i, path in moves:
+        pts = path.points
         for p in pts[1:]:
             if np.array_equal(p, pos[i]):
                 continue
@@ -285,9 +285,9 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
         why = f"no one-at-a-time plan: timed out in the {exc.stage.value}"
     first_took = budget.since(mark)
     if first is not None:
-        n_rows = sum(max(len(first.paths[i].points) - 1, 0) for i in first.order)
+        n_rows = sum(max(len(path.points) - 1, 0) for _, path in first.moves)
         if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
-            configs = _one_at_a_time_configs(scenario, first.paths, first.order)
+            configs = _one_at_a_time_configs(scenario, first.moves)
             legs = chain_legs(configs, scenario.max_speeds)
             controls = controls_of(legs)
         else:  # too large to list every configuration: the control table alone
@@ -296,9 +296,11 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
     keep = len(controls) * row_cost[1] if first is not None else Amount(0.0, 0.0)
     # twice the room the one-at-a-time plan's certificate should need: a
     # grouped plan cut short must not cost the plan that exists
-    grouped = (_grouped_candidate(scenario, roadmap, first,
-                                  budget.share(split.GROUPED_SHARE, 2.0 * keep + split.CHAIN_CERT))
-               if first is not None else _Waves.none("grouped legs: no one-at-a-time order"))
+    if first is None or first.stepped_aside:  # grouped legs follow each robot's one path
+        grouped = _Waves.none("grouped legs: " + ("robots stepped aside" if first else "no one-at-a-time order"))
+    else:
+        grouped = _grouped_candidate(scenario, roadmap, first,
+                                     budget.share(split.GROUPED_SHARE, 2.0 * keep + split.CHAIN_CERT))
     left = budget.left()
     waves_budget = budget.slice(Amount(min(split.WAVES_SHARE * left.seconds, left.seconds - keep.seconds),
                                        min(split.WAVES_SHARE * left.work, left.work - keep.work)))
@@ -374,7 +376,8 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
             grouped_score
         controls, cert, planner = grouped.controls, grouped.cert, "grouped"
         history = [(grouped.found_at - t0, grouped.cost)]
-    if legs and planner != "grouped" and best_score > (1 + gap) * lower \
+    # the sweep follows each robot's one path: not after robots stepped aside
+    if legs and planner != "grouped" and not first.stepped_aside and best_score > (1 + gap) * lower \
             and budget.less(reserve).exhausted() is None:
         from .sweep import improve
 
