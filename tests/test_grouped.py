@@ -142,8 +142,9 @@ def test_not_applicable_outside_grid_maps_or_for_large_robots():
 @pytest.mark.slow
 def test_solve_keeps_the_cheaper_plan_and_certifies_it():
     sc = map_scenario(rooms(), robots=16, seed=0)
-    plan = solve(sc, seed=0, **work_limits())
-    again = solve(sc, seed=0, **work_limits())
+    # more work than the default: the grouped plan's certificate needs its share to fit
+    plan = solve(sc, seed=0, **work_limits(12_000))
+    again = solve(sc, seed=0, **work_limits(12_000))
     assert plan.success and certify(sc, plan.controls).ok
     # the driver's own one-at-a-time plan (the same roadmap paths and order)
     first = plan_one_at_a_time(sc, deadline=time.perf_counter() + 60, seed=0)
