@@ -5,14 +5,20 @@ The stage :func:`planner.solve` runs when no optimal plan was found:
 1. a one-at-a-time plan (:mod:`planner.clutter.prioritized`) on the roadmap
    (:mod:`planner.clutter.roadmap`): it exists far more often than an
    optimal plan and takes milliseconds to find;
-2. waves (:mod:`planner.clutter.waves`), planned and certified in at most
+2. on a grid map, grouped legs (:mod:`planner.clutter.grouped`) along
+   grid paths in the one-at-a-time order: every robot whose next cell move
+   is of one class (x, y, a diagonal) moves in the same leg, timed one robot
+   after the other as early as the earlier ones allow; planned and certified
+   in ``GROUPED_SHARE`` of what is left (keeping time to certify the
+   one-at-a-time plan); when kept, the sweep (5.) does not run;
+3. waves (:mod:`planner.clutter.waves`), planned and certified in at most
    ``WAVES_SHARE`` of what is left (keeping time to certify the
    one-at-a-time plan): many robots at once, each close to its straight
    line, built without a search; for swarms far cheaper than one at a time.
-   The cheaper of the two is kept (the other needs no certificate);
-3. the lower bound max(perim/4, max_i L_i / b_i) (:mod:`planner.clutter.bounds`), so the
+   The cheapest is kept (the others need no certificate);
+4. the lower bound max(perim/4, max_i L_i / b_i) (:mod:`planner.clutter.bounds`), so the
    plan file can say how far from optimal the plan may be;
-4. improvement until the deadline or until within ``gap`` of the lower
+5. improvement until the deadline or until within ``gap`` of the lower
    bound: legs that move many robots together (:mod:`planner.clutter.sweep`).
 
 Every plan this module returns has been accepted by the certificate as a
@@ -34,6 +40,7 @@ from ..control.cost import CostModel
 from ..control.plan import (Controls, Leg, Plan, Stats, Status, chain_legs, controls_of, count_switches,
                             one_at_a_time_configs, relative_gap)
 from ..problem.scenario import Scenario
+from .grouped import plan_grouped
 
 __all__ = ["DecoupledResult", "plan_decoupled", "DEFAULT_GAP"]
 
@@ -116,6 +123,24 @@ def _waves_candidate(scenario: Scenario, budget: Budget, seed: int, row_cost,
 
 #: Rows of the probe table that measures the certificate on a scene.
 PROBE_ROWS = 8
+
+
+def _grouped_candidate(scenario: Scenario, roadmap, first, budget: Budget) -> _Waves:
+    """Grouped legs (:mod:`planner.clutter.grouped`) along grid paths in the
+    one-at-a-time order of ``first``, certified within ``budget``."""
+    none = _Waves.none
+    try:
+        res = plan_grouped(scenario, roadmap, first.order, budget=budget, along=first.paths)
+        if not res.found:
+            return none(res.message)
+        legs = chain_legs(list(res.configs), scenario.max_speeds, budget)
+        controls = controls_of(legs, budget)
+        cert = certify(scenario, controls, deadline=budget)
+    except DeadlineExceeded as exc:
+        return none(f"grouped legs: timed out in the {exc.stage.value}")
+    if not cert.ok:  # every leg is a parallel move between free cell centres: a bug if it happens
+        return none(f"{res.message}, rejected by the certificate: {cert.violations[0]}")
+    return _Waves(legs, res.configs, controls, cert, controls.total_time, time.perf_counter(), res.message)
 
 
 def _certificate_row_cost(scenario: Scenario, budget: Budget, movers: str = "all") -> Amount:
@@ -230,6 +255,13 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
             configs, legs = [], ()
             controls = first.controls(scenario.n_robots)
     keep = len(controls) * row_cost[1] if first is not None else Amount(0.0, 0.0)
+    # twice the room the one-at-a-time plan's certificate should need: a
+    # grouped plan cut short must not cost the plan that exists
+    if first is None or first.stepped_aside:  # grouped legs follow each robot's one path
+        grouped = _Waves.none("grouped legs: " + ("robots stepped aside" if first else "no one-at-a-time order"))
+    else:
+        grouped = _grouped_candidate(scenario, roadmap, first,
+                                     budget.share(split.GROUPED_SHARE, 2.0 * keep + split.CHAIN_CERT))
     left = budget.left()
     waves_budget = budget.slice(Amount(min(split.WAVES_SHARE * left.seconds, left.seconds - keep.seconds),
                                        min(split.WAVES_SHARE * left.work, left.work - keep.work)))
@@ -242,13 +274,14 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
     first_cost = controls.total_time
     first_score = model.cost(controls)  # what the candidates are ranked by
     waves_score = model.cost(waves.controls) if waves.found else float("inf")
+    grouped_score = model.cost(grouped.controls) if grouped.found else float("inf")
     reserve = split.CHAIN_CERT
     cert_per_row = row_cost[0]
-    if waves_score < first_score:
-        # the waves are kept: the one-at-a-time plan is certified only to say
-        # that it exists (stats one_at_a_time), when there is room for it
+    if min(waves_score, grouped_score) < first_score:
+        # the waves or grouped legs are kept: the one-at-a-time plan is certified
+        # only to say that it exists (stats one_at_a_time), when there is room for it
         cert = None
-        t_first = waves.found_at
+        t_first = waves.found_at if waves_score < grouped_score else grouped.found_at
         first_certified = False
         if budget.measure(budget.left()) > budget.measure(2.0 * keep + reserve):
             try:
@@ -299,8 +332,13 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
     elif waves.found:  # certified first, then the cheaper one at a time
         history = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
         history = [h for q, h in enumerate(history) if q == 0 or h[1] < history[0][1]]
+    if grouped_score < best_score:
+        best_legs, best_configs, best_cost, best_score = grouped.legs, grouped.configs, grouped.cost, \
+            grouped_score
+        controls, cert, planner = grouped.controls, grouped.cert, "grouped"
+        history = [(grouped.found_at - t0, grouped.cost)]
     # the sweep follows each robot's one path: not after robots stepped aside
-    if legs and not first.stepped_aside and best_score > (1 + gap) * lower \
+    if legs and planner != "grouped" and not first.stepped_aside and best_score > (1 + gap) * lower \
             and budget.less(reserve).exhausted() is None:
         from .sweep import improve
 
@@ -322,6 +360,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
             elif cert2.ok and model.cost(ctl2) < best_score:
                 best_legs, best_configs, best_cost, best_score, controls, cert = \
                     better.legs, better.configs, ctl2.total_time, model.cost(ctl2), ctl2, cert2
+                planner = "prioritized+sweep"  # the sweep along the one-at-a-time paths beat all
                 history.append((time.perf_counter() - t0, best_cost))
             elif not cert2.ok:
                 improver += f"; rejected by the certificate: {cert2.violations[0]}"
@@ -329,8 +368,6 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
                 improver += "; not faster than the one-at-a-time plan"
     schedule = pieces_across(best_legs)
     moving = "one robot at a time" if best_legs is legs else "many robots at once"
-    if best_legs is not legs and best_legs is not waves.legs:
-        planner = "prioritized+sweep"  # the sweep along the one-at-a-time paths beat both
     lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0
     extra = dict(failed.stats.extra)
     first_cost_known = first_cost if first_certified else None  # a cost claimed is a cost checked
@@ -341,7 +378,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
                  time_to_first_s=None, stage_time_to_first_s=history[0][0],
                  roadmap_nodes=int(len(roadmap.nodes)), roadmap_spacing=roadmap.spacing,
                  path_lower_bounds=bounds.tolist(), lower_bound_gap=lb_gap, gap_target=gap,
-                 improver=improver, waves=waves.summary,
+                 improver=improver, waves=waves.summary, grouped=grouped.summary,
                  gap_history=[[t, c / failed.steps.cost - 1.0 if failed.steps.cost > 0 else 0.0]
                               for t, c in history],
                  min_clearance=cert.min_clearance)
@@ -350,7 +387,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
                   collision_checks=failed.stats.collision_checks + checks,
                   switches=count_switches(schedule), seed=seed, extra=extra)
     exists = ("a one-at-a-time plan exists" if first_certified
-              else "a one-at-a-time plan was found (not certified: the waves are cheaper)")
+              else "a one-at-a-time plan was found (not certified: a cheaper plan was kept)")
     message = (f"feasible, {moving}: cost {best_cost:.6g} ({100 * lb_gap:.1f}% above the lower "
                f"bound {lower:.6g}; {exists}, cost {first_cost:.6g}; {failed.message})")
     plan = Plan(Status.FEASIBLE, message, scenario, failed.steps, schedule, controls, stats,

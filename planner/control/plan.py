@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike
 
 from .._arrays import read_only as _ro, real_array
 from .._repr import summary_repr
+from ..budget import Budget, Stage
 from ..problem.scenario import Scenario
 from .steps import StepPlan, optimal_steps
 
@@ -90,19 +91,29 @@ def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
     return tuple(Piece(j, float(t)) for j, t in enumerate(steps.durations))
 
 
-def chain_legs(configs, max_speeds=None) -> tuple[Leg, ...]:
+def chain_legs(configs, max_speeds=None, budget: Budget | None = None,
+               stage: Stage = Stage.GROUPED) -> tuple[Leg, ...]:
     """Legs between consecutive configurations (each (n, 2)), each executed by
-    its own optimal steps (robots' top speeds ``max_speeds``) in the paper's order."""
+    its own optimal steps (robots' top speeds ``max_speeds``) in the paper's
+    order; ``budget``, when given, is checked (for ``stage``) at every leg."""
     legs = []
     for a, b in zip(configs[:-1], configs[1:]):
+        if budget is not None:
+            budget.check(stage)
         steps = optimal_steps(a - b, max_speeds)
         legs.append(Leg(a, b, steps, in_order_schedule(steps)))
     return tuple(legs)
 
 
-def controls_of(legs) -> "Controls":
-    """The control table of a chain of legs, one after the other."""
-    return Controls.concatenate(Controls.from_schedule(leg.steps, leg.schedule) for leg in legs)
+def controls_of(legs, budget: Budget | None = None, stage: Stage = Stage.GROUPED) -> "Controls":
+    """The control table of a chain of legs, one after the other; ``budget``,
+    when given, is checked (for ``stage``) at every leg."""
+    def table(leg):
+        if budget is not None:
+            budget.check(stage)
+        return Controls.from_schedule(leg.steps, leg.schedule)
+
+    return Controls.concatenate(table(leg) for leg in legs)
 
 
 def one_at_a_time_configs(scenario: Scenario, moves) -> list[np.ndarray]:
