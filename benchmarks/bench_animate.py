@@ -28,7 +28,7 @@ from PIL import Image
 
 from planner import render
 from planner.problem.scenario import load_scenario
-from planner.solve import solve
+from planner import solve
 
 ROOT = Path(__file__).resolve().parent.parent
 

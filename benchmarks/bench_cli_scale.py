@@ -49,7 +49,7 @@ from planner.planfile import plan_to_dict, read_plan, write_controls_csv, write_
 from planner.planfile import scenario_to_dict  # noqa: E402
 from planner.problem.generate import generate_family, scenario_yaml  # noqa: E402
 from planner.problem.scenario import load_scenario  # noqa: E402
-from planner.solve import solve  # noqa: E402
+from planner import solve  # noqa: E402
 
 PLANNER = [sys.executable, "-m", "planner"]
 

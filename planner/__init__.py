@@ -8,7 +8,7 @@ The pipeline, one module per idea, subpackages in the order data flows::
     coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
     optimal        the optimal stage: in-order, repeated in-order, search (solve_optimal)
     clutter/       lattice -> roadmap -> prioritized, bounds, sweep -> anytime; waypoints
-    solve          the driver: the optimal stage, then clutter's fallbacks
+    pipeline       the driver, solve(): the optimal stage, then clutter's fallbacks
     budget         the time and work limits and their split (warmup: start-up)
     certificate    the independent exact check (with _arcs; no planning code)
     planfile -> render / batch;  closedloop/ feedback, replan (Controller);  cli
@@ -18,8 +18,6 @@ on first use (PEP 562), so ``planner --help`` does not pay for numpy, scipy,
 OMPL or Dask.
 """
 
-import sys as _sys
-import types as _types
 from importlib import import_module as _import_module
 
 from .errors import (BackendError, DeadlineExceeded, InputError, PlanFileError, PlannerError,
@@ -38,7 +36,7 @@ _LAZY = {
     **dict.fromkeys(("Certificate", "certify"), "certificate"),
     **dict.fromkeys(("Trajectory", "replay"), "control.replay"),
     **dict.fromkeys(("read_plan", "write_controls_csv", "write_plan"), "planfile"),
-    **dict.fromkeys(("solve",), "solve"),
+    **dict.fromkeys(("solve",), "pipeline"),
     **dict.fromkeys(("Disturbance", "SimulationResult", "feedback_control", "simulate"),
                     "closedloop.feedback"),
     **dict.fromkeys(("Command", "Controller", "ReplanSettings"), "closedloop.replan"),
@@ -82,15 +80,3 @@ def __getattr__(name: str):
 def __dir__():
     return sorted(set(globals()) | set(__all__))
 
-
-class _Package(_types.ModuleType):
-    def __setattr__(self, name, value):
-        # Importing the submodule planner.solve binds it here as ``solve``;
-        # keep planner.solve the function, as it always was. (planner.replay's
-        # module now lives at planner.control.replay, so it is never bound here.)
-        if isinstance(value, _types.ModuleType) and _LAZY.get(name) == name:
-            value = getattr(value, name)
-        super().__setattr__(name, value)
-
-
-_sys.modules[__name__].__class__ = _Package

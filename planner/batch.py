@@ -82,7 +82,7 @@ from .planfile import write_plan
 from .warmup import warm_up
 from .problem.scenario import (PlannerSettings, check_seed, check_time_limit, check_work_limit,
                                load_scenario)
-from .solve import solve
+from .pipeline import solve
 
 __all__ = [
     "RunStatus",

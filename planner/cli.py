@@ -80,7 +80,7 @@ def _solve_command(scenario, portfolio: int, **settings):
     here: its start-up joins the plan's ``startup_s`` (not charged)."""
     from dataclasses import replace
 
-    from .solve import solve
+    from .pipeline import solve
 
     if portfolio == 1:
         return solve(scenario, **settings)
@@ -268,7 +268,7 @@ def _cmd_plan(args) -> int:
     # added back).
     startup_s = warm_up_stack(Stack.READING, Stack.CORE)
     started = time.perf_counter()
-    from .solve import unplanned
+    from .pipeline import unplanned
 
     options = _plan_options(args)
     time_limit, work_limit, seed = options["time_limit"], options["work_limit"], options["seed"]

@@ -36,7 +36,7 @@ from .control.steps import optimal_steps
 from .errors import InputError
 from ._checks import MAX_CANDIDATES, check_portfolio, check_seed
 from .problem.scenario import Scenario
-from .solve import solve
+from .pipeline import solve
 from .warmup import warm_up
 
 __all__ = ["Pool", "solve_portfolio", "candidate_seeds", "rank", "DEFAULT_WORKERS",
@@ -51,7 +51,7 @@ COLLECT_SHARE = 0.05
 COLLECT_MAX = 0.25
 
 #: Modules the fork server imports once, so that each worker starts warm.
-_PRELOAD = ["planner.warmup", "planner.solve", "planner.portfolio"]
+_PRELOAD = ["planner.warmup", "planner.pipeline", "planner.portfolio"]
 
 _SEED_SPAN = 2 ** 64
 

@@ -36,7 +36,7 @@ class Stack(str, enum.Enum):
 _MODULES = {
     Stack.READING: ("numpy", "yaml", "planner.problem.scenario", "planner.planfile", "planner._atomic"),
     Stack.CORE: ("numpy.ma", "planner.control.steps", "planner.certificate", "planner.optimal",
-                 "planner.solve", "planner.clutter.anytime"),  # numpy.ma: checking arrays; anytime: the default gap
+                 "planner.pipeline", "planner.clutter.anytime"),  # numpy.ma: checking arrays; anytime: the default gap
     Stack.SEARCH: ("planner.coordination.space", "planner.coordination.collision",
                    "planner.coordination.search"),
     Stack.FALLBACKS: ("planner.clutter.anytime", "planner.clutter.waypoints", "planner.clutter.sweep",

@@ -14,7 +14,7 @@ from PIL import Image
 from planner import render
 from planner.cli import main
 from planner.problem.scenario import load_scenario
-from planner.solve import solve
+from planner import solve
 
 from conftest import SCENARIOS_DIR
 

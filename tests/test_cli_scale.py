@@ -22,7 +22,7 @@ from planner.planfile import read_plan, write_plan
 from planner.problem.generate import generate_family, generate_scenario, scenario_yaml
 from planner.problem.scenario import (Scenario, _load_yaml, _UniqueKeyLoader, load_scenario,
                                       parse_scenario)
-from planner.solve import solve
+from planner import solve
 
 
 def cli(*args):

@@ -12,7 +12,7 @@ from matplotlib.colors import to_rgb
 from planner import render
 from planner.coordination.space import CoordinationSpace
 from planner.problem.scenario import load_scenario
-from planner.solve import solve
+from planner import solve
 
 from conftest import SCENARIOS_DIR, work_limits
 

@@ -20,7 +20,7 @@ from planner.control.plan import Piece
 from planner.control.replay import replay
 from planner.problem.scenario import load_scenario
 from planner.control.plan import in_order_schedule
-from planner.solve import solve
+from planner import solve
 from planner import render
 
 from conftest import SCENARIOS_DIR, SHIPPED, work_limits

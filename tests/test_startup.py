@@ -62,7 +62,7 @@ def test_planning_a_small_scenario_does_not_import_scipy_spatial(tmp_path):
 @pytest.mark.slow
 def test_every_public_name_resolves_lazily():
     loaded = _modules_after("import planner\nfor name in planner.__all__:\n    getattr(planner, name)")
-    assert "planner.solve" in loaded and "matplotlib" not in loaded
+    assert "planner.pipeline" in loaded and "matplotlib" not in loaded
     for name in planner.__all__:
         obj = getattr(planner, name)
         assert getattr(obj, "__name__", name) == name  # the object itself, not a module
@@ -126,7 +126,7 @@ def test_small_team_overlap_check_agrees_with_the_kd_tree(case):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, module", [("solve", "planner.solve"), ("replay", "planner.control.replay")])
+@pytest.mark.parametrize("name, module", [("solve", "planner.pipeline"), ("replay", "planner.control.replay")])
 def test_a_function_named_like_its_module_stays_the_function(name, module):
     code = (f"import {module}, planner.testing, planner.batch\n"
             f"import planner\n"
@@ -134,6 +134,14 @@ def test_a_function_named_like_its_module_stays_the_function(name, module):
             f"from planner import {name} as f\n"
             f"assert f is planner.{name}.__globals__[{name!r}]")
     _modules_after(code)
+
+
+@pytest.mark.slow
+def test_the_driver_module_is_a_module():
+    # solve() lives in planner.pipeline: importing it binds a module, not the function.
+    _modules_after("import types, planner.pipeline, planner\n"
+                   "assert isinstance(planner.pipeline, types.ModuleType), planner.pipeline\n"
+                   "assert planner.solve is planner.pipeline.solve")
 
 
 @pytest.mark.timing

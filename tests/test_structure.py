@@ -116,7 +116,7 @@ def test_the_cycle_finder_finds_a_cycle():
 
 def test_the_graph_sees_relative_imports():
     graph = _graph(top_level_only=True)
-    assert "planner.optimal" in graph["planner.solve"]  # from .optimal import ...
+    assert "planner.optimal" in graph["planner.pipeline"]  # from .optimal import ...
     assert "planner.budget" in graph["planner.clutter.sweep"]  # from .. import budget as split
     assert "planner.control.plan" in graph["planner.clutter.sweep"]  # from ..control.plan import
 
@@ -147,7 +147,7 @@ def test_the_optimal_stage_sits_below_the_fallbacks():
 
     clutter = [m for m in MODULES if m.startswith("planner.clutter.")]
     assert not any(reaches("planner.optimal", m) for m in clutter)
-    assert not any(reaches(m, "planner.solve") for m in clutter)
+    assert not any(reaches(m, "planner.pipeline") for m in clutter)
     assert reaches("planner.clutter.sweep", "planner.optimal")
 
 

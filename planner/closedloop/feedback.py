@@ -471,7 +471,7 @@ def simulate(
         raise InputError(f"replan: settings are for the replan policy only, not {policy.value}")
     given = controls is not None
     if policy is Policy.OPEN_LOOP and controls is None:
-        from ..solve import solve  # solving is the caller's cost only for open loop
+        from ..pipeline import solve  # solving is the caller's cost only for open loop
         controls = solve(scenario).controls
     if controls is not None and policy is Policy.OPEN_LOOP and controls.speeds.shape[1] != scenario.n_robots \
             and len(controls):

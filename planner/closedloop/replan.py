@@ -504,7 +504,7 @@ class _Replanner:
             limit = self.settings.initial_time_limit or self.scenario.planner.time_limit
         margin = self.margin_for(measured)
         why = ""
-        from ..solve import solve  # solve imports the search stack; keep this module light
+        from ..pipeline import solve  # pipeline imports the search stack; keep this module light
 
         if not first and self.field_table is not None:
             followed = self._follow(now, t0, measured, margin)
