@@ -2,7 +2,7 @@
 
 Swarms of n robots with long moves (no obstacles, moves about 30% of the
 arena, radius 0.05 of the spacing; benchmarks/swarm.py), planned one at a
-time (planner.clutter.prioritized) and in waves (planner.clutter.waves).
+time (planner.fallback.prioritized) and in waves (planner.fallback.waves).
 Each plan is certified with the index over rows and space (the default) and
 with the old path that checks every row's pairs among all robots
 (``_certify(..., indexed=False)``), both in this process, alternating, and
@@ -30,8 +30,8 @@ from swarm import swarm  # noqa: E402
 
 from planner.certificate import _certify  # noqa: E402
 from planner.control.plan import controls_of  # noqa: E402
-from planner.clutter.prioritized import plan_one_at_a_time  # noqa: E402
-from planner.clutter.waves import plan_waves  # noqa: E402
+from planner.fallback.prioritized import plan_one_at_a_time  # noqa: E402
+from planner.fallback.waves import plan_waves  # noqa: E402
 
 
 def plans(n: int, seed: int, limit: float):

@@ -43,7 +43,7 @@ import shapely
 from planner import Controls, certify
 from planner import _atomic
 from planner.certificate import _Local
-from planner.clutter.bounds import QUAD_SEGS, RelaxedSpace
+from planner.fallback.bounds import QUAD_SEGS, RelaxedSpace
 from planner.planfile import plan_to_dict, read_plan, write_plan
 from planner.problem.scenario import DiskObstacle, load_scenario
 

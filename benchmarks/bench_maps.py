@@ -10,7 +10,7 @@ at free cell centres, ``planner.solve(time_limit=T)`` per instance.
 Printed per family and n: the share of instances with a certified plan, the
 share with a one-at-a-time plan, time to the first certified plan (median,
 p95; optimal plans count their planning time), the cost against the
-one-at-a-time plan (the baseline: :func:`planner.clutter.prioritized.plan_one_at_a_time`
+one-at-a-time plan (the baseline: :func:`planner.fallback.prioritized.plan_one_at_a_time`
 run on its own in the same process, certified), and the gap cost / lower_bound - 1 with lower_bound =
 max(perim/4, max_i L_i). ``--baseline`` also runs the pre-issue pipeline
 (optimal search for half the limit, then the waypoint RRT) on the same
@@ -72,7 +72,7 @@ def old_pipeline(sc: Scenario, time_limit: float, seed: int) -> bool:
     """The planner before issue 12: optimal search, then the waypoint RRT."""
     from planner.control.plan import Controls
     from planner.optimal import solve_optimal
-    from planner.clutter.waypoints import plan_through_waypoints
+    from planner.fallback.waypoints import plan_through_waypoints
 
     t0 = time.perf_counter()
     plan = solve_optimal(sc, time_limit=0.5 * time_limit, seed=seed)
@@ -104,7 +104,7 @@ def main(argv=None):
         args.count, args.time_limit = 2, 2.0
         args.robots = [n for n in args.robots if n <= 8]
     from planner import solve
-    from planner.clutter.prioritized import plan_one_at_a_time
+    from planner.fallback.prioritized import plan_one_at_a_time
 
     print(f"time limit {args.time_limit:g} s, {args.count} instance(s) per map, family, n and goals")
     header = (f"{'family':10} {'goals':5} {'n':>3} {'runs':>4} {'certified':>9} {'1-at-a-time':>11} "

@@ -242,8 +242,8 @@ def fallback(args):
     """Many robots at once (waves) against one robot at a time, same instances."""
     from planner.certificate import certify
     from planner.control.plan import controls_of
-    from planner.clutter.prioritized import plan_one_at_a_time
-    from planner.clutter.waves import plan_waves
+    from planner.fallback.prioritized import plan_one_at_a_time
+    from planner.fallback.waves import plan_waves
 
     print("fallback: waves vs one at a time (eta 8, small radius, cost in units of the optimum T*)")
     for n in args.n or ([200, 1000] if args.quick else [200, 1000, 10000]):

@@ -38,7 +38,7 @@ from bench_big_maps import bfs_one_at_a_time  # noqa: E402
 
 from planner import Scenario, certify, solve  # noqa: E402
 from planner.budget import Budget  # noqa: E402
-from planner.clutter import prioritized  # noqa: E402
+from planner.fallback import prioritized  # noqa: E402
 from planner.problem.maps import GridMap  # noqa: E402
 from planner.warmup import warm_up  # noqa: E402
 

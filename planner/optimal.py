@@ -7,7 +7,7 @@ for it (:func:`straight_repetitions`, one more certificate call), then the
 monotone search (:func:`planner.coordination.search.search`) for another
 schedule of the same steps. Whatever it returns as ``optimal`` has been
 accepted by the independent certificate. It sits below the fallbacks
-(:mod:`planner.clutter` plans its legs with it) and :func:`planner.solve`
+(:mod:`planner.fallback` plans its legs with it) and :func:`planner.solve`
 runs it first.
 """
 

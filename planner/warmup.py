@@ -36,12 +36,12 @@ class Stack(str, enum.Enum):
 _MODULES = {
     Stack.READING: ("numpy", "yaml", "planner.problem.scenario", "planner.planfile", "planner._atomic"),
     Stack.CORE: ("numpy.ma", "planner.control.steps", "planner.certificate", "planner.optimal",
-                 "planner.pipeline", "planner.clutter.anytime"),  # numpy.ma: checking arrays; anytime: the default gap
+                 "planner.pipeline", "planner.fallback.anytime"),  # numpy.ma: checking arrays; anytime: the default gap
     Stack.SEARCH: ("planner.coordination.space", "planner.coordination.collision",
                    "planner.coordination.search"),
-    Stack.FALLBACKS: ("planner.clutter.anytime", "planner.clutter.waypoints", "planner.clutter.sweep",
-                      "planner.clutter.waves", "planner.clutter.roadmap",
-                      "planner.clutter.prioritized", "planner.clutter.bounds",
+    Stack.FALLBACKS: ("planner.fallback.anytime", "planner.fallback.waypoints", "planner.fallback.sweep",
+                      "planner.fallback.waves", "planner.fallback.roadmap",
+                      "planner.fallback.prioritized", "planner.fallback.bounds",
                       "scipy.sparse.csgraph", "scipy.spatial"),
     Stack.TURNING: ("planner.control.turning", "scipy.optimize"),
     Stack.LARGE: ("scipy.spatial",),

@@ -1,6 +1,6 @@
 # A swarm of 150 robots (radius 0.15) on a jittered grid, each moving up to 3 m, six disk
 # obstacles among them. No optimal schedule exists (the search proves it); the waves
-# fallback moves them many at once (planner/clutter/waves.py), far faster than one at a time.
+# fallback moves them many at once (planner/fallback/waves.py), far faster than one at a time.
 name: swarm
 robots:
   - {name: r1, start: [8.6593, 9.7532], goal: [10.6261, 8.4639], radius: 0.15}

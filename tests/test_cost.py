@@ -241,7 +241,7 @@ def test_waves_under_a_switch_cost_try_every_k_within_the_work_and_repeat_themse
     # every k is tried, and under a work limit that loop ends on work, never
     # on the clock: the same work gives the same k tried and the same plan.
     from planner.budget import Budget
-    from planner.clutter.waves import plan_waves
+    from planner.fallback.waves import plan_waves
 
     from test_waves import swarm
 

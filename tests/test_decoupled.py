@@ -11,12 +11,12 @@ import shapely
 from hypothesis import given, settings, strategies as st
 
 from planner import Scenario, Workspace, certify, read_plan, solve, write_plan
-from planner.clutter.anytime import plan_decoupled
-from planner.clutter.bounds import path_lower_bounds
+from planner.fallback.anytime import plan_decoupled
+from planner.fallback.bounds import path_lower_bounds
 from planner.problem.generate import generate_map_scenario
 from planner.problem.maps import GridMap
-from planner.clutter.prioritized import plan_one_at_a_time
-from planner.clutter.roadmap import Roadmap
+from planner.fallback.prioritized import plan_one_at_a_time
+from planner.fallback.roadmap import Roadmap
 from planner.optimal import solve_optimal
 
 from conftest import work_limits
@@ -159,7 +159,7 @@ class _Deadline:
 
 
 def test_time_out_before_the_first_order_says_so(monkeypatch):
-    import planner.clutter.prioritized as prioritized
+    import planner.fallback.prioritized as prioritized
 
     sc = Scenario.from_arrays([[0.5, 0.5], [0.5, 1.5]], [[2.5, 1.5], [2.5, 0.5]], 0.4,
                               workspace=Workspace(0, 0, 3, 2))
@@ -179,7 +179,7 @@ def test_time_out_before_the_first_order_says_so(monkeypatch):
 @pytest.mark.slow
 def test_sweep_moves_many_robots_at_once_and_never_costs_more():
     from planner.control.plan import controls_of
-    from planner.clutter.sweep import improve
+    from planner.fallback.sweep import improve
 
     blocked = np.zeros((8, 8), bool)
     blocked[3:5, 2:6] = True  # a block in the middle
@@ -203,7 +203,7 @@ def test_sweep_moves_many_robots_at_once_and_never_costs_more():
 def test_a_sweep_cut_short_finishes_one_at_a_time_and_stays_certified(monkeypatch, cut):
     """The yielding rule: wherever the sweep stops, moving the rest one robot
     at a time along the same paths (no search) is collision-free."""
-    import planner.clutter.sweep as sweep
+    import planner.fallback.sweep as sweep
     from planner.control.plan import controls_of
 
     sc = map_scenario(random_map(5, 10, 10, 0.15), robots=6, seed=5)
@@ -226,7 +226,7 @@ def test_a_sweep_cut_short_finishes_one_at_a_time_and_stays_certified(monkeypatc
     np.testing.assert_allclose(res.configs[-1], sc.goals)
 
 
-def test_the_clutter_stage_honours_per_robot_speed_limits():
+def test_the_fallback_stage_honours_per_robot_speed_limits():
     # The tunnel swap with one slow robot: the one-at-a-time rows run each
     # robot at its own top speed, and the path bound is L_i / b_i.
     base = swap_in_tunnel()
@@ -249,7 +249,7 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
     # The sweep's own cost can round below the incumbent while the certified
     # table is not faster: the stage keeps the first plan and says why (it
     # used to read the empty violation list and raise IndexError).
-    import planner.clutter.sweep as sweep
+    import planner.fallback.sweep as sweep
     from planner.control.plan import chain_legs, one_at_a_time_configs
 
     def same_plan(scenario, first, roadmap, **kw):
@@ -268,7 +268,7 @@ def test_the_index_order_is_tried_right_after_the_priority_orders(monkeypatch):
     # The first orders (the free paths' precedence, then the priority order)
     # may fail (or use their share of the time): the plain index order comes
     # next, before any reshuffled order.
-    import planner.clutter.prioritized as pr
+    import planner.fallback.prioritized as pr
 
     sc = map_scenario(random_map(5, 10, 10, 0.15), robots=6, seed=5)
     real, seen = pr._greedy, []

@@ -1,4 +1,4 @@
-"""Grouped legs on grid maps (planner.clutter.grouped): complete wherever a
+"""Grouped legs on grid maps (planner.fallback.grouped): complete wherever a
 one-at-a-time order exists, every leg one parallel step, certified, and the
 driver never keeps a plan dearer than one at a time."""
 
@@ -13,9 +13,9 @@ from hypothesis import given, settings, strategies as st
 from planner import Scenario, Workspace, certify, solve
 from planner.budget import Budget, Stage
 from planner.control.plan import chain_legs, controls_of
-from planner.clutter.grouped import CLASS_DIRECTIONS, applicable, plan_grouped
-from planner.clutter.prioritized import plan_one_at_a_time
-from planner.clutter.roadmap import Roadmap
+from planner.fallback.grouped import CLASS_DIRECTIONS, applicable, plan_grouped
+from planner.fallback.prioritized import plan_one_at_a_time
+from planner.fallback.roadmap import Roadmap
 from planner.errors import DeadlineExceeded
 
 from conftest import work_limits

@@ -8,7 +8,7 @@ import pytest
 import shapely
 
 from planner import Controls, Status, certify, solve
-from planner.clutter.bounds import RelaxedSpace, path_lower_bounds
+from planner.fallback.bounds import RelaxedSpace, path_lower_bounds
 from planner.problem.scenario import load_scenario
 
 N = 400

@@ -14,9 +14,9 @@ from hypothesis import given, settings, strategies as st
 from scipy import ndimage
 
 from planner import Scenario, Workspace, certify
-from planner.clutter.lattice import rasterize
-from planner.clutter.prioritized import plan_one_at_a_time
-from planner.clutter.roadmap import Roadmap
+from planner.fallback.lattice import rasterize
+from planner.fallback.prioritized import plan_one_at_a_time
+from planner.fallback.roadmap import Roadmap
 from planner.problem.maps import GridMap, load_map
 
 MAPS = Path("/work/shared/maps")
@@ -186,7 +186,7 @@ def test_scenes_without_a_map_refine_the_lattice_for_a_narrow_gap():
 def test_the_raster_segment_test_is_the_exact_distance_to_the_blocked_cells(seed):
     import shapely
 
-    from planner.clutter.lattice import Raster
+    from planner.fallback.lattice import Raster
 
     rng = np.random.default_rng(seed)
     blocked = rng.random((7, 6)) < 0.3

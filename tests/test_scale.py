@@ -210,7 +210,7 @@ def test_control_rows_from_the_compact_profile_match_the_dense_speeds():
 
 def test_building_the_space_and_the_fallback_stop_at_a_past_deadline():
     from planner.coordination.collision import candidate_pairs as pairs_of
-    from planner.clutter.waypoints import plan_through_waypoints
+    from planner.fallback.waypoints import plan_through_waypoints
 
     sc, steps = crowded(8)
     A = steps.speeds[:, None, :] * steps.directions.T[None, :, :]
@@ -243,12 +243,12 @@ def test_certificate_disk_band_finds_what_all_robots_find(monkeypatch):
     assert banded.min_clearance == full.min_clearance
 
 
-def test_the_clutter_stage_stops_at_a_past_deadline():
+def test_the_fallback_stage_stops_at_a_past_deadline():
     # The roadmap (built lazily, a tile at a time, by the searches) is the
-    # clutter stage's construction: a past deadline stops it, naming it, and
+    # fallback stage's construction: a past deadline stops it, naming it, and
     # the stage reports that instead of overrunning (n = 1e4 took 8 s on 3).
-    from planner.clutter.anytime import plan_decoupled
-    from planner.clutter.roadmap import Roadmap
+    from planner.fallback.anytime import plan_decoupled
+    from planner.fallback.roadmap import Roadmap
 
     sc, _ = crowded(8)
     with pytest.raises(DeadlineExceeded) as err:

@@ -8,8 +8,8 @@ import pytest
 
 import planner
 from planner import Scenario, certify
-from planner.clutter import prioritized
-from planner.clutter.prioritized import plan_one_at_a_time
+from planner.fallback import prioritized
+from planner.fallback.prioritized import plan_one_at_a_time
 from planner.problem.maps import GridMap
 
 WORK = 3000

@@ -21,8 +21,8 @@ MAX_FUNCTION_LINES = 80
 #: Functions over the limit whose split belongs to another change:
 #: (module, qualified name). Remove an entry once it is split.
 LONG_FUNCTIONS = {
-    ("planner.clutter.anytime", "plan_decoupled"),
-    ("planner.clutter.waves", "_schedule_waves"),
+    ("planner.fallback.anytime", "plan_decoupled"),
+    ("planner.fallback.waves", "_schedule_waves"),
     ("planner.closedloop.feedback", "simulate"),
     ("planner.planfile", "plan_from_dict"),
 }
@@ -117,8 +117,8 @@ def test_the_cycle_finder_finds_a_cycle():
 def test_the_graph_sees_relative_imports():
     graph = _graph(top_level_only=True)
     assert "planner.optimal" in graph["planner.pipeline"]  # from .optimal import ...
-    assert "planner.budget" in graph["planner.clutter.sweep"]  # from .. import budget as split
-    assert "planner.control.plan" in graph["planner.clutter.sweep"]  # from ..control.plan import
+    assert "planner.budget" in graph["planner.fallback.sweep"]  # from .. import budget as split
+    assert "planner.control.plan" in graph["planner.fallback.sweep"]  # from ..control.plan import
 
 
 def test_no_import_cycle_between_modules_at_import_time():
@@ -145,10 +145,10 @@ def test_the_optimal_stage_sits_below_the_fallbacks():
                 todo.extend(graph[v])
         return False
 
-    clutter = [m for m in MODULES if m.startswith("planner.clutter.")]
-    assert not any(reaches("planner.optimal", m) for m in clutter)
-    assert not any(reaches(m, "planner.pipeline") for m in clutter)
-    assert reaches("planner.clutter.sweep", "planner.optimal")
+    fallbacks = [m for m in MODULES if m.startswith("planner.fallback.")]
+    assert not any(reaches("planner.optimal", m) for m in fallbacks)
+    assert not any(reaches(m, "planner.pipeline") for m in fallbacks)
+    assert reaches("planner.fallback.sweep", "planner.optimal")
 
 
 def _code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:

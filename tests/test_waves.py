@@ -1,4 +1,4 @@
-"""Waves (planner.clutter.waves): many robots at once for swarms.
+"""Waves (planner.fallback.waves): many robots at once for swarms.
 
 The waves are built from bounds (a robot drifts at most b_i T / (2 k) from
 its straight segment), so every plan must pass the independent certificate;
@@ -18,7 +18,7 @@ import pytest
 from planner import Status, solve
 from planner.certificate import certify
 from planner.control.plan import controls_of
-from planner.clutter.waves import _leg_steps, _wave_leg, plan_waves
+from planner.fallback.waves import _leg_steps, _wave_leg, plan_waves
 from planner.control.steps import optimal_steps
 from planner.deadline import Stage
 from planner.errors import DeadlineExceeded
@@ -221,7 +221,7 @@ def test_a_plan_too_large_to_list_its_legs_survives_a_plan_file(tmp_path, monkey
     tampered table must still be refused."""
     import json
 
-    from planner.clutter import anytime
+    from planner.fallback import anytime
     from planner.errors import PlanFileError
 
     monkeypatch.setattr(anytime, "MAX_LEG_ENTRIES", 1)

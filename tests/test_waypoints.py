@@ -173,8 +173,8 @@ def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch
     "the waypoint plan was found but timed out ... in the certificate" and
     threw the found chain away. The chain must still be certified (here the
     fallback overspends the whole work limit)."""
-    import planner.clutter.anytime as anytime_module
-    import planner.clutter.waypoints as waypoints_module
+    import planner.fallback.anytime as anytime_module
+    import planner.fallback.waypoints as waypoints_module
 
     real = waypoints_module.plan_through_waypoints
 

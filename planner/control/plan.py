@@ -271,7 +271,7 @@ class Plan:
     the obstacle-free optimum perim(conv{+-z_i}) / 4; ``path_bound`` the
     largest time a robot alone needs along its shortest collision-free path
     at its top speed, L_i / b_i
-    (:mod:`planner.clutter.bounds`; 0 when not computed); ``lower_bound`` =
+    (:mod:`planner.fallback.bounds`; 0 when not computed); ``lower_bound`` =
     max(``optimal_cost``, ``path_bound``): no plan can be faster.
     """
 

@@ -166,7 +166,7 @@ def improve(scenario: Scenario, first, roadmap, *, deadline: "float | Budget", s
             target: float, incumbent: float, finish_time: Amount | float = 0.0,
             cert_per_row: Amount | float = 0.0, model: CostModel | None = None) -> SweepResult:
     """Move many robots at once along the paths of ``first`` (a found
-    :class:`planner.clutter.prioritized.PrioritizedResult`), until ``deadline``;
+    :class:`planner.fallback.prioritized.PrioritizedResult`), until ``deadline``;
     merging stops early once the cost is at most ``target``. Returns the
     chain only when it is cheaper than ``incumbent``. Costs are those of
     ``model`` (default: the duration), and so are ``target`` and ``incumbent``. The sweep stops

@@ -10,7 +10,7 @@ of the group's displacements (all parallel: one step, eta = 1, every mover
 at the same speed, signed along the class's heading).
 
 The paths: each robot's path of the one-at-a-time order
-(:mod:`planner.clutter.prioritized`; corners at cell centres), traced
+(:mod:`planner.fallback.prioritized`; corners at cell centres), traced
 through the cells each segment crosses, or where a segment's cells hold a
 robot parked in that order (the goals of the robots before it, the starts
 of those after it), a grid path search around them.
@@ -209,12 +209,12 @@ def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget, along=No
     Parameters
     ----------
     scenario : Scenario
-    roadmap : planner.clutter.roadmap.Roadmap
+    roadmap : planner.fallback.roadmap.Roadmap
         Its raster and walls (:func:`applicable` must hold).
     order : sequence of int
-        A one-at-a-time order (:mod:`planner.clutter.prioritized`); the
+        A one-at-a-time order (:mod:`planner.fallback.prioritized`); the
         priority of the waiting rule.
-    along : sequence of planner.clutter.roadmap.Path, optional
+    along : sequence of planner.fallback.roadmap.Path, optional
         The order's one-at-a-time paths (corners at cell centres): each
         robot's grid path follows them, segment by segment, through the
         cells each segment crosses (a path search for a segment whose cells
@@ -228,7 +228,7 @@ def plan_grouped(scenario: Scenario, roadmap, order, *, budget: Budget, along=No
     --------
     >>> from planner import Scenario, Workspace, PolygonObstacle
     >>> from planner.budget import Budget
-    >>> from planner.clutter.roadmap import Roadmap
+    >>> from planner.fallback.roadmap import Roadmap
     >>> wall = PolygonObstacle([[0, 1], [4, 1], [4, 2], [0, 2]])    # a row of blocked cells
     >>> sc = Scenario.from_arrays([[0.5, 0.5], [0.5, 2.5]], [[3.5, 0.5], [3.5, 2.5]], 0.3,
     ...                           workspace=Workspace(0, 0, 4, 3), obstacles=[wall])

@@ -1,6 +1,6 @@
 """Roadmap: shortest paths of single robots through the free space.
 
-A lattice of the free space, searched lazily (:mod:`planner.clutter.lattice`):
+A lattice of the free space, searched lazily (:mod:`planner.fallback.lattice`):
 only the tiles a search expands are built, so the size of the map is no
 limit. On a grid map the lattice is the cell centres (8-connected, exact
 tests on the raster of blocked cells), which keeps every one-cell corridor;
@@ -15,7 +15,7 @@ path is then shortened by string pulling (jump to the farthest later point
 the straight segment to which is clear; exact segment tests with shapely).
 
 Parked robots (disks at start or goal points) block the lattice nodes and
-edges near them (:meth:`planner.clutter.lattice.Lattice.parked_blocks`,
+edges near them (:meth:`planner.fallback.lattice.Lattice.parked_blocks`,
 cached per point), and the pulled segments are tested against them exactly.
 
 The clearance tests here are plain predicates; the certificate re-checks

@@ -2,24 +2,24 @@
 
 The stage :func:`planner.solve` runs when no optimal plan was found:
 
-1. a one-at-a-time plan (:mod:`planner.clutter.prioritized`) on the roadmap
-   (:mod:`planner.clutter.roadmap`): it exists far more often than an
+1. a one-at-a-time plan (:mod:`planner.fallback.prioritized`) on the roadmap
+   (:mod:`planner.fallback.roadmap`): it exists far more often than an
    optimal plan and takes milliseconds to find;
-2. on a grid map, grouped legs (:mod:`planner.clutter.grouped`) along
+2. on a grid map, grouped legs (:mod:`planner.fallback.grouped`) along
    grid paths in the one-at-a-time order: every robot whose next cell move
    is of one class (x, y, a diagonal) moves in the same leg, timed one robot
    after the other as early as the earlier ones allow; planned and certified
    in ``GROUPED_SHARE`` of what is left (keeping time to certify the
    one-at-a-time plan); when kept, the sweep (5.) does not run;
-3. waves (:mod:`planner.clutter.waves`), planned and certified in at most
+3. waves (:mod:`planner.fallback.waves`), planned and certified in at most
    ``WAVES_SHARE`` of what is left (keeping time to certify the
    one-at-a-time plan): many robots at once, each close to its straight
    line, built without a search; for swarms far cheaper than one at a time.
    The cheapest is kept (the others need no certificate);
-4. the lower bound max(perim/4, max_i L_i / b_i) (:mod:`planner.clutter.bounds`), so the
+4. the lower bound max(perim/4, max_i L_i / b_i) (:mod:`planner.fallback.bounds`), so the
    plan file can say how far from optimal the plan may be;
 5. improvement until the deadline or until within ``gap`` of the lower
-   bound: legs that move many robots together (:mod:`planner.clutter.sweep`).
+   bound: legs that move many robots together (:mod:`planner.fallback.sweep`).
 
 Every plan this module returns has been accepted by the certificate as a
 whole.
@@ -126,7 +126,7 @@ PROBE_ROWS = 8
 
 
 def _grouped_candidate(scenario: Scenario, roadmap, first, budget: Budget) -> _Waves:
-    """Grouped legs (:mod:`planner.clutter.grouped`) along grid paths in the
+    """Grouped legs (:mod:`planner.fallback.grouped`) along grid paths in the
     one-at-a-time order of ``first``, certified within ``budget``."""
     none = _Waves.none
     try:

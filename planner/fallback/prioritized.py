@@ -6,7 +6,7 @@ parked: a control row with heading along the moving robot's path segment,
 its speed 1 and every other speed 0. Robot i then only has to avoid the
 static obstacles and the parked disks (robots not yet moved at their
 starts, robots already moved at their goals), a single-robot shortest path
-problem (:mod:`planner.clutter.roadmap`).
+problem (:mod:`planner.fallback.roadmap`).
 
 Which robot goes first matters: a robot parked at its goal may wall off
 another's only way, a robot waiting at its start may block a third. The
@@ -116,7 +116,7 @@ def one_at_a_time_controls(paths, robots, n_robots: int, max_speeds=None) -> Con
 
     Examples
     --------
-    >>> from planner.clutter.roadmap import Path
+    >>> from planner.fallback.roadmap import Path
     >>> ctl = one_at_a_time_controls([Path([[0, 0], [1, 0], [2, 0], [2, 1]], 3.0)], [1], 2)
     >>> ctl.durations.tolist(), ctl.speeds.tolist()
     ([2.0, 1.0], [[0.0, 1.0], [0.0, 1.0]])

@@ -40,7 +40,7 @@ drift) between two waves where it keeps that order; one that cannot stays at
 its start, and so does everybody who must pass it there. The robots still
 left over get waves of their own in a next round, around the others standing
 at their goals, while rounds move somebody. The last ones get one-at-a-time
-paths around everybody else (:mod:`planner.clutter.prioritized`) and follow
+paths around everybody else (:mod:`planner.fallback.prioritized`) and follow
 them corner to corner in rounds of waves, or one at a time when that stalls
 or costs more; when no such paths are found, the waves give no plan.
 
