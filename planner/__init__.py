@@ -7,7 +7,7 @@ The pipeline, one module per idea, subpackages in the order data flows::
     control/       steps (hull) -> plan, cost, turning, replay, export
     coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
     optimal        the optimal stage: in-order, repeated in-order, search (solve_optimal)
-    fallback/      lattice -> roadmap -> prioritized, bounds, sweep -> anytime; waypoints
+    fallback/      lattice -> roadmap -> prioritized, bounds, sweep -> driver; waypoints
     pipeline       the driver, solve(): the optimal stage, then the fallbacks
     budget         the time and work limits and their split (warmup: start-up)
     certificate    the independent exact check (with _arcs; no planning code)

@@ -35,7 +35,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     :data:`planner.budget.OPTIMAL_SHARE` of the budget (all of it with
     ``optimal_only``). If it finds none, or proves none exists, the rest
     goes to the fallbacks.
-    First :mod:`planner.fallback.anytime`: a one-at-a-time plan on a roadmap
+    First :mod:`planner.fallback.driver`: a one-at-a-time plan on a roadmap
     of the free space (status ``feasible``, ``stats.extra["one_at_a_time"]``),
     improved until the budget is spent or until within ``gap`` of the lower bound
     max(perim/4, max_i L_i / b_i) (``plan.lower_bound``). When no one-at-a-time
@@ -74,7 +74,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     gap : float, optional
         Stop improving a fallback plan once its cost is within ``gap``
         (relative) of the lower bound; default
-        :data:`planner.fallback.anytime.DEFAULT_GAP` (0.05).
+        :data:`planner.fallback.driver.DEFAULT_GAP` (0.05).
     work_limit : int, optional
         Units of work (:mod:`planner.budget`; :data:`planner.budget.DEFAULT_WORK_LIMIT`
         usually fits in 5 s here); defaults to ``scenario.planner.work_limit``
@@ -101,7 +101,7 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     """
     time_limit, seed, optimal_only, work_limit = checked_settings(scenario, time_limit, seed,
                                                                   optimal_only, work_limit)
-    from .fallback.anytime import DEFAULT_GAP
+    from .fallback.driver import DEFAULT_GAP
 
     gap = DEFAULT_GAP if gap is None else check_gap(gap)
     # Every check works relative to the scene's reference point; a scene that
@@ -143,12 +143,12 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
     if budget.exhausted():
         return _no_time_left(plan, "fallbacks")
     budget.postpone(warm_up_stack(Stack.FALLBACKS))  # imports are not the fallbacks' time
-    from .fallback.anytime import plan_decoupled, with_time_to_first
+    from .fallback.driver import plan_fallback, with_time_to_first
 
-    decoupled = plan_decoupled(scenario, plan, deadline=budget, seed=seed, gap=gap, model=model)
-    if decoupled.plan is not None:
-        return with_time_to_first(decoupled.plan, optimal_s)
-    plan = replace(plan, message=f"{plan.message}; {decoupled.message}")
+    fallback = plan_fallback(scenario, plan, deadline=budget, seed=seed, gap=gap, model=model)
+    if fallback.plan is not None:
+        return with_time_to_first(fallback.plan, optimal_s)
+    plan = replace(plan, message=f"{plan.message}; {fallback.message}")
     if budget.exhausted():
         return _no_time_left(plan, "waypoint fallback")
     return _solve_through_waypoints(scenario, plan, budget, seed, t0, model)

@@ -533,7 +533,7 @@ def _check_consistent(data, status, scenario, steps, legs, schedule, controls, w
     # rows in between and re-timed (planner.control.turning): only the certificate
     # can judge them, and rotations alone make a plan feasible.
     turning = scenario.field is not None and scenario.field.turning
-    # A feasible plan too large to list its legs (planner.fallback.anytime's
+    # A feasible plan too large to list its legs (planner.fallback.driver's
     # MAX_LEG_ENTRIES) carries the control table alone, with no schedule:
     # then, as with turning, only the certificate judges it.
     table_only = status is Status.FEASIBLE and not legs and not schedule and len(controls) > 0

@@ -36,10 +36,10 @@ class Stack(str, enum.Enum):
 _MODULES = {
     Stack.READING: ("numpy", "yaml", "planner.problem.scenario", "planner.planfile", "planner._atomic"),
     Stack.CORE: ("numpy.ma", "planner.control.steps", "planner.certificate", "planner.optimal",
-                 "planner.pipeline", "planner.fallback.anytime"),  # numpy.ma: checking arrays; anytime: the default gap
+                 "planner.pipeline", "planner.fallback.driver"),  # numpy.ma: checking arrays; driver: the default gap
     Stack.SEARCH: ("planner.coordination.space", "planner.coordination.collision",
                    "planner.coordination.search"),
-    Stack.FALLBACKS: ("planner.fallback.anytime", "planner.fallback.waypoints", "planner.fallback.sweep",
+    Stack.FALLBACKS: ("planner.fallback.driver", "planner.fallback.waypoints", "planner.fallback.sweep",
                       "planner.fallback.waves", "planner.fallback.roadmap",
                       "planner.fallback.prioritized", "planner.fallback.bounds",
                       "scipy.sparse.csgraph", "scipy.spatial"),

@@ -11,7 +11,7 @@ import shapely
 from hypothesis import given, settings, strategies as st
 
 from planner import Scenario, Workspace, certify, read_plan, solve, write_plan
-from planner.fallback.anytime import plan_decoupled
+from planner.fallback.driver import plan_fallback
 from planner.fallback.bounds import path_lower_bounds
 from planner.problem.generate import generate_map_scenario
 from planner.problem.maps import GridMap
@@ -142,7 +142,7 @@ def test_no_one_at_a_time_plan_is_reported_not_invented():
     sc = Scenario.from_arrays([[0.5, 1.5], [3.5, 1.5]], [[3.5, 1.5], [0.5, 1.5]], 0.3,
                               obstacles=grid.obstacles, workspace=grid.workspace)
     failed = solve_optimal(sc, **work_limits())
-    res = plan_decoupled(sc, failed, deadline=time.perf_counter() + 2, seed=0)
+    res = plan_fallback(sc, failed, deadline=time.perf_counter() + 2, seed=0)
     assert res.plan is None and "one-at-a-time" in res.message
 
 

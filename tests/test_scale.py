@@ -247,7 +247,7 @@ def test_the_fallback_stage_stops_at_a_past_deadline():
     # The roadmap (built lazily, a tile at a time, by the searches) is the
     # fallback stage's construction: a past deadline stops it, naming it, and
     # the stage reports that instead of overrunning (n = 1e4 took 8 s on 3).
-    from planner.fallback.anytime import plan_decoupled
+    from planner.fallback.driver import plan_fallback
     from planner.fallback.roadmap import Roadmap
 
     sc, _ = crowded(8)
@@ -261,7 +261,7 @@ def test_the_fallback_stage_stops_at_a_past_deadline():
             roadmap.shortest_path(i, parked=np.arange(0, 2 * sc.n_robots, 2))
     assert err.value.stage is Stage.ROADMAP
     failed = solve_optimal(sc, time_limit=0.5)
-    res = plan_decoupled(sc, failed, deadline=past(), seed=0)
+    res = plan_fallback(sc, failed, deadline=past(), seed=0)
     assert res.plan is None and "timed out in the roadmap" in res.message
 
 

@@ -173,7 +173,7 @@ def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch
     "the waypoint plan was found but timed out ... in the certificate" and
     threw the found chain away. The chain must still be certified (here the
     fallback overspends the whole work limit)."""
-    import planner.fallback.anytime as anytime_module
+    import planner.fallback.driver as driver_module
     import planner.fallback.waypoints as waypoints_module
 
     real = waypoints_module.plan_through_waypoints
@@ -184,8 +184,8 @@ def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch
         return found
 
     monkeypatch.setattr(waypoints_module, "plan_through_waypoints", late)
-    monkeypatch.setattr(anytime_module, "plan_decoupled",  # straight to the waypoints
-                        lambda *a, **kw: anytime_module.DecoupledResult(None, "skipped"))
+    monkeypatch.setattr(driver_module, "plan_fallback",  # straight to the waypoints
+                        lambda *a, **kw: driver_module.FallbackResult(None, "skipped"))
     plan = solve(blocked_line(), seed=1, **work_limits())
     assert plan.status is Status.FEASIBLE, plan.message
     assert plan.stats.planner == "waypoints" and plan.stats.extra["stopped_by"] == "work"

@@ -42,7 +42,7 @@ from ..control.plan import (Controls, Leg, Plan, Stats, Status, chain_legs, cont
 from ..problem.scenario import Scenario
 from .grouped import plan_grouped
 
-__all__ = ["DecoupledResult", "plan_decoupled", "DEFAULT_GAP"]
+__all__ = ["FallbackResult", "plan_fallback", "DEFAULT_GAP"]
 
 #: Anytime improvement stops once cost <= (1 + gap) * lower bound.
 DEFAULT_GAP = 0.05
@@ -54,7 +54,7 @@ MAX_LEG_ENTRIES = 200_000
 
 
 @dataclass(frozen=True)
-class DecoupledResult:
+class FallbackResult:
     """The best certified plan of this stage (``plan`` None when there is
     none; ``message`` says why)."""
 
@@ -173,10 +173,10 @@ def _certificate_row_cost(scenario: Scenario, budget: Budget, movers: str = "all
 
 
 def _waves_or(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: float,
-              why: str) -> DecoupledResult:
+              why: str) -> FallbackResult:
     """The plan of waves when there is one (one at a time failed: ``why``)."""
     if not waves.found:
-        return DecoupledResult(None, f"{why}; {waves.summary}")
+        return FallbackResult(None, f"{why}; {waves.summary}")
     lower = failed.steps.cost
     lb_gap = relative_gap(waves.cost, lower)
     extra = dict(failed.stats.extra)
@@ -195,11 +195,11 @@ def _waves_or(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: fl
                f"the lower bound {lower:.6g}; {waves.summary}; {why}; {failed.message})")
     plan = Plan(Status.FEASIBLE, message, scenario, failed.steps, schedule, waves.controls, stats,
                 waves.legs, tuple(waves.configs), 0.0)
-    return DecoupledResult(plan, message)
+    return FallbackResult(plan, message)
 
 
-def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budget", seed: int,
-                   gap: float = DEFAULT_GAP, model: CostModel | None = None) -> DecoupledResult:
+def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget", seed: int,
+                  gap: float = DEFAULT_GAP, model: CostModel | None = None) -> FallbackResult:
     """A certified plan when some one-at-a-time order works, improved until
     ``deadline`` or within ``gap`` of the lower bound.
 
@@ -392,7 +392,7 @@ def plan_decoupled(scenario: Scenario, failed: Plan, *, deadline: "float | Budge
                f"bound {lower:.6g}; {exists}, cost {first_cost:.6g}; {failed.message})")
     plan = Plan(Status.FEASIBLE, message, scenario, failed.steps, schedule, controls, stats,
                 best_legs, tuple(best_configs), path_bound)
-    return DecoupledResult(plan, message, checks)
+    return FallbackResult(plan, message, checks)
 
 
 def with_time_to_first(plan: Plan, offset: float) -> Plan:
