@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from swarm import swarm  # noqa: E402
 
 from planner.certificate import _certify  # noqa: E402
-from planner.control.plan import controls_of  # noqa: E402
+from planner.control.plan import chain_controls  # noqa: E402
 from planner.fallback.prioritized import plan_one_at_a_time  # noqa: E402
 from planner.fallback.waves import plan_waves  # noqa: E402
 
@@ -44,7 +44,7 @@ def plans(n: int, seed: int, limit: float):
         print(f"n={n}: no one-at-a-time plan ({found.message})")
     waves = plan_waves(sc, deadline=time.perf_counter() + limit, seed=seed)
     if waves.found:
-        yield "waves", sc, controls_of(waves.legs)
+        yield "waves", sc, chain_controls(waves.legs)
     else:
         print(f"n={n}: no waves ({waves.message})")
 

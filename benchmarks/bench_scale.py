@@ -241,7 +241,7 @@ def broad_phase(args):
 def fallback(args):
     """Many robots at once (waves) against one robot at a time, same instances."""
     from planner.certificate import certify
-    from planner.control.plan import controls_of
+    from planner.control.plan import chain_controls
     from planner.fallback.prioritized import plan_one_at_a_time
     from planner.fallback.waves import plan_waves
 
@@ -256,7 +256,7 @@ def fallback(args):
             tw = time.perf_counter() - t0
             rows, ok, tc = 0, False, 0.0
             if w.found:
-                ctl = controls_of(w.legs)
+                ctl = chain_controls(w.legs)
                 rows = len(ctl)
                 t0 = time.perf_counter()
                 ok = certify(sc, ctl).ok

@@ -143,11 +143,11 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
     if budget.exhausted():
         return _no_time_left(plan, "fallbacks")
     budget.postpone(warm_up_stack(Stack.FALLBACKS))  # imports are not the fallbacks' time
-    from .fallback.driver import plan_fallback, with_time_to_first
+    from .fallback.driver import plan_fallback, with_first_plan_time
 
     fallback = plan_fallback(scenario, plan, deadline=budget, seed=seed, gap=gap, model=model)
     if fallback.plan is not None:
-        return with_time_to_first(fallback.plan, optimal_s)
+        return with_first_plan_time(fallback.plan, optimal_s)
     plan = replace(plan, message=f"{plan.message}; {fallback.message}")
     if budget.exhausted():
         return _no_time_left(plan, "waypoint fallback")

@@ -178,8 +178,8 @@ def test_time_out_before_the_first_order_says_so(monkeypatch):
 
 @pytest.mark.slow
 def test_sweep_moves_many_robots_at_once_and_never_costs_more():
-    from planner.control.plan import controls_of
-    from planner.fallback.sweep import improve
+    from planner.control.plan import chain_controls
+    from planner.fallback.sweep import sweep_legs
 
     blocked = np.zeros((8, 8), bool)
     blocked[3:5, 2:6] = True  # a block in the middle
@@ -187,14 +187,14 @@ def test_sweep_moves_many_robots_at_once_and_never_costs_more():
     rm = Roadmap(sc)
     first = plan_one_at_a_time(sc, deadline=time.perf_counter() + 10, seed=0, roadmap=rm)
     assert first.found
-    res = improve(sc, first, rm, deadline=time.perf_counter() + 20, seed=0, target=0.0,
-                  incumbent=first.cost)
+    res = sweep_legs(sc, first, rm, deadline=time.perf_counter() + 20, seed=0, target=0.0,
+                     incumbent=first.cost)
     assert res.configs is not None, res.summary
     assert res.cost < first.cost
     np.testing.assert_array_equal(res.configs[0], sc.starts)
     np.testing.assert_allclose(res.configs[-1], sc.goals)
     assert max(int(np.sum(np.any(leg.start != leg.goal, axis=1))) for leg in res.legs) >= 2
-    ctl = controls_of(res.legs)
+    ctl = chain_controls(res.legs)
     assert certify(sc, ctl).ok
     assert ctl.total_time == pytest.approx(res.cost)
 
@@ -204,7 +204,7 @@ def test_a_sweep_cut_short_finishes_one_at_a_time_and_stays_certified(monkeypatc
     """The yielding rule: wherever the sweep stops, moving the rest one robot
     at a time along the same paths (no search) is collision-free."""
     import planner.fallback.sweep as sweep
-    from planner.control.plan import controls_of
+    from planner.control.plan import chain_controls
 
     sc = map_scenario(random_map(5, 10, 10, 0.15), robots=6, seed=5)
     rm = Roadmap(sc)
@@ -219,10 +219,10 @@ def test_a_sweep_cut_short_finishes_one_at_a_time_and_stays_certified(monkeypatc
 
     monkeypatch.setattr(sweep._Legs, "leg", leg)
     monkeypatch.setattr(sweep, "MIN_DELTA", sweep.START_DELTA)  # give up at the first refusal
-    res = sweep.improve(sc, first, rm, deadline=time.perf_counter() + 20, seed=0, target=0.0,
-                        incumbent=np.inf)
+    res = sweep.sweep_legs(sc, first, rm, deadline=time.perf_counter() + 20, seed=0, target=0.0,
+                           incumbent=np.inf)
     assert res.configs is not None and "the rest one at a time" in res.summary
-    assert certify(sc, controls_of(res.legs)).ok
+    assert certify(sc, chain_controls(res.legs)).ok
     np.testing.assert_allclose(res.configs[-1], sc.goals)
 
 
@@ -258,7 +258,7 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
         return sweep.SweepResult(tuple(configs), legs, kw["incumbent"] * (1 - 1e-15), 0, "same")
 
     sc = swap_in_tunnel()
-    monkeypatch.setattr(sweep, "improve", same_plan)
+    monkeypatch.setattr(sweep, "sweep_legs", same_plan)
     plan = solve(sc, **work_limits(), seed=0)
     assert plan.status.value == "feasible" and certify(sc, plan.controls).ok
     assert plan.stats.extra["improver"].startswith("same")

@@ -12,7 +12,7 @@ from hypothesis import given, settings, strategies as st
 
 from planner import Scenario, Workspace, certify, solve
 from planner.budget import Budget, Stage
-from planner.control.plan import chain_legs, controls_of
+from planner.control.plan import chain_controls, chain_legs
 from planner.fallback.grouped import CLASS_DIRECTIONS, applicable, plan_grouped
 from planner.fallback.prioritized import plan_one_at_a_time
 from planner.fallback.roadmap import Roadmap
@@ -89,7 +89,7 @@ def test_two_robots_in_parallel_rows_move_in_one_leg():
     first, res, legs = grouped_chain(sc)
     assert res.found and len(legs) == 1
     assert legs[0].cost == pytest.approx(3.0)  # both at once: half the one-at-a-time 6
-    assert certify(sc, controls_of(legs)).ok
+    assert certify(sc, chain_controls(legs)).ok
 
 
 @pytest.mark.parametrize("seed,along", [(0, True), (1, True), (2, False), (3, False)])
@@ -98,7 +98,7 @@ def test_crowded_rooms_certify_and_beat_one_at_a_time(seed, along):
     first, res, legs = grouped_chain(sc, along)
     assert first.found and res.found, res.message if res else first.message
     assert_parallel_legs(sc, res, legs)
-    controls = controls_of(legs)
+    controls = chain_controls(legs)
     assert certify(sc, controls).ok
     # many robots move at once: far below moving them in turn along the same paths
     assert controls.total_time < 0.8 * res.serial_cost
@@ -113,7 +113,7 @@ def test_a_grouped_plan_exists_whenever_one_at_a_time_does(seed, n, along):
         return
     assert res.found, res.message  # waiting, then going along the order's path, always works
     assert_parallel_legs(sc, res, legs)
-    controls = controls_of(legs)
+    controls = chain_controls(legs)
     assert certify(sc, controls).ok
     assert controls.total_time <= res.serial_cost + 1e-9  # never slower than one at a time on its cells
 

@@ -17,7 +17,7 @@ import pytest
 
 from planner import Status, solve
 from planner.certificate import certify
-from planner.control.plan import controls_of
+from planner.control.plan import chain_controls
 from planner.fallback.waves import _leg_steps, _wave_leg, plan_waves
 from planner.control.steps import optimal_steps
 from planner.deadline import Stage
@@ -90,7 +90,7 @@ def test_every_plan_of_waves_is_certified(seed):
         if not res.found:
             continue
         found += 1
-        cert = certify(sc, controls_of(res.legs))
+        cert = certify(sc, chain_controls(res.legs))
         assert cert.ok, (k, cert.violations[:2])
         assert np.array_equal(res.configs[0], sc.starts)
         assert np.array_equal(res.configs[-1], sc.goals)
@@ -177,7 +177,7 @@ def test_waves_need_far_fewer_legs_than_robots():
     sc = swarm(5, n=40, radius=0.2, obstacles=0)
     res = plan_waves(sc, deadline=later())
     assert res.found
-    assert certify(sc, controls_of(res.legs)).ok
+    assert certify(sc, chain_controls(res.legs)).ok
     assert len(res.legs) < sc.n_robots / 2
     alone = sum(np.hypot(*(sc.goals - sc.starts).T) / sc.max_speeds)
     assert res.cost < alone
@@ -289,4 +289,4 @@ def test_waves_do_not_depend_on_where_the_scene_sits(shift):
     assert [list(w) for w in here.waves] == [list(w) for w in there.waves]
     assert here.left_over == there.left_over
     assert np.isclose(here.cost, there.cost, rtol=1e-9)
-    assert certify(moved, controls_of(there.legs)).ok
+    assert certify(moved, chain_controls(there.legs)).ok

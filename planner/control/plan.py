@@ -21,7 +21,7 @@ from ..problem.scenario import Scenario
 from .steps import StepPlan, optimal_steps
 
 __all__ = ["Status", "Piece", "Leg", "Controls", "Stats", "Plan", "count_switches",
-           "heading_integral", "relative_gap", "in_order_schedule", "chain_legs", "controls_of",
+           "heading_integral", "relative_gap", "in_order_schedule", "chain_legs", "chain_controls",
            "one_at_a_time_configs"]
 
 
@@ -105,7 +105,7 @@ def chain_legs(configs, max_speeds=None, budget: Budget | None = None,
     return tuple(legs)
 
 
-def controls_of(legs, budget: Budget | None = None, stage: Stage = Stage.GROUPED) -> "Controls":
+def chain_controls(legs, budget: Budget | None = None, stage: Stage = Stage.GROUPED) -> "Controls":
     """The control table of a chain of legs, one after the other; ``budget``,
     when given, is checked (for ``stage``) at every leg."""
     def table(leg):

@@ -37,7 +37,7 @@ from .. import budget as split
 from ..budget import Amount, Budget, as_budget
 from ..errors import DeadlineExceeded
 from ..control.cost import CostModel
-from ..control.plan import (Controls, Leg, Plan, Stats, Status, chain_legs, controls_of, count_switches,
+from ..control.plan import (Controls, Leg, Plan, Stats, Status, chain_controls, chain_legs, count_switches,
                             one_at_a_time_configs, relative_gap)
 from ..problem.scenario import Scenario
 from .grouped import plan_grouped
@@ -110,7 +110,7 @@ def _waves_candidate(scenario: Scenario, budget: Budget, seed: int, row_cost,
         return none(f"waves: timed out in the {exc.stage.value}")
     if not res.found:
         return none(f"waves: {res.message}")
-    controls = controls_of(res.legs)
+    controls = chain_controls(res.legs)
     try:
         cert = certify(scenario, controls, deadline=budget)
     except DeadlineExceeded as exc:
@@ -134,7 +134,7 @@ def _grouped_candidate(scenario: Scenario, roadmap, first, budget: Budget) -> _W
         if not res.found:
             return none(res.message)
         legs = chain_legs(list(res.configs), scenario.max_speeds, budget)
-        controls = controls_of(legs, budget)
+        controls = chain_controls(legs, budget)
         cert = certify(scenario, controls, deadline=budget)
     except DeadlineExceeded as exc:
         return none(f"grouped legs: timed out in the {exc.stage.value}")
@@ -172,8 +172,8 @@ def _certificate_row_cost(scenario: Scenario, budget: Budget, movers: str = "all
     return Amount(per_row(costs[0].seconds, costs[1].seconds), per_row(costs[0].work, costs[1].work))
 
 
-def _waves_or(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: float,
-              why: str) -> FallbackResult:
+def _waves_plan_or_failure(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: float,
+                             why: str) -> FallbackResult:
     """The plan of waves when there is one (one at a time failed: ``why``)."""
     if not waves.found:
         return FallbackResult(None, f"{why}; {waves.summary}")
@@ -250,7 +250,7 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget
         if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
             configs = one_at_a_time_configs(scenario, first.moves)
             legs = chain_legs(configs, scenario.max_speeds)
-            controls = controls_of(legs)
+            controls = chain_controls(legs)
         else:  # too large to list every configuration: the control table alone
             configs, legs = [], ()
             controls = first.controls(scenario.n_robots)
@@ -270,7 +270,7 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget
                               model)
              if waves_budget.exhausted() is None else _Waves.none("waves: no time left"))
     if first is None:
-        return _waves_or(waves, scenario, failed, seed, t0, why)
+        return _waves_plan_or_failure(waves, scenario, failed, seed, t0, why)
     first_cost = controls.total_time
     first_score = model.cost(controls)  # what the candidates are ranked by
     waves_score = model.cost(waves.controls) if waves.found else float("inf")
@@ -293,13 +293,15 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget
         try:
             cert = certify(scenario, controls, deadline=budget)
         except DeadlineExceeded as exc:
-            return _waves_or(waves, scenario, failed, seed, t0, f"a one-at-a-time plan was found "
-                             f"but timed out in the {exc.stage.value}")
+            return _waves_plan_or_failure(waves, scenario, failed, seed, t0,
+                                          f"a one-at-a-time plan was found "
+                                          f"but timed out in the {exc.stage.value}")
         # Keep room to certify an improved plan (about as many rows) in the budget.
         cert_per_row = (1.0 / max(len(controls), 1)) * budget.since(mark)
         if not cert.ok:
-            return _waves_or(waves, scenario, failed, seed, t0, f"the one-at-a-time plan was "
-                             f"rejected by the certificate: {cert.violations[0]}")
+            return _waves_plan_or_failure(waves, scenario, failed, seed, t0,
+                                          f"the one-at-a-time plan was rejected "
+                                          f"by the certificate: {cert.violations[0]}")
         t_first = time.perf_counter()
         first_certified = True
         if not waves.found and budget.measure(budget.left()) > budget.measure(split.SECOND_WAVES):
@@ -340,16 +342,16 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget
     # the sweep follows each robot's one path: not after robots stepped aside
     if legs and planner != "grouped" and not first.stepped_aside and best_score > (1 + gap) * lower \
             and budget.less(reserve).exhausted() is None:
-        from .sweep import improve
+        from .sweep import sweep_legs
 
-        better = improve(scenario, first, roadmap, deadline=budget.less(reserve), seed=seed,
-                         target=(1 + gap) * lower, incumbent=best_score,
-                         finish_time=2.0 * first_took + split.CHAIN_CERT, cert_per_row=cert_per_row,
-                         model=model)
+        better = sweep_legs(scenario, first, roadmap, deadline=budget.less(reserve), seed=seed,
+                            target=(1 + gap) * lower, incumbent=best_score,
+                            finish_time=2.0 * first_took + split.CHAIN_CERT, cert_per_row=cert_per_row,
+                            model=model)
         checks += better.collision_checks
         improver = better.summary
         if better.configs is not None:
-            ctl2 = controls_of(better.legs)
+            ctl2 = chain_controls(better.legs)
             try:
                 cert2 = certify(scenario, ctl2, deadline=budget)
             except DeadlineExceeded:  # keep the certified first plan
@@ -395,7 +397,7 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget
     return FallbackResult(plan, message, checks)
 
 
-def with_time_to_first(plan: Plan, offset: float) -> Plan:
+def with_first_plan_time(plan: Plan, offset: float) -> Plan:
     """``stats.extra['time_to_first_s']`` measured from the start of solve()."""
     extra = dict(plan.stats.extra)
     extra["time_to_first_s"] = offset + float(extra.get("stage_time_to_first_s", 0.0))

@@ -48,7 +48,7 @@ from ..problem.scenario import DiskObstacle, Scenario
 from ..control.steps import optimal_steps
 from ..optimal import solve_optimal
 
-__all__ = ["SweepResult", "improve"]
+__all__ = ["SweepResult", "sweep_legs"]
 
 #: Leg length limits, in lattice spacings of the roadmap.
 MIN_DELTA, START_DELTA, MAX_DELTA = 0.25, 2.0, 16.0
@@ -162,9 +162,9 @@ class _Legs:
         return Leg(a.copy(), b.copy(), steps, schedule)
 
 
-def improve(scenario: Scenario, first, roadmap, *, deadline: "float | Budget", seed: int,
-            target: float, incumbent: float, finish_time: Amount | float = 0.0,
-            cert_per_row: Amount | float = 0.0, model: CostModel | None = None) -> SweepResult:
+def sweep_legs(scenario: Scenario, first, roadmap, *, deadline: "float | Budget", seed: int,
+               target: float, incumbent: float, finish_time: Amount | float = 0.0,
+               cert_per_row: Amount | float = 0.0, model: CostModel | None = None) -> SweepResult:
     """Move many robots at once along the paths of ``first`` (a found
     :class:`planner.fallback.prioritized.PrioritizedResult`), until ``deadline``;
     merging stops early once the cost is at most ``target``. Returns the
