@@ -210,14 +210,14 @@ def test_a_sweep_cut_short_finishes_one_at_a_time_and_stays_certified(monkeypatc
     rm = Roadmap(sc)
     first = plan_one_at_a_time(sc, deadline=time.perf_counter() + 10, seed=0, roadmap=rm)
     assert first.found
-    real, calls = sweep._Legs.leg, []
+    real, calls = sweep._LegSearches.leg, []
 
     def leg(self, a, b):
         found = real(self, a, b) if len([c for c in calls if c]) < cut else None
         calls.append(found is not None)
         return found
 
-    monkeypatch.setattr(sweep._Legs, "leg", leg)
+    monkeypatch.setattr(sweep._LegSearches, "leg", leg)
     monkeypatch.setattr(sweep, "MIN_DELTA", sweep.START_DELTA)  # give up at the first refusal
     res = sweep.sweep_legs(sc, first, rm, deadline=time.perf_counter() + 20, seed=0, target=0.0,
                            incumbent=np.inf)

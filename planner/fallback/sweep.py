@@ -117,7 +117,7 @@ def _sub_scenario(scenario: Scenario, a: np.ndarray, b: np.ndarray, movers, reac
     return replace(scenario, robots=robots, obstacles=tuple(obstacles))
 
 
-class _Legs:
+class _LegSearches:
     """Leg searches on sub-scenarios, counted."""
 
     def __init__(self, scenario: Scenario, seed: int, reach: float, budget: Budget, outer: Budget,
@@ -184,7 +184,7 @@ def sweep_legs(scenario: Scenario, first, roadmap, *, deadline: "float | Budget"
     h = roadmap.spacing
     reach = 2.0 * float(scenario.radii.max(initial=0.0)) + 1e-6 * scenario.scale
     model = CostModel() if model is None else model
-    legs_search = _Legs(scenario, seed, reach, budget.less(finish_time), budget, model)
+    legs_search = _LegSearches(scenario, seed, reach, budget.less(finish_time), budget, model)
     first_rows = sum(max(len(p.points) - 1, 0) for p in first.paths)
     legs_search.rows = lambda chain: (1.5 * (sum(len(x.schedule) for x in chain) + first_rows)
                                       ) * cert_per_row
@@ -272,11 +272,11 @@ def _amount(value) -> Amount:
     return value if isinstance(value, Amount) else Amount.of_seconds(value)
 
 
-def _none(legs_search: _Legs, why: str) -> SweepResult:
+def _none(legs_search: _LegSearches, why: str) -> SweepResult:
     return SweepResult(None, (), float("inf"), legs_search.checks, why)
 
 
-def _merge(legs, configs, legs_search: _Legs, target: float):
+def _merge(legs, configs, legs_search: _LegSearches, target: float):
     """Merge runs of consecutive legs into one while the search certifies
     it and the cost model ranks it cheaper, longest runs first from each
     leg, until nothing merges, the cost is at most ``target`` or the deadline."""
