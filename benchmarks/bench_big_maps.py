@@ -286,7 +286,8 @@ def write_times(args) -> None:
     solve()), the certificate alone for comparison."""
     import tempfile
 
-    from planner.control.plan import Controls, Plan, Stats, Status
+    from planner.control.plan import Controls
+    from planner.result import Plan, Stats, Status
     from planner.control.steps import optimal_steps
     from planner.planfile import write_plan
 

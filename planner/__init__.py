@@ -4,7 +4,8 @@ the same direction at different speeds.
 The pipeline, one module per idea, subpackages in the order data flows::
 
     problem/       scenario (YAML schema), maps (grid maps), generate
-    control/       steps (hull) -> plan, cost, turning, replay, export
+    control/       steps (hull) -> plan (controls, legs), cost -> ../result (Plan, Status,
+                   Stats) -> turning, replay, export
     coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
     optimal        the optimal stage: in-order, repeated in-order, search (solve_optimal)
     fallback/      lattice -> roadmap -> prioritized, bounds, sweep -> driver; waypoints
@@ -30,7 +31,8 @@ _LAZY = {
     **dict.fromkeys(("DiskObstacle", "FieldSettings", "PlannerSettings", "PolygonObstacle", "Robot",
                      "Scenario", "Workspace", "load_scenario", "parse_scenario"), "problem.scenario"),
     **dict.fromkeys(("StepPlan", "hull_perimeter_value", "optimal_steps"), "control.steps"),
-    **dict.fromkeys(("Controls", "Piece", "Plan", "Stats", "Status"), "control.plan"),
+    **dict.fromkeys(("Controls", "Piece"), "control.plan"),
+    **dict.fromkeys(("Plan", "Stats", "Status"), "result"),
     **dict.fromkeys(("CoordinationSpace",), "coordination.space"),
     **dict.fromkeys(("SearchResult", "SearchStatus"), "coordination.search"),  # search() stays in its module
     **dict.fromkeys(("Certificate", "certify"), "certificate"),

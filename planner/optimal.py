@@ -24,7 +24,8 @@ from ._scene import MARGIN, Obstacles
 from .budget import Amount, Budget, Stage
 from .certificate import certify
 from .control.cost import CostModel
-from .control.plan import Controls, Piece, Plan, Stats, Status, count_switches, in_order_schedule
+from .control.plan import Controls, Piece, count_switches, in_order_schedule
+from .result import Plan, Stats, Status
 from .control.steps import optimal_steps
 from .deadline import check_deadline
 from .errors import BackendError, DeadlineExceeded, InputError

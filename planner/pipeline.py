@@ -17,7 +17,8 @@ from .budget import Amount, Budget
 from .certificate import certify
 from .errors import DeadlineExceeded
 from .control.cost import CostModel
-from .control.plan import Controls, Plan, Stats, Status, count_switches, relative_gap
+from .control.plan import Controls, count_switches
+from .result import Plan, Stats, Status, relative_gap
 from .optimal import checked_settings, optimal_stage, solve_optimal, unplanned
 from .problem.scenario import PlannerSettings, Scenario
 from .warmup import Stack, warm_up, warm_up_stack

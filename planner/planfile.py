@@ -51,7 +51,8 @@ from ._files import MAX_PLAN_BYTES, gc_paused, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
 from .control.cost import CostModel
-from .control.plan import Controls, Leg, Piece, Plan, Stats, Status
+from .control.plan import Controls, Leg, Piece
+from .result import Plan, Stats, Status
 from .problem.scenario import DiskObstacle, PolygonObstacle, Scenario, parse_scenario
 from .control.steps import optimal_steps
 

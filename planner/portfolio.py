@@ -31,7 +31,8 @@ from concurrent.futures import ProcessPoolExecutor, wait
 from dataclasses import replace
 
 from .control.cost import CostModel
-from .control.plan import Controls, Plan, Stats, Status, count_switches, in_order_schedule
+from .control.plan import Controls, count_switches, in_order_schedule
+from .result import Plan, Stats, Status
 from .control.steps import optimal_steps
 from .errors import InputError
 from ._checks import MAX_CANDIDATES, check_portfolio, check_seed

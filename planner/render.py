@@ -261,7 +261,7 @@ def _ffmpeg_available() -> bool:
 
 # ---------------------------------------------------------------- helpers
 def _check_plan(plan):
-    from .control.plan import Plan
+    from .result import Plan
 
     if not isinstance(plan, Plan):
         raise InputError(f"plan: expected a Plan, got {type(plan).__name__}")

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from .certificate import Certificate, certify
-from .control.plan import Plan
+from .result import Plan
 
 __all__ = ["assert_certified", "assert_reaches_goals", "assert_valid_schedule",
            "certify", "Certificate"]

@@ -394,7 +394,8 @@ def test_cli_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, argv, match)
 
 
 def test_waypoint_plan_shows_each_legs_box():
-    from planner.control.plan import Controls, Leg, Plan, Status
+    from planner.control.plan import Controls, Leg
+    from planner.result import Plan, Status
 
     sc = Scenario.from_arrays([[0, 0], [3, 0]], [[3, 2], [0, 2]], radii=0.3)
     mid = np.array([[0.5, 1.5], [2.5, 0.5]])

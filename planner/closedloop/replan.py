@@ -96,7 +96,8 @@ from .._enum import Choice
 from ..certificate import certify
 from ..errors import InputError
 from .contact import ContactChecker, check_nonneg as _check_nonneg, check_positive as _check_positive
-from ..control.plan import Controls, Piece, Plan, heading_integral
+from ..control.plan import Controls, Piece, heading_integral
+from ..result import Plan
 from ..control.turning import retarget, stop_and_turn
 from ..problem.scenario import (DiskObstacle, FieldSettings, PolygonObstacle, Scenario, Workspace,
                                 check_seed, check_work_limit)

@@ -21,7 +21,8 @@ import numpy as np
 from .._arrays import read_only as _ro
 from .._atomic import number_table_csv, write_text_atomically
 from ..errors import InputError
-from .plan import Controls, Plan
+from .plan import Controls
+from ..result import Plan
 from .turning import fold_angle
 
 __all__ = ["CommandStream", "command_stream", "write_commands_csv"]

@@ -15,7 +15,8 @@ import numpy as np
 from .._arrays import plain as _plain, read_only as _ro
 from .._repr import summary_repr
 from ..errors import InputError
-from .plan import Controls, Plan, heading_integral
+from .plan import Controls, heading_integral
+from ..result import Plan
 
 __all__ = ["Trajectory", "replay"]
 

@@ -46,7 +46,8 @@ from .. import budget as split
 from ..budget import Amount, Budget, past
 from ..errors import DeadlineExceeded
 from .cost import CostModel, check_rate as _check_rate, fold_angle, reduced_angle, rotation_time
-from .plan import Controls, Piece, Plan, Status, heading_integral
+from .plan import Controls, Piece, heading_integral
+from ..result import Plan, Status
 from ..problem.scenario import Scenario
 
 __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "plan_for_field", "retarget",

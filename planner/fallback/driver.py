@@ -37,8 +37,8 @@ from .. import budget as split
 from ..budget import Amount, Budget, as_budget
 from ..errors import DeadlineExceeded
 from ..control.cost import CostModel
-from ..control.plan import (Controls, Leg, Plan, Stats, Status, chain_controls, chain_legs, count_switches,
-                            one_at_a_time_configs, relative_gap)
+from ..control.plan import Controls, Leg, chain_controls, chain_legs, count_switches, one_at_a_time_configs
+from ..result import Plan, Stats, Status, relative_gap
 from ..problem.scenario import Scenario
 from .grouped import plan_grouped
 

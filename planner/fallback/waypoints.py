@@ -30,7 +30,8 @@ import numpy as np
 from .._scene import scene_box
 from ..errors import ScenarioError
 from ..budget import Amount, Budget
-from ..control.plan import Leg, Piece, relative_gap
+from ..control.plan import Leg, Piece
+from ..result import relative_gap
 from ..problem.scenario import Scenario, check_configuration
 from ..control.steps import optimal_steps
 
