@@ -16,9 +16,11 @@ from contextlib import contextmanager
 from . import __version__
 from .errors import InputError, PlannerError
 
-__all__ = ["main", "build_parser"]
+__all__ = ["main", "entry", "build_parser"]
 
 EXIT_OK, EXIT_NOT_FOUND, EXIT_INPUT = 0, 1, 2
+#: Ctrl-C (128 + SIGINT, as a shell reports it).
+EXIT_INTERRUPTED = 130
 
 
 _DESCRIPTION = ("Minimum-time, collision-free motion plans for robots that all move in the\n"
@@ -776,7 +778,7 @@ def main(argv=None) -> int:
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("planner: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except PlannerError as exc:
         print(f"planner: error: {exc}", file=sys.stderr)
         return EXIT_NOT_FOUND
@@ -784,3 +786,20 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
+
+
+def entry() -> None:
+    """Run :func:`main` as a process: the ``planner`` command and ``python -m planner``.
+
+    After Ctrl-C everything worth keeping is already written (atomically), so
+    the process ends at once: the interpreter's exit would join a stopped
+    worker pool's management thread, which can hang for a long time once its
+    workers are killed (seen on a loaded machine: ``planner batch`` printed
+    "interrupted" and was still alive 30 s later).
+    """
+    code = main()
+    if code == EXIT_INTERRUPTED:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
