@@ -8,7 +8,7 @@ import numpy as np
 import shapely
 
 from ._geometry import rings
-from .problem.scenario import DiskObstacle, Scenario
+from .problem.scenario import DiskObstacle, PolygonObstacle, Scenario
 
 __all__ = ["MARGIN", "Obstacles", "scene_box"]
 
@@ -25,10 +25,10 @@ def scene_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
     if scenario.workspace is not None:
         w = scenario.workspace
         return np.array([w.xmin, w.ymin]), np.array([w.xmax, w.ymax])
-    pts = [scenario.starts, scenario.goals]
+    parts = [scenario.starts, scenario.goals]
     for o in scenario.obstacles:
-        pts.append(np.atleast_2d(getattr(o, "vertices", getattr(o, "center", None))))
-    pts = np.concatenate(pts)
+        parts.append(np.atleast_2d(o.vertices if isinstance(o, PolygonObstacle) else o.center))
+    pts = np.concatenate(parts)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     pad = 0.25 * max(float(np.max(hi - lo)), 1e-9) + float(scenario.radii.max(initial=0.0))
     return lo - pad, hi + pad

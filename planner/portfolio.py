@@ -170,7 +170,8 @@ def solve_portfolio(scenario: Scenario, *, candidates: int = DEFAULT_WORKERS,
     base = settings.seed if seed is None else check_seed(seed, "seed")
     limit = settings.time_limit if time_limit is None else time_limit
     own = pool is None
-    pool = Pool() if own else pool
+    if pool is None:
+        pool = Pool()
     startup_s = pool.startup_s if own else 0.0
     try:
         started = time.perf_counter()  # the clock starts once the workers are warm

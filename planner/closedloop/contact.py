@@ -15,7 +15,7 @@ import shapely
 
 from .._arrays import plain as _plain
 from ..errors import InputError
-from ..problem.scenario import Scenario
+from ..problem.scenario import DiskObstacle, Scenario
 
 __all__ = ["CONTACT_TOL", "Contact", "ContactChecker", "check_nonneg", "check_positive"]
 
@@ -77,7 +77,7 @@ class ContactChecker:
         self.names = [r.name for r in scenario.robots]
         self.radii = np.asarray(scenario.radii, dtype=float)
         self.workspace = scenario.workspace
-        self.disks = [(k, o) for k, o in enumerate(scenario.obstacles) if hasattr(o, "center")]
+        self.disks = [(k, o) for k, o in enumerate(scenario.obstacles) if isinstance(o, DiskObstacle)]
         self.polygons = [(k, shapely.Polygon(o.vertices)) for k, o in enumerate(scenario.obstacles)
                          if hasattr(o, "vertices")]
         for _, poly in self.polygons:
