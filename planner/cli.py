@@ -784,10 +784,6 @@ def main(argv=None) -> int:
         return EXIT_NOT_FOUND
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
-
-
 def entry() -> None:
     """Run :func:`main` as a process: the ``planner`` command and ``python -m planner``.
 
@@ -803,3 +799,7 @@ def entry() -> None:
         sys.stderr.flush()
         os._exit(code)
     sys.exit(code)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry()
