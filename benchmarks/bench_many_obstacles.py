@@ -45,14 +45,14 @@ from planner import _atomic
 from planner.certificate import _Local
 from planner.fallback.bounds import QUAD_SEGS, RelaxedSpace
 from planner.planfile import plan_to_dict, read_plan, write_plan
+from planner.problem.maps import movingai_text
 from planner.problem.scenario import DiskObstacle, load_scenario
 
 
 def write_map(folder: Path, n: int) -> Path:
     blocked = np.zeros((n, n), bool)
     blocked[1::2, 1::2] = True
-    (folder / "iso.map").write_text(f"type octile\nheight {n}\nwidth {n}\nmap\n" + "\n".join(
-        "".join("@" if b else "." for b in row) for row in blocked) + "\n")
+    (folder / "iso.map").write_text(movingai_text(blocked))
     path = folder / "iso.yaml"
     path.write_text("map: iso.map\nrobots:\n  - {start: [0.5, 0.5], goal: [30.5, 20.5], radius: 0.3}\n"
                     "  - {start: [2.5, 0.5], goal: [32.5, 20.5], radius: 0.3}\n")

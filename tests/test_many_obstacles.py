@@ -9,6 +9,7 @@ import shapely
 
 from planner import Controls, Status, certify, solve
 from planner.fallback.bounds import RelaxedSpace, path_lower_bounds
+from planner.problem.maps import movingai_text
 from planner.problem.scenario import load_scenario
 
 N = 400
@@ -20,8 +21,7 @@ def iso(tmp_path_factory):
     blocked = np.zeros((N, N), bool)
     blocked[1::2, 1::2] = True
     folder = tmp_path_factory.mktemp("iso")
-    (folder / "iso.map").write_text(f"type octile\nheight {N}\nwidth {N}\nmap\n" + "\n".join(
-        "".join("@" if b else "." for b in row) for row in blocked) + "\n")
+    (folder / "iso.map").write_text(movingai_text(blocked))
     (folder / "iso.yaml").write_text(
         "map: iso.map\nplanner: {time_limit: 10}\nrobots:\n"
         "  - {start: [0.5, 0.5], goal: [30.5, 20.5], radius: 0.3}\n"

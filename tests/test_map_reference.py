@@ -17,7 +17,7 @@ import pytest
 from planner import InputError, Status, certify, read_plan, solve, write_plan
 from planner.budget import Budget
 from planner.planfile import MAP_VERSION, VERSION, plan_to_dict
-from planner.problem.maps import CELLS_PER_UNIT, POLYGONS_PER_UNIT
+from planner.problem.maps import CELLS_PER_UNIT, POLYGONS_PER_UNIT, movingai_text
 from planner.problem.scenario import load_scenario
 
 SHIPPED = Path(__file__).resolve().parent.parent / "scenarios"
@@ -32,8 +32,7 @@ def iso_scene(folder: Path, n: int) -> Path:
     """An n x n map of isolated blocked cells (every other cell of every other row)."""
     blocked = np.zeros((n, n), bool)
     blocked[1::2, 1::2] = True
-    (folder / "iso.map").write_text(f"type octile\nheight {n}\nwidth {n}\nmap\n" + "\n".join(
-        "".join("@" if b else "." for b in row) for row in blocked) + "\n")
+    (folder / "iso.map").write_text(movingai_text(blocked))
     path = folder / "iso.yaml"
     path.write_text("map: iso.map\nobstacles:\n  - {center: [10.0, 30.0], radius: 0.2}\nrobots:\n"
                     "  - {start: [0.5, 0.5], goal: [6.5, 4.5], radius: 0.3}\n"

@@ -15,7 +15,7 @@ from hypothesis import given, settings, strategies as st
 from shapely.geometry import Polygon, box
 
 from planner import ScenarioError, load_scenario
-from planner.problem.maps import GridMap, grid_polygons, load_map, read_grid
+from planner.problem.maps import GridMap, grid_polygons, load_map, movingai_text, read_grid
 
 MAPS = Path("/work/shared/maps")
 SHIPPED_MAPS = Path(__file__).resolve().parent.parent / "scenarios" / "maps"
@@ -178,8 +178,7 @@ def test_a_map_of_isolated_cells_reads_as_one_rectangle_each_and_checks_robots_b
     n = 400
     blocked = np.zeros((n, n), bool)
     blocked[1::2, 1::2] = True
-    text = f"type octile\nheight {n}\nwidth {n}\nmap\n" + "\n".join(
-        "".join("@" if b else "." for b in row) for row in blocked) + "\n"
+    text = movingai_text(blocked)
     (tmp_path / "iso.map").write_text(text)
     (tmp_path / "ok.yaml").write_text("map: iso.map\nrobots:\n  - {start: [0.5, 0.5], goal: [30.5, 20.5], "
                                       "radius: 0.3}\n")

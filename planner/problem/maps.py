@@ -40,7 +40,7 @@ from ..budget import Budget, Stage, check_deadline
 from ..errors import DeadlineExceeded, ScenarioError
 from .scenario import PolygonObstacle, Workspace
 
-__all__ = ["GridMap", "MapSource", "load_map", "map_digest", "read_grid", "grid_polygons", "FREE_CHARS",
+__all__ = ["GridMap", "MapSource", "load_map", "map_digest", "read_grid", "movingai_text", "grid_polygons", "FREE_CHARS",
            "BLOCKED_CHARS", "MAX_IMAGE_PIXELS", "CELLS_PER_UNIT", "POLYGONS_PER_UNIT"]
 
 #: MovingAI terrain: passable and impassable characters.
@@ -261,6 +261,32 @@ def read_grid(path) -> np.ndarray:
     planner.errors.ScenarioError: map: ...m.map: line 6, column 2: unknown cell 'x' (free: . G S; blocked: @ O T W)
     """
     return _grid_of(Path(os.fspath(path)), _map_bytes(Path(os.fspath(path))))
+
+
+def movingai_text(blocked) -> str:
+    """A MovingAI map file's text for the (H, W) bool grid ``blocked`` (row 0
+    at the top): what :func:`read_grid` reads back.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> blocked = np.array([[False, True, False], [False, False, True]])
+    >>> print(movingai_text(blocked), end="")
+    type octile
+    height 2
+    width 3
+    map
+    .@.
+    ..@
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "m.map"
+    >>> _ = p.write_text(movingai_text(blocked))
+    >>> bool((read_grid(p) == blocked).all())
+    True
+    """
+    grid = np.asarray(blocked, dtype=bool)
+    h, w = grid.shape
+    rows = ("".join("@" if b else "." for b in row) for row in grid)
+    return f"type octile\nheight {h}\nwidth {w}\nmap\n" + "\n".join(rows) + "\n"
 
 
 def _map_bytes(path: Path) -> bytes:
