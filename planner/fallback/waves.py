@@ -65,6 +65,7 @@ import numpy as np
 from .._arrays import read_only as _ro
 from .._geometry import near_pairs, point_segment_distance as _point_segment_distance
 from .._scene import MARGIN, Obstacles as _Obstacles
+from ..budget import Budget
 from ..control.cost import CostModel
 from ..control.plan import Leg, Piece, one_at_a_time_configs
 from ..deadline import Stage, check_deadline
@@ -154,20 +155,36 @@ def _components(n, src, dst):
     return labels, count
 
 
-def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, conflict_j,
-                    bad, deadline):
+def _schedule_waves(n: int, before_src: np.ndarray, before_dst: np.ndarray, pass_src: np.ndarray,
+                    pass_dst: np.ndarray, conflict_i: np.ndarray, conflict_j: np.ndarray,
+                    bad: np.ndarray, deadline: float | Budget | None) -> tuple[np.ndarray, np.ndarray]:
     """Waves for precedence edges ``before`` (src moves no later than dst),
     of which ``pass`` (dst passes src's start) keep a left-over src's
     dependants left over, and conflicting pairs. Returns (wave per robot, -1
     for left over; left-over mask)."""
+    labels, count, bad = _left_over(n, before_src, before_dst, pass_src, pass_dst, conflict_i,
+                                    conflict_j, bad, deadline)
+    wave = _waves_in_order(n, labels, count, ~bad, before_src, before_dst, conflict_i, conflict_j,
+                           deadline)
+    return wave, bad
+
+
+def _left_over(n: int, before_src: np.ndarray, before_dst: np.ndarray, pass_src: np.ndarray,
+               pass_dst: np.ndarray, conflict_i: np.ndarray, conflict_j: np.ndarray, bad: np.ndarray,
+               deadline: float | Budget | None) -> tuple[np.ndarray, int, np.ndarray]:
+    """The robots left over (a copy of ``bad`` grown), and the strongly
+    connected components of the others' precedence graph (label per robot,
+    count): robots are left over, in each component with a conflicting pair
+    inside, the one in most of its conflicts, and whoever passes a left-over
+    robot's start, until no component holds a conflict."""
     bad = bad.copy()
     # A left-over robot stays at its start: whoever passes it is left over too.
     order_pass = np.argsort(pass_src, kind="stable")
     ps, pd = pass_src[order_pass], pass_dst[order_pass]
     starts_at = np.searchsorted(ps, np.arange(n + 1))
 
-    def spread(seed_mask):
-        stack = list(np.flatnonzero(seed_mask))
+    def spread(seed_mask: np.ndarray) -> None:
+        stack: list[int] = np.flatnonzero(seed_mask).tolist()
         while stack:
             b = stack.pop()
             for d in pd[starts_at[b]:starts_at[b + 1]]:
@@ -195,12 +212,20 @@ def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, c
         newly[cand[first]] = True
         bad |= newly
         spread(newly)
-    good = ~bad
+    return labels, count, bad
+
+
+def _waves_in_order(n: int, labels: np.ndarray, count: int, good: np.ndarray, before_src: np.ndarray,
+                    before_dst: np.ndarray, conflict_i: np.ndarray, conflict_j: np.ndarray,
+                    deadline: float | Budget | None) -> np.ndarray:
+    """The wave of each ``good`` robot (-1 for the others): the components
+    ``labels`` in topological order of the precedence edges between them
+    (Kahn's algorithm on the condensation), each in the first wave not
+    before its predecessors' that holds none of its conflicting partners."""
     keep = good[before_src] & good[before_dst]
     cs, cd = labels[before_src[keep]], labels[before_dst[keep]]
     cross = cs != cd
     cs, cd = cs[cross], cd[cross]
-    # Kahn's algorithm on the condensation, waves assigned on the way
     indeg = np.bincount(cd, minlength=count)
     out_order = np.argsort(cs, kind="stable")
     out_dst = cd[out_order]
@@ -217,7 +242,7 @@ def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, c
     earliest = np.zeros(count, int)
     comp_has_good = np.zeros(count, bool)
     comp_has_good[labels[good]] = True
-    ready = [c for c in np.flatnonzero((indeg == 0) & comp_has_good)]
+    ready: list[int] = np.flatnonzero((indeg == 0) & comp_has_good).tolist()
     done = 0
     while ready:
         if done % 512 == 0:
@@ -226,7 +251,7 @@ def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, c
         done += 1
         members = members_order[members_at[c]:members_at[c + 1]]
         members = members[good[members]]
-        taken = set()
+        taken: set[int] = set()
         for m in members:
             ws = wave[nb[nb_at[m]:nb_at[m + 1]]]
             taken.update(ws[ws >= 0].tolist())
@@ -239,7 +264,7 @@ def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, c
             indeg[d] -= 1
             if indeg[d] == 0:
                 ready.append(int(d))
-    return wave, bad
+    return wave
 
 
 # ------------------------------------------------------------------ the plan
@@ -279,7 +304,7 @@ def _leg_steps(a, b, max_speeds):
                    max_speeds=None if max_speeds is None else _ro(np.asarray(max_speeds, float)))
 
 
-def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
+def plan_waves(scenario: Scenario, *, deadline: float | Budget | None, seed: int = 0,
                repetitions=REPETITIONS, max_rows: int = MAX_ROWS, fits=None,
                model: CostModel | None = None) -> WavesResult:
     """A chain of waves for ``scenario``, the cheapest over ``repetitions``.
@@ -292,9 +317,9 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     Parameters
     ----------
     scenario : Scenario
-    deadline : float
-        ``time.perf_counter()`` value; raises :class:`DeadlineExceeded`
-        (stage ``waves``) past it.
+    deadline : float or Budget or None
+        ``time.perf_counter()`` value or :class:`planner.budget.Budget`;
+        raises :class:`DeadlineExceeded` (stage ``waves``) past it.
     seed : int
         For the one-at-a-time part.
     repetitions : sequence of int
@@ -329,7 +354,8 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
         return WavesResult(False, "no robots")
     best: WavesResult | None = None
     best_score = float("inf")
-    tried, reasons = [], []
+    tried: list[tuple[int, int, int, float, int]] = []
+    reasons: list[str] = []
     # Larger k: less drift, fewer waves, more rows; the first plan within
     # max_rows from the top is kept. A wave of many robots has about k eta
     # rows (most of the hull), and plans have a few such waves: k whose
@@ -357,12 +383,13 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
             score = model.cost_of_legs(res.legs)
             if score < best_score:
                 best, best_score = res, score
-    tried = tuple(tried)
     if best is None:
-        return WavesResult(False, f"no plan of waves that fits ({'; '.join(reasons)})", tried=tried)
+        return WavesResult(False, f"no plan of waves that fits ({'; '.join(reasons)})",
+                           tried=tuple(tried))
     # under a work limit the plan says nothing that depends on the machine
-    took = "" if getattr(deadline, "by_work", False) else f" (found in {time.perf_counter() - t0:.3g} s)"
-    return replace(best, tried=tried, message=best.message + took)
+    by_work = isinstance(deadline, Budget) and deadline.by_work
+    took = "" if by_work else f" (found in {time.perf_counter() - t0:.3g} s)"
+    return replace(best, tried=tuple(tried), message=best.message + took)
 
 
 def _sizes(legs) -> list[tuple[int, int]]:
@@ -374,7 +401,7 @@ def _sizes(legs) -> list[tuple[int, int]]:
 MAX_ROUNDS = 8
 
 
-def _rounds(scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResult:
+def _rounds(scenario: Scenario, k: int, deadline: float | Budget | None, seed: int) -> WavesResult:
     """Rounds of waves at repetition count k, then the rest along
     one-at-a-time paths (many at a time where they can)."""
     chain = _Chain(scenario, k)
@@ -384,7 +411,7 @@ def _rounds(scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResu
         return WavesResult(False, f"more than {chain.max_legs} legs", repetitions=k)
 
 
-def _rounds_of(chain, scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResult:
+def _rounds_of(chain, scenario: Scenario, k: int, deadline: float | Budget | None, seed: int) -> WavesResult:
     G = np.array(scenario.goals, float)
     active = np.flatnonzero(np.any(np.array(scenario.starts, float) != G, axis=1))
     rounds = 0
@@ -395,7 +422,7 @@ def _rounds_of(chain, scenario: Scenario, k: int, deadline: float, seed: int) ->
         if not moved.any():
             break
         active = active[~moved]
-    how = ""
+    how: str | None = ""
     if len(active):
         how = _tail(chain, active, deadline, seed)
         if how is None:
@@ -437,7 +464,10 @@ class _Chain:
         self.margin = MARGIN * self.local.scale
         self.pos = np.array(scenario.starts, float)
         self.pos.setflags(write=False)
-        self.configs, self.legs, self.waves, self.alone = [self.pos], [], [], []
+        self.configs: list[np.ndarray] = [self.pos]
+        self.legs: list[Leg] = []
+        self.waves: list[tuple[int, ...]] = []  #: the robots of each wave
+        self.alone: list[tuple[int, ...]] = []  #: the robots moving alone between them
         # every leg stores two configurations: bound the memory for big teams
         self.max_legs = max(MIN_LEGS, LEG_ENTRIES // max(scenario.n_robots, 1))
 
@@ -513,8 +543,10 @@ def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
         return "one at a time"
     # the same paths, many robots at a time: each round moves whoever can to its next corner
     pts = []
-    for q in range(len(rest)):
-        p = np.asarray(found.paths[q].points, float)
+    for path in found.paths:
+        if path is None:  # found: every robot has its path
+            return None
+        p = np.asarray(path.points, float)
         keep = np.concatenate([[True], np.any(p[1:] != p[:-1], axis=1)])
         pts.append(p[keep])
     hop = np.zeros(len(rest), int)
