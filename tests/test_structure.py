@@ -21,8 +21,6 @@ MAX_FUNCTION_LINES = 80
 #: Functions over the limit whose split belongs to another change:
 #: (module, qualified name). Remove an entry once it is split.
 LONG_FUNCTIONS = {
-    ("planner.fallback.driver", "plan_fallback"),
-    ("planner.fallback.waves", "_schedule_waves"),
     ("planner.closedloop.feedback", "simulate"),
     ("planner.planfile", "plan_from_dict"),
 }

@@ -226,7 +226,7 @@ def test_a_plan_too_large_to_list_its_legs_survives_a_plan_file(tmp_path, monkey
 
     monkeypatch.setattr(driver, "MAX_LEG_ENTRIES", 1)
     monkeypatch.setattr(driver, "_waves_candidate",
-                        lambda *a, **k: driver._Waves.none("off"))
+                        lambda *a, **k: driver._NoPlan("off"))
     sc = swarm(11, n=40, eta=8, radius=0.2, obstacles=3)
     plan = solve(sc, **work_limits(), seed=0)
     assert plan.status is Status.FEASIBLE and not plan.legs and len(plan.controls)

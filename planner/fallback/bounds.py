@@ -26,6 +26,7 @@ import numpy as np
 import shapely
 
 from ..problem.scenario import DiskObstacle, PolygonObstacle, Scenario
+from ..budget import Budget
 from ..deadline import over
 
 __all__ = ["path_lower_bounds", "RelaxedSpace"]
@@ -74,7 +75,8 @@ class RelaxedSpace:
             ok[si[hit]] = False
         return ok
 
-    def shortest(self, s: np.ndarray, g: np.ndarray, upper: float, deadline: float) -> float | None:
+    def shortest(self, s: np.ndarray, g: np.ndarray, upper: float,
+                 deadline: float | Budget | None) -> float | None:
         """Exact shortest path length from s to g in this free space, or None
         (s or g inside an obstacle, no path shorter than ``upper``, or the
         deadline)."""
@@ -151,7 +153,7 @@ def _inflated(scenario: Scenario, radius: float, region=None) -> np.ndarray:
 LOCAL_FROM = 500
 
 
-def path_lower_bounds(scenario: Scenario, upper, *, deadline: float, robots=None,
+def path_lower_bounds(scenario: Scenario, upper, *, deadline: float | Budget | None, robots=None,
                       max_speeds=None) -> np.ndarray:
     """Lower bounds on each robot's shortest collision-free path length.
 
@@ -161,8 +163,9 @@ def path_lower_bounds(scenario: Scenario, upper, *, deadline: float, robots=None
     upper : (n,) array
         Lengths of known collision-free paths (e.g. the roadmap's), used to
         prune the search; ``inf`` where unknown.
-    deadline : float
-        ``time.perf_counter()`` value; robots not reached by then keep |z_i|.
+    deadline : float or Budget or None
+        ``time.perf_counter()`` value or :class:`planner.budget.Budget`;
+        robots not reached by then keep |z_i|.
     robots : sequence of int, optional
         Robots to compute, in this order (default: by decreasing
         ``upper / max_speeds``, stopping once no remaining robot can raise

@@ -29,10 +29,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..certificate import certify
+from ..certificate import Certificate, certify
 from .. import budget as split
 from ..budget import Amount, Budget, as_budget
 from ..errors import DeadlineExceeded
@@ -41,6 +42,10 @@ from ..control.plan import Controls, Leg, chain_controls, chain_legs, count_swit
 from ..result import Plan, Stats, Status, relative_gap
 from ..problem.scenario import Scenario
 from .grouped import plan_grouped
+
+if TYPE_CHECKING:  # imported where they are used: the driver loads before the fallbacks' stack
+    from .prioritized import PrioritizedResult
+    from .roadmap import Roadmap
 
 __all__ = ["FallbackResult", "plan_fallback", "DEFAULT_GAP"]
 
@@ -64,29 +69,38 @@ class FallbackResult:
 
 
 @dataclass(frozen=True)
-class _Waves:
-    """A certified plan of waves (``legs`` None when there is none)."""
+class _Candidate:
+    """A certified plan of this stage: ``planner`` names it in the stats when
+    kept; ``found_at`` is the :func:`time.perf_counter` value it was
+    certified at; ``summary`` says what it is."""
 
-    legs: tuple[Leg, ...] | None
-    configs: tuple
-    controls: Controls | None
-    cert: object
-    cost: float
+    planner: str
+    legs: tuple[Leg, ...]
+    configs: tuple[np.ndarray, ...]
+    controls: Controls
+    cert: Certificate
     found_at: float
     summary: str
 
     @property
-    def found(self) -> bool:
-        return self.legs is not None
-
-    @classmethod
-    def none(cls, why: str) -> "_Waves":
-        """No plan of waves, and why."""
-        return cls(None, (), None, None, float("inf"), time.perf_counter(), why)
+    def cost(self) -> float:
+        return self.controls.total_time
 
 
-def _waves_candidate(scenario: Scenario, budget: Budget, seed: int, row_cost,
-                     model: CostModel | None = None) -> _Waves:
+@dataclass(frozen=True)
+class _NoPlan:
+    """No plan of one kind, and why."""
+
+    summary: str
+
+
+def _score(model: CostModel, candidate: _Candidate | _NoPlan) -> float:
+    """What ``candidate`` is ranked by (infinite when there is no plan)."""
+    return model.cost(candidate.controls) if isinstance(candidate, _Candidate) else float("inf")
+
+
+def _waves_candidate(scenario: Scenario, budget: Budget, seed: int, row_cost: tuple[float, float],
+                     model: CostModel | None = None) -> _Candidate | _NoPlan:
     """Plan waves and certify them within ``budget``: the planning gets half
     of it, the certificate the rest, and the plan only as many rows as
     the certificate checks in that half (``row_cost`` = the budget a row
@@ -94,53 +108,52 @@ def _waves_candidate(scenario: Scenario, budget: Budget, seed: int, row_cost,
     work limit, else seconds); see :func:`_certificate_row_cost`)."""
     from .waves import plan_waves
 
-    none = _Waves.none
     many, one = row_cost
     planning = budget.share(0.5)
     half = budget.measure(planning.initial)
     if many <= 0 or one <= 0 or half <= 0:
-        return none("waves: no time to plan and certify them")
+        return _NoPlan("waves: no time to plan and certify them")
 
-    def fits(sizes):
+    def fits(sizes: list[tuple[int, int]]) -> bool:
         return sum(rows * (one if moving == 1 else many) for rows, moving in sizes) <= 0.8 * half
 
     try:
         res = plan_waves(scenario, deadline=planning, seed=seed, fits=fits, model=model)
     except DeadlineExceeded as exc:
-        return none(f"waves: timed out in the {exc.stage.value}")
+        return _NoPlan(f"waves: timed out in the {exc.stage.value}")
     if not res.found:
-        return none(f"waves: {res.message}")
+        return _NoPlan(f"waves: {res.message}")
     controls = chain_controls(res.legs)
     try:
         cert = certify(scenario, controls, deadline=budget)
     except DeadlineExceeded as exc:
-        return none(f"waves: {res.message}, but timed out in the {exc.stage.value}")
+        return _NoPlan(f"waves: {res.message}, but timed out in the {exc.stage.value}")
     if not cert.ok:  # every test of the waves is a bound: a bug if it happens
-        return none(f"waves: {res.message}, rejected by the certificate: {cert.violations[0]}")
-    return _Waves(res.legs, res.configs, controls, cert, controls.total_time, time.perf_counter(),
-                  f"waves: {res.message}")
+        return _NoPlan(f"waves: {res.message}, rejected by the certificate: {cert.violations[0]}")
+    return _Candidate("waves", res.legs, res.configs, controls, cert, time.perf_counter(),
+                      f"waves: {res.message}")
 
 
 #: Rows of the probe table that measures the certificate on a scene.
 PROBE_ROWS = 8
 
 
-def _grouped_candidate(scenario: Scenario, roadmap, first, budget: Budget) -> _Waves:
+def _grouped_candidate(scenario: Scenario, roadmap: Roadmap, first: PrioritizedResult,
+                       budget: Budget) -> _Candidate | _NoPlan:
     """Grouped legs (:mod:`planner.fallback.grouped`) along grid paths in the
     one-at-a-time order of ``first``, certified within ``budget``."""
-    none = _Waves.none
     try:
         res = plan_grouped(scenario, roadmap, first.order, budget=budget, along=first.paths)
-        if not res.found:
-            return none(res.message)
+        if res.configs is None:
+            return _NoPlan(res.message)
         legs = chain_legs(list(res.configs), scenario.max_speeds, budget)
         controls = chain_controls(legs, budget)
         cert = certify(scenario, controls, deadline=budget)
     except DeadlineExceeded as exc:
-        return none(f"grouped legs: timed out in the {exc.stage.value}")
+        return _NoPlan(f"grouped legs: timed out in the {exc.stage.value}")
     if not cert.ok:  # every leg is a parallel move between free cell centres: a bug if it happens
-        return none(f"{res.message}, rejected by the certificate: {cert.violations[0]}")
-    return _Waves(legs, res.configs, controls, cert, controls.total_time, time.perf_counter(), res.message)
+        return _NoPlan(f"{res.message}, rejected by the certificate: {cert.violations[0]}")
+    return _Candidate("grouped", legs, res.configs, controls, cert, time.perf_counter(), res.message)
 
 
 def _certificate_row_cost(scenario: Scenario, budget: Budget, movers: str = "all") -> Amount:
@@ -172,10 +185,10 @@ def _certificate_row_cost(scenario: Scenario, budget: Budget, movers: str = "all
     return Amount(per_row(costs[0].seconds, costs[1].seconds), per_row(costs[0].work, costs[1].work))
 
 
-def _waves_plan_or_failure(waves: _Waves, scenario: Scenario, failed: Plan, seed: int, t0: float,
-                             why: str) -> FallbackResult:
+def _waves_plan_or_failure(waves: _Candidate | _NoPlan, scenario: Scenario, failed: Plan, seed: int,
+                           t0: float, why: str) -> FallbackResult:
     """The plan of waves when there is one (one at a time failed: ``why``)."""
-    if not waves.found:
+    if isinstance(waves, _NoPlan):
         return FallbackResult(None, f"{why}; {waves.summary}")
     lower = failed.steps.cost
     lb_gap = relative_gap(waves.cost, lower)
@@ -198,7 +211,156 @@ def _waves_plan_or_failure(waves: _Waves, scenario: Scenario, failed: Plan, seed
     return FallbackResult(plan, message)
 
 
-def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget", seed: int,
+@dataclass(frozen=True)
+class _First:
+    """The one-at-a-time plan (not certified yet), the roadmap it was found
+    on and what finding it took; ``configs`` and ``legs`` are empty when the
+    plan is too large to list (:data:`MAX_LEG_ENTRIES`)."""
+
+    found: PrioritizedResult
+    roadmap: Roadmap
+    configs: tuple[np.ndarray, ...]
+    legs: tuple[Leg, ...]
+    controls: Controls
+    took: Amount
+
+
+def _one_at_a_time(scenario: Scenario, budget: Budget, seed: int) -> _First | _NoPlan:
+    """The one-at-a-time plan on the roadmap, or why there is none."""
+    from .prioritized import plan_one_at_a_time
+    from .roadmap import Roadmap
+
+    mark = budget.mark()
+    try:
+        roadmap = Roadmap(scenario, deadline=budget)
+        first = plan_one_at_a_time(scenario, deadline=budget, seed=seed, roadmap=roadmap)
+    except DeadlineExceeded as exc:
+        return _NoPlan(f"no one-at-a-time plan: timed out in the {exc.stage.value}")
+    if not first.found:
+        return _NoPlan(f"no one-at-a-time plan: {first.message}")
+    took = budget.since(mark)
+    n_rows = sum(max(len(path.points) - 1, 0) for _, path in first.moves)
+    if (n_rows + 1) * scenario.n_robots > MAX_LEG_ENTRIES:  # too large to list: the table alone
+        return _First(first, roadmap, (), (), first.controls(scenario.n_robots), took)
+    configs = one_at_a_time_configs(scenario, first.moves)
+    legs = chain_legs(configs, scenario.max_speeds)
+    return _First(first, roadmap, tuple(configs), legs, chain_controls(legs), took)
+
+
+def _grouped_along_first(scenario: Scenario, first: _First | _NoPlan, budget: Budget,
+                    keep: Amount) -> _Candidate | _NoPlan:
+    """Grouped legs along the one-at-a-time paths, in what is left after
+    twice ``keep`` (the room the one-at-a-time plan's certificate should
+    need): a grouped plan cut short must not cost the plan that exists."""
+    if isinstance(first, _NoPlan):
+        return _NoPlan("grouped legs: no one-at-a-time order")
+    if first.found.stepped_aside:  # grouped legs follow each robot's one path
+        return _NoPlan("grouped legs: robots stepped aside")
+    return _grouped_candidate(scenario, first.roadmap, first.found,
+                              budget.share(split.GROUPED_SHARE, 2.0 * keep + split.CHAIN_CERT))
+
+
+def _certified_first(scenario: Scenario, budget: Budget,
+                     first: _First) -> tuple[_Candidate, Amount] | str:
+    """The one-at-a-time plan certified, and what certifying took per row
+    (to keep room for an improved plan of about as many rows); or why not."""
+    mark = budget.mark()
+    try:
+        cert = certify(scenario, first.controls, deadline=budget)
+    except DeadlineExceeded as exc:
+        return f"a one-at-a-time plan was found but timed out in the {exc.stage.value}"
+    per_row = (1.0 / max(len(first.controls), 1)) * budget.since(mark)
+    if not cert.ok:
+        return f"the one-at-a-time plan was rejected by the certificate: {cert.violations[0]}"
+    return _Candidate("prioritized", first.legs, first.configs, first.controls, cert,
+                      time.perf_counter(), ""), per_row
+
+
+def _exists(scenario: Scenario, budget: Budget, first: _First, keep: Amount) -> bool:
+    """Whether the one-at-a-time plan passes the certificate, when there is
+    room for it (it is not the plan kept: this only says it exists)."""
+    reserve = split.CHAIN_CERT
+    if budget.measure(budget.left()) <= budget.measure(2.0 * keep + reserve):
+        return False
+    try:
+        return certify(scenario, first.controls, deadline=budget.less(reserve)).ok
+    except DeadlineExceeded:
+        return False
+
+
+def _second_waves(scenario: Scenario, budget: Budget, waves: _NoPlan, seed: int,
+                  row_cost: tuple[float, float], model: CostModel) -> _Candidate | _NoPlan:
+    """A second chance for the waves with all that is left (the sweep, when
+    it runs, starts from whichever plan is cheaper)."""
+    second = _waves_candidate(scenario, budget.less(split.CHAIN_CERT), seed, row_cost, model)
+    if isinstance(second, _Candidate):
+        return second
+    return _NoPlan(f"{waves.summary}; again: {second.summary}")
+
+
+@dataclass(frozen=True)
+class _Bound:
+    """The lower bound: ``paths`` (each robot's shortest path length, at
+    least), ``path_bound`` = max_i L_i / b_i, and ``lower`` = the larger of
+    that and the optimal cost."""
+
+    paths: np.ndarray
+    path_bound: float
+    lower: float
+
+
+def _lower_bound(scenario: Scenario, failed: Plan, first: _First, budget: Budget) -> _Bound:
+    from .bounds import path_lower_bounds
+
+    # found: every robot has a free path
+    upper = np.array([p.length for p in first.found.free_paths if p is not None])
+    bounds = path_lower_bounds(scenario, upper, deadline=budget.share(split.BOUND_SHARE),
+                               max_speeds=scenario.max_speeds)
+    # At |v_i| <= b_i robot i needs at least L_i / b_i seconds.
+    path_bound = float((bounds / scenario.max_speeds).max(initial=0.0))
+    return _Bound(bounds, path_bound, max(failed.steps.cost, path_bound))
+
+
+def _history(best: _Candidate, one: _Candidate | None, waves: _Candidate | _NoPlan,
+             t0: float) -> list[tuple[float, float]]:
+    """(seconds since ``t0``, cost) of each plan that was the best so far."""
+    if best is not one or not isinstance(waves, _Candidate):
+        return [(best.found_at - t0, best.cost)]
+    # certified first, then the cheaper one at a time
+    history = sorted([(waves.found_at - t0, waves.cost), (best.found_at - t0, best.cost)])
+    return [h for q, h in enumerate(history) if q == 0 or h[1] < history[0][1]]
+
+
+def _sweep(scenario: Scenario, first: _First, budget: Budget, *, incumbent: float, target: float,
+           cert_per_row: Amount, seed: int, model: CostModel) -> tuple[_Candidate | None, str, int]:
+    """Legs that move many robots together along the one-at-a-time paths
+    (:mod:`planner.fallback.sweep`), certified: (the plan when it is
+    certified and beats ``incumbent``, else None; what the sweep did; its
+    collision checks)."""
+    from .sweep import sweep_legs
+
+    better = sweep_legs(scenario, first.found, first.roadmap, deadline=budget.less(split.CHAIN_CERT),
+                        seed=seed, target=target, incumbent=incumbent,
+                        finish_time=2.0 * first.took + split.CHAIN_CERT, cert_per_row=cert_per_row,
+                        model=model)
+    checks, improver = better.collision_checks, better.summary
+    if better.configs is None:
+        return None, improver, checks
+    controls = chain_controls(better.legs)
+    try:
+        cert = certify(scenario, controls, deadline=budget)
+    except DeadlineExceeded:  # keep the certified first plan
+        return None, improver + "; no time left to certify it", checks
+    if not cert.ok:
+        return None, improver + f"; rejected by the certificate: {cert.violations[0]}", checks
+    if not model.cost(controls) < incumbent:  # certified, but no faster than the plan in hand
+        return None, improver + "; not faster than the one-at-a-time plan", checks
+    # the sweep along the one-at-a-time paths beat all
+    return (_Candidate("prioritized+sweep", better.legs, better.configs, controls, cert,
+                       time.perf_counter(), improver), improver, checks)
+
+
+def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: float | Budget, seed: int,
                   gap: float = DEFAULT_GAP, model: CostModel | None = None) -> FallbackResult:
     """A certified plan when some one-at-a-time order works, improved until
     ``deadline`` or within ``gap`` of the lower bound.
@@ -221,11 +383,6 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget
         the rotations each instant-jump table needs, so a plan of many waves
         does not win by a hair and lose by its turns.
     """
-    from .bounds import path_lower_bounds
-    from .prioritized import plan_one_at_a_time
-    from .roadmap import Roadmap
-    from .waypoints import pieces_across
-
     t0 = time.perf_counter()
     budget = as_budget(deadline)
     # One at a time is planned first (it exists most often), then waves (far
@@ -235,165 +392,88 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget
     probe = budget.share(split.PROBE_SHARE)
     row_cost = (_certificate_row_cost(scenario, probe, "all"),
                 _certificate_row_cost(scenario, probe, "one"))
-    first, why = None, ""
-    mark = budget.mark()
-    try:
-        roadmap = Roadmap(scenario, deadline=budget)
-        first = plan_one_at_a_time(scenario, deadline=budget, seed=seed, roadmap=roadmap)
-        if not first.found:
-            first, why = None, f"no one-at-a-time plan: {first.message}"
-    except DeadlineExceeded as exc:
-        why = f"no one-at-a-time plan: timed out in the {exc.stage.value}"
-    first_took = budget.since(mark)
-    if first is not None:
-        n_rows = sum(max(len(path.points) - 1, 0) for _, path in first.moves)
-        if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
-            configs = one_at_a_time_configs(scenario, first.moves)
-            legs = chain_legs(configs, scenario.max_speeds)
-            controls = chain_controls(legs)
-        else:  # too large to list every configuration: the control table alone
-            configs, legs = [], ()
-            controls = first.controls(scenario.n_robots)
-    keep = len(controls) * row_cost[1] if first is not None else Amount(0.0, 0.0)
-    # twice the room the one-at-a-time plan's certificate should need: a
-    # grouped plan cut short must not cost the plan that exists
-    if first is None or first.stepped_aside:  # grouped legs follow each robot's one path
-        grouped = _Waves.none("grouped legs: " + ("robots stepped aside" if first else "no one-at-a-time order"))
-    else:
-        grouped = _grouped_candidate(scenario, roadmap, first,
-                                     budget.share(split.GROUPED_SHARE, 2.0 * keep + split.CHAIN_CERT))
+    measured = (budget.measure(row_cost[0]), budget.measure(row_cost[1]))
+    first = _one_at_a_time(scenario, budget, seed)
+    keep = len(first.controls) * row_cost[1] if isinstance(first, _First) else Amount(0.0, 0.0)
+    grouped = _grouped_along_first(scenario, first, budget, keep)
     left = budget.left()
     waves_budget = budget.slice(Amount(min(split.WAVES_SHARE * left.seconds, left.seconds - keep.seconds),
                                        min(split.WAVES_SHARE * left.work, left.work - keep.work)))
     model = CostModel() if model is None else model
-    waves = (_waves_candidate(scenario, waves_budget, seed, tuple(budget.measure(c) for c in row_cost),
-                              model)
-             if waves_budget.exhausted() is None else _Waves.none("waves: no time left"))
-    if first is None:
-        return _waves_plan_or_failure(waves, scenario, failed, seed, t0, why)
-    first_cost = controls.total_time
-    first_score = model.cost(controls)  # what the candidates are ranked by
-    waves_score = model.cost(waves.controls) if waves.found else float("inf")
-    grouped_score = model.cost(grouped.controls) if grouped.found else float("inf")
-    reserve = split.CHAIN_CERT
-    cert_per_row = row_cost[0]
-    if min(waves_score, grouped_score) < first_score:
+    waves = (_waves_candidate(scenario, waves_budget, seed, measured, model)
+             if waves_budget.exhausted() is None else _NoPlan("waves: no time left"))
+    if isinstance(first, _NoPlan):
+        return _waves_plan_or_failure(waves, scenario, failed, seed, t0, first.summary)
+    one, cert_per_row = None, row_cost[0]
+    if min(_score(model, waves), _score(model, grouped)) < model.cost(first.controls):
         # the waves or grouped legs are kept: the one-at-a-time plan is certified
         # only to say that it exists (stats one_at_a_time), when there is room for it
-        cert = None
-        t_first = waves.found_at if waves_score < grouped_score else grouped.found_at
-        first_certified = False
-        if budget.measure(budget.left()) > budget.measure(2.0 * keep + reserve):
-            try:
-                first_certified = certify(scenario, controls, deadline=budget.less(reserve)).ok
-            except DeadlineExceeded:
-                pass
+        first_certified = _exists(scenario, budget, first, keep)
     else:
-        mark = budget.mark()
-        try:
-            cert = certify(scenario, controls, deadline=budget)
-        except DeadlineExceeded as exc:
-            return _waves_plan_or_failure(waves, scenario, failed, seed, t0,
-                                          f"a one-at-a-time plan was found "
-                                          f"but timed out in the {exc.stage.value}")
-        # Keep room to certify an improved plan (about as many rows) in the budget.
-        cert_per_row = (1.0 / max(len(controls), 1)) * budget.since(mark)
-        if not cert.ok:
-            return _waves_plan_or_failure(waves, scenario, failed, seed, t0,
-                                          f"the one-at-a-time plan was rejected "
-                                          f"by the certificate: {cert.violations[0]}")
-        t_first = time.perf_counter()
+        checked = _certified_first(scenario, budget, first)
+        if isinstance(checked, str):
+            return _waves_plan_or_failure(waves, scenario, failed, seed, t0, checked)
+        one, cert_per_row = checked
         first_certified = True
-        if not waves.found and budget.measure(budget.left()) > budget.measure(split.SECOND_WAVES):
-            # a second chance with all that is left (the sweep, when it
-            # runs, starts from whichever plan is cheaper)
-            second = _waves_candidate(scenario, budget.less(reserve), seed,
-                                      tuple(budget.measure(c) for c in row_cost), model)
-            if second.found:
-                waves, waves_score = second, model.cost(second.controls)
-            else:
-                waves = replace(waves, summary=f"{waves.summary}; again: {second.summary}")
-    upper = np.array([p.length for p in first.free_paths])
-    bounds = path_lower_bounds(scenario, upper, deadline=budget.share(split.BOUND_SHARE),
-                               max_speeds=scenario.max_speeds)
-    # At |v_i| <= b_i robot i needs at least L_i / b_i seconds.
-    path_bound = float((bounds / scenario.max_speeds).max(initial=0.0))
-    lower = max(failed.steps.cost, path_bound)
-
-    best_legs, best_configs, best_cost, best_score = legs, configs, first_cost, first_score
-    history = [(t_first - t0, first_cost)]
-    checks = 0
-    improver = "none"
-    planner = "prioritized"
-    if waves_score < best_score:
-        best_legs, best_configs, best_cost, best_score = waves.legs, waves.configs, waves.cost, \
-            waves_score
-        controls, cert = waves.controls, waves.cert
-        planner = "waves"
-        history = [(waves.found_at - t0, waves.cost)]
-    elif waves.found:  # certified first, then the cheaper one at a time
-        history = sorted([(waves.found_at - t0, waves.cost), (t_first - t0, first_cost)])
-        history = [h for q, h in enumerate(history) if q == 0 or h[1] < history[0][1]]
-    if grouped_score < best_score:
-        best_legs, best_configs, best_cost, best_score = grouped.legs, grouped.configs, grouped.cost, \
-            grouped_score
-        controls, cert, planner = grouped.controls, grouped.cert, "grouped"
-        history = [(grouped.found_at - t0, grouped.cost)]
+        if isinstance(waves, _NoPlan) and \
+                budget.measure(budget.left()) > budget.measure(split.SECOND_WAVES):
+            waves = _second_waves(scenario, budget, waves, seed, measured, model)
+    bound = _lower_bound(scenario, failed, first, budget)
+    # the first of the cheapest, in this order
+    best = min((c for c in (one, waves, grouped) if isinstance(c, _Candidate)),
+               key=lambda c: model.cost(c.controls))
+    history = _history(best, one, waves, t0)
+    improver, checks = "none", 0
     # the sweep follows each robot's one path: not after robots stepped aside
-    if legs and planner != "grouped" and not first.stepped_aside and best_score > (1 + gap) * lower \
-            and budget.less(reserve).exhausted() is None:
-        from .sweep import sweep_legs
+    if first.legs and best.planner != "grouped" and not first.found.stepped_aside \
+            and model.cost(best.controls) > (1 + gap) * bound.lower \
+            and budget.less(split.CHAIN_CERT).exhausted() is None:
+        swept, improver, checks = _sweep(scenario, first, budget, incumbent=model.cost(best.controls),
+                                         target=(1 + gap) * bound.lower, cert_per_row=cert_per_row,
+                                         seed=seed, model=model)
+        if swept is not None:
+            best = swept
+            history.append((swept.found_at - t0, swept.cost))
+    notes = dict(improver=improver, waves=waves.summary, grouped=grouped.summary)
+    return _feasible(scenario, failed, first, best, bound, history, first_certified=first_certified,
+                     notes=notes, gap=gap, checks=checks, seed=seed, t0=t0, model=model)
 
-        better = sweep_legs(scenario, first, roadmap, deadline=budget.less(reserve), seed=seed,
-                            target=(1 + gap) * lower, incumbent=best_score,
-                            finish_time=2.0 * first_took + split.CHAIN_CERT, cert_per_row=cert_per_row,
-                            model=model)
-        checks += better.collision_checks
-        improver = better.summary
-        if better.configs is not None:
-            ctl2 = chain_controls(better.legs)
-            try:
-                cert2 = certify(scenario, ctl2, deadline=budget)
-            except DeadlineExceeded:  # keep the certified first plan
-                cert2 = None
-                improver += "; no time left to certify it"
-            if cert2 is None:
-                pass
-            elif cert2.ok and model.cost(ctl2) < best_score:
-                best_legs, best_configs, best_cost, best_score, controls, cert = \
-                    better.legs, better.configs, ctl2.total_time, model.cost(ctl2), ctl2, cert2
-                planner = "prioritized+sweep"  # the sweep along the one-at-a-time paths beat all
-                history.append((time.perf_counter() - t0, best_cost))
-            elif not cert2.ok:
-                improver += f"; rejected by the certificate: {cert2.violations[0]}"
-            else:  # certified, but no faster than the plan in hand
-                improver += "; not faster than the one-at-a-time plan"
-    schedule = pieces_across(best_legs)
-    moving = "one robot at a time" if best_legs is legs else "many robots at once"
-    lb_gap = best_cost / lower - 1.0 if lower > 0 else 0.0
+
+def _feasible(scenario: Scenario, failed: Plan, first: _First, best: _Candidate, bound: _Bound,
+              history: list[tuple[float, float]], *, first_certified: bool, notes: dict[str, str],
+              gap: float, checks: int, seed: int, t0: float, model: CostModel) -> FallbackResult:
+    """The plan of ``best``, its stats saying what else was found and tried
+    (``notes``: the improver's, the waves' and the grouped legs' summaries)."""
+    from .waypoints import pieces_across
+
+    schedule = pieces_across(best.legs)
+    moving = "one robot at a time" if best.planner == "prioritized" else "many robots at once"
+    lower = bound.lower
+    lb_gap = best.cost / lower - 1.0 if lower > 0 else 0.0
+    first_cost = first.controls.total_time
     extra = dict(failed.stats.extra)
-    first_cost_known = first_cost if first_certified else None  # a cost claimed is a cost checked
     extra.update(optimal_search=failed.message, one_at_a_time=first_certified,
-                 one_at_a_time_cost=first_cost_known,
-                 one_at_a_time_model_cost=first_score if first_certified else None,
-                 order=list(first.order), orders_tried=first.orders_tried,
+                 # a cost claimed is a cost checked
+                 one_at_a_time_cost=first_cost if first_certified else None,
+                 one_at_a_time_model_cost=model.cost(first.controls) if first_certified else None,
+                 order=list(first.found.order), orders_tried=first.found.orders_tried,
                  time_to_first_s=None, stage_time_to_first_s=history[0][0],
-                 roadmap_nodes=int(len(roadmap.nodes)), roadmap_spacing=roadmap.spacing,
-                 path_lower_bounds=bounds.tolist(), lower_bound_gap=lb_gap, gap_target=gap,
-                 improver=improver, waves=waves.summary, grouped=grouped.summary,
+                 roadmap_nodes=int(len(first.roadmap.nodes)), roadmap_spacing=first.roadmap.spacing,
+                 path_lower_bounds=bound.paths.tolist(), lower_bound_gap=lb_gap, gap_target=gap,
+                 improver=notes["improver"], waves=notes["waves"], grouped=notes["grouped"],
                  gap_history=[[t, c / failed.steps.cost - 1.0 if failed.steps.cost > 0 else 0.0]
                               for t, c in history],
-                 min_clearance=cert.min_clearance)
-    stats = Stats(planner=planner,
+                 min_clearance=best.cert.min_clearance)
+    stats = Stats(planner=best.planner,
                   time_s=time.perf_counter() - t0,
                   collision_checks=failed.stats.collision_checks + checks,
                   switches=count_switches(schedule), seed=seed, extra=extra)
     exists = ("a one-at-a-time plan exists" if first_certified
               else "a one-at-a-time plan was found (not certified: a cheaper plan was kept)")
-    message = (f"feasible, {moving}: cost {best_cost:.6g} ({100 * lb_gap:.1f}% above the lower "
+    message = (f"feasible, {moving}: cost {best.cost:.6g} ({100 * lb_gap:.1f}% above the lower "
                f"bound {lower:.6g}; {exists}, cost {first_cost:.6g}; {failed.message})")
-    plan = Plan(Status.FEASIBLE, message, scenario, failed.steps, schedule, controls, stats,
-                best_legs, tuple(best_configs), path_bound)
+    plan = Plan(Status.FEASIBLE, message, scenario, failed.steps, schedule, best.controls, stats,
+                best.legs, tuple(best.configs), bound.path_bound)
     return FallbackResult(plan, message, checks)
 
 

@@ -42,7 +42,7 @@ from .._geometry import point_segment_distance
 from .roadmap import Path, Roadmap
 from ..problem.scenario import Scenario
 from ..deadline import over, past
-from ..budget import as_budget
+from ..budget import Budget, as_budget
 
 __all__ = ["PrioritizedResult", "plan_one_at_a_time", "one_at_a_time_controls"]
 
@@ -204,7 +204,7 @@ def _precedence_order(blockers, n: int) -> np.ndarray:
     return np.array(order, dtype=int)
 
 
-def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
+def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, seed: int = 0,
                        roadmap: Roadmap | None = None, max_orders: int = MAX_ORDERS
                        ) -> PrioritizedResult:
     """Find an order and paths that move the robots one at a time.
@@ -212,8 +212,9 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float, seed: int = 0,
     Parameters
     ----------
     scenario : Scenario
-    deadline : float
-        ``time.perf_counter()`` value by which to return.
+    deadline : float or Budget or None
+        ``time.perf_counter()`` value or :class:`planner.budget.Budget` by
+        which to return.
     seed : int
         For the reshuffled orders.
     roadmap : Roadmap, optional
