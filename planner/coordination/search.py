@@ -285,7 +285,7 @@ class _Trees:
         self.eta = len(self.T)
         self.back_max = 0.01 * float(self.T.max())
         self.min_move = 1e-3 * float(self.T.max())
-        self.budget = None  #: the slice of the current run() call
+        self.budget: Budget | None = None  #: the slice of the current run() call
         self.iterations = 0
         self.trees = []
         for root in (np.zeros(self.eta), self.T.copy()):
@@ -317,7 +317,7 @@ class _Trees:
         whether q itself was reached."""
         p = tree["nodes"][parent].copy()
         sign = 1.0 if up else -1.0
-        new = []
+        new: list[int] = []
         for _ in range(passes):
             if past(self.budget):
                 break

@@ -654,7 +654,7 @@ class CoordinationSpace:
             out.append(self._region(flat))
         return tuple(out)
 
-    def cells_prove_blocked(self, resolution: int, deadline: float | None = None) -> bool | None:
+    def cells_prove_blocked(self, resolution: int, deadline: float | Budget | None = None) -> bool | None:
         """Whether a grid of cells proves that no free monotone path exists.
 
         Split the box into ``resolution`` cells per axis. A closed cell that

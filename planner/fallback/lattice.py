@@ -97,8 +97,8 @@ def stencils(rho: float) -> tuple[np.ndarray, ...]:
     cell ``DIRS[d]``: a disk of that radius there is clear iff none of those
     cells is blocked."""
     k = int(math.ceil(rho)) + 2
-    di, dj = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
-    di, dj = di.ravel(), dj.ravel()
+    grid_i, grid_j = np.meshgrid(np.arange(-k, k + 1), np.arange(-k, k + 1), indexing="ij")
+    di, dj = grid_i.ravel(), grid_j.ravel()
     boxes = shapely.box(di, dj, di + 1.0, dj + 1.0)
     geoms = [shapely.Point(0.5, 0.5)] + [shapely.LineString([(0.5, 0.5), (0.5 + ex, 0.5 + ey)])
                                           for ex, ey in DIRS]
@@ -117,8 +117,8 @@ class Raster:
         self.blocked = np.asarray(blocked, bool)
         self.lo = np.asarray(lo, float)
         self.c = float(c)
-        self._pad = {}
-        self._flat = None
+        self._pad: dict[int, np.ndarray] = {}
+        self._flat: bytes | None = None  #: ``blocked`` as bytes, made when first needed
 
     def free_padded(self, k: int) -> np.ndarray:
         """~blocked padded by k free cells on every side (outside the raster
@@ -162,13 +162,13 @@ class Raster:
         """Whether a point every half cell along segment a b (cell units) lies
         in a blocked cell: then the segment meets it (plain Python, it is
         the common early answer)."""
-        if self._flat is None:
-            self._flat = self.blocked.tobytes()
+        flat = self._flat
+        if flat is None:
+            flat = self._flat = self.blocked.tobytes()
         nx, ny = self.blocked.shape
         ax, ay = float(a[0]), float(a[1])
         dx, dy = float(b[0]) - ax, float(b[1]) - ay
         m = int(math.hypot(dx, dy) * 2) + 1
-        flat = self._flat
         for q in range(m + 1):
             i, j = math.floor(ax + dx * q / m), math.floor(ay + dy * q / m)
             if 0 <= i < nx and 0 <= j < ny and flat[i * ny + j]:
@@ -391,7 +391,7 @@ def astar(lat: Lattice, seeds, goals: dict, goal_point, *, blocked_nodes=frozens
 
     g: dict[int, float] = {}
     parent: dict[int, int] = {}
-    heap = []
+    heap: list[tuple[float, float, int]] = []  # (f, -g, node)
     for u, c in seeds:
         c = h * round(c / h, _ROUND)
         if u not in blocked_nodes and c < g.get(u, math.inf):

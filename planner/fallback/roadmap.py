@@ -31,6 +31,7 @@ import shapely
 
 from .._arrays import read_only
 from .._geometry import point_segment_distance as _point_segment_distance, stacked_rings
+from ..budget import Budget
 from ..deadline import Stage, check_deadline, past
 from ..problem.scenario import DiskObstacle, Scenario
 from .._scene import Obstacles as _Obstacles, scene_box as _scene_box
@@ -107,8 +108,8 @@ def _scene_raster(scenario: Scenario, lo: np.ndarray, hi: np.ndarray) -> Raster 
     d = v[nxt] - v
     if np.any((d[:, 0] != 0) & (d[:, 1] != 0)):
         return None
-    shape = tuple(int(k) for k in np.ceil((hi - lo) / c - 1e-9))
-    return Raster(rasterize((), lo, c, shape, ringed), lo, c)
+    nx, ny = (int(k) for k in np.ceil((hi - lo) / c - 1e-9))
+    return Raster(rasterize((), lo, c, (nx, ny), ringed), lo, c)
 
 
 def lattice_spacing(scenario: Scenario) -> tuple[float, float]:
@@ -146,7 +147,7 @@ class Roadmap:
     (6.0, 4)
     """
 
-    def __init__(self, scenario: Scenario, *, deadline: float | None = None):
+    def __init__(self, scenario: Scenario, *, deadline: float | Budget | None = None):
         check_deadline(deadline, Stage.ROADMAP)
         self.scenario = scenario
         self.deadline = deadline
@@ -176,17 +177,25 @@ class Roadmap:
         self._blocked: dict[tuple[float, float], tuple[np.ndarray, dict, dict]] = {}
 
     # -------------------------------------------------------------- lattices
-    def lattice(self, radius: float, level: int = 0) -> Lattice | None:
+    def _grid(self, level: int) -> tuple[np.ndarray, float, np.ndarray]:
+        """Origin, spacing and shape (nodes along x and y) of the lattices at
+        refinement ``level``."""
+        lo, hi = self._box
+        h = self.spacing / 2 ** level
+        origin = lo + self._offset % h
+        return origin, h, np.floor((hi - origin) / h + 1e-9).astype(int) + 1
+
+    def refinable(self, level: int) -> bool:
+        """Whether lattices at refinement ``level`` are allowed (at most
+        ``MAX_LATTICE`` nodes; level 0 always is)."""
+        return not level or int(np.prod(self._grid(level)[2])) <= MAX_LATTICE
+
+    def lattice(self, radius: float, level: int = 0) -> Lattice:
         """The lattice for disks of ``radius`` at refinement ``level`` (spacing
-        halved ``level`` times); None past the largest allowed."""
+        halved ``level`` times; only where :meth:`refinable`)."""
         key = (float(radius), int(level))
         if key not in self._lattices:
-            lo, hi = self._box
-            h = self.spacing / 2 ** level
-            origin = lo + self._offset % h
-            shape = np.floor((hi - origin) / h + 1e-9).astype(int) + 1
-            if level and int(np.prod(shape)) > MAX_LATTICE:
-                return None
+            origin, h, shape = self._grid(level)
             exact = self.raster is not None and level == 0
             self._lattices[key] = Lattice(origin, h, shape, radius, self.margin, walls=self._walls,
                                           raster=self.raster if exact else None,
@@ -245,7 +254,7 @@ class Roadmap:
         bent = self._around_parked(robot, a, b, own, limit) if clear and len(own) else None
         if bent is not None:
             return bent
-        lat = self.lattice(self.radius_of(robot), self._level.get(robot, 0))
+        lat = self.lattice(float(self.radius_of(robot)), self._level.get(robot, 0))
         return self._search(lat, robot, a, b, own, limit)
 
     def add_terminal(self, robot: int, point) -> int:
@@ -302,8 +311,9 @@ class Roadmap:
         """The robot alone: level 0, then (unless proved impossible) finer lattices."""
         r = float(self.radius_of(robot))
         none = np.zeros(0, int)
+        start, goal = self.terminals[2 * robot:2 * robot + 2]
         lat = self.lattice(r, 0)
-        path = self._search(lat, robot, *self.terminals[2 * robot:2 * robot + 2], none, np.inf)
+        path = self._search(lat, robot, start, goal, none, np.inf)
         if path is not None:
             self._level[robot] = 0
             return path
@@ -320,11 +330,11 @@ class Roadmap:
         for level in range(1, MAX_REFINE + 1):
             if past(self.deadline):
                 break
-            lat = self.lattice(r, level)
-            if lat is None:
+            if not self.refinable(level):
                 level -= 1
                 break
-            path = self._search(lat, robot, *self.terminals[2 * robot:2 * robot + 2], none, np.inf)
+            lat = self.lattice(r, level)
+            path = self._search(lat, robot, start, goal, none, np.inf)
             if path is not None:
                 self._level[robot] = level
                 return path

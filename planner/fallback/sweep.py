@@ -44,7 +44,7 @@ from .. import budget as split
 from ..budget import Amount, Budget, as_budget
 from ..control.cost import CostModel
 from ..control.plan import Leg, Piece, chain_legs
-from ..problem.scenario import DiskObstacle, Scenario
+from ..problem.scenario import DiskObstacle, Obstacle, Scenario
 from ..control.steps import optimal_steps
 from ..optimal import solve_optimal
 
@@ -105,7 +105,7 @@ def _sub_scenario(scenario: Scenario, a: np.ndarray, b: np.ndarray, movers, reac
     hi = np.maximum(a[movers], b[movers]).max(axis=0) + reach
     still = np.setdiff1d(np.arange(scenario.n_robots), movers)
     near = still[np.all((a[still] >= lo) & (a[still] <= hi), axis=1)] if len(still) else still
-    obstacles = [DiskObstacle(a[j], scenario.radii[j]) for j in near if scenario.radii[j] > 0]
+    obstacles: list[Obstacle] = [DiskObstacle(a[j], scenario.radii[j]) for j in near if scenario.radii[j] > 0]
     for o in scenario.obstacles:
         if isinstance(o, DiskObstacle):
             olo, ohi = o.center - o.radius, o.center + o.radius

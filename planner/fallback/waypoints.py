@@ -129,7 +129,7 @@ def plan_through_waypoints(scenario: Scenario, solve_leg, *, time_limit: float |
     while tree.left() > 0:
         budget.charge()  # a sample (samples that are no use still spend)
         if tree.best_chain is not None and len(tree.best_chain) > 1 and tree.rng.random() < 0.5:
-            tree.refine()
+            tree.refine(tree.best_chain)
             continue
         if tree.grow() and tree.best_chain is not None:
             _shortcut(tree.steer, tree.best_chain, tree.left, tree.leg_budget, tree.record)
@@ -155,7 +155,8 @@ class _Tree:
         self.parent = [-1]
         self.via: list = [None]  # the leg that reaches each node
         self.come = [0.0]
-        self.best_cost, self.best_chain = np.inf, None
+        self.best_cost: float = np.inf
+        self.best_chain: list[Leg] | None = None
         self.history: list[tuple[float, float]] = []
 
     def left(self) -> float:
@@ -206,10 +207,10 @@ class _Tree:
             pt = rng.uniform(self.lo, self.hi, size=(n, 2))
         return self._clip(pt)
 
-    def refine(self) -> None:
-        """Nudge one waypoint of the best chain; keep the nudge if both legs
-        around it stay free and the chain gets cheaper."""
-        rng, steer, best = self.rng, self.steer, self.best_chain
+    def refine(self, best: list[Leg]) -> None:
+        """Nudge one waypoint of ``best`` (the best chain); keep the nudge if
+        both legs around it stay free and the chain gets cheaper."""
+        rng, steer = self.rng, self.steer
         q = int(rng.integers(1, len(best)))
         before, after = best[q - 1], best[q]
         sigma = self.span * 0.1 * rng.random() ** 2
@@ -220,8 +221,10 @@ class _Tree:
         if not _valid(self.scenario, moved):
             return
         first = steer.leg(before.start, moved, self.leg_budget())
-        second = first and steer.leg(moved, after.goal, self.leg_budget())
-        if second:
+        if first is None:
+            return
+        second = steer.leg(moved, after.goal, self.leg_budget())
+        if second is not None:
             self.record(best[: q - 1] + [first, second] + best[q + 1:])
 
     def grow(self) -> bool:
