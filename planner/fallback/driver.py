@@ -321,10 +321,11 @@ def _lower_bound(scenario: Scenario, failed: Plan, first: _First, budget: Budget
     return _Bound(bounds, path_bound, max(failed.steps.cost, path_bound))
 
 
-def _history(best: _Candidate, one: _Candidate | None, waves: _Candidate | _NoPlan,
+def _history(best: _Candidate, first_plan: _Candidate | None, waves: _Candidate | _NoPlan,
              t0: float) -> list[tuple[float, float]]:
-    """(seconds since ``t0``, cost) of each plan that was the best so far."""
-    if best is not one or not isinstance(waves, _Candidate):
+    """(seconds since ``t0``, cost) of each plan that was the best so far
+    (``first_plan``: the one-at-a-time plan, when certified)."""
+    if best is not first_plan or not isinstance(waves, _Candidate):
         return [(best.found_at - t0, best.cost)]
     # certified first, then the cheaper one at a time
     history = sorted([(waves.found_at - t0, waves.cost), (best.found_at - t0, best.cost)])
@@ -404,7 +405,7 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: float | Budget,
              if waves_budget.exhausted() is None else _NoPlan("waves: no time left"))
     if isinstance(first, _NoPlan):
         return _waves_plan_or_failure(waves, scenario, failed, seed, t0, first.summary)
-    one, cert_per_row = None, row_cost[0]
+    first_plan, cert_per_row = None, row_cost[0]
     if min(_score(model, waves), _score(model, grouped)) < model.cost(first.controls):
         # the waves or grouped legs are kept: the one-at-a-time plan is certified
         # only to say that it exists (stats one_at_a_time), when there is room for it
@@ -413,16 +414,16 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: float | Budget,
         checked = _certified_first(scenario, budget, first)
         if isinstance(checked, str):
             return _waves_plan_or_failure(waves, scenario, failed, seed, t0, checked)
-        one, cert_per_row = checked
+        first_plan, cert_per_row = checked
         first_certified = True
         if isinstance(waves, _NoPlan) and \
                 budget.measure(budget.left()) > budget.measure(split.SECOND_WAVES):
             waves = _second_waves(scenario, budget, waves, seed, measured, model)
     bound = _lower_bound(scenario, failed, first, budget)
     # the first of the cheapest, in this order
-    best = min((c for c in (one, waves, grouped) if isinstance(c, _Candidate)),
+    best = min((c for c in (first_plan, waves, grouped) if isinstance(c, _Candidate)),
                key=lambda c: model.cost(c.controls))
-    history = _history(best, one, waves, t0)
+    history = _history(best, first_plan, waves, t0)
     improver, checks = "none", 0
     # the sweep follows each robot's one path: not after robots stepped aside
     if first.legs and best.planner != "grouped" and not first.found.stepped_aside \
