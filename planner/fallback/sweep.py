@@ -37,6 +37,7 @@ The caller certifies the whole chain.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Iterator, Sequence
 
 import numpy as np
 
@@ -46,7 +47,12 @@ from ..control.cost import CostModel
 from ..control.plan import Leg, Piece, chain_legs
 from ..problem.scenario import DiskObstacle, Obstacle, Scenario
 from ..control.steps import optimal_steps
+from ..errors import InputError
 from ..optimal import solve_optimal
+
+if TYPE_CHECKING:  # the sweep is handed them by the driver
+    from .prioritized import PrioritizedResult
+    from .roadmap import Path, Roadmap
 
 __all__ = ["SweepResult", "sweep_legs"]
 
@@ -68,7 +74,7 @@ class SweepResult:
 class _Paths:
     """Robots' polylines by arc length."""
 
-    def __init__(self, paths):
+    def __init__(self, paths: Sequence[Path]):
         self.points = [p.points for p in paths]
         self.cum = [np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(p, axis=0).T))])
                     for p in self.points]
@@ -162,7 +168,8 @@ class _LegSearches:
         return Leg(a.copy(), b.copy(), steps, schedule)
 
 
-def sweep_legs(scenario: Scenario, first, roadmap, *, deadline: "float | Budget", seed: int,
+def sweep_legs(scenario: Scenario, first: PrioritizedResult, roadmap: Roadmap, *,
+               deadline: float | Budget | None, seed: int,
                target: float, incumbent: float, finish_time: Amount | float = 0.0,
                cert_per_row: Amount | float = 0.0, model: CostModel | None = None) -> SweepResult:
     """Move many robots at once along the paths of ``first`` (a found
@@ -179,13 +186,16 @@ def sweep_legs(scenario: Scenario, first, roadmap, *, deadline: "float | Budget"
     then :class:`planner.budget.Amount` (seconds and work)."""
     budget = as_budget(deadline)
     finish_time, cert_per_row = _amount(finish_time), _amount(cert_per_row)
-    paths = _Paths([first.paths[i] for i in range(scenario.n_robots)])
+    own = [p for p in first.paths[:scenario.n_robots] if p is not None]
+    if len(own) < scenario.n_robots:
+        raise InputError("sweep_legs: first is not a found one-at-a-time plan (a robot has no path)")
+    paths = _Paths(own)
     order = list(first.order)
     h = roadmap.spacing
     reach = 2.0 * float(scenario.radii.max(initial=0.0)) + 1e-6 * scenario.scale
     model = CostModel() if model is None else model
     legs_search = _LegSearches(scenario, seed, reach, budget.less(finish_time), budget, model)
-    first_rows = sum(max(len(p.points) - 1, 0) for p in first.paths)
+    first_rows = sum(max(len(p.points) - 1, 0) for p in own)
     legs_search.rows = lambda chain: (1.5 * (sum(len(x.schedule) for x in chain) + first_rows)
                                       ) * cert_per_row
     prog = np.zeros(scenario.n_robots)
@@ -276,7 +286,8 @@ def _none(legs_search: _LegSearches, why: str) -> SweepResult:
     return SweepResult(None, (), float("inf"), legs_search.checks, why)
 
 
-def _merge(legs, configs, legs_search: _LegSearches, target: float):
+def _merge(legs: Sequence[Leg], configs: Sequence[np.ndarray], legs_search: _LegSearches,
+           target: float) -> tuple[list[Leg], list[np.ndarray]]:
     """Merge runs of consecutive legs into one while the search certifies
     it and the cost model ranks it cheaper, longest runs first from each
     leg, until nothing merges, the cost is at most ``target`` or the deadline."""
@@ -312,7 +323,8 @@ def _merge(legs, configs, legs_search: _LegSearches, target: float):
     return legs, configs
 
 
-def _one_at_a_time_rest(paths: _Paths, prog, order, pos):
+def _one_at_a_time_rest(paths: _Paths, prog: np.ndarray, order: Sequence[int],
+                        pos: np.ndarray) -> Iterator[np.ndarray]:
     """Configurations moving each unfinished robot in turn along the rest of
     its path (the others standing): free by the yielding rule, see
     :func:`_yielding`."""

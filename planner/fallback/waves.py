@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from typing import Sequence
 
 import numpy as np
 
@@ -71,7 +72,7 @@ from ..control.plan import Leg, Piece, one_at_a_time_configs
 from ..deadline import Stage, check_deadline
 from ..errors import DeadlineExceeded
 from ..problem.scenario import DiskObstacle, Scenario
-from ..control.steps import optimal_steps
+from ..control.steps import StepPlan, optimal_steps
 
 __all__ = ["WavesResult", "plan_waves", "REPETITIONS"]
 
@@ -115,7 +116,8 @@ class _Relations:
     i's segment to the starts / goals j) and ``pairs`` (i and j moving
     together)."""
 
-    def __init__(self, s, g, r, reach, deadline):
+    def __init__(self, s: np.ndarray, g: np.ndarray, r: np.ndarray, reach: np.ndarray,
+                 deadline: float | Budget | None):
         from scipy.spatial import cKDTree
 
         n = len(s)
@@ -144,7 +146,7 @@ class _Relations:
         self.pairs = (i, j, dist)
 
 
-def _components(n, src, dst):
+def _components(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, int]:
     """Strongly connected components of the digraph src -> dst on n nodes:
     (label per node, component count)."""
     from scipy.sparse import coo_matrix
@@ -268,7 +270,8 @@ def _waves_in_order(n: int, labels: np.ndarray, count: int, good: np.ndarray, be
 
 
 # ------------------------------------------------------------------ the plan
-def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
+def _wave_leg(a: np.ndarray, b: np.ndarray, max_speeds: np.ndarray | None, k_max: int,
+              full_cost: float) -> Leg:
     """The leg a -> b: its optimal steps applied k times (k at most k_max,
     fewer when the wave's own optimum is below ``full_cost``: a robot's
     drift bound b_i cost / (2 k) only has to stay below b_i full_cost / (2 k_max))."""
@@ -280,7 +283,7 @@ def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
     return Leg(a, b, steps, tuple(one * k))  # configurations are never changed in place
 
 
-def _leg_steps(a, b, max_speeds):
+def _leg_steps(a: np.ndarray, b: np.ndarray, max_speeds: np.ndarray | None) -> StepPlan:
     """optimal_steps(a - b, max_speeds), computed on the moving robots only
     (robots standing still add no hull vertex and get speed 0 throughout:
     level, kink and bump 0); ``max_speeds`` None means all 1."""
@@ -392,7 +395,7 @@ def plan_waves(scenario: Scenario, *, deadline: float | Budget | None, seed: int
     return replace(best, tried=tuple(tried), message=best.message + took)
 
 
-def _sizes(legs) -> list[tuple[int, int]]:
+def _sizes(legs: Sequence[Leg]) -> list[tuple[int, int]]:
     """(rows, moving robots) of each leg."""
     return [(len(leg.schedule), int(np.any(leg.start != leg.goal, axis=1).sum())) for leg in legs]
 
@@ -411,7 +414,8 @@ def _rounds(scenario: Scenario, k: int, deadline: float | Budget | None, seed: i
         return WavesResult(False, f"more than {chain.max_legs} legs", repetitions=k)
 
 
-def _rounds_of(chain, scenario: Scenario, k: int, deadline: float | Budget | None, seed: int) -> WavesResult:
+def _rounds_of(chain: _Chain, scenario: Scenario, k: int, deadline: float | Budget | None,
+               seed: int) -> WavesResult:
     G = np.array(scenario.goals, float)
     active = np.flatnonzero(np.any(np.array(scenario.starts, float) != G, axis=1))
     rounds = 0
@@ -482,7 +486,8 @@ class _Chain:
     def cost(self) -> float:
         return float(sum(leg.cost for leg in self.legs))
 
-    def append(self, nxt: np.ndarray, k: int, full_cost: float, members=None, is_wave=False):
+    def append(self, nxt: np.ndarray, k: int, full_cost: float, members: np.ndarray | None = None,
+               is_wave: bool = False) -> None:
         if len(self.legs) >= self.max_legs:
             raise _TooManyLegs
         nxt.setflags(write=False)
@@ -492,7 +497,7 @@ class _Chain:
         if members is not None:
             (self.waves if is_wave else self.alone).append(tuple(int(i) for i in members))
 
-    def round(self, active, target, deadline) -> np.ndarray:
+    def round(self, active: np.ndarray, target: np.ndarray, deadline: float | Budget | None) -> np.ndarray:
         """One round of waves moving robots ``active`` from where they stand to
         ``target`` (n, 2), the others standing as disks; which of them moved."""
         parked = np.setdiff1d(np.arange(len(self.pos)), active)
@@ -517,7 +522,7 @@ class _Chain:
 TAIL_ROUNDS_PER_CORNER = 3
 
 
-def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
+def _tail(chain: _Chain, rest: np.ndarray, deadline: float | Budget | None, seed: int) -> str | None:
     """Move the robots ``rest`` to their goals along one-at-a-time paths
     (planned around everybody else standing): in rounds of waves from
     corner to corner where that works and is cheaper, else one at a time.
@@ -572,7 +577,8 @@ def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
     return "one at a time"
 
 
-def _one_round(s, g, r, delta, obstacles, margin, deadline):
+def _one_round(s: np.ndarray, g: np.ndarray, r: np.ndarray, delta: np.ndarray, obstacles: _Obstacles,
+               margin: float, deadline: float | Budget | None) -> tuple[list[tuple[np.ndarray, bool]], np.ndarray]:
     """One round: waves, then the robots they leave over inserted one by one
     between them where they can go alone (straight, so with no drift).
 
@@ -601,17 +607,19 @@ def _one_round(s, g, r, delta, obstacles, margin, deadline):
         if not passes.any():
             break
         pos[si[passes]] = np.nan
-    groups = []
+    groups: list[tuple[np.ndarray, bool]] = []
     for x in np.unique(pos[~np.isnan(pos)]):
         members = np.flatnonzero(pos == x)
         if singleton[members[0]]:  # unrelated robots may share a place: still one at a time
-            groups.extend(([m], False) for m in members)
+            groups.extend((members[q:q + 1], False) for q in range(len(members)))
         else:
             groups.append((members, True))
     return groups, np.isnan(pos)
 
 
-def _place_alone(n, rel, delta, margin, wave, conflict, may_join, may_go_alone, deadline):
+def _place_alone(n: int, rel: _Relations, delta: np.ndarray, margin: float, wave: np.ndarray,
+                 conflict: tuple[np.ndarray, np.ndarray], may_join: np.ndarray, may_go_alone: np.ndarray,
+                 deadline: float | Budget | None) -> tuple[np.ndarray, np.ndarray]:
     """Places on the time line for the robots the waves left over: wave w
     sits at w; a robot joins a wave when it keeps its order with everybody it
     passes or is passed by (at its drift) and conflicts with nobody in it,
@@ -634,8 +642,10 @@ def _place_alone(n, rel, delta, margin, wave, conflict, may_join, may_go_alone, 
     partners, partners_at = both_j[o], np.searchsorted(both_i[o], np.arange(n + 1))
 
     def bounds(i, own):
-        """(lo, lo is a wave's place, hi, hi is a wave's place) over placed
-        robots, i drifting by ``own``; a bound set by a wave may be met."""
+        """[lo, hi] over placed robots, i drifting by ``own``: the latest
+        place of those i must not move before and the earliest of those it
+        must not move after (-1 and inf when none); a bound set by a wave
+        may be met."""
         lo, hi = [-1.0], [np.inf]
         for name in ("s", "g"):
             pts, d, at = by[name, "mover"]
@@ -686,7 +696,7 @@ def _place_alone(n, rel, delta, margin, wave, conflict, may_join, may_go_alone, 
     return pos, singleton
 
 
-def _is_wave_place(x: float, pos, singleton) -> bool:
+def _is_wave_place(x: float, pos: np.ndarray, singleton: np.ndarray) -> bool:
     """Whether place x is held by a wave (robots moving together may meet
     their order bounds with equality) rather than a robot alone."""
     return bool(np.any((pos == x) & ~singleton))
