@@ -176,6 +176,20 @@ def test_time_out_before_the_first_order_says_so(monkeypatch):
     assert res.message == "timed out after the free paths, before trying a one-at-a-time order"
 
 
+def test_sweep_refuses_a_first_plan_with_a_robot_without_a_path():
+    from planner.errors import InputError
+    from planner.fallback.sweep import sweep_legs
+
+    swap = Scenario.from_arrays([[0.5, 0.5], [2.5, 0.5]], [[2.5, 0.5], [0.5, 0.5]], 0.4,
+                                workspace=Workspace(0, 0, 3, 2))  # each goal is the other's start
+    rm = Roadmap(swap)
+    first = plan_one_at_a_time(swap, deadline=time.perf_counter() + 10, roadmap=rm)
+    assert not first.found
+    with pytest.raises(InputError, match="not a found one-at-a-time plan"):
+        sweep_legs(swap, first, rm, deadline=time.perf_counter() + 10, seed=0, target=0.0,
+                   incumbent=float("inf"))
+
+
 @pytest.mark.slow
 def test_sweep_moves_many_robots_at_once_and_never_costs_more():
     from planner.control.plan import chain_controls

@@ -161,6 +161,21 @@ def _posts():
     return [DiskObstacle([6.0, 1.2], 0.2)]  # off the middle line: y in [2.1, 2.3] passes
 
 
+def test_only_lattices_within_the_size_limit_are_refined(monkeypatch):
+    """Level 0 is always allowed; finer levels while they have at most
+    MAX_LATTICE nodes, and once one is too large every finer one is too."""
+    import planner.fallback.roadmap as roadmap_module
+
+    sc = Scenario.from_arrays([[1.0, 1.0]], [[9.0, 9.0]], 0.3, workspace=Workspace(0, 0, 10, 10))
+    rm = Roadmap(sc)
+    nodes = [rm.lattice(0.3, level).nx * rm.lattice(0.3, level).ny for level in range(3)]
+    assert nodes[0] < nodes[1] < nodes[2]
+    monkeypatch.setattr(roadmap_module, "MAX_LATTICE", nodes[1])
+    assert [rm.refinable(level) for level in range(5)] == [True, True, False, False, False]
+    monkeypatch.setattr(roadmap_module, "MAX_LATTICE", 0)
+    assert rm.refinable(0) and not rm.refinable(1)
+
+
 def test_scenes_without_a_map_refine_the_lattice_for_a_narrow_gap():
     # A wall with a gap a little wider than the robot, off the first lattice.
     from planner import PolygonObstacle

@@ -659,7 +659,7 @@ def _place_alone(n: int, rel: _Relations, delta: np.ndarray, margin: float, wave
             (hi if name == "s" else lo).append(j)
         out = []
         for side, pick in ((lo, np.max), (hi, np.min)):
-            idx = np.concatenate([np.asarray(x, int) for x in side[1:]]) if len(side) > 1 else []
+            idx = np.concatenate([np.asarray(x, int) for x in side[1:]]) if len(side) > 1 else np.zeros(0, int)
             x = pos[idx] if len(idx) else np.zeros(0)
             x = x[~np.isnan(x)]
             out.append(float(pick(x)) if len(x) else side[0])
