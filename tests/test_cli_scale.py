@@ -20,8 +20,8 @@ from scipy.spatial import cKDTree
 from planner.errors import ScenarioError
 from planner.planfile import read_plan, write_plan
 from planner.problem.generate import generate_family, generate_scenario, scenario_yaml
-from planner.problem.scenario import (Scenario, _load_yaml, _UniqueKeyLoader, load_scenario,
-                                      parse_scenario)
+from planner.problem.loader import UniqueKeyLoader as _UniqueKeyLoader, load_yaml as _load_yaml
+from planner.problem.scenario import Scenario, load_scenario, parse_scenario
 from planner import solve
 
 

@@ -328,9 +328,8 @@ def test_scenarios_are_read_with_libyaml_and_read_the_same():
     # several times a 2 s time limit before the search could start.
     import yaml
 
-    from planner.problem import scenario as scenario_module
+    from planner.problem.loader import UniqueKeyLoader as loader
 
-    loader = scenario_module._UniqueKeyLoader
     if yaml.__with_libyaml__:
         assert issubclass(loader, yaml.CSafeLoader)
 

@@ -29,9 +29,7 @@ LONG_FUNCTIONS = {
 
 #: Import cycles held together by imports inside functions, owned elsewhere
 #: (the modules of each cycle). Remove an entry once it is broken.
-CYCLES = {
-    frozenset({"planner.problem.maps", "planner.problem.scenario"}),
-}
+CYCLES: set[frozenset[str]] = set()
 
 
 def _module_name(path: Path) -> str:

@@ -345,7 +345,7 @@ MAP_RADIUS = 0.3
 
 
 def generate_map_scenario(grid, rng: np.random.Generator, *, robots: int = 5,
-                          radius: float = MAP_RADIUS, local: int | None = None) -> dict:
+                          radius: float = MAP_RADIUS, local: int | None = None) -> list[dict]:
     """Robots at distinct free cell centres of ``grid`` (a
     :class:`planner.problem.maps.GridMap`), each goal in its start's 4-connected
     free region (so a path exists), within ``local`` cells (Chebyshev) when

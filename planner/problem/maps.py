@@ -36,9 +36,12 @@ from pathlib import Path
 import numpy as np
 
 from .._arrays import read_only
+from .._checks import check_number
+from .._files import MAX_SCENARIO_BYTES, read_input_file
 from ..budget import Budget, Stage, check_deadline
 from ..errors import DeadlineExceeded, ScenarioError
-from .scenario import PolygonObstacle, Workspace
+from .blocks import point
+from .schema import PolygonObstacle, Workspace
 
 __all__ = ["GridMap", "MapSource", "load_map", "map_digest", "read_grid", "movingai_text", "grid_polygons", "FREE_CHARS",
            "BLOCKED_CHARS", "MAX_IMAGE_PIXELS", "CELLS_PER_UNIT", "POLYGONS_PER_UNIT"]
@@ -290,9 +293,8 @@ def movingai_text(blocked) -> str:
 
 
 def _map_bytes(path: Path) -> bytes:
-    from .scenario import read_input_file
-
-    return read_input_file(path, lambda reason: _map_error(path, reason), "a map file")
+    return read_input_file(os.fspath(path), MAX_SCENARIO_BYTES, lambda _where, reason: _map_error(path, reason),
+                           "map file")
 
 
 def map_digest(raw: bytes) -> str:
@@ -477,8 +479,6 @@ def scenario_map(mapping, base_dir, obstacles, workspace, budget: Budget | None 
     reading that reaches the limit returns the listed obstacles alone and a
     source whose ``complete`` is False. The fourth value is the map
     polygons' stacked vertices and vertex counts (None then)."""
-    from .scenario import _number, _point
-
     if "map" not in mapping:
         key = "cell" if "cell" in mapping else "origin"
         raise ScenarioError(key, "only allowed with 'map'")
@@ -487,10 +487,10 @@ def scenario_map(mapping, base_dir, obstacles, workspace, budget: Budget | None 
     name = mapping["map"]
     if not isinstance(name, str) or not name.strip():
         raise ScenarioError("map", "expected a file name (a MovingAI .map file or an image)")
-    cell = _number(mapping["cell"], "cell") if "cell" in mapping else 1.0
+    cell = check_number(mapping["cell"], "cell") if "cell" in mapping else 1.0
     if not cell > 0:
         raise ScenarioError("cell", "must be > 0")
-    origin = _point(mapping["origin"], "origin") if "origin" in mapping else np.zeros(2)
+    origin = point(mapping["origin"], "origin") if "origin" in mapping else np.zeros(2)
     path = Path(name)
     if not path.is_absolute() and base_dir is not None:
         path = Path(os.fspath(base_dir)) / path
