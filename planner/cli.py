@@ -1,4 +1,5 @@
-"""Command-line interface: a thin layer over the library.
+"""The ``planner`` command: plan, simulate, render, animate, export, generate
+and batch-run scenario files of robots that all move in the same direction.
 
 Exit status: 0 success, 1 no collision-free plan (the plan file says why),
 2 invalid input (one line on stderr naming the field; nothing written).
@@ -14,6 +15,8 @@ import sys
 from contextlib import contextmanager
 
 from . import __version__
+from ._checks import (check_gap, check_portfolio, check_seed, check_switch_cost, check_time_limit,
+                      check_work_limit, integer_reason, real_reason)
 from .errors import InputError, PlannerError
 
 __all__ = ["main", "entry", "build_parser"]
@@ -45,6 +48,35 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _number(kind, **bounds):
+    """argparse type: the text as a ``kind`` (int or float), within ``bounds``
+    (as planner._checks takes them, and words a bad value: exit 2, one line).
+    Without bounds, text that is not a number is kept for the library's check."""
+    reason = integer_reason if kind is int else real_reason
+
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = text
+        why = reason(value, **bounds) if bounds else None
+        if why is not None:
+            raise argparse.ArgumentTypeError(why)
+        return value
+    return parse
+
+
+def _real(bound: str, maximum=None):
+    """A finite float with ``bound`` (``"> 0"``, ``">= 0.01"``), at most ``maximum``."""
+    op, _, low = bound.partition(" ")
+    return _number(float, minimum=float(low), strict=op == ">", maximum=maximum)
+
+
+def _integer(minimum: int, maximum=None):
+    """An integer >= ``minimum`` (at most ``maximum``)."""
+    return _number(int, minimum=minimum, maximum=maximum)
+
+
 # Subcommands register here, in the order data flows.
 _SUBCOMMANDS: list = []
 
@@ -55,22 +87,22 @@ def _add_plan(sub) -> None:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("-o", "--output", required=True, metavar="PLAN.json", help="plan file to write")
     p.add_argument("--csv", metavar="CONTROLS.csv", help="also write the control table as CSV")
-    p.add_argument("--time-limit", type=float, metavar="S", help="seconds (> 0); overrides the scenario")
-    p.add_argument("--work-limit", type=int, metavar="W",
+    p.add_argument("--time-limit", type=_number(float), metavar="S", help="seconds (> 0); overrides the scenario")
+    p.add_argument("--work-limit", type=_number(int), metavar="W",
                    help="units of work (>= 1; machine-independent, docs/budget.md): the same "
                         "scenario, seed and work limit give the same plan anywhere; the time "
                         "limit still applies, whichever comes first ends the run")
-    p.add_argument("--seed", type=int, metavar="N", help="random seed (>= 0); overrides the scenario")
+    p.add_argument("--seed", type=_number(int), metavar="N", help="random seed (>= 0); overrides the scenario")
     p.add_argument("--plot", metavar="FIG.png|svg|pdf", help="also draw the plan (see 'planner render')")
     p.add_argument("--optimal-only", action="store_true",
                    help="no fallbacks: exit 1 unless an optimal plan is found")
-    p.add_argument("--gap", type=float, metavar="G",
+    p.add_argument("--gap", type=_number(float), metavar="G",
                    help="stop improving a fallback plan once within G (relative, >= 0) of the "
                         "lower bound (default 0.05)")
-    p.add_argument("--switch-cost", type=float, metavar="S",
+    p.add_argument("--switch-cost", type=_number(float), metavar="S",
                    help="seconds (>= 0) charged per heading switch when plans are ranked; "
                         "overrides the scenario's field.switch_cost (default 0)")
-    p.add_argument("--portfolio", type=int, metavar="K",
+    p.add_argument("--portfolio", type=_number(int), metavar="K",
                    help="plan with K seeds at once on a pool of 2 processes and keep the best "
                         "by the cost model (1 to 64; default the scenario's planner.portfolio, 1: "
                         "off); the pool's start-up is not counted")
@@ -207,20 +239,10 @@ def _fit_for_writing(plan, csv: bool, left: float):
 def _plan_options(args) -> dict:
     """The plan command's limits and options, checked (None: the scenario's
     own), and its output paths (bad ones exit 2 before anything is read)."""
-    from ._checks import (check_gap, check_portfolio, check_seed, check_switch_cost, check_time_limit,
-                          check_work_limit)
-
-    options = {
-        "time_limit": None if args.time_limit is None else check_time_limit(args.time_limit,
-                                                                            "--time-limit"),
-        "work_limit": None if args.work_limit is None else check_work_limit(args.work_limit,
-                                                                            "--work-limit"),
-        "gap": None if args.gap is None else check_gap(args.gap, "--gap"),
-        "seed": None if args.seed is None else check_seed(args.seed, "--seed"),
-        "portfolio": None if args.portfolio is None else check_portfolio(args.portfolio, "--portfolio"),
-        "switch_cost": None if args.switch_cost is None else check_switch_cost(args.switch_cost,
-                                                                               "--switch-cost"),
-    }
+    checks = {"time_limit": check_time_limit, "work_limit": check_work_limit, "gap": check_gap,
+              "seed": check_seed, "portfolio": check_portfolio, "switch_cost": check_switch_cost}
+    options = {name: None if getattr(args, name) is None
+               else check(getattr(args, name), "--" + name.replace("_", "-")) for name, check in checks.items()}
     _check_output(args.output, "-o")
     _check_distinct({"scenario file": args.scenario},
                     {"-o": args.output, "--csv": args.csv, "--plot": args.plot})
@@ -374,39 +396,6 @@ def _write_plan_outputs(args, plan) -> tuple[str, list]:
 _SUBCOMMANDS.append(_add_plan)
 
 
-def _bounded(kind, minimum, *, strict: bool = False, maximum=None):
-    """argparse type: a finite number of ``kind`` (float or int) that is
-    >= ``minimum`` (> with ``strict``) and at most ``maximum``; a bad value
-    exits 2 with one line."""
-    word = "an integer" if kind is int else "a finite number"
-    bound = f"{'>' if strict else '>='} {minimum:g}"
-    if maximum is not None:
-        bound += f" and <= {maximum:g}"
-
-    def parse(text: str):
-        import math
-
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not {word}: {text!r}") from None
-        if (not math.isfinite(value) or value < minimum or (strict and value == minimum)
-                or (maximum is not None and value > maximum)):
-            raise argparse.ArgumentTypeError(f"must be {word} {bound}, got {text!r}")
-        return value
-    return parse
-
-
-def _real(minimum: str, maximum=None):
-    """A finite float ``">= 0"`` or ``"> 0"`` (at most ``maximum``)."""
-    return _bounded(float, 0.0, strict=minimum == "> 0", maximum=maximum)
-
-
-def _integer(minimum: int, maximum=None):
-    """An integer >= ``minimum`` (at most ``maximum``)."""
-    return _bounded(int, minimum, maximum=maximum)
-
-
 #: Most replay samples ``render --dt`` may ask for (the figure needs far fewer).
 MAX_RENDER_SAMPLES = 100_000
 #: Most frames ``animate --frames`` writes.
@@ -433,7 +422,7 @@ def _add_simulate(sub) -> None:
                    help="sample time (default 0.01)")
     p.add_argument("--tolerance", type=_real("> 0"), default=0.01, metavar="TOL",
                    help="distance to goal counted as arrived (default 0.01)")
-    p.add_argument("--seed", type=int, metavar="N", help="random seed (>= 0); default the scenario's")
+    p.add_argument("--seed", type=_number(int), metavar="N", help="random seed (>= 0); default the scenario's")
     p.add_argument("--min-dwell", type=_real(">= 0"), default=0.0, metavar="S",
                    help="feedback: keep a hull edge at least S seconds (anti-chattering)")
     p.add_argument("--hysteresis", type=_real(">= 0"), default=0.0, metavar="H",
@@ -516,7 +505,6 @@ def _replan_settings(args):
 
 def _cmd_simulate(args) -> int:
     from .closedloop.feedback import Disturbance, simulate, write_simulation
-    from ._checks import check_seed
     from .problem.scenario import load_scenario
 
     seed = None if args.seed is None else check_seed(args.seed, "--seed")
@@ -604,7 +592,7 @@ def _add_animate(sub) -> None:
     p.add_argument("plan", help="plan file (JSON, from 'planner plan')")
     p.add_argument("-o", "--output", required=True, metavar="MOVIE.gif|mp4",
                    help="movie to write; .gif needs nothing extra, .mp4 needs ffmpeg")
-    p.add_argument("--fps", type=_bounded(float, FPS_RANGE[0], maximum=FPS_RANGE[1]), default=20.0,
+    p.add_argument("--fps", type=_real(f">= {FPS_RANGE[0]}", FPS_RANGE[1]), default=20.0,
                    metavar="N", help="frames per second (default 20)")
     p.add_argument("--frames", type=_integer(2, MAX_FRAMES), default=80, metavar="N",
                    help="number of frames, at least 2 (default 80)")
@@ -666,7 +654,7 @@ def _add_generate(sub) -> None:
                    help="map family: the MovingAI map or occupancy image")
     p.add_argument("--count", type=_integer(1), required=True, metavar="K",
                    help="how many scenarios (at most 10000)")
-    p.add_argument("--seed", type=int, required=True, metavar="S", help="random seed (>= 0)")
+    p.add_argument("--seed", type=_number(int), required=True, metavar="S", help="random seed (>= 0)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder (created if missing)")
     p.add_argument("--robots", type=_integer(1), default=5, metavar="N", help="default 5")
     p.add_argument("--obstacles", type=_integer(0), default=0, metavar="M",
@@ -679,7 +667,7 @@ def _add_generate(sub) -> None:
 
 
 def _cmd_generate(args) -> int:
-    with _as_flags({"count": "--count"}):
+    with _as_flags({"count": "--count", "seed": "--seed"}):
         return _generate(args)
 
 
@@ -721,11 +709,11 @@ def _add_batch(sub) -> None:
                         help="local processes (default: number of cores)")
     engine.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on a Dask distributed cluster, e.g. tcp://host:8786")
-    p.add_argument("--time-limit", type=float, metavar="S", help="seconds per run; overrides scenarios")
-    p.add_argument("--work-limit", type=int, metavar="W",
+    p.add_argument("--time-limit", type=_number(float), metavar="S", help="seconds per run; overrides scenarios")
+    p.add_argument("--work-limit", type=_number(int), metavar="W",
                    help="units of work per run (>= 1; machine-independent); overrides scenarios")
     p.add_argument("--repeat", type=_integer(1), default=1, metavar="K", help="runs per scenario")
-    p.add_argument("--seed", type=int, metavar="N", help="base seed (>= 0); overrides scenarios")
+    p.add_argument("--seed", type=_number(int), metavar="N", help="base seed (>= 0); overrides scenarios")
     p.add_argument("--optimal-only", action="store_true",
                    help="no fallbacks: a run is solved only by an optimal plan")
     p.set_defaults(func=_cmd_batch)
@@ -733,7 +721,6 @@ def _add_batch(sub) -> None:
 
 def _cmd_batch(args) -> int:
     from .batch import run_batch
-    from ._checks import check_seed, check_time_limit, check_work_limit
 
     time_limit = None if args.time_limit is None else check_time_limit(args.time_limit, "--time-limit")
     work_limit = None if args.work_limit is None else check_work_limit(args.work_limit, "--work-limit")

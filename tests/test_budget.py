@@ -132,8 +132,8 @@ def test_work_limit_in_the_planner_block_is_typed(write_yaml):
     sc = planner.load_scenario(write_yaml(text.format(value=1234)))
     assert sc.planner.work_limit == 1234
     assert planner.load_scenario(write_yaml(text.format(value="null"))).planner.work_limit is None
-    for bad, why in (("0", "must be >= 1"), ("1.5", "expected an integer"), ("'many'", "expected an integer"),
-                     ("true", "expected an integer")):
+    for bad, why in (("0", "int 0"), ("1.5", "float 1.5"), ("'many'", "the string 'many'"), ("true", "bool True")):
+        why = r": must be an integer >= 1 \(units of work\), got " + why + "$"
         with pytest.raises(planner.ScenarioError, match=rf"planner\.work_limit.*{why}"):
             planner.load_scenario(write_yaml(text.format(value=bad)))
     with pytest.raises(planner.ScenarioError, match="work_limits"):

@@ -113,7 +113,7 @@ def test_collision_free_status_must_pass_the_certificate(tmp_path):
     (lambda d: d.update(status="great"), "status: 'great' is not one of optimal, feasible, not_found"),
     (lambda d: d["schedule"][0].update(step=99), r"schedule\[0\]\.step: expected an integer"),
     (lambda d: d["controls"][0].update(speeds=[1.0]), r"controls\[0\]\.speeds: expected a list of 3"),
-    (lambda d: d["robots"][0].update(radius=-1), r"embedded scenario: robots\[0\]\.radius: must be >= 0"),
+    (lambda d: d["robots"][0].update(radius=-1), r"embedded scenario: robots\[0\]\.radius: must be a finite number >= 0, got int -1$"),
     (lambda d: d.update(format="other"), "format: expected"),
 ])
 def test_bad_plan_files_name_the_field(tmp_path, plans, edit, match):

@@ -108,8 +108,10 @@ def test_plan_files_record_and_rederive_max_speed(tmp_path):
         read_plan(tmp_path / "bad.json")
 
 
-@pytest.mark.parametrize("value,reason", [(0, "must be > 0"), (-1, "must be > 0"),
-                                          ("fast", "expected a number"), (1e-320, "overflows")])
+@pytest.mark.parametrize("value,reason", [(0, "must be a finite number > 0, got int 0$"),
+                                          (-1, "must be a finite number > 0, got int -1$"),
+                                          ("fast", "must be a finite number > 0, got the string 'fast'$"),
+                                          (1e-320, "overflows")])
 def test_bad_max_speed_names_the_field(value, reason):
     with pytest.raises(ScenarioError, match=rf"robots\[0\]\.max_speed: .*{reason}"):
         parse_scenario({"robots": [{"start": [0, 0], "goal": [1e10, 0], "max_speed": value}]})

@@ -135,8 +135,9 @@ def test_plan_file_and_csv_carry_turn_rates(tmp_path):
 
 
 @pytest.mark.parametrize("field,reason", [
-    ({"max_turn_rate": 0}, r"field\.max_turn_rate: must be > 0"),
-    ({"max_turn_rate": "fast"}, r"field\.max_turn_rate: expected a number"),
+    ({"max_turn_rate": 0}, r"field\.max_turn_rate: must be a finite number > 0 \(rad/s\), got int 0$"),
+    ({"max_turn_rate": "fast"}, r"field\.max_turn_rate: must be a finite number > 0 \(rad/s\), "
+                                r"got the string 'fast'$"),
     ({"initial_heading": 0.0}, r"field: missing 'max_turn_rate'"),
     ({"max_turn_rate": 1, "spin": 2}, r"field\.spin: unknown key"),
     ([1, 2], r"field: expected a mapping")])

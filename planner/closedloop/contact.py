@@ -13,8 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from .._arrays import plain as _plain
-from ..errors import InputError
+from .._checks import check_real
 from ..problem.scenario import DiskObstacle, Scenario
 
 __all__ = ["CONTACT_TOL", "Contact", "ContactChecker", "check_nonneg", "check_positive"]
@@ -25,20 +24,8 @@ CONTACT_TOL = 1e-9
 
 
 def check_nonneg(name: str, value, maximum: float = math.inf, *, positive: bool = False) -> float:
-    if isinstance(value, (bool, np.bool_, str, bytes)):
-        raise InputError(f"{name}: not a number ({value!r})")
-    try:
-        v = float(value)
-    except (TypeError, ValueError, OverflowError):
-        raise InputError(f"{name}: not a number ({type(value).__name__})") from None
-    bound = "> 0" if positive else ">= 0"
-    if not math.isfinite(v):
-        raise InputError(f"{name}: must be a finite number {bound}, got {_plain(value)!r}")
-    if v < 0 or (positive and v == 0):
-        raise InputError(f"{name}: must be {bound}, got {_plain(value)!r}")
-    if v > maximum:
-        raise InputError(f"{name}: must be at most {maximum:g}, got {v:g}")
-    return v
+    """A finite number >= 0 (> 0 when ``positive``), at most ``maximum`` (planner/_checks.py)."""
+    return check_real(value, name, minimum=0.0, strict=positive, maximum=None if maximum == math.inf else maximum)
 
 
 def check_positive(name: str, value) -> float:

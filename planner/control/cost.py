@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
+from .._checks import check_real
 from .plan import Controls
 
 __all__ = ["Cost", "CostModel", "fold_angle", "reduced_angle", "rotation_time"]
@@ -64,10 +64,7 @@ def reduced_angle(angle: float | None) -> float | None:
 
 def check_rate(max_turn_rate) -> float:
     """A turn rate: a finite number > 0."""
-    if isinstance(max_turn_rate, bool) or not isinstance(max_turn_rate, (int, float, np.floating)) \
-            or not (np.isfinite(max_turn_rate) and max_turn_rate > 0):
-        raise InputError(f"max_turn_rate: must be a finite number > 0, got {max_turn_rate!r}")
-    return float(max_turn_rate)
+    return check_real(max_turn_rate, "max_turn_rate", minimum=0.0, strict=True)
 
 
 def _jumps(controls: Controls, initial_heading: float | None) -> np.ndarray:

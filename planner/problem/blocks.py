@@ -7,7 +7,7 @@ from typing import Mapping
 
 import numpy as np
 
-from .._checks import (check_flag, check_number as _number, check_portfolio, check_seed, check_switch_cost,
+from .._checks import (check_flag, check_number, check_portfolio, check_seed, check_switch_cost,
                        check_time_limit, check_work_limit, kind as _kind)
 from ..errors import ScenarioError
 from .schema import (DiskObstacle, FieldSettings, Obstacle, PlannerSettings, PolygonObstacle, Robot, Workspace,
@@ -42,7 +42,7 @@ def check_string(value, where: str, *, allow_empty: bool = False) -> str:
 def point(value, where: str) -> np.ndarray:
     if not (isinstance(value, (list, tuple)) and len(value) == 2):
         raise ScenarioError(where, f"expected two finite numbers, got {_kind(value)}")
-    return np.array([_number(v, f"{where}[{k}]") for k, v in enumerate(value)], dtype=float)
+    return np.array([check_number(v, f"{where}[{k}]") for k, v in enumerate(value)], dtype=float)
 
 
 def sequence(value, where: str):
@@ -137,12 +137,9 @@ def parse_robots(value) -> tuple[Robot, ...]:
             raise ScenarioError(f"{where}.name", f"the default name {name!r} is taken by "
                                                  f"robots[{used[name]}]; give this robot a name")
         used[name] = i
-        radius = _number(item["radius"], f"{where}.radius") if "radius" in item else 0.0
-        if radius < 0:
-            raise ScenarioError(f"{where}.radius", "must be >= 0")
-        max_speed = _number(item["max_speed"], f"{where}.max_speed") if "max_speed" in item else 1.0
-        if not max_speed > 0:
-            raise ScenarioError(f"{where}.max_speed", "must be > 0")
+        radius = check_number(item["radius"], f"{where}.radius", minimum=0) if "radius" in item else 0.0
+        max_speed = check_number(item["max_speed"], f"{where}.max_speed", minimum=0, strict=True) \
+            if "max_speed" in item else 1.0
         reach = np.abs(point(item["start"], f"{where}.start") - point(item["goal"], f"{where}.goal"))
         with np.errstate(over="ignore"):
             if not np.isfinite(reach / max_speed).all():
@@ -173,9 +170,7 @@ def parse_obstacles(value) -> tuple[Obstacle, ...]:
         for key in _DISK_KEYS:
             if key not in item:
                 raise ScenarioError(where, f"missing '{key}'")
-        radius = _number(item["radius"], f"{where}.radius")
-        if radius <= 0:
-            raise ScenarioError(f"{where}.radius", "must be > 0")
+        radius = check_number(item["radius"], f"{where}.radius", minimum=0, strict=True)
         out.append(DiskObstacle(point(item["center"], f"{where}.center"), radius))
     return tuple(out)
 
@@ -204,7 +199,7 @@ def parse_workspace(value) -> Workspace:
     if not (isinstance(value, (list, tuple)) and len(value) == 4):
         raise ScenarioError(where, f"expected four finite numbers [xmin, ymin, xmax, ymax], "
                                    f"got {_kind(value)}")
-    xmin, ymin, xmax, ymax = (_number(v, f"{where}[{k}]") for k, v in enumerate(value))
+    xmin, ymin, xmax, ymax = (check_number(v, f"{where}[{k}]") for k, v in enumerate(value))
     if not xmin < xmax:
         raise ScenarioError(where, "xmin must be < xmax")
     if not ymin < ymax:
@@ -235,14 +230,12 @@ def parse_field(value) -> FieldSettings:
         raise ScenarioError("field", "missing 'max_turn_rate' (rad/s) or 'switch_cost' (s)")
     rate = value.get("max_turn_rate")
     if rate is not None:
-        rate = _number(rate, "field.max_turn_rate")
-        if not rate > 0:
-            raise ScenarioError("field.max_turn_rate", "must be > 0")
+        rate = check_number(rate, "field.max_turn_rate", minimum=0, strict=True, unit="rad/s")
     heading = value.get("initial_heading")
     if heading is not None:
         if rate is None:
             raise ScenarioError("field.initial_heading", "needs field.max_turn_rate (without a "
                                 "turn rate the heading jumps)")
-        heading = _number(heading, "field.initial_heading")
+        heading = check_number(heading, "field.initial_heading", unit="radians")
     return FieldSettings(rate, heading, check_switch_cost(value.get("switch_cost", 0.0),
                                                           "field.switch_cost"))

@@ -31,7 +31,6 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .._arrays import plain as _plain
 from .._enum import Choice
 from ..errors import InputError, ScenarioError
 from .._atomic import write_text_atomically
@@ -201,10 +200,8 @@ _SAMPLERS = {Family.DISK: _disk_sampler, Family.CIRCLE: _circle_sampler,
 
 
 def _check_count(value, where, minimum, maximum=None):
-    if maximum is not None and isinstance(value, (int, np.integer)) and value > maximum:
-        raise InputError(f"{where}: at most {maximum} scenarios per call (four-digit file names), "
-                         f"got {_plain(value)!r}")
-    return check_integer(value, where, minimum=minimum)
+    return check_integer(value, where, minimum=minimum, maximum=maximum,
+                         unit="four-digit file names" if maximum is not None else "")
 
 
 def _check_radius(value):

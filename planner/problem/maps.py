@@ -487,9 +487,7 @@ def scenario_map(mapping, base_dir, obstacles, workspace, budget: Budget | None 
     name = mapping["map"]
     if not isinstance(name, str) or not name.strip():
         raise ScenarioError("map", "expected a file name (a MovingAI .map file or an image)")
-    cell = check_number(mapping["cell"], "cell") if "cell" in mapping else 1.0
-    if not cell > 0:
-        raise ScenarioError("cell", "must be > 0")
+    cell = check_number(mapping["cell"], "cell", minimum=0, strict=True) if "cell" in mapping else 1.0
     origin = point(mapping["origin"], "origin") if "origin" in mapping else np.zeros(2)
     path = Path(name)
     if not path.is_absolute() and base_dir is not None:

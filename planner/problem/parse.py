@@ -124,7 +124,7 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
     Raises
     ------
     ScenarioError
-        Naming the field, e.g. ``robots[2].radius: must be >= 0``.
+        Naming the field, e.g. ``robots[2].radius: must be a finite number >= 0, got int -1``.
 
     Examples
     --------
@@ -135,7 +135,7 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
     >>> parse_scenario({"robots": [{"start": [0, 0], "goal": [1, 2], "radius": -1}]})
     Traceback (most recent call last):
     ...
-    planner.errors.ScenarioError: robots[0].radius: must be >= 0
+    planner.errors.ScenarioError: robots[0].radius: must be a finite number >= 0, got int -1
     """
     if not isinstance(mapping, Mapping):
         raise ScenarioError("", f"expected a mapping with a 'robots' list at the top level, "

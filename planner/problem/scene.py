@@ -11,7 +11,7 @@ from typing import Mapping
 import numpy as np
 
 from .._arrays import real_array
-from .._checks import kind as _kind
+from .._checks import check_number, kind as _kind
 from .._repr import summary_repr
 from ..errors import InputError, ScenarioError
 from .blocks import parse_workspace as _workspace
@@ -92,9 +92,8 @@ def _per_robot(values, name: str, what: str, n: int, *, strict: bool) -> np.ndar
     except ValueError:
         raise ScenarioError(name, f"expected one {what} or {n}, got shape {v.shape}") from None
     bad = np.flatnonzero(~(np.isfinite(v) & ((v > 0) if strict else (v >= 0))))
-    if len(bad):
-        raise ScenarioError(name if np.ndim(values) == 0 else f"{name}[{bad[0]}]",
-                            "must be finite and " + ("> 0" if strict else ">= 0"))
+    if len(bad):  # the first bad one, worded as every number check words it
+        check_number(v[bad[0]], name if np.ndim(values) == 0 else f"{name}[{bad[0]}]", minimum=0, strict=strict)
     return v
 
 
@@ -288,7 +287,7 @@ class Scenario:
         Raises
         ------
         ScenarioError
-            Naming the argument, e.g. ``radii: must be >= 0``.
+            Naming the argument, e.g. ``radii: must be a finite number >= 0, got float -1.0``.
         """
         starts = _points_arg(starts, "starts")
         goals = _points_arg(goals, "goals")
