@@ -36,7 +36,8 @@ from ..errors import InputError, ScenarioError
 from .._atomic import write_text_atomically
 from .._files import gc_paused
 from .._checks import check_integer, check_real, check_seed
-from .scenario import parse_scenario
+from .maps import load_map
+from .parse import parse_scenario
 
 __all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name",
            "generate_map_scenario", "generate_map_family", "scenario_yaml"]
@@ -398,8 +399,6 @@ def generate_map_family(map_file, count: int, seed: int, outdir, *, robots: int 
     """Write ``count`` instances on the map ``map_file`` into ``outdir`` as
     ``<map stem>-NNNN.yaml``, each naming the map by a path relative to
     ``outdir`` (see :func:`generate_map_scenario`)."""
-    from .maps import load_map
-
     count = _check_count(count, "count", 1, MAX_COUNT)
     seed = check_seed(seed, "seed")
     map_file = Path(os.fspath(map_file))
