@@ -87,12 +87,14 @@ def _add_plan(sub) -> None:
     p.add_argument("scenario", help="scenario YAML file")
     p.add_argument("-o", "--output", required=True, metavar="PLAN.json", help="plan file to write")
     p.add_argument("--csv", metavar="CONTROLS.csv", help="also write the control table as CSV")
-    p.add_argument("--time-limit", type=_number(float), metavar="S", help="seconds (> 0); overrides the scenario")
+    p.add_argument("--time-limit", type=_number(float), metavar="S",
+                   help="seconds (> 0); overrides the scenario")
     p.add_argument("--work-limit", type=_number(int), metavar="W",
                    help="units of work (>= 1; machine-independent, docs/budget.md): the same "
                         "scenario, seed and work limit give the same plan anywhere; the time "
                         "limit still applies, whichever comes first ends the run")
-    p.add_argument("--seed", type=_number(int), metavar="N", help="random seed (>= 0); overrides the scenario")
+    p.add_argument("--seed", type=_number(int), metavar="N",
+                   help="random seed (>= 0); overrides the scenario")
     p.add_argument("--plot", metavar="FIG.png|svg|pdf", help="also draw the plan (see 'planner render')")
     p.add_argument("--optimal-only", action="store_true",
                    help="no fallbacks: exit 1 unless an optimal plan is found")
@@ -241,8 +243,9 @@ def _plan_options(args) -> dict:
     own), and its output paths (bad ones exit 2 before anything is read)."""
     checks = {"time_limit": check_time_limit, "work_limit": check_work_limit, "gap": check_gap,
               "seed": check_seed, "portfolio": check_portfolio, "switch_cost": check_switch_cost}
-    options = {name: None if getattr(args, name) is None
-               else check(getattr(args, name), "--" + name.replace("_", "-")) for name, check in checks.items()}
+    values = {name: getattr(args, name) for name in checks}
+    options = {name: None if value is None else checks[name](value, "--" + name.replace("_", "-"))
+               for name, value in values.items()}
     _check_output(args.output, "-o")
     _check_distinct({"scenario file": args.scenario},
                     {"-o": args.output, "--csv": args.csv, "--plot": args.plot})
@@ -422,7 +425,8 @@ def _add_simulate(sub) -> None:
                    help="sample time (default 0.01)")
     p.add_argument("--tolerance", type=_real("> 0"), default=0.01, metavar="TOL",
                    help="distance to goal counted as arrived (default 0.01)")
-    p.add_argument("--seed", type=_number(int), metavar="N", help="random seed (>= 0); default the scenario's")
+    p.add_argument("--seed", type=_number(int), metavar="N",
+                   help="random seed (>= 0); default the scenario's")
     p.add_argument("--min-dwell", type=_real(">= 0"), default=0.0, metavar="S",
                    help="feedback: keep a hull edge at least S seconds (anti-chattering)")
     p.add_argument("--hysteresis", type=_real(">= 0"), default=0.0, metavar="H",
@@ -709,7 +713,8 @@ def _add_batch(sub) -> None:
                         help="local processes (default: number of cores)")
     engine.add_argument("--scheduler", metavar="ADDRESS",
                         help="run on a Dask distributed cluster, e.g. tcp://host:8786")
-    p.add_argument("--time-limit", type=_number(float), metavar="S", help="seconds per run; overrides scenarios")
+    p.add_argument("--time-limit", type=_number(float), metavar="S",
+                   help="seconds per run; overrides scenarios")
     p.add_argument("--work-limit", type=_number(int), metavar="W",
                    help="units of work per run (>= 1; machine-independent); overrides scenarios")
     p.add_argument("--repeat", type=_integer(1), default=1, metavar="K", help="runs per scenario")

@@ -25,7 +25,8 @@ CONTACT_TOL = 1e-9
 
 def check_nonneg(name: str, value, maximum: float = math.inf, *, positive: bool = False) -> float:
     """A finite number >= 0 (> 0 when ``positive``), at most ``maximum`` (planner/_checks.py)."""
-    return check_real(value, name, minimum=0.0, strict=positive, maximum=None if maximum == math.inf else maximum)
+    return check_real(value, name, minimum=0.0, strict=positive,
+                      maximum=None if maximum == math.inf else maximum)
 
 
 def check_positive(name: str, value) -> float:

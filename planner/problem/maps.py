@@ -293,8 +293,8 @@ def movingai_text(blocked) -> str:
 
 
 def _map_bytes(path: Path) -> bytes:
-    return read_input_file(os.fspath(path), MAX_SCENARIO_BYTES, lambda _where, reason: _map_error(path, reason),
-                           "map file")
+    return read_input_file(os.fspath(path), MAX_SCENARIO_BYTES,
+                           lambda _where, reason: _map_error(path, reason), "map file")
 
 
 def map_digest(raw: bytes) -> str:

@@ -93,7 +93,8 @@ def _per_robot(values, name: str, what: str, n: int, *, strict: bool) -> np.ndar
         raise ScenarioError(name, f"expected one {what} or {n}, got shape {v.shape}") from None
     bad = np.flatnonzero(~(np.isfinite(v) & ((v > 0) if strict else (v >= 0))))
     if len(bad):  # the first bad one, worded as every number check words it
-        check_number(v[bad[0]], name if np.ndim(values) == 0 else f"{name}[{bad[0]}]", minimum=0, strict=strict)
+        where = name if np.ndim(values) == 0 else f"{name}[{bad[0]}]"
+        check_number(v[bad[0]], where, minimum=0, strict=strict)
     return v
 
 
