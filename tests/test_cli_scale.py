@@ -151,10 +151,10 @@ def test_big_files_are_refused_as_small_ones_are(tmp_path):
     same line for YAML's own errors) as before."""
     good = [_NORMAL % (i, i, i) for i in range(200)]
     cases = {
-        "robots[120].radius: must be >= 0": {120: "- {name: r120, start: [120, 0.5], goal: [120, 2.5], radius: -1}"},
+        "robots[120].radius: must be a finite number >= 0, got int -1": {120: "- {name: r120, start: [120, 0.5], goal: [120, 2.5], radius: -1}"},
         "robots[7].name: 'r3' is already the name of robots[3]": {7: "- {name: r3, start: [7, 0.5], goal: [7, 2.5], radius: 0.1}"},
         "start: key given twice (line 52)": {49: "- {name: r49, start: [49, 0.5], start: [9, 2.5], goal: [1, 1]}"},
-        "robots[60].start[0]: expected a number, got the string 'x'": {60: "- {name: r60, start: [x, 0.5], goal: [60, 2.5]}"},
+        "robots[60].start[0]: must be a finite number, got the string 'x'": {60: "- {name: r60, start: [x, 0.5], goal: [60, 2.5]}"},
         "robots[5] (r5) and robots[6] (r6) overlap at start": {6: "- {name: r6, start: [5.1, 0.5], goal: [6, 2.5], radius: 0.1}"},
     }
     for message, changes in cases.items():
