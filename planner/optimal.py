@@ -27,6 +27,8 @@ from .control.cost import CostModel
 from .control.plan import Controls, Piece, count_switches, in_order_schedule
 from .result import Plan, Stats, Status
 from .control.steps import optimal_steps
+from .coordination.search import SearchStatus, search
+from .coordination.space import CoordinationSpace
 from .deadline import check_deadline
 from .errors import BackendError, DeadlineExceeded, InputError
 from .problem.scenario import Scenario
@@ -186,8 +188,6 @@ def optimal_stage(scenario: Scenario, budget: Budget, seed: int, limit_text: str
         extra["repeated_in_order"] = f"{k} times: certified, {len(pieces)} rows"
 
     budget.postpone(warm_up_stack(Stack.SEARCH))  # imports are not the search's time
-    from .coordination.space import CoordinationSpace
-
     searching = budget.less(cert_reserve)
     try:
         space = CoordinationSpace.from_plan(scenario, steps, deadline=searching)
@@ -239,8 +239,6 @@ def _search_optimal(scenario, steps, schedule, controls, seed, t0, space, budget
                     searching: Budget, limit_text, in_order_reason, extra, rank=None) -> Plan:
     """The monotone search's schedule of the optimal steps, certified (its
     simplification ranks orders by ``rank``: :meth:`CostModel.order_rank`)."""
-    from .coordination.search import SearchStatus, search
-
     try:
         ranked = {} if rank is None else {"rank": rank}  # the paper's call when time is the cost
         found = search(space, budget=searching, seed=seed, **ranked)

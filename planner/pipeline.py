@@ -18,6 +18,9 @@ from .certificate import certify
 from .errors import DeadlineExceeded
 from .control.cost import CostModel
 from .control.plan import Controls, count_switches
+from .control.turning import plan_for_field
+from .fallback.driver import DEFAULT_GAP, plan_fallback, with_first_plan_time
+from .fallback.waypoints import pieces_across, plan_through_waypoints
 from .result import Plan, Stats, Status, relative_gap
 from .optimal import checked_settings, optimal_stage, solve_optimal, unplanned
 from .problem.scenario import PlannerSettings, Scenario
@@ -102,8 +105,6 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     """
     time_limit, seed, optimal_only, work_limit = checked_settings(scenario, time_limit, seed,
                                                                   optimal_only, work_limit)
-    from .fallback.driver import DEFAULT_GAP
-
     gap = DEFAULT_GAP if gap is None else check_gap(gap)
     # Every check works relative to the scene's reference point; a scene that
     # float64 cannot resolve to its touching tolerance is refused, not guessed.
@@ -125,8 +126,6 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
     t0 = time.perf_counter()
     if scenario.field is not None and scenario.field.turning:
         # plan with instant jumps, ranked by their stop-and-turn time; then add the rotations
-        from .control.turning import plan_for_field
-
         instant = _solve(scenario.with_settings(field=None),
                          budget.slice((1 - split.TURNING_SHARE) * budget.initial),
                          seed, optimal_only, gap, model)
@@ -144,8 +143,6 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
     if budget.exhausted():
         return _no_time_left(plan, "fallbacks")
     budget.postpone(warm_up_stack(Stack.FALLBACKS))  # imports are not the fallbacks' time
-    from .fallback.driver import plan_fallback, with_first_plan_time
-
     fallback = plan_fallback(scenario, plan, deadline=budget, seed=seed, gap=gap, model=model)
     if fallback.plan is not None:
         return with_first_plan_time(fallback.plan, optimal_s)
@@ -158,8 +155,6 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
 def _solve_through_waypoints(scenario: Scenario, plan: Plan, budget: Budget, seed: int,
                              t0: float, model: CostModel) -> Plan:
     """The waypoint fallback after ``plan`` (the optimal search's not_found plan)."""
-    from .fallback.waypoints import pieces_across, plan_through_waypoints
-
     # Keep room to certify the chain as a whole: a few legs' worth of the
     # in-order certificate, at most CHAIN_CERT_SHARE of what is left.
     in_order = Amount(plan.stats.extra.get("certificate_s", 0.0),

@@ -35,17 +35,18 @@ class Stack(str, enum.Enum):
 
 _MODULES = {
     Stack.READING: ("numpy", "yaml", "planner.problem.scenario", "planner.planfile", "planner._atomic"),
+    # planner.pipeline imports every planner module a stage runs (the search's
+    # and the fallbacks' too); their libraries load with their stack.
     Stack.CORE: ("numpy.ma", "planner.control.steps", "planner.certificate", "planner.optimal",
-                 "planner.pipeline", "planner.fallback.driver"),  # numpy.ma: checking arrays; driver: the default gap
+                 "planner.pipeline"),  # numpy.ma: checking arrays
     Stack.SEARCH: ("planner.coordination.space", "planner.coordination.collision",
                    "planner.coordination.search"),
-    Stack.FALLBACKS: ("planner.fallback.driver", "planner.fallback.waypoints", "planner.fallback.sweep",
-                      "planner.fallback.waves", "planner.fallback.roadmap",
-                      "planner.fallback.prioritized", "planner.fallback.bounds",
-                      "scipy.sparse.csgraph", "scipy.spatial"),
+    Stack.FALLBACKS: ("scipy.sparse.csgraph", "scipy.spatial"),
     Stack.TURNING: ("planner.control.turning", "scipy.optimize"),
     Stack.LARGE: ("scipy.spatial",),
 }
+#: The modules whose compiled binding (FCL, OMPL) the search stack loads.
+_BACKENDS = ("planner.coordination.collision", "planner.coordination.search")
 #: Robots or obstacles above which the core stages use scipy.spatial.
 _LARGE_ABOVE = 64
 
@@ -61,10 +62,8 @@ def warm_up_stack(*stacks: Stack) -> float:
         for name in _MODULES[stack]:
             importlib.import_module(name)
         if stack is Stack.SEARCH:  # the bindings, through their one module each
-            from .coordination import collision, search
-
-            collision.load_backend()
-            search.load_backend()
+            for name in _BACKENDS:
+                importlib.import_module(name).load_backend()
         _done.add(stack)
     return time.perf_counter() - t0
 

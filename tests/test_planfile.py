@@ -225,7 +225,7 @@ def test_a_plan_that_would_not_write_in_time_is_cut_to_its_control_table(tmp_pat
     # The CLI sizes the writing from the plan actually made: with no time
     # left a feasible plan keeps only its control table (which the
     # certificate still judges), and the file reads back as that plan.
-    from planner.cli import _fit_for_writing
+    from planner.commands.plan import _fit_for_writing
     from planner.planfile import file_numbers, plan_numbers
     from planner.problem.maps import GridMap
 

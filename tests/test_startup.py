@@ -168,3 +168,34 @@ def test_each_stage_imports_its_stack_outside_the_clock(tmp_path):
     assert {"ompl", "fcl", "scipy.sparse.csgraph"} <= loaded
     command = data["stats"]["command"]
     assert command["startup_s"] >= data["stats"]["startup_s"] > 0
+
+
+def test_every_command_runs_in_the_module_the_cli_names():
+    import importlib
+
+    from planner.cli import RUNS_IN, build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    assert set(RUNS_IN) == set(sub.choices)
+    for command, module in RUNS_IN.items():
+        assert callable(getattr(importlib.import_module(f"planner.commands.{module}"), f"cmd_{command}"))
+
+
+def test_the_command_module_is_imported_after_parsing_and_counted_as_start_up(tmp_path, monkeypatch):
+    # A bad flag exits before the command's module (and numpy) is imported.
+    loaded = _modules_after("from planner.cli import main\n"
+                            "try:\n    main(['plan', 'x.yaml', '-o', 'p.json', '--no-such-flag'])\n"
+                            "except SystemExit:\n    pass")
+    assert not any(m.startswith("planner.commands.") for m in loaded) and "numpy" not in loaded
+    # The CLI hands the seconds of that import to the command; plan records them as start-up.
+    from planner.cli import main
+    from planner.commands import plan as plan_command
+
+    given = []
+    run = plan_command.cmd_plan
+    monkeypatch.setattr(plan_command, "cmd_plan",
+                        lambda args, startup_s: given.append(startup_s) or run(args, startup_s=1e3))
+    out = tmp_path / "p.json"
+    assert main(["plan", str(SCENARIOS_DIR / "fig1.yaml"), "-o", str(out)]) == 0
+    assert len(given) == 1 and given[0] >= 0.0
+    assert json.loads(out.read_text())["stats"]["command"]["startup_s"] >= 1e3

@@ -29,6 +29,22 @@ LONG_FUNCTIONS = {
 #: (the modules of each cycle). Remove an entry once it is broken.
 CYCLES: set[frozenset[str]] = set()
 
+#: Modules that still import planner modules inside functions, left to the
+#: changes splitting them (render, batch, coordination.space; closedloop/).
+#: Remove an entry once its imports sit at module level.
+HIDDEN_IMPORTS = {
+    "planner.batch",
+    "planner.closedloop.feedback",
+    "planner.closedloop.replan",
+    "planner.coordination.space",
+    "planner.render",
+}
+
+#: The only modules that import by name at run time (importlib), for start-up:
+#: the package's public names on first use (PEP 562), the CLI's command module
+#: once the arguments parse, the warm-up's stacks before a stage's clock.
+DEFERRED_BY_DESIGN = {"planner", "planner.cli", "planner.warmup"}
+
 
 def _module_name(path: Path) -> str:
     parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
@@ -145,6 +161,92 @@ def test_the_optimal_stage_sits_below_the_fallbacks():
     assert not any(reaches("planner.optimal", m) for m in fallbacks)
     assert not any(reaches(m, "planner.pipeline") for m in fallbacks)
     assert reaches("planner.fallback.sweep", "planner.optimal")
+
+
+def _is_type_checking(node: ast.AST) -> bool:
+    """``if TYPE_CHECKING:`` (or ``typing.TYPE_CHECKING``): imports for the types alone."""
+    if not isinstance(node, ast.If):
+        return False
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or \
+        (isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _is_import_call(node: ast.AST, names: set[str]) -> bool:
+    """``importlib.import_module(...)``, or a call of one of ``names`` (what
+    ``import_module`` and ``__import__`` are bound to)."""
+    if not isinstance(node, ast.Call):
+        return False
+    if isinstance(node.func, ast.Attribute):
+        return node.func.attr == "import_module"
+    return isinstance(node.func, ast.Name) and node.func.id in names
+
+
+def _imports_in_functions(module: str, tree: ast.AST | None = None) -> tuple[list, list]:
+    """(the planner modules imported inside a function of ``module``, as
+    ``(line, target)``; the lines of its run-time imports by name), skipping
+    ``if TYPE_CHECKING:`` blocks."""
+    is_package = MODULES[module].name == "__init__.py"
+    tree = _tree(module) if tree is None else tree
+    names = {"__import__"} | {alias.asname or alias.name for node in ast.walk(tree)
+                              if isinstance(node, ast.ImportFrom) and node.module == "importlib"
+                              for alias in node.names if alias.name == "import_module"}
+    found: list = []
+    by_name: list = []
+
+    def visit(node: ast.AST, in_function: bool) -> None:
+        for child in ast.iter_child_nodes(node):
+            if _is_type_checking(child):
+                for other in child.orelse:  # type: ignore[attr-defined]
+                    visit_one(other, in_function)
+                continue
+            visit_one(child, in_function)
+
+    def visit_one(node: ast.AST, in_function: bool) -> None:
+        if in_function and isinstance(node, (ast.Import, ast.ImportFrom)):
+            found.extend((node.lineno, t) for t in _targets(module, node, is_package))
+        if in_function and _is_import_call(node, names):
+            by_name.append(node.lineno)  # type: ignore[attr-defined]
+        if _is_type_checking(node):
+            for other in node.orelse:  # type: ignore[attr-defined]
+                visit_one(other, in_function)
+            return
+        visit(node, in_function or isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef,
+                                                     ast.Lambda)))
+
+    visit(tree, False)
+    return found, by_name
+
+
+def test_the_hidden_import_finder_finds_them():
+    tree = ast.parse("from .budget import Budget\n"
+                     "from importlib import import_module as load\n"
+                     "def f():\n"
+                     "    import numpy\n"
+                     "    from .certificate import certify\n"
+                     "    if TYPE_CHECKING:\n"
+                     "        from .result import Plan\n"
+                     "    else:\n"
+                     "        from . import deadline\n"
+                     "    return load('planner.render'), importlib.import_module('planner.batch')\n"
+                     "g = lambda: __import__('planner.batch')\n"
+                     "load('planner.budget')\n")
+    found, by_name = _imports_in_functions("planner.pipeline", tree)
+    assert found == [(5, "planner.certificate"), (9, "planner.deadline")]
+    assert by_name == [10, 10, 11]  # not the call at module level
+
+
+def test_no_planner_import_inside_a_function():
+    found = {m: lines for m in MODULES if (lines := _imports_in_functions(m)[0])}
+    new = {m: lines for m, lines in found.items() if m not in HIDDEN_IMPORTS}
+    assert new == {}, "imports of planner modules inside functions: import them at module level"
+    assert HIDDEN_IMPORTS - set(found) == set(), "fixed modules still listed: remove them"
+
+
+def test_imports_by_name_only_where_deferred_by_design():
+    found = {m: lines for m in MODULES if (lines := _imports_in_functions(m)[1])}
+    assert set(found) == DEFERRED_BY_DESIGN
+    assert len(found["planner.cli"]) == 1  # the command's module, after parsing
 
 
 def _code_lines(node: ast.FunctionDef | ast.AsyncFunctionDef) -> int:

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,11 +40,13 @@ from ..control.cost import CostModel
 from ..control.plan import Controls, Leg, chain_controls, chain_legs, count_switches, one_at_a_time_configs
 from ..result import Plan, Stats, Status, relative_gap
 from ..problem.scenario import Scenario
+from .bounds import path_lower_bounds
 from .grouped import plan_grouped
-
-if TYPE_CHECKING:  # imported where they are used: the driver loads before the fallbacks' stack
-    from .prioritized import PrioritizedResult
-    from .roadmap import Roadmap
+from .prioritized import PrioritizedResult, plan_one_at_a_time
+from .roadmap import Roadmap
+from .sweep import sweep_legs
+from .waves import plan_waves
+from .waypoints import pieces_across
 
 __all__ = ["FallbackResult", "plan_fallback", "DEFAULT_GAP"]
 
@@ -106,8 +107,6 @@ def _waves_candidate(scenario: Scenario, budget: Budget, seed: int, row_cost: tu
     the certificate checks in that half (``row_cost`` = the budget a row
     costs with many robots moving, and with one, in its measure (work under a
     work limit, else seconds); see :func:`_certificate_row_cost`)."""
-    from .waves import plan_waves
-
     many, one = row_cost
     planning = budget.share(0.5)
     half = budget.measure(planning.initial)
@@ -198,8 +197,6 @@ def _waves_plan_or_failure(waves: _Candidate | _NoPlan, scenario: Scenario, fail
                  lower_bound_gap=lb_gap, waves=waves.summary, improver="none",
                  gap_history=[[waves.found_at - t0, lb_gap]],
                  min_clearance=waves.cert.min_clearance)
-    from .waypoints import pieces_across
-
     schedule = pieces_across(waves.legs)
     stats = Stats(planner="waves", time_s=time.perf_counter() - t0,
                   collision_checks=failed.stats.collision_checks,
@@ -227,9 +224,6 @@ class _First:
 
 def _one_at_a_time(scenario: Scenario, budget: Budget, seed: int) -> _First | _NoPlan:
     """The one-at-a-time plan on the roadmap, or why there is none."""
-    from .prioritized import plan_one_at_a_time
-    from .roadmap import Roadmap
-
     mark = budget.mark()
     try:
         roadmap = Roadmap(scenario, deadline=budget)
@@ -310,8 +304,6 @@ class _Bound:
 
 
 def _lower_bound(scenario: Scenario, failed: Plan, first: _First, budget: Budget) -> _Bound:
-    from .bounds import path_lower_bounds
-
     # found: every robot has a free path
     upper = np.array([p.length for p in first.found.free_paths if p is not None])
     bounds = path_lower_bounds(scenario, upper, deadline=budget.share(split.BOUND_SHARE),
@@ -338,8 +330,6 @@ def _sweep(scenario: Scenario, first: _First, budget: Budget, *, incumbent: floa
     (:mod:`planner.fallback.sweep`), certified: (the plan when it is
     certified and beats ``incumbent``, else None; what the sweep did; its
     collision checks)."""
-    from .sweep import sweep_legs
-
     better = sweep_legs(scenario, first.found, first.roadmap, deadline=budget.less(split.CHAIN_CERT),
                         seed=seed, target=target, incumbent=incumbent,
                         finish_time=2.0 * first.took + split.CHAIN_CERT, cert_per_row=cert_per_row,
@@ -445,8 +435,6 @@ def _feasible(scenario: Scenario, failed: Plan, first: _First, best: _Candidate,
               gap: float, checks: int, seed: int, t0: float, model: CostModel) -> FallbackResult:
     """The plan of ``best``, its stats saying what else was found and tried
     (``notes``: the improver's, the waves' and the grouped legs' summaries)."""
-    from .waypoints import pieces_across
-
     schedule = pieces_across(best.legs)
     moving = "one robot at a time" if best.planner == "prioritized" else "many robots at once"
     lower = bound.lower

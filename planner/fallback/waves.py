@@ -73,6 +73,7 @@ from ..deadline import Stage, check_deadline
 from ..errors import DeadlineExceeded
 from ..problem.scenario import DiskObstacle, Scenario
 from ..control.steps import StepPlan, optimal_steps
+from .prioritized import plan_one_at_a_time
 
 __all__ = ["WavesResult", "plan_waves", "REPETITIONS"]
 
@@ -527,8 +528,6 @@ def _tail(chain: _Chain, rest: np.ndarray, deadline: float | Budget | None, seed
     (planned around everybody else standing): in rounds of waves from
     corner to corner where that works and is cheaper, else one at a time.
     Extends ``chain``; says how, or None when there are no such paths."""
-    from .prioritized import plan_one_at_a_time
-
     scenario, pos = chain.scenario, chain.pos
     others = np.setdiff1d(np.arange(scenario.n_robots), rest)
     obstacles = tuple(scenario.obstacles) + tuple(
