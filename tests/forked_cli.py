@@ -54,8 +54,8 @@ def run_many(cases, jobs: int = 4, timeout: float = 120.0) -> list[Outcome]:
 
 
 #: What the commands import beyond planner.warmup's stacks.
-_STACK = ("planner.cli", "planner.commands.plan", "planner.commands.simulate",
-          "planner.commands.figures", "planner.commands.generate", "planner.commands.batch",
+_STACK = ("planner.cli", "planner.render", "planner.batch", "planner.problem.generate",
+          "planner.closedloop.feedback", "planner.closedloop.replan", "planner.control.export",
           "matplotlib.pyplot")
 
 
