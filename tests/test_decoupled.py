@@ -263,6 +263,7 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
     # The sweep's own cost can round below the incumbent while the certified
     # table is not faster: the stage keeps the first plan and says why (it
     # used to read the empty violation list and raise IndexError).
+    import planner.fallback.driver as driver
     import planner.fallback.sweep as sweep
     from planner.control.plan import chain_legs, one_at_a_time_configs
 
@@ -272,7 +273,7 @@ def test_a_certified_improvement_no_faster_than_the_first_plan_is_declined(monke
         return sweep.SweepResult(tuple(configs), legs, kw["incumbent"] * (1 - 1e-15), 0, "same")
 
     sc = swap_in_tunnel()
-    monkeypatch.setattr(sweep, "sweep_legs", same_plan)
+    monkeypatch.setattr(driver, "sweep_legs", same_plan)  # where the driver calls it
     plan = solve(sc, **work_limits(), seed=0)
     assert plan.status.value == "feasible" and certify(sc, plan.controls).ok
     assert plan.stats.extra["improver"].startswith("same")

@@ -636,7 +636,7 @@ def test_timeout_messages_quote_the_time_limit_given(monkeypatch):
         return search_module.SearchResult(search_module.SearchStatus.TIMEOUT, "timeout", np.zeros((0, 2)), (),
                                           0, 0, 0.0, "monotone")
 
-    monkeypatch.setattr(search_module, "search", no_luck)
+    monkeypatch.setattr(importlib.import_module("planner.optimal"), "search", no_luck)  # where it is called
     sc = load_scenario(Path(__file__).resolve().parent.parent / "scenarios" / "fig6.yaml")
     plan = solve(sc, time_limit=0.8, optimal_only=False)
     from planner.budget import OPTIMAL_SHARE

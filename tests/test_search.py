@@ -302,13 +302,13 @@ def test_goal_touching_a_wall_is_reached():
 
 def test_a_search_failure_becomes_a_not_found_plan(monkeypatch):
     """A planner bug (BackendError) is reported as data, never a traceback."""
-    import planner.coordination.search as search_module
+    import planner.optimal as optimal_module
     from planner.errors import BackendError
 
     def broken(space, **kwargs):
         raise BackendError("the staircase failed its own exact re-check (a planner bug)")
 
-    monkeypatch.setattr(search_module, "search", broken)
+    monkeypatch.setattr(optimal_module, "search", broken)  # where the optimal stage calls it
     sc = Scenario.from_arrays([[0.0, 0.0], [1.0, 0.0]], [[1.0, 0.0], [0.0, 0.0]], 0.2)
     plan = solve(sc, **work_limits())
     assert plan.status is Status.NOT_FOUND

@@ -142,6 +142,7 @@ def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypat
     import dataclasses
 
     import planner.coordination.search as search_module
+    import planner.optimal as optimal_module
     from planner.budget import OPTIMAL_SHARE
 
     real, calls = search_module.search, []
@@ -157,7 +158,7 @@ def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypat
             return as_timeout(real(space, time_limit=1e-3, seed=seed, **kw))
         return real(space, budget=budget, seed=seed, **kw)
 
-    monkeypatch.setattr(search_module, "search", first_times_out)
+    monkeypatch.setattr(optimal_module, "search", first_times_out)  # where the optimal stage calls it
     limits = work_limits()
     plan = solve(crossing_pair(), seed=1, **limits)
     assert calls[0] <= OPTIMAL_SHARE * limits["work_limit"] + 1e-9
@@ -175,6 +176,7 @@ def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch
     fallback overspends the whole work limit)."""
     import planner.fallback.driver as driver_module
     import planner.fallback.waypoints as waypoints_module
+    import planner.pipeline as pipeline_module
 
     real = waypoints_module.plan_through_waypoints
 
@@ -183,8 +185,8 @@ def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch
         budget.charge(int(budget.work_left) + 10_000)  # past the whole limit
         return found
 
-    monkeypatch.setattr(waypoints_module, "plan_through_waypoints", late)
-    monkeypatch.setattr(driver_module, "plan_fallback",  # straight to the waypoints
+    monkeypatch.setattr(pipeline_module, "plan_through_waypoints", late)  # where solve() calls them
+    monkeypatch.setattr(pipeline_module, "plan_fallback",  # straight to the waypoints
                         lambda *a, **kw: driver_module.FallbackResult(None, "skipped"))
     plan = solve(blocked_line(), seed=1, **work_limits())
     assert plan.status is Status.FEASIBLE, plan.message
