@@ -35,6 +35,7 @@ import numpy as np
 from planner import load_scenario, parse_scenario, solve
 from planner.problem.generate import generate_scenario
 from planner.problem.scenario import FieldSettings
+from planner.certificate import certify
 from planner.control.turning import plan_for_field
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -77,7 +78,8 @@ def main(argv=None) -> None:
         for W in RATES:
             field_sc = replace(sc, field=FieldSettings(W, heading))
             t1 = time.perf_counter()
-            plan = plan_for_field(replace(instant, scenario=field_sc), time_limit=args.time_limit)
+            plan = plan_for_field(replace(instant, scenario=field_sc), certify=certify,
+                                  time_limit=args.time_limit)
             turn_s = time.perf_counter() - t1
             info = plan.stats.extra["field"]
             opt, st, mwt = info["lower_bound"], info["stop_and_turn_cost"], plan.cost

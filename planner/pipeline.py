@@ -130,7 +130,7 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
         instant = _solve(scenario.with_settings(field=None),
                          budget.slice((1 - split.TURNING_SHARE) * budget.initial),
                          seed, optimal_only, gap, model)
-        return plan_for_field(replace(instant, scenario=scenario), budget=budget)
+        return plan_for_field(replace(instant, scenario=scenario), certify=certify, budget=budget)
     # With the fallback on, an optimal search that finds nothing and proves
     # nothing must leave it time: it gets at most OPTIMAL_SHARE of the budget.
     share = 1.0 if optimal_only else split.OPTIMAL_SHARE

@@ -37,11 +37,11 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, replace
+from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
 from .._enum import Choice
-from ..certificate import certify
 from .. import budget as split
 from ..budget import Amount, Budget, past
 from ..errors import DeadlineExceeded
@@ -55,6 +55,20 @@ __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "
 
 #: Best-ranked schedules (by stop-and-turn time) also tried moving while turning.
 MWT_CANDIDATES = 3
+
+class Verdict(Protocol):
+    """What a certifier returns: ``ok``, else the ``violations`` found."""
+
+    @property
+    def ok(self) -> bool: ...
+
+    @property
+    def violations(self) -> Sequence[object]: ...
+
+
+#: The independent exact certificate (:func:`planner.certificate.certify`),
+#: handed in by the caller (the pipeline): control/ stays below it.
+Certify = Callable[..., Verdict]
 
 #: Seconds to budget for loading scipy's LP solver on first use.
 SOLVER_LOAD_S = 0.5
@@ -102,11 +116,16 @@ def stop_and_turn(controls: Controls, max_turn_rate: float,
             delta = float(fold_angle(h - prev))
             if delta != 0.0:
                 w = rate if delta > 0 else -rate
-                heads.append(prev), durs.append(abs(delta) / rate), speeds.append(np.zeros(n))
+                heads.append(prev)
+                durs.append(abs(delta) / rate)
+                speeds.append(np.zeros(n))
                 rates.append(w)
             at = prev + (w * (abs(delta) / rate) if delta != 0.0 else 0.0)
         flip = -1.0 if np.cos(at - h) < 0 else 1.0
-        heads.append(at), durs.append(float(T)), speeds.append(flip * v), rates.append(0.0)
+        heads.append(at)
+        durs.append(float(T))
+        speeds.append(flip * v)
+        rates.append(0.0)
         prev = at
     return Controls(heads, durs, np.array(speeds).reshape(len(heads), n), rates)
 
@@ -306,7 +325,7 @@ class TurningResult:
 
 
 def _move_while_turning_certified(scenario: Scenario, st_table: Controls, b: np.ndarray,
-                                  budget: Budget):
+                                  budget: Budget, certify: Certify):
     """(table, mode, blend): the fastest certified blend of the LP optimum
     with ``st_table`` (lam = 1 first, then bisection between the largest
     accepted and the smallest rejected lam), or ``st_table`` itself."""
@@ -332,7 +351,7 @@ def _move_while_turning_certified(scenario: Scenario, st_table: Controls, b: np.
         cand = _blend(st_table, found, b, lam)
         if not cand.total_time < final.total_time * (1 - 1e-9):
             break
-        if _certified(scenario, cand, budget):
+        if _certified(certify, scenario, cand, budget):
             final, mode, used, good = cand, TurnMode.MOVE_WHILE_TURNING, lam, lam
             if bad is None:
                 break
@@ -342,7 +361,8 @@ def _move_while_turning_certified(scenario: Scenario, st_table: Controls, b: np.
     return final, mode, used
 
 
-def _certified(scenario: Scenario, table: Controls, deadline: "float | Budget") -> bool:
+def _certified(certify: Certify, scenario: Scenario, table: Controls,
+               deadline: "float | Budget") -> bool:
     """The certificate's verdict, False when it runs out of time."""
     try:
         return certify(scenario, table, deadline=deadline).ok
@@ -391,7 +411,8 @@ def _candidate_tables(plan: Plan) -> list[tuple[tuple[Piece, ...], Controls]]:
     return tables
 
 
-def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None = None) -> Plan:
+def plan_for_field(plan: Plan, *, certify: Certify, time_limit: float = 1.0,
+                   budget: Budget | None = None) -> Plan:
     """The certified plan ``plan`` made executable by a field that turns at
     most ``scenario.field.max_turn_rate`` rad/s.
 
@@ -410,11 +431,15 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
     (this stage's share, which the instant stages may have overrun; a plan
     of many rotations that cannot be certified even then is ``not_found``);
     the other candidates and the LP only within the budget.
-    ``budget`` (:mod:`planner.budget`) replaces ``time_limit``.
+    ``budget`` (:mod:`planner.budget`) replaces ``time_limit``. ``certify``
+    is the independent certificate (:func:`planner.certificate.certify`,
+    called as ``certify(scenario, table, deadline=...)``): the caller hands
+    it in, so that control/ never imports it; every table this returns has
+    passed it.
     """
     scenario = plan.scenario
     settings = scenario.field
-    if settings is None or not settings.turning or not plan.success:
+    if settings is None or settings.max_turn_rate is None or not plan.success:
         return plan
     model = CostModel.of(scenario)
     t0 = time.perf_counter()
@@ -426,11 +451,12 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
     for k, (schedule, table) in enumerate(_candidate_tables(plan)):
         if k and past(budget):
             break
-        if k and not _certified(instant, table, budget):
+        if k and not _certified(certify, instant, table, budget):
             continue
         ranked.append((model.cost(table), k, schedule, table))  # its stop-and-turn time
     ranked.sort(key=lambda item: (item[0], item[1]))
-    best = None  # (total time, rank, schedule, instant table, stop-and-turn, final, mode, blend)
+    #: (total time, rank, schedule, instant table, stop-and-turn, final, mode, blend)
+    best: tuple[float, int, tuple[Piece, ...], Controls, Controls, Controls, TurnMode, float] | None = None
     for rank, (_, _, schedule, table) in enumerate(ranked[:MWT_CANDIDATES]):
         if rank and past(budget):
             break
@@ -445,11 +471,13 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
             if not cert.ok:  # cannot happen for a certified instant table; never claim it
                 return replace(plan, status=Status.NOT_FOUND, message=f"stop-and-turn table "
                                f"rejected by the certificate: {cert.violations[0]}")
-        elif not _certified(scenario, st_table, budget):
+        elif not _certified(certify, scenario, st_table, budget):
             continue
-        final, mode, lam = _move_while_turning_certified(scenario, st_table, b, budget)
+        final, mode, lam = _move_while_turning_certified(scenario, st_table, b, budget, certify)
         if best is None or model.cost(final) < best[0] * (1 - 1e-12):
             best = (model.cost(final), rank, schedule, table, st_table, final, mode, lam)
+    if best is None:  # rank 0 returns or sets it: never; a failure as data, not a claim
+        return replace(plan, status=Status.NOT_FOUND, message="no stop-and-turn candidate")
     _, _, schedule, chosen, st_table, final, mode, used_blend = best
     mwt_cost = final.total_time if mode is TurnMode.MOVE_WHILE_TURNING else None
     rot = rotation_time(chosen, W, H)
