@@ -20,7 +20,8 @@ same noise draws):
   as the one baseline of all three policies;
 * replan only: fallbacks per run and the worst single replan's wall-clock
   time against the period (the first plan, made before the robots move, is
-  not a replan). ``replan-fixed`` is replan without the gain estimate
+  not a replan, nor are the tries of it while no plan is found: robots
+  stand still until one is). ``replan-fixed`` is replan without the gain estimate
   (robots drift at their own gains between replans), for comparison; the
   targets are checked on ``replan``.
 
@@ -55,7 +56,7 @@ import numpy as np
 from planner import load_scenario, parse_scenario, solve
 from planner.closedloop.feedback import Disturbance, simulate
 from planner.problem.generate import generate_scenario
-from planner.closedloop.replan import ReplanSettings
+from planner.closedloop.replan import Outcome, ReplanSettings
 from planner.problem.scenario import FieldSettings
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -135,7 +136,9 @@ def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies
                         own.append(r.time_to_goal / r.plan_cost if r.plan_cost else math.nan)
                     if policy == "replan":
                         fallbacks.append(sum(e.outcome.fallback for e in r.replans))
-                        for e in r.replans[1:] if label == "replan" else ():
+                        planned = next((k for k, e in enumerate(r.replans)
+                                        if e.outcome is Outcome.PLANNED), len(r.replans))
+                        for e in r.replans[planned + 1:] if label == "replan" else ():
                             if e.planning_time_s > worst["time"]:
                                 worst.update(time=e.planning_time_s,
                                              where=f"{sc.name} sigma {sigma} seed {seed} t={e.time:.2f} "

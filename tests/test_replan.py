@@ -11,7 +11,9 @@ import pytest
 from planner import Controls, DiskObstacle, InputError, Scenario, certify, load_scenario, solve
 from planner.cli import main
 from planner.closedloop.feedback import Disturbance, simulate
-from planner.closedloop.replan import Controller, Outcome, ReplanSettings, _inflated
+from planner.closedloop.chain import _inflated
+from planner.closedloop.controller import Controller
+from planner.closedloop.replan import Outcome, ReplanSettings
 
 from conftest import GENEROUS_S, SCENARIOS_DIR, work_limits
 
@@ -192,7 +194,7 @@ def test_contact_records_agree_with_each_other(fig6):
 
 @pytest.mark.parametrize("span", [0.3, 1.1, 2.0])
 def test_shifting_a_plan_to_its_own_prediction_keeps_its_time_and_order(fig6, span):
-    from planner.closedloop.replan import _advance, _chain_of, _controls, _shifted
+    from planner.closedloop.chain import _advance, _chain_of, _controls, _shifted
 
     plan = solve(fig6)
     chain = _chain_of(plan)
@@ -209,7 +211,7 @@ def test_shifting_a_plan_to_its_own_prediction_keeps_its_time_and_order(fig6, sp
 
 
 def test_shifting_corrects_a_measured_error_onto_the_goals(fig6):
-    from planner.closedloop.replan import _advance, _chain_of, _controls, _shifted
+    from planner.closedloop.chain import _advance, _chain_of, _controls, _shifted
 
     chain = _advance(_chain_of(solve(fig6)), 1.0)
     rest = _controls(chain, fig6.n_robots)
@@ -237,14 +239,15 @@ def _corridor_replanner():
     """A point robot going (0, 0) -> (4, 0) past a small disk at (3, 0.2), with
     no time to search: what the fallbacks do is all that is left."""
     from planner.closedloop.contact import ContactChecker as _ContactChecker
-    from planner.closedloop.replan import _advance, _chain_of, _Replanner
+    from planner.closedloop.chain import _advance, _chain_of
+    from planner.closedloop.replan import _Replanner
 
     sc = Scenario.from_arrays([[0.0, 0.0]], [[4.0, 0.0]], radii=0.0,
                               obstacles=[DiskObstacle([3.0, 0.2], 0.05)])
     replanner = _Replanner(sc, ReplanSettings(period=0.2, margin=0.1, time_limit=1e-9),
                            _ContactChecker(sc), seed=0, tolerance=0.01)
     replanner.chain = _advance(_chain_of(solve(sc)), 2.0)
-    replanner.count = 1  # past the first plan
+    replanner.count, replanner.planned = 1, True  # past the first plan
     return replanner
 
 
@@ -270,7 +273,7 @@ def test_when_nothing_is_collision_free_every_robot_stops():
 
 
 def test_gain_estimate_learns_the_gains_and_keeps_commands_within_one():
-    from planner.closedloop.replan import _GainEstimate
+    from planner.closedloop.controller import _GainEstimate
 
     true = np.array([0.8, 1.0, 1.15])
     est = _GainEstimate(3, period=0.2)
@@ -431,7 +434,7 @@ def test_under_a_turning_field_residual_steps_go_after_the_plan(fig6):
     """A measurement error leaves new (residual) steps in the shifted plan:
     without a turning field they go first; with one they go after the
     plan's own steps, so the field does not turn back for them."""
-    from planner.closedloop.replan import _advance, _chain_of, _controls, _shifted
+    from planner.closedloop.chain import _advance, _chain_of, _controls, _shifted
 
     plan = solve(fig6)
     chain = _advance(_chain_of(plan), 0.5 * plan.cost)
@@ -491,3 +494,78 @@ def test_simulate_takes_a_replan_work_limit(tmp_path):
                  "-o", str(out)]) == 2  # only with --policy replan
     assert _cli(["simulate", str(SCENARIOS_DIR / "fig6.yaml"), "--policy", "replan",
                  "--work-limit", "0", "-o", str(out)]) == 2
+
+
+def _one_at_a_time_leg():
+    """A leg that moves robot 0 along one heading while robot 1 stays parked
+    at its goal, as a one-robot-at-a-time plan's legs do."""
+    from planner.closedloop.chain import _Leg
+    from planner.control.plan import Piece
+    from planner.control.steps import optimal_steps
+
+    goal = np.array([[0.0, 0.0], [5.0, 0.0]])
+    steps = optimal_steps(np.array([[-3.0, -1.0], [0.0, 0.0]]))
+    return goal, [_Leg(goal, steps, [Piece(j, float(steps.durations[j])) for j in range(steps.eta)])]
+
+
+def test_a_parked_robot_a_millimetre_off_its_goal_stays_parked_in_the_shift():
+    """Re-solved with the others, a parked robot's millimetre of residual
+    sends it along every step of the leg and back (all robots run at full
+    speed in the optimal steps): on the map scene, into the walls beside
+    its parking place. Within ``park`` it stays where it is."""
+    from planner.closedloop.chain import _controls, _shifted, _waypoint_error
+
+    goal, chain = _one_at_a_time_leg()
+    measured = goal + np.array([[-2.9, -0.9], [0.0, 0.001]])  # robot 1 drifted by 1 mm
+    for park, parked in ((0.0, False), (0.005, True)):
+        table = _controls(_shifted(chain, measured, goal, park=park), 2)
+        travel = float(np.sum(np.abs(table.speeds[:, 1]) * table.durations))
+        ends = measured + table.displacement()
+        if parked:
+            assert travel == 0.0 and np.allclose(ends[1], measured[1])
+            assert np.allclose(ends[0], goal[0], atol=1e-9)  # the moving robot still ends on its goal
+            assert _waypoint_error(_shifted(chain, measured, goal, park=park), measured, 2) \
+                == pytest.approx(0.001)
+        else:
+            assert travel > 1.0 and np.allclose(ends, goal, atol=1e-9)
+    # a robot the leg moves is always re-solved, however close it is
+    moved = goal + np.array([[-0.001, 0.0], [0.0, 0.001]])
+    table = _controls(_shifted(chain, moved, goal, park=0.005), 2)
+    assert np.allclose(moved[0] + table.displacement()[0], goal[0], atol=1e-9)
+
+
+def test_the_tail_is_recertified_when_the_first_leg_ends_off_its_waypoint():
+    """The legs after the first were certified between waypoints; a first
+    leg that ends e off its waypoint translates them by up to e, so the
+    first leg alone is checked only while tail_margin >= margin + 2 e."""
+    from planner.closedloop.contact import ContactChecker as _ContactChecker
+    from planner.closedloop.chain import _Leg
+    from planner.closedloop.replan import _Replanner
+    from planner.control.plan import Piece
+    from planner.control.steps import optimal_steps
+
+    goal, chain = _one_at_a_time_leg()
+    sc = Scenario.from_arrays([[-3.0, -1.0], [5.0, 0.0]], [[0.0, 0.0], [5.0, 3.0]], radii=0.1)
+    tail_steps = optimal_steps(np.array([[0.0, 0.0], [0.0, -3.0]]))
+    chain = chain + [_Leg(np.asarray(sc.goals, float), tail_steps, [Piece(0, float(tail_steps.durations[0]))])]
+    replanner = _Replanner(sc, ReplanSettings(period=0.2, margin=0.1), _ContactChecker(sc), seed=0,
+                           tolerance=0.01)
+    replanner.tail_margin = 0.1
+    on_waypoint = np.asarray(sc.starts, float)
+    assert replanner.certify_chain(on_waypoint, chain, 0.1)[1]  # the first leg alone
+    off = on_waypoint + np.array([[0.0, 0.0], [0.0, 0.01]])  # robot 1 parked 1 cm off
+    cert, head = replanner.certify_chain(off, chain, 0.1)
+    assert not head and cert.ok  # the whole chain, re-checked from where it really runs
+    assert replanner.certify_chain(off, chain, 0.05)[1]  # 0.1 >= 0.05 + 2 x 0.01
+
+
+def test_until_a_first_plan_is_found_every_replan_is_a_first_plan():
+    """A first plan missed (here: none exists) is tried again at the next
+    step with the first plan's time limit, not the period's share: nothing
+    has moved yet."""
+    sc = _walled_in()
+    ctl = Controller(sc, period=0.2, time_limit=0.01, initial_time_limit=0.3)
+    records = [ctl.step(t, sc.starts).replan for t in (0.0, 0.2)]
+    assert [r.outcome for r in records] == [Outcome.STOP, Outcome.STOP]
+    for r in records:
+        assert "0.3 s" in r.message and "0.01 s" not in r.message

@@ -23,7 +23,6 @@ MAX_FUNCTION_LINES = 80
 LONG_FUNCTIONS = {
     ("planner.fallback.driver", "plan_fallback"),
     ("planner.fallback.waves", "_schedule_waves"),
-    ("planner.closedloop.feedback", "simulate"),
     ("planner.planfile", "plan_from_dict"),
 }
 

@@ -54,7 +54,8 @@ from ..problem.scenario import Scenario
 from ..control.steps import StepPlan, hull_perimeter_value, optimal_steps
 from .contact import (Contact, ContactChecker as _ContactChecker, check_nonneg as _check_nonneg,
                       check_positive as _check_positive)
-from .replan import replanning_summary, run_replan
+from .controller import run_replan
+from .replan import replanning_summary
 
 __all__ = [
     "Policy",
@@ -444,7 +445,7 @@ def simulate(
     SimulationResult
         The run stops when the feedback controller has arrived, when the
         open-loop table is exhausted, or at 3 x Q(x(0)) (replan: 3 x the
-        larger of Q(x(0)) and the first plan's cost).
+        larger of Q(x(0)) and the first plan's cost, from when it is found).
 
     Raises
     ------
@@ -458,7 +459,7 @@ def simulate(
     >>> round(res.value_at_start, 4), round(res.time_to_goal, 2), res.final_error < 1e-6
     (1.4142, 1.42, True)
     """
-    policy = Policy.parse(policy, "policy")
+    kind: Policy = Policy.parse(policy, "policy")
     dt = _check_positive("dt", dt)
     tolerance = _check_positive("tolerance", tolerance)
     min_dwell = _check_nonneg("min_dwell", min_dwell)
@@ -467,66 +468,72 @@ def simulate(
     if not isinstance(disturbance, Disturbance):
         raise InputError(f"disturbance: expected a Disturbance, got {type(disturbance).__name__}")
     rng, seed_value = _resolve_rng(seed, scenario)
-    if replan is not None and policy is not Policy.REPLAN:
-        raise InputError(f"replan: settings are for the replan policy only, not {policy.value}")
+    if replan is not None and kind is not Policy.REPLAN:
+        raise InputError(f"replan: settings are for the replan policy only, not {kind.value}")
     given = controls is not None
-    if policy is Policy.OPEN_LOOP and controls is None:
+    if kind is Policy.OPEN_LOOP and controls is None:
         from ..pipeline import solve  # solving is the caller's cost only for open loop
         controls = solve(scenario).controls
-    if controls is not None and policy is Policy.OPEN_LOOP and controls.speeds.shape[1] != scenario.n_robots \
+    if controls is not None and kind is Policy.OPEN_LOOP and controls.speeds.shape[1] != scenario.n_robots \
             and len(controls):
         raise InputError(f"controls: speeds have {controls.speeds.shape[1]} columns, "
                          f"scenario has {scenario.n_robots} robots")
 
-    params = {"policy": policy.value, "dt": dt, "tolerance": tolerance, "seed": seed_value,
+    params = {"policy": kind.value, "dt": dt, "tolerance": tolerance, "seed": seed_value,
               "min_dwell": min_dwell, "hysteresis": hysteresis,
               "disturbance": asdict(disturbance)}
-    if policy is Policy.OPEN_LOOP:
+    if kind is Policy.OPEN_LOOP:
         params["controls"] = "given" if given else "solved"  # replayed as given, or solve(scenario)
     goals = np.asarray(scenario.goals, dtype=float).reshape(-1, 2)
     x0 = np.asarray(scenario.starts, dtype=float).reshape(-1, 2) - goals
     q0 = hull_perimeter_value(x0, scenario.max_speeds)
-    # the bound on samples includes the rotations (at max_turn_rate 1e-300 the run never ended)
-    horizon = (_feedback_horizon(q0, scenario.field) if policy is Policy.FEEDBACK
-               else 3.0 * q0 if controls is None else controls.total_time)
-    if horizon / dt > MAX_SAMPLES:
-        turning = scenario.field is not None and scenario.field.turning
-        turns = ("" if policy is not Policy.FEEDBACK or not turning else
-                 f", {horizon - 3.0 * q0:.3g} s of it for turns at field.max_turn_rate "
-                 f"{scenario.field.max_turn_rate:g} rad/s")
-        raise InputError(f"dt: {dt:g} would take {horizon / dt:.3g} samples over {horizon:.6g} s{turns} "
-                         f"(at most {MAX_SAMPLES:g}); use dt >= {horizon / MAX_SAMPLES:.3g}")
+    _check_samples(kind, scenario, q0, dt, controls)
     noise = _Noise(disturbance, scenario.n_robots, rng)
     # Contacts are found relative to the scene's reference point: where the
     # scene sits must not change what touches.
     local = scenario.centered()
     safety = _Safety(_ContactChecker(local))
-    if policy is Policy.REPLAN:
-
+    if kind is Policy.REPLAN:
         (times, xs, headings, speeds, switches, contact), extra = run_replan(
             local, replan, x0=x0, q0=q0, dt=dt, tol=tolerance, noise=noise, safety=safety,
             rng=rng, seed=scenario.planner.seed if seed_value is None else seed_value)
         params["replan"] = extra.pop("settings")
     else:
-        run = _run_feedback if policy is Policy.FEEDBACK else _run_open_loop
+        run = _run_feedback if kind is Policy.FEEDBACK else _run_open_loop
+        field = scenario.field  # one with only a switch cost lets headings jump
         times, xs, headings, speeds, switches, contact = run(
             x0, q0, dt, tolerance, noise, safety, local.goals.reshape(-1, 2),
             controls=controls, min_dwell=min_dwell, hysteresis=hysteresis,
-            bounds=scenario.max_speeds,
-            field_settings=scenario.field if scenario.field is not None and scenario.field.turning
-            else None)  # a field with only a switch cost lets headings jump
-        extra = {"plan_cost": float(q0) if policy is Policy.FEEDBACK else controls.total_time}
+            bounds=scenario.max_speeds, field_settings=field if field is not None and field.turning else None)
+        extra = {"plan_cost": float(q0) if kind is Policy.FEEDBACK or controls is None
+                 else controls.total_time}
 
     errors = np.hypot(xs[..., 0], xs[..., 1]).max(axis=1) if scenario.n_robots else np.zeros(len(xs))
     arrived = np.flatnonzero(errors <= tolerance)
     return SimulationResult(
-        scenario=scenario, policy=policy,
+        scenario=scenario, policy=kind,
         times=_ro(times), positions=_ro(xs + goals[None]),
         headings=_ro(headings), speeds=_ro(np.asarray(speeds).reshape(len(headings), scenario.n_robots)),
         time_to_goal=float(times[arrived[0]]) if len(arrived) else None,
         final_error=float(errors[-1]), value_at_start=float(q0),
         switches=int(switches), first_collision=contact, parameters=params,
         contacts=safety.count, min_clearance=float(safety.min_clearance), **extra)
+
+
+def _check_samples(kind: Policy, scenario: Scenario, q0: float, dt: float,
+                   controls: Controls | None) -> None:
+    """Refuse a ``dt`` that would take more than ``MAX_SAMPLES`` samples over
+    the run's horizon; the bound includes the rotations (at max_turn_rate
+    1e-300 the run never ended)."""
+    horizon = (_feedback_horizon(q0, scenario.field) if kind is Policy.FEEDBACK
+               else 3.0 * q0 if controls is None else controls.total_time)
+    if horizon / dt > MAX_SAMPLES:
+        field = scenario.field
+        turns = ("" if kind is not Policy.FEEDBACK or field is None or field.max_turn_rate is None else
+                 f", {horizon - 3.0 * q0:.3g} s of it for turns at field.max_turn_rate "
+                 f"{field.max_turn_rate:g} rad/s")
+        raise InputError(f"dt: {dt:g} would take {horizon / dt:.3g} samples over {horizon:.6g} s{turns} "
+                         f"(at most {MAX_SAMPLES:g}); use dt >= {horizon / MAX_SAMPLES:.3g}")
 
 
 def _feedback_horizon(q0: float, field_settings) -> float:
