@@ -15,10 +15,10 @@ same noise draws):
 * contact rate: share of runs with at least one contact (true geometry);
 * arrival rate: share of runs in which every robot ends within the
   tolerance of its goal;
-* time to goal / plan cost, mean and worst over the runs that arrived, with
+* time to goal / plan cost, mean, median and worst over the runs that arrived, with
   the cost of the certified plan of the true scene (what open loop replays)
   as the one baseline of all three policies;
-* replan only: fallbacks per run and the worst single replan's wall-clock
+* replan only: fallbacks per run and the worst single replan's wall-clock (``max ms``, per row)
   time against the period (the first plan, made before the robots move, is
   not a replan, nor are the tries of it while no plan is found: robots
   stand still until one is). ``replan-fixed`` is replan without the gain estimate
@@ -121,7 +121,7 @@ def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies
         for sigma in sigmas:
             dist = Disturbance(gain_sigma=sigma, heading_sigma=heading)
             for label, policy, change in policies:
-                contact, arrived, ratio, own, fallbacks = [], [], [], [], []
+                contact, arrived, ratio, own, fallbacks, slowest = [], [], [], [], [], 0.0
                 replan = None if change is None else dataclasses.replace(settings, **change)
                 t0 = time.perf_counter()
                 for sc, seed in usable:
@@ -139,6 +139,7 @@ def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies
                         planned = next((k for k, e in enumerate(r.replans)
                                         if e.outcome is Outcome.PLANNED), len(r.replans))
                         for e in r.replans[planned + 1:] if label == "replan" else ():
+                            slowest = max(slowest, e.planning_time_s)
                             if e.planning_time_s > worst["time"]:
                                 worst.update(time=e.planning_time_s,
                                              where=f"{sc.name} sigma {sigma} seed {seed} t={e.time:.2f} "
@@ -151,6 +152,8 @@ def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies
                                  ratio_max=np.max(ratio) if ratio else math.nan,
                                  own_mean=np.mean(own) if own else math.nan,
                                  fallbacks=np.mean(fallbacks) if fallbacks else math.nan,
+                                 ratio_median=np.median(ratio) if ratio else math.nan,
+                                 slowest_ms=1e3 * slowest if policy == "replan" else math.nan,
                                  seconds=time.perf_counter() - t0))
     return rows, worst
 
@@ -208,11 +211,12 @@ def main():
                           args.tolerance, args.initial_time_limit, sigmas=args.sigmas or (0.05,),
                           policies=[p for p in POLICIES if p[0] == "replan"])
     print(f"\n{'family':<15} {'SIGMA':>5} {'policy':<12} {'runs':>4} {'contact':>7} {'arrive':>6} "
-          f"{'ttg/plan':>8} {'worst':>6} {'ttg/own':>7} {'fallb':>5} {'s':>6}")
+          f"{'ttg/plan':>8} {'median':>6} {'worst':>6} {'ttg/own':>7} {'fallb':>5} {'max ms':>6} {'s':>6}")
     for r in rows:
         print(f"{r['family']:<15} {r['sigma']:>5.2f} {r['policy']:<12} {r['runs']:>4} "
-              f"{r['contact']:>7.2f} {r['arrived']:>6.2f} {r['ratio_mean']:>8.3f} "
-              f"{r['ratio_max']:>6.3f} {r['own_mean']:>7.3f} {r['fallbacks']:>5.2f} {r['seconds']:>6.1f}")
+              f"{r['contact']:>7.2f} {r['arrived']:>6.2f} {r['ratio_mean']:>8.3f} {r['ratio_median']:>6.3f} "
+              f"{r['ratio_max']:>6.3f} {r['own_mean']:>7.3f} {r['fallbacks']:>5.2f} {r['slowest_ms']:>6.0f} "
+              f"{r['seconds']:>6.1f}")
     skipped = {r["family"]: r["skipped"] for r in rows if r["skipped"]}
     if skipped:
         print(f"\nscenarios without a certified plan of the true scene (left out): {skipped}")

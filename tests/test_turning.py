@@ -248,3 +248,21 @@ def test_a_barely_turning_row_is_never_passed_by_lost_digits(w):
         warnings.simplefilter("error")
         cert = certify(sc, ctl)
     assert not cert.ok and cert.min_clearance < 0
+
+
+def test_retarget_falls_back_to_the_least_time_table_when_stretching_cannot_reach():
+    """A robot at top speed whose error lies across the last heading: no
+    stretch of the straight rows gives it the speed, but a longer first row
+    (same headings and rotation) does; the result makes the target."""
+    import scipy.optimize  # noqa: F401  retarget's LP runs only once scipy is loaded
+
+    from planner.control.turning import retarget
+
+    table = Controls([0.0, 0.0, np.pi / 2], [0.1, np.pi / 4, 1.0], [[1.0], [1.0], [1.0]], [0.0, 2.0, 0.0])
+    target = table.displacement() + np.array([[0.1, 0.0]])  # 10 cm more along x
+    out = retarget(table, target, [1.0], 1e-6)
+    assert out is not None
+    assert np.allclose(out.displacement(), target, atol=1e-6)
+    assert np.all(np.abs(out.speeds) <= 1.0 + 1e-9)
+    assert np.allclose(out.turn_rates[out.turn_rates != 0], 2.0)  # the rotation is kept
+    assert np.allclose(out.headings, table.headings[:len(out)])

@@ -46,8 +46,16 @@ def _moves_while_turning(table: Controls) -> bool:
     return bool(np.any(table.speeds[turning] != 0))
 
 
+def _table(leg: _Leg) -> Controls:
+    """The leg's control table, from its steps' speeds (computed once per
+    set of steps and kept: a replan builds the same legs' tables several
+    times, and the tail's legs every period)."""
+    idx = np.array([p.step for p in leg.pieces], dtype=int)
+    return Controls(leg.steps.headings[idx], [p.duration for p in leg.pieces], leg.steps.speeds[:, idx].T)
+
+
 def _controls(chain: list[_Leg], n: int) -> Controls:
-    tables = [Controls.from_schedule(leg.steps, leg.pieces) for leg in chain if leg.pieces]
+    tables = [_table(leg) for leg in chain if leg.pieces]
     return Controls.concatenate(tables) if tables else Controls([], [], np.zeros((0, n)))
 
 

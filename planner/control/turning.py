@@ -136,8 +136,11 @@ def stop_and_turn(controls: Controls, max_turn_rate: float,
 ARC_SAMPLES = 256
 
 
-def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: float, box=None):
-    """Solve the LP of :func:`move_while_turning` on a stop-and-turn table.
+def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: float, box=None,
+                           target=None):
+    """Solve the LP of :func:`move_while_turning` on a stop-and-turn table
+    (or any table whose rotations are kept), for the displacement ``target``
+    (n, 2; default the table's own).
 
     ``box`` (lo, hi), each (n, 2): the offsets from its start each robot's
     centre must stay within (the walls); kept at every row boundary and, in
@@ -155,7 +158,8 @@ def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: 
         return None
     u = np.stack([np.cos(table.headings[S]), np.sin(table.headings[S])], axis=1)  # (m, 2)
     c = heading_integral(table.headings[R], table.turn_rates[R], table.durations[R]).reshape(r, 2)
-    target = table.displacement()  # (n, 2): the motion the stop-and-turn table makes
+    # (n, 2): by default the motion the stop-and-turn table makes
+    target = table.displacement() if target is None else np.asarray(target, dtype=float).reshape(n, 2)
     nv = m + n * m + n * r
     # Variables: T (m), d (n*m, robot-major), e (n*r, robot-major).
     eye_n = identity(n, format="csr")
@@ -237,8 +241,10 @@ def move_while_turning(table: Controls, max_speeds, *, blend: float = 1.0,
     return None if found is None else _blend(table, found, b, blend)
 
 
-def _blend(table: Controls, found, b: np.ndarray, blend: float) -> Controls:
-    """lam * (LP optimum ``found``) + (1 - lam) * ``table`` as a control table."""
+def _blend(table: Controls, found, b: np.ndarray, blend: float, target=None) -> Controls:
+    """lam * (LP optimum ``found``) + (1 - lam) * ``table`` as a control table
+    (its rotation rows' speeds: lam times the LP's), closed onto ``target``
+    (default the table's displacement)."""
     T_lp, d_lp, e_lp = found
     turning = table.turn_rates != 0
     S, R = np.flatnonzero(~turning), np.flatnonzero(turning)
@@ -256,7 +262,7 @@ def _blend(table: Controls, found, b: np.ndarray, blend: float) -> Controls:
     durations[S] = T
     speeds[R] = e.T
     out = Controls(table.headings, durations, speeds, table.turn_rates)
-    out = _close_goal_gap(out, table.displacement(), b)
+    out = _close_goal_gap(out, table.displacement() if target is None else target, b)
     keep = (out.durations > 0) | turning
     return Controls(out.headings[keep], out.durations[keep], out.speeds[keep], out.turn_rates[keep])
 
@@ -282,14 +288,21 @@ def _close_goal_gap(ctl: Controls, target: np.ndarray, b: np.ndarray) -> Control
 #: robots then have speed to spare for the correction), tried in turn.
 STRETCH = (1.0, 1.02, 1.05, 1.1, 1.2, 1.35, 1.5)
 
+#: Seconds for :func:`retarget`'s linear program (a few rows of a few robots).
+RETARGET_LP_S = 0.05
+
 
 def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None:
     """``table`` (rotation rows and headings kept) corrected to make the
     displacement ``target`` (n, 2) to within ``tol``: each robot's
     minimum-norm speed correction, over the straight rows stretched by the
-    least factor in :data:`STRETCH` that leaves the speed for it. None when
-    even the largest does not. A closed loop uses it to keep following a
-    move-while-turning table from a measured position.
+    least factor in :data:`STRETCH` that leaves the speed for it. When
+    none does (an error across the last headings, robots at top speed), the
+    least-time table with the same headings and rotations that makes
+    ``target`` (the linear program of :func:`move_while_turning`: straight
+    rows' durations and displacements, speeds while turning), once scipy's
+    solver is loaded; None when that fails too. A closed loop uses it to
+    keep following a move-while-turning table from a measured position.
 
     Examples
     --------
@@ -308,7 +321,13 @@ def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None
         out = _close_goal_gap(Controls(table.headings, durations, speeds, table.turn_rates), target, b)
         if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol:
             return out
-    return None
+    if "scipy.optimize" not in sys.modules:  # loading it would take a replan's whole period
+        return None
+    found = _lp_move_while_turning(table, b, RETARGET_LP_S, target=target)
+    if found is None:
+        return None
+    out = _blend(table, found, b, 1.0, target)
+    return out if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol else None
 
 
 @dataclass(frozen=True)
