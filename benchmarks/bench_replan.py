@@ -36,6 +36,12 @@ certified it, while the replan policy executes stop-and-turn tables:
 plan). Targets: no contact, >= 95% arrival, time to goal <= 1.2 x plan cost::
 
     .venv/bin/python benchmarks/bench_replan.py --field 2 --seeds 20
+    .venv/bin/python benchmarks/bench_replan.py --field 2 --seeds 20 --work-limit 2000 100
+
+On a loaded machine the first plans (2 s) differ from run to run, and so
+does every ratio; ``--work-limit FIRST REPLAN`` plans in units of work
+instead, so that the runs are the same at any load (the replan times are
+still wall clock).
 
 Targets (issue 15): replan has no contact at SIGMA <= 0.05, arrives in >=
 95% of runs, its time to goal stays within 15% of the plan's cost at SIGMA =
@@ -110,13 +116,17 @@ def scenes(seeds):
     return out
 
 
-def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies=POLICIES):
+def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies=POLICIES,
+        initial_work=None):
     rows, worst = [], {"time": 0.0, "where": ""}
     for family, runs in families:
+        if initial_work is not None:  # the first plans (and the true scene's) in work, not seconds
+            runs = [(sc.with_settings(planner=dataclasses.replace(sc.planner, work_limit=initial_work)), s)
+                    for sc, s in runs]
         plans = {}
         for sc, _ in runs:
             if sc.name not in plans:
-                plans[sc.name] = solve(sc, time_limit=initial_limit)
+                plans[sc.name] = solve(sc, time_limit=initial_limit, work_limit=initial_work)
         usable = [(sc, s) for sc, s in runs if plans[sc.name].success]
         for sigma in sigmas:
             dist = Disturbance(gain_sigma=sigma, heading_sigma=heading)
@@ -191,25 +201,30 @@ def main():
                     help="seconds for the plan of the true scene and replan's first plan")
     ap.add_argument("--field", type=float, metavar="W", default=None,
                     help="a field turning at most W rad/s on the field scenes (replan only)")
+    ap.add_argument("--work-limit", type=int, nargs=2, metavar=("FIRST", "REPLAN"), default=None,
+                    help="plan in work, not seconds: FIRST units for the plan of the true scene "
+                         "and the first plan, REPLAN for each replan (runs then do not depend on "
+                         "the load; only the replan times do)")
     ap.add_argument("--sigmas", type=float, nargs="+", default=None)
     ap.add_argument("--scenes", nargs="+", default=list(FIELD_SCENES), choices=FIELD_SCENES,
                     help="the field scenes to run (with --field)")
     args = ap.parse_args()
     seeds = list(range(args.seeds))
+    first_work, replan_work = args.work_limit or (None, None)
     settings = ReplanSettings(period=args.period, margin=args.margin,
-                              initial_time_limit=args.initial_time_limit)
+                              initial_time_limit=args.initial_time_limit, work_limit=replan_work)
     print(f"{args.seeds} seeds, period {settings.period:g} s, margin {settings.margin:g}, replan "
           f"time limit {settings.time_limit:g} s, heading noise {args.heading_noise:g} rad/sample, "
           f"tolerance {args.tolerance:g}")
     t0 = time.perf_counter()
     if args.field is None:
         rows, worst = run(scenes(seeds), settings, args.heading_noise, args.tolerance,
-                          args.initial_time_limit, sigmas=args.sigmas or SIGMAS)
+                          args.initial_time_limit, sigmas=args.sigmas or SIGMAS, initial_work=first_work)
     else:
         print(f"field: max_turn_rate {args.field:g} rad/s")
         rows, worst = run(field_scenes(seeds, args.field, args.scenes), settings, args.heading_noise,
                           args.tolerance, args.initial_time_limit, sigmas=args.sigmas or (0.05,),
-                          policies=[p for p in POLICIES if p[0] == "replan"])
+                          policies=[p for p in POLICIES if p[0] == "replan"], initial_work=first_work)
     print(f"\n{'family':<15} {'SIGMA':>5} {'policy':<12} {'runs':>4} {'contact':>7} {'arrive':>6} "
           f"{'ttg/plan':>8} {'median':>6} {'worst':>6} {'ttg/own':>7} {'fallb':>5} {'max ms':>6} {'s':>6}")
     for r in rows:
