@@ -267,22 +267,3 @@ def test_retarget_falls_back_to_the_least_time_table_when_stretching_cannot_reac
     assert np.all(np.abs(out.speeds) <= 1.0 + 1e-9)
     assert np.allclose(out.turn_rates[out.turn_rates != 0], 2.0)  # the rotation is kept
     assert np.allclose(out.headings, table.headings[:len(out)])
-
-
-def test_retarget_tilts_the_last_row_for_an_error_across_it():
-    """Robots at top speed, errors across the last heading in opposite
-    directions: no table with the plan's own headings makes the target (the
-    LP finds none), one whose last row is split and tilted by a few degrees
-    does, at a cost of a few milliseconds."""
-    import scipy.optimize  # noqa: F401  retarget's LP runs only once scipy is loaded
-
-    from planner.control.turning import _lp_move_while_turning, retarget
-
-    table = Controls([0.0, np.pi / 2], [np.pi / 4, 1.0], [[1.0, 1.0], [1.0, -1.0]], [2.0, 0.0])
-    target = table.displacement() + np.array([[0.01, 0.0], [-0.01, 0.0]])
-    assert _lp_move_while_turning(table, np.array([1.0, 1.0]), 1.0, target=target) is None
-    out = retarget(table, target, [1.0, 1.0], 1e-6)
-    assert out is not None and np.allclose(out.displacement(), target, atol=1e-6)
-    assert np.all(np.abs(out.speeds) <= 1.0 + 1e-9)
-    assert set(np.abs(out.turn_rates[out.turn_rates != 0])) == {2.0}  # the field's rate
-    assert out.total_time < table.total_time + 0.1

@@ -291,10 +291,6 @@ STRETCH = (1.0, 1.02, 1.05, 1.1, 1.2, 1.35, 1.5)
 #: Seconds for :func:`retarget`'s linear program (a few rows of a few robots).
 RETARGET_LP_S = 0.05
 
-#: Tilts (radians) :func:`retarget` may give the last straight row, tried in
-#: turn, when no table with the plan's own headings makes the target.
-TILTS = (0.05, 0.15, 0.3)
-
 
 def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None:
     """``table`` (rotation rows and headings kept) corrected to make the
@@ -305,12 +301,8 @@ def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None
     least-time table with the same headings and rotations that makes
     ``target`` (the linear program of :func:`move_while_turning`: straight
     rows' durations and displacements, speeds while turning), once scipy's
-    solver is loaded; failing that, the same with the last straight row
-    split in two, tilted by -d and +d (:data:`TILTS`, rotations at the
-    table's rate in between: 3 d / W seconds of turning), which corrects an
-    error across the last heading in either direction. None when even that
-    fails. A closed loop uses it to keep following a move-while-turning
-    table from a measured position.
+    solver is loaded; None when that fails too. A closed loop uses it to
+    keep following a move-while-turning table from a measured position.
 
     Examples
     --------
@@ -331,33 +323,11 @@ def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None
             return out
     if "scipy.optimize" not in sys.modules:  # loading it would take a replan's whole period
         return None
-    for base in [table] + [t for t in (_tilted(table, d) for d in TILTS) if t is not None]:
-        found = _lp_move_while_turning(base, b, RETARGET_LP_S, target=target)
-        if found is None:
-            continue
-        out = _blend(base, found, b, 1.0, target)
-        if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol:
-            return out
-    return None
-
-
-def _tilted(table: Controls, tilt: float) -> Controls | None:
-    """``table`` with its last row, when straight, run as two halves at its
-    heading - ``tilt`` and + ``tilt``, turning at the table's largest rate
-    (speeds 0: the LP may move robots there) to each; None without a
-    rotation row or a straight last row."""
-    rates = np.abs(table.turn_rates)
-    if not len(table) or rates.max() == 0 or table.turn_rates[-1] != 0:
+    found = _lp_move_while_turning(table, b, RETARGET_LP_S, target=target)
+    if found is None:
         return None
-    W = float(rates.max())
-    h, T, v = float(table.headings[-1]), float(table.durations[-1]), table.speeds[-1]
-    zero = np.zeros_like(v)
-    rows = [(h, tilt / W, zero, -W), (h - tilt, T / 2, v, 0.0), (h - tilt, 2 * tilt / W, zero, W),
-            (h + tilt, T / 2, v, 0.0)]
-    return Controls(np.concatenate([table.headings[:-1], [r[0] for r in rows]]),
-                    np.concatenate([table.durations[:-1], [r[1] for r in rows]]),
-                    np.vstack([table.speeds[:-1]] + [r[2][None, :] for r in rows]),
-                    np.concatenate([table.turn_rates[:-1], [r[3] for r in rows]]))
+    out = _blend(table, found, b, 1.0, target)
+    return out if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol else None
 
 
 @dataclass(frozen=True)
