@@ -36,8 +36,8 @@ ROOT = Path(__file__).resolve().parent.parent
 def _redraw(plan, path: Path, frames: int, fps: float, dpi: int) -> None:
     from matplotlib.animation import PillowWriter
 
-    scene = render._movie_scene(plan, frames, dpi)
-    render._write_redrawing(scene, path, PillowWriter(fps=fps), dpi)
+    scene = render.movie._movie_scene(plan, frames, dpi)
+    render.movie._write_redrawing(scene, path, PillowWriter(fps=fps), dpi)
 
 
 def _blit(plan, path: Path, frames: int, fps: float, dpi: int) -> None:

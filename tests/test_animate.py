@@ -66,7 +66,7 @@ def test_each_frame_draws_its_own_picture(tmp_path, fig6_plan):
 
 @pytest.mark.slow
 def test_the_scene_is_built_once_and_moved(fig6_plan):
-    scene = render._movie_scene(fig6_plan, 5, 30)
+    scene = render.movie._movie_scene(fig6_plan, 5, 30)
     fig, bodies = scene.fig, scene.bodies
     radii = fig6_plan.scenario.radii
     np.testing.assert_allclose(bodies.get_widths(), 2 * radii)  # drawn at true size, data units
@@ -104,8 +104,8 @@ def test_the_redrawing_writer_records_the_same_frames(tmp_path, fig6_plan):
     with the Pillow writer: N frames, the same robot positions as the blitted GIF."""
     from matplotlib.animation import PillowWriter
 
-    scene = render._movie_scene(fig6_plan, 4, 30)
-    drawn = render._write_redrawing(scene, tmp_path / "slow.gif", PillowWriter(fps=5), 30)
+    scene = render.movie._movie_scene(fig6_plan, 4, 30)
+    drawn = render.movie._write_redrawing(scene, tmp_path / "slow.gif", PillowWriter(fps=5), 30)
     np.testing.assert_allclose(drawn, scene.positions)
     with Image.open(tmp_path / "slow.gif") as im:
         assert im.n_frames == 4

@@ -144,13 +144,13 @@ def test_eta_above_2_fills_the_top_row_with_the_slices_key(plans):
 
 def test_draw_functions_key_below_or_none(plans):
     plan = plans["fig6"]
-    ax = render._new_figure((4, 4)).subplots()
+    ax = render.canvas._new_figure((4, 4)).subplots()
     assert render.draw_workspace(ax, plan, legend=False).legend is None and ax.get_legend() is None
-    ax = render._new_figure((4, 4)).subplots()
+    ax = render.canvas._new_figure((4, 4)).subplots()
     drawn = render.draw_hull(ax, plan.steps)
     assert ax.get_legend() is drawn.legend and drawn.legend is not None
     space, schedule, _ = render.coordination_view(plan)
-    fig = render._new_figure((8, 4))
+    fig = render.canvas._new_figure((8, 4))
     axes = fig.subplots(1, 2)
     drawing = render.draw_coordination(axes[0], space, schedule)
     assert axes[0].get_legend() is drawing.legend

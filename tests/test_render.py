@@ -32,7 +32,7 @@ CROSSING = Scenario.from_arrays([[-0.5, 1.0], [-1.9, -0.2], [-0.5, -0.1]],
 
 
 def _axes():
-    return render._new_figure((4, 4)).subplots()
+    return render.canvas._new_figure((4, 4)).subplots()
 
 
 @pytest.fixture(scope="module")
@@ -236,7 +236,7 @@ def test_slices_for_eta_above_2_pass_through_the_path():
     space = CoordinationSpace.from_plan(sc, steps)
     panels = render.coordination_panels(3, schedule)
     assert len(panels) >= 2 and all(p.kind == "slice" for p in panels)
-    fig = render._new_figure((12, 4))
+    fig = render.canvas._new_figure((12, 4))
     drawing = render.draw_coordination(fig.subplots(1, len(panels)), space, schedule)
     corners = render.schedule_corners(schedule, 3)
     for panel, line in zip(drawing.panels, drawing.paths):
@@ -338,7 +338,7 @@ def test_gif_has_exactly_the_frames_asked_for(tmp_path, fig6_plan):
 
 
 def test_mp4_without_ffmpeg_names_the_option(tmp_path, fig6_plan, monkeypatch):
-    monkeypatch.setattr(render, "_ffmpeg_available", lambda: False)
+    monkeypatch.setattr(render.output, "_ffmpeg_available", lambda: False)
     with pytest.raises(InputError, match="mp4 needs ffmpeg"):
         render.animate(fig6_plan, tmp_path / "m.mp4")
     assert list(tmp_path.iterdir()) == []
@@ -455,16 +455,16 @@ def test_polygon_region_under_a_rank_one_map_is_strips():
     ell = np.array([[1, 0], [2, 0], [2, 1], [5, 1], [5, 2], [1, 2]], dtype=float)
     region = SimpleNamespace(b=np.array([0.0, 0.5]), A=np.array([[1.0, 0.0], [0.0, 0.0]]),
                              vertices=ell, r=0.0)
-    shape, outlines, boundary = render._polygon_region_outline(region, np.zeros(2), (0, 1), (0, 0, 6, 6))
+    shape, outlines, boundary = render.outlines._polygon_region_outline(region, np.zeros(2), (0, 1), (0, 0, 6, 6))
     assert shape == "strip" and boundary == ()
     (strip,) = outlines  # y = 0.5 crosses only the lower arm, x in [1, 2]
     assert strip[:, 0].min() == pytest.approx(1.0) and strip[:, 0].max() == pytest.approx(2.0)
     region.b = np.array([0.0, 1.5])  # y = 1.5 crosses the whole upper arm, x in [1, 5]
-    _, (strip,), _ = render._polygon_region_outline(region, np.zeros(2), (0, 1), (0, 0, 6, 6))
+    _, (strip,), _ = render.outlines._polygon_region_outline(region, np.zeros(2), (0, 1), (0, 0, 6, 6))
     assert strip[:, 0].min() == pytest.approx(1.0) and strip[:, 0].max() == pytest.approx(5.0)
     u_shape = np.array([[1, 0], [5, 0], [5, 2], [4, 2], [4, 1], [2, 1], [2, 2], [1, 2]], dtype=float)
     region.vertices = u_shape  # y = 1.5 crosses both prongs of a U: two strips
-    _, outlines, _ = render._polygon_region_outline(region, np.zeros(2), (0, 1), (0, 0, 6, 6))
+    _, outlines, _ = render.outlines._polygon_region_outline(region, np.zeros(2), (0, 1), (0, 0, 6, 6))
     spans = sorted((o[:, 0].min(), o[:, 0].max()) for o in outlines)
     np.testing.assert_allclose(spans, [(1, 2), (4, 5)])
 

@@ -79,7 +79,7 @@ def test_submodules_stay_attributes_and_unknown_names_fail():
 
     assert planner.coordination.__name__ == "planner.coordination"  # a subpackage, by attribute
     assert planner.coordination.search.search.__module__ == "planner.coordination.search"  # the module
-    assert planner.render.animate.__module__ == "planner.render"
+    assert planner.render.animate.__module__ == "planner.render.movie"  # a package of modules
     with pytest.raises(AttributeError, match="no attribute 'no_such_thing'"):
         _ = planner.no_such_thing
 
