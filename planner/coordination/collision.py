@@ -54,6 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..budget import Budget
 from ..deadline import Stage, check_deadline, past
 from ..errors import DeadlineExceeded
 from ..problem.scenario import DiskObstacle, PolygonObstacle, Scenario
@@ -401,7 +402,7 @@ def choose_method(scenario: Scenario, lo, hi) -> str:
 
 
 def candidate_pairs(scenario: Scenario, offsets, maps, bounds, *, method: str = "auto",
-                    deadline: float | None = None) -> CandidatePairs:
+                    deadline: float | Budget | None = None) -> CandidatePairs:
     """The pairs that may collide somewhere in the box [0, ``bounds``].
 
     ``offsets`` (n, 2) and ``maps`` (n, 2, eta) give x_i(tau) = offsets[i] +

@@ -35,6 +35,11 @@ Among free schedules fewer heading switches are better: the found staircase
 is shortened by replacing sub-staircases with ones of fewer legs (each
 re-checked exactly) within the time left. The staircase returned is exactly
 the one checked last, leg by leg, through OMPL's motion validator.
+
+The plain-numpy parts live beside it: :mod:`planner.coordination.staircase`
+(staircases and schedules, the counted exact leg checks, the shortcut) and
+:mod:`planner.coordination.trees` (MonotoneRRT's two trees); this module
+wires them into OMPL.
 """
 
 from __future__ import annotations
@@ -54,6 +59,9 @@ from .. import budget as split
 from ..budget import Amount, Budget, Stage, check_deadline, past
 from ..errors import BackendError, DeadlineExceeded, InputError
 from ..control.plan import Piece, count_switches
+from .staircase import (_canonical_staircase, _LegChecks, _shortcut, _staircase, corners_from_schedule,
+                        schedule_from_corners)
+from .trees import _Trees
 
 __all__ = [
     "SearchStatus",
@@ -103,304 +111,6 @@ class SearchResult:
     @property
     def found(self) -> bool:
         return self.status is SearchStatus.FOUND
-
-
-def schedule_from_corners(corners) -> tuple[Piece, ...]:
-    """Pieces of a staircase (m + 1, eta): one per leg, same-axis legs merged."""
-    corners = np.asarray(corners, dtype=float)
-    pieces: list[Piece] = []
-    for a, b in zip(corners[:-1], corners[1:]):
-        d = b - a
-        moved = np.flatnonzero(d)
-        if len(moved) == 0:
-            continue
-        if len(moved) > 1 or d[moved[0]] < 0:
-            raise InputError("corners: not a monotone axis-aligned staircase")
-        j = int(moved[0])
-        if pieces and pieces[-1].step == j:
-            pieces[-1] = Piece(j, pieces[-1].duration + float(d[j]))
-        else:
-            pieces.append(Piece(j, float(d[j])))
-    return tuple(pieces)
-
-
-def corners_from_schedule(schedule, eta: int) -> np.ndarray:
-    """The staircase (m + 1, eta) that applies ``schedule`` from tau = 0."""
-    out = np.zeros((len(schedule) + 1, eta))
-    for q, p in enumerate(schedule):
-        out[q + 1] = out[q]
-        out[q + 1, p.step] += p.duration
-    return out
-
-
-
-
-# ----------------------------------------------------------------- exact core
-class _LegChecks:
-    """Exact leg checks on one coordination space, counted (one unit of
-    work each, charged to ``budget``)."""
-
-    def __init__(self, space: CoordinationSpace, budget: Budget):
-        self.space = space
-        self.budget = budget
-        self.n = 0
-
-    def contact(self, p: np.ndarray, axis: int, sign: float) -> float:
-        self.n += 1
-        self.budget.charge()
-        return self.space._first_contact(p, axis, sign)[0]
-
-    def free(self, p: np.ndarray, axis: int, length: float) -> bool:
-        return self.contact(p, axis, 1.0) >= length - self.space.leg_slack
-
-
-def _staircase(legs: _LegChecks, a: np.ndarray, b: np.ndarray, budget: int, first=None, rank=None):
-    """A free staircase a -> b (a <= b) using each moving axis once.
-
-    Depth-first over axis orders; the point after a set of axes is fixed by
-    the set, so dead sets are remembered. ``first`` is tried first (it
-    merges with the leg before); with ``rank`` (see :func:`_shortcut`) the
-    other axes in the order of the turn from the leg before. Returns
-    corners (without ``a``) or None.
-    """
-    d = b - a
-    axes = [int(j) for j in np.flatnonzero(d > 0)]
-    if not axes:
-        return []
-    if first in axes:
-        axes.remove(first)
-        axes.insert(0, first)
-    dead: set[frozenset] = set()
-    spent = 0
-    path: list[np.ndarray] = []
-
-    def dfs(p, done: frozenset, prev):
-        nonlocal spent
-        if len(done) == len(axes):
-            return True
-        order = [j for j in axes if j not in done]
-        if rank is not None and prev is not None:
-            order.sort(key=lambda j: rank([prev, j]))
-        if prev in order:  # keep going along the same axis if it is still open
-            order.remove(prev)
-            order.insert(0, prev)
-        for j in order:
-            nxt = done | {j}
-            if nxt in dead or spent >= budget:
-                continue
-            spent += 1
-            if legs.free(p, j, d[j]):
-                q = p.copy()
-                q[j] = b[j]
-                path.append(q)
-                if dfs(q, nxt, j):
-                    return True
-                path.pop()
-            dead.add(nxt)
-        return False
-
-    if dfs(a.copy(), frozenset(), first):
-        path[-1] = b.copy()
-        return path
-    return None
-
-
-def _shortcut(legs: _LegChecks, corners: np.ndarray, deadline: Budget, budget: int,
-              patience: int = 3, rank=None) -> np.ndarray:
-    """Fewer legs: replace sub-staircases by free ones using each axis once.
-
-    From each corner i, scan k = i + 2, i + 3, ... and keep the farthest k
-    whose sub-staircase i -> k can be replaced by fewer legs (each new leg
-    checked exactly); stop scanning after ``patience`` failed attempts in a
-    row. Such passes repeat while they improve; then one pass tries every k
-    from the far end down (slower, finds long shortcuts), time permitting.
-
-    ``rank`` (a function of the sequence of axes the legs run along, e.g.
-    the rotation a field needs for those headings) vetoes a replacement that
-    ranks the staircase higher, the legs on either side included (their
-    turns change too): fewer legs, never more rotation.
-    """
-    pts = [c.copy() for c in corners]
-
-    def legs_between(i, k):
-        return len(schedule_from_corners(np.array(pts[i:k + 1])))
-
-    def lower(i, k, sub) -> bool:
-        if rank is None:
-            return True  # fewer legs: checked before the staircase was searched
-        lo, hi = max(i - 1, 0), min(k + 2, len(pts))
-        old = [p.step for p in schedule_from_corners(np.array(pts[lo:hi]))]
-        new = [p.step for p in schedule_from_corners(np.array(pts[lo:i + 1] + sub + pts[k + 1:hi]))]
-        return rank(new) <= rank(old) + 1e-12
-
-    def one_pass(farthest_first: bool) -> bool:
-        nonlocal pts
-        improved = False
-        i = 0
-        while i < len(pts) - 2 and not past(deadline):
-            prev = None
-            if i > 0:
-                dd = pts[i] - pts[i - 1]
-                prev = int(np.argmax(dd)) if dd.max() > 0 else None
-            best, fails = None, 0
-            ks = range(len(pts) - 1, i + 1, -1) if farthest_first else range(i + 2, len(pts))
-            for k in ks:
-                if past(deadline):
-                    break
-                if np.count_nonzero(pts[k] - pts[i] > 0) >= legs_between(i, k):
-                    continue
-                sub = _staircase(legs, pts[i], pts[k], budget, first=prev, rank=rank)
-                if sub is not None:
-                    if lower(i, k, sub):  # fewer legs that rank higher are no failure
-                        best, fails = (k, sub), 0
-                        if farthest_first:
-                            break
-                elif not farthest_first:
-                    fails += 1
-                    if fails >= patience:
-                        break
-            if best is not None:
-                k, sub = best
-                pts = pts[: i + 1] + sub + pts[k + 1:]
-                improved = True
-            i += 1
-        return improved
-
-    # Cheap forward passes first, then one thorough farthest-first pass.
-    while not past(deadline) and one_pass(False):
-        pass
-    one_pass(True)
-    return np.array(pts)
-
-
-# ------------------------------------------------------------------ the planner
-class _Trees:
-    """The two trees of the monotone RRT, plain numpy data: the start tree
-    (root 0) grows up, the goal tree (root T) down, each only toward
-    dominated samples. :meth:`run` resumes the same trees on a later call."""
-
-    def __init__(self, legs: _LegChecks, rng: np.random.Generator):
-        self.legs, self.rng = legs, rng
-        self.T = np.array(legs.space.bounds)
-        self.eta = len(self.T)
-        self.back_max = 0.01 * float(self.T.max())
-        self.min_move = 1e-3 * float(self.T.max())
-        self.budget = None  #: the slice of the current run() call
-        self.iterations = 0
-        self.trees = []
-        for root in (np.zeros(self.eta), self.T.copy()):
-            nodes = np.empty((256, self.eta))
-            nodes[0] = root
-            self.trees.append({"nodes": nodes, "n": 1, "parent": [-1]})
-
-    @staticmethod
-    def add(tree, p, parent) -> int:
-        if tree["n"] == len(tree["nodes"]):
-            tree["nodes"] = np.concatenate([tree["nodes"], np.empty_like(tree["nodes"])])
-        tree["nodes"][tree["n"]] = p
-        tree["parent"].append(parent)
-        tree["n"] += 1
-        return tree["n"] - 1
-
-    @staticmethod
-    def branch(tree, idx) -> list:
-        out = []
-        while idx >= 0:
-            out.append(tree["nodes"][idx])
-            idx = tree["parent"][idx]
-        return out
-
-    def walk(self, tree, up: bool, parent: int, q, passes: int):
-        """Greedy staircase from node ``parent`` toward q: axes in random
-        order, each leg as far as the first contact allows (stopping a
-        hair short), several passes. Returns the new node indices and
-        whether q itself was reached."""
-        p = tree["nodes"][parent].copy()
-        sign = 1.0 if up else -1.0
-        new = []
-        for _ in range(passes):
-            if past(self.budget):
-                break
-            delta = sign * (q - p)
-            axes = [int(j) for j in np.flatnonzero(delta > 0)]
-            if not axes:
-                return new, True
-            self.rng.shuffle(axes)
-            moved = False
-            for j in axes:
-                s = self.legs.contact(p, j, sign)
-                if s >= delta[j]:
-                    step = delta[j]
-                else:
-                    step = s - min(0.5 * s, self.back_max)
-                    if step < self.min_move:
-                        continue
-                p = p.copy()
-                p[j] = q[j] if step == delta[j] else p[j] + sign * step
-                parent = self.add(tree, p, parent)
-                new.append(parent)
-                moved = True
-            if not moved:
-                break
-        return new, bool(((q - p) * sign <= 0).all())
-
-    @staticmethod
-    def nearest(nodes, q, up: bool):
-        ok = (nodes <= q).all(axis=1) if up else (nodes >= q).all(axis=1)
-        cand = np.flatnonzero(ok)
-        if len(cand) == 0:
-            return None
-        return int(cand[np.argmin(np.abs(nodes[cand] - q).sum(axis=1))])
-
-    def extend(self, tree, up: bool, q):
-        near = self.nearest(tree["nodes"][: tree["n"]], q, up)
-        if near is None:
-            return []
-        return self.walk(tree, up, near, q, passes=2)[0]
-
-    def try_connect(self, tree, up: bool, new, other):
-        """Walk from the newest node of ``tree`` to the nearest node of
-        ``other`` on its far side; a walk that arrives joins the trees."""
-        if not new:
-            return None
-        idx = new[-1]
-        p = tree["nodes"][idx]
-        onodes = other["nodes"][: other["n"]]
-        o = self.nearest(onodes, p, not up)
-        if o is None:
-            return None
-        target = onodes[o].copy()
-        steps, arrived = self.walk(tree, up, idx, target, passes=self.eta + 1)
-        if not arrived:
-            return None
-        end = steps[-1] if steps else idx
-        mine = self.branch(tree, end)  # from the joint back to this tree's root
-        theirs = self.branch(other, o)  # from the joint back to the other root
-        if up:
-            return np.array(mine[::-1] + theirs[1:])
-        return np.array(theirs[::-1] + mine[1:])
-
-    def run(self, stop, budget: Budget):
-        """Grow the trees until they join (the corners, 0 to T), ``stop()``
-        or ``budget`` runs out (None)."""
-        self.budget = budget
-        start_tree, goal_tree = self.trees
-        T, eta, rng = self.T, self.eta, self.rng
-        while not stop() and not past(budget):
-            self.iterations += 1
-            budget.charge()
-            up = self.iterations % 2 == 1
-            tree, other = (start_tree, goal_tree) if up else (goal_tree, start_tree)
-            if rng.random() < 0.05:
-                q = T.copy() if up else np.zeros(eta)
-            else:
-                q = rng.random(eta) * T
-            new = self.extend(tree, up, q)
-            if new:
-                found = self.try_connect(tree, up, new, other)
-                if found is not None:
-                    return found
-        return None
 
 
 def _make_monotone_rrt(ob, og):
@@ -799,16 +509,6 @@ def _termination(ob, budget: Budget):
     return ob.timedPlannerTerminationCondition(min(max(seconds, 0.0), 1e9))
 
 
-def _canonical_staircase(points: np.ndarray) -> np.ndarray:
-    """Turn a monotone polyline into a staircase (axes in index order per segment)."""
-    out = [points[0]]
-    for a, b in zip(points[:-1], points[1:]):
-        p = a.copy()
-        for j in np.flatnonzero(b != a):
-            p = p.copy()
-            p[j] = b[j]
-            out.append(p)
-    return np.array(out)
 
 
 def _describe(space: CoordinationSpace, flat) -> str:

@@ -23,7 +23,8 @@ smaller root of a quadratic for disks, linear crossings for walls, and the
 first entry into each edge's capsule for polygons (plus containment at the
 leg start). :meth:`CoordinationSpace.first_contact` and
 :meth:`CoordinationSpace.leg_is_free` are exact up to floating-point
-rounding; they share no code with :mod:`planner.certificate`.
+rounding; they share no code with :mod:`planner.certificate`. The regions
+as data, and the closed forms, are in :mod:`planner.coordination.regions`.
 
 Pairs that cannot collide anywhere in the box are pruned once, at
 construction (:mod:`planner.coordination.collision` finds the candidates).
@@ -38,9 +39,8 @@ coordinates.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
-from typing import Union
+from typing import cast
 
 import numpy as np
 
@@ -49,8 +49,10 @@ from .._geometry import point_segment_distance as _point_segment_distance
 from ..budget import Budget
 from ..deadline import Stage, check_deadline, over
 from ..errors import InputError
-from ..problem.scenario import Scenario
+from ..problem.scenario import PolygonObstacle, Scenario
 from ..control.steps import StepPlan, optimal_steps
+from .regions import (EllipticRegion, HalfSpaceRegion, LegContact, PolygonRegion, Region, _capsule_entry,
+                      _crossing_parity, _is_convex)
 
 __all__ = [
     "CoordinationSpace",
@@ -71,152 +73,6 @@ POINT_ROBOT_RADIUS = 1e-9
 WALL_MARGIN = 1e-12
 
 _WALL_NAMES = ("xmin", "ymin", "xmax", "ymax")
-
-
-
-
-@dataclass(frozen=True, eq=False)
-class EllipticRegion:
-    """{tau : |c + M tau| < r}: robot ``i`` meets robot / disk obstacle ``k``.
-
-    ``kind`` is ``"robot"`` (``k`` a robot index) or ``"disk"`` (``k`` an
-    index into ``scenario.obstacles``). ``c`` (2,), ``M`` (2, eta).
-    """
-
-    kind: str
-    i: int
-    k: int
-    c: np.ndarray
-    M: np.ndarray
-    r: float
-
-    def contains(self, tau) -> np.ndarray:
-        """Whether tau (..., eta) lies in the open region."""
-        d = self.c + np.asarray(tau, dtype=float) @ self.M.T
-        return np.einsum("...k,...k->...", d, d) < self.r * self.r
-
-
-@dataclass(frozen=True, eq=False)
-class PolygonRegion:
-    """Robot ``i`` (centre ``b + A tau``, radius ``r``) meets polygon ``k``
-    (index into ``scenario.obstacles``; ``vertices`` (m, 2) counter-clockwise)."""
-
-    i: int
-    k: int
-    vertices: np.ndarray
-    b: np.ndarray
-    A: np.ndarray
-    r: float
-
-    kind = "polygon"
-
-    def contains(self, tau) -> np.ndarray:
-        x = self.b + np.asarray(tau, dtype=float) @ self.A.T
-        flat = x.reshape(-1, 1, 2)
-        a, e = self.vertices, np.roll(self.vertices, -1, axis=0)
-        inside = _crossing_parity(flat, a[None], e[None]).sum(axis=1) % 2 == 1
-        dist = _point_segment_distance(flat, a[None], e[None]).min(axis=1)
-        return (inside | (dist < self.r)).reshape(x.shape[:-1])
-
-
-@dataclass(frozen=True, eq=False)
-class HalfSpaceRegion:
-    """{tau : g + a . tau > 0}: robot ``i`` crosses workspace wall ``wall``
-    (``"xmin"``, ``"ymin"``, ``"xmax"`` or ``"ymax"``). ``a`` (eta,)."""
-
-    i: int
-    wall: str
-    g: float
-    a: np.ndarray
-
-    kind = "wall"
-
-    def contains(self, tau) -> np.ndarray:
-        return self.g + np.asarray(tau, dtype=float) @ self.a > 0
-
-
-Region = Union[EllipticRegion, PolygonRegion, HalfSpaceRegion]
-
-
-@dataclass(frozen=True)
-class LegContact:
-    """Where a leg first enters a collision region.
-
-    ``distance`` along the leg (``inf`` when it never does), and the region
-    (``None`` when it never does).
-    """
-
-    distance: float
-    region: Region | None
-
-
-def _cross2(a, b):
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def _crossing_parity(p, a, e):
-    """1 where the ray from p in +x crosses edge a->e (half-open rule)."""
-    ya, ye = a[..., 1], e[..., 1]
-    straddle = (ya > p[..., 1]) != (ye > p[..., 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xc = a[..., 0] + (p[..., 1] - ya) * (e[..., 0] - a[..., 0]) / (ye - ya)
-    return (straddle & (xc > p[..., 0])).astype(int)
-
-
-def _disk_entry(p, m, r2):
-    """First s >= 0 with |p + s m|^2 < r2 (open disk), inf if none.
-
-    Vectorized over leading axes; p, m (..., 2), r2 (...). Stable roots
-    (no cancellation): for an approaching motion the entry is c / q.
-    """
-    a = np.einsum("...k,...k->...", m, m)
-    b = 2.0 * np.einsum("...k,...k->...", p, m)
-    c = np.einsum("...k,...k->...", p, p) - r2
-    disc = b * b - 4.0 * a * c
-    out = np.full(np.shape(c), np.inf)
-    hit = (b < 0) & (disc > 0)
-    q = 0.5 * (-b[hit] + np.sqrt(disc[hit]))  # > 0
-    out[hit] = np.maximum(c[hit] / q, 0.0)
-    out[c < 0] = 0.0
-    return out
-
-
-def _is_convex(vertices) -> bool:
-    v = np.asarray(vertices, float)
-    e = np.roll(v, -1, axis=0) - v
-    return bool((_cross2(e, np.roll(e, -1, axis=0)) >= 0).all())
-
-
-def _slab_interval(alpha, beta, lo, hi):
-    """Open interval of s with lo < alpha + beta s < hi, as (s_lo, s_hi)."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s1 = (lo - alpha) / beta
-        s2 = (hi - alpha) / beta
-    s_lo = np.where(beta > 0, s1, s2)
-    s_hi = np.where(beta > 0, s2, s1)
-    still = beta == 0
-    inside = (lo < alpha) & (alpha < hi)
-    s_lo = np.where(still, np.where(inside, -np.inf, np.inf), s_lo)
-    s_hi = np.where(still, np.where(inside, np.inf, -np.inf), s_hi)
-    return s_lo, s_hi
-
-
-def _capsule_entry(p, m, a, e, r):
-    """First s >= 0 at which p + s m is within distance < r of segment a-e."""
-    d = e - a
-    length = np.hypot(d[..., 0], d[..., 1])
-    t = d / length[..., None]
-    nrm = np.stack([-t[..., 1], t[..., 0]], axis=-1)
-    pa = p - a
-    u_lo, u_hi = _slab_interval(np.einsum("...k,...k->...", pa, t),
-                                np.einsum("...k,...k->...", m, t), 0.0, length)
-    w_lo, w_hi = _slab_interval(np.einsum("...k,...k->...", pa, nrm),
-                                np.einsum("...k,...k->...", m, nrm), -r, r)
-    s_lo = np.maximum(np.maximum(u_lo, w_lo), 0.0)
-    s_hi = np.minimum(u_hi, w_hi)
-    rect = np.where(s_lo < s_hi, s_lo, np.inf)
-    r2 = r * r
-    return np.minimum(rect, np.minimum(_disk_entry(pa, m, r2), _disk_entry(p - e, m, r2)))
 
 
 class CoordinationSpace:
@@ -247,7 +103,7 @@ class CoordinationSpace:
     """
 
     def __init__(self, scenario: Scenario, steps: StepPlan, robot_pairs, disk_pairs,
-                 polygon_pairs, prune: str, *, deadline: float | None = None):
+                 polygon_pairs, prune: str, *, deadline: float | Budget | None = None):
         self.scenario = scenario
         self.steps = steps
         self.prune = prune
@@ -301,9 +157,9 @@ class CoordinationSpace:
             [np.zeros(0)], [np.zeros((0, eta))]
         ws = local.workspace
         if ws is not None:
-            for side, (nrm, h) in enumerate((((-1, 0), -ws.xmin), ((0, -1), -ws.ymin),
-                                             ((1, 0), ws.xmax), ((0, 1), ws.ymax))):
-                nrm = np.array(nrm, float)
+            for side, (outward, h) in enumerate((((-1, 0), -ws.xmin), ((0, -1), -ws.ymin),
+                                                 ((1, 0), ws.xmax), ((0, 1), ws.ymax))):
+                nrm = np.array(outward, float)
                 g = self._s @ nrm - h + radii
                 a = np.einsum("k,ikj->ij", nrm, A)
                 # A wall the robot cannot reach anywhere in the box is dropped.
@@ -387,7 +243,7 @@ class CoordinationSpace:
         flat -= len(self._R2)
         if flat < len(self._poly_pair):
             i, k = map(int, self._poly_pair[flat])
-            return PolygonRegion(i, k, self.scenario.obstacles[k].vertices,
+            return PolygonRegion(i, k, cast(PolygonObstacle, self.scenario.obstacles[k]).vertices,
                                  self.offsets[i], self.maps[i], float(self.scenario.radii[i]))
         flat -= len(self._poly_pair)
         return HalfSpaceRegion(int(self._wall_robot[flat]), _WALL_NAMES[self._wall_side[flat]],
@@ -550,7 +406,7 @@ class CoordinationSpace:
                                np.abs(self.maps[robots]).max(axis=1) > tol,
                                np.abs(self._wall_a) > tol]).reshape(-1, self.eta)
 
-    def blocking_region(self, deadline: float | None = None) -> Region | None:
+    def blocking_region(self, deadline: float | Budget | None = None) -> Region | None:
         """A region that alone meets every monotone path from 0 to T, if one
         is found (a proof that no free optimal schedule exists), else None.
 
@@ -603,7 +459,7 @@ class CoordinationSpace:
         hit = np.flatnonzero(blocks)
         return self._region(cand[hit[0]]) if len(hit) else None
 
-    def trapping_regions(self, corner: str = "start", deadline: float | None = None):
+    def trapping_regions(self, corner: str = "start", deadline: float | Budget | None = None):
         """Regions that trap the start (or goal) corner, if found: a proof
         that no free monotone path exists. Else None.
 
@@ -654,7 +510,7 @@ class CoordinationSpace:
             out.append(self._region(flat))
         return tuple(out)
 
-    def cells_prove_blocked(self, resolution: int, deadline: float | None = None) -> bool | None:
+    def cells_prove_blocked(self, resolution: int, deadline: float | Budget | None = None) -> bool | None:
         """Whether a grid of cells proves that no free monotone path exists.
 
         Split the box into ``resolution`` cells per axis. A closed cell that
@@ -693,11 +549,11 @@ class CoordinationSpace:
             cell = fronts[side].pop()
             step = 1 if side == 0 else -1
             for j in range(eta):
-                nxt = list(cell)
-                nxt[j] += step
-                if not 0 <= nxt[j] < N:
+                moved = list(cell)
+                moved[j] += step
+                if not 0 <= moved[j] < N:
                     continue
-                nxt = tuple(nxt)
+                nxt = tuple(moved)
                 if nxt in seen[side]:
                     continue
                 seen[side].add(nxt)
