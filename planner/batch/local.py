@@ -31,6 +31,7 @@ def _new_pool(workers: int) -> ProcessPoolExecutor:
     # forkserver: workers fork from a clean server that has imported the
     # planner once, so a pool restarted after a crash starts in milliseconds
     # and no driver thread is ever forked.
+    ctx: multiprocessing.context.BaseContext
     try:
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["planner.batch", "planner.coordination.search",
@@ -176,7 +177,7 @@ class _LocalRuns:
         _kill_pool(self.pool)
         # The rest of the pool's futures fail too; collect what finished.
         futures_wait(list(self.inflight), timeout=10.0)
-        innocent = []
+        innocent: list[RunSpec] = []
         for fut, (spec, _, _) in list(self.inflight.items()):
             try:
                 row = fut.result(timeout=0)

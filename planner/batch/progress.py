@@ -28,6 +28,8 @@ class _Progress:
             self._write(f"planner batch: {skipped} of {total} runs already done, skipped\n")
 
     def _write(self, text: str) -> None:
+        if self.stream is None:
+            return
         try:
             self.stream.write(text)
             self.stream.flush()

@@ -145,8 +145,8 @@ def _base_keys(paths: Sequence[Path]) -> list[str]:
         if len(members) == 1:
             continue
         depth = max(len(paths[i].parts) for i in members)
-        for k in range(1, depth + 1):
-            labels = ["__".join(paths[i].parts[-k - 1:-1] + (paths[i].stem,)) for i in members]
+        for up in range(1, depth + 1):
+            labels = ["__".join(paths[i].parts[-up - 1:-1] + (paths[i].stem,)) for i in members]
             if len(set(labels)) == len(labels):
                 break
         else:  # same folder, same stem: x.yaml and x.yml

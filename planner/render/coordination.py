@@ -117,7 +117,7 @@ def schedule_corners(schedule, eta: int) -> np.ndarray:
 
 def _legs(corners: np.ndarray):
     """(axis, start, end) of every leg of positive length, same-axis runs merged."""
-    legs = []
+    legs: list[tuple[int, np.ndarray, np.ndarray]] = []
     for a, b in zip(corners[:-1], corners[1:]):
         moved = np.flatnonzero(b != a)
         if not len(moved):

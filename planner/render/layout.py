@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .._atomic import write_atomically
 from .canvas import _add_key, _check_plan, _new_figure, _replay
-from .coordination import (MAX_SLICES, CoordinationDrawing, coordination_key, coordination_panels,
-                           coordination_view, draw_coordination)
+from .coordination import (MAX_SLICES, CoordinationDrawing, CoordinationPanel, coordination_key,
+                           coordination_panels, coordination_view, draw_coordination)
 from .hull import draw_hull
 from .output import FIGURE_FORMATS, check_output
 from .workspace import draw_workspace
@@ -45,7 +46,7 @@ def figure(plan, *, dt: float | None = None, coordination: bool = True, max_slic
     plan = _check_plan(plan)
     steps = plan.steps
     traj = _replay(plan, dt)
-    panels = ()
+    panels: tuple[CoordinationPanel, ...] = ()
     if coordination:
         space, schedule, label = coordination_view(plan, leg)
         panels = coordination_panels(space.eta, schedule, max_slices=max_slices)
@@ -65,7 +66,7 @@ def figure(plan, *, dt: float | None = None, coordination: bool = True, max_slic
         keys = [fig.add_subplot(top[1, 0]), fig.add_subplot(top[1, 1])]
         c_key = [fig.add_subplot(top[:, 2])]
         c_axes = [fig.add_subplot(bottom[q]) for q in range(p)]
-    drawn = {"workspace": draw_workspace(ws_ax, plan, trajectory=traj, legend=keys[0])}
+    drawn: dict[str, Any] = {"workspace": draw_workspace(ws_ax, plan, trajectory=traj, legend=keys[0])}
     rel = np.asarray(traj.positions, dtype=float) - np.asarray(plan.scenario.goals)[None]
     drawn["hull"] = draw_hull(hull_ax, steps, relative_paths=rel, legend=keys[1])
     if p:

@@ -210,7 +210,7 @@ def animate(plan, path, *, fps: float = 20.0, frames: int = 80, dpi: int = 90) -
 def _ffmpeg_writer(fps: float):
     from matplotlib.animation import FFMpegWriter
 
-    return FFMpegWriter(fps=fps)
+    return FFMpegWriter(fps=fps)  # type: ignore[arg-type]  # stubs say int; ffmpeg takes any rate
 
 
 def _write_redrawing(scene: _MovieScene, path, writer, dpi: int) -> np.ndarray:

@@ -86,16 +86,16 @@ def _clip_halfplane(poly: np.ndarray, v, s, *, lower: bool) -> np.ndarray:
 def _line_in(box: np.ndarray, v, s) -> np.ndarray:
     """The segment of the line v.t = s inside the convex polygon ``box``."""
     f = box @ v - s
-    pts = []
+    found = []
     for q in range(len(box)):
         p0, p1, f0, f1 = box[q], box[(q + 1) % len(box)], f[q], f[(q + 1) % len(box)]
         if f0 == 0:
-            pts.append(p0)
+            found.append(p0)
         elif (f0 < 0 < f1) or (f1 < 0 < f0):
-            pts.append(p0 + (p1 - p0) * (f0 / (f0 - f1)))
-    if len(pts) < 2:
+            found.append(p0 + (p1 - p0) * (f0 / (f0 - f1)))
+    if len(found) < 2:
         return np.zeros((0, 2))
-    pts = np.array(pts)
+    pts = np.array(found)
     d = np.array([-v[1], v[0]])
     proj = pts @ d
     return pts[[int(np.argmin(proj)), int(np.argmax(proj))]]

@@ -115,6 +115,7 @@ def draw_workspace(ax, plan, *, trajectory=None, dt: float | None = None,
         ax.add_patch(walls)
     obstacles = []
     for o, obs in enumerate(sc.obstacles):
+        patch: Any  # a Circle or a Polygon
         if hasattr(obs, "center"):
             patch = Circle(tuple(obs.center), obs.radius, facecolor=OBSTACLE_COLOUR, edgecolor="black",
                            linewidth=0.6, gid=f"obstacle:{o}")
