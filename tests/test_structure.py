@@ -1,5 +1,6 @@
 """The package's shape, read statically (ast, nothing imported): imports run
-one way (no cycles between planner's modules) and functions stay short.
+one way (no cycles between planner's modules), each binding is imported by
+one module, and modules and functions stay short.
 
 Each known exception belongs to another piece of work and is listed here so
 the list can only shrink: a listed exception that no longer occurs fails too.
@@ -25,6 +26,26 @@ LONG_FUNCTIONS = {
     ("planner.fallback.waves", "_schedule_waves"),
     ("planner.closedloop.feedback", "simulate"),
     ("planner.planfile", "plan_from_dict"),
+}
+
+#: Lines a module may have, docstrings and comments included.
+MAX_MODULE_LINES = 800
+
+#: Modules over the limit whose split belongs to another change. Remove an
+#: entry once it is split.
+LONG_MODULES = {
+    "planner.problem.scenario",
+    "planner.closedloop.replan",
+    "planner.cli",
+    "planner.certificate",
+}
+
+#: Each compiled binding or heavy library, and the one place allowed to
+#: import it (a package: any of its modules), so a binding change touches it alone.
+BINDINGS = {
+    "ompl": "planner.coordination.search",
+    "fcl": "planner.coordination.collision",
+    "matplotlib": "planner.render",
 }
 
 #: Import cycles held together by imports inside functions, owned elsewhere
@@ -189,3 +210,34 @@ def test_no_function_over_the_limit(limit):
     new = {k: v for k, v in found.items() if k not in LONG_FUNCTIONS}
     assert new == {}, f"functions over {limit} lines (split them along their seams)"
     assert LONG_FUNCTIONS - set(found) == set(), "split functions still listed: remove them"
+
+
+def _module_lines(module: str) -> int:
+    return len(MODULES[module].read_text(encoding="utf-8").splitlines())
+
+
+@pytest.mark.parametrize("limit", [MAX_MODULE_LINES])
+def test_no_module_over_the_limit(limit):
+    found = {m: n for m in MODULES if (n := _module_lines(m)) > limit}
+    new = {m: n for m, n in found.items() if m not in LONG_MODULES}
+    assert new == {}, f"modules over {limit} lines (split them by concept)"
+    assert LONG_MODULES - set(found) == set(), "split modules still listed: remove them"
+
+
+def _imported_roots(module: str) -> set[str]:
+    """The top-level names of what ``module`` imports, from anywhere in it."""
+    roots = set()
+    for node in ast.walk(_tree(module)):
+        if isinstance(node, ast.Import):
+            roots.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            roots.add(node.module.split(".")[0])
+    return roots
+
+
+@pytest.mark.parametrize("binding", sorted(BINDINGS))
+def test_one_place_imports_each_binding(binding):
+    owner = BINDINGS[binding]
+    users = {m for m in MODULES if binding in _imported_roots(m)}
+    assert users, f"nothing imports {binding}: update BINDINGS"
+    assert {m for m in users if m != owner and not m.startswith(owner + ".")} == set()
