@@ -21,8 +21,8 @@ from .cluster import _connect, _run_dask
 from .local import _run_local
 from .ompl_logs import write_ompl_logs
 from .progress import _Progress
-from .records import OMPL_DIR, RESULTS_CSV, RUNS_DIR, _record_path, _remove_stale_temporaries, load_records, \
-    write_results_csv
+from .records import (OMPL_DIR, RESULTS_CSV, RUNS_DIR, _record_path, _remove_stale_temporaries, load_records,
+                      write_results_csv)
 from .runs import RunSpec, collect_scenarios, plan_runs
 
 __all__ = ["BatchResult", "run_batch"]
