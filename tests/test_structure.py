@@ -34,9 +34,7 @@ MAX_MODULE_LINES = 800
 #: Modules over the limit whose split belongs to another change. Remove an
 #: entry once it is split.
 LONG_MODULES = {
-    "planner.problem.scenario",
     "planner.closedloop.replan",
-    "planner.cli",
     "planner.certificate",
 }
 
