@@ -31,7 +31,6 @@ MAX_MODULE_LINES = 800
 #: Modules over the limit whose split belongs to another change. Remove an
 #: entry once it is split.
 LONG_MODULES = {
-    "planner.closedloop.replan",
     "planner.certificate",
 }
 
