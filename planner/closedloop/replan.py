@@ -193,7 +193,7 @@ class ReplanSettings:
     >>> ReplanSettings(period=0)
     Traceback (most recent call last):
     ...
-    planner.errors.InputError: period: must be > 0, got 0
+    planner.errors.InputError: period: must be a finite number > 0, got int 0
     """
 
     period: float = 0.2
