@@ -47,14 +47,11 @@ BINDINGS = {
 CYCLES: set[frozenset[str]] = set()
 
 #: Modules that still import planner modules inside functions, left to the
-#: changes splitting them (render, batch, coordination.space; closedloop/).
-#: Remove an entry once its imports sit at module level.
+#: change splitting closedloop/. Remove an entry once its imports sit at
+#: module level.
 HIDDEN_IMPORTS = {
-    "planner.batch",
     "planner.closedloop.feedback",
     "planner.closedloop.replan",
-    "planner.coordination.space",
-    "planner.render",
 }
 
 #: The only modules that import by name at run time (importlib), for start-up:
