@@ -8,7 +8,7 @@ The JSON field names are a contract with controllers and other tools::
     path_lower_bound, lower_bound_gap,
     model_cost {total, moving, rotating, switches, switch_cost},
     robots [{name, start, goal, radius, max_speed}], obstacles, workspace, planner, field,
-    map, cell, origin, map_sha256 (a scene from a map file),
+    map, map_relative, cell, origin, map_sha256 (a scene from a map file),
     steps [{duration, heading, speeds}], schedule [{step, duration}],
     controls [{heading, duration, speeds, turn_rate}], stats {planner, time_s,
     collision_checks, switches, seed, ...}, legs, waypoints
@@ -23,11 +23,13 @@ the optimal steps and checks them against the stored ones.
 A scene read from a map file (``map:``, :class:`planner.problem.maps.MapSource`)
 is not embedded polygon by polygon (a map has tens of thousands, and writing
 them took longer than planning): the file names the map instead (``map``:
-its absolute path, ``cell``, ``origin``, ``map_sha256``: the hash of its
-bytes; ``version`` 2, which older readers refuse) and lists only the
-obstacles the scenario listed itself. :func:`read_plan` rebuilds the
-polygons from the map and refuses the file when the map is missing or its
-bytes differ. Files of version 1 (every polygon listed) stay readable.
+its absolute path, ``map_relative``: its path relative to the plan file's
+folder, ``cell``, ``origin``, ``map_sha256``: the hash of its bytes;
+``version`` 2, which older readers refuse) and lists only the obstacles the
+scenario listed itself. :func:`read_plan` rebuilds the polygons from the
+map, found beside the plan file first (``map_relative``: a folder holding
+both can be moved), then at ``map``, and refuses the file when the map is
+missing or its bytes differ. Files of version 1 (every polygon listed) stay readable.
 
 Every write is atomic: the text is produced in full first, written to a
 temporary file in the target directory and moved into place with
@@ -40,7 +42,9 @@ from __future__ import annotations
 import enum
 import json
 import math
+import os
 from dataclasses import asdict, is_dataclass, replace
+from pathlib import Path
 from typing import Mapping
 
 import numpy as np
@@ -53,6 +57,7 @@ from .errors import InputError, PlanFileError, ScenarioError
 from .control.cost import CostModel
 from .control.plan import Controls, Leg, Piece
 from .result import Plan, Stats, Status
+from .problem.maps import map_digest
 from .problem.scenario import DiskObstacle, PolygonObstacle, Scenario, parse_scenario
 from .control.steps import optimal_steps
 
@@ -113,13 +118,14 @@ def scenario_to_dict(scenario: Scenario, *, by_reference: bool = False) -> dict:
     listed = scenario.obstacles if source is None else written_obstacles(scenario)
     obstacles: list = [None] * len(listed)
     polys = []
+    verts = []
     for k, obs in enumerate(listed):
         if isinstance(obs, DiskObstacle):
             obstacles[k] = {"center": _floats(obs.center), "radius": float(obs.radius)}
         else:
             polys.append(k)
+            verts.append(obs.vertices)
     if polys:  # every vertex to a list at once (a map has tens of thousands of polygons)
-        verts = [listed[k].vertices for k in polys]
         flat = _floats(np.concatenate(verts))
         start = 0
         for k, v in zip(polys, verts):
@@ -159,8 +165,12 @@ def _field_to_dict(settings):
             "switch_cost": float(settings.switch_cost)}
 
 
-def plan_to_dict(plan: Plan) -> dict:
-    """The plan file content as plain JSON values."""
+def plan_to_dict(plan: Plan, *, folder=None) -> dict:
+    """The plan file content as plain JSON values.
+
+    ``folder``: where the file will be (:func:`write_plan`); a map the plan
+    names is then also recorded relative to it (``map_relative``), so a
+    folder holding both the plan and its map can be moved or copied."""
     if not isinstance(plan, Plan):
         raise InputError(f"plan: expected a planner.Plan, got {type(plan).__name__}")
     steps, ctl = plan.steps, plan.controls
@@ -193,6 +203,7 @@ def plan_to_dict(plan: Plan) -> dict:
         "planner": sc["planner"],
         "field": sc["field"],
         **{key: sc[key] for key in _MAP_KEYS if key in sc},
+        **_relative_map(sc.get("map"), folder),
         "steps": _steps_rows(steps),
         "schedule": [{"step": int(p.step), "duration": float(p.duration), "leg": int(p.leg)}
                      for p in plan.schedule],
@@ -206,6 +217,17 @@ def plan_to_dict(plan: Plan) -> dict:
                                for p in leg.schedule]} for leg in plan.legs],
         "waypoints": _jsonable(list(plan.waypoints)),
     }
+
+
+def _relative_map(path: str | None, folder) -> dict:
+    """``{"map_relative": ...}``: the map's path relative to ``folder``
+    (with ``/``), or nothing (no map, no folder, or another drive)."""
+    if path is None or folder is None:
+        return {}
+    try:
+        return {"map_relative": Path(os.path.relpath(path, os.path.abspath(folder))).as_posix()}
+    except ValueError:  # Windows: the map is on another drive
+        return {}
 
 
 def _steps_rows(steps) -> list:
@@ -273,7 +295,7 @@ def write_plan(plan: Plan, path, *, certified: bool = False) -> None:
     >>> read_plan(path).status.value
     'optimal'
     """
-    data = plan_to_dict(plan)
+    data = plan_to_dict(plan, folder=os.path.dirname(os.path.abspath(path)))
     if not certified:
         _check_leaves_certified(plan)
     try:
@@ -403,8 +425,47 @@ def _pieces(rows, key: str, eta_of) -> tuple[Piece, ...]:
     return tuple(out)
 
 
-def plan_from_dict(data: Mapping) -> Plan:
-    """Rebuild a :class:`Plan` from plan file content (see :func:`read_plan`)."""
+def plan_from_dict(data: Mapping, *, folder=None) -> Plan:
+    """Rebuild a :class:`Plan` from plan file content (see :func:`read_plan`).
+
+    ``folder``: the plan file's folder; a map the file names is looked for
+    there first, at ``map_relative`` (see :func:`_map_candidates`)."""
+    status, message = _header(data)
+    scenario = _embedded_scenario(data, _scenario_mapping(data), folder)
+    n = scenario.n_robots
+    steps = optimal_steps(scenario.displacements, scenario.max_speeds)
+    _check_steps(steps, _rows(data, "steps"), "steps", STEPS_TOL * scenario.scale)
+    legs = _legs(data, scenario)
+    if legs:
+        def eta_of(leg):
+            if not 0 <= leg < len(legs):
+                return None
+            return legs[leg].steps.eta
+    else:
+        def eta_of(leg):
+            return steps.eta if leg == 0 else None
+    schedule = _pieces(_rows(data, "schedule"), "schedule", eta_of)
+    controls = _controls(_rows(data, "controls"), n)
+    stats = _stats(data.get("stats") or {})
+    raw_waypoints = data.get("waypoints") or []
+    if not isinstance(raw_waypoints, list):
+        raise PlanFileError("waypoints: expected a list of configurations")
+    waypoints = tuple(_points(w, f"waypoints[{k}]", n) for k, w in enumerate(raw_waypoints))
+    path_bound = _num(data.get("path_lower_bound", 0.0), "path_lower_bound")
+    _check_consistent(data, status, scenario, steps, legs, schedule, controls, waypoints,
+                      path_bound)
+    plan = Plan(status, message, scenario, steps, schedule, controls, stats,
+                legs, waypoints, path_bound)
+    if status.collision_free:
+        cert = certify(scenario, controls)
+        if not cert.ok:
+            raise PlanFileError(f"status: {status.value}, but the certificate rejects the controls: "
+                                f"{cert.violations[0]}")
+    return plan
+
+
+def _header(data) -> tuple[Status, str]:
+    """The format, version, status and message of plan file content."""
     if not isinstance(data, Mapping):
         raise PlanFileError("expected a JSON object at the top level")
     if data.get("format", FORMAT) != FORMAT:
@@ -424,21 +485,25 @@ def plan_from_dict(data: Mapping) -> Plan:
     message = _get(data, "message")
     if not isinstance(message, str):
         raise PlanFileError("message: expected a string")
+    return status, message
 
+
+def _scenario_mapping(data: Mapping) -> dict:
+    """The embedded scenario's keys, as a scenario file has them."""
     mapping = {"name": _get(data, "name"), "robots": _get(data, "robots"),
                "obstacles": data.get("obstacles") or [], "workspace": data.get("workspace")}
     if data.get("description"):
         mapping["description"] = data["description"]
-    if data.get("planner") is not None:
-        mapping["planner"] = data["planner"]
-    if data.get("field") is not None:
-        mapping["field"] = data["field"]
-    scenario = _embedded_scenario(data, mapping)
-    n = scenario.n_robots
+    for key in ("planner", "field"):
+        if data.get(key) is not None:
+            mapping[key] = data[key]
+    return mapping
 
-    steps = optimal_steps(scenario.displacements, scenario.max_speeds)
-    _check_steps(steps, _rows(data, "steps"), "steps", STEPS_TOL * scenario.scale)
+
+def _legs(data: Mapping, scenario: Scenario) -> tuple[Leg, ...]:
+    """The ``legs``, each leg's steps recomputed and checked."""
     legs = []
+    n = scenario.n_robots
     for q, row in enumerate(_rows(data, "legs") if data.get("legs") else []):
         where = f"legs[{q}]."
         a = _points(_get(row, "start", where), f"{where}start", n)
@@ -447,17 +512,11 @@ def plan_from_dict(data: Mapping) -> Plan:
         _check_steps(leg_steps, _rows(row, "steps"), where + "steps", STEPS_TOL * scenario.scale)
         leg_pieces = _pieces(_rows(row, "schedule"), where + "schedule", lambda _, eta=leg_steps.eta: eta)
         legs.append(Leg(a, b, leg_steps, leg_pieces))
-    if legs:
-        def eta_of(leg):
-            if not 0 <= leg < len(legs):
-                return None
-            return legs[leg].steps.eta
-    else:
-        def eta_of(leg):
-            return steps.eta if leg == 0 else None
-    schedule = _pieces(_rows(data, "schedule"), "schedule", eta_of)
+    return tuple(legs)
 
-    rows = _rows(data, "controls")
+
+def _controls(rows: list, n: int) -> Controls:
+    """The ``controls`` rows of ``n`` robots."""
     headings, durations, table, rates = [], [], [], []
     for k, row in enumerate(rows):
         where = f"controls[{k}]."
@@ -465,9 +524,11 @@ def plan_from_dict(data: Mapping) -> Plan:
         durations.append(_num(_get(row, "duration", where), where + "duration"))
         table.append(_num_list(_get(row, "speeds", where), where + "speeds", n))
         rates.append(_num(row.get("turn_rate", 0.0), where + "turn_rate"))
-    controls = Controls(headings, durations, np.array(table).reshape(len(rows), n), rates)
+    return Controls(headings, durations, np.array(table).reshape(len(rows), n), rates)
 
-    raw_stats = data.get("stats") or {}
+
+def _stats(raw_stats) -> Stats:
+    """The ``stats`` mapping: the standard fields checked, the rest kept as extras."""
     if not isinstance(raw_stats, Mapping):
         raise PlanFileError("stats: expected a mapping")
     extra = {k: v for k, v in raw_stats.items() if k not in _STATS_FIELDS}
@@ -477,32 +538,18 @@ def plan_from_dict(data: Mapping) -> Plan:
     time_s = _num(raw_stats.get("time_s", 0.0), "stats.time_s")
     if time_s < 0:
         raise PlanFileError("stats.time_s: must be >= 0")
-    stats = Stats(planner=planner_name, time_s=time_s,
-                  collision_checks=_count(raw_stats.get("collision_checks", 0), "stats.collision_checks"),
-                  switches=_count(raw_stats.get("switches", 0), "stats.switches"),
-                  seed=_count(raw_stats.get("seed", 0), "stats.seed"), extra=extra)
-    raw_waypoints = data.get("waypoints") or []
-    if not isinstance(raw_waypoints, list):
-        raise PlanFileError("waypoints: expected a list of configurations")
-    waypoints = tuple(_points(w, f"waypoints[{k}]", n) for k, w in enumerate(raw_waypoints))
-    path_bound = _num(data.get("path_lower_bound", 0.0), "path_lower_bound")
-    _check_consistent(data, status, scenario, steps, tuple(legs), schedule, controls, waypoints,
-                      path_bound)
-    plan = Plan(status, message, scenario, steps, tuple(schedule), controls, stats,
-                tuple(legs), waypoints, path_bound)
-    if status.collision_free:
-        cert = certify(scenario, controls)
-        if not cert.ok:
-            raise PlanFileError(f"status: {status.value}, but the certificate rejects the controls: "
-                                f"{cert.violations[0]}")
-    return plan
+    return Stats(planner=planner_name, time_s=time_s,
+                 collision_checks=_count(raw_stats.get("collision_checks", 0), "stats.collision_checks"),
+                 switches=_count(raw_stats.get("switches", 0), "stats.switches"),
+                 seed=_count(raw_stats.get("seed", 0), "stats.seed"), extra=extra)
 
 
-def _embedded_scenario(data: Mapping, mapping: dict) -> Scenario:
+def _embedded_scenario(data: Mapping, mapping: dict, folder=None) -> Scenario:
     """The scenario of a plan file; a map it names is read again, and must
     be there with the same bytes."""
     if "map" in data:
         mapping.update({key: data[key] for key in _MAP_KEYS[:3] if key in data})
+        mapping["map"] = _find_map(data, folder)
         mapping.pop("workspace", None)  # the map's border
     try:
         scenario = parse_scenario(mapping)
@@ -516,10 +563,39 @@ def _embedded_scenario(data: Mapping, mapping: dict) -> Scenario:
         raise PlanFileError(f"map: {source.path} is not the map this plan was made on (its sha256 "
                             f"{source.sha256[:12]}... differs from map_sha256 "
                             f"{str(_plain(data.get('map_sha256')))[:12]}...)")
-    ws = data.get("workspace")
-    if source is not None and ws is not None and ws != [float(v) for v in scenario.workspace.bounds]:
+    ws, border = data.get("workspace"), scenario.workspace
+    if source is not None and ws is not None and border is not None \
+            and ws != [float(v) for v in border.bounds]:
         raise PlanFileError("workspace: is not the border of the map the file names")
     return scenario
+
+
+def _map_candidates(data: Mapping, folder) -> list[str]:
+    """Where the map a plan file names may be, in the order tried: its path
+    relative to the plan file's ``folder`` (``map_relative``, which
+    :func:`write_plan` records), then its absolute path (``map``)."""
+    relative = data.get("map_relative")
+    if relative is not None and (not isinstance(relative, str) or not relative.strip()):
+        raise PlanFileError("map_relative: expected a path relative to the plan file's folder")
+    candidates = [] if relative is None or folder is None else [os.path.join(folder, relative)]
+    if isinstance(data["map"], str):
+        candidates.append(data["map"])
+    return candidates
+
+
+def _find_map(data: Mapping, folder):
+    """The first of :func:`_map_candidates` that holds the map with the
+    recorded ``map_sha256``; else the first that exists (then, or when
+    none does, reading or the hash check refuses the file, naming it)."""
+    existing = [path for path in _map_candidates(data, folder) if os.path.isfile(path)]
+    for path in existing:
+        try:
+            with open(path, "rb") as handle:
+                if map_digest(handle.read()) == data.get("map_sha256"):
+                    return path
+        except OSError:
+            continue
+    return existing[0] if existing else data["map"]
 
 
 def _check_consistent(data, status, scenario, steps, legs, schedule, controls, waypoints,
@@ -653,7 +729,7 @@ def _plan_from_text(text: str, path: str) -> Plan:
     except RecursionError:
         raise PlanFileError(f"{path}: nested too deeply to be a plan file") from None
     try:
-        return plan_from_dict(data)
+        return plan_from_dict(data, folder=os.path.dirname(os.path.abspath(path)))
     except PlanFileError as exc:
         raise PlanFileError(f"{path}: {exc}") from None
     except RecursionError:

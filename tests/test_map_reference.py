@@ -78,11 +78,8 @@ def test_every_reader_refuses_a_missing_or_changed_map(tunnel_plan, tmp_path, da
     data["map"] = str(map_copy)
     if damage == "missing":
         map_copy.unlink()
-    else:  # one more blocked cell: other polygons, another hash
-        text = map_copy.read_text().splitlines()
-        row = next(k for k, line in enumerate(text) if "." in line and k > 3)
-        text[row] = text[row].replace(".", "@", 1)
-        map_copy.write_text("\n".join(text) + "\n")
+    else:
+        _change_one_cell(map_copy)
     moved.write_text(json.dumps(data))
     for args in (["render", moved, "-o", tmp_path / "f.png"],
                  ["export", moved, "--rate", 10, "-o", tmp_path / "cmd.csv"]):
@@ -92,6 +89,55 @@ def test_every_reader_refuses_a_missing_or_changed_map(tunnel_plan, tmp_path, da
         assert "map: " in res.stderr and str(map_copy) in res.stderr
         assert ("not the map this plan was made on" in res.stderr) == (damage == "changed")
     assert not (tmp_path / "f.png").exists() and not (tmp_path / "cmd.csv").exists()
+
+
+def _change_one_cell(path: Path) -> None:
+    """One more blocked cell: other polygons, another hash."""
+    text = path.read_text().splitlines()
+    row = next(k for k, line in enumerate(text) if "." in line and k > 3)
+    text[row] = text[row].replace(".", "@", 1)
+    path.write_text("\n".join(text) + "\n")
+
+
+def test_a_folder_holding_a_plan_and_its_map_can_be_moved(tunnel_plan, tmp_path):
+    folder, out = tunnel_plan
+    data = json.loads(out.read_text())
+    assert data["map_relative"] == "maps/tunnel.map"
+    moved = tmp_path / "elsewhere"
+    (moved / "maps").mkdir(parents=True)
+    (moved / "maps" / "tunnel.map").write_bytes(Path(data["map"]).read_bytes())
+    # the absolute path now names a map that is not there: only the relative one can serve
+    data["map"] = str(tmp_path / "gone" / "tunnel.map")
+    (moved / "plan.json").write_text(json.dumps(data))
+    plan = read_plan(moved / "plan.json")
+    assert plan.scenario.map_source.path == str(moved / "maps" / "tunnel.map")
+    assert plan.scenario.map_source.sha256 == data["map_sha256"]
+    assert np.array_equal(plan.controls.durations, read_plan(out).controls.durations)
+    res = cli("export", moved / "plan.json", "--rate", 10, "-o", tmp_path / "cmd.csv")
+    assert res.returncode == 0, res.stderr
+    again = tmp_path / "again.json"  # written elsewhere: relative to its own folder
+    write_plan(plan, again)
+    assert json.loads(again.read_text())["map_relative"] == "elsewhere/maps/tunnel.map"
+
+
+def test_a_relative_map_with_other_bytes_falls_back_to_the_absolute_one(tunnel_plan, tmp_path):
+    _, out = tunnel_plan
+    data = json.loads(out.read_text())
+    (tmp_path / "maps").mkdir()
+    wrong = tmp_path / "maps" / "tunnel.map"
+    wrong.write_bytes(Path(data["map"]).read_bytes())
+    _change_one_cell(wrong)
+    (tmp_path / "plan.json").write_text(json.dumps(data))
+    plan = read_plan(tmp_path / "plan.json")  # the absolute path still holds the right bytes
+    assert plan.scenario.map_source.path == data["map"]
+    data["map"] = str(tmp_path / "gone.map")  # now neither: refused, naming the one found
+    (tmp_path / "plan.json").write_text(json.dumps(data))
+    with pytest.raises(InputError, match=f"map: {wrong} is not the map this plan was made on"):
+        read_plan(tmp_path / "plan.json")
+    data["map_relative"] = 3
+    (tmp_path / "plan.json").write_text(json.dumps(data))
+    with pytest.raises(InputError, match="map_relative: expected a path"):
+        read_plan(tmp_path / "plan.json")
 
 
 def test_version_1_files_that_list_every_polygon_stay_readable(tunnel_plan, tmp_path):

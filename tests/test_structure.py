@@ -24,7 +24,6 @@ LONG_FUNCTIONS = {
     ("planner.fallback.driver", "plan_fallback"),
     ("planner.fallback.waves", "_schedule_waves"),
     ("planner.closedloop.feedback", "simulate"),
-    ("planner.planfile", "plan_from_dict"),
 }
 
 #: Import cycles held together by imports inside functions, owned elsewhere
