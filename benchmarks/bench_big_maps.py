@@ -22,14 +22,22 @@ Printed per family, goals and n: certified plans / instances where the BFS
 plan exists (and how many instances), the median planner cost / BFS
 one-at-a-time cost over the certified ones, the median cost / the planner's
 own certified one-at-a-time plan, the median cost / the lower bound
-max(perim/4, max_i L_i / b_i), and the worst overrun of solve() past T;
-then those medians by n over all families, and for n >= 16 (issue 22 item 3). Run the same command with ``PYTHONPATH`` pointing at an older tree
+max(perim/4, max_i L_i / b_i), and the worst overrun of solve() past T (its
+start-up, the imports it does not charge, aside); then those medians by n over all families, and for n >= 16 (issue 22 item 3). Run the same command with ``PYTHONPATH`` pointing at an older tree
 for a before/after table.
 
     .venv/bin/python benchmarks/bench_big_maps.py                    # the full table, ~10 min
     .venv/bin/python benchmarks/bench_big_maps.py --families maze rooms --robots 8 16
     .venv/bin/python benchmarks/bench_big_maps.py --single 20        # one robot, far pairs
     .venv/bin/python benchmarks/bench_big_maps.py --write 10000      # writing a plan of 1e4 rows
+    .venv/bin/python benchmarks/bench_big_maps.py --families ost003d --robots 64 --check-gaps
+
+``--check-gaps`` also prints, per instance, the places whose gap between
+two consecutive deadline checks took the most CPU time (``time.process_time``,
+which the load hardly changes, unlike the overrun): a stage overruns by at
+most its largest gap, so this is the load-independent measure of whether
+every stage checks the budget often enough. The last gap (``solve
+returned``) is from the last check to the return.
 
 Timings are wall clock on a shared machine: noisy.
 """
@@ -37,6 +45,7 @@ Timings are wall clock on a shared machine: noisy.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 from collections import deque
 from pathlib import Path
@@ -44,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from planner import Scenario, certify, solve
+from planner.budget import CheckGaps, tracing_checks
 from planner.problem.generate import generate_map_scenario
 from planner.problem.maps import GridMap, load_map
 
@@ -173,13 +183,36 @@ def instances(grid: GridMap, obstacles, n: int, local: int, seeds):
         yield sc, bfs_one_at_a_time(grid, starts, goals)
 
 
+#: Set by ``--check-gaps``: print the largest gaps between deadline checks.
+GAPS = {"on": False, "worst": 0.0}
+
+
+def print_gaps(gaps: CheckGaps, wall: float, limit: float, deadline: float) -> None:
+    """The three places whose gap between deadline checks took the most CPU time."""
+    worst = gaps.worst(3)
+    GAPS["worst"] = max(GAPS["worst"], worst[0][1].cpu if worst else 0.0)
+    print(f"    overrun {wall - limit:+.3f} s; largest gaps between deadline checks (cpu s / wall s):")
+    for where, gap in worst:
+        print(f"      {gap.cpu:7.3f} / {gap.wall:7.3f}  {gap.since} -> {where} ({gap.count} checks)")
+    late = gaps.after(deadline)
+    if late:
+        print("    checked after the deadline (checks, cpu s since the deadline): "
+              + "; ".join(f"{where} {count} {cpu:.3f}" for where, count, cpu in late))
+
+
 def run(sc: Scenario, limit: float, why: list | None = None, out: dict | None = None
         ) -> tuple[bool, float, float]:
     """Plan, re-certify; ``out`` gets the planner, the plan's lower bound
     and its own one-at-a-time cost (None when it did not certify one)."""
-    t0 = time.perf_counter()
-    plan = solve(sc, time_limit=limit, seed=0)
-    wall = time.perf_counter() - t0
+    with tracing_checks() if GAPS["on"] else _nothing() as gaps:
+        t0 = time.perf_counter()
+        plan = solve(sc, time_limit=limit, seed=0)
+        if gaps is not None:
+            gaps.tick("solve returned")
+        # imports (the first plan to reach a stage) are outside the clock
+        wall = time.perf_counter() - t0 - plan.stats.extra.get("startup_s", 0.0)
+    if gaps is not None:
+        print_gaps(gaps, wall, limit, t0 + plan.stats.extra.get("startup_s", 0.0) + limit)
     ok = plan.success and certify(sc, plan.controls).ok
     if not ok and why is not None:
         why.append(plan.message)
@@ -187,6 +220,11 @@ def run(sc: Scenario, limit: float, why: list | None = None, out: dict | None = 
         out.update(planner=plan.stats.planner, lower=plan.lower_bound,
                    one=plan.stats.extra.get("one_at_a_time_cost"))
     return ok, plan.cost if ok else float("nan"), wall
+
+
+@contextlib.contextmanager
+def _nothing():
+    yield None
 
 
 def _median(values) -> str:
@@ -324,13 +362,18 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=5.0)
     ap.add_argument("--single", type=int, default=0, help="instead: this many one-robot far pairs per large map")
     ap.add_argument("--write", type=int, default=0, help="instead: write a plan of this many rows")
+    ap.add_argument("--check-gaps", action="store_true",
+                    help="also print each plan's largest CPU gaps between deadline checks")
     args = ap.parse_args()
+    GAPS["on"] = args.check_gaps
     if args.write:
         write_times(args)
     elif args.single:
         single(args)
     else:
         table(args)
+    if args.check_gaps:
+        print(f"largest CPU gap between two deadline checks: {GAPS['worst']:.3f} s")
 
 
 if __name__ == "__main__":

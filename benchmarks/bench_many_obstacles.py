@@ -21,7 +21,10 @@ median of ``--repeat`` runs, with the ratio old / new:
 Then the whole command, ``planner plan --time-limit T`` for T in 1 and 5,
 is timed as a subprocess (its own line of stage times: reading, which the
 budget covers, and writing, which names the map instead of listing its
-40 000 polygons; ``--only-command`` runs just these). Timings are wall
+40 000 polygons; ``--only-command`` runs just these; ``--check-gaps`` adds
+their four largest gaps between two deadline checks in CPU seconds, which
+the load hardly changes: a stage overruns by at most its largest gap).
+Timings are wall
 clock on a shared machine: noisy; the ratios are the point.
 """
 
@@ -95,14 +98,30 @@ def old_json_lines(data):
         return _atomic.json_lines(data)
 
 
-def command(scenario_path: Path, limit: float, out: Path) -> str:
+#: ``planner plan`` with the gaps between its deadline checks traced
+#: (``--check-gaps``): the four largest, in CPU seconds, on stderr.
+TRACED = """import sys
+from planner.budget import tracing_checks
+from planner.cli import main
+with tracing_checks() as gaps:
+    code = main(sys.argv[1:])
+    gaps.tick("command returned")
+for where, gap in gaps.worst(4):
+    print(f"gap {gap.cpu:.3f} cpu s / {gap.wall:.3f} wall s  {gap.since} -> {where} ({gap.count} checks)",
+          file=sys.stderr)
+sys.exit(code)
+"""
+
+
+def command(scenario_path: Path, limit: float, out: Path, check_gaps: bool = False) -> str:
     t = time.perf_counter()
-    res = subprocess.run([sys.executable, "-m", "planner", "plan", str(scenario_path),
-                          "--time-limit", str(limit), "-o", str(out)],
+    res = subprocess.run([sys.executable, *(["-c", TRACED] if check_gaps else ["-m", "planner"]), "plan",
+                          str(scenario_path), "--time-limit", str(limit), "-o", str(out)],
                          capture_output=True, text=True)
     wall = time.perf_counter() - t
     line = (res.stdout or res.stderr).strip().splitlines()[0] if (res.stdout or res.stderr) else ""
-    return f"  plan --time-limit {limit:g}: exit {res.returncode}, {wall:.2f} s wall; {line[:160]}"
+    gaps = "".join(f"\n    {g}" for g in res.stderr.splitlines() if g.startswith("gap "))
+    return f"  plan --time-limit {limit:g}: exit {res.returncode}, {wall:.2f} s wall; {line[:160]}{gaps}"
 
 
 def main(argv=None) -> int:
@@ -112,13 +131,17 @@ def main(argv=None) -> int:
     ap.add_argument("--no-command", action="store_true", help="skip the whole-command runs")
     ap.add_argument("--only-command", action="store_true",
                     help="only the whole-command runs (the old paths above take minutes under load)")
+    ap.add_argument("--check-gaps", action="store_true",
+                    help="the whole-command runs print their largest CPU gaps between deadline checks")
+    ap.add_argument("--limits", type=float, nargs="+", default=[1.0, 5.0],
+                    help="the whole-command runs' time limits")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         path = write_map(folder, args.size)
         if args.only_command:
-            for limit in (1.0, 5.0):
-                print(command(path, limit, folder / f"out{limit:g}.json"))
+            for limit in args.limits:
+                print(command(path, limit, folder / f"out{limit:g}.json", args.check_gaps))
             return 0
         t = time.perf_counter()
         sc = load_scenario(path)
@@ -149,8 +172,8 @@ def main(argv=None) -> int:
         for name, old, new in rows:
             print(f"  {name:30s} old {old:8.3f} s  new {new:8.3f} s  ratio old/new {old / new:7.1f}")
         if not args.no_command:
-            for limit in (1.0, 5.0):
-                print(command(path, limit, folder / f"out{limit:g}.json"))
+            for limit in args.limits:
+                print(command(path, limit, folder / f"out{limit:g}.json", args.check_gaps))
     return 0
 
 

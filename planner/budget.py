@@ -55,13 +55,17 @@ from __future__ import annotations
 
 import enum
 import math
+import sys
 import time
-from dataclasses import dataclass
+from collections import deque
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import Iterator
 
 from .errors import DeadlineExceeded
 
-__all__ = ["Amount", "Budget", "Limit", "Stage", "as_budget", "check_deadline", "deadline_after",
-           "over", "past",
+__all__ = ["Amount", "Budget", "CheckGaps", "Limit", "Stage", "as_budget", "check_deadline",
+           "deadline_after", "over", "past", "tracing_checks",
            "DEFAULT_WORK_LIMIT", "WORK_PER_SECOND"]
 
 
@@ -89,6 +93,7 @@ class Stage(str, enum.Enum):
     STRAIGHT_LINES = "straight-line check"  #: the repeated in-order schedule's test
     TURNING = "turning"
     GROUPED = "grouped legs"
+    ONE_AT_A_TIME = "one-at-a-time legs"  #: building the found one-at-a-time plan's legs
     MAP_READING = "map reading"
 
 
@@ -211,6 +216,8 @@ class Budget:
     def exhausted(self) -> Limit | None:
         """Which of this budget's own limits is reached (work first: it is
         the one that does not depend on the machine), or None."""
+        if _TRACE is not None:
+            _TRACE.tick()
         if self.allowance is not None and self.spent >= self.allowance:
             return Limit.WORK
         if self.deadline is not None and time.perf_counter() > self.deadline:
@@ -219,7 +226,7 @@ class Budget:
 
     def charge(self, units: int = 1) -> None:
         """Spend ``units`` of work here and in every budget this was cut from."""
-        b = self
+        b: Budget | None = self
         while b is not None:
             b.spent += units
             b = b._parent
@@ -235,7 +242,7 @@ class Budget:
         """Move the deadline of this budget and of every budget it was cut
         from ``seconds`` later: time that is not the planning's (importing
         a stage's modules, :mod:`planner.warmup`)."""
-        b = self
+        b: Budget | None = self
         while b is not None:
             if b.deadline is not None:
                 b.deadline += seconds
@@ -334,6 +341,8 @@ def past(deadline: "float | Budget | None") -> bool:
     """
     if isinstance(deadline, Budget):
         return deadline.exhausted() is not None
+    if _TRACE is not None and deadline is not None:
+        _TRACE.tick()
     return deadline is not None and time.perf_counter() > deadline
 
 
@@ -374,5 +383,119 @@ def check_deadline(deadline: "float | Budget | None", stage: Stage, units: int =
     """
     if isinstance(deadline, Budget):
         deadline.check(stage, units)
-    elif deadline is not None and time.perf_counter() > deadline:
+    elif deadline is not None and past(deadline):
         raise DeadlineExceeded(stage)
+
+
+# ------------------------------------------------- gaps between deadline checks
+@dataclass
+class Gap:
+    """The largest gap that ended at one place: the CPU seconds
+    (:func:`time.process_time`, which other processes do not inflate much),
+    the wall seconds, and where the gap began (``module:function:line``)."""
+
+    cpu: float = 0.0
+    wall: float = 0.0
+    since: str = ""
+    count: int = 0
+
+
+@dataclass
+class CheckGaps:
+    """The time between consecutive deadline checks, by the place of the
+    check that ended it (``module:function``; :func:`tracing_checks`).
+
+    A stage stops within one gap of its deadline, so the largest gap bounds
+    its overrun; the CPU seconds of a gap hardly depend on the load, unlike
+    the overrun itself. ``tick(where)`` marks a point that is not a check
+    (a benchmark's "solve returned").
+    """
+
+    gaps: dict[str, Gap] = field(default_factory=dict)
+    #: the last checks: (perf_counter, process_time, place), oldest first
+    recent: deque[tuple[float, float, str]] = field(default_factory=lambda: deque(maxlen=4096))
+    _last: tuple[float, float, str] | None = None
+
+    def tick(self, where: str | None = None) -> None:
+        wall, cpu = time.perf_counter(), time.process_time()
+        if where is None:
+            where, line = _caller()
+        else:
+            line = where
+        if self._last is not None:
+            gap = self.gaps.setdefault(where, Gap())
+            gap.count += 1
+            if cpu - self._last[1] > gap.cpu:
+                gap.cpu, gap.wall, gap.since = cpu - self._last[1], wall - self._last[0], self._last[2]
+        self._last = (wall, cpu, line)
+        self.recent.append((wall, cpu, where))
+
+    def restart(self) -> None:
+        """Start the next gap now (the time since the last check was not
+        the planning's: :meth:`Budget.postpone`)."""
+        if self._last is not None:
+            since = self._last[2].removesuffix(" (after imports)") + " (after imports)"
+            self._last = (time.perf_counter(), time.process_time(), since)
+
+    def after(self, moment: float) -> list[tuple[str, int, float]]:
+        """The places checked after ``moment`` (a perf_counter value, e.g.
+        the deadline), in the order first reached: (place, checks, CPU
+        seconds from ``moment``'s last check before to the place's last)."""
+        marks = list(self.recent)
+        k = next((i for i, m in enumerate(marks) if m[0] > moment), len(marks))
+        if k == len(marks):
+            return []
+        base = marks[k - 1][1] if k else marks[k][1]
+        out: dict[str, list] = {}
+        for _, cpu, where in marks[k:]:
+            entry = out.setdefault(where, [0, 0.0])
+            entry[0] += 1
+            entry[1] = cpu - base
+        return [(where, count, cpu) for where, (count, cpu) in out.items()]
+
+    def worst(self, k: int = 5) -> list[tuple[str, Gap]]:
+        """The ``k`` places whose largest gap took the most CPU time."""
+        return sorted(self.gaps.items(), key=lambda item: -item[1].cpu)[:k]
+
+
+_TRACE: CheckGaps | None = None
+_HERE = (__file__, __file__.replace("budget.py", "deadline.py"))
+
+
+def _caller() -> tuple[str, str]:
+    """``module:function`` of the first frame outside this module and
+    :mod:`planner.deadline`, and the same with ``:line``."""
+    frame = sys._getframe(2)
+    while frame.f_back is not None and frame.f_code.co_filename in _HERE:
+        frame = frame.f_back
+    place = f"{frame.f_globals.get('__name__')}:{frame.f_code.co_name}"
+    return place, f"{place}:{frame.f_lineno}"
+
+
+def not_planning() -> None:
+    """The time since the last deadline check was not the planning's
+    (imports: :func:`planner.warmup.warm_up_stack`): a traced gap
+    (:func:`tracing_checks`) starts again now."""
+    if _TRACE is not None:
+        _TRACE.restart()
+
+
+@contextmanager
+def tracing_checks() -> Iterator[CheckGaps]:
+    """Record the gaps between deadline checks while the block runs (for
+    benchmarks: ``bench_big_maps.py --check-gaps``; checks cost a few
+    microseconds more meanwhile).
+
+    >>> with tracing_checks() as gaps:
+    ...     b = Budget.of(work_limit=10)
+    ...     for _ in range(3):
+    ...         _ = over(b)
+    >>> [(where, gap.count) for where, gap in gaps.worst()]
+    [('planner.budget:<module>', 2)]
+    """
+    global _TRACE
+    previous, _TRACE = _TRACE, CheckGaps()
+    try:
+        yield _TRACE
+    finally:
+        _TRACE = previous

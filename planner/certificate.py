@@ -118,11 +118,24 @@ def _stacked_vertices(scenario):
     return ids, sizes, stacked
 
 
-def _obstacle_reach(scenario, vertices, origin, shift) -> float:
+def _disk_obstacles(scenario, polygon_ids) -> list:
+    """(index, obstacle) of the disk obstacles: those not among
+    ``polygon_ids`` (a map's tens of thousands of polygons are not looked at
+    one by one)."""
+    obstacles = scenario.obstacles
+    if len(polygon_ids) == len(obstacles):
+        return []
+    is_polygon = np.zeros(len(obstacles), bool)
+    is_polygon[np.asarray(polygon_ids, dtype=int)] = True
+    return [(o, obstacles[o]) for o in np.flatnonzero(~is_polygon).tolist()
+            if hasattr(obstacles[o], "center")]
+
+
+def _obstacle_reach(scenario, disks, vertices, origin, shift) -> float:
     """How far the obstacles and walls reach from ``origin`` (coordinates
-    divided by 2**shift, where they do not overflow); ``vertices`` are all
-    the polygons' vertices, stacked (N, 2)."""
-    disks = [o for o in scenario.obstacles if hasattr(o, "center")]
+    divided by 2**shift, where they do not overflow); ``disks`` are the disk
+    obstacles, ``vertices`` all the polygons' vertices, stacked (N, 2)."""
+    disks = [o for _, o in disks]
     centres = np.array([o.center for o in disks], dtype=float).reshape(-1, 2)
     radii = np.array([o.radius for o in disks], dtype=float)
     ws = scenario.workspace
@@ -133,6 +146,29 @@ def _obstacle_reach(scenario, vertices, origin, shift) -> float:
         v = np.ldexp(np.concatenate([vertices, corners]), -shift) - origin
         return max(float((np.hypot(c[:, 0], c[:, 1]) + np.ldexp(radii, -shift)).max(initial=0.0)),
                    float(np.hypot(v[:, 0], v[:, 1]).max(initial=0.0)))
+
+
+#: Polygons made per pass of the certificate's set-up (the clock is read
+#: between passes: about 10 ms each here).
+_SETUP_CHUNK = 2048
+
+
+def _polygon_geoms(placed, sizes, deadline) -> np.ndarray:
+    """shapely polygons of the stacked vertices ``placed`` (N, 2), ``sizes``
+    vertices each, :data:`_SETUP_CHUNK` at a time with the clock read between."""
+    if not len(sizes):
+        return np.empty(0, dtype=object)
+    ends = np.cumsum(sizes)
+    parts = []
+    for k in range(0, len(sizes), _SETUP_CHUNK):
+        if k:
+            check_deadline(deadline, Stage.CERTIFICATE, 0)
+        part = sizes[k:k + _SETUP_CHUNK]
+        first = int(ends[k - 1]) if k else 0
+        rings = shapely.linearrings(placed[first:int(ends[k + len(part) - 1])],
+                                    indices=np.repeat(np.arange(len(part)), part))
+        parts.append(shapely.polygons(rings))
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 @dataclass(frozen=True)
@@ -212,7 +248,8 @@ class _Local:
         self.raw_extent = float(np.ldexp(extent, shift)) if extent else 1.0
         stack = getattr(scenario, "polygon_stack", None)  # made once per scenario
         polygon_ids, sizes, raw = _stacked_vertices(scenario) if stack is None else stack
-        far = _obstacle_reach(scenario, raw, origin, shift)
+        disks = _disk_obstacles(scenario, polygon_ids)
+        far = _obstacle_reach(scenario, disks, raw, origin, shift)
         if 0.0 < far < np.inf:
             e = max(e, shift + int(np.frexp(far)[1]) - _FAR_EXPONENT)
         self.unit = float(np.ldexp(1.0, e))
@@ -228,10 +265,10 @@ class _Local:
             self.reach = 2.0 * float(np.abs(np.concatenate([self.starts, self.goals])).max(initial=0.0))
         self.largest_radius = float(self.radii.max(initial=0.0))
         self.extent = self.scaled(self.raw_extent) if extent else 1.0
-        self.disks = [(o, self.place(obs.center), float(self.scaled(obs.radius)))
-                      for o, obs in enumerate(scenario.obstacles) if hasattr(obs, "center")]
+        self.disks = [(o, self.place(obs.center), float(self.scaled(obs.radius))) for o, obs in disks]
         self.disk_centres = np.array([c for _, c, _ in self.disks], float).reshape(-1, 2)
         self.disk_radii = np.array([r for _, _, r in self.disks], float)
+        check_deadline(deadline, Stage.CERTIFICATE, 0)  # the clock alone, between the set-up's passes
         placed = self.place(raw)
         with np.errstate(over="ignore", invalid="ignore"):
             self.polygon_reach = float(np.hypot(placed[:, 0], placed[:, 1]).max(initial=0.0))
@@ -249,11 +286,9 @@ class _Local:
             from scipy.spatial import cKDTree
 
             self.disk_tree = cKDTree(self.disk_centres)
-        # all polygons made at once (shapely's vectorised constructors), and
-        # indexed once per certificate: each row checks only those near it
-        self.polygon_geoms = (shapely.polygons(shapely.linearrings(
-            placed, indices=np.repeat(np.arange(len(sizes)), sizes))) if len(sizes)
-            else np.empty(0, dtype=object))
+        # the polygons made by shapely's vectorised constructors, a chunk at a
+        # time, and indexed once per certificate: each row checks only those near it
+        self.polygon_geoms = _polygon_geoms(placed, sizes, deadline)
         check_deadline(deadline, Stage.CERTIFICATE, 0)
         self.polygons = list(zip(polygon_ids, self.polygon_geoms))
         self.polygon_tree = (shapely.STRtree(self.polygon_geoms)

@@ -19,6 +19,8 @@ import enum
 import importlib
 import time
 
+from .budget import not_planning
+
 __all__ = ["Stack", "warm_up", "warm_up_reading", "warm_up_stack"]
 
 
@@ -66,6 +68,7 @@ def warm_up_stack(*stacks: Stack) -> float:
             collision.load_backend()
             search.load_backend()
         _done.add(stack)
+    not_planning()  # a benchmark's gaps between deadline checks leave imports out
     return time.perf_counter() - t0
 
 

@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pytest
 
 import planner
@@ -193,3 +194,43 @@ def test_the_turning_stage_gets_its_slice_and_compares_candidates_with_rotations
     assert planner.certify(with_field, plan.controls).ok
     again = solve(with_field, seed=0, **work_limits())
     assert again.controls.durations.tolist() == plan.controls.durations.tolist()
+
+
+# ------------------------------------------------- how often the clock is read
+def _spin(seconds: float) -> None:
+    end = time.process_time() + seconds
+    while time.process_time() < end:
+        pass
+
+
+def test_tracing_checks_measures_the_cpu_between_two_checks_and_leaves_imports_out():
+    b = Budget.of(work_limit=100)
+    with split.tracing_checks() as gaps:
+        b.check(split.Stage.SEARCH)
+        _spin(0.05)
+        b.check(split.Stage.SEARCH)  # a gap of 50 ms of CPU
+        _spin(0.2)
+        split.not_planning()  # what an import outside the clock does: no gap
+        b.check(split.Stage.SEARCH)
+    assert split._TRACE is None  # off again after the block
+    [(where, gap)] = gaps.worst(5)
+    assert where == f"{__name__}:test_tracing_checks_measures_the_cpu_between_two_checks_and_leaves_imports_out"
+    assert gap.count == 2 and 0.05 <= gap.cpu < 0.2 and gap.since.startswith(where + ":")
+    assert [place for place, _, _ in gaps.after(0.0)] == [where]
+
+
+def test_legs_can_be_built_under_the_clock_alone():
+    """The one-at-a-time plan's legs (thousands on a map) read the clock at
+    every leg but charge no work, so work-limited plans stay the same."""
+    from planner.control.plan import chain_controls, chain_legs
+
+    configs = [np.zeros((2, 2)), np.ones((2, 2)), np.full((2, 2), 3.0)]
+    b = Budget.of(work_limit=100)
+    legs = chain_legs(configs, None, b, split.Stage.ONE_AT_A_TIME, 0)
+    assert len(chain_controls(legs, b, split.Stage.ONE_AT_A_TIME, 0)) > 0
+    assert len(legs) == 2 and b.spent == 0
+    for build in (lambda late: chain_legs(configs, None, late, split.Stage.ONE_AT_A_TIME, 0),
+                  lambda late: chain_controls(legs, late, split.Stage.ONE_AT_A_TIME, 0)):
+        with pytest.raises(DeadlineExceeded) as exc:
+            build(Budget.of(time_limit=-1.0))
+        assert exc.value.stage is split.Stage.ONE_AT_A_TIME

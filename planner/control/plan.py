@@ -64,25 +64,27 @@ def in_order_schedule(steps: StepPlan) -> tuple[Piece, ...]:
 
 
 def chain_legs(configs, max_speeds=None, budget: Budget | None = None,
-               stage: Stage = Stage.GROUPED) -> tuple[Leg, ...]:
+               stage: Stage = Stage.GROUPED, units: int = 1) -> tuple[Leg, ...]:
     """Legs between consecutive configurations (each (n, 2)), each executed by
     its own optimal steps (robots' top speeds ``max_speeds``) in the paper's
-    order; ``budget``, when given, is checked (for ``stage``) at every leg."""
+    order; ``budget``, when given, is checked (for ``stage``) at every leg,
+    charged ``units`` of work each (0: the clock alone)."""
     legs = []
     for a, b in zip(configs[:-1], configs[1:]):
         if budget is not None:
-            budget.check(stage)
+            budget.check(stage, units)
         steps = optimal_steps(a - b, max_speeds)
         legs.append(Leg(a, b, steps, in_order_schedule(steps)))
     return tuple(legs)
 
 
-def chain_controls(legs, budget: Budget | None = None, stage: Stage = Stage.GROUPED) -> "Controls":
+def chain_controls(legs, budget: Budget | None = None, stage: Stage = Stage.GROUPED,
+                   units: int = 1) -> "Controls":
     """The control table of a chain of legs, one after the other; ``budget``,
-    when given, is checked (for ``stage``) at every leg."""
+    when given, is checked (for ``stage``) at every leg, as in :func:`chain_legs`."""
     def table(leg):
         if budget is not None:
-            budget.check(stage)
+            budget.check(stage, units)
         return Controls.from_schedule(leg.steps, leg.schedule)
 
     return Controls.concatenate(table(leg) for leg in legs)

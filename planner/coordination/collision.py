@@ -257,6 +257,8 @@ def _fcl_candidates(scenario, lo, hi, deadline):
     for count, k in enumerate(np.flatnonzero(near) if len(lo) else ()):
         if count % 1024 == 1023:
             check_deadline(deadline, Stage.BROAD_PHASE)
+        elif count % 16 == 15:  # the clock alone: a polygon's convex prism takes about 0.3 ms
+            check_deadline(deadline, Stage.BROAD_PHASE, 0)
         ob = scenario.obstacles[k]
         if isinstance(ob, DiskObstacle):
             geom = fcl.Cylinder(ob.radius, _TALL)

@@ -47,7 +47,7 @@ import numpy as np
 from .._arrays import plain as _plain, read_only as _ro
 from .._geometry import point_segment_distance as _point_segment_distance
 from ..budget import Budget
-from ..deadline import Stage, check_deadline, over
+from ..deadline import Stage, check_deadline, over, past
 from ..errors import InputError
 from ..problem.scenario import Scenario
 from ..control.steps import StepPlan, optimal_steps
@@ -693,6 +693,8 @@ class CoordinationSpace:
             cell = fronts[side].pop()
             step = 1 if side == 0 else -1
             for j in range(eta):
+                if j and past(deadline):  # the clock alone: a cell's tests cost O(eta x regions)
+                    return None
                 nxt = list(cell)
                 nxt[j] += step
                 if not 0 <= nxt[j] < N:
@@ -762,10 +764,13 @@ class CoordinationSpace:
         base = len(self._R2)
         if len(self._poly_pair):
             i, k = self._poly_pair[:, 0], self._poly_pair[:, 1]
-            obstacle_convex = np.array([hasattr(ob, "vertices") and _is_convex(ob.vertices)
-                                        for ob in self.scenario.obstacles], bool)
+            # only the obstacles of some pair (a map has tens of thousands)
+            paired, where = np.unique(k, return_inverse=True)
+            obstacles = self.scenario.obstacles
+            obstacle_convex = np.array([hasattr(obstacles[o], "vertices") and _is_convex(obstacles[o].vertices)
+                                        for o in paired.tolist()], bool)
             # A point robot's region is the open interior: leave it out of proofs.
-            convex[base:base + len(i)] = (self.scenario.radii[i] > 0) & obstacle_convex[k]
+            convex[base:base + len(i)] = (self.scenario.radii[i] > 0) & obstacle_convex[where.reshape(-1)]
         return convex
 
     def _strictly_inside(self, flat: int, pts: np.ndarray) -> np.ndarray:

@@ -34,7 +34,7 @@ import numpy as np
 
 from ..certificate import certify
 from .. import budget as split
-from ..budget import Amount, Budget, as_budget
+from ..budget import Amount, Budget, Stage, as_budget
 from ..errors import DeadlineExceeded
 from ..control.cost import CostModel
 from ..control.plan import Controls, Leg, chain_controls, chain_legs, count_switches, one_at_a_time_configs
@@ -248,9 +248,12 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: "float | Budget
     if first is not None:
         n_rows = sum(max(len(path.points) - 1, 0) for _, path in first.moves)
         if (n_rows + 1) * scenario.n_robots <= MAX_LEG_ENTRIES:
-            configs = one_at_a_time_configs(scenario, first.moves)
-            legs = chain_legs(configs, scenario.max_speeds)
-            controls = chain_controls(legs)
+            try:  # the clock read at every leg, no work counted (a plan of thousands of legs)
+                configs = one_at_a_time_configs(scenario, first.moves)
+                legs = chain_legs(configs, scenario.max_speeds, budget, Stage.ONE_AT_A_TIME, 0)
+                controls = chain_controls(legs, budget, Stage.ONE_AT_A_TIME, 0)
+            except DeadlineExceeded as exc:
+                first, why = None, f"a one-at-a-time plan was found but timed out in the {exc.stage.value}"
         else:  # too large to list every configuration: the control table alone
             configs, legs = [], ()
             controls = first.controls(scenario.n_robots)

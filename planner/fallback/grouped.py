@@ -326,6 +326,8 @@ def _time_path(p, klass, cycle, occupied, crossing, done: int, budget: Budget) -
     horizon = max(horizon, int(goal_busy) + len(cycle) * m + 1)
     occ = [0] * (horizon + 1)
     for s, u in enumerate(p):
+        if s % 16 == 15:  # the clock alone (no work): the times earlier robots hold these cells
+            budget.check(Stage.GROUPED, 0)
         for a, b in occupied.get(u, ()):
             for t in range(int(a), int(min(b, horizon + 1))):
                 occ[t] |= 1 << s
