@@ -193,7 +193,8 @@ def print_gaps(gaps: CheckGaps, wall: float, limit: float, deadline: float) -> N
     GAPS["worst"] = max(GAPS["worst"], worst[0][1].cpu if worst else 0.0)
     print(f"    overrun {wall - limit:+.3f} s; largest gaps between deadline checks (cpu s / wall s):")
     for where, gap in worst:
-        print(f"      {gap.cpu:7.3f} / {gap.wall:7.3f}  {gap.since} -> {where} ({gap.count} checks)")
+        print(f"      {gap.cpu:7.3f} / {gap.wall:7.3f}  {gap.since} -> {where} ({gap.count} checks; "
+              f"gc {gap.gc:.3f})")
     late = gaps.after(deadline)
     if late:
         print("    checked after the deadline (checks, cpu s since the deadline): "

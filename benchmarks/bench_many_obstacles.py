@@ -107,8 +107,8 @@ with tracing_checks() as gaps:
     code = main(sys.argv[1:])
     gaps.tick("command returned")
 for where, gap in gaps.worst(4):
-    print(f"gap {gap.cpu:.3f} cpu s / {gap.wall:.3f} wall s  {gap.since} -> {where} ({gap.count} checks)",
-          file=sys.stderr)
+    print(f"gap {gap.cpu:.3f} cpu s / {gap.wall:.3f} wall s  {gap.since} -> {where} ({gap.count} checks; "
+          f"gc {gap.gc:.3f} s)", file=sys.stderr)
 sys.exit(code)
 """
 

@@ -8,14 +8,35 @@ import numpy as np
 import shapely
 
 from ._geometry import rings
+from .budget import Budget, Stage, check_deadline
 from .problem.scenario import DiskObstacle, PolygonObstacle, Scenario
 
-__all__ = ["MARGIN", "Obstacles", "scene_box"]
+__all__ = ["MARGIN", "JoinedObstacles", "Obstacles", "scene_box"]
 
 #: Extra clearance of every sufficient test (waves, repetitions), relative
 #: to the scene's extent, so that float rounding of the controls never turns
 #: a touch into an overlap.
 MARGIN = 1e-7
+
+
+#: Polygons made per vectorized call (the clock is read between: about 10 ms each here).
+POLYGONS_PER_PASS = 2048
+
+
+def _polygons(vertices: np.ndarray, sizes: np.ndarray, deadline, stage: Stage) -> np.ndarray:
+    """shapely polygons of stacked ``vertices``, ``sizes`` each, made
+    :data:`POLYGONS_PER_PASS` at a time with the clock read between passes
+    (no work counted: a map's tens of thousands)."""
+    out = np.empty(len(sizes), dtype=object)
+    ends = np.cumsum(sizes)
+    for first in range(0, len(sizes), POLYGONS_PER_PASS):
+        last = min(first + POLYGONS_PER_PASS, len(sizes))
+        check_deadline(deadline, stage, 0)
+        lo = int(ends[first - 1]) if first else 0
+        ring = shapely.linearrings(vertices[lo:int(ends[last - 1])],
+                                   indices=np.repeat(np.arange(last - first), sizes[first:last]))
+        out[first:last] = shapely.polygons(ring)
+    return out
 
 
 def scene_box(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +59,10 @@ class Obstacles:
     """Static obstacles (all of ``scenario``'s, or ``obstacles``) and walls:
     which segments keep a disk of radius r clear."""
 
-    def __init__(self, scenario: Scenario, obstacles=None):
+    def __init__(self, scenario: Scenario, obstacles=None, *, deadline: "float | Budget | None" = None,
+                 stage: Stage = Stage.ROADMAP):
+        """``deadline`` is read (for ``stage``) between the passes that make
+        the polygons."""
         obstacles = scenario.obstacles if obstacles is None else obstacles
         disk = np.array([isinstance(o, DiskObstacle) for o in obstacles], bool)
         geoms = np.empty(len(obstacles), dtype=object)
@@ -52,7 +76,8 @@ class Obstacles:
                 _, sizes, v = scenario.polygon_stack
             else:
                 v, _, _, sizes = rings([obstacles[k].vertices for k in polys])
-            geoms[polys] = shapely.polygons(shapely.linearrings(v, indices=np.repeat(np.arange(len(polys)), sizes)))
+            geoms[polys] = _polygons(v, sizes, deadline, stage)
+        check_deadline(deadline, stage, 0)
         self.geoms = geoms
         self.tree = shapely.STRtree(self.geoms) if len(geoms) else None
         self.workspace = scenario.workspace
@@ -80,3 +105,17 @@ class Obstacles:
             hit = si[d < r[idx[si]] + margin]
             ok[idx[hit]] = False
         return ok
+
+
+class JoinedObstacles:
+    """Two sets of :class:`Obstacles` as one (the scene's, made once, and
+    disks that change: robots standing still): a segment is clear when it is
+    clear of both (the walls are the first set's)."""
+
+    def __init__(self, first: Obstacles, second: Obstacles):
+        self.first, self.second = first, second
+
+    def clear(self, a: np.ndarray, b: np.ndarray, r, margin: float, *, walls: bool = True) -> np.ndarray:
+        """:meth:`Obstacles.clear` of both sets."""
+        return (self.first.clear(a, b, r, margin, walls=walls)
+                & self.second.clear(a, b, r, margin, walls=False))

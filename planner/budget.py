@@ -54,6 +54,7 @@ name                   slice
 from __future__ import annotations
 
 import enum
+import gc
 import math
 import sys
 import time
@@ -398,6 +399,7 @@ class Gap:
     wall: float = 0.0
     since: str = ""
     count: int = 0
+    gc: float = 0.0  #: CPU seconds of the gap spent collecting garbage
 
 
 @dataclass
@@ -416,6 +418,10 @@ class CheckGaps:
     recent: deque[tuple[float, float, str]] = field(default_factory=lambda: deque(maxlen=4096))
     _last: tuple[float, float, str] | None = None
 
+    collecting: float = 0.0  #: CPU seconds of garbage collection so far
+    _gc_start: float = 0.0
+    _gc_at_last: float = 0.0
+
     def tick(self, where: str | None = None) -> None:
         wall, cpu = time.perf_counter(), time.process_time()
         if where is None:
@@ -427,8 +433,16 @@ class CheckGaps:
             gap.count += 1
             if cpu - self._last[1] > gap.cpu:
                 gap.cpu, gap.wall, gap.since = cpu - self._last[1], wall - self._last[0], self._last[2]
+                gap.gc = self.collecting - self._gc_at_last
         self._last = (wall, cpu, line)
+        self._gc_at_last = self.collecting
         self.recent.append((wall, cpu, where))
+
+    def _on_gc(self, phase: str, _info: dict) -> None:
+        if phase == "start":
+            self._gc_start = time.process_time()
+        else:
+            self.collecting += time.process_time() - self._gc_start
 
     def restart(self) -> None:
         """Start the next gap now (the time since the last check was not
@@ -436,6 +450,7 @@ class CheckGaps:
         if self._last is not None:
             since = self._last[2].removesuffix(" (after imports)") + " (after imports)"
             self._last = (time.perf_counter(), time.process_time(), since)
+            self._gc_at_last = self.collecting
 
     def after(self, moment: float) -> list[tuple[str, int, float]]:
         """The places checked after ``moment`` (a perf_counter value, e.g.
@@ -495,7 +510,10 @@ def tracing_checks() -> Iterator[CheckGaps]:
     """
     global _TRACE
     previous, _TRACE = _TRACE, CheckGaps()
+    trace = _TRACE
+    gc.callbacks.append(trace._on_gc)
     try:
-        yield _TRACE
+        yield trace
     finally:
+        gc.callbacks.remove(trace._on_gc)
         _TRACE = previous

@@ -26,12 +26,14 @@ import numpy as np
 import shapely
 
 from ..problem.scenario import DiskObstacle, PolygonObstacle, Scenario
-from ..deadline import over
+from ..deadline import over, past
 
 __all__ = ["path_lower_bounds", "RelaxedSpace"]
 
 #: Segments per quarter circle of the inscribed round joins.
 QUAD_SEGS = 2
+#: Segments tested for visibility per pass of a path search step (the clock is read between).
+VISIBLE_PER_PASS = 256
 
 
 class RelaxedSpace:
@@ -107,7 +109,11 @@ class RelaxedSpace:
             d = best[u] + np.hypot(*(pts[cand] - pts[u]).T)
             better = d < best[cand]
             cand, d = cand[better], d[better]
-            seen = self.visible(pts[u], pts[cand])
+            seen = np.zeros(len(cand), bool)
+            for k in range(0, len(cand), VISIBLE_PER_PASS):  # the clock alone between passes
+                if k and past(deadline):
+                    return None
+                seen[k:k + VISIBLE_PER_PASS] = self.visible(pts[u], pts[cand[k:k + VISIBLE_PER_PASS]])
             for w, dw in zip(cand[seen], d[seen]):
                 best[w] = dw
                 heapq.heappush(heap, (dw + h[w], int(w)))

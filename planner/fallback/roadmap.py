@@ -152,7 +152,7 @@ class Roadmap:
         self.deadline = deadline
         self.radius = float(scenario.radii.max(initial=0.0))
         self.margin = MARGIN * scenario.scale
-        self.obstacles = _Obstacles(scenario)
+        self.obstacles = _Obstacles(scenario, deadline=deadline)
         check_deadline(deadline, Stage.ROADMAP, 0)  # each a pass over every obstacle (a map's thousands)
         lo, hi = _scene_box(scenario)
         self._box = (lo, hi)

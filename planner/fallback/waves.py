@@ -64,7 +64,7 @@ import numpy as np
 
 from .._arrays import read_only as _ro
 from .._geometry import near_pairs, point_segment_distance as _point_segment_distance
-from .._scene import MARGIN, Obstacles as _Obstacles
+from .._scene import MARGIN, JoinedObstacles, Obstacles as _Obstacles
 from ..control.cost import CostModel
 from ..control.plan import Leg, Piece, one_at_a_time_configs
 from ..deadline import Stage, check_deadline
@@ -440,6 +440,7 @@ class _Chain:
         self.configs, self.legs, self.waves, self.alone = [self.pos], [], [], []
         # every leg stores two configurations: bound the memory for big teams
         self.max_legs = max(MIN_LEGS, LEG_ENTRIES // max(scenario.n_robots, 1))
+        self.static: dict = {}  # the scene's own obstacles, shared by copies
 
     def copy(self) -> "_Chain":
         out = object.__new__(_Chain)
@@ -470,7 +471,9 @@ class _Chain:
         there = target - self.origin
         r, b = self.r, self.b
         disks = tuple(DiskObstacle(here[j], r[j]) for j in parked if r[j] > 0)
-        obstacles = _Obstacles(replace(self.local, obstacles=tuple(self.local.obstacles) + disks))
+        if "static" not in self.static:  # made once for the chain and its copies (a map's thousands)
+            self.static["static"] = _Obstacles(self.local, deadline=deadline, stage=Stage.WAVES)
+        obstacles = JoinedObstacles(self.static["static"], _Obstacles(self.local, disks))
         s, g = here[active], there[active]
         cost = optimal_steps(s - g, b[active]).cost
         delta = b[active] * cost / (2.0 * self.k) + self.margin  # drift bound of each robot
