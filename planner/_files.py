@@ -109,3 +109,18 @@ def gc_paused():
     finally:
         if was:
             gc.enable()
+
+
+@contextmanager
+def gc_frozen():
+    """Leave the objects that exist now (the scene: a map's tens of
+    thousands of obstacles) out of the cyclic collector's passes while the
+    block runs (:func:`gc.freeze`): its full passes over them took 50-120
+    ms of CPU each while planning on a 400 x 400 map, long stretches
+    without a deadline check. Objects made in the block are collected as
+    usual; afterwards the frozen ones are tracked again."""
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()

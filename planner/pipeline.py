@@ -13,6 +13,7 @@ from functools import partial
 
 from . import budget as split
 from ._checks import check_gap
+from ._files import gc_frozen
 from .budget import Amount, Budget
 from .certificate import certify
 from .errors import DeadlineExceeded
@@ -110,7 +111,8 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     scenario.frame.check_resolution()
     startup_s = warm_up(scenario)
     budget = Budget.of(time_limit, work_limit)  # the clock starts after the imports
-    plan = _solve(scenario, budget, seed, optimal_only, gap, CostModel.of(scenario))
+    with gc_frozen():  # the collector's passes leave the scene's objects out
+        plan = _solve(scenario, budget, seed, optimal_only, gap, CostModel.of(scenario))
     stopped = budget.exhausted()
     extra = dict(plan.stats.extra, startup_s=startup_s + budget.postponed, work=int(budget.spent),
                  stopped_by=None if stopped is None else stopped.value)

@@ -25,7 +25,7 @@ import heapq
 import numpy as np
 import shapely
 
-from ..problem.scenario import DiskObstacle, PolygonObstacle, Scenario
+from ..problem.scenario import DiskObstacle, Scenario
 from ..deadline import over, past
 
 __all__ = ["path_lower_bounds", "RelaxedSpace"]
@@ -125,15 +125,13 @@ def _inflated(scenario: Scenario, radius: float, region=None) -> np.ndarray:
     at once; with ``region`` (centre (2,), reach), only those that come
     within ``reach`` of the centre (their bounding boxes do): leaving
     obstacles out only relaxes the free space further."""
-    disks = [o for o in scenario.obstacles if isinstance(o, DiskObstacle)]
-    polys = [o for o in scenario.obstacles if isinstance(o, PolygonObstacle)]
+    ids, sizes, flat = scenario.polygon_stack  # made once (a map has tens of thousands)
+    disks = [o for o in scenario.obstacles if isinstance(o, DiskObstacle)] \
+        if len(ids) < len(scenario.obstacles) else []
     centres = np.array([o.center for o in disks], dtype=np.float64).reshape(-1, 2)
     radii = np.array([o.radius for o in disks], dtype=np.float64)
-    verts = [o.vertices for o in polys]
-    sizes = np.array([len(v) for v in verts], int)
-    flat = np.concatenate(verts) if verts else np.zeros((0, 2))
     keep_disks = np.ones(len(disks), bool)
-    keep_polys = np.ones(len(polys), bool)
+    keep_polys = np.ones(len(ids), bool)
     if region is not None and len(flat):
         centre, reach = np.asarray(region[0], float), float(region[1]) + radius
         starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
@@ -143,9 +141,11 @@ def _inflated(scenario: Scenario, radius: float, region=None) -> np.ndarray:
         keep_disks = np.hypot(*(centres - region[0]).T) - radii <= float(region[1]) + float(radius)
     geoms = [shapely.buffer(shapely.points(centres[keep_disks]), radii[keep_disks] + radius,
                             quad_segs=QUAD_SEGS)]
-    if len(polys):
-        rings = shapely.linearrings(flat, indices=np.repeat(np.arange(len(polys)), sizes))
-        made = shapely.polygons(rings)[keep_polys]
+    if keep_polys.any():  # only the polygons kept are made
+        kept = sizes[keep_polys]
+        rings = shapely.linearrings(flat[np.repeat(keep_polys, sizes)],
+                                    indices=np.repeat(np.arange(len(kept)), kept))
+        made = shapely.polygons(rings)
         geoms.append(shapely.buffer(made, radius, quad_segs=QUAD_SEGS) if radius > 0 else made)
     return np.concatenate(geoms)
 
