@@ -41,7 +41,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .. import budget as split
-from ..budget import Amount, Budget, as_budget
+from ..budget import Amount, Budget, as_budget, past
 from ..control.cost import CostModel
 from ..control.plan import Leg, Piece, chain_legs
 from ..problem.scenario import DiskObstacle, Scenario
@@ -224,6 +224,9 @@ def sweep_legs(scenario: Scenario, first, roadmap, *, deadline: "float | Budget"
         if leg is None:  # out of sweep time: the rest one at a time along the same paths
             note = f", the rest one at a time from leg {len(legs)}"
             for cfg in _one_at_a_time_rest(paths, prog, order, pos):
+                if past(budget.deadline):  # the clock alone at each of these legs (no work read)
+                    return _none(legs_search, f"sweep: {len(legs)} legs swept, out of time finishing "
+                                              f"the rest one at a time")
                 legs.extend(chain_legs([configs[-1], cfg], scenario.max_speeds))
                 configs.append(cfg)
             break
