@@ -21,16 +21,12 @@ MAX_FUNCTION_LINES = 80
 #: Functions over the limit whose split belongs to another change:
 #: (module, qualified name). Remove an entry once it is split.
 LONG_FUNCTIONS = {
-    ("planner.fallback.driver", "plan_fallback"),
-    ("planner.fallback.waves", "_schedule_waves"),
     ("planner.closedloop.feedback", "simulate"),
 }
 
 #: Import cycles held together by imports inside functions, owned elsewhere
 #: (the modules of each cycle). Remove an entry once it is broken.
-CYCLES = {
-    frozenset({"planner.problem.maps", "planner.problem.scenario"}),
-}
+CYCLES: set[frozenset[str]] = set()
 
 
 def _module_name(path: Path) -> str:

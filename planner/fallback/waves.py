@@ -59,18 +59,20 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from typing import Sequence
 
 import numpy as np
 
 from .._arrays import read_only as _ro
 from .._geometry import near_pairs, point_segment_distance as _point_segment_distance
 from .._scene import MARGIN, JoinedObstacles, Obstacles as _Obstacles
+from ..budget import Budget
 from ..control.cost import CostModel
 from ..control.plan import Leg, Piece, one_at_a_time_configs
 from ..deadline import Stage, check_deadline
 from ..errors import DeadlineExceeded
 from ..problem.scenario import DiskObstacle, Scenario
-from ..control.steps import optimal_steps
+from ..control.steps import StepPlan, optimal_steps
 
 __all__ = ["WavesResult", "plan_waves", "REPETITIONS"]
 
@@ -114,7 +116,8 @@ class _Relations:
     i's segment to the starts / goals j) and ``pairs`` (i and j moving
     together)."""
 
-    def __init__(self, s, g, r, reach, deadline):
+    def __init__(self, s: np.ndarray, g: np.ndarray, r: np.ndarray, reach: np.ndarray,
+                 deadline: float | Budget | None):
         from scipy.spatial import cKDTree
 
         n = len(s)
@@ -143,7 +146,7 @@ class _Relations:
         self.pairs = (i, j, dist)
 
 
-def _components(n, src, dst):
+def _components(n: int, src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, int]:
     """Strongly connected components of the digraph src -> dst on n nodes:
     (label per node, component count)."""
     from scipy.sparse import coo_matrix
@@ -154,20 +157,36 @@ def _components(n, src, dst):
     return labels, count
 
 
-def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, conflict_j,
-                    bad, deadline):
+def _schedule_waves(n: int, before_src: np.ndarray, before_dst: np.ndarray, pass_src: np.ndarray,
+                    pass_dst: np.ndarray, conflict_i: np.ndarray, conflict_j: np.ndarray,
+                    bad: np.ndarray, deadline: float | Budget | None) -> tuple[np.ndarray, np.ndarray]:
     """Waves for precedence edges ``before`` (src moves no later than dst),
     of which ``pass`` (dst passes src's start) keep a left-over src's
     dependants left over, and conflicting pairs. Returns (wave per robot, -1
     for left over; left-over mask)."""
+    labels, count, bad = _left_over(n, before_src, before_dst, pass_src, pass_dst, conflict_i,
+                                    conflict_j, bad, deadline)
+    wave = _waves_in_order(n, labels, count, ~bad, before_src, before_dst, conflict_i, conflict_j,
+                           deadline)
+    return wave, bad
+
+
+def _left_over(n: int, before_src: np.ndarray, before_dst: np.ndarray, pass_src: np.ndarray,
+               pass_dst: np.ndarray, conflict_i: np.ndarray, conflict_j: np.ndarray, bad: np.ndarray,
+               deadline: float | Budget | None) -> tuple[np.ndarray, int, np.ndarray]:
+    """The robots left over (a copy of ``bad`` grown), and the strongly
+    connected components of the others' precedence graph (label per robot,
+    count): robots are left over, in each component with a conflicting pair
+    inside, the one in most of its conflicts, and whoever passes a left-over
+    robot's start, until no component holds a conflict."""
     bad = bad.copy()
     # A left-over robot stays at its start: whoever passes it is left over too.
     order_pass = np.argsort(pass_src, kind="stable")
     ps, pd = pass_src[order_pass], pass_dst[order_pass]
     starts_at = np.searchsorted(ps, np.arange(n + 1))
 
-    def spread(seed_mask):
-        stack = list(np.flatnonzero(seed_mask))
+    def spread(seed_mask: np.ndarray) -> None:
+        stack: list[int] = np.flatnonzero(seed_mask).tolist()
         while stack:
             b = stack.pop()
             for d in pd[starts_at[b]:starts_at[b + 1]]:
@@ -195,12 +214,20 @@ def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, c
         newly[cand[first]] = True
         bad |= newly
         spread(newly)
-    good = ~bad
+    return labels, count, bad
+
+
+def _waves_in_order(n: int, labels: np.ndarray, count: int, good: np.ndarray, before_src: np.ndarray,
+                    before_dst: np.ndarray, conflict_i: np.ndarray, conflict_j: np.ndarray,
+                    deadline: float | Budget | None) -> np.ndarray:
+    """The wave of each ``good`` robot (-1 for the others): the components
+    ``labels`` in topological order of the precedence edges between them
+    (Kahn's algorithm on the condensation), each in the first wave not
+    before its predecessors' that holds none of its conflicting partners."""
     keep = good[before_src] & good[before_dst]
     cs, cd = labels[before_src[keep]], labels[before_dst[keep]]
     cross = cs != cd
     cs, cd = cs[cross], cd[cross]
-    # Kahn's algorithm on the condensation, waves assigned on the way
     indeg = np.bincount(cd, minlength=count)
     out_order = np.argsort(cs, kind="stable")
     out_dst = cd[out_order]
@@ -217,7 +244,7 @@ def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, c
     earliest = np.zeros(count, int)
     comp_has_good = np.zeros(count, bool)
     comp_has_good[labels[good]] = True
-    ready = [c for c in np.flatnonzero((indeg == 0) & comp_has_good)]
+    ready: list[int] = np.flatnonzero((indeg == 0) & comp_has_good).tolist()
     done = 0
     while ready:
         if done % 512 == 0:
@@ -226,7 +253,7 @@ def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, c
         done += 1
         members = members_order[members_at[c]:members_at[c + 1]]
         members = members[good[members]]
-        taken = set()
+        taken: set[int] = set()
         for m in members:
             ws = wave[nb[nb_at[m]:nb_at[m + 1]]]
             taken.update(ws[ws >= 0].tolist())
@@ -239,11 +266,12 @@ def _schedule_waves(n, before_src, before_dst, pass_src, pass_dst, conflict_i, c
             indeg[d] -= 1
             if indeg[d] == 0:
                 ready.append(int(d))
-    return wave, bad
+    return wave
 
 
 # ------------------------------------------------------------------ the plan
-def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
+def _wave_leg(a: np.ndarray, b: np.ndarray, max_speeds: np.ndarray | None, k_max: int,
+              full_cost: float) -> Leg:
     """The leg a -> b: its optimal steps applied k times (k at most k_max,
     fewer when the wave's own optimum is below ``full_cost``: a robot's
     drift bound b_i cost / (2 k) only has to stay below b_i full_cost / (2 k_max))."""
@@ -255,7 +283,7 @@ def _wave_leg(a, b, max_speeds, k_max, full_cost) -> Leg:
     return Leg(a, b, steps, tuple(one * k))  # configurations are never changed in place
 
 
-def _leg_steps(a, b, max_speeds):
+def _leg_steps(a: np.ndarray, b: np.ndarray, max_speeds: np.ndarray | None) -> StepPlan:
     """optimal_steps(a - b, max_speeds), computed on the moving robots only
     (robots standing still add no hull vertex and get speed 0 throughout:
     level, kink and bump 0); ``max_speeds`` None means all 1."""
@@ -279,7 +307,7 @@ def _leg_steps(a, b, max_speeds):
                    max_speeds=None if max_speeds is None else _ro(np.asarray(max_speeds, float)))
 
 
-def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
+def plan_waves(scenario: Scenario, *, deadline: float | Budget | None, seed: int = 0,
                repetitions=REPETITIONS, max_rows: int = MAX_ROWS, fits=None,
                model: CostModel | None = None) -> WavesResult:
     """A chain of waves for ``scenario``, the cheapest over ``repetitions``.
@@ -292,9 +320,9 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
     Parameters
     ----------
     scenario : Scenario
-    deadline : float
-        ``time.perf_counter()`` value; raises :class:`DeadlineExceeded`
-        (stage ``waves``) past it.
+    deadline : float or Budget or None
+        ``time.perf_counter()`` value or :class:`planner.budget.Budget`;
+        raises :class:`DeadlineExceeded` (stage ``waves``) past it.
     seed : int
         For the one-at-a-time part.
     repetitions : sequence of int
@@ -329,7 +357,8 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
         return WavesResult(False, "no robots")
     best: WavesResult | None = None
     best_score = float("inf")
-    tried, reasons = [], []
+    tried: list[tuple[int, int, int, float, int]] = []
+    reasons: list[str] = []
     # Larger k: less drift, fewer waves, more rows; the first plan within
     # max_rows from the top is kept. A wave of many robots has about k eta
     # rows (most of the hull), and plans have a few such waves: k whose
@@ -357,15 +386,16 @@ def plan_waves(scenario: Scenario, *, deadline: float, seed: int = 0,
             score = model.cost_of_legs(res.legs)
             if score < best_score:
                 best, best_score = res, score
-    tried = tuple(tried)
     if best is None:
-        return WavesResult(False, f"no plan of waves that fits ({'; '.join(reasons)})", tried=tried)
+        return WavesResult(False, f"no plan of waves that fits ({'; '.join(reasons)})",
+                           tried=tuple(tried))
     # under a work limit the plan says nothing that depends on the machine
-    took = "" if getattr(deadline, "by_work", False) else f" (found in {time.perf_counter() - t0:.3g} s)"
-    return replace(best, tried=tried, message=best.message + took)
+    by_work = isinstance(deadline, Budget) and deadline.by_work
+    took = "" if by_work else f" (found in {time.perf_counter() - t0:.3g} s)"
+    return replace(best, tried=tuple(tried), message=best.message + took)
 
 
-def _sizes(legs) -> list[tuple[int, int]]:
+def _sizes(legs: Sequence[Leg]) -> list[tuple[int, int]]:
     """(rows, moving robots) of each leg."""
     return [(len(leg.schedule), int(np.any(leg.start != leg.goal, axis=1).sum())) for leg in legs]
 
@@ -374,7 +404,7 @@ def _sizes(legs) -> list[tuple[int, int]]:
 MAX_ROUNDS = 8
 
 
-def _rounds(scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResult:
+def _rounds(scenario: Scenario, k: int, deadline: float | Budget | None, seed: int) -> WavesResult:
     """Rounds of waves at repetition count k, then the rest along
     one-at-a-time paths (many at a time where they can)."""
     chain = _Chain(scenario, k)
@@ -384,7 +414,8 @@ def _rounds(scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResu
         return WavesResult(False, f"more than {chain.max_legs} legs", repetitions=k)
 
 
-def _rounds_of(chain, scenario: Scenario, k: int, deadline: float, seed: int) -> WavesResult:
+def _rounds_of(chain: _Chain, scenario: Scenario, k: int, deadline: float | Budget | None,
+               seed: int) -> WavesResult:
     G = np.array(scenario.goals, float)
     active = np.flatnonzero(np.any(np.array(scenario.starts, float) != G, axis=1))
     rounds = 0
@@ -395,7 +426,7 @@ def _rounds_of(chain, scenario: Scenario, k: int, deadline: float, seed: int) ->
         if not moved.any():
             break
         active = active[~moved]
-    how = ""
+    how: str | None = ""
     if len(active):
         how = _tail(chain, active, deadline, seed)
         if how is None:
@@ -437,10 +468,13 @@ class _Chain:
         self.margin = MARGIN * self.local.scale
         self.pos = np.array(scenario.starts, float)
         self.pos.setflags(write=False)
-        self.configs, self.legs, self.waves, self.alone = [self.pos], [], [], []
+        self.configs: list[np.ndarray] = [self.pos]
+        self.legs: list[Leg] = []
+        self.waves: list[tuple[int, ...]] = []  #: the robots of each wave
+        self.alone: list[tuple[int, ...]] = []  #: the robots moving alone between them
         # every leg stores two configurations: bound the memory for big teams
         self.max_legs = max(MIN_LEGS, LEG_ENTRIES // max(scenario.n_robots, 1))
-        self.static: dict = {}  # the scene's own obstacles, shared by copies
+        self.static: dict[str, _Obstacles] = {}  # the scene's own obstacles, shared by copies
 
     def copy(self) -> "_Chain":
         out = object.__new__(_Chain)
@@ -453,7 +487,8 @@ class _Chain:
     def cost(self) -> float:
         return float(sum(leg.cost for leg in self.legs))
 
-    def append(self, nxt: np.ndarray, k: int, full_cost: float, members=None, is_wave=False):
+    def append(self, nxt: np.ndarray, k: int, full_cost: float, members: np.ndarray | None = None,
+               is_wave: bool = False) -> None:
         if len(self.legs) >= self.max_legs:
             raise _TooManyLegs
         nxt.setflags(write=False)
@@ -463,7 +498,7 @@ class _Chain:
         if members is not None:
             (self.waves if is_wave else self.alone).append(tuple(int(i) for i in members))
 
-    def round(self, active, target, deadline) -> np.ndarray:
+    def round(self, active: np.ndarray, target: np.ndarray, deadline: float | Budget | None) -> np.ndarray:
         """One round of waves moving robots ``active`` from where they stand to
         ``target`` (n, 2), the others standing as disks; which of them moved."""
         parked = np.setdiff1d(np.arange(len(self.pos)), active)
@@ -490,7 +525,7 @@ class _Chain:
 TAIL_ROUNDS_PER_CORNER = 3
 
 
-def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
+def _tail(chain: _Chain, rest: np.ndarray, deadline: float | Budget | None, seed: int) -> str | None:
     """Move the robots ``rest`` to their goals along one-at-a-time paths
     (planned around everybody else standing): in rounds of waves from
     corner to corner where that works and is cheaper, else one at a time.
@@ -516,8 +551,10 @@ def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
         return "one at a time"
     # the same paths, many robots at a time: each round moves whoever can to its next corner
     pts = []
-    for q in range(len(rest)):
-        p = np.asarray(found.paths[q].points, float)
+    for path in found.paths:
+        if path is None:  # found: every robot has its path
+            return None
+        p = np.asarray(path.points, float)
         keep = np.concatenate([[True], np.any(p[1:] != p[:-1], axis=1)])
         pts.append(p[keep])
     hop = np.zeros(len(rest), int)
@@ -543,7 +580,8 @@ def _tail(chain: _Chain, rest, deadline, seed) -> str | None:
     return "one at a time"
 
 
-def _one_round(s, g, r, delta, obstacles, margin, deadline):
+def _one_round(s: np.ndarray, g: np.ndarray, r: np.ndarray, delta: np.ndarray, obstacles: _Obstacles | JoinedObstacles,
+               margin: float, deadline: float | Budget | None) -> tuple[list[tuple[np.ndarray, bool]], np.ndarray]:
     """One round: waves, then the robots they leave over inserted one by one
     between them where they can go alone (straight, so with no drift).
 
@@ -572,17 +610,19 @@ def _one_round(s, g, r, delta, obstacles, margin, deadline):
         if not passes.any():
             break
         pos[si[passes]] = np.nan
-    groups = []
+    groups: list[tuple[np.ndarray, bool]] = []
     for x in np.unique(pos[~np.isnan(pos)]):
         members = np.flatnonzero(pos == x)
         if singleton[members[0]]:  # unrelated robots may share a place: still one at a time
-            groups.extend(([m], False) for m in members)
+            groups.extend((members[q:q + 1], False) for q in range(len(members)))
         else:
             groups.append((members, True))
     return groups, np.isnan(pos)
 
 
-def _place_alone(n, rel, delta, margin, wave, conflict, may_join, may_go_alone, deadline):
+def _place_alone(n: int, rel: _Relations, delta: np.ndarray, margin: float, wave: np.ndarray,
+                 conflict: tuple[np.ndarray, np.ndarray], may_join: np.ndarray, may_go_alone: np.ndarray,
+                 deadline: float | Budget | None) -> tuple[np.ndarray, np.ndarray]:
     """Places on the time line for the robots the waves left over: wave w
     sits at w; a robot joins a wave when it keeps its order with everybody it
     passes or is passed by (at its drift) and conflicts with nobody in it,
@@ -605,8 +645,10 @@ def _place_alone(n, rel, delta, margin, wave, conflict, may_join, may_go_alone, 
     partners, partners_at = both_j[o], np.searchsorted(both_i[o], np.arange(n + 1))
 
     def bounds(i, own):
-        """(lo, lo is a wave's place, hi, hi is a wave's place) over placed
-        robots, i drifting by ``own``; a bound set by a wave may be met."""
+        """[lo, hi] over placed robots, i drifting by ``own``: the latest
+        place of those i must not move before and the earliest of those it
+        must not move after (-1 and inf when none); a bound set by a wave
+        may be met."""
         lo, hi = [-1.0], [np.inf]
         for name in ("s", "g"):
             pts, d, at = by[name, "mover"]
@@ -620,7 +662,7 @@ def _place_alone(n, rel, delta, margin, wave, conflict, may_join, may_go_alone, 
             (hi if name == "s" else lo).append(j)
         out = []
         for side, pick in ((lo, np.max), (hi, np.min)):
-            idx = np.concatenate([np.asarray(x, int) for x in side[1:]]) if len(side) > 1 else []
+            idx = np.concatenate([np.asarray(x, int) for x in side[1:]]) if len(side) > 1 else np.zeros(0, int)
             x = pos[idx] if len(idx) else np.zeros(0)
             x = x[~np.isnan(x)]
             out.append(float(pick(x)) if len(x) else side[0])
@@ -657,7 +699,7 @@ def _place_alone(n, rel, delta, margin, wave, conflict, may_join, may_go_alone, 
     return pos, singleton
 
 
-def _is_wave_place(x: float, pos, singleton) -> bool:
+def _is_wave_place(x: float, pos: np.ndarray, singleton: np.ndarray) -> bool:
     """Whether place x is held by a wave (robots moving together may meet
     their order bounds with equality) rather than a robot alone."""
     return bool(np.any((pos == x) & ~singleton))
