@@ -219,6 +219,10 @@ def _capsule_entry(p, m, a, e, r):
     return np.minimum(rect, np.minimum(_disk_entry(pa, m, r2), _disk_entry(p - e, m, r2)))
 
 
+class _OutOfTime(Exception):
+    """The cell proof's deadline passed inside one cell's tests."""
+
+
 class CoordinationSpace:
     """The box [0, T_1] x ... x [0, T_eta] and the collision regions in it.
 
@@ -678,7 +682,7 @@ class CoordinationSpace:
         if eta == 0 or N < 1:
             return False
         h = np.asarray(self.bounds) / N
-        tests = self._cell_tests()
+        tests = self._cell_tests(deadline)
         last = (N - 1,) * eta
         fronts = [[(0,) * eta], [last]]
         seen = [{(0,) * eta}, {last}]
@@ -704,15 +708,20 @@ class CoordinationSpace:
                     continue
                 seen[side].add(nxt)
                 lo = np.array(nxt) * h
-                if tests(lo, lo + h):
-                    continue
+                try:
+                    if tests(lo, lo + h):
+                        continue
+                except _OutOfTime:
+                    return None
                 if nxt in seen[1 - side] or nxt == (last if side == 0 else (0,) * eta):
                     return False  # the two explorations meet: a free chain exists
                 fronts[side].append(nxt)
 
-    def _cell_tests(self):
+    def _cell_tests(self, deadline: float | Budget | None = None):
         """A function (lo, hi) -> whether the closed box [lo, hi] lies inside
-        one convex region (strictly, with a small margin)."""
+        one convex region (strictly, with a small margin); it raises
+        :class:`_OutOfTime` once ``deadline`` has passed (the clock is read
+        every 64 robot-polygon regions: thousands on a map)."""
         convex = self._convex_mask()
         ne = len(self._R2)
         ell = np.flatnonzero(convex[:ne])
@@ -744,7 +753,9 @@ class CoordinationSpace:
                 low = self._wall_g + self._wall_a @ centre - np.abs(self._wall_a) @ half
                 if (low > margin).any():
                     return True
-            for q in polys:
+            for count, q in enumerate(polys):
+                if count % 64 == 63 and past(deadline):
+                    raise _OutOfTime
                 i, k = self._poly_pair[q]
                 A = self.maps[i]
                 v = zonotope_vertices((self._s[i] + A @ centre)[None], (A * half)[None])[0]
