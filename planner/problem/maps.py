@@ -382,8 +382,11 @@ def _staircases(blocked: np.ndarray, budget: Budget | None = None) -> tuple[np.n
     runs = _row_runs(blocked)
     if not len(runs):
         return np.zeros((0, 2), int), np.zeros(0, int)
+    check_deadline(budget, Stage.MAP_READING, 0)  # the clock alone between the passes over every run
     runs = runs[np.lexsort((runs[:, 0], runs[:, 1]))]
+    check_deadline(budget, Stage.MAP_READING, 0)
     up = _links(runs, blocked.shape[1])
+    check_deadline(budget, Stage.MAP_READING, 0)
     has_below = np.zeros(len(runs), bool)
     has_below[up[up >= 0]] = True
     alone = ~has_below & (up < 0)  # one run: a rectangle, made all at once
