@@ -21,9 +21,7 @@ MAX_FUNCTION_LINES = 80
 
 #: Functions over the limit whose split belongs to another change:
 #: (module, qualified name). Remove an entry once it is split.
-LONG_FUNCTIONS = {
-    ("planner.planfile", "plan_from_dict"),
-}
+LONG_FUNCTIONS: set[tuple[str, str]] = set()
 
 #: Lines a module may have, docstrings and comments included.
 MAX_MODULE_LINES = 800

@@ -47,7 +47,7 @@ import numpy as np
 from .._arrays import plain as _plain, read_only as _ro
 from .._geometry import point_segment_distance as _point_segment_distance
 from ..budget import Budget
-from ..deadline import Stage, check_deadline, over
+from ..deadline import Stage, check_deadline, over, past
 from ..errors import InputError
 from ..problem.scenario import PolygonObstacle, Scenario
 from ..control.steps import StepPlan, optimal_steps
@@ -73,6 +73,10 @@ POINT_ROBOT_RADIUS = 1e-9
 WALL_MARGIN = 1e-12
 
 _WALL_NAMES = ("xmin", "ymin", "xmax", "ymax")
+
+
+class _OutOfTime(Exception):
+    """The cell proof's deadline passed inside one cell's tests."""
 
 
 class CoordinationSpace:
@@ -534,7 +538,7 @@ class CoordinationSpace:
         if eta == 0 or N < 1:
             return False
         h = np.asarray(self.bounds) / N
-        tests = self._cell_tests()
+        tests = self._cell_tests(deadline)
         last = (N - 1,) * eta
         fronts = [[(0,) * eta], [last]]
         seen = [{(0,) * eta}, {last}]
@@ -549,6 +553,8 @@ class CoordinationSpace:
             cell = fronts[side].pop()
             step = 1 if side == 0 else -1
             for j in range(eta):
+                if j and past(deadline):  # the clock alone: a cell's tests cost O(eta x regions)
+                    return None
                 moved = list(cell)
                 moved[j] += step
                 if not 0 <= moved[j] < N:
@@ -558,15 +564,20 @@ class CoordinationSpace:
                     continue
                 seen[side].add(nxt)
                 lo = np.array(nxt) * h
-                if tests(lo, lo + h):
-                    continue
+                try:
+                    if tests(lo, lo + h):
+                        continue
+                except _OutOfTime:
+                    return None
                 if nxt in seen[1 - side] or nxt == (last if side == 0 else (0,) * eta):
                     return False  # the two explorations meet: a free chain exists
                 fronts[side].append(nxt)
 
-    def _cell_tests(self):
+    def _cell_tests(self, deadline: float | Budget | None = None):
         """A function (lo, hi) -> whether the closed box [lo, hi] lies inside
-        one convex region (strictly, with a small margin)."""
+        one convex region (strictly, with a small margin); it raises
+        :class:`_OutOfTime` once ``deadline`` has passed (the clock is read
+        every 64 robot-polygon regions: thousands on a map)."""
         convex = self._convex_mask()
         ne = len(self._R2)
         ell = np.flatnonzero(convex[:ne])
@@ -598,7 +609,9 @@ class CoordinationSpace:
                 low = self._wall_g + self._wall_a @ centre - np.abs(self._wall_a) @ half
                 if (low > margin).any():
                     return True
-            for q in polys:
+            for count, q in enumerate(polys):
+                if count % 64 == 63 and past(deadline):
+                    raise _OutOfTime
                 i, k = self._poly_pair[q]
                 A = self.maps[i]
                 v = zonotope_vertices((self._s[i] + A @ centre)[None], (A * half)[None])[0]
@@ -618,10 +631,13 @@ class CoordinationSpace:
         base = len(self._R2)
         if len(self._poly_pair):
             i, k = self._poly_pair[:, 0], self._poly_pair[:, 1]
-            obstacle_convex = np.array([hasattr(ob, "vertices") and _is_convex(ob.vertices)
-                                        for ob in self.scenario.obstacles], bool)
+            # only the obstacles of some pair (a map has tens of thousands)
+            paired, where = np.unique(k, return_inverse=True)
+            obstacles = self.scenario.obstacles
+            obstacle_convex = np.array([hasattr(obstacles[o], "vertices") and _is_convex(obstacles[o].vertices)
+                                        for o in paired.tolist()], bool)
             # A point robot's region is the open interior: leave it out of proofs.
-            convex[base:base + len(i)] = (self.scenario.radii[i] > 0) & obstacle_convex[k]
+            convex[base:base + len(i)] = (self.scenario.radii[i] > 0) & obstacle_convex[where.reshape(-1)]
         return convex
 
     def _strictly_inside(self, flat: int, pts: np.ndarray) -> np.ndarray:

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..certificate import Certificate, certify
 from .. import budget as split
-from ..budget import Amount, Budget, as_budget
+from ..budget import Amount, Budget, Stage, as_budget
 from ..errors import DeadlineExceeded
 from ..control.cost import CostModel
 from ..control.plan import Controls, Leg, chain_controls, chain_legs, count_switches, one_at_a_time_configs
@@ -242,9 +242,13 @@ def _one_at_a_time(scenario: Scenario, budget: Budget, seed: int) -> _First | _N
     n_rows = sum(max(len(path.points) - 1, 0) for _, path in first.moves)
     if (n_rows + 1) * scenario.n_robots > MAX_LEG_ENTRIES:  # too large to list: the table alone
         return _First(first, roadmap, (), (), first.controls(scenario.n_robots), took)
-    configs = one_at_a_time_configs(scenario, first.moves)
-    legs = chain_legs(configs, scenario.max_speeds)
-    return _First(first, roadmap, tuple(configs), legs, chain_controls(legs), took)
+    try:  # the clock read at every leg, no work counted (a plan of thousands of legs)
+        configs = one_at_a_time_configs(scenario, first.moves)
+        legs = chain_legs(configs, scenario.max_speeds, budget, Stage.ONE_AT_A_TIME, 0)
+        controls = chain_controls(legs, budget, Stage.ONE_AT_A_TIME, 0)
+    except DeadlineExceeded as exc:
+        return _NoPlan(f"a one-at-a-time plan was found but timed out in the {exc.stage.value}")
+    return _First(first, roadmap, tuple(configs), legs, controls, took)
 
 
 def _grouped_along_first(scenario: Scenario, first: _First | _NoPlan, budget: Budget,
