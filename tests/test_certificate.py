@@ -256,6 +256,7 @@ def test_solve_of_every_shipped_scenario_is_consistent():
 
 def test_large_team_broad_phase_agrees_with_all_pairs(monkeypatch):
     import planner.certificate as cm
+    import planner.certificate.pairs as pairs  # where the sweep reads it
 
     rng = np.random.default_rng(0)
     n = 300
@@ -265,7 +266,7 @@ def test_large_team_broad_phase_agrees_with_all_pairs(monkeypatch):
     goals = starts + ctl.displacement()
     sc = Scenario.from_arrays(starts, goals, radii=0.6)
     full = certify(sc, ctl)
-    monkeypatch.setattr(cm, "_ALL_PAIRS_UP_TO", 10)
+    monkeypatch.setattr(pairs, "_ALL_PAIRS_UP_TO", 10)
     broad = certify(sc, ctl)
     assert 0 < len(full.violations) < cm.MAX_VIOLATIONS  # some pairs collide
     assert sorted(broad.violations) == sorted(full.violations)

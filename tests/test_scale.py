@@ -158,7 +158,7 @@ def test_solve_optimal_out_of_time_is_a_not_found_plan_naming_the_stage():
 
 @pytest.mark.parametrize("layout", ["scatter", "lines"])
 def test_certificate_sweep_finds_every_overlap_all_pairs_finds(layout, monkeypatch):
-    import planner.certificate as cm
+    import planner.certificate.pairs as cm  # where the sweep reads it
 
     rng = np.random.default_rng(11)
     n = 400
@@ -225,7 +225,7 @@ def test_building_the_space_and_the_fallback_stop_at_a_past_deadline():
 
 
 def test_certificate_disk_band_finds_what_all_robots_find(monkeypatch):
-    import planner.certificate as cm
+    import planner.certificate.pairs as cm  # where the sweep reads it
 
     rng = np.random.default_rng(12)
     n = 300
@@ -276,7 +276,7 @@ def _point_swarm(n=1500, rows=4, seed=3):
 
 
 def test_point_swarm_end_positions_agree_with_the_row_by_row_certificate(monkeypatch):
-    import planner.certificate as cm
+    import planner.certificate.driver as cm  # where certify reads it
 
     sc, ctl = _point_swarm()
     fast = certify(sc, ctl)

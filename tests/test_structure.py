@@ -28,9 +28,7 @@ MAX_MODULE_LINES = 800
 
 #: Modules over the limit whose split belongs to another change. Remove an
 #: entry once it is split.
-LONG_MODULES = {
-    "planner.certificate",
-}
+LONG_MODULES: set[str] = set()
 
 #: Each compiled binding or heavy library, and the one place allowed to
 #: import it (a package: any of its modules), so a binding change touches it alone.
