@@ -6,7 +6,7 @@ The pipeline, one module per idea, subpackages in the order data flows::
     problem/       scenario (YAML schema), maps (grid maps), generate
     control/       steps (hull) -> plan (controls, legs), cost -> ../result (Plan, Status,
                    Stats) -> turning, replay, export
-    coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
+    coordination/  collision (FCL broad phase) -> space (the tau box) -> search (OMPL)
     optimal        the optimal stage: in-order, repeated in-order, search (solve_optimal)
     fallback/      lattice -> roadmap -> prioritized, bounds, sweep -> driver; waypoints
     pipeline       the driver, solve(): the optimal stage, then the fallbacks

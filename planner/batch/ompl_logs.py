@@ -9,6 +9,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Mapping, Sequence
 
+from .. import __version__
 from .._atomic import write_text_atomically
 from .records import _ratio
 from .runs import RunStatus
@@ -45,8 +46,6 @@ _OMPL_PROPERTIES = (  # (log name, type, row field or callable)
 
 
 def _ompl_log_text(family: str, rows: Sequence[Mapping], setup: str) -> str:
-    from .. import __version__
-
     limits = [r["time_limit"] for r in rows if r.get("time_limit") is not None]
     seeds = {r["seed"] for r in rows if r.get("seed") is not None}
     total = sum(r.get("wall_time_s") or 0.0 for r in rows)

@@ -45,12 +45,14 @@ from typing import Any, Mapping
 import numpy as np
 
 from .._arrays import plain as _plain, read_only as _ro
+from .._atomic import compact_number_lists, write_all_or_none, write_text_atomically
 from .._repr import summary_repr
 from .._enum import Choice
 from ..errors import InputError
 from ..control.plan import Controls, heading_integral
 from ..control.cost import fold_angle as _fold, reduced_angle as _reduced
 from ..problem.scenario import Scenario
+from ..pipeline import solve
 from ..control.steps import StepPlan, hull_perimeter_value, optimal_steps
 from .contact import (Contact, ContactChecker as _ContactChecker, check_nonneg as _check_nonneg,
                       check_positive as _check_positive)
@@ -472,7 +474,6 @@ def simulate(
         raise InputError(f"replan: settings are for the replan policy only, not {kind.value}")
     given = controls is not None
     if kind is Policy.OPEN_LOOP and controls is None:
-        from ..pipeline import solve  # solving is the caller's cost only for open loop
         controls = solve(scenario).controls
     if controls is not None and kind is Policy.OPEN_LOOP and controls.speeds.shape[1] != scenario.n_robots \
             and len(controls):
@@ -684,8 +685,6 @@ def write_simulation(result: SimulationResult, path, *, csv_path=None) -> None:
     JSON's directory) under ``trajectory_csv``. Both texts are built before
     either file is written, and either both files appear or neither does.
     """
-    from .._atomic import compact_number_lists, write_all_or_none, write_text_atomically
-
     if not isinstance(result, SimulationResult):
         raise InputError(f"result: expected a SimulationResult, got {type(result).__name__}")
     data = result.to_dict(trajectory=csv_path is None)

@@ -99,6 +99,7 @@ import numpy as np
 from .._enum import Choice
 from ..certificate import certify
 from ..errors import InputError
+from ..pipeline import solve
 from .chain import (_chain_of, _controls, _grown, _inflated, _Leg, _moves_while_turning, _shifted,
                     _waypoint_error)
 from .contact import check_nonneg as _check_nonneg, check_positive as _check_positive
@@ -372,8 +373,6 @@ class _Replanner:
         limit = self.time_limit(first)
         margin = self.margin_for(measured)
         why = ""
-        from ..pipeline import solve  # pipeline imports the search stack; keep this module light
-
         if not first and self.field_table is not None:
             followed = self._follow(now, t0, measured, margin)
             if followed is not None:

@@ -51,6 +51,7 @@ from ..deadline import Stage, check_deadline, over, past
 from ..errors import InputError
 from ..problem.scenario import PolygonObstacle, Scenario
 from ..control.steps import StepPlan, optimal_steps
+from .collision import PRUNE_CHOICES, candidate_pairs
 from .regions import (EllipticRegion, HalfSpaceRegion, LegContact, PolygonRegion, Region, _capsule_entry,
                       _crossing_parity, _is_convex)
 
@@ -197,8 +198,6 @@ class CoordinationSpace:
         ``deadline`` (a :func:`time.perf_counter` value): past it,
         :class:`~planner.errors.DeadlineExceeded` names the stage that ran out.
         """
-        from .collision import PRUNE_CHOICES, candidate_pairs
-
         if not isinstance(scenario, Scenario):
             raise InputError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
         if prune not in PRUNE_CHOICES:

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InputError
+from ..control.replay import replay
+from ..result import Plan
 
 ROBOT_REGION = "#7fc97f"  # green, as in Fig. 6(b)
 OBSTACLE_REGION = "#f5d742"  # yellow
@@ -43,16 +45,12 @@ def _robot_colours(n: int):
 
 
 def _check_plan(plan):
-    from ..result import Plan
-
     if not isinstance(plan, Plan):
         raise InputError(f"plan: expected a Plan, got {type(plan).__name__}")
     return plan
 
 
 def _replay(plan, dt):
-    from ..control.replay import replay
-
     if dt is None:
         dt = plan.cost / 400.0 if plan.cost > 0 else 1.0
     return replay(plan, dt)

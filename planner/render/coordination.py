@@ -12,6 +12,7 @@ import numpy as np
 
 from .._arrays import plain as _plain
 from ..control.plan import in_order_schedule
+from ..coordination.space import CoordinationSpace
 from ..errors import InputError
 from .canvas import OBSTACLE_REGION, PATH_COLOUR, ROBOT_REGION, WALL_REGION, _add_key, _check_plan
 from .outlines import _polygon_region_outline, _wall_region_outline, region_boundary
@@ -285,9 +286,6 @@ def coordination_view(plan, leg: int | None = None):
     waypoint plan (``plan.legs``): the box of leg ``leg`` (default 0), from
     its own start and goal configuration, with that leg's schedule.
     """
-
-    from ..coordination.space import CoordinationSpace
-
     plan = _check_plan(plan)
     if not plan.legs:
         if leg not in (None, 0):

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from ..control.steps import StepPlan
 from ..errors import InputError
 from .canvas import COSTATE_COLOUR, HEADING_COLOUR, KEY_GREY, _add_key, _robot_colours
 
@@ -97,8 +98,6 @@ def draw_hull(ax, steps, *, relative_paths=None, labels: bool = True, legend=Tru
         ``(U, V)`` are ``costate_scale * costates[hull_robots]``.
     """
     from matplotlib.patches import Polygon
-
-    from ..control.steps import StepPlan
 
     if not isinstance(steps, StepPlan):
         raise InputError(f"steps: expected a StepPlan, got {type(steps).__name__}")
