@@ -28,9 +28,7 @@ MAX_MODULE_LINES = 800
 
 #: Modules over the limit whose split belongs to another change. Remove an
 #: entry once it is split.
-LONG_MODULES = {
-    "planner.certificate",
-}
+LONG_MODULES: set[str] = set()
 
 #: Each compiled binding or heavy library, and the one place allowed to
 #: import it (a package: any of its modules), so a binding change touches it alone.
@@ -44,13 +42,10 @@ BINDINGS = {
 #: (the modules of each cycle). Remove an entry once it is broken.
 CYCLES: set[frozenset[str]] = set()
 
-#: Modules that still import planner modules inside functions, left to the
-#: change splitting closedloop/. Remove an entry once its imports sit at
+#: Modules that still import planner modules inside functions, left to
+#: another change (none left). Remove an entry once its imports sit at
 #: module level.
-HIDDEN_IMPORTS = {
-    "planner.closedloop.feedback",
-    "planner.closedloop.replan",
-}
+HIDDEN_IMPORTS: set[str] = set()
 
 #: The only modules that import by name at run time (importlib), for start-up:
 #: the package's public names on first use (PEP 562), the CLI's command module

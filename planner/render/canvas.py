@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.replay import replay
 from ..errors import InputError
+from ..control.replay import replay
 from ..result import Plan
 
 ROBOT_REGION = "#7fc97f"  # green, as in Fig. 6(b)
