@@ -27,6 +27,7 @@ from planner.batch import (
     run_batch,
     summarize,
 )
+from planner.batch import worker
 from planner.errors import InputError
 from planner.problem.generate import generate_family
 from planner.planfile import read_plan
@@ -201,6 +202,25 @@ def test_ompl_logs_load_with_ompls_own_parser(scenarios, tmp_path):
     assert all(bool(solved) == (d in ("optimal", "feasible")) for _, solved, d, _ in runs)
     assert all((cost is not None) == bool(solved) for _, solved, _, cost in runs)
 
+
+
+@pytest.mark.parametrize("failure", ["timeout", "error"])
+def test_a_run_stopped_while_writing_its_plan_claims_no_plan(failure, monkeypatch, tmp_path):
+    """The soft guard (or an I/O error) can strike inside ``write_plan``,
+    after planning succeeded: the row must then say timeout (or error)
+    with no cost and no plan file, not a solved run without its file."""
+    def stopped(plan, path):
+        raise worker._RunTimeout() if failure == "timeout" else OSError("disk full")
+
+    monkeypatch.setattr(worker, "write_plan", stopped)
+    task = {"key": "fig1", "scenario": str(Path("scenarios/fig1.yaml").resolve()),
+            "family": "shipped", "repeat": 0, "seed": 0, "time_limit": None,
+            "optimal_only": None, "work_limit": 3000, "plan_path": str(tmp_path / "fig1.json")}
+    row = worker.run_one(task)
+    assert row["status"] == failure
+    assert row["cost"] is None and row["optimality_gap"] is None
+    assert row["plan_file"] == "" and not (tmp_path / "fig1.json").exists()
+    assert row["error"]
 
 def _read_ompl_log(path: Path) -> dict:
     """A reader following ompl.tools.readBenchmarkLog's grammar (no SQLite)."""

@@ -138,7 +138,7 @@ def run_one(task: Mapping[str, Any]) -> dict:
             # Measured here, not plan.stats.time_s: the same clock for every
             # status, including the fallback phases of solve().
             row["planning_time_s"] = time.perf_counter() - t_solve
-            row.update(
+            outcome = dict(
                 status=plan.status.value, message=plan.message,
                 cost=plan.cost if plan.success else None, optimal_cost=plan.optimal_cost,
                 optimality_gap=plan.optimality_gap if plan.success else None,
@@ -147,8 +147,11 @@ def run_one(task: Mapping[str, Any]) -> dict:
                 switches=plan.stats.switches, planner=plan.stats.planner,
                 work_limit=plan.scenario.planner.work_limit, work=plan.stats.extra.get("work"),
                 stopped_by=plan.stats.extra.get("stopped_by"))
+            # The row takes the plan's fields only once its file is written:
+            # a run interrupted (or failing) while writing is a timeout (or
+            # error) row without a cost, never one that claims a plan.
             write_plan(plan, task["plan_path"])
-            row["plan_file"] = Path(task["plan_path"]).name
+            row.update(outcome, plan_file=Path(task["plan_path"]).name)
     except ScenarioError as exc:
         row.update(status=RunStatus.INVALID.value, error=" ".join(str(exc).split()))
     except _RunTimeout:
