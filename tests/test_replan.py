@@ -8,12 +8,13 @@ import json
 import numpy as np
 import pytest
 
-from planner import Controls, DiskObstacle, InputError, Scenario, certify, load_scenario, solve
+from planner import Controls, DiskObstacle, InputError, Piece, Scenario, certify, load_scenario, solve
 from planner.cli import main
 from planner.closedloop.feedback import Disturbance, simulate
 from planner.closedloop.chain import _inflated
 from planner.closedloop.controller import Controller
 from planner.closedloop.replan import Outcome, ReplanSettings
+from planner.problem.scenario import FieldSettings
 
 from conftest import GENEROUS_S, SCENARIOS_DIR, work_limits
 
@@ -569,3 +570,47 @@ def test_until_a_first_plan_is_found_every_replan_is_a_first_plan():
     assert [r.outcome for r in records] == [Outcome.STOP, Outcome.STOP]
     for r in records:
         assert "0.3 s" in r.message and "0.01 s" not in r.message
+
+
+def test_trim_tail_drops_only_the_last_turns_made_for_millimetres():
+    """_trim_tail drops the pieces at the end of the last leg that each need
+    a turn, while what they move stays within the slack; a piece at the
+    heading before it (no turn) and a chain of several legs stay."""
+    from planner.closedloop.chain import _Leg, _trim_tail
+    from planner.control.steps import optimal_steps
+
+    offsets = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 1.0]])
+    steps = optimal_steps(offsets)
+    assert steps.eta == 3
+    h = steps.headings
+    big, tiny = 0.5, 1e-3
+    leg = _Leg(np.zeros((3, 2)), steps, [Piece(0, big), Piece(1, tiny), Piece(2, tiny)])
+    trimmed = _trim_tail([leg], float(h[0]), 0.01)
+    assert [p.step for p in trimmed[0].pieces] == [0]
+    # within the slack in all, not per piece
+    assert [p.step for p in _trim_tail([leg], float(h[0]), 1.5e-3)[0].pieces] == [0, 1]
+    assert _trim_tail([leg], float(h[0]), 1e-4)[0].pieces == leg.pieces
+    same = _Leg(leg.goal, steps, [Piece(0, big), Piece(0, tiny)])  # no turn to save
+    assert _trim_tail([same], float(h[0]), 0.01)[0].pieces == same.pieces
+    assert _trim_tail([leg, leg], float(h[0]), 0.01) == [leg, leg]
+    # from the field's heading, a first tiny piece off it goes too
+    alone = _Leg(leg.goal, steps, [Piece(1, tiny)])
+    assert _trim_tail([alone], float(h[0]), 0.01)[0].pieces == []
+
+
+@pytest.mark.slow
+def test_under_a_turning_field_the_last_millimetres_cost_no_quarter_turn(fig6):
+    """fig6 with a field of 2 rad/s, SIGMA = 0.05, in work (the same run at
+    any load): seed 16 used to take 1.25 x the plan's cost, turning the field
+    away and back for the rest of two steps the measurement had merged and
+    then by up to pi/2 for millimetres at the goals."""
+    import dataclasses
+
+    sc = fig6.with_settings(field=FieldSettings(2.0, None))
+    sc = sc.with_settings(planner=dataclasses.replace(sc.planner, work_limit=2000))
+    plan = solve(sc, work_limit=2000)
+    settings = ReplanSettings(period=0.2, initial_time_limit=2.0, work_limit=100)
+    r = simulate(sc, "replan", disturbance=Disturbance(gain_sigma=0.05, heading_sigma=0.05),
+                 tolerance=0.01, seed=16, replan=settings)
+    assert r.contacts == 0 and r.reached
+    assert r.time_to_goal <= 1.2 * plan.cost

@@ -267,3 +267,26 @@ def test_retarget_falls_back_to_the_least_time_table_when_stretching_cannot_reac
     assert np.all(np.abs(out.speeds) <= 1.0 + 1e-9)
     assert np.allclose(out.turn_rates[out.turn_rates != 0], 2.0)  # the rotation is kept
     assert np.allclose(out.headings, table.headings[:len(out)])
+
+
+def test_side_step_corrects_an_error_across_the_last_heading_with_a_small_turn():
+    """An error of a few millimetres across the last row's heading: retarget
+    cannot make it (the row runs along it), the optimal steps would turn the
+    field by up to pi/2 for it; side_step turns a little and makes it."""
+    from planner.control.turning import retarget, side_step
+
+    W, b = 2.0, np.array([1.0, 0.5])
+    table = Controls([0.0], [1.0], [[1.0, -0.5]])  # straight along x, both at top speed
+    target = table.displacement() + [[0.0, 0.006], [0.0, -0.004]]
+    assert retarget(table, target, b, 1e-4) is None
+    out = side_step(table, target, b, W, 1e-4)
+    assert out is not None
+    assert np.allclose(out.displacement(), target, atol=1e-4)
+    assert np.all(np.abs(out.speeds) <= b * (1 + 1e-12))
+    assert np.all(np.abs(out.turn_rates) <= W * (1 + 1e-12))
+    assert np.allclose(out.headings[0], 0.0)  # it starts where the field stands
+    # far cheaper than turning to the optimal steps' headings and back
+    steps = optimal_steps(-target, b)
+    full = stop_and_turn(Controls(steps.headings, steps.durations, steps.speeds.T), W, 0.0)
+    assert out.total_time < table.total_time + 0.25
+    assert out.total_time < full.total_time - 0.3

@@ -98,6 +98,13 @@ def _least_rotation_slot(pieces: list, heading: float, headings, start: float | 
     return int(np.flatnonzero(added <= added.min() + 1e-9)[-1])
 
 
+#: Under a turning field, an old step whose re-solved heading is off its
+#: own by more than this (radians) is not kept in its place: what is left
+#: of two steps the measurement merged into one would otherwise make the
+#: field turn away and back for a few millimetres (it is a residual).
+MATCH_ANGLE = 0.2
+
+
 def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
              max_speeds=None, heading: float | None = None, turning: bool = False,
              park: float = 0.0) -> list[_Leg]:
@@ -127,7 +134,9 @@ def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
                    for j in np.flatnonzero(remaining > 0) for k in range(new.eta))
     match: dict[int, int] = {}
     used: set[int] = set()
-    for _, j, k in pairs:
+    for gap, j, k in pairs:
+        if turning and gap > MATCH_ANGLE:
+            break  # the rest are residuals (below)
         if j not in match and k not in used:
             match[int(j)] = int(k)
             used.add(k)
@@ -143,6 +152,35 @@ def _shifted(chain: list[_Leg], measured: np.ndarray, goals: np.ndarray,
     else:
         pieces = [p for p in fresh + kept if p.duration > 0]
     return [_Leg(leg.goal, new, pieces)] + chain[1:]
+
+
+def _trim_tail(chain: list[_Leg], heading: float | None, slack: float) -> list[_Leg]:
+    """``chain`` without the pieces at the end of its last leg that would
+    each cost the field a turn (a heading off the piece before, or off
+    ``heading``, the field's, for the first) for a correction of at most
+    ``slack`` per robot in all: the measurement residuals a shifted plan
+    re-makes at every replan. Turning up to pi / 2 for them costs more than
+    the whole correction is worth; the leg then ends within ``slack`` of
+    its goal. A chain of more than one leg is kept (its waypoints are
+    certified as they are)."""
+    if len(chain) != 1:
+        return chain
+    leg = chain[0]
+    steps = leg.steps
+    cut, dropped = len(leg.pieces), np.zeros(steps.speeds.shape[0])
+    while cut > 0:
+        p = leg.pieces[cut - 1]
+        before = heading if cut == 1 else float(steps.headings[leg.pieces[cut - 2].step])
+        if before is None or _heading_gap(float(steps.headings[p.step]), before) <= 1e-2:
+            break  # no turn to save
+        move = np.abs(steps.speeds[:, p.step]) * p.duration
+        if np.any(dropped + move > slack):
+            break
+        dropped += move
+        cut -= 1
+    if cut == len(leg.pieces):
+        return chain
+    return [_Leg(leg.goal, steps, leg.pieces[:cut])]
 
 
 def _waypoint_error(chain: list[_Leg], measured: np.ndarray, n: int) -> float:

@@ -67,6 +67,18 @@ steps of a shifted plan are slotted where they add the least rotation. A
 period that ends mid-rotation leaves the field there, and the next table
 turns on from it.
 
+Near the goals, what a measurement leaves to correct is a few millimetres,
+often across the field's heading: the optimal steps for it would turn the
+field by up to pi / 2 (0.79 s at 2 rad/s) each time. Under a turning
+field, the pieces at the end of a shifted plan that each need a turn for
+such a correction (:data:`TRIM_SLACK`) are dropped and, once the plan ends
+by the next replan (:data:`ARRIVE_SHARE`), replaced by a small turn and a
+short row (:func:`planner.control.turning.side_step`) when that is faster,
+rotation included; the same when a followed move-while-turning table can no
+longer be corrected along its last heading. An old step whose re-solved
+heading moved by more than :data:`planner.closedloop.chain.MATCH_ANGLE` is a
+residual, not kept in its place at the head of the plan.
+
 When a plan comes back from the turning stage moving while turning
 (:func:`planner.control.turning.plan_for_field`: robots travel arcs while the
 field turns), the controller follows that table itself, not its
@@ -101,10 +113,10 @@ from ..certificate import certify
 from ..errors import InputError
 from ..pipeline import solve
 from .chain import (_chain_of, _controls, _grown, _inflated, _Leg, _moves_while_turning, _shifted,
-                    _waypoint_error)
+                    _trim_tail, _waypoint_error)
 from .contact import check_nonneg as _check_nonneg, check_positive as _check_positive
 from ..control.plan import Controls
-from ..control.turning import retarget
+from ..control.turning import retarget, side_step, stop_and_turn
 from ..problem.scenario import FieldSettings, Scenario, check_work_limit
 
 __all__ = ["ReplanSettings", "Outcome", "Replan", "replanning_summary"]
@@ -147,6 +159,19 @@ PARK_SLACK = 0.5
 #: headings, and turning back for a few millimetres would cost a rotation.
 #: It is certified up to where it ends; the next replan corrects the rest.
 FOLLOW_SLACK = 0.9
+
+#: With a turning field, the pieces at the end of a shifted plan that each
+#: need a turn for a correction of at most this share of the arrival
+#: tolerance (per robot, in all) are left out
+#: (:func:`planner.closedloop.chain._trim_tail`): a few millimetres at a
+#: heading far from the field's cost a rotation of up to pi / 2 each time
+#: the measurement re-makes them. The plan may end this far from the goals.
+TRIM_SLACK = 5.0
+
+#: A shifted plan's last turns for millimetres are kept when, without
+#: them, every robot would end within this share of the arrival tolerance
+#: (it then most likely arrives on the way, and never pays them).
+ARRIVE_SHARE = 0.5
 
 #: Default share of the period a replan may spend planning.
 TIME_SHARE = 0.5
@@ -319,6 +344,9 @@ class _Replanner:
         self.tail_margin = -math.inf
         self._grown: dict[float, tuple] = {}  # margin -> grown obstacles and walls
         self.turning = scenario.field is not None and scenario.field.turning
+        #: the field's rate when it turns (None: no field, or headings jump)
+        self.rate: float | None = (scenario.field.max_turn_rate if scenario.field is not None
+                                   and scenario.field.turning else None)
         self.resume_failed = False  # this replan has found the current plan blocked
 
     def scene(self, starts, goals, margin: float, field: FieldSettings | None = None) -> Scenario:
@@ -432,9 +460,13 @@ class _Replanner:
         and why not."""
         shifted = _shifted(self.chain, measured, self.goals, self.scenario.max_speeds,
                            self.heading, self.turning, PARK_SLACK * self.tolerance)
-        ends = measured + _controls(shifted, self.n).displacement()
         parked = ~np.any(_controls(shifted[:1], self.n).speeds != 0, axis=0)
         slack = np.where(parked, PARK_SLACK, GOAL_SLACK) * self.tolerance
+        if self.turning:
+            sidestep = self._side_stepped(now, t0, measured, margin, shifted)
+            if sidestep is not None:
+                return sidestep, why
+        ends = measured + _controls(shifted, self.n).displacement()
         miss = np.hypot(*(ends - self.goals).T)
         if np.any(miss > slack):
             return None, _join(why, f"shifted plan rejected: it ends {float(miss.max()):.3g} from "
@@ -448,6 +480,36 @@ class _Replanner:
                                    "the current plan, shifted to the measurement, is certified"), why
         return None, _join(why, f"shifted plan rejected: {cert.violations[0]}")
 
+    def _last_period(self, table: Controls) -> bool:
+        """Whether ``table`` ends by the next replan: what is left to correct
+        after it is then known (the robots may still pass within the
+        tolerance on the way, which a turn at the end would then not pay)."""
+        return table.total_time <= self.settings.period * (1.0 + 1e-9)
+
+    def _side_stepped(self, now, t0, measured, margin, shifted) -> Replan | None:
+        """``shifted`` without the last turns it makes for a few millimetres
+        (:func:`_trim_tail`), those corrected by a small turn at its end
+        (:func:`side_step`), followed as a table when that is faster (its
+        stop-and-turn table's time: what the field pays) and certified."""
+        trimmed = _trim_tail(shifted, self.heading, TRIM_SLACK * self.tolerance)
+        rate = self.rate
+        if trimmed is shifted or self.heading is None or rate is None:
+            return None
+        rest = stop_and_turn(_controls(trimmed, self.n), rate, self.heading)
+        if not len(rest):  # the turn starts from the field's heading
+            rest = Controls([self.heading], [0.0], np.zeros((1, self.n)))
+        miss = np.hypot(*(measured + rest.displacement() - self.goals).T)
+        if not self._last_period(rest) or np.all(miss <= ARRIVE_SHARE * self.tolerance):
+            return None  # not yet known whether the turns will be needed
+        full = stop_and_turn(_controls(shifted, self.n), rate, self.heading)
+        table = side_step(rest, self.goals - measured, self.scenario.max_speeds, rate,
+                          GOAL_SLACK * self.tolerance)
+        if table is None or table.total_time >= full.total_time:
+            return None
+        return self._follow_table(now, t0, measured, margin, table,
+                                  "the current plan, shifted to the measurement, its last turns "
+                                  "for millimetres replaced by a small one, is certified")
+
     def _follow(self, now, t0, measured, margin) -> Replan | None:
         """The rest of the move-while-turning table, corrected to end on the
         goals from ``measured``, if the certificate accepts it with the
@@ -456,14 +518,23 @@ class _Replanner:
             return None
         table = retarget(self.field_table, self.goals - measured, self.scenario.max_speeds,
                          FOLLOW_SLACK * self.tolerance)
+        if table is None and self.rate is not None and self._last_period(self.field_table):
+            # an error across the last heading, at the end: a small turn
+            table = side_step(self.field_table, self.goals - measured, self.scenario.max_speeds,
+                              self.rate, FOLLOW_SLACK * self.tolerance)
         if table is None:
             return None
+        return self._follow_table(now, t0, measured, margin, table,
+                                  "the move-while-turning plan, corrected to the measurement, "
+                                  "is certified")
+
+    def _follow_table(self, now, t0, measured, margin, table: Controls, message: str) -> Replan | None:
+        """Apply ``table``, to be followed as it is, if the certificate accepts
+        it from ``measured`` with the margin or half of it."""
         ends = measured + table.displacement()
         for share in MARGIN_SHARES:
             if certify(self.scene(measured, ends, share * margin), table, tol=CERT_TOL).ok:
-                return self._apply(now, t0, Outcome.WARM, share * margin, [],
-                                   "the move-while-turning plan, corrected to the measurement, "
-                                   "is certified", table)
+                return self._apply(now, t0, Outcome.WARM, share * margin, [], message, table)
         return None
 
     def _resume(self, now, t0, measured, margin, why) -> Replan | None:

@@ -292,7 +292,7 @@ STRETCH = (1.0, 1.02, 1.05, 1.1, 1.2, 1.35, 1.5)
 RETARGET_LP_S = 0.05
 
 
-def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None:
+def retarget(table: Controls, target, max_speeds, tol: float, lp: bool = True) -> Controls | None:
     """``table`` (rotation rows and headings kept) corrected to make the
     displacement ``target`` (n, 2) to within ``tol``: each robot's
     minimum-norm speed correction, over the straight rows stretched by the
@@ -301,7 +301,7 @@ def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None
     least-time table with the same headings and rotations that makes
     ``target`` (the linear program of :func:`move_while_turning`: straight
     rows' durations and displacements, speeds while turning), once scipy's
-    solver is loaded; None when that fails too. A closed loop uses it to
+    solver is loaded and ``lp``; None when that fails too. A closed loop uses it to
     keep following a move-while-turning table from a measured position.
 
     Examples
@@ -321,13 +321,56 @@ def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None
         out = _close_goal_gap(Controls(table.headings, durations, speeds, table.turn_rates), target, b)
         if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol:
             return out
-    if "scipy.optimize" not in sys.modules:  # loading it would take a replan's whole period
+    if not lp or "scipy.optimize" not in sys.modules:  # loading it would take a replan's period
         return None
     found = _lp_move_while_turning(table, b, RETARGET_LP_S, target=target)
     if found is None:
         return None
     out = _blend(table, found, b, 1.0, target)
     return out if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol else None
+
+
+#: Multiples of the side step's least-cost angle sqrt(c W) that
+#: :func:`side_step` tries (c: the seconds its worst robot needs across the
+#: last heading at top speed), and the slack on its row's duration.
+SIDE_ANGLES = (1.0, 0.5, 2.0)
+SIDE_SLACK = 1.25
+
+
+def side_step(table: Controls, target, max_speeds, max_turn_rate: float,
+              tol: float) -> Controls | None:
+    """``table`` with a small turn at its end (delta, at ``max_turn_rate``)
+    and a short straight row at the heading it reaches, corrected by
+    :func:`retarget` to make ``target`` within ``tol``: the cheapest way
+    to correct an error of a few millimetres across the last heading. A
+    full turn to the optimal steps' heading costs up to pi / 2 / W;
+    turning delta costs delta / W plus the row, c / sin(delta) for an
+    error that takes c seconds across, least near delta = sqrt(c W).
+    The fastest of the angles tried (by stretching only: no linear
+    program, a dozen of which would not fit in a replan), or None."""
+    b = np.asarray(max_speeds, dtype=float).reshape(-1)
+    target = np.asarray(target, dtype=float).reshape(-1, 2)
+    if not len(table):
+        return None
+    end = float(table.end_headings[-1])
+    along, normal = np.array([np.cos(end), np.sin(end)]), np.array([-np.sin(end), np.cos(end)])
+    residual = target - table.displacement()
+    c = float(np.max(np.abs(residual @ normal) / b))
+    # a row at the last heading first, for when the table has none to stretch
+    base = Controls([end], [SIDE_SLACK * float(np.max(np.abs(residual @ along) / b))],
+                    np.zeros((1, len(b))))
+    best: Controls | None = None
+    for k in SIDE_ANGLES:
+        delta = min(k * np.sqrt(c * max_turn_rate), np.pi / 2)
+        for sign in (1.0, -1.0) if delta > 0 else ():
+            extra = Controls([end, end + sign * delta],
+                             [delta / max_turn_rate, SIDE_SLACK * c / np.sin(delta)],
+                             np.zeros((2, len(b))), [sign * max_turn_rate, 0.0])
+            for head in ([table], [table, base]):
+                out = retarget(Controls.concatenate(head + [extra]), target, b, tol, lp=False)
+                if out is not None and (best is None or out.total_time < best.total_time):
+                    best = out
+    return best
 
 
 @dataclass(frozen=True)
