@@ -9,8 +9,6 @@ planner."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -23,12 +21,13 @@ from planner import Controls, DiskObstacle, Scenario, certify, solve
 from planner.errors import ScenarioError
 from planner.problem.scenario import MAX_LENGTH, MIN_LENGTH, parse_scenario
 
+from forked_cli import run_planner
+
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "planner", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
+    return run_planner(args, timeout=300)
 
 
 def scaled_mapping(name: str, s: float) -> dict:

@@ -19,6 +19,7 @@ from planner.errors import DeadlineExceeded
 from planner.planfile import plan_to_dict
 
 from conftest import GENEROUS_S, SCENARIOS_DIR, work_flags, work_limits
+from forked_cli import run_planner
 
 
 def _untimed(value):
@@ -151,8 +152,7 @@ def test_solve_checks_its_work_limit():
 @pytest.mark.parametrize("command", ["plan", "batch"])
 def test_a_bad_work_limit_flag_is_one_line_and_exit_2(tmp_path, command):
     out = tmp_path / "out"
-    res = subprocess.run([sys.executable, "-m", "planner", command, str(SCENARIOS_DIR / "fig1.yaml"),
-                          "-o", str(out), "--work-limit", "0"], capture_output=True, text=True)
+    res = run_planner([command, SCENARIOS_DIR / "fig1.yaml", "-o", out, "--work-limit", "0"])
     assert res.returncode == 2
     assert "--work-limit" in res.stderr and "Traceback" not in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1

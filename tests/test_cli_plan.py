@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -15,11 +13,11 @@ from planner import Controls, load_scenario
 from planner.certificate import certify
 
 from conftest import SCENARIOS_DIR, SHIPPED, work_flags
+from forked_cli import run_planner
 
 
 def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "planner", "plan", *map(str, args)],
-                          capture_output=True, text=True, timeout=120, cwd=cwd)
+    return run_planner(["plan", *args], cwd=cwd)
 
 
 def controls_from_json(data) -> Controls:

@@ -7,8 +7,6 @@ writing."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -24,10 +22,11 @@ from planner.problem.scenario import (Scenario, _load_yaml, _UniqueKeyLoader, lo
                                       parse_scenario)
 from planner import solve
 
+from forked_cli import run_planner
+
 
 def cli(*args):
-    return subprocess.run([sys.executable, "-m", "planner", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
+    return run_planner(args, timeout=300)
 
 
 def _yaml(text):

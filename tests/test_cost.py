@@ -197,11 +197,9 @@ def test_search_under_a_field_never_simplifies_into_more_rotation():
 
 
 def _plan_cli(*args):
-    import subprocess
-    import sys
+    from forked_cli import run_planner
 
-    return subprocess.run([sys.executable, "-m", "planner", "plan", *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
+    return run_planner(["plan", *args], timeout=300)
 
 
 def test_cli_switch_cost_reaches_the_plan_file(tmp_path):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import csv
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -14,11 +12,11 @@ from planner.planfile import read_plan, write_plan
 from planner.problem.scenario import load_scenario
 
 from conftest import SCENARIOS_DIR, work_limits
+from forked_cli import run_planner
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "planner", "export", *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+    return run_planner(["export", *args])
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,6 @@ readable; reading a map is charged to the budget (issue 20 item 2)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -20,12 +18,13 @@ from planner.planfile import MAP_VERSION, VERSION, plan_to_dict
 from planner.problem.maps import CELLS_PER_UNIT, POLYGONS_PER_UNIT, movingai_text
 from planner.problem.scenario import load_scenario
 
+from forked_cli import run_planner
+
 SHIPPED = Path(__file__).resolve().parent.parent / "scenarios"
 
 
 def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "planner", *map(str, args)],
-                          capture_output=True, text=True, timeout=300, cwd=cwd)
+    return run_planner(args, cwd=cwd, timeout=300)
 
 
 def iso_scene(folder: Path, n: int) -> Path:

@@ -4,8 +4,6 @@ instances; bad map files through the real CLI."""
 from __future__ import annotations
 
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,13 +15,14 @@ from shapely.geometry import Polygon, box
 from planner import ScenarioError, load_scenario
 from planner.problem.maps import GridMap, grid_polygons, load_map, movingai_text, read_grid
 
+from forked_cli import run_planner
+
 MAPS = Path("/work/shared/maps")
 SHIPPED_MAPS = Path(__file__).resolve().parent.parent / "scenarios" / "maps"
 
 
 def cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "planner", *map(str, args)],
-                          capture_output=True, text=True, timeout=120, cwd=cwd)
+    return run_planner(args, cwd=cwd)
 
 
 def assert_cover_exactly(blocked, cell=1.0, origin=(0.0, 0.0)):

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import pytest
 
@@ -14,6 +12,7 @@ from planner.planfile import plan_to_dict
 from planner.portfolio import Pool, candidate_seeds, rank, solve_portfolio
 from planner.problem.scenario import ScenarioError
 from conftest import GENEROUS_S, SCENARIOS_DIR
+from forked_cli import run_planner
 
 pytestmark = pytest.mark.xdist_group("portfolio")  # one worker starts the pools once
 
@@ -85,15 +84,12 @@ def test_a_bad_portfolio_key_names_the_field(write_yaml, bad):
 
 def test_the_cli_flag_plans_with_the_portfolio_and_records_it(tmp_path):
     out = tmp_path / "plan.json"
-    run = subprocess.run([sys.executable, "-m", "planner", "plan", str(SCENARIOS_DIR / "fig1.yaml"),
-                          "-o", str(out), "--portfolio", "2", "--work-limit", "3000",
-                          "--time-limit", "300"], capture_output=True, text=True)
+    run = run_planner(["plan", SCENARIOS_DIR / "fig1.yaml", "-o", out, "--portfolio", "2",
+                       "--work-limit", "3000", "--time-limit", "300"])
     assert run.returncode == 0, run.stderr
     data = json.loads(out.read_text())
     assert data["planner"]["portfolio"] == 2
     assert data["stats"]["portfolio"]["candidates"] == 2
-    bad = subprocess.run([sys.executable, "-m", "planner", "plan", str(SCENARIOS_DIR / "fig1.yaml"),
-                          "-o", str(tmp_path / "x.json"), "--portfolio", "0"], capture_output=True,
-                         text=True)
+    bad = run_planner(["plan", SCENARIOS_DIR / "fig1.yaml", "-o", tmp_path / "x.json", "--portfolio", "0"])
     assert bad.returncode == 2 and "--portfolio" in bad.stderr and "Traceback" not in bad.stderr
     assert not (tmp_path / "x.json").exists()

@@ -9,8 +9,6 @@ any difference in a verdict is the planner's fault, not the input's.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -26,6 +24,7 @@ from planner.problem.scenario import (DiskObstacle, PolygonObstacle, Scenario, T
 from planner.control.plan import in_order_schedule
 
 from conftest import SCENARIOS_DIR, work_flags
+from forked_cli import run_planner
 from instances import instance
 
 SHIFTS = (0.0, 1e3, 1e6, 1e9)
@@ -161,8 +160,7 @@ def _shifted_fig6(tmp_path, shift):
 
 
 def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "planner", *map(str, args)],
-                          capture_output=True, text=True, timeout=120)
+    return run_planner(args)
 
 
 @pytest.mark.slow

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -20,6 +18,7 @@ from planner.control.turning import move_while_turning, rotation_time, stop_and_
 import instances
 
 from conftest import work_limits
+from forked_cli import run_planner
 
 
 def free_scenario(seed, n=5, eta=3, W=1.0, heading=None, bounds=1.0):
@@ -217,8 +216,7 @@ def test_cli_simulate_honours_the_field_and_speed_limits(tmp_path, policy):
     path = SCENARIOS_DIR / "hardware.yaml"
     sc = load_scenario(path)
     out = tmp_path / "sim.json"
-    res = subprocess.run([sys.executable, "-m", "planner", "simulate", str(path), "--policy", policy,
-                          "--dt", "0.02", "-o", str(out)], capture_output=True, text=True, timeout=120)
+    res = run_planner(["simulate", path, "--policy", policy, "--dt", "0.02", "-o", out])
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     assert data["time_to_goal"] is not None

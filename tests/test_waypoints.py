@@ -2,8 +2,6 @@
 collision-free schedule exists, made of legs that are each optimal."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -13,6 +11,7 @@ from planner.control.plan import Controls
 from planner.testing import assert_certified
 
 from conftest import SCENARIOS_DIR, work_flags, work_limits
+from forked_cli import run_planner
 
 
 def blocked_line(radius=0.1, obstacle=0.5):
@@ -103,13 +102,12 @@ def test_feasible_plan_file_round_trips(tmp_path):
 @pytest.mark.timing
 def test_cli_blocked_feasible_then_optimal_only(tmp_path):
     out = tmp_path / "plan.json"
-    cmd = [sys.executable, "-m", "planner", "plan", str(SCENARIOS_DIR / "blocked.yaml"), "-o", str(out),
-           *work_flags()]
-    res = subprocess.run(cmd, capture_output=True, text=True)
+    cmd = ["plan", SCENARIOS_DIR / "blocked.yaml", "-o", out, *work_flags()]
+    res = run_planner(cmd)
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     assert data["status"] == "feasible" and data["cost"] > data["optimal_cost"]
-    res = subprocess.run(cmd + ["--optimal-only"], capture_output=True, text=True)
+    res = run_planner(cmd + ["--optimal-only"])
     assert res.returncode == 1
     data = json.loads(out.read_text())
     assert data["status"] == "not_found" and "obstacles[0]" in data["message"]
