@@ -44,6 +44,18 @@ def work_flags(work: int | None = None) -> list:
     return ["--work-limit", str(kw["work_limit"]), "--time-limit", str(kw["time_limit"])]
 
 
+#: Doctests of planner/ that start what a test module's set-up starts, with
+#: that module's xdist group, so one worker pays for it once: the portfolio's
+#: fork server, which imports the stack (about 1.5 CPU-s) before its pools.
+DOCTEST_GROUPS = {"planner.portfolio.solve_portfolio": "portfolio"}
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if item.name in DOCTEST_GROUPS:
+            item.add_marker(pytest.mark.xdist_group(DOCTEST_GROUPS[item.name]))
+
+
 @pytest.fixture(scope="session", autouse=True)
 def warm_stack():
     """Import the planning stack once, so the first test that plans does not

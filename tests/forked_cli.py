@@ -137,8 +137,16 @@ def run_planner(args, cwd=None, timeout: float = 120.0) -> subprocess.CompletedP
 
 #: What the commands import beyond planner.warmup's stacks.
 _STACK = ("planner.cli", "planner.render", "planner.batch", "planner.problem.generate",
-          "planner.closedloop.feedback", "planner.closedloop.replan", "planner.control.export",
-          "matplotlib.pyplot")
+          "planner.closedloop.feedback", "planner.closedloop.replan", "planner.control.export")
+
+#: What drawing imports (planner.render, inside its functions): imported by
+#: the server once a case asks to draw (most cases never do).
+_DRAWING = ("matplotlib.figure", "matplotlib.backends.backend_agg", "matplotlib.patches",
+            "matplotlib.collections", "matplotlib.animation")
+
+
+def _draws(argv) -> bool:
+    return bool(argv) and (argv[0] in ("render", "animate") or "--plot" in argv)
 
 
 def _requests(running: dict):
@@ -181,6 +189,9 @@ def _serve():
         if case is StopIteration:
             ended = True
         elif case is not None:
+            if _draws(case["argv"]):
+                for name in _DRAWING:
+                    importlib.import_module(name)
             sys.stdout.flush()
             sys.stderr.flush()
             pid = os.fork()

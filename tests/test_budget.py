@@ -93,10 +93,12 @@ def test_the_work_limit_gives_the_same_plan_however_slow_the_clock(monkeypatch, 
 def test_the_work_limit_gives_the_same_plan_file_in_another_process(tmp_path):
     scenario = SCENARIOS_DIR / "tunnel.yaml"
     files = []
-    for k in range(2):
+    # a fresh interpreter, then one forked from a warm one: other hash seeds, other histories
+    for k, run in enumerate((lambda argv: subprocess.run([sys.executable, "-m", "planner", *argv],
+                                                         capture_output=True, text=True),
+                             run_planner)):
         out = tmp_path / f"p{k}.json"
-        res = subprocess.run([sys.executable, "-m", "planner", "plan", str(scenario), "-o", str(out),
-                              *work_flags()], capture_output=True, text=True)
+        res = run(["plan", str(scenario), "-o", str(out), *work_flags()])
         assert res.returncode == 0, res.stderr
         assert "work " in res.stdout and "start-up" in res.stdout
         files.append(json.loads(out.read_text()))

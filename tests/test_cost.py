@@ -127,7 +127,6 @@ def test_switch_cost_zero_keeps_todays_plan():
     assert in_order_schedule(a.steps)  # the steps are the same optimal ones
 
 
-@pytest.mark.timing  # plans under a 5 s wall-clock limit: run alone
 def test_under_a_field_the_plan_never_costs_more_than_one_at_a_time_stop_and_turn():
     """tunnel.yaml has no optimal plan; with a field the plan kept is never
     slower than the one-at-a-time plan turned stop-and-turn (which the

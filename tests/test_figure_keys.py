@@ -16,11 +16,27 @@ from planner import solve
 
 from conftest import SCENARIOS_DIR, work_limits
 
+pytestmark = pytest.mark.xdist_group("figure-keys")  # one worker solves and draws the plans once
+
 
 @pytest.fixture(scope="module")
 def plans():
     return {name: solve(load_scenario(SCENARIOS_DIR / f"{name}.yaml"), **work_limits())
             for name in ("fig6", "fig4", "walled", "polygons")}
+
+
+@pytest.fixture(scope="module")
+def figures(plans):
+    """``render.figure`` of each plan, drawn on first use and read by every
+    test that asks for it (0.1-0.4 s a figure)."""
+    drawn: dict = {}
+
+    def figure(name):
+        if name not in drawn:
+            drawn[name] = render.figure(plans[name])
+        return drawn[name]
+
+    return figure
 
 
 def _labels(legend) -> list[str]:
@@ -34,9 +50,9 @@ def _handles(entries, legend) -> dict:
 
 
 @pytest.mark.parametrize("name", ["fig6", "fig4", "walled", "polygons"])
-def test_workspace_key_lists_what_was_drawn(plans, name):
+def test_workspace_key_lists_what_was_drawn(plans, figures, name):
     plan = plans[name]
-    fig = render.figure(plan)
+    fig = figures(name)
     ws = fig.drawn["workspace"]
     labels = _labels(ws.legend)
     assert ws.legend.get_gid() == "key" and labels == [label for _, label in render.workspace_key(plan)]
@@ -61,8 +77,8 @@ def test_workspace_key_lists_what_was_drawn(plans, name):
         assert to_rgb(handles["obstacle"].get_facecolor()) == to_rgb(ws.obstacles[0].get_facecolor())
 
 
-def test_hull_key_names_headings_costates_and_paths(plans):
-    fig = render.figure(plans["fig6"])
+def test_hull_key_names_headings_costates_and_paths(plans, figures):
+    fig = figures("fig6")
     hull = fig.drawn["hull"]
     labels = _labels(hull.legend)
     assert labels[0].startswith("conv{±z_i}") and "z_i" in labels and "-z_i" in labels
@@ -75,9 +91,9 @@ def test_hull_key_names_headings_costates_and_paths(plans):
 
 
 @pytest.mark.parametrize("name", ["fig6", "walled", "polygons"])
-def test_coordination_key_colours_are_the_regions(plans, name):
+def test_coordination_key_colours_are_the_regions(plans, figures, name):
     plan = plans[name]
-    fig = render.figure(plan)
+    fig = figures(name)
     drawing = fig.drawn["coordination"]
     space, _, _ = render.coordination_view(plan)
     kinds = {region.kind for region in space.regions}
@@ -96,8 +112,8 @@ def test_coordination_key_colours_are_the_regions(plans, name):
             assert to_rgb(rd.patch.get_facecolor()) == to_rgb(handles[colour_of[rd.region.kind]].get_facecolor())
 
 
-def test_eta_2_is_one_row_of_views_over_their_keys(plans):
-    fig = render.figure(plans["fig6"])
+def test_eta_2_is_one_row_of_views_over_their_keys(figures):
+    fig = figures("fig6")
     drawn = fig.drawn
     views = [drawn["workspace"].ax, drawn["hull"].ax, drawn["coordination"].axes[0]]
     keys = [d.legend.axes for d in (drawn["workspace"], drawn["hull"], drawn["coordination"])]
@@ -112,10 +128,10 @@ def test_eta_2_is_one_row_of_views_over_their_keys(plans):
 
 
 @pytest.mark.slow
-def test_eta_above_2_fills_the_top_row_with_the_slices_key(plans):
+def test_eta_above_2_fills_the_top_row_with_the_slices_key(plans, figures):
     plan = plans["fig4"]
     assert plan.steps.eta == 6
-    fig = render.figure(plan)
+    fig = figures("fig4")
     drawn = fig.drawn
     coord = drawn["coordination"]
     p = len(coord.panels)

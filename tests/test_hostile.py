@@ -544,7 +544,6 @@ def test_a_heading_far_from_zero_hides_no_jump_from_the_certificate(hidden):
                                             "the end of row 1 (max_turn_rate 1 allows no jumps)",)
 
 
-@pytest.mark.timing  # asserts a plan found within 2 s
 @pytest.mark.parametrize("initial", [1e9, 1e20, -3e15])
 def test_a_large_initial_heading_plans_like_its_reduced_angle(initial):
     import yaml

@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 
 nbformat = pytest.importorskip("nbformat")
-nbclient = pytest.importorskip("nbclient")
 
 NOTEBOOKS_DIR = Path(__file__).resolve().parent.parent / "notebooks"
 NOTEBOOKS = sorted(NOTEBOOKS_DIR.glob("*.ipynb"))
@@ -49,6 +48,7 @@ def test_notebook_runs(path, monkeypatch):
     # 2 seeds, not 10); its code and its assertions are the same.
     monkeypatch.setenv("PLANNER_NOTEBOOK_QUICK", "1")
     monkeypatch.setenv("PATH", str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""))
+    nbclient = pytest.importorskip("nbclient")  # here: importing it costs every process collecting ~0.5 s
     book = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(book, timeout=CELL_TIMEOUT, kernel_name="python3",
                                      resources={"metadata": {"path": str(NOTEBOOKS_DIR)}})

@@ -66,7 +66,6 @@ def test_margin_is_kept_in_the_true_geometry(gap_swap):
     assert solve(gap_swap).stats.extra["min_clearance"] < 0.5 * settings.margin
 
 
-@pytest.mark.timing
 @pytest.mark.parametrize("margin", [0.05, 0.1])
 def test_a_plan_of_the_inflated_scene_keeps_the_margin(gap_swap, margin):
     scene = _inflated(gap_swap, gap_swap.starts, gap_swap.goals, margin)

@@ -139,7 +139,6 @@ def test_infeasible_never_comes_back_optimal():
             assert certify(blocked, plan.controls).ok
 
 
-@pytest.mark.timing
 def test_deterministic_for_a_seed():
     scs = colliding_instances(11, 3, etas=(3,))
     for sc in scs:

@@ -5,8 +5,6 @@ feedback."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -22,6 +20,7 @@ from planner.planfile import read_plan, write_plan
 from test_steps import independent_perimeter
 
 from conftest import work_flags, work_limits
+from forked_cli import run_planner
 
 coords = st.floats(-50, 50, allow_nan=False, width=64).map(lambda v: round(v, 6))  # as test_steps
 bounds = st.floats(1e-3, 20, allow_nan=False, width=64).map(lambda v: max(round(v, 3), 1e-3))
@@ -115,7 +114,6 @@ def test_bad_max_speed_names_the_field(value, reason):
         parse_scenario({"robots": [{"start": [0, 0], "goal": [1e10, 0], "max_speed": value}]})
 
 
-@pytest.mark.timing
 def test_waypoint_fallback_respects_bounds():
     # a disk blocks the straight line of the slow robot (as test_waypoints' blocked_line)
     from planner import DiskObstacle, Scenario
@@ -142,7 +140,6 @@ def test_feedback_reaches_goals_within_bounds():
     assert res.time_to_goal == pytest.approx(q0, abs=0.05)
 
 
-@pytest.mark.timing
 @pytest.mark.slow
 def test_cli_plans_a_speed_limited_scenario(tmp_path, write_yaml):
     path = write_yaml("""
@@ -151,13 +148,11 @@ def test_cli_plans_a_speed_limited_scenario(tmp_path, write_yaml):
           - {start: [0, 1], goal: [0, 2], max_speed: 0.1}
         """)
     out = tmp_path / "plan.json"
-    res = subprocess.run([sys.executable, "-m", "planner", "plan", str(path), "-o", str(out),
-                          *work_flags()], capture_output=True, text=True, timeout=600)
+    res = run_planner(["plan", path, "-o", out, *work_flags()], timeout=600)
     assert res.returncode == 0, res.stderr
     data = json.loads(out.read_text())
     assert data["optimal_cost"] == pytest.approx(np.hypot(1.0, 10.0))
     bad = write_yaml("robots:\n  - {start: [0, 0], goal: [1, 0], max_speed: 0}\n", "bad.yaml")
-    res = subprocess.run([sys.executable, "-m", "planner", "plan", str(bad), "-o",
-                          str(tmp_path / "x.json")], capture_output=True, text=True, timeout=120)
+    res = run_planner(["plan", bad, "-o", tmp_path / "x.json"])
     assert res.returncode == 2 and "robots[0].max_speed" in res.stderr
     assert not (tmp_path / "x.json").exists()

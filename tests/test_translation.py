@@ -190,7 +190,6 @@ def test_fig6_far_away_is_never_optimal_with_the_colliding_in_order_schedule(tmp
     assert not (tmp_path / "p.json").exists()
 
 
-@pytest.mark.timing
 @pytest.mark.slow
 def test_fig6_at_a_million_plans_like_fig6(tmp_path):
     path = _shifted_fig6(tmp_path, 1e6)

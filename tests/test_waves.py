@@ -149,7 +149,6 @@ def test_drift_bound_holds_along_the_trajectories(seed):
     assert worst[moving].max() > 0  # the staircase does leave the segments
 
 
-@pytest.mark.timing
 @pytest.mark.slow
 def test_waves_beat_one_at_a_time_through_solve_and_a_plan_file(tmp_path):
     """A swarm where no optimal schedule is found: solve() keeps the cheaper

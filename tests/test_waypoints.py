@@ -57,7 +57,6 @@ def assert_chain(plan):
     assert times == sorted(times)
 
 
-@pytest.mark.timing
 @pytest.mark.parametrize("make", [blocked_line, crossing_pair])
 def test_blocked_instances_get_a_certified_feasible_plan(make):
     sc = make()
@@ -99,7 +98,6 @@ def test_feasible_plan_file_round_trips(tmp_path):
         read_plan(out)
 
 
-@pytest.mark.timing
 def test_cli_blocked_feasible_then_optimal_only(tmp_path):
     out = tmp_path / "plan.json"
     cmd = ["plan", SCENARIOS_DIR / "blocked.yaml", "-o", out, *work_flags()]
@@ -133,7 +131,6 @@ def test_assert_valid_schedule_checks_leg_by_leg():
         assert_valid_schedule(bad)
 
 
-@pytest.mark.timing
 def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypatch):
     """The first search (the direct problem) finds and proves nothing until its
     budget is spent; the fallback must still get the rest of the limit."""
