@@ -94,17 +94,17 @@ def test_touching_at_start_is_allowed():
 
 BAD = [
     # (mapping, exact message)
-    (_robot(1, radius=-1), "robots[1].radius: must be >= 0"),
+    (_robot(1, radius=-1), "robots[1].radius: must be a finite number >= 0, got int -1"),
     (_robot(0, start=[0]), "robots[0].start: expected two finite numbers, got a list"),
-    (_robot(1, start=[0, float("nan")]), "robots[1].start[1]: must be finite"),
+    (_robot(1, start=[0, float("nan")]), "robots[1].start[1]: must be a finite number, got float nan"),
     (_robot(1, goal="here"), "robots[1].goal: expected two finite numbers, got the string 'here'"),
-    (_robot(1, radius="big"), "robots[1].radius: expected a number, got the string 'big'"),
-    (_robot(1, radius=True), "robots[1].radius: expected a number, got bool True"),
+    (_robot(1, radius="big"), "robots[1].radius: must be a finite number >= 0, got the string 'big'"),
+    (_robot(1, radius=True), "robots[1].radius: must be a finite number >= 0, got bool True"),
     (_robot(0, speed=1), "robots[0].speed: unknown key (allowed: name, start, goal, radius, max_speed)"),
     (_robot(1, name="r1"), "robots[1].name: 'r1' is already the name of robots[0]"),
     (_robot(0, name="r2"), "robots[1].name: the default name 'r2' is taken by robots[0]; give this robot a name"),
-    (_robot(1, start=[10**400, 0]), "robots[1].start[0]: must be finite"),
-    (_robot(1, radius=10**400), "robots[1].radius: must be finite"),
+    (_robot(1, start=[10**400, 0]), "robots[1].start[0]: must be a finite number, got an int of about 401 digits"),
+    (_robot(1, radius=10**400), "robots[1].radius: must be a finite number >= 0, got an int of about 401 digits"),
     (_robot(1, name=""), "robots[1].name: expected a non-empty string, got the string ''"),
     ({"robots": [{"start": [0, 0]}]}, "robots[0]: missing 'goal'"),
     ({"robots": [[0, 0]]}, "robots[0]: expected a mapping with 'start' and 'goal', got a list"),
@@ -115,7 +115,7 @@ BAD = [
     (_with(name=3), "name: expected a non-empty string, got int 3"),
     (_with(obstacles=[{"center": [5, 5]}]), "obstacles[0]: missing 'radius'"),
     (_with(obstacles=[{"radius": 1}]), "obstacles[0]: missing 'center'"),
-    (_with(obstacles=[{"center": [5, 5], "radius": 0}]), "obstacles[0].radius: must be > 0"),
+    (_with(obstacles=[{"center": [5, 5], "radius": 0}]), "obstacles[0].radius: must be a finite number > 0, got int 0"),
     (_with(obstacles=[{"center": [5, 5], "radius": 1, "height": 2}]),
      "obstacles[0].height: unknown key (allowed: center, radius)"),
     (_with(obstacles=[{"polygon": [[5, 5], [6, 5], [6, 6]], "radius": 1}]),
@@ -123,19 +123,19 @@ BAD = [
     (_with(obstacles=[{}]), "obstacles[0]: expected 'center' and 'radius' (a disk) or 'polygon'"),
     (_with(obstacles=[{"polygon": [[5, 5], [6, 5]]}]), "obstacles[0].polygon: needs at least 3 vertices, got 2"),
     (_with(obstacles=[{"polygon": [[5, 5], [6, 5], [6, "x"]]}]),
-     "obstacles[0].polygon[2][1]: expected a number, got the string 'x'"),
+     "obstacles[0].polygon[2][1]: must be a finite number, got the string 'x'"),
     (_with(obstacles=[{"polygon": [[5, 5], [6, 6], [6, 5], [5, 6]]}]), None),  # bow tie
     (_with(obstacles=[{"polygon": [[5, 5], [6, 5], [7, 5]]}]), None),  # flat
     (_with(obstacles="rock"), "obstacles: expected a list, got the string 'rock'"),
     (_with(workspace=[0, 0, 1]), "workspace: expected four finite numbers [xmin, ymin, xmax, ymax], got a list"),
     (_with(workspace=[5, -1, 0, 5]), "workspace: xmin must be < xmax"),
     (_with(workspace=[-1, 5, 5, 5]), "workspace: ymin must be < ymax"),
-    (_with(planner={"time_limit": 0}), "planner.time_limit: must be > 0"),
-    (_with(planner={"time_limit": float("inf")}), "planner.time_limit: must be finite"),
-    (_with(planner={"seed": -1}), "planner.seed: must be >= 0"),
-    (_with(planner={"seed": 1.5}), "planner.seed: expected an integer, got float 1.5"),
-    (_with(planner={"seed": True}), "planner.seed: expected an integer, got bool True"),
-    (_with(planner={"optimal_only": "yes"}), "planner.optimal_only: expected true or false, got the string 'yes'"),
+    (_with(planner={"time_limit": 0}), "planner.time_limit: must be a finite number > 0 (seconds), got int 0"),
+    (_with(planner={"time_limit": float("inf")}), "planner.time_limit: must be a finite number > 0 (seconds), got float inf"),
+    (_with(planner={"seed": -1}), "planner.seed: must be an integer >= 0 and < 2**64, got int -1"),
+    (_with(planner={"seed": 1.5}), "planner.seed: must be an integer >= 0 and < 2**64, got float 1.5"),
+    (_with(planner={"seed": True}), "planner.seed: must be an integer >= 0 and < 2**64, got bool True"),
+    (_with(planner={"optimal_only": "yes"}), "planner.optimal_only: must be true or false, got the string 'yes'"),
     (_with(planner={"iterations": 5}), "planner.iterations: unknown key (allowed: time_limit, seed, optimal_only, work_limit, portfolio)"),
     (_with(planner=[1]), "planner: expected a mapping, got a list"),
 ]
@@ -328,9 +328,8 @@ def test_scenarios_are_read_with_libyaml_and_read_the_same():
     # several times a 2 s time limit before the search could start.
     import yaml
 
-    from planner.problem import scenario as scenario_module
+    from planner.problem.loader import UniqueKeyLoader as loader
 
-    loader = scenario_module._UniqueKeyLoader
     if yaml.__with_libyaml__:
         assert issubclass(loader, yaml.CSafeLoader)
 

@@ -31,13 +31,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .._arrays import plain as _plain
 from .._enum import Choice
 from ..errors import InputError, ScenarioError
 from .._atomic import write_text_atomically
 from .._files import gc_paused
 from .._checks import check_integer, check_real, check_seed
-from .scenario import parse_scenario
+from .maps import load_map
+from .parse import parse_scenario
 
 __all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name",
            "generate_map_scenario", "generate_map_family", "scenario_yaml"]
@@ -201,10 +201,8 @@ _SAMPLERS = {Family.DISK: _disk_sampler, Family.CIRCLE: _circle_sampler,
 
 
 def _check_count(value, where, minimum, maximum=None):
-    if maximum is not None and isinstance(value, (int, np.integer)) and value > maximum:
-        raise InputError(f"{where}: at most {maximum} scenarios per call (four-digit file names), "
-                         f"got {_plain(value)!r}")
-    return check_integer(value, where, minimum=minimum)
+    return check_integer(value, where, minimum=minimum, maximum=maximum,
+                         unit="four-digit file names" if maximum is not None else "")
 
 
 def _check_radius(value):
@@ -345,7 +343,7 @@ MAP_RADIUS = 0.3
 
 
 def generate_map_scenario(grid, rng: np.random.Generator, *, robots: int = 5,
-                          radius: float = MAP_RADIUS, local: int | None = None) -> dict:
+                          radius: float = MAP_RADIUS, local: int | None = None) -> list[dict]:
     """Robots at distinct free cell centres of ``grid`` (a
     :class:`planner.problem.maps.GridMap`), each goal in its start's 4-connected
     free region (so a path exists), within ``local`` cells (Chebyshev) when
@@ -401,8 +399,6 @@ def generate_map_family(map_file, count: int, seed: int, outdir, *, robots: int 
     """Write ``count`` instances on the map ``map_file`` into ``outdir`` as
     ``<map stem>-NNNN.yaml``, each naming the map by a path relative to
     ``outdir`` (see :func:`generate_map_scenario`)."""
-    from .maps import load_map
-
     count = _check_count(count, "count", 1, MAX_COUNT)
     seed = check_seed(seed, "seed")
     map_file = Path(os.fspath(map_file))
