@@ -170,8 +170,8 @@ def _requests(running: dict):
 
 def _serve():
     """Fork a child for each request as it arrives and print each case's
-    report as a JSON line when it ends. Returns the case in a child; None in
-    the server when its input has ended and every case has reported."""
+    report as a JSON line when it ends. Returns the case in a child; the
+    server exits when its input has ended and every case has reported."""
     import importlib
 
     from planner.warmup import warm_up
@@ -202,8 +202,8 @@ def _serve():
         _reap(running)
         if ended and running:
             time.sleep(0.002)
-    gc.unfreeze()  # so that the server's own exit frees everything (or OMPL's bindings report leaks)
-    return None
+    sys.stdout.flush()
+    os._exit(0)  # every case has reported: no tear-down of the whole stack (a second or two)
 
 
 def _reap(running: dict) -> None:
@@ -276,7 +276,6 @@ def _run_child() -> None:
 
 if __name__ == "__main__":
     _child = _serve()
-    if _child is not None:
-        _become(_child)
-        del _child
-        _run_child()
+    _become(_child)
+    del _child
+    _run_child()
