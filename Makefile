@@ -33,17 +33,19 @@ lint: $(STAMP)
 # removes it).
 PYTEST := PYTHONDONTWRITEBYTECODE= PYTHONPYCACHEPREFIX=$(abspath $(VENV))/pycache $(BIN)/python -m pytest -q
 PARALLEL := -n 2 --dist loadgroup
-# The second pass collects only the files that mark a test `timing` (a few
-# seconds less than collecting the whole suite again).
+# The timing pass collects only the files that mark a test `timing` (a few
+# seconds less than collecting the whole suite again), and runs its few CLI
+# cases as plain processes (tests/forked_cli.py's server would not pay off).
 TIMING_FILES = $(shell grep -l 'mark\.timing' tests/test_*.py)
+TIMING := TESTS_FORKED_CLI=0 $(PYTEST) $(TIMING_FILES)
 
 test: lint
 	$(PYTEST) $(PARALLEL) -m "not timing"
-	$(PYTEST) -m timing $(TIMING_FILES) || test $$? -eq 5
+	$(TIMING) -m timing || test $$? -eq 5
 
 test-fast: $(STAMP)
 	$(PYTEST) $(PARALLEL) -m "not slow and not timing"
-	$(PYTEST) -m "timing and not slow" $(TIMING_FILES) || test $$? -eq 5
+	$(TIMING) -m "timing and not slow" || test $$? -eq 5
 
 clean:
 	rm -rf $(VENV) out

@@ -14,7 +14,7 @@ for many at once, tests/test_hostile.py). A test that must see a fresh
 interpreter (what is imported, the start-up time, another process's hash
 seed) runs ``subprocess.run`` itself. A case run while the test has changed
 the environment runs as a plain subprocess (a forked child would see the
-server's). The server's own stderr must stay empty, so a warning printed at
+server's), as every case does under ``TESTS_FORKED_CLI=0``. The server's own stderr must stay empty, so a warning printed at
 import time fails the run instead of hiding in it.
 """
 
@@ -56,6 +56,10 @@ def _env_key(env) -> dict:
 
 #: The environment the server starts with: the test process's before any test ran.
 _BASE_ENV = dict(os.environ)
+
+#: ``TESTS_FORKED_CLI=0``: every case a plain subprocess (the timing pass runs
+#: a case or two, fewer than the server's start-up is worth).
+_FORK = os.environ.get("TESTS_FORKED_CLI", "1") != "0"
 
 
 class _Server:
@@ -127,7 +131,7 @@ def run_planner(args, cwd=None, timeout: float = 120.0) -> subprocess.CompletedP
     """``subprocess.run([sys.executable, "-m", "planner", *args], capture_output=True,
     text=True, timeout=timeout, cwd=cwd)``, forked from the warm server."""
     argv = [sys.executable, "-m", "planner", *map(str, args)]
-    if _env_key(os.environ) != _env_key(_BASE_ENV):  # what the test set would not reach the child
+    if not _FORK or _env_key(os.environ) != _env_key(_BASE_ENV):  # a change would not reach the child
         return subprocess.run(argv, capture_output=True, text=True, timeout=timeout, cwd=cwd)
     (outcome,) = run_many([(argv[3:], os.getcwd() if cwd is None else cwd)], jobs=1, timeout=timeout)
     if outcome.returncode is None:
