@@ -14,6 +14,13 @@ from conftest import SCENARIOS_DIR, work_flags, work_limits
 from forked_cli import run_planner
 
 
+#: Work limits for the tests that run the waypoint fallback to the end: the
+#: anytime loop improves the chain until the work is spent, so at the default
+#: (3000) a test takes about 2 s; at 1000 it finds and improves a chain several
+#: times (the edit loop), and `make test` runs both.
+WORKS = [pytest.param(1000, id="work1000"), pytest.param(None, id="default", marks=pytest.mark.slow)]
+
+
 def blocked_line(radius=0.1, obstacle=0.5):
     """One robot whose straight line to its goal crosses a disk obstacle."""
     return Scenario.from_arrays([[-2.0, 0.05]], [[2.0, -0.05]], radius,
@@ -57,11 +64,12 @@ def assert_chain(plan):
     assert times == sorted(times)
 
 
+@pytest.mark.parametrize("work", WORKS)
 @pytest.mark.parametrize("make", [blocked_line, crossing_pair])
-def test_blocked_instances_get_a_certified_feasible_plan(make):
+def test_blocked_instances_get_a_certified_feasible_plan(make, work):
     sc = make()
     assert solve(sc, optimal_only=True, **work_limits()).status is Status.NOT_FOUND
-    plan = solve(sc, seed=1, **work_limits())
+    plan = solve(sc, seed=1, **work_limits(work))
     assert_chain(plan)
 
 
@@ -131,7 +139,8 @@ def test_assert_valid_schedule_checks_leg_by_leg():
         assert_valid_schedule(bad)
 
 
-def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypatch):
+@pytest.mark.parametrize("work", WORKS)
+def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypatch, work):
     """The first search (the direct problem) finds and proves nothing until its
     budget is spent; the fallback must still get the rest of the limit."""
     import dataclasses
@@ -153,7 +162,7 @@ def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypat
         return real(space, budget=budget, seed=seed, **kw)
 
     monkeypatch.setattr(search_module, "search", first_times_out)
-    limits = work_limits()
+    limits = work_limits(work)
     plan = solve(crossing_pair(), seed=1, **limits)
     assert calls[0] <= OPTIMAL_SHARE * limits["work_limit"] + 1e-9
     assert plan.status is Status.FEASIBLE, plan.message
@@ -161,7 +170,8 @@ def test_an_optimal_search_that_times_out_leaves_time_for_the_fallback(monkeypat
     assert_chain(plan)
 
 
-def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch):
+@pytest.mark.parametrize("work", WORKS)
+def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch, work):
     """On a loaded machine the anytime fallback can hand back its chain a few
     tens of milliseconds after its own limit, eating the certificate's
     reserve: `plan blocked.yaml --time-limit 2` (shifted by 1e3) then said
@@ -181,7 +191,7 @@ def test_a_fallback_that_returns_late_still_gets_its_chain_certified(monkeypatch
     monkeypatch.setattr(waypoints_module, "plan_through_waypoints", late)
     monkeypatch.setattr(driver_module, "plan_fallback",  # straight to the waypoints
                         lambda *a, **kw: driver_module.FallbackResult(None, "skipped"))
-    plan = solve(blocked_line(), seed=1, **work_limits())
+    plan = solve(blocked_line(), seed=1, **work_limits(work))
     assert plan.status is Status.FEASIBLE, plan.message
     assert plan.stats.planner == "waypoints" and plan.stats.extra["stopped_by"] == "work"
     assert_chain(plan)
