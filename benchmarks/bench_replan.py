@@ -15,12 +15,13 @@ same noise draws):
 * contact rate: share of runs with at least one contact (true geometry);
 * arrival rate: share of runs in which every robot ends within the
   tolerance of its goal;
-* time to goal / plan cost, mean and worst over the runs that arrived, with
+* time to goal / plan cost, mean, median and worst over the runs that arrived, with
   the cost of the certified plan of the true scene (what open loop replays)
   as the one baseline of all three policies;
-* replan only: fallbacks per run and the worst single replan's wall-clock
+* replan only: fallbacks per run and the worst single replan's wall-clock (``max ms``, per row)
   time against the period (the first plan, made before the robots move, is
-  not a replan). ``replan-fixed`` is replan without the gain estimate
+  not a replan, nor are the tries of it while no plan is found: robots
+  stand still until one is). ``replan-fixed`` is replan without the gain estimate
   (robots drift at their own gains between replans), for comparison; the
   targets are checked on ``replan``.
 
@@ -35,6 +36,12 @@ certified it, while the replan policy executes stop-and-turn tables:
 plan). Targets: no contact, >= 95% arrival, time to goal <= 1.2 x plan cost::
 
     .venv/bin/python benchmarks/bench_replan.py --field 2 --seeds 20
+    .venv/bin/python benchmarks/bench_replan.py --field 2 --seeds 20 --work-limit 2000 100
+
+On a loaded machine the first plans (2 s) differ from run to run, and so
+does every ratio; ``--work-limit FIRST REPLAN`` plans in units of work
+instead, so that the runs are the same at any load (the replan times are
+still wall clock).
 
 Targets (issue 15): replan has no contact at SIGMA <= 0.05, arrives in >=
 95% of runs, its time to goal stays within 15% of the plan's cost at SIGMA =
@@ -55,7 +62,7 @@ import numpy as np
 from planner import load_scenario, parse_scenario, solve
 from planner.closedloop.feedback import Disturbance, simulate
 from planner.problem.generate import generate_scenario
-from planner.closedloop.replan import ReplanSettings
+from planner.closedloop.replan import Outcome, ReplanSettings
 from planner.problem.scenario import FieldSettings
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -109,18 +116,22 @@ def scenes(seeds):
     return out
 
 
-def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies=POLICIES):
+def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies=POLICIES,
+        initial_work=None):
     rows, worst = [], {"time": 0.0, "where": ""}
     for family, runs in families:
+        if initial_work is not None:  # the first plans (and the true scene's) in work, not seconds
+            runs = [(sc.with_settings(planner=dataclasses.replace(sc.planner, work_limit=initial_work)), s)
+                    for sc, s in runs]
         plans = {}
         for sc, _ in runs:
             if sc.name not in plans:
-                plans[sc.name] = solve(sc, time_limit=initial_limit)
+                plans[sc.name] = solve(sc, time_limit=initial_limit, work_limit=initial_work)
         usable = [(sc, s) for sc, s in runs if plans[sc.name].success]
         for sigma in sigmas:
             dist = Disturbance(gain_sigma=sigma, heading_sigma=heading)
             for label, policy, change in policies:
-                contact, arrived, ratio, own, fallbacks = [], [], [], [], []
+                contact, arrived, ratio, own, fallbacks, slowest = [], [], [], [], [], 0.0
                 replan = None if change is None else dataclasses.replace(settings, **change)
                 t0 = time.perf_counter()
                 for sc, seed in usable:
@@ -135,7 +146,10 @@ def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies
                         own.append(r.time_to_goal / r.plan_cost if r.plan_cost else math.nan)
                     if policy == "replan":
                         fallbacks.append(sum(e.outcome.fallback for e in r.replans))
-                        for e in r.replans[1:] if label == "replan" else ():
+                        planned = next((k for k, e in enumerate(r.replans)
+                                        if e.outcome is Outcome.PLANNED), len(r.replans))
+                        for e in r.replans[planned + 1:] if label == "replan" else ():
+                            slowest = max(slowest, e.planning_time_s)
                             if e.planning_time_s > worst["time"]:
                                 worst.update(time=e.planning_time_s,
                                              where=f"{sc.name} sigma {sigma} seed {seed} t={e.time:.2f} "
@@ -148,6 +162,8 @@ def run(families, settings, heading, tol, initial_limit, sigmas=SIGMAS, policies
                                  ratio_max=np.max(ratio) if ratio else math.nan,
                                  own_mean=np.mean(own) if own else math.nan,
                                  fallbacks=np.mean(fallbacks) if fallbacks else math.nan,
+                                 ratio_median=np.median(ratio) if ratio else math.nan,
+                                 slowest_ms=1e3 * slowest if policy == "replan" else math.nan,
                                  seconds=time.perf_counter() - t0))
     return rows, worst
 
@@ -185,31 +201,37 @@ def main():
                     help="seconds for the plan of the true scene and replan's first plan")
     ap.add_argument("--field", type=float, metavar="W", default=None,
                     help="a field turning at most W rad/s on the field scenes (replan only)")
+    ap.add_argument("--work-limit", type=int, nargs=2, metavar=("FIRST", "REPLAN"), default=None,
+                    help="plan in work, not seconds: FIRST units for the plan of the true scene "
+                         "and the first plan, REPLAN for each replan (runs then do not depend on "
+                         "the load; only the replan times do)")
     ap.add_argument("--sigmas", type=float, nargs="+", default=None)
     ap.add_argument("--scenes", nargs="+", default=list(FIELD_SCENES), choices=FIELD_SCENES,
                     help="the field scenes to run (with --field)")
     args = ap.parse_args()
     seeds = list(range(args.seeds))
+    first_work, replan_work = args.work_limit or (None, None)
     settings = ReplanSettings(period=args.period, margin=args.margin,
-                              initial_time_limit=args.initial_time_limit)
+                              initial_time_limit=args.initial_time_limit, work_limit=replan_work)
     print(f"{args.seeds} seeds, period {settings.period:g} s, margin {settings.margin:g}, replan "
           f"time limit {settings.time_limit:g} s, heading noise {args.heading_noise:g} rad/sample, "
           f"tolerance {args.tolerance:g}")
     t0 = time.perf_counter()
     if args.field is None:
         rows, worst = run(scenes(seeds), settings, args.heading_noise, args.tolerance,
-                          args.initial_time_limit, sigmas=args.sigmas or SIGMAS)
+                          args.initial_time_limit, sigmas=args.sigmas or SIGMAS, initial_work=first_work)
     else:
         print(f"field: max_turn_rate {args.field:g} rad/s")
         rows, worst = run(field_scenes(seeds, args.field, args.scenes), settings, args.heading_noise,
                           args.tolerance, args.initial_time_limit, sigmas=args.sigmas or (0.05,),
-                          policies=[p for p in POLICIES if p[0] == "replan"])
+                          policies=[p for p in POLICIES if p[0] == "replan"], initial_work=first_work)
     print(f"\n{'family':<15} {'SIGMA':>5} {'policy':<12} {'runs':>4} {'contact':>7} {'arrive':>6} "
-          f"{'ttg/plan':>8} {'worst':>6} {'ttg/own':>7} {'fallb':>5} {'s':>6}")
+          f"{'ttg/plan':>8} {'median':>6} {'worst':>6} {'ttg/own':>7} {'fallb':>5} {'max ms':>6} {'s':>6}")
     for r in rows:
         print(f"{r['family']:<15} {r['sigma']:>5.2f} {r['policy']:<12} {r['runs']:>4} "
-              f"{r['contact']:>7.2f} {r['arrived']:>6.2f} {r['ratio_mean']:>8.3f} "
-              f"{r['ratio_max']:>6.3f} {r['own_mean']:>7.3f} {r['fallbacks']:>5.2f} {r['seconds']:>6.1f}")
+              f"{r['contact']:>7.2f} {r['arrived']:>6.2f} {r['ratio_mean']:>8.3f} {r['ratio_median']:>6.3f} "
+              f"{r['ratio_max']:>6.3f} {r['own_mean']:>7.3f} {r['fallbacks']:>5.2f} {r['slowest_ms']:>6.0f} "
+              f"{r['seconds']:>6.1f}")
     skipped = {r["family"]: r["skipped"] for r in rows if r["skipped"]}
     if skipped:
         print(f"\nscenarios without a certified plan of the true scene (left out): {skipped}")

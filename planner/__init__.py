@@ -6,7 +6,7 @@ The pipeline, one module per idea, subpackages in the order data flows::
     problem/       scenario (YAML schema), maps (grid maps), generate
     control/       steps (hull) -> plan (controls, legs), cost -> ../result (Plan, Status,
                    Stats) -> turning, replay, export
-    coordination/  space (the tau box) -> collision (FCL) -> search (OMPL)
+    coordination/  collision (FCL broad phase) -> space (the tau box) -> search (OMPL)
     optimal        the optimal stage: in-order, repeated in-order, search (solve_optimal)
     fallback/      lattice -> roadmap -> prioritized, bounds, sweep -> driver; waypoints
     pipeline       the driver, solve(): the optimal stage, then the fallbacks
@@ -41,7 +41,8 @@ _LAZY = {
     **dict.fromkeys(("solve",), "pipeline"),
     **dict.fromkeys(("Disturbance", "SimulationResult", "feedback_control", "simulate"),
                     "closedloop.feedback"),
-    **dict.fromkeys(("Command", "Controller", "ReplanSettings"), "closedloop.replan"),
+    **dict.fromkeys(("Command", "Controller"), "closedloop.controller"),
+    **dict.fromkeys(("ReplanSettings",), "closedloop.replan"),
     **dict.fromkeys(("generate_family", "generate_scenario"), "problem.generate"),
     **dict.fromkeys(("run_batch", "summarize"), "batch"),
     **dict.fromkeys(("Budget", "DEFAULT_WORK_LIMIT"), "budget"),

@@ -13,11 +13,15 @@ from functools import partial
 
 from . import budget as split
 from ._checks import check_gap
+from ._files import gc_frozen
 from .budget import Amount, Budget
 from .certificate import certify
 from .errors import DeadlineExceeded
 from .control.cost import CostModel
 from .control.plan import Controls, count_switches
+from .control.turning import plan_for_field
+from .fallback.driver import DEFAULT_GAP, plan_fallback, with_first_plan_time
+from .fallback.waypoints import pieces_across, plan_through_waypoints
 from .result import Plan, Stats, Status, relative_gap
 from .optimal import checked_settings, optimal_stage, solve_optimal, unplanned
 from .problem.scenario import PlannerSettings, Scenario
@@ -102,15 +106,14 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     """
     time_limit, seed, optimal_only, work_limit = checked_settings(scenario, time_limit, seed,
                                                                   optimal_only, work_limit)
-    from .fallback.driver import DEFAULT_GAP
-
     gap = DEFAULT_GAP if gap is None else check_gap(gap)
     # Every check works relative to the scene's reference point; a scene that
     # float64 cannot resolve to its touching tolerance is refused, not guessed.
     scenario.frame.check_resolution()
     startup_s = warm_up(scenario)
     budget = Budget.of(time_limit, work_limit)  # the clock starts after the imports
-    plan = _solve(scenario, budget, seed, optimal_only, gap, CostModel.of(scenario))
+    with gc_frozen():  # the collector's passes leave the scene's objects out
+        plan = _solve(scenario, budget, seed, optimal_only, gap, CostModel.of(scenario))
     stopped = budget.exhausted()
     extra = dict(plan.stats.extra, startup_s=startup_s + budget.postponed, work=int(budget.spent),
                  stopped_by=None if stopped is None else stopped.value)
@@ -125,12 +128,10 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
     t0 = time.perf_counter()
     if scenario.field is not None and scenario.field.turning:
         # plan with instant jumps, ranked by their stop-and-turn time; then add the rotations
-        from .control.turning import plan_for_field
-
         instant = _solve(scenario.with_settings(field=None),
                          budget.slice((1 - split.TURNING_SHARE) * budget.initial),
                          seed, optimal_only, gap, model)
-        return plan_for_field(replace(instant, scenario=scenario), budget=budget)
+        return plan_for_field(replace(instant, scenario=scenario), certify=certify, budget=budget)
     # With the fallback on, an optimal search that finds nothing and proves
     # nothing must leave it time: it gets at most OPTIMAL_SHARE of the budget.
     share = 1.0 if optimal_only else split.OPTIMAL_SHARE
@@ -144,8 +145,6 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
     if budget.exhausted():
         return _no_time_left(plan, "fallbacks")
     budget.postpone(warm_up_stack(Stack.FALLBACKS))  # imports are not the fallbacks' time
-    from .fallback.driver import plan_fallback, with_first_plan_time
-
     fallback = plan_fallback(scenario, plan, deadline=budget, seed=seed, gap=gap, model=model)
     if fallback.plan is not None:
         return with_first_plan_time(fallback.plan, optimal_s)
@@ -158,8 +157,6 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
 def _solve_through_waypoints(scenario: Scenario, plan: Plan, budget: Budget, seed: int,
                              t0: float, model: CostModel) -> Plan:
     """The waypoint fallback after ``plan`` (the optimal search's not_found plan)."""
-    from .fallback.waypoints import pieces_across, plan_through_waypoints
-
     # Keep room to certify the chain as a whole: a few legs' worth of the
     # in-order certificate, at most CHAIN_CERT_SHARE of what is left.
     in_order = Amount(plan.stats.extra.get("certificate_s", 0.0),

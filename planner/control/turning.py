@@ -37,11 +37,11 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import dataclass, replace
+from typing import Callable, Protocol, Sequence
 
 import numpy as np
 
 from .._enum import Choice
-from ..certificate import certify
 from .. import budget as split
 from ..budget import Amount, Budget, past
 from ..errors import DeadlineExceeded
@@ -55,6 +55,20 @@ __all__ = ["TurnMode", "TurningResult", "stop_and_turn", "move_while_turning", "
 
 #: Best-ranked schedules (by stop-and-turn time) also tried moving while turning.
 MWT_CANDIDATES = 3
+
+class Verdict(Protocol):
+    """What a certifier returns: ``ok``, else the ``violations`` found."""
+
+    @property
+    def ok(self) -> bool: ...
+
+    @property
+    def violations(self) -> Sequence[object]: ...
+
+
+#: The independent exact certificate (:func:`planner.certificate.certify`),
+#: handed in by the caller (the pipeline): control/ stays below it.
+Certify = Callable[..., Verdict]
 
 #: Seconds to budget for loading scipy's LP solver on first use.
 SOLVER_LOAD_S = 0.5
@@ -102,11 +116,16 @@ def stop_and_turn(controls: Controls, max_turn_rate: float,
             delta = float(fold_angle(h - prev))
             if delta != 0.0:
                 w = rate if delta > 0 else -rate
-                heads.append(prev), durs.append(abs(delta) / rate), speeds.append(np.zeros(n))
+                heads.append(prev)
+                durs.append(abs(delta) / rate)
+                speeds.append(np.zeros(n))
                 rates.append(w)
             at = prev + (w * (abs(delta) / rate) if delta != 0.0 else 0.0)
         flip = -1.0 if np.cos(at - h) < 0 else 1.0
-        heads.append(at), durs.append(float(T)), speeds.append(flip * v), rates.append(0.0)
+        heads.append(at)
+        durs.append(float(T))
+        speeds.append(flip * v)
+        rates.append(0.0)
         prev = at
     return Controls(heads, durs, np.array(speeds).reshape(len(heads), n), rates)
 
@@ -117,8 +136,11 @@ def stop_and_turn(controls: Controls, max_turn_rate: float,
 ARC_SAMPLES = 256
 
 
-def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: float, box=None):
-    """Solve the LP of :func:`move_while_turning` on a stop-and-turn table.
+def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: float, box=None,
+                           target=None):
+    """Solve the LP of :func:`move_while_turning` on a stop-and-turn table
+    (or any table whose rotations are kept), for the displacement ``target``
+    (n, 2; default the table's own).
 
     ``box`` (lo, hi), each (n, 2): the offsets from its start each robot's
     centre must stay within (the walls); kept at every row boundary and, in
@@ -136,7 +158,8 @@ def _lp_move_while_turning(table: Controls, max_speeds: np.ndarray, time_limit: 
         return None
     u = np.stack([np.cos(table.headings[S]), np.sin(table.headings[S])], axis=1)  # (m, 2)
     c = heading_integral(table.headings[R], table.turn_rates[R], table.durations[R]).reshape(r, 2)
-    target = table.displacement()  # (n, 2): the motion the stop-and-turn table makes
+    # (n, 2): by default the motion the stop-and-turn table makes
+    target = table.displacement() if target is None else np.asarray(target, dtype=float).reshape(n, 2)
     nv = m + n * m + n * r
     # Variables: T (m), d (n*m, robot-major), e (n*r, robot-major).
     eye_n = identity(n, format="csr")
@@ -218,8 +241,10 @@ def move_while_turning(table: Controls, max_speeds, *, blend: float = 1.0,
     return None if found is None else _blend(table, found, b, blend)
 
 
-def _blend(table: Controls, found, b: np.ndarray, blend: float) -> Controls:
-    """lam * (LP optimum ``found``) + (1 - lam) * ``table`` as a control table."""
+def _blend(table: Controls, found, b: np.ndarray, blend: float, target=None) -> Controls:
+    """lam * (LP optimum ``found``) + (1 - lam) * ``table`` as a control table
+    (its rotation rows' speeds: lam times the LP's), closed onto ``target``
+    (default the table's displacement)."""
     T_lp, d_lp, e_lp = found
     turning = table.turn_rates != 0
     S, R = np.flatnonzero(~turning), np.flatnonzero(turning)
@@ -237,7 +262,7 @@ def _blend(table: Controls, found, b: np.ndarray, blend: float) -> Controls:
     durations[S] = T
     speeds[R] = e.T
     out = Controls(table.headings, durations, speeds, table.turn_rates)
-    out = _close_goal_gap(out, table.displacement(), b)
+    out = _close_goal_gap(out, table.displacement() if target is None else target, b)
     keep = (out.durations > 0) | turning
     return Controls(out.headings[keep], out.durations[keep], out.speeds[keep], out.turn_rates[keep])
 
@@ -263,14 +288,21 @@ def _close_goal_gap(ctl: Controls, target: np.ndarray, b: np.ndarray) -> Control
 #: robots then have speed to spare for the correction), tried in turn.
 STRETCH = (1.0, 1.02, 1.05, 1.1, 1.2, 1.35, 1.5)
 
+#: Seconds for :func:`retarget`'s linear program (a few rows of a few robots).
+RETARGET_LP_S = 0.05
+
 
 def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None:
     """``table`` (rotation rows and headings kept) corrected to make the
     displacement ``target`` (n, 2) to within ``tol``: each robot's
     minimum-norm speed correction, over the straight rows stretched by the
-    least factor in :data:`STRETCH` that leaves the speed for it. None when
-    even the largest does not. A closed loop uses it to keep following a
-    move-while-turning table from a measured position.
+    least factor in :data:`STRETCH` that leaves the speed for it. When
+    none does (an error across the last headings, robots at top speed), the
+    least-time table with the same headings and rotations that makes
+    ``target`` (the linear program of :func:`move_while_turning`: straight
+    rows' durations and displacements, speeds while turning), once scipy's
+    solver is loaded; None when that fails too. A closed loop uses it to
+    keep following a move-while-turning table from a measured position.
 
     Examples
     --------
@@ -289,7 +321,13 @@ def retarget(table: Controls, target, max_speeds, tol: float) -> Controls | None
         out = _close_goal_gap(Controls(table.headings, durations, speeds, table.turn_rates), target, b)
         if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol:
             return out
-    return None
+    if "scipy.optimize" not in sys.modules:  # loading it would take a replan's whole period
+        return None
+    found = _lp_move_while_turning(table, b, RETARGET_LP_S, target=target)
+    if found is None:
+        return None
+    out = _blend(table, found, b, 1.0, target)
+    return out if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol else None
 
 
 @dataclass(frozen=True)
@@ -306,7 +344,7 @@ class TurningResult:
 
 
 def _move_while_turning_certified(scenario: Scenario, st_table: Controls, b: np.ndarray,
-                                  budget: Budget):
+                                  budget: Budget, certify: Certify):
     """(table, mode, blend): the fastest certified blend of the LP optimum
     with ``st_table`` (lam = 1 first, then bisection between the largest
     accepted and the smallest rejected lam), or ``st_table`` itself."""
@@ -332,7 +370,7 @@ def _move_while_turning_certified(scenario: Scenario, st_table: Controls, b: np.
         cand = _blend(st_table, found, b, lam)
         if not cand.total_time < final.total_time * (1 - 1e-9):
             break
-        if _certified(scenario, cand, budget):
+        if _certified(certify, scenario, cand, budget):
             final, mode, used, good = cand, TurnMode.MOVE_WHILE_TURNING, lam, lam
             if bad is None:
                 break
@@ -342,7 +380,8 @@ def _move_while_turning_certified(scenario: Scenario, st_table: Controls, b: np.
     return final, mode, used
 
 
-def _certified(scenario: Scenario, table: Controls, deadline: "float | Budget") -> bool:
+def _certified(certify: Certify, scenario: Scenario, table: Controls,
+               deadline: "float | Budget") -> bool:
     """The certificate's verdict, False when it runs out of time."""
     try:
         return certify(scenario, table, deadline=deadline).ok
@@ -391,7 +430,8 @@ def _candidate_tables(plan: Plan) -> list[tuple[tuple[Piece, ...], Controls]]:
     return tables
 
 
-def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None = None) -> Plan:
+def plan_for_field(plan: Plan, *, certify: Certify, time_limit: float = 1.0,
+                   budget: Budget | None = None) -> Plan:
     """The certified plan ``plan`` made executable by a field that turns at
     most ``scenario.field.max_turn_rate`` rad/s.
 
@@ -410,11 +450,15 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
     (this stage's share, which the instant stages may have overrun; a plan
     of many rotations that cannot be certified even then is ``not_found``);
     the other candidates and the LP only within the budget.
-    ``budget`` (:mod:`planner.budget`) replaces ``time_limit``.
+    ``budget`` (:mod:`planner.budget`) replaces ``time_limit``. ``certify``
+    is the independent certificate (:func:`planner.certificate.certify`,
+    called as ``certify(scenario, table, deadline=...)``): the caller hands
+    it in, so that control/ never imports it; every table this returns has
+    passed it.
     """
     scenario = plan.scenario
     settings = scenario.field
-    if settings is None or not settings.turning or not plan.success:
+    if settings is None or settings.max_turn_rate is None or not plan.success:
         return plan
     model = CostModel.of(scenario)
     t0 = time.perf_counter()
@@ -426,11 +470,12 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
     for k, (schedule, table) in enumerate(_candidate_tables(plan)):
         if k and past(budget):
             break
-        if k and not _certified(instant, table, budget):
+        if k and not _certified(certify, instant, table, budget):
             continue
         ranked.append((model.cost(table), k, schedule, table))  # its stop-and-turn time
     ranked.sort(key=lambda item: (item[0], item[1]))
-    best = None  # (total time, rank, schedule, instant table, stop-and-turn, final, mode, blend)
+    #: (total time, rank, schedule, instant table, stop-and-turn, final, mode, blend)
+    best: tuple[float, int, tuple[Piece, ...], Controls, Controls, Controls, TurnMode, float] | None = None
     for rank, (_, _, schedule, table) in enumerate(ranked[:MWT_CANDIDATES]):
         if rank and past(budget):
             break
@@ -445,11 +490,13 @@ def plan_for_field(plan: Plan, *, time_limit: float = 1.0, budget: Budget | None
             if not cert.ok:  # cannot happen for a certified instant table; never claim it
                 return replace(plan, status=Status.NOT_FOUND, message=f"stop-and-turn table "
                                f"rejected by the certificate: {cert.violations[0]}")
-        elif not _certified(scenario, st_table, budget):
+        elif not _certified(certify, scenario, st_table, budget):
             continue
-        final, mode, lam = _move_while_turning_certified(scenario, st_table, b, budget)
+        final, mode, lam = _move_while_turning_certified(scenario, st_table, b, budget, certify)
         if best is None or model.cost(final) < best[0] * (1 - 1e-12):
             best = (model.cost(final), rank, schedule, table, st_table, final, mode, lam)
+    if best is None:  # rank 0 returns or sets it: never; a failure as data, not a claim
+        return replace(plan, status=Status.NOT_FOUND, message="no stop-and-turn candidate")
     _, _, schedule, chosen, st_table, final, mode, used_blend = best
     mwt_cost = final.total_time if mode is TurnMode.MOVE_WHILE_TURNING else None
     rot = rotation_time(chosen, W, H)

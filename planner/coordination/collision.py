@@ -54,6 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..budget import Budget
 from ..deadline import Stage, check_deadline, past
 from ..errors import DeadlineExceeded
 from ..problem.scenario import DiskObstacle, PolygonObstacle, Scenario
@@ -257,6 +258,8 @@ def _fcl_candidates(scenario, lo, hi, deadline):
     for count, k in enumerate(np.flatnonzero(near) if len(lo) else ()):
         if count % 1024 == 1023:
             check_deadline(deadline, Stage.BROAD_PHASE)
+        elif count % 16 == 15:  # the clock alone: a polygon's convex prism takes about 0.3 ms
+            check_deadline(deadline, Stage.BROAD_PHASE, 0)
         ob = scenario.obstacles[k]
         if isinstance(ob, DiskObstacle):
             geom = fcl.Cylinder(ob.radius, _TALL)
@@ -401,7 +404,7 @@ def choose_method(scenario: Scenario, lo, hi) -> str:
 
 
 def candidate_pairs(scenario: Scenario, offsets, maps, bounds, *, method: str = "auto",
-                    deadline: float | None = None) -> CandidatePairs:
+                    deadline: float | Budget | None = None) -> CandidatePairs:
     """The pairs that may collide somewhere in the box [0, ``bounds``].
 
     ``offsets`` (n, 2) and ``maps`` (n, 2, eta) give x_i(tau) = offsets[i] +
