@@ -51,6 +51,7 @@ import numpy as np
 
 from ._arrays import plain as _plain, real_array
 from ._atomic import json_lines, number_table_csv, write_text_atomically
+from ._checks import check_real, kind
 from ._files import MAX_PLAN_BYTES, gc_paused, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
@@ -366,13 +367,9 @@ def _points(value, where: str, n: int) -> np.ndarray:
 
 
 def _num(value, where: str) -> float:
-    try:
-        ok = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
-    except OverflowError:  # an integer beyond the float range
-        ok = False
-    if not ok:
-        raise PlanFileError(f"{where}: expected a finite number")
-    return float(value)
+    if not isinstance(value, (int, float)):  # JSON's numbers, not numpy's
+        raise PlanFileError(f"{where}: must be a finite number, got {kind(value)}")
+    return check_real(value, where, error=PlanFileError)
 
 
 def _count(value, where: str) -> int:

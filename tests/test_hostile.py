@@ -281,7 +281,7 @@ CASES = [
      "exists and is not a folder"),
     # hand-edited plan files
     ("plan-time-s-string", lambda t: ["render", _file(t, "p.json", _edited(_set(["stats", "time_s"], "fast"))),
-                                      "-o", "f.png"], "stats.time_s: expected a finite number"),
+                                      "-o", "f.png"], "stats.time_s: must be a finite number, got the string 'fast'"),
     ("plan-waypoints-strings", lambda t: ["render", _file(t, "p.json", _edited(_set(["waypoints"], [["a", "b"]]))),
                                           "-o", "f.png"], "waypoints[0]"),
     ("plan-giant-int", lambda t: ["render", _file(t, "p.json", _giant()), "-o", "f.png"], "digits"),
@@ -437,7 +437,7 @@ LIBRARY = [
     (lambda: Controls([0.0], [1.0], [[1.0, 1.0]], turn_rates=["fast"]), InputError,
      "turn_rates: not an array of numbers"),
     (lambda: optimal_steps([[1, 0], [0, 1]], max_speeds=[0, 1]), InputError,
-     r"max_speeds\[0\]: must be finite and > 0, got 0.0$"),
+     r"max_speeds\[0\]: must be a finite number > 0, got float 0.0$"),
     (lambda: planner.simulate(_sc(), "feedback", dt=-1), InputError, "dt: must be a finite number > 0, got int -1$"),
     (lambda: planner.simulate(_sc(), "feedback", dt=float("nan")), InputError,
      "dt: must be a finite number > 0, got float nan$"),

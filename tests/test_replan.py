@@ -360,6 +360,7 @@ def test_controller_steps_between_replans_read_the_table_in_hand(fig6):
 
 
 @pytest.mark.parametrize("bad, where", [({"t": float("nan")}, "t"), ({"t": -1.0}, "t"),
+                                        ({"t": "soon"}, "t"), ({"t": True}, "t"),
                                         ({"positions": [[0.0, 0.0]]}, "positions"),
                                         ({"positions": "x"}, "positions")])
 def test_controller_refuses_bad_steps_naming_the_argument(fig6, bad, where):

@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .._arrays import read_only as _ro, real_array
+from .._checks import check_real
 from ..errors import InputError
 from .chain import _advance, _heading_gap
 from .contact import ContactChecker, check_positive as _check_positive
@@ -358,8 +359,7 @@ class Controller:
     def step(self, t, positions) -> Command:
         """The command at time ``t`` (seconds, never decreasing) given the
         robots' measured ``positions`` (n, 2), replanning first when due."""
-        if isinstance(t, bool) or not isinstance(t, (int, float, np.floating)) or not math.isfinite(t):
-            raise InputError(f"t: expected a finite number of seconds, got {t!r}")
+        t = check_real(t, "t", unit="seconds")
         if t < self._last:
             raise InputError(f"t: {t!r} is before the previous step's {self._last!r}")
         measured = real_array(positions, "positions")

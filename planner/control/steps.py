@@ -23,6 +23,7 @@ import numpy as np
 
 from .._arrays import read_only as _ro, real_array
 from .._repr import summary_repr
+from .._checks import check_real
 from ..errors import InputError
 
 __all__ = ["StepPlan", "optimal_steps", "hull_perimeter_value"]
@@ -461,7 +462,7 @@ def _speed_limited(z: np.ndarray, max_speeds) -> StepPlan:
         raise InputError(f"max_speeds: expected {len(z)} bounds, got {len(b)}")
     bad = np.flatnonzero(~(np.isfinite(b) & (b > 0)))
     if len(bad):
-        raise InputError(f"max_speeds[{int(bad[0])}]: must be finite and > 0, got {float(b[bad[0]])!r}")
+        check_real(b[bad[0]], f"max_speeds[{int(bad[0])}]", minimum=0, strict=True)
     if np.all(b == 1.0):
         return optimal_steps(z)
     with np.errstate(over="ignore"):
