@@ -20,6 +20,7 @@ from planner.errors import DeadlineExceeded
 from planner.planfile import plan_to_dict
 
 from conftest import GENEROUS_S, SCENARIOS_DIR, work_flags, work_limits
+from forked_cli import run_planner
 
 
 def _untimed(value):
@@ -93,10 +94,12 @@ def test_the_work_limit_gives_the_same_plan_however_slow_the_clock(monkeypatch, 
 def test_the_work_limit_gives_the_same_plan_file_in_another_process(tmp_path):
     scenario = SCENARIOS_DIR / "tunnel.yaml"
     files = []
-    for k in range(2):
+    # a fresh interpreter, then one forked from a warm one: other hash seeds, other histories
+    for k, run in enumerate((lambda argv: subprocess.run([sys.executable, "-m", "planner", *argv],
+                                                         capture_output=True, text=True),
+                             run_planner)):
         out = tmp_path / f"p{k}.json"
-        res = subprocess.run([sys.executable, "-m", "planner", "plan", str(scenario), "-o", str(out),
-                              *work_flags()], capture_output=True, text=True)
+        res = run(["plan", str(scenario), "-o", str(out), *work_flags()])
         assert res.returncode == 0, res.stderr
         assert "work " in res.stdout and "start-up" in res.stdout
         files.append(json.loads(out.read_text()))
@@ -152,8 +155,7 @@ def test_solve_checks_its_work_limit():
 @pytest.mark.parametrize("command", ["plan", "batch"])
 def test_a_bad_work_limit_flag_is_one_line_and_exit_2(tmp_path, command):
     out = tmp_path / "out"
-    res = subprocess.run([sys.executable, "-m", "planner", command, str(SCENARIOS_DIR / "fig1.yaml"),
-                          "-o", str(out), "--work-limit", "0"], capture_output=True, text=True)
+    res = run_planner([command, SCENARIOS_DIR / "fig1.yaml", "-o", out, "--work-limit", "0"])
     assert res.returncode == 2
     assert "--work-limit" in res.stderr and "Traceback" not in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1

@@ -69,7 +69,6 @@ def test_margin_is_kept_in_the_true_geometry(gap_swap):
     assert solve(gap_swap).stats.extra["min_clearance"] < 0.5 * settings.margin
 
 
-@pytest.mark.timing
 @pytest.mark.parametrize("margin", [0.05, 0.1])
 def test_a_plan_of_the_inflated_scene_keeps_the_margin(gap_swap, margin):
     scene = _inflated(gap_swap, gap_swap.starts, gap_swap.goals, margin)
@@ -361,6 +360,7 @@ def test_controller_steps_between_replans_read_the_table_in_hand(fig6):
 
 
 @pytest.mark.parametrize("bad, where", [({"t": float("nan")}, "t"), ({"t": -1.0}, "t"),
+                                        ({"t": "soon"}, "t"), ({"t": True}, "t"),
                                         ({"positions": [[0.0, 0.0]]}, "positions"),
                                         ({"positions": "x"}, "positions")])
 def test_controller_refuses_bad_steps_naming_the_argument(fig6, bad, where):
