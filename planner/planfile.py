@@ -52,7 +52,7 @@ import numpy as np
 from ._arrays import plain as _plain, real_array
 from ._atomic import json_lines, number_table_csv, write_text_atomically
 from ._checks import check_real, kind
-from ._files import MAX_PLAN_BYTES, gc_paused, input_path, read_input_file
+from ._files import MAX_PLAN_BYTES, MAX_SCENARIO_BYTES, gc_paused, input_path, read_input_file
 from .certificate import certify
 from .errors import InputError, PlanFileError, ScenarioError
 from .control.cost import CostModel
@@ -586,12 +586,13 @@ def _find_map(data: Mapping, folder):
     none does, reading or the hash check refuses the file, naming it)."""
     existing = [path for path in _map_candidates(data, folder) if os.path.isfile(path)]
     for path in existing:
-        try:
-            with open(path, "rb") as handle:
-                if map_digest(handle.read()) == data.get("map_sha256"):
-                    return path
-        except OSError:
+        try:  # read as the map reader would: a regular file within its size limit
+            raw = read_input_file(path, MAX_SCENARIO_BYTES, lambda _where, reason: PlanFileError(reason),
+                                  "map file")
+        except PlanFileError:
             continue
+        if map_digest(raw) == data.get("map_sha256"):
+            return path
     return existing[0] if existing else data["map"]
 
 
