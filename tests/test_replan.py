@@ -272,26 +272,41 @@ def test_when_nothing_is_collision_free_every_robot_stops():
     assert "no time left to search" in record.message and "stopped" in record.message
 
 
+def _row_moves(table: Controls) -> np.ndarray:
+    """(rows, n, 2): what each row moves each robot (arcs included)."""
+    from planner.control.plan import heading_integral
+
+    chords = heading_integral(table.headings, table.turn_rates, table.durations).reshape(-1, 2)
+    return table.speeds[:, :, None] * chords[:, None, :]
+
+
 def test_gain_estimate_learns_the_gains_and_keeps_commands_within_one():
     from planner.closedloop.controller import _GainEstimate
 
     true = np.array([0.8, 1.0, 1.15])
     est = _GainEstimate(3, period=0.2)
-    table = Controls([0.3, 1.2], [0.1, 0.1], [[1.0, -0.5, 0.8], [-1.0, 1.0, 0.6]])
+    # row 0: robot 0 (gain 0.8) at top speed; row 1 turns the field with it at
+    # top speed; in row 2 robot 1 (gain 1) is the one at top speed
+    table = Controls([0.3, 0.3, 1.2], [0.1, 0.2, 0.1],
+                     [[1.0, -0.5, 0.8], [1.0, 0.2, 0.0], [-0.5, 1.0, 0.6]], [0.0, 2.0, 0.0])
     x = np.zeros((3, 2))
     for _ in range(20):
         est.update(x)
-        run, pace = est.compensated(table)
+        run = est.compensated(table)
         assert np.all(np.abs(run.speeds) <= 1 + 1e-12)
-        assert run.total_time == pytest.approx(table.total_time / pace)
         est.commanded(run, run.total_time)
         x = x + true[:, None] * run.displacement()  # what the robots really do
     est.update(x)
     assert np.allclose(est.gains, true, atol=0.02)
-    run, pace = est.compensated(table)
-    # every robot then moves as the plan says, only slower or faster as a whole
-    assert np.allclose(true[:, None] * run.displacement(), table.displacement(), atol=0.02)
-    assert pace == pytest.approx(0.8, abs=0.02)
+    run = est.compensated(table)
+    # every row then moves every robot as the plan says, only slower or faster
+    assert np.allclose(true[None, :, None] * _row_moves(run), _row_moves(table), atol=0.02)
+    pace = table.durations / run.durations
+    # each row at the pace of its own slowest robot: 0.8 where robot 0 is at
+    # top speed (the turning row turns the field at 0.8 x its rate), 1.0 in the last
+    assert pace == pytest.approx([0.8, 0.8, 1.0], abs=0.02)
+    assert run.turn_rates[1] == pytest.approx(0.8 * 2.0, abs=0.04)
+    assert np.allclose(run.end_headings, table.end_headings)
 
 
 def test_cli_no_gain_estimate_reaches_the_settings(tmp_path):
@@ -612,5 +627,29 @@ def test_under_a_turning_field_the_last_millimetres_cost_no_quarter_turn(fig6):
     settings = ReplanSettings(period=0.2, initial_time_limit=2.0, work_limit=100)
     r = simulate(sc, "replan", disturbance=Disturbance(gain_sigma=0.05, heading_sigma=0.05),
                  tolerance=0.01, seed=16, replan=settings)
+    assert r.contacts == 0 and r.reached
+    assert r.time_to_goal <= 1.2 * plan.cost
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, seed", [("polygons", 11), ("hardware", 8), ("hardware", 14)])
+def test_under_a_turning_field_slow_robots_and_late_corrections_stay_within_1_2(name, seed):
+    """With a field of 2 rad/s at SIGMA = 0.05, in work (the same run at any
+    load): polygons seed 11 and hardware seed 8 took 1.254 and 1.200 x the
+    plan's cost (a robot of gain 0.9 at top speed fell behind in every row
+    that turned the field; at the end the corrected table was rejected and
+    the field stopped to turn); hardware seed 14 took 1.34 x when the
+    correction found was applied without asking whether the shifted plan
+    was cheaper."""
+    import dataclasses
+
+    sc = load_scenario(SCENARIOS_DIR / f"{name}.yaml")
+    heading = sc.field.initial_heading if sc.field is not None else None
+    sc = sc.with_settings(field=FieldSettings(2.0, heading))
+    sc = sc.with_settings(planner=dataclasses.replace(sc.planner, work_limit=2000))
+    plan = solve(sc, work_limit=2000)
+    settings = ReplanSettings(period=0.2, initial_time_limit=2.0, work_limit=100)
+    r = simulate(sc, "replan", disturbance=Disturbance(gain_sigma=0.05, heading_sigma=0.05),
+                 tolerance=0.01, seed=seed, replan=settings)
     assert r.contacts == 0 and r.reached
     assert r.time_to_goal <= 1.2 * plan.cost

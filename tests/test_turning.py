@@ -267,6 +267,25 @@ def test_retarget_falls_back_to_the_least_time_table_when_stretching_cannot_reac
     assert np.allclose(out.headings, table.headings[:len(out)])
 
 
+def test_retarget_may_move_along_the_heading_a_turn_starts_from():
+    """The table turns first (robot at top speed) and then runs across the
+    error: no row of it moves along x but the turn, whose speed is spent.
+    The linear program may give time to a straight row at the heading the
+    turn starts from, which the table did not have."""
+    import scipy.optimize  # noqa: F401  retarget's LP runs only once scipy is loaded
+
+    from planner.control.turning import retarget
+
+    table = Controls([0.0, np.pi / 2], [np.pi / 4, 1.0], [[1.0], [1.0]], [2.0, 0.0])
+    target = table.displacement() + np.array([[0.05, 0.0]])
+    out = retarget(table, target, [1.0], 1e-6)
+    assert out is not None
+    assert np.allclose(out.displacement(), target, atol=1e-6)
+    assert np.all(np.abs(out.speeds) <= 1.0 + 1e-9)
+    assert out.turn_rates[0] == 0 and out.headings[0] == 0.0  # the new row, before the turn
+    assert out.total_time == pytest.approx(table.total_time + 0.05, abs=1e-6)
+
+
 def test_side_step_corrects_an_error_across_the_last_heading_with_a_small_turn():
     """An error of a few millimetres across the last row's heading: retarget
     cannot make it (the row runs along it), the optimal steps would turn the

@@ -47,11 +47,13 @@ class _GainEstimate:
     all periods so far, pulled towards 1 by a prior worth ``GAIN_PRIOR``
     periods of full-speed travel (so robots that barely moved keep gain 1).
 
-    :meth:`compensated` runs a plan at the pace of the slowest estimated
-    robot: robot i is commanded ``v_i * pace / g_i`` (never above its top
-    speed b_i in magnitude) and every row lasts ``duration / pace``. Robots then follow
-    the planned paths, whose clearance the certificate has checked, instead
-    of drifting off them at their own gains.
+    :meth:`compensated` runs each row of a plan at the pace of its slowest
+    estimated robot: robot i is commanded ``v_i * pace / g_i`` (never above
+    its top speed b_i in magnitude) and the row lasts ``duration / pace``.
+    Robots then follow the planned paths, whose clearance the certificate
+    has checked, instead of drifting off them at their own gains; a row
+    that turns the field turns it more slowly when its slowest robot could
+    not keep up at the planned rate.
     """
 
     def __init__(self, n: int, period: float, max_speeds=1.0):
@@ -74,21 +76,27 @@ class _GainEstimate:
             self.s_dd += np.einsum("ij,ij->i", self.sent, self.sent)
         self.last = measured.copy()
 
-    def compensated(self, table: Controls) -> tuple[Controls, float]:
+    def compensated(self, table: Controls) -> Controls:
+        """``table`` run row by row at the pace its slowest estimated robot
+        allows: in row r, robot i is commanded ``v_ri * p_r / g_i`` and the
+        row lasts ``T_r / p_r``, with p_r the largest pace that keeps every
+        robot of the row within its top speed (at most 1 in a row that
+        turns the field, whose rate scales with it: the field turns at most
+        as fast as planned). Each row's motion is the planned one, only
+        faster or slower, so the robots trace the certified paths, and the
+        field the planned headings, whatever their gains."""
         if not len(table):
-            return table, 1.0
+            return table
         g = self.gains
-        peak = np.abs(table.speeds).max(axis=0)  # each robot's largest commanded speed
-        moving = peak > 0
-        pace = float(np.min(g[moving] * self.top[moving] / peak[moving])) if moving.any() else 1.0
-        # Rows that turn the field keep their duration (the field's rate is
-        # fixed): each robot's speed there is its planned one over its gain,
-        # within its top speed; straight rows run at the pace.
-        turning = (table.turn_rates != 0)[:, None]
-        speeds = np.where(turning, np.clip(table.speeds / g, -self.top, self.top),
-                          table.speeds * (pace / g))
-        durations = np.where(turning[:, 0], table.durations, table.durations / pace)
-        return Controls(table.headings, durations, speeds, table.turn_rates), pace
+        v = np.abs(table.speeds)  # (rows, n)
+        with np.errstate(divide="ignore"):
+            room = np.where(v > 0, g * self.top / np.where(v > 0, v, 1.0), np.inf)
+        pace = room.min(axis=1)
+        pace = np.where(np.isfinite(pace), pace, 1.0)  # a row nobody moves in keeps its time
+        turning = table.turn_rates != 0
+        pace = np.where(turning, np.minimum(pace, 1.0), pace)
+        speeds = np.clip(table.speeds * (pace[:, None] / g), -self.top, self.top)
+        return Controls(table.headings, table.durations / pace, speeds, table.turn_rates * pace)
 
     def commanded(self, table: Controls, applied: float) -> None:
         """Record the displacement ``table`` commands over its first ``applied`` seconds."""
@@ -272,7 +280,8 @@ class Controller:
         self._gains = (_GainEstimate(scenario.n_robots, self.settings.period, scenario.max_speeds)
                        if self.settings.estimate_gains else None)
         self._table = Controls([], [], np.zeros((0, scenario.n_robots)))
-        self._pace = 1.0
+        #: the table as planned (rotation rows included): ``_table`` runs its rows at their paces
+        self._planned = self._table
         self._start = 0.0  # time of the last replan (or hold)
         self._running = False  # a replan or a hold has happened
         self._last = -math.inf
@@ -318,14 +327,13 @@ class Controller:
         if self._gains is not None:
             self._gains.commanded(self._table, elapsed)
         followed = self._replanner.field_table
+        into = _planned_time(self._planned, self._table, elapsed)  # seconds of the planned rows
         if self._replanner.stopped:
             pass
-        elif followed is not None:  # the same rows as the table run, at their own pace
-            self._replanner.field_table = _rest_of(followed, _planned_time(followed, self._table,
-                                                                           elapsed))
+        elif followed is not None:  # the table planned (its rows run at their own pace)
+            self._replanner.field_table = _rest_of(followed, into)
         else:
-            self._replanner.chain = _advance(self._replanner.chain,
-                                             _moving_time(self._table, elapsed) * self._pace)
+            self._replanner.chain = _advance(self._replanner.chain, _moving_time(self._planned, into))
         if len(self._table):
             self._replanner.heading = self._heading_at(elapsed)
 
@@ -337,6 +345,7 @@ class Controller:
         self._replanner.stopped = True
         self._running = True
         self._table, self._start = Controls([], [], np.zeros((0, self.scenario.n_robots))), float(t)
+        self._planned = self._table
 
     def _replan(self, t: float, measured: np.ndarray) -> Replan:
         if self._running:
@@ -345,12 +354,11 @@ class Controller:
         if self._gains is not None:
             self._gains.update(measured)
         record = self._replanner(t, measured)
-        table, self._pace = self._replanner.applied(), 1.0
-        if self._gains is not None:
-            table, self._pace = self._gains.compensated(table)
-        if self._rate is not None and len(table) and self._replanner.field_table is None:
-            table = stop_and_turn(table, self._rate, self.heading)
-        self._table, self._start = table, float(t)
+        planned = self._replanner.applied()
+        if self._rate is not None and len(planned) and self._replanner.field_table is None:
+            planned = stop_and_turn(planned, self._rate, self.heading)
+        table = planned if self._gains is None else self._gains.compensated(planned)
+        self._planned, self._table, self._start = planned, table, float(t)
         record = Replan(record.time, record.outcome, record.planning_time_s, record.margin,
                         float(table.total_time), record.message)
         self.replans.append(record)

@@ -35,7 +35,7 @@ both. Every ``period`` seconds it
 Between measurements the robots follow the applied plan open loop, at their
 own speed gains. With ``estimate_gains`` (the default) the policy estimates
 each gain from the measurements (``controller._GainEstimate``) and runs the plan at
-the pace of the slowest robot, each robot commanded in proportion, so the
+the pace of each row's slowest robot, each robot commanded in proportion, so the
 robots keep to the certified paths instead of drifting off them by the gain
 differences; without it, a margin spent period after period by two robots
 drifting together can shrink to nothing (see below).
@@ -85,9 +85,17 @@ field turns), the controller follows that table itself, not its
 stop-and-turn version, so the loop runs as fast as the plan it was given: at
 each replan the rest of the table is corrected to the measurement
 (:func:`planner.control.turning.retarget`: speeds, straight rows stretched
-as little as needed) and certified with the margin, or half of it; when
-that fails, the policy falls back as above (the straight shift from the
-measurement, a new plan, continue, stop).
+as little as needed; else the least-time table with its rotations, or a
+small turn at its end, the cheaper) and certified with the margin, or half
+of it. When that correction costs more than the rest of the table by
+:data:`WARM_CHECK`, or fails, the straight shift from the measurement is
+made too and the cheaper of the two under the cost model
+(:class:`planner.control.cost.CostModel`, from the field's heading now) is
+applied; failing both, the policy falls back as above (a new plan,
+continue, stop). The gain compensation
+(:meth:`planner.closedloop.controller._GainEstimate.compensated`) runs each
+row at its own slowest robot's pace, rows that turn the field too, so a
+slow robot at top speed does not fall behind while the field turns.
 
 :class:`planner.closedloop.controller.Controller` is the policy as a lab
 calls it: ``step(t, positions)`` with the camera's positions returns the
@@ -115,6 +123,7 @@ from ..pipeline import solve
 from .chain import (_chain_of, _controls, _grown, _inflated, _Leg, _moves_while_turning, _shifted,
                     _trim_tail, _waypoint_error)
 from .contact import check_nonneg as _check_nonneg, check_positive as _check_positive
+from ..control.cost import CostModel
 from ..control.plan import Controls
 from ..control.turning import retarget, side_step, stop_and_turn
 from ..problem.scenario import FieldSettings, Scenario, check_work_limit
@@ -173,6 +182,14 @@ TRIM_SLACK = 5.0
 #: (it then most likely arrives on the way, and never pays them).
 ARRIVE_SHARE = 0.5
 
+#: Seconds by which the followed move-while-turning table, corrected to the
+#: measurement, may cost more than its rest before the shifted plan is
+#: also made and the cheaper of the two applied (each costs a certificate).
+WARM_CHECK = 0.02
+
+#: The record's message when the followed table is corrected and applied.
+FOLLOWED = "the move-while-turning plan, corrected to the measurement, is certified"
+
 #: Default share of the period a replan may spend planning.
 TIME_SHARE = 0.5
 
@@ -208,7 +225,7 @@ class ReplanSettings:
         gets the scenario's ``planner.work_limit`` if set, else this.
     estimate_gains : bool
         Estimate each robot's speed gain from the measurements and run plans
-        at the pace of the slowest robot, so that every robot keeps to the
+        row by row at the pace of the slowest robot, so that every robot keeps to the
         certified paths (default True).
 
     Examples
@@ -402,14 +419,14 @@ class _Replanner:
         margin = self.margin_for(measured)
         why = ""
         if not first and self.field_table is not None:
-            followed = self._follow(now, t0, measured, margin)
+            followed, why = self._follow_or_warm(now, t0, measured, margin)
             if followed is not None:
                 return followed
-            why = "the move-while-turning plan, corrected to the measurement, was rejected"
-        if not first:
+        elif not first:
             warm, why = self._warm(now, t0, measured, margin, why)
             if warm is not None:
                 return warm
+        if not first:
             resumed = self._resume(now, t0, measured, margin, why)
             if resumed is not None:
                 return resumed
@@ -510,32 +527,66 @@ class _Replanner:
                                   "the current plan, shifted to the measurement, its last turns "
                                   "for millimetres replaced by a small one, is certified")
 
-    def _follow(self, now, t0, measured, margin) -> Replan | None:
-        """The rest of the move-while-turning table, corrected to end on the
-        goals from ``measured``, if the certificate accepts it with the
-        margin or half of it."""
+    def _model(self) -> CostModel:
+        """What the field pays from where it stands now (the stages' model)."""
+        f = self.scenario.field
+        return CostModel() if f is None else CostModel(self.rate, self.heading, float(f.switch_cost))
+
+    def _follow_or_warm(self, now, t0, measured, margin) -> tuple[Replan | None, str]:
+        """The followed move-while-turning table corrected to the measurement
+        (:meth:`_follow`) or, when that costs more than the rest of the table
+        by :data:`WARM_CHECK` or is rejected, also the shifted plan
+        (:meth:`_warm`): the one the cost model ranks first."""
+        assert self.field_table is not None
+        rest = self._model().cost(self.field_table)
+        follow = self._follow(measured, margin)
+        if follow is not None and follow[2] <= rest + WARM_CHECK:
+            return self._apply(now, t0, Outcome.WARM, follow[1], [], FOLLOWED, follow[0]), ""
+        held = self.chain, self.field_table, self.tail_margin
+        why = "" if follow is not None else ("the move-while-turning plan, corrected to the "
+                                             "measurement, was rejected")
+        warm, why = self._warm(now, t0, measured, margin, why)
+        if follow is not None and (warm is None or self._model().cost(self.applied()) > follow[2]):
+            self.chain, self.field_table, self.tail_margin = held
+            return self._apply(now, t0, Outcome.WARM, follow[1], [], FOLLOWED, follow[0]), ""
+        return warm, why
+
+    def _follow(self, measured, margin) -> tuple[Controls, float, float] | None:
+        """The rest of the move-while-turning table corrected to end on the
+        goals from ``measured`` (its rows stretched; failing that, the
+        least-time table with its rotations, or a small turn at its end:
+        the cheaper), with the margin share the certificate accepts it with
+        and its cost; None if there is none."""
         if self.field_table is None:
             return None
-        table = retarget(self.field_table, self.goals - measured, self.scenario.max_speeds,
-                         FOLLOW_SLACK * self.tolerance)
-        if table is None and self.rate is not None and self._last_period(self.field_table):
-            # an error across the last heading, at the end: a small turn
-            table = side_step(self.field_table, self.goals - measured, self.scenario.max_speeds,
-                              self.rate, FOLLOW_SLACK * self.tolerance)
-        if table is None:
-            return None
-        return self._follow_table(now, t0, measured, margin, table,
-                                  "the move-while-turning plan, corrected to the measurement, "
-                                  "is certified")
+        target, b = self.goals - measured, self.scenario.max_speeds
+        slack = FOLLOW_SLACK * self.tolerance
+        tables = [retarget(self.field_table, target, b, slack, lp=False)]
+        if tables[0] is None:
+            tables = [retarget(self.field_table, target, b, slack)]
+            if self.rate is not None:  # an error across the last heading: a small turn
+                tables.append(side_step(self.field_table, target, b, self.rate, slack))
+        model = self._model()
+        for table in sorted((t for t in tables if t is not None), key=model.cost):
+            share = self._certified_share(measured, margin, table)
+            if share is not None:
+                return table, share, model.cost(table)
+        return None
+
+    def _certified_share(self, measured, margin, table: Controls) -> float | None:
+        """The first share of the margin (:data:`MARGIN_SHARES`) with which
+        the certificate accepts ``table`` run from ``measured``, or None."""
+        ends = measured + table.displacement()
+        for share in MARGIN_SHARES:
+            if certify(self.scene(measured, ends, share * margin), table, tol=CERT_TOL).ok:
+                return share * margin
+        return None
 
     def _follow_table(self, now, t0, measured, margin, table: Controls, message: str) -> Replan | None:
         """Apply ``table``, to be followed as it is, if the certificate accepts
         it from ``measured`` with the margin or half of it."""
-        ends = measured + table.displacement()
-        for share in MARGIN_SHARES:
-            if certify(self.scene(measured, ends, share * margin), table, tol=CERT_TOL).ok:
-                return self._apply(now, t0, Outcome.WARM, share * margin, [], message, table)
-        return None
+        share = self._certified_share(measured, margin, table)
+        return None if share is None else self._apply(now, t0, Outcome.WARM, share, [], message, table)
 
     def _resume(self, now, t0, measured, margin, why) -> Replan | None:
         """The current plan, unchanged, if it is still collision-free from the

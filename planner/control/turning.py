@@ -323,11 +323,41 @@ def retarget(table: Controls, target, max_speeds, tol: float, lp: bool = True) -
             return out
     if not lp or "scipy.optimize" not in sys.modules:  # loading it would take a replan's period
         return None
+    table = _with_turn_ends(table)
     found = _lp_move_while_turning(table, b, RETARGET_LP_S, target=target)
     if found is None:
         return None
     out = _blend(table, found, b, 1.0, target)
     return out if np.max(np.hypot(*(out.displacement() - target).T), initial=0.0) <= tol else None
+
+
+def _with_turn_ends(table: Controls) -> Controls:
+    """``table`` with a straight row of no duration at both ends of every
+    rotation row that has none there: the linear program of
+    :func:`retarget` may give them time (a correction along the heading a
+    turn starts or ends at, where the rows next to it move along others);
+    :func:`_blend` drops the ones it leaves at zero.
+
+    >>> ctl = Controls([0.0], [0.5], [[1.0]], [2.0])
+    >>> out = _with_turn_ends(ctl)
+    >>> out.turn_rates.tolist(), out.durations.tolist(), out.end_headings.tolist()
+    ([0.0, 2.0, 0.0], [0.0, 0.5, 0.0], [0.0, 1.0, 1.0])
+    """
+    rows: list[tuple[float, float, np.ndarray, float]] = []
+    n = table.speeds.shape[1]
+    for h, d, v, w, end in zip(table.headings, table.durations, table.speeds, table.turn_rates,
+                               table.end_headings):
+        if w != 0 and not (rows and rows[-1][3] == 0 and rows[-1][0] == h):
+            rows.append((float(h), 0.0, np.zeros(n), 0.0))
+        rows.append((float(h), float(d), v, float(w)))
+        if w != 0:
+            rows.append((float(end), 0.0, np.zeros(n), 0.0))
+    # a straight row at a turn's end, followed by one at that heading, is the same row
+    keep = [k for k, r in enumerate(rows) if not (r[1] == 0.0 and r[3] == 0.0 and k + 1 < len(rows)
+                                                  and rows[k + 1][3] == 0.0 and rows[k + 1][0] == r[0])]
+    rows = [rows[k] for k in keep]
+    return Controls([r[0] for r in rows], [r[1] for r in rows], np.array([r[2] for r in rows]),
+                    [r[3] for r in rows])
 
 
 #: Multiples of the side step's least-cost angle sqrt(c W) that
