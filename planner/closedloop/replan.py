@@ -506,8 +506,9 @@ class _Replanner:
     def _side_stepped(self, now, t0, measured, margin, shifted) -> Replan | None:
         """``shifted`` without the last turns it makes for a few millimetres
         (:func:`_trim_tail`), those corrected by a small turn at its end
-        (:func:`side_step`), followed as a table when that is faster (its
-        stop-and-turn table's time: what the field pays) and certified."""
+        (:func:`side_step`), followed as a table when the cost model ranks
+        it above the shifted plan's stop-and-turn table (what the field
+        pays, rotation and switches included) and certified."""
         trimmed = _trim_tail(shifted, self.heading, TRIM_SLACK * self.tolerance)
         rate = self.rate
         if trimmed is shifted or self.heading is None or rate is None:
@@ -521,7 +522,7 @@ class _Replanner:
         full = stop_and_turn(_controls(shifted, self.n), rate, self.heading)
         table = side_step(rest, self.goals - measured, self.scenario.max_speeds, rate,
                           GOAL_SLACK * self.tolerance)
-        if table is None or table.total_time >= full.total_time:
+        if table is None or self._model().cost(table) >= self._model().cost(full):
             return None
         return self._follow_table(now, t0, measured, margin, table,
                                   "the current plan, shifted to the measurement, its last turns "
@@ -539,7 +540,7 @@ class _Replanner:
         (:meth:`_warm`): the one the cost model ranks first."""
         assert self.field_table is not None
         rest = self._model().cost(self.field_table)
-        follow = self._follow(measured, margin)
+        follow = self._follow(measured, margin, rest + WARM_CHECK)
         if follow is not None and follow[2] <= rest + WARM_CHECK:
             return self._apply(now, t0, Outcome.WARM, follow[1], [], FOLLOWED, follow[0]), ""
         held = self.chain, self.field_table, self.tail_margin
@@ -551,22 +552,24 @@ class _Replanner:
             return self._apply(now, t0, Outcome.WARM, follow[1], [], FOLLOWED, follow[0]), ""
         return warm, why
 
-    def _follow(self, measured, margin) -> tuple[Controls, float, float] | None:
+    def _follow(self, measured, margin, enough: float) -> tuple[Controls, float, float] | None:
         """The rest of the move-while-turning table corrected to end on the
         goals from ``measured`` (its rows stretched; failing that, the
-        least-time table with its rotations, or a small turn at its end:
-        the cheaper), with the margin share the certificate accepts it with
-        and its cost; None if there is none."""
+        least-time table with its rotations and, unless that costs at most
+        ``enough``, a small turn at its end: the cheaper), with the margin
+        share the certificate accepts it with and its cost; None if there
+        is none."""
         if self.field_table is None:
             return None
         target, b = self.goals - measured, self.scenario.max_speeds
         slack = FOLLOW_SLACK * self.tolerance
+        model = self._model()
         tables = [retarget(self.field_table, target, b, slack, lp=False)]
         if tables[0] is None:
             tables = [retarget(self.field_table, target, b, slack)]
-            if self.rate is not None:  # an error across the last heading: a small turn
+            if self.rate is not None and (tables[0] is None or model.cost(tables[0]) > enough):
+                # an error across the last heading: a small turn
                 tables.append(side_step(self.field_table, target, b, self.rate, slack))
-        model = self._model()
         for table in sorted((t for t in tables if t is not None), key=model.cost):
             share = self._certified_share(measured, margin, table)
             if share is not None:
