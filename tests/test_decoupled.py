@@ -10,7 +10,7 @@ import pytest
 import shapely
 from hypothesis import given, settings, strategies as st
 
-from planner import Scenario, Workspace, certify, read_plan, solve, write_plan
+from planner import Scenario, Workspace, certify, parse_scenario, read_plan, solve, write_plan
 from planner.fallback.driver import plan_fallback
 from planner.fallback.bounds import path_lower_bounds
 from planner.problem.generate import generate_map_scenario
@@ -299,4 +299,52 @@ def test_the_index_order_is_tried_right_after_the_priority_orders(monkeypatch):
     res = pr.plan_one_at_a_time(sc, deadline=time.perf_counter() + 30, seed=0)
     assert res.found and res.orders_tried == 3
     assert seen[2] == list(range(sc.n_robots))
+    assert certify(sc, res.controls(sc.n_robots)).ok
+
+
+#: clusters/1-speeds of benchmarks/bench_cost_model.py (bench_hardware.py's
+#: clusters family, seed 0): 8 robots of different speeds, 3 disks; no
+#: optimal schedule (the start is trapped), so one at a time, then the sweep.
+CLUSTERS_1_SPEEDS = {
+    "robots": [{"name": f"r{i + 1}", "start": s, "goal": g, "radius": 0.15, "max_speed": b}
+               for i, (s, g, b) in enumerate([
+                   ([7.99598, 7.757049], [4.618739, 5.428396], 0.399),
+                   ([4.626778, 2.812643], [2.583577, 5.596685], 0.723),
+                   ([3.716353, 6.581935], [3.88136, 2.684132], 0.924),
+                   ([7.030776, 7.548207], [3.575803, 6.942547], 0.812),
+                   ([3.828942, 2.684166], [2.13349, 6.008404], 0.349),
+                   ([3.521758, 6.96843], [4.237329, 1.721572], 0.533),
+                   ([7.81807, 8.404714], [3.895775, 5.772597], 1.434),
+                   ([5.058158, 3.103521], [3.354859, 6.550364], 0.495)])],
+    "obstacles": [{"center": [0.503209, 5.745909], "radius": 0.336329},
+                  {"center": [9.379131, 1.385301], "radius": 0.395555},
+                  {"center": [6.243225, 6.953085], "radius": 0.674378}],
+    "workspace": [0.0, 0.0, 10.0, 10.0],
+}
+
+
+def test_the_sweep_of_clusters_1_speeds_costs_no_more_than_at_8aeb9ee():
+    # Issue 21: without a field and switch cost 0, no benchmark plan may cost
+    # more than at 8aeb9ee (17.869 here, under the default work limit). The
+    # precedence order (14c1d28) and the count order give one-at-a-time plans
+    # of one cost, but the sweep along the precedence order merged worse
+    # (22.949): the count order's plan is kept when it costs no more.
+    sc = parse_scenario(CLUSTERS_1_SPEEDS)
+    plan = solve(sc, **work_limits(), seed=0)
+    assert plan.status.value == "feasible" and plan.stats.planner == "prioritized+sweep"
+    assert certify(sc, plan.controls).ok
+    assert plan.cost <= 17.869 + 1e-3
+
+
+def test_of_two_first_orders_of_one_cost_the_count_order_is_kept():
+    import planner.fallback.prioritized as pr
+
+    sc = parse_scenario(CLUSTERS_1_SPEEDS)
+    roadmap = Roadmap(sc)
+    res = plan_one_at_a_time(sc, deadline=time.perf_counter() + 30, roadmap=roadmap)
+    free = list(res.free_paths)
+    count = pr._first_order(roadmap, free, sc)
+    precedence = pr._precedence_order(roadmap.blockers(np.arange(sc.n_robots), free), sc.n_robots)
+    assert not np.array_equal(count, precedence)  # else the test shows nothing
+    assert res.found and res.orders_tried == 2 and list(res.order) == list(count)
     assert certify(sc, res.controls(sc.n_robots)).ok

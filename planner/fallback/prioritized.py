@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..control.cost import CostModel
 from ..control.plan import Controls
 from .._geometry import point_segment_distance
 from .roadmap import Path, Roadmap
@@ -205,8 +206,8 @@ def _precedence_order(blockers, n: int) -> np.ndarray:
 
 
 def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, seed: int = 0,
-                       roadmap: Roadmap | None = None, max_orders: int = MAX_ORDERS
-                       ) -> PrioritizedResult:
+                       roadmap: Roadmap | None = None, max_orders: int = MAX_ORDERS,
+                       model: CostModel | None = None) -> PrioritizedResult:
     """Find an order and paths that move the robots one at a time.
 
     Parameters
@@ -219,6 +220,9 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, s
         For the reshuffled orders.
     roadmap : Roadmap, optional
         Reused when given.
+    model : CostModel, optional
+        Ranks the precedence order's plan against the count order's
+        (default: their duration).
 
     Returns
     -------
@@ -280,11 +284,20 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, s
         ok = _greedy(roadmap, state, free, blockers, h, by, path_units)
         paths, moved, left = state.paths, state.moved, state.pending
         if ok:
-            aside = len(state.moves) - len(moved)
-            return PrioritizedResult(True, f"one robot at a time, order found in {tried} "
-                                     f"attempt(s)" + (f", {aside} moves stepping aside" if aside else ""),
-                                     tuple(paths), tuple(moved), tuple(free), tried,
-                                     time.perf_counter() - t0, scenario.max_speeds, tuple(state.moves))
+            found = _found(scenario, state, free, tried, t0)
+            if tried > 1 or np.array_equal(order, first):
+                return found
+            # the sweep follows the order found, and along orders of plans of
+            # one cost it may fare far better or worse: the count order's plan
+            # is kept when it costs no more (the order tried first until 14c1d28)
+            count = _Greedy(first, n)
+            if not _greedy(roadmap, count, free, blockers, h, as_budget(deadline).share(ORDER_SHARE),
+                           path_units):
+                return found
+            model = CostModel() if model is None else model
+            other = _found(scenario, count, free, 2, t0)
+            better = model.cost(other.controls(n)) <= model.cost(found.controls(n)) + 1e-9
+            return other if better else found
         if past(by):
             last = f"timed out in order {tried} after {len(moved)} of {n} robots"
             if by is not deadline:
@@ -301,6 +314,15 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, s
     if not tried and max_orders > 0:
         return fail("timed out after the free paths, before trying a one-at-a-time order", 0, free)
     return fail(f"no one-at-a-time order found in {tried} order(s): {last}", tried, free)
+
+
+def _found(scenario: Scenario, state: "_Greedy", free, tried: int, t0: float) -> PrioritizedResult:
+    """The plan of a greedy pass that moved every robot (``tried`` orders)."""
+    aside = len(state.moves) - len(state.moved)
+    return PrioritizedResult(True, f"one robot at a time, order found in {tried} attempt(s)"
+                             + (f", {aside} moves stepping aside" if aside else ""),
+                             tuple(state.paths), tuple(state.moved), tuple(free), tried,
+                             time.perf_counter() - t0, scenario.max_speeds, tuple(state.moves))
 
 
 def _free_paths(roadmap: Roadmap, deadline, path_units: int) -> tuple[list, int]:
