@@ -19,7 +19,11 @@ moves early the robots whose starts lie on the others' free paths and late
 those whose goals do, the index order, and that one reversed (an order its
 share stops is not thrown away: before the last gets all that is left, the
 one furthest on resumes); then the robots stuck in the last attempt are put
-first and the rest shuffled, for a few orders or until the deadline.
+first and the rest shuffled, for a few orders or until the deadline. When
+the first order works, the second runs too, in its share, and its plan is
+kept when it costs no more: plans of one cost may differ in order only, and
+the sweep (:mod:`planner.fallback.sweep`), which follows the order, can fare
+far better along one of them.
 
 Everything here is vectorized per robot; the robots parked on each free
 path are found once for all (:meth:`Roadmap.blockers`), so a robot whose
@@ -282,7 +286,7 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, s
         else:
             state = _Greedy(order, n)
         ok = _greedy(roadmap, state, free, blockers, h, by, path_units)
-        paths, moved, left = state.paths, state.moved, state.pending
+        moved, left = state.moved, state.pending
         if ok:
             found = _found(scenario, state, free, tried, t0)
             if tried > 1 or np.array_equal(order, first):
