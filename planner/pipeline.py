@@ -39,7 +39,10 @@ def solve(scenario: Scenario, *, time_limit: float | None = None, seed: int | No
     steps, status ``optimal``, searched for at most
     :data:`planner.budget.OPTIMAL_SHARE` of the budget (all of it with
     ``optimal_only``). If it finds none, or proves none exists, the rest
-    goes to the fallbacks.
+    goes to the fallbacks, unless the start or the goal configuration is
+    itself in collision (``Scenario.from_arrays`` does not check them; the
+    scenario files do): then no plan of any kind exists, and ``not_found``
+    comes back at once, ``stats.extra["in_collision"]`` saying what meets what.
     First :mod:`planner.fallback.driver`: a one-at-a-time plan on a roadmap
     of the free space (status ``feasible``, ``stats.extra["one_at_a_time"]``),
     improved until the budget is spent or until within ``gap`` of the lower bound
@@ -142,6 +145,9 @@ def _solve(scenario: Scenario, budget: Budget, seed: int, optimal_only: bool, ga
     optimal_s = time.perf_counter() - t0
     if plan.success or optimal_only:
         return plan
+    if "in_collision" in plan.stats.extra:  # the start or the goal: no fallback can help
+        return replace(plan, message=f"proved impossible: {plan.stats.extra['in_collision']}, so "
+                                     f"no plan of any kind exists (no fallback tried)")
     if budget.exhausted():
         return _no_time_left(plan, "fallbacks")
     budget.postpone(warm_up_stack(Stack.FALLBACKS))  # imports are not the fallbacks' time

@@ -26,7 +26,8 @@ import numpy as np
 import pytest
 
 import planner
-from planner import Controls, Scenario, certify, load_scenario, optimal_steps, parse_scenario, solve
+from planner import (Controls, DiskObstacle, Scenario, Status, certify, load_scenario, optimal_steps,
+                     parse_scenario, solve)
 from planner._atomic import write_all_or_none
 from planner.errors import InputError, ScenarioError
 from planner.closedloop.feedback import Disturbance
@@ -761,3 +762,24 @@ def test_every_plan_file_field_replaced_by_junk_is_refused_cleanly():
 
     data = json.loads(json.dumps(plan_to_dict(solve(parse_scenario(yaml.safe_load(RICH)), time_limit=1))))
     assert _clean_refusals(data, plan_from_dict, PlanFileError) > 800
+
+
+@pytest.mark.parametrize("obstacle, end", [([2.0, 1.0], "goal"), ([0.2, 0.2], "start")])
+def test_a_start_or_goal_in_collision_ends_the_solve_without_fallbacks(obstacle, end):
+    """from_arrays does not check the configurations: a goal inside an
+    obstacle used to send solve() through every fallback for its whole
+    budget (one at a time, waves, waypoints: 5 s or 3000 units) before
+    answering not_found. No plan can start or end in a collision."""
+    sc = Scenario.from_arrays([[0, 0], [3, 0]], [[2, 1], [3, 3]], radii=0.4,
+                              obstacles=[DiskObstacle(obstacle, 0.3)])
+    plan = solve(sc, work_limit=3000)
+    assert plan.status is Status.NOT_FOUND
+    assert plan.stats.extra["in_collision"] == f"the {end} is in collision (r1 meets obstacles[0])"
+    assert "proved impossible" in plan.message and "no fallback tried" in plan.message
+    assert plan.stats.extra["work"] < 100  # the search's first check, not the fallbacks' budget
+
+
+def test_robots_overlapping_at_the_start_end_the_solve_at_once():
+    sc = Scenario.from_arrays([[0, 0], [0.5, 0]], [[2, 1], [3, 3]], radii=0.4)
+    plan = solve(sc, work_limit=3000)
+    assert plan.stats.extra["in_collision"] == "the start is in collision (r1 meets r2)"

@@ -390,12 +390,11 @@ def _decided_without_sampling(space, deadline: Budget, legs, result):
     eta = space.eta
     T = np.array(space.bounds)
     zero = np.zeros(eta)
-    hit = space._contact_at(zero)
-    if hit is not None:
-        return result(SearchStatus.INFEASIBLE, f"the start is in collision ({_describe(space, hit)})")
-    hit = space._contact_at(T)
-    if hit is not None:
-        return result(SearchStatus.INFEASIBLE, f"the goal is in collision ({_describe(space, hit)})")
+    for end, tau in (("start", zero), ("goal", T)):
+        hit = space._contact_at(tau)
+        if hit is not None:  # no plan of any kind starts or ends there: extra says so
+            why = f"the {end} is in collision ({_describe(space, hit)})"
+            return result(SearchStatus.INFEASIBLE, why, extra={"in_collision": why})
     if eta == 0:
         return result(SearchStatus.FOUND, "nothing moves", np.zeros((1, 0)))
     if eta == 1:
