@@ -323,20 +323,24 @@ CLUSTERS_1_SPEEDS = {
 }
 
 
-def test_the_sweep_of_clusters_1_speeds_costs_no_more_than_at_8aeb9ee():
+@pytest.mark.parametrize("field, before", [
+    (None, 17.869),
+    pytest.param({"max_turn_rate": 2.0}, 31.114, marks=pytest.mark.slow, id="W=2")])
+def test_the_sweep_of_clusters_1_speeds_costs_no_more_than_at_8aeb9ee(field, before):
     # Issue 21: without a field and switch cost 0, no benchmark plan may cost
-    # more than at 8aeb9ee (17.869 here, under the default work limit). The
+    # more than at 8aeb9ee (``before``, under the default work limit). The
     # precedence order (14c1d28) and the count order give one-at-a-time plans
-    # of one cost, but the sweep along the precedence order merged worse
-    # (22.949): the count order's plan is kept when it costs no more.
-    sc = parse_scenario(CLUSTERS_1_SPEEDS)
+    # of one duration, but the sweep along the precedence order merged worse
+    # (22.949; W = 2: 38.592): the count order's plan is kept when it takes
+    # no longer.
+    sc = parse_scenario(dict(CLUSTERS_1_SPEEDS, **({"field": field} if field else {})))
     plan = solve(sc, **work_limits(), seed=0)
     assert plan.status.value == "feasible" and plan.stats.planner == "prioritized+sweep"
     assert certify(sc, plan.controls).ok
-    assert plan.cost <= 17.869 + 1e-3
+    assert plan.cost <= before + 1e-3
 
 
-def test_of_two_first_orders_of_one_cost_the_count_order_is_kept():
+def test_of_two_first_orders_of_one_duration_the_count_order_is_kept():
     import planner.fallback.prioritized as pr
 
     sc = parse_scenario(CLUSTERS_1_SPEEDS)

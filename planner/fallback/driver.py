@@ -222,12 +222,12 @@ class _First:
     took: Amount
 
 
-def _one_at_a_time(scenario: Scenario, budget: Budget, seed: int, model: CostModel) -> _First | _NoPlan:
+def _one_at_a_time(scenario: Scenario, budget: Budget, seed: int) -> _First | _NoPlan:
     """The one-at-a-time plan on the roadmap, or why there is none."""
     mark = budget.mark()
     try:
         roadmap = Roadmap(scenario, deadline=budget)
-        first = plan_one_at_a_time(scenario, deadline=budget, seed=seed, roadmap=roadmap, model=model)
+        first = plan_one_at_a_time(scenario, deadline=budget, seed=seed, roadmap=roadmap)
     except DeadlineExceeded as exc:
         return _NoPlan(f"no one-at-a-time plan: timed out in the {exc.stage.value}")
     if not first.found:
@@ -388,13 +388,13 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: float | Budget,
     row_cost = (_certificate_row_cost(scenario, probe, "all"),
                 _certificate_row_cost(scenario, probe, "one"))
     measured = (budget.measure(row_cost[0]), budget.measure(row_cost[1]))
-    model = CostModel() if model is None else model
-    first = _one_at_a_time(scenario, budget, seed, model)
+    first = _one_at_a_time(scenario, budget, seed)
     keep = len(first.controls) * row_cost[1] if isinstance(first, _First) else Amount(0.0, 0.0)
     grouped = _grouped_along_first(scenario, first, budget, keep)
     left = budget.left()
     waves_budget = budget.slice(Amount(min(split.WAVES_SHARE * left.seconds, left.seconds - keep.seconds),
                                        min(split.WAVES_SHARE * left.work, left.work - keep.work)))
+    model = CostModel() if model is None else model
     waves = (_waves_candidate(scenario, waves_budget, seed, measured, model)
              if waves_budget.exhausted() is None else _NoPlan("waves: no time left"))
     if isinstance(first, _NoPlan):

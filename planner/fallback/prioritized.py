@@ -21,7 +21,7 @@ share stops is not thrown away: before the last gets all that is left, the
 one furthest on resumes); then the robots stuck in the last attempt are put
 first and the rest shuffled, for a few orders or until the deadline. When
 the first order works, the second runs too, in its share, and its plan is
-kept when it costs no more: plans of one cost may differ in order only, and
+kept when it takes no longer: plans of one duration may differ in order only, and
 the sweep (:mod:`planner.fallback.sweep`), which follows the order, can fare
 far better along one of them.
 
@@ -210,8 +210,8 @@ def _precedence_order(blockers, n: int) -> np.ndarray:
 
 
 def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, seed: int = 0,
-                       roadmap: Roadmap | None = None, max_orders: int = MAX_ORDERS,
-                       model: CostModel | None = None) -> PrioritizedResult:
+                       roadmap: Roadmap | None = None, max_orders: int = MAX_ORDERS
+                       ) -> PrioritizedResult:
     """Find an order and paths that move the robots one at a time.
 
     Parameters
@@ -224,9 +224,6 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, s
         For the reshuffled orders.
     roadmap : Roadmap, optional
         Reused when given.
-    model : CostModel, optional
-        Ranks the precedence order's plan against the count order's
-        (default: their duration).
 
     Returns
     -------
@@ -293,15 +290,18 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, s
                 return found
             # the sweep follows the order found, and along orders of plans of
             # one cost it may fare far better or worse: the count order's plan
-            # is kept when it costs no more (the order tried first until 14c1d28)
+            # is kept when it costs no more (the order tried first until 14c1d28).
+            # Ranked by duration, not by a field's model: the later stages
+            # re-time and turn the robots anew, and rotations of the rows of
+            # one at a time (the precedence order's fewer on clusters/1-speeds
+            # of bench_cost_model.py, W = 2) said nothing of what they reach
             count = _Greedy(first, n)
             if not _greedy(roadmap, count, free, blockers, h, as_budget(deadline).share(ORDER_SHARE),
                            path_units):
                 return found
-            model = CostModel() if model is None else model
-            other = _found(scenario, count, free, 2, t0)
-            better = model.cost(other.controls(n)) <= model.cost(found.controls(n)) + 1e-9
-            return other if better else found
+            other, duration = _found(scenario, count, free, 2, t0), CostModel()
+            return other if duration.cost(other.controls(n)) <= duration.cost(found.controls(n)) + 1e-9 \
+                else found
         if past(by):
             last = f"timed out in order {tried} after {len(moved)} of {n} robots"
             if by is not deadline:
