@@ -21,9 +21,9 @@ share stops is not thrown away: before the last gets all that is left, the
 one furthest on resumes); then the robots stuck in the last attempt are put
 first and the rest shuffled, for a few orders or until the deadline. When
 the first order works, the second runs too, in its share, and its plan is
-kept when it takes no longer: plans of one duration may differ in order only, and
-the sweep (:mod:`planner.fallback.sweep`), which follows the order, can fare
-far better along one of them.
+kept when it takes no longer: plans of one duration may differ in order
+only, and the sweep (:mod:`planner.fallback.sweep`), which follows the
+order, can fare far better along one of them.
 
 Everything here is vectorized per robot; the robots parked on each free
 path are found once for all (:meth:`Roadmap.blockers`), so a robot whose
@@ -288,13 +288,14 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, s
             found = _found(scenario, state, free, tried, t0)
             if tried > 1 or np.array_equal(order, first):
                 return found
-            # the sweep follows the order found, and along orders of plans of
-            # one cost it may fare far better or worse: the count order's plan
-            # is kept when it costs no more (the order tried first until 14c1d28).
+            # the sweep follows the order found and may fare far better or
+            # worse along another of one duration: the count order's plan (the
+            # order tried first until 14c1d28) is kept when it takes no longer.
             # Ranked by duration, not by a field's model: the later stages
-            # re-time and turn the robots anew, and rotations of the rows of
-            # one at a time (the precedence order's fewer on clusters/1-speeds
-            # of bench_cost_model.py, W = 2) said nothing of what they reach
+            # re-time and turn the robots anew, so the rotations between these
+            # rows do not say what they reach (clusters/1-speeds of
+            # bench_cost_model.py at W = 2: 38.6 along the precedence order's
+            # plan of fewer rotations, 28.2 along the count order's)
             count = _Greedy(first, n)
             if not _greedy(roadmap, count, free, blockers, h, as_budget(deadline).share(ORDER_SHARE),
                            path_units):
