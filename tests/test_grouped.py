@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from planner import Scenario, Workspace, certify, solve
+from planner import FieldSettings, Scenario, Workspace, certify, solve
 from planner.budget import Budget, Stage
+from planner.control.cost import CostModel
 from planner.control.plan import chain_controls, chain_legs
 from planner.fallback.grouped import CLASS_DIRECTIONS, applicable, plan_grouped
 from planner.fallback.prioritized import plan_one_at_a_time
@@ -152,3 +153,31 @@ def test_solve_keeps_the_cheaper_plan_and_certifies_it():
     assert plan.stats.planner == "grouped" and "grouped legs" in plan.stats.extra["grouped"]
     assert plan.cost < 0.8 * first.cost
     assert np.array_equal(plan.controls.speeds, again.controls.speeds)  # deterministic under work
+
+
+def test_grouped_legs_the_cost_model_ranks_behind_one_at_a_time_are_not_certified(monkeypatch):
+    # Issue 21 (maps/random200/2 at W = 0.5 in bench_cost_model.py): under a
+    # slow field the grouped legs' turns between move classes cost more than
+    # the one-at-a-time plan, which is kept then; certifying them anyway took
+    # work the turning stage needed. The plan kept must not change.
+    import planner.fallback.driver as driver
+
+    sc = map_scenario(random_map(7), robots=3, seed=7)
+    model = CostModel(max_turn_rate=0.5)
+    first, res, legs = grouped_chain(sc)
+    grouped = chain_controls(legs)
+    assert model.cost(grouped) >= model.cost(first.controls(sc.n_robots))  # else the test shows nothing
+    certified = []
+    real = driver.certify
+
+    def recording(scenario, controls, **kw):
+        certified.append(controls)
+        return real(scenario, controls, **kw)
+
+    monkeypatch.setattr(driver, "certify", recording)
+    plan = solve(sc.with_settings(field=FieldSettings(max_turn_rate=0.5)), seed=0, **work_limits(1500))
+    assert plan.success and plan.stats.planner != "grouped"
+    assert certify(plan.scenario, plan.controls).ok
+    assert not any(len(c) == len(grouped) and np.array_equal(c.speeds, grouped.speeds)
+                   and np.array_equal(c.headings, grouped.headings) for c in certified)
+    assert "not certified" in plan.stats.extra["grouped"]

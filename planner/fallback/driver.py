@@ -10,7 +10,8 @@ The stage :func:`planner.solve` runs when no optimal plan was found:
    is of one class (x, y, a diagonal) moves in the same leg, timed one robot
    after the other as early as the earlier ones allow; planned and certified
    in ``GROUPED_SHARE`` of what is left (keeping time to certify the
-   one-at-a-time plan); when kept, the sweep (5.) does not run;
+   one-at-a-time plan), certified only when the cost model ranks them below
+   the one-at-a-time plan; when kept, the sweep (5.) does not run;
 3. waves (:mod:`planner.fallback.waves`), planned and certified in at most
    ``WAVES_SHARE`` of what is left (keeping time to certify the
    one-at-a-time plan): many robots at once, each close to its straight
@@ -138,15 +139,21 @@ PROBE_ROWS = 8
 
 
 def _grouped_candidate(scenario: Scenario, roadmap: Roadmap, first: PrioritizedResult,
-                       budget: Budget) -> _Candidate | _NoPlan:
+                       budget: Budget, model: CostModel, rival: float) -> _Candidate | _NoPlan:
     """Grouped legs (:mod:`planner.fallback.grouped`) along grid paths in the
-    one-at-a-time order of ``first``, certified within ``budget``."""
+    one-at-a-time order of ``first``, certified within ``budget`` when
+    ``model`` ranks them below ``rival`` (the one-at-a-time plan's cost): a
+    plan that cannot be kept is not worth its certificate's work."""
     try:
         res = plan_grouped(scenario, roadmap, first.order, budget=budget, along=first.paths)
         if res.configs is None:
             return _NoPlan(res.message)
         legs = chain_legs(list(res.configs), scenario.max_speeds, budget)
         controls = chain_controls(legs, budget)
+        cost = model.cost(controls)
+        if not cost < rival:
+            return _NoPlan(f"{res.message}; not certified: cost {cost:.6g}, no less than one at "
+                           f"a time ({rival:.6g})")
         cert = certify(scenario, controls, deadline=budget)
     except DeadlineExceeded as exc:
         return _NoPlan(f"grouped legs: timed out in the {exc.stage.value}")
@@ -246,7 +253,7 @@ def _one_at_a_time(scenario: Scenario, budget: Budget, seed: int) -> _First | _N
 
 
 def _grouped_along_first(scenario: Scenario, first: _First | _NoPlan, budget: Budget,
-                    keep: Amount) -> _Candidate | _NoPlan:
+                         keep: Amount, model: CostModel) -> _Candidate | _NoPlan:
     """Grouped legs along the one-at-a-time paths, in what is left after
     twice ``keep`` (the room the one-at-a-time plan's certificate should
     need): a grouped plan cut short must not cost the plan that exists."""
@@ -255,7 +262,8 @@ def _grouped_along_first(scenario: Scenario, first: _First | _NoPlan, budget: Bu
     if first.found.stepped_aside:  # grouped legs follow each robot's one path
         return _NoPlan("grouped legs: robots stepped aside")
     return _grouped_candidate(scenario, first.roadmap, first.found,
-                              budget.share(split.GROUPED_SHARE, 2.0 * keep + split.CHAIN_CERT))
+                              budget.share(split.GROUPED_SHARE, 2.0 * keep + split.CHAIN_CERT),
+                              model, model.cost(first.controls))
 
 
 def _certified_first(scenario: Scenario, budget: Budget,
@@ -390,11 +398,11 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: float | Budget,
     measured = (budget.measure(row_cost[0]), budget.measure(row_cost[1]))
     first = _one_at_a_time(scenario, budget, seed)
     keep = len(first.controls) * row_cost[1] if isinstance(first, _First) else Amount(0.0, 0.0)
-    grouped = _grouped_along_first(scenario, first, budget, keep)
+    model = CostModel() if model is None else model
+    grouped = _grouped_along_first(scenario, first, budget, keep, model)
     left = budget.left()
     waves_budget = budget.slice(Amount(min(split.WAVES_SHARE * left.seconds, left.seconds - keep.seconds),
                                        min(split.WAVES_SHARE * left.work, left.work - keep.work)))
-    model = CostModel() if model is None else model
     waves = (_waves_candidate(scenario, waves_budget, seed, measured, model)
              if waves_budget.exhausted() is None else _NoPlan("waves: no time left"))
     if isinstance(first, _NoPlan):
