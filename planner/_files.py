@@ -13,7 +13,7 @@ import stat
 from contextlib import contextmanager
 from typing import Callable
 
-__all__ = ["MAX_SCENARIO_BYTES", "MAX_PLAN_BYTES", "read_input_file", "input_path", "gc_paused"]
+__all__ = ["MAX_SCENARIO_BYTES", "MAX_PLAN_BYTES", "read_input_file", "read_text_file", "input_path", "gc_paused"]
 
 #: Largest scenario file read (32 MiB: about 400 000 robots in flow style).
 MAX_SCENARIO_BYTES = 32 * 2 ** 20
@@ -81,6 +81,19 @@ def read_input_file(path: str, limit: int, fail: Callable[[str, str], Exception]
     if size > limit:
         raise fail(path, f"larger than the {limit // 2 ** 20} MiB limit for a {kind}")
     return b"".join(chunks)
+
+
+def read_text_file(path: str, limit: int, error: Callable[[str], Exception], kind: str = "file") -> str:
+    """The text of the UTF-8 regular file ``path`` (:func:`read_input_file`);
+    ``error(reason)`` builds the exception for any reason it is not one
+    (binary data, not UTF-8, and those of :func:`read_input_file`)."""
+    raw = read_input_file(path, limit, lambda _where, reason: error(reason), kind)
+    if b"\x00" in raw:
+        raise error("not a text file (binary data)")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise error("not a text file (not UTF-8)") from None
 
 
 @contextmanager

@@ -224,15 +224,19 @@ def _add_generate(sub) -> None:
                        description="Write COUNT scenarios of a family into DIR as "
                                    "FAMILY-NNNN.yaml: disk (displacements uniform in a disk), "
                                    "circle (worst case, eta = n) or clusters; or instances on a "
-                                   "grid map: 'map FILE.map' (robots at free cell centres).")
-    p.add_argument("family", choices=["disk", "circle", "clusters", "map"])
+                                   "grid map: 'map FILE.map' (robots at free cell centres); or "
+                                   "'scen FILE.map -o FILE.scen --agents N': a benchmark-style "
+                                   "random MovingAI scen file.")
+    p.add_argument("family", choices=["disk", "circle", "clusters", "map", "scen"])
     p.add_argument("map_file", nargs="?", metavar="FILE.map",
-                   help="map family: the MovingAI map or occupancy image")
-    p.add_argument("--count", type=_integer(1), required=True, metavar="K",
-                   help="how many scenarios (at most 10000)")
+                   help="map and scen: the MovingAI map (map: or occupancy image)")
+    p.add_argument("--count", type=_integer(1), metavar="K",
+                   help="how many scenarios (at most 10000; required but for scen)")
     p.add_argument("--seed", type=_number(int), required=True, metavar="S", help="random seed (>= 0)")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder (created if missing)")
-    p.add_argument("--robots", type=_integer(1), default=5, metavar="N", help="default 5")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="folder (created if missing); scen: the FILE.scen to write")
+    p.add_argument("--robots", type=_integer(1), metavar="N", help="default 5")
+    p.add_argument("--agents", type=_integer(1), metavar="N", help="scen: agents in the file (required)")
     p.add_argument("--obstacles", type=_integer(0), default=0, metavar="M",
                    help="random disk obstacles (default 0)")
     p.add_argument("--radius", type=_real(">= 0"), metavar="R",

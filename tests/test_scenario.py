@@ -111,7 +111,7 @@ BAD = [
     ({"robots": []}, "robots: at least one robot is required"),
     ({"robots": {"start": [0, 0]}}, "robots: expected a list, got a mapping"),
     ({"name": "x"}, "robots: required (a list of at least one robot)"),
-    (_with(robot=[]), "robot: unknown key (allowed: name, description, robots, obstacles, workspace, map, cell, origin, planner, field)"),
+    (_with(robot=[]), "robot: unknown key (allowed: name, description, robots, obstacles, workspace, map, cell, origin, scen, agents, radius, max_speed, planner, field)"),
     (_with(name=3), "name: expected a non-empty string, got int 3"),
     (_with(obstacles=[{"center": [5, 5]}]), "obstacles[0]: missing 'radius'"),
     (_with(obstacles=[{"radius": 1}]), "obstacles[0]: missing 'center'"),

@@ -18,7 +18,7 @@ __all__ = ["TOP_KEYS", "check_keys", "check_string", "point", "sequence", "parse
 
 #: The keys a scenario mapping may have (the schema of :mod:`planner.problem.scenario`).
 TOP_KEYS = ("name", "description", "robots", "obstacles", "workspace", "map", "cell", "origin",
-            "planner", "field")
+            "scen", "agents", "radius", "max_speed", "planner", "field")
 _ROBOT_KEYS = ("name", "start", "goal", "radius", "max_speed")
 _FIELD_KEYS = ("max_turn_rate", "initial_heading", "switch_cost")
 _DISK_KEYS = ("center", "radius")

@@ -38,6 +38,7 @@ from .._files import gc_paused
 from .._checks import check_integer, check_real, check_seed
 from .maps import load_map
 from .parse import parse_scenario
+from .scen import MAP_RADIUS, scen_text
 
 __all__ = ["Family", "generate_scenario", "generate_family", "scenario_file_name",
            "generate_map_scenario", "generate_map_family", "scenario_yaml"]
@@ -337,10 +338,6 @@ def generate_family(family, count: int, seed: int, outdir, *, robots: int = 5,
 # ---------------------------------------------------------------------------
 # Instances on a grid map (the multi-agent path-finding benchmark's setting).
 
-#: Robot radius of map instances, in cells: robots on neighbouring cell
-#: centres are then clear of each other and of blocked cells.
-MAP_RADIUS = 0.3
-
 
 def generate_map_scenario(grid, rng: np.random.Generator, *, robots: int = 5,
                           radius: float = MAP_RADIUS, local: int | None = None) -> list[dict]:
@@ -497,3 +494,98 @@ def _flow(v) -> str:
         text = repr(v).lower()
         return text.replace("e", ".0e", 1) if "." not in text and "e" in text else text
     return str(v)
+
+
+# ---------------------------------------------------------------------------
+# Benchmark-style random scen files (planner.problem.scen).
+
+
+def grid_distances(blocked: np.ndarray, sources, targets) -> np.ndarray:
+    """(k,) the 4-connected breadth-first distance (cells) from each cell of
+    ``sources`` to the same row of ``targets`` (both (k, 2) as (row, col))
+    through free cells of ``blocked``; inf where none leads there.
+
+    Examples
+    --------
+    >>> b = np.array([[False, True, False], [False, False, False]])
+    >>> grid_distances(b, [[0, 0], [0, 0]], [[0, 2], [0, 0]]).tolist()
+    [4.0, 0.0]
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    h, w = blocked.shape
+    index = np.full(blocked.shape, -1)
+    free = ~blocked
+    index[free] = np.arange(int(free.sum()))
+    right = free[:, :-1] & free[:, 1:]
+    down = free[:-1, :] & free[1:, :]
+    a = np.concatenate([index[:, :-1][right], index[:-1, :][down]])
+    b = np.concatenate([index[:, 1:][right], index[1:, :][down]])
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(int(free.sum()),) * 2).tocsr()
+    s, t = np.asarray(sources, int).reshape(-1, 2), np.asarray(targets, int).reshape(-1, 2)
+    src, dst = index[s[:, 0], s[:, 1]], index[t[:, 0], t[:, 1]]
+    out = np.empty(len(src))
+    for k in range(0, len(src), 32):  # 32 rows of distances at a time: memory stays small
+        d = dijkstra(graph, directed=False, unweighted=True, indices=src[k:k + 32])
+        out[k:k + 32] = d[np.arange(len(d)), dst[k:k + 32]]
+    return out
+
+
+def generate_scen(grid, rng: np.random.Generator, agents: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Random agents on ``grid`` (a :class:`planner.problem.maps.GridMap`)
+    as the benchmark's "random" scens have them: distinct free start cells,
+    distinct free goal cells, each goal in its start's 4-connected region
+    and not the start, at any distance. Returns starts and goals (k, 2) as
+    (x, y) = (column, row), and the 4-connected breadth-first distance of
+    each (the optimal length on a 4-connected grid).
+
+    Examples
+    --------
+    >>> from planner.problem.maps import GridMap
+    >>> s, g, d = generate_scen(GridMap(np.zeros((3, 3), bool)), np.random.default_rng(0), 4)
+    >>> len({tuple(p) for p in s}), bool((d == np.abs(s - g).sum(axis=1)).all())
+    (4, True)
+    """
+    from scipy import ndimage
+
+    n = _check_count(agents, "agents", 1)
+    labels, _ = ndimage.label(~grid.blocked)
+    free = grid.free_cells()
+    comp = labels[free[:, 0], free[:, 1]]
+    sizes = np.bincount(comp)
+    order = rng.permutation(len(free))
+    order = order[sizes[comp[order]] >= 2]  # a lone free cell has no goal but itself
+    taken = np.zeros(len(free), bool)
+    starts: list[int] = []
+    goals: list[int] = []
+    for s in order.tolist():
+        if len(starts) == n:
+            break
+        ok = (comp == comp[s]) & ~taken
+        ok[s] = False
+        choices = np.flatnonzero(ok)
+        if not len(choices):
+            continue
+        g = int(choices[rng.integers(len(choices))])
+        taken[g] = True
+        starts.append(s)
+        goals.append(g)
+    if len(starts) < n:
+        raise InputError(f"agents: the map has room for {len(starts)} agents with distinct starts and goals "
+                         f"in their regions, fewer than {n}")
+    s_cells, g_cells = free[starts], free[goals]
+    lengths = grid_distances(grid.blocked, s_cells, g_cells)
+    return s_cells[:, ::-1].copy(), g_cells[:, ::-1].copy(), lengths
+
+
+def write_scen_file(map_file, output, agents: int, seed: int) -> Path:
+    """Write a random scen file of ``agents`` agents on the map ``map_file``
+    (:func:`generate_scen`, seeded by ``seed``) to ``output``, atomically."""
+    seed = check_seed(seed, "seed")
+    map_file = Path(os.fspath(map_file))
+    grid = load_map(map_file)
+    starts, goals, lengths = generate_scen(grid, np.random.default_rng(seed), agents)
+    output = Path(os.fspath(output))
+    write_text_atomically(output, scen_text(map_file.name, grid.shape, starts, goals, lengths))
+    return output

@@ -472,16 +472,11 @@ def _polygons_of(verts: np.ndarray, sizes: np.ndarray, budget: Budget | None) ->
     return tuple(out)
 
 
-def scenario_map(mapping, base_dir, obstacles, workspace, budget: Budget | None = None):
+def map_keys(mapping, base_dir, listed, workspace) -> tuple[GridMap, MapSource]:
     """The ``map``, ``cell`` and ``origin`` keys of a scenario mapping: the
-    scenario's obstacles with the map's polygons appended, the map border as
-    the workspace, and the :class:`MapSource`. Used by
-    :func:`planner.problem.scenario.parse_scenario`.
-
-    Under ``budget`` (charged and checked as :func:`grid_polygons` says),
-    reading that reaches the limit returns the listed obstacles alone and a
-    source whose ``complete`` is False. The fourth value is the map
-    polygons' stacked vertices and vertex counts (None then)."""
+    grid placed in the scene and its :class:`MapSource` (``listed``: the
+    obstacles the scenario lists itself). Used by
+    :func:`planner.problem.parse.parse_scenario`, then :func:`map_obstacles`."""
     if "map" not in mapping:
         key = "cell" if "cell" in mapping else "origin"
         raise ScenarioError(key, "only allowed with 'map'")
@@ -497,8 +492,18 @@ def scenario_map(mapping, base_dir, obstacles, workspace, budget: Budget | None 
         path = Path(os.fspath(base_dir)) / path
     raw = _map_bytes(path)
     source = MapSource(os.path.abspath(path), map_digest(raw), cell,
-                       (float(origin[0]), float(origin[1])), len(obstacles))
-    grid = GridMap(_grid_of(path, raw), cell, np.asarray(origin, float))
+                       (float(origin[0]), float(origin[1])), len(listed))
+    return GridMap(_grid_of(path, raw), cell, np.asarray(origin, float)), source
+
+
+def map_obstacles(grid: GridMap, source: MapSource, obstacles, budget: Budget | None = None):
+    """The scenario's ``obstacles`` with the map's polygons appended, the map
+    border as the workspace, and ``source`` (:func:`map_keys` gives both).
+
+    Under ``budget`` (charged and checked as :func:`grid_polygons` says),
+    reading that reaches the limit returns the listed obstacles alone and a
+    source whose ``complete`` is False. The fourth value is the map
+    polygons' stacked vertices and vertex counts (None then)."""
     try:
         verts, sizes = _grid_stack(grid.blocked, grid.cell, grid.origin, budget)
         polygons = _polygons_of(verts, sizes, budget)

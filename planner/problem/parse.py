@@ -9,16 +9,17 @@ from typing import Any, Callable, Mapping
 import yaml
 
 from .._checks import kind as _kind
-from .._files import MAX_SCENARIO_BYTES, gc_paused, input_path, read_input_file as _read_regular
+from .._files import MAX_SCENARIO_BYTES, gc_paused, input_path, read_input_file as _read_regular, read_text_file
 from ..budget import Budget
 from ..errors import ScenarioError
 from .blocks import (TOP_KEYS, check_keys, check_string, parse_field, parse_obstacles, parse_planner,
                      parse_robots, parse_robots_fast, parse_workspace)
 from .configurations import check_configurations
 from .loader import load_yaml
-from .maps import scenario_map
+from .maps import map_keys, map_obstacles
+from .scen import SCEN_KEYS, scen_robots, scen_settings
 from .scene import Scenario
-from .schema import PlannerSettings, PolygonObstacle
+from .schema import PlannerSettings, PolygonObstacle, Robot
 
 __all__ = ["load_scenario", "parse_scenario", "read_input_file"]
 
@@ -72,13 +73,8 @@ def load_scenario(path, *, budget_for: BudgetFor | None = None) -> Scenario:
     """
     where = input_path(path, ScenarioError)
     path = Path(where)
-    raw = read_input_file(path, lambda reason: ScenarioError(where, reason), "a scenario file")
-    if b"\x00" in raw:
-        raise ScenarioError(where, "not a text file (binary data)")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ScenarioError(where, "not a text file (not UTF-8)") from None
+    text = read_text_file(where, MAX_SCENARIO_BYTES, lambda reason: ScenarioError(where, reason),
+                          "scenario file")
     if not text.strip():
         raise ScenarioError(where, "file is empty")
     with gc_paused():
@@ -112,12 +108,13 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
     Parameters
     ----------
     mapping : Mapping
-        Keys ``robots`` (required), ``name``, ``description``, ``obstacles``,
-        ``workspace``, ``planner``; see the schema in the module docstring.
+        Keys ``robots`` (required, unless ``scen`` gives them), ``name``,
+        ``description``, ``obstacles``, ``workspace``, ``map``, ``scen``,
+        ``planner``; see the schema in :mod:`planner.problem.scenario`.
     name : str
         Used when the mapping has no ``name``.
     base_dir : str or os.PathLike, optional
-        Folder a relative ``map`` path is read from (default: the current one).
+        Folder a relative ``map`` or ``scen`` path is read from (default: the current one).
     budget_for : callable, optional
         As in :func:`load_scenario`.
 
@@ -145,10 +142,14 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
         name = check_string(mapping["name"], "name")
     description = check_string(mapping["description"], "description", allow_empty=True) \
         if "description" in mapping else ""
-    if "robots" not in mapping:
+    scen = scen_settings(mapping) if any(key in mapping for key in SCEN_KEYS) else None
+    if scen is None and "robots" not in mapping:
         raise ScenarioError("robots", "required (a list of at least one robot)")
-    fast = parse_robots_fast(mapping["robots"]) if type(mapping["robots"]) is list else None
-    robots, arrays = fast if fast is not None else (parse_robots(mapping["robots"]), {})
+    robots: tuple[Robot, ...] = ()  # with scen: the file's agents, once the map is read
+    arrays: dict = {}
+    if scen is None:
+        fast = parse_robots_fast(mapping["robots"]) if type(mapping["robots"]) is list else None
+        robots, arrays = fast if fast is not None else (parse_robots(mapping["robots"]), {})
     obstacles = parse_obstacles(mapping.get("obstacles", []))
     workspace = parse_workspace(mapping["workspace"]) if mapping.get("workspace") is not None else None
     planner = parse_planner(mapping.get("planner", {}))
@@ -156,7 +157,11 @@ def parse_scenario(mapping: Mapping[str, Any], *, name: str = "scenario",
     if any(key in mapping for key in ("map", "cell", "origin")):
         budget = None if budget_for is None else budget_for(planner)
         listed = obstacles
-        obstacles, workspace, source, stack = scenario_map(mapping, base_dir, obstacles, workspace, budget)
+        grid, source = map_keys(mapping, base_dir, listed, workspace)
+        if scen is not None:  # the robots are the scen file's agents, on the map's cells
+            robots, arrays, origin = scen_robots(scen, base_dir, grid, source.path, budget)
+            description = description or origin
+        obstacles, workspace, source, stack = map_obstacles(grid, source, obstacles, budget)
         if stack is not None and not any(isinstance(o, PolygonObstacle) for o in listed):
             arrays = dict(arrays, polygon_stack=(tuple(range(len(listed), len(obstacles))), stack[1], stack[0]))
     field_settings = parse_field(mapping["field"]) if mapping.get("field") is not None else None

@@ -13,7 +13,7 @@ The YAML schema (field names are a contract; unknown keys are errors)::
 
     name: fig6                  # optional, defaults to the file stem
     description: free text      # optional
-    robots:                     # required, at least one, order kept everywhere
+    robots:                     # required (unless scen gives them), at least one, order kept everywhere
       - name: r1                # optional, default r1, r2, ...; unique
         start: [0.0, 0.0]       # required, two finite numbers
         goal: [1.0, 2.0]        # required
@@ -27,6 +27,10 @@ The YAML schema (field names are a contract; unknown keys are errors)::
     map: maps/room.map          # optional grid map or occupancy image (planner.problem.maps),
     cell: 1.0                   #   relative to the scenario file; its blocked cells
     origin: [0, 0]              #   become polygons, its border the workspace
+    scen: scen/room.scen        # optional with map, instead of robots: a MovingAI .scen file
+    agents: 20                  #   (planner.problem.scen): its first N agents (default all),
+    radius: 0.3                 #   every robot's radius (default 0.3) and
+    max_speed: 1.0              #   speed bound (default 1)
     planner:                    # optional
       time_limit: 5.0           # seconds, > 0
       seed: 0                   # integer >= 0
@@ -45,7 +49,8 @@ This module gathers the public names of the problem; they live, one way
 down, in :mod:`.parse` (file -> Scenario), :mod:`.configurations` (the
 start and goal checks), :mod:`.scene` (:class:`Scenario`), :mod:`.blocks`
 (each block of the mapping), :mod:`.loader` (YAML) and :mod:`.schema` (the
-typed values); :mod:`.maps` sits between the blocks and the scene.
+typed values); :mod:`.maps` and :mod:`.scen` (grid maps and the agents of
+MovingAI scen files) sit between the blocks and the scene.
 """
 
 from __future__ import annotations
