@@ -205,6 +205,7 @@ def test_generate_scen_refuses_bad_requests_and_keeps_what_is_there(tmp_path):
     out = tmp_path / "t.scen"
     out.write_text("kept\n")
     cases = [(["generate", "scen", str(tunnel), "-o", str(out), "--agents", "10", "--seed", "0"], "--agents: "),
+             (["generate", "scen", str(tunnel), "-o", str(out), "--agents", "10001", "--seed", "0"], "--agents: "),
              (["generate", "scen", str(tunnel), "-o", str(out), "--seed", "0"], "--agents: "),
              (["generate", "scen", "-o", str(out), "--agents", "2", "--seed", "0"], "map: "),
              (["generate", "scen", str(tunnel), "-o", str(out), "--agents", "2", "--seed", "0", "--count", "2"],

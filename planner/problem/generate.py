@@ -500,6 +500,10 @@ def _flow(v) -> str:
 # Benchmark-style random scen files (planner.problem.scen).
 
 
+#: Most agents :func:`generate_scen` writes (the benchmark's files have up to 1000).
+MAX_AGENTS = 10_000
+
+
 def grid_distances(blocked: np.ndarray, sources, targets) -> np.ndarray:
     """(k,) the 4-connected breadth-first distance (cells) from each cell of
     ``sources`` to the same row of ``targets`` (both (k, 2) as (row, col))
@@ -549,13 +553,16 @@ def generate_scen(grid, rng: np.random.Generator, agents: int) -> tuple[np.ndarr
     """
     from scipy import ndimage
 
-    n = _check_count(agents, "agents", 1)
+    n = check_integer(agents, "agents", minimum=1, maximum=MAX_AGENTS)
     labels, _ = ndimage.label(~grid.blocked)
     free = grid.free_cells()
     comp = labels[free[:, 0], free[:, 1]]
     sizes = np.bincount(comp)
     order = rng.permutation(len(free))
     order = order[sizes[comp[order]] >= 2]  # a lone free cell has no goal but itself
+    if n > len(order):
+        raise InputError(f"agents: the map has {len(order)} free cells with a neighbour in their region, "
+                         f"fewer than {n} agents")
     taken = np.zeros(len(free), bool)
     starts: list[int] = []
     goals: list[int] = []
