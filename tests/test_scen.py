@@ -274,6 +274,10 @@ def test_reading_a_scen_is_charged_to_the_budget(tmp_path):
         load_scenario(tmp_path / f"{name}.yaml", budget_for=lambda _settings, b=budget: b)
         spent[name] = budget.spent
     assert spent["scen"] - spent["plain"] == 1 + lines // LINES_PER_UNIT
+    # past the limit reading stops once the agents needed are read; without a limit it reads all
+    assert len(read_scen(tmp_path / "open.scen", Budget.of(work_limit=2), needed=2)) == LINES_PER_UNIT
+    assert len(read_scen(tmp_path / "open.scen", Budget.of(work_limit=2))) == lines
+    assert len(read_scen(tmp_path / "open.scen", Budget.of(work_limit=10 ** 6), needed=2)) == lines
     # a work limit the reading spends stops the command before planning: a not_found plan that says so
     out = tmp_path / "p.json"
     res = run_planner(["plan", str(tmp_path / "scen.yaml"), "-o", str(out), "--work-limit", "2",

@@ -118,9 +118,14 @@ def _line_error(path, number: int, line: str) -> ScenarioError:
     return _error(path, f"line {number}: not an agent line")  # pragma: no cover - the columns match
 
 
-def parse_scen_text(text: str, path) -> ScenFile:
+def parse_scen_text(text: str, path, budget: Budget | None = None, needed: int | None = None) -> ScenFile:
     """The agent lines of the scen file text ``text`` (read from ``path``,
     named in errors). Blank lines are skipped (they are no agents).
+
+    ``budget`` is charged one unit, and one per :data:`LINES_PER_UNIT`
+    agent lines; once it is exhausted and ``needed`` agents (None: all) are
+    read, reading stops there (the lines after them are not read: the
+    scenario is then not planned, as a map read past the limit).
 
     Examples
     --------
@@ -138,11 +143,18 @@ def parse_scen_text(text: str, path) -> ScenFile:
         raise _error(path, "file is empty")
     if lines[first].strip() not in _HEADERS:
         raise _error(path, f"line {first + 1}: expected the header 'version 1', got {lines[first].strip()[:40]!r}")
-    numbers, rows = [], []
+    numbers: list[int] = []
+    rows: list[tuple] = []
+    if budget is not None:
+        budget.charge(1)
     for k in range(first + 1, len(lines)):
         line = lines[k].rstrip("\r")
         if not line.strip():
             continue
+        if budget is not None and rows and len(rows) % LINES_PER_UNIT == 0:
+            budget.charge(1)
+            if needed is not None and len(rows) >= needed and budget.exhausted():
+                break
         m = _AGENT.fullmatch(line)
         if m is None:
             raise _line_error(path, k + 1, line)
@@ -160,8 +172,9 @@ def parse_scen_text(text: str, path) -> ScenFile:
                     table[:, 5:7], lengths)
 
 
-def read_scen(path) -> ScenFile:
-    """Read a scen file (a regular file of at most 32 MiB, UTF-8).
+def read_scen(path, budget: Budget | None = None, needed: int | None = None) -> ScenFile:
+    """Read a scen file (a regular file of at most 32 MiB, UTF-8), under
+    ``budget`` as :func:`parse_scen_text` says.
 
     Raises
     ------
@@ -170,7 +183,7 @@ def read_scen(path) -> ScenFile:
     """
     path = Path(os.fspath(path))
     text = read_text_file(os.fspath(path), MAX_SCENARIO_BYTES, lambda reason: _error(path, reason), "scen file")
-    return parse_scen_text(text, path)
+    return parse_scen_text(text, path, budget, needed)
 
 
 def _check_on_map(scen: ScenFile, shape: tuple[int, int], map_path) -> None:
@@ -239,17 +252,15 @@ def scen_robots(settings: ScenSettings, base_dir, grid: GridMap, map_path,
     at the centres of their cells of ``grid``, named ``line<L>`` after their
     line L of the file; the arrays of a :class:`~planner.problem.scene.Scenario`
     made of them; and a description of where they came from. Reading is
-    charged to ``budget`` (one unit, and one per :data:`LINES_PER_UNIT`
-    lines; the map's next check stops there when the limit is reached)."""
+    charged to ``budget`` (:func:`parse_scen_text`; the map's next check
+    stops there when the limit is reached)."""
     if 2 * settings.radius > grid.cell:
         raise ScenarioError("radius", f"{settings.radius:g} does not fit: robots on neighbouring cells of "
                                       f"side {grid.cell:g} would overlap (2 x radius must be <= the cell)")
     path = Path(settings.path)
     if not path.is_absolute() and base_dir is not None:
         path = Path(os.fspath(base_dir)) / path
-    scen = read_scen(path)
-    if budget is not None:
-        budget.charge(1 + len(scen) // LINES_PER_UNIT)
+    scen = read_scen(path, budget, settings.agents)
     n = len(scen) if settings.agents is None else settings.agents
     if n > len(scen):
         raise ScenarioError("agents", f"{n}, but {path} has {len(scen)} agent lines")
