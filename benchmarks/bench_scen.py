@@ -20,7 +20,7 @@ others parked at their start or goal cells).
 Printed per map and N: certified plans / instances where the BFS
 one-at-a-time plan exists (and how many instances), the median planner cost /
 BFS one-at-a-time cost over the certified ones, the worst overrun of solve()
-past T (its start-up aside); then totals by N, and every instance where a
+past T (its start-up aside; with ``--work-limit``, the worst wall time); then totals by N, and every instance where a
 one-at-a-time plan exists but no certified plan came back (map, seed, N, the
 plan's stage, limits and message). A line per instance goes to stderr while
 it runs.
@@ -112,7 +112,7 @@ def run_map(name: str, map_path: Path, folder: Path, args, by_n: dict, failures:
                                     [tuple(c) for c in scen.goals[:n, ::-1]])
             sc, plan, wall = plan_one(path, args)
             ok = plan.success and certify(sc, plan.controls).ok
-            limit = GENEROUS_S if args.work_limit else args.time_limit
+            limit = 0.0 if args.work_limit else args.time_limit  # work limit: the worst wall time
             row = rows[n]
             row["count"] += 1
             row["worst"] = max(row["worst"], wall - limit)
@@ -149,8 +149,8 @@ def main() -> None:
     mode = (f"work limit {args.work_limit} (time limit {GENEROUS_S:g} s)" if args.work_limit
             else f"T = {args.time_limit:g} s")
     print(f"{len(args.maps)} maps, {args.seeds} seed(s), {mode}")
-    print(f"{'map':16s} {'N':>3s}  certified/BFS one-at-a-time exists (instances)  median cost/BFS  "
-          f"worst overrun s")
+    last = "worst wall s" if args.work_limit else "worst overrun s"
+    print(f"{'map':16s} {'N':>3s}  certified/BFS exists (instances)  median cost/BFS  {last}")
     by_n: dict[int, dict] = {}
     failures: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -160,7 +160,7 @@ def main() -> None:
     for n, row in sorted(by_n.items()):
         print(f"total N = {n:3d}: {row['ok']}/{row['exists']} certified where one at a time exists "
               f"({row['count']} instances), median cost/BFS {_median(row['ratios'])}, "
-              f"worst overrun {row['worst']:+.3f} s")
+              f"worst {'wall' if args.work_limit else 'overrun'} {row['worst']:+.3f} s")
     print(f"{len(failures)} instances with no certified plan where one at a time exists"
           + ("" if not failures else ":"))
     for line in failures:
