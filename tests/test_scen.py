@@ -73,7 +73,8 @@ def test_agents_radius_and_max_speed_keys(tmp_path):
 
 
 def test_blank_lines_are_no_agents_and_line_numbers_stay_the_files():
-    s = parse_scen_text("\nversion 1\n\n" + agent((0, 0), (3, 2)) + "\r\n" + agent((3, 0), (0, 2)), "x.scen")
+    s = parse_scen_text("\nversion 1\n\n" + agent((0, 0), (3, 2)) + "\r\n" + agent((3, 0), (0, 2))[:-1] + " \r\n",
+                        "x.scen")
     assert s.lines.tolist() == [4, 6] and len(s) == 2 and s.lengths.tolist() == [3.0, 3.0]
     with pytest.raises(ValueError):
         s.starts[0, 0] = 1  # read-only

@@ -148,7 +148,7 @@ def parse_scen_text(text: str, path, budget: Budget | None = None, needed: int |
     if budget is not None:
         budget.charge(1)
     for k in range(first + 1, len(lines)):
-        line = lines[k].rstrip("\r")
+        line = lines[k].rstrip(" \r")  # a trailing space or CR is no column
         if not line.strip():
             continue
         if budget is not None and rows and len(rows) % LINES_PER_UNIT == 0:
