@@ -125,7 +125,9 @@ def run_map(name: str, map_path: Path, folder: Path, args, by_n: dict, failures:
                     failures.append(f"{name} seed {seed} N {n}: {plan.status.value}; {stage_of(plan)}; "
                                     f"message: {plan.message}")
             print(f"  {name} seed {seed} N {n}: {plan.status.value} certified={ok} cost {plan.cost:.4g} "
-                  f"BFS {bfs} wall {wall:.2f} s ({stage_of(plan)})", file=sys.stderr, flush=True)
+                  f"BFS {bfs} wall {wall:.2f} s ({stage_of(plan)})" + ("" if ok or bfs is None else
+                                                                      f"; FAILED: {plan.message}"),
+                  file=sys.stderr, flush=True)
     for n, row in rows.items():
         total = by_n.setdefault(n, {"ok": 0, "exists": 0, "count": 0, "ratios": [], "worst": -np.inf})
         for key in ("ok", "exists", "count"):
