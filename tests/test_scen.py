@@ -14,7 +14,8 @@ import pytest
 
 from planner import ScenarioError, certify, load_scenario, read_plan, solve, write_plan
 from planner.budget import Budget
-from planner.problem.maps import movingai_text, read_grid
+from planner.problem.generate import generate_scen
+from planner.problem.maps import load_map, movingai_text, read_grid
 from planner.problem.scen import LINES_PER_UNIT, MAP_RADIUS, parse_scen_text, read_scen, scen_text
 
 from conftest import work_flags, work_limits
@@ -284,3 +285,10 @@ def test_reading_a_scen_is_charged_to_the_budget(tmp_path):
     res = run_planner(["plan", str(tmp_path / "scen.yaml"), "-o", str(out), "--work-limit", "2",
                        "--time-limit", "300"])
     assert res.returncode == 1 and "reading the map" in json.loads(out.read_text())["message"]
+
+
+def test_the_first_agents_of_a_seed_do_not_depend_on_how_many_are_written():
+    grid = load_map(MAPS / "lak105d.map")
+    few = generate_scen(grid, np.random.default_rng(3), 5)
+    many = generate_scen(grid, np.random.default_rng(3), 60)
+    assert all(np.array_equal(a, b[:5]) for a, b in zip(few, many))
