@@ -19,7 +19,11 @@ moves early the robots whose starts lie on the others' free paths and late
 those whose goals do, the index order, and that one reversed (an order its
 share stops is not thrown away: before the last gets all that is left, the
 one furthest on resumes); then the robots stuck in the last attempt are put
-first and the rest shuffled, for a few orders or until the deadline.
+first and the rest shuffled, for a few orders or until the deadline. When
+the first order works, the second runs too, in its share, and its plan is
+kept when it takes no longer: plans of one duration may differ in order
+only, and the sweep (:mod:`planner.fallback.sweep`), which follows the
+order, can fare far better along one of them.
 
 Everything here is vectorized per robot; the robots parked on each free
 path are found once for all (:meth:`Roadmap.blockers`), so a robot whose
@@ -37,6 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..control.cost import CostModel
 from ..control.plan import Controls
 from .._geometry import point_segment_distance
 from .roadmap import Path, Roadmap
@@ -278,13 +283,26 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, s
         else:
             state = _Greedy(order, n)
         ok = _greedy(roadmap, state, free, blockers, h, by, path_units)
-        paths, moved, left = state.paths, state.moved, state.pending
+        moved, left = state.moved, state.pending
         if ok:
-            aside = len(state.moves) - len(moved)
-            return PrioritizedResult(True, f"one robot at a time, order found in {tried} "
-                                     f"attempt(s)" + (f", {aside} moves stepping aside" if aside else ""),
-                                     tuple(paths), tuple(moved), tuple(free), tried,
-                                     time.perf_counter() - t0, scenario.max_speeds, tuple(state.moves))
+            found = _found(scenario, state, free, tried, t0)
+            if tried > 1 or np.array_equal(order, first):
+                return found
+            # the sweep follows the order found and may fare far better or
+            # worse along another of one duration: the count order's plan (the
+            # order tried first until 14c1d28) is kept when it takes no longer.
+            # Ranked by duration, not by a field's model: the later stages
+            # re-time and turn the robots anew, so the rotations between these
+            # rows do not say what they reach (clusters/1-speeds of
+            # bench_cost_model.py at W = 2: 38.6 along the precedence order's
+            # plan of fewer rotations, 28.2 along the count order's)
+            count = _Greedy(first, n)
+            if not _greedy(roadmap, count, free, blockers, h, as_budget(deadline).share(ORDER_SHARE),
+                           path_units):
+                return found
+            other, duration = _found(scenario, count, free, 2, t0), CostModel()
+            return other if duration.cost(other.controls(n)) <= duration.cost(found.controls(n)) + 1e-9 \
+                else found
         if past(by):
             last = f"timed out in order {tried} after {len(moved)} of {n} robots"
             if by is not deadline:
@@ -301,6 +319,15 @@ def plan_one_at_a_time(scenario: Scenario, *, deadline: float | Budget | None, s
     if not tried and max_orders > 0:
         return fail("timed out after the free paths, before trying a one-at-a-time order", 0, free)
     return fail(f"no one-at-a-time order found in {tried} order(s): {last}", tried, free)
+
+
+def _found(scenario: Scenario, state: "_Greedy", free, tried: int, t0: float) -> PrioritizedResult:
+    """The plan of a greedy pass that moved every robot (``tried`` orders)."""
+    aside = len(state.moves) - len(state.moved)
+    return PrioritizedResult(True, f"one robot at a time, order found in {tried} attempt(s)"
+                             + (f", {aside} moves stepping aside" if aside else ""),
+                             tuple(state.paths), tuple(state.moved), tuple(free), tried,
+                             time.perf_counter() - t0, scenario.max_speeds, tuple(state.moves))
 
 
 def _free_paths(roadmap: Roadmap, deadline, path_units: int) -> tuple[list, int]:
