@@ -183,18 +183,22 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
     the end positions, or None when a row overflows float64."""
     headings, durations, speeds, turn_rates = table
     # work (planner.budget): a row costs 3 units and one more per 128 robots
-    # (an obstacle counts as 32; measured: about 3 ms a row at n = 1000 on
+    # (a disk obstacle counts as 32; measured: about 3 ms a row at n = 1000 on
     # this loaded machine); a straight row the index integrated costs what
     # moves in it: a quarter unit and one more per 128 movers (its pairs were
-    # tested with the index's)
-    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 128 + len(scenario.obstacles) // 4
+    # tested with the index's). A polygon costs a quarter unit in each row
+    # whose segments come within its reach (the spatial index finds those:
+    # a map's thousands of far ones cost nothing), charged with the next row.
+    disks = len(local.disks) // 4
+    row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 128 + disks
     indexed = 0.0
     for k in rows:
         if index is not None and k > 0 and turn_rates[k] == 0.0:
-            indexed += 0.25 + np.count_nonzero(speeds[k]) / 128 + len(scenario.obstacles) // 4
+            indexed += 0.25 + np.count_nonzero(speeds[k]) / 128 + disks
             units, indexed = int(indexed), indexed - int(indexed)
         else:
             units = row_units
+        units, indexed = units + int(indexed), indexed - int(indexed)
         check_deadline(deadline, Stage.CERTIFICATE, units)
         T = float(durations[k])
         if turn_rates[k] != 0.0:
@@ -219,7 +223,7 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline,
                            index if k > 0 else None)
         _check_disks(scenario, local, report, k, pos, end, atol, who)
-        _check_polygons(scenario, local, report, k, pos, end, atol, who)
+        indexed += 0.25 * _check_polygons(scenario, local, report, k, pos, end, atol, who)
         if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
             _check_workspace(scenario, local, report, k, pos, atol, "start")
         _check_workspace(scenario, local, report, k, end, atol, "end", who)

@@ -103,14 +103,16 @@ def _polygon_depth(seg, poly: Polygon) -> float:
     return float(np.max(shapely.distance(poly.exterior, shapely.points(np.asarray(pts)))))
 
 
-def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
+def _check_polygons(scenario, local, report, k, a, b, tol, who=None) -> int:
+    """Robot segments a_i b_i (all, or ``who``) against the polygons within
+    their reach; returns how many polygons that was (the work done)."""
     polys = local.polygons
     if not polys:
-        return
+        return 0
     radii = local.radii
     if who is not None:  # only these robots: the others stand where they were checked
         if not len(who):
-            return
+            return 0
         a, b, radii = a[who], b[who], radii[who]
         label = who
     else:
@@ -126,7 +128,8 @@ def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
     segs[~moved] = shapely.points(a[~moved])
     # Many polygons (a map): only those within reach of some segment can be
     # met; a polygon farther than the largest radius is clear of all.
-    for q in local.near_polygons(segs, float(radii.max(initial=0.0)) + 2 * tol):
+    near = local.near_polygons(segs, float(radii.max(initial=0.0)) + 2 * tol)
+    for q in near:
         o, poly = polys[q]
         with np.errstate(divide="ignore", invalid="ignore"):  # GEOS's benign flags on short segments
             dist = shapely.distance(poly, segs)
@@ -147,6 +150,7 @@ def _check_polygons(scenario, local, report, k, a, b, tol, who=None):
         for i in bad_i[:report.room(len(bad_i))]:
             report.add(f"row {k}: {_robot_label(scenario, int(label[i]))} overlaps obstacles[{o}] "
                        f"(polygon) by {report.length(max(-gap[i], 0.0)):.3g}")
+    return len(near)
 
 
 def _check_workspace(scenario, local, report, k, a, tol, where, who=None):

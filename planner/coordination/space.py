@@ -575,8 +575,8 @@ class CoordinationSpace:
     def _cell_tests(self, deadline: float | Budget | None = None):
         """A function (lo, hi) -> whether the closed box [lo, hi] lies inside
         one convex region (strictly, with a small margin); it raises
-        :class:`_OutOfTime` once ``deadline`` has passed (the clock is read
-        every 64 robot-polygon regions: thousands on a map)."""
+        :class:`_OutOfTime` once ``deadline`` has passed (read, and a unit
+        of work charged, every 16 robot-polygon regions: thousands on a map)."""
         convex = self._convex_mask()
         ne = len(self._R2)
         ell = np.flatnonzero(convex[:ne])
@@ -609,7 +609,9 @@ class CoordinationSpace:
                 if (low > margin).any():
                     return True
             for count, q in enumerate(polys):
-                if count % 64 == 63 and past(deadline):
+                # a unit of work per 16 robot-polygon regions (a Budget; about
+                # 1.5 ms here, as a unit costs elsewhere): a map's thousands cost many
+                if count % 16 == 15 and over(deadline):
                     raise _OutOfTime
                 i, k = self._poly_pair[q]
                 A = self.maps[i]
