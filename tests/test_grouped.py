@@ -181,3 +181,27 @@ def test_grouped_legs_the_cost_model_ranks_behind_one_at_a_time_are_not_certifie
     assert not any(len(c) == len(grouped) and np.array_equal(c.speeds, grouped.speeds)
                    and np.array_equal(c.headings, grouped.headings) for c in certified)
     assert "not certified" in plan.stats.extra["grouped"]
+
+
+@pytest.mark.slow
+def test_under_a_field_the_sweep_still_runs_after_grouped_legs():
+    """Grouped legs are never slower than one robot at a time along the same
+    cells, so without a field the sweep is skipped after them; under a
+    field they may turn more than the sweep's merged legs. bench_cost_model's
+    map/3 (three robots on random-32-32-10) at W = 2: the grouped plan
+    (9.0 s moving, 6.28 s turning) stopped the driver at 14.35; the sweep
+    finds a plan the model ranks cheaper."""
+    from planner.problem.generate import generate_map_scenario
+    from planner.problem.maps import load_map
+
+    grid = load_map("/work/shared/maps/random-32-32-10.map")
+    rng = np.random.default_rng(0)
+    for _ in range(4):  # map/3: the fourth draw
+        rs = generate_map_scenario(grid, rng, robots=int(rng.integers(2, 7)), local=4)
+    sc = Scenario.from_arrays([r["start"] for r in rs], [r["goal"] for r in rs], 0.3,
+                              obstacles=grid.obstacles, workspace=grid.workspace,
+                              field=FieldSettings(2.0))
+    plan = solve(sc, **work_limits())
+    assert plan.success and certify(sc, plan.controls).ok
+    assert plan.stats.extra["improver"].startswith("sweep")
+    assert plan.cost < 14.3

@@ -427,8 +427,11 @@ def plan_fallback(scenario: Scenario, failed: Plan, *, deadline: float | Budget,
                key=lambda c: model.cost(c.controls))
     history = _history(best, first_plan, waves, t0)
     improver, checks = "none", 0
-    # the sweep follows each robot's one path: not after robots stepped aside
-    if first.legs and best.planner != "grouped" and not first.found.stepped_aside \
+    # the sweep follows each robot's one path: not after robots stepped aside;
+    # after grouped legs only when the cost is not the duration (they are
+    # never slower than one at a time along the same cells, but under a
+    # field they may turn more than the sweep's merged legs)
+    if first.legs and (best.planner != "grouped" or not model.is_time) and not first.found.stepped_aside \
             and model.cost(best.controls) > (1 + gap) * bound.lower \
             and budget.less(split.CHAIN_CERT).exhausted() is None:
         swept, improver, checks = _sweep(scenario, first, budget, incumbent=model.cost(best.controls),
