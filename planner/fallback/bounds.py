@@ -36,6 +36,9 @@ QUAD_SEGS = 2
 #: Segments tested for visibility per pass of a path search step (the clock is read between).
 VISIBLE_PER_PASS = 256
 
+#: Segment-obstacle pairs of a visibility test that make a unit of work.
+PAIRS_PER_UNIT = 16
+
 
 class RelaxedSpace:
     """The obstacles inflated by ``radius`` (inscribed polygons), as a
@@ -67,15 +70,19 @@ class RelaxedSpace:
 
     def visible(self, p: np.ndarray, targets: np.ndarray) -> np.ndarray:
         """Bool (k,): the segment p -> targets[k] misses every obstacle interior."""
+        return self._visible(p, targets)[0]
+
+    def _visible(self, p: np.ndarray, targets: np.ndarray) -> tuple[np.ndarray, int]:
+        """:meth:`visible`, and how many segment-obstacle pairs it tested (the work)."""
         ok = np.ones(len(targets), bool)
         if self.tree is None or not len(targets):
-            return ok
+            return ok, 0
         segs = shapely.linestrings(np.stack([np.broadcast_to(p, targets.shape), targets], axis=1))
         si, gi = self.tree.query(segs, predicate="intersects")
         if len(si):
             hit = shapely.relate_pattern(segs[si], self.parts[gi], "T********")
             ok[si[hit]] = False
-        return ok
+        return ok, len(si)
 
     def shortest(self, s: np.ndarray, g: np.ndarray, upper: float,
                  deadline: float | Budget | None) -> float | None:
@@ -98,6 +105,7 @@ class RelaxedSpace:
         best[0] = 0.0
         closed = np.zeros(len(pts), bool)
         heap = [(h[0], 0)]
+        tested = 0
         while heap:
             if over(deadline):
                 return None
@@ -112,10 +120,16 @@ class RelaxedSpace:
             better = d < best[cand]
             cand, d = cand[better], d[better]
             seen = np.zeros(len(cand), bool)
-            for k in range(0, len(cand), VISIBLE_PER_PASS):  # the clock alone between passes
+            for k in range(0, len(cand), VISIBLE_PER_PASS):
                 if k and past(deadline):
                     return None
-                seen[k:k + VISIBLE_PER_PASS] = self.visible(pts[u], pts[cand[k:k + VISIBLE_PER_PASS]])
+                seen[k:k + VISIBLE_PER_PASS], pairs = self._visible(pts[u], pts[cand[k:k + VISIBLE_PER_PASS]])
+                # a unit of work per PAIRS_PER_UNIT pairs tested (a map's
+                # visibility passes test hundreds: 0.1 ms each here)
+                tested += pairs
+                if tested >= PAIRS_PER_UNIT and over(deadline, tested // PAIRS_PER_UNIT):
+                    return None
+                tested %= PAIRS_PER_UNIT
             for w, dw in zip(cand[seen], d[seen]):
                 best[w] = dw
                 heapq.heappush(heap, (dw + h[w], int(w)))
