@@ -55,6 +55,9 @@ from .collision import PRUNE_CHOICES, candidate_pairs
 from .regions import (EllipticRegion, HalfSpaceRegion, LegContact, PolygonRegion, Region, _capsule_entry,
                       _crossing_parity, _is_convex)
 
+#: Polygon-edge capsules a leg check tests per unit of work (0.3-0.4 us each here).
+CAPSULES_PER_UNIT = 4096
+
 __all__ = [
     "CoordinationSpace",
     "EllipticRegion",
@@ -311,6 +314,13 @@ class CoordinationSpace:
         length = float(length)
         s, _ = self._first_contact(tau, axis, 1.0 if length >= 0 else -1.0)
         return s >= abs(length) - self.leg_slack
+
+    @property
+    def leg_check_units(self) -> int:
+        """Units of work (:mod:`planner.budget`) one exact leg check costs:
+        one, and one more per :data:`CAPSULES_PER_UNIT` polygon-edge
+        capsules it tests (a map's hundred thousand: 32 ms a check here)."""
+        return 1 + len(self._cap_robot) // CAPSULES_PER_UNIT
 
     @property
     def leg_slack(self) -> float:

@@ -46,17 +46,18 @@ def corners_from_schedule(schedule, eta: int) -> np.ndarray:
 
 
 class _LegChecks:
-    """Exact leg checks on one coordination space, counted (one unit of
-    work each, charged to ``budget``)."""
+    """Exact leg checks on one coordination space, counted (each charged
+    to ``budget`` as :attr:`CoordinationSpace.leg_check_units` says)."""
 
     def __init__(self, space: CoordinationSpace, budget: Budget):
         self.space = space
         self.budget = budget
         self.n = 0
+        self.units = space.leg_check_units
 
     def contact(self, p: np.ndarray, axis: int, sign: float) -> float:
         self.n += 1
-        self.budget.charge()
+        self.budget.charge(self.units)
         return self.space._first_contact(p, axis, sign)[0]
 
     def free(self, p: np.ndarray, axis: int, length: float) -> bool:
