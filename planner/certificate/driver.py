@@ -191,14 +191,14 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
     # a map's thousands of far ones cost nothing), charged with the next row.
     disks = len(local.disks) // 4
     row_units = 3 + (len(speeds[0]) if len(speeds) else 0) // 128 + disks
-    indexed = 0.0
+    carry = 0.0  # units owed, below one: charged with a later row
     for k in rows:
         if index is not None and k > 0 and turn_rates[k] == 0.0:
-            indexed += 0.25 + np.count_nonzero(speeds[k]) / 128 + disks
-            units, indexed = int(indexed), indexed - int(indexed)
+            carry += 0.25 + np.count_nonzero(speeds[k]) / 128 + disks
+            units = 0
         else:
             units = row_units
-        units, indexed = units + int(indexed), indexed - int(indexed)
+        units, carry = units + int(carry), carry - int(carry)
         check_deadline(deadline, Stage.CERTIFICATE, units)
         T = float(durations[k])
         if turn_rates[k] != 0.0:
@@ -223,7 +223,7 @@ def _check_rows(scenario, local, report, pos, rows, table, atol, no_overflow, in
         _check_robot_pairs(scenario, local, report, k, pos, s, u, T, atol, deadline,
                            index if k > 0 else None)
         _check_disks(scenario, local, report, k, pos, end, atol, who)
-        indexed += 0.25 * _check_polygons(scenario, local, report, k, pos, end, atol, who)
+        carry += 0.25 * _check_polygons(scenario, local, report, k, pos, end, atol, who)
         if k == 0 or turn_rates[k - 1] != 0.0:  # else the row before checked its end
             _check_workspace(scenario, local, report, k, pos, atol, "start")
         _check_workspace(scenario, local, report, k, end, atol, "end", who)

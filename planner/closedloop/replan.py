@@ -488,13 +488,10 @@ class _Replanner:
         if np.any(miss > slack):
             return None, _join(why, f"shifted plan rejected: it ends {float(miss.max()):.3g} from "
                                     f"the goals")
-        for share in MARGIN_SHARES:
-            cert, head = self.certify_chain(measured, shifted, share * margin)
-            if cert.ok:
-                if not head:
-                    self.tail_margin = share * margin
-                return self._apply(now, t0, Outcome.WARM, share * margin, shifted,
-                                   "the current plan, shifted to the measurement, is certified"), why
+        share, cert = self._chain_share(measured, shifted, margin)
+        if share is not None:
+            return self._apply(now, t0, Outcome.WARM, share, shifted,
+                               "the current plan, shifted to the measurement, is certified"), why
         return None, _join(why, f"shifted plan rejected: {cert.violations[0]}")
 
     def _last_period(self, table: Controls) -> bool:
@@ -559,22 +556,35 @@ class _Replanner:
         ``enough``, a small turn at its end: the cheaper), with the margin
         share the certificate accepts it with and its cost; None if there
         is none."""
-        if self.field_table is None:
-            return None
+        followed = self.field_table
+        assert followed is not None  # called while a move-while-turning table is followed
         target, b = self.goals - measured, self.scenario.max_speeds
         slack = FOLLOW_SLACK * self.tolerance
         model = self._model()
-        tables = [retarget(self.field_table, target, b, slack, lp=False)]
+        tables = [retarget(followed, target, b, slack, lp=False)]
         if tables[0] is None:
-            tables = [retarget(self.field_table, target, b, slack)]
+            tables = [retarget(followed, target, b, slack)]
             if self.rate is not None and (tables[0] is None or model.cost(tables[0]) > enough):
                 # an error across the last heading: a small turn
-                tables.append(side_step(self.field_table, target, b, self.rate, slack))
+                tables.append(side_step(followed, target, b, self.rate, slack))
         for table in sorted((t for t in tables if t is not None), key=model.cost):
             share = self._certified_share(measured, margin, table)
             if share is not None:
                 return table, share, model.cost(table)
         return None
+
+    def _chain_share(self, measured, chain: list[_Leg], margin):
+        """The first share of the margin (:data:`MARGIN_SHARES`) with which
+        :meth:`certify_chain` accepts ``chain`` from ``measured``, or None,
+        and the last certificate; a check of the whole chain records its
+        margin as ``tail_margin``."""
+        for share in MARGIN_SHARES:
+            cert, head = self.certify_chain(measured, chain, share * margin)
+            if cert.ok:
+                if not head:
+                    self.tail_margin = share * margin
+                return share * margin, cert
+        return None, cert
 
     def _certified_share(self, measured, margin, table: Controls) -> float | None:
         """The first share of the margin (:data:`MARGIN_SHARES`) with which
@@ -597,21 +607,13 @@ class _Replanner:
         by the drift, which the next replan corrects)."""
         if self.resume_failed or (not self.chain and self.field_table is None):
             return None
-        for share in MARGIN_SHARES:
-            if self.field_table is not None:
-                ends = measured + self.field_table.displacement()
-                ok = certify(self.scene(measured, ends, share * margin), self.field_table,
-                             tol=CERT_TOL).ok
-            else:
-                cert, head = self.certify_chain(measured, self.chain, share * margin)
-                ok = cert.ok
-                if ok and not head:
-                    self.tail_margin = share * margin
-            if ok:
-                return self._apply(now, t0, Outcome.CONTINUE, share * margin, self.chain,
-                                   _join(why, "the current plan is still collision-free, "
-                                              "continued"), self.field_table)
-        return None
+        share = (self._certified_share(measured, margin, self.field_table) if self.field_table is not None
+                 else self._chain_share(measured, self.chain, margin)[0])
+        if share is None:
+            return None
+        return self._apply(now, t0, Outcome.CONTINUE, share, self.chain,
+                           _join(why, "the current plan is still collision-free, continued"),
+                           self.field_table)
 
     def applied(self) -> Controls:
         """The table to run until the next replan (empty after a stop): the

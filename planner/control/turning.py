@@ -343,19 +343,15 @@ def _with_turn_ends(table: Controls) -> Controls:
     >>> out.turn_rates.tolist(), out.durations.tolist(), out.end_headings.tolist()
     ([0.0, 2.0, 0.0], [0.0, 0.5, 0.0], [0.0, 1.0, 1.0])
     """
-    rows: list[tuple[float, float, np.ndarray, float]] = []
     n = table.speeds.shape[1]
-    for h, d, v, w, end in zip(table.headings, table.durations, table.speeds, table.turn_rates,
-                               table.end_headings):
-        if w != 0 and not (rows and rows[-1][3] == 0 and rows[-1][0] == h):
-            rows.append((float(h), 0.0, np.zeros(n), 0.0))
-        rows.append((float(h), float(d), v, float(w)))
-        if w != 0:
-            rows.append((float(end), 0.0, np.zeros(n), 0.0))
-    # a straight row at a turn's end, followed by one at that heading, is the same row
-    keep = [k for k, r in enumerate(rows) if not (r[1] == 0.0 and r[3] == 0.0 and k + 1 < len(rows)
-                                                  and rows[k + 1][3] == 0.0 and rows[k + 1][0] == r[0])]
-    rows = [rows[k] for k in keep]
+    h, d, w, ends = table.headings, table.durations, table.turn_rates, table.end_headings
+    rows: list[tuple[float, float, np.ndarray, float]] = []
+    for k in range(len(table)):
+        if w[k] != 0 and not (rows and rows[-1][3] == 0 and rows[-1][0] == h[k]):
+            rows.append((float(h[k]), 0.0, np.zeros(n), 0.0))
+        rows.append((float(h[k]), float(d[k]), table.speeds[k], float(w[k])))
+        if w[k] != 0 and not (k + 1 < len(table) and w[k + 1] == 0 and h[k + 1] == ends[k]):
+            rows.append((float(ends[k]), 0.0, np.zeros(n), 0.0))
     return Controls([r[0] for r in rows], [r[1] for r in rows], np.array([r[2] for r in rows]),
                     [r[3] for r in rows])
 

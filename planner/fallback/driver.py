@@ -11,7 +11,8 @@ The stage :func:`planner.solve` runs when no optimal plan was found:
    after the other as early as the earlier ones allow; planned and certified
    in ``GROUPED_SHARE`` of what is left (keeping time to certify the
    one-at-a-time plan), certified only when the cost model ranks them below
-   the one-at-a-time plan; when kept, the sweep (5.) does not run;
+   the one-at-a-time plan; when kept, the sweep (5.) runs only when the
+   cost is not the duration (a field, a switch cost);
 3. waves (:mod:`planner.fallback.waves`), planned and certified in at most
    ``WAVES_SHARE`` of what is left (keeping time to certify the
    one-at-a-time plan): many robots at once, each close to its straight
